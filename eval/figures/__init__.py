@@ -1,0 +1,25 @@
+"""Figures of the dissertation, reproduced: ``python -m eval.figures NAME [NAME ...] [--out DIR]``.
+
+Each figure is a function ``fig(out_dir: pathlib.Path) -> dict`` in a module of this package. It
+writes ``out_dir / f"{name}.png"`` and returns the figures of merit it printed (numbers a test or
+a reader can check). ``FIGURES`` maps a name to ``"module:function"`` so that listing the figures
+imports nothing heavy.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+FIGURES = {
+    "fig2_1": "eval.figures.airwake:fig2_1",
+    "fig2_2": "eval.figures.downwash:fig2_2",
+    "fig3_4": "eval.figures.flight:fig3_4",
+}
+
+
+def get(name: str):
+    """The figure function registered as ``name``."""
+    if name not in FIGURES:
+        raise ValueError(f"unknown figure {name!r}; known: {', '.join(sorted(FIGURES))}")
+    module, func = FIGURES[name].split(":")
+    return getattr(importlib.import_module(module), func)

@@ -1,0 +1,109 @@
+"""Speed benchmarks: ``python -m eval.perf NAME [NAME ...]`` prints figures (one core).
+
+Names: ``dynamics`` (vehicle-RK4-steps/s of the numba kernel and its NumPy twin for N = 1, 10,
+100 in Dryden gusts; fleet env-steps/s for N = 10 in both modes). Run from a checkout: the NumPy
+twins live in ``tests/twins``. Each figure is the best of three timed runs of at least
+``--seconds`` each, after a warm-up call (numba compile excluded); ratios are from one run.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # one core, before numpy loads
+
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+
+def rate(fn, work: float, seconds: float) -> float:
+    """Best throughput (work units per s) of ``fn`` over three runs of at least ``seconds``."""
+    fn()
+    best = 0.0
+    for _ in range(3):
+        calls, start = 0, time.perf_counter()
+        while True:
+            fn()
+            calls += 1
+            elapsed = time.perf_counter() - start
+            if elapsed >= seconds:
+                break
+        best = max(best, calls * work / elapsed)
+    return best
+
+
+def perf_dynamics(seconds: float) -> list[tuple[str, float]]:
+    from marl_sampling.dynamics.quadrotor import QuadrotorParams, hover_state, rk4_step
+    from marl_sampling.fleet import Fleet, FleetConfig
+    from marl_sampling.wind.turbulence import DrydenGusts
+    from marl_sampling.wind.uniform import UniformWind
+    from tests.twins import quadrotor as twin
+    from tests.twins import turbulence as twin_wind
+
+    params = QuadrotorParams()
+    gusts = DrydenGusts()
+
+    def twin_gusts(points, t):
+        return twin_wind.dryden_velocity(points, t)
+
+    rows = []
+    rng = np.random.default_rng(0)
+    for n in (1, 10, 100):
+        state = np.tile(hover_state((0.0, 0.0, 1.0)), (n, 1))
+        state[:, 3:6] = rng.normal(scale=0.5, size=(n, 3))
+        forces = np.full((n, 4), params.hover_force)
+        fast = rate(lambda s=state, f=forces: rk4_step(s, f, gusts, 0.3, 0.005, params), n, seconds)
+        slow = rate(
+            lambda s=state, f=forces: twin.rk4(s, f, twin_gusts, 0.3, 0.005, params), n, seconds
+        )
+        rows.append((f"rk4_step numba, N={n:3d} (vehicle-RK4-steps/s)", fast))
+        rows.append((f"rk4 NumPy twin, N={n:3d} (vehicle-RK4-steps/s)", slow))
+        rows.append((f"ratio numba / NumPy, N={n:3d}", fast / slow))
+    for mode in ("kinematic", "quadrotor"):
+        cfg = FleetConfig(n_vehicles=10, dynamics=mode, wind=UniformWind(2.0, 0.3) + gusts)
+        fleet = Fleet(cfg)
+        fleet.reset(rng.uniform(-5, 5, (10, 2)))
+        cmds = rng.uniform(-0.3, 0.3, (10, 2))
+        rows.append(
+            (
+                f"fleet {mode}, N=10, dt=0.03 s (env-steps/s)",
+                rate(lambda f=fleet, c=cmds: f.advance(c, 0.03), 1, seconds),
+            )
+        )
+    return rows
+
+
+BENCHMARKS = {"dynamics": perf_dynamics}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m eval.perf", description=__doc__)
+    parser.add_argument(
+        "names", nargs="*", help=f"benchmarks (default all of {sorted(BENCHMARKS)})"
+    )
+    parser.add_argument("--seconds", type=float, default=1.0, help="minimum time per timed run")
+    args = parser.parse_args(argv)
+    names = args.names or sorted(BENCHMARKS)
+    unknown = [n for n in names if n not in BENCHMARKS]
+    if unknown:
+        print(
+            f"error: unknown benchmark(s) {unknown}; known: {sorted(BENCHMARKS)}", file=sys.stderr
+        )
+        return 2
+    print(
+        f"# {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
+        f"numpy {np.__version__}, one thread"
+    )
+    for name in names:
+        for label, value in BENCHMARKS[name](args.seconds):
+            print(f"{name:10s} {label:55s} {value:12,.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,15 @@
+"""marl_sampling: multi-agent benchmark environments for quadrotor teams sampling spatiotemporal
+processes in wind, after "Rotorcraft Flight Dynamics and Control in Wind for Autonomous Sampling
+of Spatiotemporal Processes". Equation numbers in docstrings, such as "(3.9)", are that text's.
+
+    import marl_sampling
+    marl_sampling.registered_envs()
+    env = marl_sampling.make("target_detection_v0", n_vehicles=5)
+"""
+
+from marl_sampling import _numba_cache  # noqa: F401  (first: keys numba's cache on the source)
+from marl_sampling.registry import make, register, registered_envs
+
+__version__ = "0.1.0"
+
+__all__ = ["make", "register", "registered_envs", "__version__"]

@@ -1,0 +1,366 @@
+"""The fleet: N vehicles commanded by desired planar velocity, the one motion layer of every env.
+
+``Fleet(FleetConfig(...))`` advances N vehicles over an env step of ``dt`` s:
+
+* ``dynamics="kinematic"`` (default, the single integrator xdot = u of the sampling chapters
+  4 and 5, e.g. (3.51)–(3.52)): each vehicle moves at its commanded velocity, saturated in norm
+  at ``max_speed`` (the saturation DESIGN.md asks for in place of the speed factor of (4.6)), at a
+  fixed altitude.
+* ``dynamics="quadrotor"``: the 6-DOF model of ``dynamics.quadrotor`` at a fixed inner step
+  ``physics_dt``, each vehicle flown by the velocity-tracking mode of the layered controller
+  (``control.feedback_linearization``) at the commanded velocity (same saturation) and altitude,
+  in the wind ``wind`` (any sum of ``KernelWind`` fields: uniform, airwake, Dryden, ...) plus, if
+  ``mutual_downwash``, the momentum-theory downwash (2.22)–(2.23) of every other vehicle's
+  rotors, rebuilt at every inner step from their hubs, axes and thrusts. A rotor's induced
+  velocity in that wake is the momentum-theory hover value at its thrust,
+  v_h sqrt(F_k / F_hover). The whole inner loop (controller, wake, RK4) runs in one numba call.
+
+A vehicle that flips past 90 degrees in roll or pitch, drops below ``ground_altitude`` or whose
+state stops being finite is reported as crashed: it keeps its last finite position, its
+velocities are zeroed, it receives no commands and stops producing a wake. Nothing returns NaN.
+
+Reported per vehicle: positions (N, 3) m, velocities (N, 3) m/s, attitudes (N, 3) rad
+(phi, theta, psi), the wind at its centre of mass (N, 3) m/s, crashed (N,) bool, and the pairs
+closer than ``collision_distance``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from marl_sampling._validation import as_array, finite_scalar, positive, positive_int
+from marl_sampling.control.feedback_linearization import (
+    MODE_VELOCITY,
+    FLGains,
+    fl_control,
+)
+from marl_sampling.dynamics.quadrotor import (
+    P_G,
+    P_MASS,
+    P_VH,
+    POINTS_PER_VEHICLE,
+    QuadrotorParams,
+    rk4_kernel,
+    rotation_matrix,
+    rotor_position,
+    sample_points,
+    vehicle_owners,
+)
+from marl_sampling.wind.base import KIND_ROTOR_DOWNWASH, KernelSpec, spec_of
+from marl_sampling.wind.kernel import wind_batch
+
+DYNAMICS = ("kinematic", "quadrotor")
+COMPENSATION = ("oracle", "none", "nominal")
+_DOWNWASH_HEADER = 4  # n_rotors, R, k, h (layout of marl_sampling.wind.downwash)
+_DOWNWASH_STRIDE = 8  # x, y, z, n_x, n_y, n_z, v_i, owner
+
+
+@dataclass(frozen=True)
+class FleetConfig:
+    """Configuration of a ``Fleet``.
+
+    n_vehicles : N. max_speed : m/s, norm limit of the commanded planar velocity (v_max).
+    altitude : m, commanded flight altitude (and the kinematic vehicles' altitude).
+    dynamics : ``"kinematic"`` or ``"quadrotor"``.
+    physics_dt : s, inner step of control and RK4 in quadrotor mode (200 Hz by default).
+    wind : wind field for quadrotor mode (``None``: still air). Must have a ``kernel_spec``.
+    mutual_downwash : add every other vehicle's rotor downwash (quadrotor mode).
+    downwash_k, downwash_h : shaping parameters k and h (m) of (2.22)–(2.23).
+    compensation : the controller's wind estimate: ``"oracle"`` (the true wind at its hubs and
+        centre of mass, refreshed every inner step, with the aerodynamic model), ``"none"``
+        (aerodynamic model, zero wind estimate) or ``"nominal"`` (the nominal model of Fig. 3.4).
+    quadrotor, gains : vehicle and controller parameters.
+    collision_distance : m, pairs closer than this are reported. ground_altitude : m.
+    """
+
+    n_vehicles: int = 10
+    max_speed: float = 0.3
+    altitude: float = 1.0
+    dynamics: str = "kinematic"
+    physics_dt: float = 0.005
+    wind: object = None
+    mutual_downwash: bool = True
+    downwash_k: float = 1.0
+    downwash_h: float = 0.127
+    compensation: str = "oracle"
+    quadrotor: QuadrotorParams = field(default_factory=QuadrotorParams)
+    gains: FLGains = field(default_factory=FLGains)
+    collision_distance: float = 0.3
+    ground_altitude: float = 0.0
+
+    def __post_init__(self):
+        positive_int(self.n_vehicles, "FleetConfig.n_vehicles")
+        positive(self.max_speed, "FleetConfig.max_speed")
+        finite_scalar(self.altitude, "FleetConfig.altitude")
+        if self.dynamics not in DYNAMICS:
+            raise ValueError(
+                f"FleetConfig.dynamics must be one of {DYNAMICS}, got {self.dynamics!r}"
+            )
+        positive(self.physics_dt, "FleetConfig.physics_dt")
+        if self.compensation not in COMPENSATION:
+            raise ValueError(
+                f"FleetConfig.compensation must be one of {COMPENSATION}, got {self.compensation!r}"
+            )
+        positive(self.downwash_k, "FleetConfig.downwash_k")
+        positive(self.downwash_h, "FleetConfig.downwash_h")
+        positive(self.collision_distance, "FleetConfig.collision_distance")
+        finite_scalar(self.ground_altitude, "FleetConfig.ground_altitude")
+        if self.dynamics == "quadrotor":
+            if self.altitude <= self.ground_altitude:
+                raise ValueError(
+                    f"FleetConfig.altitude ({self.altitude} m) must be above ground_altitude "
+                    f"({self.ground_altitude} m) in quadrotor mode"
+                )
+            if self.wind is not None and spec_of(self.wind) is None:
+                raise ValueError(
+                    "FleetConfig.wind must be built from marl_sampling.wind fields (it needs a "
+                    f"kernel_spec for the numba fleet), got {type(self.wind).__name__}"
+                )
+
+
+@njit(cache=True)
+def _fill_downwash(state, forces, crashed, params, block):
+    """Write every vehicle's four rotors into a RotorDownwash parameter block (in place)."""
+    R = np.empty((3, 3))
+    r = np.empty(3)
+    hover = params[P_MASS] * params[P_G] / 4.0
+    vh = params[P_VH]
+    for i in range(state.shape[0]):
+        rotation_matrix(state[i, 6], state[i, 7], state[i, 8], R)
+        for k in range(4):
+            rotor_position(k, params, r)
+            j = _DOWNWASH_HEADER + _DOWNWASH_STRIDE * (4 * i + k)
+            for a in range(3):
+                block[j + a] = state[i, a] + R[a, 0] * r[0] + R[a, 1] * r[1] + R[a, 2] * r[2]
+                block[j + 3 + a] = R[a, 2]
+            f = forces[i, k] if forces[i, k] > 0.0 else 0.0
+            block[j + 6] = 0.0 if crashed[i] else vh * math.sqrt(f / hover)
+            block[j + 7] = i
+
+
+@njit(cache=True)
+def _fleet_substeps(
+    state,
+    integ,
+    f_prev,
+    crashed,
+    targets,
+    est_mode,
+    codes,
+    offsets,
+    wparams,
+    dw_start,
+    t0,
+    dt,
+    n_sub,
+    params,
+    gains,
+    ground,
+    wind_cm,
+):
+    """Advance the quadrotor fleet by ``n_sub`` inner steps of ``dt`` (all arrays in place)."""
+    n = state.shape[0]
+    owners = vehicle_owners(n)
+    cm_owners = np.arange(n)
+    forces = np.zeros((n, 4))
+    new = np.empty_like(state)
+    cm = np.empty((n, 3))
+    points = np.empty((n * POINTS_PER_VEHICLE, 3))
+    est = np.zeros((n * POINTS_PER_VEHICLE, 3))
+    aero = est_mode != 2
+    t = t0
+    for _ in range(n_sub):
+        if dw_start >= 0:
+            _fill_downwash(state, f_prev, crashed, params, wparams[dw_start:])
+        if est_mode == 0:  # the true wind at the hubs and centres of mass
+            sample_points(state, params, points)
+            wind_batch(codes, offsets, wparams, points, owners, t, est)
+        est3 = est.reshape((n, POINTS_PER_VEHICLE, 3))
+        fl_control(
+            state, targets, MODE_VELOCITY, est3, aero, gains, dt, params, integ, f_prev, forces
+        )
+        for i in range(n):
+            if crashed[i]:
+                for k in range(4):
+                    forces[i, k] = 0.0
+        rk4_kernel(state, forces, codes, offsets, wparams, owners, t, dt, params, new)
+        for i in range(n):
+            if crashed[i]:
+                continue
+            ok = True
+            for a in range(12):
+                if not math.isfinite(new[i, a]):
+                    ok = False
+            if ok and (abs(new[i, 6]) >= 0.5 * math.pi or abs(new[i, 7]) >= 0.5 * math.pi):
+                ok = False
+            if ok and new[i, 2] < ground:
+                ok = False
+            if ok:
+                for a in range(12):
+                    state[i, a] = new[i, a]
+            else:
+                crashed[i] = True
+                for a in range(3, 6):
+                    state[i, a] = 0.0
+                for a in range(9, 12):
+                    state[i, a] = 0.0
+                for k in range(4):
+                    f_prev[i, k] = 0.0
+        t += dt
+    for i in range(n):
+        cm[i, 0] = state[i, 0]
+        cm[i, 1] = state[i, 1]
+        cm[i, 2] = state[i, 2]
+    wind_batch(codes, offsets, wparams, cm, cm_owners, t, wind_cm)
+
+
+class Fleet:
+    """N vehicles in kinematic or quadrotor mode; see the module docstring.
+
+    >>> fleet = Fleet(FleetConfig(n_vehicles=3))
+    >>> fleet.reset([[0, 0], [1, 0], [0, 1]])
+    >>> fleet.advance([[0.1, 0], [0, 0.1], [0, 0]], dt=0.03)
+    """
+
+    def __init__(self, config: FleetConfig | None = None):
+        self.config = config if config is not None else FleetConfig()
+        c = self.config
+        self.n = c.n_vehicles
+        self._p = c.quadrotor.as_array()
+        self._g = c.gains.as_array()
+        self._est_mode = COMPENSATION.index(c.compensation)
+        ext = spec_of(c.wind)
+        self._dw_start = -1
+        if c.dynamics == "quadrotor" and c.mutual_downwash and self.n > 1:
+            block = np.zeros(_DOWNWASH_HEADER + _DOWNWASH_STRIDE * 4 * self.n)
+            block[:4] = (4 * self.n, c.quadrotor.rotor_radius, c.downwash_k, c.downwash_h)
+            self._dw_start = int(ext.offsets[-1])
+            ext = KernelSpec.concat([ext, KernelSpec.single(KIND_ROTOR_DOWNWASH, block)])
+        self._spec = ext
+        self._wparams = ext.params.copy()
+        self.reset(np.zeros((self.n, 2)))
+
+    # ------------------------------------------------------------------ state
+    def reset(self, positions, t0: float = 0.0, yaw=None) -> None:
+        """Place the vehicles at ``positions`` (N, 2) m (at the configured altitude) or (N, 3) m.
+
+        Quadrotor mode starts each vehicle in hover (rotor forces m g / 4, integrators zeroed).
+        """
+        pos = np.asarray(positions, dtype=np.float64)
+        if pos.ndim != 2 or pos.shape[0] != self.n or pos.shape[1] not in (2, 3):
+            raise ValueError(
+                f"positions must have shape ({self.n}, 2) or ({self.n}, 3), got {pos.shape}"
+            )
+        pos = as_array(pos, "positions", (self.n, pos.shape[1]))
+        self.time = finite_scalar(t0, "t0")
+        self.state = np.zeros((self.n, 12))
+        self.state[:, :2] = pos[:, :2]
+        self.state[:, 2] = pos[:, 2] if pos.shape[1] == 3 else self.config.altitude
+        if yaw is not None:
+            self.state[:, 8] = np.broadcast_to(as_array(yaw, "yaw", (-1,)), (self.n,))
+        self._yaw_ref = self.state[:, 8].copy()
+        self.crashed = np.zeros(self.n, dtype=np.bool_)
+        self._integ = np.zeros((self.n, 3))
+        self._f_prev = np.full((self.n, 4), self.config.quadrotor.hover_force)
+        self.wind = self._wind_now()
+
+    def _wind_now(self) -> np.ndarray:
+        if self.config.dynamics == "kinematic":
+            return np.zeros((self.n, 3))
+        out = np.empty((self.n, 3))
+        pts = np.ascontiguousarray(self.state[:, :3])
+        wind_batch(
+            self._spec.codes,
+            self._spec.offsets,
+            self._wparams,
+            pts,
+            np.arange(self.n),
+            self.time,
+            out,
+        )
+        return out
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self.state[:, 0:3].copy()
+
+    @property
+    def xy(self) -> np.ndarray:
+        return self.state[:, 0:2].copy()
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return self.state[:, 3:6].copy()
+
+    @property
+    def attitudes(self) -> np.ndarray:
+        return self.state[:, 6:9].copy()
+
+    @property
+    def rotor_forces(self) -> np.ndarray:
+        """Last rotor forces (N, 4) N (hover forces in kinematic mode)."""
+        return self._f_prev.copy()
+
+    def collisions(self) -> list[tuple[int, int]]:
+        """Pairs (i, j), i < j, of vehicles closer than ``collision_distance``, crashed included."""
+        d = np.linalg.norm(self.state[:, None, :3] - self.state[None, :, :3], axis=-1)
+        i, j = np.nonzero(np.triu(d < self.config.collision_distance, k=1))
+        return list(zip(i.tolist(), j.tolist()))
+
+    # ------------------------------------------------------------------ motion
+    def saturate(self, velocity_commands) -> np.ndarray:
+        """Commands (N, 2) m/s, each norm limited to ``max_speed``; checks shape and values."""
+        v = as_array(velocity_commands, "velocity_commands", (self.n, 2))
+        norm = np.linalg.norm(v, axis=1)
+        scale = np.minimum(1.0, self.config.max_speed / np.maximum(norm, 1e-300))
+        return v * scale[:, None]
+
+    def advance(self, velocity_commands, dt: float, altitude=None) -> None:
+        """Move every vehicle for ``dt`` s at its commanded planar velocity (N, 2) m/s.
+
+        altitude : optional (N,) or scalar commanded altitude (m) for quadrotor mode.
+        """
+        v = self.saturate(velocity_commands)
+        dt = positive(dt, "dt")
+        c = self.config
+        if c.dynamics == "kinematic":
+            v[self.crashed] = 0.0
+            self.state[:, 0:2] += dt * v
+            self.state[:, 3:5] = v
+            self.time += dt
+            return
+        n_sub = max(1, int(round(dt / c.physics_dt)))
+        h = dt / n_sub
+        targets = np.zeros((self.n, 7))
+        targets[:, 4:6] = v
+        z = c.altitude if altitude is None else altitude
+        targets[:, 2] = np.broadcast_to(np.asarray(z, dtype=np.float64), (self.n,))
+        if not np.all(np.isfinite(targets[:, 2])):
+            raise ValueError(f"altitude must be finite, got {altitude!r}")
+        targets[:, 3] = self._yaw_ref  # hold the heading of reset()
+        wind_cm = np.empty((self.n, 3))
+        _fleet_substeps(
+            self.state,
+            self._integ,
+            self._f_prev,
+            self.crashed,
+            targets,
+            self._est_mode,
+            self._spec.codes,
+            self._spec.offsets,
+            self._wparams,
+            self._dw_start,
+            self.time,
+            h,
+            n_sub,
+            self._p,
+            self._g,
+            c.ground_altitude,
+            wind_cm,
+        )
+        self.time += dt
+        self.wind = wind_cm

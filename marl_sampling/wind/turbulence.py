@@ -1,0 +1,181 @@
+"""Frozen Dryden turbulence: a spatially constant gust added to any mean wind, (2.24)-(2.25).
+
+Each axis ``a`` in ``x, y, z`` carries the sum of ``N`` sinusoids
+
+    w_a(t) = sum_n A_n,a sin(omega_n t + phi_a,n),                                  (2.24)
+
+with the ``N`` frequencies at the centres of ``N`` equal bins of width ``d_omega`` over a band
+``[omega_min, omega_max]`` (1-10 rad/s in section 3.1.3) and independent uniform phases per axis.
+The one-sided Dryden spectrum of intensity ``sigma`` and time scale ``L_t`` is
+
+    Phi(omega) = sigma^2 (2 L_t / pi) / (1 + (L_t omega)^2),   int_0^inf Phi d_omega = sigma^2.
+
+Correction of (2.24): the text prints ``A_n = sqrt(d_omega Phi(omega_n))``. A sinusoid of
+amplitude ``A`` has mean square ``A^2 / 2``, so that choice gives a long-run variance of only
+``(1/2) sum_n Phi(omega_n) d_omega``, half the power of the band. Here
+
+    A_n = sqrt(2 d_omega Phi(omega_n)),
+
+so the long-run variance of each axis is ``sum_n Phi(omega_n) d_omega``, the midpoint rule for
+``int_band Phi d_omega = sigma^2 (2 / pi) (atan(L_t omega_max) - atan(L_t omega_min))``, and each
+mode carries the power ``Phi(omega_n) d_omega`` of its bin.
+
+"Frozen" means the gust is the same at every point (2.25): the velocity depends on ``t`` only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numba import njit
+
+from marl_sampling._validation import finite_scalar, non_negative, positive, positive_int
+from marl_sampling.wind.base import KIND_DRYDEN, KernelWind
+
+
+@njit(cache=True)
+def dryden_add(params, points, owners, t, out):
+    """Add the frozen gust at time ``t`` to every point.
+
+    ``params`` = [N, omega_1..N, A_x(1..N), A_y(1..N), A_z(1..N), phi_x(1..N), phi_y, phi_z].
+    """
+    n = int(params[0])
+    ax = 1 + n
+    ay = ax + n
+    az = ay + n
+    px = az + n
+    py = px + n
+    pz = py + n
+    wx = 0.0
+    wy = 0.0
+    wz = 0.0
+    for j in range(n):
+        wt = params[1 + j] * t
+        wx += params[ax + j] * math.sin(wt + params[px + j])
+        wy += params[ay + j] * math.sin(wt + params[py + j])
+        wz += params[az + j] * math.sin(wt + params[pz + j])
+    for i in range(points.shape[0]):
+        out[i, 0] += wx
+        out[i, 1] += wy
+        out[i, 2] += wz
+
+
+def _seed(value, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class DrydenGusts(KernelWind):
+    """Frozen (spatially constant) Dryden turbulence, (2.24)-(2.25) with amplitudes
+    ``sqrt(2 d_omega Phi)`` (see the module docstring for this correction of (2.24)).
+
+    sigma : per-axis gust intensity ``sigma_t``, m/s: a float (all axes) or ``(sx, sy, sz)``;
+        each >= 0 (0 switches an axis off). Default (0.5, 0.5, 0.5), an assumption (light
+        turbulence; the text gives no value). Stored as a 3-tuple.
+    time_scale : ``L_t`` of the spectrum, s (the text's ``L_t`` with ``omega`` in rad/s), > 0.
+        Default 0.5 s, an assumption (corner frequency 1/L_t = 2 rad/s inside the band).
+    n_modes : number of sinusoids ``N`` per axis, >= 1. Default 50, an assumption.
+    band : ``(omega_min, omega_max)``, rad/s, 0 <= omega_min < omega_max. Default (1, 10),
+        the 1-10 rad/s of section 3.1.3. Stored as a 2-tuple.
+    seed : non-negative int; the phases are ``numpy.random.default_rng(seed).uniform(0, 2 pi,
+        (3, N))`` (row = axis). Default 0. Same seed, same field.
+    """
+
+    sigma: float | tuple[float, float, float] = (0.5, 0.5, 0.5)
+    time_scale: float = 0.5
+    n_modes: int = 50
+    band: tuple[float, float] = (1.0, 10.0)
+    seed: int = 0
+
+    _kind = KIND_DRYDEN
+    _add = staticmethod(dryden_add)
+
+    def __post_init__(self):
+        sig = np.asarray(self.sigma, dtype=object)
+        if sig.ndim == 0:
+            sig = [self.sigma] * 3
+        elif sig.shape != (3,):
+            raise ValueError(f"DrydenGusts.sigma must be a number or 3 numbers, got {self.sigma!r}")
+        sigma = tuple(non_negative(s, "DrydenGusts.sigma") for s in sig)
+        object.__setattr__(self, "sigma", sigma)
+        object.__setattr__(self, "time_scale", positive(self.time_scale, "DrydenGusts.time_scale"))
+        object.__setattr__(self, "n_modes", positive_int(self.n_modes, "DrydenGusts.n_modes"))
+        try:
+            lo, hi = self.band
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"DrydenGusts.band must be (omega_min, omega_max), got {self.band!r}"
+            ) from None
+        lo = non_negative(lo, "DrydenGusts.band")
+        hi = finite_scalar(hi, "DrydenGusts.band")
+        if not hi > lo:
+            raise ValueError(f"DrydenGusts.band must be increasing, got {self.band!r}")
+        object.__setattr__(self, "band", (lo, hi))
+        object.__setattr__(self, "seed", _seed(self.seed, "DrydenGusts.seed"))
+
+    @classmethod
+    def from_rng(cls, rng: np.random.Generator, **kwargs) -> DrydenGusts:
+        """A field whose ``seed`` is drawn from ``rng`` (the other fields from ``kwargs``)."""
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(
+                f"DrydenGusts.from_rng needs a numpy.random.Generator, got {type(rng).__name__}"
+            )
+        if "seed" in kwargs:
+            raise ValueError("DrydenGusts.from_rng draws the seed; do not pass seed")
+        return cls(seed=int(rng.integers(0, 2**63 - 1)), **kwargs)
+
+    @property
+    def bin_width(self) -> float:
+        """``d_omega``, rad/s."""
+        lo, hi = self.band
+        return (hi - lo) / self.n_modes
+
+    @cached_property
+    def frequencies(self) -> np.ndarray:
+        """``omega_n`` (N,), rad/s: the centres of the N bins of the band (read-only)."""
+        lo, _ = self.band
+        w = lo + (np.arange(self.n_modes) + 0.5) * self.bin_width
+        w.flags.writeable = False
+        return w
+
+    def spectrum(self, omega) -> np.ndarray:
+        """``Phi(omega)`` per axis, (3, ...) in (m/s)^2 / (rad/s); one-sided."""
+        omega = np.asarray(omega, dtype=np.float64)
+        lt = self.time_scale
+        shape = 2.0 * lt / math.pi / (1.0 + (lt * omega) ** 2)
+        return np.asarray(self.sigma).reshape((3,) + (1,) * omega.ndim) ** 2 * shape
+
+    @cached_property
+    def amplitudes(self) -> np.ndarray:
+        """``A_a,n = sqrt(2 d_omega Phi_a(omega_n))`` (3, N), m/s (read-only)."""
+        a = np.sqrt(2.0 * self.bin_width * self.spectrum(self.frequencies))
+        a.flags.writeable = False
+        return a
+
+    @cached_property
+    def phases(self) -> np.ndarray:
+        """``phi_a,n`` (3, N), rad, uniform in [0, 2 pi) from ``default_rng(seed)`` (read-only)."""
+        p = np.random.default_rng(self.seed).uniform(0.0, 2.0 * math.pi, size=(3, self.n_modes))
+        p.flags.writeable = False
+        return p
+
+    def band_variance(self) -> np.ndarray:
+        """Per-axis ``int_band Phi d_omega`` (3,), (m/s)^2: the variance the modes approximate."""
+        lo, hi = self.band
+        lt = self.time_scale
+        frac = 2.0 / math.pi * (math.atan(lt * hi) - math.atan(lt * lo))
+        return np.asarray(self.sigma) ** 2 * frac
+
+    def modal_variance(self) -> np.ndarray:
+        """Per-axis long-run variance of the sum of sinusoids, ``sum_n A_n^2 / 2`` (3,)."""
+        return 0.5 * np.sum(self.amplitudes**2, axis=1)
+
+    def _params(self) -> np.ndarray:
+        return np.concatenate(
+            ([float(self.n_modes)], self.frequencies, self.amplitudes.ravel(), self.phases.ravel())
+        )
