@@ -1,0 +1,38 @@
+"""Analytic baselines behind one ``Policy`` interface: ``baselines.make(name, env)``.
+
+| name | env | dissertation | privileged |
+|---|---|---|---|
+| ``random`` | any planar-velocity env | - | no |
+| ``lawnmower`` | any planar-velocity env with a position observation | - | no |
+| ``physics_inspired`` | ``target_detection_v0`` | 4.3, Algorithm 1, (4.5)–(4.6) | no |
+"""
+
+from __future__ import annotations
+
+from baselines.base import Policy
+from baselines.physics_inspired import PhysicsInspiredPolicy
+from baselines.simple import LawnmowerPolicy, RandomPolicy
+
+BASELINES = {
+    "random": (RandomPolicy, None),
+    "lawnmower": (LawnmowerPolicy, None),
+    "physics_inspired": (PhysicsInspiredPolicy, ("target_detection_v0",)),
+}
+
+
+def available() -> list[str]:
+    return sorted(BASELINES)
+
+
+def make(name: str, env, **kwargs) -> Policy:
+    """The baseline ``name`` for ``env`` (a ParallelEnv of this package)."""
+    if name not in BASELINES:
+        raise ValueError(f"unknown baseline {name!r}; available: {', '.join(available())}")
+    cls, envs = BASELINES[name]
+    env_id = env.metadata.get("name")
+    if envs is not None and env_id not in envs:
+        raise ValueError(f"baseline {name!r} supports {list(envs)}, not {env_id!r}")
+    return cls(env, **kwargs)
+
+
+__all__ = ["Policy", "make", "available", "BASELINES"]

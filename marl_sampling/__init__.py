@@ -7,7 +7,10 @@ of Spatiotemporal Processes". Equation numbers in docstrings, such as "(3.9)", a
     env = marl_sampling.make("target_detection_v0", n_vehicles=5)
 """
 
-from marl_sampling import _numba_cache  # noqa: F401  (first: keys numba's cache on the source)
+from marl_sampling import (
+    _numba_cache,  # noqa: F401  (first: keys numba's cache on the source)
+    envs,  # noqa: F401  (registers the environments)
+)
 from marl_sampling.registry import make, register, registered_envs
 
 __version__ = "0.1.0"

@@ -3,7 +3,8 @@
 numba keys a cached function on its own file only, so a kernel that calls a kernel from another
 file (the wind dispatch, the quadrotor RK4, the fleet) would keep running a stale copy of the
 callee after the callee's file changes. Keying the whole cache on the package's source makes any
-edit start a fresh cache. An explicit ``NUMBA_CACHE_DIR`` set by the user is respected as the
+edit of a file with kernels start a fresh cache. An explicit ``NUMBA_CACHE_DIR`` set by the
+user is respected as the
 parent folder. Imported by ``marl_sampling/__init__.py`` before any kernel is defined.
 """
 
@@ -18,8 +19,11 @@ def source_hash() -> str:
     root = pathlib.Path(__file__).resolve().parent
     digest = hashlib.sha1()
     for path in sorted(root.rglob("*.py")):
+        text = path.read_bytes()
+        if b"njit" not in text:  # files without kernels cannot make a cached kernel stale
+            continue
         digest.update(str(path.relative_to(root)).encode())
-        digest.update(path.read_bytes())
+        digest.update(text)
     return digest.hexdigest()[:16]
 
 

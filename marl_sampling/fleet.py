@@ -218,6 +218,25 @@ def _fleet_substeps(
     wind_batch(codes, offsets, wparams, cm, cm_owners, t, wind_cm)
 
 
+@njit(cache=True)
+def _close_pairs(state, distance):
+    """(k, 2) index pairs i < j whose positions are closer than ``distance``."""
+    n = state.shape[0]
+    out = np.empty((n * (n - 1) // 2, 2), np.int64)
+    k = 0
+    d2 = distance * distance
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = state[i, 0] - state[j, 0]
+            dy = state[i, 1] - state[j, 1]
+            dz = state[i, 2] - state[j, 2]
+            if dx * dx + dy * dy + dz * dz < d2:
+                out[k, 0] = i
+                out[k, 1] = j
+                k += 1
+    return out[:k]
+
+
 class Fleet:
     """N vehicles in kinematic or quadrotor mode; see the module docstring.
 
@@ -307,17 +326,35 @@ class Fleet:
 
     def collisions(self) -> list[tuple[int, int]]:
         """Pairs (i, j), i < j, of vehicles closer than ``collision_distance``, crashed included."""
-        d = np.linalg.norm(self.state[:, None, :3] - self.state[None, :, :3], axis=-1)
-        i, j = np.nonzero(np.triu(d < self.config.collision_distance, k=1))
-        return list(zip(i.tolist(), j.tolist()))
+        pairs = _close_pairs(self.state, self.config.collision_distance)
+        return [(int(a), int(b)) for a, b in pairs]
+
+    def confine(self, bounds) -> None:
+        """Keep every vehicle inside ``bounds`` = (x_min, x_max, y_min, y_max) m: a vehicle past
+        a wall is put back on it and its velocity into the wall is zeroed."""
+        x0, x1, y0, y1 = bounds
+        xy = self.state[:, 0:2]
+        lo, hi = np.array([x0, y0]), np.array([x1, y1])
+        out_lo, out_hi = xy < lo, xy > hi
+        if out_lo.any() or out_hi.any():
+            v = self.state[:, 3:5]
+            v[(out_lo & (v < 0)) | (out_hi & (v > 0))] = 0.0
+            np.clip(xy, lo, hi, out=xy)
 
     # ------------------------------------------------------------------ motion
     def saturate(self, velocity_commands) -> np.ndarray:
         """Commands (N, 2) m/s, each norm limited to ``max_speed``; checks shape and values."""
-        v = as_array(velocity_commands, "velocity_commands", (self.n, 2))
-        norm = np.linalg.norm(v, axis=1)
-        scale = np.minimum(1.0, self.config.max_speed / np.maximum(norm, 1e-300))
-        return v * scale[:, None]
+        v = np.array(velocity_commands, dtype=np.float64)
+        if v.shape != (self.n, 2):
+            raise ValueError(f"velocity_commands must have shape ({self.n}, 2), got {v.shape}")
+        n2 = v[:, 0] ** 2 + v[:, 1] ** 2
+        if not np.isfinite(n2).all():
+            i = int(np.argmin(np.isfinite(n2)))
+            raise ValueError(f"velocity_commands has a non-finite value in row {i}: {v[i]}")
+        vmax = self.config.max_speed
+        if (n2 > vmax * vmax).any():
+            v *= np.minimum(1.0, vmax / np.sqrt(np.maximum(n2, 1e-300)))[:, None]
+        return v
 
     def advance(self, velocity_commands, dt: float, altitude=None) -> None:
         """Move every vehicle for ``dt`` s at its commanded planar velocity (N, 2) m/s.

@@ -1,0 +1,79 @@
+"""Simple reference policies: ``random`` and ``lawnmower`` (boustrophedon strips).
+
+Both work on any env whose action is a desired planar velocity as a fraction of the speed limit
+and whose observation layout has a ``position`` slice (own position / half-width).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from baselines.base import Policy
+
+
+class RandomPolicy(Policy):
+    """Uniform random actions in the action box (seeded by ``reset``)."""
+
+    name = "random"
+
+    def act(self, observations):
+        return {a: self._rng.uniform(-1.0, 1.0, 2).astype(np.float32) for a in observations}
+
+
+class LawnmowerPolicy(Policy):
+    """Split the domain into one vertical strip per vehicle and sweep each boustrophedon.
+
+    Lanes are ``lane_spacing`` apart (default: the camera footprint's diameter where the env
+    has one, else a tenth of the width); each vehicle cycles through its strip's lane ends at
+    full speed. Uses the own-position observation and the env's published geometry only.
+    """
+
+    name = "lawnmower"
+
+    def __init__(self, env, lane_spacing: float | None = None):
+        super().__init__(env)
+        cfg = env.cfg
+        self.half_width = float(cfg.half_width)
+        if lane_spacing is None:
+            radius = getattr(cfg, "footprint_radius", None)
+            lane_spacing = 2.0 * radius if radius else 0.1 * 2 * self.half_width
+        self.lane_spacing = float(lane_spacing)
+        self._slice = env.observation_layout["position"]
+        self._routes = {
+            agent: self._route(i, len(env.possible_agents))
+            for i, agent in enumerate(env.possible_agents)
+        }
+        self.reset()
+
+    def _route(self, i, n):
+        h = self.half_width
+        width = 2 * h / n
+        x_lo, x_hi = -h + i * width, -h + (i + 1) * width
+        inset = min(0.5 * self.lane_spacing, 0.5 * width)
+        lanes = np.arange(x_lo + inset, x_hi - inset + 1e-9, self.lane_spacing)
+        if len(lanes) == 0:
+            lanes = np.array([0.5 * (x_lo + x_hi)])
+        y_lo, y_hi = -h + 0.5 * self.lane_spacing, h - 0.5 * self.lane_spacing
+        points = []
+        for k, x in enumerate(lanes):
+            ys = (y_lo, y_hi) if k % 2 == 0 else (y_hi, y_lo)
+            points += [(x, ys[0]), (x, ys[1])]
+        return np.array(points + points[::-1][1:-1])  # there and back: a closed cycle
+
+    def reset(self, seed=None):
+        super().reset(seed)
+        self._next = {agent: 0 for agent in self._routes}
+
+    def act(self, observations):
+        out = {}
+        for agent, obs in observations.items():
+            pos = np.asarray(obs[self._slice], dtype=np.float64) * self.half_width
+            route = self._routes[agent]
+            k = self._next[agent]
+            if np.linalg.norm(route[k] - pos) < 0.05:
+                k = (k + 1) % len(route)
+                self._next[agent] = k
+            d = route[k] - pos
+            dist = np.linalg.norm(d)
+            out[agent] = (d / max(dist, 1e-9) * min(1.0, dist / 0.05)).astype(np.float32)
+        return out

@@ -1,0 +1,1 @@
+"""marl_sampling.control: see DESIGN.md for what lives here."""

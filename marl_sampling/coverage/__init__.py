@@ -1,0 +1,1 @@
+"""marl_sampling.coverage: see DESIGN.md for what lives here."""

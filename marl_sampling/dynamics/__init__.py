@@ -1,0 +1,1 @@
+"""marl_sampling.dynamics: see DESIGN.md for what lives here."""

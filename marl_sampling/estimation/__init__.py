@@ -1,0 +1,1 @@
+"""marl_sampling.estimation: see DESIGN.md for what lives here."""

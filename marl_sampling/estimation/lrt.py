@@ -1,0 +1,354 @@
+"""Likelihood-ratio tracker (LRT) of section 4.2 on an n x n grid, (2.3)–(2.5), (4.1)–(4.4).
+
+The map holds P, the log-likelihood ratio of "a target is in this cell" (2.3); the temperature
+of chapter 4 is T = -P. Each camera frame of each vehicle updates P by (4.4),
+
+    log L(z | theta) = m (z - m / 2),        m = z(P_d) - z(P_f)   (4.1),
+
+uniformly inside a disc of radius rho_target around each reported detection (the response z of
+a detection) and uniformly over the rest of the footprint (the response z of "no detection"),
+each vehicle's update scaled by 1 / N as the text does (4.3 end). After the updates the surface
+is normalised by subtracting its mean (Algorithm 1 line 8, as the text describes it).
+
+Responses, the signal-detection reading of 4.2.1. The sensitivity (4.1) is that of a binary
+sensor with unit-normal response noise w: the response is z = m + w over a target and z = w
+elsewhere, and the sensor reports a detection when z exceeds the criterion c = -z(P_f) (then a
+target is reported with probability P(m + w > c) = P_d and a false alarm with probability P_f).
+A reported detection therefore carries a response drawn from N(m, 1) (or N(0, 1) for a false
+alarm) conditioned on z > c, and "no detection" a response from N(0, 1) conditioned on z < c.
+Since c < m / 2 whenever P_d > P_f, a frame without a detection never raises any cell's P
+(issue 8's property), while a detection usually lowers the temperature. ``sensor_responses``
+draws these; the camera model uses it.
+
+Predict: the random-walk target model (the heat equation of 4.2.2) diffuses probability, not its
+logarithm (DESIGN.md): the map is exponentiated after subtracting its maximum (range), diffused
+by the ADI scheme of ``estimation.diffusion`` with Neumann boundaries, floored at exp(-700) and
+returned to the log domain.
+
+Declaration: a target is declared when the coldest cell's temperature is below T_0, at the
+centre of the cold region around it (see ``declare``). The declared disc of radius
+``reset_radius`` is then reset to the map's mean (no information: the mean is 0 after
+normalisation), and for ``ignore_time`` s detections within ``ignore_radius`` of the declared
+point are ignored (4.4.1 ignores them within 0.5 m; the text keeps the zone for the experiment,
+a continuing search needs it to expire). The reset also clears the cells colder than T_0 within
+``reset_radius + rho_target`` (the rest of the same cluster of detection discs), and a cold spot
+inside an active zone is reset without a new declaration.
+
+Grid convention: ``P[i, j]`` is the cell centred at x = x_min + (i + 1/2) dx,
+y = y_min + (j + 1/2) dx (i along x, j along y).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from scipy.special import ndtr, ndtri
+
+from marl_sampling._validation import as_array, positive, positive_int
+from marl_sampling.estimation.diffusion import ADIDiffuser
+
+LOG_FLOOR = -700.0  # exp(LOG_FLOOR) is the smallest likelihood ratio kept by the predict step
+
+
+def z_transform(p):
+    """z(p) = sqrt(2) erf^-1(2 p - 1), the standard-normal quantile of 4.2.1."""
+    return ndtri(np.asarray(p, dtype=np.float64))
+
+
+def sensitivity(p_d: float, p_f: float) -> float:
+    """m = z(P_d) - z(P_f) (4.1); 0.95 / 0.10 gives 2.926."""
+    if not (0.0 < p_f < p_d < 1.0):
+        raise ValueError(f"need 0 < P_f < P_d < 1, got P_d = {p_d!r}, P_f = {p_f!r}")
+    return float(z_transform(p_d) - z_transform(p_f))
+
+
+def log_likelihood_ratio(z, m: float):
+    """log L(z | theta) = m (z - m / 2) (4.4)."""
+    return m * (np.asarray(z, dtype=np.float64) - 0.5 * m)
+
+
+def sensor_responses(
+    rng: np.random.Generator, p_f: float, m: float, n_hit_true: int, n_hit_false: int, n_miss: int
+):
+    """Responses z for reported true detections, false alarms and no-detection regions.
+
+    Drawn by inverse-CDF from the truncated normals of the module docstring, with the criterion
+    c = -z(P_f). Returns three arrays of lengths ``n_hit_true``, ``n_hit_false``, ``n_miss``.
+    """
+    c = -float(z_transform(p_f))
+    u = rng.random(n_hit_true + n_hit_false + n_miss)
+    a = u[:n_hit_true]
+    b = u[n_hit_true : n_hit_true + n_hit_false]
+    d = u[n_hit_true + n_hit_false :]
+    lo_t = ndtr(c - m)  # P(m + w < c)
+    hit_true = m + ndtri(lo_t + a * (1.0 - lo_t))
+    lo_f = ndtr(c)
+    hit_false = ndtri(lo_f + b * (1.0 - lo_f))
+    miss = ndtri(d * lo_f)
+    return hit_true, hit_false, miss
+
+
+def expected_information_gain(q, p_d: float, p_f: float):
+    """Mutual information (nats) between a binary report and the target location, (4.7)–(4.10).
+
+    q : prior probability that the target is inside the footprint. The report is positive with
+    probability P_f + (P_d - P_f) q; the information is the entropy of the report minus its
+    expected conditional entropy. Increasing in q while q is small (Theorem 4.3.1).
+    """
+    q = np.clip(np.asarray(q, dtype=np.float64), 0.0, 1.0)
+
+    def h(p):
+        p = np.clip(p, 1e-300, 1.0)
+        r = np.clip(1.0 - p, 1e-300, 1.0)
+        return -(p * np.log(p) + r * np.log(r))
+
+    return h(p_f + (p_d - p_f) * q) - q * h(p_d) - (1.0 - q) * h(p_f)
+
+
+@njit(cache=True)
+def footprint_update(
+    P, x0, y0, dx, centres, radii, det_xy, det_owner, z_det, z_miss, m, scale, rho_target, seen
+):
+    """Add the (4.4) updates of every vehicle's frame to P in place; mark footprint cells in seen.
+
+    centres (N, 2) m, radii (N,) m: footprints. det_xy (K, 2) m, det_owner (K,) vehicle index,
+    z_det (K,) responses of the detections; z_miss (N,) response of each footprint's remainder.
+    A cell inside a detection disc of its vehicle takes that detection's update (the first one if
+    discs overlap); every other cell of the footprint takes the no-detection update.
+    """
+    n0, n1 = P.shape
+    r2 = rho_target * rho_target
+    for j in range(centres.shape[0]):
+        cx, cy, rad = centres[j, 0], centres[j, 1], radii[j]
+        miss = scale * m * (z_miss[j] - 0.5 * m)
+        # cells of the footprint and of this vehicle's detection discs
+        reach = rad
+        for d in range(det_xy.shape[0]):
+            if det_owner[d] == j:
+                e = math.hypot(det_xy[d, 0] - cx, det_xy[d, 1] - cy) + rho_target
+                if e > reach:
+                    reach = e
+        i_lo = max(0, int(math.floor((cx - reach - x0) / dx)))
+        i_hi = min(n0 - 1, int(math.floor((cx + reach - x0) / dx)))
+        j_lo = max(0, int(math.floor((cy - reach - y0) / dx)))
+        j_hi = min(n1 - 1, int(math.floor((cy + reach - y0) / dx)))
+        for a in range(i_lo, i_hi + 1):
+            x = x0 + (a + 0.5) * dx
+            for b in range(j_lo, j_hi + 1):
+                y = y0 + (b + 0.5) * dx
+                ex = x - cx
+                ey = y - cy
+                inside = ex * ex + ey * ey <= rad * rad
+                if inside:
+                    seen[a, b] = True
+                upd = miss
+                hit = False
+                for d in range(det_xy.shape[0]):
+                    if det_owner[d] != j:
+                        continue
+                    ex = x - det_xy[d, 0]
+                    ey = y - det_xy[d, 1]
+                    if ex * ex + ey * ey <= r2:
+                        upd = scale * m * (z_det[d] - 0.5 * m)
+                        hit = True
+                        break
+                if hit or inside:
+                    P[a, b] += upd
+
+
+class LikelihoodRatioTracker:
+    """The LRT map over a square domain; see the module docstring.
+
+    n : cells per side. bounds : (x_min, x_max, y_min, y_max) m, square cells of side
+    (x_max - x_min) / n. p_d, p_f : detection and false-alarm probabilities. rho_target : m,
+    radius of a detection's disc. diffusivity : m^2/s of the random-walk target model. dt : s per
+    predict. n_vehicles : N of the 1/N update scaling. threshold : T_0 (temperature, < 0).
+    reset_radius, ignore_radius : m. ignore_time : s.
+    """
+
+    def __init__(
+        self,
+        n: int = 50,
+        bounds=(-5.0, 5.0, -5.0, 5.0),
+        p_d: float = 0.95,
+        p_f: float = 0.10,
+        rho_target: float = 0.5,
+        diffusivity: float = 0.5,
+        dt: float = 0.03,
+        n_vehicles: int = 1,
+        threshold: float = -15.0,
+        reset_radius: float = 0.5,
+        ignore_radius: float = 0.5,
+        ignore_time: float = 10.0,
+    ):
+        self.n = positive_int(n, "n")
+        if self.n < 3:
+            raise ValueError(f"n must be at least 3, got {n}")
+        x_min, x_max, y_min, y_max = (float(v) for v in bounds)
+        if not (x_max > x_min and y_max > y_min):
+            raise ValueError(
+                f"bounds must be (x_min, x_max, y_min, y_max) increasing, got {bounds}"
+            )
+        if not math.isclose(x_max - x_min, y_max - y_min):
+            raise ValueError(f"bounds must be square (square cells), got {bounds}")
+        self.bounds = (x_min, x_max, y_min, y_max)
+        self.dx = (x_max - x_min) / self.n
+        self.m = sensitivity(p_d, p_f)
+        self.p_d, self.p_f = float(p_d), float(p_f)
+        self.rho_target = positive(rho_target, "rho_target")
+        self.scale = 1.0 / positive_int(n_vehicles, "n_vehicles")
+        if threshold >= 0:
+            raise ValueError(f"threshold T_0 must be negative, got {threshold}")
+        self.threshold = float(threshold)
+        self.reset_radius = positive(reset_radius, "reset_radius")
+        self.ignore_radius = positive(ignore_radius, "ignore_radius")
+        self.ignore_time = positive(ignore_time, "ignore_time")
+        self.dt = positive(dt, "dt")
+        self._diffuser = ADIDiffuser((self.n, self.n), diffusivity, self.dt, self.dx)
+        centres = x_min + (np.arange(self.n) + 0.5) * self.dx
+        self.x_centres = centres
+        self.y_centres = y_min + (np.arange(self.n) + 0.5) * self.dx
+        self._X, self._Y = np.meshgrid(self.x_centres, self.y_centres, indexing="ij")
+        self.reset()
+
+    def reset(self) -> None:
+        """Uniform prior P = 0, no declared targets."""
+        self.P = np.zeros((self.n, self.n))
+        self._ratio = np.empty_like(self.P)
+        self.seen = np.zeros(self.P.shape, dtype=np.bool_)
+        self.ignore_zones = np.zeros((0, 3))  # x, y, expiry time (s)
+
+    @property
+    def temperature(self) -> np.ndarray:
+        """T = -P (n, n)."""
+        return -self.P
+
+    def active_zones(self, t: float) -> np.ndarray:
+        z = self.ignore_zones
+        return z[z[:, 2] > t]
+
+    def filter_detections(self, det_xy, det_owner, z_det, t: float):
+        """Drop detections within ``ignore_radius`` of a declared target still in its zone."""
+        zones = self.active_zones(t)
+        if len(zones) == 0 or len(det_xy) == 0:
+            return det_xy, det_owner, z_det
+        d = np.linalg.norm(det_xy[:, None, :] - zones[None, :, :2], axis=-1)
+        keep = (d > self.ignore_radius).all(axis=1)
+        return det_xy[keep], det_owner[keep], z_det[keep]
+
+    @property
+    def coverage(self) -> float:
+        """Fraction of cells that have been inside a footprint since ``reset``."""
+        return float(np.count_nonzero(self.seen)) / self.seen.size
+
+    def update(self, centres, radii, det_xy, det_owner, z_det, z_miss, normalise=True) -> None:
+        """One frame of every vehicle: (4.4) scaled by 1/N, then (by default) mean normalisation.
+
+        centres (N, 2) m and radii (N,) m of the footprints; det_xy (K, 2) m, det_owner (K,),
+        z_det (K,) the reported detections and their responses; z_miss (N,) the responses of
+        the footprints' remainders.
+        """
+        x0, _, y0, _ = self.bounds
+        footprint_update(
+            self.P,
+            x0,
+            y0,
+            self.dx,
+            centres,
+            radii,
+            det_xy,
+            det_owner,
+            z_det,
+            z_miss,
+            self.m,
+            self.scale,
+            self.rho_target,
+            self.seen,
+        )
+        if normalise:
+            self.P -= self.P.mean()  # Algorithm 1 line 8
+
+    def predict(self) -> None:
+        """Diffuse the likelihood ratio over ``dt`` (4.2.2), in the probability domain."""
+        top = self.P.max()
+        np.subtract(self.P, top, out=self._ratio)
+        np.exp(self._ratio, out=self._ratio)
+        self._diffuser.step(self._ratio, out=self._ratio)
+        np.maximum(self._ratio, math.exp(LOG_FLOOR), out=self._ratio)
+        np.log(self._ratio, out=self.P)
+        self.P += top
+
+    def declare(self, t: float, max_declarations: int = 4) -> list[tuple[float, float]]:
+        """Declare targets where T < T_0; reset and zone each (see the module docstring).
+
+        The declared point starts at the coldest cell and moves (three mean-shift steps) to the
+        P-weighted centroid of the cells colder than T_0 within ``reset_radius`` of it: a
+        detection disc is a plateau, whose coldest cell is arbitrary but whose centre is the
+        reported target.
+        """
+        out = []
+        level = -self.threshold
+        for _ in range(max_declarations):
+            k = int(np.argmax(self.P))
+            if self.P.flat[k] <= level:
+                break
+            i, j = divmod(k, self.n)
+            x, y = float(self.x_centres[i]), float(self.y_centres[j])
+            for _ in range(3):
+                near = (self._X - x) ** 2 + (self._Y - y) ** 2 <= self.reset_radius**2
+                w = np.where(near, np.maximum(self.P - level, 0.0), 0.0)
+                x, y = float((w * self._X).sum() / w.sum()), float((w * self._Y).sum() / w.sum())
+            d2 = (self._X - x) ** 2 + (self._Y - y) ** 2
+            # the disc, and the cold fringe of the same cluster of detection discs
+            fringe = (d2 <= (self.reset_radius + self.rho_target) ** 2) & (self.P > level)
+            reset = (d2 <= self.reset_radius**2) | fringe
+            reset.flat[k] = True  # the coldest cell is always reset, so the loop ends
+            self.P[reset] = 0.0
+            self.P -= self.P.mean()
+            zones = self.active_zones(t)
+            if len(zones) and np.any(
+                np.hypot(zones[:, 0] - x, zones[:, 1] - y) <= self.ignore_radius
+            ):
+                self.ignore_zones = zones  # a declared target's leftovers: reset, not declared
+                continue
+            self.ignore_zones = np.vstack([zones, [x, y, t + self.ignore_time]])
+            out.append((x, y))
+        return out
+
+    def temperature_at(self, points) -> np.ndarray:
+        """Bilinear interpolation of T between cell centres at (k, 2) points (m), edge-clamped."""
+        pts = as_array(points, "points", (-1, 2))
+        x0, _, y0, _ = self.bounds
+        fx = np.clip((pts[:, 0] - x0) / self.dx - 0.5, 0.0, self.n - 1.0)
+        fy = np.clip((pts[:, 1] - y0) / self.dx - 0.5, 0.0, self.n - 1.0)
+        i = np.minimum(fx.astype(np.int64), self.n - 2)
+        j = np.minimum(fy.astype(np.int64), self.n - 2)
+        ax, ay = fx - i, fy - j
+        T = -self.P
+        return (
+            (1 - ax) * (1 - ay) * T[i, j]
+            + ax * (1 - ay) * T[i + 1, j]
+            + (1 - ax) * ay * T[i, j + 1]
+            + ax * ay * T[i + 1, j + 1]
+        )
+
+    def cell_of(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """Indices (i, j) of the cells holding (k, 2) points, clamped to the grid."""
+        pts = np.asarray(points, dtype=np.float64)
+        x0, _, y0, _ = self.bounds
+        i = np.clip(np.floor((pts[:, 0] - x0) / self.dx).astype(np.int64), 0, self.n - 1)
+        j = np.clip(np.floor((pts[:, 1] - y0) / self.dx).astype(np.int64), 0, self.n - 1)
+        return i, j
+
+    def footprint_mass(self, centres, radii) -> np.ndarray:
+        """Prior probability q_j that a target lies in each footprint, p proportional to exp(P)."""
+        p = np.exp(self.P - self.P.max())
+        p /= p.sum()
+        c = np.asarray(centres)
+        out = np.empty(len(c))
+        for k in range(len(c)):
+            inside = (self._X - c[k, 0]) ** 2 + (self._Y - c[k, 1]) ** 2 <= radii[k] ** 2
+            out[k] = p[inside].sum()
+        return out

@@ -1,0 +1,1 @@
+"""marl_sampling.fields: see DESIGN.md for what lives here."""

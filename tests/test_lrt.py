@@ -1,0 +1,237 @@
+"""The likelihood-ratio tracker of 4.2: (4.1)–(4.4), responses, update, predict, declaration."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import norm
+
+from marl_sampling.estimation.lrt import (
+    LikelihoodRatioTracker,
+    expected_information_gain,
+    footprint_update,
+    log_likelihood_ratio,
+    sensitivity,
+    sensor_responses,
+    z_transform,
+)
+from tests.twins import lrt as twin
+
+
+def test_sensitivity_of_the_text():
+    assert sensitivity(0.95, 0.10) == pytest.approx(2.926, abs=5e-4)  # "m = 2.92" in 4.2.1
+    assert z_transform(0.5) == pytest.approx(0.0)
+    assert z_transform(0.975) == pytest.approx(1.95996, abs=1e-5)
+    for bad in [(0.1, 0.1), (0.1, 0.5), (1.0, 0.1), (0.9, 0.0)]:
+        with pytest.raises(ValueError, match="P_f"):
+            sensitivity(*bad)
+
+
+def test_log_likelihood_ratio_is_the_gaussian_ratio():
+    m = sensitivity(0.95, 0.10)
+    z = np.linspace(-4, 6, 41)
+    direct = norm.logpdf(z, loc=m) - norm.logpdf(z)  # (4.2)–(4.3) into (2.3)
+    np.testing.assert_allclose(log_likelihood_ratio(z, m), direct, atol=1e-12)
+
+
+def test_sensor_responses_are_the_truncated_normals():
+    m, p_f = sensitivity(0.95, 0.10), 0.10
+    c = -z_transform(p_f)
+    rng = np.random.default_rng(0)
+    hit, false, miss = sensor_responses(rng, p_f, m, 200_000, 200_000, 200_000)
+    assert hit.min() > c and false.min() > c and miss.max() < c
+    # means of the truncated normals
+    assert miss.mean() == pytest.approx(-norm.pdf(c) / norm.cdf(c), abs=0.01)
+    assert false.mean() == pytest.approx(norm.pdf(c) / norm.sf(c), abs=0.01)
+    assert hit.mean() == pytest.approx(m + norm.pdf(c - m) / norm.sf(c - m), abs=0.01)
+
+
+def random_frame(rng, n_vehicles=6, n_det=5, half=5.0):
+    centres = rng.uniform(-half, half, (n_vehicles, 2))
+    radii = rng.uniform(0.4, 1.2, n_vehicles)
+    owner = rng.integers(0, n_vehicles, n_det)
+    det = centres[owner] + rng.normal(0, 0.3, (n_det, 2))
+    return centres, radii, det, owner.astype(np.int64)
+
+
+def test_footprint_update_matches_the_numpy_twin():
+    rng = np.random.default_rng(1)
+    m = sensitivity(0.95, 0.10)
+    for _ in range(20):
+        centres, radii, det, owner = random_frame(rng)
+        z_det = rng.normal(m, 1, len(det))
+        z_miss = rng.normal(0, 1, len(centres))
+        P0 = rng.normal(0, 1, (50, 50))
+        P = P0.copy()
+        seen = np.zeros(P.shape, bool)
+        footprint_update(
+            P, -5.0, -5.0, 0.2, centres, radii, det, owner, z_det, z_miss, m, 0.1, 0.5, seen
+        )
+        expect = twin.footprint_update(
+            P0, -5.0, -5.0, 0.2, centres, radii, det, owner, z_det, z_miss, m, 0.1, 0.5
+        )
+        np.testing.assert_allclose(P, expect, atol=1e-12)
+        assert seen.sum() > 0
+
+
+def test_a_frame_without_detections_never_raises_a_cell():
+    rng = np.random.default_rng(2)
+    tr = LikelihoodRatioTracker(n_vehicles=6)
+    for _ in range(50):
+        centres, radii, _, _ = random_frame(rng)
+        _, _, z_miss = sensor_responses(rng, tr.p_f, tr.m, 0, 0, len(centres))
+        before = tr.P.copy()
+        tr.update(
+            centres,
+            radii,
+            np.zeros((0, 2)),
+            np.zeros(0, np.int64),
+            np.zeros(0),
+            z_miss,
+            normalise=False,
+        )
+        assert np.all(tr.P <= before)
+        assert np.any(tr.P < before)
+
+
+def test_update_is_invariant_to_the_order_of_vehicles():
+    rng = np.random.default_rng(3)
+    centres, radii, det, owner = random_frame(rng)
+    z_det, z_miss = rng.normal(3, 1, len(det)), rng.normal(0, 1, len(centres))
+    perm = rng.permutation(len(centres))
+    inv = np.argsort(perm)
+    a, b = LikelihoodRatioTracker(n_vehicles=6), LikelihoodRatioTracker(n_vehicles=6)
+    a.update(centres, radii, det, owner, z_det, z_miss)
+    b.update(centres[perm], radii[perm], det, inv[owner], z_det, z_miss[perm])
+    np.testing.assert_allclose(a.P, b.P, atol=1e-12)
+    assert abs(a.P.mean()) < 1e-12  # normalisation keeps the mean at zero
+
+
+def test_detections_cool_the_map_and_misses_warm_it():
+    tr = LikelihoodRatioTracker(n_vehicles=1)
+    centre = np.array([[0.0, 0.0]])
+    for _ in range(30):
+        tr.update(
+            centre,
+            np.array([0.7]),
+            np.array([[0.0, 0.0]]),
+            np.array([0]),
+            np.array([tr.m]),
+            np.array([0.0]),
+        )
+    T = tr.temperature
+    i, j = tr.cell_of(np.array([[0.0, 0.0], [0.6, 0.0], [3.0, 3.0]]))
+    assert T[i[0], j[0]] < -15  # colder than T_0 at the detections
+    assert T[i[1], j[1]] > 0  # warmer in the empty part of the footprint
+
+
+def test_predict_diffuses_the_likelihood_ratio_and_conserves_it():
+    tr = LikelihoodRatioTracker(n=51, n_vehicles=1)  # odd: a centre cell
+    tr.P[:] = -5.0
+    tr.P[25, 25] = 5.0
+    mass0 = np.exp(tr.P).sum()
+    tr.predict()
+    assert np.exp(tr.P).sum() == pytest.approx(mass0, rel=1e-10)
+    assert tr.P[25, 25] < 5.0 and tr.P[26, 25] > -5.0
+    np.testing.assert_allclose(tr.P, tr.P[::-1, ::-1], atol=1e-10)  # symmetric spreading
+    tr.P[:] = -800.0  # far below the floor: still finite
+    tr.P[0, 0] = 0.0
+    tr.predict()
+    assert np.all(np.isfinite(tr.P))
+
+
+def test_declaration_resets_the_disc_and_zones_detections():
+    tr = LikelihoodRatioTracker(n_vehicles=1, ignore_time=5.0)
+    tr.P[:] = 0.0
+    tr.P[30, 20] = 20.0  # T = -20 < T_0 = -15
+    declared = tr.declare(t=1.0)
+    assert declared == [(pytest.approx(tr.x_centres[30]), pytest.approx(tr.y_centres[20]))]
+    # a plateau (a detection disc) is declared at its centre, not at its first cell
+    tr.P[:] = 0.0
+    plateau = (tr._X - 1.03) ** 2 + (tr._Y + 2.11) ** 2 <= 0.45**2
+    tr.P[plateau] = 18.0
+    ((px, py),) = tr.declare(t=1.0)
+    assert math.hypot(px - 1.03, py + 2.11) < 0.05
+    tr.ignore_zones = tr.ignore_zones[:1]
+    tr.P[:] = 0.0
+    assert tr.temperature.min() > tr.threshold
+    assert tr.declare(t=1.0) == []
+    x, y = declared[0]
+    det = np.array([[x + 0.2, y], [x + 2.0, y]])
+    kept, owner, z = tr.filter_detections(det, np.array([0, 0]), np.array([3.0, 3.0]), t=2.0)
+    np.testing.assert_array_equal(kept, det[1:])
+    kept, _, _ = tr.filter_detections(det, np.array([0, 0]), np.array([3.0, 3.0]), t=7.0)
+    assert len(kept) == 2  # the zone expired
+
+
+def test_temperature_interpolation_is_exact_at_cell_centres_and_linear_between():
+    tr = LikelihoodRatioTracker(n_vehicles=1)
+    tr.P = np.add.outer(np.arange(50.0), 2 * np.arange(50.0))  # linear map
+    pts = np.array([[tr.x_centres[10], tr.y_centres[7]], [0.13, -1.71]])
+    T = tr.temperature_at(pts)
+    assert T[0] == pytest.approx(-(10 + 14))
+    fi = (0.13 + 5) / tr.dx - 0.5
+    fj = (-1.71 + 5) / tr.dx - 0.5
+    assert T[1] == pytest.approx(-(fi + 2 * fj))
+
+
+def test_expected_information_gain():
+    assert expected_information_gain(0.0, 0.95, 0.1) == pytest.approx(0.0, abs=1e-15)
+    q = np.linspace(0, 0.3, 31)
+    mi = expected_information_gain(q, 0.95, 0.1)
+    assert np.all(np.diff(mi) > 0)  # increasing while q is small (Theorem 4.3.1's premise)
+    # direct: H(report) - E[H(report | target in or out)]
+    h = lambda p: -(p * math.log(p) + (1 - p) * math.log(1 - p))  # noqa: E731
+    p_pos = 0.1 + 0.85 * 0.2
+    assert mi[20] == pytest.approx(h(p_pos) - 0.2 * h(0.95) - 0.8 * h(0.1), rel=1e-12)
+
+
+def test_theorem_4_3_1_information_is_steepest_along_the_gradient():
+    """Over random smooth priors, the one-step information gain among 16 headings is largest
+    within one heading of the prior's gradient in at least 90% of cases.
+
+    The prior is a mixture of Gaussian bumps on a uniform floor, so that the mass in the square
+    footprint D of side s (the proof's set-up) is exact (products of normal CDFs).
+    """
+    rng = np.random.default_rng(4)
+    headings = np.arange(16) * 2 * np.pi / 16
+    units = np.stack([np.cos(headings), np.sin(headings)], axis=1)
+    step, side, area = 0.05, 0.6, 100.0
+    hits, trials = 0, 300
+    for _ in range(trials):
+        k = 4
+        centres = rng.uniform(-3, 3, (k, 2))
+        widths = rng.uniform(0.8, 2.0, k)
+        weights = rng.uniform(0.5, 1.5, k)
+        weights *= 0.8 / weights.sum()  # 80% in the bumps, 20% uniform over the domain
+
+        def mass(pt, centres=centres, widths=widths, weights=weights):
+            lo = (pt - side / 2 - centres) / widths[:, None]
+            hi = (pt + side / 2 - centres) / widths[:, None]
+            boxes = np.prod(norm.cdf(hi) - norm.cdf(lo), axis=1)
+            return float(weights @ boxes + 0.2 * side * side / area)
+
+        xi = rng.uniform(-2.5, 2.5, 2)
+        gains = [expected_information_gain(mass(xi + step * u), 0.95, 0.1) for u in units]
+        d = xi - centres
+        dens = weights / (2 * np.pi * widths**2) * np.exp(-(d**2).sum(1) / (2 * widths**2))
+        grad = (dens[:, None] * -d / widths[:, None] ** 2).sum(axis=0)
+        best = headings[int(np.argmax(gains))]
+        diff = abs((best - math.atan2(grad[1], grad[0]) + np.pi) % (2 * np.pi) - np.pi)
+        hits += diff <= 2 * np.pi / 16 + 1e-9
+    assert hits / trials >= 0.9, hits / trials
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"n": 2}, "at least 3"),
+        ({"threshold": 1.0}, "negative"),
+        ({"p_d": 0.1}, "P_f"),
+        ({"bounds": (0, 1, 0, 2)}, "square"),
+        ({"rho_target": 0.0}, "rho_target"),
+    ],
+)
+def test_bad_tracker_config_raises(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        LikelihoodRatioTracker(**kwargs)
