@@ -1,9 +1,12 @@
 """Speed benchmarks: ``python -m eval.perf NAME [NAME ...]`` prints figures (one core).
 
 Names: ``dynamics`` (vehicle-RK4-steps/s of the numba kernel and its NumPy twin for N = 1, 10,
-100 in Dryden gusts; fleet env-steps/s for N = 10 in both modes). Run from a checkout: the NumPy
-twins live in ``tests/twins``. Each figure is the best of three timed runs of at least
-``--seconds`` each, after a warm-up call (numba compile excluded); ratios are from one run.
+100 in Dryden gusts; fleet env-steps/s for N = 10 in both modes); ``target_detection``
+(env-steps/s through the PettingZoo parallel API with random actions, kinematic and quadrotor
+mode; the numba ADI step against a ``scipy.linalg.solve_banded`` version of the same scheme).
+Run from a checkout: the NumPy twins live in ``tests/twins``. Each figure is the best of three
+timed runs of at least ``--seconds`` each, after a warm-up call (numba compile excluded);
+ratios are from one run.
 """
 
 from __future__ import annotations
@@ -78,7 +81,33 @@ def perf_dynamics(seconds: float) -> list[tuple[str, float]]:
     return rows
 
 
-BENCHMARKS = {"dynamics": perf_dynamics}
+def perf_target_detection(seconds: float) -> list[tuple[str, float]]:
+    import marl_sampling
+    from eval.perf_adi import perf_adi
+    from marl_sampling.wind.turbulence import DrydenGusts
+    from marl_sampling.wind.uniform import UniformWind
+
+    rows = []
+    for label, cfg in (
+        ("kinematic", {}),
+        ("quadrotor", {"dynamics": "quadrotor", "wind": UniformWind(2.0, 0.3) + DrydenGusts()}),
+    ):
+        env = marl_sampling.make("target_detection_v0", horizon=10**9, **cfg)
+        env.reset(seed=0)
+        space = env.action_space(env.agents[0])
+        space.seed(0)
+        actions = [{a: space.sample() for a in env.agents} for _ in range(256)]
+        ticks = iter(range(10**12))
+        rows.append(
+            (
+                f"target_detection_v0 {label}, N=10, n=50, random actions (env-steps/s)",
+                rate(lambda e=env, a=actions, c=ticks: e.step(a[next(c) % 256]), 1, seconds),
+            )
+        )
+    return rows + perf_adi(seconds)
+
+
+BENCHMARKS = {"dynamics": perf_dynamics, "target_detection": perf_target_detection}
 
 
 def main(argv=None) -> int:

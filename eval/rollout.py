@@ -1,0 +1,41 @@
+"""Run one episode of a ParallelEnv under a Policy and collect its curves and metrics.
+
+``rollout(env, policy, seed)`` returns an ``Episode`` with per-step curves of every numeric info
+key (taken from the first agent: the infos of this package's envs are shared by all agents) and
+of the shared reward. The leaderboard runner builds on this.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Episode:
+    seed: int
+    steps: int
+    curves: dict = field(default_factory=dict)  # name -> (steps,) array
+
+    def final(self, key: str) -> float:
+        return float(self.curves[key][-1])
+
+
+def rollout(env, policy, seed: int, max_steps: int | None = None, callback=None) -> Episode:
+    """Play one episode from ``env.reset(seed=seed)``; ``callback(env, step)`` after each step."""
+    obs, infos = env.reset(seed=seed)
+    policy.reset(seed)
+    curves: dict[str, list] = {"reward": []}
+    steps = 0
+    while env.agents and (max_steps is None or steps < max_steps):
+        obs, rewards, _, _, infos = env.step(policy.act(obs))
+        first = next(iter(rewards))
+        curves["reward"].append(rewards[first])
+        for k, v in infos[first].items():
+            if isinstance(v, (bool, int, float, np.integer, np.floating)):
+                curves.setdefault(k, []).append(float(v))
+        steps += 1
+        if callback is not None:
+            callback(env, steps)
+    return Episode(seed, steps, {k: np.asarray(v, dtype=np.float64) for k, v in curves.items()})
