@@ -237,6 +237,20 @@ def _close_pairs(state, distance):
     return out[:k]
 
 
+@njit(cache=True)
+def _confine(state, x0, x1, y0, y1):
+    for i in range(state.shape[0]):
+        for a, lo, hi in ((0, x0, x1), (1, y0, y1)):
+            if state[i, a] < lo:
+                state[i, a] = lo
+                if state[i, 3 + a] < 0.0:
+                    state[i, 3 + a] = 0.0
+            elif state[i, a] > hi:
+                state[i, a] = hi
+                if state[i, 3 + a] > 0.0:
+                    state[i, 3 + a] = 0.0
+
+
 class Fleet:
     """N vehicles in kinematic or quadrotor mode; see the module docstring.
 
@@ -332,14 +346,7 @@ class Fleet:
     def confine(self, bounds) -> None:
         """Keep every vehicle inside ``bounds`` = (x_min, x_max, y_min, y_max) m: a vehicle past
         a wall is put back on it and its velocity into the wall is zeroed."""
-        x0, x1, y0, y1 = bounds
-        xy = self.state[:, 0:2]
-        lo, hi = np.array([x0, y0]), np.array([x1, y1])
-        out_lo, out_hi = xy < lo, xy > hi
-        if out_lo.any() or out_hi.any():
-            v = self.state[:, 3:5]
-            v[(out_lo & (v < 0)) | (out_hi & (v > 0))] = 0.0
-            np.clip(xy, lo, hi, out=xy)
+        _confine(self.state, *(float(b) for b in bounds))
 
     # ------------------------------------------------------------------ motion
     def saturate(self, velocity_commands) -> np.ndarray:
@@ -362,10 +369,12 @@ class Fleet:
         altitude : optional (N,) or scalar commanded altitude (m) for quadrotor mode.
         """
         v = self.saturate(velocity_commands)
-        dt = positive(dt, "dt")
+        if not dt > 0.0 or not math.isfinite(dt):
+            raise ValueError(f"dt must be positive and finite, got {dt!r}")
         c = self.config
         if c.dynamics == "kinematic":
-            v[self.crashed] = 0.0
+            if self.crashed.any():
+                v[self.crashed] = 0.0
             self.state[:, 0:2] += dt * v
             self.state[:, 3:5] = v
             self.time += dt

@@ -19,8 +19,22 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 KINDS = ("random_walk", "static", "rolling")
+
+
+@njit(cache=True)
+def _reflected_walk(p, steps, x0, x1, y0, y1):
+    """p += steps in place, reflecting off the walls of the box (kept inside it)."""
+    for k in range(p.shape[0]):
+        for a, lo, hi in ((0, x0, x1), (1, y0, y1)):
+            q = p[k, a] + steps[k, a]
+            if q < lo:
+                q = 2.0 * lo - q
+            if q > hi:
+                q = 2.0 * hi - q
+            p[k, a] = min(max(q, lo), hi)
 
 
 class Targets:
@@ -66,14 +80,8 @@ class RandomWalkTargets(Targets):
         self.diffusivity = float(diffusivity)
 
     def step(self, dt, rng):
-        p = self.positions + rng.normal(
-            0.0, math.sqrt(2.0 * self.diffusivity * dt), self.positions.shape
-        )
-        x0, x1, y0, y1 = self.bounds
-        lo, hi = np.array([x0, y0]), np.array([x1, y1])
-        p = np.where(p < lo, 2.0 * lo - p, p)  # reflect off the walls
-        p = np.where(p > hi, 2.0 * hi - p, p)
-        self.positions = np.clip(p, lo, hi)
+        steps = rng.normal(0.0, math.sqrt(2.0 * self.diffusivity * dt), self.positions.shape)
+        _reflected_walk(self.positions, steps, *self.bounds)
 
 
 class RollingTargets(Targets):

@@ -354,30 +354,34 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         return footprints(self._fleet.positions, self.cfg.fov_half_angle, att)
 
     def _commands(self, actions) -> np.ndarray:
-        """(N, 2) m/s from the action dict; validates (shape, finiteness, agents) first."""
+        """(N, 2) m/s from the action dict; validates (agents, shapes, finiteness) first."""
         c = self.cfg
-        if len(actions) != len(self.agents) or any(a not in actions for a in self.agents):
-            unknown = sorted(set(actions) - set(self.agents))
+        agents = self.agents
+        if len(actions) != len(agents) or not all(a in actions for a in agents):
+            unknown = sorted(set(actions) - set(agents))
             if unknown:
                 raise ValueError(f"unknown agent(s) {unknown}")
-            missing = [a for a in self.agents if a not in actions]
-            raise ValueError(f"no action for agent(s) {missing}")
+            raise ValueError(f"no action for agent(s) {[a for a in agents if a not in actions]}")
         try:
-            a = np.array([actions[agent] for agent in self.agents], dtype=np.float64)
+            a = np.array([actions[agent] for agent in agents], dtype=np.float64)
         except (ValueError, TypeError):
-            a = None
-        if a is None or a.shape != (len(self.agents), 2):
-            for agent in self.agents:
+            a = np.empty(0)
+        if a.shape != (len(agents), 2):
+            for agent in agents:
                 shape = np.shape(actions[agent])
                 if shape != (2,):
                     raise ValueError(f"action of {agent!r} must have shape (2,), got {shape}")
-        if not np.all(np.isfinite(a)):
-            bad = self.agents[int(np.argwhere(~np.isfinite(a))[0, 0])]
+        norm2 = a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1]
+        if not np.isfinite(norm2).all():
+            bad = agents[int(np.argmin(np.isfinite(norm2)))]
             raise ValueError(f"action of {bad!r} is not finite: {actions[bad]}")
-        norm = np.sqrt(a[:, 0] ** 2 + a[:, 1] ** 2)
-        a /= np.maximum(norm, 1.0)[:, None]  # norm clipped to 1 (the documented clipping)
+        if (norm2 > 1.0).any():  # norm clipped to 1 (the documented clipping)
+            a /= np.maximum(np.sqrt(norm2), 1.0)[:, None]
+        a *= c.max_speed
+        if len(agents) == c.n_vehicles:
+            return a
         cmd = np.zeros((c.n_vehicles, 2))
-        cmd[: len(self.agents)] = a * c.max_speed
+        cmd[: len(agents)] = a
         return cmd
 
     def step(self, actions):

@@ -40,6 +40,7 @@ y = y_min + (j + 1/2) dx (i along x, j along y).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -77,17 +78,23 @@ def sensor_responses(
     Drawn by inverse-CDF from the truncated normals of the module docstring, with the criterion
     c = -z(P_f). Returns three arrays of lengths ``n_hit_true``, ``n_hit_false``, ``n_miss``.
     """
-    c = -float(z_transform(p_f))
+    lo_t, lo_f = _truncation(p_f, m)
     u = rng.random(n_hit_true + n_hit_false + n_miss)
-    a = u[:n_hit_true]
-    b = u[n_hit_true : n_hit_true + n_hit_false]
-    d = u[n_hit_true + n_hit_false :]
-    lo_t = ndtr(c - m)  # P(m + w < c)
-    hit_true = m + ndtri(lo_t + a * (1.0 - lo_t))
-    lo_f = ndtr(c)
-    hit_false = ndtri(lo_f + b * (1.0 - lo_f))
-    miss = ndtri(d * lo_f)
-    return hit_true, hit_false, miss
+    a, b = n_hit_true, n_hit_true + n_hit_false
+    # one quantile call for all three: P(z < .) of each draw in its truncated range
+    u[:a] = lo_t + u[:a] * (1.0 - lo_t)  # N(m, 1) given z > c
+    u[a:b] = lo_f + u[a:b] * (1.0 - lo_f)  # N(0, 1) given z > c
+    u[b:] *= lo_f  # N(0, 1) given z < c
+    z = ndtri(u)
+    z[:a] += m
+    return z[:a], z[a:b], z[b:]
+
+
+@functools.lru_cache(maxsize=64)
+def _truncation(p_f: float, m: float):
+    """(P(m + w < c), P(w < c)) for the criterion c = -z(P_f)."""
+    c = -float(z_transform(p_f))
+    return float(ndtr(c - m)), float(ndtr(c))
 
 
 def expected_information_gain(q, p_d: float, p_f: float):
