@@ -13,6 +13,7 @@ import importlib
 FIGURES = {
     "fig2_1": "eval.figures.airwake:fig2_1",
     "fig2_2": "eval.figures.downwash:fig2_2",
+    "fig2_3": "eval.figures.estimation:fig2_3",
     "fig3_4": "eval.figures.flight:fig3_4",
     "fig4_4": "eval.figures.detection:fig4_4",
 }
