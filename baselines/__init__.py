@@ -24,6 +24,14 @@ def available() -> list[str]:
     return sorted(BASELINES)
 
 
+def supports(name: str, env_id: str) -> bool:
+    """Whether baseline ``name`` runs on env ``env_id``."""
+    if name not in BASELINES:
+        raise ValueError(f"unknown baseline {name!r}; available: {', '.join(available())}")
+    envs = BASELINES[name][1]
+    return envs is None or env_id in envs
+
+
 def make(name: str, env, **kwargs) -> Policy:
     """The baseline ``name`` for ``env`` (a ParallelEnv of this package)."""
     if name not in BASELINES:
@@ -35,4 +43,4 @@ def make(name: str, env, **kwargs) -> Policy:
     return cls(env, **kwargs)
 
 
-__all__ = ["Policy", "make", "available", "BASELINES"]
+__all__ = ["Policy", "make", "available", "supports", "BASELINES"]

@@ -82,6 +82,7 @@ from marl_sampling.estimation.lrt import (
 )
 from marl_sampling.fleet import Fleet, FleetConfig
 from marl_sampling.targets import KINDS, make_targets
+from marl_sampling.wind import from_spec as wind_from_spec
 from marl_sampling.wind.base import spec_of
 
 ENV_ID = "target_detection_v0"
@@ -99,7 +100,8 @@ class TargetDetectionConfig:
     false_declaration_cost, collision_cost, safety_distance (m), info_gain_weight;
     target_motion in ``random_walk``, ``static``, ``rolling``; obstacles ((x, y, r), m) for
     rolling targets; dynamics ``kinematic`` or ``quadrotor``; wind (a ``marl_sampling.wind``
-    field, quadrotor mode); mutual_downwash (quadrotor mode).
+    field or a spec for ``marl_sampling.wind.from_spec``, quadrotor mode); mutual_downwash
+    (quadrotor mode).
     """
 
     n_vehicles: int = 10
@@ -188,6 +190,7 @@ class TargetDetectionConfig:
         object.__setattr__(self, "obstacles", tuple(tuple(float(v) for v in o) for o in obstacles))
         if self.dynamics not in ("kinematic", "quadrotor"):
             raise ValueError(f"dynamics must be 'kinematic' or 'quadrotor', got {self.dynamics!r}")
+        object.__setattr__(self, "wind", wind_from_spec(self.wind))
         if self.wind is not None and spec_of(self.wind) is None:
             raise ValueError(
                 f"wind must be a marl_sampling.wind field, got {type(self.wind).__name__}"

@@ -1,0 +1,99 @@
+"""Scenario suites: ``eval/suites/*.toml``, each a list of scenarios others can script against.
+
+A scenario names an env id, config overrides, an episode count and public dev seeds:
+
+    [[scenarios]]
+    id = "td-fig4-4"                 # the id the runner and the leaderboard use
+    env = "target_detection_v0"
+    episodes = 10
+    seeds = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
+    config = { horizon = 3000 }      # overrides of the env's config dataclass
+
+A leaderboard host keeps its test seeds to itself with ``--seeds-file`` (a JSON list of ints, or
+``{"scenario id": [seeds]}``).
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import tomllib
+from dataclasses import dataclass, field
+
+SUITE_DIR = pathlib.Path(__file__).resolve().parent
+
+
+@dataclass(frozen=True)
+class Scenario:
+    id: str
+    env: str
+    episodes: int
+    seeds: tuple
+    config: dict = field(default_factory=dict, hash=False, compare=False)
+    suite: str = ""
+
+    def with_seeds(self, seeds) -> Scenario:
+        seeds = tuple(int(s) for s in seeds)
+        return Scenario(self.id, self.env, len(seeds), seeds, self.config, self.suite)
+
+
+def suite_names() -> list[str]:
+    return sorted(p.stem for p in SUITE_DIR.glob("*.toml"))
+
+
+def load_suite(name: str) -> list[Scenario]:
+    """The scenarios of ``eval/suites/<name>.toml``; ``ValueError`` for an unknown suite."""
+    path = SUITE_DIR / f"{name}.toml"
+    if not path.exists():
+        raise ValueError(f"unknown suite {name!r}; known: {', '.join(suite_names())}")
+    data = tomllib.loads(path.read_text())
+    out = []
+    for raw in data.get("scenarios", []):
+        missing = {"id", "env", "episodes", "seeds"} - set(raw)
+        if missing:
+            raise ValueError(f"suite {name}: scenario {raw.get('id', '?')} lacks {sorted(missing)}")
+        seeds = tuple(int(s) for s in raw["seeds"])
+        episodes = int(raw["episodes"])
+        if episodes > len(seeds):
+            raise ValueError(
+                f"suite {name}: scenario {raw['id']} has {episodes} episodes but {len(seeds)} seeds"
+            )
+        out.append(
+            Scenario(
+                raw["id"], raw["env"], episodes, seeds[:episodes], dict(raw.get("config", {})), name
+            )
+        )
+    return out
+
+
+def all_scenarios() -> dict[str, Scenario]:
+    found: dict[str, Scenario] = {}
+    for name in suite_names():
+        for sc in load_suite(name):
+            if sc.id in found and found[sc.id].config != sc.config:
+                raise ValueError(f"scenario id {sc.id!r} is defined differently in two suites")
+            found.setdefault(sc.id, sc)
+    return found
+
+
+def get_scenario(scenario_id: str) -> Scenario:
+    scenarios = all_scenarios()
+    if scenario_id not in scenarios:
+        raise ValueError(f"unknown scenario {scenario_id!r}; known: {', '.join(sorted(scenarios))}")
+    return scenarios[scenario_id]
+
+
+def read_seeds_file(path, scenario_id: str) -> tuple:
+    """Seeds for ``scenario_id`` from a JSON list or a ``{scenario: [seeds]}`` mapping."""
+    p = pathlib.Path(path)
+    try:
+        data = json.loads(p.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise ValueError(f"cannot read seeds file {path}: {err}") from None
+    if isinstance(data, dict):
+        if scenario_id not in data:
+            raise ValueError(f"seeds file {path} has no seeds for scenario {scenario_id!r}")
+        data = data[scenario_id]
+    if not isinstance(data, list) or not data or not all(isinstance(s, int) for s in data):
+        raise ValueError(f"seeds file {path} must hold a non-empty list of integers")
+    return tuple(data)

@@ -1,0 +1,210 @@
+"""The leaderboard pipeline: suites, runner (parallel, resume), safe policy loading, leaderboard."""
+
+import json
+import pickle
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import marl_sampling
+from eval import leaderboard, run
+from eval.policies import PolicyLoadError, load_policy_dir, make_policy
+from eval.suites import all_scenarios, load_suite, read_seeds_file, suite_names
+
+SMOKE = "td-smoke"
+
+
+def test_suites_load_and_name_the_published_scenarios():
+    assert {"smoke", "dissertation", "windy", "hard"} <= set(suite_names())
+    scenarios = all_scenarios()
+    assert "td-fig4-4" in scenarios
+    for sc in scenarios.values():
+        assert sc.env in marl_sampling.registered_envs()
+        assert len(sc.seeds) == sc.episodes
+        marl_sampling.make(sc.env, **sc.config)  # every published config constructs
+    smoke_envs = {sc.env for sc in load_suite("smoke")}
+    assert smoke_envs == set(marl_sampling.registered_envs())  # smoke covers every env
+
+
+def test_runner_writes_a_versioned_file_and_resumes(tmp_path, monkeypatch):
+    out = tmp_path / "r.json"
+    res = run.run(SMOKE, "random", out, workers=1, progress=False)
+    data = json.loads(out.read_text())
+    assert data["schema_version"] == run.SCHEMA_VERSION
+    assert data["scenario"] == SMOKE and data["policy"] == "random" and not data["privileged"]
+    assert [e["seed"] for e in data["episodes"]] == [0, 1]
+    for e in data["episodes"]:
+        assert set(e["metrics"]) == {
+            "captures_per_1000_steps",
+            "false_declarations_per_1000_steps",
+            "coverage_fraction",
+        }
+        assert len(e["curves"]["coverage"]) == len(e["curves"]["step"])
+        assert e["curves"]["step"][-1] == e["steps"]
+    assert res["summary"]["coverage_fraction"] == pytest.approx(
+        np.mean([e["metrics"]["coverage_fraction"] for e in data["episodes"]])
+    )
+    calls = []
+    monkeypatch.setattr(run, "run_episode", lambda *a: calls.append(a))
+    again = run.run(SMOKE, "random", out, workers=1, progress=False)  # nothing left to run
+    assert calls == [] and again["episodes"] == data["episodes"]
+
+
+def test_parallel_and_serial_runs_agree(tmp_path):
+    a = run.run(SMOKE, "physics_inspired", tmp_path / "a.json", workers=1, progress=False)
+    b = run.run(SMOKE, "physics_inspired", tmp_path / "b.json", workers=2, progress=False)
+    assert a["episodes"] == b["episodes"]
+
+
+def test_seeds_file_and_bad_inputs_exit_2(tmp_path):
+    seeds = tmp_path / "seeds.json"
+    seeds.write_text(json.dumps({SMOKE: [7]}))
+    assert read_seeds_file(seeds, SMOKE) == (7,)
+    out = tmp_path / "s.json"
+    assert (
+        run.main(
+            [
+                "--scenario",
+                SMOKE,
+                "--policy",
+                "random",
+                "--out",
+                str(out),
+                "--seeds-file",
+                str(seeds),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    assert [e["seed"] for e in json.loads(out.read_text())["episodes"]] == [7]
+    bad = tmp_path / "bad.json"
+    bad.write_text("[1, 'x']")
+    cases = [
+        ["--scenario", "no-such-scenario", "--policy", "random"],
+        ["--scenario", SMOKE, "--policy", "no_such_policy"],
+        ["--scenario", SMOKE, "--policy", "random", "--seeds-file", str(bad)],
+        ["--scenario", SMOKE, "--policy", "lawnmower"],  # out holds another policy's results
+    ]
+    for argv in cases:
+        before = out.read_text()
+        assert run.main([*argv, "--out", str(out), "--quiet"]) == 2
+        assert out.read_text() == before  # nothing half-written
+    other = tmp_path / "old.json"
+    other.write_text(json.dumps({"schema_version": 0, "scenario": SMOKE, "policy": "random"}))
+    assert (
+        run.main(["--scenario", SMOKE, "--policy", "random", "--out", str(other), "--quiet"]) == 2
+    )
+
+
+def write_mlp_dir(path, env, hidden=(8,), seed=0):
+    from safetensors.numpy import save_file
+
+    agent = env.possible_agents[0]
+    obs_dim = env.observation_space(agent).shape[0]
+    act_dim = env.action_space(agent).shape[0]
+    rng = np.random.default_rng(seed)
+    sizes = [obs_dim, *hidden, act_dim]
+    arrays = {}
+    for i in range(len(sizes) - 1):
+        arrays[f"pi.{i}.weight"] = rng.normal(0, 0.3, (sizes[i + 1], sizes[i])).astype(np.float32)
+        arrays[f"pi.{i}.bias"] = np.zeros(sizes[i + 1], np.float32)
+    path.mkdir(parents=True, exist_ok=True)
+    save_file(arrays, str(path / "weights.safetensors"))
+    manifest = {
+        "format": "marl_sampling-policy",
+        "version": 1,
+        "env_id": env.metadata["name"],
+        "architecture": {"type": "mlp", "hidden": list(hidden), "activation": "tanh"},
+        "weights": "weights.safetensors",
+    }
+    (path / "manifest.json").write_text(json.dumps(manifest))
+    return arrays
+
+
+def test_a_safetensors_policy_directory_runs(tmp_path):
+    env = marl_sampling.make("target_detection_v0", n_vehicles=4, horizon=300)
+    arrays = write_mlp_dir(tmp_path / "pol", env)
+    policy = make_policy(f"ppo:{tmp_path / 'pol'}", env)
+    obs, _ = env.reset(seed=0)
+    acts = policy.act(obs)
+    x = obs["quad_0"].astype(np.float64)
+    h = np.tanh(arrays["pi.0.weight"].astype(np.float64) @ x)
+    expect = np.clip(arrays["pi.1.weight"].astype(np.float64) @ h, -1, 1)
+    np.testing.assert_allclose(acts["quad_0"], expect, rtol=1e-5, atol=1e-6)
+    res = run.run(SMOKE, f"ppo:{tmp_path / 'pol'}", tmp_path / "p.json", workers=1, progress=False)
+    assert len(res["episodes"]) == 2
+
+
+class Payload:
+    """Unpickling this creates a marker file: proof that code ran."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def test_a_pickle_payload_is_refused_and_runs_nothing(tmp_path):
+    env = marl_sampling.make("target_detection_v0", n_vehicles=4)
+    write_mlp_dir(tmp_path / "evil", env)
+    marker = tmp_path / "pwned"
+    (tmp_path / "evil" / "weights.safetensors").write_bytes(pickle.dumps(Payload(str(marker))))
+    with pytest.raises(PolicyLoadError, match="not a safetensors file"):
+        load_policy_dir(tmp_path / "evil", env)
+    assert not marker.exists()
+    manifest = json.loads((tmp_path / "evil" / "manifest.json").read_text())
+    manifest["weights"] = "weights.pt"
+    (tmp_path / "evil" / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(PolicyLoadError, match="only .safetensors"):
+        load_policy_dir(tmp_path / "evil", env)
+    cli = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "eval.run",
+            "--scenario",
+            SMOKE,
+            "--policy",
+            f"ppo:{tmp_path / 'evil'}",
+            "--out",
+            str(tmp_path / "x.json"),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert cli.returncode == 2 and "safetensors" in cli.stderr
+    assert not marker.exists() and not (tmp_path / "x.json").exists()
+
+
+def test_a_policy_for_another_env_is_refused(tmp_path):
+    env = marl_sampling.make("target_detection_v0", n_vehicles=4)
+    write_mlp_dir(tmp_path / "pol", env)
+    small = marl_sampling.make("target_detection_v0", n_vehicles=4, crop=5)
+    with pytest.raises(PolicyLoadError, match="env needs"):
+        load_policy_dir(tmp_path / "pol", small)
+
+
+def test_leaderboard_is_deterministic_and_complete(tmp_path):
+    policies = ["physics_inspired", "lawnmower", "random"]
+    a = leaderboard.build("smoke", policies, tmp_path / "a", workers=1, progress=False)
+    b = leaderboard.build("smoke", policies, tmp_path / "b", workers=1, progress=False)
+    assert a["rows"] == b["rows"]
+    for name in ("leaderboard.json", "leaderboard.csv", "LEADERBOARD.md", "marl_eval.json"):
+        assert (tmp_path / "a" / name).exists()
+    prim = [r for r in a["rows"] if r["primary"] and r["scenario"] == SMOKE]
+    assert {r["policy"] for r in prim} == set(policies)
+    for r in prim:
+        assert r["ci_low"] <= r["iqm"] <= r["ci_high"]
+    rand = next(r for r in prim if r["policy"] == "random")
+    assert rand["normalised"] == 0.0
+    md = (tmp_path / "a" / "LEADERBOARD.md").read_text()
+    assert "| td-smoke | physics_inspired | captures_per_1000_steps |" in md
+    exported = json.loads((tmp_path / "a" / "marl_eval.json").read_text())
+    assert set(exported["target_detection_v0"][SMOKE]) == set(policies)
+    assert a["header"]["plots"]
