@@ -46,9 +46,14 @@ def interval_estimates(values) -> dict:
     def aggregate(x):
         return np.array([rm.aggregate_iqm(x), rm.aggregate_mean(x)])
 
-    point, ci = rly.get_interval_estimates(
-        scores, aggregate, reps=BOOTSTRAP_REPS, random_state=np.random.RandomState(BOOTSTRAP_SEED)
-    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)  # arch's RandomState deprecation
+        point, ci = rly.get_interval_estimates(
+            scores,
+            aggregate,
+            reps=BOOTSTRAP_REPS,
+            random_state=np.random.RandomState(BOOTSTRAP_SEED),
+        )
     return {
         "iqm": float(point["p"][0]),
         "mean": float(point["p"][1]),
