@@ -1,9 +1,11 @@
-"""``make demo``: the most complete scenario available, with its figures.
+"""``make demo``: the smoke leaderboard, then the flight demos, with their figures.
 
-Until the leaderboard lands this runs (1) the waypoint-holding experiment of Fig. 3.4 and
-(2) a fleet of ten 6-DOF quadrotors, each flown by the feedback-linearization controller, nine
-circling in a rotating ring at 2 m and one sweeping across it at 3 m, in a 3 m/s wind with
-Dryden gusts and each other's downwash, and writes fig2_1, fig2_2 and fig3_4 to out/figures.
+1. ``python -m eval.leaderboard --suite smoke`` with every baseline and every shipped learned
+   policy (``policies/*/manifest.json``), printing the table; files in ``out/leaderboard``.
+2. The waypoint-holding experiment of Fig. 3.4, and a fleet of ten 6-DOF quadrotors, each flown
+   by the feedback-linearization controller, nine circling in a rotating ring at 2 m and one
+   sweeping across it at 3 m, in a 3 m/s wind with Dryden gusts and each other's downwash.
+3. fig2_1, fig2_2 and fig3_4 in ``out/figures``.
 """
 
 from __future__ import annotations
@@ -65,9 +67,17 @@ def main() -> int:
     import matplotlib
 
     matplotlib.use("Agg")
+    import baselines
     from eval.figures import get
+    from eval.leaderboard import build, markdown
     from marl_sampling.scenarios import waypoint_hold_in_wind
 
+    shipped = sorted(str(p.parent) for p in pathlib.Path("policies").glob("*/manifest.json"))
+    policies = baselines.available() + [f"ppo:{p}" for p in shipped]
+    print(f"== smoke leaderboard: {', '.join(policies)}")
+    board = build("smoke", policies, "out/leaderboard", progress=False)
+    print(markdown(board["rows"], board["header"]))
+    print("== leaderboard files in out/leaderboard/ (LEADERBOARD.md, leaderboard.json, plots)")
     out = pathlib.Path("out/figures")
     out.mkdir(parents=True, exist_ok=True)
     print("== Fig. 3.4: waypoint holding in wind, with and without the aerodynamic model")
