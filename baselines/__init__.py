@@ -2,21 +2,24 @@
 
 | name | env | dissertation | privileged |
 |---|---|---|---|
-| ``random`` | any planar-velocity env | - | no |
-| ``lawnmower`` | any planar-velocity env with a position observation | - | no |
+| ``random`` | any env | - | no |
+| ``lawnmower`` | ``target_detection_v0``, ``gp_coverage_v0`` | - | no |
 | ``physics_inspired`` | ``target_detection_v0`` | 4.3, Algorithm 1, (4.5)–(4.6) | no |
+| ``pitch_fl`` | ``pitch_stand_v0`` | 3.2.2, (3.43) | no |
 """
 
 from __future__ import annotations
 
 from baselines.base import Policy
 from baselines.physics_inspired import PhysicsInspiredPolicy
+from baselines.pitch_fl import PitchFeedbackLinearizationPolicy
 from baselines.simple import LawnmowerPolicy, RandomPolicy
 
 BASELINES = {
     "random": (RandomPolicy, None),
-    "lawnmower": (LawnmowerPolicy, None),
+    "lawnmower": (LawnmowerPolicy, ("target_detection_v0", "gp_coverage_v0")),
     "physics_inspired": (PhysicsInspiredPolicy, ("target_detection_v0",)),
+    "pitch_fl": (PitchFeedbackLinearizationPolicy, ("pitch_stand_v0",)),
 }
 
 

@@ -12,20 +12,25 @@ from baselines.base import Policy
 
 
 class RandomPolicy(Policy):
-    """Uniform random actions in the action box (seeded by ``reset``)."""
+    """Uniform random actions in the action box (seeded by ``reset``); for a single-agent
+    Gymnasium env, one action array for the observation array."""
 
     name = "random"
 
     def act(self, observations):
-        return {a: self._rng.uniform(-1.0, 1.0, 2).astype(np.float32) for a in observations}
+        if isinstance(observations, dict):
+            return {a: self._rng.uniform(-1.0, 1.0, 2).astype(np.float32) for a in observations}
+        space = self.env.action_space  # a single-agent Gymnasium env
+        return self._rng.uniform(space.low, space.high).astype(space.dtype)
 
 
 class LawnmowerPolicy(Policy):
     """Split the domain into one vertical strip per vehicle and sweep each boustrophedon.
 
-    Lanes are ``lane_spacing`` apart (default: the camera footprint's diameter where the env
-    has one, else a tenth of the width); each vehicle cycles through its strip's lane ends at
-    full speed. Uses the own-position observation and the env's published geometry only.
+    Lanes are ``lane_spacing`` apart (default: the env config's ``lane_spacing`` where it has
+    one, else the camera footprint's diameter, else a tenth of the width); each vehicle cycles
+    through its strip's lane ends at full speed. Uses the own-position observation and the env's
+    published geometry only.
     """
 
     name = "lawnmower"
@@ -34,6 +39,8 @@ class LawnmowerPolicy(Policy):
         super().__init__(env)
         cfg = env.cfg
         self.half_width = float(cfg.half_width)
+        if lane_spacing is None:
+            lane_spacing = getattr(cfg, "lane_spacing", None)
         if lane_spacing is None:
             radius = getattr(cfg, "footprint_radius", None)
             lane_spacing = 2.0 * radius if radius else 0.1 * 2 * self.half_width

@@ -4,12 +4,16 @@
 |---|---|
 | ``target_detection_v0`` | ``captures_per_1000_steps``, ``false_declarations_per_1000_steps``, |
 |                         | ``coverage_fraction``                                                 |
+| ``gp_coverage_v0``      | ``mean_mapping_error``, ``max_mapping_error`` (space-time, Fig. 5.7)  |
+| ``pitch_stand_v0``      | ``tracking_rms_rad`` (second half), ``crash_rate``, ``return``        |
 
 Each function takes an ``eval.rollout.Episode`` (curves of the shared infos) and returns a dict;
 ``HIGHER_IS_BETTER`` orients each metric for normalised scores.
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 
 def target_detection(ep) -> dict:
@@ -21,9 +25,34 @@ def target_detection(ep) -> dict:
     }
 
 
-METRICS = {"target_detection_v0": target_detection}
+def gp_coverage(ep) -> dict:
+    return {
+        "mean_mapping_error": ep.final("space_time_mean_error"),
+        "max_mapping_error": ep.final("space_time_max_error"),
+    }
+
+
+def pitch_stand(ep) -> dict:
+    err = ep.curves["error"]
+    half = err[len(err) // 2 :]
+    return {
+        "tracking_rms_rad": float(np.sqrt(np.mean(half**2))),
+        "crash_rate": float(ep.curves["crashed"].max()),
+        "return": float(ep.curves["reward"].sum()),
+    }
+
+
+METRICS = {
+    "target_detection_v0": target_detection,
+    "gp_coverage_v0": gp_coverage,
+    "pitch_stand_v0": pitch_stand,
+}
 # the metric the leaderboard normalises and ranks by, per env
-PRIMARY = {"target_detection_v0": "captures_per_1000_steps"}
+PRIMARY = {
+    "target_detection_v0": "captures_per_1000_steps",
+    "gp_coverage_v0": "mean_mapping_error",
+    "pitch_stand_v0": "tracking_rms_rad",
+}
 HIGHER_IS_BETTER = {
     "captures_per_1000_steps": True,
     "false_declarations_per_1000_steps": False,
@@ -32,9 +61,15 @@ HIGHER_IS_BETTER = {
     "max_mapping_error": False,
     "landing_error_m": False,
     "crash_rate": False,
+    "tracking_rms_rad": False,
+    "return": True,
 }
 # curves kept in result files (subsampled), per env
-CURVES = {"target_detection_v0": ("total_captures", "coverage", "total_false_declarations")}
+CURVES = {
+    "target_detection_v0": ("total_captures", "coverage", "total_false_declarations"),
+    "gp_coverage_v0": ("mean_error", "max_error"),
+    "pitch_stand_v0": ("theta", "target"),
+}
 
 
 def episode_metrics(env_id: str, ep) -> dict:

@@ -1,8 +1,8 @@
 """Run one episode of a ParallelEnv under a Policy and collect its curves and metrics.
 
 ``rollout(env, policy, seed)`` returns an ``Episode`` with per-step curves of every numeric info
-key (taken from the first agent: the infos of this package's envs are shared by all agents) and
-of the shared reward. The leaderboard runner builds on this.
+key (for a ParallelEnv taken from the first agent: the infos of this package's envs are shared by
+all agents) and of the (shared) reward. The leaderboard runner builds on this.
 """
 
 from __future__ import annotations
@@ -23,16 +23,29 @@ class Episode:
 
 
 def rollout(env, policy, seed: int, max_steps: int | None = None, callback=None) -> Episode:
-    """Play one episode from ``env.reset(seed=seed)``; ``callback(env, step)`` after each step."""
+    """Play one episode from ``env.reset(seed=seed)``; ``callback(env, step)`` after each step.
+
+    Works for PettingZoo ParallelEnvs (``policy.act`` maps the observation dict to an action
+    dict) and for single-agent Gymnasium envs (``policy.act`` maps an observation array to an
+    action array).
+    """
+    multi = hasattr(env, "possible_agents")
     obs, infos = env.reset(seed=seed)
     policy.reset(seed)
     curves: dict[str, list] = {"reward": []}
     steps = 0
-    while env.agents and (max_steps is None or steps < max_steps):
-        obs, rewards, _, _, infos = env.step(policy.act(obs))
-        first = next(iter(rewards))
-        curves["reward"].append(rewards[first])
-        for k, v in infos[first].items():
+    done = False
+    while not done and (max_steps is None or steps < max_steps):
+        if multi:
+            obs, rewards, _, _, infos = env.step(policy.act(obs))
+            first = next(iter(rewards))
+            reward, info = rewards[first], infos[first]
+            done = not env.agents
+        else:
+            obs, reward, terminated, truncated, info = env.step(policy.act(obs))
+            done = terminated or truncated
+        curves["reward"].append(float(reward))
+        for k, v in info.items():
             if isinstance(v, (bool, int, float, np.integer, np.floating)):
                 curves.setdefault(k, []).append(float(v))
         steps += 1

@@ -160,11 +160,15 @@ def check_policy(scenario, policy_spec: str) -> bool:
     obs, _ = env.reset(seed=0)
     policy.reset(0)
     actions = policy.act(obs)
-    for agent, a in actions.items():
-        if not env.action_space(agent).shape == np.shape(a):
+    if hasattr(env, "possible_agents"):
+        pairs = [(env.action_space(agent), a) for agent, a in actions.items()]
+    else:
+        pairs = [(env.action_space, actions)]
+    for space, a in pairs:
+        if space.shape != np.shape(a):
             raise ValueError(
                 f"policy {policy_spec} gives actions of shape {np.shape(a)}, env "
-                f"{scenario.env} needs {env.action_space(agent).shape}"
+                f"{scenario.env} needs {space.shape}"
             )
     env.close()
     return bool(getattr(policy, "privileged", False))

@@ -4,3 +4,10 @@ each env module is imported when it is first made)."""
 from marl_sampling.registry import register
 
 register("target_detection_v0", "marl_sampling.envs.target_detection")
+register("gp_coverage_v0", "marl_sampling.envs.gp_coverage")
+register(
+    "pitch_stand_v0",
+    "marl_sampling.envs.pitch_stand",
+    kind="gymnasium",
+    gymnasium_id="marl_sampling/PitchStand-v0",
+)

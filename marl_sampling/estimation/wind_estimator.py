@@ -672,3 +672,46 @@ def fig2_3_experiment(
         states=np.array(rec_x),
         truth=np.array([speed, direction]),
     )
+
+
+class WindSpeedFilter:
+    """Recursive Bayes estimate of the wind speed from anemometer readings (the pitch stand of
+    3.2: only the
+    speed is unknown, the direction is the stand's zero-pitch axis).
+
+    grid : increasing grid of v_inf (m/s), default 0 to 10 m/s every 0.05 m/s; sigma : the
+    likelihood's sigma of (2.27) (m/s), the anemometer's noise; process_noise : random-walk std
+    (m/s) of each predict step.
+    """
+
+    def __init__(self, grid=None, sigma: float = 0.5, process_noise: float = 0.01):
+        grid = np.linspace(0.0, 10.0, 201) if grid is None else np.asarray(grid, float)
+        self.sigma = positive(sigma, "WindSpeedFilter.sigma")
+        self.process_noise = non_negative(process_noise, "WindSpeedFilter.process_noise")
+        self._filter = GridFilter([grid], process_noise=self.process_noise or None)
+        self.grid = self._filter.axes[0]
+
+    def reset(self) -> None:
+        """Back to the uniform prior."""
+        self._filter.reset()
+
+    def update(self, reading: float) -> float:
+        """Predict (2.1), then assimilate one anemometer reading (m/s) (2.2); the new estimate."""
+        z = finite_scalar(reading, "reading")
+        self._filter.predict()
+        self._filter.update(-((z - self.grid) ** 2) / self.sigma**2)
+        return self.estimate
+
+    @property
+    def estimate(self) -> float:
+        """Posterior mean of v_inf (m/s)."""
+        return float(self._filter.mean()[0])
+
+    def posterior(self) -> np.ndarray:
+        """Grid-point probabilities of v_inf, summing to one."""
+        return self._filter.marginal(0)
+
+
+def anemometer_reading(wind_speed: float, sigma: float, rng: np.random.Generator) -> float:
+    """z = v_inf + n, n ~ N(0, sigma^2) (m/s)."""
+    return float(wind_speed + sigma * rng.standard_normal())

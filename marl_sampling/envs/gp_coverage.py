@@ -1,0 +1,467 @@
+"""``gp_coverage_v0``: coverage of a nonstationary spatiotemporal Gaussian-process field.
+
+Chapter 5 of the dissertation: N vehicles sample a zero-mean, unit-variance GP whose covariance
+is the nonstationary squared exponential (2.6) with decorrelation scales sigma_x(x, y),
+sigma_y(x, y), tau(t); each takes one noisy measurement per step; the team keeps the mapping
+error (2.7) low over the domain and over time.
+
+| Agents      | ``veh_0`` ... ``veh_{N-1}`` (N = ``n_vehicles``, default 5)                       |
+|-------------|----------------------------------------------------------------------------------|
+| Action      | ``Box(-1, 1, (2,), float32)``: desired planar velocity / ``max_speed``; a norm   |
+|             | above 1 is clipped to 1 (the only clipping); NaN, inf or a wrong shape raise     |
+| Observation | ``Box(-inf, inf, (D,), float32)``, D = k^2 + 2 + 2 (N - 1) + 3 + 2; layout below  |
+|             | and in ``env.observation_layout``                                                 |
+| State       | ``Box(0, 1, (n^2 + 2 N,))``: the mapping-error map now, then all positions       |
+|             | / half-width                                                                      |
+| Reward      | shared: minus the mean mapping error over the grid at the current time           |
+| Termination | none; truncation at the end of the ``duration``                                  |
+
+Observation of each agent, in order:
+
+| slice        | content                                                                  |
+|--------------|--------------------------------------------------------------------------|
+| ``crop``     | k x k (default 7 x 7) egocentric crop of the mapping-error map now (in   |
+|              | [0, 1]), rows along +x, centred on the agent's cell; outside the domain 0 |
+| ``position`` | own (x, y) / half-width                                                  |
+| ``teammates``| every teammate's relative (dx, dy) / half-width, in agent order          |
+| ``local``    | ``scales_known``: (sigma_x, sigma_y, tau) at the agent / their base values; |
+|              | otherwise the agent's last two measured values and the team's mean last  |
+|              | value (the field has unit variance)                                      |
+| ``time``     | time of day / 24 h, and elapsed fraction of the episode                 |
+
+Infos per agent and step: ``mean_error``, ``max_error`` (over the grid now), ``measurements``
+(kept in the map's window). At the last step the infos also hold the episode's figures of merit
+of Fig. 5.7: ``space_time_mean_error`` and ``space_time_max_error``, the mapping error over the
+whole space-time grid (``grid_n`` x ``grid_n`` x hourly slices) using every measurement of the
+episode.
+
+Per step: commands -> fleet (kinematic single integrator of chapter 5, or the 6-DOF fleet in a
+scaled arena) -> each vehicle measures the field at (x, y, t) (noise variance ``noise_variance``)
+-> ``GPMap`` appends them, drops measurements whose temporal correlation with now fell below
+``correlation_threshold``, and gives the mapping error on the grid now (2.7).
+
+Defaults (the text gives the Fig. 5.7 set-up only in words; numbers assumed unless cited): five
+vehicles (text), Omega = [-5, 5]^2 km, 24 h (the dip "at t = 12 hours" lies mid-episode), the
+``DipScales`` field (dip at x = y = 0 km and t = 12 h, text; sigma_0 = 2 km, tau_0 = 4 h, assumed),
+a measurement every dt = 0.25 h, noise variance 0.01, speed limit 3 km/h (with it, five
+vehicles on a spanning-tree path of about 50 km revisit each place about once per tau_0, the
+regime of Theorem 5.2.1), a 20 x 20 grid, correlation threshold 1e-4.
+
+Quadrotor mode flies the fleet in a scaled arena: ``arena_m_per_km`` metres of flight per km of
+field and ``arena_s_per_h`` seconds of flight per hour, so the commanded speed limit in the arena
+is max_speed * arena_m_per_km / arena_s_per_h m/s; positions are mapped back to km.
+
+``scales_known=False`` is the explore-versus-exploit problem (5.6–5.7): the observation then holds
+measured values of a sampled ground-truth field (``FieldSampler``) instead of the scales.
+
+Version history: v0, first release.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+from pettingzoo.utils import parallel_to_aec, wrappers
+
+from marl_sampling._validation import finite_scalar, positive, positive_int
+from marl_sampling.envs._common import (
+    build_config,
+    figure_to_rgb,
+    offscreen_figure,
+    spawn_streams,
+)
+from marl_sampling.estimation.gp import GPMap, mapping_error
+from marl_sampling.fields.covariance import evaluate_scales, temporal_covariance
+from marl_sampling.fields.sampler import FieldSampler
+from marl_sampling.fields.scales import DipScales
+from marl_sampling.fields.scales import from_spec as scales_from_spec
+from marl_sampling.fleet import Fleet, FleetConfig
+
+ENV_ID = "gp_coverage_v0"
+
+
+@dataclass(frozen=True)
+class GPCoverageConfig:
+    """Configuration of ``gp_coverage_v0`` (see the module docstring for the defaults' sources).
+
+    n_vehicles; half_width (km); duration (h); dt (h, one measurement per vehicle per step);
+    max_speed (km/h); noise_variance (of the unit-variance field); scales (a scale function of
+    ``marl_sampling.fields.scales``, or a spec for its ``from_spec``); scales_known; grid_n;
+    crop (odd); correlation_threshold; space_time_slices_per_h (time resolution of the episode's
+    figures of merit); dynamics
+    (``kinematic`` or ``quadrotor``); arena_m_per_km, arena_s_per_h (quadrotor mode); wind
+    (quadrotor mode); horizon is derived: duration / dt steps.
+    """
+
+    n_vehicles: int = 5
+    half_width: float = 5.0
+    duration: float = 24.0
+    dt: float = 0.25
+    max_speed: float = 3.0
+    noise_variance: float = 0.01
+    scales: object = field(default_factory=DipScales)
+    scales_known: bool = True
+    grid_n: int = 20
+    crop: int = 7
+    correlation_threshold: float = 1e-4
+    space_time_slices_per_h: float = 1.0
+    dynamics: str = "kinematic"
+    arena_m_per_km: float = 1.0
+    arena_s_per_h: float = 4.0
+    wind: object = None
+
+    def __post_init__(self):
+        positive_int(self.n_vehicles, "n_vehicles")
+        positive(self.half_width, "half_width")
+        positive(self.duration, "duration")
+        positive(self.dt, "dt")
+        if self.dt > self.duration:
+            raise ValueError(f"dt ({self.dt} h) must not exceed duration ({self.duration} h)")
+        positive(self.max_speed, "max_speed")
+        positive(self.noise_variance, "noise_variance")
+        object.__setattr__(self, "scales", scales_from_spec(self.scales))
+        try:
+            evaluate_scales(self.scales, np.zeros((1, 3)))
+        except (ValueError, TypeError) as err:
+            raise ValueError(f"scales: {err}") from None
+        if positive_int(self.grid_n, "grid_n") < 3:
+            raise ValueError(f"grid_n must be at least 3, got {self.grid_n}")
+        if positive_int(self.crop, "crop") % 2 == 0:
+            raise ValueError(f"crop must be odd (centred on the agent's cell), got {self.crop}")
+        thr = finite_scalar(self.correlation_threshold, "correlation_threshold")
+        if not 0.0 < thr < 1.0:
+            raise ValueError(f"correlation_threshold must be in (0, 1), got {thr}")
+        positive(self.space_time_slices_per_h, "space_time_slices_per_h")
+        if self.dynamics not in ("kinematic", "quadrotor"):
+            raise ValueError(f"dynamics must be 'kinematic' or 'quadrotor', got {self.dynamics!r}")
+        positive(self.arena_m_per_km, "arena_m_per_km")
+        positive(self.arena_s_per_h, "arena_s_per_h")
+        from marl_sampling.wind import from_spec
+
+        object.__setattr__(self, "wind", from_spec(self.wind))
+
+    @property
+    def horizon(self) -> int:
+        return int(round(self.duration / self.dt))
+
+    @property
+    def bounds(self) -> tuple:
+        h = self.half_width
+        return (-h, h, -h, h)
+
+    @property
+    def base_scales(self) -> np.ndarray:
+        """(sigma_x, sigma_y, tau) of the field far from any dip (at the domain corner, t = 0)."""
+        corner = np.array([[self.half_width, self.half_width, 0.0]])
+        return evaluate_scales(self.scales, corner)[0]
+
+    @property
+    def lane_spacing(self) -> float:
+        """km, the base spatial scale: lawnmower lanes one decorrelation scale apart."""
+        return float(self.base_scales[0])
+
+
+def observation_layout(cfg: GPCoverageConfig) -> dict:
+    parts = [
+        ("crop", cfg.crop**2),
+        ("position", 2),
+        ("teammates", 2 * (cfg.n_vehicles - 1)),
+        ("local", 3),
+        ("time", 2),
+    ]
+    out, start = {}, 0
+    for name, size in parts:
+        out[name] = slice(start, start + size)
+        start += size
+    return out
+
+
+class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
+    """The ``gp_coverage_v0`` ParallelEnv; see the module docstring."""
+
+    metadata = {
+        "name": ENV_ID,
+        "render_modes": ["rgb_array", "human"],
+        "is_parallelizable": True,
+        "render_fps": 10,
+    }
+
+    def __init__(self, config: GPCoverageConfig | None = None, render_mode=None, **overrides):
+        self.cfg = build_config(GPCoverageConfig, config, **overrides)
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        c = self.cfg
+        self.possible_agents = [f"veh_{i}" for i in range(c.n_vehicles)]
+        self.agents = []
+        self.observation_layout = observation_layout(c)
+        self._obs_dim = self.observation_layout["time"].stop
+        n = c.grid_n
+        self.dx = 2 * c.half_width / n
+        centres = -c.half_width + (np.arange(n) + 0.5) * self.dx
+        self.grid_x = centres
+        X, Y = np.meshgrid(centres, centres, indexing="ij")
+        self._grid_xy = np.column_stack([X.ravel(), Y.ravel()])
+        self._map = GPMap(self._grid_xy, c.scales, c.noise_variance, c.correlation_threshold)
+        self._quad = c.dynamics == "quadrotor"
+        scale = c.arena_m_per_km if self._quad else 1.0
+        speed = c.max_speed * c.arena_m_per_km / c.arena_s_per_h if self._quad else c.max_speed
+        self._length_scale = scale
+        self._fleet = Fleet(
+            FleetConfig(
+                n_vehicles=c.n_vehicles,
+                max_speed=speed,
+                dynamics=c.dynamics,
+                wind=c.wind,
+                altitude=1.0,
+            )
+        )
+        self._base = c.base_scales
+        self._pad = c.crop // 2
+        self._padded = np.zeros((n + 2 * self._pad, n + 2 * self._pad))
+        self._rngs = None
+        self._fig = None
+
+    @functools.cache  # noqa: B019 - the same object every call (PettingZoo)
+    def observation_space(self, agent):
+        return spaces.Box(-np.inf, np.inf, (self._obs_dim,), np.float32)
+
+    @functools.cache  # noqa: B019
+    def action_space(self, agent):
+        return spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+    @functools.cached_property
+    def state_space(self):
+        c = self.cfg
+        return spaces.Box(-np.inf, np.inf, (c.grid_n**2 + 2 * c.n_vehicles,), np.float32)
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, seed=None, options=None):
+        if seed is not None or self._rngs is None:
+            self._rngs = spawn_streams(seed, ("layout", "field", "wind"))
+        c = self.cfg
+        self.agents = list(self.possible_agents)
+        self._t = 0
+        start = self._rngs["layout"].uniform(-c.half_width, c.half_width, (c.n_vehicles, 2))
+        self._fleet.reset(start * self._length_scale)
+        self._map.clear()
+        self._sampler = (
+            FieldSampler(c.scales, c.noise_variance, c.correlation_threshold, self._rngs["field"])
+            if not c.scales_known
+            else None
+        )
+        self._all_points = []
+        self._last_values = np.zeros((c.n_vehicles, 2))
+        self._tracks = [self._xy()]
+        self._error = np.ones(len(self._grid_xy))
+        obs = self._observations()
+        info = self._info()
+        return obs, {a: dict(info) for a in self.agents}
+
+    def _xy(self) -> np.ndarray:
+        return self._fleet.xy / self._length_scale
+
+    def _commands(self, actions) -> np.ndarray:
+        agents = self.agents
+        if len(actions) != len(agents) or not all(a in actions for a in agents):
+            unknown = sorted(set(actions) - set(agents))
+            if unknown:
+                raise ValueError(f"unknown agent(s) {unknown}")
+            raise ValueError(f"no action for agent(s) {[a for a in agents if a not in actions]}")
+        try:
+            a = np.array([actions[agent] for agent in agents], dtype=np.float64)
+        except (ValueError, TypeError):
+            a = np.empty(0)
+        if a.shape != (len(agents), 2):
+            for agent in agents:
+                if np.shape(actions[agent]) != (2,):
+                    raise ValueError(
+                        f"action of {agent!r} must have shape (2,), got {np.shape(actions[agent])}"
+                    )
+        norm2 = (a * a).sum(axis=1)
+        if not np.isfinite(norm2).all():
+            bad = agents[int(np.argmin(np.isfinite(norm2)))]
+            raise ValueError(f"action of {bad!r} is not finite: {actions[bad]}")
+        a /= np.maximum(np.sqrt(norm2), 1.0)[:, None]  # norm clipped to 1 (documented)
+        return a * self._fleet.config.max_speed
+
+    def step(self, actions):
+        c = self.cfg
+        if not self.agents:
+            raise ValueError("step() called on a finished episode; call reset() first")
+        cmd = self._commands(actions)
+        step_time = c.dt * c.arena_s_per_h if self._quad else c.dt
+        self._fleet.advance(cmd, step_time)
+        self._fleet.confine(tuple(b * self._length_scale for b in c.bounds))
+        self._t += 1
+        t_now = self._t * c.dt
+        pts = np.column_stack([self._xy(), np.full(c.n_vehicles, t_now)])
+        if self._sampler is not None:
+            values = self._sampler.sample(pts)
+            self._last_values = np.column_stack([values, self._last_values[:, 0]])
+        self._map.append(pts)  # one measurement per vehicle per step
+        self._map.drop_stale(t_now)
+        self._error = self._map.error_at(t_now)  # (2.7) on the grid now
+        self._all_points.append(pts)
+        self._tracks.append(self._xy())
+        truncated = self._t >= c.horizon
+        reward = -float(self._error.mean())
+        obs = self._observations()
+        info = self._info()
+        if truncated:
+            info.update(self.space_time_error())
+        agents = self.agents
+        rewards = {a: reward for a in agents}
+        terms = {a: False for a in agents}
+        truncs = {a: truncated for a in agents}
+        infos = {a: dict(info) for a in agents}
+        if truncated:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terms, truncs, infos
+
+    def _info(self) -> dict:
+        return {
+            "mean_error": float(self._error.mean()),
+            "max_error": float(self._error.max()),
+            "measurements": len(self._map),
+        }
+
+    def space_time_error(self) -> dict:
+        """Fig. 5.7's figures of merit: mean and max mapping error over the space-time grid
+        (grid x slices every 1 / ``space_time_slices_per_h`` h over the episode so far) using
+        every measurement taken."""
+        c = self.cfg
+        if not self._all_points:
+            return {"space_time_mean_error": 1.0, "space_time_max_error": 1.0}
+        t_end = self._t * c.dt
+        n_slices = max(2, int(round(t_end * c.space_time_slices_per_h)) + 1)
+        measured = np.concatenate(self._all_points)
+        errs = []
+        for t in np.linspace(0.0, t_end, n_slices):
+            q = np.column_stack([self._grid_xy, np.full(len(self._grid_xy), t)])
+            # the measurements temporally correlated with this slice, as the map keeps them
+            rho = temporal_covariance(q[:1], measured, c.scales)[0]
+            near = measured[rho >= c.correlation_threshold]
+            if len(near) == 0:
+                errs.append(np.ones(len(q)))
+                continue
+            errs.append(mapping_error(q, near, c.scales, c.noise_variance))
+        errs = np.concatenate(errs)
+        return {
+            "space_time_mean_error": float(errs.mean()),
+            "space_time_max_error": float(errs.max()),
+        }
+
+    def _observations(self):
+        c = self.cfg
+        lay = self.observation_layout
+        n, p = c.grid_n, self._pad
+        self._padded[p : p + n, p : p + n] = self._error.reshape(n, n)
+        xy = self._xy()
+        cells = np.clip(np.floor((xy + c.half_width) / self.dx).astype(int), 0, n - 1)
+        t_now = self._t * c.dt
+        if c.scales_known:
+            local = evaluate_scales(c.scales, np.column_stack([xy, np.full(len(xy), t_now)]))
+            local = local / self._base
+        else:
+            team = np.full((len(xy), 1), self._last_values[:, 0].mean())
+            local = np.column_stack([self._last_values, team])
+        time = np.array([(t_now % 24.0) / 24.0, self._t / c.horizon])
+        obs = {}
+        for i, agent in enumerate(self.agents):
+            o = np.empty(self._obs_dim, dtype=np.float32)
+            ci, cj = cells[i]
+            o[lay["crop"]] = self._padded[ci : ci + c.crop, cj : cj + c.crop].ravel()
+            o[lay["position"]] = xy[i] / c.half_width
+            o[lay["teammates"]] = (np.delete(xy, i, axis=0) - xy[i]).ravel() / c.half_width
+            o[lay["local"]] = local[i]
+            o[lay["time"]] = time
+            obs[agent] = o
+        return obs
+
+    def state(self) -> np.ndarray:
+        return np.concatenate([self._error, (self._xy() / self.cfg.half_width).ravel()]).astype(
+            np.float32
+        )
+
+    # ------------------------------------------------------------------ for baselines and eval
+    @property
+    def fleet(self) -> Fleet:
+        return self._fleet
+
+    @property
+    def positions_km(self) -> np.ndarray:
+        return self._xy()
+
+    @property
+    def error_map(self) -> np.ndarray:
+        n = self.cfg.grid_n
+        return self._error.reshape(n, n).copy()
+
+    # ------------------------------------------------------------------ rendering
+    def render(self):
+        if self.render_mode is None:
+            return None
+        if self._fig is None:
+            if self.render_mode == "rgb_array":
+                self._fig = offscreen_figure()
+            else:
+                import matplotlib.pyplot as plt
+
+                self._fig = plt.figure(figsize=(6, 6))
+        self._fig.clf()
+        self.draw(self._fig.add_subplot(111))
+        if self.render_mode == "rgb_array":
+            return figure_to_rgb(self._fig)
+        import matplotlib.pyplot as plt
+
+        plt.pause(0.001)
+        return None
+
+    def draw(self, ax):
+        """The mapping-error map now, the vehicles and their recent tracks."""
+        c = self.cfg
+        h = c.half_width
+        ax.imshow(
+            self.error_map.T,
+            origin="lower",
+            extent=(-h, h, -h, h),
+            cmap="viridis",
+            vmin=0.0,
+            vmax=1.0,
+        )
+        tracks = np.array(self._tracks[-40:])
+        for i in range(c.n_vehicles):
+            ax.plot(tracks[:, i, 0], tracks[:, i, 1], "w-", lw=0.8, alpha=0.7)
+        xy = self._xy()
+        ax.scatter(xy[:, 0], xy[:, 1], s=40, c="red", edgecolors="white")
+        ax.set_xlim(-h, h)
+        ax.set_ylim(-h, h)
+        ax.set_xlabel("x (km)")
+        ax.set_ylabel("y (km)")
+        ax.set_title(f"t = {self._t * c.dt:.2f} h, mean error {self._error.mean():.3f}")
+
+    def close(self):
+        if self._fig is not None and self.render_mode == "human":
+            import matplotlib.pyplot as plt
+
+            plt.close(self._fig)
+        self._fig = None
+
+
+def parallel_env(**config) -> raw_env:
+    """The ParallelEnv (PettingZoo's parallel API); ``config`` overrides the config fields."""
+    return raw_env(**config)
+
+
+def env(**config):
+    """The AEC version (PettingZoo's ``parallel_to_aec`` with the order-enforcing wrapper)."""
+    return wrappers.OrderEnforcingWrapper(parallel_to_aec(raw_env(**config)))

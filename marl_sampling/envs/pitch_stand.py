@@ -1,0 +1,392 @@
+"""``pitch_stand_v0``: hold a two-rotor pitch stand at a target angle in an unknown uniform wind.
+
+Section 3.2 of the dissertation: the one-degree-of-freedom stand of 3.2.1, (3.29)–(3.37)
+(``marl_sampling.dynamics.pitch_stand``), driven by its two rotor speeds, in a uniform wind along
+its zero-pitch axis whose speed is estimated by a recursive Bayesian filter from a noisy
+anemometer (the experiment of Fig. 3.8;
+``marl_sampling.estimation.wind_estimator.WindSpeedFilter``).
+Single agent, a ``gymnasium.Env``.
+
+| Action      | ``Box(-1, 1, (2,), float32)``: normalised rotor speeds, Omega_k =             |
+|             | ``nominal_speed`` + a_k ``speed_span`` (rad/s; default 500 + 100 a_k). Entries |
+|             | outside [-1, 1] are clipped to it (the only clipping); NaN, inf or a wrong     |
+|             | shape raise ``ValueError``. a = (0, 0) is the open loop of Fig. 3.8(a) (equal  |
+|             | speeds: the stand turns to pi/2)                                               |
+| Observation | ``Box(-inf, inf, (4,), float32)``, measured with noise, layout below           |
+| Reward      | -``tracking_weight`` (theta - theta_d)^2 - ``effort_weight`` (a_1^2 + a_2^2)/2 |
+|             | per step (theta, theta_d in rad, a the clipped action), and -``crash_cost``   |
+|             | on the step that hits a stop                                                   |
+| Termination | the stand hits a mechanical stop, abs(theta) >= ``angle_limit`` (assumed      |
+|             | 3 pi/4: the text gives none; the open-loop swing to pi/2 of Fig. 3.8(a) stays  |
+|             | inside it)                                                                     |
+| Truncation  | after ``horizon`` steps (default 500 steps of 0.02 s: 10 s, as Fig. 3.8)       |
+
+Observation, in order (``env.observation_layout`` gives the indices):
+
+| index | content                                                                          |
+|-------|----------------------------------------------------------------------------------|
+| 0     | measured pitch theta / pi (noise std ``angle_noise`` rad)                          |
+| 1     | measured pitch rate theta_dot / ``rate_scale`` (noise std ``rate_noise`` rad/s)    |
+| 2     | target angle theta_d / pi                                                          |
+| 3     | wind speed v_inf / ``wind_scale``: by ``wind_estimate``, the Bayes filter's         |
+|       | posterior mean (``"bayes"``, default), the true speed (``"true"``) or 0 (``"none"``) |
+
+Infos (reset and every step): ``theta``, ``theta_dot`` (true, rad, rad/s), ``target`` (rad),
+``wind_speed`` (true, m/s), ``wind_estimate`` (m/s, as observed), ``rotor_speeds`` ((2,), rad/s,
+those applied on the last step), ``error`` (theta - theta_d, rad), ``crashed`` (bool).
+
+Task (``reset``): theta_d uniform in ``target_range`` (rad, default [pi/12, 5 pi/12]), the wind
+speed uniform in ``wind_range`` (m/s, default [0, 6]), the stand at rest at theta uniform in
+``initial_angle_range`` (rad, default [-0.2, 0.2]); the Bayes filter restarts from a uniform
+prior on [0, ``wind_scale``] and takes one reading. Per step: the action's rotor speeds are held
+over ``substeps`` RK4 steps of dt / substeps (the full model (3.37)), then one anemometer reading
+(std ``anemometer_noise`` m/s) updates the filter and the pitch and rate are measured.
+
+Randomness: ``reset(seed)`` seeds two independent streams (``task``: target, wind, initial
+angle; ``sensor``: every measurement noise); same seed, same episode.
+
+Version history: v0, first release.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from marl_sampling._validation import non_negative, positive, positive_int
+from marl_sampling.dynamics.pitch_stand import PitchStandParams, rk4_step, rotor_inflows
+from marl_sampling.envs._common import (
+    build_config,
+    figure_to_rgb,
+    offscreen_figure,
+    spawn_streams,
+)
+from marl_sampling.estimation.wind_estimator import WindSpeedFilter
+from marl_sampling.pitch_scenarios import ESTIMATES
+
+ENV_ID = "pitch_stand_v0"
+
+
+def _interval(value, name, lo=-math.inf, hi=math.inf):
+    try:
+        a, b = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a (low, high) pair, got {value!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b)) or a > b or a < lo or b > hi:
+        raise ValueError(
+            f"{name} must be a finite (low, high) with {lo} <= low <= high <= {hi}, got {value!r}"
+        )
+    return (a, b)
+
+
+@dataclass(frozen=True)
+class PitchStandConfig:
+    """Configuration of ``pitch_stand_v0`` (see the module docstring; all values assumed, the
+    text gives none for the experiment).
+
+    params : the stand (``PitchStandParams``); dt (s) control period; substeps RK4 steps per
+    control step; horizon (steps); nominal_speed, speed_span (rad/s) of the action map, with
+    nominal_speed - speed_span >= 0 and nominal_speed + speed_span <= params.speed_max;
+    target_range (rad), wind_range (m/s), initial_angle_range (rad) of the task; angle_limit
+    (rad) of the mechanical stops; angle_noise (rad), rate_noise (rad/s), anemometer_noise
+    (m/s) measurement noise stds; wind_estimate in ``("bayes", "true", "none")``;
+    wind_process_noise (m/s per step) of the filter's predict; wind_scale (m/s: observation
+    scale and top of the filter's grid, at least wind_range's top); rate_scale (rad/s);
+    tracking_weight, effort_weight, crash_cost of the reward.
+    """
+
+    params: PitchStandParams = field(default_factory=PitchStandParams)
+    dt: float = 0.02
+    substeps: int = 2
+    horizon: int = 500
+    nominal_speed: float = 500.0
+    speed_span: float = 100.0
+    target_range: tuple = (math.pi / 12, 5 * math.pi / 12)
+    wind_range: tuple = (0.0, 6.0)
+    initial_angle_range: tuple = (-0.2, 0.2)
+    angle_limit: float = 0.75 * math.pi
+    angle_noise: float = 0.005
+    rate_noise: float = 0.02
+    anemometer_noise: float = 0.5
+    wind_estimate: str = "bayes"
+    wind_process_noise: float = 0.01
+    wind_scale: float = 10.0
+    rate_scale: float = 2.0 * math.pi
+    tracking_weight: float = 1.0
+    effort_weight: float = 0.01
+    crash_cost: float = 10.0
+
+    def __post_init__(self):
+        if not isinstance(self.params, PitchStandParams):
+            raise ValueError(f"params must be a PitchStandParams, got {self.params!r}")
+        positive(self.dt, "dt")
+        positive_int(self.substeps, "substeps")
+        positive_int(self.horizon, "horizon")
+        positive(self.nominal_speed, "nominal_speed")
+        positive(self.speed_span, "speed_span")
+        if self.speed_span > self.nominal_speed:
+            raise ValueError(
+                f"speed_span ({self.speed_span} rad/s) exceeds nominal_speed "
+                f"({self.nominal_speed} rad/s): a rotor cannot spin backwards"
+            )
+        if self.nominal_speed + self.speed_span > self.params.speed_max:
+            raise ValueError(
+                f"nominal_speed + speed_span = {self.nominal_speed + self.speed_span} rad/s "
+                f"exceeds params.speed_max = {self.params.speed_max} rad/s"
+            )
+        lim = positive(self.angle_limit, "angle_limit")
+        if lim > math.pi:
+            raise ValueError(f"angle_limit must be at most pi rad, got {self.angle_limit}")
+        targets = _interval(self.target_range, "target_range", -lim, lim)
+        if max(abs(targets[0]), abs(targets[1])) >= lim:
+            raise ValueError(f"target_range {self.target_range} must lie inside the stops +-{lim}")
+        start = _interval(self.initial_angle_range, "initial_angle_range", -lim, lim)
+        if max(abs(start[0]), abs(start[1])) >= lim:
+            raise ValueError(
+                f"initial_angle_range {self.initial_angle_range} must lie inside the stops +-{lim}"
+            )
+        wind = _interval(self.wind_range, "wind_range", 0.0)
+        for name in ("angle_noise", "rate_noise", "wind_process_noise"):
+            non_negative(getattr(self, name), name)
+        positive(self.anemometer_noise, "anemometer_noise")
+        if self.wind_estimate not in ESTIMATES:
+            raise ValueError(
+                f"wind_estimate must be one of {ESTIMATES}, got {self.wind_estimate!r}"
+            )
+        if positive(self.wind_scale, "wind_scale") < wind[1]:
+            raise ValueError(
+                f"wind_scale ({self.wind_scale} m/s) is below the top of wind_range ({wind[1]})"
+            )
+        positive(self.rate_scale, "rate_scale")
+        for name in ("tracking_weight", "effort_weight", "crash_cost"):
+            non_negative(getattr(self, name), name)
+        object.__setattr__(self, "target_range", targets)
+        object.__setattr__(self, "initial_angle_range", start)
+        object.__setattr__(self, "wind_range", wind)
+
+
+OBSERVATION_LAYOUT = {"theta": 0, "theta_dot": 1, "target": 2, "wind_speed": 3}
+
+
+class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention of this package
+    """The ``pitch_stand_v0`` Gymnasium env; see the module docstring."""
+
+    metadata = {"name": ENV_ID, "render_modes": ["rgb_array", "human"], "render_fps": 50}
+
+    def __init__(self, config: PitchStandConfig | None = None, render_mode=None, **overrides):
+        self.cfg = build_config(PitchStandConfig, config, **overrides)
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        c = self.cfg
+        self.observation_layout = dict(OBSERVATION_LAYOUT)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (4,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self._filter = WindSpeedFilter(
+            grid=np.linspace(0.0, c.wind_scale, 201),
+            sigma=c.anemometer_noise,
+            process_noise=c.wind_process_noise,
+        )
+        self._rngs = None
+        self._fig = None
+        self._state = np.zeros((1, 2))
+        self._t = 0
+        self._done = True
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        if seed is not None or self._rngs is None:
+            self._rngs = spawn_streams(seed, ("task", "sensor"))
+        c = self.cfg
+        task = self._rngs["task"]
+        self._target = float(task.uniform(*c.target_range))
+        self._wind = float(task.uniform(*c.wind_range))
+        self._state = np.array([[task.uniform(*c.initial_angle_range), 0.0]])
+        self._speeds = np.full(2, c.nominal_speed)
+        self._t = 0
+        self._done = False
+        self._filter.reset()
+        self._measure_wind()
+        return self._observation(), self._info()
+
+    def _measure_wind(self):
+        c = self.cfg
+        reading = self._wind + c.anemometer_noise * self._rngs["sensor"].standard_normal()
+        est = self._filter.update(reading)  # always run: the streams do not depend on the mode
+        if c.wind_estimate == "bayes":
+            self._wind_est = est
+        elif c.wind_estimate == "true":
+            self._wind_est = self._wind
+        else:
+            self._wind_est = 0.0
+
+    def _action(self, action) -> np.ndarray:
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be a (2,) array of numbers, got {action!r}") from None
+        if a.shape != (2,):
+            raise ValueError(f"action must have shape (2,), got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {a}")
+        return np.clip(a, -1.0, 1.0)  # the documented clipping
+
+    def step(self, action):
+        if self._done:
+            raise ValueError("step() called on a finished episode; call reset() first")
+        c = self.cfg
+        a = self._action(action)
+        self._speeds = c.nominal_speed + c.speed_span * a
+        h = c.dt / c.substeps
+        speeds = self._speeds[None]
+        x = self._state
+        for _ in range(c.substeps):
+            x = rk4_step(x, speeds, self._wind, h, c.params)
+        self._state = x
+        self._t += 1
+        self._measure_wind()
+        theta = float(x[0, 0])
+        crashed = abs(theta) >= c.angle_limit
+        err = theta - self._target
+        reward = -c.tracking_weight * err * err - c.effort_weight * 0.5 * float(a @ a)
+        if crashed:
+            reward -= c.crash_cost
+        truncated = self._t >= c.horizon and not crashed
+        self._done = crashed or truncated
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), float(reward), bool(crashed), bool(truncated), self._info()
+
+    def _observation(self) -> np.ndarray:
+        c = self.cfg
+        noise = self._rngs["sensor"].standard_normal(2) * (c.angle_noise, c.rate_noise)
+        theta, rate = self._state[0] + noise
+        return np.array(
+            [
+                theta / math.pi,
+                rate / c.rate_scale,
+                self._target / math.pi,
+                self._wind_est / c.wind_scale,
+            ],
+            dtype=np.float32,
+        )
+
+    def _info(self) -> dict:
+        theta, rate = (float(v) for v in self._state[0])
+        return {
+            "theta": theta,
+            "theta_dot": rate,
+            "target": self._target,
+            "wind_speed": self._wind,
+            "wind_estimate": float(self._wind_est),
+            "rotor_speeds": self._speeds.copy(),
+            "error": theta - self._target,
+            "crashed": abs(theta) >= self.cfg.angle_limit,
+        }
+
+    # ------------------------------------------------------------------ for baselines and eval
+    @property
+    def state(self) -> np.ndarray:
+        """The true [theta, theta_dot] (2,), rad and rad/s."""
+        return self._state[0].copy()
+
+    @property
+    def target(self) -> float:
+        return self._target
+
+    @property
+    def wind_speed(self) -> float:
+        return self._wind
+
+    @property
+    def wind_filter(self) -> WindSpeedFilter:
+        return self._filter
+
+    # ------------------------------------------------------------------ rendering
+    def render(self):
+        if self.render_mode is None:
+            return None
+        if self._fig is None:
+            if self.render_mode == "rgb_array":
+                self._fig = offscreen_figure(figsize=(5, 5))
+            else:
+                import matplotlib.pyplot as plt
+
+                self._fig = plt.figure(figsize=(5, 5))
+        fig = self._fig
+        fig.clf()
+        ax = fig.add_subplot(111)
+        self.draw(ax)
+        if self.render_mode == "rgb_array":
+            return figure_to_rgb(fig)
+        import matplotlib.pyplot as plt
+
+        plt.pause(0.001)
+        return None
+
+    def draw(self, ax):
+        """Draw the stand (bar, rotor discs, thrust arrows), the target and the wind."""
+        c = self.cfg
+        p = c.params
+        theta = float(self._state[0, 0])
+        l, d, R = p.arm_length, p.rotor_offset, p.rotor_radius
+        b1 = np.array([math.cos(theta), math.sin(theta)])
+        b3 = np.array([-math.sin(theta), math.cos(theta)])
+        alpha, _, _ = rotor_inflows(theta, self._state[0, 1], self._wind, p)
+        alpha = float(alpha)
+        c3 = math.cos(alpha) * b3 - math.sin(alpha) * b1  # (3.24)
+        disc = math.cos(alpha) * b1 + math.sin(alpha) * b3
+        span = 1.6 * (l + R)
+        for y in np.linspace(-0.8, 0.8, 5) * span:  # the relative air moves along +e_1
+            ax.annotate(
+                "",
+                xy=(-0.55 * span, y),
+                xytext=(-0.95 * span, y),
+                arrowprops={"arrowstyle": "->", "color": "0.6"},
+            )
+        tb1 = np.array([math.cos(self._target), math.sin(self._target)])
+        ax.plot(*np.stack([-l * tb1, l * tb1]).T, ls="--", color="g", lw=1)
+        ax.plot(*np.stack([-l * b1, l * b1]).T, color="k", lw=3)
+        ax.plot([0.0, 0.0], [-span, 0.0], color="0.4", lw=4)  # the post
+        ax.plot(0.0, 0.0, "o", color="k")
+        for k, sign in enumerate((1.0, -1.0)):
+            hub = sign * l * b1 + d * b3
+            ax.plot(*np.stack([hub - R * disc, hub + R * disc]).T, color=f"C{k}", lw=2)
+            ax.plot(*np.stack([sign * l * b1, hub]).T, color="k", lw=1)
+            thrust = 0.15 * self._speeds[k] / c.nominal_speed
+            ax.annotate(
+                "",
+                xy=tuple(hub + thrust * c3),
+                xytext=tuple(hub),
+                arrowprops={"arrowstyle": "->", "color": f"C{k}"},
+            )
+        ax.set_xlim(-span, span)
+        ax.set_ylim(-span, span)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(
+            f"t = {self._t * c.dt:.2f} s  theta = {theta:.2f}  target = {self._target:.2f} rad\n"
+            f"wind {self._wind:.2f} m/s (estimate {self._wind_est:.2f})",
+            fontsize=9,
+        )
+
+    def close(self):
+        if self._fig is not None and self.render_mode == "human":
+            import matplotlib.pyplot as plt
+
+            plt.close(self._fig)
+        self._fig = None
+
+
+def env(**config) -> raw_env:
+    """The Gymnasium env; ``config`` overrides the ``PitchStandConfig`` fields (and may hold
+    ``render_mode``)."""
+    return raw_env(**config)

@@ -1,0 +1,315 @@
+"""Optimal interpolation of the Gaussian process of section 2.2: mapping error (2.7) and estimate.
+
+Measurements z_d = A(r~_d) + eps_d with E[eps_m eps_l] = sigma~_0 delta_ml. Section 2.2 calls
+sigma~_0 "the standard deviation" and then "the variance" of the noise; the matrix
+M = C(r~, r~) + sigma~_0 I below (2.7) needs a variance, so ``noise_variance`` here is that
+variance (dimensionless: the field has unit prior variance, C(r, r) = 1 in (2.6)). It must be
+> 0, which also keeps M positive definite.
+
+* ``mapping_error``: the diagonal of C_e (2.7), 1 - diag(C(q, d) M^-1 C(d, q)), via the Cholesky
+  factor of M (``V = L^-1 C(d, q)``, error = 1 - column norms of V squared).
+* ``estimate``: A^(q) = mean + C(q, d) M^-1 (z - mean). The text prints M^-1 z; with a known mean
+  the innovation is z - mean (the two agree for the zero mean the chapter assumes).
+* ``GPMap``: the same mapping error on a fixed spatial grid at a moving time t_now, updated
+  incrementally as measurements arrive and go stale (see its docstring).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.linalg.blas import dtrsm
+from scipy.linalg.lapack import dpotrf
+
+from marl_sampling._blas import single_blas_thread
+from marl_sampling._validation import as_array, finite_scalar, positive
+from marl_sampling.fields.covariance import (
+    chol_update_upper,
+    evaluate_scales,
+    nonstationary_covariance,
+    pairwise_se,
+    solve_lower,
+)
+
+# Measurements whose temporal correlation C_t(t_now, t_d) with the map time has fallen below this
+# are dropped by ``GPMap.drop_stale`` (assumed value): their cross-covariance with the map is
+# below 1e-6 of the prior variance, so the mapping error each could still remove is of order
+# (1e-6)^2 / noise_variance (1e-10 for a noise variance of 0.01).
+CORRELATION_THRESHOLD = 1e-6
+
+
+def _points(value, name: str) -> np.ndarray:
+    return as_array(value, name, (-1, 3))
+
+
+def _factor(measurement_points, scales, noise_variance) -> np.ndarray:
+    M = nonstationary_covariance(measurement_points, measurement_points, scales)  # (2.6)
+    M[np.diag_indices_from(M)] += noise_variance  # M = C + sigma~_0 I, below (2.7)
+    return sla.cholesky(M, lower=True, check_finite=False)
+
+
+@single_blas_thread
+def mapping_error(query_points, measurement_points, scales, noise_variance) -> np.ndarray:
+    """Posterior variance of the field at ``query_points``: the diagonal of C_e, (2.7).
+
+    query_points : (Q, 3) space-time points (x km, y km, t h).
+    measurement_points : (D, 3) where the measurements were taken; D = 0 gives the prior, 1.
+    scales : a scale function (``marl_sampling.fields.scales``).
+    noise_variance : sigma~_0 of section 2.2 as a variance, > 0.
+
+    Returns (Q,) in [0, 1] (unit prior variance); values below 0 by rounding are set to 0.
+    """
+    q = _points(query_points, "query_points")
+    d = _points(measurement_points, "measurement_points")
+    noise = positive(noise_variance, "noise_variance")
+    evaluate_scales(scales, q[:0])  # a scale function is required here
+    if len(d) == 0:
+        return np.ones(len(q))
+    L = _factor(d, scales, noise)
+    K = nonstationary_covariance(d, q, scales)  # C(r~_d, r_q), (D, Q)
+    V = sla.solve_triangular(L, K, lower=True, check_finite=False)
+    return np.maximum(1.0 - np.einsum("dq,dq->q", V, V), 0.0)  # C(r, r) = 1 in (2.6)
+
+
+@single_blas_thread
+def estimate(
+    query_points, measurement_points, values, scales, noise_variance, mean: float = 0.0
+) -> np.ndarray:
+    """The optimally interpolated field at ``query_points`` (section 2.2), known constant mean.
+
+    A^(q) = mean + sum_d C(q, r~_d) sum_l (M^-1)_dl (z_l - mean). Shapes as in
+    ``mapping_error``; ``values`` (D,) are the measurements z_d. Returns (Q,).
+    """
+    q = _points(query_points, "query_points")
+    d = _points(measurement_points, "measurement_points")
+    z = as_array(values, "values", (len(d),))
+    noise = positive(noise_variance, "noise_variance")
+    mu = finite_scalar(mean, "mean")
+    evaluate_scales(scales, q[:0])
+    if len(d) == 0:
+        return np.full(len(q), mu)
+    L = _factor(d, scales, noise)
+    alpha = sla.cho_solve((L, True), z - mu, check_finite=False)
+    return mu + nonstationary_covariance(q, d, scales) @ alpha
+
+
+class GPMap:
+    """The mapping error (2.7) on a spatial grid at time t_now, maintained incrementally.
+
+    grid_xy : (G, 2) km, the map's positions; its time is the ``t_now`` of each query.
+    scales : a scale function (``marl_sampling.fields.scales``); sigma_x, sigma_y must depend on
+        (x, y) only and tau on t only, as section 2.2 requires.
+    noise_variance : sigma~_0 as a variance, > 0.
+    correlation_threshold : in (0, 1). ``drop_stale(t_now)`` drops measurements whose temporal
+        correlation C_t(t_now, t_d) is below it. Default 1e-6 (assumed, ``CORRELATION_THRESHOLD``).
+
+    Measurements are kept oldest first and must arrive in time order (each batch no earlier than
+    the latest time appended before), so stale ones always form the leading block.
+
+    What is kept, and why a step is cheap:
+
+    * the upper Cholesky factor R of M = C(r~, r~) + sigma~_0 I (M = R^T R) in arrival order.
+      ``append`` extends it by a block (R_12 = R_11^-T M_12, R_22 = chol(M_22 - R_12^T R_12));
+      O(k n^2). ``drop_stale`` removes the leading block of m rows: with
+      R = [[R_11, R_12], [0, R_22]], the kept block of M is R_12^T R_12 + R_22^T R_22, so its
+      factor is R_22 updated by the m rows of R_12 (``chol_update_upper``, Givens rotations,
+      numerically stable); O(m n^2). Nothing is refactorised from scratch.
+    * C_s(r~_d, grid) for every kept measurement, computed once when it is appended: by the split
+      C = C_s C_t of (2.6), the cross-covariance at t_now is C_s(r~_d, grid) C_t(t_d, t_now), so
+      a query needs only the n temporal factors, one triangular solve V = R^-T (C_t * C_s) with
+      G right-hand sides, and the column norms: error = 1 - sum_d V_dg^2.
+
+    ``error_at`` is exact for the kept set: it equals ``mapping_error(grid at t_now, points,
+    scales, noise_variance)`` up to rounding.
+    """
+
+    def __init__(
+        self,
+        grid_xy,
+        scales,
+        noise_variance,
+        correlation_threshold: float = CORRELATION_THRESHOLD,
+    ):
+        self._grid = as_array(grid_xy, "grid_xy", (-1, 2))
+        if len(self._grid) == 0:
+            raise ValueError("grid_xy must hold at least one point, got shape (0, 2)")
+        self._scales = scales
+        self._noise = positive(noise_variance, "noise_variance")
+        thr = finite_scalar(correlation_threshold, "correlation_threshold")
+        if not 0.0 < thr < 1.0:
+            raise ValueError(
+                f"correlation_threshold must be in (0, 1), got {correlation_threshold!r}"
+            )
+        self._threshold = thr
+        grid3 = np.column_stack([self._grid, np.zeros(len(self._grid))])
+        self._grid_sigma = np.ascontiguousarray(evaluate_scales(scales, grid3)[:, :2])
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget every measurement."""
+        self._pts = np.empty((0, 3))
+        self._sc = np.empty((0, 3))
+        self._vals = np.empty(0)
+        self._R = np.empty((0, 0))
+        # C_s(r~_d, grid) of the kept measurements are rows start..start+n of _cs_buf; _work is
+        # the scratch for the temporally weighted copy that the triangular solve overwrites.
+        self._cs_buf = np.empty((0, len(self._grid)))
+        self._work = np.empty((0, len(self._grid)))
+        self._start = 0
+        self._alpha = None  # (mean, M^-1 (z - mean)) for estimate_at
+        self._t_last = -math.inf
+
+    @property
+    def _cs(self) -> np.ndarray:
+        n = len(self._pts)
+        return self._cs_buf[self._start : self._start + n]
+
+    def _reserve(self, k: int) -> None:
+        """Room for k more rows of C_s after the kept ones (amortised O(k G) per append)."""
+        n = len(self._pts)
+        if self._start + n + k <= len(self._cs_buf):
+            return
+        cap = max(len(self._cs_buf), 2 * (n + k), 64)
+        buf = np.empty((cap, len(self._grid)))
+        buf[:n] = self._cs
+        self._cs_buf = buf
+        self._work = np.empty_like(buf)
+        self._start = 0
+
+    # ----------------------------------------------------------------------------- accessors
+    @property
+    def grid_xy(self) -> np.ndarray:
+        return self._grid.copy()
+
+    @property
+    def points(self) -> np.ndarray:
+        """(n, 3) kept measurement points, oldest first."""
+        return self._pts.copy()
+
+    @property
+    def values(self) -> np.ndarray:
+        """(n,) kept measured values (NaN where ``append`` was given none)."""
+        return self._vals.copy()
+
+    @property
+    def correlation_threshold(self) -> float:
+        return self._threshold
+
+    def __len__(self) -> int:
+        return len(self._pts)
+
+    # ----------------------------------------------------------------------------- updates
+    @single_blas_thread
+    def append(self, points, values=None) -> None:
+        """Add measurements at ``points`` (k, 3) (x km, y km, t h), optionally their ``values``.
+
+        Times must not precede the latest time appended so far.
+        """
+        p = _points(points, "points")
+        k = len(p)
+        if k == 0:
+            return
+        z = np.full(k, np.nan) if values is None else as_array(values, "values", (k,))
+        t_min = float(p[:, 2].min())
+        if t_min < self._t_last:
+            raise ValueError(
+                f"points t = {t_min} h precedes the latest appended time {self._t_last} h "
+                "(GPMap needs measurements in time order)"
+            )
+        sc = evaluate_scales(self._scales, p)
+        n = len(self._pts)
+        m_nn = pairwise_se(p, p, sc, sc)  # (2.6)
+        m_nn[np.diag_indices_from(m_nn)] += self._noise
+        R = np.empty((n + k, n + k))
+        R[n:, :n] = 0.0
+        if n:
+            m_on = pairwise_se(self._pts, p, self._sc, sc)  # (n, k)
+            r12 = solve_lower(self._R.T, m_on)  # R_11^-T M_12
+            m_nn -= r12.T @ r12
+            R[:n, :n] = self._R
+            R[:n, n:] = r12
+        r22, info = dpotrf(m_nn, lower=0, clean=1)
+        if info != 0:
+            raise np.linalg.LinAlgError("GPMap.append: the new block of M is not positive definite")
+        R[n:, n:] = r22
+        self._reserve(k)
+        row = self._start + n
+        self._cs_buf[row : row + k] = pairwise_se(
+            p[:, :2], self._grid, sc[:, :2], self._grid_sigma
+        )  # C_s(r~_new, grid), (k, G), kept for as long as the measurement is
+        self._R = R
+        self._pts = np.concatenate([self._pts, p])
+        self._sc = np.concatenate([self._sc, sc])
+        self._vals = np.concatenate([self._vals, z])
+        self._alpha = None
+        self._t_last = float(p[:, 2].max())
+
+    def temporal_weights(self, t_now) -> np.ndarray:
+        """C_t(t_now, t_d) for every kept measurement, (n,)."""
+        t = finite_scalar(t_now, "t_now")
+        if len(self._pts) == 0:
+            return np.empty(0)
+        s_now = evaluate_scales(self._scales, np.array([[0.0, 0.0, t]]))
+        return pairwise_se(np.array([[t]]), self._pts[:, 2:], s_now[:, 2:], self._sc[:, 2:])[0]
+
+    @single_blas_thread
+    def drop_stale(self, t_now) -> int:
+        """Drop the leading (oldest) measurements with C_t(t_now, t_d) < the threshold.
+
+        Stops at the first kept measurement at or above it. Returns how many were dropped.
+        """
+        w = self.temporal_weights(t_now)
+        above = w >= self._threshold
+        m = int(np.argmax(above)) if above.any() else len(w)
+        if m == 0:
+            return 0
+        if m == len(w):
+            t_last = self._t_last
+            self.clear()
+            self._t_last = t_last
+            return m
+        R = np.ascontiguousarray(self._R[m:, m:])
+        X = np.ascontiguousarray(self._R[:m, m:])
+        chol_update_upper(R, X)
+        self._R = R
+        self._pts = self._pts[m:].copy()
+        self._sc = self._sc[m:].copy()
+        self._vals = self._vals[m:].copy()
+        self._start += m
+        self._alpha = None
+        return m
+
+    # ----------------------------------------------------------------------------- queries
+    def _whitened(self, t_now) -> np.ndarray:
+        """V^T = (C_t * C_s)^T R^-1, (G, n) Fortran order: V = R^-T K, K the cross-covariance."""
+        n = len(self._pts)
+        B = np.multiply(self._cs, self.temporal_weights(t_now)[:, None], out=self._work[:n])
+        # B.T is (G, n) Fortran order and R.T = L is lower, Fortran order: solve X L^T = B.T in
+        # place (X = V^T); neither operand is copied.
+        return dtrsm(1.0, self._R.T, B.T, side=1, lower=1, trans_a=1, overwrite_b=1)
+
+    @single_blas_thread
+    def error_at(self, t_now) -> np.ndarray:
+        """The mapping error (2.7) on the grid at time ``t_now`` h from the kept measurements."""
+        if len(self._pts) == 0:
+            finite_scalar(t_now, "t_now")
+            return np.ones(len(self._grid))
+        Vt = self._whitened(t_now)
+        return np.maximum(1.0 - np.einsum("gd,gd->g", Vt, Vt), 0.0)
+
+    @single_blas_thread
+    def estimate_at(self, t_now, mean: float = 0.0) -> np.ndarray:
+        """The optimal interpolation (section 2.2) on the grid at ``t_now`` from kept values."""
+        mu = finite_scalar(mean, "mean")
+        w = self.temporal_weights(t_now)
+        if len(self._pts) == 0:
+            return np.full(len(self._grid), mu)
+        if np.isnan(self._vals).any():
+            raise ValueError("estimate_at needs values for every kept measurement (append values)")
+        if self._alpha is None or self._alpha[0] != mu:
+            L = self._R.T  # M = L L^T
+            alpha = solve_lower(L, solve_lower(L, self._vals - mu), trans=1)
+            self._alpha = (mu, alpha)
+        return mu + (w * self._alpha[1]) @ self._cs
