@@ -1,0 +1,163 @@
+"""gp_coverage_v0: the coverage env of chapter 5."""
+
+import numpy as np
+import pytest
+
+import marl_sampling
+from marl_sampling.envs.gp_coverage import GPCoverageConfig, raw_env
+from marl_sampling.estimation.gp import mapping_error
+from marl_sampling.fields.scales import ConstantScales, DipScales
+
+ENV = "gp_coverage_v0"
+
+
+def test_defaults_follow_fig_5_7():
+    c = GPCoverageConfig()
+    assert c.n_vehicles == 5 and c.duration == 24.0 and c.horizon == 96
+    assert isinstance(c.scales, DipScales)
+    sx, sy, tau = c.scales(np.array([[0.0, 0.0, 12.0], [5.0, 5.0, 0.0]]))
+    assert sx[0] < sx[1] and tau[0] < tau[1]  # the dip at (0, 0) km and t = 12 h
+
+
+def test_observation_layout_and_reward_is_minus_the_mean_error():
+    env = marl_sampling.make(ENV, n_vehicles=3)
+    obs, _ = env.reset(seed=0)
+    lay = env.observation_layout
+    for a in env.agents:
+        assert env.observation_space(a).contains(obs[a])
+        crop = obs[a][lay["crop"]]
+        assert set(np.unique(crop)) <= {0.0, 1.0}  # nothing measured yet; 0 outside the domain
+        assert crop[len(crop) // 2] == 1.0
+    acts = {a: np.array([1.0, 0.0]) for a in env.agents}
+    obs, r, _, _, info = env.step(acts)
+    err = env.error_map
+    assert r["veh_0"] == pytest.approx(-err.mean())
+    assert info["veh_0"]["mean_error"] == pytest.approx(err.mean())
+    xy = env.positions_km
+    i, j = np.clip(np.floor((xy + 5.0) / env.dx).astype(int), 0, 19).T
+    k = env.cfg.crop // 2
+    for m, a in enumerate(env.agents):
+        crop = obs[a][lay["crop"]].reshape(7, 7)
+        assert crop[k, k] == pytest.approx(err[i[m], j[m]], rel=1e-6)
+        assert crop[k, k] < 0.5  # measured just now, close by
+        np.testing.assert_allclose(obs[a][lay["position"]], xy[m] / 5.0, rtol=1e-6)
+    assert env.state().shape == env.state_space.shape
+
+
+def test_the_map_agrees_with_the_direct_formula_through_an_episode():
+    env = marl_sampling.make(ENV, n_vehicles=2, duration=6.0)
+    env.reset(seed=1)
+    rng = np.random.default_rng(1)
+    measured = []
+    while env.agents:
+        _, _, _, _, info = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+        measured.append(np.column_stack([env.positions_km, np.full(2, env._t * env.cfg.dt)]))
+        if env._t % 6 == 0:
+            q = np.column_stack([env._grid_xy, np.full(len(env._grid_xy), env._t * env.cfg.dt)])
+            pts = env._map.points
+            direct = mapping_error(q, pts, env.cfg.scales, env.cfg.noise_variance)
+            np.testing.assert_allclose(env.error_map.ravel(), direct, atol=1e-8)
+    assert "space_time_mean_error" in info["veh_0"]
+    assert 0.0 < info["veh_0"]["space_time_mean_error"] < info["veh_0"]["space_time_max_error"]
+    assert info["veh_0"]["space_time_max_error"] <= 1.0
+
+
+def test_more_vehicles_map_better():
+    def final(n):
+        env = marl_sampling.make(ENV, n_vehicles=n, duration=8.0)
+        env.reset(seed=3)
+        rng = np.random.default_rng(3)
+        while env.agents:
+            _, _, _, _, info = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+        return info["veh_0"]["space_time_mean_error"]
+
+    assert final(8) < final(2)
+
+
+def test_unknown_scales_observe_measured_values():
+    env = marl_sampling.make(
+        ENV, n_vehicles=2, scales_known=False, scales=ConstantScales(1.5, 1.5, 4.0)
+    )
+    obs, _ = env.reset(seed=0)
+    lay = env.observation_layout
+    values = []
+    for _ in range(30):
+        obs, *_ = env.step({a: np.array([0.3, 0.2]) for a in env.agents})
+        values.append(obs["veh_0"][lay["local"]][0])
+    assert np.std(values) > 0.05  # a field, not scales
+    assert np.all(np.abs(values) < 6)
+
+
+def test_scales_spec_from_a_suite():
+    env = marl_sampling.make(ENV, scales={"constant": {"sigma_x": 1.0, "sigma_y": 1.0, "tau": 3.0}})
+    assert env.cfg.scales == ConstantScales(1.0, 1.0, 3.0)
+    with pytest.raises(ValueError, match="unknown scales kind"):
+        marl_sampling.make(ENV, scales={"wobbly": {}})
+
+
+def run(seed, **cfg):
+    env = marl_sampling.make(ENV, duration=3.0, **cfg)
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    out = []
+    while env.agents:
+        obs, r, _, _, _ = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+        out.append((np.stack(list(obs.values())), r["veh_0"], env.state()))
+    return out
+
+
+@pytest.mark.parametrize("cfg", [{}, {"scales_known": False}, {"dynamics": "quadrotor"}])
+def test_same_seed_same_episode(cfg):
+    a, b, c = run(4, **cfg), run(4, **cfg), run(5, **cfg)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x[0], y[0])
+        assert x[1] == y[1]
+        np.testing.assert_array_equal(x[2], y[2])
+    assert any(not np.array_equal(x[0], z[0]) for x, z in zip(a, c))
+
+
+def test_quadrotor_mode_follows_the_commands_in_the_scaled_arena():
+    env = marl_sampling.make(ENV, n_vehicles=2, dynamics="quadrotor", duration=2.0)
+    env.reset(seed=0)
+    start = env.positions_km
+    for _ in range(4):
+        env.step({a: np.array([1.0, 0.0]) for a in env.agents})
+    moved = env.positions_km - start
+    # 1 h at 3 km/h, less the controller's start-up lag and the wall
+    assert np.all(moved[:, 0] > 1.5) or np.any(env.positions_km[:, 0] >= 4.99)
+    assert not env.fleet.crashed.any()
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"noise_variance": 0.0}, "noise_variance"),
+        ({"crop": 4}, "odd"),
+        ({"grid_n": 2}, "grid_n"),
+        ({"dt": 30.0}, "duration"),
+        ({"correlation_threshold": 1.5}, "correlation_threshold"),
+        ({"max_speed": -1.0}, "max_speed"),
+        ({"nonsense": 1}, "unknown"),
+        ({"scales": ConstantScales(1, 1, 1), "dynamics": "boat"}, "dynamics"),
+    ],
+)
+def test_bad_config_raises(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        marl_sampling.make(ENV, **kwargs)
+
+
+def test_bad_actions_raise_naming_the_agent():
+    env = marl_sampling.make(ENV, n_vehicles=2)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="veh_1"):
+        env.step({"veh_0": np.zeros(2), "veh_1": np.array([np.inf, 0])})
+    with pytest.raises(ValueError, match="shape"):
+        env.step({"veh_0": np.zeros(2), "veh_1": np.zeros(5)})
+
+
+def test_rgb_render():
+    env = raw_env(render_mode="rgb_array", n_vehicles=2)
+    env.reset(seed=0)
+    env.step({a: np.ones(2) for a in env.agents})
+    img = env.render()
+    assert img.dtype == np.uint8 and img.shape[2] == 3 and img.std() > 5
