@@ -3,7 +3,9 @@
 Names: ``dynamics`` (vehicle-RK4-steps/s of the numba kernel and its NumPy twin for N = 1, 10,
 100 in Dryden gusts; fleet env-steps/s for N = 10 in both modes); ``target_detection``
 (env-steps/s through the PettingZoo parallel API with random actions, kinematic and quadrotor
-mode; the numba ADI step against a ``scipy.linalg.solve_banded`` version of the same scheme).
+mode; the numba ADI step against a ``scipy.linalg.solve_banded`` version of the same scheme);
+``gp_coverage`` (one ``GPMap`` step against a full NumPy/SciPy recompute at the largest window
+of the default scenario, and env-steps/s).
 Run from a checkout: the NumPy twins live in ``tests/twins``. Each figure is the best of three
 timed runs of at least ``--seconds`` each, after a warm-up call (numba compile excluded);
 ratios are from one run.
@@ -107,7 +109,33 @@ def perf_target_detection(seconds: float) -> list[tuple[str, float]]:
     return rows + perf_adi(seconds)
 
 
-BENCHMARKS = {"dynamics": perf_dynamics, "target_detection": perf_target_detection}
+def perf_gp_coverage(seconds: float) -> list[tuple[str, float]]:
+    import marl_sampling
+    from eval.perf_gp import perf_gpmap
+    from marl_sampling.envs.gp_coverage import GPCoverageConfig
+
+    defaults = GPCoverageConfig()
+    env = marl_sampling.make("gp_coverage_v0", duration=10**6)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = [{a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents} for _ in range(64)]
+    for k in range(200):  # fill the map's window (the largest the default scenario reaches)
+        env.step(actions[k % 64])
+    ticks = iter(range(10**12))
+    steps = rate(lambda c=ticks: env.step(actions[next(c) % 64]), 1, seconds)
+    at_env = perf_gpmap(seconds, defaults.grid_n, defaults.correlation_threshold)
+    return (
+        at_env
+        + perf_gpmap(seconds)
+        + [(f"gp_coverage_v0 default, window {len(env._map)} measurements (env-steps/s)", steps)]
+    )
+
+
+BENCHMARKS = {
+    "dynamics": perf_dynamics,
+    "target_detection": perf_target_detection,
+    "gp_coverage": perf_gp_coverage,
+}
 
 
 def main(argv=None) -> int:

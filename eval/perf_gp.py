@@ -48,18 +48,19 @@ def _walker(rng):
     return next_points
 
 
-def perf_gpmap(seconds: float) -> list[tuple[str, float]]:
+def perf_gpmap(seconds: float, grid_n: int = 30, threshold: float = 1e-6) -> list:
+    """GPMap step against full recomputes on a grid_n x grid_n grid (module docstring)."""
     from marl_sampling.estimation.gp import GPMap, mapping_error
     from marl_sampling.fields.scales import DipScales
     from tests.twins import gp as twin
 
     scales = DipScales()
-    g = np.linspace(-HALF_WIDTH_KM, HALF_WIDTH_KM, 30)
+    g = np.linspace(-HALF_WIDTH_KM, HALF_WIDTH_KM, grid_n)
     X, Y = np.meshgrid(g, g, indexing="ij")
     grid = np.column_stack([X.ravel(), Y.ravel()])
     rng = np.random.default_rng(0)
     walk = _walker(rng)
-    gmap = GPMap(grid, scales, NOISE_VARIANCE)
+    gmap = GPMap(grid, scales, NOISE_VARIANCE, correlation_threshold=threshold)
 
     step = 0
     largest = 0
@@ -89,20 +90,19 @@ def perf_gpmap(seconds: float) -> list[tuple[str, float]]:
     query = np.column_stack([grid, np.full(len(grid), t_now)])
     n = len(points)
     incremental = rate(gp_step, 1, seconds)
-    n_after = len(gmap)
     full_numpy = rate(
         lambda: twin.full_recompute_error(query, points, scales, NOISE_VARIANCE), 1, seconds
     )
     full_numba = rate(lambda: mapping_error(query, points, scales, NOISE_VARIANCE), 1, seconds)
+    tag = f"{grid_n}x{grid_n}, threshold {threshold:g}"
     return [
-        ("largest window in the 24 h episode (measurements)", float(largest)),
-        ("window while timing, at the start (measurements)", float(n)),
-        ("window while timing, at the end (measurements)", float(n_after)),
-        ("GPMap step: append 5, drop, error on 30x30 (ms/step)", 1e3 / incremental),
-        ("full NumPy/SciPy recompute (ms/step)", 1e3 / full_numpy),
-        ("full recompute, numba covariance (ms/step)", 1e3 / full_numba),
-        ("ratio full NumPy/SciPy / GPMap", incremental / full_numpy),
-        ("ratio full numba / GPMap", incremental / full_numba),
+        (f"[{tag}] largest window in the 24 h episode (measurements)", float(largest)),
+        (f"[{tag}] window while timing, start / end (measurements)", float(n)),
+        (f"[{tag}] GPMap step: append 5, drop, error on the grid (ms/step)", 1e3 / incremental),
+        (f"[{tag}] full NumPy/SciPy recompute (ms/step)", 1e3 / full_numpy),
+        (f"[{tag}] full recompute, numba covariance (ms/step)", 1e3 / full_numba),
+        (f"[{tag}] ratio full NumPy/SciPy / GPMap", incremental / full_numpy),
+        (f"[{tag}] ratio full numba / GPMap", incremental / full_numba),
     ]
 
 
