@@ -6,13 +6,25 @@
 | ``lawnmower`` | ``target_detection_v0``, ``gp_coverage_v0`` | - | no |
 | ``physics_inspired`` | ``target_detection_v0`` | 4.3, Algorithm 1, (4.5)–(4.6) | no |
 | ``pitch_fl`` | ``pitch_stand_v0`` | 3.2.2, (3.43) | no |
+| ``potential_field`` | ``proximity_flight_v0`` | 3.3.2, (3.53)–(3.57) | no |
+| ``fl_nominal`` | ``quadrotor_wind_v0`` | 3.1.2, nominal model (Fig. 3.4 dashed) | no |
+| ``fl_true_wind`` | ``quadrotor_wind_v0`` | 3.1.2, aerodynamic model, true wind | yes |
+| ``fl_estimated_wind`` | ``quadrotor_wind_v0`` | 3.1.2–3.1.4, wind estimated (2.26)–(2.27) | no |
+| ``attitude_pid`` | ``quadrotor_wind_v0`` (attitude actions) | plain PID | no |
 """
 
 from __future__ import annotations
 
 from baselines.base import Policy
+from baselines.flight import (
+    AttitudePIDPolicy,
+    FLEstimatedWindPolicy,
+    FLNominalPolicy,
+    FLTrueWindPolicy,
+)
 from baselines.physics_inspired import PhysicsInspiredPolicy
 from baselines.pitch_fl import PitchFeedbackLinearizationPolicy
+from baselines.potential_field import PotentialFieldPolicy
 from baselines.simple import LawnmowerPolicy, RandomPolicy
 
 BASELINES = {
@@ -20,6 +32,11 @@ BASELINES = {
     "lawnmower": (LawnmowerPolicy, ("target_detection_v0", "gp_coverage_v0")),
     "physics_inspired": (PhysicsInspiredPolicy, ("target_detection_v0",)),
     "pitch_fl": (PitchFeedbackLinearizationPolicy, ("pitch_stand_v0",)),
+    "potential_field": (PotentialFieldPolicy, ("proximity_flight_v0",)),
+    "fl_nominal": (FLNominalPolicy, ("quadrotor_wind_v0",)),
+    "fl_true_wind": (FLTrueWindPolicy, ("quadrotor_wind_v0",)),
+    "fl_estimated_wind": (FLEstimatedWindPolicy, ("quadrotor_wind_v0",)),
+    "attitude_pid": (AttitudePIDPolicy, ("quadrotor_wind_v0",)),
 }
 
 

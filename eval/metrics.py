@@ -6,6 +6,9 @@
 |                         | ``coverage_fraction``                                                 |
 | ``gp_coverage_v0``      | ``mean_mapping_error``, ``max_mapping_error`` (space-time, Fig. 5.7)  |
 | ``pitch_stand_v0``      | ``tracking_rms_rad`` (second half), ``crash_rate``, ``return``        |
+| ``proximity_flight_v0`` | ``goal_rate``, ``crash_rate``, ``downwash_exposure`` ((m/s) s)        |
+| ``quadrotor_wind_v0``   | ``landing_error_m`` (final distance to the target), ``crash_rate``,   |
+|                         | ``success_rate``, ``return``                                          |
 
 Each function takes an ``eval.rollout.Episode`` (curves of the shared infos) and returns a dict;
 ``HIGHER_IS_BETTER`` orients each metric for normalised scores.
@@ -42,13 +45,34 @@ def pitch_stand(ep) -> dict:
     }
 
 
+def proximity_flight(ep) -> dict:
+    return {
+        "goal_rate": ep.final("team_reached_fraction"),
+        "crash_rate": ep.final("team_crash_fraction"),
+        "downwash_exposure": ep.final("team_exposure"),
+    }
+
+
+def quadrotor_wind(ep) -> dict:
+    return {
+        "landing_error_m": ep.final("position_error"),
+        "crash_rate": ep.final("crashed"),
+        "success_rate": float(ep.curves["is_success"].max()),
+        "return": float(ep.curves["reward"].sum()),
+    }
+
+
 METRICS = {
+    "quadrotor_wind_v0": quadrotor_wind,
+    "proximity_flight_v0": proximity_flight,
     "target_detection_v0": target_detection,
     "gp_coverage_v0": gp_coverage,
     "pitch_stand_v0": pitch_stand,
 }
 # the metric the leaderboard normalises and ranks by, per env
 PRIMARY = {
+    "quadrotor_wind_v0": "return",
+    "proximity_flight_v0": "crash_rate",
     "target_detection_v0": "captures_per_1000_steps",
     "gp_coverage_v0": "mean_mapping_error",
     "pitch_stand_v0": "tracking_rms_rad",
@@ -63,9 +87,14 @@ HIGHER_IS_BETTER = {
     "crash_rate": False,
     "tracking_rms_rad": False,
     "return": True,
+    "goal_rate": True,
+    "downwash_exposure": False,
+    "success_rate": True,
 }
 # curves kept in result files (subsampled), per env
 CURVES = {
+    "quadrotor_wind_v0": ("position_error",),
+    "proximity_flight_v0": ("team_reached_fraction", "team_crash_fraction", "team_exposure"),
     "target_detection_v0": ("total_captures", "coverage", "total_false_declarations"),
     "gp_coverage_v0": ("mean_error", "max_error"),
     "pitch_stand_v0": ("theta", "target"),

@@ -5,7 +5,8 @@ Names: ``dynamics`` (vehicle-RK4-steps/s of the numba kernel and its NumPy twin 
 (env-steps/s through the PettingZoo parallel API with random actions, kinematic and quadrotor
 mode; the numba ADI step against a ``scipy.linalg.solve_banded`` version of the same scheme);
 ``gp_coverage`` (one ``GPMap`` step against a full NumPy/SciPy recompute at the largest window
-of the default scenario, and env-steps/s).
+of the default scenario, and env-steps/s); ``proximity`` (``proximity_flight_v0`` with three
+lower vehicles and one upper one, estimators included).
 Run from a checkout: the NumPy twins live in ``tests/twins``. Each figure is the best of three
 timed runs of at least ``--seconds`` each, after a warm-up call (numba compile excluded);
 ratios are from one run.
@@ -131,7 +132,14 @@ def perf_gp_coverage(seconds: float) -> list[tuple[str, float]]:
     )
 
 
+def perf_proximity(seconds: float) -> list[tuple[str, float]]:
+    from eval.perf_proximity import perf_proximity as run
+
+    return run(seconds)
+
+
 BENCHMARKS = {
+    "proximity": perf_proximity,
     "dynamics": perf_dynamics,
     "target_detection": perf_target_detection,
     "gp_coverage": perf_gp_coverage,

@@ -299,22 +299,34 @@ class Fleet:
         self.crashed = np.zeros(self.n, dtype=np.bool_)
         self._integ = np.zeros((self.n, 3))
         self._f_prev = np.full((self.n, 4), self.config.quadrotor.hover_force)
+        if self._dw_start >= 0:  # the wake of the new hover, not the last episode's
+            _fill_downwash(
+                self.state, self._f_prev, self.crashed, self._p, self._wparams[self._dw_start :]
+            )
         self.wind = self._wind_now()
 
     def _wind_now(self) -> np.ndarray:
         if self.config.dynamics == "kinematic":
             return np.zeros((self.n, 3))
-        out = np.empty((self.n, 3))
-        pts = np.ascontiguousarray(self.state[:, :3])
-        wind_batch(
-            self._spec.codes,
-            self._spec.offsets,
-            self._wparams,
-            pts,
-            np.arange(self.n),
-            self.time,
-            out,
-        )
+        return self.wind_at(self.state[:, :3], np.arange(self.n))
+
+    def wind_at(self, points, owners=None, downwash_only: bool = False) -> np.ndarray:
+        """The wind (n, 3) m/s at ``points`` (n, 3) m now: the configured field plus, with
+        ``mutual_downwash``, every vehicle's rotor wake as of the last inner step (zeros in
+        kinematic mode). ``owners`` (n,) ints: the vehicle each point rides on (its own wake is
+        left out), default -1 (free points). ``downwash_only``: the mutual downwash alone."""
+        pts = as_array(points, "points", (-1, 3))
+        out = np.zeros_like(pts)
+        if self.config.dynamics == "kinematic" or (downwash_only and self._dw_start < 0):
+            return out
+        own = np.full(len(pts), -1, np.int64) if owners is None else np.asarray(owners, np.int64)
+        if own.shape != (len(pts),):
+            raise ValueError(f"owners must have shape ({len(pts)},), got {own.shape}")
+        codes, offsets, params = self._spec.codes, self._spec.offsets, self._wparams
+        if downwash_only:
+            params = params[self._dw_start :]
+            codes, offsets = codes[-1:], np.array([0, len(params)], np.int64)
+        wind_batch(codes, offsets, params, pts, own, self.time, out)
         return out
 
     @property

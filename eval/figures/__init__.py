@@ -15,7 +15,10 @@ FIGURES = {
     "fig2_2": "eval.figures.downwash:fig2_2",
     "fig2_3": "eval.figures.estimation:fig2_3",
     "fig3_4": "eval.figures.flight:fig3_4",
+    "fig3_5": "eval.figures.flight:fig3_5",
+    "fig3_6": "eval.figures.flight:fig3_6",
     "fig3_8": "eval.figures.pitch:fig3_8",
+    "fig3_10": "eval.figures.flight:fig3_10",
     "fig4_4": "eval.figures.detection:fig4_4",
 }
 

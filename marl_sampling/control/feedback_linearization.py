@@ -250,32 +250,54 @@ def fl_control(state, targets, mode, wind_est, aero, gains, dt, params, integ, f
         theta_d = _clamp((cp * a1 + sp * a2 - C1) / den, -tilt, tilt)  # (3.18)
         # ---- inner loop: linear control of the double integrators y_in'' = nu_in
         euler_rates_matrix(phi, theta, W)
-        phid = W[0, 0] * p + W[0, 1] * q + W[0, 2] * r
-        thetad = W[1, 0] * p + W[1, 1] * q + W[1, 2] * r
         psid = W[2, 0] * p + W[2, 1] * q + W[2, 2] * r
         ez = targets[i, 2] - s[2]
         integ[i, 2] = _integrate(integ[i, 2], ez, dt, zone, lim)
-        nu_phi = gains[G_ATT_KP] * (phi_d - phi) - gains[G_ATT_KD] * phid
-        nu_theta = gains[G_ATT_KP] * (theta_d - theta) - gains[G_ATT_KD] * thetad
         nu_psi = gains[G_YAW_KP] * _wrap(targets[i, 3] - psi) - gains[G_YAW_KD] * psid
         nu_z = gains[G_ALT_KP] * ez + gains[G_ALT_KD] * (targets[i, 6] - s[5])
         nu_z += gains[G_ALT_KI] * integ[i, 2]
-        # ---- decoupling matrix and drift, (2.11): y_in'' = drift + Delta F
-        inner_decoupling(s, R, W, A_f, A_M, drag, params, Delta, drift)
-        rhs[0] = nu_phi - drift[0]
-        rhs[1] = nu_theta - drift[1]
-        rhs[2] = nu_psi - drift[2]
-        rhs[3] = nu_z - drift[3]
-        if not solve4(Delta, rhs, F):
-            for k in range(4):
-                F[k] = f_prev[i, k]
+        inner_loop(
+            s, R, W, A_f, A_M, drag, params, gains, phi_d, theta_d, nu_psi, nu_z,
+            Delta, drift, rhs, F, f_prev[i], out[i],
+        )  # fmt: skip
+
+
+@njit(cache=True)
+def inner_loop(
+    s, R, W, A_f, A_M, drag, params, gains, phi_d, theta_d, nu_psi, nu_z,
+    Delta, drift, rhs, F, f_prev, out,
+):  # fmt: skip
+    """The inner loop of Fig. 3.3 for one vehicle: rotor forces (N) from attitude targets.
+
+    s (12,) state; R, W its rotation and Euler-rate matrices; A_f, A_M, drag from
+    ``rotor_terms`` (full or nominal model). The roll and pitch controls are the PD laws
+    nu = kp (angle_d - angle) - kd angle' towards phi_d, theta_d (rad); nu_psi (rad/s^2) and
+    nu_z (m/s^2) are the caller's yaw and vertical controls. The decoupling (2.10)–(2.11),
+    F = Delta^-1 (nu_in - drift), gives the forces, clipped to the rotor limits; where Delta is
+    singular or a force is NaN the previous force is held. Delta, drift, rhs, F are (4, 4),
+    (4,), (4,), (4,) scratch; f_prev (4,) the last forces, updated in place with out (4,).
+    """
+    p, q, r = s[9], s[10], s[11]
+    phid = W[0, 0] * p + W[0, 1] * q + W[0, 2] * r
+    thetad = W[1, 0] * p + W[1, 1] * q + W[1, 2] * r
+    nu_phi = gains[G_ATT_KP] * (phi_d - s[6]) - gains[G_ATT_KD] * phid
+    nu_theta = gains[G_ATT_KP] * (theta_d - s[7]) - gains[G_ATT_KD] * thetad
+    # ---- decoupling matrix and drift, (2.11): y_in'' = drift + Delta F
+    inner_decoupling(s, R, W, A_f, A_M, drag, params, Delta, drift)
+    rhs[0] = nu_phi - drift[0]
+    rhs[1] = nu_theta - drift[1]
+    rhs[2] = nu_psi - drift[2]
+    rhs[3] = nu_z - drift[3]
+    if not solve4(Delta, rhs, F):
         for k in range(4):
-            f = F[k]
-            if not (f == f):  # NaN guard: hold the previous force
-                f = f_prev[i, k]
-            f = _clamp(f, params[P_FMIN], params[P_FMAX])
-            out[i, k] = f
-            f_prev[i, k] = f
+            F[k] = f_prev[k]
+    for k in range(4):
+        f = F[k]
+        if not (f == f):  # NaN guard: hold the previous force
+            f = f_prev[k]
+        f = _clamp(f, params[P_FMIN], params[P_FMAX])
+        out[k] = f
+        f_prev[k] = f
 
 
 def _wind_estimate(wind_estimate, n):

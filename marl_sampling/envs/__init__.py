@@ -11,3 +11,10 @@ register(
     kind="gymnasium",
     gymnasium_id="marl_sampling/PitchStand-v0",
 )
+register("proximity_flight_v0", "marl_sampling.envs.proximity_flight")
+register(
+    "quadrotor_wind_v0",
+    "marl_sampling.envs.quadrotor_wind",
+    kind="gymnasium",
+    gymnasium_id="marl_sampling/QuadrotorWind-v0",
+)

@@ -20,6 +20,16 @@ def build_config(cls, config=None, **overrides):
     return cls(**overrides)
 
 
+def check_render_mode(metadata: dict, render_mode):
+    """``render_mode`` if it is ``None`` or one of ``metadata["render_modes"]``, else
+    ``ValueError``."""
+    if render_mode not in (None, *metadata["render_modes"]):
+        raise ValueError(
+            f"render_mode must be one of {metadata['render_modes']}, got {render_mode!r}"
+        )
+    return render_mode
+
+
 def spawn_streams(seed, names):
     """Independent generators, one per source of randomness, from one seed (same seed, same
     streams; switching one source on does not move the others)."""
@@ -41,3 +51,66 @@ def figure_to_rgb(fig) -> np.ndarray:
     """An (H, W, 3) uint8 array of a drawn matplotlib figure."""
     fig.canvas.draw()
     return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+
+
+def velocity_commands(actions, agents, max_speed: float) -> np.ndarray:
+    """(len(agents), 2) m/s from a dict of planar-velocity actions (fractions of ``max_speed``).
+
+    Checks that every live agent and no other has an action, each of shape (2,) and finite
+    (``ValueError`` naming the agent otherwise); a norm above 1 is clipped to 1.
+    """
+    if len(actions) != len(agents) or not all(a in actions for a in agents):
+        unknown = sorted(set(actions) - set(agents))
+        if unknown:
+            raise ValueError(f"unknown agent(s) {unknown}")
+        raise ValueError(f"no action for agent(s) {[a for a in agents if a not in actions]}")
+    try:
+        a = np.array([actions[agent] for agent in agents], dtype=np.float64)
+    except (ValueError, TypeError):
+        a = np.empty(0)
+    if a.shape != (len(agents), 2):
+        for agent in agents:
+            shape = np.shape(actions[agent])
+            if shape != (2,):
+                raise ValueError(f"action of {agent!r} must have shape (2,), got {shape}")
+        raise ValueError(f"actions must be numbers, got {actions!r}")
+    norm2 = a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1]
+    if not np.isfinite(norm2).all():
+        bad = agents[int(np.argmin(np.isfinite(norm2)))]
+        raise ValueError(f"action of {bad!r} is not finite: {actions[bad]}")
+    if (norm2 > 1.0).any():
+        a /= np.maximum(np.sqrt(norm2), 1.0)[:, None]
+    return a * max_speed
+
+
+def render_figure(env, draw, figsize=(6, 6)):
+    """``env.render()`` for a matplotlib drawing ``draw(ax)``: an (H, W, 3) uint8 frame in
+    ``"rgb_array"`` mode (off screen), a window in ``"human"`` mode; keeps the figure in
+    ``env._fig``."""
+    if env.render_mode is None:
+        return None
+    if env._fig is None:
+        if env.render_mode == "rgb_array":
+            env._fig = offscreen_figure(figsize)
+        else:
+            import matplotlib.pyplot as plt
+
+            env._fig = plt.figure(figsize=figsize)
+    fig = env._fig
+    fig.clf()
+    draw(fig.add_subplot(111))
+    if env.render_mode == "rgb_array":
+        return figure_to_rgb(fig)
+    import matplotlib.pyplot as plt
+
+    plt.pause(0.001)
+    return None
+
+
+def close_figure(env) -> None:
+    """Release the figure of ``render_figure``."""
+    if env._fig is not None and env.render_mode == "human":
+        import matplotlib.pyplot as plt
+
+        plt.close(env._fig)
+    env._fig = None

@@ -30,13 +30,27 @@ No detection. A probe far from the jet reads noise around zero; every candidate 
 probe predicts zero too, so those keep their probability, while candidates whose jet would cover
 the probe lose theirs. The posterior stays flat away from the probe's track (negative
 information only), and does not collapse onto a wrong point.
+
+Many vehicles. ``SourceLocatorBank`` holds ``n`` independent posteriors of one configuration (one
+per vehicle of an env) and steps them together in numba: the same (3.50) update and (2.1) predict
+as ``SourceLocator`` (its jet is ``JetDownwash``'s kernel, its blur ``GridFilter``'s operators),
+without the per-call Python work that dominates ``SourceLocator`` on small grids.
 """
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from marl_sampling._validation import as_array, finite_scalar, non_negative, positive
+import numpy as np
+from numba import njit
+
+from marl_sampling._validation import (
+    as_array,
+    finite_scalar,
+    non_negative,
+    positive,
+    positive_int,
+)
 from marl_sampling.dynamics.quadrotor import rotation_matrix
 from marl_sampling.estimation.grid_filter import GridFilter
 from marl_sampling.wind.downwash import JetDownwash, jet_add
@@ -179,3 +193,266 @@ class SourceLocator:
     def reset(self, log_prior=None) -> None:
         """Restart from ``log_prior`` (default uniform)."""
         self.filter.reset(log_prior)
+
+
+# ----------------------------------------------------------------------------- many vehicles
+
+
+@njit(cache=True)
+def _normalise_log(lp, top, prob):
+    """Subtract ``log sum exp`` from the flat log posterior ``lp`` (whose max is ``top``) and
+    write the probabilities ``exp(lp)`` (summing to one) into ``prob``."""
+    acc = 0.0
+    for g in range(lp.size):
+        prob[g] = math.exp(lp[g] - top)
+        acc += prob[g]
+    shift = top + math.log(acc)
+    inv = 1.0 / acc
+    for g in range(lp.size):
+        lp[g] -= shift
+        prob[g] *= inv
+
+
+@njit(cache=True)
+def bank_update(log_post, prob, gx, gy, jet, probes, readings, active, inv_sigma2):
+    """(3.50) for every active posterior, in place.
+
+    log_post (B, nx * ny) normalised log posteriors over the candidates ``(gx[i], gy[j])``, prob
+    (B, nx * ny) their probabilities (rewritten);
+    jet the ``JetDownwash`` block ``[x, y, z_s, W0, C, nu]`` (x, y unused); probes (B, k, 3) m;
+    readings (B, k) m/s (z up); active (B,) bool; inv_sigma2 = 1 / sigma^2.
+
+    (3.49) at probe ``q`` factorises over the candidates' coordinates,
+    ``w = -(C / zeta) W0 e_x[i] e_y[j]`` with ``e_x[i] = exp(-W0 (x_q - gx[i])^2 / (4 zeta nu))``
+    (zeta floored at C, nothing at and above the source, as ``jet_add``), so a probe costs
+    nx + ny exponentials instead of nx ny.
+    """
+    nx = gx.size
+    ny = gy.size
+    zs, w0, c, nu = jet[2], jet[3], jet[4], jet[5]
+    k = probes.shape[1]
+    ex = np.empty((k, nx))
+    ey = np.empty((k, ny))
+    amp = np.empty(k)
+    ll = np.empty(nx * ny)
+    for b in range(log_post.shape[0]):
+        if not active[b]:
+            continue
+        for q in range(k):
+            zeta = zs - probes[b, q, 2]
+            if zeta <= 0.0:
+                amp[q] = 0.0
+                continue
+            if zeta < c:
+                zeta = c
+            amp[q] = c / zeta * w0
+            a = w0 / (4.0 * zeta * nu)
+            for i in range(nx):
+                d = probes[b, q, 0] - gx[i]
+                ex[q, i] = math.exp(-a * d * d)
+            for j in range(ny):
+                d = probes[b, q, 1] - gy[j]
+                ey[q, j] = math.exp(-a * d * d)
+        top = -np.inf
+        for i in range(nx):
+            for j in range(ny):
+                acc = 0.0
+                for q in range(k):
+                    d = readings[b, q] + amp[q] * ex[q, i] * ey[q, j]
+                    acc += d * d
+                g = i * ny + j
+                ll[g] = -acc * inv_sigma2
+                if ll[g] > top:
+                    top = ll[g]
+        lp = log_post[b]
+        peak = -np.inf
+        for g in range(nx * ny):
+            lp[g] += ll[g] - top
+            if lp[g] > peak:
+                peak = lp[g]
+        _normalise_log(lp, peak, prob[b])
+
+
+@njit(cache=True)
+def bank_predict(log_post, prob, nx, ny, tx, tx_band, ty, ty_band, active):
+    """The random-walk blur (2.1) of every active posterior, in place, as ``GridFilter.predict``:
+    ``p = T_x p T_y^T`` on ``exp(lp - max)``; cells that underflow keep their log value.
+
+    log_post (B, nx * ny), prob as ``bank_update``; tx (nx, nx), ty (ny, ny) the
+    column-stochastic operators; tx_band
+    (nx, 2) the range ``[lo, hi)`` of the nonzero entries of each row of tx (ty_band likewise).
+    """
+    p = np.empty((nx, ny))
+    q = np.empty((nx, ny))
+    for b in range(log_post.shape[0]):
+        if not active[b]:
+            continue
+        lp = log_post[b]
+        top = -np.inf
+        for g in range(nx * ny):
+            if lp[g] > top:
+                top = lp[g]
+        for i in range(nx):
+            for j in range(ny):
+                p[i, j] = math.exp(lp[i * ny + j] - top)
+        for i in range(nx):
+            for j in range(ny):
+                q[i, j] = 0.0
+            for m in range(tx_band[i, 0], tx_band[i, 1]):
+                t = tx[i, m]
+                for j in range(ny):
+                    q[i, j] += t * p[m, j]
+        peak = -np.inf
+        for i in range(nx):
+            for j in range(ny):
+                acc = 0.0
+                for m in range(ty_band[j, 0], ty_band[j, 1]):
+                    acc += ty[j, m] * q[i, m]
+                g = i * ny + j
+                if acc > 0.0:
+                    lp[g] = math.log(acc) + top
+                if lp[g] > peak:
+                    peak = lp[g]
+        _normalise_log(lp, peak, prob[b])
+
+
+def _band(op: np.ndarray) -> np.ndarray:
+    """(n, 2) int64: the range [lo, hi) of each row's nonzero entries."""
+    nz = op != 0.0
+    lo = np.argmax(nz, axis=1)
+    hi = op.shape[1] - np.argmax(nz[:, ::-1], axis=1)
+    return np.ascontiguousarray(np.column_stack((lo, hi)), dtype=np.int64)
+
+
+@njit(cache=True)
+def bank_probe_positions(positions, attitudes, offsets, out):
+    """out (B, k, 3) = x_b + R_b offsets (R of (3.5)) for positions, attitudes (B, 3)."""
+    R = np.empty((3, 3))
+    for b in range(positions.shape[0]):
+        rotation_matrix(attitudes[b, 0], attitudes[b, 1], attitudes[b, 2], R)
+        for q in range(offsets.shape[0]):
+            for a in range(3):
+                out[b, q, a] = (
+                    positions[b, a]
+                    + R[a, 0] * offsets[q, 0]
+                    + R[a, 1] * offsets[q, 1]
+                    + R[a, 2] * offsets[q, 2]
+                )
+
+
+class SourceLocatorBank:
+    """``n`` independent ``SourceLocator`` posteriors of one configuration, stepped in numba.
+
+    n : number of posteriors (vehicles). The other arguments are ``SourceLocator``'s, passed on
+    to the ``template`` locator that validates them; its ``log_prior`` is shared by all.
+    ``update`` and ``predict`` take an ``active`` mask (B,) (default all): a finished vehicle's
+    posterior stays as it is. ``locator(b)`` gives posterior ``b`` as a ``SourceLocator``.
+    """
+
+    def __init__(self, n: int, *locator_args, **locator_kwargs):
+        self.n = positive_int(n, "SourceLocatorBank.n")
+        self.template = SourceLocator(*locator_args, **locator_kwargs)
+        t = self.template
+        self.shape = t.filter.shape
+        self._prior = np.array(t.filter.log_posterior).ravel()
+        ops = []
+        for axis in (0, 1):
+            if t.process_noise == 0.0 or self.shape[axis] == 1:
+                ops.append(np.eye(self.shape[axis]))
+            else:
+                ops.append(t.filter.transition_matrix(axis, t.process_noise))
+        self._tx, self._ty = (np.ascontiguousarray(o) for o in ops)
+        self._tx_band, self._ty_band = _band(self._tx), _band(self._ty)
+        self._offsets = np.ascontiguousarray(t.probe_offsets)
+        self.log_post = np.empty((self.n, t.filter.size))
+        self.prob = np.empty((self.n, t.filter.size))
+        self.reset()
+
+    @property
+    def axes(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.template.axes
+
+    @property
+    def n_probes(self) -> int:
+        return len(self._offsets)
+
+    def reset(self) -> None:
+        """Every posterior back to the prior."""
+        self.log_post[:] = self._prior
+        self.prob[:] = np.exp(self._prior)
+
+    def _mask(self, active) -> np.ndarray:
+        if active is None:
+            return np.ones(self.n, np.bool_)
+        m = np.asarray(active, dtype=np.bool_)
+        if m.shape != (self.n,):
+            raise ValueError(f"active must have shape ({self.n},), got {m.shape}")
+        return m
+
+    def probe_positions(self, positions, attitudes) -> np.ndarray:
+        """(n, k, 3) inertial probe positions, m, of vehicles at ``positions`` (n, 3) m with
+        3-2-1 ``attitudes`` (n, 3) rad."""
+        pos = as_array(positions, "positions", (self.n, 3))
+        att = as_array(attitudes, "attitudes", (self.n, 3))
+        out = np.empty((self.n, self.n_probes, 3))
+        bank_probe_positions(pos, att, self._offsets, out)
+        return out
+
+    def update(self, probe_positions, readings, active=None) -> None:
+        """(3.50) for each posterior ``b`` with the readings (n, k) m/s (z up) of its probes at
+        ``probe_positions`` (n, k, 3) m."""
+        k = self.n_probes
+        pts = as_array(probe_positions, "SourceLocatorBank.update probe_positions", (self.n, k, 3))
+        z = as_array(readings, "SourceLocatorBank.update readings", (self.n, k))
+        t = self.template
+        gx, gy = t.axes
+        mask = self._mask(active)
+        bank_update(self.log_post, self.prob, gx, gy, t._params, pts, z, mask, 1.0 / t.sigma**2)
+
+    def predict(self, active=None) -> None:
+        """The process-noise blur (2.1) of each active posterior (``process_noise`` per call)."""
+        if self.template.process_noise == 0.0:
+            return
+        nx, ny = self.shape
+        bank_predict(
+            self.log_post,
+            self.prob,
+            nx,
+            ny,
+            self._tx,
+            self._tx_band,
+            self._ty,
+            self._ty_band,
+            self._mask(active),
+        )
+
+    def posterior(self) -> np.ndarray:
+        """(n, nx, ny) grid-point probabilities, each summing to one (a copy of ``prob``)."""
+        return self.prob.reshape(self.n, *self.shape).copy()
+
+    def map(self) -> np.ndarray:
+        """(n, 2) MAP grid points, m (the first on ties)."""
+        gx, gy = self.axes
+        i, j = np.unravel_index(np.argmax(self.log_post, axis=1), self.shape)
+        return np.column_stack((gx[i], gy[j]))
+
+    def mean_std(self) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior means (n, 2) m and standard deviations (n, 2) m of ``(x_s, y_s)``."""
+        gx, gy = self.axes
+        p = self.posterior()
+        px, py = p.sum(axis=2), p.sum(axis=1)
+        mean = np.column_stack((px @ gx, py @ gy))
+        var = np.column_stack((px @ gx**2, py @ gy**2)) - mean**2
+        return mean, np.sqrt(np.maximum(var, 0.0))
+
+    def locator(self, b: int) -> SourceLocator:
+        """Posterior ``b`` as a new ``SourceLocator`` (a copy; later steps do not change it)."""
+        if isinstance(b, bool) or not isinstance(b, (int, np.integer)) or not 0 <= b < self.n:
+            raise ValueError(f"b must be an index in [0, {self.n}), got {b!r}")
+        t = self.template
+        gx, gy = t.axes
+        jet = JetDownwash(W0=t.jet.W0, C=t.jet.C, rho=t.jet.rho, mu=t.jet.mu)
+        return SourceLocator(
+            gx, gy, t.source_altitude, t.probe_offsets, t.sigma, jet, t.process_noise,
+            self.log_post[b].reshape(self.shape),
+        )  # fmt: skip

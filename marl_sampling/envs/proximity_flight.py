@@ -1,0 +1,670 @@
+"""``proximity_flight_v0``: reach a goal under hovering rotorcraft whose downwash is unseen.
+
+Section 3.3 of the dissertation, as a team task: K upper quadrotors hover at ``upper_altitude``
+(2.5 m, 3.3.3) at planar positions drawn per episode and hidden from the agents; N lower
+quadrotors (the agents) at ``altitude`` (1.5 m, 3.3.3) must fly across the domain to their goals.
+Every vehicle is the 6-DOF model in quadrotor mode of ``marl_sampling.fleet`` with mutual
+downwash: the upper vehicles' rotor wakes (2.22)-(2.23) push the lower ones physically. Each
+lower vehicle carries vertical airspeed probes and its own source-localisation posterior
+(3.49)-(3.50) (``estimation.source_locator``), which its observation summarises.
+
+| Agents      | ``quad_0`` ... ``quad_{N-1}``, the lower vehicles (N = ``n_vehicles``, default 3)  |
+|-------------|----------------------------------------------------------------------------------|
+| Action      | ``Box(-1, 1, (2,), float32)``: desired planar velocity / v_max; a norm above 1 is |
+|             | clipped to 1 (the only clipping); NaN, inf or a wrong shape raise ``ValueError``; |
+|             | actions of agents that have finished are ignored                                 |
+| Observation | ``Box(-inf, inf, (D,), float32)``, D = 13 + k + c^2 + 3 M (192 by default); layout |
+|             | below and in ``env.observation_layout``                                           |
+| State       | ``Box(-inf, inf, (2 (K + 2 N) + 1,), float32)``: every vehicle's (x, y) (upper    |
+|             | first) and every goal / half-width, then the elapsed fraction of the horizon     |
+| Reward      | per agent, see below                                                             |
+| Termination | an agent is done when it is within ``goal_radius`` (0.2 m) of its goal or has     |
+|             | crashed (flip, ground, see ``fleet``); it leaves ``agents``. Truncation after     |
+|             | ``horizon`` steps                                                                |
+
+Observation of each agent, in order (``env.observation_layout`` gives the slices):
+
+| slice          | content                                                                  |
+|----------------|--------------------------------------------------------------------------|
+| ``position``   | own (x, y) / half-width                                                  |
+| ``velocity``   | own (xdot, ydot) / v_max                                                 |
+| ``altitude``   | own z - ``altitude``, m (how far the downwash has pushed it)            |
+| ``goal``       | goal - own (x, y), / half-width                                          |
+| ``probes``     | the k (default 4) probe readings, vertical air velocity relative to the   |
+|                | vehicle (z up) / ``jet_W0``                                              |
+| ``locator``    | (MAP - own (x, y)) / half-width (2), posterior std of (x_s, y_s) /        |
+|                | half-width (2), largest cell mass (1)                                    |
+| ``posterior``  | c x c (default 13 x 13) crop of the posterior cell masses (each in [0, 1])|
+|                | centred on the agent's grid cell (nearest, clipped to the grid), rows     |
+|                | along +x; cells off the grid hold 0                                      |
+| ``neighbours`` | the M (default 2) nearest other lower vehicles that have not crashed:     |
+|                | relative (dx, dy) / half-width each, then M mask entries (1 real, 0 pad)  |
+| ``time``       | elapsed fraction of the horizon                                          |
+
+Reward of agent i per step (defaults):
+
+* progress: ``progress_weight`` (1.0 per m) times the decrease of its planar distance to its
+  goal over the step (a straight flight from start to goal earns about 5);
+* downwash exposure: ``-exposure_cost`` (1.0 per (m/s) s) times dt times the mean, over its four
+  hubs and its centre of mass, of the downward air speed of the other vehicles' wakes there
+  (m/s); one second with one hub in a full wake 1 m below a hovering vehicle (11.3 m/s) costs
+  2.3;
+* collisions: ``-collision_cost`` (0.5) per other vehicle closer than ``safety_distance``
+  (0.5 m, 3-D) at the end of the step;
+* terminal: ``+goal_bonus`` (1.0) on reaching the goal, ``-crash_cost`` (10.0) on crashing.
+
+Infos per agent and step: ``distance_to_goal`` (m), ``exposure`` (m/s, the mean above),
+``collisions`` (this step), ``reached``, ``crashed``, ``locator_error`` (m, MAP to the nearest
+upper vehicle: privileged, for evaluation only), and the team's figures: ``team_reached_fraction``
+and ``team_crash_fraction`` of the lower vehicles so far, ``team_exposure`` (the per-vehicle
+mean of the integrated downwash exposure, (m/s) s).
+
+Per step: commands -> fleet (upper vehicles held with zero commands at ``upper_altitude``, done
+agents with zero commands) -> walls -> probes read the true wind (everything the fleet flies
+in: gusts and every other vehicle's wake) plus N(0, ``probe_sigma``^2) noise -> each live
+agent's locator: predict (2.1), update (3.50) -> rewards, done agents leave.
+
+Locator (``SourceLocatorBank``): one posterior per agent over the upper vehicle's planar
+position on a ``grid_n`` x ``grid_n`` grid (default 29 over [-2.1, 2.1] m: 0.15 m cells; the
+upper vehicles are drawn in [-1.2, 1.2]^2 m), the known ``upper_altitude``, the jet (3.49) of
+``JetDownwash`` with ``jet_W0``, ``jet_C``, ``jet_mu`` (its defaults: 2 m/s on the axis 1 m below,
+half width 0.3 m), likelihood sigma ``locator_sigma`` and ``process_noise`` per step. Grid and
+rate are chosen for speed (``eval/perf_proximity.py``): the numba update costs k (nx + ny)
+exponentials and the predict a banded blur, about 40 us per agent and step at 29^2 cells and 20
+Hz, against about 0.4 ms for ``SourceLocator`` on the same grid and 4 ms at 121^2 (four probes;
+0.9 ms a probe). Model error: the truth is four narrow rotor
+streamtubes (radius 0.09 m, 11.3 m/s) at 0.21 m around the upper vehicle, which the jet
+smooths; ``locator_sigma`` = 1 m/s (assumed) makes the filter tolerate it, and the process noise
+(0.03 m per step, assumed) lets it recover. With K > 1 the single-source model is misspecified
+(the posterior follows the source it last sensed).
+
+Defaults otherwise assumed: domain [-3, 3]^2 m; starts at x = -2.5 m and goals at x = +2.5 m
+(+-0.2 m), in evenly spaced, jittered lanes of y in [-2, 2] m (goals' lanes shuffled, so paths
+may cross); v_max = 0.5 m/s; dt = 0.05 s (20 Hz; 200 Hz physics); horizon 600 steps (30 s);
+probes 0.25 m out on the body axes, 0.1 m above the centre, noise 0.1 m/s; Dryden gusts of
+``gust_sigma`` = 0.1 m/s drawn per episode; the vehicles' controllers do not know the wind
+(``compensation="none"``; the default 9 N rotor limit cannot hold a vehicle under a full
+wake, see ``scenarios.proximity_flight``).
+
+Randomness: ``reset(seed)`` seeds three independent streams (layout, sensor, wind).
+
+Version history: v0, first release.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from gymnasium import spaces
+from numba import njit
+from pettingzoo import ParallelEnv
+from pettingzoo.utils import parallel_to_aec, wrappers
+
+from marl_sampling._validation import as_array, finite_scalar, non_negative, positive, positive_int
+from marl_sampling.dynamics.quadrotor import POINTS_PER_VEHICLE, sample_points
+from marl_sampling.envs._common import (
+    build_config,
+    check_render_mode,
+    close_figure,
+    render_figure,
+    spawn_streams,
+    velocity_commands,
+)
+from marl_sampling.estimation.source_locator import SourceLocatorBank
+from marl_sampling.fleet import COMPENSATION, Fleet, FleetConfig
+from marl_sampling.wind.downwash import JetDownwash
+from marl_sampling.wind.turbulence import DrydenGusts
+
+ENV_ID = "proximity_flight_v0"
+
+
+@dataclass(frozen=True)
+class ProximityFlightConfig:
+    """Configuration of ``proximity_flight_v0`` (see the module docstring for every default).
+
+    n_vehicles N (agents); n_upper K; half_width (m) of the square domain; altitude,
+    upper_altitude (m); upper_region (m): the upper vehicles are drawn in [-r, r]^2 at least
+    upper_separation (m) apart; start_x (m): starts at -start_x, goals at +start_x, with
+    start_jitter (m); lane_half_width (m) of the lanes' span in y; max_speed v_max (m/s); dt (s);
+    horizon (steps); goal_radius, safety_distance (m); probe_offsets ((x, y, z) body frame, m);
+    probe_sigma (m/s); grid_n, grid_half_width (m) of the locator; locator_sigma (m/s);
+    process_noise (m per step); jet_W0 (m/s), jet_C (m), jet_mu (Pa s); crop c (odd);
+    n_neighbours M; progress_weight (per m), exposure_cost (per (m/s) s), collision_cost,
+    crash_cost, goal_bonus; gust_sigma (m/s); compensation (``fleet``); fleet_overrides.
+    """
+
+    n_vehicles: int = 3
+    n_upper: int = 1
+    half_width: float = 3.0
+    altitude: float = 1.5
+    upper_altitude: float = 2.5
+    upper_region: float = 1.2
+    upper_separation: float = 1.0
+    start_x: float = 2.5
+    start_jitter: float = 0.2
+    lane_half_width: float = 2.0
+    max_speed: float = 0.5
+    dt: float = 0.05
+    horizon: int = 600
+    goal_radius: float = 0.2
+    safety_distance: float = 0.5
+    probe_offsets: tuple = (
+        (0.25, 0.0, 0.1),
+        (-0.25, 0.0, 0.1),
+        (0.0, 0.25, 0.1),
+        (0.0, -0.25, 0.1),
+    )
+    probe_sigma: float = 0.1
+    grid_n: int = 29
+    grid_half_width: float = 2.1
+    locator_sigma: float = 1.0
+    process_noise: float = 0.03
+    jet_W0: float = 4.0
+    jet_C: float = 0.5
+    jet_mu: float = 0.16
+    crop: int = 13
+    n_neighbours: int = 2
+    progress_weight: float = 1.0
+    exposure_cost: float = 1.0
+    collision_cost: float = 0.5
+    crash_cost: float = 10.0
+    goal_bonus: float = 1.0
+    gust_sigma: float = 0.1
+    compensation: str = "none"
+    fleet_overrides: dict = field(default_factory=dict, hash=False, compare=False)
+
+    def __post_init__(self):
+        positive_int(self.n_vehicles, "n_vehicles")
+        positive_int(self.n_upper, "n_upper")
+        for name in ("half_width", "altitude", "max_speed", "dt", "goal_radius",
+                     "safety_distance", "probe_sigma", "grid_half_width", "locator_sigma",
+                     "lane_half_width", "start_x"):  # fmt: skip
+            positive(getattr(self, name), name)
+        for name in ("upper_region", "upper_separation", "start_jitter", "process_noise",
+                     "progress_weight", "exposure_cost", "collision_cost", "crash_cost",
+                     "goal_bonus", "gust_sigma"):  # fmt: skip
+            non_negative(getattr(self, name), name)
+        if finite_scalar(self.upper_altitude, "upper_altitude") <= self.altitude:
+            raise ValueError(
+                f"upper_altitude ({self.upper_altitude} m) must be above altitude "
+                f"({self.altitude} m): the upper vehicles' downwash is the hazard"
+            )
+        if self.start_x + self.start_jitter > self.half_width:
+            raise ValueError(
+                f"start_x + start_jitter ({self.start_x + self.start_jitter} m) must lie inside "
+                f"half_width ({self.half_width} m)"
+            )
+        if self.lane_half_width > self.half_width:
+            raise ValueError(
+                f"lane_half_width ({self.lane_half_width} m) must not exceed half_width "
+                f"({self.half_width} m)"
+            )
+        if self.upper_region > self.half_width:
+            raise ValueError(
+                f"upper_region ({self.upper_region} m) must not exceed half_width "
+                f"({self.half_width} m)"
+            )
+        probes = as_array(self.probe_offsets, "probe_offsets", (-1, 3))
+        if len(probes) == 0:
+            raise ValueError("probe_offsets must hold at least one probe")
+        object.__setattr__(self, "probe_offsets", tuple(tuple(map(float, p)) for p in probes))
+        if positive_int(self.horizon, "horizon") < 1:
+            raise ValueError(f"horizon must be positive, got {self.horizon}")
+        if positive_int(self.grid_n, "grid_n") < 2:
+            raise ValueError(f"grid_n must be at least 2, got {self.grid_n}")
+        if positive_int(self.crop, "crop") % 2 == 0:
+            raise ValueError(f"crop must be odd (centred on the agent's cell), got {self.crop}")
+        if (
+            isinstance(self.n_neighbours, bool)
+            or not isinstance(self.n_neighbours, int)
+            or self.n_neighbours < 0
+        ):
+            raise ValueError(
+                f"n_neighbours must be a non-negative integer, got {self.n_neighbours!r}"
+            )
+        JetDownwash(W0=self.jet_W0, C=self.jet_C, mu=self.jet_mu)  # validates the jet
+        if self.compensation not in COMPENSATION:
+            raise ValueError(
+                f"compensation must be one of {COMPENSATION}, got {self.compensation!r}"
+            )
+
+    @property
+    def grid_start(self) -> float:
+        """m, the first grid coordinate of the locator (both axes)."""
+        return -self.grid_half_width
+
+    @property
+    def grid_spacing(self) -> float:
+        """m, the locator's cell size."""
+        return 2.0 * self.grid_half_width / (self.grid_n - 1)
+
+    @property
+    def bounds(self) -> tuple:
+        h = self.half_width
+        return (-h, h, -h, h)
+
+
+def observation_layout(cfg: ProximityFlightConfig) -> dict:
+    """Slices of the flat observation vector (see the module docstring)."""
+    parts = [
+        ("position", 2),
+        ("velocity", 2),
+        ("altitude", 1),
+        ("goal", 2),
+        ("probes", len(cfg.probe_offsets)),
+        ("locator", 5),
+        ("posterior", cfg.crop * cfg.crop),
+        ("neighbours", 3 * cfg.n_neighbours),
+        ("time", 1),
+    ]
+    out, start = {}, 0
+    for name, size in parts:
+        out[name] = slice(start, start + size)
+        start += size
+    return out
+
+
+def _lanes(rng, n: int, half: float) -> np.ndarray:
+    """n lane centres evenly spread over [-half, half], each jittered by up to a quarter lane."""
+    width = 2.0 * half / n
+    centres = -half + (np.arange(n) + 0.5) * width
+    return centres + rng.uniform(-0.25 * width, 0.25 * width, n)
+
+
+@njit(cache=True)
+def build_observations(
+    low, goals, readings, prob, maps, gx, gy, crop, crashed, M, inv_half, inv_vmax, altitude,
+    inv_w0, time_frac, starts, out,
+):  # fmt: skip
+    """Fill out (N, D) with every agent's observation (layout of ``observation_layout``).
+
+    low (N, 12) the agents' states; goals (N, 2) m; readings (N, k) m/s; prob (N, nx * ny) the
+    posteriors; maps (N, 2) their MAP points (m); gx, gy the grid (uniform); crashed (N,);
+    starts the start index of each slice, in ``observation_layout`` order. One kernel because
+    the NumPy version costs a third of a step (its twin is ``tests/twins/proximity_flight.py``).
+    """
+    n = low.shape[0]
+    nx, ny = gx.size, gy.size
+    x0, y0 = gx[0], gy[0]
+    dx = (gx[-1] - gx[0]) / (nx - 1)
+    dy = (gy[-1] - gy[0]) / (ny - 1)
+    half = crop // 2
+    k = readings.shape[1]
+    p_pos, p_vel, p_alt, p_goal, p_probe, p_loc, p_post, p_nb, p_time = (
+        starts[0], starts[1], starts[2], starts[3], starts[4], starts[5], starts[6], starts[7],
+        starts[8],
+    )  # fmt: skip
+    dist = np.empty(n)
+    for i in range(n):
+        o = out[i]
+        o[p_pos] = low[i, 0] * inv_half
+        o[p_pos + 1] = low[i, 1] * inv_half
+        o[p_vel] = low[i, 3] * inv_vmax
+        o[p_vel + 1] = low[i, 4] * inv_vmax
+        o[p_alt] = low[i, 2] - altitude
+        o[p_goal] = (goals[i, 0] - low[i, 0]) * inv_half
+        o[p_goal + 1] = (goals[i, 1] - low[i, 1]) * inv_half
+        for q in range(k):
+            o[p_probe + q] = readings[i, q] * inv_w0
+        # locator summary: MAP, marginal std, largest mass
+        mx = 0.0
+        my = 0.0
+        sx = 0.0
+        sy = 0.0
+        top = 0.0
+        for a in range(nx):
+            for b in range(ny):
+                w = prob[i, a * ny + b]
+                mx += w * gx[a]
+                my += w * gy[b]
+                sx += w * gx[a] * gx[a]
+                sy += w * gy[b] * gy[b]
+                if w > top:
+                    top = w
+        o[p_loc] = (maps[i, 0] - low[i, 0]) * inv_half
+        o[p_loc + 1] = (maps[i, 1] - low[i, 1]) * inv_half
+        o[p_loc + 2] = math.sqrt(max(sx - mx * mx, 0.0)) * inv_half
+        o[p_loc + 3] = math.sqrt(max(sy - my * my, 0.0)) * inv_half
+        o[p_loc + 4] = top
+        # the crop about the agent's cell (nearest, clipped to the grid); 0 off the grid
+        ci = min(max(int(np.rint((low[i, 0] - x0) / dx)), 0), nx - 1)
+        cj = min(max(int(np.rint((low[i, 1] - y0) / dy)), 0), ny - 1)
+        c = p_post
+        for a in range(ci - half, ci + half + 1):
+            for b in range(cj - half, cj + half + 1):
+                if 0 <= a < nx and 0 <= b < ny:
+                    o[c] = prob[i, a * ny + b]
+                else:
+                    o[c] = 0.0
+                c += 1
+        # the M nearest other agents that have not crashed
+        for q in range(3 * M):
+            o[p_nb + q] = 0.0
+        for j in range(n):
+            ex = low[j, 0] - low[i, 0]
+            ey = low[j, 1] - low[i, 1]
+            dist[j] = ex * ex + ey * ey if (j != i and not crashed[j]) else np.inf
+        order = np.argsort(dist, kind="mergesort")
+        for q in range(min(M, n)):
+            j = order[q]
+            if dist[j] == np.inf:
+                break
+            o[p_nb + 2 * q] = (low[j, 0] - low[i, 0]) * inv_half
+            o[p_nb + 2 * q + 1] = (low[j, 1] - low[i, 1]) * inv_half
+            o[p_nb + 2 * M + q] = 1.0
+        o[p_time] = time_frac
+
+
+class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
+    """The ``proximity_flight_v0`` ParallelEnv; see the module docstring."""
+
+    metadata = {
+        "name": ENV_ID,
+        "render_modes": ["rgb_array", "human"],
+        "is_parallelizable": True,
+        "render_fps": 20,
+    }
+
+    def __init__(self, config: ProximityFlightConfig | None = None, render_mode=None, **overrides):
+        self.cfg = build_config(ProximityFlightConfig, config, **overrides)
+        self.render_mode = check_render_mode(self.metadata, render_mode)
+        c = self.cfg
+        self.possible_agents = [f"quad_{i}" for i in range(c.n_vehicles)]
+        self.agents = []
+        self.observation_layout = observation_layout(c)
+        self._obs_dim = self.observation_layout["time"].stop
+        self._starts = np.array([sl.start for sl in self.observation_layout.values()], np.int64)
+        grid = c.grid_start + c.grid_spacing * np.arange(c.grid_n)
+        self._bank = SourceLocatorBank(
+            c.n_vehicles,
+            grid,
+            grid,
+            c.upper_altitude,
+            c.probe_offsets,
+            sigma=c.locator_sigma,
+            jet=JetDownwash(W0=c.jet_W0, C=c.jet_C, mu=c.jet_mu),
+            process_noise=c.process_noise,
+        )
+        K, N = c.n_upper, c.n_vehicles
+        self._fleet_kwargs = dict(
+            n_vehicles=K + N,
+            max_speed=c.max_speed,
+            altitude=c.altitude,
+            dynamics="quadrotor",
+            mutual_downwash=True,
+            compensation=c.compensation,
+            collision_distance=c.safety_distance,
+            **c.fleet_overrides,
+        )
+        FleetConfig(**self._fleet_kwargs)  # fail on bad overrides at construction
+        self._altitudes = np.concatenate((np.full(K, c.upper_altitude), np.full(N, c.altitude)))
+        self._owners_probe = np.repeat(np.arange(K, K + N), len(c.probe_offsets))
+        self._owners_body = np.repeat(np.arange(K, K + N), POINTS_PER_VEHICLE)
+        self._fleet = None
+        self._rngs = None
+        self._fig = None
+
+    # ------------------------------------------------------------------ spaces
+    @functools.cache  # noqa: B019 - the same object every call (PettingZoo)
+    def observation_space(self, agent):
+        return spaces.Box(-np.inf, np.inf, (self._obs_dim,), np.float32)
+
+    @functools.cache  # noqa: B019
+    def action_space(self, agent):
+        return spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+    @functools.cached_property
+    def state_space(self):
+        c = self.cfg
+        return spaces.Box(-np.inf, np.inf, (2 * (c.n_upper + 2 * c.n_vehicles) + 1,), np.float32)
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, seed=None, options=None):
+        if seed is not None or self._rngs is None:
+            self._rngs = spawn_streams(seed, ("layout", "sensor", "wind"))
+        c = self.cfg
+        rng = self._rngs["layout"]
+        K, N = c.n_upper, c.n_vehicles
+        upper = self._draw_upper(rng)
+        starts = np.column_stack(
+            (
+                -c.start_x + rng.uniform(-c.start_jitter, c.start_jitter, N),
+                _lanes(rng, N, c.lane_half_width),
+            )
+        )
+        goals = np.column_stack(
+            (
+                c.start_x + rng.uniform(-c.start_jitter, c.start_jitter, N),
+                rng.permutation(_lanes(rng, N, c.lane_half_width)),
+            )
+        )
+        gusts = DrydenGusts.from_rng(self._rngs["wind"], sigma=c.gust_sigma)
+        self._fleet = Fleet(FleetConfig(wind=gusts, **self._fleet_kwargs))
+        positions = np.column_stack((np.vstack((upper, starts)), self._altitudes))
+        self._fleet.reset(positions)
+        self.goals = goals
+        self.agents = list(self.possible_agents)
+        self._live = np.ones(N, np.bool_)
+        self._t = 0
+        self._bank.reset()
+        self._distance = np.hypot(*(starts - goals).T)
+        self._trail = [self._fleet.state[K:, :2].copy()]
+        self._last = {
+            "exposure": np.zeros(N),
+            "collisions": np.zeros(N, np.int64),
+            "reached": np.zeros(N, np.bool_),
+        }
+        self._ever_reached = np.zeros(N, np.bool_)
+        self._exposure_total = 0.0
+        self._sense()
+        obs = self._observations(self.agents)
+        return obs, {a: self._info(i) for i, a in enumerate(self.possible_agents)}
+
+    def _draw_upper(self, rng) -> np.ndarray:
+        c = self.cfg
+        pts = []
+        for _ in range(1000):
+            p = rng.uniform(-c.upper_region, c.upper_region, 2)
+            if all(np.hypot(*(p - q)) >= c.upper_separation for q in pts):
+                pts.append(p)
+                if len(pts) == c.n_upper:
+                    return np.array(pts)
+        raise ValueError(
+            f"cannot place n_upper = {c.n_upper} vehicles {c.upper_separation} m apart in "
+            f"[-{c.upper_region}, {c.upper_region}]^2 m"
+        )
+
+    def _sense(self) -> None:
+        """Probe readings of every lower vehicle, and the update of the live ones' locators."""
+        c = self.cfg
+        K = c.n_upper
+        s = self._fleet.state
+        probes = self._bank.probe_positions(s[K:, :3], s[K:, 6:9])
+        w = self._fleet.wind_at(probes.reshape(-1, 3), self._owners_probe)[:, 2]
+        w = w.reshape(c.n_vehicles, -1) + self._rngs["sensor"].normal(0.0, c.probe_sigma, (
+            c.n_vehicles, len(c.probe_offsets)))  # fmt: skip
+        self._readings = w - s[K:, 5:6]  # a probe on a climbing vehicle reads w - zdot
+        self._bank.predict(self._live)
+        self._bank.update(probes, w, self._live)
+        self._map = self._bank.map()
+
+    def step(self, actions):
+        c = self.cfg
+        if not self.agents:
+            raise ValueError("step() called on a finished episode; call reset() first")
+        K, N = c.n_upper, c.n_vehicles
+        live = np.flatnonzero(self._live)
+        cmd = np.zeros((K + N, 2))
+        finished = set(self.possible_agents) - set(self.agents)
+        if finished & set(actions):  # the last observations of finished agents may be acted on
+            actions = {a: v for a, v in actions.items() if a not in finished}
+        cmd[K + live] = velocity_commands(actions, self.agents, c.max_speed)
+        fleet = self._fleet
+        fleet.advance(cmd, c.dt, altitude=self._altitudes)
+        fleet.confine(c.bounds)
+        self._sense()
+        self._t += 1
+        s = fleet.state
+        # progress
+        dist = np.hypot(*(s[K:, :2] - self.goals).T)
+        progress = self._distance - dist
+        self._distance = dist
+        # exposure: the others' downwash at the hubs and the centre of mass
+        pts = np.empty((N * POINTS_PER_VEHICLE, 3))
+        sample_points(s[K:], fleet.config.quadrotor.as_array(), pts)
+        dw = fleet.wind_at(pts, self._owners_body, downwash_only=True)[:, 2]
+        exposure = np.maximum(-dw, 0.0).reshape(N, POINTS_PER_VEHICLE).mean(axis=1)
+        # collisions with any other vehicle
+        collisions = np.zeros(K + N, np.int64)
+        for i, j in fleet.collisions():
+            collisions[i] += 1
+            collisions[j] += 1
+        collisions = collisions[K:]
+        crashed = fleet.crashed[K:]
+        reached = (dist <= c.goal_radius) & ~crashed
+        reward = (
+            c.progress_weight * progress
+            - c.exposure_cost * c.dt * exposure
+            - c.collision_cost * collisions
+            + c.goal_bonus * reached
+            - c.crash_cost * crashed
+        )
+        self._last = {"exposure": exposure, "collisions": collisions, "reached": reached}
+        self._ever_reached |= reached
+        self._exposure_total += float(c.dt * exposure.sum()) / len(exposure)
+        truncated = self._t >= c.horizon
+        done = reached | crashed
+        agents = self.agents
+        index = {a: int(a.rsplit("_", 1)[1]) for a in agents}
+        obs = self._observations(agents)
+        rewards = {a: float(reward[index[a]]) for a in agents}
+        terminations = {a: bool(done[index[a]]) for a in agents}
+        truncations = {a: truncated and not terminations[a] for a in agents}
+        infos = {a: self._info(index[a]) for a in agents}
+        self._live &= ~done
+        self.agents = [] if truncated else [a for a in agents if not terminations[a]]
+        self._trail.append(s[K:, :2].copy())
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    def _info(self, i: int) -> dict:
+        est = self._map[i]
+        err = float(np.min(np.hypot(*(self.upper_positions - est).T)))
+        return {
+            "distance_to_goal": float(self._distance[i]),
+            "exposure": float(self._last["exposure"][i]),
+            "collisions": int(self._last["collisions"][i]),
+            "reached": bool(self._last["reached"][i]),
+            "crashed": bool(self._fleet.crashed[self.cfg.n_upper + i]),
+            "locator_error": err,
+            # team figures (the same for every agent), for evaluation
+            "team_reached_fraction": float(self._ever_reached.mean()),
+            "team_crash_fraction": float(self._fleet.crashed[self.cfg.n_upper :].mean()),
+            "team_exposure": self._exposure_total,
+        }
+
+    def _observations(self, agents) -> dict:
+        c = self.cfg
+        K = c.n_upper
+        out = np.empty((c.n_vehicles, self._obs_dim), dtype=np.float32)
+        build_observations(
+            self._fleet.state[K:],
+            self.goals,
+            self._readings,
+            self._bank.prob,
+            self._map,
+            self._bank.axes[0],
+            self._bank.axes[1],
+            c.crop,
+            self._fleet.crashed[K:],
+            c.n_neighbours,
+            1.0 / c.half_width,
+            1.0 / c.max_speed,
+            c.altitude,
+            1.0 / c.jet_W0,
+            self._t / c.horizon,
+            self._starts,
+            out,
+        )
+        return {a: out[int(a.rsplit("_", 1)[1])] for a in agents}
+
+    def state(self) -> np.ndarray:
+        c = self.cfg
+        xy = self._fleet.state[:, :2]
+        return np.concatenate(
+            (xy.ravel() / c.half_width, self.goals.ravel() / c.half_width, [self._t / c.horizon])
+        ).astype(np.float32)
+
+    # ------------------------------------------------------------------ for baselines and eval
+    @property
+    def fleet(self) -> Fleet:
+        return self._fleet
+
+    @property
+    def locators(self) -> SourceLocatorBank:
+        return self._bank
+
+    @property
+    def upper_positions(self) -> np.ndarray:
+        """(K, 2) m, where the upper vehicles are now (hidden from the agents)."""
+        return self._fleet.state[: self.cfg.n_upper, :2].copy()
+
+    # ------------------------------------------------------------------ rendering
+    def render(self):
+        return render_figure(self, self.draw)
+
+    def draw(self, ax):
+        """The domain from above: the summed posteriors of the live agents (colormap), the upper
+        vehicles (black x) and their rotor wakes at the agents' altitude, the agents (circles,
+        red once crashed), their goals (x) and trails."""
+        c = self.cfg
+        K = c.n_upper
+        g0, g1 = c.grid_start, -c.grid_start
+        d = 0.5 * c.grid_spacing
+        post = self._bank.posterior()
+        live = self._live if self._live.any() else np.ones_like(self._live)
+        ax.imshow(
+            post[live].sum(axis=0).T,
+            origin="lower",
+            extent=(g0 - d, g1 + d, g0 - d, g1 + d),
+            cmap="viridis",
+        )
+        from matplotlib.patches import Circle
+
+        R = self._fleet.config.quadrotor
+        for x, y in self._fleet.state[:K, :2]:
+            ax.plot(x, y, "kx", ms=9, mew=2)
+            for ox, oy in ((R.arm_length, 0), (-R.arm_length, 0), (0, R.arm_length),
+                           (0, -R.arm_length)):  # fmt: skip
+                ax.add_patch(Circle((x + ox, y + oy), R.rotor_radius / math.sqrt(2.0),
+                                    fill=False, color="w", lw=1))  # fmt: skip
+        trail = np.array(self._trail)
+        for i in range(c.n_vehicles):
+            color = f"C{i % 10}"
+            ax.plot(trail[:, i, 0], trail[:, i, 1], "-", color=color, lw=1)
+            xy = self._fleet.state[K + i, :2]
+            edge = "red" if self._fleet.crashed[K + i] else color
+            ax.add_patch(Circle(xy, 0.2, fill=False, color=edge, lw=2))
+            ax.plot(*self.goals[i], "x", color=color, ms=9, mew=2)
+        h = c.half_width
+        ax.set_xlim(-h, h)
+        ax.set_ylim(-h, h)
+        ax.set_aspect("equal")
+        ax.set_title(f"t = {self._t * c.dt:.2f} s, {len(self.agents)} agents flying")
+
+    def close(self):
+        close_figure(self)
+
+
+def parallel_env(**config) -> raw_env:
+    """The ParallelEnv (PettingZoo's parallel API); ``config`` overrides the config fields."""
+    return raw_env(**config)
+
+
+def env(**config):
+    """The AEC version (PettingZoo's ``parallel_to_aec`` with the order-enforcing wrapper)."""
+    return wrappers.OrderEnforcingWrapper(parallel_to_aec(raw_env(**config)))

@@ -1,0 +1,939 @@
+"""``quadrotor_wind_v0``: one wind-aware 6-DOF quadrotor, four flight tasks (a ``gymnasium.Env``).
+
+Section 3.1 of the dissertation: the 6-DOF model of 3.1.1, (3.1)–(3.16), in uniform wind, ship
+air wake (2.12)–(2.21), rotor downwash (2.22)–(2.23) and frozen Dryden gusts (2.24)–(2.25), with
+the three-axis pitot of (2.26). Also registered with Gymnasium as
+``marl_sampling/QuadrotorWind-v0``.
+
+| Agents      | one (single-agent ``gymnasium.Env``)                                            |
+|-------------|---------------------------------------------------------------------------------|
+| Action      | ``Box(-1, 1, (4,), float32)``, by ``action_mode`` (below); each component is    |
+|             | clipped to [-1, 1] (the only clipping); NaN, inf or a shape other than (4,)     |
+|             | raise ``ValueError``                                                            |
+| Observation | ``Box(-10, 10, (22,), float32)``, normalised; layout below and in               |
+|             | ``env.observation_layout`` (``decode_observation`` undoes the scaling)          |
+| Reward      | tracking error and effort per step, crash cost on failure (below)               |
+| Termination | flip, ground strike, hangar or deck strike, collision, leaving the flight       |
+|             | volume; ``ship_landing`` also ends on touchdown (a landing or a deck strike)    |
+| Truncation  | after ``horizon`` steps (default 500 = 10 s)                                    |
+| Render      | ``rgb_array`` (matplotlib, offscreen): side (x-z) and top (x-y) views of the    |
+|             | vehicle's arms, the target, the ship or the other vehicle; ``human``: pyplot    |
+
+Tasks (``task=``), every wind parameter drawn per episode from the env's generator, uniformly
+in the documented range (the defaults below):
+
+| task             | target, start (m)                        | mean wind, drawn per episode     |
+|------------------|------------------------------------------|----------------------------------|
+| ``hover``        | hold ``home`` (0, 0, 1); start there     | ``UniformWind``: speed U(0, 4)   |
+|                  | +-0.2 per axis                           | m/s, heading U(0, 2 pi)          |
+| ``waypoint``     | x, y U(-2, 2), z U(0.5, 2.5); start at   | as ``hover``                     |
+|                  | ``home`` +-0.2                           |                                  |
+| ``ship_landing`` | 3.1.3: pad (2, 0, 0) +-0.25 in x and y   | ``ShipAirwake`` (hangar step 1 m |
+|                  | on the deck; start (4, 0, 2) +-0.2       | at x = 0, deck x > 0): U_inf     |
+|                  |                                          | U(2, 4) m/s, vortex p U(1.5,     |
+|                  |                                          | 2.5), s U(3, 5)                  |
+| ``proximity``    | 3.1.4: hold ``home``, 1 m below another  | that vehicle's                   |
+|                  | vehicle hovering level at (0, 0, 2);     | ``RotorDownwash.quadrotor``:     |
+|                  | start 1 m to the side (random bearing)   | v_i U(2, 4) m/s, k U(0.5, 1.5),  |
+|                  | +-0.2                                    | h = R = 0.127 m                  |
+
+Gusts: ``DrydenGusts`` with per-axis intensity U(0, 0.5) m/s (the same for the three axes), time
+scale 0.5 s, 50 modes over 1–10 rad/s (3.1.3), phases from the wind stream. The start yaw is
+U(-0.3, 0.3) rad; the vehicle starts at rest, level.
+
+Action modes (``action_mode=``), a = the action in [-1, 1]:
+
+* ``rotor``: the four rotor forces F_k = F_min + (a_k + 1)/2 (F_max - F_min) (N; 0 and 9 N by
+  default, hover at a_k = -0.101), held over the control step. Rotor order as
+  ``dynamics.quadrotor``: 1 at +x, 2 at -x, 3 at +y, 4 at -y.
+* ``attitude``: roll phi_d = a_0 ``max_tilt``, pitch theta_d = a_1 ``max_tilt`` (rad, 0.6),
+  body yaw rate r_d = a_2 ``max_yaw_rate`` (rad/s, 2.0) and collective thrust
+  T_c = 4 (F_min + (a_3 + 1)/2 (F_max - F_min)) (N; hover at a_3 = -0.101). An onboard inner
+  loop turns them into rotor forces at every physics step: the inner loop of the layered
+  controller (3.1.2, Fig. 3.3, ``control.feedback_linearization.inner_loop``) with the
+  *nominal* model (an autopilot that knows nothing of the wind). Roll and pitch: its PD laws
+  (w_n = 15 rad/s, zeta = 0.8, ``FLGains``). Yaw: r' = k (r_d - r), k = ``gains.yaw_kd`` (8 /s),
+  limited to half the yaw authority left at T_c (2 c_m min(T_c/4 - F_min, F_max - T_c/4) / I_z,
+  so that yaw never takes the rotors from roll and pitch), handed to the decoupling as the psi''
+  it implies (from r = -sin(phi) theta' + cos(phi) cos(theta) psi'). A body rate is used, not
+  the Euler psi' of the inner loop's output, because holding psi' = 0 while rolling and
+  pitching asks for yaw moments the small c_m cannot give. Thrust: the vertical row of (2.10)
+  asked for nu_z = cos(phi) cos(theta) T_c / m - g, which makes the nominal thrust
+  sum_k F_k = T_c exactly (before the rotor limits). The wind acts only through the physics.
+
+Observation, in order (``env.observation_layout`` gives the slices; all float32, clipped to
+[-10, 10], which the flight volume keeps from happening):
+
+| slice              | content                                                           |
+|--------------------|-------------------------------------------------------------------|
+| ``position_error`` | (x, y, z) - target, inertial, / 2 m                               |
+| ``velocity``       | (xdot, ydot, zdot), inertial, / 5 m/s                             |
+| ``attitude``       | sin phi, cos phi, sin theta, cos theta, sin psi, cos psi          |
+| ``body_rates``     | (p, q, r), body, / 10 rad/s                                       |
+| ``airspeed``       | pitot (u, v, w) = R^T (w(x) - xdot) (2.26) + N(0, sigma^2) per    |
+|                    | axis, body frame, sigma = ``pitot_sigma`` = 0.1 m/s (Fig. 2.3),   |
+|                    | / 10 m/s; w(x) the wind at the centre of mass                     |
+| ``target``         | the target (the pad for ``ship_landing``), inertial, / 5 m        |
+| ``time``           | elapsed fraction of the horizon                                   |
+
+Reward per step, with e_p = |x - target| (m), e_v = |xdot| (m/s) after the step and u_k =
+(F_k - F_hover) / (F_max - F_min) the normalised rotor effort of the last physics step:
+
+    r = -(1.0 e_p + 0.1 e_v + 0.1 mean_k u_k^2)         (``*_weight`` fields)
+
+e.g. 0.5 m from the target at 1 m/s with hover forces: r = -0.6. On a failure (every termination
+but a landing) the step also costs ``crash_cost`` (4.0, the cost of a 4 m error) per step left in
+the horizon: a crash is priced as if the vehicle sat 4 m off for the rest of the episode. A
+landing ends the episode with nothing more (the steps left cost 0, as at the target).
+
+Termination, checked at every physics step on the centre of mass: a flip (|phi| or |theta| >=
+90 deg), a non-finite state, a ground strike (z < 0; not ``ship_landing``), the hangar
+(``ship_landing``: x < 0 and z < the step height), a touchdown (``ship_landing``: z <= pad z +
+``touchdown_height`` = 0.05 m at x >= 0): a *landing* if within ``landing_tolerance`` = 0.3 m
+of the pad horizontally, descending slower than ``max_touchdown_speed`` = 1 m/s and tilted less
+than ``max_touchdown_tilt`` = 0.35 rad, else a *deck strike*; a collision (``proximity``:
+within 0.4 m of the other vehicle); after the step, leaving the flight volume (farther than
+``max_distance`` = 10 m from the target).
+
+Infos: ``event`` (``"none"``, ``"flip"``, ``"ground_strike"``, ``"hangar_strike"``,
+``"landed"``, ``"deck_strike"``, ``"collision"``, ``"non_finite"``, ``"out_of_bounds"``),
+``is_success`` (``ship_landing``: landed this step; other tasks: within ``success_radius`` =
+0.25 m of the target and not terminated), ``crashed`` (a failure event: anything but ``"none"``
+and ``"landed"``), ``position_error`` (m), ``time`` (s); ``reset`` adds
+``wind_parameters`` (the episode's draw).
+
+Timing: the control step ``control_dt`` = 0.02 s (50 Hz) is ``control_dt / physics_dt`` = 4
+classical RK4 steps of the model at ``physics_dt`` = 0.005 s (the model's step elsewhere in the
+package), all in one numba call with the wind evaluated in numba (``KernelWind`` fields).
+
+Randomness: ``reset(seed)`` seeds three streams (layout, wind, sensor); the pitot noise of the
+whole episode is drawn at reset. Same seed, same episode. ``reset``'s ``options`` are unused.
+
+Version history: v0, first release.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from numba import njit
+
+from marl_sampling._validation import as_array, finite_scalar, non_negative, positive, positive_int
+from marl_sampling.control.feedback_linearization import (
+    G_ATT_KD,
+    G_ATT_KP,
+    G_YAW_KD,
+    FLGains,
+    inner_loop,
+)
+from marl_sampling.dynamics.quadrotor import (
+    P_CM,
+    P_FMAX,
+    P_FMIN,
+    P_G,
+    P_IZ,
+    P_MASS,
+    QuadrotorParams,
+    euler_rates_matrix,
+    hover_state,
+    rk4_kernel,
+    rotation_matrix,
+    rotor_terms,
+    vehicle_owners,
+)
+from marl_sampling.envs._common import build_config, figure_to_rgb, offscreen_figure, spawn_streams
+from marl_sampling.wind.airwake import ShipAirwake
+from marl_sampling.wind.base import spec_of
+from marl_sampling.wind.downwash import RotorDownwash
+from marl_sampling.wind.kernel import wind_batch
+from marl_sampling.wind.turbulence import DrydenGusts
+from marl_sampling.wind.uniform import UniformWind
+
+ENV_ID = "quadrotor_wind_v0"
+GYMNASIUM_ID = "marl_sampling/QuadrotorWind-v0"
+TASKS = ("hover", "waypoint", "ship_landing", "proximity")
+ACTION_MODES = ("rotor", "attitude")
+OBS_CLIP = 10.0
+_POS, _VEL, _RATE, _AIR, _TGT = 2.0, 5.0, 10.0, 10.0, 5.0  # m, m/s, rad/s, m/s, m
+# (name, size, scale): the observation is value / scale (attitude and time are unscaled)
+OBS_PARTS = (
+    ("position_error", 3, _POS),
+    ("velocity", 3, _VEL),
+    ("attitude", 6, 1.0),
+    ("body_rates", 3, _RATE),
+    ("airspeed", 3, _AIR),
+    ("target", 3, _TGT),
+    ("time", 1, 1.0),
+)
+OBS_DIM = sum(size for _, size, _ in OBS_PARTS)
+
+# events of the physics kernel, then those decided in Python
+EV_NONE, EV_FLIP, EV_GROUND, EV_HANGAR, EV_TOUCHDOWN, EV_COLLISION, EV_NONFINITE, EV_BAD = range(8)
+_KERNEL_EVENTS = ("none", "flip", "ground_strike", "hangar_strike", "touchdown", "collision")
+EVENTS = (
+    "none",
+    "flip",
+    "ground_strike",
+    "hangar_strike",
+    "landed",
+    "deck_strike",
+    "collision",
+    "non_finite",
+    "out_of_bounds",
+)
+
+# the flat array of limits the kernel reads
+(L_SHIP, L_STEP_H, L_TOUCH_Z, L_GROUND_Z, L_TILT, L_YAW_RATE, L_OX, L_OY, L_OZ, L_COLLIDE) = range(
+    10
+)
+N_LIMITS = 10
+_COLLISION_DISTANCE = 0.4  # m, proximity: centre to centre
+
+
+def _range(value, name: str, lower: float | None = None, strict: bool = False) -> tuple:
+    """A (lo, hi) pair with lo <= hi (each above ``lower``, strictly if ``strict``)."""
+    try:
+        lo, hi = value
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a (low, high) pair, got {value!r}") from None
+    lo, hi = finite_scalar(lo, name), finite_scalar(hi, name)
+    if hi < lo:
+        raise ValueError(f"{name} must have low <= high, got {value!r}")
+    if lower is not None and (lo <= lower if strict else lo < lower):
+        bound = f"> {lower}" if strict else f">= {lower}"
+        raise ValueError(f"{name} must be {bound}, got {value!r}")
+    return (lo, hi)
+
+
+@dataclass(frozen=True)
+class QuadrotorWindConfig:
+    """Configuration of ``quadrotor_wind_v0`` (see the module docstring for the tables).
+
+    task : one of ``TASKS``; action_mode : ``"rotor"`` or ``"attitude"``.
+    control_dt : s, the env step (0.02); physics_dt : s, the RK4 step (0.005); control_dt must
+        be a whole multiple of it. horizon : steps (500).
+    quadrotor : the vehicle (``QuadrotorParams``); gains : the attitude-mode inner loop
+        (``FLGains``: attitude_kp, attitude_kd, yaw_kd are used).
+    max_tilt : rad, full-scale roll and pitch command (0.6); max_yaw_rate : rad/s (2.0).
+    pitot_sigma : m/s, pitot noise std per axis (0.1, Fig. 2.3).
+    Wind ranges (low, high), uniform draws per episode: wind_speed_range (m/s, hover and
+    waypoint mean wind, (0, 4)); gust_sigma_range (m/s, Dryden intensity, all tasks, (0, 0.5));
+    gust_time_scale (s, 0.5); airwake_speed_range (m/s, (2, 4)); vortex_p_range (1.5, 2.5) and
+    vortex_s_range (3, 5) (Z-domain units of (2.12)); downwash_vi_range (m/s, (2, 4));
+    downwash_k_range ((0.5, 1.5)). step_height : m, the ship's hangar step (1.0).
+    Geometry: home (m, (0, 0, 1)); start_jitter (m, 0.2, uniform per axis); yaw_jitter (rad,
+    0.3); waypoint_half_width (m, 2.0) and waypoint_altitude_range (m, (0.5, 2.5));
+    ship_start (m, (4, 0, 2)); ship_pad (m, (2, 0, 0)); pad_jitter (m, 0.25);
+    proximity_separation (m, 1.0: the other vehicle above the target); proximity_offset (m,
+    1.0: the lateral start distance).
+    Ends: touchdown_height (m, 0.05); landing_tolerance (m, 0.3); max_touchdown_speed (m/s,
+    1.0); max_touchdown_tilt (rad, 0.35); max_distance (m, 10); success_radius (m, 0.25).
+    Reward: position_weight (per m, 1.0), velocity_weight (per m/s, 0.1), effort_weight (0.1),
+    crash_cost (per step left, 4.0).
+    """
+
+    task: str = "hover"
+    action_mode: str = "rotor"
+    control_dt: float = 0.02
+    physics_dt: float = 0.005
+    horizon: int = 500
+    quadrotor: QuadrotorParams = field(default_factory=QuadrotorParams)
+    gains: FLGains = field(default_factory=FLGains)
+    max_tilt: float = 0.6
+    max_yaw_rate: float = 2.0
+    pitot_sigma: float = 0.1
+    wind_speed_range: tuple = (0.0, 4.0)
+    gust_sigma_range: tuple = (0.0, 0.5)
+    gust_time_scale: float = 0.5
+    airwake_speed_range: tuple = (2.0, 4.0)
+    vortex_p_range: tuple = (1.5, 2.5)
+    vortex_s_range: tuple = (3.0, 5.0)
+    downwash_vi_range: tuple = (2.0, 4.0)
+    downwash_k_range: tuple = (0.5, 1.5)
+    step_height: float = 1.0
+    home: tuple = (0.0, 0.0, 1.0)
+    start_jitter: float = 0.2
+    yaw_jitter: float = 0.3
+    waypoint_half_width: float = 2.0
+    waypoint_altitude_range: tuple = (0.5, 2.5)
+    ship_start: tuple = (4.0, 0.0, 2.0)
+    ship_pad: tuple = (2.0, 0.0, 0.0)
+    pad_jitter: float = 0.25
+    proximity_separation: float = 1.0
+    proximity_offset: float = 1.0
+    touchdown_height: float = 0.05
+    landing_tolerance: float = 0.3
+    max_touchdown_speed: float = 1.0
+    max_touchdown_tilt: float = 0.35
+    max_distance: float = 10.0
+    success_radius: float = 0.25
+    position_weight: float = 1.0
+    velocity_weight: float = 0.1
+    effort_weight: float = 0.1
+    crash_cost: float = 4.0
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        if self.task not in TASKS:
+            raise ValueError(f"task must be one of {TASKS}, got {self.task!r}")
+        if self.action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
+        positive(self.control_dt, "control_dt")
+        positive(self.physics_dt, "physics_dt")
+        n_sub = round(self.control_dt / self.physics_dt)
+        if n_sub < 1 or abs(n_sub * self.physics_dt - self.control_dt) > 1e-9 * self.control_dt:
+            raise ValueError(
+                f"control_dt ({self.control_dt} s) must be a whole multiple of physics_dt "
+                f"({self.physics_dt} s)"
+            )
+        positive_int(self.horizon, "horizon")
+        if not isinstance(self.quadrotor, QuadrotorParams):
+            raise ValueError(f"quadrotor must be a QuadrotorParams, got {self.quadrotor!r}")
+        if not isinstance(self.gains, FLGains):
+            raise ValueError(f"gains must be an FLGains, got {self.gains!r}")
+        tilt = positive(self.max_tilt, "max_tilt")
+        if tilt >= 0.5 * math.pi:
+            raise ValueError(f"max_tilt must be below pi/2 rad, got {self.max_tilt}")
+        positive(self.max_yaw_rate, "max_yaw_rate")
+        non_negative(self.pitot_sigma, "pitot_sigma")
+        set_(self, "wind_speed_range", _range(self.wind_speed_range, "wind_speed_range", 0.0))
+        set_(self, "gust_sigma_range", _range(self.gust_sigma_range, "gust_sigma_range", 0.0))
+        positive(self.gust_time_scale, "gust_time_scale")
+        speeds = _range(self.airwake_speed_range, "airwake_speed_range", 0.0)
+        set_(self, "airwake_speed_range", speeds)
+        set_(self, "vortex_p_range", _range(self.vortex_p_range, "vortex_p_range", -1.0, True))
+        set_(self, "vortex_s_range", _range(self.vortex_s_range, "vortex_s_range", 0.0, True))
+        set_(self, "downwash_vi_range", _range(self.downwash_vi_range, "downwash_vi_range", 0.0))
+        set_(self, "downwash_k_range", _range(self.downwash_k_range, "downwash_k_range", 0.0))
+        positive(self.step_height, "step_height")
+        for name in ("home", "ship_start", "ship_pad"):
+            set_(self, name, tuple(map(float, as_array(getattr(self, name), name, (3,)))))
+        for name in ("start_jitter", "yaw_jitter", "pad_jitter"):
+            non_negative(getattr(self, name), name)
+        positive(self.waypoint_half_width, "waypoint_half_width")
+        alt = _range(self.waypoint_altitude_range, "waypoint_altitude_range", 0.0, True)
+        set_(self, "waypoint_altitude_range", alt)
+        if self.home[2] - self.start_jitter <= 0.0 and self.task != "ship_landing":
+            raise ValueError(
+                f"home ({self.home}) must be more than start_jitter ({self.start_jitter} m) "
+                "above the ground (z = 0)"
+            )
+        if self.task == "ship_landing":
+            if self.ship_pad[0] - self.pad_jitter < 0.0:
+                raise ValueError(
+                    f"ship_pad ({self.ship_pad}) must lie on the deck (x >= pad_jitter = "
+                    f"{self.pad_jitter} m: the hangar is x < 0)"
+                )
+            if self.ship_start[2] - self.start_jitter <= self.ship_pad[2] + self.touchdown_height:
+                raise ValueError(
+                    f"ship_start ({self.ship_start}) must start above the touchdown height"
+                )
+            if self.ship_start[0] - self.start_jitter < 0.0 and (
+                self.ship_start[2] - self.start_jitter < self.step_height
+            ):
+                raise ValueError(f"ship_start ({self.ship_start}) lies in the hangar")
+        positive(self.proximity_separation, "proximity_separation")
+        if self.task == "proximity" and self.proximity_separation <= _COLLISION_DISTANCE:
+            raise ValueError(
+                f"proximity_separation ({self.proximity_separation} m) must exceed the collision "
+                f"distance {_COLLISION_DISTANCE} m"
+            )
+        non_negative(self.proximity_offset, "proximity_offset")
+        for name in ("touchdown_height", "landing_tolerance", "max_touchdown_speed"):
+            positive(getattr(self, name), name)
+        t = positive(self.max_touchdown_tilt, "max_touchdown_tilt")
+        if t >= 0.5 * math.pi:
+            raise ValueError(f"max_touchdown_tilt must be below pi/2 rad, got {t}")
+        positive(self.max_distance, "max_distance")
+        if self.max_distance >= OBS_CLIP * OBS_PARTS[0][2]:
+            raise ValueError(
+                f"max_distance ({self.max_distance} m) must be below {OBS_CLIP * OBS_PARTS[0][2]}"
+                " m (the observation's clip)"
+            )
+        positive(self.success_radius, "success_radius")
+        for name in ("position_weight", "velocity_weight", "effort_weight", "crash_cost"):
+            non_negative(getattr(self, name), name)
+
+    @property
+    def substeps(self) -> int:
+        """RK4 steps per env step, control_dt / physics_dt."""
+        return round(self.control_dt / self.physics_dt)
+
+    @property
+    def episode_seconds(self) -> float:
+        return self.horizon * self.control_dt
+
+
+def observation_layout() -> dict:
+    """Slices of the flat observation (see the module docstring)."""
+    out, start = {}, 0
+    for name, size, _ in OBS_PARTS:
+        out[name] = slice(start, start + size)
+        start += size
+    return out
+
+
+_LAYOUT = observation_layout()
+
+
+def decode_observation(obs, cfg: QuadrotorWindConfig | None = None) -> dict:
+    """The physical quantities of an observation (22,): position, velocity (m, m/s, inertial),
+    attitude (phi, theta, psi, rad), body_rates (rad/s), airspeed (m/s, body, noisy pitot),
+    target (m), time (s, needs ``cfg``; else the horizon fraction), all float64."""
+    o = np.asarray(obs, dtype=np.float64)
+    if o.shape != (OBS_DIM,):
+        raise ValueError(f"obs must have shape ({OBS_DIM},), got {o.shape}")
+    scale = {name: s for name, _, s in OBS_PARTS}
+
+    def part(name):
+        return o[_LAYOUT[name]] * scale[name]
+
+    sc = part("attitude")
+    target = part("target")
+    frac = float(o[_LAYOUT["time"]][0])
+    return {
+        "position": target + part("position_error"),
+        "velocity": part("velocity"),
+        "attitude": np.arctan2(sc[0::2], sc[1::2]),
+        "body_rates": part("body_rates"),
+        "airspeed": part("airspeed"),
+        "target": target,
+        "time": frac * cfg.episode_seconds if cfg is not None else frac,
+    }
+
+
+def state_from_observation(obs) -> np.ndarray:
+    """The (12,) model state (``dynamics.quadrotor`` order) an observation describes."""
+    d = decode_observation(obs)
+    return np.concatenate([d["position"], d["velocity"], d["attitude"], d["body_rates"]])
+
+
+# ----------------------------------------------------------------------------- kernels
+
+
+@njit(cache=True)
+def _event(s, limits):
+    """The event (EV_*) the state s (12,) triggers, checked on the centre of mass."""
+    for a in range(12):
+        if not math.isfinite(s[a]):
+            return EV_NONFINITE
+    if abs(s[6]) >= 0.5 * math.pi or abs(s[7]) >= 0.5 * math.pi:
+        return EV_FLIP
+    if limits[L_COLLIDE] > 0.0:
+        dx = s[0] - limits[L_OX]
+        dy = s[1] - limits[L_OY]
+        dz = s[2] - limits[L_OZ]
+        if dx * dx + dy * dy + dz * dz < limits[L_COLLIDE] * limits[L_COLLIDE]:
+            return EV_COLLISION
+    if limits[L_SHIP] > 0.0:
+        if s[0] < 0.0 and s[2] < limits[L_STEP_H]:
+            return EV_HANGAR
+        if s[2] <= limits[L_TOUCH_Z]:
+            return EV_TOUCHDOWN
+    elif s[2] < limits[L_GROUND_Z]:
+        return EV_GROUND
+    return EV_NONE
+
+
+@njit(cache=True)
+def advance(state, action, attitude, codes, offsets, wparams, t0, h, n_sub, params, gains, limits,
+            f_prev, forces, wind_cm):  # fmt: skip
+    """Advance one vehicle by up to ``n_sub`` RK4 steps of ``h`` s under a normalised action.
+
+    state (1, 12) in place; action (4,) in [-1, 1] (clipped here); attitude (bool) the action
+    mode; codes, offsets, wparams the wind's ``KernelSpec``; t0 (s); params, gains the
+    ``as_array()`` of ``QuadrotorParams`` and ``FLGains``; limits (N_LIMITS,) the termination
+    geometry; f_prev (4,) the inner loop's last forces (attitude mode, in place). Fills forces
+    (1, 4) with the rotor forces of the last physics step (N) and wind_cm (1, 3) with the wind at
+    the centre of mass at the end (m/s). Stops at the first event and returns it (EV_*); a
+    non-finite action returns EV_BAD and changes nothing; a non-finite step keeps the last state.
+    """
+    for k in range(4):
+        if not math.isfinite(action[k]):
+            return EV_BAD
+    a = np.empty(4)
+    for k in range(4):
+        a[k] = min(max(action[k], -1.0), 1.0)
+    fmin, fmax = params[P_FMIN], params[P_FMAX]
+    m, g = params[P_MASS], params[P_G]
+    owners = vehicle_owners(1)
+    R = np.empty((3, 3))
+    W = np.empty((3, 3))
+    A_f = np.empty((3, 4))
+    A_M = np.empty((3, 4))
+    drag = np.empty(3)
+    vi = np.empty(4)
+    Delta = np.empty((4, 4))
+    drift = np.empty(4)
+    rhs = np.empty(4)
+    F = np.empty(4)
+    still = np.zeros((5, 3))
+    new = np.empty_like(state)
+    phi_d = a[0] * limits[L_TILT]
+    theta_d = a[1] * limits[L_TILT]
+    yaw_rate = a[2] * limits[L_YAW_RATE]
+    thrust = 4.0 * (fmin + 0.5 * (a[3] + 1.0) * (fmax - fmin))
+    mean_f = 0.25 * thrust  # yaw has the lowest priority: half the differential margin
+    nu_r_max = 2.0 * params[P_CM] * min(mean_f - fmin, fmax - mean_f) / params[P_IZ]
+    if not attitude:
+        for k in range(4):
+            forces[0, k] = fmin + 0.5 * (a[k] + 1.0) * (fmax - fmin)
+    t = t0
+    event = EV_NONE
+    for _ in range(n_sub):
+        if attitude:  # the nominal inner loop of 3.1.2 (see the module docstring)
+            s = state[0]
+            rotation_matrix(s[6], s[7], s[8], R)
+            euler_rates_matrix(s[6], s[7], W)
+            rotor_terms(s, R, still, params, False, A_f, A_M, drag, vi)
+            phid = W[0, 0] * s[9] + W[0, 1] * s[10] + W[0, 2] * s[11]
+            thetad = W[1, 0] * s[9] + W[1, 1] * s[10] + W[1, 2] * s[11]
+            psid = W[2, 0] * s[9] + W[2, 1] * s[10] + W[2, 2] * s[11]
+            nu_theta = (
+                gains[G_ATT_KP] * (theta_d - s[7]) - gains[G_ATT_KD] * thetad
+            )  # as inner_loop
+            nu_r = min(max(gains[G_YAW_KD] * (yaw_rate - s[11]), -nu_r_max), nu_r_max)
+            sf, cf = math.sin(s[6]), math.cos(s[6])
+            st, ct = math.sin(s[7]), math.cos(s[7])
+            # psi'' that gives r' = nu_r, from r = -sin(phi) theta' + cos(phi) cos(theta) psi'
+            nu_psi = (
+                nu_r + sf * nu_theta + cf * phid * thetad + sf * ct * phid * psid
+                + cf * st * thetad * psid
+            ) / (cf * ct)  # fmt: skip
+            nu_z = R[2, 2] * thrust / m - g
+            inner_loop(s, R, W, A_f, A_M, drag, params, gains, phi_d, theta_d, nu_psi, nu_z,
+                       Delta, drift, rhs, F, f_prev, forces[0])  # fmt: skip
+        rk4_kernel(state, forces, codes, offsets, wparams, owners, t, h, params, new)
+        t += h
+        event = _event(new[0], limits)
+        if event == EV_NONFINITE:
+            break
+        for j in range(12):
+            state[0, j] = new[0, j]
+        if event != EV_NONE:
+            break
+    cm = np.empty((1, 3))
+    for j in range(3):
+        cm[0, j] = state[0, j]
+    wind_batch(codes, offsets, wparams, cm, owners[:1], t, wind_cm)
+    return event
+
+
+@njit(cache=True)
+def reward_terms(state, target, forces, params, out):
+    """Fill out (3,) with e_p = |x - target| (m), e_v = |xdot| (m/s) and the effort
+    mean_k ((F_k - F_hover) / (F_max - F_min))^2 of forces (4,) N; state (12,)."""
+    ex = state[0] - target[0]
+    ey = state[1] - target[1]
+    ez = state[2] - target[2]
+    out[0] = math.sqrt(ex * ex + ey * ey + ez * ez)
+    out[1] = math.sqrt(state[3] * state[3] + state[4] * state[4] + state[5] * state[5])
+    hover = params[P_MASS] * params[P_G] / 4.0
+    span = params[P_FMAX] - params[P_FMIN]
+    e = 0.0
+    for k in range(4):
+        u = (forces[k] - hover) / span
+        e += u * u
+    out[2] = 0.25 * e
+
+
+@njit(cache=True)
+def observe(state, target, wind_cm, noise, time_frac, out):
+    """Fill the float32 observation out (22,) (layout of ``observation_layout``).
+
+    wind_cm (3,) the wind at the centre of mass (m/s); noise (3,) the pitot noise (m/s).
+    """
+    s = state
+    R = np.empty((3, 3))
+    rotation_matrix(s[6], s[7], s[8], R)
+    dx = wind_cm[0] - s[3]
+    dy = wind_cm[1] - s[4]
+    dz = wind_cm[2] - s[5]
+    vals = np.empty(OBS_DIM)
+    for a in range(3):
+        vals[a] = (s[a] - target[a]) / _POS
+        vals[3 + a] = s[3 + a] / _VEL
+        vals[6 + 2 * a] = math.sin(s[6 + a])
+        vals[7 + 2 * a] = math.cos(s[6 + a])
+        vals[12 + a] = s[9 + a] / _RATE
+        u = R[0, a] * dx + R[1, a] * dy + R[2, a] * dz  # (2.26): R^T (w - v)
+        vals[15 + a] = (u + noise[a]) / _AIR
+        vals[18 + a] = target[a] / _TGT
+    vals[21] = time_frac
+    for j in range(OBS_DIM):
+        v = vals[j]
+        out[j] = -OBS_CLIP if v < -OBS_CLIP else (OBS_CLIP if v > OBS_CLIP else v)
+
+
+@njit(cache=True)
+def env_step(state, action, attitude, codes, offsets, wparams, t0, h, n_sub, params, gains,
+             limits, f_prev, forces, wind_cm, target, noise, time_frac, obs, terms):  # fmt: skip
+    """``advance``, then the observation (obs) and the reward terms (terms, ``reward_terms``)."""
+    event = advance(state, action, attitude, codes, offsets, wparams, t0, h, n_sub, params,
+                    gains, limits, f_prev, forces, wind_cm)  # fmt: skip
+    if event == EV_BAD:
+        return event
+    observe(state[0], target, wind_cm[0], noise, time_frac, obs)
+    reward_terms(state[0], target, forces[0], params, terms)
+    return event
+
+
+def reward(cfg: QuadrotorWindConfig, state, target, forces, failed: bool, steps_left: int):
+    """The documented reward of one step and its terms: ``(r, {name: value})``.
+
+    state (12,) after the step; target (3,) m; forces (4,) N of the last physics step; failed:
+    the step ended the episode by a failure; steps_left: horizon - steps taken.
+    """
+    s = as_array(state, "state", (12,))
+    terms = np.empty(3)
+    reward_terms(
+        s,
+        as_array(target, "target", (3,)),
+        as_array(forces, "forces", (4,)),
+        cfg.quadrotor.as_array(),
+        terms,
+    )
+    out = {
+        "position": -cfg.position_weight * terms[0],
+        "velocity": -cfg.velocity_weight * terms[1],
+        "effort": -cfg.effort_weight * terms[2],
+        "crash": -cfg.crash_cost * steps_left if failed else 0.0,
+    }
+    return float(sum(out.values())), out
+
+
+# ----------------------------------------------------------------------------- the env
+
+
+class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module convention
+    """The ``quadrotor_wind_v0`` Gymnasium env; see the module docstring."""
+
+    metadata = {"name": ENV_ID, "render_modes": ["rgb_array", "human"], "render_fps": 50}
+
+    def __init__(self, config: QuadrotorWindConfig | None = None, render_mode=None, **overrides):
+        self.cfg = build_config(QuadrotorWindConfig, config, **overrides)
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        c = self.cfg
+        self.metadata = {**type(self).metadata, "render_fps": round(1.0 / c.control_dt)}
+        self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self.observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (OBS_DIM,), np.float32)
+        self.observation_layout = observation_layout()
+        self._p = c.quadrotor.as_array()
+        self._g = c.gains.as_array()
+        self._attitude = c.action_mode == "attitude"
+        self._n_sub = c.substeps
+        self._h = c.control_dt / c.substeps
+        self._limits = np.zeros(N_LIMITS)
+        self._limits[L_SHIP] = 1.0 if c.task == "ship_landing" else 0.0
+        self._limits[L_STEP_H] = c.step_height
+        self._limits[L_TILT] = c.max_tilt
+        self._limits[L_YAW_RATE] = c.max_yaw_rate
+        self._limits[L_GROUND_Z] = 0.0
+        self._weights = (c.position_weight, c.velocity_weight, c.effort_weight)
+        self._rngs = None
+        self._k = 0
+        self._done = True
+        self._fig = None
+        self._forces = np.zeros((1, 4))
+        self._wind_cm = np.zeros((1, 3))
+        self._terms = np.zeros(3)
+        self._f_prev = np.zeros(4)
+        self._state = np.zeros((1, 12))
+        self._target = np.zeros(3)
+        self.wind_field = None
+        self.wind_parameters = {}
+
+    # ------------------------------------------------------------------ episode
+    def _draw_layout(self, rng):
+        """Start (3,), yaw, target (3,) and the other vehicle's position (proximity)."""
+        c = self.cfg
+        home = np.asarray(c.home)
+        jitter = rng.uniform(-c.start_jitter, c.start_jitter, 3)
+        yaw = float(rng.uniform(-c.yaw_jitter, c.yaw_jitter))
+        other = None
+        if c.task == "hover":
+            target, start = home, home + jitter
+        elif c.task == "waypoint":
+            w = c.waypoint_half_width
+            xy = rng.uniform(-w, w, 2)
+            z = rng.uniform(*c.waypoint_altitude_range)
+            target, start = home + np.array([xy[0], xy[1], z - home[2]]), home + jitter
+        elif c.task == "ship_landing":
+            pad = rng.uniform(-c.pad_jitter, c.pad_jitter, 2)
+            target = np.asarray(c.ship_pad) + np.array([pad[0], pad[1], 0.0])
+            start = np.asarray(c.ship_start) + jitter
+        else:  # proximity
+            a = rng.uniform(0.0, 2.0 * math.pi)
+            target = home
+            start = home + c.proximity_offset * np.array([math.cos(a), math.sin(a), 0.0]) + jitter
+            other = home + np.array([0.0, 0.0, c.proximity_separation])
+        return start, yaw, np.array(target, dtype=np.float64), other
+
+    def _draw_wind(self, rng, other):
+        """The episode's wind field (a sum of ``KernelWind``) and its parameters."""
+        c = self.cfg
+        u = rng.uniform
+        if c.task in ("hover", "waypoint"):
+            params = {"speed": u(*c.wind_speed_range), "heading": u(0.0, 2.0 * math.pi)}
+            mean = UniformWind(params["speed"], params["heading"])
+        elif c.task == "ship_landing":
+            params = {
+                "speed": u(*c.airwake_speed_range),
+                "vortex_p": u(*c.vortex_p_range),
+                "vortex_s": u(*c.vortex_s_range),
+            }
+            mean = ShipAirwake(
+                speed=params["speed"],
+                step_height=c.step_height,
+                vortex_p=params["vortex_p"],
+                vortex_s=params["vortex_s"],
+            )
+        else:
+            q = c.quadrotor
+            params = {"induced_velocity": u(*c.downwash_vi_range), "k": u(*c.downwash_k_range)}
+            mean = RotorDownwash.quadrotor(
+                other,
+                arm_length=q.arm_length,
+                rotor_offset=q.rotor_offset,
+                induced_velocity=params["induced_velocity"],
+                rotor_radius=q.rotor_radius,
+                k=params["k"],
+            )
+        params["gust_sigma"] = u(*c.gust_sigma_range)
+        gusts = DrydenGusts.from_rng(rng, sigma=params["gust_sigma"], time_scale=c.gust_time_scale)
+        params = {k: float(v) for k, v in params.items()}
+        return mean + gusts, params
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        if seed is not None or self._rngs is None:
+            self._rngs = spawn_streams(seed, ("layout", "wind", "sensor"))
+        c = self.cfg
+        start, yaw, self._target, other = self._draw_layout(self._rngs["layout"])
+        self.wind_field, self.wind_parameters = self._draw_wind(self._rngs["wind"], other)
+        self._spec = spec_of(self.wind_field)
+        self._other = other
+        lim = self._limits
+        lim[L_TOUCH_Z] = self._target[2] + c.touchdown_height
+        if other is not None:
+            lim[L_OX], lim[L_OY], lim[L_OZ] = other
+            lim[L_COLLIDE] = _COLLISION_DISTANCE
+        self._noise = self._rngs["sensor"].normal(0.0, 1.0, (c.horizon + 1, 3)) * c.pitot_sigma
+        self._state = hover_state(start, yaw)[None]
+        self._f_prev = np.full(4, c.quadrotor.hover_force)
+        self._forces = np.full((1, 4), c.quadrotor.hover_force)
+        self._k = 0
+        self._done = False
+        self._event = "none"
+        wind_batch(
+            self._spec.codes,
+            self._spec.offsets,
+            self._spec.params,
+            self._state[:, :3].copy(),
+            np.zeros(1, np.int64),
+            0.0,
+            self._wind_cm,
+        )
+        obs = np.empty(OBS_DIM, np.float32)
+        observe(self._state[0], self._target, self._wind_cm[0], self._noise[0], 0.0, obs)
+        reward_terms(self._state[0], self._target, self._forces[0], self._p, self._terms)
+        info = self._info(False)
+        info["wind_parameters"] = dict(self.wind_parameters)
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def _info(self, terminated):
+        err = float(self._terms[0])
+        if self.cfg.task == "ship_landing":
+            success = self._event == "landed"
+        else:
+            success = (not terminated) and err <= self.cfg.success_radius
+        return {
+            "event": self._event,
+            "is_success": bool(success),
+            "crashed": self._event not in ("none", "landed"),
+            "position_error": err,
+            "time": self._k * self.cfg.control_dt,
+        }
+
+    def step(self, action):
+        if self._done:
+            raise ValueError("step() called on a finished episode; call reset() first")
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be 4 real numbers, got {action!r}") from None
+        if a.shape != (4,):
+            raise ValueError(f"action must have shape (4,), got {a.shape}")
+        c = self.cfg
+        spec = self._spec
+        obs = np.empty(OBS_DIM, np.float32)
+        k = self._k + 1
+        event = env_step(
+            self._state,
+            a,
+            self._attitude,
+            spec.codes,
+            spec.offsets,
+            spec.params,
+            self._k * c.control_dt,
+            self._h,
+            self._n_sub,
+            self._p,
+            self._g,
+            self._limits,
+            self._f_prev,
+            self._forces,
+            self._wind_cm,
+            self._target,
+            self._noise[k],
+            k / c.horizon,
+            obs,
+            self._terms,
+        )
+        if event == EV_BAD:
+            raise ValueError(f"action must be finite, got {action!r}")
+        self._k = k
+        failed = event != EV_NONE
+        if event == EV_TOUCHDOWN:
+            failed = not self._landed()
+            self._event = "deck_strike" if failed else "landed"
+        elif event == EV_NONFINITE:
+            self._event = "non_finite"
+        elif event != EV_NONE:
+            self._event = _KERNEL_EVENTS[event]
+        elif self._terms[0] > c.max_distance:
+            self._event = "out_of_bounds"
+            failed = True
+        else:
+            self._event = "none"
+        terminated = self._event != "none"
+        truncated = (not terminated) and k >= c.horizon
+        wp, wv, we = self._weights
+        t = self._terms
+        r = -(wp * t[0] + wv * t[1] + we * t[2])
+        if failed:
+            r -= c.crash_cost * (c.horizon - k)
+        self._done = terminated or truncated
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(r), terminated, truncated, self._info(terminated)
+
+    def _landed(self) -> bool:
+        """Whether the touchdown of this step is a landing (see the module docstring)."""
+        c = self.cfg
+        s = self._state[0]
+        horizontal = math.hypot(s[0] - self._target[0], s[1] - self._target[1])
+        tilt = math.acos(min(1.0, math.cos(s[6]) * math.cos(s[7])))
+        return (
+            horizontal <= c.landing_tolerance
+            and s[5] >= -c.max_touchdown_speed
+            and tilt <= c.max_touchdown_tilt
+        )
+
+    # ------------------------------------------------------------------ for baselines and eval
+    @property
+    def time(self) -> float:
+        """s since the start of the episode."""
+        return self._k * self.cfg.control_dt
+
+    @property
+    def state(self) -> np.ndarray:
+        """The vehicle's (12,) state (``dynamics.quadrotor`` order), a copy."""
+        return self._state[0].copy()
+
+    @property
+    def target(self) -> np.ndarray:
+        return self._target.copy()
+
+    @property
+    def other_vehicle(self) -> np.ndarray | None:
+        """Position (3,) m of the hovering vehicle of ``proximity`` (None for other tasks)."""
+        return None if self._other is None else np.array(self._other)
+
+    @property
+    def rotor_forces(self) -> np.ndarray:
+        """Rotor forces (4,) N of the last physics step."""
+        return self._forces[0].copy()
+
+    # ------------------------------------------------------------------ rendering
+    def render(self):
+        if self.render_mode is None:
+            return None
+        if self._fig is None:
+            if self.render_mode == "rgb_array":
+                self._fig = offscreen_figure(figsize=(8, 4))
+            else:
+                import matplotlib.pyplot as plt
+
+                self._fig = plt.figure(figsize=(8, 4))
+        fig = self._fig
+        fig.clf()
+        side = fig.add_subplot(1, 2, 1)
+        top = fig.add_subplot(1, 2, 2)
+        self.draw(side, top)
+        fig.tight_layout()
+        if self.render_mode == "rgb_array":
+            return figure_to_rgb(fig)
+        import matplotlib.pyplot as plt
+
+        plt.pause(0.001)
+        return None
+
+    def draw(self, side, top):
+        """Side (x-z) and top (x-y) views of the vehicle, target, deck and other vehicle."""
+        from matplotlib.patches import Polygon
+
+        c = self.cfg
+        s = self._state[0]
+        R = np.empty((3, 3))
+        rotation_matrix(s[6], s[7], s[8], R)
+        arms = c.quadrotor.rotor_positions @ R.T + s[:3]
+        tgt = self._target
+        half = max(3.0, 1.2 * float(np.max(np.abs(s[:2] - tgt[:2]))) + 1.0)
+        cx, cy = 0.5 * (s[0] + tgt[0]), 0.5 * (s[1] + tgt[1])
+        for ax, j, name in ((side, 2, "z"), (top, 1, "y")):
+            for a, b in ((0, 1), (2, 3)):
+                ax.plot(arms[[a, b], 0], arms[[a, b], j], "-", color="C0", lw=2)
+            ax.plot(s[0], s[j], "o", color="C0", ms=4)
+            ax.plot(tgt[0], tgt[j], "x", color="C3", ms=10, mew=2)
+            if self._other is not None:
+                o = self._other
+                ax.plot([o[0] - 0.21, o[0] + 0.21], [o[j], o[j]], "-", color="0.4", lw=2)
+            ax.set_xlim(cx - half, cx + half)
+            ax.set_xlabel("x (m)")
+            ax.set_ylabel(f"{name} (m)")
+            ax.set_aspect("equal", adjustable="box")
+        zc = max(0.5 * (s[2] + tgt[2]), half - 0.5)  # the ground near the bottom
+        side.set_ylim(zc - half, zc + half)
+        top.set_ylim(cy - half, cy + half)
+        if c.task == "ship_landing":
+            h = c.step_height
+            ship = [(-10, -1), (10, -1), (10, 0), (0, 0), (0, h), (-10, h)]
+            side.add_patch(Polygon(ship, closed=True, color="0.6"))
+            top.axvline(0.0, color="0.6", lw=2)
+        else:
+            side.axhspan(zc - half - 1.0, 0.0, color="0.85")
+        side.set_title(f"{c.task}, t = {self.time:.2f} s")
+        top.set_title(f"event: {self._event}")
+
+    def close(self):
+        if self._fig is not None and self.render_mode == "human":
+            import matplotlib.pyplot as plt
+
+            plt.close(self._fig)
+        self._fig = None
+
+
+def env(**config) -> raw_env:
+    """The env (no wrappers: ``gymnasium.make(GYMNASIUM_ID, ...)`` adds Gymnasium's)."""
+    return raw_env(**config)
