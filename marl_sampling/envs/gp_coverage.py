@@ -70,9 +70,11 @@ from pettingzoo.utils import parallel_to_aec, wrappers
 from marl_sampling._validation import finite_scalar, positive, positive_int
 from marl_sampling.envs._common import (
     build_config,
-    figure_to_rgb,
-    offscreen_figure,
+    check_render_mode,
+    close_figure,
+    render_figure,
     spawn_streams,
+    velocity_commands,
 )
 from marl_sampling.estimation.gp import GPMap, mapping_error
 from marl_sampling.fields.covariance import evaluate_scales, temporal_covariance
@@ -192,11 +194,7 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     def __init__(self, config: GPCoverageConfig | None = None, render_mode=None, **overrides):
         self.cfg = build_config(GPCoverageConfig, config, **overrides)
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(self.metadata, render_mode)
         c = self.cfg
         self.possible_agents = [f"veh_{i}" for i in range(c.n_vehicles)]
         self.agents = []
@@ -268,28 +266,8 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         return self._fleet.xy / self._length_scale
 
     def _commands(self, actions) -> np.ndarray:
-        agents = self.agents
-        if len(actions) != len(agents) or not all(a in actions for a in agents):
-            unknown = sorted(set(actions) - set(agents))
-            if unknown:
-                raise ValueError(f"unknown agent(s) {unknown}")
-            raise ValueError(f"no action for agent(s) {[a for a in agents if a not in actions]}")
-        try:
-            a = np.array([actions[agent] for agent in agents], dtype=np.float64)
-        except (ValueError, TypeError):
-            a = np.empty(0)
-        if a.shape != (len(agents), 2):
-            for agent in agents:
-                if np.shape(actions[agent]) != (2,):
-                    raise ValueError(
-                        f"action of {agent!r} must have shape (2,), got {np.shape(actions[agent])}"
-                    )
-        norm2 = (a * a).sum(axis=1)
-        if not np.isfinite(norm2).all():
-            bad = agents[int(np.argmin(np.isfinite(norm2)))]
-            raise ValueError(f"action of {bad!r} is not finite: {actions[bad]}")
-        a /= np.maximum(np.sqrt(norm2), 1.0)[:, None]  # norm clipped to 1 (documented)
-        return a * self._fleet.config.max_speed
+        """(N, 2) in the fleet's units from the action dict (validated; norm clipped to 1)."""
+        return velocity_commands(actions, self.agents, self._fleet.config.max_speed)
 
     def step(self, actions):
         c = self.cfg
@@ -408,23 +386,7 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     # ------------------------------------------------------------------ rendering
     def render(self):
-        if self.render_mode is None:
-            return None
-        if self._fig is None:
-            if self.render_mode == "rgb_array":
-                self._fig = offscreen_figure()
-            else:
-                import matplotlib.pyplot as plt
-
-                self._fig = plt.figure(figsize=(6, 6))
-        self._fig.clf()
-        self.draw(self._fig.add_subplot(111))
-        if self.render_mode == "rgb_array":
-            return figure_to_rgb(self._fig)
-        import matplotlib.pyplot as plt
-
-        plt.pause(0.001)
-        return None
+        return render_figure(self, self.draw)
 
     def draw(self, ax):
         """The mapping-error map now, the vehicles and their recent tracks."""
@@ -450,11 +412,7 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         ax.set_title(f"t = {self._t * c.dt:.2f} h, mean error {self._error.mean():.3f}")
 
     def close(self):
-        if self._fig is not None and self.render_mode == "human":
-            import matplotlib.pyplot as plt
-
-            plt.close(self._fig)
-        self._fig = None
+        close_figure(self)
 
 
 def parallel_env(**config) -> raw_env:

@@ -70,9 +70,11 @@ from marl_sampling._validation import finite_scalar, non_negative, positive, pos
 from marl_sampling.camera import footprints, observe
 from marl_sampling.envs._common import (
     build_config,
-    figure_to_rgb,
-    offscreen_figure,
+    check_render_mode,
+    close_figure,
+    render_figure,
     spawn_streams,
+    velocity_commands,
 )
 from marl_sampling.estimation.lrt import (
     LikelihoodRatioTracker,
@@ -273,11 +275,7 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     def __init__(self, config: TargetDetectionConfig | None = None, render_mode=None, **overrides):
         self.cfg = build_config(TargetDetectionConfig, config, **overrides)
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(self.metadata, render_mode)
         c = self.cfg
         self.possible_agents = [f"quad_{i}" for i in range(c.n_vehicles)]
         self.agents = []
@@ -357,34 +355,13 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         return footprints(self._fleet.positions, self.cfg.fov_half_angle, att)
 
     def _commands(self, actions) -> np.ndarray:
-        """(N, 2) m/s from the action dict; validates (agents, shapes, finiteness) first."""
+        """(N, 2) m/s from the action dict (validated; norm clipped to 1, then times v_max)."""
         c = self.cfg
-        agents = self.agents
-        if len(actions) != len(agents) or not all(a in actions for a in agents):
-            unknown = sorted(set(actions) - set(agents))
-            if unknown:
-                raise ValueError(f"unknown agent(s) {unknown}")
-            raise ValueError(f"no action for agent(s) {[a for a in agents if a not in actions]}")
-        try:
-            a = np.array([actions[agent] for agent in agents], dtype=np.float64)
-        except (ValueError, TypeError):
-            a = np.empty(0)
-        if a.shape != (len(agents), 2):
-            for agent in agents:
-                shape = np.shape(actions[agent])
-                if shape != (2,):
-                    raise ValueError(f"action of {agent!r} must have shape (2,), got {shape}")
-        norm2 = a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1]
-        if not np.isfinite(norm2).all():
-            bad = agents[int(np.argmin(np.isfinite(norm2)))]
-            raise ValueError(f"action of {bad!r} is not finite: {actions[bad]}")
-        if (norm2 > 1.0).any():  # norm clipped to 1 (the documented clipping)
-            a /= np.maximum(np.sqrt(norm2), 1.0)[:, None]
-        a *= c.max_speed
-        if len(agents) == c.n_vehicles:
-            return a
+        v = velocity_commands(actions, self.agents, c.max_speed)
+        if len(self.agents) == c.n_vehicles:
+            return v
         cmd = np.zeros((c.n_vehicles, 2))
-        cmd[: len(agents)] = a
+        cmd[: len(self.agents)] = v
         return cmd
 
     def step(self, actions):
@@ -536,25 +513,7 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     # ------------------------------------------------------------------ rendering
     def render(self):
-        if self.render_mode is None:
-            return None
-        if self._fig is None:
-            if self.render_mode == "rgb_array":
-                self._fig = offscreen_figure()
-            else:
-                import matplotlib.pyplot as plt
-
-                self._fig = plt.figure(figsize=(6, 6))
-        fig = self._fig
-        fig.clf()
-        ax = fig.add_subplot(111)
-        self.draw(ax)
-        if self.render_mode == "rgb_array":
-            return figure_to_rgb(fig)
-        import matplotlib.pyplot as plt
-
-        plt.pause(0.001)
-        return None
+        return render_figure(self, self.draw, figsize=(5, 5))
 
     def draw(self, ax):
         """Draw the state as in Fig. 4.4 on a matplotlib axis."""
@@ -580,11 +539,7 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         ax.set_title(f"t = {self._t * c.dt:.2f} s, captures {self._totals['captures']}")
 
     def close(self):
-        if self._fig is not None and self.render_mode == "human":
-            import matplotlib.pyplot as plt
-
-            plt.close(self._fig)
-        self._fig = None
+        close_figure(self)
 
 
 def parallel_env(**config) -> raw_env:
