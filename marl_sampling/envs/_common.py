@@ -30,6 +30,15 @@ def check_render_mode(metadata: dict, render_mode):
     return render_mode
 
 
+def layout_slices(parts) -> dict:
+    """``{name: slice}`` of a flat vector made of consecutive ``(name, size, ...)`` parts."""
+    out, start = {}, 0
+    for name, size, *_ in parts:
+        out[name] = slice(start, start + size)
+        start += size
+    return out
+
+
 def spawn_streams(seed, names):
     """Independent generators, one per source of randomness, from one seed (same seed, same
     streams; switching one source on does not move the others)."""

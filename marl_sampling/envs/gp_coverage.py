@@ -72,6 +72,7 @@ from marl_sampling.envs._common import (
     build_config,
     check_render_mode,
     close_figure,
+    layout_slices,
     render_figure,
     spawn_streams,
     velocity_commands,
@@ -175,11 +176,7 @@ def observation_layout(cfg: GPCoverageConfig) -> dict:
         ("local", 3),
         ("time", 2),
     ]
-    out, start = {}, 0
-    for name, size in parts:
-        out[name] = slice(start, start + size)
-        start += size
-    return out
+    return layout_slices(parts)
 
 
 class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention

@@ -109,6 +109,7 @@ from marl_sampling.envs._common import (
     build_config,
     check_render_mode,
     close_figure,
+    layout_slices,
     render_figure,
     spawn_streams,
     velocity_commands,
@@ -260,11 +261,7 @@ def observation_layout(cfg: ProximityFlightConfig) -> dict:
         ("neighbours", 3 * cfg.n_neighbours),
         ("time", 1),
     ]
-    out, start = {}, 0
-    for name, size in parts:
-        out[name] = slice(start, start + size)
-        start += size
-    return out
+    return layout_slices(parts)
 
 
 def _lanes(rng, n: int, half: float) -> np.ndarray:

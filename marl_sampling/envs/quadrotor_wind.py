@@ -145,7 +145,13 @@ from marl_sampling.dynamics.quadrotor import (
     rotor_terms,
     vehicle_owners,
 )
-from marl_sampling.envs._common import build_config, figure_to_rgb, offscreen_figure, spawn_streams
+from marl_sampling.envs._common import (
+    build_config,
+    figure_to_rgb,
+    layout_slices,
+    offscreen_figure,
+    spawn_streams,
+)
 from marl_sampling.wind.airwake import ShipAirwake
 from marl_sampling.wind.base import spec_of
 from marl_sampling.wind.downwash import RotorDownwash
@@ -370,11 +376,7 @@ class QuadrotorWindConfig:
 
 def observation_layout() -> dict:
     """Slices of the flat observation (see the module docstring)."""
-    out, start = {}, 0
-    for name, size, _ in OBS_PARTS:
-        out[name] = slice(start, start + size)
-        start += size
-    return out
+    return layout_slices(OBS_PARTS)
 
 
 _LAYOUT = observation_layout()

@@ -72,6 +72,7 @@ from marl_sampling.envs._common import (
     build_config,
     check_render_mode,
     close_figure,
+    layout_slices,
     render_figure,
     spawn_streams,
     velocity_commands,
@@ -256,11 +257,7 @@ def observation_layout(cfg: TargetDetectionConfig) -> dict:
     k2 = cfg.crop * cfg.crop
     K = cfg.n_neighbours
     parts = [("crop", k2), ("position", 2), ("velocity", 2), ("time", 1), ("neighbours", 3 * K)]
-    out, start = {}, 0
-    for name, size in parts:
-        out[name] = slice(start, start + size)
-        start += size
-    return out
+    return layout_slices(parts)
 
 
 class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
