@@ -89,8 +89,14 @@ def test_a_parked_vehicle_captures_a_static_target_and_it_is_replaced():
 
 
 def test_a_cold_spot_without_a_target_is_a_charged_false_declaration():
-    env = marl_sampling.make(ENV, n_vehicles=2, n_targets=1, target_motion="static",
-                             false_declaration_cost=2.0, collision_cost=0.5)
+    env = marl_sampling.make(
+        ENV,
+        n_vehicles=2,
+        n_targets=1,
+        target_motion="static",
+        false_declaration_cost=2.0,
+        collision_cost=0.5,
+    )
     env.reset(seed=2)
     env._targets.positions[:] = (4.5, 4.5)
     env.fleet.reset([[-3.0, -3.0], [-3.1, -3.0]])  # a colliding pair far from the spot
