@@ -156,26 +156,26 @@ def evaluate(policy_dir, env_id: str, config: dict, seeds) -> float:
 
 
 def baseline_score(env_id: str, config: dict, seeds) -> tuple[str, float]:
+    """The best analytic baseline on the env's primary metric (oriented by HIGHER_IS_BETTER)."""
     import baselines
     import marl_sampling
-    from eval.metrics import PRIMARY, episode_metrics
+    from eval.metrics import HIGHER_IS_BETTER, PRIMARY, episode_metrics
     from eval.rollout import rollout
 
-    best = ("", -np.inf)
+    metric = PRIMARY[env_id]
+    sign = 1.0 if HIGHER_IS_BETTER.get(metric, True) else -1.0
+    best = ("", -np.inf, np.nan)
     for name in baselines.available():
         if name == "random" or not baselines.supports(name, env_id):
             continue
         vals = []
         for seed in seeds:
             env = marl_sampling.make(env_id, **config)
-            vals.append(
-                episode_metrics(env_id, rollout(env, baselines.make(name, env), seed))[
-                    PRIMARY[env_id]
-                ]
-            )
-        if np.mean(vals) > best[1]:
-            best = (name, float(np.mean(vals)))
-    return best
+            ep = rollout(env, baselines.make(name, env), seed)
+            vals.append(episode_metrics(env_id, ep)[metric])
+        if sign * np.mean(vals) > best[1]:
+            best = (name, sign * float(np.mean(vals)), float(np.mean(vals)))
+    return best[0], best[2]
 
 
 def with_seeding(vec):

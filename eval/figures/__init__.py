@@ -20,6 +20,7 @@ FIGURES = {
     "fig3_8": "eval.figures.pitch:fig3_8",
     "fig3_10": "eval.figures.flight:fig3_10",
     "fig4_4": "eval.figures.detection:fig4_4",
+    "training": "eval.figures.training:training",
 }
 
 

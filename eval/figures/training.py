@@ -1,0 +1,36 @@
+"""Training curves of the shipped learned policies (``policies/*/training_curve.json``)."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+
+
+def training(out_dir: pathlib.Path, root: str = "policies") -> dict:
+    """Periodic evaluations of each shipped PPO policy against its best analytic baseline."""
+    import matplotlib.pyplot as plt
+
+    from eval.metrics import PRIMARY
+
+    curves = sorted(pathlib.Path(root).glob("*/training_curve.json"))
+    if not curves:
+        raise ValueError(f"no training curves under {root}/ (train with python -m train.ppo)")
+    fig, axes = plt.subplots(1, len(curves), figsize=(5 * len(curves), 3.6), squeeze=False)
+    merits = {}
+    for ax, path in zip(axes[0], curves):
+        data = json.loads(path.read_text())
+        manifest = json.loads((path.parent / "manifest.json").read_text())
+        env_id = manifest["env_id"]
+        ax.plot(data["timesteps"], data["value"], "o-", label=f"PPO ({path.parent.name})")
+        ax.axhline(data["baseline_value"], color="k", ls="--", label=data["baseline"])
+        ax.set_xlabel("training timesteps (agent steps)")
+        ax.set_ylabel(PRIMARY.get(env_id, "metric"))
+        ax.set_title(f"{env_id} {manifest.get('config', {})}", fontsize=8)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        merits[f"{path.parent.name}_final"] = float(data["value"][-1])
+        merits[f"{path.parent.name}_baseline"] = float(data["baseline_value"])
+    fig.tight_layout()
+    fig.savefig(pathlib.Path(out_dir) / "training.png", dpi=110)
+    plt.close(fig)
+    return merits
