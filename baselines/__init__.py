@@ -7,6 +7,9 @@
 | ``physics_inspired`` | ``target_detection_v0`` | 4.3, Algorithm 1, (4.5)–(4.6) | no |
 | ``pitch_fl`` | ``pitch_stand_v0`` | 3.2.2, (3.43) | no |
 | ``potential_field`` | ``proximity_flight_v0`` | 3.3.2, (3.53)–(3.57) | no |
+| ``stc_splay_uniform`` | ``gp_coverage_v0`` | 5.4, STC path for the base scale (Fig. 5.7a) | yes |
+| ``stc_splay`` | ``gp_coverage_v0`` | Table 5.1: transform, STC, splay (Fig. 5.7b) | yes |
+| ``explore_exploit`` | ``gp_coverage_v0``, unknown scales | 5.5–5.7, lag splay, then STC | no |
 | ``fl_nominal`` | ``quadrotor_wind_v0`` | 3.1.2, nominal model (Fig. 3.4 dashed) | no |
 | ``fl_true_wind`` | ``quadrotor_wind_v0`` | 3.1.2, aerodynamic model, true wind | yes |
 | ``fl_estimated_wind`` | ``quadrotor_wind_v0`` | 3.1.2–3.1.4, wind estimated (2.26)–(2.27) | no |
@@ -16,6 +19,7 @@
 from __future__ import annotations
 
 from baselines.base import Policy
+from baselines.explore_exploit import ExploreExploitPolicy
 from baselines.flight import (
     AttitudePIDPolicy,
     FLEstimatedWindPolicy,
@@ -26,6 +30,7 @@ from baselines.physics_inspired import PhysicsInspiredPolicy
 from baselines.pitch_fl import PitchFeedbackLinearizationPolicy
 from baselines.potential_field import PotentialFieldPolicy
 from baselines.simple import LawnmowerPolicy, RandomPolicy
+from baselines.stc_splay import StcSplayPolicy, StcSplayUniformPolicy
 
 BASELINES = {
     "random": (RandomPolicy, None),
@@ -33,6 +38,9 @@ BASELINES = {
     "physics_inspired": (PhysicsInspiredPolicy, ("target_detection_v0",)),
     "pitch_fl": (PitchFeedbackLinearizationPolicy, ("pitch_stand_v0",)),
     "potential_field": (PotentialFieldPolicy, ("proximity_flight_v0",)),
+    "stc_splay_uniform": (StcSplayUniformPolicy, ("gp_coverage_v0",)),
+    "stc_splay": (StcSplayPolicy, ("gp_coverage_v0",)),
+    "explore_exploit": (ExploreExploitPolicy, ("gp_coverage_v0",)),
     "fl_nominal": (FLNominalPolicy, ("quadrotor_wind_v0",)),
     "fl_true_wind": (FLTrueWindPolicy, ("quadrotor_wind_v0",)),
     "fl_estimated_wind": (FLEstimatedWindPolicy, ("quadrotor_wind_v0",)),

@@ -217,8 +217,8 @@ def build(
                 skipped.append(f"{policy} on {scenario.id}")
                 continue
             path = runs / f"{safe_name(scenario.id)}__{safe_name(policy)}.json"
-            results.append(
-                run(
+            try:
+                res = run(
                     scenario.id,
                     policy,
                     path,
@@ -227,7 +227,14 @@ def build(
                     workers=workers,
                     progress=progress,
                 )
-            )
+            except ValueError as err:
+                if policy in baselines.available() or policy.startswith("ppo:"):
+                    # a baseline that declines this config (e.g. explore_exploit needs unknown
+                    # scales), or a learned policy whose spaces do not fit this scenario
+                    skipped.append(f"{policy} on {scenario.id}: {err}")
+                    continue
+                raise
+            results.append(res)
     rows = [row for res in results for row in rows_for(res)]
     normalise(rows)
     header = {

@@ -171,8 +171,13 @@ def baseline_score(env_id: str, config: dict, seeds) -> tuple[str, float]:
         vals = []
         for seed in seeds:
             env = marl_sampling.make(env_id, **config)
-            ep = rollout(env, baselines.make(name, env), seed)
-            vals.append(episode_metrics(env_id, ep)[metric])
+            try:
+                policy = baselines.make(name, env)
+            except ValueError:  # the baseline declines this config
+                break
+            vals.append(episode_metrics(env_id, rollout(env, policy, seed))[metric])
+        if not vals:
+            continue
         if sign * np.mean(vals) > best[1]:
             best = (name, sign * float(np.mean(vals)), float(np.mean(vals)))
     return best[0], best[2]

@@ -20,6 +20,11 @@ FIGURES = {
     "fig3_8": "eval.figures.pitch:fig3_8",
     "fig3_10": "eval.figures.flight:fig3_10",
     "fig4_4": "eval.figures.detection:fig4_4",
+    "fig5_3": "eval.figures.coverage:fig5_3",
+    "fig5_4": "eval.figures.coverage:fig5_4",
+    "fig5_6": "eval.figures.coverage:fig5_6",
+    "fig5_7": "eval.figures.coverage:fig5_7",
+    "fig5_11": "eval.figures.coverage:fig5_11",
     "training": "eval.figures.training:training",
 }
 

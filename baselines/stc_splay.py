@@ -1,0 +1,275 @@
+"""The multivehicle coverage control of section 5.4 (Table 5.1) for ``gp_coverage_v0``.
+
+Table 5.1, done once per scale function and env geometry (``coverage_plan``, cached):
+
+1. map the r-domain (the env's square, over the episode's duration) to the R-domain with the
+   coupled transform (5.12)–(5.14) (``marl_sampling.coverage.transform``; ``transform=
+   "decoupled"`` uses (5.19)–(5.21)); its boundary is the mapped lattice's outer ring;
+3.–4. lay the STC grid on the R-domain (cells of at most 2 sigma_R = 2, a whole number of them
+   across the domain's bounding box, so sub-cells are at most one decorrelation scale: no gaps)
+   and build the STC path (``marl_sampling.coverage.stc``); its corners are rounded with arcs of
+   radius ``corner_radius`` times the sub-cell (default 0.5, assumed: a U-turn becomes a half
+   circle) so that f, g are differentiable, as Theorem 5.4.1 assumes;
+   the along-path speed s_0 (R units per unit T) is chosen "so that the maximum required vehicle
+   speed does not exceed the vehicle speed limit" (5.4): the r-domain speed on the path is
+   v = s_0 sigma_c dT/dt, sigma_c = |(dR/dr)^-1 e_t| the along-path scale (5.30), and s_0 =
+   speed_fraction v_max / (max sigma_c over the path * rho), rho = dT/dt at the reference time.
+   ``speed_reference="base"`` (default) takes the smallest dT/dt of the episode (the base tau):
+   the fastest point of the path is at v_max whenever tau is at its base value, and where a
+   temporal dip asks for more (v = s_0 sigma_c / tau(t) > v_max) the command is saturated at
+   v_max by the env's clipping (direction kept). ``"peak"`` takes the largest dT/dt, the text's
+   literal rule (the speed limit is never exceeded), which on the default scenario makes the
+   vehicles fly at half speed for all but the few hours of the temporal dip
+   (``eval.figures.coverage.fig5_7`` reports both).
+
+Then at every step (``PathFollower``), from the vehicles' positions and the time:
+
+2., 5. map each position to the R-domain (bilinear on the transform's lattice) and take its
+   path coordinates (l, theta) with the continuity rule of 5.4;
+6. the gradient control (5.23) in physical time: dl/dt = -k_l l and dtheta/dt = s_0 dT/dt
+   2 pi / L + K_splay u_splay, u_splay = -dS/dtheta of (5.2) (``formation.splay_control``);
+7. the R-domain motion. The env holds a command for a whole step (0.25 h by default, a third
+   of a U-turn at full speed), under which the continuous law (5.25)–(5.26) cuts corners by
+   up to 0.4 R units. So its sampled-data form is used: the path-coordinate dynamics of 6 are
+   integrated exactly over the step, l' = l exp(-k_l dt), theta' = theta + dtheta/dt dt, the
+   target R' is (5.24) at (l', theta'), and the R-velocity is (R' - R) / dt, which tends to
+   (5.25)–(5.26) as dt -> 0 (``ClosedPath.velocity`` is the continuous form, used for Fig. 5.6);
+8. the r-domain velocity is (dR/dr)^-1 times it (the local inverse of the transform; the
+   inverse lookup of the text is used for drawing the path in the r-domain).
+
+The action is that velocity / max_speed (the env clips its norm to 1).
+
+Defaults (assumed unless cited): k_l = 2 /h (the cross-track error shrinks by 40 % per 0.25 h
+step), K_splay = 3 rad/h (splay within about half the episode from random starts),
+speed_fraction = 1, lattice 41 x 41 (0.25 km on the default square), lanes along y.
+Theorem 5.4.2: with decoupled scales and (5.19)–(5.21) the steady-state sampling speed is s_0
+all along the path (tests/test_chapter5.py).
+
+``StcSplayPolicy`` (``stc_splay``) plans for the env's true scales (privileged: it reads
+``env.cfg.scales``), Fig. 5.7(b); ``StcSplayUniformPolicy`` (``stc_splay_uniform``) for constant
+scales at their base value (``env.cfg.base_scales``, privileged too), Fig. 5.7(a): the
+stationary STC path, uniform coverage.
+
+Measured (``eval.figures.coverage.fig5_7``): the nonstationary plan trades revisit time away from
+the dip for denser lanes and slower flight in it. Where the team can afford the longer R-domain
+path (Theorem 5.2.1 on it) this lowers Fig. 5.7's space-time error (every measurement used);
+the env's reward, the error now from past measurements only, weighs the longer revisit more and
+can get worse at the same time (5 vehicles at 6 km/h on the proposed scenario).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from baselines.base import Policy
+from marl_sampling._validation import positive
+from marl_sampling.coverage.formation import splay_control
+from marl_sampling.coverage.path import ClosedPath
+from marl_sampling.coverage.stc import StcPath, stc_path_in_polygon
+from marl_sampling.coverage.transform import (
+    LATTICE_SHAPE,
+    LatticeTransform,
+    coupled_transform,
+    decoupled_transform,
+)
+from marl_sampling.fields.scales import ConstantScales
+
+GAIN_L = 2.0  # k_l, 1/h (assumed)
+GAIN_SPLAY = 3.0  # K of (5.2)-(5.3), rad/h (assumed)
+CORNER_RADIUS = 0.5  # arc radius of the rounded corners, in sub-cells (assumed)
+SPEED_FRACTION = 1.0  # the fastest point of the path at this fraction of max_speed (assumed)
+PATH_SAMPLE = 0.05  # R units between the samples of the path for path_r and sigma_c
+
+
+@dataclass(frozen=True, eq=False)
+class CoveragePlan:
+    """What Table 5.1 builds once: the transform, the STC path in the R-domain, the followed
+    (rounded) path, its image in the r-domain (for drawing) and the speed s_0.
+
+    transform : ``LatticeTransform``. stc : ``StcPath`` in the R-domain. path : ``ClosedPath``
+    in the R-domain. path_r : (m, 2) km, the path mapped back to the r-domain, sampled every
+    0.05 R units. speed : s_0, R units per unit T. sigma_c : (m,) km per R unit, the along-path
+    scale |(dR/dr)^-1 e_t| at those samples.
+    """
+
+    transform: LatticeTransform
+    stc: StcPath
+    path: ClosedPath
+    path_r: np.ndarray
+    speed: float
+    sigma_c: np.ndarray
+
+
+_PLANS: dict = {}
+
+
+def _inverse_2x2(J: np.ndarray) -> np.ndarray:
+    det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+    inv = np.empty_like(J)
+    inv[:, 0, 0], inv[:, 1, 1] = J[:, 1, 1] / det, J[:, 0, 0] / det
+    inv[:, 0, 1], inv[:, 1, 0] = -J[:, 0, 1] / det, -J[:, 1, 0] / det
+    return inv
+
+
+def coverage_plan(
+    scales,
+    bounds,
+    duration: float,
+    max_speed: float,
+    transform: str = "coupled",
+    lattice=LATTICE_SHAPE,
+    corner_radius: float = CORNER_RADIUS,
+    speed_fraction: float = SPEED_FRACTION,
+    direction: str = "y",
+    speed_reference: str = "base",
+) -> CoveragePlan:
+    """Steps 1, 3, 4 of Table 5.1 and the speed s_0 (module docstring); cached on the
+    arguments (scale functions are frozen dataclasses, so equal scales share a plan)."""
+    key = (
+        scales,
+        tuple(bounds),
+        duration,
+        max_speed,
+        transform,
+        tuple(lattice),
+        corner_radius,
+        speed_fraction,
+        direction,
+        speed_reference,
+    )
+    try:
+        hit = _PLANS.get(key)
+    except TypeError:  # an unhashable scale function: no caching
+        key, hit = None, None
+    if hit is not None:
+        return hit
+    if transform not in ("coupled", "decoupled"):
+        raise ValueError(f"transform must be 'coupled' or 'decoupled', got {transform!r}")
+    if speed_reference not in ("base", "peak"):
+        raise ValueError(f"speed_reference must be 'base' or 'peak', got {speed_reference!r}")
+    build = coupled_transform if transform == "coupled" else decoupled_transform
+    tr = build(scales, bounds, lattice, (0.0, float(duration)))
+    stc = stc_path_in_polygon(tr.boundary(), 1.0, direction)  # sigma_R = 1
+    sub = float(min(stc.cell)) / 2.0
+    path = ClosedPath(stc.vertices, corner_radius=corner_radius * sub, lane=sub)
+    theta = np.linspace(0.0, 2 * math.pi, int(math.ceil(path.length / PATH_SAMPLE)) + 1)[:-1]
+    path_r = tr.inverse(path.point(theta))  # lanes straight in R are curves in r
+    back = np.einsum("nij,nj->ni", _inverse_2x2(tr.jacobian(path_r)), path.tangent(theta))
+    sigma_c = np.hypot(back[:, 0], back[:, 1])  # km per R unit along the path, (5.30)
+    rates = tr.time_rate(tr.t_nodes[:-1])
+    rho = float(np.min(rates) if speed_reference == "base" else np.max(rates))
+    s0 = positive(speed_fraction, "speed_fraction") * max_speed / (sigma_c.max() * rho)
+    plan = CoveragePlan(tr, stc, path, path_r, float(s0), sigma_c)
+    if key is not None:
+        _PLANS[key] = plan
+    return plan
+
+
+class PathFollower:
+    """Steps 2 and 5–8 of Table 5.1 for a ``CoveragePlan`` (module docstring)."""
+
+    def __init__(self, plan: CoveragePlan, gain_l: float = GAIN_L, gain_splay: float = GAIN_SPLAY):
+        self.plan = plan
+        self.gain_l = positive(gain_l, "gain_l")
+        self.gain_splay = positive(gain_splay, "gain_splay")
+        self.reset()
+
+    def reset(self) -> None:
+        self.theta = None
+        self.l = None
+
+    def velocity(self, xy: np.ndarray, t: float, dt: float) -> np.ndarray:
+        """r-domain velocities (n, 2) km/h of vehicles at ``xy`` (n, 2) km at time ``t`` h,
+        held for the step ``dt`` h (module docstring: the sampled-data form of (5.23)–(5.26))."""
+        tr, path = self.plan.transform, self.plan.path
+        R, J = tr.forward_jacobian(xy)
+        l, theta = path.coordinates(R, self.theta)
+        rate = float(tr.time_rate(t))  # dT/dt, 1/h
+        u_theta = self.plan.speed * rate * (2 * math.pi / path.length)
+        u_theta = u_theta + self.gain_splay * splay_control(theta)  # (5.23), dtheta/dt
+        theta_next = theta + u_theta * dt
+        l_next = l * math.exp(-self.gain_l * dt)  # dl/dt = -k_l l over the step
+        foot, normal = path.point_normal(theta_next)
+        R_next = foot + l_next[:, None] * normal  # (5.24)
+        self.theta, self.l = theta, l
+        return np.einsum("nij,nj->ni", _inverse_2x2(J), (R_next - R) / dt)
+
+
+class StcSplayPolicy(Policy):
+    """Table 5.1 on ``gp_coverage_v0`` with the env's true scales (Fig. 5.7(b))."""
+
+    name = "stc_splay"
+    privileged = True
+
+    def __init__(
+        self,
+        env,
+        transform: str = "coupled",
+        gain_l: float = GAIN_L,
+        gain_splay: float = GAIN_SPLAY,
+        corner_radius: float = CORNER_RADIUS,
+        speed_fraction: float = SPEED_FRACTION,
+        direction: str = "y",
+        speed_reference: str = "base",
+    ):
+        super().__init__(env)
+        cfg = env.cfg
+        self.half_width = float(cfg.half_width)
+        self.max_speed = float(cfg.max_speed)
+        self.episode_h = cfg.horizon * cfg.dt
+        self.dt = float(cfg.dt)
+        lay = env.observation_layout
+        self._pos, self._time = lay["position"], lay["time"]
+        self._options = dict(
+            transform=transform,
+            corner_radius=corner_radius,
+            speed_fraction=speed_fraction,
+            direction=direction,
+            speed_reference=speed_reference,
+        )
+        self._gains = (gain_l, gain_splay)
+        self.follower = None
+        self.reset()
+
+    def scales(self):
+        """The scale function planned for."""
+        return self.env.cfg.scales
+
+    def plan(self) -> CoveragePlan:
+        cfg = self.env.cfg
+        return coverage_plan(
+            self.scales(), cfg.bounds, cfg.duration, cfg.max_speed, **self._options
+        )
+
+    def reset(self, seed=None) -> None:
+        super().reset(seed)
+        self.follower = PathFollower(self.plan(), *self._gains)
+
+    def positions_time(self, observations) -> tuple[list, np.ndarray, float]:
+        """(agents, positions (n, 2) km, time h) from the observations."""
+        agents = list(observations)
+        xy = np.array([observations[a][self._pos] for a in agents], dtype=np.float64)
+        t = float(observations[agents[0]][self._time][1]) * self.episode_h
+        return agents, xy * self.half_width, t
+
+    def act(self, observations):
+        if not observations:
+            return {}
+        agents, xy, t = self.positions_time(observations)
+        v = self.follower.velocity(xy, t, self.dt) / self.max_speed
+        return {a: v[i].astype(np.float32) for i, a in enumerate(agents)}
+
+
+class StcSplayUniformPolicy(StcSplayPolicy):
+    """The same on the stationary field of the env's base scales: uniform coverage
+    (Fig. 5.7(a))."""
+
+    name = "stc_splay_uniform"
+    privileged = True
+
+    def scales(self):
+        sx, sy, tau = (float(v) for v in self.env.cfg.base_scales)
+        return ConstantScales(sx, sy, tau)
