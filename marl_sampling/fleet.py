@@ -27,12 +27,12 @@ closer than ``collision_distance``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from numba import njit
 
-from marl_sampling._validation import as_array, finite_scalar, positive, positive_int
+from marl_sampling._validation import as_array, finite_scalar, flag, positive, positive_int
 from marl_sampling.control.feedback_linearization import (
     MODE_VELOCITY,
     FLGains,
@@ -109,6 +109,13 @@ class FleetConfig:
         positive(self.downwash_h, "FleetConfig.downwash_h")
         positive(self.collision_distance, "FleetConfig.collision_distance")
         finite_scalar(self.ground_altitude, "FleetConfig.ground_altitude")
+        flag(self.mutual_downwash, "FleetConfig.mutual_downwash")
+        if not isinstance(self.quadrotor, QuadrotorParams):
+            raise ValueError(
+                f"FleetConfig.quadrotor must be a QuadrotorParams, got {self.quadrotor!r}"
+            )
+        if not isinstance(self.gains, FLGains):
+            raise ValueError(f"FleetConfig.gains must be an FLGains, got {self.gains!r}")
         if self.dynamics == "quadrotor":
             if self.altitude <= self.ground_altitude:
                 raise ValueError(
@@ -120,6 +127,28 @@ class FleetConfig:
                     "FleetConfig.wind must be built from marl_sampling.wind fields (it needs a "
                     f"kernel_spec for the numba fleet), got {type(self.wind).__name__}"
                 )
+
+
+def config_with_overrides(overrides, reserved=(), **env_kwargs) -> FleetConfig:
+    """The ``FleetConfig`` an env builds from ``env_kwargs`` and its ``fleet_overrides``.
+
+    ``ValueError`` naming ``fleet_overrides`` for anything but a mapping of ``FleetConfig``
+    fields, for a key the env sets itself (a key of ``env_kwargs`` or of ``reserved``), or for a
+    value ``FleetConfig`` rejects.
+    """
+    if not isinstance(overrides, dict):
+        raise ValueError(f"fleet_overrides must be a dict of FleetConfig fields, got {overrides!r}")
+    known = {f.name for f in fields(FleetConfig)}
+    unknown = sorted(str(k) for k in overrides if k not in known)
+    if unknown:
+        raise ValueError(f"fleet_overrides has unknown FleetConfig field(s) {unknown}")
+    taken = sorted(k for k in overrides if k in env_kwargs or k in reserved)
+    if taken:
+        raise ValueError(f"fleet_overrides may not set {taken}: the env sets them from its config")
+    try:
+        return FleetConfig(**env_kwargs, **overrides)
+    except ValueError as err:
+        raise ValueError(f"fleet_overrides: {err}") from None
 
 
 @njit(cache=True)

@@ -67,7 +67,14 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
-from marl_sampling._validation import finite_scalar, positive, positive_int
+from marl_sampling._validation import (
+    check_magnitudes,
+    finite_scalar,
+    flag,
+    positive,
+    positive_int,
+    substeps,
+)
 from marl_sampling.envs._common import (
     build_config,
     check_render_mode,
@@ -118,6 +125,9 @@ class GPCoverageConfig:
     wind: object = None
 
     def __post_init__(self):
+        check_magnitudes(
+            self, scales=("half_width", "dt", "noise_variance", "arena_m_per_km", "arena_s_per_h")
+        )
         positive_int(self.n_vehicles, "n_vehicles")
         positive(self.half_width, "half_width")
         positive(self.duration, "duration")
@@ -126,7 +136,10 @@ class GPCoverageConfig:
             raise ValueError(f"dt ({self.dt} h) must not exceed duration ({self.duration} h)")
         positive(self.max_speed, "max_speed")
         positive(self.noise_variance, "noise_variance")
-        object.__setattr__(self, "scales", scales_from_spec(self.scales))
+        try:
+            object.__setattr__(self, "scales", scales_from_spec(self.scales))
+        except ValueError as err:
+            raise ValueError(f"scales: {err}") from None
         try:
             evaluate_scales(self.scales, np.zeros((1, 3)))
         except (ValueError, TypeError) as err:
@@ -143,9 +156,12 @@ class GPCoverageConfig:
             raise ValueError(f"dynamics must be 'kinematic' or 'quadrotor', got {self.dynamics!r}")
         positive(self.arena_m_per_km, "arena_m_per_km")
         positive(self.arena_s_per_h, "arena_s_per_h")
+        flag(self.scales_known, "scales_known")
         from marl_sampling.wind import from_spec
 
         object.__setattr__(self, "wind", from_spec(self.wind))
+        if self.dynamics == "quadrotor":
+            substeps(self.dt * self.arena_s_per_h, FleetConfig().physics_dt, "dt * arena_s_per_h")
 
     @property
     def horizon(self) -> int:

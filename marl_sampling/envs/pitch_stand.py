@@ -57,7 +57,13 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from marl_sampling._validation import non_negative, positive, positive_int
+from marl_sampling._validation import (
+    MAX_SUBSTEPS,
+    check_magnitudes,
+    non_negative,
+    positive,
+    positive_int,
+)
 from marl_sampling.dynamics.pitch_stand import PitchStandParams, rk4_step, rotor_inflows
 from marl_sampling.envs._common import (
     build_config,
@@ -71,14 +77,16 @@ from marl_sampling.pitch_scenarios import ESTIMATES
 ENV_ID = "pitch_stand_v0"
 
 
-def _interval(value, name, lo=-math.inf, hi=math.inf):
+def _interval(value, name, lo=-math.inf, hi=math.inf, bound=""):
+    """A finite (low, high) pair within [lo, hi]; ``bound`` names where the limits come from."""
     try:
         a, b = (float(v) for v in value)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a (low, high) pair, got {value!r}") from None
     if not (math.isfinite(a) and math.isfinite(b)) or a > b or a < lo or b > hi:
         raise ValueError(
-            f"{name} must be a finite (low, high) with {lo} <= low <= high <= {hi}, got {value!r}"
+            f"{name} must be a finite (low, high) with {lo} <= low <= high <= {hi}{bound}, "
+            f"got {value!r}"
         )
     return (a, b)
 
@@ -121,10 +129,12 @@ class PitchStandConfig:
     crash_cost: float = 10.0
 
     def __post_init__(self):
+        check_magnitudes(self, scales=("rate_scale", "wind_scale", "anemometer_noise"))
         if not isinstance(self.params, PitchStandParams):
             raise ValueError(f"params must be a PitchStandParams, got {self.params!r}")
         positive(self.dt, "dt")
-        positive_int(self.substeps, "substeps")
+        if positive_int(self.substeps, "substeps") > MAX_SUBSTEPS:
+            raise ValueError(f"substeps must be at most {MAX_SUBSTEPS}, got {self.substeps}")
         positive_int(self.horizon, "horizon")
         positive(self.nominal_speed, "nominal_speed")
         positive(self.speed_span, "speed_span")
@@ -141,13 +151,14 @@ class PitchStandConfig:
         lim = positive(self.angle_limit, "angle_limit")
         if lim > math.pi:
             raise ValueError(f"angle_limit must be at most pi rad, got {self.angle_limit}")
-        targets = _interval(self.target_range, "target_range", -lim, lim)
+        stops = f" (the stops, +-angle_limit = {lim})"
+        targets = _interval(self.target_range, "target_range", -lim, lim, stops)
         if max(abs(targets[0]), abs(targets[1])) >= lim:
-            raise ValueError(f"target_range {self.target_range} must lie inside the stops +-{lim}")
-        start = _interval(self.initial_angle_range, "initial_angle_range", -lim, lim)
+            raise ValueError(f"target_range {self.target_range} must lie inside{stops}")
+        start = _interval(self.initial_angle_range, "initial_angle_range", -lim, lim, stops)
         if max(abs(start[0]), abs(start[1])) >= lim:
             raise ValueError(
-                f"initial_angle_range {self.initial_angle_range} must lie inside the stops +-{lim}"
+                f"initial_angle_range {self.initial_angle_range} must lie inside{stops}"
             )
         wind = _interval(self.wind_range, "wind_range", 0.0)
         for name in ("angle_noise", "rate_noise", "wind_process_noise"):

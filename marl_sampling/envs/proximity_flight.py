@@ -103,7 +103,15 @@ from numba import njit
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
-from marl_sampling._validation import as_array, finite_scalar, non_negative, positive, positive_int
+from marl_sampling._validation import (
+    as_array,
+    check_magnitudes,
+    finite_scalar,
+    non_negative,
+    positive,
+    positive_int,
+    substeps,
+)
 from marl_sampling.dynamics.quadrotor import POINTS_PER_VEHICLE, sample_points
 from marl_sampling.envs._common import (
     build_config,
@@ -115,7 +123,7 @@ from marl_sampling.envs._common import (
     velocity_commands,
 )
 from marl_sampling.estimation.source_locator import SourceLocatorBank
-from marl_sampling.fleet import COMPENSATION, Fleet, FleetConfig
+from marl_sampling.fleet import COMPENSATION, Fleet, FleetConfig, config_with_overrides
 from marl_sampling.wind.downwash import JetDownwash
 from marl_sampling.wind.turbulence import DrydenGusts
 
@@ -178,6 +186,9 @@ class ProximityFlightConfig:
     fleet_overrides: dict = field(default_factory=dict, hash=False, compare=False)
 
     def __post_init__(self):
+        check_magnitudes(
+            self, scales=("half_width", "max_speed", "grid_half_width", "locator_sigma", "jet_W0")
+        )
         positive_int(self.n_vehicles, "n_vehicles")
         positive_int(self.n_upper, "n_upper")
         for name in ("half_width", "altitude", "max_speed", "dt", "goal_radius",
@@ -226,11 +237,25 @@ class ProximityFlightConfig:
             raise ValueError(
                 f"n_neighbours must be a non-negative integer, got {self.n_neighbours!r}"
             )
+        for name in ("jet_W0", "jet_C", "jet_mu"):  # W0 > 0: the probes are observed / W0
+            positive(getattr(self, name), name)
         JetDownwash(W0=self.jet_W0, C=self.jet_C, mu=self.jet_mu)  # validates the jet
         if self.compensation not in COMPENSATION:
             raise ValueError(
                 f"compensation must be one of {COMPENSATION}, got {self.compensation!r}"
             )
+        fleet = config_with_overrides(
+            self.fleet_overrides,
+            reserved=("wind",),  # the gusts are drawn per episode
+            n_vehicles=self.n_upper + self.n_vehicles,
+            max_speed=self.max_speed,
+            altitude=self.altitude,
+            dynamics="quadrotor",
+            mutual_downwash=True,
+            compensation=self.compensation,
+            collision_distance=self.safety_distance,
+        )
+        substeps(self.dt, fleet.physics_dt, "dt / physics_dt (fleet_overrides)")
 
     @property
     def grid_start(self) -> float:

@@ -122,7 +122,15 @@ import numpy as np
 from gymnasium import spaces
 from numba import njit
 
-from marl_sampling._validation import as_array, finite_scalar, non_negative, positive, positive_int
+from marl_sampling._validation import (
+    as_array,
+    check_magnitudes,
+    finite_scalar,
+    non_negative,
+    positive,
+    positive_int,
+    substeps,
+)
 from marl_sampling.control.feedback_linearization import (
     G_ATT_KD,
     G_ATT_KP,
@@ -284,14 +292,15 @@ class QuadrotorWindConfig:
 
     def __post_init__(self):
         set_ = object.__setattr__
+        check_magnitudes(self, scales=("control_dt", "physics_dt"))
         if self.task not in TASKS:
             raise ValueError(f"task must be one of {TASKS}, got {self.task!r}")
         if self.action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
         positive(self.control_dt, "control_dt")
         positive(self.physics_dt, "physics_dt")
-        n_sub = round(self.control_dt / self.physics_dt)
-        if n_sub < 1 or abs(n_sub * self.physics_dt - self.control_dt) > 1e-9 * self.control_dt:
+        n_sub = substeps(self.control_dt, self.physics_dt, "control_dt / physics_dt")
+        if abs(n_sub * self.physics_dt - self.control_dt) > 1e-9 * self.control_dt:
             raise ValueError(
                 f"control_dt ({self.control_dt} s) must be a whole multiple of physics_dt "
                 f"({self.physics_dt} s)"

@@ -66,7 +66,15 @@ from numba import njit
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
-from marl_sampling._validation import finite_scalar, non_negative, positive, positive_int
+from marl_sampling._validation import (
+    check_magnitudes,
+    finite_scalar,
+    flag,
+    non_negative,
+    positive,
+    positive_int,
+    substeps,
+)
 from marl_sampling.camera import footprints, observe
 from marl_sampling.envs._common import (
     build_config,
@@ -83,7 +91,7 @@ from marl_sampling.estimation.lrt import (
     sensitivity,
     sensor_responses,
 )
-from marl_sampling.fleet import Fleet, FleetConfig
+from marl_sampling.fleet import Fleet, FleetConfig, config_with_overrides
 from marl_sampling.targets import KINDS, make_targets
 from marl_sampling.wind import from_spec as wind_from_spec
 from marl_sampling.wind.base import spec_of
@@ -139,6 +147,7 @@ class TargetDetectionConfig:
     fleet_overrides: dict = field(default_factory=dict, hash=False, compare=False)
 
     def __post_init__(self):
+        check_magnitudes(self, scales=("half_width", "max_speed", "threshold"))
         positive_int(self.n_vehicles, "n_vehicles")
         positive_int(self.n_targets, "n_targets")
         non_negative(self.diffusivity, "diffusivity")
@@ -183,7 +192,10 @@ class TargetDetectionConfig:
             non_negative(getattr(self, name), name)
         if self.target_motion not in KINDS:
             raise ValueError(f"target_motion must be one of {KINDS}, got {self.target_motion!r}")
-        obstacles = np.asarray(self.obstacles, dtype=np.float64)
+        try:
+            obstacles = np.asarray(self.obstacles, dtype=np.float64)
+        except (TypeError, ValueError):
+            obstacles = np.full(1, np.nan)  # not numbers: the shape check below names it
         if obstacles.size and (obstacles.ndim != 2 or obstacles.shape[1] != 3):
             raise ValueError(f"obstacles must be (x, y, radius) triples, got {self.obstacles!r}")
         if obstacles.size and (not np.all(np.isfinite(obstacles)) or np.any(obstacles[:, 2] <= 0)):
@@ -198,6 +210,19 @@ class TargetDetectionConfig:
             raise ValueError(
                 f"wind must be a marl_sampling.wind field, got {type(self.wind).__name__}"
             )
+        flag(self.mutual_downwash, "mutual_downwash")
+        fleet = config_with_overrides(
+            self.fleet_overrides,
+            n_vehicles=self.n_vehicles,
+            max_speed=self.max_speed,
+            altitude=self.altitude,
+            dynamics=self.dynamics,
+            wind=self.wind,
+            mutual_downwash=self.mutual_downwash,
+            collision_distance=self.safety_distance,
+        )
+        if self.dynamics == "quadrotor":
+            substeps(self.dt, fleet.physics_dt, "dt / physics_dt (fleet_overrides)")
 
     @property
     def footprint_radius(self) -> float:

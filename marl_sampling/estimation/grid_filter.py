@@ -66,6 +66,9 @@ from scipy.special import logsumexp, ndtr
 from marl_sampling._validation import as_array
 
 BOUNDARIES = ("reflect", "truncate", "wrap")
+# A reflected or periodic random walk whose step std is this many times the axis's extent is
+# mixed: one step makes the probability uniform over the axis (see ``transition_matrix``).
+UNIFORM_AFTER = 3.0
 
 
 def _check_axis(value, i: int) -> np.ndarray:
@@ -114,6 +117,13 @@ def transition_matrix(x, std: float, boundary: str = "reflect") -> np.ndarray:
         return np.eye(n)
     edges = _cell_edges(x)
     lo, hi = edges[0], edges[-1]
+    extent = n * _uniform_spacing(x, "axis") if boundary == "wrap" else hi - lo
+    if boundary != "truncate" and std >= UNIFORM_AFTER * extent:
+        # Mixed: the slowest mode of the reflected (wrapped) walk keeps exp(-(pi std / L)^2 / 2)
+        # (exp(-(2 pi std / L)^2 / 2)) of itself, below 1e-19 here. Every source point lands in
+        # a cell with the probability of its width; and the images below stay few.
+        width = np.diff(edges) if boundary == "reflect" else np.full(n, 1.0)
+        return np.repeat((width / width.sum())[:, None], n, axis=1)
     if boundary == "wrap":
         period = n * _uniform_spacing(x, "axis")
         edges = x[0] - 0.5 * period / n + np.arange(n + 1) * (period / n)

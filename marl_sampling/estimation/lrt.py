@@ -16,9 +16,12 @@ elsewhere, and the sensor reports a detection when z exceeds the criterion c = -
 target is reported with probability P(m + w > c) = P_d and a false alarm with probability P_f).
 A reported detection therefore carries a response drawn from N(m, 1) (or N(0, 1) for a false
 alarm) conditioned on z > c, and "no detection" a response from N(0, 1) conditioned on z < c.
-Since c < m / 2 whenever P_d > P_f, a frame without a detection never raises any cell's P
-(issue 8's property), while a detection usually lowers the temperature. ``sensor_responses``
-draws these; the camera model uses it.
+The criterion lies below m / 2 exactly when z(P_d) > -z(P_f), that is P_d + P_f > 1 (the text's
+0.95 and 0.10: c = 1.28 < m / 2 = 1.46); then a frame without a detection never raises any cell's
+P (issue 8's property), while a detection usually lowers the temperature. For P_d + P_f < 1 a
+response in (m / 2, c) raises its cells, by at most m (c - m / 2) / N per frame (P_d = 0.8,
+P_f = 0.1: 0.47 / N), as a continuous response just below the criterion should: it is nearer m
+than 0. ``sensor_responses`` draws these; the camera model uses it.
 
 Predict: the random-walk target model (the heat equation of 4.2.2) diffuses probability, not its
 logarithm (DESIGN.md): the map is exponentiated after subtracting its maximum (range), diffused

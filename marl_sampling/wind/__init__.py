@@ -37,6 +37,8 @@ def from_spec(spec):
             fields.append(_KINDS[kind](**dict(options or {})))
         except TypeError as err:
             raise ValueError(f"bad options for wind {kind!r}: {err}") from None
+        except ValueError as err:  # name the spec's kind: "wind 'dryden': DrydenGusts.sigma ..."
+            raise ValueError(f"wind {kind!r}: {err}") from None
     if not fields:
         return None
     return fields[0] if len(fields) == 1 else WindSum(fields)

@@ -1,0 +1,574 @@
+"""Soak test: every env for many steps in its harshest documented setting, checked at every step.
+
+    python -m eval.soak [--steps N] [--envs ID ...] [--policies NAME ...] [--settings NAME ...]
+                        [--seed S] [--out FILE] [--no-progress]
+
+Each *setting* below is one env id with config overrides that switch on the hazards its module
+documents; each is run for ``N`` steps (default 20,000) under every *policy* that applies:
+``random`` (uniform actions in the action space, ``baselines.make("random", env)``), every
+baseline of ``baselines.available()`` that ``baselines.supports`` the env and accepts the
+setting's config, and, for the quadrotor's attitude mode, ``descent`` (a scripted vertical
+descent, below). Episodes are reset when they end (``reset(seed=seed + episode)``; the policy is
+reset with the same seed), so a problem can be replayed from its episode and step.
+
+Settings (env: the hazards switched on):
+
+* ``td-quadrotor-airwake`` (``target_detection_v0``): the 6-DOF fleet of 10 crowded into a
+  6 m x 6 m domain (mutual downwash between closely spaced vehicles), a ship airwake of 6 m/s
+  whose separated corner lies at the flight altitude plus Dryden gusts of sigma 2 m/s per axis,
+  pymunk targets rolling into three obstacles.
+* ``gp-largest-window`` (``gp_coverage_v0``): 72 h episodes, 8 vehicles, correlation threshold
+  1e-8 (the map keeps the last 24.5 h, 784 measurements), scales unknown (the ground-truth
+  sampler's window too).
+* ``gp-quadrotor-airwake`` (``gp_coverage_v0``): the 6-DOF fleet in that airwake and those gusts.
+* ``proximity-gusts`` (``proximity_flight_v0``): two hovering upper vehicles, four lower ones
+  flying through their rotor wakes with no wind compensation, Dryden gusts of 2 m/s.
+* ``pitch-strong-wind`` (``pitch_stand_v0``): wind up to the top of the filter's grid, 10 m/s.
+* ``qw-ship-airwake`` (``quadrotor_wind_v0``): ship landing, free stream 6-8 m/s, gusts 1.5-2 m/s.
+* ``qw-proximity-downwash`` (``quadrotor_wind_v0``): hover 1 m under a vehicle whose induced
+  velocity is 4-6 m/s, gusts 1-2 m/s.
+* ``qw-vrs-descent`` (``quadrotor_wind_v0``): attitude mode from 9 m up; ``descent`` commands
+  40-70 % of the hover thrust, so the vehicle falls at up to 8 m/s through the vortex-ring region
+  (0 > V_c > -2 v_h, v_h = 5.7 m/s) until it strikes the ground; gusts 1-2 m/s.
+
+Checks after every ``reset`` and ``step``, each failure a *problem* (counted, the first few kept
+with their episode, seed and step):
+
+* no exception (an exception is recorded and the env reset);
+* every observation finite and inside its space (``observation_space.contains``);
+* every reward finite; terminations and truncations booleans;
+* ``state()`` (PettingZoo) finite and inside ``state_space``; the ``state`` property of a
+  Gymnasium env finite;
+* every numeric info value (arrays and nested dicts included) finite;
+* memory: peak resident set size (``resource.getrusage(RUSAGE_SELF).ru_maxrss``) after a warm-up
+  (``WARMUP_STEPS`` = 1,000 steps, or a tenth of the run if that is less, and the first episode,
+  or half the run if that is less: numba's compiled code, the GP window, the end-of-episode
+  figures of ``gp_coverage_v0`` have all been allocated once by then) and at the end of the run.
+  Growth beyond ``RSS_TOLERANCE_MB`` (64 MB) plus ``RSS_TOLERANCE_FRACTION`` (10 %) of the start
+  is a problem.
+  The peak never falls, so a run after a larger one can only show growth above that peak; the
+  current RSS (``/proc/self/statm``, where it exists) is reported beside it in the JSON.
+
+It prints one table row per (setting, policy): env, policy, steps, steps/s, peak RSS at the start
+and the end (MB), problems; writes the JSON report to ``--out`` (default ``soak.json``) and exits
+with status 1 if any run had a problem. ``run_soak`` is the same in-process
+(``tests/test_soak.py`` runs a short version under ``make test``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import os
+import pathlib
+import platform
+import resource
+import sys
+import time
+import traceback
+
+import numpy as np
+
+DEFAULT_STEPS = 20_000
+WARMUP_STEPS = 1_000
+RSS_TOLERANCE_MB = 64.0
+RSS_TOLERANCE_FRACTION = 0.10
+MAX_EXAMPLES = 5  # problems kept per run (all are counted)
+MAX_EXCEPTIONS = 20  # a run stops after this many exceptions
+
+OBSTACLES_6M = [[-1.5, 1.5, 0.6], [1.6, -1.0, 0.7], [0.0, 0.0, 0.4]]
+STRONG_WIND = {"airwake": {"speed": 6.0}, "dryden": {"sigma": 2.0}}
+
+# name -> (env id, config overrides, extra soak-only policies)
+SETTINGS: dict[str, tuple[str, dict, tuple]] = {
+    "td-quadrotor-airwake": (
+        "target_detection_v0",
+        {
+            "dynamics": "quadrotor",
+            "wind": STRONG_WIND,
+            "mutual_downwash": True,
+            "n_vehicles": 10,
+            "half_width": 3.0,
+            "grid_n": 30,
+            "n_targets": 5,
+            "target_motion": "rolling",
+            "obstacles": OBSTACLES_6M,
+            "horizon": 1000,
+        },
+        (),
+    ),
+    "gp-largest-window": (
+        "gp_coverage_v0",
+        {
+            "duration": 72.0,
+            "n_vehicles": 8,
+            "correlation_threshold": 1e-8,
+            "scales_known": False,
+        },
+        (),
+    ),
+    "gp-quadrotor-airwake": (
+        "gp_coverage_v0",
+        {"dynamics": "quadrotor", "wind": STRONG_WIND, "duration": 24.0},
+        (),
+    ),
+    "proximity-gusts": (
+        "proximity_flight_v0",
+        {"n_vehicles": 4, "n_upper": 2, "gust_sigma": 2.0, "compensation": "none"},
+        (),
+    ),
+    "pitch-strong-wind": ("pitch_stand_v0", {"wind_range": (0.0, 10.0), "wind_scale": 10.0}, ()),
+    "qw-ship-airwake": (
+        "quadrotor_wind_v0",
+        {
+            "task": "ship_landing",
+            "airwake_speed_range": (6.0, 8.0),
+            "gust_sigma_range": (1.5, 2.0),
+        },
+        (),
+    ),
+    "qw-proximity-downwash": (
+        "quadrotor_wind_v0",
+        {"task": "proximity", "downwash_vi_range": (4.0, 6.0), "gust_sigma_range": (1.0, 2.0)},
+        (),
+    ),
+    "qw-vrs-descent": (
+        "quadrotor_wind_v0",
+        {
+            "task": "hover",
+            "action_mode": "attitude",
+            "home": (0.0, 0.0, 9.0),
+            "max_distance": 19.0,
+            "gust_sigma_range": (1.0, 2.0),
+        },
+        ("descent",),
+    ),
+}
+
+
+class DescentPolicy:
+    """Scripted descent for ``quadrotor_wind_v0`` in attitude mode: level attitude, no yaw rate,
+    a collective thrust of 40-70 % of hover (drawn per episode) plus 5 % noise per step."""
+
+    name = "descent"
+    privileged = False
+
+    def __init__(self, env):
+        cfg = env.cfg
+        if cfg.action_mode != "attitude":
+            raise ValueError("descent needs action_mode='attitude'")
+        q = cfg.quadrotor
+        self._span = q.force_max - q.force_min
+        self._fmin = q.force_min
+        self._hover = q.hover_force
+        self.reset()
+
+    def reset(self, seed=None) -> None:
+        self._rng = np.random.default_rng(seed)
+        self._fraction = self._rng.uniform(0.4, 0.7)
+
+    def act(self, obs):
+        force = self._hover * (self._fraction + self._rng.uniform(-0.05, 0.05))
+        a3 = 2.0 * (force - self._fmin) / self._span - 1.0
+        return np.array([0.0, 0.0, 0.0, a3], np.float32)
+
+
+SCRIPTED = {"descent": DescentPolicy}
+
+
+# ----------------------------------------------------------------------------- memory
+
+
+def peak_rss_mb() -> float:
+    """Peak resident set size of this process so far, MB (``ru_maxrss``: KiB on Linux, bytes on
+    macOS)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 1024.0**2 if sys.platform == "darwin" else peak / 1024.0
+
+
+def current_rss_mb() -> float | None:
+    """Resident set size now, MB, from ``/proc/self/statm`` (None where there is none)."""
+    try:
+        pages = int(pathlib.Path("/proc/self/statm").read_text().split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
+    return pages * resource.getpagesize() / 1024.0**2
+
+
+def memory_grew(start_mb: float, end_mb: float) -> bool:
+    return end_mb - start_mb > RSS_TOLERANCE_MB + RSS_TOLERANCE_FRACTION * start_mb
+
+
+# ----------------------------------------------------------------------------- checks
+
+
+def _non_finite(value, path: str = "") -> str | None:
+    """Path of the first non-finite number in a (nested) value, or None."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            bad = _non_finite(v, f"{path}[{k!r}]")
+            if bad is not None:
+                return bad
+        return None
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            bad = _non_finite(v, f"{path}[{i}]")
+            if bad is not None:
+                return bad
+        return None
+    if isinstance(value, (bool, np.bool_, str)) or value is None:
+        return None
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind in "fc" and not np.all(np.isfinite(value)):
+            return f"{path} (array)"
+        return None
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        return None if math.isfinite(float(value)) else f"{path} = {value!r}"
+    return None
+
+
+class _Checker:
+    """Runs the per-step checks on one env; collects problems."""
+
+    def __init__(self, env, parallel: bool):
+        self.env = env
+        self.parallel = parallel
+        self.count = 0
+        self.kinds: dict[str, int] = {}
+        self.examples: list[dict] = []
+        self.where: dict = {}
+
+    def problem(self, kind: str, detail: str) -> None:
+        self.count += 1
+        self.kinds[kind] = self.kinds.get(kind, 0) + 1
+        if len(self.examples) < MAX_EXAMPLES:
+            self.examples.append({"kind": kind, "detail": detail[:2000], **self.where})
+
+    def observations(self, obs) -> None:
+        env = self.env
+        items = obs.items() if self.parallel else [("obs", obs)]
+        for agent, o in items:
+            space = env.observation_space(agent) if self.parallel else env.observation_space
+            arr = np.asarray(o)
+            if arr.dtype.kind in "fc" and not np.all(np.isfinite(arr)):
+                self.problem("non_finite_observation", f"{agent}: {arr!r}")
+            elif not space.contains(o):
+                self.problem("observation_outside_space", f"{agent}: {arr!r} not in {space}")
+
+    def rewards(self, rewards) -> None:
+        items = rewards.items() if self.parallel else [("reward", rewards)]
+        for agent, r in items:
+            if not isinstance(r, (int, float, np.integer, np.floating)) or not math.isfinite(r):
+                self.problem("non_finite_reward", f"{agent}: {r!r}")
+
+    def flags(self, terms, truncs) -> None:
+        for name, flags in (("termination", terms), ("truncation", truncs)):
+            values = flags.values() if self.parallel else [flags]
+            if not all(isinstance(v, (bool, np.bool_)) for v in values):
+                self.problem(f"non_bool_{name}", repr(flags))
+
+    def infos(self, infos) -> None:
+        bad = _non_finite(infos)
+        if bad is not None:
+            self.problem("non_finite_info", bad)
+
+    def state(self) -> None:
+        env = self.env
+        s = getattr(env, "state", None)
+        if s is None:
+            return
+        arr = np.asarray(s() if callable(s) else s)
+        if not np.all(np.isfinite(arr)):
+            self.problem("non_finite_state", repr(arr))
+            return
+        space = getattr(env, "state_space", None)
+        if space is not None and not space.contains(arr):
+            self.problem("state_outside_space", f"{arr!r} not in {space}")
+
+
+# ----------------------------------------------------------------------------- one run
+
+
+def _policy(name: str, env):
+    if name in SCRIPTED:
+        return SCRIPTED[name](env)
+    import baselines
+
+    return baselines.make(name, env)
+
+
+def policies_for(setting: str, requested=None) -> list[str]:
+    """The policies that apply to ``setting``: random, the supporting baselines, its scripted
+    ones (filtered by ``requested`` when given)."""
+    import baselines
+
+    env_id, _, scripted = SETTINGS[setting]
+    names = ["random"] + [
+        b for b in baselines.available() if b != "random" and baselines.supports(b, env_id)
+    ]
+    names += list(scripted)
+    if requested:
+        names = [n for n in names if n in requested]
+    return names
+
+
+def soak_run(setting: str, policy_name: str, steps: int, seed: int = 0, progress=None) -> dict:
+    """``steps`` checked steps of ``setting`` under ``policy_name``; a report dict.
+
+    Returns ``{"skipped": reason}`` in the report if the policy does not accept the setting's
+    config (a ``ValueError`` from its constructor).
+    """
+    import marl_sampling
+    from marl_sampling import registry
+
+    env_id, config, _ = SETTINGS[setting]
+    env = marl_sampling.make(env_id, **config)
+    parallel = registry.spec(env_id).kind == "parallel"
+    report = {"setting": setting, "env": env_id, "policy": policy_name, "config": config}
+    try:
+        policy = _policy(policy_name, env)
+    except ValueError as err:
+        env.close()
+        return {**report, "skipped": str(err)}
+    check = _Checker(env, parallel)
+    episode, exceptions = 0, 0
+    warmup = min(WARMUP_STEPS, max(1, steps // 10))
+    rss_start = now_start = None
+
+    def reset():
+        ep_seed = seed + episode
+        check.where = {"episode": episode, "seed": ep_seed, "step": 0}
+        obs, infos = env.reset(seed=ep_seed)
+        policy.reset(ep_seed)
+        check.observations(obs)
+        check.infos(infos)
+        check.state()
+        return obs
+
+    start = time.perf_counter()
+    obs = reset()
+    done_steps, in_episode = 0, 0
+    for k in range(steps):
+        # the memory baseline: after the warm-up and the first episode (or half the run)
+        if rss_start is None and k >= warmup and (episode >= 1 or k >= steps // 2):
+            rss_start, now_start = peak_rss_mb(), current_rss_mb()
+        in_episode += 1
+        check.where = {"episode": episode, "seed": seed + episode, "step": in_episode}
+        try:
+            action = policy.act(obs)
+            obs, rewards, terms, truncs, infos = env.step(action)
+            check.observations(obs)
+            check.rewards(rewards)
+            check.flags(terms, truncs)
+            check.infos(infos)
+            check.state()
+            done = (not env.agents) if parallel else bool(terms or truncs)
+        except Exception as err:  # noqa: BLE001 - every exception is a finding
+            exceptions += 1
+            tb = traceback.format_exc(limit=-4)
+            check.problem("exception", f"{type(err).__name__}: {err}\n{tb}")
+            done = True
+        done_steps += 1
+        if progress is not None and done_steps % 50 == 0:
+            progress.update(50)
+        if exceptions >= MAX_EXCEPTIONS:
+            check.problem("aborted", f"stopped after {exceptions} exceptions")
+            break
+        if done:
+            episode += 1
+            in_episode = 0
+            try:
+                obs = reset()
+            except Exception as err:  # noqa: BLE001
+                check.problem("exception", f"reset: {type(err).__name__}: {err}")
+                break
+    elapsed = time.perf_counter() - start
+    if progress is not None:
+        progress.update(done_steps % 50)
+    if rss_start is None:
+        rss_start, now_start = peak_rss_mb(), current_rss_mb()
+    rss_end, now_end = peak_rss_mb(), current_rss_mb()
+    if memory_grew(rss_start, rss_end):
+        check.where = {"episode": episode, "step": in_episode}
+        check.problem(
+            "memory_growth",
+            f"peak RSS grew from {rss_start:.1f} MB to {rss_end:.1f} MB over {done_steps} steps",
+        )
+    env.close()
+    return {
+        **report,
+        "steps": done_steps,
+        "episodes": episode,
+        "seconds": round(elapsed, 3),
+        "steps_per_s": round(done_steps / elapsed, 1) if elapsed > 0 else None,
+        "rss_start_mb": round(rss_start, 1),
+        "rss_end_mb": round(rss_end, 1),
+        "rss_now_start_mb": None if now_start is None else round(now_start, 1),
+        "rss_now_end_mb": None if now_end is None else round(now_end, 1),
+        "problems": check.count,
+        "problem_kinds": check.kinds,
+        "problem_examples": check.examples,
+    }
+
+
+# ----------------------------------------------------------------------------- many runs
+
+
+def _hardware() -> str:
+    try:
+        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def select_settings(envs=None, settings=None) -> list[str]:
+    """Settings filtered by env ids and by names; ``ValueError`` for unknown ones."""
+    import marl_sampling
+
+    known_envs = set(marl_sampling.registered_envs())
+    for e in envs or ():
+        if e not in known_envs:
+            raise ValueError(f"unknown env {e!r}; registered: {sorted(known_envs)}")
+    for s in settings or ():
+        if s not in SETTINGS:
+            raise ValueError(f"unknown setting {s!r}; known: {sorted(SETTINGS)}")
+    return [
+        name
+        for name, (env_id, _, _) in SETTINGS.items()
+        if (not envs or env_id in envs) and (not settings or name in settings)
+    ]
+
+
+def run_soak(
+    steps=DEFAULT_STEPS, envs=None, settings=None, policies=None, seed: int = 0, progress=True
+) -> dict:
+    """Soak every selected (setting, policy); the JSON-ready report.
+
+    steps : steps per run, an int or a mapping setting -> int (settings missing from it are
+    skipped). envs, settings, policies : optional filters (env ids, setting names, policy names).
+    """
+    names = select_settings(envs, settings)
+    if isinstance(steps, dict):
+        names = [n for n in names if n in steps]
+    plan = [(n, p) for n in names for p in policies_for(n, policies)]
+
+    def n_steps(name):
+        return int(steps[name] if isinstance(steps, dict) else steps)
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=sum(n_steps(n) for n, _ in plan), unit="step", dynamic_ncols=True)
+    runs = []
+    try:
+        for name, policy in plan:
+            if bar is not None:
+                bar.set_description(f"{name} / {policy}")
+            runs.append(soak_run(name, policy, n_steps(name), seed=seed, progress=bar))
+    finally:
+        if bar is not None:
+            bar.close()
+    import numba
+
+    return {
+        "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
+        "hardware": _hardware(),
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+        "seed": seed,
+        "rss_tolerance_mb": RSS_TOLERANCE_MB,
+        "rss_tolerance_fraction": RSS_TOLERANCE_FRACTION,
+        "runs": runs,
+        "problems": sum(r.get("problems", 0) for r in runs),
+    }
+
+
+def format_table(report: dict) -> str:
+    """The summary table: one row per run."""
+    head = (
+        "setting",
+        "env",
+        "policy",
+        "steps",
+        "steps/s",
+        "RSS start MB",
+        "RSS end MB",
+        "problems",
+    )
+    rows = []
+    for r in report["runs"]:
+        if "skipped" in r:
+            rows.append((r["setting"], r["env"], r["policy"], "-", "-", "-", "-", "skipped"))
+            continue
+        kinds = ", ".join(f"{k} x{v}" for k, v in r["problem_kinds"].items())
+        rows.append(
+            (
+                r["setting"],
+                r["env"],
+                r["policy"],
+                f"{r['steps']:,}",
+                f"{r['steps_per_s']:,.0f}",
+                f"{r['rss_start_mb']:.0f}",
+                f"{r['rss_end_mb']:.0f}",
+                f"{r['problems']}" + (f" ({kinds})" if kinds else ""),
+            )
+        )
+    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows)]
+    lines = [" | ".join(str(x).ljust(w) for x, w in zip(head, widths))]
+    lines.append("-+-".join("-" * w for w in widths))
+    lines += [" | ".join(str(x).ljust(w) for x, w in zip(row, widths)) for row in rows]
+    return "\n".join(lines)
+
+
+def _split(values):
+    out = []
+    for v in values or ():
+        out += [x for x in v.split(",") if x]
+    return out or None
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m eval.soak", description=__doc__.split("\n")[0])
+    ap.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="steps per (setting, policy)")
+    ap.add_argument("--envs", nargs="*", help="env ids (default: all)")
+    ap.add_argument("--settings", nargs="*", help=f"setting names, of {', '.join(SETTINGS)}")
+    ap.add_argument("--policies", nargs="*", help="policy names (default: all that apply)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="soak.json", help="JSON report (default soak.json)")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    if args.steps < 1:
+        ap.error("--steps must be positive")
+    try:
+        report = run_soak(
+            args.steps,
+            envs=_split(args.envs),
+            settings=_split(args.settings),
+            policies=_split(args.policies),
+            seed=args.seed,
+            progress=not args.no_progress,
+        )
+    except ValueError as err:
+        ap.error(str(err))
+    print(format_table(report))
+    out = pathlib.Path(args.out)
+    if out.parent != pathlib.Path("."):
+        out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report, indent=2, default=str) + "\n")
+    print(f"\n{report['problems']} problem(s); report written to {out}")
+    for r in report["runs"]:
+        for ex in r.get("problem_examples", []):
+            print(f"- {r['setting']} / {r['policy']}: {ex['kind']} at {ex}")
+    return 1 if report["problems"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

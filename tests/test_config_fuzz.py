@@ -1,0 +1,391 @@
+"""Config fuzzing: every env's config dataclass against valid and invalid values (hypothesis).
+
+For each env, ``case(env_id)`` starts from a small fast config and overrides one to three of its
+fields with drawn values: plausible ones (the default scaled by 1/4-4, other choices, other
+shapes), and invalid ones (wrong types, negatives, zeros, NaN, inf, huge values, empty and
+ragged tuples), sometimes plus an unknown key. ``check`` then asserts:
+
+* ``make`` raises nothing but ``ValueError``, and a ``ValueError`` names one of the overridden
+  fields (or the unknown key);
+* a value that no field of its kind may take (NaN or inf for a number, a string for a number,
+  ``None``, a float for a count, a non-bool for a flag, an unknown choice, an unknown key) is
+  rejected;
+* a config that constructs also resets and steps a few steps under random actions without any
+  exception, with finite observations and rewards;
+* nothing hangs (each example runs under an alarm).
+
+The ``@example`` cases are the configs that raised the wrong exception (or none) before their
+validation was fixed; see each one's comment.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+import signal
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
+
+import marl_sampling
+from marl_sampling import registry
+from marl_sampling.control.feedback_linearization import FLGains
+from marl_sampling.dynamics.pitch_stand import PitchStandParams
+from marl_sampling.dynamics.quadrotor import QuadrotorParams
+from marl_sampling.envs.gp_coverage import GPCoverageConfig
+from marl_sampling.envs.pitch_stand import PitchStandConfig
+from marl_sampling.envs.proximity_flight import ProximityFlightConfig
+from marl_sampling.envs.quadrotor_wind import ACTION_MODES, TASKS, QuadrotorWindConfig
+from marl_sampling.envs.target_detection import TargetDetectionConfig
+from marl_sampling.fields.scales import ConstantScales, DipScales
+from marl_sampling.fleet import COMPENSATION
+from marl_sampling.pitch_scenarios import ESTIMATES
+from marl_sampling.targets import KINDS
+from marl_sampling.wind import DrydenGusts, UniformWind
+
+# examples per env; MARL_PROPERTY_SCALE=20 (say) runs a deeper search
+FUZZ = settings(
+    max_examples=int(200 * float(os.environ.get("MARL_PROPERTY_SCALE", "1"))),
+    deadline=None,
+    suppress_health_check=list(HealthCheck),
+)
+STEPS = 3
+ALARM_S = 300  # an example that runs longer than this has hung (numba may compile first)
+
+CONFIGS = {
+    "target_detection_v0": TargetDetectionConfig,
+    "gp_coverage_v0": GPCoverageConfig,
+    "proximity_flight_v0": ProximityFlightConfig,
+    "pitch_stand_v0": PitchStandConfig,
+    "quadrotor_wind_v0": QuadrotorWindConfig,
+}
+# small, fast starting points (overrides of the defaults)
+BASE = {
+    "target_detection_v0": {"n_vehicles": 3, "n_targets": 2, "grid_n": 12, "horizon": 5},
+    "gp_coverage_v0": {"n_vehicles": 2, "grid_n": 6, "duration": 1.0, "crop": 3},
+    "proximity_flight_v0": {"n_vehicles": 2, "horizon": 5, "grid_n": 9, "crop": 5},
+    "pitch_stand_v0": {"horizon": 5},
+    "quadrotor_wind_v0": {"horizon": 5},
+}
+# counts and sizes: plausible draws stay in [lo, cap] so that a valid config is fast
+SIZES = {
+    "n_vehicles": (1, 5),
+    "n_targets": (1, 4),
+    "n_upper": (1, 3),
+    "grid_n": (2, 16),
+    "crop": (1, 9),
+    "horizon": (1, 8),
+    "substeps": (1, 6),
+    "n_neighbours": (0, 5),
+}
+CHOICES = {
+    "target_motion": KINDS,
+    "dynamics": ("kinematic", "quadrotor"),
+    "compensation": COMPENSATION,
+    "wind_estimate": ESTIMATES,
+    "task": TASKS,
+    "action_mode": ACTION_MODES,
+}
+NAN, INF = float("nan"), float("inf")
+
+# (value, certainly invalid for this kind of field)
+BAD_NUMBER = [(NAN, True), (INF, True), (-INF, True), ("1.0", True), (None, True), ((), True),
+              ([1.0, 2.0], True), ({}, True), (0.0, False), (-1.0, False), (-1e-300, False),
+              (1e308, False), (-1e308, False), (1e-300, False), (True, False)]  # fmt: skip
+BAD_COUNT = [(0, False), (-1, False), (2.5, True), (3.0, True), ("3", True), (None, True),
+             (NAN, True), (True, True), ((), True), (10**30, False)]  # fmt: skip
+BAD_FLAG = [("yes", True), ("no", True), (None, True), (2.5, True), ("False", True), (0, False),
+            (1, False), ((), True)]  # fmt: skip
+BAD_CHOICE = [("bogus", True), ("", True), (None, True), (3, True), (("hover",), True)]
+BAD_TUPLE = [((), False), ((1.0,), True), (("a", "b"), True), ((NAN, 1.0), True),
+             ((1.0, INF), True), (((1.0, 2.0), (3.0,)), True), (None, True), (5.0, True),
+             ("ab", True), ({"a": 1}, True), ((1e308, 1e308), False), ((-1.0, -2.0), False),
+             ((2.0, 1.0), False), ((0.0, 0.0, 0.0), False)]  # fmt: skip
+BAD_FLEET = [({"bogus": 1}, True), ({"n_vehicles": 3}, True), ({"wind": None}, True),
+             ({"physics_dt": -1.0}, True), ({"physics_dt": NAN}, True), ([], True), ("x", True),
+             (None, True), ({"quadrotor": None}, True), ({"physics_dt": 1e-300}, False),
+             ({"mutual_downwash": False}, True)]  # fmt: skip
+GOOD_FLEET = [{}, {"compensation": "none"}, {"physics_dt": 0.01}, {"downwash_k": 2.0},
+              {"ground_altitude": -1.0}]  # fmt: skip
+GOOD_WIND = [None, {}, {"uniform": {"speed": 2.0}}, {"dryden": {"sigma": 0.5, "seed": 1}},
+             {"airwake": {"speed": 4.0}, "dryden": {"sigma": 2.0}}, UniformWind(1.0),
+             UniformWind(3.0) + DrydenGusts(sigma=1.0)]  # fmt: skip
+BAD_WIND = [({"bogus": {}}, True), ({"uniform": {"speed": -1.0}}, True),
+            ({"dryden": {"sigma": NAN}}, True), ({"uniform": {"nope": 1}}, True), ("wind", True),
+            (3, True), ([1, 2], True), ({"uniform": 5}, True),
+            ({"airwake": {"step_height": 0.0}}, True)]  # fmt: skip
+GOOD_SCALES = [
+    DipScales(),
+    ConstantScales(1.0, 1.5, 3.0),
+    {"constant": {"sigma_x": 1.0, "sigma_y": 1.0, "tau": 2.0}},
+    {"dip": {"dips": [{"x0": 1.0, "y0": 0.0, "strength": 0.5, "width": 1.0}]}},
+]
+BAD_SCALES = [({"constant": {"tau": -1.0}}, True), ({"dip": {"dips": [{"width": 0.0}]}}, True),
+              ({"nope": {}}, True), ({}, True), (None, True), (3, True), ("x", True),
+              ({"dip": {"dips": 3}}, True), ({"constant": {}, "dip": {}}, True),
+              ({"constant": {"tau": INF}}, True)]  # fmt: skip
+OBJECTS = {
+    "params": ([PitchStandParams(), PitchStandParams(inertia=0.02)], [(None, True), ({}, True)]),
+    "quadrotor": ([QuadrotorParams(), QuadrotorParams(mass=1.2)], [(None, True), ({}, True)]),
+    "gains": ([FLGains(), FLGains(attitude_kp=100.0)], [(None, True), ("x", True)]),
+    "wind": (GOOD_WIND, BAD_WIND),
+    "scales": (GOOD_SCALES, BAD_SCALES),
+    "fleet_overrides": (GOOD_FLEET, BAD_FLEET),
+}
+
+
+@st.composite
+def field_value(draw, env_id, name):
+    """(value, certainly invalid) for field ``name`` of ``env_id``'s config; three draws in
+    four are plausible values."""
+    default = getattr(CONFIGS[env_id](**BASE[env_id]), name)
+    if name in OBJECTS:
+        good, bad = st.sampled_from(OBJECTS[name][0]), OBJECTS[name][1]
+    elif name in CHOICES:
+        good, bad = st.sampled_from(CHOICES[name]), BAD_CHOICE
+    elif isinstance(default, bool):
+        good, bad = st.booleans(), BAD_FLAG
+    elif isinstance(default, int):
+        good, bad = st.integers(*SIZES[name]), BAD_COUNT
+    elif isinstance(default, float):
+        good = st.floats(0.25, 4.0).map(lambda k: default * k if default else k - 0.25)
+        bad = BAD_NUMBER
+    elif isinstance(default, tuple):
+        good, bad = _good_tuple(name, default), BAD_TUPLE
+    else:  # pragma: no cover
+        raise AssertionError(f"no strategy for {env_id}.{name} = {default!r}")
+    plausible = good.map(lambda v: (v, False))
+    return draw(st.one_of(plausible, plausible, plausible, st.sampled_from(bad)))
+
+
+def _good_tuple(name, default):
+    if name == "obstacles":
+        triple = st.tuples(st.floats(-4, 4), st.floats(-4, 4), st.floats(0.05, 1.5))
+        return st.lists(triple, max_size=3).map(tuple)
+    if name == "probe_offsets":
+        triple = st.tuples(*[st.floats(-0.4, 0.4)] * 3)
+        return st.lists(triple, min_size=1, max_size=5).map(tuple)
+    factors = st.lists(st.floats(0.25, 4.0), min_size=len(default), max_size=len(default))
+    return factors.map(lambda f: tuple(d * k if d else k - 0.25 for d, k in zip(default, f)))
+
+
+@st.composite
+def case(draw, env_id):
+    """(overrides, names of the overrides that must be rejected)."""
+    names = [f.name for f in dataclasses.fields(CONFIGS[env_id])]
+    chosen = draw(st.lists(st.sampled_from(names), min_size=1, max_size=3, unique=True))
+    overrides = dict(BASE[env_id])
+    must_fail = []
+    for name in chosen:
+        value, invalid = draw(field_value(env_id, name))
+        overrides[name] = value
+        if invalid:
+            must_fail.append(name)
+    if draw(st.integers(0, 9)) == 0:
+        overrides["bogus_option"] = draw(st.sampled_from([1, None, "x"]))
+        must_fail.append("bogus_option")
+    return overrides, tuple(must_fail)
+
+
+class Hang(Exception):
+    pass
+
+
+@contextlib.contextmanager
+def alarm(seconds: int):
+    if not hasattr(signal, "SIGALRM"):
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Hang(f"no result within {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, handler)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def _actions(env, rng, parallel):
+    if parallel:
+        return {a: rng.uniform(-1, 1, env.action_space(a).shape).astype(np.float32)
+                for a in env.agents}  # fmt: skip
+    space = env.action_space
+    return rng.uniform(space.low, space.high).astype(space.dtype)
+
+
+def _finite(x) -> bool:
+    if isinstance(x, dict):
+        return all(_finite(v) for v in x.values())
+    return bool(np.all(np.isfinite(np.asarray(x, dtype=np.float64))))
+
+
+def check(env_id: str, overrides: dict, must_fail=()) -> None:
+    """The assertions of the module docstring for ``make(env_id, **overrides)``."""
+    base = BASE[env_id]
+    mutated = [
+        k
+        for k, v in overrides.items()
+        if k not in base or type(v) is not type(base[k]) or v != base[k]
+    ] or list(overrides)
+    parallel = registry.spec(env_id).kind == "parallel"
+    with alarm(ALARM_S):
+        try:
+            env = marl_sampling.make(env_id, **overrides)
+        except ValueError as err:
+            msg = str(err)
+            assert any(name in msg for name in mutated), (
+                f"ValueError does not name any of {mutated}: {msg!r}"
+            )
+            return
+        except Hang:
+            raise
+        except Exception as err:  # noqa: BLE001 - the finding
+            pytest.fail(f"make({env_id!r}, **{overrides!r}) raised {type(err).__name__}: {err}")
+        assert not must_fail, f"accepted invalid {must_fail}: {overrides!r}"
+        rng = np.random.default_rng(0)
+        try:
+            obs, _ = env.reset(seed=0)
+            assert _finite(obs), f"non-finite reset observation: {obs!r}"
+            for _ in range(STEPS):
+                obs, rew, term, trunc, _ = env.step(_actions(env, rng, parallel))
+                assert _finite(obs), f"non-finite observation: {obs!r}"
+                assert _finite(rew), f"non-finite reward: {rew!r}"
+                done = (not env.agents) if parallel else (term or trunc)
+                if done:
+                    obs, _ = env.reset(seed=1)
+            env.close()
+        except (AssertionError, Hang):
+            raise
+        except Exception as err:  # noqa: BLE001 - the finding
+            pytest.fail(
+                f"a config that constructs failed to run: {env_id} {overrides!r}: "
+                f"{type(err).__name__}: {err}"
+            )
+
+
+@pytest.mark.parametrize("env_id", sorted(CONFIGS))
+def test_base_configs_are_valid_and_fast(env_id):
+    check(env_id, dict(BASE[env_id]))
+
+
+def test_the_configs_are_the_registered_envs():
+    assert set(CONFIGS) == set(marl_sampling.registered_envs())
+
+
+def bug(env_id, must_fail=(), **overrides):
+    """An ``@example``: a config that went wrong before its validation was fixed."""
+    return example(c=({**BASE[env_id], **overrides}, tuple(must_fail)))
+
+
+TD, GP, PF, PS, QW = (
+    "target_detection_v0",
+    "gp_coverage_v0",
+    "proximity_flight_v0",
+    "pitch_stand_v0",
+    "quadrotor_wind_v0",
+)
+
+
+@FUZZ
+@given(case(TD))
+@bug(TD, ["fleet_overrides"], fleet_overrides={"bogus": 1})  # was TypeError (FleetConfig)
+@bug(TD, ["fleet_overrides"], fleet_overrides={"n_vehicles": 3})  # was TypeError (twice)
+@bug(TD, ["fleet_overrides"], fleet_overrides=None)  # was TypeError (** of None)
+@bug(TD, ["fleet_overrides"], fleet_overrides={"quadrotor": None})  # was AttributeError
+@bug(TD, half_width=1e-300)  # was ZeroDivisionError (ADI r = alpha dt / dx^2)
+@bug(TD, half_width=1e308)  # was "dx must be finite" (not naming half_width)
+@bug(TD, ["obstacles"], obstacles={"a": 1})  # was TypeError (float() of a dict)
+@bug(TD, ["obstacles"], obstacles=((1.0, 2.0), (3.0,)))  # numpy's message named no field
+@bug(TD, ["mutual_downwash"], mutual_downwash="yes")  # was accepted (truthy string)
+@bug(TD, ["diffusivity"], diffusivity="1.0")  # was accepted (a string as a number)
+@bug(TD, diffusivity=1e308)  # was NaN observations (ADI r = inf)
+@bug(TD, threshold=-1e-300)  # was infinite observations (T / abs(T_0))
+@bug(TD, max_speed=1e308)  # was ValueError at the first step (commands overflow)
+@bug(TD, dynamics="quadrotor", dt=1e6)  # was 2e8 physics steps per env step (a hang)
+@bug(TD, ["wind"], wind={"dryden": {"sigma": NAN}})  # "DrydenGusts.sigma ..." named no field
+def test_fuzz_target_detection(c):
+    check(TD, *c)
+
+
+@FUZZ
+@given(case(GP))
+@bug(GP, duration=1e308)  # was OverflowError (horizon = round(inf))
+@bug(GP, half_width=1e308)  # "grid_xy has a non-finite value" named no field
+@bug(GP, ["scales_known"], scales_known="no")  # was accepted, and meant True
+@bug(GP, ["scales"], scales={"constant": {"tau": -1.0}})  # "ConstantScales.tau" only
+@bug(GP, ["wind"], wind={"uniform": {"speed": -1.0}})  # "UniformWind.speed" only
+@bug(GP, max_speed=1e308)  # was ValueError at the first step (commands overflow)
+def test_fuzz_gp_coverage(c):
+    check(GP, *c)
+
+
+@FUZZ
+@given(case(PF))
+@bug(PF, ["fleet_overrides"], fleet_overrides={"compensation": "none"})  # was TypeError
+@bug(PF, ["fleet_overrides"], fleet_overrides={"wind": None})  # was TypeError at reset
+@bug(PF, ["fleet_overrides"], fleet_overrides="x")  # was TypeError
+@bug(PF, ["probe_offsets"], probe_offsets={"a": 1})  # was TypeError (float() of a dict)
+@bug(PF, dt=1e308)  # was OverflowError (physics steps = round(inf))
+@bug(PF, locator_sigma=1e-300)  # was ZeroDivisionError (1 / sigma^2)
+@bug(PF, locator_sigma=1e308)  # was OverflowError
+@bug(PF, jet_W0=0.0)  # was ZeroDivisionError (probes are observed / W0)
+@bug(PF, jet_W0=1e-300)  # was infinite observations
+@bug(PF, ["jet_C"], jet_C=NAN)  # "JetDownwash.C ..." named no field
+@bug(PF, process_noise=1e308)  # was OverflowError (images of the blur)
+@bug(PF, process_noise=1e6)  # was a blur over 3e7 images (memory, a hang)
+@bug(PF, probe_sigma=1e308)  # was ValueError at the first step (readings overflow)
+@bug(PF, grid_half_width=1e-300)  # numpy's "Maximum allowed size exceeded"
+@bug(PF, n_upper=10**30)  # numpy's "Maximum allowed dimension exceeded"
+@bug(PF, max_speed=1e-300)  # was infinite observations (velocity / v_max)
+def test_fuzz_proximity_flight(c):
+    check(PF, *c)
+
+
+@FUZZ
+@given(case(PS))
+@bug(PS, anemometer_noise=1e308)  # was OverflowError
+@bug(PS, wind_process_noise=1e308)  # was OverflowError (images of the blur)
+@bug(PS, dt=1e308)  # was ValueError at the first step (non-finite RK4 state)
+@bug(PS, angle_limit=0.589)  # "target_range must be ..." did not name angle_limit
+@bug(PS, rate_scale=1e-300)  # was infinite observations
+@bug(PS, angle_noise=1e308)  # was infinite observations
+def test_fuzz_pitch_stand(c):
+    check(PS, *c)
+
+
+@FUZZ
+@given(case(QW))
+@bug(QW, control_dt=1e308)  # was OverflowError at construction
+@bug(QW, physics_dt=1e-300)  # was OverflowError in the numba kernel
+@bug(QW, physics_dt=1e-8)  # was 2e6 physics steps per env step (a hang)
+@bug(QW, ["home"], home={"a": 1})  # was TypeError
+@bug(QW, ["ship_pad"], ship_pad=("a", "b"))  # numpy's message named no field
+@bug(QW, yaw_jitter=1e308)  # was OverflowError (uniform draw)
+@bug(QW, gust_time_scale=1e308)  # was NaN observations (spectrum inf / inf)
+@bug(QW, gust_sigma_range=(1e308, 1e308))  # was NaN observations
+def test_fuzz_quadrotor_wind(c):
+    check(QW, *c)
+
+
+def test_a_nan_or_inf_in_any_number_field_is_rejected_naming_it():
+    """Deterministic sweep: every float field of every config, NaN and +-inf."""
+    for env_id, cls in CONFIGS.items():
+        for f in dataclasses.fields(cls):
+            if not isinstance(getattr(cls(**BASE[env_id]), f.name), float):
+                continue
+            for bad in (NAN, INF, -INF, "1.0", None):
+                with pytest.raises(ValueError, match=f.name):
+                    marl_sampling.make(env_id, **{**BASE[env_id], f.name: bad})
+
+
+@pytest.mark.parametrize("env_id", sorted(CONFIGS))
+def test_unknown_keys_are_rejected_naming_them(env_id):
+    with pytest.raises(ValueError, match="no_such_field"):
+        marl_sampling.make(env_id, no_such_field=1)

@@ -1,0 +1,115 @@
+"""A short soak (``eval.soak``) under ``make test``: tens of thousands of checked steps in total,
+every soak setting, random actions and the analytic baselines, no problem allowed.
+
+``python -m eval.soak`` runs the long version (see its docstring and the README's Reliability
+section).
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from eval import soak
+
+# steps per (setting, policy), sized for about 40 s on one core of the development machine
+STEPS = {
+    "td-quadrotor-airwake": 2_500,
+    "proximity-gusts": 4_000,
+    "pitch-strong-wind": 4_000,
+    "qw-ship-airwake": 5_000,
+    "qw-proximity-downwash": 5_000,
+    "qw-vrs-descent": 5_000,
+}
+# gp_coverage_v0 runs at 25-50 steps/s in these settings once the window is full: random actions
+# only, 110 steps (the window fills in 98; gp-quadrotor-airwake ends an episode at 96)
+GP_STEPS = {"gp-largest-window": 110, "gp-quadrotor-airwake": 110}
+# the baselines of this test (a new baseline joins the long soak, not this budget)
+POLICIES = [
+    "random",
+    "lawnmower",
+    "physics_inspired",
+    "potential_field",
+    "pitch_fl",
+    "fl_nominal",
+    "fl_true_wind",
+    "fl_estimated_wind",
+    "attitude_pid",
+    "descent",
+]
+
+
+def _describe(report):
+    return "\n".join(
+        [soak.format_table(report)]
+        + [
+            f"{r['setting']} / {r['policy']}: {ex}"
+            for r in report["runs"]
+            for ex in r.get("problem_examples", [])
+        ]
+    )
+
+
+@pytest.fixture(scope="module")
+def report():
+    main = soak.run_soak(STEPS, policies=POLICIES, seed=0, progress=False)
+    gp = soak.run_soak(GP_STEPS, policies=["random"], seed=0, progress=False)
+    main["runs"] += gp["runs"]
+    main["problems"] += gp["problems"]
+    return main
+
+
+def test_short_soak_has_no_problems(report):
+    assert report["problems"] == 0, _describe(report)
+    ran = [r for r in report["runs"] if "skipped" not in r]
+    assert sum(r["steps"] for r in ran) >= 30_000
+    assert {r["setting"] for r in ran} == set(soak.SETTINGS)
+    assert {r["env"] for r in ran} == {e for e, _, _ in soak.SETTINGS.values()}
+    for r in ran:
+        assert r["steps"] == {**STEPS, **GP_STEPS}[r["setting"]], r
+        assert r["rss_end_mb"] >= r["rss_start_mb"] > 0
+    # every setting also ran under at least one analytic baseline (the GP ones excepted here)
+    for name in STEPS:
+        assert any(r["setting"] == name and r["policy"] != "random" for r in ran), name
+    # episodes did end and restart
+    assert all(r["episodes"] >= 1 for r in ran if r["env"] != "gp_coverage_v0"), _describe(report)
+    json.dumps(report)  # the report is JSON-ready
+
+
+def test_the_checks_catch_bad_values():
+    """The per-step checks flag non-finite and out-of-space values and memory growth."""
+    import numpy as np
+
+    import marl_sampling
+
+    env = marl_sampling.make("quadrotor_wind_v0")
+    check = soak._Checker(env, parallel=False)
+    env.reset(seed=0)
+    check.observations(np.full(22, np.nan, np.float32))
+    check.observations(np.full(22, 11.0, np.float32))
+    check.rewards(float("inf"))
+    check.infos({"a": {"b": np.array([1.0, np.nan])}})
+    check.flags(np.float64(1.0), False)
+    assert check.kinds == {
+        "non_finite_observation": 1,
+        "observation_outside_space": 1,
+        "non_finite_reward": 1,
+        "non_finite_info": 1,
+        "non_bool_termination": 1,
+    }
+    assert soak.memory_grew(100.0, 100.0 + soak.RSS_TOLERANCE_MB + 11.0)
+    assert not soak.memory_grew(100.0, 150.0)
+
+
+def test_cli_writes_a_report(tmp_path, capsys):
+    out = tmp_path / "soak.json"
+    rc = soak.main(
+        ["--steps", "50", "--envs", "pitch_stand_v0", "--out", str(out), "--no-progress"]
+    )
+    assert rc == 0
+    data = json.loads(out.read_text())
+    assert [r["policy"] for r in data["runs"]] == ["random", "pitch_fl"]
+    assert "pitch-strong-wind" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        soak.main(["--envs", "nope_v0", "--out", str(out)])
