@@ -1,7 +1,9 @@
 """Soak test: every env for many steps in its harshest documented setting, checked at every step.
 
-    python -m eval.soak [--steps N] [--envs ID ...] [--policies NAME ...] [--settings NAME ...]
-                        [--seed S] [--out FILE] [--no-progress]
+    python -m eval.soak [--steps N | --steps-per-env N] [--envs ID ...] [--policies NAME ...]
+                        [--settings NAME ...] [--workers K] [--seed S] [--out FILE] [--no-progress]
+
+The full soak of the README: ``python -m eval.soak --steps-per-env 1000000 --workers 2``.
 
 Each *setting* below is one env id with config overrides that switch on the hazards its module
 documents; each is run for ``N`` steps (default 20,000) under every *policy* that applies:
@@ -444,33 +446,73 @@ def select_settings(envs=None, settings=None) -> list[str]:
     ]
 
 
+def plan_runs(steps=DEFAULT_STEPS, envs=None, settings=None, policies=None, steps_per_env=None):
+    """The (setting, policy, steps) runs of a soak.
+
+    steps : steps per run, an int or a mapping setting -> int (settings missing from it are
+    skipped). steps_per_env : if given, overrides ``steps``: each env's total, shared evenly
+    (rounded up) over all of that env's (setting, policy) runs.
+    """
+    names = select_settings(envs, settings)
+    if steps_per_env is None and isinstance(steps, dict):
+        names = [n for n in names if n in steps]
+    pairs = [(n, p) for n in names for p in policies_for(n, policies)]
+    if steps_per_env is not None:
+        per_env: dict[str, int] = {}
+        for n, _ in pairs:
+            per_env[SETTINGS[n][0]] = per_env.get(SETTINGS[n][0], 0) + 1
+        return [(n, p, -(-int(steps_per_env) // per_env[SETTINGS[n][0]])) for n, p in pairs]
+    return [(n, p, int(steps[n] if isinstance(steps, dict) else steps)) for n, p in pairs]
+
+
+def _soak_job(args) -> dict:
+    name, policy, n, seed = args
+    return soak_run(name, policy, n, seed=seed)
+
+
 def run_soak(
-    steps=DEFAULT_STEPS, envs=None, settings=None, policies=None, seed: int = 0, progress=True
+    steps=DEFAULT_STEPS,
+    envs=None,
+    settings=None,
+    policies=None,
+    seed: int = 0,
+    progress=True,
+    steps_per_env=None,
+    workers: int = 1,
 ) -> dict:
     """Soak every selected (setting, policy); the JSON-ready report.
 
-    steps : steps per run, an int or a mapping setting -> int (settings missing from it are
-    skipped). envs, settings, policies : optional filters (env ids, setting names, policy names).
+    steps, steps_per_env : see ``plan_runs``. envs, settings, policies : optional filters (env
+    ids, setting names, policy names). workers : runs in parallel, each in its own process (its
+    RSS figures are then that process's own); 1 runs them one after another in this process.
     """
-    names = select_settings(envs, settings)
-    if isinstance(steps, dict):
-        names = [n for n in names if n in steps]
-    plan = [(n, p) for n in names for p in policies_for(n, policies)]
-
-    def n_steps(name):
-        return int(steps[name] if isinstance(steps, dict) else steps)
-
+    plan = plan_runs(steps, envs, settings, policies, steps_per_env)
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=sum(n_steps(n) for n, _ in plan), unit="step", dynamic_ncols=True)
+        bar = tqdm(total=sum(n for _, _, n in plan), unit="step", dynamic_ncols=True)
     runs = []
     try:
-        for name, policy in plan:
-            if bar is not None:
-                bar.set_description(f"{name} / {policy}")
-            runs.append(soak_run(name, policy, n_steps(name), seed=seed, progress=bar))
+        if workers > 1:
+            import concurrent.futures as cf
+            import multiprocessing
+
+            ctx = multiprocessing.get_context("spawn")  # no forked numba / BLAS state
+            with cf.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+                jobs = [(name, policy, n, seed) for name, policy, n in plan]
+                done = {}
+                futures = {pool.submit(_soak_job, job): i for i, job in enumerate(jobs)}
+                for fut in cf.as_completed(futures):
+                    done[futures[fut]] = fut.result()
+                    if bar is not None:
+                        bar.update(jobs[futures[fut]][2])
+                runs = [done[i] for i in range(len(jobs))]
+        else:
+            for name, policy, n in plan:
+                if bar is not None:
+                    bar.set_description(f"{name} / {policy}")
+                runs.append(soak_run(name, policy, n, seed=seed, progress=bar))
     finally:
         if bar is not None:
             bar.close()
@@ -484,6 +526,8 @@ def run_soak(
         "numpy": np.__version__,
         "numba": numba.__version__,
         "seed": seed,
+        "workers": workers,
+        "steps_per_env": steps_per_env,
         "rss_tolerance_mb": RSS_TOLERANCE_MB,
         "rss_tolerance_fraction": RSS_TOLERANCE_FRACTION,
         "runs": runs,
@@ -538,6 +582,12 @@ def _split(values):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eval.soak", description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="steps per (setting, policy)")
+    ap.add_argument(
+        "--steps-per-env",
+        type=int,
+        help="steps per env, shared evenly over its (setting, policy) runs (overrides --steps)",
+    )
+    ap.add_argument("--workers", type=int, default=1, help="runs in parallel processes (default 1)")
     ap.add_argument("--envs", nargs="*", help="env ids (default: all)")
     ap.add_argument("--settings", nargs="*", help=f"setting names, of {', '.join(SETTINGS)}")
     ap.add_argument("--policies", nargs="*", help="policy names (default: all that apply)")
@@ -547,6 +597,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.steps < 1:
         ap.error("--steps must be positive")
+    if args.steps_per_env is not None and args.steps_per_env < 1:
+        ap.error("--steps-per-env must be positive")
+    if args.workers < 1:
+        ap.error("--workers must be positive")
     try:
         report = run_soak(
             args.steps,
@@ -555,6 +609,8 @@ def main(argv=None) -> int:
             policies=_split(args.policies),
             seed=args.seed,
             progress=not args.no_progress,
+            steps_per_env=args.steps_per_env,
+            workers=args.workers,
         )
     except ValueError as err:
         ap.error(str(err))

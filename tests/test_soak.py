@@ -113,3 +113,32 @@ def test_cli_writes_a_report(tmp_path, capsys):
     assert "pitch-strong-wind" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         soak.main(["--envs", "nope_v0", "--out", str(out)])
+
+
+def test_steps_per_env_shares_the_budget():
+    plan = soak.plan_runs(envs=["quadrotor_wind_v0", "pitch_stand_v0"], steps_per_env=1001)
+    per_env = {}
+    for name, _, n in plan:
+        per_env.setdefault(soak.SETTINGS[name][0], []).append(n)
+    assert len(per_env["quadrotor_wind_v0"]) > 3
+    for env_id, counts in per_env.items():
+        assert len(set(counts)) == 1, (env_id, counts)  # shared evenly
+        assert 1001 <= sum(counts) < 1001 + len(counts), (env_id, counts)  # rounded up
+
+
+def test_parallel_workers_give_the_serial_report(tmp_path):
+    """Two worker processes run the same steps and find the same (no) problems as one."""
+    kw = dict(envs=["pitch_stand_v0"], steps=60, seed=3, progress=False)
+    serial = soak.run_soak(**kw)
+    parallel = soak.run_soak(**kw, workers=2)
+    assert parallel["workers"] == 2
+    for a, b in zip(serial["runs"], parallel["runs"], strict=True):
+        assert (a["setting"], a["policy"], a["steps"], a["episodes"], a["problems"]) == (
+            b["setting"],
+            b["policy"],
+            b["steps"],
+            b["episodes"],
+            b["problems"],
+        )
+    with pytest.raises(SystemExit):
+        soak.main(["--workers", "0", "--out", str(tmp_path / "x.json")])
