@@ -316,6 +316,22 @@ def policies_for(setting: str, requested=None) -> list[str]:
     return names
 
 
+def _declines(setting: str, policy_name: str) -> str | None:
+    """Why ``policy_name`` declines ``setting``'s config (its constructor's ``ValueError``), or
+    None if it accepts it."""
+    import marl_sampling
+
+    env_id, config, _ = SETTINGS[setting]
+    env = marl_sampling.make(env_id, **config)
+    try:
+        _policy(policy_name, env)
+    except ValueError as err:
+        return str(err)
+    finally:
+        env.close()
+    return None
+
+
 def soak_run(setting: str, policy_name: str, steps: int, seed: int = 0, progress=None) -> dict:
     """``steps`` checked steps of ``setting`` under ``policy_name``; a report dict.
 
@@ -458,6 +474,9 @@ def plan_runs(steps=DEFAULT_STEPS, envs=None, settings=None, policies=None, step
         names = [n for n in names if n in steps]
     pairs = [(n, p) for n in names for p in policies_for(n, policies)]
     if steps_per_env is not None:
+        # share the budget over the runs that will run: a policy that declines the setting's
+        # config would otherwise take its share with it
+        pairs = [(n, p) for n, p in pairs if _declines(n, p) is None]
         per_env: dict[str, int] = {}
         for n, _ in pairs:
             per_env[SETTINGS[n][0]] = per_env.get(SETTINGS[n][0], 0) + 1

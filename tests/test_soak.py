@@ -121,6 +121,9 @@ def test_steps_per_env_shares_the_budget():
     for name, _, n in plan:
         per_env.setdefault(soak.SETTINGS[name][0], []).append(n)
     assert len(per_env["quadrotor_wind_v0"]) > 3
+    # only runs that run share it (attitude_pid declines the rotor-action settings)
+    assert ("qw-ship-airwake", "attitude_pid") not in [(n, p) for n, p, _ in plan]
+    assert ("qw-vrs-descent", "attitude_pid") in [(n, p) for n, p, _ in plan]
     for env_id, counts in per_env.items():
         assert len(set(counts)) == 1, (env_id, counts)  # shared evenly
         assert 1001 <= sum(counts) < 1001 + len(counts), (env_id, counts)  # rounded up
