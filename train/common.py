@@ -82,8 +82,14 @@ def write_policy_dir(
     hidden,
     extra: dict | None = None,
     activation: str = "tanh",
+    output: str = "clip",
 ) -> None:
-    """Write ``arrays`` (``pi.i.weight`` / ``pi.i.bias``) and their manifest to ``path``."""
+    """Write ``arrays`` (``pi.i.weight`` / ``pi.i.bias``) and their manifest to ``path``.
+
+    activation : of the hidden layers (``tanh``, ``relu``). output : how the last layer becomes
+    an action, ``clip`` (to the Box) or ``tanh_scale`` (tanh, then rescaled to the Box); see
+    ``eval.policies``. extra : more manifest keys (``algo``, ``trained_timesteps``, ...).
+    """
     from safetensors.numpy import save_file
 
     path = pathlib.Path(path)
@@ -96,9 +102,66 @@ def write_policy_dir(
         "format": "marl_sampling-policy",
         "version": 1,
         "env_id": env_id,
-        "architecture": {"type": "mlp", "hidden": list(hidden), "activation": activation},
+        "architecture": {
+            "type": "mlp",
+            "hidden": [int(h) for h in hidden],
+            "activation": activation,
+            "output": output,
+        },
         "weights": "weights.safetensors",
         "privileged": False,
         **(extra or {}),
     }
     (path / "manifest.json").write_text(json.dumps(manifest, indent=1))
+
+
+def set_torch_threads(n: int) -> None:
+    """Limit torch's intra-op threads (tiny MLPs on 2 cores ran ~70x slower at the default)."""
+    if n < 1:
+        raise ValueError(f"--torch-threads must be positive, got {n}")
+    import torch
+
+    torch.set_num_threads(n)
+
+
+def evaluate(policy_dir, env_id: str, config: dict, seeds) -> float:
+    """Mean primary metric of a policy directory over ``seeds`` (``eval.rollout``)."""
+    import marl_sampling
+    from eval.metrics import PRIMARY, episode_metrics
+    from eval.policies import make_policy
+    from eval.rollout import rollout
+
+    values = []
+    for seed in seeds:
+        env = marl_sampling.make(env_id, **config)
+        ep = rollout(env, make_policy(f"ppo:{policy_dir}", env), seed)
+        values.append(episode_metrics(env_id, ep)[PRIMARY[env_id]])
+    return float(np.mean(values))
+
+
+def baseline_score(env_id: str, config: dict, seeds) -> tuple[str, float]:
+    """The best analytic baseline on the env's primary metric (oriented by HIGHER_IS_BETTER)."""
+    import baselines
+    import marl_sampling
+    from eval.metrics import HIGHER_IS_BETTER, PRIMARY, episode_metrics
+    from eval.rollout import rollout
+
+    metric = PRIMARY[env_id]
+    sign = 1.0 if HIGHER_IS_BETTER.get(metric, True) else -1.0
+    best = ("", -np.inf, np.nan)
+    for name in baselines.available():
+        if name == "random" or not baselines.supports(name, env_id):
+            continue
+        vals = []
+        for seed in seeds:
+            env = marl_sampling.make(env_id, **config)
+            try:
+                policy = baselines.make(name, env)
+            except ValueError:  # the baseline declines this config
+                break
+            vals.append(episode_metrics(env_id, rollout(env, policy, seed))[metric])
+        if not vals:
+            continue
+        if sign * np.mean(vals) > best[1]:
+            best = (name, sign * float(np.mean(vals)), float(np.mean(vals)))
+    return best[0], best[2]

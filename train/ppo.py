@@ -1,35 +1,43 @@
-"""Train one PPO policy shared by all agents (parameter sharing) with stable-baselines3.
+"""Train a policy with stable-baselines3: PPO shared by all agents of a PettingZoo env (parameter
+sharing), or PPO / SAC on a single-agent Gymnasium env.
 
     python -m train.ppo --env target_detection_v0 --timesteps 200000 --out policies/td_ppo \\
         [--config n_vehicles=4 horizon=500] [--n-envs 4] [--n-cpus 2] [--seed 0] [--help]
+    python -m train.ppo --env quadrotor_wind_v0 --algo ppo --timesteps 500000 \\
+        --config task=hover --out policies/qw_ppo
+    python -m train.ppo --env pitch_stand_v0 --algo sac --timesteps 100000 \\
+        [--learning-starts 1000] [--buffer-size 100000] --out policies/pitch_sac
 
-The PettingZoo ParallelEnv becomes a vector env with one sub-env per agent through SuperSuit
+A PettingZoo ParallelEnv becomes a vector env with one sub-env per agent through SuperSuit
 (``pettingzoo_env_to_vec_env_v1`` then ``concat_vec_envs_v1`` over ``--n-envs`` copies and
-``--n-cpus`` processes), so a single SB3 policy acts for every agent. Single-agent Gymnasium
-envs of this package train with plain SB3 (``--algo ppo`` or ``sac``).
+``--n-cpus`` processes), so a single SB3 PPO policy acts for every agent. A single-agent
+Gymnasium env (``quadrotor_wind_v0``, ``pitch_stand_v0``) trains with plain SB3 ``--algo ppo``
+or ``--algo sac`` on ``--n-envs`` copies (``DummyVecEnv``; ``SubprocVecEnv``, one process per
+copy, when ``--n-cpus`` > 1). SAC uses ``--learning-rate``, ``--batch-size``,
+``--buffer-size`` and ``--learning-starts``; ``--n-steps`` is PPO's only.
 
 Writes to ``--out``: ``manifest.json`` + ``weights.safetensors`` (the format ``eval.run`` loads
-as ``ppo:DIR``, never a pickle), ``checkpoints/step_N/`` in the same format, TensorBoard logs in
-``tb/``, ``training_curve.json`` (periodic evaluations with ``eval.rollout`` against the best
-analytic baseline) and SB3's own ``sb3_model.zip`` for resuming training (trusted, local only).
+as ``ppo:DIR``, never a pickle; the actor only, the manifest records ``algo`` and how the
+network's output becomes an action), ``checkpoints/step_N/`` in the same format, TensorBoard
+logs in ``tb/``, ``training_curve.json`` (periodic evaluations with ``eval.rollout`` against the
+best analytic baseline) and SB3's own ``sb3_model.zip`` for resuming training (trusted, local
+only).
 """
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
 import json
 import pathlib
 import sys
 import time
 from dataclasses import dataclass, field
 
-import numpy as np
+from train import common
 
 
 @dataclass
 class Args:
-    """PPO training of a shared policy (CleanRL-style: every field is a --flag)."""
+    """SB3 training of a (shared) policy (CleanRL-style: every field is a --flag)."""
 
     env: str = "target_detection_v0"
     """registered env id"""
@@ -44,13 +52,19 @@ class Args:
     n_envs: int = 2
     """env copies (each gives one sub-env per agent)"""
     n_cpus: int = 1
-    """processes for the env copies"""
+    """processes for the env copies (Gymnasium envs: > 1 gives one process per copy)"""
     seed: int = 0
     """seed of the policy and of the training envs"""
     learning_rate: float = 3e-4
+    """optimiser step size (PPO and SAC)"""
     n_steps: int = 256
-    """rollout length per sub-env"""
+    """rollout length per sub-env (PPO only)"""
     batch_size: int = 256
+    """minibatch size (PPO and SAC)"""
+    buffer_size: int = 100_000
+    """replay buffer transitions (SAC only)"""
+    learning_starts: int = 1_000
+    """steps of random actions before SAC's first update (SAC only)"""
     hidden: list = field(default_factory=lambda: [64, 64])
     """hidden layer sizes of the shared policy"""
     eval_every: int = 20_000
@@ -59,128 +73,58 @@ class Args:
     eval_seeds_start: int = 10_000
     """evaluation seeds, disjoint from the leaderboard's dev seeds"""
     progress: bool = True
+    """show SB3's progress bar"""
+    torch_threads: int = 1
+    """torch intra-op threads (small MLPs run fastest on one)"""
 
 
 def parse_args(argv=None) -> Args:
-    parser = argparse.ArgumentParser(
-        prog="python -m train.ppo",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    docs = _field_docs()
-    for f in dataclasses.fields(Args):
-        default = getattr(Args(), f.name)
-        flag = "--" + f.name.replace("_", "-")
-        help_text = docs.get(f.name, "") + f" (default {default!r})"
-        if isinstance(default, bool):
-            parser.add_argument(
-                flag, action=argparse.BooleanOptionalAction, default=default, help=help_text
-            )
-        elif isinstance(default, list):
-            kind = int if f.name == "hidden" else str
-            parser.add_argument(flag, nargs="*", type=kind, default=default, help=help_text)
-        else:
-            parser.add_argument(flag, type=type(default), default=default, help=help_text)
-    ns = parser.parse_args(argv)
-    return Args(**{f.name: getattr(ns, f.name) for f in dataclasses.fields(Args)})
+    return common.parse_args(Args, "python -m train.ppo", __doc__, argv)
 
 
-def _field_docs() -> dict:
-    import ast
-    import inspect
-
-    tree = ast.parse(inspect.getsource(Args))
-    docs, body = {}, tree.body[0].body
-    for a, b in zip(body, body[1:]):
-        if (
-            isinstance(a, ast.AnnAssign)
-            and isinstance(b, ast.Expr)
-            and isinstance(b.value, ast.Constant)
-        ):
-            docs[a.target.id] = str(b.value.value)
-    return docs
+ALGOS = ("ppo", "sac")
+_ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu"}
 
 
-def parse_overrides(items) -> dict:
-    out = {}
-    for item in items:
-        if "=" not in item:
-            raise ValueError(f"config override {item!r} must look like key=value")
-        key, value = item.split("=", 1)
-        try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key] = value
-    return out
-
-
-def export_policy(model, path, env_id: str, hidden, extra: dict | None = None) -> None:
-    """Write an SB3 MlpPolicy's actor as manifest.json + weights.safetensors (runner format)."""
-    from safetensors.numpy import save_file
+def actor_layers(model) -> tuple[list, str, str]:
+    """The deterministic actor of an SB3 ``MlpPolicy``: (linear layers, hidden activation,
+    output mode). PPO: ``mlp_extractor.policy_net`` + ``action_net``, clipped to the Box
+    (``"clip"``); SAC: ``actor.latent_pi`` + ``actor.mu``, squashed by tanh and rescaled to the
+    Box (``"tanh_scale"``)."""
+    from stable_baselines3 import PPO, SAC
+    from torch import nn
 
     pol = model.policy
-    linears = [m for m in pol.mlp_extractor.policy_net if hasattr(m, "weight")]
-    linears.append(pol.action_net)
+    if isinstance(model, SAC):
+        body, head, output = pol.actor.latent_pi, pol.actor.mu, "tanh_scale"
+    elif isinstance(model, PPO):
+        body, head, output = pol.mlp_extractor.policy_net, pol.action_net, "clip"
+    else:
+        raise ValueError(f"model must be an SB3 PPO or SAC model, got {type(model).__name__}")
+    kinds = {type(m).__name__ for m in body if not isinstance(m, nn.Linear)}
+    if not kinds <= set(_ACTIVATIONS) or len(kinds) > 1:
+        raise ValueError(f"activation must be one of {sorted(_ACTIVATIONS)}, got {sorted(kinds)}")
+    activation = _ACTIVATIONS[kinds.pop()] if kinds else "tanh"
+    return [m for m in body if isinstance(m, nn.Linear)] + [head], activation, output
+
+
+def export_policy(model, path, env_id: str, extra: dict | None = None) -> None:
+    """Write an SB3 PPO or SAC model's actor as manifest.json + weights.safetensors (the
+    runner's ``ppo:DIR`` format, see ``actor_layers``)."""
+    linears, activation, output = actor_layers(model)
     arrays = {}
     for i, lin in enumerate(linears):
-        arrays[f"pi.{i}.weight"] = lin.weight.detach().cpu().numpy().astype(np.float32)
-        arrays[f"pi.{i}.bias"] = lin.bias.detach().cpu().numpy().astype(np.float32)
-    path = pathlib.Path(path)
-    path.mkdir(parents=True, exist_ok=True)
-    save_file(arrays, str(path / "weights.safetensors"))
-    manifest = {
-        "format": "marl_sampling-policy",
-        "version": 1,
-        "env_id": env_id,
-        "architecture": {"type": "mlp", "hidden": list(hidden), "activation": "tanh"},
-        "weights": "weights.safetensors",
-        "privileged": False,
-        **(extra or {}),
-    }
-    (path / "manifest.json").write_text(json.dumps(manifest, indent=1))
-
-
-def evaluate(policy_dir, env_id: str, config: dict, seeds) -> float:
-    """Mean primary metric of a policy directory over ``seeds`` (``eval.rollout``)."""
-    import marl_sampling
-    from eval.metrics import PRIMARY, episode_metrics
-    from eval.policies import make_policy
-    from eval.rollout import rollout
-
-    values = []
-    for seed in seeds:
-        env = marl_sampling.make(env_id, **config)
-        ep = rollout(env, make_policy(f"ppo:{policy_dir}", env), seed)
-        values.append(episode_metrics(env_id, ep)[PRIMARY[env_id]])
-    return float(np.mean(values))
-
-
-def baseline_score(env_id: str, config: dict, seeds) -> tuple[str, float]:
-    """The best analytic baseline on the env's primary metric (oriented by HIGHER_IS_BETTER)."""
-    import baselines
-    import marl_sampling
-    from eval.metrics import HIGHER_IS_BETTER, PRIMARY, episode_metrics
-    from eval.rollout import rollout
-
-    metric = PRIMARY[env_id]
-    sign = 1.0 if HIGHER_IS_BETTER.get(metric, True) else -1.0
-    best = ("", -np.inf, np.nan)
-    for name in baselines.available():
-        if name == "random" or not baselines.supports(name, env_id):
-            continue
-        vals = []
-        for seed in seeds:
-            env = marl_sampling.make(env_id, **config)
-            try:
-                policy = baselines.make(name, env)
-            except ValueError:  # the baseline declines this config
-                break
-            vals.append(episode_metrics(env_id, rollout(env, policy, seed))[metric])
-        if not vals:
-            continue
-        if sign * np.mean(vals) > best[1]:
-            best = (name, sign * float(np.mean(vals)), float(np.mean(vals)))
-    return best[0], best[2]
+        arrays[f"pi.{i}.weight"] = lin.weight.detach().cpu().numpy()
+        arrays[f"pi.{i}.bias"] = lin.bias.detach().cpu().numpy()
+    common.write_policy_dir(
+        path,
+        arrays,
+        env_id,
+        [int(lin.out_features) for lin in linears[:-1]],
+        {"algo": type(model).__name__.lower(), **(extra or {})},
+        activation=activation,
+        output=output,
+    )
 
 
 def with_seeding(vec):
@@ -202,42 +146,77 @@ def with_seeding(vec):
     return vec
 
 
-def train(args: Args) -> dict:
-    import supersuit as ss
+def make_vec(args: Args, kind: str, config: dict):
+    """The training vector env: SuperSuit's per-agent vector of a ParallelEnv, or ``--n-envs``
+    copies of a Gymnasium env (``SubprocVecEnv`` when ``--n-cpus`` > 1)."""
+    import marl_sampling
+
+    if kind == "parallel":
+        import supersuit as ss
+
+        vec = ss.pettingzoo_env_to_vec_env_v1(marl_sampling.make(args.env, **config))
+        vec = ss.concat_vec_envs_v1(
+            vec, args.n_envs, num_cpus=args.n_cpus, base_class="stable_baselines3"
+        )
+        return with_seeding(vec)
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    env_id = args.env
+    return make_vec_env(
+        lambda: marl_sampling.make(env_id, **config),
+        n_envs=args.n_envs,
+        seed=args.seed,
+        vec_env_cls=SubprocVecEnv if args.n_cpus > 1 else DummyVecEnv,
+    )
+
+
+def make_model(args: Args, vec, tb_dir):
+    """The SB3 model of ``args.algo`` on ``vec``."""
+    common = {
+        "learning_rate": args.learning_rate,
+        "batch_size": args.batch_size,
+        "seed": args.seed,
+        "verbose": 0,
+        "policy_kwargs": {"net_arch": list(args.hidden)},
+        "tensorboard_log": str(tb_dir),
+    }
+    if args.algo == "sac":
+        from stable_baselines3 import SAC
+
+        return SAC(
+            "MlpPolicy",
+            vec,
+            buffer_size=args.buffer_size,
+            learning_starts=args.learning_starts,
+            **common,
+        )
     from stable_baselines3 import PPO
+
+    return PPO("MlpPolicy", vec, n_steps=args.n_steps, **common)
+
+
+def train(args: Args) -> dict:
     from stable_baselines3.common.callbacks import BaseCallback
 
-    import marl_sampling
     from marl_sampling import registry
 
-    config = parse_overrides(args.config)
+    if args.algo not in ALGOS:
+        raise ValueError(f"algo must be one of {ALGOS}, got {args.algo!r}")
+    config = common.parse_overrides(args.config)
     spec = registry.spec(args.env)
-    if spec.kind != "parallel":
+    if args.algo == "sac" and spec.kind != "gymnasium":
         raise ValueError(
-            f"{args.env} is a single-agent env: train it with --algo ppo/sac via "
-            "train.sb3 (not yet available)"
+            f"algo 'sac' is for the single-agent Gymnasium envs; {args.env} is a "
+            f"{spec.kind} (multi-agent) env: train it with --algo ppo"
         )
+    common.set_torch_threads(args.torch_threads)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    env = marl_sampling.make(args.env, **config)
-    vec = ss.pettingzoo_env_to_vec_env_v1(env)
-    vec = ss.concat_vec_envs_v1(
-        vec, args.n_envs, num_cpus=args.n_cpus, base_class="stable_baselines3"
-    )
-    vec = with_seeding(vec)
-    model = PPO(
-        "MlpPolicy",
-        vec,
-        learning_rate=args.learning_rate,
-        n_steps=args.n_steps,
-        batch_size=args.batch_size,
-        seed=args.seed,
-        verbose=0,
-        policy_kwargs={"net_arch": list(args.hidden)},
-        tensorboard_log=str(out / "tb"),
-    )
+    vec = make_vec(args, spec.kind, config)
+    model = make_model(args, vec, out / "tb")
     eval_seeds = list(range(args.eval_seeds_start, args.eval_seeds_start + args.eval_episodes))
-    base_name, base_value = baseline_score(args.env, config, eval_seeds)
+    base_name, base_value = common.baseline_score(args.env, config, eval_seeds)
     curve = {"baseline": base_name, "baseline_value": base_value, "timesteps": [], "value": []}
 
     class Evaluate(BaseCallback):
@@ -253,8 +232,8 @@ def train(args: Args) -> dict:
 
         def checkpoint(self):
             path = out / "checkpoints" / f"step_{self.num_timesteps}"
-            export_policy(self.model, path, args.env, args.hidden)
-            value = evaluate(path, args.env, config, eval_seeds)
+            export_policy(self.model, path, args.env)
+            value = common.evaluate(path, args.env, config, eval_seeds)
             curve["timesteps"].append(int(self.num_timesteps))
             curve["value"].append(value)
             self.logger.record("eval/primary_metric", value)
@@ -271,7 +250,6 @@ def train(args: Args) -> dict:
         model,
         out,
         args.env,
-        args.hidden,
         {
             "trained_timesteps": int(model.num_timesteps),
             "config": config,

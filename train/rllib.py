@@ -34,7 +34,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from train import common
-from train.ppo import baseline_score, evaluate
 
 MODULE_ID = "shared"
 
@@ -73,6 +72,8 @@ class Args:
     eval_seeds_start: int = 10_000
     """evaluation seeds, disjoint from the leaderboard's dev seeds"""
     progress: bool = True
+    torch_threads: int = 1
+    """torch intra-op threads of the driver (its learner and, with 0 env runners, sampler)"""
 
 
 def parse_args(argv=None) -> Args:
@@ -166,6 +167,7 @@ def train(args: Args) -> dict:
         )
     if args.iterations < 1:
         raise ValueError(f"--iterations must be positive, got {args.iterations}")
+    common.set_torch_threads(args.torch_threads)
     probe = marl_sampling.make(args.env, **config)  # ValueError for a bad override
     act_dim = int(probe.action_space(probe.possible_agents[0]).shape[0])
     probe.close()
@@ -181,7 +183,7 @@ def train(args: Args) -> dict:
         kw = {"address": args.address} if args.address else {"num_cpus": args.num_cpus}
         ray.init(**kw, include_dashboard=False, log_to_driver=False)
     eval_seeds = list(range(args.eval_seeds_start, args.eval_seeds_start + args.eval_episodes))
-    base_name, base_value = baseline_score(args.env, config, eval_seeds)
+    base_name, base_value = common.baseline_score(args.env, config, eval_seeds)
     curve = {"baseline": base_name, "baseline_value": base_value, "timesteps": [], "value": []}
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
@@ -204,7 +206,7 @@ def train(args: Args) -> dict:
     def checkpoint(iteration):
         path = out / "checkpoints" / f"iter_{iteration}"
         export(path)
-        value = evaluate(path, args.env, config, eval_seeds)
+        value = common.evaluate(path, args.env, config, eval_seeds)
         curve["timesteps"].append(steps)
         curve["value"].append(value)
         writer.add_scalar("eval/primary_metric", value, steps)
