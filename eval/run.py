@@ -114,11 +114,14 @@ def versions() -> dict:
     }
 
 
-def write_atomic(path: pathlib.Path, data: dict) -> None:
+def write_atomic(path: pathlib.Path, data: dict, default=None) -> None:
+    """``data`` as JSON at ``path``, through a temporary file and a rename (never half-written);
+    ``default`` as in ``json.dump``."""
+    path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
     with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=1)
+        json.dump(data, f, indent=1, default=default)
     os.replace(tmp, path)
 
 

@@ -3,7 +3,9 @@
     python -m eval.soak [--steps N | --steps-per-env N] [--envs ID ...] [--policies NAME ...]
                         [--settings NAME ...] [--workers K] [--seed S] [--out FILE] [--no-progress]
 
-The full soak of the README: ``python -m eval.soak --steps-per-env 1000000 --workers 2``.
+The full soak of the README: ``python -m eval.soak --steps-per-env 1000000 --workers 2``. The
+report is rewritten after every run, and ``--resume`` keeps the finished runs of an earlier
+report at ``--out``, so a soak of many hours can be stopped and continued.
 
 Each *setting* below is one env id with config overrides that switch on the hazards its module
 documents; each is run for ``N`` steps (default 20,000) under every *policy* that applies:
@@ -489,6 +491,21 @@ def _soak_job(args) -> dict:
     return soak_run(name, policy, n, seed=seed)
 
 
+def _finished_runs(out, seed: int) -> dict:
+    """Runs of an earlier report at ``out`` that completed, keyed by (setting, policy, steps)."""
+    try:
+        old = json.loads(pathlib.Path(out).read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+    if old.get("seed") != seed:
+        return {}
+    return {
+        (r["setting"], r["policy"], r["planned_steps"]): r
+        for r in old.get("runs", [])
+        if "planned_steps" in r and "skipped" not in r
+    }
+
+
 def run_soak(
     steps=DEFAULT_STEPS,
     envs=None,
@@ -498,20 +515,58 @@ def run_soak(
     progress=True,
     steps_per_env=None,
     workers: int = 1,
+    out=None,
+    resume: bool = False,
 ) -> dict:
     """Soak every selected (setting, policy); the JSON-ready report.
 
     steps, steps_per_env : see ``plan_runs``. envs, settings, policies : optional filters (env
     ids, setting names, policy names). workers : runs in parallel, each in its own process (its
     RSS figures are then that process's own); 1 runs them one after another in this process.
+    out : if given, the report is (re)written there atomically after every run, so a long soak
+    that is stopped keeps what it finished. resume : keep the finished runs of the report at
+    ``out`` (same seed, same setting, policy and steps) and run only the others.
     """
     plan = plan_runs(steps, envs, settings, policies, steps_per_env)
+    kept = _finished_runs(out, seed) if (resume and out is not None) else {}
+    order = {(name, policy, n): i for i, (name, policy, n) in enumerate(plan)}
+    runs = [kept[key] for key in order if key in kept]
+    plan = [job for job in plan if job not in kept]
+    started = datetime.datetime.now().astimezone().isoformat(timespec="seconds")
+
+    def report():
+        import numba
+
+        done = sorted(runs, key=lambda r: order.get(_key(r), 1 << 30))
+        return {
+            "date": started,
+            "hardware": _hardware(),
+            "cpus": os.cpu_count(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "numba": numba.__version__,
+            "seed": seed,
+            "workers": workers,
+            "steps_per_env": steps_per_env,
+            "rss_tolerance_mb": RSS_TOLERANCE_MB,
+            "rss_tolerance_fraction": RSS_TOLERANCE_FRACTION,
+            "resumed_runs": len(kept),
+            "runs": done,
+            "problems": sum(r.get("problems", 0) for r in done),
+        }
+
+    def finished(run):
+        runs.append(run)
+        if out is not None:
+            from eval.run import write_atomic
+
+            write_atomic(out, report(), default=str)
+
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=sum(n for _, _, n in plan), unit="step", dynamic_ncols=True)
-    runs = []
     try:
         if workers > 1:
             import concurrent.futures as cf
@@ -520,38 +575,25 @@ def run_soak(
             ctx = multiprocessing.get_context("spawn")  # no forked numba / BLAS state
             with cf.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
                 jobs = [(name, policy, n, seed) for name, policy, n in plan]
-                done = {}
-                futures = {pool.submit(_soak_job, job): i for i, job in enumerate(jobs)}
+                futures = {pool.submit(_soak_job, job): job for job in jobs}
                 for fut in cf.as_completed(futures):
-                    done[futures[fut]] = fut.result()
+                    finished({**fut.result(), "planned_steps": futures[fut][2]})
                     if bar is not None:
-                        bar.update(jobs[futures[fut]][2])
-                runs = [done[i] for i in range(len(jobs))]
+                        bar.update(futures[fut][2])
         else:
             for name, policy, n in plan:
                 if bar is not None:
                     bar.set_description(f"{name} / {policy}")
-                runs.append(soak_run(name, policy, n, seed=seed, progress=bar))
+                run = soak_run(name, policy, n, seed=seed, progress=bar)
+                finished({**run, "planned_steps": n})
     finally:
         if bar is not None:
             bar.close()
-    import numba
+    return report()
 
-    return {
-        "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
-        "hardware": _hardware(),
-        "cpus": os.cpu_count(),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "numba": numba.__version__,
-        "seed": seed,
-        "workers": workers,
-        "steps_per_env": steps_per_env,
-        "rss_tolerance_mb": RSS_TOLERANCE_MB,
-        "rss_tolerance_fraction": RSS_TOLERANCE_FRACTION,
-        "runs": runs,
-        "problems": sum(r.get("problems", 0) for r in runs),
-    }
+
+def _key(run: dict) -> tuple:
+    return (run["setting"], run["policy"], run.get("planned_steps"))
 
 
 def format_table(report: dict) -> str:
@@ -612,6 +654,11 @@ def main(argv=None) -> int:
     ap.add_argument("--policies", nargs="*", help="policy names (default: all that apply)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="soak.json", help="JSON report (default soak.json)")
+    ap.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the finished runs of the report at --out and run only the others",
+    )
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     if args.steps < 1:
@@ -620,6 +667,7 @@ def main(argv=None) -> int:
         ap.error("--steps-per-env must be positive")
     if args.workers < 1:
         ap.error("--workers must be positive")
+    out = pathlib.Path(args.out)
     try:
         report = run_soak(
             args.steps,
@@ -630,14 +678,15 @@ def main(argv=None) -> int:
             progress=not args.no_progress,
             steps_per_env=args.steps_per_env,
             workers=args.workers,
+            out=out,
+            resume=args.resume,
         )
     except ValueError as err:
         ap.error(str(err))
     print(format_table(report))
-    out = pathlib.Path(args.out)
-    if out.parent != pathlib.Path("."):
-        out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(report, indent=2, default=str) + "\n")
+    from eval.run import write_atomic
+
+    write_atomic(out, report, default=str)
     print(f"\n{report['problems']} problem(s); report written to {out}")
     for r in report["runs"]:
         for ex in r.get("problem_examples", []):

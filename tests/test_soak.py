@@ -145,3 +145,19 @@ def test_parallel_workers_give_the_serial_report(tmp_path):
         )
     with pytest.raises(SystemExit):
         soak.main(["--workers", "0", "--out", str(tmp_path / "x.json")])
+
+
+def test_resume_keeps_finished_runs(tmp_path):
+    """The report is written after every run; --resume reruns only what is missing."""
+    out = tmp_path / "soak.json"
+    args = ["--steps", "40", "--envs", "pitch_stand_v0", "--out", str(out), "--no-progress"]
+    assert soak.main([*args, "--policies", "random"]) == 0
+    first = json.loads(out.read_text())
+    assert [r["policy"] for r in first["runs"]] == ["random"]
+    assert soak.main([*args, "--resume"]) == 0
+    second = json.loads(out.read_text())
+    assert second["resumed_runs"] == 1
+    assert [r["policy"] for r in second["runs"]] == ["random", "pitch_fl"]
+    assert second["runs"][0] == first["runs"][0]  # kept, not rerun
+    assert soak.main([*args, "--resume", "--seed", "1"]) == 0  # another seed: all rerun
+    assert json.loads(out.read_text())["resumed_runs"] == 0

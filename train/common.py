@@ -13,21 +13,50 @@ import dataclasses
 import inspect
 import json
 import pathlib
+from dataclasses import dataclass, field
 
 import numpy as np
 
 
+@dataclass
+class TrainArgs:
+    """The flags every training script has (each script's ``Args`` adds its own)."""
+
+    env: str = "target_detection_v0"
+    """registered env id"""
+    config: list = field(default_factory=list)
+    """env config overrides as key=value (values parsed as JSON when they can be)"""
+    out: str = "policies/policy"
+    """output folder"""
+    seed: int = 0
+    """seed of the policy and of the training envs"""
+    hidden: list = field(default_factory=lambda: [64, 64])
+    """hidden layer sizes of the shared policy"""
+    eval_every: int = 0
+    """training progress between evaluations (0: only at the end)"""
+    eval_episodes: int = 3
+    """episodes per evaluation"""
+    eval_seeds_start: int = 10_000
+    """evaluation seeds, disjoint from the leaderboard's dev seeds"""
+    progress: bool = True
+    """show a progress bar"""
+    torch_threads: int = 1
+    """torch intra-op threads (small MLPs run fastest on one)"""
+
+
 def field_docs(cls) -> dict:
-    """The string literal under each field of dataclass ``cls`` (its ``--help`` text)."""
-    tree = ast.parse(inspect.getsource(cls))
-    docs, body = {}, tree.body[0].body
-    for a, b in zip(body, body[1:]):
-        if (
-            isinstance(a, ast.AnnAssign)
-            and isinstance(b, ast.Expr)
-            and isinstance(b.value, ast.Constant)
-        ):
-            docs[a.target.id] = str(b.value.value)
+    """The string literal under each field of dataclass ``cls`` and of its bases (its
+    ``--help`` text; a subclass's redeclared field keeps its own)."""
+    docs = {}
+    for klass in reversed([k for k in cls.__mro__ if dataclasses.is_dataclass(k)]):
+        body = ast.parse(inspect.getsource(klass)).body[0].body
+        for a, b in zip(body, body[1:]):
+            if (
+                isinstance(a, ast.AnnAssign)
+                and isinstance(b, ast.Expr)
+                and isinstance(b.value, ast.Constant)
+            ):
+                docs[a.target.id] = str(b.value.value)
     return docs
 
 

@@ -30,19 +30,15 @@ import json
 import pathlib
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from train import common
 
 
 @dataclass
-class Args:
+class Args(common.TrainArgs):
     """SB3 training of a (shared) policy (CleanRL-style: every field is a --flag)."""
 
-    env: str = "target_detection_v0"
-    """registered env id"""
-    config: list = field(default_factory=list)
-    """env config overrides as key=value (values parsed as JSON when they can be)"""
     timesteps: int = 100_000
     """total environment steps (summed over agents and copies)"""
     out: str = "policies/ppo"
@@ -53,8 +49,6 @@ class Args:
     """env copies (each gives one sub-env per agent)"""
     n_cpus: int = 1
     """processes for the env copies (Gymnasium envs: > 1 gives one process per copy)"""
-    seed: int = 0
-    """seed of the policy and of the training envs"""
     learning_rate: float = 3e-4
     """optimiser step size (PPO and SAC)"""
     n_steps: int = 256
@@ -65,17 +59,8 @@ class Args:
     """replay buffer transitions (SAC only)"""
     learning_starts: int = 1_000
     """steps of random actions before SAC's first update (SAC only)"""
-    hidden: list = field(default_factory=lambda: [64, 64])
-    """hidden layer sizes of the shared policy"""
     eval_every: int = 20_000
     """timesteps between evaluations (0: only at the end)"""
-    eval_episodes: int = 3
-    eval_seeds_start: int = 10_000
-    """evaluation seeds, disjoint from the leaderboard's dev seeds"""
-    progress: bool = True
-    """show SB3's progress bar"""
-    torch_threads: int = 1
-    """torch intra-op threads (small MLPs run fastest on one)"""
 
 
 def parse_args(argv=None) -> Args:

@@ -29,7 +29,7 @@ import json
 import pathlib
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -39,13 +39,9 @@ MODULE_ID = "shared"
 
 
 @dataclass
-class Args:
+class Args(common.TrainArgs):
     """RLlib PPO training of a shared policy (every field is a --flag)."""
 
-    env: str = "target_detection_v0"
-    """registered PettingZoo env id"""
-    config: list = field(default_factory=list)
-    """env config overrides as key=value (values parsed as JSON when they can be)"""
     iterations: int = 20
     """RLlib training iterations (each samples --train-batch env steps)"""
     out: str = "policies/rllib_ppo"
@@ -56,24 +52,16 @@ class Args:
     """CPUs of the local Ray (ignored with --address)"""
     env_runners: int = 0
     """RLlib sampling actors (0: sample in the driver)"""
-    seed: int = 0
-    """seed of RLlib (modules and env runners)"""
     lr: float = 3e-4
+    """optimiser step size"""
     train_batch: int = 2000
     """env steps sampled per iteration"""
     minibatch: int = 250
+    """SGD minibatch size"""
     epochs: int = 5
     """SGD passes over each batch"""
-    hidden: list = field(default_factory=lambda: [64, 64])
-    """hidden layer sizes of the shared actor (and of the separate critic)"""
     eval_every: int = 5
     """iterations between evaluations (0: only at the end)"""
-    eval_episodes: int = 3
-    eval_seeds_start: int = 10_000
-    """evaluation seeds, disjoint from the leaderboard's dev seeds"""
-    progress: bool = True
-    torch_threads: int = 1
-    """torch intra-op threads of the driver (its learner and, with 0 env runners, sampler)"""
 
 
 def parse_args(argv=None) -> Args:
