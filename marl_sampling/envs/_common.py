@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+from pettingzoo.utils import parallel_to_aec, wrappers
 
 
 def build_config(cls, config=None, **overrides):
@@ -123,3 +127,69 @@ def close_figure(env) -> None:
 
         plt.close(env._fig)
     env._fig = None
+
+
+class TeamParallelEnv(ParallelEnv):
+    """What the package's PettingZoo envs share: a config dataclass built from overrides
+    (``config_class``), one agent per vehicle (``f"{agent_prefix}_{i}"``), a flat ``float32``
+    observation laid out by ``layout(cfg)`` (``{name: slice}``), planar velocity actions in
+    [-1, 1]^2, and rendering of the subclass's ``draw(ax)`` through matplotlib.
+
+    A subclass sets ``metadata``, ``config_class``, ``layout`` and calls ``super().__init__``
+    first in its own ``__init__``.
+    """
+
+    config_class: type = None
+    agent_prefix = "quad"
+    render_figsize = (6, 6)
+
+    @staticmethod
+    def layout(cfg) -> dict:
+        raise NotImplementedError
+
+    def __init__(self, config=None, render_mode=None, **overrides):
+        self.cfg = build_config(self.config_class, config, **overrides)
+        self.render_mode = check_render_mode(self.metadata, render_mode)
+        self.possible_agents = [f"{self.agent_prefix}_{i}" for i in range(self.cfg.n_vehicles)]
+        self.agents = []
+        self.observation_layout = self.layout(self.cfg)
+        self._obs_dim = max(sl.stop for sl in self.observation_layout.values())
+        self._rngs = None
+        self._fig = None
+
+    @functools.cache  # noqa: B019 - the same object every call (PettingZoo)
+    def observation_space(self, agent):
+        return spaces.Box(-np.inf, np.inf, (self._obs_dim,), np.float32)
+
+    @functools.cache  # noqa: B019
+    def action_space(self, agent):
+        return spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+    @property
+    def fleet(self):
+        """The ``marl_sampling.fleet.Fleet`` flying the vehicles (for baselines and eval)."""
+        return self._fleet
+
+    def render(self):
+        return render_figure(self, self.draw, figsize=self.render_figsize)
+
+    def draw(self, ax) -> None:
+        raise NotImplementedError
+
+    def close(self):
+        close_figure(self)
+
+
+def constructors(raw_env):
+    """The module-level ``parallel_env`` and ``env`` (AEC) functions of a ParallelEnv class,
+    as PettingZoo envs provide them."""
+
+    def parallel_env(**config):
+        """The ParallelEnv (PettingZoo's parallel API); ``config`` overrides the config fields."""
+        return raw_env(**config)
+
+    def env(**config):
+        """The AEC version (PettingZoo's ``parallel_to_aec`` with the order-enforcing wrapper)."""
+        return wrappers.OrderEnforcingWrapper(parallel_to_aec(raw_env(**config)))
+
+    return parallel_env, env

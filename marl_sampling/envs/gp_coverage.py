@@ -64,8 +64,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from gymnasium import spaces
-from pettingzoo import ParallelEnv
-from pettingzoo.utils import parallel_to_aec, wrappers
 
 from marl_sampling._validation import (
     check_magnitudes,
@@ -76,11 +74,9 @@ from marl_sampling._validation import (
     substeps,
 )
 from marl_sampling.envs._common import (
-    build_config,
-    check_render_mode,
-    close_figure,
+    TeamParallelEnv,
+    constructors,
     layout_slices,
-    render_figure,
     spawn_streams,
     velocity_commands,
 )
@@ -195,7 +191,7 @@ def observation_layout(cfg: GPCoverageConfig) -> dict:
     return layout_slices(parts)
 
 
-class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
+class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
     """The ``gp_coverage_v0`` ParallelEnv; see the module docstring."""
 
     metadata = {
@@ -205,14 +201,13 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         "render_fps": 10,
     }
 
+    config_class = GPCoverageConfig
+    agent_prefix = "veh"
+    layout = staticmethod(observation_layout)
+
     def __init__(self, config: GPCoverageConfig | None = None, render_mode=None, **overrides):
-        self.cfg = build_config(GPCoverageConfig, config, **overrides)
-        self.render_mode = check_render_mode(self.metadata, render_mode)
+        super().__init__(config, render_mode, **overrides)
         c = self.cfg
-        self.possible_agents = [f"veh_{i}" for i in range(c.n_vehicles)]
-        self.agents = []
-        self.observation_layout = observation_layout(c)
-        self._obs_dim = self.observation_layout["time"].stop
         n = c.grid_n
         self.dx = 2 * c.half_width / n
         centres = -c.half_width + (np.arange(n) + 0.5) * self.dx
@@ -236,16 +231,6 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         self._base = c.base_scales
         self._pad = c.crop // 2
         self._padded = np.zeros((n + 2 * self._pad, n + 2 * self._pad))
-        self._rngs = None
-        self._fig = None
-
-    @functools.cache  # noqa: B019 - the same object every call (PettingZoo)
-    def observation_space(self, agent):
-        return spaces.Box(-np.inf, np.inf, (self._obs_dim,), np.float32)
-
-    @functools.cache  # noqa: B019
-    def action_space(self, agent):
-        return spaces.Box(-1.0, 1.0, (2,), np.float32)
 
     @functools.cached_property
     def state_space(self):
@@ -385,10 +370,6 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     # ------------------------------------------------------------------ for baselines and eval
     @property
-    def fleet(self) -> Fleet:
-        return self._fleet
-
-    @property
     def positions_km(self) -> np.ndarray:
         return self._xy()
 
@@ -398,9 +379,6 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         return self._error.reshape(n, n).copy()
 
     # ------------------------------------------------------------------ rendering
-    def render(self):
-        return render_figure(self, self.draw)
-
     def draw(self, ax):
         """The mapping-error map now, the vehicles and their recent tracks."""
         c = self.cfg
@@ -424,15 +402,5 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         ax.set_ylabel("y (km)")
         ax.set_title(f"t = {self._t * c.dt:.2f} h, mean error {self._error.mean():.3f}")
 
-    def close(self):
-        close_figure(self)
 
-
-def parallel_env(**config) -> raw_env:
-    """The ParallelEnv (PettingZoo's parallel API); ``config`` overrides the config fields."""
-    return raw_env(**config)
-
-
-def env(**config):
-    """The AEC version (PettingZoo's ``parallel_to_aec`` with the order-enforcing wrapper)."""
-    return wrappers.OrderEnforcingWrapper(parallel_to_aec(raw_env(**config)))
+parallel_env, env = constructors(raw_env)

@@ -100,8 +100,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from gymnasium import spaces
 from numba import njit
-from pettingzoo import ParallelEnv
-from pettingzoo.utils import parallel_to_aec, wrappers
 
 from marl_sampling._validation import (
     as_array,
@@ -114,11 +112,9 @@ from marl_sampling._validation import (
 )
 from marl_sampling.dynamics.quadrotor import POINTS_PER_VEHICLE, sample_points
 from marl_sampling.envs._common import (
-    build_config,
-    check_render_mode,
-    close_figure,
+    TeamParallelEnv,
+    constructors,
     layout_slices,
-    render_figure,
     spawn_streams,
     velocity_commands,
 )
@@ -380,7 +376,7 @@ def build_observations(
         o[p_time] = time_frac
 
 
-class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
+class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
     """The ``proximity_flight_v0`` ParallelEnv; see the module docstring."""
 
     metadata = {
@@ -390,14 +386,13 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         "render_fps": 20,
     }
 
+    config_class = ProximityFlightConfig
+    agent_prefix = "quad"
+    layout = staticmethod(observation_layout)
+
     def __init__(self, config: ProximityFlightConfig | None = None, render_mode=None, **overrides):
-        self.cfg = build_config(ProximityFlightConfig, config, **overrides)
-        self.render_mode = check_render_mode(self.metadata, render_mode)
+        super().__init__(config, render_mode, **overrides)
         c = self.cfg
-        self.possible_agents = [f"quad_{i}" for i in range(c.n_vehicles)]
-        self.agents = []
-        self.observation_layout = observation_layout(c)
-        self._obs_dim = self.observation_layout["time"].stop
         self._starts = np.array([sl.start for sl in self.observation_layout.values()], np.int64)
         grid = c.grid_start + c.grid_spacing * np.arange(c.grid_n)
         self._bank = SourceLocatorBank(
@@ -426,18 +421,8 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         self._owners_probe = np.repeat(np.arange(K, K + N), len(c.probe_offsets))
         self._owners_body = np.repeat(np.arange(K, K + N), POINTS_PER_VEHICLE)
         self._fleet = None
-        self._rngs = None
-        self._fig = None
 
     # ------------------------------------------------------------------ spaces
-    @functools.cache  # noqa: B019 - the same object every call (PettingZoo)
-    def observation_space(self, agent):
-        return spaces.Box(-np.inf, np.inf, (self._obs_dim,), np.float32)
-
-    @functools.cache  # noqa: B019
-    def action_space(self, agent):
-        return spaces.Box(-1.0, 1.0, (2,), np.float32)
-
     @functools.cached_property
     def state_space(self):
         c = self.cfg
@@ -623,10 +608,6 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     # ------------------------------------------------------------------ for baselines and eval
     @property
-    def fleet(self) -> Fleet:
-        return self._fleet
-
-    @property
     def locators(self) -> SourceLocatorBank:
         return self._bank
 
@@ -636,9 +617,6 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         return self._fleet.state[: self.cfg.n_upper, :2].copy()
 
     # ------------------------------------------------------------------ rendering
-    def render(self):
-        return render_figure(self, self.draw)
-
     def draw(self, ax):
         """The domain from above: the summed posteriors of the live agents (colormap), the upper
         vehicles (black x) and their rotor wakes at the agents' altitude, the agents (circles,
@@ -678,15 +656,5 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         ax.set_aspect("equal")
         ax.set_title(f"t = {self._t * c.dt:.2f} s, {len(self.agents)} agents flying")
 
-    def close(self):
-        close_figure(self)
 
-
-def parallel_env(**config) -> raw_env:
-    """The ParallelEnv (PettingZoo's parallel API); ``config`` overrides the config fields."""
-    return raw_env(**config)
-
-
-def env(**config):
-    """The AEC version (PettingZoo's ``parallel_to_aec`` with the order-enforcing wrapper)."""
-    return wrappers.OrderEnforcingWrapper(parallel_to_aec(raw_env(**config)))
+parallel_env, env = constructors(raw_env)

@@ -63,8 +63,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from gymnasium import spaces
 from numba import njit
-from pettingzoo import ParallelEnv
-from pettingzoo.utils import parallel_to_aec, wrappers
 
 from marl_sampling._validation import (
     check_magnitudes,
@@ -77,11 +75,9 @@ from marl_sampling._validation import (
 )
 from marl_sampling.camera import footprints, observe
 from marl_sampling.envs._common import (
-    build_config,
-    check_render_mode,
-    close_figure,
+    TeamParallelEnv,
+    constructors,
     layout_slices,
-    render_figure,
     spawn_streams,
     velocity_commands,
 )
@@ -285,7 +281,7 @@ def observation_layout(cfg: TargetDetectionConfig) -> dict:
     return layout_slices(parts)
 
 
-class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
+class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
     """The ``target_detection_v0`` ParallelEnv; see the module docstring."""
 
     metadata = {
@@ -295,14 +291,14 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         "render_fps": 30,
     }
 
+    config_class = TargetDetectionConfig
+    agent_prefix = "quad"
+    render_figsize = (5, 5)
+    layout = staticmethod(observation_layout)
+
     def __init__(self, config: TargetDetectionConfig | None = None, render_mode=None, **overrides):
-        self.cfg = build_config(TargetDetectionConfig, config, **overrides)
-        self.render_mode = check_render_mode(self.metadata, render_mode)
+        super().__init__(config, render_mode, **overrides)
         c = self.cfg
-        self.possible_agents = [f"quad_{i}" for i in range(c.n_vehicles)]
-        self.agents = []
-        self.observation_layout = observation_layout(c)
-        self._obs_dim = self.observation_layout["neighbours"].stop
         fleet_cfg = FleetConfig(
             n_vehicles=c.n_vehicles,
             max_speed=c.max_speed,
@@ -332,21 +328,11 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         self._targets = make_targets(
             c.target_motion, c.n_targets, c.bounds, c.diffusivity, c.obstacles
         )
-        self._rngs = None
         self._pad = c.crop // 2
         self._padded = np.empty((c.grid_n + 2 * self._pad, c.grid_n + 2 * self._pad))
-        self._fig = None
         self._captured_xy = []
 
     # ------------------------------------------------------------------ spaces
-    @functools.cache  # noqa: B019 - the same object every call (PettingZoo)
-    def observation_space(self, agent):
-        return spaces.Box(-np.inf, np.inf, (self._obs_dim,), np.float32)
-
-    @functools.cache  # noqa: B019
-    def action_space(self, agent):
-        return spaces.Box(-1.0, 1.0, (2,), np.float32)
-
     @functools.cached_property
     def state_space(self):
         c = self.cfg
@@ -522,10 +508,6 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     # ------------------------------------------------------------------ for baselines and eval
     @property
-    def fleet(self) -> Fleet:
-        return self._fleet
-
-    @property
     def tracker(self) -> LikelihoodRatioTracker:
         return self._tracker
 
@@ -534,9 +516,6 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         return self._targets.positions.copy()
 
     # ------------------------------------------------------------------ rendering
-    def render(self):
-        return render_figure(self, self.draw, figsize=(5, 5))
-
     def draw(self, ax):
         """Draw the state as in Fig. 4.4 on a matplotlib axis."""
         c = self.cfg
@@ -560,15 +539,5 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         ax.set_ylim(ext[2], ext[3])
         ax.set_title(f"t = {self._t * c.dt:.2f} s, captures {self._totals['captures']}")
 
-    def close(self):
-        close_figure(self)
 
-
-def parallel_env(**config) -> raw_env:
-    """The ParallelEnv (PettingZoo's parallel API); ``config`` overrides the config fields."""
-    return raw_env(**config)
-
-
-def env(**config):
-    """The AEC version (PettingZoo's ``parallel_to_aec`` with the order-enforcing wrapper)."""
-    return wrappers.OrderEnforcingWrapper(parallel_to_aec(raw_env(**config)))
+parallel_env, env = constructors(raw_env)
