@@ -31,14 +31,25 @@ class LawnmowerPolicy(Policy):
     one, else the camera footprint's diameter, else a tenth of the width); each vehicle cycles
     through its strip's lane ends at full speed. Uses the own-position observation and the env's
     published geometry only.
+
+    A lane end counts as reached within ``tolerance`` (default a hundredth of the half-width).
+    Near it the command slows in proportion to the distance, over the longer of that tolerance
+    and one step at full speed (``max_speed * dt`` of the config), so that a vehicle whose step
+    is longer than the tolerance (``gp_coverage_v0``: 0.75 km) lands on the lane end instead of
+    stepping back and forth over it.
     """
 
     name = "lawnmower"
 
-    def __init__(self, env, lane_spacing: float | None = None):
+    def __init__(self, env, lane_spacing: float | None = None, tolerance: float | None = None):
         super().__init__(env)
         cfg = env.cfg
         self.half_width = float(cfg.half_width)
+        self.tolerance = 0.01 * self.half_width if tolerance is None else float(tolerance)
+        if not self.tolerance > 0:
+            raise ValueError(f"tolerance must be > 0, got {tolerance!r}")
+        step = float(getattr(cfg, "max_speed", 0.0)) * float(getattr(cfg, "dt", 0.0))
+        self._slow_radius = max(self.tolerance, step)
         if lane_spacing is None:
             lane_spacing = getattr(cfg, "lane_spacing", None)
         if lane_spacing is None:
@@ -77,10 +88,11 @@ class LawnmowerPolicy(Policy):
             pos = np.asarray(obs[self._slice], dtype=np.float64) * self.half_width
             route = self._routes[agent]
             k = self._next[agent]
-            if np.linalg.norm(route[k] - pos) < 0.05:
+            if np.linalg.norm(route[k] - pos) < self.tolerance:
                 k = (k + 1) % len(route)
                 self._next[agent] = k
             d = route[k] - pos
             dist = np.linalg.norm(d)
-            out[agent] = (d / max(dist, 1e-9) * min(1.0, dist / 0.05)).astype(np.float32)
+            speed = min(1.0, dist / self._slow_radius)
+            out[agent] = (d / max(dist, 1e-9) * speed).astype(np.float32)
         return out
