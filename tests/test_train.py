@@ -45,9 +45,35 @@ def test_ppo_trains_exports_and_the_runner_loads_it(tmp_path):
     curve = json.loads((out / "training_curve.json").read_text())
     assert curve["timesteps"] == sorted(set(curve["timesteps"])) and len(curve["timesteps"]) >= 2
     assert curve["baseline"] in ("physics_inspired", "lawnmower")
+    assert curve["eval_seeds"] == [10_000]  # the default start, --eval-episodes 1
     assert (out / "checkpoints").is_dir() and any((out / "tb").iterdir())
     res = run.run("td-smoke", f"ppo:{out}", tmp_path / "r.json", workers=1, progress=False)
     assert len(res["episodes"]) == 2
+
+
+def test_training_figure_draws_the_current_best_baseline(tmp_path):
+    """The figure recomputes the baseline on the curve's seeds; the recorded one is kept apart."""
+    from eval.figures.training import training
+    from train.common import baseline_score
+
+    policy = tmp_path / "policies" / "tiny"
+    policy.mkdir(parents=True)
+    config = {"n_vehicles": 2, "horizon": 60}
+    manifest = {"env_id": "target_detection_v0", "config": config}
+    (policy / "manifest.json").write_text(json.dumps(manifest))
+    curve = {
+        "baseline": "lawnmower",
+        "baseline_value": 123.0,  # not what the current baselines give
+        "eval_seeds": [3, 4],
+        "timesteps": [10, 20],
+        "value": [0.5, 1.0],
+    }
+    (policy / "training_curve.json").write_text(json.dumps(curve))
+    merits = training(tmp_path, root=str(tmp_path / "policies"))
+    assert (tmp_path / "training.png").stat().st_size > 0
+    _, now = baseline_score("target_detection_v0", config, [3, 4])
+    assert merits["tiny_baseline"] == pytest.approx(now)
+    assert merits["tiny_baseline_at_training"] == 123.0 and merits["tiny_final"] == 1.0
 
 
 def test_bad_overrides_exit_2(tmp_path):

@@ -168,6 +168,24 @@ def evaluate(policy_dir, env_id: str, config: dict, seeds) -> float:
     return float(np.mean(values))
 
 
+def eval_seeds(args: TrainArgs) -> list[int]:
+    """The seeds of the periodic evaluations: ``eval_episodes`` from ``eval_seeds_start``."""
+    return list(range(args.eval_seeds_start, args.eval_seeds_start + args.eval_episodes))
+
+
+def new_curve(env_id: str, config: dict, seeds) -> dict:
+    """An empty ``training_curve.json`` record: the best analytic baseline on ``seeds`` now (its
+    name and primary metric), the seeds, and the lists the periodic evaluations fill."""
+    name, value = baseline_score(env_id, config, seeds)
+    return {
+        "baseline": name,
+        "baseline_value": value,
+        "eval_seeds": list(seeds),
+        "timesteps": [],
+        "value": [],
+    }
+
+
 def baseline_score(env_id: str, config: dict, seeds) -> tuple[str, float]:
     """The best analytic baseline on the env's primary metric (oriented by HIGHER_IS_BETTER)."""
     import baselines

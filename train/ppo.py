@@ -200,9 +200,9 @@ def train(args: Args) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     vec = make_vec(args, spec.kind, config)
     model = make_model(args, vec, out / "tb")
-    eval_seeds = list(range(args.eval_seeds_start, args.eval_seeds_start + args.eval_episodes))
-    base_name, base_value = common.baseline_score(args.env, config, eval_seeds)
-    curve = {"baseline": base_name, "baseline_value": base_value, "timesteps": [], "value": []}
+    eval_seeds = common.eval_seeds(args)
+    curve = common.new_curve(args.env, config, eval_seeds)
+    base_value = curve["baseline_value"]
 
     class Evaluate(BaseCallback):
         def __init__(self):

@@ -170,9 +170,9 @@ def train(args: Args) -> dict:
     if started:
         kw = {"address": args.address} if args.address else {"num_cpus": args.num_cpus}
         ray.init(**kw, include_dashboard=False, log_to_driver=False)
-    eval_seeds = list(range(args.eval_seeds_start, args.eval_seeds_start + args.eval_episodes))
-    base_name, base_value = common.baseline_score(args.env, config, eval_seeds)
-    curve = {"baseline": base_name, "baseline_value": base_value, "timesteps": [], "value": []}
+    eval_seeds = common.eval_seeds(args)
+    curve = common.new_curve(args.env, config, eval_seeds)
+    base_value = curve["baseline_value"]
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
 

@@ -7,10 +7,16 @@ import pathlib
 
 
 def training(out_dir: pathlib.Path, root: str = "policies") -> dict:
-    """Periodic evaluations of each shipped PPO policy against its best analytic baseline."""
+    """Periodic evaluations of each shipped PPO policy against its best analytic baseline.
+
+    The baseline line is recomputed with the current baselines (``train.common.baseline_score``
+    on the curve's evaluation seeds, the trainers' defaults where an older curve does not record
+    them); where the baseline recorded at training time differs, it is drawn too, dotted.
+    """
     import matplotlib.pyplot as plt
 
     from eval.metrics import PRIMARY
+    from train import common
 
     curves = sorted(pathlib.Path(root).glob("*/training_curve.json"))
     if not curves:
@@ -22,14 +28,24 @@ def training(out_dir: pathlib.Path, root: str = "policies") -> dict:
         manifest = json.loads((path.parent / "manifest.json").read_text())
         env_id = manifest["env_id"]
         ax.plot(data["timesteps"], data["value"], "o-", label=f"PPO ({path.parent.name})")
-        ax.axhline(data["baseline_value"], color="k", ls="--", label=data["baseline"])
+        seeds = data.get("eval_seeds") or common.eval_seeds(common.TrainArgs())
+        name, value = common.baseline_score(env_id, manifest.get("config", {}), seeds)
+        ax.axhline(value, color="k", ls="--", label=f"{name} (best baseline)")
+        if (name, round(value, 9)) != (data["baseline"], round(data["baseline_value"], 9)):
+            ax.axhline(
+                data["baseline_value"],
+                color="0.6",
+                ls=":",
+                label=f"{data['baseline']} (best baseline at training time)",
+            )
         ax.set_xlabel("training timesteps (agent steps)")
         ax.set_ylabel(PRIMARY.get(env_id, "metric"))
         ax.set_title(f"{env_id} {manifest.get('config', {})}", fontsize=8)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         merits[f"{path.parent.name}_final"] = float(data["value"][-1])
-        merits[f"{path.parent.name}_baseline"] = float(data["baseline_value"])
+        merits[f"{path.parent.name}_baseline"] = float(value)
+        merits[f"{path.parent.name}_baseline_at_training"] = float(data["baseline_value"])
     fig.tight_layout()
     fig.savefig(pathlib.Path(out_dir) / "training.png", dpi=110)
     plt.close(fig)
