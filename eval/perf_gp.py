@@ -17,6 +17,12 @@ Baselines at the same measurement set, each a full recompute per step:
   from-scratch step can do here: the incremental map saves the covariance evaluations and the
   O(n^3) factorisation, not the O(n^2 G) solve, which both pay.
 
+The end-of-episode figures of ``gp_coverage_v0`` (Fig. 5.7's space-time error, hourly slices
+of the 20 x 20 map, each from the measurements correlated with it before and after) in the
+soak's largest window (``eval.soak``'s ``gp-largest-window``: 72 h, eight vehicles, threshold
+1e-8, the same random walk): ``windowed_errors`` (one sliding ``GPMap``) against each slice
+computed from scratch with ``mapping_error`` (what the env did before) and with the NumPy twin.
+
 Each figure is ``eval.perf.rate``'s best of three runs of at least ``--seconds``.
 """
 
@@ -106,12 +112,61 @@ def perf_gpmap(seconds: float, grid_n: int = 30, threshold: float = 1e-6) -> lis
     ]
 
 
+def perf_windowed(seconds: float) -> list:
+    """``windowed_errors`` against per-slice recomputes (module docstring)."""
+    from marl_sampling.estimation.gp import mapping_error, windowed_errors
+    from marl_sampling.fields.covariance import temporal_covariance
+    from marl_sampling.fields.scales import DipScales
+    from tests.twins import gp as twin
+
+    scales, threshold, hours, n_veh, grid_n = DipScales(), 1e-8, 72.0, 8, 20
+    rng = np.random.default_rng(0)
+    pos = rng.uniform(-HALF_WIDTH_KM, HALF_WIDTH_KM, (n_veh, 2))
+    points = []
+    for step in range(1, int(hours / DT_H) + 1):
+        pos = np.clip(pos + rng.normal(0.0, STEP_KM, pos.shape), -HALF_WIDTH_KM, HALF_WIDTH_KM)
+        points.append(np.column_stack([pos, np.full(n_veh, step * DT_H)]))
+    points = np.concatenate(points)
+    cells = -HALF_WIDTH_KM + (np.arange(grid_n) + 0.5) * (2 * HALF_WIDTH_KM / grid_n)
+    X, Y = np.meshgrid(cells, cells, indexing="ij")
+    grid = np.column_stack([X.ravel(), Y.ravel()])
+    times = np.linspace(0.0, hours, int(hours) + 1)
+
+    def per_slice(error):
+        for t in times:
+            q = np.column_stack([grid, np.full(len(grid), t)])
+            near = points[temporal_covariance(q[:1], points, scales)[0] >= threshold]
+            error(q, near, scales, NOISE_VARIANCE)
+
+    rho = temporal_covariance(times, points, scales) >= threshold
+    sizes = rho.sum(axis=1)
+    runs = [np.flatnonzero(r) for r in rho]
+    windows = sum(1 for r in runs if len(r) and r[-1] - r[0] + 1 == len(r))
+    fast = rate(
+        lambda: windowed_errors(grid, points, times, scales, NOISE_VARIANCE, threshold), 1, seconds
+    )
+    direct = rate(lambda: per_slice(mapping_error), 1, seconds)
+    numpy = rate(lambda: per_slice(twin.full_recompute_error), 1, seconds)
+    tag = f"72 h, {n_veh} vehicles, {len(times)} slices"
+    return [
+        (f"[{tag}] measurements per slice, largest", float(sizes.max())),
+        (f"[{tag}] slices whose set is one window (sliding map)", float(windows)),
+        (f"[{tag}] windowed_errors (s/episode)", 1.0 / fast),
+        (f"[{tag}] per slice, mapping_error (s/episode)", 1.0 / direct),
+        (f"[{tag}] per slice, NumPy/SciPy twin (s/episode)", 1.0 / numpy),
+        (f"[{tag}] ratio per-slice mapping_error / windowed", fast / direct),
+        (f"[{tag}] ratio per-slice NumPy / windowed", fast / numpy),
+    ]
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m eval.perf_gp", description=__doc__)
     parser.add_argument("--seconds", type=float, default=1.0, help="minimum time per timed run")
     args = parser.parse_args(argv)
     for label, value in perf_gpmap(args.seconds):
         print(f"gpmap      {label:55s} {value:12,.1f}")
+    for label, value in perf_windowed(args.seconds):
+        print(f"windowed   {label:55s} {value:12,.2f}")
     return 0
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from marl_sampling.estimation.gp import GPMap, estimate, mapping_error
+from marl_sampling.estimation.gp import GPMap, estimate, mapping_error, windowed_errors
 from marl_sampling.fields.covariance import temporal_covariance
 from marl_sampling.fields.scales import ConstantScales, DipScales, TemporalDip
 from tests.twins import gp as twin
@@ -197,3 +197,44 @@ def test_gpmap_forgets_everything_after_a_long_gap():
     np.testing.assert_allclose(
         gmap.error_at(100.0), mapping_error(q, gmap.points, scales, 0.1), atol=1e-14
     )
+
+
+@pytest.mark.parametrize("name", list(EPISODE_SCALES))
+@pytest.mark.parametrize("threshold", [1e-4, 1e-8])
+def test_windowed_errors_equal_each_slice_from_scratch(name, threshold):
+    """Eight vehicles for 48 h (a measurement each every 0.25 h), hourly slices: the sliding map
+    gives every slice's error as the direct formula on that slice's correlated set, to 1e-8."""
+    scales = EPISODE_SCALES[name]
+    rng = np.random.default_rng(11)
+    pos = rng.uniform(-5, 5, (8, 2))
+    pts = []
+    for step in range(1, 193):
+        pos = np.clip(pos + rng.normal(0, 0.4, pos.shape), -5, 5)
+        pts.append(at_time(pos, 0.25 * step))
+    pts = np.concatenate(pts)
+    xy = grid_points(10)
+    times = np.linspace(0.0, 48.0, 49)
+    fast = windowed_errors(xy, pts, times, scales, 0.01, threshold)
+    ref = twin.windowed_errors_direct(xy, pts, times, scales, 0.01, threshold)
+    assert fast.shape == (49, 100)
+    np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-8)
+    # the windows really slide: neither the first slice nor the last sees every measurement
+    rho = temporal_covariance(np.array([0.0, 48.0]), pts[:, 2], scales)
+    assert np.all((rho < threshold).any(axis=1))
+
+
+def test_windowed_errors_empty_slices_and_bad_input():
+    scales = ConstantScales(3.0, 3.0, 0.5)
+    xy = grid_points(4)
+    pts = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [0.5, 0.5, 20.0]])
+    times = [0.0, 1.0, 10.0, 20.0, 40.0]
+    out = windowed_errors(xy, pts, times, scales, 0.1, 1e-6)
+    ref = twin.windowed_errors_direct(xy, pts, times, scales, 0.1, 1e-6)
+    np.testing.assert_allclose(out, ref, atol=1e-12)
+    np.testing.assert_array_equal(out[[2, 4]], 1.0)  # nothing correlated: the prior
+    assert out[1].min() < 0.5 and out[3].min() < 0.5
+    np.testing.assert_array_equal(windowed_errors(xy, np.empty((0, 3)), [0.0], scales, 0.1), 1.0)
+    with pytest.raises(ValueError, match="times must be ascending"):
+        windowed_errors(xy, pts, [2.0, 1.0], scales, 0.1)
+    with pytest.raises(ValueError, match="time order"):
+        windowed_errors(xy, pts[::-1], [0.0, 30.0], scales, 0.1, 1e-6)

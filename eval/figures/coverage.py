@@ -283,24 +283,16 @@ def fig5_7_experiment(
 
 def _time_averaged_error(env, points: np.ndarray) -> np.ndarray:
     """The env's space-time error slices (hourly, as ``space_time_error``) averaged over time."""
-    from marl_sampling.estimation.gp import mapping_error
-    from marl_sampling.fields.covariance import temporal_covariance
+    from marl_sampling.estimation.gp import windowed_errors
 
     c = env.cfg
-    n = c.grid_n
-    g = -c.half_width + (np.arange(n) + 0.5) * (2 * c.half_width / n)
-    X, Y = np.meshgrid(g, g, indexing="ij")
-    grid = np.column_stack([X.ravel(), Y.ravel()])
-    total = np.zeros(len(grid))
     slices = np.linspace(
         0.0, c.duration, max(2, int(round(c.duration * c.space_time_slices_per_h)) + 1)
     )
-    for t in slices:
-        q = np.column_stack([grid, np.full(len(grid), t)])
-        rho = temporal_covariance(q[:1], points, c.scales)[0]
-        near = points[rho >= c.correlation_threshold]
-        total += mapping_error(q, near, c.scales, c.noise_variance) if len(near) else 1.0
-    return (total / len(slices)).reshape(n, n)
+    errs = windowed_errors(
+        env.grid_xy_km, points, slices, c.scales, c.noise_variance, c.correlation_threshold
+    )
+    return errs.mean(axis=0).reshape(c.grid_n, c.grid_n)
 
 
 def fig5_7(out_dir: pathlib.Path) -> dict:

@@ -80,8 +80,8 @@ from marl_sampling.envs._common import (
     spawn_streams,
     velocity_commands,
 )
-from marl_sampling.estimation.gp import GPMap, mapping_error
-from marl_sampling.fields.covariance import evaluate_scales, temporal_covariance
+from marl_sampling.estimation.gp import GPMap, windowed_errors
+from marl_sampling.fields.covariance import evaluate_scales
 from marl_sampling.fields.sampler import FieldSampler
 from marl_sampling.fields.scales import DipScales
 from marl_sampling.fields.scales import from_spec as scales_from_spec
@@ -319,18 +319,15 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
             return {"space_time_mean_error": 1.0, "space_time_max_error": 1.0}
         t_end = self._t * c.dt
         n_slices = max(2, int(round(t_end * c.space_time_slices_per_h)) + 1)
-        measured = np.concatenate(self._all_points)
-        errs = []
-        for t in np.linspace(0.0, t_end, n_slices):
-            q = np.column_stack([self._grid_xy, np.full(len(self._grid_xy), t)])
-            # the measurements temporally correlated with this slice, as the map keeps them
-            rho = temporal_covariance(q[:1], measured, c.scales)[0]
-            near = measured[rho >= c.correlation_threshold]
-            if len(near) == 0:
-                errs.append(np.ones(len(q)))
-                continue
-            errs.append(mapping_error(q, near, c.scales, c.noise_variance))
-        errs = np.concatenate(errs)
+        # each slice from the measurements temporally correlated with it, by the map's rule
+        errs = windowed_errors(
+            self._grid_xy,
+            np.concatenate(self._all_points),
+            np.linspace(0.0, t_end, n_slices),
+            c.scales,
+            c.noise_variance,
+            c.correlation_threshold,
+        )
         return {
             "space_time_mean_error": float(errs.mean()),
             "space_time_max_error": float(errs.max()),
@@ -372,6 +369,11 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
     @property
     def positions_km(self) -> np.ndarray:
         return self._xy()
+
+    @property
+    def grid_xy_km(self) -> np.ndarray:
+        """(grid_n^2, 2) the map's cell centres, km, in the order of the state's error map."""
+        return self._grid_xy.copy()
 
     @property
     def error_map(self) -> np.ndarray:

@@ -12,6 +12,9 @@ variance (dimensionless: the field has unit prior variance, C(r, r) = 1 in (2.6)
   the innovation is z - mean (the two agree for the zero mean the chapter assumes).
 * ``GPMap``: the same mapping error on a fixed spatial grid at a moving time t_now, updated
   incrementally as measurements arrive and go stale (see its docstring).
+* ``windowed_errors``: the mapping error on a grid at a sequence of times, each from the
+  measurements correlated with it before and after (the end-of-episode figures of Fig. 5.7), one
+  ``GPMap`` sliding over them.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from marl_sampling.fields.covariance import (
     nonstationary_covariance,
     pairwise_se,
     solve_lower,
+    temporal_covariance,
 )
 
 # Measurements whose temporal correlation C_t(t_now, t_d) with the map time has fallen below this
@@ -313,3 +317,57 @@ class GPMap:
             alpha = solve_lower(L, solve_lower(L, self._vals - mu), trans=1)
             self._alpha = (mu, alpha)
         return mu + (w * self._alpha[1]) @ self._cs
+
+
+def windowed_errors(
+    grid_xy,
+    points,
+    times,
+    scales,
+    noise_variance,
+    correlation_threshold: float = CORRELATION_THRESHOLD,
+) -> np.ndarray:
+    """The mapping error (2.7) on ``grid_xy`` at each of ``times``, each from the measurements
+    temporally correlated with that time, before or after it: (S, G).
+
+    grid_xy : (G, 2) km. points : (D, 3) measurements (x km, y km, t h) in time order. times :
+    (S,) ascending, h. The slice at time t uses every measurement with C_t(t, t_d) >=
+    ``correlation_threshold`` (the map's rule, ``GPMap.drop_stale``, applied to both sides).
+
+    Where that set is one run of consecutive measurements (the usual case: C_t falls with
+    |t - t_d|), one ``GPMap`` slides over the slices, appending the newly correlated measurements
+    and dropping the stale ones, so each measurement's spatial cross-covariance with the grid and
+    its share of the Cholesky factor are computed once rather than once per slice. Where it is
+    not (a deep enough dip of tau can leave a gap), that slice is computed directly
+    (``mapping_error`` on the set). Either way each slice equals ``mapping_error`` on its set up
+    to rounding.
+    """
+    d = _points(points, "points")
+    ts = as_array(times, "times", (-1,))
+    if np.any(np.diff(ts) < 0.0):
+        raise ValueError("times must be ascending")
+    if np.any(np.diff(d[:, 2]) < 0.0):
+        raise ValueError("points must be in time order")
+    gmap = GPMap(grid_xy, scales, noise_variance, correlation_threshold)
+    grid = gmap.grid_xy
+    out = np.empty((len(ts), len(grid)))
+    rho = temporal_covariance(ts, d, scales) if len(d) else np.empty((len(ts), 0))
+    end = 0  # the map holds measurements end - len(gmap) ... end - 1
+    for s, t in enumerate(ts):
+        above = np.flatnonzero(rho[s] >= gmap.correlation_threshold)
+        if len(above) == 0:
+            out[s] = 1.0
+            continue
+        first, last = int(above[0]), int(above[-1]) + 1
+        if last - first != len(above):  # a gap: not a window
+            q = np.column_stack([grid, np.full(len(grid), t)])
+            out[s] = mapping_error(q, d[above], scales, noise_variance)
+            continue
+        if end - len(gmap) > first or end > last:  # the window moved back: start it anew
+            gmap.clear()
+            end = first
+        gmap.append(d[end:last])
+        end = last
+        gmap.drop_stale(t)  # exactly those before `first`: none of them is correlated
+        out[s] = gmap.error_at(t)
+    return out

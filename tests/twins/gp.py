@@ -7,7 +7,9 @@ Written from the formulas of section 2.2, not from the kernels:
 * ``mapping_error_dense``: the diagonal of C_e in (2.7) with a dense solve of M;
 * ``full_recompute_error``: what a step costs without the incremental map: scales, (2.6) for
   M and for the grid-measurement cross-covariance, Cholesky of M, one triangular solve;
-* ``chol_update``: the factor that ``chol_update_upper`` updates, refactorised from scratch.
+* ``chol_update``: the factor that ``chol_update_upper`` updates, refactorised from scratch;
+* ``windowed_errors_direct``: each slice of ``windowed_errors`` from its own correlated set,
+  factorised from scratch (what ``gp_coverage_v0`` computed at the end of an episode before).
 """
 
 from __future__ import annotations
@@ -104,3 +106,16 @@ def chol_update(R, X):
     R = np.asarray(R, dtype=np.float64)
     X = np.asarray(X, dtype=np.float64)
     return np.linalg.cholesky(R.T @ R + X.T @ X).T
+
+
+def windowed_errors_direct(grid_xy, points, times, scales, noise_variance, threshold):
+    """Per slice: the measurements with C_t(t, t_d) >= threshold, the full (2.7) on them."""
+    grid_xy = np.asarray(grid_xy, dtype=np.float64)
+    points = np.asarray(points, dtype=np.float64)
+    out = []
+    for t in times:
+        q = np.column_stack([grid_xy, np.full(len(grid_xy), t)])
+        rho = temporal(q[:1], points, scales)[0]
+        near = points[rho >= threshold]
+        out.append(full_recompute_error(q, near, scales, noise_variance) if len(near) else 1.0)
+    return np.array([np.broadcast_to(e, len(grid_xy)) for e in out])
