@@ -1,11 +1,15 @@
 """Soak test: every env for many steps in its harshest documented setting, checked at every step.
 
     python -m eval.soak [--steps N | --steps-per-env N] [--envs ID ...] [--policies NAME ...]
-                        [--settings NAME ...] [--workers K] [--seed S] [--out FILE] [--no-progress]
+                        [--settings NAME ...] [--workers K] [--seed S] [--out FILE]
+                        [--chunk-steps N] [--resume] [--no-progress]
 
 The full soak of the README: ``python -m eval.soak --steps-per-env 1000000 --workers 2``. The
 report is rewritten after every run, and ``--resume`` keeps the finished runs of an earlier
-report at ``--out``, so a soak of many hours can be stopped and continued.
+report at ``--out``, so a soak of many hours can be stopped and continued. ``--chunk-steps N``
+splits every run into chunks of N steps, each a fresh env saved on its own (``split_chunks``):
+a soak that takes more than one sitting (``gp_coverage_v0``'s million steps) then loses at most
+the chunks in flight when it is stopped. Every run records the git commit it ran at.
 
 Each *setting* below is one env id with config overrides that switch on the hazards its module
 documents; each is run for ``N`` steps (default 20,000) under every *policy* that applies:
@@ -486,24 +490,76 @@ def plan_runs(steps=DEFAULT_STEPS, envs=None, settings=None, policies=None, step
     return [(n, p, int(steps[n] if isinstance(steps, dict) else steps)) for n, p in pairs]
 
 
-def _soak_job(args) -> dict:
-    name, policy, n, seed = args
-    return soak_run(name, policy, n, seed=seed)
+def split_chunks(plan, chunk_steps=None) -> list[tuple]:
+    """The jobs of a plan: (setting, policy, planned steps, chunk, chunks, steps of the chunk).
+
+    Without ``chunk_steps`` each run is one job. With it, a run of n steps becomes ceil(n /
+    chunk_steps) jobs, each a fresh env and policy for ``chunk_steps`` steps (the last for the
+    rest), whose episodes take seeds from ``seed + chunk * chunk_steps`` on (so no two chunks
+    share an episode seed: an episode is at least one step); chunk 0 is the unchunked run's
+    start. A stopped soak then loses at most the chunks in flight (``--resume``).
+    """
+    jobs = []
+    for name, policy, n in plan:
+        size = n if chunk_steps is None else int(chunk_steps)
+        chunks = -(-n // size)
+        for c in range(chunks):
+            jobs.append((name, policy, n, c, chunks, min(size, n - c * size)))
+    return jobs
+
+
+def _job_key(job) -> tuple:
+    return job[:5]
+
+
+def _key(run: dict) -> tuple:
+    return (
+        run["setting"],
+        run["policy"],
+        run.get("planned_steps"),
+        run.get("chunk", 0),
+        run.get("chunks", 1),
+    )
+
+
+def _soak_job(args, progress=None) -> dict:
+    job, seed, chunk_steps = args
+    name, policy, planned, chunk, chunks, n = job
+    run = soak_run(name, policy, n, seed=seed + chunk * (chunk_steps or 0), progress=progress)
+    out = {**run, "planned_steps": planned, "commit": _commit(), "pid": os.getpid()}
+    if chunks > 1:
+        out.update(chunk=chunk, chunks=chunks, chunk_steps=chunk_steps)
+    return out
+
+
+def _commit() -> str | None:
+    """The git commit of this checkout (``+dirty`` if its tracked files differ), or None."""
+    import subprocess
+
+    root = pathlib.Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True
+        )
+        dirty = subprocess.run(
+            ["git", "diff", "--quiet", "HEAD", "--"], cwd=root, capture_output=True
+        )
+    except OSError:
+        return None
+    if head.returncode != 0:
+        return None
+    return head.stdout.strip() + ("+dirty" if dirty.returncode == 1 else "")
 
 
 def _finished_runs(out, seed: int) -> dict:
-    """Runs of an earlier report at ``out`` that completed, keyed by (setting, policy, steps)."""
+    """Runs (or chunks) of an earlier report at ``out`` that completed, keyed by ``_key``."""
     try:
         old = json.loads(pathlib.Path(out).read_text())
     except (OSError, json.JSONDecodeError):
         return {}
     if old.get("seed") != seed:
         return {}
-    return {
-        (r["setting"], r["policy"], r["planned_steps"]): r
-        for r in old.get("runs", [])
-        if "planned_steps" in r and "skipped" not in r
-    }
+    return {_key(r): r for r in old.get("runs", []) if "planned_steps" in r and "skipped" not in r}
 
 
 def run_soak(
@@ -517,6 +573,7 @@ def run_soak(
     workers: int = 1,
     out=None,
     resume: bool = False,
+    chunk_steps=None,
 ) -> dict:
     """Soak every selected (setting, policy); the JSON-ready report.
 
@@ -525,13 +582,18 @@ def run_soak(
     RSS figures are then that process's own); 1 runs them one after another in this process.
     out : if given, the report is (re)written there atomically after every run, so a long soak
     that is stopped keeps what it finished. resume : keep the finished runs of the report at
-    ``out`` (same seed, same setting, policy and steps) and run only the others.
+    ``out`` (same seed, same setting, policy, steps and chunking) and run only the others.
+    chunk_steps : if given, each run is split into chunks of that many steps (``split_chunks``),
+    each reported and kept by ``resume`` on its own.
     """
-    plan = plan_runs(steps, envs, settings, policies, steps_per_env)
+    if chunk_steps is not None and int(chunk_steps) < 1:
+        raise ValueError(f"chunk_steps must be positive, got {chunk_steps!r}")
+    jobs = split_chunks(plan_runs(steps, envs, settings, policies, steps_per_env), chunk_steps)
     kept = _finished_runs(out, seed) if (resume and out is not None) else {}
-    order = {(name, policy, n): i for i, (name, policy, n) in enumerate(plan)}
+    order = {_job_key(job): i for i, job in enumerate(jobs)}
     runs = [kept[key] for key in order if key in kept]
-    plan = [job for job in plan if job not in kept]
+    resumed = len(runs)  # the earlier report's runs that this plan still has
+    jobs = [job for job in jobs if _job_key(job) not in kept]
     started = datetime.datetime.now().astimezone().isoformat(timespec="seconds")
 
     def report():
@@ -548,9 +610,11 @@ def run_soak(
             "seed": seed,
             "workers": workers,
             "steps_per_env": steps_per_env,
+            "chunk_steps": chunk_steps,
+            "commit": _commit(),
             "rss_tolerance_mb": RSS_TOLERANCE_MB,
             "rss_tolerance_fraction": RSS_TOLERANCE_FRACTION,
-            "resumed_runs": len(kept),
+            "resumed_runs": resumed,
             "runs": done,
             "problems": sum(r.get("problems", 0) for r in done),
         }
@@ -566,7 +630,7 @@ def run_soak(
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=sum(n for _, _, n in plan), unit="step", dynamic_ncols=True)
+        bar = tqdm(total=sum(job[5] for job in jobs), unit="step", dynamic_ncols=True)
     try:
         if workers > 1:
             import concurrent.futures as cf
@@ -574,58 +638,75 @@ def run_soak(
 
             ctx = multiprocessing.get_context("spawn")  # no forked numba / BLAS state
             with cf.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-                jobs = [(name, policy, n, seed) for name, policy, n in plan]
-                futures = {pool.submit(_soak_job, job): job for job in jobs}
+                futures = {pool.submit(_soak_job, (job, seed, chunk_steps)): job for job in jobs}
                 for fut in cf.as_completed(futures):
-                    finished({**fut.result(), "planned_steps": futures[fut][2]})
+                    finished(fut.result())
                     if bar is not None:
-                        bar.update(futures[fut][2])
+                        bar.update(futures[fut][5])
         else:
-            for name, policy, n in plan:
+            for job in jobs:
                 if bar is not None:
-                    bar.set_description(f"{name} / {policy}")
-                run = soak_run(name, policy, n, seed=seed, progress=bar)
-                finished({**run, "planned_steps": n})
+                    bar.set_description(f"{job[0]} / {job[1]}")
+                finished(_soak_job((job, seed, chunk_steps), progress=bar))
     finally:
         if bar is not None:
             bar.close()
     return report()
 
 
-def _key(run: dict) -> tuple:
-    return (run["setting"], run["policy"], run.get("planned_steps"))
+def merged_runs(report: dict) -> list[dict]:
+    """The report's runs with the chunks of one (setting, policy) run merged: steps, episodes,
+    seconds and problems summed, the lowest start and the highest end RSS, ``chunks_done`` of
+    ``chunks``; in the order of their first chunk."""
+    merged: dict[tuple, dict] = {}
+    for r in report["runs"]:
+        key = (r["setting"], r["policy"])
+        if key not in merged:
+            merged[key] = {**r, "problem_kinds": dict(r.get("problem_kinds", {}))}
+            merged[key]["chunks_done"] = 1
+            merged[key].setdefault("chunks", 1)
+            continue
+        m = merged[key]
+        if "skipped" in r or "skipped" in m:
+            continue
+        for field in ("steps", "episodes", "seconds", "problems"):
+            m[field] += r[field]
+        m["rss_start_mb"] = min(m["rss_start_mb"], r["rss_start_mb"])
+        m["rss_end_mb"] = max(m["rss_end_mb"], r["rss_end_mb"])
+        for kind, count in r["problem_kinds"].items():
+            m["problem_kinds"][kind] = m["problem_kinds"].get(kind, 0) + count
+        m["chunks_done"] += 1
+    for m in merged.values():
+        if "skipped" not in m:
+            m["steps_per_s"] = m["steps"] / m["seconds"] if m["seconds"] > 0 else 0.0
+    return list(merged.values())
 
 
 def format_table(report: dict) -> str:
-    """The summary table: one row per run."""
-    head = (
-        "setting",
-        "env",
-        "policy",
-        "steps",
-        "steps/s",
-        "RSS start MB",
-        "RSS end MB",
-        "problems",
-    )
+    """The summary table: one row per (setting, policy), its chunks merged (``merged_runs``);
+    a column ``chunks`` (done / planned) where the soak was chunked."""
+    runs = merged_runs(report)
+    chunked = any(r.get("chunks", 1) > 1 for r in runs)
+    head = ("setting", "env", "policy", "steps", "steps/s", "RSS start MB", "RSS end MB")
+    head += ("chunks",) * chunked + ("problems",)
     rows = []
-    for r in report["runs"]:
+    for r in runs:
         if "skipped" in r:
-            rows.append((r["setting"], r["env"], r["policy"], "-", "-", "-", "-", "skipped"))
+            cells = (r["setting"], r["env"], r["policy"], "-", "-", "-", "-")
+            rows.append(cells + ("-",) * chunked + ("skipped",))
             continue
         kinds = ", ".join(f"{k} x{v}" for k, v in r["problem_kinds"].items())
-        rows.append(
-            (
-                r["setting"],
-                r["env"],
-                r["policy"],
-                f"{r['steps']:,}",
-                f"{r['steps_per_s']:,.0f}",
-                f"{r['rss_start_mb']:.0f}",
-                f"{r['rss_end_mb']:.0f}",
-                f"{r['problems']}" + (f" ({kinds})" if kinds else ""),
-            )
+        cells = (
+            r["setting"],
+            r["env"],
+            r["policy"],
+            f"{r['steps']:,}",
+            f"{r['steps_per_s']:,.0f}",
+            f"{r['rss_start_mb']:.0f}",
+            f"{r['rss_end_mb']:.0f}",
         )
+        cells += (f"{r['chunks_done']}/{r['chunks']}",) * chunked
+        rows.append(cells + (f"{r['problems']}" + (f" ({kinds})" if kinds else ""),))
     widths = [max(len(str(x)) for x in col) for col in zip(head, *rows)]
     lines = [" | ".join(str(x).ljust(w) for x, w in zip(head, widths))]
     lines.append("-+-".join("-" * w for w in widths))
@@ -659,6 +740,12 @@ def main(argv=None) -> int:
         action="store_true",
         help="keep the finished runs of the report at --out and run only the others",
     )
+    ap.add_argument(
+        "--chunk-steps",
+        type=int,
+        help="split each run into chunks of this many steps, each saved on its own (with "
+        "--resume a stopped soak loses only the chunks in flight)",
+    )
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     if args.steps < 1:
@@ -667,6 +754,8 @@ def main(argv=None) -> int:
         ap.error("--steps-per-env must be positive")
     if args.workers < 1:
         ap.error("--workers must be positive")
+    if args.chunk_steps is not None and args.chunk_steps < 1:
+        ap.error("--chunk-steps must be positive")
     out = pathlib.Path(args.out)
     try:
         report = run_soak(
@@ -680,6 +769,7 @@ def main(argv=None) -> int:
             workers=args.workers,
             out=out,
             resume=args.resume,
+            chunk_steps=args.chunk_steps,
         )
     except ValueError as err:
         ap.error(str(err))

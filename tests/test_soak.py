@@ -161,3 +161,62 @@ def test_resume_keeps_finished_runs(tmp_path):
     assert second["runs"][0] == first["runs"][0]  # kept, not rerun
     assert soak.main([*args, "--resume", "--seed", "1"]) == 0  # another seed: all rerun
     assert json.loads(out.read_text())["resumed_runs"] == 0
+
+
+def test_chunks_split_a_run_and_resume_one_by_one(tmp_path):
+    """--chunk-steps: each run becomes chunks of fresh envs with their own episode seeds, each
+    saved as it finishes; --resume reruns only the missing chunks; the table merges them."""
+    plan = [("pitch-strong-wind", "random", 25)]
+    jobs = soak.split_chunks(plan, 10)
+    assert [(j[3], j[4], j[5]) for j in jobs] == [(0, 3, 10), (1, 3, 10), (2, 3, 5)]
+    assert soak.split_chunks(plan) == [("pitch-strong-wind", "random", 25, 0, 1, 25)]
+
+    out = tmp_path / "soak.json"
+    args = ["--steps", "25", "--settings", "pitch-strong-wind", "--policies", "random"]
+    args += ["--out", str(out), "--no-progress", "--chunk-steps", "10"]
+    assert soak.main(args) == 0
+    first = json.loads(out.read_text())
+    assert [(r["chunk"], r["steps"]) for r in first["runs"]] == [(0, 10), (1, 10), (2, 5)]
+    assert all(r["planned_steps"] == 25 and r["chunks"] == 3 for r in first["runs"])
+    assert first["runs"][0]["commit"] and first["chunk_steps"] == 10
+    # chunk 0 is the start of the unchunked run: same episodes, same seeds
+    whole = soak.soak_run("pitch-strong-wind", "random", 10, seed=0)
+    assert whole["episodes"] == first["runs"][0]["episodes"]
+    merged = soak.merged_runs(first)
+    assert len(merged) == 1 and merged[0]["steps"] == 25 and merged[0]["chunks_done"] == 3
+
+    # a stop after the first chunk: --resume runs only chunks 1 and 2
+    partial = dict(first, runs=first["runs"][:1])
+    out.write_text(json.dumps(partial))
+    assert soak.main([*args, "--resume"]) == 0
+    again = json.loads(out.read_text())
+    assert again["resumed_runs"] == 1
+    assert again["runs"][0] == first["runs"][0]
+    assert [r["chunk"] for r in again["runs"]] == [0, 1, 2]
+    # chunks are keyed by their chunking: another chunk size reruns everything
+    assert soak.main([*args[:-1], "5", "--resume"]) == 0
+    assert json.loads(out.read_text())["resumed_runs"] == 0
+    with pytest.raises(SystemExit):
+        soak.main([*args[:-1], "0"])
+
+
+def test_table_merges_chunks_and_marks_them():
+    run = {
+        "setting": "s",
+        "env": "e",
+        "policy": "p",
+        "steps": 10,
+        "episodes": 1,
+        "seconds": 2.0,
+        "rss_start_mb": 100.0,
+        "rss_end_mb": 101.0,
+        "problems": 0,
+        "problem_kinds": {},
+        "chunks": 4,
+    }
+    other = dict(run, rss_start_mb=90.0, rss_end_mb=120.0, problems=1, problem_kinds={"x": 1})
+    table = soak.format_table({"runs": [run, other]})
+    row = table.splitlines()[2].split(" | ")
+    assert [c.strip() for c in row] == ["s", "e", "p", "20", "5", "90", "120", "2/4", "1 (x x1)"]
+    unchunked = soak.format_table({"runs": [dict(run, chunks=1)]})
+    assert "chunks" not in unchunked.splitlines()[0]
