@@ -5,8 +5,9 @@ Names: ``dynamics`` (vehicle-RK4-steps/s of the numba kernel and its NumPy twin 
 (env-steps/s through the PettingZoo parallel API with random actions, kinematic and quadrotor
 mode; the numba ADI step against a ``scipy.linalg.solve_banded`` version of the same scheme);
 ``gp_coverage`` (one ``GPMap`` step against a full NumPy/SciPy recompute at the largest window
-of the default scenario, and env-steps/s); ``proximity`` (``proximity_flight_v0`` with three
-lower vehicles and one upper one, estimators included).
+of the default scenario, and env-steps/s; the end-of-episode space-time error of the soak's
+largest window, ``windowed_errors`` against per-slice recomputes); ``proximity``
+(``proximity_flight_v0`` with three lower vehicles and one upper one, estimators included).
 Run from a checkout: the NumPy twins live in ``tests/twins``. Each figure is the best of three
 timed runs of at least ``--seconds`` each, after a warm-up call (numba compile excluded);
 ratios are from one run.
@@ -112,7 +113,7 @@ def perf_target_detection(seconds: float) -> list[tuple[str, float]]:
 
 def perf_gp_coverage(seconds: float) -> list[tuple[str, float]]:
     import marl_sampling
-    from eval.perf_gp import perf_gpmap
+    from eval.perf_gp import perf_gpmap, perf_windowed
     from marl_sampling.envs.gp_coverage import GPCoverageConfig
 
     defaults = GPCoverageConfig()
@@ -129,6 +130,7 @@ def perf_gp_coverage(seconds: float) -> list[tuple[str, float]]:
         at_env
         + perf_gpmap(seconds)
         + [(f"gp_coverage_v0 default, window {len(env._map)} measurements (env-steps/s)", steps)]
+        + perf_windowed(seconds)
     )
 
 
