@@ -3,6 +3,7 @@
     python -m eval.soak [--steps N | --steps-per-env N] [--envs ID ...] [--policies NAME ...]
                         [--settings NAME ...] [--workers K] [--seed S] [--out FILE]
                         [--chunk-steps N] [--resume] [--no-progress]
+    python -m eval.soak --summary REPORT [REPORT ...]    (the README's table of reports)
 
 The full soak of the README: ``python -m eval.soak --steps-per-env 1000000 --workers 2``. The
 report is rewritten after every run, and ``--resume`` keeps the finished runs of an earlier
@@ -714,6 +715,48 @@ def format_table(report: dict) -> str:
     return "\n".join(lines)
 
 
+def markdown_summary(reports) -> str:
+    """The README's soak table from one or more reports: a row per setting (steps and episodes
+    summed over its policies and chunks, problems, each policy's steps/s), then one line of
+    totals: steps per env, problems, the range of peak RSS and the largest growth of the peak
+    and of the current RSS within a run (a chunk is a run)."""
+    runs = [r for rep in reports for r in rep["runs"] if "skipped" not in r]
+    rows = ["| setting | env | steps (episodes) | problems | policies (steps/s) |"]
+    rows.append("|---|---|---|---|---|")
+    by_setting: dict[str, list[dict]] = {}
+    for m in merged_runs({"runs": runs}):
+        by_setting.setdefault(m["setting"], []).append(m)
+    per_env: dict[str, int] = {}
+    for setting, ms in by_setting.items():
+        env_id = ms[0]["env"]
+        steps = sum(m["steps"] for m in ms)
+        per_env[env_id] = per_env.get(env_id, 0) + steps
+        episodes = sum(m["episodes"] for m in ms)
+        problems = sum(m["problems"] for m in ms)
+        rates = ", ".join(f"{m['policy']} {m['steps_per_s']:,.0f}" for m in ms)
+        rows.append(f"| {setting} | {env_id} | {steps:,} ({episodes:,}) | {problems} | {rates} |")
+    if not runs:
+        return "\n".join(rows)
+    peaks = [x for r in runs for x in (r["rss_start_mb"], r["rss_end_mb"])]
+    growth = max(r["rss_end_mb"] - r["rss_start_mb"] for r in runs)
+    now = [
+        r["rss_now_end_mb"] - r["rss_now_start_mb"]
+        for r in runs
+        if r.get("rss_now_end_mb") is not None and r.get("rss_now_start_mb") is not None
+    ]
+    totals = ", ".join(f"{e} {n:,}" for e, n in per_env.items())
+    line = (
+        f"Steps: {totals}. Problems: {sum(r['problems'] for r in runs)}. "
+        f"Peak RSS {min(peaks):.0f}-{max(peaks):.0f} MB; largest growth within a run: "
+        f"peak {growth:.1f} MB"
+    )
+    line += f", current {max(now):.1f} MB." if now else "."
+    commits = sorted({r["commit"] for r in runs if r.get("commit")})
+    if commits:
+        line += f" Commits: {', '.join(commits)}."
+    return "\n".join(rows + ["", line])
+
+
 def _split(values):
     out = []
     for v in values or ():
@@ -746,8 +789,21 @@ def main(argv=None) -> int:
         help="split each run into chunks of this many steps, each saved on its own (with "
         "--resume a stopped soak loses only the chunks in flight)",
     )
+    ap.add_argument(
+        "--summary",
+        nargs="+",
+        metavar="REPORT",
+        help="print the Markdown table of these JSON reports (as in the README) and exit",
+    )
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
+    if args.summary:
+        try:
+            reports = [json.loads(pathlib.Path(f).read_text()) for f in args.summary]
+        except (OSError, json.JSONDecodeError) as err:
+            ap.error(f"cannot read a report: {err}")
+        print(markdown_summary(reports))
+        return 0
     if args.steps < 1:
         ap.error("--steps must be positive")
     if args.steps_per_env is not None and args.steps_per_env < 1:

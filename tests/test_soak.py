@@ -220,3 +220,35 @@ def test_table_merges_chunks_and_marks_them():
     assert [c.strip() for c in row] == ["s", "e", "p", "20", "5", "90", "120", "2/4", "1 (x x1)"]
     unchunked = soak.format_table({"runs": [dict(run, chunks=1)]})
     assert "chunks" not in unchunked.splitlines()[0]
+
+
+def test_summary_prints_the_readme_table(tmp_path, capsys):
+    base = {
+        "env": "pitch_stand_v0",
+        "episodes": 2,
+        "seconds": 1.0,
+        "rss_start_mb": 100.0,
+        "rss_end_mb": 100.5,
+        "rss_now_start_mb": 90.0,
+        "rss_now_end_mb": 91.0,
+        "problems": 0,
+        "problem_kinds": {},
+        "commit": "abc1234",
+    }
+    a = {"runs": [dict(base, setting="s1", policy="random", steps=10, chunk=0, chunks=2)]}
+    b = {
+        "runs": [
+            dict(base, setting="s1", policy="random", steps=30, chunk=1, chunks=2, seconds=3.0),
+            dict(base, setting="s1", policy="pitch_fl", steps=5, rss_end_mb=103.0),
+            {"setting": "s1", "env": "pitch_stand_v0", "policy": "x", "skipped": "declines"},
+        ]
+    }
+    for name, rep in (("a.json", a), ("b.json", b)):
+        (tmp_path / name).write_text(json.dumps(rep))
+    assert soak.main(["--summary", str(tmp_path / "a.json"), str(tmp_path / "b.json")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[2] == "| s1 | pitch_stand_v0 | 45 (6) | 0 | random 10, pitch_fl 5 |"
+    assert "pitch_stand_v0 45" in out[4] and "peak 3.0 MB" in out[4] and "current 1.0" in out[4]
+    assert "Commits: abc1234." in out[4]
+    with pytest.raises(SystemExit):
+        soak.main(["--summary", str(tmp_path / "missing.json")])
