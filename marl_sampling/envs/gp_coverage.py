@@ -32,8 +32,9 @@ Observation of each agent, in order:
 Infos per agent and step: ``mean_error``, ``max_error`` (over the grid now), ``measurements``
 (kept in the map's window). At the last step the infos also hold the episode's figures of merit
 of Fig. 5.7: ``space_time_mean_error`` and ``space_time_max_error``, the mapping error over the
-whole space-time grid (``grid_n`` x ``grid_n`` x hourly slices) using every measurement of the
-episode.
+whole space-time grid (``grid_n`` x ``grid_n`` x hourly slices), each slice from every
+measurement of the episode, before or after it, whose temporal correlation with it reaches
+``correlation_threshold`` (``estimation.gp.windowed_errors``).
 
 Per step: commands -> fleet (kinematic single integrator of chapter 5, or the 6-DOF fleet in a
 scaled arena) -> each vehicle measures the field at (x, y, t) (noise variance ``noise_variance``)
@@ -312,8 +313,9 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     def space_time_error(self) -> dict:
         """Fig. 5.7's figures of merit: mean and max mapping error over the space-time grid
-        (grid x slices every 1 / ``space_time_slices_per_h`` h over the episode so far) using
-        every measurement taken."""
+        (grid x slices every 1 / ``space_time_slices_per_h`` h over the episode so far), each
+        slice from the measurements taken, before or after it, that are temporally correlated
+        with it (``windowed_errors``)."""
         c = self.cfg
         if not self._all_points:
             return {"space_time_mean_error": 1.0, "space_time_max_error": 1.0}
