@@ -56,7 +56,10 @@ with their episode, seed and step):
   Growth beyond ``RSS_TOLERANCE_MB`` (64 MB) plus ``RSS_TOLERANCE_FRACTION`` (10 %) of the start
   is a problem.
   The peak never falls, so a run after a larger one can only show growth above that peak; the
-  current RSS (``/proc/self/statm``, where it exists) is reported beside it in the JSON.
+  current RSS (``/proc/self/statm``, where it exists) is reported beside it in the JSON;
+* the env is freed: once the run is over and the env closed, nothing may still reference it
+  (``env_not_freed``; found by the chunked soak: a class-level cache of the spaces kept every
+  env alive, about 20 MB each in ``gp_coverage_v0``'s largest window).
 
 It prints one table row per (setting, policy): env, policy, steps, steps/s, peak RSS at the start
 and the end (MB), problems; writes the JSON report to ``--out`` (default ``soak.json``) and exits
@@ -68,6 +71,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import gc
 import json
 import math
 import os
@@ -77,6 +81,7 @@ import resource
 import sys
 import time
 import traceback
+import weakref
 
 import numpy as np
 
@@ -343,8 +348,27 @@ def soak_run(setting: str, policy_name: str, steps: int, seed: int = 0, progress
     """``steps`` checked steps of ``setting`` under ``policy_name``; a report dict.
 
     Returns ``{"skipped": reason}`` in the report if the policy does not accept the setting's
-    config (a ``ValueError`` from its constructor).
+    config (a ``ValueError`` from its constructor). After the run, with the env closed and every
+    local of the run gone, the env object must be garbage (problem ``env_not_freed`` if not:
+    something else keeps it, and all of its arrays, alive, e.g. a class-level cache keyed by the
+    env; a process that makes envs one after another, as the chunks of a soak or an evaluation
+    harness do, would grow by an env each time).
     """
+    alive: list = []
+    report = _soak_run(setting, policy_name, steps, seed, progress, alive)
+    gc.collect()
+    if alive and alive[0]() is not None:
+        report["problems"] += 1
+        report["problem_kinds"]["env_not_freed"] = 1
+        if len(report["problem_examples"]) < MAX_EXAMPLES:
+            report["problem_examples"].append(
+                {"kind": "env_not_freed", "detail": f"{report['env']} referenced after close()"}
+            )
+    return report
+
+
+def _soak_run(setting, policy_name, steps, seed, progress, alive) -> dict:
+    """The run of ``soak_run``; appends a weak reference to its env to ``alive`` at the end."""
     import marl_sampling
     from marl_sampling import registry
 
@@ -422,6 +446,7 @@ def soak_run(setting: str, policy_name: str, steps: int, seed: int = 0, progress
             f"peak RSS grew from {rss_start:.1f} MB to {rss_end:.1f} MB over {done_steps} steps",
         )
     env.close()
+    alive.append(weakref.ref(getattr(env, "unwrapped", env)))
     return {
         **report,
         "steps": done_steps,

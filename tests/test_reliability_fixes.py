@@ -159,3 +159,35 @@ def test_large_but_sane_values_still_run():
     obs, _ = env.reset(seed=0)
     obs, *_ = env.step({"quad_0": np.zeros(2, np.float32)})
     assert np.all(np.isfinite(obs["quad_0"]))
+
+
+@pytest.mark.parametrize("env_id", marl_sampling.registered_envs())
+def test_an_env_is_freed_once_dropped(env_id):
+    """The chunked soak saw ~20 MB more resident memory per env a process had made: a
+    ``functools.cache`` on ``observation_space`` / ``action_space`` (the class's cache, keyed by
+    ``self``) kept every env that was asked for a space alive, GP window and all. After a reset,
+    steps, both spaces and ``state()``, dropping the env must free it."""
+    import gc
+    import weakref
+
+    from marl_sampling import registry
+
+    env = marl_sampling.make(env_id)
+    parallel = registry.spec(env_id).kind == "parallel"
+    if parallel:
+        env.reset(seed=0)
+        for agent in env.possible_agents:
+            assert env.observation_space(agent) is env.observation_space(agent)
+            env.action_space(agent)
+        env.step({a: env.action_space(a).sample() for a in env.agents})
+        env.state()
+        with pytest.raises(ValueError, match="unknown agent"):
+            env.observation_space("nobody")
+    else:
+        env.reset(seed=0)
+        env.step(env.action_space.sample())
+    ref = weakref.ref(env.unwrapped if not parallel else env)
+    env.close()
+    del env
+    gc.collect()
+    assert ref() is None

@@ -252,3 +252,24 @@ def test_summary_prints_the_readme_table(tmp_path, capsys):
     assert "Commits: abc1234." in out[4]
     with pytest.raises(SystemExit):
         soak.main(["--summary", str(tmp_path / "missing.json")])
+
+
+def test_an_env_that_is_kept_alive_is_a_problem(monkeypatch):
+    """``env_not_freed``: a reference kept after the run (here a module-level list standing in
+    for a class-level cache) is reported; without it the same run is clean."""
+    import marl_sampling
+
+    kept = []
+    make = marl_sampling.make
+
+    def make_and_keep(env_id, **config):
+        env = make(env_id, **config)
+        kept.append(env)
+        return env
+
+    clean = soak.soak_run("pitch-strong-wind", "random", 20)
+    assert clean["problems"] == 0
+    monkeypatch.setattr(marl_sampling, "make", make_and_keep)
+    leaky = soak.soak_run("pitch-strong-wind", "random", 20)
+    assert leaky["problem_kinds"] == {"env_not_freed": 1}
+    assert leaky["problems"] == 1 and leaky["problem_examples"][0]["kind"] == "env_not_freed"

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
 
 import numpy as np
 from gymnasium import spaces
@@ -154,16 +153,29 @@ class TeamParallelEnv(ParallelEnv):
         self.agents = []
         self.observation_layout = self.layout(self.cfg)
         self._obs_dim = max(sl.stop for sl in self.observation_layout.values())
+        # per instance: a functools.cache on the methods would keep every env ever asked for
+        # a space alive (the cache is the class's), with all of its arrays
+        self.observation_spaces = {
+            a: spaces.Box(-np.inf, np.inf, (self._obs_dim,), np.float32)
+            for a in self.possible_agents
+        }
+        self.action_spaces = {
+            a: spaces.Box(-1.0, 1.0, (2,), np.float32) for a in self.possible_agents
+        }
         self._rngs = None
         self._fig = None
 
-    @functools.cache  # noqa: B019 - the same object every call (PettingZoo)
     def observation_space(self, agent):
-        return spaces.Box(-np.inf, np.inf, (self._obs_dim,), np.float32)
+        """The same ``Box`` object every call for an agent (PettingZoo), kept by this env."""
+        return self.observation_spaces[self._known_agent(agent)]
 
-    @functools.cache  # noqa: B019
     def action_space(self, agent):
-        return spaces.Box(-1.0, 1.0, (2,), np.float32)
+        return self.action_spaces[self._known_agent(agent)]
+
+    def _known_agent(self, agent):
+        if agent not in self.observation_spaces:
+            raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+        return agent
 
     @property
     def fleet(self):
