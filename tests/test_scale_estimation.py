@@ -152,3 +152,26 @@ def test_bad_input_raises():
     filt = constant_scale_filter([1.0, 2.0], [1.0], 0.1)
     with pytest.raises(ValueError, match="values must have shape"):
         filt.update(np.zeros((2, 3)), np.zeros(3))
+
+
+def test_pruning_drops_hopeless_candidates_without_changing_the_posterior():
+    """PRUNE_NATS: candidates 40 nats behind the best are dropped (their factors freed); the
+    posterior equals the exact recursion's to 1e-15 (the dropped mass is below 4e-18 each)."""
+    points, values = sampled_field(ConstantScales(1.5, 1.5, 4.0), n_steps=40, seed=2)
+    sigma, tau = np.arange(0.5, 3.01, 0.25), [2.0, 4.0, 8.0]
+    exact = constant_scale_filter(sigma, tau, NOISE, prune_nats=None)
+    pruned = constant_scale_filter(sigma, tau, NOISE)
+    for a in range(0, 200, 20):
+        post_exact = exact.update(points[a : a + 20], values[a : a + 20])
+        post = pruned.update(points[a : a + 20], values[a : a + 20])
+        np.testing.assert_allclose(post.probabilities, post_exact.probabilities, atol=1e-15)
+        assert post.mode() == post_exact.mode()
+    assert exact.tracked == 33
+    assert pruned.tracked < 10  # most of the grid is hopeless after 200 measurements
+    dropped = np.isneginf(post.log_likelihood)
+    assert dropped.sum() == 33 - pruned.tracked
+    gap = post_exact.log_posterior[dropped].max() - post_exact.log_posterior.max()
+    assert gap < -40.0
+    assert sum(L.size for L in pruned._L) < sum(L.size for L in exact._L) / 3
+    with pytest.raises(ValueError, match="prune_nats"):
+        constant_scale_filter(sigma, tau, NOISE, prune_nats=0.0)

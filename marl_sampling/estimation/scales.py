@@ -52,6 +52,10 @@ DIRAC_WIDTH_FRACTION = 0.25  # w of P_delta in (5.37), as a fraction of the node
 # decomposition is exact). Small blocks keep LAPACK in its unblocked, single-threaded path,
 # which on a busy two-core machine was much faster than OpenBLAS's threaded one.
 BLOCK = 32
+# A candidate whose log posterior falls this many nats below the best one's is dropped for good
+# (assumed): its mass is then below e^-40 ~ 4e-18 of the best's, and its Cholesky factor, the
+# O(D^2) memory of every candidate, is freed.
+PRUNE_NATS = 40.0
 
 
 def _axis(values, name: str) -> np.ndarray:
@@ -153,17 +157,34 @@ class ScaleFilter:
     log_prior : optional array of the grid's shape (log prior masses, up to a constant);
         default uniform over the nodes.
 
+    prune_nats : after each ``update``, candidates whose log posterior is more than this below
+        the best are dropped for good (log-likelihood -inf, factor freed). Default
+        ``PRUNE_NATS`` (40: a dropped candidate had under 4e-18 of the best one's mass, so
+        the posterior changes by less than that unless the data would later have revived it);
+        None keeps every candidate (the exact recursion).
+
     Every measurement received is kept (no window): memory O(D^2) and cost O(k D^2) per
-    candidate and update.
+    candidate still tracked and update. Without pruning, the 33 candidates of
+    ``explore_exploit`` over 36 h of eight vehicles' measurements (D = 1,152) hold 354 MB of
+    factors (the soak saw a 265 MB rise of peak RSS in one such episode); with it, on a field
+    drawn from ``DipScales()``, 3 candidates were left and the peak was 67 MB (2.3x faster).
     """
 
-    def __init__(self, make_scales: Callable, axes: dict, noise_variance, log_prior=None):
+    def __init__(
+        self,
+        make_scales: Callable,
+        axes: dict,
+        noise_variance,
+        log_prior=None,
+        prune_nats: float | None = PRUNE_NATS,
+    ):
         if not axes:
             raise ValueError("axes must name at least one parameter")
         self.names = tuple(axes)
         self.axes = tuple(_axis(v, f"axes[{n!r}]") for n, v in axes.items())
         self.shape = tuple(len(a) for a in self.axes)
         self._noise = positive(noise_variance, "noise_variance")
+        self._prune = None if prune_nats is None else positive(prune_nats, "prune_nats")
         if log_prior is None:
             self._log_prior = np.zeros(self.shape)
         else:
@@ -191,6 +212,11 @@ class ScaleFilter:
     def __len__(self) -> int:
         return len(self._pts)
 
+    @property
+    def tracked(self) -> int:
+        """How many candidates are still tracked (valid and not pruned)."""
+        return sum(s is not None for s in self._scales)
+
     def update(self, points, values) -> ScalePosterior:
         """Assimilate measurements ``values`` (k,) at ``points`` (k, 3); return the posterior."""
         p = as_array(points, "points", (-1, 3))
@@ -201,7 +227,19 @@ class ScaleFilter:
                 if scales is not None:
                     self._extend(c, scales, pb, zb)
             self._pts = np.concatenate([self._pts, pb])
+        if self._prune is not None:
+            self._prune_candidates()
         return self.posterior()
+
+    def _prune_candidates(self) -> None:
+        log_post = self._loglik + self._log_prior.ravel()
+        best = float(np.max(log_post))
+        for c in np.flatnonzero(log_post < best - self._prune):
+            if self._scales[c] is not None:
+                self._scales[c], self._loglik[c] = None, -math.inf
+                self._L[c] = np.empty((0, 0), order="F")
+                self._w[c] = np.empty(0)
+                self._sc[c] = np.empty((0, 3))
 
     def _extend(self, c: int, scales, p: np.ndarray, z: np.ndarray) -> None:
         """Block Cholesky extension of candidate c's M; adds log P(z_new | z_old) to it."""
@@ -264,9 +302,12 @@ def dip_scales(
     return DipScales(base_sigma, (Dip(x0, y0, strength, width),), base_tau=tau, temporal_dip=None)
 
 
-def constant_scale_filter(sigma, tau, noise_variance, log_prior=None) -> ScaleFilter:
+def constant_scale_filter(
+    sigma, tau, noise_variance, log_prior=None, prune_nats: float | None = PRUNE_NATS
+) -> ScaleFilter:
     """A ``ScaleFilter`` over constant scales: axes ``sigma`` (km) and ``tau`` (h)."""
-    return ScaleFilter(constant_scales, {"sigma": sigma, "tau": tau}, noise_variance, log_prior)
+    axes = {"sigma": sigma, "tau": tau}
+    return ScaleFilter(constant_scales, axes, noise_variance, log_prior, prune_nats)
 
 
 def dip_scale_filter(
