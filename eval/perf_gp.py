@@ -43,13 +43,13 @@ STEP_KM = 0.3
 NOISE_VARIANCE = 0.01
 
 
-def _walker(rng):
-    pos = rng.uniform(-HALF_WIDTH_KM, HALF_WIDTH_KM, (N_VEHICLES, 2))
+def _walker(rng, n_vehicles: int = N_VEHICLES):
+    pos = rng.uniform(-HALF_WIDTH_KM, HALF_WIDTH_KM, (n_vehicles, 2))
 
     def next_points(t):
         nonlocal pos
         pos = np.clip(pos + rng.normal(0.0, STEP_KM, pos.shape), -HALF_WIDTH_KM, HALF_WIDTH_KM)
-        return np.column_stack([pos, np.full(N_VEHICLES, t)])
+        return np.column_stack([pos, np.full(n_vehicles, t)])
 
     return next_points
 
@@ -120,13 +120,8 @@ def perf_windowed(seconds: float) -> list:
     from tests.twins import gp as twin
 
     scales, threshold, hours, n_veh, grid_n = DipScales(), 1e-8, 72.0, 8, 20
-    rng = np.random.default_rng(0)
-    pos = rng.uniform(-HALF_WIDTH_KM, HALF_WIDTH_KM, (n_veh, 2))
-    points = []
-    for step in range(1, int(hours / DT_H) + 1):
-        pos = np.clip(pos + rng.normal(0.0, STEP_KM, pos.shape), -HALF_WIDTH_KM, HALF_WIDTH_KM)
-        points.append(np.column_stack([pos, np.full(n_veh, step * DT_H)]))
-    points = np.concatenate(points)
+    walk = _walker(np.random.default_rng(0), n_veh)
+    points = np.concatenate([walk(step * DT_H) for step in range(1, int(hours / DT_H) + 1)])
     cells = -HALF_WIDTH_KM + (np.arange(grid_n) + 0.5) * (2 * HALF_WIDTH_KM / grid_n)
     X, Y = np.meshgrid(cells, cells, indexing="ij")
     grid = np.column_stack([X.ravel(), Y.ravel()])
