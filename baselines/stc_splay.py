@@ -59,6 +59,7 @@ can get worse at the same time (5 vehicles at 6 km/h on the proposed scenario).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -103,7 +104,9 @@ class CoveragePlan:
     sigma_c: np.ndarray
 
 
-_PLANS: dict = {}
+# Plans kept: each is about 0.2 MB (a transform lattice and a sampled path); 64 holds every one
+# of explore_exploit's 33 candidate (sigma, tau) plans of a config and then some.
+PLAN_CACHE_SIZE = 64
 
 
 def _inverse_2x2(J: np.ndarray) -> np.ndarray:
@@ -126,9 +129,14 @@ def coverage_plan(
     direction: str = "y",
     speed_reference: str = "base",
 ) -> CoveragePlan:
-    """Steps 1, 3, 4 of Table 5.1 and the speed s_0 (module docstring); cached on the
-    arguments (scale functions are frozen dataclasses, so equal scales share a plan)."""
-    key = (
+    """Steps 1, 3, 4 of Table 5.1 and the speed s_0 (module docstring); the last
+    ``PLAN_CACHE_SIZE`` plans are cached on the arguments (scale functions are frozen
+    dataclasses, so equal scales share a plan; an unhashable one is planned anew each call)."""
+    if transform not in ("coupled", "decoupled"):
+        raise ValueError(f"transform must be 'coupled' or 'decoupled', got {transform!r}")
+    if speed_reference not in ("base", "peak"):
+        raise ValueError(f"speed_reference must be 'base' or 'peak', got {speed_reference!r}")
+    args = (
         scales,
         tuple(bounds),
         duration,
@@ -141,15 +149,25 @@ def coverage_plan(
         speed_reference,
     )
     try:
-        hit = _PLANS.get(key)
-    except TypeError:  # an unhashable scale function: no caching
-        key, hit = None, None
-    if hit is not None:
-        return hit
-    if transform not in ("coupled", "decoupled"):
-        raise ValueError(f"transform must be 'coupled' or 'decoupled', got {transform!r}")
-    if speed_reference not in ("base", "peak"):
-        raise ValueError(f"speed_reference must be 'base' or 'peak', got {speed_reference!r}")
+        hash(args)
+    except TypeError:
+        return _build_plan.__wrapped__(*args)
+    return _build_plan(*args)
+
+
+@functools.lru_cache(maxsize=PLAN_CACHE_SIZE)
+def _build_plan(
+    scales,
+    bounds,
+    duration,
+    max_speed,
+    transform,
+    lattice,
+    corner_radius,
+    speed_fraction,
+    direction,
+    speed_reference,
+) -> CoveragePlan:
     build = coupled_transform if transform == "coupled" else decoupled_transform
     tr = build(scales, bounds, lattice, (0.0, float(duration)))
     stc = stc_path_in_polygon(tr.boundary(), 1.0, direction)  # sigma_R = 1
@@ -162,10 +180,7 @@ def coverage_plan(
     rates = tr.time_rate(tr.t_nodes[:-1])
     rho = float(np.min(rates) if speed_reference == "base" else np.max(rates))
     s0 = positive(speed_fraction, "speed_fraction") * max_speed / (sigma_c.max() * rho)
-    plan = CoveragePlan(tr, stc, path, path_r, float(s0), sigma_c)
-    if key is not None:
-        _PLANS[key] = plan
-    return plan
+    return CoveragePlan(tr, stc, path, path_r, float(s0), sigma_c)
 
 
 class PathFollower:

@@ -64,7 +64,7 @@ def perf_coverage_baselines(seconds: float, episodes: int = 2) -> list[tuple[str
 
     default = marl_sampling.make(ENV)
     StcSplayUniformPolicy(default)  # warm-up: first-call imports and numba
-    stc_splay._PLANS.clear()
+    stc_splay._build_plan.cache_clear()
     start = time.perf_counter()
     StcSplayPolicy(default)
     rows.append(("stc_splay plan, built once per config (ms)", 1e3 * (time.perf_counter() - start)))

@@ -6,8 +6,6 @@ itself tested: the probe must pass, and its broken variants must fail.
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
@@ -27,20 +25,21 @@ class raw_env(ParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         self.render_mode = render_mode
         self.fresh_spaces = fresh_spaces
         self._rng = np.random.default_rng()
+        # one space object per agent, held by the instance (a class-level cache such as
+        # functools.cache on the method would keep every env alive)
+        self.observation_spaces = {a: self._obs_space() for a in self.possible_agents}
+        self.action_spaces = {
+            a: spaces.Box(-1.0, 1.0, (2,), np.float32) for a in self.possible_agents
+        }
 
     def _obs_space(self):
         return spaces.Box(-np.inf, np.inf, (3,), np.float32)
 
-    @functools.cache  # noqa: B019 - the space must be the same object each call
-    def _cached_obs_space(self, agent):
-        return self._obs_space()
-
     def observation_space(self, agent):
-        return self._obs_space() if self.fresh_spaces else self._cached_obs_space(agent)
+        return self._obs_space() if self.fresh_spaces else self.observation_spaces[agent]
 
-    @functools.cache  # noqa: B019
     def action_space(self, agent):
-        return spaces.Box(-1.0, 1.0, (2,), np.float32)
+        return self.action_spaces[agent]
 
     def reset(self, seed=None, options=None):
         if seed is not None:

@@ -10,9 +10,11 @@ import pytest
 import marl_sampling
 from baselines.explore_exploit import ExploreExploitPolicy
 from baselines.stc_splay import (
+    PLAN_CACHE_SIZE,
     PathFollower,
     StcSplayPolicy,
     StcSplayUniformPolicy,
+    _build_plan,
     coverage_plan,
 )
 from eval.figures.coverage import (
@@ -88,6 +90,38 @@ def test_theorem_5_4_2_decoupled_scales_keep_the_sampling_speed():
         s = speed * tau / sigma_c  # (5.29)
         np.testing.assert_allclose(s, plan.speed, rtol=0.02)
         assert speed.max() > 1.2 * speed.min()
+
+
+class _UnhashableScales:
+    """A scale function that cannot key a cache (as a user's plain class with ``__eq__`` is)."""
+
+    __hash__ = None
+
+    def __init__(self, scales):
+        self.scales = scales
+
+    def __call__(self, points):
+        return self.scales(points)
+
+
+def test_coverage_plans_are_cached_on_their_arguments_and_the_cache_is_bounded():
+    scales = ConstantScales(sigma_x=2.0, sigma_y=3.0, tau=4.0)
+    bounds, kw = (-5, 5, -5, 5), {"lattice": (21, 21)}
+    _build_plan.cache_clear()
+    a = coverage_plan(scales, bounds, 24.0, 3.0, **kw)
+    assert coverage_plan(ConstantScales(2.0, 3.0, 4.0), list(bounds), 24.0, 3.0, **kw) is a
+    b = coverage_plan(scales, bounds, 24.0, 2.0, **kw)  # another speed limit: another s_0
+    assert b is not a and b.speed == pytest.approx(a.speed * 2.0 / 3.0)
+    info = _build_plan.cache_info()
+    assert (info.maxsize, info.currsize, info.hits) == (PLAN_CACHE_SIZE, 2, 1)
+    # an unhashable scale function is planned anew each call, the same plan, nothing cached
+    u1 = coverage_plan(_UnhashableScales(scales), bounds, 24.0, 3.0, **kw)
+    u2 = coverage_plan(_UnhashableScales(scales), bounds, 24.0, 3.0, **kw)
+    assert u1 is not u2 and u1 is not a
+    np.testing.assert_allclose(u1.path_r, a.path_r, rtol=0, atol=1e-12)
+    assert _build_plan.cache_info().currsize == 2
+    with pytest.raises(ValueError, match="transform"):
+        coverage_plan(scales, bounds, 24.0, 3.0, transform="conformal")
 
 
 def simulate_splay_coverage(n, length, sigma, tau, speed, seed=0, periods=6, gain=5.0):
