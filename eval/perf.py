@@ -113,7 +113,7 @@ def perf_target_detection(seconds: float) -> list[tuple[str, float]]:
 
 def perf_gp_coverage(seconds: float) -> list[tuple[str, float]]:
     import marl_sampling
-    from eval.perf_gp import perf_gpmap, perf_windowed
+    from eval.perf_gp import perf_gpmap, perf_sliding, perf_windowed
     from marl_sampling.envs.gp_coverage import GPCoverageConfig
 
     defaults = GPCoverageConfig()
@@ -131,6 +131,7 @@ def perf_gp_coverage(seconds: float) -> list[tuple[str, float]]:
         + perf_gpmap(seconds)
         + [(f"gp_coverage_v0 default, window {len(env._map)} measurements (env-steps/s)", steps)]
         + perf_windowed(seconds)
+        + perf_sliding(seconds)
     )
 
 

@@ -23,6 +23,11 @@ soak's largest window (``eval.soak``'s ``gp-largest-window``: 72 h, eight vehicl
 1e-8, the same random walk): ``windowed_errors`` (one sliding ``GPMap``) against each slice
 computed from scratch with ``mapping_error`` (what the env did before) and with the NumPy twin.
 
+The sliding factor (``fields.covariance.WindowCholesky``) in that same largest window (784
+measurements, 20 x 20 grid): a ``GPMap`` step, and its ``drop_stale`` alone, at the default
+re-anchoring against ``reanchor=None`` (every drop a rank-m update of the time-ordered factor,
+the method before); and ``windowed_errors`` with each.
+
 Each figure is ``eval.perf.rate``'s best of three runs of at least ``--seconds``.
 """
 
@@ -30,6 +35,7 @@ from __future__ import annotations
 
 import argparse  # noqa: E402
 import sys  # noqa: E402
+import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -154,6 +160,64 @@ def perf_windowed(seconds: float) -> list:
     ]
 
 
+def perf_sliding(seconds: float) -> list:
+    """``WindowCholesky``'s re-anchoring against plain updates (module docstring)."""
+    import functools
+    from unittest import mock
+
+    from marl_sampling.estimation import gp
+    from marl_sampling.fields.covariance import REANCHOR_FRACTION, WindowCholesky
+    from marl_sampling.fields.scales import DipScales
+
+    scales, threshold, hours, n_veh, grid_n = DipScales(), 1e-8, 72.0, 8, 20
+    cells = -HALF_WIDTH_KM + (np.arange(grid_n) + 0.5) * (2 * HALF_WIDTH_KM / grid_n)
+    X, Y = np.meshgrid(cells, cells, indexing="ij")
+    grid = np.column_stack([X.ravel(), Y.ravel()])
+    walk = _walker(np.random.default_rng(1), n_veh)
+    points = np.concatenate([walk(k * DT_H) for k in range(1, int(hours / DT_H) + 1)])
+    times = np.linspace(0.0, hours, int(hours) + 1)
+    rows = []
+    for reanchor in (REANCHOR_FRACTION, None):
+        walk = _walker(np.random.default_rng(0), n_veh)
+        gmap = gp.GPMap(grid, scales, NOISE_VARIANCE, threshold)
+        gmap._factor = WindowCholesky(reanchor)
+        state = {"step": 1}
+
+        def gp_step(gmap=gmap, walk=walk, state=state, error=True):
+            t = state["step"] * DT_H
+            gmap.append(walk(t))
+            start = time.perf_counter()
+            gmap.drop_stale(t)
+            state["drop"] = state.get("drop", 0.0) + time.perf_counter() - start
+            state["step"] += 1
+            if error:
+                gmap.error_at(t)
+
+        for _ in range(int(40.0 / DT_H)):  # past t = 35 h: the steady largest window
+            gp_step(error=False)
+        state["drop"], first = 0.0, state["step"]
+        step_rate = rate(gp_step, 1, seconds)
+        drop_ms = 1e3 * state["drop"] / (state["step"] - first)
+        with mock.patch.object(gp, "WindowCholesky", functools.partial(WindowCholesky, reanchor)):
+            windowed = rate(
+                lambda: gp.windowed_errors(grid, points, times, scales, NOISE_VARIANCE, threshold),
+                1,
+                seconds,
+            )
+        tag = f"reanchor {reanchor}, window {len(gmap)}"
+        rows += [
+            (f"[{tag}] GPMap step (ms)", 1e3 / step_rate),
+            (f"[{tag}] of which drop_stale, mean (ms)", drop_ms),
+            (f"[{tag}] windowed_errors, 72 h (s/episode)", 1.0 / windowed),
+        ]
+    rows += [
+        ("ratio step, updates only / re-anchored", rows[3][1] / rows[0][1]),
+        ("ratio drop_stale, updates only / re-anchored", rows[4][1] / rows[1][1]),
+        ("ratio windowed, updates only / re-anchored", rows[5][1] / rows[2][1]),
+    ]
+    return rows
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m eval.perf_gp", description=__doc__)
     parser.add_argument("--seconds", type=float, default=1.0, help="minimum time per timed run")
@@ -162,6 +226,8 @@ def main(argv=None) -> int:
         print(f"gpmap      {label:55s} {value:12,.1f}")
     for label, value in perf_windowed(args.seconds):
         print(f"windowed   {label:55s} {value:12,.2f}")
+    for label, value in perf_sliding(args.seconds):
+        print(f"sliding    {label:55s} {value:12,.2f}")
     return 0
 
 

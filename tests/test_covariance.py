@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from marl_sampling.fields.covariance import (
+    WindowCholesky,
     chol_update_upper,
     nonstationary_covariance,
     pairwise_se,
@@ -132,6 +133,63 @@ def test_cholesky_update_kernel_matches_refactorisation():
     expect = twin.chol_update(R, X)
     chol_update_upper(R, X.copy())
     np.testing.assert_allclose(R, expect, rtol=0, atol=1e-12)
+
+
+def _fifo_covariance(rng, n):
+    """M of n points in time order: (2.6) with constant scales plus a nugget, a GP map's M."""
+    pts = np.column_stack([rng.uniform(-5, 5, (n, 2)), np.sort(rng.uniform(0, 48, n))])
+    return nonstationary_covariance(pts, pts, ConstantScales(2.0, 2.0, 4.0)) + 0.01 * np.eye(n)
+
+
+def _check_window_factor(wc, M_window):
+    R, o = wc.R, wc.order
+    assert np.array_equal(np.sort(o), np.arange(len(o))) and np.array_equal(o[o], np.arange(len(o)))
+    assert np.array_equal(R, np.triu(R)) and np.all(np.diag(R) > 0)
+    np.testing.assert_allclose(R.T @ R, M_window[np.ix_(o, o)], rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("reanchor", [None, 0.35, 1.0])
+def test_window_cholesky_is_the_factor_of_its_window_through_any_fifo(reanchor):
+    """Points join in batches of 1-12 and leave in runs of 0-15 (sometimes more than the older
+    part holds, sometimes all): after every step R^T R is M of the window in the factor's
+    order, R upper with a positive diagonal, ``order`` a permutation that is its own inverse."""
+    rng = np.random.default_rng(11)
+    M = _fifo_covariance(rng, 400)
+    wc, lo, hi, reanchored = WindowCholesky(reanchor), 0, 0, 0
+    for _ in range(120):
+        k = int(rng.integers(1, 13))
+        if hi + k > len(M):
+            break
+        r12 = wc.solve_t(M[lo:hi, hi : hi + k])
+        r22 = np.linalg.cholesky(M[hi : hi + k, hi : hi + k] - r12.T @ r12).T
+        wc.extend(r12, r22)
+        hi += k
+        m = int(rng.integers(0, 16)) if rng.random() > 0.02 else hi - lo
+        front = wc.n_front
+        wc.drop(m, lambda a=lo + m, b=hi: M[a:b, a:b])
+        reanchored += wc.n_front > max(front - m, 0)
+        lo = min(lo + m, hi)
+        assert len(wc) == hi - lo
+        if len(wc):
+            _check_window_factor(wc, M[lo:hi, lo:hi])
+    assert (reanchored > 0) == (reanchor is not None)
+    if reanchor is None:
+        assert wc.n_front == 0  # the plain method: time order throughout
+
+
+def test_window_cholesky_falls_back_to_the_update_when_refactoring_fails():
+    """A covariance that potrf rejects (not positive definite by rounding, here plainly
+    indefinite) leaves the drop to the rank-m update: the factor stays exact."""
+    rng = np.random.default_rng(12)
+    M = _fifo_covariance(rng, 60)
+    wc = WindowCholesky(0.35)
+    wc.extend(np.empty((0, 40)), np.linalg.cholesky(M[:40, :40]).T)
+    calls = []
+    wc.drop(5, lambda: calls.append(1) or -np.eye(35))
+    assert calls and wc.n_front == 0
+    _check_window_factor(wc, M[5:40, 5:40])
+    with pytest.raises(ValueError, match="reanchor"):
+        WindowCholesky(0.0)
 
 
 def test_solve_lower():

@@ -87,7 +87,8 @@ def test_past_draws_outside_the_window_are_forgotten():
 
 def test_kept_factor_stays_exact_through_forgetting():
     """White-box: after many batches (forgetting oldest first), the kept upper factor R and
-    whitened values u satisfy R^T R = C(kept, kept) + nugget I and R^T u = f_kept.
+    whitened values u satisfy R^T R = C(kept, kept) + nugget I and R^T u = f_kept, both in the
+    factor's order (``WindowCholesky``), which has re-anchored and updated by then.
     """
     scales = DipScales(base_tau=1.5, temporal_dip=None)
     f = FieldSampler(scales, 0.0, rng=np.random.default_rng(4))
@@ -97,8 +98,10 @@ def test_kept_factor_stays_exact_through_forgetting():
     pts = f.points
     assert 0 < len(pts) < 400 and pts[0, 2] > 0.0
     C = nonstationary_covariance(pts, pts, scales) + NUGGET * np.eye(len(pts))
-    np.testing.assert_allclose(f._R.T @ f._R, C, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(f._R.T @ f._u, f.values, rtol=0, atol=1e-10)
+    R, o = f._factor.R, f._factor.order
+    assert 0 < f._factor.n_front < len(pts)  # both parts in use
+    np.testing.assert_allclose(R.T @ R, C[np.ix_(o, o)], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(R.T @ f._u, f.values[o], rtol=0, atol=1e-10)
 
 
 def test_bad_input_raises():

@@ -29,7 +29,7 @@ from scipy.linalg.lapack import dpotrf
 from marl_sampling._blas import single_blas_thread
 from marl_sampling._validation import as_array, finite_scalar, positive
 from marl_sampling.fields.covariance import (
-    chol_update_upper,
+    WindowCholesky,
     evaluate_scales,
     nonstationary_covariance,
     pairwise_se,
@@ -114,12 +114,13 @@ class GPMap:
 
     What is kept, and why a step is cheap:
 
-    * the upper Cholesky factor R of M = C(r~, r~) + sigma~_0 I (M = R^T R) in arrival order.
+    * the upper Cholesky factor R of M = C(r~, r~) + sigma~_0 I (``fields.covariance.
+      WindowCholesky``: M = R^T R with the older part of the window newest first).
       ``append`` extends it by a block (R_12 = R_11^-T M_12, R_22 = chol(M_22 - R_12^T R_12));
-      O(k n^2). ``drop_stale`` removes the leading block of m rows: with
-      R = [[R_11, R_12], [0, R_22]], the kept block of M is R_12^T R_12 + R_22^T R_22, so its
-      factor is R_22 updated by the m rows of R_12 (``chol_update_upper``, Givens rotations,
-      numerically stable); O(m n^2). Nothing is refactorised from scratch.
+      O(k n^2). ``drop_stale`` removes the oldest m: a rank-m update (Givens rotations,
+      numerically stable) of the newer part's rows only, and every so often a re-anchoring
+      (potrf of the kept window's M, newest first); O(m n^2) at worst, about a third of that on
+      average at the default re-anchoring share.
     * C_s(r~_d, grid) for every kept measurement, computed once when it is appended: by the split
       C = C_s C_t of (2.6), the cross-covariance at t_now is C_s(r~_d, grid) C_t(t_d, t_now), so
       a query needs only the n temporal factors, one triangular solve V = R^-T (C_t * C_s) with
@@ -156,7 +157,7 @@ class GPMap:
         self._pts = np.empty((0, 3))
         self._sc = np.empty((0, 3))
         self._vals = np.empty(0)
-        self._R = np.empty((0, 0))
+        self._factor = WindowCholesky()  # of M, newest-first older part (see the class)
         # C_s(r~_d, grid) of the kept measurements are rows start..start+n of _cs_buf; _work is
         # the scratch for the temporally weighted copy that the triangular solve overwrites.
         self._cs_buf = np.empty((0, len(self._grid)))
@@ -226,24 +227,19 @@ class GPMap:
         n = len(self._pts)
         m_nn = pairwise_se(p, p, sc, sc)  # (2.6)
         m_nn[np.diag_indices_from(m_nn)] += self._noise
-        R = np.empty((n + k, n + k))
-        R[n:, :n] = 0.0
+        r12 = np.empty((0, k))
         if n:
-            m_on = pairwise_se(self._pts, p, self._sc, sc)  # (n, k)
-            r12 = solve_lower(self._R.T, m_on)  # R_11^-T M_12
+            r12 = self._factor.solve_t(pairwise_se(self._pts, p, self._sc, sc))  # R_11^-T M_12
             m_nn -= r12.T @ r12
-            R[:n, :n] = self._R
-            R[:n, n:] = r12
         r22, info = dpotrf(m_nn, lower=0, clean=1)
         if info != 0:
             raise np.linalg.LinAlgError("GPMap.append: the new block of M is not positive definite")
-        R[n:, n:] = r22
+        self._factor.extend(r12, r22)
         self._reserve(k)
         row = self._start + n
         self._cs_buf[row : row + k] = pairwise_se(
             p[:, :2], self._grid, sc[:, :2], self._grid_sigma
         )  # C_s(r~_new, grid), (k, G), kept for as long as the measurement is
-        self._R = R
         self._pts = np.concatenate([self._pts, p])
         self._sc = np.concatenate([self._sc, sc])
         self._vals = np.concatenate([self._vals, z])
@@ -274,10 +270,7 @@ class GPMap:
             self.clear()
             self._t_last = t_last
             return m
-        R = np.ascontiguousarray(self._R[m:, m:])
-        X = np.ascontiguousarray(self._R[:m, m:])
-        chol_update_upper(R, X)
-        self._R = R
+        self._factor.drop(m, lambda: self._covariance(m))
         self._pts = self._pts[m:].copy()
         self._sc = self._sc[m:].copy()
         self._vals = self._vals[m:].copy()
@@ -285,14 +278,24 @@ class GPMap:
         self._alpha = None
         return m
 
+    def _covariance(self, m: int) -> np.ndarray:
+        """M of the kept measurements from the m-th on, (n - m, n - m), to re-anchor the factor."""
+        pts, sc = self._pts[m:], self._sc[m:]
+        M = pairwise_se(pts, pts, sc, sc)  # (2.6)
+        M[np.diag_indices_from(M)] += self._noise
+        return M
+
     # ----------------------------------------------------------------------------- queries
     def _whitened(self, t_now) -> np.ndarray:
         """V^T = (C_t * C_s)^T R^-1, (G, n) Fortran order: V = R^-T K, K the cross-covariance."""
-        n = len(self._pts)
-        B = np.multiply(self._cs, self.temporal_weights(t_now)[:, None], out=self._work[:n])
+        n, f = len(self._pts), self._factor.n_front
+        w, cs, B = self.temporal_weights(t_now)[:, None], self._cs, self._work[:n]
+        # rows in the factor's order: the older part newest first, then the newer part
+        np.multiply(cs[:f][::-1], w[:f][::-1], out=B[:f])
+        np.multiply(cs[f:], w[f:], out=B[f:])
         # B.T is (G, n) Fortran order and R.T = L is lower, Fortran order: solve X L^T = B.T in
         # place (X = V^T); neither operand is copied.
-        return dtrsm(1.0, self._R.T, B.T, side=1, lower=1, trans_a=1, overwrite_b=1)
+        return dtrsm(1.0, self._factor.R.T, B.T, side=1, lower=1, trans_a=1, overwrite_b=1)
 
     @single_blas_thread
     def error_at(self, t_now) -> np.ndarray:
@@ -313,9 +316,9 @@ class GPMap:
         if np.isnan(self._vals).any():
             raise ValueError("estimate_at needs values for every kept measurement (append values)")
         if self._alpha is None or self._alpha[0] != mu:
-            L = self._R.T  # M = L L^T
-            alpha = solve_lower(L, solve_lower(L, self._vals - mu), trans=1)
-            self._alpha = (mu, alpha)
+            L = self._factor.R.T  # M_pi = L L^T, in the factor's order
+            alpha = solve_lower(L, self._factor.solve_t(self._vals - mu), trans=1)
+            self._alpha = (mu, self._factor.permute(alpha))  # back to window order
         return mu + (w * self._alpha[1]) @ self._cs
 
 

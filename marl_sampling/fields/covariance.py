@@ -27,9 +27,10 @@ is checked (finite, > 0).
 The pairwise product runs in one numba kernel, ``se_kernel``, over flat ``(n, k)`` coordinate and
 scale arrays (k = 3 for C, 2 for C_s, 1 for C_t); its NumPy twin is ``tests/twins/gp.py``.
 
-Two helpers on Cholesky factors of covariance matrices close the module, shared by the windowed
-sampler (``fields.sampler``) and the incremental map (``estimation.gp``): ``solve_lower`` and
-the rank-k update kernel ``chol_update_upper`` (twin: ``tests/twins/gp.chol_update``).
+Helpers on Cholesky factors of covariance matrices close the module, shared by the windowed
+sampler (``fields.sampler``) and the incremental map (``estimation.gp``): ``solve_lower``, the
+rank-k update kernel ``chol_update_upper`` (twin: ``tests/twins/gp.chol_update``) and
+``WindowCholesky``, the factor of a first-in-first-out window built on them.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ import math
 import numpy as np
 from numba import njit
 from scipy.linalg.blas import dtrsv
+from scipy.linalg.lapack import dpotrf
 
 from marl_sampling._validation import as_array
 
@@ -220,3 +222,97 @@ def chol_update_upper(R, X):
                 rji = (R[j, i] + s * X[r, i]) * inv_c
                 X[r, i] = c * X[r, i] - s * rji
                 R[j, i] = rji
+
+
+REANCHOR_FRACTION = 0.35  # re-anchor once the newer part is this share of the window (measured)
+
+
+class WindowCholesky:
+    """Upper Cholesky factor of the covariance of a first-in-first-out window of points: points
+    join at the newest end (``extend``), leave from the oldest (``drop``), each in O(k n_B^2).
+
+    Dropping the oldest rows of a factor of M (in time order) is a rank-m update of everything
+    after them, O(m n^2) Givens work for a window of n: the cost of a GP map's step at long
+    windows. Here the factor is of M in the order pi = (F newest to oldest, then B oldest to
+    newest), F the older part of the window and B the newer: the oldest points are the last rows
+    of F, so dropping them updates only the rows of B (``chol_update_upper`` on B's block, its
+    size n_B), and new points join after B as in any Cholesky extension. Once B holds more than
+    ``reanchor`` of the window (or a drop reaches into B), the window is *re-anchored*: factored
+    anew (LAPACK potrf) in newest-first order from its covariance, all of it in F. With k points
+    joining and leaving per step, the Givens work falls from 3 k n^2 per step to about
+    k (reanchor n)^2, for one level-3 factorisation every reanchor n / k steps. If that
+    factorisation fails by rounding (a nearly singular M), the drop is done by the update instead.
+
+    ``reanchor=None`` never re-anchors: every drop is the rank-m update of the time-ordered
+    factor (the plain method, kept as the reference of the tests and benchmarks).
+
+    ``order`` maps factor rows to window positions (0 = oldest); it is its own inverse, so
+    ``permute`` takes window order to factor order and back. M_pi = R^T R.
+    """
+
+    def __init__(self, reanchor: float | None = REANCHOR_FRACTION):
+        if reanchor is not None and not 0.0 < reanchor <= 1.0:
+            raise ValueError(f"reanchor must be in (0, 1] or None, got {reanchor!r}")
+        self.reanchor = None if reanchor is None else float(reanchor)
+        self.clear()
+
+    def clear(self) -> None:
+        self.R = np.empty((0, 0))
+        self.n_front = 0  # |F|: factor rows 0 .. n_front - 1 are window positions n_front - 1 .. 0
+
+    def __len__(self) -> int:
+        return self.R.shape[0]
+
+    @property
+    def order(self) -> np.ndarray:
+        """(n,) the window position of each factor row."""
+        f = self.n_front
+        return np.concatenate([np.arange(f - 1, -1, -1), np.arange(f, len(self))])
+
+    def permute(self, a: np.ndarray) -> np.ndarray:
+        """``a`` (n, ...) from window order to factor order (or back: the map is an involution)."""
+        f = self.n_front
+        return a if f == 0 else np.concatenate([a[:f][::-1], a[f:]])
+
+    def solve_t(self, b: np.ndarray) -> np.ndarray:
+        """R^-T b_pi for b (n,) or (n, k) in window order: the whitened cross-covariance."""
+        if len(self) == 0:
+            return np.empty(np.shape(b))
+        return solve_lower(self.R.T, self.permute(b))
+
+    def extend(self, r12: np.ndarray, r22: np.ndarray) -> None:
+        """Append k points after the newest: r12 = ``solve_t`` of their cross-covariance with the
+        window (n, k), r22 the upper factor (k, k) of their Schur complement."""
+        n, k = len(self), len(r22)
+        R = np.empty((n + k, n + k))
+        R[:n, :n] = self.R
+        R[:n, n:] = r12
+        R[n:, :n] = 0.0
+        R[n:, n:] = r22
+        self.R = R
+
+    def drop(self, m: int, covariance) -> None:
+        """Remove the m oldest points. ``covariance()`` returns the (n - m, n - m) covariance of
+        the points kept, in window order; it is called only to re-anchor."""
+        n, f = len(self), self.n_front
+        if m <= 0:
+            return
+        if m >= n:
+            self.clear()
+            return
+        if self.reanchor is not None and (m > f or n - f > self.reanchor * (n - m)):
+            c = np.asarray(covariance(), dtype=np.float64)
+            R, info = dpotrf(c[::-1, ::-1], lower=0, clean=1)
+            if info == 0:
+                self.R, self.n_front = R, n - m
+                return
+        # the m oldest sit at factor rows f - m .. f - 1 (m <= f) or 0 .. m - 1 (m > f)
+        lo, hi = (f - m, f) if m <= f else (0, m)
+        tail = np.ascontiguousarray(self.R[hi:, hi:])
+        chol_update_upper(tail, np.ascontiguousarray(self.R[lo:hi, hi:]))
+        R = np.empty((n - m, n - m))
+        R[:lo, :lo] = self.R[:lo, :lo]
+        R[:lo, lo:] = self.R[:lo, hi:]
+        R[lo:, :lo] = 0.0
+        R[lo:, lo:] = tail
+        self.R, self.n_front = R, max(f - m, 0)

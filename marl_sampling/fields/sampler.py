@@ -15,10 +15,11 @@ draw is exact up to cross-covariances of 1e-6 of the prior. Batches must come in
 that to hold, which is checked.
 
 Cost: the upper Cholesky factor R of C(past, past) + nugget I and the whitened values
-u = R^-T f_past are kept. A batch of k points extends R by a block (the new diagonal block is the
+u = R^-T f_past are kept (``fields.covariance.WindowCholesky``, whose row order puts the older
+past newest first). A batch of k points extends R by a block (the new diagonal block is the
 factor of S + nugget I, which is also what draws f_new = mu + R_22^T xi, so u_new = xi) and
-forgetting m draws is a rank-m update of the trailing factor (``chol_update_upper``): O(k n^2 +
-m n^2) per batch for n kept draws, no refactorisation.
+forgetting m draws is a rank-m update of the newer past's rows or, every so often, a
+refactorisation of the kept past's covariance: O(k n^2 + m n^2) per batch for n kept draws.
 
 Numerics: the latent draws are noise free, and nearby points of the squared-exponential field
 make C(past, past) nearly singular. A nugget of 1e-10 (``NUGGET``, assumed; variance units, i.e.
@@ -36,7 +37,7 @@ from scipy.linalg.lapack import dpotrf
 from marl_sampling._blas import single_blas_thread
 from marl_sampling._validation import as_array, finite_scalar, non_negative
 from marl_sampling.fields.covariance import (
-    chol_update_upper,
+    WindowCholesky,
     evaluate_scales,
     pairwise_se,
     solve_lower,
@@ -79,8 +80,8 @@ class FieldSampler:
         self._pts = np.empty((0, 3))
         self._sc = np.empty((0, 3))
         self._vals = np.empty(0)
-        self._R = np.empty((0, 0))  # upper factor of C(past, past) + nugget I
-        self._u = np.empty(0)  # R^-T f_past
+        self._factor = WindowCholesky()  # of C(past, past) + nugget I (R^T R, its own order)
+        self._u = np.empty(0)  # R^-T f_past, in the factor's order
         self._t_last = -math.inf
 
     @property
@@ -104,14 +105,16 @@ class FieldSampler:
         m = int(np.argmax(keep)) if keep.any() else len(keep)
         if m == 0:
             return
-        if m < len(keep):
-            R = np.ascontiguousarray(self._R[m:, m:])
-            chol_update_upper(R, np.ascontiguousarray(self._R[:m, m:]))
-            self._R = R
-        else:
-            self._R = np.empty((0, 0))
+        self._factor.drop(m, lambda: self._covariance(m))
         self._pts, self._sc, self._vals = self._pts[m:], self._sc[m:], self._vals[m:]
-        self._u = solve_lower(self._R.T, self._vals) if len(self._vals) else np.empty(0)
+        self._u = self._factor.solve_t(self._vals) if len(self._vals) else np.empty(0)
+
+    def _covariance(self, m: int) -> np.ndarray:
+        """C(past, past) + nugget I of the past draws from the m-th on (to re-anchor the factor)."""
+        pts, sc = self._pts[m:], self._sc[m:]
+        c = pairwise_se(pts, pts, sc, sc)  # (2.6)
+        c[np.diag_indices_from(c)] += NUGGET
+        return c
 
     @single_blas_thread
     def sample(self, points, noisy: bool = True) -> np.ndarray:
@@ -134,9 +137,9 @@ class FieldSampler:
         n = len(self._pts)
         s_nn = pairwise_se(p, p, sc, sc)  # C(new, new), (2.6)
         s_nn[np.diag_indices_from(s_nn)] += NUGGET
-        mean = np.zeros(k)
+        mean, r12 = np.zeros(k), np.empty((0, k))
         if n:
-            r12 = solve_lower(self._R.T, pairwise_se(self._pts, p, self._sc, sc))  # R^-T C(p, n)
+            r12 = self._factor.solve_t(pairwise_se(self._pts, p, self._sc, sc))  # R^-T C(p, n)
             mean = r12.T @ self._u  # C(n, p) C(p, p)^-1 f_past
             s_nn -= r12.T @ r12  # S + nugget I
         s_nn = 0.5 * (s_nn + s_nn.T)
@@ -152,12 +155,7 @@ class FieldSampler:
             if r22 is None:
                 raise np.linalg.LinAlgError("FieldSampler: conditional covariance not positive")
             xi = solve_lower(np.asfortranarray(r22.T), f - mean)
-        R = np.zeros((n + k, n + k))
-        if n:
-            R[:n, :n] = self._R
-            R[:n, n:] = r12
-        R[n:, n:] = r22
-        self._R = R
+        self._factor.extend(r12, r22)
         self._u = np.concatenate([self._u, xi])  # R^-T f: the new block's whitened values are xi
         self._pts = np.concatenate([self._pts, p])
         self._sc = np.concatenate([self._sc, sc])
