@@ -39,9 +39,10 @@ import math
 
 import numpy as np
 from numba import njit
-from scipy.linalg.blas import dtrsv
+from scipy.linalg.blas import dtrsm, dtrsv
 from scipy.linalg.lapack import dpotrf
 
+from marl_sampling._blas import single_blas_thread
 from marl_sampling._validation import as_array
 
 
@@ -182,19 +183,19 @@ def temporal_covariance(points_a, points_b, scales) -> np.ndarray:
     return pairwise_se(a[:, 2:], b[:, 2:], sa[:, 2:], sb[:, 2:])
 
 
+@single_blas_thread
 def solve_lower(L: np.ndarray, b: np.ndarray, trans: int = 0) -> np.ndarray:
-    """L^-1 b (``trans=1``: L^-T b) for lower-triangular L and b (n,) or (n, k), by columns.
+    """L^-1 b (``trans=1``: L^-T b) for lower-triangular L and b (n,) or (n, k).
 
-    Level-2 BLAS (trsv) on purpose: on a busy two-core machine OpenBLAS's threaded level-3
-    solve (trsm) cost milliseconds of thread wake-up per call on these few right-hand sides.
+    On one BLAS thread: OpenBLAS's threaded level-3 solve cost milliseconds of thread wake-up
+    per call on these few right-hand sides on a busy two-core machine. There, trsm (level 3)
+    beat a trsv per column by 3.4x at n = 784, k = 8 and 8x at n = 1,568, k = 32 (a factor
+    larger than the cache, which trsv streams once per column; measured 2026-12-17).
     ``L`` should be Fortran ordered (``R.T`` of a C-ordered upper factor is), or it is copied.
     """
     if b.ndim == 1:
         return dtrsv(L, b, lower=1, trans=trans)
-    out = np.empty(b.shape)
-    for j in range(b.shape[1]):
-        out[:, j] = dtrsv(L, b[:, j], lower=1, trans=trans)
-    return out
+    return dtrsm(1.0, L, b, lower=1, trans_a=trans)
 
 
 @njit(cache=True)
