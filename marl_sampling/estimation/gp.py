@@ -31,6 +31,7 @@ from marl_sampling._validation import as_array, finite_scalar, positive
 from marl_sampling.fields.covariance import (
     WindowCholesky,
     evaluate_scales,
+    jittered_covariance,
     nonstationary_covariance,
     pairwise_se,
     solve_lower,
@@ -225,8 +226,7 @@ class GPMap:
             )
         sc = evaluate_scales(self._scales, p)
         n = len(self._pts)
-        m_nn = pairwise_se(p, p, sc, sc)  # (2.6)
-        m_nn[np.diag_indices_from(m_nn)] += self._noise
+        m_nn = jittered_covariance(p, sc, self._noise)  # M of the new block, (2.6) and (2.7)
         r12 = np.empty((0, k))
         if n:
             r12 = self._factor.solve_t(pairwise_se(self._pts, p, self._sc, sc))  # R_11^-T M_12
@@ -280,10 +280,7 @@ class GPMap:
 
     def _covariance(self, m: int) -> np.ndarray:
         """M of the kept measurements from the m-th on, (n - m, n - m), to re-anchor the factor."""
-        pts, sc = self._pts[m:], self._sc[m:]
-        M = pairwise_se(pts, pts, sc, sc)  # (2.6)
-        M[np.diag_indices_from(M)] += self._noise
-        return M
+        return jittered_covariance(self._pts[m:], self._sc[m:], self._noise)
 
     # ----------------------------------------------------------------------------- queries
     def _whitened(self, t_now) -> np.ndarray:

@@ -44,7 +44,7 @@ from scipy.special import logsumexp
 
 from marl_sampling._validation import as_array, positive
 from marl_sampling.estimation.gp import solve_lower
-from marl_sampling.fields.covariance import evaluate_scales, pairwise_se
+from marl_sampling.fields.covariance import evaluate_scales, jittered_covariance, pairwise_se
 from marl_sampling.fields.scales import ConstantScales, Dip, DipScales
 
 DIRAC_WIDTH_FRACTION = 0.25  # w of P_delta in (5.37), as a fraction of the node spacing
@@ -250,8 +250,7 @@ class ScaleFilter:
             return
         L, w, old = self._L[c], self._w[c], self._sc[c]
         n, k = len(L), len(p)
-        m_nn = pairwise_se(p, p, sc, sc)  # (2.6)
-        m_nn[np.diag_indices_from(m_nn)] += self._noise  # M, below (2.7)
+        m_nn = jittered_covariance(p, sc, self._noise)  # M of (2.6), below (2.7)
         r = z.copy()
         if n:
             l21t = solve_lower(L, pairwise_se(self._pts, p, old, sc))  # L_11^-1 M_12, (n, k)

@@ -89,6 +89,14 @@ def pairwise_se(coords_a, coords_b, scales_a, scales_b) -> np.ndarray:
     return out
 
 
+def jittered_covariance(coords, scales, jitter: float) -> np.ndarray:
+    """``pairwise_se(coords, coords, scales, scales)`` plus ``jitter`` on its diagonal: the M =
+    C + sigma~_0 I below (2.7) of a set of measurements, or a latent covariance plus a nugget."""
+    out = pairwise_se(coords, coords, scales, scales)
+    out[np.diag_indices_from(out)] += jitter
+    return out
+
+
 def check_scale_values(values, n: int, name: str) -> np.ndarray:
     """``(sigma_x, sigma_y, tau)`` for n points as an (n, 3) array; each finite and > 0."""
     try:

@@ -39,6 +39,7 @@ from marl_sampling._validation import as_array, finite_scalar, non_negative
 from marl_sampling.fields.covariance import (
     WindowCholesky,
     evaluate_scales,
+    jittered_covariance,
     pairwise_se,
     solve_lower,
 )
@@ -111,10 +112,7 @@ class FieldSampler:
 
     def _covariance(self, m: int) -> np.ndarray:
         """C(past, past) + nugget I of the past draws from the m-th on (to re-anchor the factor)."""
-        pts, sc = self._pts[m:], self._sc[m:]
-        c = pairwise_se(pts, pts, sc, sc)  # (2.6)
-        c[np.diag_indices_from(c)] += NUGGET
-        return c
+        return jittered_covariance(self._pts[m:], self._sc[m:], NUGGET)
 
     @single_blas_thread
     def sample(self, points, noisy: bool = True) -> np.ndarray:
@@ -135,8 +133,7 @@ class FieldSampler:
         if len(self._pts):
             self._forget(p, sc)
         n = len(self._pts)
-        s_nn = pairwise_se(p, p, sc, sc)  # C(new, new), (2.6)
-        s_nn[np.diag_indices_from(s_nn)] += NUGGET
+        s_nn = jittered_covariance(p, sc, NUGGET)  # C(new, new) + nugget I, (2.6)
         mean, r12 = np.zeros(k), np.empty((0, k))
         if n:
             r12 = self._factor.solve_t(pairwise_se(self._pts, p, self._sc, sc))  # R^-T C(p, n)
