@@ -47,6 +47,7 @@ N_VEHICLES = 5
 HALF_WIDTH_KM = 5.0
 STEP_KM = 0.3
 NOISE_VARIANCE = 0.01
+LARGEST_WINDOW_VEHICLES = 8  # the soak's gp-largest-window
 
 
 def _walker(rng, n_vehicles: int = N_VEHICLES):
@@ -58,6 +59,20 @@ def _walker(rng, n_vehicles: int = N_VEHICLES):
         return np.column_stack([pos, np.full(n_vehicles, t)])
 
     return next_points
+
+
+def _largest_window(seed: int = 0):
+    """The soak's largest window (module docstring): scales, threshold, the 20 x 20 cell-centre
+    grid (G, 2), a 72 h random walk of eight vehicles (D, 3) and the hourly slice times."""
+    from marl_sampling.fields.scales import DipScales
+
+    hours, grid_n = 72.0, 20
+    cells = -HALF_WIDTH_KM + (np.arange(grid_n) + 0.5) * (2 * HALF_WIDTH_KM / grid_n)
+    X, Y = np.meshgrid(cells, cells, indexing="ij")
+    walk = _walker(np.random.default_rng(seed), LARGEST_WINDOW_VEHICLES)
+    points = np.concatenate([walk(step * DT_H) for step in range(1, int(hours / DT_H) + 1)])
+    times = np.linspace(0.0, hours, int(hours) + 1)
+    return DipScales(), 1e-8, np.column_stack([X.ravel(), Y.ravel()]), points, times
 
 
 def perf_gpmap(seconds: float, grid_n: int = 30, threshold: float = 1e-6) -> list:
@@ -122,16 +137,9 @@ def perf_windowed(seconds: float) -> list:
     """``windowed_errors`` against per-slice recomputes (module docstring)."""
     from marl_sampling.estimation.gp import mapping_error, windowed_errors
     from marl_sampling.fields.covariance import temporal_covariance
-    from marl_sampling.fields.scales import DipScales
     from tests.twins import gp as twin
 
-    scales, threshold, hours, n_veh, grid_n = DipScales(), 1e-8, 72.0, 8, 20
-    walk = _walker(np.random.default_rng(0), n_veh)
-    points = np.concatenate([walk(step * DT_H) for step in range(1, int(hours / DT_H) + 1)])
-    cells = -HALF_WIDTH_KM + (np.arange(grid_n) + 0.5) * (2 * HALF_WIDTH_KM / grid_n)
-    X, Y = np.meshgrid(cells, cells, indexing="ij")
-    grid = np.column_stack([X.ravel(), Y.ravel()])
-    times = np.linspace(0.0, hours, int(hours) + 1)
+    scales, threshold, grid, points, times = _largest_window()
 
     def per_slice(error):
         for t in times:
@@ -148,7 +156,7 @@ def perf_windowed(seconds: float) -> list:
     )
     direct = rate(lambda: per_slice(mapping_error), 1, seconds)
     numpy = rate(lambda: per_slice(twin.full_recompute_error), 1, seconds)
-    tag = f"72 h, {n_veh} vehicles, {len(times)} slices"
+    tag = f"72 h, {LARGEST_WINDOW_VEHICLES} vehicles, {len(times)} slices"
     return [
         (f"[{tag}] measurements per slice, largest", float(sizes.max())),
         (f"[{tag}] slices whose set is one window (sliding map)", float(windows)),
@@ -167,18 +175,11 @@ def perf_sliding(seconds: float) -> list:
 
     from marl_sampling.estimation import gp
     from marl_sampling.fields.covariance import REANCHOR_FRACTION, WindowCholesky
-    from marl_sampling.fields.scales import DipScales
 
-    scales, threshold, hours, n_veh, grid_n = DipScales(), 1e-8, 72.0, 8, 20
-    cells = -HALF_WIDTH_KM + (np.arange(grid_n) + 0.5) * (2 * HALF_WIDTH_KM / grid_n)
-    X, Y = np.meshgrid(cells, cells, indexing="ij")
-    grid = np.column_stack([X.ravel(), Y.ravel()])
-    walk = _walker(np.random.default_rng(1), n_veh)
-    points = np.concatenate([walk(k * DT_H) for k in range(1, int(hours / DT_H) + 1)])
-    times = np.linspace(0.0, hours, int(hours) + 1)
+    scales, threshold, grid, points, times = _largest_window(seed=1)
     rows = []
     for reanchor in (REANCHOR_FRACTION, None):
-        walk = _walker(np.random.default_rng(0), n_veh)
+        walk = _walker(np.random.default_rng(0), LARGEST_WINDOW_VEHICLES)
         gmap = gp.GPMap(grid, scales, NOISE_VARIANCE, threshold)
         gmap._factor = WindowCholesky(reanchor)
         state = {"step": 1}
