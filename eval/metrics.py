@@ -6,7 +6,8 @@
 |                         | ``coverage_fraction``                                                 |
 | ``gp_coverage_v0``      | ``mean_mapping_error``, ``max_mapping_error`` (space-time, Fig. 5.7)  |
 | ``pitch_stand_v0``      | ``tracking_rms_rad`` (second half), ``crash_rate``, ``return``        |
-| ``proximity_flight_v0`` | ``goal_rate``, ``crash_rate``, ``downwash_exposure`` ((m/s) s)        |
+| ``proximity_flight_v0`` | ``return`` (mean per-agent return), ``goal_rate``, ``crash_rate``,     |
+|                         | ``downwash_exposure`` ((m/s) s)                                       |
 | ``quadrotor_wind_v0``   | ``landing_error_m`` (final distance to the target), ``crash_rate``,   |
 |                         | ``success_rate``, ``return``                                          |
 
@@ -47,6 +48,7 @@ def pitch_stand(ep) -> dict:
 
 def proximity_flight(ep) -> dict:
     return {
+        "return": float(ep.curves["team_reward"].sum()),
         "goal_rate": ep.final("team_reached_fraction"),
         "crash_rate": ep.final("team_crash_fraction"),
         "downwash_exposure": ep.final("team_exposure"),
@@ -72,7 +74,9 @@ METRICS = {
 # the metric the leaderboard normalises and ranks by, per env
 PRIMARY = {
     "quadrotor_wind_v0": "return",
-    "proximity_flight_v0": "crash_rate",
+    # the task's own objective (progress, exposure, collisions, goal, crash): crash_rate alone
+    # ranks a vehicle that never moves first
+    "proximity_flight_v0": "return",
     "target_detection_v0": "captures_per_1000_steps",
     "gp_coverage_v0": "mean_mapping_error",
     "pitch_stand_v0": "tracking_rms_rad",

@@ -1,8 +1,12 @@
 """Run one episode of a ParallelEnv under a Policy and collect its curves and metrics.
 
 ``rollout(env, policy, seed)`` returns an ``Episode`` with per-step curves of every numeric info
-key (for a ParallelEnv taken from the first agent: the infos of this package's envs are shared by
-all agents) and of the (shared) reward. The leaderboard runner builds on this.
+key (for a ParallelEnv taken from the first agent still in the episode: the infos that metrics
+read are the team's, shared by all agents) and of the reward: ``reward``, the single-agent env's
+reward or the first live agent's (the team's, where the env's reward is shared), and for a
+ParallelEnv ``team_reward``, the step's rewards summed over the agents and divided by the number
+of ``possible_agents`` (its sum over the episode is the mean per-agent return, agents that finish
+early included). The leaderboard runner builds on this.
 """
 
 from __future__ import annotations
@@ -33,6 +37,9 @@ def rollout(env, policy, seed: int, max_steps: int | None = None, callback=None)
     obs, infos = env.reset(seed=seed)
     policy.reset(seed)
     curves: dict[str, list] = {"reward": []}
+    if multi:
+        curves["team_reward"] = []
+        n_agents = len(env.possible_agents)
     steps = 0
     done = False
     while not done and (max_steps is None or steps < max_steps):
@@ -40,6 +47,7 @@ def rollout(env, policy, seed: int, max_steps: int | None = None, callback=None)
             obs, rewards, _, _, infos = env.step(policy.act(obs))
             first = next(iter(rewards))
             reward, info = rewards[first], infos[first]
+            curves["team_reward"].append(float(sum(rewards.values())) / n_agents)
             done = not env.agents
         else:
             obs, reward, terminated, truncated, info = env.step(policy.act(obs))

@@ -7,7 +7,8 @@ Episodes run in parallel on a local process pool (default; nothing to start) or 
 an existing cluster (``--backend ray --address ...``; ``pip install -e .[dist]``). The same seeds
 give identical per-episode results on either backend: each episode is a pure function of
 (scenario, policy, seed). The result file is rewritten atomically (temporary file and rename)
-after every finished episode, so an interrupted run resumes and skips the seeds it has.
+after every finished episode, so an interrupted run resumes and skips the seeds it has (an
+episode stored without the env's primary metric, by an older runner, is run again).
 
 Result file (``schema_version`` 1)::
 
@@ -200,7 +201,13 @@ def run(
             raise ValueError(f"--episodes must be positive, got {episodes}")
         seeds = [seeds[i % len(seeds)] + (i // len(seeds)) * 1_000_003 for i in range(episodes)]
     out = pathlib.Path(out)
-    done = load_existing(out, scenario_id, policy_spec)
+    from eval.metrics import PRIMARY
+
+    # episodes stored by a runner that did not compute today's primary metric are run again
+    primary = PRIMARY.get(scenario.env)
+    done = [
+        e for e in load_existing(out, scenario_id, policy_spec) if primary in e.get("metrics", {})
+    ]
     have = {e["seed"] for e in done}
     todo = [s for s in seeds if s not in have]
     privileged = check_policy(scenario, policy_spec)

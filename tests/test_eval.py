@@ -208,3 +208,69 @@ def test_leaderboard_is_deterministic_and_complete(tmp_path):
     exported = json.loads((tmp_path / "a" / "marl_eval.json").read_text())
     assert set(exported["target_detection_v0"][SMOKE]) == set(policies)
     assert a["header"]["plots"]
+
+
+def test_team_reward_is_the_mean_per_agent_return():
+    """rollout's team_reward sums to each agent's own return averaged over possible_agents, with
+    agents that leave early (reached or crashed) counted for the steps they flew."""
+    import baselines
+    from eval.rollout import rollout
+
+    env = marl_sampling.make("proximity_flight_v0", horizon=400)
+    policy = baselines.make("potential_field", env)
+    ep = rollout(env, policy, seed=3)
+    returns = dict.fromkeys(env.possible_agents, 0.0)
+    left = []
+    obs, _ = env.reset(seed=3)
+    policy.reset(3)
+    while env.agents:
+        before = list(env.agents)
+        obs, rewards, *_ = env.step(policy.act(obs))
+        for agent, r in rewards.items():
+            returns[agent] += r
+        left += [a for a in before if a not in env.agents]
+    assert len(ep.curves["team_reward"]) == ep.steps
+    assert ep.curves["team_reward"].sum() == pytest.approx(np.mean(list(returns.values())))
+    assert len(set(returns.values())) == len(returns)  # each agent's own reward, not a copy
+    assert left, "no agent finished early: the early-leaver case went untested"
+
+
+def test_proximity_primary_metric_ranks_flying_to_the_goal_above_standing_still(tmp_path):
+    """crash_rate, the old primary, ranked a policy that never moves first; the return does not."""
+    from eval.metrics import PRIMARY
+
+    assert PRIMARY["proximity_flight_v0"] == "return"
+    results = {
+        p: run.run("proximity-smoke", p, tmp_path / f"{p}.json", workers=1, progress=False)
+        for p in ("potential_field", "random")
+    }
+
+    class Still:
+        def reset(self, seed):
+            pass
+
+        def act(self, obs):
+            return {a: np.zeros(2, np.float32) for a in obs}
+
+    from eval.rollout import rollout
+
+    env = marl_sampling.make("proximity_flight_v0", horizon=150)
+    still = rollout(env, Still(), seed=0)
+    pf = [e["metrics"]["return"] for e in results["potential_field"]["episodes"]]
+    rnd = [e["metrics"]["return"] for e in results["random"]["episodes"]]
+    assert min(pf) > max(rnd)
+    assert min(pf) > still.curves["team_reward"].sum()
+    rows = [r for res in results.values() for r in leaderboard.rows_for(res)]
+    leaderboard.normalise(rows)
+    score = {r["policy"]: r["normalised"] for r in rows if r["primary"]}
+    assert score == {"potential_field": 1.0, "random": 0.0}
+
+
+def test_resume_reruns_episodes_stored_without_the_primary_metric(tmp_path):
+    out = tmp_path / "p.json"
+    first = run.run("proximity-smoke", "random", out, workers=1, progress=False)
+    data = json.loads(out.read_text())
+    del data["episodes"][0]["metrics"]["return"]  # as an older runner wrote it
+    out.write_text(json.dumps(data))
+    again = run.run("proximity-smoke", "random", out, workers=1, progress=False)
+    assert again["episodes"] == first["episodes"]
