@@ -32,33 +32,49 @@ BOOTSTRAP_REPS = 2000
 BOOTSTRAP_SEED = 0
 
 
+def _seeded_bootstrap(scores: np.ndarray, seed: int):
+    """rliable's ``StratifiedBootstrap`` of (runs, tasks) ``scores``, resampling from its own
+    generator.
+
+    rliable 1.2's ``StratifiedBootstrap.update_indices`` draws the resampled runs with
+    ``np.random.choice``, NumPy's global generator, whatever ``random_state`` it is given: its
+    intervals then depend on whatever the process drew before (two leaderboards of the same
+    results differed in their CIs). Here the runs are drawn from the bootstrap's generator
+    (``numpy.random.default_rng(seed)``); strata and intervals are rliable's and arch's.
+    """
+    from rliable import library as rly
+
+    class SeededStratifiedBootstrap(rly.StratifiedBootstrap):
+        def update_indices(self):
+            runs = self.generator.choice(self._num_items, self._args_shape, replace=True)
+            return (runs, *self._strata_indices)
+
+    return SeededStratifiedBootstrap(scores, seed=np.random.default_rng(seed))
+
+
 def interval_estimates(values) -> dict:
-    """IQM, mean and 95% stratified-bootstrap intervals of per-episode values (rliable)."""
+    """IQM, mean and 95% stratified-bootstrap (percentile) intervals of per-episode values, the
+    estimates of rliable's ``get_interval_estimates``, reproducible (``_seeded_bootstrap``)."""
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # rliable's dependencies warn at import
-        from rliable import library as rly
         from rliable import metrics as rm
 
-    scores = {"p": np.asarray(values, dtype=np.float64).reshape(-1, 1)}
+    scores = np.asarray(values, dtype=np.float64).reshape(-1, 1)
 
     def aggregate(x):
         return np.array([rm.aggregate_iqm(x), rm.aggregate_mean(x)])
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)  # arch's RandomState deprecation
-        point, ci = rly.get_interval_estimates(
-            scores,
-            aggregate,
-            reps=BOOTSTRAP_REPS,
-            random_state=np.random.RandomState(BOOTSTRAP_SEED),
-        )
+    point = aggregate(scores)
+    ci = _seeded_bootstrap(scores, BOOTSTRAP_SEED).conf_int(
+        aggregate, reps=BOOTSTRAP_REPS, size=0.95, method="percentile"
+    )
     return {
-        "iqm": float(point["p"][0]),
-        "mean": float(point["p"][1]),
-        "ci_low": float(ci["p"][0, 0]),
-        "ci_high": float(ci["p"][1, 0]),
+        "iqm": float(point[0]),
+        "mean": float(point[1]),
+        "ci_low": float(ci[0, 0]),
+        "ci_high": float(ci[1, 0]),
     }
 
 

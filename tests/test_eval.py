@@ -274,3 +274,32 @@ def test_resume_reruns_episodes_stored_without_the_primary_metric(tmp_path):
     out.write_text(json.dumps(data))
     again = run.run("proximity-smoke", "random", out, workers=1, progress=False)
     assert again["episodes"] == first["episodes"]
+
+
+def test_bootstrap_intervals_ignore_the_global_rng_and_match_a_plain_bootstrap():
+    """rliable 1.2 resamples from NumPy's global generator whatever random_state it is given;
+    the leaderboard's intervals must not depend on what the process drew before."""
+    from scipy.stats import trim_mean
+
+    values = np.random.default_rng(7).gamma(2.0, 1.0, size=10)
+    saved = np.random.get_state()  # noqa: NPY002 - the legacy global state is what is tested
+    try:
+        np.random.seed(1)  # noqa: NPY002
+        a = leaderboard.interval_estimates(values)
+        np.random.seed(2)  # noqa: NPY002
+        np.random.rand(17)  # noqa: NPY002
+        assert leaderboard.interval_estimates(values) == a
+    finally:
+        np.random.set_state(saved)  # noqa: NPY002
+    # plain percentile bootstrap over runs with the same generator: IQM = 25 % trimmed mean
+    g = np.random.default_rng(leaderboard.BOOTSTRAP_SEED)
+    n = len(values)
+    stats = []
+    for _ in range(leaderboard.BOOTSTRAP_REPS):
+        x = values[g.choice(n, (n, 1), replace=True)[:, 0]]
+        stats.append((trim_mean(x, 0.25), x.mean()))
+    (lo_iqm, lo_mean), (hi_iqm, hi_mean) = np.percentile(np.array(stats), [2.5, 97.5], axis=0)
+    assert a["iqm"] == pytest.approx(trim_mean(values, 0.25))
+    assert a["mean"] == pytest.approx(values.mean())
+    assert (a["ci_low"], a["ci_high"]) == pytest.approx((lo_iqm, hi_iqm))
+    assert lo_iqm < a["iqm"] < hi_iqm and lo_mean < a["mean"] < hi_mean
