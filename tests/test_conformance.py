@@ -31,18 +31,23 @@ def check_parallel_module(module, **config) -> None:
         render_test(lambda render_mode=None: module.env(render_mode=render_mode, **config))
 
 
-def check_gymnasium_module(module, **config) -> None:
-    """Gymnasium's and stable-baselines3's env checkers on ``module``'s env."""
+def check_gymnasium_module(module, gymnasium_id: str | None = None, **config) -> None:
+    """Gymnasium's and stable-baselines3's env checkers on ``module``'s env; with its Gymnasium
+    registration, on the env ``gymnasium.make`` builds (whose spec lets the checker rebuild it
+    in every render mode)."""
+    import gymnasium
     from gymnasium.utils.env_checker import check_env as gym_check
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
     for name in ("env", "raw_env"):
         assert hasattr(module, name), f"{module.__name__} lacks {name}"
-    gym_check(module.raw_env(**config), skip_render_check=False)
+    if gymnasium_id is None:
+        gym_check(module.raw_env(**config), skip_render_check=False)
+    else:
+        made = gymnasium.make(gymnasium_id, **config)
+        assert isinstance(made.unwrapped, module.raw_env)
+        gym_check(made.unwrapped, skip_render_check=False)
     sb3_check(module.raw_env(**config), warn=True)
-
-
-CHECKS = {"parallel": check_parallel_module, "gymnasium": check_gymnasium_module}
 
 
 @pytest.mark.parametrize("env_id", [*registry.registered_envs(), "probe"])
@@ -51,7 +56,10 @@ def test_env_conforms(env_id):
         check_parallel_module(importlib.import_module(PROBE))
         return
     spec = registry.spec(env_id)
-    CHECKS[spec.kind](spec.load())
+    if spec.kind == "gymnasium":
+        check_gymnasium_module(spec.load(), spec.gymnasium_id)
+    else:
+        check_parallel_module(spec.load())
 
 
 def test_a_space_rebuilt_every_call_fails_the_suite():
