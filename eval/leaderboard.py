@@ -32,49 +32,42 @@ BOOTSTRAP_REPS = 2000
 BOOTSTRAP_SEED = 0
 
 
-def _seeded_bootstrap(scores: np.ndarray, seed: int):
-    """rliable's ``StratifiedBootstrap`` of (runs, tasks) ``scores``, resampling from its own
-    generator.
-
-    rliable 1.2's ``StratifiedBootstrap.update_indices`` draws the resampled runs with
-    ``np.random.choice``, NumPy's global generator, whatever ``random_state`` it is given: its
-    intervals then depend on whatever the process drew before (two leaderboards of the same
-    results differed in their CIs). Here the runs are drawn from the bootstrap's generator
-    (``numpy.random.default_rng(seed)``); strata and intervals are rliable's and arch's.
-    """
-    from rliable import library as rly
-
-    class SeededStratifiedBootstrap(rly.StratifiedBootstrap):
-        def update_indices(self):
-            runs = self.generator.choice(self._num_items, self._args_shape, replace=True)
-            return (runs, *self._strata_indices)
-
-    return SeededStratifiedBootstrap(scores, seed=np.random.default_rng(seed))
-
-
 def interval_estimates(values) -> dict:
-    """IQM, mean and 95% stratified-bootstrap (percentile) intervals of per-episode values, the
-    estimates of rliable's ``get_interval_estimates``, reproducible (``_seeded_bootstrap``)."""
+    """IQM, mean and 95% stratified-bootstrap (percentile) intervals of per-episode values.
+
+    The estimates of rliable's ``get_interval_estimates`` for one task (the IQM is rliable's
+    ``aggregate_iqm``, the 25 % trimmed mean; one task makes the stratified bootstrap a plain
+    bootstrap over episodes; the interval is arch's percentile interval), computed with every
+    resample drawn at once, for two reasons (``tests/test_eval.py`` checks the result equals
+    rliable's own bootstrap with the same draws):
+
+    * reproducibility: rliable 1.2's ``StratifiedBootstrap.update_indices`` resamples with
+      ``np.random.choice``, NumPy's global generator, whatever ``random_state`` it is given, so
+      the same results gave other intervals from run to run; here the draws come from
+      ``numpy.random.default_rng(BOOTSTRAP_SEED)``;
+    * speed: its Python loop over the resamples took about 1 s per row (2,000 calls of scipy's
+      ``trim_mean``), most of a leaderboard's time; vectorised it takes about 3 ms.
+    """
     import warnings
+
+    from scipy.stats import trim_mean
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # rliable's dependencies warn at import
         from rliable import metrics as rm
 
-    scores = np.asarray(values, dtype=np.float64).reshape(-1, 1)
-
-    def aggregate(x):
-        return np.array([rm.aggregate_iqm(x), rm.aggregate_mean(x)])
-
-    point = aggregate(scores)
-    ci = _seeded_bootstrap(scores, BOOTSTRAP_SEED).conf_int(
-        aggregate, reps=BOOTSTRAP_REPS, size=0.95, method="percentile"
-    )
+    x = np.asarray(values, dtype=np.float64).ravel()
+    if x.size == 0:
+        raise ValueError("interval_estimates needs at least one value")
+    g = np.random.default_rng(BOOTSTRAP_SEED)
+    samples = x[g.integers(0, x.size, size=(BOOTSTRAP_REPS, x.size))]  # resampled episodes
+    boot = np.column_stack([trim_mean(samples, 0.25, axis=1), samples.mean(axis=1)])
+    (lo_iqm, _), (hi_iqm, _) = np.percentile(boot, [2.5, 97.5], axis=0)
     return {
-        "iqm": float(point[0]),
-        "mean": float(point[1]),
-        "ci_low": float(ci[0, 0]),
-        "ci_high": float(ci[1, 0]),
+        "iqm": float(rm.aggregate_iqm(x)),
+        "mean": float(x.mean()),
+        "ci_low": float(lo_iqm),
+        "ci_high": float(hi_iqm),
     }
 
 

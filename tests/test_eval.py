@@ -276,30 +276,47 @@ def test_resume_reruns_episodes_stored_without_the_primary_metric(tmp_path):
     assert again["episodes"] == first["episodes"]
 
 
-def test_bootstrap_intervals_ignore_the_global_rng_and_match_a_plain_bootstrap():
+def test_bootstrap_intervals_ignore_the_global_rng_and_equal_rlibles_bootstrap():
     """rliable 1.2 resamples from NumPy's global generator whatever random_state it is given;
-    the leaderboard's intervals must not depend on what the process drew before."""
-    from scipy.stats import trim_mean
+    the leaderboard's intervals must not depend on what the process drew before, and must be
+    the intervals rliable's stratified bootstrap gives with the same draws."""
+    import warnings
 
-    values = np.random.default_rng(7).gamma(2.0, 1.0, size=10)
-    saved = np.random.get_state()  # noqa: NPY002 - the legacy global state is what is tested
-    try:
-        np.random.seed(1)  # noqa: NPY002
-        a = leaderboard.interval_estimates(values)
-        np.random.seed(2)  # noqa: NPY002
-        np.random.rand(17)  # noqa: NPY002
-        assert leaderboard.interval_estimates(values) == a
-    finally:
-        np.random.set_state(saved)  # noqa: NPY002
-    # plain percentile bootstrap over runs with the same generator: IQM = 25 % trimmed mean
-    g = np.random.default_rng(leaderboard.BOOTSTRAP_SEED)
-    n = len(values)
-    stats = []
-    for _ in range(leaderboard.BOOTSTRAP_REPS):
-        x = values[g.choice(n, (n, 1), replace=True)[:, 0]]
-        stats.append((trim_mean(x, 0.25), x.mean()))
-    (lo_iqm, lo_mean), (hi_iqm, hi_mean) = np.percentile(np.array(stats), [2.5, 97.5], axis=0)
-    assert a["iqm"] == pytest.approx(trim_mean(values, 0.25))
-    assert a["mean"] == pytest.approx(values.mean())
-    assert (a["ci_low"], a["ci_high"]) == pytest.approx((lo_iqm, hi_iqm))
-    assert lo_iqm < a["iqm"] < hi_iqm and lo_mean < a["mean"] < hi_mean
+    from rliable import library as rly
+    from rliable import metrics as rm
+
+    class SeededStratifiedBootstrap(rly.StratifiedBootstrap):  # rliable's, own generator
+        def update_indices(self):
+            runs = self.generator.choice(self._num_items, self._args_shape, replace=True)
+            return (runs, *self._strata_indices)
+
+    for n in (1, 7, 10):
+        values = np.random.default_rng(n).gamma(2.0, 1.0, size=n)
+        saved = np.random.get_state()  # noqa: NPY002 - the legacy global state is what is tested
+        try:
+            np.random.seed(1)  # noqa: NPY002
+            a = leaderboard.interval_estimates(values)
+            np.random.seed(2)  # noqa: NPY002
+            np.random.rand(17)  # noqa: NPY002
+            assert leaderboard.interval_estimates(values) == a
+        finally:
+            np.random.set_state(saved)  # noqa: NPY002
+        scores = values.reshape(-1, 1)
+
+        def aggregate(x):
+            return np.array([rm.aggregate_iqm(x), rm.aggregate_mean(x)])
+
+        reference = SeededStratifiedBootstrap(
+            scores, seed=np.random.default_rng(leaderboard.BOOTSTRAP_SEED)
+        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ci = reference.conf_int(
+                aggregate, reps=leaderboard.BOOTSTRAP_REPS, size=0.95, method="percentile"
+            )
+        assert a["iqm"] == pytest.approx(rm.aggregate_iqm(scores))
+        assert a["mean"] == pytest.approx(values.mean())
+        assert (a["ci_low"], a["ci_high"]) == pytest.approx((ci[0, 0], ci[1, 0]), rel=1e-12)
+        assert a["ci_low"] <= a["iqm"] <= a["ci_high"]
+    with pytest.raises(ValueError, match="at least one"):
+        leaderboard.interval_estimates([])
