@@ -7,7 +7,8 @@ result file of ``eval.run`` and writes
   privileged, normalised}`` plus a header with wall time, hardware, package versions and the git
   commit;
 * ``leaderboard.csv`` and ``LEADERBOARD.md`` (the primary metric of each scenario, with its
-  interquartile mean and stratified-bootstrap 95% interval, computed with ``rliable``);
+  interquartile mean and stratified-bootstrap 95% interval: rliable's estimates, computed as
+  ``interval_estimates`` explains);
 * ``marl_eval.json``: the same episodes in the nested layout the marl-eval tooling reads
   (``{env: {scenario: {policy: {seed: {"absolute_metrics": {...}}}}}}``);
 * PNG plots: per-scenario bars with intervals, and the curves (captures, coverage, mapping error)
@@ -15,7 +16,7 @@ result file of ``eval.run`` and writes
 
 Normalised score on the primary metric: 0 = ``random``, 1 = the best analytic baseline in the
 table (oriented so that higher is better). The same inputs give the same leaderboard, timing
-fields aside: the bootstrap uses a fixed seed.
+fields aside: the bootstrap draws from its own generator with a fixed seed.
 """
 
 from __future__ import annotations
