@@ -276,7 +276,7 @@ def test_resume_reruns_episodes_stored_without_the_primary_metric(tmp_path):
     assert again["episodes"] == first["episodes"]
 
 
-def test_bootstrap_intervals_ignore_the_global_rng_and_equal_rlibles_bootstrap():
+def test_bootstrap_intervals_ignore_the_global_rng_and_match_rliable_bootstrap():
     """rliable 1.2 resamples from NumPy's global generator whatever random_state it is given;
     the leaderboard's intervals must not depend on what the process drew before, and must be
     the intervals rliable's stratified bootstrap gives with the same draws."""
