@@ -1,0 +1,141 @@
+"""Episodes recorded from the code before a refactor, kept as digests (``tests/data/*.json``).
+
+``trace_digest(trace)`` is the SHA-256 of a trace of ``tests.test_determinism.play`` (every
+observation, reward, flag, info and ``state()`` bit for bit, in order); ``record(cases, path)``
+writes the digests of some cases, and the tests compare today's episodes with them. Refresh a
+file only when a change of episodes is intended (and the env's version is bumped).
+
+    python -m tests.recorded target_detection_v0
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import pathlib
+import sys
+
+import numpy as np
+
+DATA = pathlib.Path(__file__).parent / "data"
+
+
+def _feed(h, x) -> None:
+    if isinstance(x, dict):
+        for k in x:
+            h.update(repr(k).encode())
+            _feed(h, x[k])
+    elif isinstance(x, (list, tuple)):
+        h.update(f"[{len(x)}".encode())
+        for v in x:
+            _feed(h, v)
+    elif isinstance(x, np.ndarray):
+        h.update(f"{x.dtype}{x.shape}".encode())
+        h.update(np.ascontiguousarray(x).tobytes())
+    elif isinstance(x, float):
+        h.update(np.float64(x).tobytes())
+    else:
+        h.update(f"{type(x).__name__}:{x!r}".encode())
+
+
+def trace_digest(trace) -> str:
+    h = hashlib.sha256()
+    _feed(h, trace)
+    return h.hexdigest()
+
+
+# env id -> {case name: (config, seed, action_seed)}
+CASES = {
+    "target_detection_v0": {
+        "default": ({"horizon": 200}, 3, 11),
+        "n4": ({"n_vehicles": 4, "horizon": 200}, 5, 1),
+        # a low threshold declares often: captures, false declarations, zones, replacements
+        "declaring": ({"n_vehicles": 6, "threshold": -3.0, "horizon": 400}, 7, 2),
+        "declaring-static": (
+            {
+                "n_vehicles": 8,
+                "threshold": -1.0,
+                "p_false": 0.5,
+                "p_detect": 0.9,
+                "grid_n": 25,
+                "target_motion": "static",
+                "horizon": 300,
+            },
+            1,
+            4,
+        ),
+        "small-domain": (
+            {
+                "n_vehicles": 2,
+                "threshold": -1.0,
+                "p_false": 0.6,
+                "p_detect": 0.9,
+                "half_width": 2.0,
+                "grid_n": 20,
+                "horizon": 300,
+            },
+            1,
+            4,
+        ),
+        "info-gain": ({"n_vehicles": 3, "info_gain_weight": 0.5, "horizon": 120}, 2, 3),
+        "rolling": (
+            {
+                "n_vehicles": 4,
+                "target_motion": "rolling",
+                "obstacles": ((-2.0, 2.0, 1.0), (2.5, -1.5, 1.2)),
+                "threshold": -4.0,
+                "horizon": 200,
+            },
+            4,
+            5,
+        ),
+        "quadrotor": ({"dynamics": "quadrotor", "n_vehicles": 4, "horizon": 80}, 3, 6),
+        "quadrotor-wind": (
+            {
+                "dynamics": "quadrotor",
+                "n_vehicles": 3,
+                "wind": {"uniform": {"speed": 2.0}, "dryden": {"sigma": 0.5}},
+                "threshold": -4.0,
+                "horizon": 80,
+            },
+            8,
+            7,
+        ),
+        "crop-odd": ({"n_vehicles": 2, "crop": 5, "n_neighbours": 4, "horizon": 100}, 9, 8),
+    },
+}
+
+
+def play_case(env_id: str, name: str):
+    import marl_sampling
+    from tests.test_determinism import play
+
+    config, seed, action_seed = CASES[env_id][name]
+    env = marl_sampling.make(env_id, **config)
+    try:
+        return play(env, seed, action_seed)
+    finally:
+        env.close()
+
+
+def path_of(env_id: str) -> pathlib.Path:
+    return DATA / f"episodes_{env_id}.json"
+
+
+def load(env_id: str) -> dict:
+    return json.loads(path_of(env_id).read_text())
+
+
+def record(env_id: str) -> dict:
+    out = {}
+    for name in CASES[env_id]:
+        trace = play_case(env_id, name)
+        out[name] = {"digest": trace_digest(trace), "steps": len(trace) - 1}
+    DATA.mkdir(exist_ok=True)
+    path_of(env_id).write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+    return out
+
+
+if __name__ == "__main__":
+    for env_id in sys.argv[1:]:
+        print(env_id, record(env_id))
