@@ -280,6 +280,31 @@ def _confine(state, x0, x1, y0, y1):
                     state[i, 3 + a] = 0.0
 
 
+def saturate_commands(v: np.ndarray, max_speed: float) -> np.ndarray:
+    """Planar commands (..., N, 2) m/s with every norm limited to ``max_speed`` (in place), the
+    rows of a team (the axis before the last) rescaled together when one of them exceeds it;
+    ``ValueError`` for a non-finite command. The batched envs pass (B, N, 2)."""
+    n2 = v[..., 0] ** 2 + v[..., 1] ** 2
+    if not np.isfinite(n2).all():
+        bad = np.argwhere(~np.isfinite(n2))[0]
+        raise ValueError(
+            f"velocity_commands has a non-finite value in row {bad[-1]}: {v[tuple(bad)]}"
+        )
+    vmax = max_speed
+    over = (n2 > vmax * vmax).any(axis=-1)
+    if over.any():
+        scale = np.minimum(1.0, vmax / np.sqrt(np.maximum(n2, 1e-300)))
+        v *= np.where(over[..., None], scale, 1.0)[..., None]
+    return v
+
+
+def kinematic_advance(state: np.ndarray, v: np.ndarray, dt: float) -> None:
+    """The single integrator: positions += dt v, planar velocities = v, for states (..., N, 12)
+    and commands (..., N, 2) (in place)."""
+    state[..., 0:2] += dt * v
+    state[..., 3:5] = v
+
+
 class Fleet:
     """N vehicles in kinematic or quadrotor mode; see the module docstring.
 
@@ -288,10 +313,15 @@ class Fleet:
     >>> fleet.advance([[0.1, 0], [0, 0.1], [0, 0]], dt=0.03)
     """
 
-    def __init__(self, config: FleetConfig | None = None):
+    def __init__(self, config: FleetConfig | None = None, state: np.ndarray | None = None):
+        """``state`` : optional (N, 12) float64 array the fleet keeps its state in (a batched env
+        passes a view of its (B, N, 12) array)."""
         self.config = config if config is not None else FleetConfig()
         c = self.config
         self.n = c.n_vehicles
+        if state is not None and (state.shape != (self.n, 12) or state.dtype != np.float64):
+            raise ValueError(f"state must be a float64 array of shape ({self.n}, 12)")
+        self.state = np.zeros((self.n, 12)) if state is None else state
         self._p = c.quadrotor.as_array()
         self._g = c.gains.as_array()
         self._est_mode = COMPENSATION.index(c.compensation)
@@ -319,7 +349,7 @@ class Fleet:
             )
         pos = as_array(pos, "positions", (self.n, pos.shape[1]))
         self.time = finite_scalar(t0, "t0")
-        self.state = np.zeros((self.n, 12))
+        self.state[...] = 0.0
         self.state[:, :2] = pos[:, :2]
         self.state[:, 2] = pos[:, 2] if pos.shape[1] == 3 else self.config.altitude
         if yaw is not None:
@@ -395,14 +425,7 @@ class Fleet:
         v = np.array(velocity_commands, dtype=np.float64)
         if v.shape != (self.n, 2):
             raise ValueError(f"velocity_commands must have shape ({self.n}, 2), got {v.shape}")
-        n2 = v[:, 0] ** 2 + v[:, 1] ** 2
-        if not np.isfinite(n2).all():
-            i = int(np.argmin(np.isfinite(n2)))
-            raise ValueError(f"velocity_commands has a non-finite value in row {i}: {v[i]}")
-        vmax = self.config.max_speed
-        if (n2 > vmax * vmax).any():
-            v *= np.minimum(1.0, vmax / np.sqrt(np.maximum(n2, 1e-300)))[:, None]
-        return v
+        return saturate_commands(v, self.config.max_speed)
 
     def advance(self, velocity_commands, dt: float, altitude=None) -> None:
         """Move every vehicle for ``dt`` s at its commanded planar velocity (N, 2) m/s.
@@ -416,8 +439,7 @@ class Fleet:
         if c.dynamics == "kinematic":
             if self.crashed.any():
                 v[self.crashed] = 0.0
-            self.state[:, 0:2] += dt * v
-            self.state[:, 3:5] = v
+            kinematic_advance(self.state, v, dt)
             self.time += dt
             return
         n_sub = max(1, int(round(dt / c.physics_dt)))

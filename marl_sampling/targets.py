@@ -59,7 +59,10 @@ class Targets:
         raise ValueError("obstacles leave no free space for targets")
 
     def reset(self, rng) -> None:
-        self.positions = np.array([self._free_point(rng) for _ in range(self.n)]).reshape(-1, 2)
+        # in place: a batched env keeps ``positions`` as a view of its (B, M, 2) array
+        self.positions[...] = np.array([self._free_point(rng) for _ in range(self.n)]).reshape(
+            -1, 2
+        )
 
     def replace(self, index: int, rng) -> None:
         """A captured target disappears and a new one appears uniformly (Fig. 4.4)."""
@@ -146,7 +149,7 @@ class RollingTargets(Targets):
 
     def reset(self, rng):
         self._build()
-        self.positions = np.zeros((self.n, 2))
+        self.positions[...] = 0.0
         for k in range(self.n):
             p = self._free_point(rng, margin=self.radius)
             self._bodies.append(self._add_body(p))

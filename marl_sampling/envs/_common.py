@@ -65,34 +65,59 @@ def figure_to_rgb(fig) -> np.ndarray:
     return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
 
 
+def action_rows(actions, agents, size: int) -> np.ndarray:
+    """(len(agents), size) float64 from a dict of actions, one per live agent.
+
+    ``ValueError`` naming the agent for a missing or unknown agent, a shape other than
+    ``(size,)``, a value that is not a real number, or a non-finite value.
+    """
+    if isinstance(actions, np.ndarray) or not hasattr(actions, "keys"):
+        raise ValueError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
+    if len(actions) != len(agents) or not all(a in actions for a in agents):
+        unknown = sorted(str(a) for a in set(actions) - set(agents))
+        if unknown:
+            raise ValueError(f"unknown agent(s) {unknown}")
+        raise ValueError(f"no action for agent(s) {[a for a in agents if a not in actions]}")
+    try:
+        rows = [np.asarray(actions[agent]) for agent in agents]
+        kinds_ok = all(r.dtype.kind in "fiu" for r in rows)
+        a = np.array(rows, dtype=np.float64) if kinds_ok else np.empty(0)
+    except (ValueError, TypeError):
+        a = np.empty(0)
+    if a.shape != (len(agents), size):
+        for agent in agents:
+            shape = np.shape(actions[agent])
+            if shape != (size,):
+                raise ValueError(f"action of {agent!r} must have shape ({size},), got {shape}")
+        raise ValueError(f"actions must be real numbers, got {actions!r}")
+    finite = np.isfinite(a).all(axis=1)
+    if not finite.all():
+        bad = agents[int(np.argmin(finite))]
+        raise ValueError(f"action of {bad!r} is not finite: {actions[bad]}")
+    return a
+
+
+def planar_velocity(actions: np.ndarray, max_speed: float) -> np.ndarray:
+    """m/s from planar-velocity actions (..., 2), fractions of ``max_speed``: a norm above 1 is
+    clipped to 1 (the action space's documented clipping). Any leading shape: the single envs
+    pass (N, 2), the batched ones (B, N, 2), and each row gets the same arithmetic."""
+    a = np.array(actions, dtype=np.float64)
+    big = np.abs(a).max(axis=-1) > 1e150  # its squared norm would overflow: scale it first
+    if big.any():
+        a[big] /= np.abs(a[big]).max(axis=-1)[..., None]
+    norm2 = a[..., 0] * a[..., 0] + a[..., 1] * a[..., 1]
+    if (norm2 > 1.0).any():
+        a /= np.maximum(np.sqrt(norm2), 1.0)[..., None]
+    return a * max_speed
+
+
 def velocity_commands(actions, agents, max_speed: float) -> np.ndarray:
     """(len(agents), 2) m/s from a dict of planar-velocity actions (fractions of ``max_speed``).
 
     Checks that every live agent and no other has an action, each of shape (2,) and finite
     (``ValueError`` naming the agent otherwise); a norm above 1 is clipped to 1.
     """
-    if len(actions) != len(agents) or not all(a in actions for a in agents):
-        unknown = sorted(set(actions) - set(agents))
-        if unknown:
-            raise ValueError(f"unknown agent(s) {unknown}")
-        raise ValueError(f"no action for agent(s) {[a for a in agents if a not in actions]}")
-    try:
-        a = np.array([actions[agent] for agent in agents], dtype=np.float64)
-    except (ValueError, TypeError):
-        a = np.empty(0)
-    if a.shape != (len(agents), 2):
-        for agent in agents:
-            shape = np.shape(actions[agent])
-            if shape != (2,):
-                raise ValueError(f"action of {agent!r} must have shape (2,), got {shape}")
-        raise ValueError(f"actions must be numbers, got {actions!r}")
-    norm2 = a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1]
-    if not np.isfinite(norm2).all():
-        bad = agents[int(np.argmin(np.isfinite(norm2)))]
-        raise ValueError(f"action of {bad!r} is not finite: {actions[bad]}")
-    if (norm2 > 1.0).any():
-        a /= np.maximum(np.sqrt(norm2), 1.0)[:, None]
-    return a * max_speed
+    return planar_velocity(action_rows(actions, agents, 2), max_speed)
 
 
 def render_figure(env, draw, figsize=(6, 6)):

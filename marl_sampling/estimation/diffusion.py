@@ -181,6 +181,16 @@ def _adi_step(u, out, work, m_x, g_x, s_x, m_y, g_y, s_y):
     return True
 
 
+@njit(cache=True)
+def _adi_batch(u, out, work, m_x, g_x, s_x, m_y, g_y, s_y):
+    """``_adi_step`` on each of the B grids of ``u`` (B, n_x, n_y); -1, or the first copy with
+    a non-finite value (that copy and the later ones untouched)."""
+    for b in range(u.shape[0]):
+        if not _adi_step(u[b], out[b], work, m_x, g_x, s_x, m_y, g_y, s_y):
+            return b
+    return -1
+
+
 def _raise_non_finite(a: np.ndarray, name: str):
     index = tuple(int(k) for k in np.argwhere(~np.isfinite(a))[0])
     raise ValueError(f"{name} has a non-finite value {a[index]} at index {index}")
@@ -229,6 +239,28 @@ class ADIDiffuser:
     def positivity_preserving(self) -> bool:
         """True when r_x, r_y <= 1, so non-negative input gives non-negative output exactly."""
         return self.r_x <= 1.0 and self.r_y <= 1.0
+
+    def step_batch(self, u: np.ndarray) -> np.ndarray:
+        """One step of each of B grids ``u`` (B, n_x, n_y), float64 C-contiguous, in place (the
+        batched envs' predict: the same arithmetic as ``step`` on each grid)."""
+        if (
+            not isinstance(u, np.ndarray)
+            or u.dtype != np.float64
+            or not u.flags.c_contiguous
+            or u.shape[1:] != self.shape
+        ):
+            raise ValueError(f"u must be a C-contiguous float64 array (B, {self.shape[0]}, "
+                             f"{self.shape[1]})")  # fmt: skip
+        if self.diffusivity == 0.0:
+            if not np.all(np.isfinite(u)):
+                _raise_non_finite(u, "u")
+            return u
+        bad = _adi_batch(
+            u, u, self._work, self._m_x, self._g_x, self._s_x, self._m_y, self._g_y, self._s_y
+        )
+        if bad >= 0:
+            _raise_non_finite(u[bad], f"u[{bad}]")
+        return u
 
     def _check(self, a, name):
         if not isinstance(a, np.ndarray) or a.dtype != np.float64 or not a.flags.c_contiguous:

@@ -81,16 +81,28 @@ def sensor_responses(
     Drawn by inverse-CDF from the truncated normals of the module docstring, with the criterion
     c = -z(P_f). Returns three arrays of lengths ``n_hit_true``, ``n_hit_false``, ``n_miss``.
     """
-    lo_t, lo_f = _truncation(p_f, m)
-    u = rng.random(n_hit_true + n_hit_false + n_miss)
     a, b = n_hit_true, n_hit_true + n_hit_false
-    # one quantile call for all three: P(z < .) of each draw in its truncated range
-    u[:a] = lo_t + u[:a] * (1.0 - lo_t)  # N(m, 1) given z > c
-    u[a:b] = lo_f + u[a:b] * (1.0 - lo_f)  # N(0, 1) given z > c
-    u[b:] *= lo_f  # N(0, 1) given z < c
-    z = ndtri(u)
-    z[:a] += m
+    kind = np.full(b + n_miss, MISS, np.int8)
+    kind[:a] = TRUE_HIT
+    kind[a:b] = FALSE_HIT
+    z = responses_of_uniforms(rng.random(b + n_miss), kind, p_f, m)
     return z[:a], z[a:b], z[b:]
+
+
+TRUE_HIT, FALSE_HIT, MISS = 0, 1, 2  # the kinds of ``responses_of_uniforms``
+
+
+def responses_of_uniforms(u: np.ndarray, kind: np.ndarray, p_f: float, m: float) -> np.ndarray:
+    """The responses z of uniforms u, each of ``kind`` ``TRUE_HIT`` (N(m, 1) given z > c),
+    ``FALSE_HIT`` (N(0, 1) given z > c) or ``MISS`` (N(0, 1) given z < c): its quantile in its
+    truncated range. Elementwise, so the batched env transforms every copy's draws at once."""
+    lo_t, lo_f = _truncation(p_f, m)
+    lo = np.array([lo_t, lo_f, 0.0])[kind]
+    span = np.array([1.0 - lo_t, 1.0 - lo_f, lo_f])[kind]
+    z = ndtri(lo + u * span)  # one quantile call for all three kinds
+    true = kind == TRUE_HIT
+    z[true] += m
+    return z
 
 
 @functools.lru_cache(maxsize=64)
@@ -168,6 +180,39 @@ def footprint_update(
                     P[a, b] += upd
 
 
+@njit(cache=True)
+def outside_zones(det_xy, zones, t, radius, keep):
+    """keep[d] = detection d (K, 2) m lies farther than ``radius`` from every zone (x, y,
+    expiry) of ``zones`` still active at time t (expiry > t)."""
+    for d in range(det_xy.shape[0]):
+        keep[d] = True
+        for q in range(zones.shape[0]):
+            if zones[q, 2] > t:
+                ex = det_xy[d, 0] - zones[q, 0]
+                ey = det_xy[d, 1] - zones[q, 1]
+                if not math.sqrt(ex * ex + ey * ey) > radius:
+                    keep[d] = False
+                    break
+
+
+def normalise_maps(P: np.ndarray) -> None:
+    """Subtract its mean from each of B maps P (B, n, n), in place (Algorithm 1 line 8)."""
+    P -= P.reshape(len(P), -1).mean(axis=1)[:, None, None]
+
+
+def predict_maps(P: np.ndarray, ratio: np.ndarray, diffuser: ADIDiffuser) -> None:
+    """The predict step (4.2.2) of B maps P (B, n, n) in place: the likelihood ratio, scaled by
+    its maximum, diffused by ``diffuser``, floored at exp(LOG_FLOOR), back to the log domain.
+    ``ratio`` : scratch of P's shape."""
+    top = P.reshape(len(P), -1).max(axis=1)[:, None, None]
+    np.subtract(P, top, out=ratio)
+    np.exp(ratio, out=ratio)
+    diffuser.step_batch(ratio)
+    np.maximum(ratio, math.exp(LOG_FLOOR), out=ratio)
+    np.log(ratio, out=P)
+    P += top
+
+
 class LikelihoodRatioTracker:
     """The LRT map over a square domain; see the module docstring.
 
@@ -192,7 +237,10 @@ class LikelihoodRatioTracker:
         reset_radius: float = 0.5,
         ignore_radius: float = 0.5,
         ignore_time: float = 10.0,
+        arrays=None,
     ):
+        """``arrays`` : optional ``(P, seen)``, the (n, n) float64 and bool arrays the tracker
+        keeps its map in (a batched env passes views of its (B, n, n) arrays)."""
         self.n = positive_int(n, "n")
         if self.n < 3:
             raise ValueError(f"n must be at least 3, got {n}")
@@ -221,13 +269,20 @@ class LikelihoodRatioTracker:
         self.x_centres = centres
         self.y_centres = y_min + (np.arange(self.n) + 0.5) * self.dx
         self._X, self._Y = np.meshgrid(self.x_centres, self.y_centres, indexing="ij")
+        if arrays is None:
+            arrays = (np.zeros((self.n, self.n)), np.zeros((self.n, self.n), np.bool_))
+        self.P, self.seen = arrays
+        if self.P.shape != (self.n, self.n) or self.P.dtype != np.float64:
+            raise ValueError(f"arrays[0] must be a float64 ({self.n}, {self.n}) array")
+        if self.seen.shape != (self.n, self.n) or self.seen.dtype != np.bool_:
+            raise ValueError(f"arrays[1] must be a bool ({self.n}, {self.n}) array")
+        self._ratio = np.empty((1, self.n, self.n))
         self.reset()
 
     def reset(self) -> None:
-        """Uniform prior P = 0, no declared targets."""
-        self.P = np.zeros((self.n, self.n))
-        self._ratio = np.empty_like(self.P)
-        self.seen = np.zeros(self.P.shape, dtype=np.bool_)
+        """Uniform prior P = 0, no declared targets (in place)."""
+        self.P[...] = 0.0
+        self.seen[...] = False
         self.ignore_zones = np.zeros((0, 3))  # x, y, expiry time (s)
 
     @property
@@ -244,8 +299,9 @@ class LikelihoodRatioTracker:
         zones = self.active_zones(t)
         if len(zones) == 0 or len(det_xy) == 0:
             return det_xy, det_owner, z_det
-        d = np.linalg.norm(det_xy[:, None, :] - zones[None, :, :2], axis=-1)
-        keep = (d > self.ignore_radius).all(axis=1)
+        keep = np.empty(len(det_xy), np.bool_)
+        outside_zones(np.ascontiguousarray(det_xy, dtype=np.float64), zones, t,
+                      self.ignore_radius, keep)  # fmt: skip
         return det_xy[keep], det_owner[keep], z_det[keep]
 
     @property
@@ -278,17 +334,11 @@ class LikelihoodRatioTracker:
             self.seen,
         )
         if normalise:
-            self.P -= self.P.mean()  # Algorithm 1 line 8
+            normalise_maps(self.P[None])  # Algorithm 1 line 8
 
     def predict(self) -> None:
         """Diffuse the likelihood ratio over ``dt`` (4.2.2), in the probability domain."""
-        top = self.P.max()
-        np.subtract(self.P, top, out=self._ratio)
-        np.exp(self._ratio, out=self._ratio)
-        self._diffuser.step(self._ratio, out=self._ratio)
-        np.maximum(self._ratio, math.exp(LOG_FLOOR), out=self._ratio)
-        np.log(self._ratio, out=self.P)
-        self.P += top
+        predict_maps(self.P[None], self._ratio, self._diffuser)
 
     def declare(self, t: float, max_declarations: int = 4) -> list[tuple[float, float]]:
         """Declare targets where T < T_0; reset and zone each (see the module docstring).
