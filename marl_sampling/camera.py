@@ -83,6 +83,22 @@ def _frame(centres, radii, targets, u, noise, p_d, p_f, xy, owner, target):
     return k
 
 
+@njit(cache=True)
+def frames_batch(centres, radii, targets, u, noise, p_d, p_f, xy, owner, target, n_true, n_false):
+    """``_frame`` for each of B copies: centres (B, N, 2), radii (B, N), targets (B, M, 2),
+    uniforms u (B, N M + 3 N), normals noise (B, N, M, 2); reports into xy (B, N M + N, 2),
+    owner, target (B, N M + N); the numbers of true and false reports into n_true, n_false (B,)."""
+    for b in range(centres.shape[0]):
+        k = _frame(centres[b], radii[b], targets[b], u[b], noise[b], p_d, p_f, xy[b], owner[b],
+                   target[b])  # fmt: skip
+        t = 0
+        for d in range(k):
+            if target[b, d] >= 0:
+                t += 1
+        n_true[b] = t
+        n_false[b] = k - t
+
+
 def observe(
     centres, radii, targets_xy, p_d: float, p_f: float, bbox_noise: float, rng: np.random.Generator
 ) -> Frame:

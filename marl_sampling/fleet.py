@@ -267,6 +267,20 @@ def _close_pairs(state, distance):
 
 
 @njit(cache=True)
+def count_close_pairs(states, distance):
+    """(B,) numbers of vehicle pairs closer than ``distance`` in each of B fleets (B, N, 12)."""
+    out = np.zeros(states.shape[0], np.int64)
+    for b in range(states.shape[0]):
+        out[b] = _close_pairs(states[b], distance).shape[0]
+    return out
+
+
+def confine(states: np.ndarray, bounds) -> None:
+    """``Fleet.confine`` for states (..., 12) of any leading shape (in place)."""
+    _confine(states.reshape(-1, 12), *(float(b) for b in bounds))
+
+
+@njit(cache=True)
 def _confine(state, x0, x1, y0, y1):
     for i in range(state.shape[0]):
         for a, lo, hi in ((0, x0, x1), (1, y0, y1)):
@@ -417,7 +431,7 @@ class Fleet:
     def confine(self, bounds) -> None:
         """Keep every vehicle inside ``bounds`` = (x_min, x_max, y_min, y_max) m: a vehicle past
         a wall is put back on it and its velocity into the wall is zeroed."""
-        _confine(self.state, *(float(b) for b in bounds))
+        confine(self.state, bounds)
 
     # ------------------------------------------------------------------ motion
     def saturate(self, velocity_commands) -> np.ndarray:

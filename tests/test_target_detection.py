@@ -68,7 +68,7 @@ def test_outside_the_domain_the_crop_is_hot():
     env = marl_sampling.make(ENV, n_vehicles=1)
     env.reset(seed=0)
     env.fleet.reset([[-4.95, 0.0]])
-    obs = env._observations()["quad_0"]
+    obs = env.task.observations()[0, 0]  # the observation the next step would return
     crop = obs[env.observation_layout["crop"]].reshape(11, 11)
     assert np.all(crop[:5] == crop.max())  # rows below x = -5 hold the map's maximum
 

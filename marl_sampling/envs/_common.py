@@ -230,3 +230,61 @@ def constructors(raw_env):
         return wrappers.OrderEnforcingWrapper(parallel_to_aec(raw_env(**config)))
 
     return parallel_env, env
+
+
+def _python(value):
+    """A NumPy scalar as the Python bool, int or float the single envs' infos hold."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
+class TaskParallelEnv(TeamParallelEnv):
+    """The PettingZoo adapter of a batched task (``envs.vector`` documents the interface) with
+    one copy: agent dicts, action checks naming the agent, render. A subclass sets
+    ``task_class`` besides ``TeamParallelEnv``'s attributes; the task's step is the env's step,
+    so the env and ``make_vec``'s copies run the same code.
+    """
+
+    task_class: type = None
+
+    def __init__(self, config=None, render_mode=None, **overrides):
+        super().__init__(config, render_mode, **overrides)
+        self.task = self.task_class(self.cfg, 1)
+        self._fleet = self.task.fleets[0] if hasattr(self.task, "fleets") else None
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+
+    def _infos(self, agents) -> dict:
+        arrays = self.task.infos()
+        return {a: {k: _python(v[0, self._index[a]]) for k, v in arrays.items()} for a in agents}
+
+    def reset(self, seed=None, options=None):
+        self.task.reset_copy(0, seed)
+        active = self.task.active[0]
+        self.agents = [a for a, on in zip(self.possible_agents, active) if on]
+        obs = self.task.observations()[0]
+        return {a: obs[self._index[a]] for a in self.agents}, self._infos(self.agents)
+
+    def step(self, actions):
+        if not self.agents:
+            raise ValueError("step() called on a finished episode; call reset() first")
+        agents = self.agents
+        rows = action_rows(actions, agents, self.task.act_dim)
+        full = np.zeros((1, len(self.possible_agents), self.task.act_dim))
+        full[0, [self._index[a] for a in agents]] = rows
+        rewards, terminated, truncated = self.task.step(full)
+        obs = self.task.observations()[0]
+        idx = self._index
+        out = (
+            {a: obs[idx[a]] for a in agents},
+            {a: float(rewards[0, idx[a]]) for a in agents},
+            {a: bool(terminated[0, idx[a]]) for a in agents},
+            {a: bool(truncated[0, idx[a]]) for a in agents},
+            self._infos(agents),
+        )
+        active = self.task.active[0]
+        self.agents = [a for a in agents if active[idx[a]]]
+        if self.render_mode == "human":
+            self.render()
+        return out
+
+    def state(self) -> np.ndarray:
+        return self.task.state()[0]

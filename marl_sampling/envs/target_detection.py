@@ -73,21 +73,35 @@ from marl_sampling._validation import (
     positive_int,
     substeps,
 )
-from marl_sampling.camera import footprints, observe
+from marl_sampling.camera import footprints, frames_batch
 from marl_sampling.envs._common import (
-    TeamParallelEnv,
+    TaskParallelEnv,
     constructors,
     layout_slices,
+    planar_velocity,
     spawn_streams,
-    velocity_commands,
 )
 from marl_sampling.estimation.lrt import (
+    FALSE_HIT,
+    MISS,
+    TRUE_HIT,
     LikelihoodRatioTracker,
     expected_information_gain,
+    normalise_maps,
+    predict_maps,
+    responses_of_uniforms,
     sensitivity,
-    sensor_responses,
+    update_batch,
 )
-from marl_sampling.fleet import Fleet, FleetConfig, config_with_overrides
+from marl_sampling.fleet import (
+    Fleet,
+    FleetConfig,
+    confine,
+    config_with_overrides,
+    count_close_pairs,
+    kinematic_advance,
+    saturate_commands,
+)
 from marl_sampling.targets import KINDS, make_targets
 from marl_sampling.wind import from_spec as wind_from_spec
 from marl_sampling.wind.base import spec_of
@@ -281,8 +295,270 @@ def observation_layout(cfg: TargetDetectionConfig) -> dict:
     return layout_slices(parts)
 
 
-class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
-    """The ``target_detection_v0`` ParallelEnv; see the module docstring."""
+@njit(cache=True)
+def observations_batch(P, lo, dx, k, states, t_scale, pos_scale, vel_scale, time_frac, K, padded,
+                       out):  # fmt: skip
+    """``build_observations`` for each of B copies: maps P (B, n, n), states (B, N, 12),
+    time_frac (B,), into out (B, N, D); padded : (n + 2 (k // 2))^2 scratch. The crop's outside
+    cells hold the temperature map's current maximum (the module docstring)."""
+    p = k // 2
+    n = P.shape[1]
+    for b in range(P.shape[0]):
+        top = -P[b, 0, 0]
+        for i in range(n):
+            for j in range(n):
+                v = -P[b, i, j]
+                padded[p + i, p + j] = v
+                if v > top:
+                    top = v
+        for i in range(padded.shape[0]):
+            for j in range(padded.shape[1]):
+                if i < p or j < p or i >= p + n or j >= p + n:
+                    padded[i, j] = top
+        build_observations(padded, lo, dx, k, states[b], t_scale, pos_scale, vel_scale,
+                           time_frac[b], K, out[b])  # fmt: skip
+
+
+INFO_KEYS = ("captures", "false_declarations", "collisions")
+
+
+class Task:
+    """``target_detection_v0`` over B copies: the one implementation of its step.
+
+    The PettingZoo env (``raw_env``) is this task with B = 1, and ``marl_sampling.make_vec``
+    wraps it for B copies (``envs.vector.TeamVectorEnv``). Each copy owns its world parts (a
+    ``Fleet``, a ``LikelihoodRatioTracker``, its targets and its four generators, as the module
+    docstring says), whose arrays are views of the task's stacked ones: the step's arithmetic runs
+    over all copies at once (numba kernels and whole-batch NumPy), and only the generators' draws,
+    the rare declarations, rolling targets and quadrotor fleets go copy by copy.
+    """
+
+    def __init__(self, cfg: TargetDetectionConfig, num_envs: int):
+        c = self.cfg = cfg
+        B, N, M, n = num_envs, c.n_vehicles, c.n_targets, c.grid_n
+        self.num_envs = B
+        self.possible_agents = [f"quad_{i}" for i in range(N)]
+        self.observation_layout = observation_layout(c)
+        self.obs_dim = max(sl.stop for sl in self.observation_layout.values())
+        self.act_dim = 2
+        self.state_dim = n * n + 2 * N + 2 * M
+        self.P = np.zeros((B, n, n))
+        self.seen = np.zeros((B, n, n), np.bool_)
+        self.vehicles = np.zeros((B, N, 12))
+        self.target_xy = np.zeros((B, M, 2))
+        fleet_cfg = FleetConfig(
+            n_vehicles=N,
+            max_speed=c.max_speed,
+            altitude=c.altitude,
+            dynamics=c.dynamics,
+            wind=c.wind,
+            mutual_downwash=c.mutual_downwash,
+            collision_distance=c.safety_distance,
+            **c.fleet_overrides,
+        )
+        self.fleets = [Fleet(fleet_cfg, state=self.vehicles[i]) for i in range(B)]
+        self.trackers = [
+            LikelihoodRatioTracker(
+                n=n,
+                bounds=c.bounds,
+                p_d=c.p_detect,
+                p_f=c.p_false,
+                rho_target=c.rho_target,
+                diffusivity=c.diffusivity,
+                dt=c.dt,
+                n_vehicles=N,
+                threshold=c.threshold,
+                reset_radius=c.ignore_radius,
+                ignore_radius=c.ignore_radius,
+                ignore_time=c.ignore_time,
+                arrays=(self.P[i], self.seen[i]),
+            )
+            for i in range(B)
+        ]
+        self.targets = []
+        for i in range(B):
+            t = make_targets(c.target_motion, M, c.bounds, c.diffusivity, c.obstacles)
+            t.positions = self.target_xy[i]
+            self.targets.append(t)
+        self.m = sensitivity(c.p_detect, c.p_false)
+        self.rngs = [None] * B
+        self.t = np.zeros(B, np.int64)
+        self.totals = np.zeros((B, 2), np.int64)  # captures, false declarations
+        self.last = np.zeros((B, 3), np.int64)  # INFO_KEYS of the last step
+        self.captured_xy = [[] for _ in range(B)]
+        self.active = np.zeros((B, N), np.bool_)
+        self._zones = np.zeros((B, 4, 3))  # each tracker's ignore zones, padded
+        self._n_zones = np.zeros(B, np.int64)
+        self._ratio = np.empty_like(self.P)
+        self._crashed = np.zeros((B, N), np.bool_)
+        self._diffuser = self.trackers[0]._diffuser  # every copy's grid and step are the same
+        self._padded = np.empty((n + 2 * (c.crop // 2),) * 2)
+        self._u = np.empty((B, N * M + 3 * N))
+        self._noise = np.zeros((B, N, M, 2))
+        self._det_xy = np.empty((B, N * M + N, 2))
+        self._det_owner = np.empty((B, N * M + N), np.int64)
+        self._det_target = np.empty((B, N * M + N), np.int64)
+        self._n_true = np.empty(B, np.int64)
+        self._n_false = np.empty(B, np.int64)
+
+    # ------------------------------------------------------------------ episodes
+    def reset_copy(self, i: int, seed=None) -> None:
+        """Start copy i's next episode; ``seed`` None continues its generators."""
+        c = self.cfg
+        if seed is not None or self.rngs[i] is None:
+            self.rngs[i] = spawn_streams(seed, ("layout", "targets", "sensor", "wind"))
+        rngs = self.rngs[i]
+        self.t[i] = 0
+        self.trackers[i].reset()
+        self._n_zones[i] = 0
+        start = rngs["layout"].uniform(-c.half_width, c.half_width, (c.n_vehicles, 2))
+        self.fleets[i].reset(start)
+        self._crashed[i] = False
+        self.targets[i].reset(rngs["targets"])
+        self.totals[i] = 0
+        self.last[i] = 0
+        self.captured_xy[i] = []
+        self.active[i] = True
+
+    def step(self, actions: np.ndarray):
+        """One step of every copy; actions (B, N, 2) float64, checked finite (fractions of
+        v_max). Returns rewards (B, N), terminated, truncated (B, N)."""
+        c = self.cfg
+        B, N = self.active.shape
+        cmd = planar_velocity(actions, c.max_speed)
+        if c.dynamics == "kinematic":
+            kinematic_advance(self.vehicles, saturate_commands(cmd, c.max_speed), c.dt)
+            for fleet in self.fleets:
+                fleet.time += c.dt
+        else:
+            for i, fleet in enumerate(self.fleets):
+                fleet.advance(cmd[i], c.dt)  # 6-DOF in wind
+                self._crashed[i] = fleet.crashed
+        confine(self.vehicles, c.bounds)  # agents stay in Omega (4.3)
+        for i, targets in enumerate(self.targets):
+            targets.step(c.dt, self.rngs[i]["targets"])
+        centres, radii = self._footprints()
+        gain = np.zeros(B)
+        for i, rngs in enumerate(self.rngs):  # the frame's draws, as camera.observe makes them
+            rngs["sensor"].random(out=self._u[i])
+            if c.bbox_noise > 0:
+                self._noise[i] = rngs["sensor"].normal(0.0, c.bbox_noise, self._noise.shape[1:])
+        frames_batch(centres, radii, self.target_xy, self._u, self._noise, c.p_detect, c.p_false,
+                     self._det_xy, self._det_owner, self._det_target, self._n_true,
+                     self._n_false)  # fmt: skip
+        if c.info_gain_weight > 0:
+            for i, tracker in enumerate(self.trackers):
+                q = tracker.footprint_mass(centres[i], radii[i])
+                gain[i] = float(expected_information_gain(q, c.p_detect, c.p_false).sum())
+        self._update_trackers(centres, radii)
+        captures, false = np.zeros(B, np.int64), np.zeros(B, np.int64)
+        level = -c.threshold
+        for i in np.flatnonzero(self.P.reshape(B, -1).max(axis=1) > level):
+            captures[i], false[i] = self._declare(int(i))
+        predict_maps(self.P, self._ratio, self._diffuser)  # ADI, 4.2.2
+        collisions = count_close_pairs(self.vehicles, c.safety_distance)
+        self.t += 1
+        self.last[:] = np.column_stack((captures, false, collisions))
+        self.totals += self.last[:, :2]
+        reward = (
+            captures
+            - c.false_declaration_cost * false
+            - c.collision_cost * collisions
+            + c.info_gain_weight * gain
+        )
+        truncated = np.repeat((self.t >= c.horizon)[:, None], N, axis=1)
+        self.active &= ~truncated
+        return np.repeat(reward[:, None], N, axis=1), np.zeros((B, N), np.bool_), truncated
+
+    def _footprints(self):
+        c = self.cfg
+        if c.dynamics == "kinematic":  # below each vehicle
+            centres = self.vehicles[:, :, :2].copy()
+            radii = np.maximum(self.vehicles[:, :, 2], 0.0) * math.tan(c.fov_half_angle)
+            return centres, radii
+        feet = [footprints(f.positions, c.fov_half_angle, f.attitudes) for f in self.fleets]
+        return np.stack([f[0] for f in feet]), np.stack([f[1] for f in feet])
+
+    def _update_trackers(self, centres, radii):
+        """The frames' (4.4) updates, scaled by 1/N, then the mean normalisation."""
+        c = self.cfg
+        B, N = self.active.shape
+        n_det = self._n_true + self._n_false
+        u = [rngs["sensor"].random(n + N) for rngs, n in zip(self.rngs, n_det)]
+        counts = np.column_stack((self._n_true, self._n_false, np.full(B, N))).ravel()
+        kind = np.repeat(np.tile(np.array([TRUE_HIT, FALSE_HIT, MISS], np.int8), B), counts)
+        z = responses_of_uniforms(np.concatenate(u), kind, c.p_false, self.m)
+        z_off = np.concatenate(([0], np.cumsum(n_det + N)[:-1]))
+        x0, _, y0, _ = c.bounds
+        update_batch(self.P, self.seen, x0, y0, self.trackers[0].dx, centres, radii,
+                     self._crashed, self._det_xy, self._det_owner, self._det_target, n_det, z,
+                     z_off, self._zones, self._n_zones, self.t * c.dt, c.ignore_radius, self.m,
+                     1.0 / N, c.rho_target)  # fmt: skip
+        normalise_maps(self.P)  # Algorithm 1 line 8
+
+    def _declare(self, i: int) -> tuple[int, int]:
+        """Copy i's declarations (``LikelihoodRatioTracker.declare``): captures, false ones."""
+        c = self.cfg
+        targets = self.targets[i]
+        captures = false = 0
+        for x, y in self.trackers[i].declare(self.t[i] * c.dt):
+            d = np.linalg.norm(targets.positions - (x, y), axis=1)
+            k = int(np.argmin(d))
+            if d[k] <= c.capture_radius:
+                captures += 1
+                self.captured_xy[i].append(tuple(targets.positions[k]))
+                targets.replace(k, self.rngs[i]["targets"])
+            else:
+                false += 1
+        zones = self.trackers[i].ignore_zones
+        if len(zones) > self._zones.shape[1]:
+            grown = np.zeros((self.num_envs, 2 * len(zones), 3))
+            grown[:, : self._zones.shape[1]] = self._zones
+            self._zones = grown
+        self._zones[i, : len(zones)] = zones
+        self._n_zones[i] = len(zones)
+        return captures, false
+
+    # ------------------------------------------------------------------ outputs
+    def observations(self) -> np.ndarray:
+        """(B, N, D) float32, the module docstring's layout."""
+        c = self.cfg
+        out = np.empty((self.num_envs, c.n_vehicles, self.obs_dim), dtype=np.float32)
+        observations_batch(self.P, -c.half_width, self.trackers[0].dx, c.crop, self.vehicles,
+                           1.0 / abs(c.threshold), 1.0 / c.half_width, 1.0 / c.max_speed,
+                           self.t / c.horizon, c.n_neighbours, self._padded, out)  # fmt: skip
+        return out
+
+    def infos(self) -> dict:
+        """Per-agent infos (the module docstring's keys) as (B, N) arrays."""
+        B, N = self.active.shape
+        seen = self.seen.reshape(B, -1)
+        team = {
+            **{k: self.last[:, j] for j, k in enumerate(INFO_KEYS)},
+            "total_captures": self.totals[:, 0],
+            "total_false_declarations": self.totals[:, 1],
+            "coverage": seen.sum(axis=1) / seen.shape[1],
+            "crashed": np.array([f.crashed.any() for f in self.fleets]),
+        }
+        return {k: np.repeat(np.asarray(v)[:, None], N, axis=1) for k, v in team.items()}
+
+    def state(self) -> np.ndarray:
+        """(B, S) float32: temperature map / abs(T_0), vehicles' and targets' xy / half-width."""
+        c = self.cfg
+        B = self.num_envs
+        return np.concatenate(
+            (
+                (-self.P / abs(c.threshold)).reshape(B, -1),
+                (self.vehicles[:, :, :2] / c.half_width).reshape(B, -1),
+                (self.target_xy / c.half_width).reshape(B, -1),
+            ),
+            axis=1,
+        ).astype(np.float32)
+
+
+class raw_env(TaskParallelEnv):  # noqa: N801 - PettingZoo's naming convention
+    """The ``target_detection_v0`` ParallelEnv (``Task`` with one copy); see the module
+    docstring."""
 
     metadata = {
         "name": ENV_ID,
@@ -292,234 +568,34 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
     }
 
     config_class = TargetDetectionConfig
+    task_class = Task
     agent_prefix = "quad"
     render_figsize = (5, 5)
     layout = staticmethod(observation_layout)
 
-    def __init__(self, config: TargetDetectionConfig | None = None, render_mode=None, **overrides):
-        super().__init__(config, render_mode, **overrides)
-        c = self.cfg
-        fleet_cfg = FleetConfig(
-            n_vehicles=c.n_vehicles,
-            max_speed=c.max_speed,
-            altitude=c.altitude,
-            dynamics=c.dynamics,
-            wind=c.wind,
-            mutual_downwash=c.mutual_downwash,
-            collision_distance=c.safety_distance,
-            **c.fleet_overrides,
-        )
-        self._fleet = Fleet(fleet_cfg)
-        self._tracker = LikelihoodRatioTracker(
-            n=c.grid_n,
-            bounds=c.bounds,
-            p_d=c.p_detect,
-            p_f=c.p_false,
-            rho_target=c.rho_target,
-            diffusivity=c.diffusivity,
-            dt=c.dt,
-            n_vehicles=c.n_vehicles,
-            threshold=c.threshold,
-            reset_radius=c.ignore_radius,
-            ignore_radius=c.ignore_radius,
-            ignore_time=c.ignore_time,
-        )
-        self._m = sensitivity(c.p_detect, c.p_false)
-        self._targets = make_targets(
-            c.target_motion, c.n_targets, c.bounds, c.diffusivity, c.obstacles
-        )
-        self._pad = c.crop // 2
-        self._padded = np.empty((c.grid_n + 2 * self._pad, c.grid_n + 2 * self._pad))
-        self._captured_xy = []
-
     # ------------------------------------------------------------------ spaces
     @functools.cached_property
     def state_space(self):
-        c = self.cfg
-        return spaces.Box(
-            -np.inf, np.inf, (c.grid_n**2 + 2 * c.n_vehicles + 2 * c.n_targets,), np.float32
-        )
-
-    # ------------------------------------------------------------------ episode
-    def reset(self, seed=None, options=None):
-        if seed is not None or self._rngs is None:
-            self._rngs = spawn_streams(seed, ("layout", "targets", "sensor", "wind"))
-        c = self.cfg
-        self.agents = list(self.possible_agents)
-        self._t = 0
-        self._tracker.reset()
-        start = self._rngs["layout"].uniform(-c.half_width, c.half_width, (c.n_vehicles, 2))
-        self._fleet.reset(start)
-        self._targets.reset(self._rngs["targets"])
-        self._totals = {"captures": 0, "false_declarations": 0}
-        self._captured_xy = []
-        self._last = {"captures": 0, "false_declarations": 0, "collisions": 0}
-        obs = self._observations()
-        info = self._info()
-        return obs, {a: dict(info) for a in self.agents}
-
-    def _footprints(self):
-        att = self._fleet.attitudes if self.cfg.dynamics == "quadrotor" else None
-        return footprints(self._fleet.positions, self.cfg.fov_half_angle, att)
-
-    def _commands(self, actions) -> np.ndarray:
-        """(N, 2) m/s from the action dict (validated; norm clipped to 1, then times v_max)."""
-        c = self.cfg
-        v = velocity_commands(actions, self.agents, c.max_speed)
-        if len(self.agents) == c.n_vehicles:
-            return v
-        cmd = np.zeros((c.n_vehicles, 2))
-        cmd[: len(self.agents)] = v
-        return cmd
-
-    def step(self, actions):
-        c = self.cfg
-        if not self.agents:
-            raise ValueError("step() called on a finished episode; call reset() first")
-        cmd = self._commands(actions)
-        self._fleet.advance(cmd, c.dt)  # kinematic, or 6-DOF in wind
-        self._fleet.confine(c.bounds)  # agents stay in Omega (4.3)
-        self._targets.step(c.dt, self._rngs["targets"])
-        centres, radii = self._footprints()
-        frame = observe(
-            centres,
-            radii,
-            self._targets.positions,
-            c.p_detect,
-            c.p_false,
-            c.bbox_noise,
-            self._rngs["sensor"],
-        )
-        info_gain = 0.0
-        if c.info_gain_weight > 0:
-            q = self._tracker.footprint_mass(centres, radii)
-            info_gain = float(expected_information_gain(q, c.p_detect, c.p_false).sum())
-        self._update_tracker(frame, centres, radii)
-        captures, false = self._declare()
-        self._tracker.predict()  # ADI, 4.2.2
-        collisions = len(self._fleet.collisions())
-        self._t += 1
-        self._last = {"captures": captures, "false_declarations": false, "collisions": collisions}
-        reward = (
-            captures
-            - c.false_declaration_cost * false
-            - c.collision_cost * collisions
-            + c.info_gain_weight * info_gain
-        )
-        truncated = self._t >= c.horizon
-        obs = self._observations()
-        agents = self.agents
-        rewards = {a: float(reward) for a in agents}
-        terminations = {a: False for a in agents}
-        truncations = {a: truncated for a in agents}
-        info = self._info()
-        infos = {a: dict(info) for a in agents}
-        if truncated:
-            self.agents = []
-        if self.render_mode == "human":
-            self.render()
-        return obs, rewards, terminations, truncations, infos
-
-    def _update_tracker(self, frame, centres, radii):
-        t = self._t * self.cfg.dt
-        true = frame.is_true
-        z_true, z_false, z_miss = sensor_responses(
-            self._rngs["sensor"],
-            self.cfg.p_false,
-            self._m,
-            int(true.sum()),
-            int((~true).sum()),
-            len(centres),
-        )
-        z_det = np.empty(len(true))
-        z_det[true] = z_true
-        z_det[~true] = z_false
-        det_xy, det_owner, z_det = self._tracker.filter_detections(
-            frame.det_xy, frame.det_owner, z_det, t
-        )
-        crashed = self._fleet.crashed
-        if crashed.any():  # a crashed vehicle's camera sees nothing
-            radii = np.where(crashed, 0.0, radii)
-            keep = ~crashed[det_owner]
-            det_xy, det_owner, z_det = det_xy[keep], det_owner[keep], z_det[keep]
-        self._tracker.update(centres, radii, np.ascontiguousarray(det_xy), det_owner, z_det, z_miss)
-
-    def _declare(self):
-        c = self.cfg
-        captures = false = 0
-        for x, y in self._tracker.declare(self._t * c.dt):
-            d = np.linalg.norm(self._targets.positions - (x, y), axis=1)
-            k = int(np.argmin(d))
-            if d[k] <= c.capture_radius:
-                captures += 1
-                self._captured_xy.append(tuple(self._targets.positions[k]))
-                self._targets.replace(k, self._rngs["targets"])
-            else:
-                false += 1
-        self._totals["captures"] += captures
-        self._totals["false_declarations"] += false
-        return captures, false
-
-    def _info(self):
-        return {
-            **self._last,
-            "total_captures": self._totals["captures"],
-            "total_false_declarations": self._totals["false_declarations"],
-            "coverage": self._tracker.coverage,
-            "crashed": bool(self._fleet.crashed.any()),
-        }
-
-    def _observations(self):
-        c = self.cfg
-        T = self._padded
-        p = self._pad
-        np.negative(self._tracker.P, out=T[p : p + c.grid_n, p : p + c.grid_n])
-        top = T[p : p + c.grid_n, p : p + c.grid_n].max()
-        T[:p] = top
-        T[-p:] = top
-        T[:, :p] = top
-        T[:, -p:] = top
-        out = np.empty((c.n_vehicles, self._obs_dim), dtype=np.float32)
-        build_observations(
-            T,
-            -c.half_width,
-            self._tracker.dx,
-            c.crop,
-            self._fleet.state,
-            1.0 / abs(c.threshold),
-            1.0 / c.half_width,
-            1.0 / c.max_speed,
-            self._t / c.horizon,
-            c.n_neighbours,
-            out,
-        )
-        return {agent: out[i] for i, agent in enumerate(self.agents)}
-
-    def state(self) -> np.ndarray:
-        c = self.cfg
-        T = (-self._tracker.P / abs(c.threshold)).ravel()
-        return np.concatenate(
-            [
-                T,
-                (self._fleet.xy / c.half_width).ravel(),
-                (self._targets.positions / c.half_width).ravel(),
-            ]
-        ).astype(np.float32)
+        return spaces.Box(-np.inf, np.inf, (self.task.state_dim,), np.float32)
 
     # ------------------------------------------------------------------ for baselines and eval
     @property
     def tracker(self) -> LikelihoodRatioTracker:
-        return self._tracker
+        return self.task.trackers[0]
 
     @property
     def target_positions(self) -> np.ndarray:
-        return self._targets.positions.copy()
+        return self.task.target_xy[0].copy()
+
+    @property
+    def _targets(self):
+        return self.task.targets[0]
 
     # ------------------------------------------------------------------ rendering
     def draw(self, ax):
         """Draw the state as in Fig. 4.4 on a matplotlib axis."""
         c = self.cfg
-        T = -self._tracker.P
+        T = -self.tracker.P
         ext = (-c.half_width, c.half_width, -c.half_width, c.half_width)
         ax.imshow(
             T.T, origin="lower", extent=ext, cmap="coolwarm", vmin=c.threshold, vmax=-c.threshold
@@ -528,8 +604,9 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         ax.scatter(xy[:, 0], xy[:, 1], s=60, facecolors="none", edgecolors="red", linewidths=1.5)
         t = self._targets.positions
         ax.scatter(t[:, 0], t[:, 1], marker="x", color="white", s=60)
-        if self._captured_xy:
-            cx = np.asarray(self._captured_xy)
+        captured = self.task.captured_xy[0]
+        if captured:
+            cx = np.asarray(captured)
             ax.scatter(cx[:, 0], cx[:, 1], marker="x", color="red", s=60)
         from matplotlib.patches import Circle
 
@@ -537,7 +614,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
             ax.add_patch(Circle((x, y), r, color="k", alpha=0.5))
         ax.set_xlim(ext[0], ext[1])
         ax.set_ylim(ext[2], ext[3])
-        ax.set_title(f"t = {self._t * c.dt:.2f} s, captures {self._totals['captures']}")
+        ax.set_title(f"t = {self.task.t[0] * c.dt:.2f} s, captures {self.task.totals[0, 0]}")
 
 
 parallel_env, env = constructors(raw_env)

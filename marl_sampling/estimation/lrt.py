@@ -213,6 +213,59 @@ def predict_maps(P: np.ndarray, ratio: np.ndarray, diffuser: ADIDiffuser) -> Non
     P += top
 
 
+@njit(cache=True)
+def update_batch(
+    P, seen, x0, y0, dx, centres, radii, crashed, det_xy, det_owner, det_target, n_det, z, z_off,
+    zones, n_zones, t, ignore_radius, m, scale, rho_target,
+):  # fmt: skip
+    """One frame of every vehicle of B copies, (4.4) as ``LikelihoodRatioTracker.update`` does it
+    (without the normalisation; ``normalise_maps`` follows), after the tracker's filters.
+
+    P, seen (B, n, n); centres (B, N, 2), radii (B, N), crashed (B, N); the frames of
+    ``camera.frames_batch``: det_xy (B, K, 2), det_owner, det_target (B, K), n_det (B,) reports;
+    z : every copy's responses one after another, copy b's from z_off[b]: its true reports' (in
+    report order), its false alarms', then its N footprints' remainders (``sensor_responses``'
+    order); zones (B, Z, 3) with n_zones (B,) rows each, t (B,) s: a report within
+    ``ignore_radius`` of a zone still active at t is dropped, and so is a crashed vehicle's (its
+    footprint has radius 0).
+    """
+    B, N = radii.shape
+    K = det_xy.shape[1]
+    xy = np.empty((K, 2))
+    own = np.empty(K, np.int64)
+    zd = np.empty(K)
+    keep = np.empty(K, np.bool_)
+    rad = np.empty(N)
+    for b in range(B):
+        k = n_det[b]
+        n_t = 0
+        for d in range(k):
+            if det_target[b, d] >= 0:
+                n_t += 1
+        i_t, i_f = 0, 0
+        for d in range(k):
+            if det_target[b, d] >= 0:
+                zd[d] = z[z_off[b] + i_t]
+                i_t += 1
+            else:
+                zd[d] = z[z_off[b] + n_t + i_f]
+                i_f += 1
+        miss = z[z_off[b] + k : z_off[b] + k + N]
+        outside_zones(det_xy[b, :k], zones[b, : n_zones[b]], t[b], ignore_radius, keep[:k])
+        q = 0
+        for d in range(k):
+            if keep[d] and not crashed[b, det_owner[b, d]]:
+                xy[q, 0] = det_xy[b, d, 0]
+                xy[q, 1] = det_xy[b, d, 1]
+                own[q] = det_owner[b, d]
+                zd[q] = zd[d]
+                q += 1
+        for j in range(N):
+            rad[j] = 0.0 if crashed[b, j] else radii[b, j]
+        footprint_update(P[b], x0, y0, dx, centres[b], rad, xy[:q], own[:q], zd[:q], miss, m,
+                         scale, rho_target, seen[b])  # fmt: skip
+
+
 class LikelihoodRatioTracker:
     """The LRT map over a square domain; see the module docstring.
 
