@@ -25,7 +25,7 @@ KINDS = ("random_walk", "static", "rolling")
 
 
 @njit(cache=True)
-def _reflected_walk(p, steps, x0, x1, y0, y1):
+def reflected_walk(p, steps, x0, x1, y0, y1):
     """p += steps in place, reflecting off the walls of the box (kept inside it)."""
     for k in range(p.shape[0]):
         for a, lo, hi in ((0, x0, x1), (1, y0, y1)):
@@ -82,9 +82,12 @@ class RandomWalkTargets(Targets):
         super().__init__(n_targets, bounds, obstacles)
         self.diffusivity = float(diffusivity)
 
+    def draw_steps(self, dt, rng) -> np.ndarray:
+        """The step's displacements (M, 2) m, N(0, 2 alpha dt) per axis."""
+        return rng.normal(0.0, math.sqrt(2.0 * self.diffusivity * dt), self.positions.shape)
+
     def step(self, dt, rng):
-        steps = rng.normal(0.0, math.sqrt(2.0 * self.diffusivity * dt), self.positions.shape)
-        _reflected_walk(self.positions, steps, *self.bounds)
+        reflected_walk(self.positions, self.draw_steps(dt, rng), *self.bounds)
 
 
 class RollingTargets(Targets):

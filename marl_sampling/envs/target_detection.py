@@ -102,7 +102,7 @@ from marl_sampling.fleet import (
     kinematic_advance,
     saturate_commands,
 )
-from marl_sampling.targets import KINDS, make_targets
+from marl_sampling.targets import KINDS, make_targets, reflected_walk
 from marl_sampling.wind import from_spec as wind_from_spec
 from marl_sampling.wind.base import spec_of
 
@@ -389,7 +389,6 @@ class Task:
         self.active = np.zeros((B, N), np.bool_)
         self._zones = np.zeros((B, 4, 3))  # each tracker's ignore zones, padded
         self._n_zones = np.zeros(B, np.int64)
-        self._ratio = np.empty_like(self.P)
         self._crashed = np.zeros((B, N), np.bool_)
         self._diffuser = self.trackers[0]._diffuser  # every copy's grid and step are the same
         self._padded = np.empty((n + 2 * (c.crop // 2),) * 2)
@@ -400,6 +399,7 @@ class Task:
         self._det_target = np.empty((B, N * M + N), np.int64)
         self._n_true = np.empty(B, np.int64)
         self._n_false = np.empty(B, np.int64)
+        self._steps = np.empty((B, M, 2))
 
     # ------------------------------------------------------------------ episodes
     def reset_copy(self, i: int, seed=None) -> None:
@@ -435,8 +435,7 @@ class Task:
                 fleet.advance(cmd[i], c.dt)  # 6-DOF in wind
                 self._crashed[i] = fleet.crashed
         confine(self.vehicles, c.bounds)  # agents stay in Omega (4.3)
-        for i, targets in enumerate(self.targets):
-            targets.step(c.dt, self.rngs[i]["targets"])
+        self._move_targets()
         centres, radii = self._footprints()
         gain = np.zeros(B)
         for i, rngs in enumerate(self.rngs):  # the frame's draws, as camera.observe makes them
@@ -455,7 +454,7 @@ class Task:
         level = -c.threshold
         for i in np.flatnonzero(self.P.reshape(B, -1).max(axis=1) > level):
             captures[i], false[i] = self._declare(int(i))
-        predict_maps(self.P, self._ratio, self._diffuser)  # ADI, 4.2.2
+        predict_maps(self.P, self._diffuser)  # ADI, 4.2.2
         collisions = count_close_pairs(self.vehicles, c.safety_distance)
         self.t += 1
         self.last[:] = np.column_stack((captures, false, collisions))
@@ -469,6 +468,17 @@ class Task:
         truncated = np.repeat((self.t >= c.horizon)[:, None], N, axis=1)
         self.active &= ~truncated
         return np.repeat(reward[:, None], N, axis=1), np.zeros((B, N), np.bool_), truncated
+
+    def _move_targets(self):
+        c = self.cfg
+        if c.target_motion == "random_walk":  # each copy's draws, then one kernel for all
+            steps = self._steps
+            for i, rngs in enumerate(self.rngs):
+                steps[i] = self.targets[i].draw_steps(c.dt, rngs["targets"])
+            reflected_walk(self.target_xy.reshape(-1, 2), steps.reshape(-1, 2), *c.bounds)
+            return
+        for i, targets in enumerate(self.targets):
+            targets.step(c.dt, self.rngs[i]["targets"])
 
     def _footprints(self):
         c = self.cfg
@@ -538,7 +548,7 @@ class Task:
             "total_captures": self.totals[:, 0],
             "total_false_declarations": self.totals[:, 1],
             "coverage": seen.sum(axis=1) / seen.shape[1],
-            "crashed": np.array([f.crashed.any() for f in self.fleets]),
+            "crashed": self._crashed.any(axis=1),
         }
         return {k: np.repeat(np.asarray(v)[:, None], N, axis=1) for k, v in team.items()}
 

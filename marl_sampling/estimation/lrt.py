@@ -51,7 +51,7 @@ from numba import njit
 from scipy.special import ndtr, ndtri
 
 from marl_sampling._validation import as_array, positive, positive_int
-from marl_sampling.estimation.diffusion import ADIDiffuser
+from marl_sampling.estimation.diffusion import ADIDiffuser, _adi_step
 
 LOG_FLOOR = -700.0  # exp(LOG_FLOOR) is the smallest likelihood ratio kept by the predict step
 
@@ -200,17 +200,45 @@ def normalise_maps(P: np.ndarray) -> None:
     P -= P.reshape(len(P), -1).mean(axis=1)[:, None, None]
 
 
-def predict_maps(P: np.ndarray, ratio: np.ndarray, diffuser: ADIDiffuser) -> None:
+def predict_maps(P: np.ndarray, diffuser: ADIDiffuser) -> None:
     """The predict step (4.2.2) of B maps P (B, n, n) in place: the likelihood ratio, scaled by
     its maximum, diffused by ``diffuser``, floored at exp(LOG_FLOOR), back to the log domain.
-    ``ratio`` : scratch of P's shape."""
-    top = P.reshape(len(P), -1).max(axis=1)[:, None, None]
-    np.subtract(P, top, out=ratio)
-    np.exp(ratio, out=ratio)
-    diffuser.step_batch(ratio)
-    np.maximum(ratio, math.exp(LOG_FLOOR), out=ratio)
-    np.log(ratio, out=P)
-    P += top
+    One fused kernel per map (the exponentials and logarithms are most of a batched step; the
+    map stays in cache between the passes), the same arithmetic as the NumPy passes it
+    replaced (numba's ``math.exp`` and ``math.log`` are the C library's, as NumPy's are on
+    this machine's SIMD level; ``tests/test_lrt.py`` checks them against NumPy)."""
+    d = diffuser
+    bad = _predict_kernel(P, d._work, d.diffusivity > 0.0, d._m_x, d._g_x, d._s_x, d._m_y,
+                          d._g_y, d._s_y, math.exp(LOG_FLOOR))  # fmt: skip
+    if bad >= 0:
+        raise ValueError(f"the likelihood map of copy {bad} is not finite")
+
+
+@njit(cache=True)
+def _predict_kernel(P, work, diffuse, m_x, g_x, s_x, m_y, g_y, s_y, floor):
+    """``predict_maps``' loop: -1, or the first copy whose map has a non-finite value."""
+    nx, ny = P.shape[1], P.shape[2]
+    ratio = np.empty((nx, ny))
+    for b in range(P.shape[0]):
+        Pb = P[b]
+        top = Pb[0, 0]
+        for i in range(nx):
+            for j in range(ny):
+                top = max(top, Pb[i, j])
+        if not math.isfinite(top):
+            return b
+        for i in range(nx):
+            for j in range(ny):
+                ratio[i, j] = math.exp(Pb[i, j] - top)
+        if diffuse and not _adi_step(ratio, ratio, work, m_x, g_x, s_x, m_y, g_y, s_y):
+            return b
+        for i in range(nx):
+            for j in range(ny):
+                r = ratio[i, j]
+                if not math.isfinite(r):
+                    return b
+                Pb[i, j] = math.log(r if r > floor else floor) + top
+    return -1
 
 
 @njit(cache=True)
@@ -329,7 +357,6 @@ class LikelihoodRatioTracker:
             raise ValueError(f"arrays[0] must be a float64 ({self.n}, {self.n}) array")
         if self.seen.shape != (self.n, self.n) or self.seen.dtype != np.bool_:
             raise ValueError(f"arrays[1] must be a bool ({self.n}, {self.n}) array")
-        self._ratio = np.empty((1, self.n, self.n))
         self.reset()
 
     def reset(self) -> None:
@@ -391,7 +418,7 @@ class LikelihoodRatioTracker:
 
     def predict(self) -> None:
         """Diffuse the likelihood ratio over ``dt`` (4.2.2), in the probability domain."""
-        predict_maps(self.P[None], self._ratio, self._diffuser)
+        predict_maps(self.P[None], self._diffuser)
 
     def declare(self, t: float, max_declarations: int = 4) -> list[tuple[float, float]]:
         """Declare targets where T < T_0; reset and zone each (see the module docstring).
