@@ -5,14 +5,16 @@ of Spatiotemporal Processes". Equation numbers in docstrings, such as "(3.9)", a
     import marl_sampling
     marl_sampling.registered_envs()
     env = marl_sampling.make("target_detection_v0", n_vehicles=5)
+    vec = marl_sampling.make_vec("target_detection_v0", 256, n_vehicles=10)  # B copies
 """
 
 from marl_sampling import (
     _numba_cache,  # noqa: F401  (first: keys numba's cache on the source)
     envs,  # noqa: F401  (registers the environments)
 )
+from marl_sampling.envs.vector import make_vec
 from marl_sampling.registry import make, register, registered_envs
 
 __version__ = "0.1.0"
 
-__all__ = ["make", "register", "registered_envs", "__version__"]
+__all__ = ["make", "make_vec", "register", "registered_envs", "__version__"]

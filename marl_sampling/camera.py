@@ -89,8 +89,9 @@ def frames_batch(centres, radii, targets, u, noise, p_d, p_f, xy, owner, target,
     uniforms u (B, N M + 3 N), normals noise (B, N, M, 2); reports into xy (B, N M + N, 2),
     owner, target (B, N M + N); the numbers of true and false reports into n_true, n_false (B,)."""
     for b in range(centres.shape[0]):
-        k = _frame(centres[b], radii[b], targets[b], u[b], noise[b], p_d, p_f, xy[b], owner[b],
-                   target[b])  # fmt: skip
+        k = _frame(
+            centres[b], radii[b], targets[b], u[b], noise[b], p_d, p_f, xy[b], owner[b], target[b]
+        )
         t = 0
         for d in range(k):
             if target[b, d] >= 0:

@@ -235,3 +235,37 @@ def test_theorem_4_3_1_information_is_steepest_along_the_gradient():
 def test_bad_tracker_config_raises(kwargs, match):
     with pytest.raises(ValueError, match=match):
         LikelihoodRatioTracker(**kwargs)
+
+
+def _predict_numpy(P, diffuser):
+    """The predict step as plain NumPy passes (the code the fused kernel replaced)."""
+    import math as _math
+
+    from marl_sampling.estimation.lrt import LOG_FLOOR
+
+    top = P.max()
+    ratio = np.exp(P - top)
+    diffuser.step(ratio, out=ratio)
+    np.maximum(ratio, _math.exp(LOG_FLOOR), out=ratio)
+    return np.log(ratio) + top
+
+
+def test_fused_predict_equals_the_numpy_passes_bit_for_bit():
+    """``predict_maps`` (numba's exp and log, fused with the ADI step) gives the NumPy passes'
+    maps exactly, on every copy of a batch, including maps reaching the floor."""
+    from marl_sampling.estimation.diffusion import ADIDiffuser
+    from marl_sampling.estimation.lrt import predict_maps
+
+    rng = np.random.default_rng(4)
+    d = ADIDiffuser((30, 30), 0.5, 0.03, 0.2)
+    P = rng.normal(0.0, 8.0, (5, 30, 30))
+    P[2, 3:9, 4:7] = -900.0  # below the floor after scaling
+    P[3] += 1e4
+    expected = [_predict_numpy(p.copy(), d) for p in P]
+    predict_maps(P, d)
+    for b in range(5):
+        assert P[b].tobytes() == expected[b].tobytes(), b
+    bad = np.zeros((2, 30, 30))
+    bad[1, 2, 2] = np.nan
+    with pytest.raises(ValueError, match="copy 1"):
+        predict_maps(bad, d)

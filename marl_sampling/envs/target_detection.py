@@ -96,8 +96,8 @@ from marl_sampling.estimation.lrt import (
 from marl_sampling.fleet import (
     Fleet,
     FleetConfig,
-    confine,
     config_with_overrides,
+    confine,
     count_close_pairs,
     kinematic_advance,
     saturate_commands,
@@ -296,8 +296,9 @@ def observation_layout(cfg: TargetDetectionConfig) -> dict:
 
 
 @njit(cache=True)
-def observations_batch(P, lo, dx, k, states, t_scale, pos_scale, vel_scale, time_frac, K, padded,
-                       out):  # fmt: skip
+def observations_batch(
+    P, lo, dx, k, states, t_scale, pos_scale, vel_scale, time_frac, K, padded, out
+):
     """``build_observations`` for each of B copies: maps P (B, n, n), states (B, N, 12),
     time_frac (B,), into out (B, N, D); padded : (n + 2 (k // 2))^2 scratch. The crop's outside
     cells hold the temperature map's current maximum (the module docstring)."""
@@ -315,8 +316,9 @@ def observations_batch(P, lo, dx, k, states, t_scale, pos_scale, vel_scale, time
             for j in range(padded.shape[1]):
                 if i < p or j < p or i >= p + n or j >= p + n:
                     padded[i, j] = top
-        build_observations(padded, lo, dx, k, states[b], t_scale, pos_scale, vel_scale,
-                           time_frac[b], K, out[b])  # fmt: skip
+        build_observations(
+            padded, lo, dx, k, states[b], t_scale, pos_scale, vel_scale, time_frac[b], K, out[b]
+        )
 
 
 INFO_KEYS = ("captures", "false_declarations", "collisions")
@@ -442,9 +444,20 @@ class Task:
             rngs["sensor"].random(out=self._u[i])
             if c.bbox_noise > 0:
                 self._noise[i] = rngs["sensor"].normal(0.0, c.bbox_noise, self._noise.shape[1:])
-        frames_batch(centres, radii, self.target_xy, self._u, self._noise, c.p_detect, c.p_false,
-                     self._det_xy, self._det_owner, self._det_target, self._n_true,
-                     self._n_false)  # fmt: skip
+        frames_batch(
+            centres,
+            radii,
+            self.target_xy,
+            self._u,
+            self._noise,
+            c.p_detect,
+            c.p_false,
+            self._det_xy,
+            self._det_owner,
+            self._det_target,
+            self._n_true,
+            self._n_false,
+        )
         if c.info_gain_weight > 0:
             for i, tracker in enumerate(self.trackers):
                 q = tracker.footprint_mass(centres[i], radii[i])
@@ -500,10 +513,29 @@ class Task:
         z = responses_of_uniforms(np.concatenate(u), kind, c.p_false, self.m)
         z_off = np.concatenate(([0], np.cumsum(n_det + N)[:-1]))
         x0, _, y0, _ = c.bounds
-        update_batch(self.P, self.seen, x0, y0, self.trackers[0].dx, centres, radii,
-                     self._crashed, self._det_xy, self._det_owner, self._det_target, n_det, z,
-                     z_off, self._zones, self._n_zones, self.t * c.dt, c.ignore_radius, self.m,
-                     1.0 / N, c.rho_target)  # fmt: skip
+        update_batch(
+            self.P,
+            self.seen,
+            x0,
+            y0,
+            self.trackers[0].dx,
+            centres,
+            radii,
+            self._crashed,
+            self._det_xy,
+            self._det_owner,
+            self._det_target,
+            n_det,
+            z,
+            z_off,
+            self._zones,
+            self._n_zones,
+            self.t * c.dt,
+            c.ignore_radius,
+            self.m,
+            1.0 / N,
+            c.rho_target,
+        )
         normalise_maps(self.P)  # Algorithm 1 line 8
 
     def _declare(self, i: int) -> tuple[int, int]:
@@ -534,9 +566,20 @@ class Task:
         """(B, N, D) float32, the module docstring's layout."""
         c = self.cfg
         out = np.empty((self.num_envs, c.n_vehicles, self.obs_dim), dtype=np.float32)
-        observations_batch(self.P, -c.half_width, self.trackers[0].dx, c.crop, self.vehicles,
-                           1.0 / abs(c.threshold), 1.0 / c.half_width, 1.0 / c.max_speed,
-                           self.t / c.horizon, c.n_neighbours, self._padded, out)  # fmt: skip
+        observations_batch(
+            self.P,
+            -c.half_width,
+            self.trackers[0].dx,
+            c.crop,
+            self.vehicles,
+            1.0 / abs(c.threshold),
+            1.0 / c.half_width,
+            1.0 / c.max_speed,
+            self.t / c.horizon,
+            c.n_neighbours,
+            self._padded,
+            out,
+        )
         return out
 
     def infos(self) -> dict:

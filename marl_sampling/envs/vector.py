@@ -35,7 +35,8 @@ Auto-reset (Gymnasium 1.x ``AutoresetMode`` names, ``autoreset_mode=``):
   episode ends in a step is reset within that step; the step returns the new episode's first
   observation for it, and ``info["final_obs"]`` (B, N, D), ``info["final_info"]`` (a dict of
   (B, N) arrays) hold the ended episode's last ones, for the copies flagged in
-  ``info["_final_obs"]`` (B,) (zeros elsewhere). Its rewards and flags are the ended episode's.
+  ``info["_final_obs"]`` (B,) (zeros elsewhere), with ``info["final_state"]`` (B, S) its last
+  ``state()``. Its rewards and flags are the ended episode's.
 * ``"disabled"``: nothing resets itself; ``reset(options={"reset_mask": mask})`` resets the copies
   of the (B,) bool mask (TorchRL's partial reset). Stepping a finished copy raises ``ValueError``.
 * ``"next_step"`` (Gymnasium's default) is not offered: it would need a step that moves only
@@ -157,8 +158,9 @@ class TeamVectorEnv:
 
     def __init__(self, task, autoreset_mode: str = "same_step"):
         if autoreset_mode not in AUTORESET_MODES:
-            raise ValueError(f"autoreset_mode must be one of {AUTORESET_MODES}, got "
-                             f"{autoreset_mode!r}")  # fmt: skip
+            raise ValueError(
+                f"autoreset_mode must be one of {AUTORESET_MODES}, got {autoreset_mode!r}"
+            )
         self.task = task
         self.autoreset_mode = autoreset_mode
         self.metadata = {"autoreset_mode": autoreset_mode}
@@ -228,24 +230,30 @@ class TeamVectorEnv:
         if a.dtype.kind not in "fiu":
             raise ValueError(f"actions must be a real array of shape {(B, N, A)}, got {a.dtype}")
         if a.shape != (B, N, A):
-            raise ValueError(f"actions must have shape {(B, N, A)} (copies, agents, action), "
-                             f"got {a.shape}")  # fmt: skip
+            raise ValueError(
+                f"actions must have shape {(B, N, A)} (copies, agents, action), got {a.shape}"
+            )
         a = a.astype(np.float64)
         active = self.task.active
         bad = ~np.isfinite(a).all(axis=2) & active
         if bad.any():
             i, n = (int(v) for v in np.argwhere(bad)[0])
-            raise ValueError(f"action of copy {i}, agent {self.possible_agents[n]!r} is not "
-                             f"finite: {a[i, n]}")  # fmt: skip
+            raise ValueError(
+                f"action of copy {i}, agent {self.possible_agents[n]!r} is not finite: {a[i, n]}"
+            )
         return np.where(active[:, :, None], a, 0.0)
 
     def step(self, actions):
         if not self._started.all():
-            raise ValueError(f"copies {np.flatnonzero(~self._started).tolist()} were never reset; "
-                             "call reset() first")  # fmt: skip
+            raise ValueError(
+                f"copies {np.flatnonzero(~self._started).tolist()} were never reset; "
+                "call reset() first"
+            )
         if self._done.any():
-            raise ValueError(f"copies {np.flatnonzero(self._done).tolist()} have finished their "
-                             "episodes; reset them (options={'reset_mask': ...})")  # fmt: skip
+            raise ValueError(
+                f"copies {np.flatnonzero(self._done).tolist()} have finished their "
+                "episodes; reset them (options={'reset_mask': ...})"
+            )
         a = self.check_actions(actions)
         rewards, terminated, truncated = self.task.step(a)
         obs = self.task.observations()
@@ -254,10 +262,15 @@ class TeamVectorEnv:
         ended = ~self.task.active.any(axis=1)
         if ended.any():
             if self.autoreset_mode == "same_step":
+                final_info = {
+                    k: np.where(ended[:, None], v, np.zeros_like(v)) for k, v in info.items()
+                }
+                info["final_info"] = final_info
                 info["final_obs"] = np.where(ended[:, None, None], obs, 0.0).astype(np.float32)
-                info["final_info"] = {k: np.where(ended[:, None], v, np.zeros_like(v))
-                                      for k, v in info.items()}  # fmt: skip
                 info["_final_obs"] = ended.copy()
+                info["final_state"] = np.where(ended[:, None], self.task.state(), 0.0).astype(
+                    np.float32
+                )
                 for i in np.flatnonzero(ended):
                     self.task.reset_copy(int(i), None)
                 obs = self.task.observations()
@@ -278,8 +291,10 @@ class TeamVectorEnv:
             close()
 
     def __repr__(self):
-        return (f"TeamVectorEnv({self.cfg.__class__.__name__}, num_envs={self.num_envs}, "
-                f"autoreset_mode={self.autoreset_mode!r})")  # fmt: skip
+        return (
+            f"TeamVectorEnv({self.cfg.__class__.__name__}, num_envs={self.num_envs}, "
+            f"autoreset_mode={self.autoreset_mode!r})"
+        )
 
 
 def make_vec(env_id: str, num_envs: int, autoreset_mode: str = "same_step", **config):

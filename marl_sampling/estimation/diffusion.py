@@ -249,8 +249,9 @@ class ADIDiffuser:
             or not u.flags.c_contiguous
             or u.shape[1:] != self.shape
         ):
-            raise ValueError(f"u must be a C-contiguous float64 array (B, {self.shape[0]}, "
-                             f"{self.shape[1]})")  # fmt: skip
+            raise ValueError(
+                f"u must be a C-contiguous float64 array (B, {self.shape[0]}, {self.shape[1]})"
+            )
         if self.diffusivity == 0.0:
             if not np.all(np.isfinite(u)):
                 _raise_non_finite(u, "u")

@@ -208,8 +208,18 @@ def predict_maps(P: np.ndarray, diffuser: ADIDiffuser) -> None:
     replaced (numba's ``math.exp`` and ``math.log`` are the C library's, as NumPy's are on
     this machine's SIMD level; ``tests/test_lrt.py`` checks them against NumPy)."""
     d = diffuser
-    bad = _predict_kernel(P, d._work, d.diffusivity > 0.0, d._m_x, d._g_x, d._s_x, d._m_y,
-                          d._g_y, d._s_y, math.exp(LOG_FLOOR))  # fmt: skip
+    bad = _predict_kernel(
+        P,
+        d._work,
+        d.diffusivity > 0.0,
+        d._m_x,
+        d._g_x,
+        d._s_x,
+        d._m_y,
+        d._g_y,
+        d._s_y,
+        math.exp(LOG_FLOOR),
+    )
     if bad >= 0:
         raise ValueError(f"the likelihood map of copy {bad} is not finite")
 
@@ -243,9 +253,28 @@ def _predict_kernel(P, work, diffuse, m_x, g_x, s_x, m_y, g_y, s_y, floor):
 
 @njit(cache=True)
 def update_batch(
-    P, seen, x0, y0, dx, centres, radii, crashed, det_xy, det_owner, det_target, n_det, z, z_off,
-    zones, n_zones, t, ignore_radius, m, scale, rho_target,
-):  # fmt: skip
+    P,
+    seen,
+    x0,
+    y0,
+    dx,
+    centres,
+    radii,
+    crashed,
+    det_xy,
+    det_owner,
+    det_target,
+    n_det,
+    z,
+    z_off,
+    zones,
+    n_zones,
+    t,
+    ignore_radius,
+    m,
+    scale,
+    rho_target,
+):
     """One frame of every vehicle of B copies, (4.4) as ``LikelihoodRatioTracker.update`` does it
     (without the normalisation; ``normalise_maps`` follows), after the tracker's filters.
 
@@ -290,8 +319,22 @@ def update_batch(
                 q += 1
         for j in range(N):
             rad[j] = 0.0 if crashed[b, j] else radii[b, j]
-        footprint_update(P[b], x0, y0, dx, centres[b], rad, xy[:q], own[:q], zd[:q], miss, m,
-                         scale, rho_target, seen[b])  # fmt: skip
+        footprint_update(
+            P[b],
+            x0,
+            y0,
+            dx,
+            centres[b],
+            rad,
+            xy[:q],
+            own[:q],
+            zd[:q],
+            miss,
+            m,
+            scale,
+            rho_target,
+            seen[b],
+        )
 
 
 class LikelihoodRatioTracker:
@@ -380,8 +423,9 @@ class LikelihoodRatioTracker:
         if len(zones) == 0 or len(det_xy) == 0:
             return det_xy, det_owner, z_det
         keep = np.empty(len(det_xy), np.bool_)
-        outside_zones(np.ascontiguousarray(det_xy, dtype=np.float64), zones, t,
-                      self.ignore_radius, keep)  # fmt: skip
+        outside_zones(
+            np.ascontiguousarray(det_xy, dtype=np.float64), zones, t, self.ignore_radius, keep
+        )
         return det_xy[keep], det_owner[keep], z_det[keep]
 
     @property
