@@ -7,7 +7,9 @@ mode; the numba ADI step against a ``scipy.linalg.solve_banded`` version of the 
 ``gp_coverage`` (one ``GPMap`` step against a full NumPy/SciPy recompute at the largest window
 of the default scenario, and env-steps/s; the end-of-episode space-time error of the soak's
 largest window, ``windowed_errors`` against per-slice recomputes); ``proximity``
-(``proximity_flight_v0`` with three lower vehicles and one upper one, estimators included).
+(``proximity_flight_v0`` with three lower vehicles and one upper one, estimators included);
+``vector`` (the batched envs of ``marl_sampling.make_vec`` against the single envs,
+``eval.perf_vector``).
 Run from a checkout: the NumPy twins live in ``tests/twins``. Each figure is the best of three
 timed runs of at least ``--seconds`` each, after a warm-up call (numba compile excluded);
 ratios are from one run.
@@ -141,7 +143,14 @@ def perf_proximity(seconds: float) -> list[tuple[str, float]]:
     return run(seconds)
 
 
+def perf_vector(seconds: float) -> list[tuple[str, float]]:
+    from eval.perf_vector import perf_vector as run
+
+    return run(seconds)
+
+
 BENCHMARKS = {
+    "vector": perf_vector,
     "proximity": perf_proximity,
     "dynamics": perf_dynamics,
     "target_detection": perf_target_detection,

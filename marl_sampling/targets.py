@@ -82,12 +82,20 @@ class RandomWalkTargets(Targets):
         super().__init__(n_targets, bounds, obstacles)
         self.diffusivity = float(diffusivity)
 
-    def draw_steps(self, dt, rng) -> np.ndarray:
-        """The step's displacements (M, 2) m, N(0, 2 alpha dt) per axis."""
-        return rng.normal(0.0, math.sqrt(2.0 * self.diffusivity * dt), self.positions.shape)
+    def step_std(self, dt) -> float:
+        """m, the standard deviation of a step's displacement per axis, sqrt(2 alpha dt)."""
+        return math.sqrt(2.0 * self.diffusivity * dt)
 
     def step(self, dt, rng):
-        reflected_walk(self.positions, self.draw_steps(dt, rng), *self.bounds)
+        z = rng.standard_normal(self.positions.shape)
+        reflected_walk(self.positions, scaled_normals(z, self.step_std(dt)), *self.bounds)
+
+
+def scaled_normals(z: np.ndarray, std: float) -> np.ndarray:
+    """N(0, std^2) draws from standard normals z, as ``Generator.normal(0, std)`` makes them
+    (0 + std z), in place. A batched env draws every copy's z, then scales them at once."""
+    np.multiply(z, std, out=z)
+    return np.add(z, 0.0, out=z)
 
 
 class RollingTargets(Targets):

@@ -102,7 +102,7 @@ from marl_sampling.fleet import (
     kinematic_advance,
     saturate_commands,
 )
-from marl_sampling.targets import KINDS, make_targets, reflected_walk
+from marl_sampling.targets import KINDS, make_targets, reflected_walk, scaled_normals
 from marl_sampling.wind import from_spec as wind_from_spec
 from marl_sampling.wind.base import spec_of
 
@@ -246,45 +246,64 @@ class TargetDetectionConfig:
 
 
 @njit(cache=True)
-def build_observations(padded, lo, dx, k, state, t_scale, pos_scale, vel_scale, time_frac, K, out):
-    """Fill out (N, D) with every agent's observation (layout of ``observation_layout``).
+def observations_batch(P, lo, dx, k, states, t_scale, pos_scale, vel_scale, time_frac, K, out):
+    """Fill out (B, N, D) with every agent's observation of each of B copies (the layout of
+    ``observation_layout``): maps P (B, n, n), states (B, N, 12), time_frac (B,); lo, dx : the
+    domain's lower edge and the cell size (m). A crop cell outside the domain holds the
+    temperature map's current maximum; the K nearest teammates are taken in order of distance,
+    the lower index first on a tie.
 
-    padded : the temperature map with k // 2 cells of padding on every side; lo, dx : the
-    domain's lower edge and the cell size (m).
-
-    Written as one kernel because assembling ten observations with NumPy calls costs more than
-    the tracker's whole step.
+    One kernel for every copy and agent: assembling the observations with NumPy calls would cost
+    more than the tracker's whole step.
     """
-    n = state.shape[0]
+    B, n = P.shape[0], P.shape[1]
+    N = states.shape[1]
     kk = k * k
-    cells = padded.shape[0] - 2 * (k // 2)
-    dist = np.empty(n)
-    for i in range(n):
-        ci = min(max(int(math.floor((state[i, 0] - lo) / dx)), 0), cells - 1)
-        cj = min(max(int(math.floor((state[i, 1] - lo) / dx)), 0), cells - 1)
-        c = 0
-        for a in range(k):
-            for b in range(k):
-                out[i, c] = padded[ci + a, cj + b] * t_scale
-                c += 1
-        out[i, kk] = state[i, 0] * pos_scale
-        out[i, kk + 1] = state[i, 1] * pos_scale
-        out[i, kk + 2] = state[i, 3] * vel_scale
-        out[i, kk + 3] = state[i, 4] * vel_scale
-        out[i, kk + 4] = time_frac
-        base = kk + 5
-        for q in range(3 * K):
-            out[i, base + q] = 0.0
-        for j in range(n):
-            ex = state[j, 0] - state[i, 0]
-            ey = state[j, 1] - state[i, 1]
-            dist[j] = ex * ex + ey * ey if j != i else np.inf
-        order = np.argsort(dist, kind="mergesort")
-        for q in range(min(K, n - 1)):
-            j = order[q]
-            out[i, base + 2 * q] = (state[j, 0] - state[i, 0]) * pos_scale
-            out[i, base + 2 * q + 1] = (state[j, 1] - state[i, 1]) * pos_scale
-            out[i, base + 2 * K + q] = 1.0
+    p = k // 2
+    dist = np.empty(N)
+    taken = np.empty(N, np.bool_)
+    for bb in range(B):
+        Pb = P[bb]
+        state = states[bb]
+        low = Pb[0, 0]
+        for i in range(n):
+            for j in range(n):
+                low = min(low, Pb[i, j])
+        top = -low  # T = -P: its maximum
+        for i in range(N):
+            o = out[bb, i]
+            ci = min(max(int(math.floor((state[i, 0] - lo) / dx)), 0), n - 1)
+            cj = min(max(int(math.floor((state[i, 1] - lo) / dx)), 0), n - 1)
+            c = 0
+            for a in range(k):
+                x = ci + a - p
+                for b in range(k):
+                    y = cj + b - p
+                    inside = 0 <= x < n and 0 <= y < n
+                    o[c] = (-Pb[x, y] if inside else top) * t_scale
+                    c += 1
+            o[kk] = state[i, 0] * pos_scale
+            o[kk + 1] = state[i, 1] * pos_scale
+            o[kk + 2] = state[i, 3] * vel_scale
+            o[kk + 3] = state[i, 4] * vel_scale
+            o[kk + 4] = time_frac[bb]
+            base = kk + 5
+            for q in range(3 * K):
+                o[base + q] = 0.0
+            for j in range(N):
+                ex = state[j, 0] - state[i, 0]
+                ey = state[j, 1] - state[i, 1]
+                dist[j] = ex * ex + ey * ey
+                taken[j] = j == i
+            for q in range(min(K, N - 1)):
+                best = -1
+                for j in range(N):
+                    if not taken[j] and (best < 0 or dist[j] < dist[best]):
+                        best = j
+                taken[best] = True
+                o[base + 2 * q] = (state[best, 0] - state[i, 0]) * pos_scale
+                o[base + 2 * q + 1] = (state[best, 1] - state[i, 1]) * pos_scale
+                o[base + 2 * K + q] = 1.0
 
 
 def observation_layout(cfg: TargetDetectionConfig) -> dict:
@@ -293,32 +312,6 @@ def observation_layout(cfg: TargetDetectionConfig) -> dict:
     K = cfg.n_neighbours
     parts = [("crop", k2), ("position", 2), ("velocity", 2), ("time", 1), ("neighbours", 3 * K)]
     return layout_slices(parts)
-
-
-@njit(cache=True)
-def observations_batch(
-    P, lo, dx, k, states, t_scale, pos_scale, vel_scale, time_frac, K, padded, out
-):
-    """``build_observations`` for each of B copies: maps P (B, n, n), states (B, N, 12),
-    time_frac (B,), into out (B, N, D); padded : (n + 2 (k // 2))^2 scratch. The crop's outside
-    cells hold the temperature map's current maximum (the module docstring)."""
-    p = k // 2
-    n = P.shape[1]
-    for b in range(P.shape[0]):
-        top = -P[b, 0, 0]
-        for i in range(n):
-            for j in range(n):
-                v = -P[b, i, j]
-                padded[p + i, p + j] = v
-                if v > top:
-                    top = v
-        for i in range(padded.shape[0]):
-            for j in range(padded.shape[1]):
-                if i < p or j < p or i >= p + n or j >= p + n:
-                    padded[i, j] = top
-        build_observations(
-            padded, lo, dx, k, states[b], t_scale, pos_scale, vel_scale, time_frac[b], K, out[b]
-        )
 
 
 INFO_KEYS = ("captures", "false_declarations", "collisions")
@@ -393,7 +386,6 @@ class Task:
         self._n_zones = np.zeros(B, np.int64)
         self._crashed = np.zeros((B, N), np.bool_)
         self._diffuser = self.trackers[0]._diffuser  # every copy's grid and step are the same
-        self._padded = np.empty((n + 2 * (c.crop // 2),) * 2)
         self._u = np.empty((B, N * M + 3 * N))
         self._noise = np.zeros((B, N, M, 2))
         self._det_xy = np.empty((B, N * M + N, 2))
@@ -443,7 +435,9 @@ class Task:
         for i, rngs in enumerate(self.rngs):  # the frame's draws, as camera.observe makes them
             rngs["sensor"].random(out=self._u[i])
             if c.bbox_noise > 0:
-                self._noise[i] = rngs["sensor"].normal(0.0, c.bbox_noise, self._noise.shape[1:])
+                rngs["sensor"].standard_normal(out=self._noise[i])
+        if c.bbox_noise > 0:
+            scaled_normals(self._noise, c.bbox_noise)
         frames_batch(
             centres,
             radii,
@@ -487,7 +481,8 @@ class Task:
         if c.target_motion == "random_walk":  # each copy's draws, then one kernel for all
             steps = self._steps
             for i, rngs in enumerate(self.rngs):
-                steps[i] = self.targets[i].draw_steps(c.dt, rngs["targets"])
+                rngs["targets"].standard_normal(out=steps[i])
+            scaled_normals(steps, self.targets[0].step_std(c.dt))
             reflected_walk(self.target_xy.reshape(-1, 2), steps.reshape(-1, 2), *c.bounds)
             return
         for i, targets in enumerate(self.targets):
@@ -507,11 +502,14 @@ class Task:
         c = self.cfg
         B, N = self.active.shape
         n_det = self._n_true + self._n_false
-        u = [rngs["sensor"].random(n + N) for rngs, n in zip(self.rngs, n_det)]
+        ends = np.cumsum(n_det + N)
+        u = np.empty(ends[-1])
+        for rngs, lo, hi in zip(self.rngs, ends - (n_det + N), ends):
+            rngs["sensor"].random(out=u[lo:hi])
         counts = np.column_stack((self._n_true, self._n_false, np.full(B, N))).ravel()
         kind = np.repeat(np.tile(np.array([TRUE_HIT, FALSE_HIT, MISS], np.int8), B), counts)
-        z = responses_of_uniforms(np.concatenate(u), kind, c.p_false, self.m)
-        z_off = np.concatenate(([0], np.cumsum(n_det + N)[:-1]))
+        z = responses_of_uniforms(u, kind, c.p_false, self.m)
+        z_off = ends - (n_det + N)
         x0, _, y0, _ = c.bounds
         update_batch(
             self.P,
@@ -577,7 +575,6 @@ class Task:
             1.0 / c.max_speed,
             self.t / c.horizon,
             c.n_neighbours,
-            self._padded,
             out,
         )
         return out

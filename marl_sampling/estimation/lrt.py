@@ -142,13 +142,17 @@ def footprint_update(
     """
     n0, n1 = P.shape
     r2 = rho_target * rho_target
+    mine = np.empty(det_xy.shape[0], np.int64)  # this vehicle's detections, in report order
     for j in range(centres.shape[0]):
         cx, cy, rad = centres[j, 0], centres[j, 1], radii[j]
         miss = scale * m * (z_miss[j] - 0.5 * m)
         # cells of the footprint and of this vehicle's detection discs
         reach = rad
+        n_mine = 0
         for d in range(det_xy.shape[0]):
             if det_owner[d] == j:
+                mine[n_mine] = d
+                n_mine += 1
                 e = math.hypot(det_xy[d, 0] - cx, det_xy[d, 1] - cy) + rho_target
                 if e > reach:
                     reach = e
@@ -167,9 +171,8 @@ def footprint_update(
                     seen[a, b] = True
                 upd = miss
                 hit = False
-                for d in range(det_xy.shape[0]):
-                    if det_owner[d] != j:
-                        continue
+                for q in range(n_mine):
+                    d = mine[q]
                     ex = x - det_xy[d, 0]
                     ey = y - det_xy[d, 1]
                     if ex * ex + ey * ey <= r2:

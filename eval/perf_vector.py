@@ -1,0 +1,74 @@
+"""Speed of the batched envs: ``python -m eval.perf vector`` (one core).
+
+``perf_vector(seconds)`` steps ``marl_sampling.make_vec`` copies with random actions (drawn
+beforehand, horizons long enough that no copy resets) and reports env-steps/s (copies x steps per
+second) and microseconds per env-step, beside the single PettingZoo env in the same run:
+
+* ``target_detection_v0``, N = 10, kinematic, B = 1, 16, 64, 256, 1024, and the ratio of B = 256
+  to the single env;
+* ``target_detection_v0`` in quadrotor mode (Dryden gusts, mutual downwash) at B = 1, 16, 64;
+* ``proximity_flight_v0`` and ``gp_coverage_v0`` (their copies are stepped one after another,
+  ``envs.vector.LoopTask``) at B = 16.
+
+Each figure is the best of three timed runs of at least ``seconds`` (``eval.perf.rate``), after a
+warm-up step (numba compile excluded).
+"""
+
+from __future__ import annotations
+
+from eval.perf import rate  # pins the thread counts to one; numpy is imported after it
+
+
+def _vec_rate(env_id, B, seconds, **config):
+    import numpy as np
+
+    import marl_sampling
+
+    vec = marl_sampling.make_vec(env_id, B, **config)
+    vec.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-1, 1, (8,) + vec.action_space.shape)
+    ticks = iter(range(10**12))
+    return rate(lambda: vec.step(actions[next(ticks) % 8]), B, seconds)
+
+
+def _single_rate(env_id, seconds, **config):
+    import numpy as np
+
+    import marl_sampling
+
+    env = marl_sampling.make(env_id, **config)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = [{a: rng.uniform(-1, 1, 2) for a in env.agents} for _ in range(8)]
+    ticks = iter(range(10**12))
+    return rate(lambda: env.step(actions[next(ticks) % 8]), 1, seconds)
+
+
+def perf_vector(seconds: float) -> list[tuple[str, float]]:
+    from marl_sampling.wind.turbulence import DrydenGusts
+    from marl_sampling.wind.uniform import UniformWind
+
+    rows = []
+    td = {"horizon": 10**9}
+    single = _single_rate("target_detection_v0", seconds, **td)
+    rows.append(("target_detection_v0 kinematic N=10, single env (env-steps/s)", single))
+    at = {}
+    for B in (1, 16, 64, 256, 1024):
+        at[B] = _vec_rate("target_detection_v0", B, seconds, **td)
+        rows.append((f"target_detection_v0 kinematic N=10, B={B:4d} (env-steps/s)", at[B]))
+        cost = 1e6 / at[B]
+        rows.append((f"target_detection_v0 kinematic N=10, B={B:4d} (us per env-step)", cost))
+    rows.append(("target_detection_v0 kinematic, B=256 / single env", at[256] / single))
+    quad = {**td, "dynamics": "quadrotor", "wind": UniformWind(2.0, 0.3) + DrydenGusts()}
+    single_q = _single_rate("target_detection_v0", seconds, **quad)
+    rows.append(("target_detection_v0 quadrotor N=10, single env (env-steps/s)", single_q))
+    for B in (1, 16, 64):
+        q = _vec_rate("target_detection_v0", B, seconds, **quad)
+        rows.append((f"target_detection_v0 quadrotor N=10, B={B:4d} (env-steps/s)", q))
+    for env_id, cfg in (
+        ("proximity_flight_v0", {"horizon": 10**9, "goal_radius": 1e-9}),
+        ("gp_coverage_v0", {"duration": 1e6}),
+    ):
+        rows.append((f"{env_id}, single env (env-steps/s)", _single_rate(env_id, seconds, **cfg)))
+        rows.append((f"{env_id}, B=  16 (env-steps/s)", _vec_rate(env_id, 16, seconds, **cfg)))
+    return rows
