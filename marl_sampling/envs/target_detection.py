@@ -456,12 +456,12 @@ class Task:
             for i, tracker in enumerate(self.trackers):
                 q = tracker.footprint_mass(centres[i], radii[i])
                 gain[i] = float(expected_information_gain(q, c.p_detect, c.p_false).sum())
-        self._update_trackers(centres, radii)
+        tops = self._update_trackers(centres, radii)
         captures, false = np.zeros(B, np.int64), np.zeros(B, np.int64)
-        level = -c.threshold
-        for i in np.flatnonzero(self.P.reshape(B, -1).max(axis=1) > level):
+        for i in np.flatnonzero(tops > -c.threshold):  # T < T_0 somewhere: declare
             captures[i], false[i] = self._declare(int(i))
-        predict_maps(self.P, self._diffuser)  # ADI, 4.2.2
+            tops[i] = self.P[i].max()
+        predict_maps(self.P, self._diffuser, tops)  # ADI, 4.2.2
         collisions = count_close_pairs(self.vehicles, c.safety_distance)
         self.t += 1
         self.last[:] = np.column_stack((captures, false, collisions))
@@ -497,8 +497,9 @@ class Task:
         feet = [footprints(f.positions, c.fov_half_angle, f.attitudes) for f in self.fleets]
         return np.stack([f[0] for f in feet]), np.stack([f[1] for f in feet])
 
-    def _update_trackers(self, centres, radii):
-        """The frames' (4.4) updates, scaled by 1/N, then the mean normalisation."""
+    def _update_trackers(self, centres, radii) -> np.ndarray:
+        """The frames' (4.4) updates, scaled by 1/N, then the mean normalisation; returns the
+        maps' maxima."""
         c = self.cfg
         B, N = self.active.shape
         n_det = self._n_true + self._n_false
@@ -534,7 +535,7 @@ class Task:
             1.0 / N,
             c.rho_target,
         )
-        normalise_maps(self.P)  # Algorithm 1 line 8
+        return normalise_maps(self.P)  # Algorithm 1 line 8
 
     def _declare(self, i: int) -> tuple[int, int]:
         """Copy i's declarations (``LikelihoodRatioTracker.declare``): captures, false ones."""

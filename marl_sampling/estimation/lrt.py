@@ -198,20 +198,41 @@ def outside_zones(det_xy, zones, t, radius, keep):
                     break
 
 
-def normalise_maps(P: np.ndarray) -> None:
-    """Subtract its mean from each of B maps P (B, n, n), in place (Algorithm 1 line 8)."""
-    P -= P.reshape(len(P), -1).mean(axis=1)[:, None, None]
+def normalise_maps(P: np.ndarray) -> np.ndarray:
+    """Subtract its mean from each of B maps P (B, n, n), in place (Algorithm 1 line 8);
+    returns each map's maximum after it (B,), which the declaration and predict steps need."""
+    return _subtract_max(P, P.reshape(len(P), -1).mean(axis=1))
 
 
-def predict_maps(P: np.ndarray, diffuser: ADIDiffuser) -> None:
+@njit(cache=True)
+def _subtract_max(P, means):
+    tops = np.empty(P.shape[0])
+    for b in range(P.shape[0]):
+        Pb = P[b]
+        top = Pb[0, 0] - means[b]
+        for i in range(Pb.shape[0]):
+            for j in range(Pb.shape[1]):
+                v = Pb[i, j] - means[b]
+                Pb[i, j] = v
+                top = max(top, v)
+        tops[b] = top
+    return tops
+
+
+def predict_maps(P: np.ndarray, diffuser: ADIDiffuser, tops=None) -> None:
     """The predict step (4.2.2) of B maps P (B, n, n) in place: the likelihood ratio, scaled by
     its maximum, diffused by ``diffuser``, floored at exp(LOG_FLOOR), back to the log domain.
     One fused kernel per map (the exponentials and logarithms are most of a batched step; the
     map stays in cache between the passes), the same arithmetic as the NumPy passes it
     replaced (numba's ``math.exp`` and ``math.log`` are the C library's, as NumPy's are on
-    this machine's SIMD level; ``tests/test_lrt.py`` checks them against NumPy)."""
+    this machine's SIMD level; ``tests/test_lrt.py`` checks them against NumPy). ``tops`` (B,):
+    the maps' maxima when the caller has them (``normalise_maps`` returns them)."""
     d = diffuser
+    known = tops is not None
+    tops = np.asarray(tops, dtype=np.float64) if known else np.empty(len(P))
     bad = _predict_kernel(
+        tops,
+        known,
         P,
         d._work,
         d.diffusivity > 0.0,
@@ -228,16 +249,18 @@ def predict_maps(P: np.ndarray, diffuser: ADIDiffuser) -> None:
 
 
 @njit(cache=True)
-def _predict_kernel(P, work, diffuse, m_x, g_x, s_x, m_y, g_y, s_y, floor):
+def _predict_kernel(tops, known, P, work, diffuse, m_x, g_x, s_x, m_y, g_y, s_y, floor):
     """``predict_maps``' loop: -1, or the first copy whose map has a non-finite value."""
     nx, ny = P.shape[1], P.shape[2]
     ratio = np.empty((nx, ny))
     for b in range(P.shape[0]):
         Pb = P[b]
-        top = Pb[0, 0]
-        for i in range(nx):
-            for j in range(ny):
-                top = max(top, Pb[i, j])
+        top = tops[b]
+        if not known:
+            top = Pb[0, 0]
+            for i in range(nx):
+                for j in range(ny):
+                    top = max(top, Pb[i, j])
         if not math.isfinite(top):
             return b
         for i in range(nx):
