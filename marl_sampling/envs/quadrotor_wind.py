@@ -593,6 +593,81 @@ def env_step(state, action, attitude, codes, offsets, wparams, t0, h, n_sub, par
     return event
 
 
+# the flat array of scalar settings ``step_batch`` reads
+(C_DT, C_H, C_CRASH, C_WP, C_WV, C_WE, C_MAXD, C_LAND_TOL, C_TD_SPEED, C_TD_TILT) = range(10)
+N_CONF = 10
+# the events of an env step: indices into EVENTS
+(E_NONE, E_FLIP, E_GROUND, E_HANGAR, E_LANDED, E_DECK, E_COLLISION, E_NONFINITE, E_OOB) = range(9)
+_E_INVALID = -1  # a non-finite action reached the kernel (the envs check actions first)
+
+
+@njit(cache=True)
+def _landed(s, target, conf):
+    """Whether a touchdown at state s (12,) is a landing (see the module docstring)."""
+    horizontal = math.hypot(s[0] - target[0], s[1] - target[1])
+    tilt = math.acos(min(1.0, math.cos(s[6]) * math.cos(s[7])))
+    return horizontal <= conf[C_LAND_TOL] and s[5] >= -conf[C_TD_SPEED] and tilt <= conf[C_TD_TILT]
+
+
+@njit(cache=True)
+def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, k, n_sub, horizon,
+              params, gains, limits, conf, f_prev, forces, wind_cm, target, noise, obs, terms,
+              event, reward):  # fmt: skip
+    """One env step of copy i of a batch: ``env_step``, then its event (E_*) and reward.
+
+    Rows i of: state (B, 12), action (B, 4), codes (B, C) / offsets (B, C + 1) / wparams
+    (B, P) the copy's ``KernelSpec`` padded (its first ncodes[i] codes), k (B,) steps taken (in
+    place), limits (B, N_LIMITS), f_prev, forces (B, 4), wind_cm (B, 3), target (B, 3), noise
+    (B, horizon + 1, 3) the episode's pitot noise, obs (B, OBS_DIM) float32, terms (B, 3)
+    (``reward_terms``); event (B,) and reward (B,) out. conf (N_CONF,) the scalar settings.
+    """
+    kk = k[i] + 1
+    nc = ncodes[i]
+    ev = env_step(state[i : i + 1], action[i], attitude, codes[i, :nc], offsets[i, : nc + 1],
+                  wparams[i], k[i] * conf[C_DT], conf[C_H], n_sub, params, gains, limits[i],
+                  f_prev[i], forces[i : i + 1], wind_cm[i : i + 1], target[i], noise[i, kk],
+                  kk / horizon, obs[i], terms[i])  # fmt: skip
+    if ev == EV_BAD:
+        event[i] = _E_INVALID
+        return
+    k[i] = kk
+    failed = ev != EV_NONE
+    if ev == EV_TOUCHDOWN:
+        failed = not _landed(state[i], target[i], conf)
+        event[i] = E_DECK if failed else E_LANDED
+    elif ev == EV_NONFINITE:
+        event[i] = E_NONFINITE
+    elif ev == EV_FLIP:
+        event[i] = E_FLIP
+    elif ev == EV_GROUND:
+        event[i] = E_GROUND
+    elif ev == EV_HANGAR:
+        event[i] = E_HANGAR
+    elif ev == EV_COLLISION:
+        event[i] = E_COLLISION
+    elif terms[i, 0] > conf[C_MAXD]:
+        event[i] = E_OOB
+        failed = True
+    else:
+        event[i] = E_NONE
+    r = -(conf[C_WP] * terms[i, 0] + conf[C_WV] * terms[i, 1] + conf[C_WE] * terms[i, 2])
+    if failed:
+        r -= conf[C_CRASH] * (horizon - kk)
+    reward[i] = r
+
+
+@njit(cache=True)
+def step_batch(live, state, action, attitude, codes, offsets, ncodes, wparams, k, n_sub, horizon,
+               params, gains, limits, conf, f_prev, forces, wind_cm, target, noise, obs, terms,
+               event, reward):  # fmt: skip
+    """``step_copy`` for every copy i with live[i] (B,) (the others are left as they are)."""
+    for i in range(state.shape[0]):
+        if live[i]:
+            step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, k, n_sub,
+                      horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
+                      noise, obs, terms, event, reward)  # fmt: skip
+
+
 def reward(cfg: QuadrotorWindConfig, state, target, forces, failed: bool, steps_left: int):
     """The documented reward of one step and its terms: ``(r, {name: value})``.
 
@@ -617,52 +692,84 @@ def reward(cfg: QuadrotorWindConfig, state, target, forces, failed: bool, steps_
     return float(sum(out.values())), out
 
 
-# ----------------------------------------------------------------------------- the env
+# ----------------------------------------------------------------------------- B copies
 
 
-class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module convention
-    """The ``quadrotor_wind_v0`` Gymnasium env; see the module docstring."""
+def check_actions(actions, n: int, dim: int) -> np.ndarray:
+    """The (n, dim) float64 actions of n copies; ``ValueError`` naming the first bad copy (a
+    wrong shape, a non-number, NaN or inf), before anything is stepped."""
+    try:
+        a = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"actions must be ({n}, {dim}) real numbers, got {actions!r}") from None
+    if a.shape != (n, dim):
+        raise ValueError(f"actions must have shape ({n}, {dim}), got {a.shape}")
+    ok = np.isfinite(a).all(axis=1)
+    if not ok.all():
+        i = int(np.argmin(ok))
+        raise ValueError(f"action of copy {i} must be finite, got {a[i]}")
+    return a
 
-    metadata = {"name": ENV_ID, "render_modes": ["rgb_array", "human"], "render_fps": 50}
 
-    def __init__(self, config: QuadrotorWindConfig | None = None, render_mode=None, **overrides):
-        self.cfg = build_config(QuadrotorWindConfig, config, **overrides)
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
-        self.render_mode = render_mode
-        c = self.cfg
-        self.metadata = {**type(self).metadata, "render_fps": round(1.0 / c.control_dt)}
-        self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
-        self.observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (OBS_DIM,), np.float32)
-        self.observation_layout = observation_layout()
-        self._p = c.quadrotor.as_array()
-        self._g = c.gains.as_array()
-        self._attitude = c.action_mode == "attitude"
-        self._n_sub = c.substeps
-        self._h = c.control_dt / c.substeps
-        self._limits = np.zeros(N_LIMITS)
-        self._limits[L_SHIP] = 1.0 if c.task == "ship_landing" else 0.0
-        self._limits[L_STEP_H] = c.step_height
-        self._limits[L_TILT] = c.max_tilt
-        self._limits[L_YAW_RATE] = c.max_yaw_rate
-        self._limits[L_GROUND_Z] = 0.0
-        self._weights = (c.position_weight, c.velocity_weight, c.effort_weight)
-        self._rngs = None
-        self._k = 0
-        self._done = True
-        self._fig = None
-        self._forces = np.zeros((1, 4))
-        self._wind_cm = np.zeros((1, 3))
-        self._terms = np.zeros(3)
-        self._f_prev = np.zeros(4)
-        self._state = np.zeros((1, 12))
-        self._target = np.zeros(3)
-        self.wind_field = None
-        self.wind_parameters = {}
+class QuadrotorWindBatch:
+    """B copies of ``quadrotor_wind_v0`` on arrays: the one implementation of its reset and
+    step, used by ``raw_env`` (B = 1) and ``vector_env`` (B copies).
 
-    # ------------------------------------------------------------------ episode
+    Copy i has its own generators (``reset_copy(i, seed)``, as the single env's ``reset``) and
+    its own wind; ``step(live, actions)`` steps every live copy in one numba call
+    (``step_batch``). The arrays (``state``, ``obs``, ``reward``, ``event``, ...) hold the
+    copies' current values, row i for copy i.
+    """
+
+    def __init__(self, cfg: QuadrotorWindConfig, n: int):
+        c = self.cfg = cfg
+        self.n = n
+        self.params = c.quadrotor.as_array()
+        self.gains = c.gains.as_array()
+        self.attitude = c.action_mode == "attitude"
+        self.n_sub = c.substeps
+        self.conf = np.zeros(N_CONF)
+        self.conf[[C_DT, C_H, C_CRASH, C_WP, C_WV, C_WE, C_MAXD]] = (
+            c.control_dt,
+            c.control_dt / c.substeps,
+            c.crash_cost,
+            c.position_weight,
+            c.velocity_weight,
+            c.effort_weight,
+            c.max_distance,
+        )
+        self.conf[[C_LAND_TOL, C_TD_SPEED, C_TD_TILT]] = (
+            c.landing_tolerance,
+            c.max_touchdown_speed,
+            c.max_touchdown_tilt,
+        )
+        self.limits = np.zeros((n, N_LIMITS))
+        self.limits[:, L_SHIP] = 1.0 if c.task == "ship_landing" else 0.0
+        self.limits[:, L_STEP_H] = c.step_height
+        self.limits[:, L_TILT] = c.max_tilt
+        self.limits[:, L_YAW_RATE] = c.max_yaw_rate
+        self.limits[:, L_GROUND_Z] = 0.0
+        self.state = np.zeros((n, 12))
+        self.f_prev = np.zeros((n, 4))
+        self.forces = np.zeros((n, 4))
+        self.wind_cm = np.zeros((n, 3))
+        self.target = np.zeros((n, 3))
+        self.noise = np.zeros((n, c.horizon + 1, 3))
+        self.k = np.zeros(n, np.int64)
+        self.event = np.zeros(n, np.int64)
+        self.terms = np.zeros((n, 3))
+        self.obs = np.zeros((n, OBS_DIM), np.float32)
+        self.reward = np.zeros(n)
+        self.codes = np.zeros((n, 0), np.int64)
+        self.offsets = np.zeros((n, 1), np.int64)
+        self.ncodes = np.zeros(n, np.int64)
+        self.wparams = np.zeros((n, 0))
+        self.rngs = [None] * n
+        self.wind_field = [None] * n
+        self.wind_parameters = [{}] * n
+        self.other = [None] * n
+
+    # ------------------------------------------------------------------ reset
     def _draw_layout(self, rng):
         """Start (3,), yaw, target (3,) and the other vehicle's position (proximity)."""
         c = self.cfg
@@ -723,57 +830,162 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
         params = {k: float(v) for k, v in params.items()}
         return mean + gusts, params
 
-    def reset(self, seed=None, options=None):
-        super().reset(seed=seed)
-        if seed is not None or self._rngs is None:
-            self._rngs = spawn_streams(seed, ("layout", "wind", "sensor"))
+    def _store_wind(self, i: int, spec) -> None:
+        """Row i of the padded wind arrays (grown when a spec does not fit)."""
+        nc, npar = spec.codes.size, spec.params.size
+        if nc > self.codes.shape[1]:
+            self.codes = np.pad(self.codes, ((0, 0), (0, nc - self.codes.shape[1])))
+            self.offsets = np.pad(self.offsets, ((0, 0), (0, nc + 1 - self.offsets.shape[1])))
+        if npar > self.wparams.shape[1]:
+            self.wparams = np.pad(self.wparams, ((0, 0), (0, npar - self.wparams.shape[1])))
+        self.codes[i, :nc] = spec.codes
+        self.offsets[i, : nc + 1] = spec.offsets
+        self.wparams[i, :npar] = spec.params
+        self.ncodes[i] = nc
+
+    def reset_copy(self, i: int, seed=None) -> None:
+        """A new episode of copy i: fresh streams from ``seed`` (an int, or ``None`` to go on
+        with the copy's own streams, as ``reset()`` of the single env), then the draws."""
+        if seed is not None or self.rngs[i] is None:
+            self.rngs[i] = spawn_streams(seed, ("layout", "wind", "sensor"))
         c = self.cfg
-        start, yaw, self._target, other = self._draw_layout(self._rngs["layout"])
-        self.wind_field, self.wind_parameters = self._draw_wind(self._rngs["wind"], other)
-        self._spec = spec_of(self.wind_field)
-        self._other = other
-        lim = self._limits
-        lim[L_TOUCH_Z] = self._target[2] + c.touchdown_height
+        rngs = self.rngs[i]
+        start, yaw, target, other = self._draw_layout(rngs["layout"])
+        self.wind_field[i], self.wind_parameters[i] = self._draw_wind(rngs["wind"], other)
+        spec = spec_of(self.wind_field[i])
+        self._store_wind(i, spec)
+        self.other[i] = other
+        self.target[i] = target
+        lim = self.limits[i]
+        lim[L_TOUCH_Z] = target[2] + c.touchdown_height
         if other is not None:
             lim[L_OX], lim[L_OY], lim[L_OZ] = other
             lim[L_COLLIDE] = _COLLISION_DISTANCE
-        self._noise = self._rngs["sensor"].normal(0.0, 1.0, (c.horizon + 1, 3)) * c.pitot_sigma
-        self._state = hover_state(start, yaw)[None]
-        self._f_prev = np.full(4, c.quadrotor.hover_force)
-        self._forces = np.full((1, 4), c.quadrotor.hover_force)
-        self._k = 0
-        self._done = False
-        self._event = "none"
+        self.noise[i] = rngs["sensor"].normal(0.0, 1.0, (c.horizon + 1, 3)) * c.pitot_sigma
+        self.state[i] = hover_state(start, yaw)
+        self.f_prev[i] = c.quadrotor.hover_force
+        self.forces[i] = c.quadrotor.hover_force
+        self.k[i] = 0
+        self.event[i] = E_NONE
+        self.reward[i] = 0.0
         wind_batch(
-            self._spec.codes,
-            self._spec.offsets,
-            self._spec.params,
-            self._state[:, :3].copy(),
+            spec.codes,
+            spec.offsets,
+            spec.params,
+            self.state[i : i + 1, :3].copy(),
             np.zeros(1, np.int64),
             0.0,
-            self._wind_cm,
+            self.wind_cm[i : i + 1],
         )
-        obs = np.empty(OBS_DIM, np.float32)
-        observe(self._state[0], self._target, self._wind_cm[0], self._noise[0], 0.0, obs)
-        reward_terms(self._state[0], self._target, self._forces[0], self._p, self._terms)
-        info = self._info(False)
-        info["wind_parameters"] = dict(self.wind_parameters)
+        observe(self.state[i], target, self.wind_cm[i], self.noise[i, 0], 0.0, self.obs[i])
+        reward_terms(self.state[i], target, self.forces[i], self.params, self.terms[i])
+
+    # ------------------------------------------------------------------ step
+    def step(self, live, actions) -> None:
+        """Step the copies with live (B,) bool under actions (B, 4) float64 (``check_actions``:
+        finite), in one numba call; the others keep their arrays."""
+        c = self.cfg
+        step_batch(
+            live,
+            self.state,
+            actions,
+            self.attitude,
+            self.codes,
+            self.offsets,
+            self.ncodes,
+            self.wparams,
+            self.k,
+            self.n_sub,
+            c.horizon,
+            self.params,
+            self.gains,
+            self.limits,
+            self.conf,
+            self.f_prev,
+            self.forces,
+            self.wind_cm,
+            self.target,
+            self.noise,
+            self.obs,
+            self.terms,
+            self.event,
+            self.reward,
+        )
+        if (self.event[live] == _E_INVALID).any():  # pragma: no cover - check_actions prevents it
+            raise ValueError("a non-finite action reached the kernel")
+
+    def terminated(self) -> np.ndarray:
+        """(B,) bool: the copies whose current event ends the episode."""
+        return self.event != E_NONE
+
+    def truncated(self, terminated) -> np.ndarray:
+        return ~terminated & (self.k >= self.cfg.horizon)
+
+    def infos(self, terminated) -> dict:
+        """The step infos of every copy as arrays (keys as the single env's info)."""
+        c = self.cfg
+        err = self.terms[:, 0].copy()
+        if c.task == "ship_landing":
+            success = self.event == E_LANDED
+        else:
+            success = ~terminated & (err <= c.success_radius)
+        return {
+            "event": _EVENT_NAMES[self.event],
+            "is_success": success,
+            "crashed": (self.event != E_NONE) & (self.event != E_LANDED),
+            "position_error": err,
+            "time": self.k * c.control_dt,
+        }
+
+
+_EVENT_NAMES = np.array(EVENTS, dtype=object)
+
+
+# ----------------------------------------------------------------------------- the env
+
+
+class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module convention
+    """The ``quadrotor_wind_v0`` Gymnasium env; see the module docstring."""
+
+    metadata = {"name": ENV_ID, "render_modes": ["rgb_array", "human"], "render_fps": 50}
+
+    def __init__(self, config: QuadrotorWindConfig | None = None, render_mode=None, **overrides):
+        self.cfg = build_config(QuadrotorWindConfig, config, **overrides)
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        c = self.cfg
+        self.metadata = {**type(self).metadata, "render_fps": round(1.0 / c.control_dt)}
+        self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self.observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (OBS_DIM,), np.float32)
+        self.observation_layout = observation_layout()
+        self._b = QuadrotorWindBatch(c, 1)
+        self._live = np.ones(1, bool)
+        self._done = True
+        self._fig = None
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        b = self._b
+        b.reset_copy(0, seed)
+        self._done = False
+        info = self._info(b.terminated())
+        info["wind_parameters"] = dict(b.wind_parameters[0])
         if self.render_mode == "human":
             self.render()
-        return obs, info
+        return b.obs[0].copy(), info
 
-    def _info(self, terminated):
-        err = float(self._terms[0])
-        if self.cfg.task == "ship_landing":
-            success = self._event == "landed"
-        else:
-            success = (not terminated) and err <= self.cfg.success_radius
+    def _info(self, terminated) -> dict:
+        info = self._b.infos(terminated)
         return {
-            "event": self._event,
-            "is_success": bool(success),
-            "crashed": self._event not in ("none", "landed"),
-            "position_error": err,
-            "time": self._k * self.cfg.control_dt,
+            "event": info["event"][0],
+            "is_success": bool(info["is_success"][0]),
+            "crashed": bool(info["crashed"][0]),
+            "position_error": float(info["position_error"][0]),
+            "time": int(self._b.k[0]) * self.cfg.control_dt,
         }
 
     def step(self, action):
@@ -785,96 +997,55 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
             raise ValueError(f"action must be 4 real numbers, got {action!r}") from None
         if a.shape != (4,):
             raise ValueError(f"action must have shape (4,), got {a.shape}")
-        c = self.cfg
-        spec = self._spec
-        obs = np.empty(OBS_DIM, np.float32)
-        k = self._k + 1
-        event = env_step(
-            self._state,
-            a,
-            self._attitude,
-            spec.codes,
-            spec.offsets,
-            spec.params,
-            self._k * c.control_dt,
-            self._h,
-            self._n_sub,
-            self._p,
-            self._g,
-            self._limits,
-            self._f_prev,
-            self._forces,
-            self._wind_cm,
-            self._target,
-            self._noise[k],
-            k / c.horizon,
-            obs,
-            self._terms,
-        )
-        if event == EV_BAD:
-            raise ValueError(f"action must be finite, got {action!r}")
-        self._k = k
-        failed = event != EV_NONE
-        if event == EV_TOUCHDOWN:
-            failed = not self._landed()
-            self._event = "deck_strike" if failed else "landed"
-        elif event == EV_NONFINITE:
-            self._event = "non_finite"
-        elif event != EV_NONE:
-            self._event = _KERNEL_EVENTS[event]
-        elif self._terms[0] > c.max_distance:
-            self._event = "out_of_bounds"
-            failed = True
-        else:
-            self._event = "none"
-        terminated = self._event != "none"
-        truncated = (not terminated) and k >= c.horizon
-        wp, wv, we = self._weights
-        t = self._terms
-        r = -(wp * t[0] + wv * t[1] + we * t[2])
-        if failed:
-            r -= c.crash_cost * (c.horizon - k)
-        self._done = terminated or truncated
+        b = self._b
+        b.step(self._live, check_actions(a[None], 1, 4))
+        terminated = b.terminated()
+        truncated = bool(b.truncated(terminated)[0])
+        self._done = bool(terminated[0]) or truncated
         if self.render_mode == "human":
             self.render()
-        return obs, float(r), terminated, truncated, self._info(terminated)
-
-    def _landed(self) -> bool:
-        """Whether the touchdown of this step is a landing (see the module docstring)."""
-        c = self.cfg
-        s = self._state[0]
-        horizontal = math.hypot(s[0] - self._target[0], s[1] - self._target[1])
-        tilt = math.acos(min(1.0, math.cos(s[6]) * math.cos(s[7])))
-        return (
-            horizontal <= c.landing_tolerance
-            and s[5] >= -c.max_touchdown_speed
-            and tilt <= c.max_touchdown_tilt
-        )
+        obs = b.obs[0].copy()
+        return obs, float(b.reward[0]), bool(terminated[0]), truncated, self._info(terminated)
 
     # ------------------------------------------------------------------ for baselines and eval
     @property
+    def _event(self) -> str:
+        return EVENTS[self._b.event[0]]
+
+    @property
+    def wind_field(self):
+        """The episode's wind field (``None`` before the first reset)."""
+        return self._b.wind_field[0]
+
+    @property
+    def wind_parameters(self) -> dict:
+        """The episode's wind draw (as ``reset``'s info ``wind_parameters``)."""
+        return self._b.wind_parameters[0]
+
+    @property
     def time(self) -> float:
         """s since the start of the episode."""
-        return self._k * self.cfg.control_dt
+        return int(self._b.k[0]) * self.cfg.control_dt
 
     @property
     def state(self) -> np.ndarray:
         """The vehicle's (12,) state (``dynamics.quadrotor`` order), a copy."""
-        return self._state[0].copy()
+        return self._b.state[0].copy()
 
     @property
     def target(self) -> np.ndarray:
-        return self._target.copy()
+        return self._b.target[0].copy()
 
     @property
     def other_vehicle(self) -> np.ndarray | None:
         """Position (3,) m of the hovering vehicle of ``proximity`` (None for other tasks)."""
-        return None if self._other is None else np.array(self._other)
+        other = self._b.other[0]
+        return None if other is None else np.array(other)
 
     @property
     def rotor_forces(self) -> np.ndarray:
         """Rotor forces (4,) N of the last physics step."""
-        return self._forces[0].copy()
+        return self._b.forces[0].copy()
 
     # ------------------------------------------------------------------ rendering
     def render(self):
@@ -905,11 +1076,11 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
         from matplotlib.patches import Polygon
 
         c = self.cfg
-        s = self._state[0]
+        s = self._b.state[0]
         R = np.empty((3, 3))
         rotation_matrix(s[6], s[7], s[8], R)
         arms = c.quadrotor.rotor_positions @ R.T + s[:3]
-        tgt = self._target
+        tgt = self._b.target[0]
         half = max(3.0, 1.2 * float(np.max(np.abs(s[:2] - tgt[:2]))) + 1.0)
         cx, cy = 0.5 * (s[0] + tgt[0]), 0.5 * (s[1] + tgt[1])
         for ax, j, name in ((side, 2, "z"), (top, 1, "y")):
@@ -917,8 +1088,8 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
                 ax.plot(arms[[a, b], 0], arms[[a, b], j], "-", color="C0", lw=2)
             ax.plot(s[0], s[j], "o", color="C0", ms=4)
             ax.plot(tgt[0], tgt[j], "x", color="C3", ms=10, mew=2)
-            if self._other is not None:
-                o = self._other
+            o = self._b.other[0]
+            if o is not None:
                 ax.plot([o[0] - 0.21, o[0] + 0.21], [o[j], o[j]], "-", color="0.4", lw=2)
             ax.set_xlim(cx - half, cx + half)
             ax.set_xlabel("x (m)")
