@@ -35,8 +35,18 @@ class EnvSpec:
 _REGISTRY: dict[str, EnvSpec] = {}
 
 
-def register(env_id: str, module: str, kind: str = "parallel", gymnasium_id: str | None = None):
-    """Add an environment module to the registry (and to Gymnasium's, for Gymnasium envs)."""
+def register(
+    env_id: str,
+    module: str,
+    kind: str = "parallel",
+    gymnasium_id: str | None = None,
+    vector_entry_point: str | None = None,
+):
+    """Add an environment module to the registry (and to Gymnasium's, for Gymnasium envs).
+
+    vector_entry_point : the name in ``module`` of a Gymnasium ``VectorEnv`` class (Gymnasium
+    envs only), registered so that ``gymnasium.make_vec(gymnasium_id, num_envs=B,
+    vectorization_mode="vector_entry_point", **config)`` builds it."""
     if not _ID.match(env_id):
         raise ValueError(f"env_id {env_id!r} must look like 'name_v0' (lower case, versioned)")
     if kind not in KINDS:
@@ -49,7 +59,10 @@ def register(env_id: str, module: str, kind: str = "parallel", gymnasium_id: str
         import gymnasium
 
         if gymnasium_id not in gymnasium.registry:
-            gymnasium.register(id=gymnasium_id, entry_point=f"{module}:raw_env")
+            vector = None if vector_entry_point is None else f"{module}:{vector_entry_point}"
+            gymnasium.register(
+                id=gymnasium_id, entry_point=f"{module}:raw_env", vector_entry_point=vector
+            )
     return spec
 
 

@@ -10,6 +10,7 @@ register(
     "marl_sampling.envs.pitch_stand",
     kind="gymnasium",
     gymnasium_id="marl_sampling/PitchStand-v0",
+    vector_entry_point="vector_env",
 )
 register("proximity_flight_v0", "marl_sampling.envs.proximity_flight")
 register(
@@ -17,4 +18,5 @@ register(
     "marl_sampling.envs.quadrotor_wind",
     kind="gymnasium",
     gymnasium_id="marl_sampling/QuadrotorWind-v0",
+    vector_entry_point="vector_env",
 )

@@ -120,6 +120,7 @@ from dataclasses import dataclass, field
 import gymnasium
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
 from numba import njit
 
 from marl_sampling._validation import (
@@ -160,6 +161,7 @@ from marl_sampling.envs._common import (
     offscreen_figure,
     spawn_streams,
 )
+from marl_sampling.envs._vector import BatchVectorEnv, check_actions
 from marl_sampling.wind.airwake import ShipAirwake
 from marl_sampling.wind.base import spec_of
 from marl_sampling.wind.downwash import RotorDownwash
@@ -695,22 +697,6 @@ def reward(cfg: QuadrotorWindConfig, state, target, forces, failed: bool, steps_
 # ----------------------------------------------------------------------------- B copies
 
 
-def check_actions(actions, n: int, dim: int) -> np.ndarray:
-    """The (n, dim) float64 actions of n copies; ``ValueError`` naming the first bad copy (a
-    wrong shape, a non-number, NaN or inf), before anything is stepped."""
-    try:
-        a = np.asarray(actions, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"actions must be ({n}, {dim}) real numbers, got {actions!r}") from None
-    if a.shape != (n, dim):
-        raise ValueError(f"actions must have shape ({n}, {dim}), got {a.shape}")
-    ok = np.isfinite(a).all(axis=1)
-    if not ok.all():
-        i = int(np.argmin(ok))
-        raise ValueError(f"action of copy {i} must be finite, got {a[i]}")
-    return a
-
-
 class QuadrotorWindBatch:
     """B copies of ``quadrotor_wind_v0`` on arrays: the one implementation of its reset and
     step, used by ``raw_env`` (B = 1) and ``vector_env`` (B copies).
@@ -767,6 +753,8 @@ class QuadrotorWindBatch:
         self.rngs = [None] * n
         self.wind_field = [None] * n
         self.wind_parameters = [{}] * n
+        self.wind_values = np.zeros((n, 0))  # the wind_parameters of every copy, as arrays
+        self.wind_keys = ()
         self.other = [None] * n
 
     # ------------------------------------------------------------------ reset
@@ -852,6 +840,10 @@ class QuadrotorWindBatch:
         rngs = self.rngs[i]
         start, yaw, target, other = self._draw_layout(rngs["layout"])
         self.wind_field[i], self.wind_parameters[i] = self._draw_wind(rngs["wind"], other)
+        if not self.wind_keys:
+            self.wind_keys = tuple(self.wind_parameters[i])
+            self.wind_values = np.zeros((self.n, len(self.wind_keys)))
+        self.wind_values[i] = [self.wind_parameters[i][key] for key in self.wind_keys]
         spec = spec_of(self.wind_field[i])
         self._store_wind(i, spec)
         self.other[i] = other
@@ -1119,3 +1111,35 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
 def env(**config) -> raw_env:
     """The env (no wrappers: ``gymnasium.make(GYMNASIUM_ID, ...)`` adds Gymnasium's)."""
     return raw_env(**config)
+
+
+# ----------------------------------------------------------------------------- the vector env
+
+
+class vector_env(BatchVectorEnv):  # noqa: N801 - the module convention, as raw_env
+    """``quadrotor_wind_v0`` as a Gymnasium ``VectorEnv`` of ``num_envs`` copies (module
+    docstring, "Vector env")."""
+
+    metadata = {"name": ENV_ID, "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        config: QuadrotorWindConfig | None = None,
+        autoreset_mode=AutoresetMode.NEXT_STEP,
+        **overrides,
+    ):
+        self.num_envs = positive_int(num_envs, "num_envs")
+        self.cfg = build_config(QuadrotorWindConfig, config, **overrides)
+        self._batch = QuadrotorWindBatch(self.cfg, self.num_envs)
+        self._setup(
+            spaces.Box(-OBS_CLIP, OBS_CLIP, (OBS_DIM,), np.float32),
+            spaces.Box(-1.0, 1.0, (4,), np.float32),
+            autoreset_mode,
+        )
+        self.observation_layout = observation_layout()
+
+    def _reset_values(self) -> dict:
+        """``wind_parameters`` of every copy (read where the mask of a reset holds)."""
+        b = self._batch
+        return {"wind_parameters": {k: b.wind_values[:, j] for j, k in enumerate(b.wind_keys)}}
