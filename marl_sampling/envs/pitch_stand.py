@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 import gymnasium
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
 
 from marl_sampling._validation import (
     MAX_SUBSTEPS,
@@ -71,6 +72,7 @@ from marl_sampling.envs._common import (
     offscreen_figure,
     spawn_streams,
 )
+from marl_sampling.envs._vector import BatchVectorEnv, check_actions
 from marl_sampling.estimation.wind_estimator import WindSpeedFilter
 from marl_sampling.pitch_scenarios import ESTIMATES
 
@@ -183,6 +185,122 @@ class PitchStandConfig:
 OBSERVATION_LAYOUT = {"theta": 0, "theta_dot": 1, "target": 2, "wind_speed": 3}
 
 
+class PitchStandBatch:
+    """B copies of ``pitch_stand_v0`` on arrays: the one implementation of its reset and step,
+    used by ``raw_env`` (B = 1) and ``vector_env`` (B copies).
+
+    The dynamics of every stepped copy advance in one batched call of
+    ``dynamics.pitch_stand.rk4_step``; each copy keeps its own generators and Bayes filter (the
+    per-copy readings and filter updates are a loop over the stepped copies).
+    """
+
+    def __init__(self, cfg: PitchStandConfig, n: int):
+        self.cfg = cfg
+        self.n = n
+        self.filters = [self._new_filter() for _ in range(n)]
+        self.rngs = [None] * n
+        self.state = np.zeros((n, 2))
+        self.speeds = np.zeros((n, 2))
+        self.target = np.zeros(n)
+        self.wind = np.zeros(n)
+        self.wind_est = np.zeros(n)
+        self.t = np.zeros(n, np.int64)
+        self.obs = np.zeros((n, 4), np.float32)
+        self.reward = np.zeros(n)
+        self.crashed = np.zeros(n, bool)
+
+    def _new_filter(self) -> WindSpeedFilter:
+        c = self.cfg
+        return WindSpeedFilter(
+            grid=np.linspace(0.0, c.wind_scale, 201),
+            sigma=c.anemometer_noise,
+            process_noise=c.wind_process_noise,
+        )
+
+    def reset_copy(self, i: int, seed=None) -> None:
+        """A new episode of copy i: fresh streams from ``seed`` (an int, or ``None`` to go on
+        with the copy's own streams, as ``reset()`` of the single env), then the draws."""
+        if seed is not None or self.rngs[i] is None:
+            self.rngs[i] = spawn_streams(seed, ("task", "sensor"))
+        c = self.cfg
+        task = self.rngs[i]["task"]
+        self.target[i] = float(task.uniform(*c.target_range))
+        self.wind[i] = float(task.uniform(*c.wind_range))
+        self.state[i] = (task.uniform(*c.initial_angle_range), 0.0)
+        self.speeds[i] = c.nominal_speed
+        self.t[i] = 0
+        self.reward[i] = 0.0
+        self.crashed[i] = False
+        self.filters[i].reset()
+        self._measure(i)
+
+    def _measure(self, i: int) -> None:
+        """One anemometer reading into copy i's filter, then the observation of copy i."""
+        c = self.cfg
+        sensor = self.rngs[i]["sensor"]
+        reading = self.wind[i] + c.anemometer_noise * sensor.standard_normal()
+        est = self.filters[i].update(reading)  # always run: the streams do not depend on the mode
+        if c.wind_estimate == "bayes":
+            self.wind_est[i] = est
+        elif c.wind_estimate == "true":
+            self.wind_est[i] = self.wind[i]
+        else:
+            self.wind_est[i] = 0.0
+        noise = sensor.standard_normal(2) * (c.angle_noise, c.rate_noise)
+        theta, rate = self.state[i] + noise
+        self.obs[i] = (
+            theta / math.pi,
+            rate / c.rate_scale,
+            self.target[i] / math.pi,
+            self.wind_est[i] / c.wind_scale,
+        )
+
+    def step(self, live, actions) -> None:
+        """Step the copies with live (B,) bool under actions (B, 2) float64 (finite: see
+        ``_vector.check_actions``); the others keep their arrays."""
+        c = self.cfg
+        idx = np.flatnonzero(live)
+        a = np.clip(actions[idx], -1.0, 1.0)  # the documented clipping
+        speeds = c.nominal_speed + c.speed_span * a
+        self.speeds[idx] = speeds
+        h = c.dt / c.substeps
+        x = self.state[idx]
+        wind = self.wind[idx]
+        for _ in range(c.substeps):
+            x = rk4_step(x, speeds, wind, h, c.params)
+        self.state[idx] = x
+        self.t[idx] += 1
+        for i in idx:
+            self._measure(int(i))
+        theta = x[:, 0]
+        crashed = np.abs(theta) >= c.angle_limit
+        err = theta - self.target[idx]
+        reward = -c.tracking_weight * err * err - c.effort_weight * 0.5 * (a * a).sum(axis=1)
+        self.reward[idx] = np.where(crashed, reward - c.crash_cost, reward)
+        self.crashed[idx] = crashed
+
+    def terminated(self) -> np.ndarray:
+        """(B,) bool: the copies whose stand hit a stop."""
+        return self.crashed.copy()
+
+    def truncated(self, terminated) -> np.ndarray:
+        return (self.t >= self.cfg.horizon) & ~terminated
+
+    def infos(self, terminated=None) -> dict:
+        """The infos of every copy as arrays (keys as the single env's info)."""
+        theta = self.state[:, 0].copy()
+        return {
+            "theta": theta,
+            "theta_dot": self.state[:, 1].copy(),
+            "target": self.target.copy(),
+            "wind_speed": self.wind.copy(),
+            "wind_estimate": self.wind_est.copy(),
+            "rotor_speeds": self.speeds.copy(),
+            "error": theta - self.target,
+            "crashed": np.abs(theta) >= self.cfg.angle_limit,
+        }
+
+
 class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention of this package
     """The ``pitch_stand_v0`` Gymnasium env; see the module docstring."""
 
@@ -195,48 +313,20 @@ class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention
                 f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
             )
         self.render_mode = render_mode
-        c = self.cfg
         self.observation_layout = dict(OBSERVATION_LAYOUT)
         self.observation_space = spaces.Box(-np.inf, np.inf, (4,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self._filter = WindSpeedFilter(
-            grid=np.linspace(0.0, c.wind_scale, 201),
-            sigma=c.anemometer_noise,
-            process_noise=c.wind_process_noise,
-        )
-        self._rngs = None
+        self._b = PitchStandBatch(self.cfg, 1)
+        self._live = np.ones(1, bool)
         self._fig = None
-        self._state = np.zeros((1, 2))
-        self._t = 0
         self._done = True
 
     # ------------------------------------------------------------------ episode
     def reset(self, seed=None, options=None):
         super().reset(seed=seed)
-        if seed is not None or self._rngs is None:
-            self._rngs = spawn_streams(seed, ("task", "sensor"))
-        c = self.cfg
-        task = self._rngs["task"]
-        self._target = float(task.uniform(*c.target_range))
-        self._wind = float(task.uniform(*c.wind_range))
-        self._state = np.array([[task.uniform(*c.initial_angle_range), 0.0]])
-        self._speeds = np.full(2, c.nominal_speed)
-        self._t = 0
+        self._b.reset_copy(0, seed)
         self._done = False
-        self._filter.reset()
-        self._measure_wind()
-        return self._observation(), self._info()
-
-    def _measure_wind(self):
-        c = self.cfg
-        reading = self._wind + c.anemometer_noise * self._rngs["sensor"].standard_normal()
-        est = self._filter.update(reading)  # always run: the streams do not depend on the mode
-        if c.wind_estimate == "bayes":
-            self._wind_est = est
-        elif c.wind_estimate == "true":
-            self._wind_est = self._wind
-        else:
-            self._wind_est = 0.0
+        return self._b.obs[0].copy(), self._info()
 
     def _action(self, action) -> np.ndarray:
         try:
@@ -245,62 +335,43 @@ class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention
             raise ValueError(f"action must be a (2,) array of numbers, got {action!r}") from None
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {a}")
-        return np.clip(a, -1.0, 1.0)  # the documented clipping
+        return check_actions(a[None], 1, 2)
 
     def step(self, action):
         if self._done:
             raise ValueError("step() called on a finished episode; call reset() first")
-        c = self.cfg
-        a = self._action(action)
-        self._speeds = c.nominal_speed + c.speed_span * a
-        h = c.dt / c.substeps
-        speeds = self._speeds[None]
-        x = self._state
-        for _ in range(c.substeps):
-            x = rk4_step(x, speeds, self._wind, h, c.params)
-        self._state = x
-        self._t += 1
-        self._measure_wind()
-        theta = float(x[0, 0])
-        crashed = abs(theta) >= c.angle_limit
-        err = theta - self._target
-        reward = -c.tracking_weight * err * err - c.effort_weight * 0.5 * float(a @ a)
-        if crashed:
-            reward -= c.crash_cost
-        truncated = self._t >= c.horizon and not crashed
+        b = self._b
+        b.step(self._live, self._action(action))
+        crashed = bool(b.crashed[0])
+        truncated = bool(b.truncated(b.crashed)[0])
         self._done = crashed or truncated
         if self.render_mode == "human":
             self.render()
-        return self._observation(), float(reward), bool(crashed), bool(truncated), self._info()
-
-    def _observation(self) -> np.ndarray:
-        c = self.cfg
-        noise = self._rngs["sensor"].standard_normal(2) * (c.angle_noise, c.rate_noise)
-        theta, rate = self._state[0] + noise
-        return np.array(
-            [
-                theta / math.pi,
-                rate / c.rate_scale,
-                self._target / math.pi,
-                self._wind_est / c.wind_scale,
-            ],
-            dtype=np.float32,
-        )
+        return b.obs[0].copy(), float(b.reward[0]), crashed, truncated, self._info()
 
     def _info(self) -> dict:
-        theta, rate = (float(v) for v in self._state[0])
+        b = self._b
+        theta, rate = (float(v) for v in b.state[0])
+        target = float(b.target[0])
         return {
             "theta": theta,
             "theta_dot": rate,
-            "target": self._target,
-            "wind_speed": self._wind,
-            "wind_estimate": float(self._wind_est),
-            "rotor_speeds": self._speeds.copy(),
-            "error": theta - self._target,
+            "target": target,
+            "wind_speed": float(b.wind[0]),
+            "wind_estimate": float(b.wind_est[0]),
+            "rotor_speeds": b.speeds[0].copy(),
+            "error": theta - target,
             "crashed": abs(theta) >= self.cfg.angle_limit,
         }
+
+    # the single copy's values (for ``draw`` and the properties below)
+    _state = property(lambda self: self._b.state)
+    _target = property(lambda self: float(self._b.target[0]))
+    _wind = property(lambda self: float(self._b.wind[0]))
+    _wind_est = property(lambda self: float(self._b.wind_est[0]))
+    _speeds = property(lambda self: self._b.speeds[0])
+    _t = property(lambda self: int(self._b.t[0]))
+    _filter = property(lambda self: self._b.filters[0])
 
     # ------------------------------------------------------------------ for baselines and eval
     @property
@@ -401,3 +472,30 @@ def env(**config) -> raw_env:
     """The Gymnasium env; ``config`` overrides the ``PitchStandConfig`` fields (and may hold
     ``render_mode``)."""
     return raw_env(**config)
+
+
+class vector_env(BatchVectorEnv):  # noqa: N801 - the module convention, as raw_env
+    """``pitch_stand_v0`` as a Gymnasium ``VectorEnv`` of ``num_envs`` copies (module
+    docstring, "Vector env")."""
+
+    metadata = {"name": ENV_ID, "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        config: PitchStandConfig | None = None,
+        autoreset_mode=AutoresetMode.NEXT_STEP,
+        **overrides,
+    ):
+        self.num_envs = positive_int(num_envs, "num_envs")
+        self.cfg = build_config(PitchStandConfig, config, **overrides)
+        self._batch = PitchStandBatch(self.cfg, self.num_envs)
+        self._setup(
+            spaces.Box(-np.inf, np.inf, (4,), np.float32),
+            spaces.Box(-1.0, 1.0, (2,), np.float32),
+            autoreset_mode,
+        )
+        self.observation_layout = dict(OBSERVATION_LAYOUT)
+
+    def _reset_values(self) -> dict:
+        return {}
