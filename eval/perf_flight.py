@@ -6,11 +6,20 @@ gusts, through the plain ``gymnasium.Env`` API: with uniform random actions (the
 within a few dozen steps, so resets are part of the figure) and with actions near hover (long
 episodes: the physics and observation path alone). Each figure is the best of three timed runs
 of at least ``seconds`` (``eval.perf.rate``), after a warm-up (numba compile excluded).
+
+``perf_vector(seconds)`` (``--vector``) gives env-steps/s of the Gymnasium vector env
+(``quadrotor_wind_v0``'s ``vector_env``, hover, rotor mode, NEXT_STEP autoreset) at B = 1, 16,
+64, 256, 1024 copies, next to the single env in the same run, all with near-hover actions: one
+``step`` of the vector env is B env-steps. ``--vector-only`` skips the per-task figures;
+``--threaded`` adds the same figures for ``vector_env(threaded=True)`` (numba ``prange`` over the
+copies, on ``NUMBA_NUM_THREADS`` threads: one unless the variable is set, e.g.
+``NUMBA_NUM_THREADS=2 python -m eval.perf_flight --vector-only --threaded``).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import sys
 
@@ -56,18 +65,64 @@ def perf_quadrotor_wind(seconds: float) -> list[tuple[str, float]]:
     return rows
 
 
+def perf_vector(
+    seconds: float, sizes=(1, 16, 64, 256, 1024), threaded: bool = False
+) -> list[tuple[str, float]]:
+    import numpy as np
+
+    from marl_sampling.envs.quadrotor_wind import raw_env, vector_env
+
+    env = raw_env(task="hover", action_mode="rotor")
+    p = env.cfg.quadrotor
+    hover = 2.0 * (p.hover_force - p.force_min) / (p.force_max - p.force_min) - 1.0
+    rng = np.random.default_rng(0)
+    near = (hover + rng.uniform(-0.01, 0.01, (1024, 4))).astype(np.float32)
+    env.reset(seed=0)
+    rows = [
+        ("quadrotor_wind_v0 hover, single env (env-steps/s)", rate(_stepper(env, near), 1, seconds))
+    ]
+    kinds = [(False, "")]
+    if threaded:
+        import numba
+
+        kinds.append((True, f", threaded ({numba.get_num_threads()} threads)"))
+    for n, (threads, tag) in ((n, k) for k in kinds for n in sizes):
+        venv = vector_env(n, task="hover", action_mode="rotor", threaded=threads)
+        venv.reset(seed=0)
+        actions = np.stack([np.roll(near, i, axis=0)[:n] for i in range(16)])
+        ticks = iter(range(10**12))
+
+        def step(venv=venv, actions=actions, ticks=ticks):
+            venv.step(actions[next(ticks) % 16])
+
+        rows.append(
+            (
+                f"quadrotor_wind_v0 hover, vector env B = {n}{tag} (env-steps/s)",
+                rate(step, n, seconds),
+            )
+        )
+    return rows
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m eval.perf_flight", description=__doc__)
     parser.add_argument("--seconds", type=float, default=1.0, help="minimum time per timed run")
+    parser.add_argument("--vector", action="store_true", help="also the vector env at B = 1..1024")
+    parser.add_argument("--vector-only", action="store_true", help="only the vector env figures")
+    parser.add_argument("--threaded", action="store_true", help="vector figures with prange too")
     args = parser.parse_args(argv)
     import numpy as np
 
     print(
         f"# {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-        f"numpy {np.__version__}, one thread"
+        f"numpy {np.__version__}, one thread (numba: NUMBA_NUM_THREADS = "
+        f"{os.environ['NUMBA_NUM_THREADS']})"
     )
-    for label, value in perf_quadrotor_wind(args.seconds):
-        print(f"{label:70s} {value:12,.1f}")
+    rows = [] if args.vector_only else perf_quadrotor_wind(args.seconds)
+    if args.vector or args.vector_only:
+        rows += perf_vector(args.seconds, threaded=args.threaded)
+    for label, value in rows:
+        print(f"{label:80s} {value:12,.1f}")
     return 0
 
 

@@ -121,7 +121,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
-from numba import njit
+from numba import njit, prange
 
 from marl_sampling._validation import (
     as_array,
@@ -670,6 +670,19 @@ def step_batch(live, state, action, attitude, codes, offsets, ncodes, wparams, k
                       noise, obs, terms, event, reward)  # fmt: skip
 
 
+@njit(cache=True, parallel=True)
+def step_batch_threaded(live, state, action, attitude, codes, offsets, ncodes, wparams, k, n_sub,
+                        horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
+                        noise, obs, terms, event, reward):  # fmt: skip
+    """``step_batch`` with the copies spread over numba's threads (``NUMBA_NUM_THREADS``); each
+    copy writes only its own rows, so the result does not depend on the thread count."""
+    for i in prange(state.shape[0]):  # noqa: B007 - prange
+        if live[i]:
+            step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, k, n_sub,
+                      horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
+                      noise, obs, terms, event, reward)  # fmt: skip
+
+
 def reward(cfg: QuadrotorWindConfig, state, target, forces, failed: bool, steps_left: int):
     """The documented reward of one step and its terms: ``(r, {name: value})``.
 
@@ -707,9 +720,10 @@ class QuadrotorWindBatch:
     copies' current values, row i for copy i.
     """
 
-    def __init__(self, cfg: QuadrotorWindConfig, n: int):
+    def __init__(self, cfg: QuadrotorWindConfig, n: int, threaded: bool = False):
         c = self.cfg = cfg
         self.n = n
+        self._kernel = step_batch_threaded if threaded else step_batch
         self.params = c.quadrotor.as_array()
         self.gains = c.gains.as_array()
         self.attitude = c.action_mode == "attitude"
@@ -1127,11 +1141,14 @@ class vector_env(BatchVectorEnv):  # noqa: N801 - the module convention, as raw_
         num_envs: int = 1,
         config: QuadrotorWindConfig | None = None,
         autoreset_mode=AutoresetMode.NEXT_STEP,
+        threaded: bool = False,
         **overrides,
     ):
         self.num_envs = positive_int(num_envs, "num_envs")
         self.cfg = build_config(QuadrotorWindConfig, config, **overrides)
-        self._batch = QuadrotorWindBatch(self.cfg, self.num_envs)
+        if not isinstance(threaded, bool):
+            raise ValueError(f"threaded must be a bool, got {threaded!r}")
+        self._batch = QuadrotorWindBatch(self.cfg, self.num_envs, threaded)
         self._setup(
             spaces.Box(-OBS_CLIP, OBS_CLIP, (OBS_DIM,), np.float32),
             spaces.Box(-1.0, 1.0, (4,), np.float32),
