@@ -321,6 +321,19 @@ def test_disabled_autoreset_needs_a_reset_mask():
     assert list(got[1]["_event"]) == [True, False]
 
 
+def test_threaded_kernel_gives_the_same_episodes():
+    """vector_env(threaded=True) (prange over the copies) steps exactly as the serial kernel."""
+    config = {"task": "proximity", "threaded": True}
+    ours = _make_vec("quadrotor_wind_v0", 6, AutoresetMode.NEXT_STEP, config)
+    ref = _make_vec("quadrotor_wind_v0", 6, AutoresetMode.NEXT_STEP, {"task": "proximity"})
+    assert _same(ours.reset(seed=30), ref.reset(seed=30))
+    acts = _actions(ref.unwrapped.cfg, np.random.default_rng(1), 6 * 200).reshape(200, 6, 4)
+    for a in acts:
+        assert _same(ours.step(a), ref.step(a))
+    with pytest.raises(ValueError, match="threaded"):
+        _make_vec("quadrotor_wind_v0", 2, AutoresetMode.NEXT_STEP, {"threaded": 1})
+
+
 _SUBPROCESS = """
 import hashlib, sys
 import numpy as np

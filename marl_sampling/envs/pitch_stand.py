@@ -45,6 +45,27 @@ over ``substeps`` RK4 steps of dt / substeps (the full model (3.37)), then one a
 Randomness: ``reset(seed)`` seeds two independent streams (``task``: target, wind, initial
 angle; ``sensor``: every measurement noise); same seed, same episode.
 
+Vector env: ``vector_env(num_envs=B, **config)``, also ``gymnasium.make_vec(
+"marl_sampling/PitchStand-v0", num_envs=B, vectorization_mode="vector_entry_point",
+**config)``: a Gymnasium ``VectorEnv`` of B stands. The env and the vector env share one
+implementation, ``PitchStandBatch`` (the env is its B = 1): the dynamics of all stepped copies
+advance in one batched ``rk4_step`` call; each copy's anemometer reading, Bayes filter and
+measurement noise are its own (a loop over the copies, as the filter is per copy).
+
+| Observation | ``Box(-inf, inf, (B, 4), float32)``, row i the observation of copy i          |
+|-------------|-------------------------------------------------------------------------------|
+| Action      | ``Box(-1, 1, (B, 2), float32)``, clipped as the env's; every row is checked   |
+|             | first (a wrong shape, NaN or inf raise ``ValueError`` naming the copy;        |
+|             | nothing is stepped)                                                           |
+| Reward,     | (B,) float64, bool, bool, as the env's                                         |
+| flags       |                                                                               |
+| Infos       | the env's keys as arrays of B (``rotor_speeds`` (B, 2)) with ``_key`` masks   |
+| Autoreset   | ``autoreset_mode``: ``NEXT_STEP`` (default), ``SAME_STEP``, ``DISABLED``, as  |
+|             | ``quadrotor_wind``'s vector env                                                |
+| Seeds       | ``reset(seed=[s_0, ...])``: copy i is the env reset with s_i; an int s: s + i; |
+|             | an auto-reset is the env's ``reset()`` without a seed (the copy's own task    |
+|             | and sensor streams go on): copy i replays the env's episodes bit for bit      |
+
 Version history: v0, first release.
 """
 

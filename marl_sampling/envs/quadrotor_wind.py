@@ -109,6 +109,38 @@ package), all in one numba call with the wind evaluated in numba (``KernelWind``
 Randomness: ``reset(seed)`` seeds three streams (layout, wind, sensor); the pitot noise of the
 whole episode is drawn at reset. Same seed, same episode. ``reset``'s ``options`` are unused.
 
+Vector env: ``vector_env(num_envs=B, **config)``, also ``gymnasium.make_vec(
+"marl_sampling/QuadrotorWind-v0", num_envs=B, vectorization_mode="vector_entry_point",
+**config)``: a Gymnasium ``VectorEnv`` of B copies, all stepped in one numba call. The env and
+the vector env share one implementation, ``QuadrotorWindBatch`` (the env is its B = 1): the
+kernels ``step_copy`` / ``step_batch`` take the physics, the event, the reward and the
+observation of every copy; Python per step does not grow with B.
+
+| Observation | ``Box(-10, 10, (B, 22), float32)``, row i the observation of copy i           |
+|-------------|-------------------------------------------------------------------------------|
+| Action      | ``Box(-1, 1, (B, 4), float32)``, row i as the env's action; every row is      |
+|             | checked before any copy steps (a shape other than (B, 4), NaN or inf raise    |
+|             | ``ValueError`` naming the copy; nothing is stepped)                            |
+| Reward,     | (B,) float64, bool, bool, as the env's                                         |
+| flags       |                                                                               |
+| Infos       | the env's keys as arrays of B with ``_key`` masks (Gymnasium's layout);       |
+|             | ``wind_parameters`` (a dict of arrays) for the copies reset in that call      |
+| Autoreset   | ``autoreset_mode`` (``metadata["autoreset_mode"]``, an ``AutoresetMode``):    |
+|             | ``NEXT_STEP`` (default): the call after the one that ended a copy's episode   |
+|             | resets it (its action unused, reward 0, flags False, its reset info);         |
+|             | ``SAME_STEP``: reset in the call that ended it (infos ``final_obs``,          |
+|             | ``final_info``); ``DISABLED``: ``reset(options={"reset_mask": mask})``          |
+| Seeds       | ``reset(seed=[s_0, ..., s_B-1])``: copy i is the env reset with ``seed=s_i``; |
+|             | an int s: copy i gets s + i; ``None``: each copy goes on with its own streams |
+|             | (fresh entropy the first time). An auto-reset is the env's ``reset()``        |
+|             | without a seed: the copy goes on with its own layout, wind and sensor streams |
+| Threads     | ``threaded=True``: the copies spread over numba's threads (``prange``,        |
+|             | ``NUMBA_NUM_THREADS``); the same results at any thread count                  |
+| Render      | none                                                                          |
+
+So copy i with seed s_i replays, bit for bit, the episodes of the env from ``reset(seed=s_i)``
+followed by ``reset()`` at each end, under the same actions.
+
 Version history: v0, first release.
 """
 
