@@ -302,6 +302,8 @@ def test_gymnasium_vector_api(env_id):
             assert f"_{key}" in info and info[f"_{key}"].shape == (n,)
     with pytest.raises(ValueError, match="autoreset_mode"):
         _make_vec(env_id, 2, "Sometimes", {})
+    with pytest.raises(ValueError, match="option"):
+        _make_vec(env_id, 2, AutoresetMode.NEXT_STEP, {"no_such_field": 1})
 
 
 def test_disabled_autoreset_needs_a_reset_mask():

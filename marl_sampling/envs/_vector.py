@@ -6,9 +6,14 @@ checks that name the copy. The copies' reset and step live in each env module's 
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+
+from marl_sampling._validation import positive_int
+from marl_sampling.envs._common import build_config
 
 
 def check_actions(actions, n: int, dim: int) -> np.ndarray:
@@ -68,14 +73,27 @@ class BatchVectorEnv(VectorEnv):
     """The Gymnasium ``VectorEnv`` plumbing over a batch of copies (``QuadrotorWindBatch`` or
     ``pitch_stand.PitchStandBatch``): seeds, autoreset modes, infos as arrays with masks.
 
-    A subclass sets ``self._batch`` (with ``reset_copy(i, seed)``, ``step(live, actions)``,
-    ``obs``, ``reward``, ``terminated()``, ``truncated(terminated)``, ``infos(terminated)``),
-    ``num_envs``, then calls ``_setup`` with the single spaces; ``_reset_values()`` gives the
-    extra info of a reset (a dict of arrays of B, read where the copies were reset).
+    ``__init__(num_envs, config=None, autoreset_mode=NEXT_STEP, **overrides)``; a subclass
+    gives ``config_class`` (the env's config dataclass), ``_make_batch(cfg, n, options)``
+    (the batch, with ``reset_copy(i, seed)``, ``step(live, actions)``, ``obs``, ``reward``,
+    ``terminated()``, ``truncated(terminated)``, ``infos(terminated)``; ``options`` the
+    overrides that are not config fields, for it to take), ``_single_spaces()`` and
+    ``_reset_values()`` (the extra info of a reset: a dict of arrays of B, read where the
+    copies were reset).
     """
 
-    def _setup(self, single_obs, single_act, autoreset_mode):
-        n = self.num_envs
+    config_class = None
+
+    def __init__(self, num_envs: int = 1, config=None, autoreset_mode=AutoresetMode.NEXT_STEP,
+                 **overrides):  # fmt: skip
+        n = self.num_envs = positive_int(num_envs, "num_envs")
+        names = {f.name for f in dataclasses.fields(self.config_class)}
+        options = {k: overrides.pop(k) for k in list(overrides) if k not in names}
+        self.cfg = build_config(self.config_class, config, **overrides)
+        self._batch = self._make_batch(self.cfg, n, options)
+        if options:
+            raise ValueError(f"unknown {type(self).__module__}.vector_env option(s) {options}")
+        single_obs, single_act = self._single_spaces()
         self.single_observation_space = single_obs
         self.single_action_space = single_act
         self.observation_space = batch_space(single_obs, n)

@@ -77,7 +77,6 @@ from dataclasses import dataclass, field
 import gymnasium
 import numpy as np
 from gymnasium import spaces
-from gymnasium.vector import AutoresetMode
 
 from marl_sampling._validation import (
     MAX_SUBSTEPS,
@@ -496,27 +495,21 @@ def env(**config) -> raw_env:
 
 
 class vector_env(BatchVectorEnv):  # noqa: N801 - the module convention, as raw_env
-    """``pitch_stand_v0`` as a Gymnasium ``VectorEnv`` of ``num_envs`` copies (module
-    docstring, "Vector env")."""
+    """``pitch_stand_v0`` as a Gymnasium ``VectorEnv``: ``vector_env(num_envs, config=None,
+    autoreset_mode=AutoresetMode.NEXT_STEP, **overrides)`` (module docstring, "Vector env")."""
 
     metadata = {"name": ENV_ID, "render_modes": []}
+    config_class = PitchStandConfig
+    observation_layout = OBSERVATION_LAYOUT
 
-    def __init__(
-        self,
-        num_envs: int = 1,
-        config: PitchStandConfig | None = None,
-        autoreset_mode=AutoresetMode.NEXT_STEP,
-        **overrides,
-    ):
-        self.num_envs = positive_int(num_envs, "num_envs")
-        self.cfg = build_config(PitchStandConfig, config, **overrides)
-        self._batch = PitchStandBatch(self.cfg, self.num_envs)
-        self._setup(
+    def _make_batch(self, cfg, n, options):
+        return PitchStandBatch(cfg, n)
+
+    def _single_spaces(self):
+        return (
             spaces.Box(-np.inf, np.inf, (4,), np.float32),
             spaces.Box(-1.0, 1.0, (2,), np.float32),
-            autoreset_mode,
         )
-        self.observation_layout = dict(OBSERVATION_LAYOUT)
 
     def _reset_values(self) -> dict:
         return {}

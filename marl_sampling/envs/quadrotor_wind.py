@@ -152,7 +152,6 @@ from dataclasses import dataclass, field
 import gymnasium
 import numpy as np
 from gymnasium import spaces
-from gymnasium.vector import AutoresetMode
 from numba import njit, prange
 
 from marl_sampling._validation import (
@@ -1163,30 +1162,25 @@ def env(**config) -> raw_env:
 
 
 class vector_env(BatchVectorEnv):  # noqa: N801 - the module convention, as raw_env
-    """``quadrotor_wind_v0`` as a Gymnasium ``VectorEnv`` of ``num_envs`` copies (module
-    docstring, "Vector env")."""
+    """``quadrotor_wind_v0`` as a Gymnasium ``VectorEnv``: ``vector_env(num_envs, config=None,
+    autoreset_mode=AutoresetMode.NEXT_STEP, threaded=False, **overrides)`` (module docstring,
+    "Vector env")."""
 
     metadata = {"name": ENV_ID, "render_modes": []}
+    config_class = QuadrotorWindConfig
+    observation_layout = _LAYOUT
 
-    def __init__(
-        self,
-        num_envs: int = 1,
-        config: QuadrotorWindConfig | None = None,
-        autoreset_mode=AutoresetMode.NEXT_STEP,
-        threaded: bool = False,
-        **overrides,
-    ):
-        self.num_envs = positive_int(num_envs, "num_envs")
-        self.cfg = build_config(QuadrotorWindConfig, config, **overrides)
+    def _make_batch(self, cfg, n, options):
+        threaded = options.pop("threaded", False)
         if not isinstance(threaded, bool):
             raise ValueError(f"threaded must be a bool, got {threaded!r}")
-        self._batch = QuadrotorWindBatch(self.cfg, self.num_envs, threaded)
-        self._setup(
+        return QuadrotorWindBatch(cfg, n, threaded)
+
+    def _single_spaces(self):
+        return (
             spaces.Box(-OBS_CLIP, OBS_CLIP, (OBS_DIM,), np.float32),
             spaces.Box(-1.0, 1.0, (4,), np.float32),
-            autoreset_mode,
         )
-        self.observation_layout = observation_layout()
 
     def _reset_values(self) -> dict:
         """``wind_parameters`` of every copy (read where the mask of a reset holds)."""
