@@ -182,6 +182,14 @@ def test_disabled_auto_reset_and_partial_reset():
         vec.reset(options={"reset_mask": [1, 0]})
     with pytest.raises(ValueError, match="autoreset_mode"):
         make_vec("target_detection_v0", 2, autoreset_mode="next_step")
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        make_vec("target_detection_v0", 2, autoreset_mode="sometimes")
+    from gymnasium.vector import AutoresetMode
+
+    for mode in (AutoresetMode.DISABLED, "Disabled", "disabled"):
+        assert make_vec("target_detection_v0", 1, autoreset_mode=mode).autoreset_mode == (
+            AutoresetMode.DISABLED
+        )
 
 
 def test_agents_that_leave_are_masked_with_zeros():
@@ -226,10 +234,24 @@ def test_bad_actions_name_copy_and_agent_and_change_nothing():
         vec.reset(seed=[1, 2])
     with pytest.raises(ValueError, match="seed"):
         vec.reset(seed=-1)
-    with pytest.raises(ValueError, match="gymnasium.make_vec"):
-        make_vec("quadrotor_wind_v0", 2)
     with pytest.raises(ValueError, match="unknown"):
         make_vec("target_detection_v0", 2, bogus=1)
+
+
+def test_single_agent_ids_give_their_gymnasium_vector_env():
+    import gymnasium
+
+    vec = make_vec("quadrotor_wind_v0", 2, autoreset_mode="next_step", horizon=20)
+    ref = gymnasium.make_vec(
+        "marl_sampling/QuadrotorWind-v0",
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        horizon=20,
+    )
+    assert isinstance(vec, gymnasium.vector.VectorEnv) and type(vec) is type(ref.unwrapped)
+    a, _ = vec.reset(seed=3)
+    b, _ = ref.reset(seed=3)
+    assert a.tobytes() == b.tobytes()
 
 
 def test_spaces_and_layout_are_the_single_envs():

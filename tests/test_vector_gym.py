@@ -249,7 +249,7 @@ def test_int_seed_is_the_list_of_consecutive_seeds():
     b = _make_vec("quadrotor_wind_v0", 3, AutoresetMode.NEXT_STEP, {"task": "waypoint"})
     assert _same(a.reset(seed=4), b.reset(seed=[4, 5, 6]))
     assert not _same(a.reset(seed=4)[0], b.reset(seed=[4, 6, 5])[0])
-    with pytest.raises(ValueError, match="list of 3 seeds"):
+    with pytest.raises(ValueError, match="list of 3 ints"):
         a.reset(seed=[1, 2])
 
 

@@ -92,7 +92,7 @@ from marl_sampling.envs._common import (
     offscreen_figure,
     spawn_streams,
 )
-from marl_sampling.envs._vector import BatchVectorEnv, check_actions
+from marl_sampling.envs.vector import BatchVectorEnv, check_copy_actions
 from marl_sampling.estimation.wind_estimator import WindSpeedFilter
 from marl_sampling.pitch_scenarios import ESTIMATES
 
@@ -277,7 +277,7 @@ class PitchStandBatch:
 
     def step(self, live, actions) -> None:
         """Step the copies with live (B,) bool under actions (B, 2) float64 (finite: see
-        ``_vector.check_actions``); the others keep their arrays."""
+        ``vector.check_copy_actions``); the others keep their arrays."""
         c = self.cfg
         idx = np.flatnonzero(live)
         a = np.clip(actions[idx], -1.0, 1.0)  # the documented clipping
@@ -355,7 +355,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention
             raise ValueError(f"action must be a (2,) array of numbers, got {action!r}") from None
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {a.shape}")
-        return check_actions(a[None], 1, 2)
+        return check_copy_actions(a[None], 1, 2)
 
     def step(self, action):
         if self._done:

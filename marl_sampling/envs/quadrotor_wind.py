@@ -192,7 +192,7 @@ from marl_sampling.envs._common import (
     offscreen_figure,
     spawn_streams,
 )
-from marl_sampling.envs._vector import BatchVectorEnv, check_actions
+from marl_sampling.envs.vector import BatchVectorEnv, check_copy_actions
 from marl_sampling.wind.airwake import ShipAirwake
 from marl_sampling.wind.base import spec_of
 from marl_sampling.wind.downwash import RotorDownwash
@@ -919,7 +919,7 @@ class QuadrotorWindBatch:
 
     # ------------------------------------------------------------------ step
     def step(self, live, actions) -> None:
-        """Step the copies with live (B,) bool under actions (B, 4) float64 (``check_actions``:
+        """Step the copies with live (B,) bool under actions (B, 4) float64 (``check_copy_actions``:
         finite), in one numba call; the others keep their arrays."""
         c = self.cfg
         step_batch(
@@ -948,7 +948,9 @@ class QuadrotorWindBatch:
             self.event,
             self.reward,
         )
-        if (self.event[live] == _E_INVALID).any():  # pragma: no cover - check_actions prevents it
+        if (
+            self.event[live] == _E_INVALID
+        ).any():  # pragma: no cover - check_copy_actions prevents it
             raise ValueError("a non-finite action reached the kernel")
 
     def terminated(self) -> np.ndarray:
@@ -1035,7 +1037,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
         if a.shape != (4,):
             raise ValueError(f"action must have shape (4,), got {a.shape}")
         b = self._b
-        b.step(self._live, check_actions(a[None], 1, 4))
+        b.step(self._live, check_copy_actions(a[None], 1, 4))
         terminated = b.terminated()
         truncated = bool(b.truncated(terminated)[0])
         self._done = bool(terminated[0]) or truncated

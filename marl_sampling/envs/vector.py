@@ -29,18 +29,20 @@ entropy). Copy i seeded with s replays, bit for bit, the episode of ``marl_sampl
 ``state()``), and each of its later episodes replays that single env's next ``reset()`` (no
 seed: the env's generators continue), as ``tests/test_vector.py`` checks.
 
-Auto-reset (Gymnasium 1.x ``AutoresetMode`` names, ``autoreset_mode=``):
+Auto-reset (``autoreset_mode=``, Gymnasium 1.x's ``AutoresetMode``: a member, its value or its
+snake-case name):
 
-* ``"same_step"`` (default, what stable-baselines3 and most MARL trainers expect): a copy whose
-  episode ends in a step is reset within that step; the step returns the new episode's first
-  observation for it, and ``info["final_obs"]`` (B, N, D), ``info["final_info"]`` (a dict of
-  (B, N) arrays) hold the ended episode's last ones, for the copies flagged in
-  ``info["_final_obs"]`` (B,) (zeros elsewhere), with ``info["final_state"]`` (B, S) its last
-  ``state()``. Its rewards and flags are the ended episode's.
-* ``"disabled"``: nothing resets itself; ``reset(options={"reset_mask": mask})`` resets the copies
+* ``SAME_STEP`` (``"SameStep"``, ``"same_step"``; the default, what stable-baselines3 and most
+  MARL trainers expect): a copy whose episode ends in a step is reset within that step; the
+  step returns the new episode's first observation for it, and ``info["final_obs"]``
+  (B, N, D), ``info["final_info"]`` (a dict of (B, N) arrays) hold the ended episode's last
+  ones, for the copies flagged in ``info["_final_obs"]`` (B,) (zeros elsewhere), with
+  ``info["final_state"]`` (B, S) its last ``state()``. Its rewards and flags are the ended
+  episode's.
+* ``DISABLED``: nothing resets itself; ``reset(options={"reset_mask": mask})`` resets the copies
   of the (B,) bool mask (TorchRL's partial reset). Stepping a finished copy raises ``ValueError``.
-* ``"next_step"`` (Gymnasium's default) is not offered: it would need a step that moves only
-  some copies.
+* ``NEXT_STEP`` (Gymnasium's default, and that of the single-agent ``BatchVectorEnv`` below)
+  is not offered for team envs: it would need a step that moves only some copies.
 
 Agents that leave early (``proximity_flight_v0``: goal reached or crashed) keep their slot
 until the copy's episode ends ("black death", as SuperSuit and BenchMARL do): after the step in
@@ -61,10 +63,29 @@ speed-up).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
 
-AUTORESET_MODES = ("same_step", "disabled")
+from marl_sampling._validation import positive_int
+from marl_sampling.envs._common import build_config
+
+TEAM_AUTORESET_MODES = (AutoresetMode.SAME_STEP, AutoresetMode.DISABLED)
+
+
+def autoreset_mode_of(mode) -> AutoresetMode:
+    """Gymnasium's ``AutoresetMode`` of ``mode``: a member, its value (``"SameStep"``) or its
+    name in snake case (``"same_step"``); ``ValueError`` otherwise."""
+    if isinstance(mode, AutoresetMode):
+        return mode
+    for m in AutoresetMode:
+        if mode in (m.value, m.name.lower()):
+            return m
+    known = [m.value for m in AutoresetMode] + [m.name.lower() for m in AutoresetMode]
+    raise ValueError(f"autoreset_mode must be one of {known}, got {mode!r}")
 
 
 class LoopTask:
@@ -156,10 +177,12 @@ def stack_infos(per_copy: list[list[dict]]) -> dict:
 class TeamVectorEnv:
     """B copies of a team env stepped in one call; see the module docstring."""
 
-    def __init__(self, task, autoreset_mode: str = "same_step"):
-        if autoreset_mode not in AUTORESET_MODES:
+    def __init__(self, task, autoreset_mode=AutoresetMode.SAME_STEP):
+        autoreset_mode = autoreset_mode_of(autoreset_mode)
+        if autoreset_mode not in TEAM_AUTORESET_MODES:
             raise ValueError(
-                f"autoreset_mode must be one of {AUTORESET_MODES}, got {autoreset_mode!r}"
+                f"autoreset_mode of a team env must be SameStep or Disabled, got "
+                f"{autoreset_mode.value!r}"
             )
         self.task = task
         self.autoreset_mode = autoreset_mode
@@ -187,26 +210,9 @@ class TeamVectorEnv:
     def active(self) -> np.ndarray:
         return self.task.active.copy()
 
-    def _seeds(self, seed) -> list:
-        B = self.num_envs
-        if seed is None:
-            return [None] * B
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
-            if seed < 0:
-                raise ValueError(f"seed must be a non-negative integer, got {seed}")
-            return [int(seed) + i for i in range(B)]
-        seeds = list(seed) if isinstance(seed, (list, tuple, np.ndarray)) else None
-        if seeds is None or len(seeds) != B:
-            raise ValueError(f"seed must be None, an int or a list of {B} ints, got {seed!r}")
-        for i, s in enumerate(seeds):
-            ok = s is None or (isinstance(s, (int, np.integer)) and not isinstance(s, bool))
-            if not ok or (s is not None and s < 0):
-                raise ValueError(f"seed of copy {i} must be a non-negative int or None, got {s!r}")
-        return [None if s is None else int(s) for s in seeds]
-
     def reset(self, seed=None, options=None):
         """Reset every copy (or those of ``options["reset_mask"]``); see the module docstring."""
-        seeds = self._seeds(seed)
+        seeds = vector_seeds(seed, self.num_envs)
         mask = np.ones(self.num_envs, np.bool_)
         if options and "reset_mask" in options:
             mask = np.asarray(options["reset_mask"])
@@ -261,7 +267,7 @@ class TeamVectorEnv:
         info["active"] = self.task.active.copy()
         ended = ~self.task.active.any(axis=1)
         if ended.any():
-            if self.autoreset_mode == "same_step":
+            if self.autoreset_mode == AutoresetMode.SAME_STEP:
                 final_info = {
                     k: np.where(ended[:, None], v, np.zeros_like(v)) for k, v in info.items()
                 }
@@ -293,31 +299,191 @@ class TeamVectorEnv:
     def __repr__(self):
         return (
             f"TeamVectorEnv({self.cfg.__class__.__name__}, num_envs={self.num_envs}, "
-            f"autoreset_mode={self.autoreset_mode!r})"
+            f"autoreset_mode={self.autoreset_mode.value!r})"
         )
 
 
-def make_vec(env_id: str, num_envs: int, autoreset_mode: str = "same_step", **config):
-    """``num_envs`` copies of a registered team env (a ``TeamVectorEnv``); ``config`` overrides
-    the env's config fields as in ``marl_sampling.make``."""
+def make_vec(env_id: str, num_envs: int, autoreset_mode=None, **config):
+    """``num_envs`` copies of a registered env; ``config`` overrides the env's config fields as
+    in ``marl_sampling.make``. A team env gives a ``TeamVectorEnv``; a single-agent Gymnasium env
+    its ``BatchVectorEnv`` (what ``gymnasium.make_vec(id, num_envs,
+    vectorization_mode="vector_entry_point")`` builds). ``autoreset_mode``: a Gymnasium
+    ``AutoresetMode`` (or its value or snake-case name); by default ``SameStep`` for a team env,
+    Gymnasium's ``NextStep`` for a single-agent one."""
     from marl_sampling import registry
-    from marl_sampling._validation import positive_int
 
     B = positive_int(num_envs, "num_envs")
     spec = registry.spec(env_id)
-    if spec.kind != "parallel":
-        raise ValueError(
-            f"{env_id} is a single-agent Gymnasium env: use gymnasium.make_vec("
-            f"{spec.gymnasium_id!r}, num_envs={B}, vectorization_mode='vector_entry_point')"
-        )
     module = spec.load()
+    if spec.kind != "parallel":  # a single-agent env: its Gymnasium VectorEnv
+        mode = AutoresetMode.NEXT_STEP if autoreset_mode is None else autoreset_mode
+        return module.vector_env(B, autoreset_mode=autoreset_mode_of(mode), **config)
+    if autoreset_mode is None:
+        autoreset_mode = AutoresetMode.SAME_STEP
     task_class = getattr(module, "Task", None)
     if task_class is not None:
         cfg = module.raw_env.config_class
-        from marl_sampling.envs._common import build_config
-
         task = task_class(build_config(cfg, config.pop("config", None), **config), B)
     else:
         module.parallel_env(**config)  # a bad config raises here, once
         task = LoopTask(lambda: module.parallel_env(**config), B)
     return TeamVectorEnv(task, autoreset_mode)
+
+
+# --------------------------------------------------------------------------------------
+# Gymnasium VectorEnvs of the single-agent envs (quadrotor_wind_v0, pitch_stand_v0)
+
+
+def check_copy_actions(actions, n: int, dim: int) -> np.ndarray:
+    """The (n, dim) float64 actions of n copies; ``ValueError`` naming the first bad copy (a
+    wrong shape, a non-number, NaN or inf), before anything is stepped."""
+    try:
+        a = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"actions must be ({n}, {dim}) real numbers, got {actions!r}") from None
+    if a.shape != (n, dim):
+        raise ValueError(f"actions must have shape ({n}, {dim}), got {a.shape}")
+    ok = np.isfinite(a).all(axis=1)
+    if not ok.all():
+        i = int(np.argmin(ok))
+        raise ValueError(f"action of copy {i} must be finite, got {a[i]}")
+    return a
+
+
+def vector_seeds(seed, n: int) -> list:
+    """Per-copy seeds of a vector ``reset``: ``None`` -> ``None`` each, an int s -> s + i for copy
+    i (as Gymnasium's ``SyncVectorEnv``), a list of n non-negative ints (or ``None``) -> as given;
+    anything else raises ``ValueError``."""
+    if seed is None:
+        return [None] * n
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
+        if seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed}")
+        return [int(seed) + i for i in range(n)]
+    seeds = list(seed) if isinstance(seed, (list, tuple, np.ndarray)) else None
+    if seeds is None or len(seeds) != n:
+        raise ValueError(f"seed must be None, an int or a list of {n} ints, got {seed!r}")
+    for i, s in enumerate(seeds):
+        ok = s is None or (isinstance(s, (int, np.integer)) and not isinstance(s, (bool, np.bool_)))
+        if not ok or (s is not None and s < 0):
+            raise ValueError(f"seed of copy {i} must be a non-negative int or None, got {s!r}")
+    return [None if s is None else int(s) for s in seeds]
+
+
+def masked_info(values: dict, mask, base: dict | None = None) -> dict:
+    """Gymnasium's vector-info layout: ``values`` (arrays of B) where mask (B,) holds, zeros (or
+    ``None`` for object arrays) elsewhere, each key ``k`` with its mask ``_k``; nested dicts
+    recurse. Added to ``base`` if given."""
+    out = {} if base is None else base
+    for key, v in values.items():
+        if isinstance(v, dict):
+            out[key] = masked_info(v, mask, out.get(key))
+        else:
+            a = np.array(v, copy=True)
+            a[~mask] = None if a.dtype == object else 0
+            out[key] = a
+        out[f"_{key}"] = mask.copy()
+    return out
+
+
+class BatchVectorEnv(VectorEnv):
+    """The Gymnasium ``VectorEnv`` plumbing over a batch of copies (``QuadrotorWindBatch`` or
+    ``pitch_stand.PitchStandBatch``): seeds, autoreset modes, infos as arrays with masks.
+
+    ``__init__(num_envs, config=None, autoreset_mode=NEXT_STEP, **overrides)``; a subclass
+    gives ``config_class`` (the env's config dataclass), ``_make_batch(cfg, n, options)``
+    (the batch, with ``reset_copy(i, seed)``, ``step(live, actions)``, ``obs``, ``reward``,
+    ``terminated()``, ``truncated(terminated)``, ``infos(terminated)``; ``options`` the
+    overrides that are not config fields, for it to take), ``_single_spaces()`` and
+    ``_reset_values()`` (the extra info of a reset: a dict of arrays of B, read where the
+    copies were reset).
+    """
+
+    config_class = None
+
+    def __init__(
+        self, num_envs: int = 1, config=None, autoreset_mode=AutoresetMode.NEXT_STEP, **overrides
+    ):
+        n = self.num_envs = positive_int(num_envs, "num_envs")
+        names = {f.name for f in dataclasses.fields(self.config_class)}
+        options = {k: overrides.pop(k) for k in list(overrides) if k not in names}
+        self.cfg = build_config(self.config_class, config, **overrides)
+        self._batch = self._make_batch(self.cfg, n, options)
+        if options:
+            raise ValueError(f"unknown {type(self).__module__}.vector_env option(s) {options}")
+        single_obs, single_act = self._single_spaces()
+        self.single_observation_space = single_obs
+        self.single_action_space = single_act
+        self.observation_space = batch_space(single_obs, n)
+        self.action_space = batch_space(single_act, n)
+        self.metadata = {**self.metadata, "autoreset_mode": autoreset_mode_of(autoreset_mode)}
+        self.render_mode = None
+        self._ended = np.zeros(n, bool)  # copies whose episode ended at the last step
+        self._started = False
+
+    def reset(self, *, seed=None, options=None):
+        n = self.num_envs
+        seeds = vector_seeds(seed, n)
+        mask = np.ones(n, bool)
+        if options is not None and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"])
+            if mask.shape != (n,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError(
+                    f"options['reset_mask'] must be a ({n},) bool array with a True, got {mask!r}"
+                )
+        b = self._batch
+        for i in np.flatnonzero(mask):
+            b.reset_copy(int(i), seeds[i])
+        self._ended[mask] = False
+        self._started = True
+        infos = b.infos(np.zeros(n, bool))
+        infos = masked_info(infos, mask)
+        masked_info(self._reset_values(), mask, infos)
+        return b.obs.copy(), infos
+
+    def step(self, actions):
+        if not self._started:
+            raise ValueError("step() called before reset()")
+        n = self.num_envs
+        b = self._batch
+        a = check_copy_actions(actions, n, self.single_action_space.shape[0])
+        mode = self.metadata["autoreset_mode"]
+        ended = self._ended
+        if mode == AutoresetMode.DISABLED and ended.any():
+            raise ValueError(
+                f"copies {np.flatnonzero(ended).tolist()} have finished their episode: reset "
+                "them (options={'reset_mask': ...}) before stepping (autoreset_mode DISABLED)"
+            )
+        if mode == AutoresetMode.NEXT_STEP and ended.any():
+            for i in np.flatnonzero(ended):
+                b.reset_copy(int(i))
+            b.step(~ended, a)
+            b.reward[ended] = 0.0
+        else:
+            b.step(np.ones(n, bool), a)
+        terminated = b.terminated()
+        truncated = b.truncated(terminated)
+        done = terminated | truncated
+        reward = b.reward.copy()
+        infos = b.infos(terminated)
+        if mode == AutoresetMode.NEXT_STEP:
+            infos = masked_info(infos, np.ones(n, bool))
+            if ended.any():
+                masked_info(self._reset_values(), ended, infos)
+        elif mode == AutoresetMode.SAME_STEP and done.any():
+            final_obs = np.full(n, None, dtype=object)
+            for i in np.flatnonzero(done):
+                final_obs[i] = b.obs[i].copy()
+            final = {"final_obs": final_obs, "_final_obs": done.copy()}
+            final["final_info"] = masked_info(infos, done)
+            final["_final_info"] = done.copy()
+            for i in np.flatnonzero(done):
+                b.reset_copy(int(i))
+            infos = b.infos(terminated & ~done)
+            infos = masked_info(infos, np.ones(n, bool))
+            masked_info(self._reset_values(), done, infos)
+            infos.update(final)
+        else:
+            infos = masked_info(infos, np.ones(n, bool))
+        self._ended = done if mode != AutoresetMode.SAME_STEP else np.zeros(n, bool)
+        return b.obs.copy(), reward, terminated, truncated, infos
