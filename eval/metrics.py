@@ -8,8 +8,19 @@
 | ``pitch_stand_v0``      | ``tracking_rms_rad`` (second half), ``crash_rate``, ``return``        |
 | ``proximity_flight_v0`` | ``return`` (mean per-agent return), ``goal_rate``, ``crash_rate``,     |
 |                         | ``downwash_exposure`` ((m/s) s)                                       |
-| ``quadrotor_wind_v0``   | ``landing_error_m`` (final distance to the target), ``crash_rate``,   |
-|                         | ``success_rate``, ``return``                                          |
+| ``quadrotor_wind_v0``   | ``crash_rate``, ``success_rate``, ``return``; ``ship_landing``:       |
+|                         | ``landing_error_m`` (final distance to the pad); other tasks:         |
+|                         | ``final_error_m`` (final distance to the target)                      |
+
+``success_rate`` of ``quadrotor_wind_v0`` is the task's terminal criterion: ``ship_landing``, the
+episode ended in a landing (``is_success`` at its last step); ``hover``, ``waypoint``,
+``proximity``, the episode ran to its horizon without a failure and ``is_success`` (within
+``success_radius`` of the target) held at every step of its last ``SUCCESS_HOLD_S`` = 1 s
+(the env's ``time`` info gives the step length). The maximum of ``is_success`` over the episode,
+the definition before, scored a hover that passed the target and then crashed as a success.
+
+``RANGES`` bounds what a stored metric can be (fractions in [0, 1], errors and rates
+non-negative); the result-file validation refuses a value outside it.
 
 Each function takes an ``eval.rollout.Episode`` (curves of the shared infos) and returns a dict;
 ``HIGHER_IS_BETTER`` orients each metric for normalised scores.
@@ -55,11 +66,27 @@ def proximity_flight(ep) -> dict:
     }
 
 
-def quadrotor_wind(ep) -> dict:
+SUCCESS_HOLD_S = 1.0
+
+
+def quadrotor_wind(ep, config=None) -> dict:
+    task = (config or {}).get("task", "hover")
+    crashed = ep.final("crashed")
+    success = ep.curves["is_success"]
+    if task == "ship_landing":
+        succeeded = bool(success[-1])
+        error = {"landing_error_m": ep.final("position_error")}
+    else:
+        time = ep.curves["time"]
+        dt = time[-1] / len(time) if len(time) else 0.0
+        hold = max(1, int(np.ceil(SUCCESS_HOLD_S / dt - 1e-9))) if dt > 0 else 1
+        # a failure ends the episode early; a survivor runs to the horizon
+        succeeded = not crashed and len(success) >= hold and bool(np.all(success[-hold:]))
+        error = {"final_error_m": ep.final("position_error")}
     return {
-        "landing_error_m": ep.final("position_error"),
-        "crash_rate": ep.final("crashed"),
-        "success_rate": float(ep.curves["is_success"].max()),
+        **error,
+        "crash_rate": crashed,
+        "success_rate": float(succeeded),
         "return": float(ep.curves["reward"].sum()),
     }
 
@@ -88,12 +115,29 @@ HIGHER_IS_BETTER = {
     "mean_mapping_error": False,
     "max_mapping_error": False,
     "landing_error_m": False,
+    "final_error_m": False,
     "crash_rate": False,
     "tracking_rms_rad": False,
     "return": True,
     "goal_rate": True,
     "downwash_exposure": False,
     "success_rate": True,
+}
+UNIT = (0.0, 1.0)
+NON_NEGATIVE = (0.0, float("inf"))
+RANGES = {
+    "captures_per_1000_steps": NON_NEGATIVE,
+    "false_declarations_per_1000_steps": NON_NEGATIVE,
+    "coverage_fraction": UNIT,
+    "mean_mapping_error": NON_NEGATIVE,
+    "max_mapping_error": NON_NEGATIVE,
+    "landing_error_m": NON_NEGATIVE,
+    "final_error_m": NON_NEGATIVE,
+    "crash_rate": UNIT,
+    "tracking_rms_rad": NON_NEGATIVE,
+    "goal_rate": UNIT,
+    "downwash_exposure": NON_NEGATIVE,
+    "success_rate": UNIT,
 }
 # curves kept in result files (subsampled), per env
 CURVES = {
@@ -105,7 +149,11 @@ CURVES = {
 }
 
 
-def episode_metrics(env_id: str, ep) -> dict:
+def episode_metrics(env_id: str, ep, config=None) -> dict:
+    """The metrics of ``ep`` on ``env_id`` with config overrides ``config`` (the task of
+    ``quadrotor_wind_v0``; the env's defaults when None)."""
     if env_id not in METRICS:
         raise ValueError(f"no metrics defined for env {env_id!r}")
+    if env_id == "quadrotor_wind_v0":
+        return quadrotor_wind(ep, config)
     return METRICS[env_id](ep)

@@ -8,21 +8,47 @@
   for every agent of a ParallelEnv or for the one agent of a Gymnasium env.
   Nothing a submitter sends is ever unpickled: a weights file that is not a safetensors file
   (a pickle, a ``torch.save`` zip, ...) is refused before any of it is interpreted.
-* ``module:callable``: ``callable(env)`` must return a ``baselines.Policy``. This runs the
-  submitter's code: use it for your own policies, not for untrusted submissions.
+* ``module:callable``: ``callable(env)`` must return a ``baselines.Policy``. This imports and
+  runs arbitrary code (the module's import alone may do anything), so it is refused unless the
+  caller opts in (``allow_code=True``, the runner's ``--allow-code``); never use it for
+  untrusted submissions.
+
+A policy directory is untrusted input and is read defensively (every refusal is a
+``PolicyLoadError`` naming the file or the manifest field; the runner exits 2):
+
+* only regular files directly inside the directory are read: ``weights`` is a plain file name
+  (no ``/``, no ``..``, not absolute); a symlink (wherever it points), a FIFO, a device or a
+  directory is refused after an ``lstat`` and before it is opened, and the file is opened with
+  ``O_NOFOLLOW | O_NONBLOCK`` and checked again on its descriptor (no blocking, no swap);
+* size caps: ``MAX_MANIFEST_BYTES`` for the manifest, ``MAX_WEIGHTS_BYTES`` for the weights,
+  checked before reading and while reading;
+* the manifest's schema (``Manifest``): strict types, ``architecture.hidden`` at most
+  ``MAX_LAYERS`` widths of 1 to ``MAX_WIDTH``, the activation and output from the lists below;
+* exact shapes: ``pi.i.weight`` is ``(sizes[i + 1], sizes[i])`` and ``pi.i.bias``
+  ``(sizes[i + 1],)`` with ``sizes = [obs_dim, *hidden, act_dim]``, optional ``obs.mean`` and
+  ``obs.std`` ``(obs_dim,)`` (the std positive), every array floating point and finite, no other
+  array names.
 """
 
 from __future__ import annotations
 
 import importlib
 import json
+import os
 import pathlib
+import stat
 import struct
+from typing import Literal
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 MANIFEST_FORMAT = "marl_sampling-policy"
 MANIFEST_VERSION = 1
+MAX_MANIFEST_BYTES = 1 << 20  # 1 MiB
+MAX_WEIGHTS_BYTES = 256 << 20  # 256 MiB
+MAX_LAYERS = 16
+MAX_WIDTH = 4096
 ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
 # how the network's last layer becomes an action in the Box [low, high]
 OUTPUTS = {
@@ -35,9 +61,93 @@ class PolicyLoadError(ValueError):
     """A policy SPEC or file that cannot (or must not) be loaded."""
 
 
-def _read_safetensors(path: pathlib.Path) -> dict:
-    """Arrays of a safetensors file, after checking that it is one (8-byte length + JSON)."""
-    raw = path.read_bytes()
+class Architecture(BaseModel):
+    model_config = ConfigDict(strict=True, extra="forbid")
+    type: Literal["mlp"] = "mlp"
+    hidden: list[int] = Field(max_length=MAX_LAYERS)
+    activation: Literal["tanh", "relu"] = "tanh"
+    output: Literal["clip", "tanh_scale"] = "clip"
+
+    @field_validator("hidden")
+    @classmethod
+    def _widths(cls, hidden):
+        for h in hidden:
+            if not 1 <= h <= MAX_WIDTH:
+                raise ValueError(f"widths must be 1 to {MAX_WIDTH}, got {h}")
+        return hidden
+
+
+class Manifest(BaseModel):
+    """``manifest.json`` of a policy directory (other top-level keys are kept, unchecked)."""
+
+    model_config = ConfigDict(strict=True, extra="allow")
+    format: Literal["marl_sampling-policy"]
+    version: Literal[1]
+    env_id: str
+    architecture: Architecture
+    weights: str = "weights.safetensors"
+    privileged: bool = False
+
+    @field_validator("weights")
+    @classmethod
+    def _plain_name(cls, name):
+        if not name.endswith(".safetensors"):
+            raise ValueError(f"only .safetensors weights are accepted, got {name!r}")
+        if name in (".safetensors",) or "/" in name or "\\" in name or name.startswith(".."):
+            raise ValueError(f"must be a file name inside the policy directory, got {name!r}")
+        return name
+
+
+def validation_message(err: ValidationError, what: str) -> str:
+    """One line naming the first failing field of a pydantic ``ValidationError``."""
+    first = err.errors()[0]
+    where = ".".join(str(p) for p in first["loc"]) or "(top level)"
+    more = f" (and {err.error_count() - 1} more)" if err.error_count() > 1 else ""
+    return f"{what}: field {where}: {first['msg']}{more}"
+
+
+def read_regular_file(root, name: str, cap: int) -> bytes:
+    """The bytes of ``root/name``, only if it is a regular file (not a symlink, FIFO, device or
+    directory) directly inside ``root`` and at most ``cap`` bytes; else ``PolicyLoadError``."""
+    root = pathlib.Path(root)
+    path = root / name
+    if os.sep in name or (os.altsep and os.altsep in name) or name in ("", ".", ".."):
+        raise PolicyLoadError(f"{path}: must be a file name inside {root}")
+    try:
+        dir_fd = os.open(root, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError as err:
+        raise PolicyLoadError(f"{root}: not a readable directory ({err.strerror})") from None
+    try:
+        try:
+            st = os.stat(name, dir_fd=dir_fd, follow_symlinks=False)
+        except FileNotFoundError:
+            raise PolicyLoadError(f"{path}: no such file") from None
+        if stat.S_ISLNK(st.st_mode):
+            raise PolicyLoadError(f"{path}: is a symlink (only regular files are read)")
+        if not stat.S_ISREG(st.st_mode):
+            raise PolicyLoadError(f"{path}: not a regular file (only regular files are read)")
+        if st.st_size > cap:
+            raise PolicyLoadError(f"{path}: {st.st_size} bytes, more than the cap of {cap}")
+        flags = os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)
+        try:
+            fd = os.open(name, flags, dir_fd=dir_fd)
+        except OSError as err:
+            raise PolicyLoadError(f"{path}: cannot open ({err.strerror})") from None
+        with os.fdopen(fd, "rb") as f:
+            st2 = os.fstat(f.fileno())
+            if not stat.S_ISREG(st2.st_mode) or (st2.st_dev, st2.st_ino) != (st.st_dev, st.st_ino):
+                raise PolicyLoadError(f"{path}: changed while being opened")
+            raw = f.read(cap + 1)
+        if len(raw) > cap:
+            raise PolicyLoadError(f"{path}: more than the cap of {cap} bytes")
+        return raw
+    finally:
+        os.close(dir_fd)
+
+
+def _read_safetensors(raw: bytes, path) -> dict:
+    """Arrays of a safetensors file's bytes, after checking that it is one (8-byte length +
+    JSON header)."""
     if len(raw) < 10:
         raise PolicyLoadError(f"{path}: too short to be a safetensors file")
     (n,) = struct.unpack("<Q", raw[:8])
@@ -88,39 +198,51 @@ class MLPPolicy:
     privileged = False
 
     def __init__(self, env, manifest: dict, arrays: dict, name: str):
-        arch = manifest["architecture"]
+        arch = Architecture.model_validate(manifest["architecture"])
         self.name = name
-        activation = arch.get("activation", "tanh")
-        output = arch.get("output", "clip")
-        if activation not in ACTIVATIONS:
-            raise PolicyLoadError(
-                f"policy {name}: activation must be one of {sorted(ACTIVATIONS)}, "
-                f"got {activation!r}"
-            )
-        if output not in OUTPUTS:
-            raise PolicyLoadError(
-                f"policy {name}: output must be one of {sorted(OUTPUTS)}, got {output!r}"
-            )
-        self.activation, self.output = ACTIVATIONS[activation], OUTPUTS[output]
-        self.layers = []
-        for i in range(len(arch["hidden"]) + 1):
-            w, b = arrays[f"pi.{i}.weight"], arrays[f"pi.{i}.bias"]
-            self.layers.append((np.asarray(w, np.float64), np.asarray(b, np.float64)))
+        self.activation, self.output = ACTIVATIONS[arch.activation], OUTPUTS[arch.output]
         self.multi = hasattr(env, "possible_agents")
         obs_space, act_space = _spaces(env)
-        obs_dim = int(np.prod(obs_space.shape))
-        n_in, n_out = self.layers[0][0].shape[1], self.layers[-1][0].shape[0]
-        act_dim = act_space.shape[0] if len(act_space.shape) == 1 else act_space.shape
-        if n_in != obs_dim or n_out != act_dim:
-            raise PolicyLoadError(
-                f"policy {name}: network maps {n_in} -> {n_out}, env needs {obs_dim} -> {act_dim}"
-            )
+        if len(act_space.shape) != 1:
+            raise PolicyLoadError(f"policy {name}: needs a 1-D Box action space")
+        obs_dim, act_dim = int(np.prod(obs_space.shape)), int(act_space.shape[0])
+        sizes = [obs_dim, *arch.hidden, act_dim]
+        expected = {}
+        for i in range(len(sizes) - 1):
+            expected[f"pi.{i}.weight"] = (sizes[i + 1], sizes[i])
+            expected[f"pi.{i}.bias"] = (sizes[i + 1],)
+        optional = {"obs.mean": (obs_dim,), "obs.std": (obs_dim,)}
+        unknown = sorted(set(arrays) - set(expected) - set(optional))
+        if unknown:
+            raise PolicyLoadError(f"policy {name}: unexpected arrays {unknown}")
+        checked = {}
+        for key, shape in {**expected, **optional}.items():
+            if key not in arrays:
+                if key in expected:
+                    raise PolicyLoadError(f"policy {name}: array {key} is missing")
+                continue
+            a = np.asarray(arrays[key])
+            if a.shape != shape:
+                raise PolicyLoadError(
+                    f"policy {name}: array {key} has shape {a.shape}, the manifest's hidden "
+                    f"{arch.hidden} and env {env_id_of(env)} ({obs_dim} -> {act_dim}) need {shape}"
+                )
+            if a.dtype.kind != "f":
+                raise PolicyLoadError(f"policy {name}: array {key} is {a.dtype}, not floating")
+            if not np.all(np.isfinite(a)):
+                raise PolicyLoadError(f"policy {name}: array {key} holds NaN or inf")
+            checked[key] = a.astype(np.float64)
+        self.layers = [
+            (checked[f"pi.{i}.weight"], checked[f"pi.{i}.bias"]) for i in range(len(sizes) - 1)
+        ]
         self.low = np.asarray(act_space.low, np.float64)
         self.high = np.asarray(act_space.high, np.float64)
-        if output == "tanh_scale" and not np.all(np.isfinite(self.high - self.low)):
+        if arch.output == "tanh_scale" and not np.all(np.isfinite(self.high - self.low)):
             raise PolicyLoadError(f"policy {name}: output 'tanh_scale' needs a bounded Box")
-        self.obs_mean = np.asarray(arrays.get("obs.mean", np.zeros(obs_dim)), np.float64)
-        self.obs_std = np.asarray(arrays.get("obs.std", np.ones(obs_dim)), np.float64)
+        self.obs_mean = checked.get("obs.mean", np.zeros(obs_dim))
+        self.obs_std = checked.get("obs.std", np.ones(obs_dim))
+        if not np.all(self.obs_std > 0):
+            raise PolicyLoadError(f"policy {name}: array obs.std must be positive")
 
     def reset(self, seed=None):
         return None
@@ -145,32 +267,60 @@ class MLPPolicy:
         return {a: out[i] for i, a in enumerate(agents)}
 
 
+def read_manifest(root) -> Manifest:
+    """The validated manifest of policy directory ``root`` (``PolicyLoadError`` naming the
+    field that fails)."""
+    root = pathlib.Path(root)
+    if not root.is_dir():
+        raise PolicyLoadError(f"{root}: not a directory (a policy directory holds manifest.json)")
+    raw = read_regular_file(root, "manifest.json", MAX_MANIFEST_BYTES)
+    path = root / "manifest.json"
+    try:
+        data = json.loads(raw)
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise PolicyLoadError(f"{path}: not JSON ({err})") from None
+    except RecursionError:
+        raise PolicyLoadError(f"{path}: nested too deeply") from None
+    if not isinstance(data, dict):
+        raise PolicyLoadError(f"{path}: must hold a JSON object, got {type(data).__name__}")
+    if data.get("format") != MANIFEST_FORMAT or data.get("version") != MANIFEST_VERSION:
+        raise PolicyLoadError(f"{path}: not a {MANIFEST_FORMAT} v{MANIFEST_VERSION} manifest")
+    try:
+        return Manifest.model_validate(data)
+    except ValidationError as err:
+        raise PolicyLoadError(validation_message(err, str(path))) from None
+    except RecursionError:
+        raise PolicyLoadError(f"{path}: nested too deeply") from None
+
+
 def load_policy_dir(path, env) -> MLPPolicy:
     """A policy directory (manifest.json + weights.safetensors) for ``env``."""
     root = pathlib.Path(path)
-    manifest_path = root / "manifest.json"
-    if not manifest_path.is_file():
-        raise PolicyLoadError(f"{root}: no manifest.json (not a policy directory)")
-    try:
-        manifest = json.loads(manifest_path.read_text())
-    except json.JSONDecodeError as err:
-        raise PolicyLoadError(f"{manifest_path}: not JSON ({err})") from None
-    if manifest.get("format") != MANIFEST_FORMAT or manifest.get("version") != MANIFEST_VERSION:
+    manifest = read_manifest(root)
+    if manifest.env_id != env_id_of(env):
         raise PolicyLoadError(
-            f"{manifest_path}: not a {MANIFEST_FORMAT} v{MANIFEST_VERSION} manifest"
+            f"policy {root} was trained on {manifest.env_id!r}, not {env_id_of(env)!r}"
         )
-    if manifest.get("env_id") != env_id_of(env):
-        raise PolicyLoadError(
-            f"policy {root} was trained on {manifest.get('env_id')!r}, not {env_id_of(env)!r}"
-        )
-    weights = root / manifest.get("weights", "weights.safetensors")
-    if weights.suffix != ".safetensors":
-        raise PolicyLoadError(f"{weights}: only .safetensors weights are accepted")
-    return MLPPolicy(env, manifest, _read_safetensors(weights), name=f"ppo:{root}")
+    raw = read_regular_file(root, manifest.weights, MAX_WEIGHTS_BYTES)
+    arrays = _read_safetensors(raw, root / manifest.weights)
+    return MLPPolicy(env, manifest.model_dump(), arrays, name=f"ppo:{root}")
 
 
-def make_policy(spec: str, env):
-    """The policy of ``spec`` for ``env`` (see the module docstring)."""
+CODE_REFUSED = (
+    "policy {spec!r} is module:callable, which imports and runs arbitrary code; pass "
+    "--allow-code (allow_code=True) only for code you trust"
+)
+
+
+def is_code_spec(spec: str) -> bool:
+    import baselines
+
+    return spec not in baselines.available() and not spec.startswith("ppo:") and ":" in spec
+
+
+def make_policy(spec: str, env, allow_code: bool = False):
+    """The policy of ``spec`` for ``env`` (see the module docstring); a ``module:callable``
+    SPEC only with ``allow_code``."""
     import baselines
 
     if spec in baselines.available():
@@ -178,16 +328,27 @@ def make_policy(spec: str, env):
     if spec.startswith("ppo:"):
         return load_policy_dir(spec[4:], env)
     if ":" in spec:
+        if not allow_code:
+            raise PolicyLoadError(CODE_REFUSED.format(spec=spec))
         module, _, attr = spec.partition(":")
         try:
             factory = getattr(importlib.import_module(module), attr)
         except (ImportError, AttributeError) as err:
             raise PolicyLoadError(f"cannot import policy {spec!r}: {err}") from None
-        policy = factory(env)
-        if not hasattr(policy, "act") or not hasattr(policy, "reset"):
+        if not callable(factory):
+            raise PolicyLoadError(f"policy {spec!r}: {attr} is not callable")
+        try:
+            policy = factory(env)
+        except Exception as err:  # noqa: BLE001 - a submitter's factory failing is a refusal
+            raise PolicyLoadError(
+                f"policy {spec!r}: {attr}(env) raised {type(err).__name__}: {err}"
+            ) from None
+        if not callable(getattr(policy, "act", None)) or not callable(
+            getattr(policy, "reset", None)
+        ):
             raise PolicyLoadError(f"{spec} returned {type(policy).__name__}, not a Policy")
         return policy
     raise PolicyLoadError(
         f"unknown policy {spec!r}: use a baseline ({', '.join(baselines.available())}), "
-        "ppo:PATH or module:callable"
+        "ppo:PATH or module:callable (with --allow-code)"
     )

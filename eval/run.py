@@ -2,6 +2,8 @@
 
     python -m eval.run --scenario td-fig4-4 --policy physics_inspired --out runs/pi.json
         [--episodes K] [--seeds-file F] [--workers W] [--backend local|ray] [--address HOST:PORT]
+        [--allow-code] [--sandbox] [--rerun-invalid] [--verify N] [--lock-timeout S]
+    python -m eval.run --list
 
 Episodes run in parallel on a local process pool (default; nothing to start) or as Ray tasks on
 an existing cluster (``--backend ray --address ...``; ``pip install -e .[dist]``). The same seeds
@@ -10,32 +12,59 @@ give identical per-episode results on either backend: each episode is a pure fun
 after every finished episode, so an interrupted run resumes and skips the seeds it has (an
 episode stored without the env's primary metric, by an older runner, is run again).
 
-Result file (``schema_version`` 1)::
+Policies: a baseline name, ``ppo:DIR`` (read defensively, see ``eval.policies``), or
+``module:callable``, which IMPORTS AND RUNS ARBITRARY CODE and is refused unless
+``--allow-code`` is given. ``--sandbox`` evaluates the policy (any kind) in a separate worker
+process with limits on memory, CPU time and time per ``act`` (``eval.sandbox``): a crash, a
+timeout or a bad action fails that episode with the reason (``failure`` in the file) instead of
+the run. It bounds resources; it does not make untrusted code safe to run.
 
-    {schema_version, scenario, env, config, policy, privileged,
-     episodes: [{seed, steps, metrics: {...}, curves: {name: [...], "step": [...]}}],
-     summary: {metric: mean}, wall_time_s, hardware, versions, git_commit}
+Resume trusts nothing: a result file at ``--out`` must pass ``eval.results.validate_result``
+(schema, finite metrics, the scenario's config, the run's seed set, no duplicate or foreign
+seeds); one that fails is refused (exit 2) with the reason, or with ``--rerun-invalid``
+discarded and run again. ``--verify N`` reruns the first N stored episodes and refuses the file
+unless they come out identical (a forged metric within its range is caught only this way).
+Episodes from another commit are kept and listed in ``other_commits``.
+
+One runner per ``--out``: the runner holds ``OUT.lock`` (``filelock``) for the whole run; a
+second one waits up to ``--lock-timeout`` seconds (default 0) and then refuses (exit 2).
+Temporary files a killed runner left are removed when the next one takes the lock.
+
+Result file (``schema_version`` 2)::
+
+    {schema_version, scenario, env, config, policy, privileged, seeds,
+     episodes: [{seed, steps, metrics: {...}, curves: {name: [...], "step": [...]},
+                 git_commit, failure}],
+     summary: {metric: mean over the episodes that did not fail}, failures, wall_time_s,
+     hardware, versions, git_commit, other_commits}
 
 Bad input (unknown scenario, policy, env option or seeds file; a policy whose spaces do not match
-the env; a result file from another schema version) prints one line naming the problem and
-exits with code 2, writing nothing.
+the env; a result file that fails validation) prints one line naming the problem and exits with
+code 2, writing nothing.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import math
 import os
 import pathlib
-import platform
-import subprocess
 import sys
-import tempfile
 import time
 
 import numpy as np
 
-SCHEMA_VERSION = 1
+from eval.provenance import git_commit, hardware, versions
+from eval.results import (
+    SCHEMA_VERSION,
+    ResultFileError,
+    read_json,
+    remove_stale_temporaries,
+    validate_result,
+    write_atomic,
+)
+
+__all__ = ["SCHEMA_VERSION", "git_commit", "hardware", "versions", "write_atomic", "run", "main"]
 MAX_CURVE_POINTS = 300
 
 
@@ -46,122 +75,118 @@ def subsample(curve: np.ndarray) -> tuple[list, list]:
     return (idx + 1).tolist(), np.asarray(curve)[idx].round(6).tolist()
 
 
-def run_episode(scenario: dict, policy_spec: str, seed: int) -> dict:
-    """One episode, as a plain dict (a pure function of its arguments; runs in a worker)."""
+def failed_episode(seed: int, steps: int, reason: str, commit: str) -> dict:
+    return {
+        "seed": int(seed),
+        "steps": int(steps),
+        "metrics": {},
+        "curves": {},
+        "git_commit": commit,
+        "failure": reason,
+    }
+
+
+def run_episode(
+    scenario: dict, policy_spec: str, seed: int, allow_code: bool = False, sandbox=None
+) -> dict:
+    """One episode, as a plain dict (a pure function of its arguments; runs in a worker).
+    ``sandbox``: ``eval.sandbox.Limits`` to run the policy in a limited child process (its
+    failures become a failed episode), or None."""
     import marl_sampling
     from eval.metrics import CURVES, episode_metrics
     from eval.policies import make_policy
     from eval.rollout import rollout
 
+    commit = scenario.get("git_commit", "unknown")
     env = marl_sampling.make(scenario["env"], **scenario["config"])
-    policy = make_policy(policy_spec, env)
-    ep = rollout(env, policy, seed)
+    if sandbox is None:
+        policy = make_policy(policy_spec, env, allow_code=allow_code)
+        ep = rollout(env, policy, seed)
+    else:
+        from eval.sandbox import SandboxedPolicy, SandboxError
+
+        steps = []
+        try:
+            policy = SandboxedPolicy(
+                policy_spec, scenario["env"], scenario["config"], sandbox, allow_code
+            )
+        except SandboxError as err:
+            return failed_episode(seed, 0, str(err), commit)
+        try:
+            ep = rollout(env, policy, seed, callback=lambda _env, k: steps.append(k))
+        except SandboxError as err:
+            return failed_episode(seed, steps[-1] if steps else 0, str(err), commit)
+        finally:
+            policy.close()
     env.close()
+    metrics = episode_metrics(scenario["env"], ep, scenario["config"])
+    bad = sorted(k for k, v in metrics.items() if not math.isfinite(v))
+    if bad:
+        return failed_episode(seed, ep.steps, f"non-finite metrics {bad}", commit)
     curves = {}
     for key in CURVES.get(scenario["env"], ()):
         if key in ep.curves:
             steps, values = subsample(ep.curves[key])
+            if not all(math.isfinite(v) for v in values):
+                continue  # strict JSON: a curve that leaves the reals is not stored
             curves[key] = values
             curves["step"] = steps
     return {
         "seed": int(seed),
         "steps": ep.steps,
-        "metrics": episode_metrics(scenario["env"], ep),
+        "metrics": metrics,
         "curves": curves,
+        "git_commit": commit,
+        "failure": None,
     }
-
-
-def git_commit() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=10,
-            cwd=pathlib.Path(__file__).resolve().parent,
-        )
-        return out.stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
-def hardware() -> str:
-    """CPU model and core count (from /proc/cpuinfo where there is one)."""
-    model = platform.processor() or platform.machine()
-    try:
-        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{model}, {os.cpu_count()} cores"
-
-
-def versions() -> dict:
-    import gymnasium
-    import numba
-    import pettingzoo
-
-    import marl_sampling
-
-    return {
-        "marl_sampling": marl_sampling.__version__,
-        "numpy": np.__version__,
-        "numba": numba.__version__,
-        "gymnasium": gymnasium.__version__,
-        "pettingzoo": pettingzoo.__version__,
-        "python": platform.python_version(),
-    }
-
-
-def write_atomic(path: pathlib.Path, data: dict, default=None) -> None:
-    """``data`` as JSON at ``path``, through a temporary file and a rename (never half-written);
-    ``default`` as in ``json.dump``."""
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=1, default=default)
-    os.replace(tmp, path)
 
 
 def summarise(episodes: list) -> dict:
-    keys = sorted({k for e in episodes for k in e["metrics"]})
-    return {
-        k: float(np.mean([e["metrics"][k] for e in episodes if k in e["metrics"]])) for k in keys
-    }
+    ok = [e for e in episodes if e.get("failure") is None]
+    keys = sorted({k for e in ok for k in e["metrics"]})
+    return {k: float(np.mean([e["metrics"][k] for e in ok if k in e["metrics"]])) for k in keys}
 
 
-def load_existing(path: pathlib.Path, scenario_id: str, policy: str) -> list:
-    """Episodes already in ``path`` for this scenario and policy (resume)."""
-    if not path.exists():
+def load_existing(path: pathlib.Path, scenario, policy: str, seeds, rerun_invalid=False) -> list:
+    """Episodes already in ``path`` for this run (resume), after ``validate_result``; an
+    invalid file raises ``ResultFileError``, or with ``rerun_invalid`` is discarded."""
+    if not path.exists() and not path.is_symlink():
         return []
     try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{path} is not a result file ({err})") from None
-    if data.get("schema_version") != SCHEMA_VERSION:
-        raise ValueError(
-            f"{path} has schema version {data.get('schema_version')}, this runner "
-            f"writes {SCHEMA_VERSION}"
-        )
-    if data.get("scenario") != scenario_id or data.get("policy") != policy:
-        raise ValueError(
-            f"{path} holds {data.get('scenario')} / {data.get('policy')}, not "
-            f"{scenario_id} / {policy}"
-        )
-    return list(data.get("episodes", []))
+        data = validate_result(read_json(path, "result file"), path, scenario, policy, seeds)
+    except ResultFileError as err:
+        if not rerun_invalid:
+            raise ResultFileError(f"{err} (pass --rerun-invalid to discard it and rerun)") from None
+        print(f"discarding {path}: {err}", file=sys.stderr)
+        return []
+    return list(data["episodes"])
 
 
-def check_policy(scenario, policy_spec: str) -> bool:
-    """Build env and policy once in this process (fails fast); returns the privileged flag."""
+def check_policy(scenario, policy_spec: str, allow_code=False, sandbox=None) -> bool:
+    """Build env and policy once in this process (fails fast); returns the privileged flag.
+    With ``sandbox``, the policy is built and asked for one action in its sandbox."""
     import marl_sampling
-    from eval.policies import make_policy
+    from eval.policies import PolicyLoadError, make_policy
 
     env = marl_sampling.make(scenario.env, **scenario.config)
-    policy = make_policy(policy_spec, env)
     obs, _ = env.reset(seed=0)
+    if sandbox is not None:
+        from eval.sandbox import SandboxedPolicy, SandboxError
+
+        try:
+            policy = SandboxedPolicy(
+                policy_spec, scenario.env, scenario.config, sandbox, allow_code
+            )
+            try:
+                policy.reset(0)
+                policy.act(obs)
+            finally:
+                policy.close()
+        except SandboxError as err:
+            raise PolicyLoadError(f"policy {policy_spec} in its sandbox: {err}") from None
+        env.close()
+        return policy.privileged
+    policy = make_policy(policy_spec, env, allow_code=allow_code)
     policy.reset(0)
     actions = policy.act(obs)
     if hasattr(env, "possible_agents"):
@@ -178,6 +203,16 @@ def check_policy(scenario, policy_spec: str) -> bool:
     return bool(getattr(policy, "privileged", False))
 
 
+def run_seeds(scenario, episodes=None) -> list[int]:
+    """The seeds a run plays: the scenario's, or ``episodes`` of them, cycling with offsets."""
+    seeds = list(scenario.seeds)
+    if episodes is None:
+        return seeds
+    if episodes < 1:
+        raise ValueError(f"--episodes must be positive, got {episodes}")
+    return [seeds[i % len(seeds)] + (i // len(seeds)) * 1_000_003 for i in range(episodes)]
+
+
 def run(
     scenario_id: str,
     policy_spec: str,
@@ -188,43 +223,115 @@ def run(
     backend: str = "local",
     address=None,
     progress: bool = True,
+    allow_code: bool = False,
+    sandbox=None,
+    rerun_invalid: bool = False,
+    verify: int = 0,
+    lock_timeout: float = 0.0,
 ) -> dict:
     """Run (or resume) and return the result dict; see the module docstring."""
+    from filelock import FileLock, Timeout
+
+    from eval.policies import PolicyLoadError, is_code_spec
     from eval.suites import get_scenario, read_seeds_file
 
+    if is_code_spec(policy_spec) and not allow_code:
+        from eval.policies import CODE_REFUSED
+
+        raise PolicyLoadError(CODE_REFUSED.format(spec=policy_spec))
+    if backend not in ("local", "ray"):
+        raise ValueError(f"--backend must be 'local' or 'ray', got {backend!r}")
     scenario = get_scenario(scenario_id)
     if seeds_file is not None:
         scenario = scenario.with_seeds(read_seeds_file(seeds_file, scenario_id))
-    seeds = list(scenario.seeds)
-    if episodes is not None:
-        if episodes < 1:
-            raise ValueError(f"--episodes must be positive, got {episodes}")
-        seeds = [seeds[i % len(seeds)] + (i // len(seeds)) * 1_000_003 for i in range(episodes)]
+    seeds = run_seeds(scenario, episodes)
     out = pathlib.Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(str(out) + ".lock", timeout=lock_timeout)
+    try:
+        lock.acquire()
+    except Timeout:
+        raise ValueError(
+            f"another runner holds {out}.lock (waited {lock_timeout:g} s; --lock-timeout)"
+        ) from None
+    try:
+        remove_stale_temporaries(out)
+        return _run_locked(
+            scenario,
+            policy_spec,
+            out,
+            seeds,
+            workers,
+            backend,
+            address,
+            progress,
+            allow_code,
+            sandbox,
+            rerun_invalid,
+            verify,
+        )
+    finally:
+        lock.release()
+
+
+def _run_locked(
+    scenario,
+    policy_spec,
+    out,
+    seeds,
+    workers,
+    backend,
+    address,
+    progress,
+    allow_code,
+    sandbox,
+    rerun_invalid,
+    verify,
+) -> dict:
     from eval.metrics import PRIMARY
 
+    commit = git_commit()
     # episodes stored by a runner that did not compute today's primary metric are run again
     primary = PRIMARY.get(scenario.env)
     done = [
-        e for e in load_existing(out, scenario_id, policy_spec) if primary in e.get("metrics", {})
+        e
+        for e in load_existing(out, scenario, policy_spec, seeds, rerun_invalid)
+        if e["failure"] is not None or primary in e["metrics"]
     ]
+    privileged = check_policy(scenario, policy_spec, allow_code, sandbox)
+    payload = {"env": scenario.env, "config": scenario.config, "git_commit": commit}
+    if verify:
+        for stored in done[:verify]:
+            again = run_episode(payload, policy_spec, stored["seed"], allow_code, sandbox)
+            keys = ("seed", "steps", "metrics", "curves", "failure")
+            if any(again[k] != stored[k] for k in keys):
+                raise ResultFileError(
+                    f"{out}: episode of seed {stored['seed']} does not reproduce (stored "
+                    f"{stored['metrics']}, rerun {again['metrics']})"
+                )
     have = {e["seed"] for e in done}
     todo = [s for s in seeds if s not in have]
-    privileged = check_policy(scenario, policy_spec)
-    payload = {"env": scenario.env, "config": scenario.config}
     result = {
         "schema_version": SCHEMA_VERSION,
-        "scenario": scenario_id,
+        "scenario": scenario.id,
         "env": scenario.env,
         "config": scenario.config,
         "policy": policy_spec,
         "privileged": privileged,
+        "seeds": seeds,
         "episodes": done,
-        "summary": summarise(done) if done else {},
-        "hardware": f"{platform.machine()}, {os.cpu_count()} cores",
+        "summary": summarise(done),
+        "failures": sum(e["failure"] is not None for e in done),
+        "hardware": hardware(),
         "versions": versions(),
-        "git_commit": git_commit(),
+        "git_commit": commit,
+        "other_commits": sorted({e["git_commit"] for e in done} - {commit}),
     }
+    if result["other_commits"]:
+        print(
+            f"{out}: resuming episodes from other commits {result['other_commits']} at {commit}",
+            file=sys.stderr,
+        )
     start = time.perf_counter()
     from tqdm import tqdm
 
@@ -232,25 +339,26 @@ def run(
         total=len(seeds),
         initial=len(seeds) - len(todo),
         disable=not progress,
-        desc=f"{scenario_id} / {policy_spec}",
+        desc=f"{scenario.id} / {policy_spec}",
         unit="ep",
     )
+    order = {s: i for i, s in enumerate(seeds)}
 
     def finished(ep):
         done.append(ep)
-        done.sort(key=lambda e: seeds.index(e["seed"]) if e["seed"] in seeds else 1 << 30)
+        done.sort(key=lambda e: order[e["seed"]])
         result["episodes"] = done
         result["summary"] = summarise(done)
+        result["failures"] = sum(e["failure"] is not None for e in done)
         result["wall_time_s"] = round(time.perf_counter() - start, 3)
         write_atomic(out, result)
         bar.update(1)
 
+    args = (payload, policy_spec, todo, allow_code, sandbox, finished)
     if backend == "ray":
-        _run_ray(payload, policy_spec, todo, address, finished)
-    elif backend == "local":
-        _run_local(payload, policy_spec, todo, workers, finished)
+        _run_ray(*args, address=address)
     else:
-        raise ValueError(f"--backend must be 'local' or 'ray', got {backend!r}")
+        _run_local(*args, workers=workers)
     bar.close()
     result["wall_time_s"] = round(time.perf_counter() - start, 3)
     if not todo:
@@ -258,23 +366,25 @@ def run(
     return result
 
 
-def _run_local(payload, policy_spec, seeds, workers, finished):
+def _run_local(payload, policy_spec, seeds, allow_code, sandbox, finished, workers=None):
     if not seeds:
         return
     workers = workers or min(len(seeds), os.cpu_count() or 1)
     if workers == 1:
         for s in seeds:
-            finished(run_episode(payload, policy_spec, s))
+            finished(run_episode(payload, policy_spec, s, allow_code, sandbox))
         return
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(run_episode, payload, policy_spec, s) for s in seeds]
+        futures = [
+            pool.submit(run_episode, payload, policy_spec, s, allow_code, sandbox) for s in seeds
+        ]
         for f in as_completed(futures):
             finished(f.result())
 
 
-def _run_ray(payload, policy_spec, seeds, address, finished):
+def _run_ray(payload, policy_spec, seeds, allow_code, sandbox, finished, address=None):
     try:
         import ray
     except ImportError:
@@ -282,10 +392,57 @@ def _run_ray(payload, policy_spec, seeds, address, finished):
     if not ray.is_initialized():
         ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
     remote = ray.remote(run_episode)
-    pending = [remote.remote(payload, policy_spec, s) for s in seeds]
+    pending = [remote.remote(payload, policy_spec, s, allow_code, sandbox) for s in seeds]
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
         finished(ray.get(ready[0]))
+
+
+def list_text() -> str:
+    """The suites and their scenarios (``--list``)."""
+    from eval.suites import load_suite, suite_names
+
+    lines = []
+    for name in suite_names():
+        lines.append(f"suite {name}:")
+        for sc in load_suite(name):
+            lines.append(f"  {sc.id}  {sc.env}  {sc.episodes} seeds  {sc.config}")
+    return "\n".join(lines)
+
+
+def add_policy_arguments(parser) -> None:
+    """``--allow-code``, ``--sandbox`` and its limits (shared by run, leaderboard, submit)."""
+    from eval.sandbox import Limits
+
+    d = Limits()
+    parser.add_argument(
+        "--allow-code",
+        action="store_true",
+        help="allow module:callable policies: this IMPORTS AND RUNS ARBITRARY CODE (the module "
+        "and the callable) with your permissions; only for code you trust",
+    )
+    parser.add_argument(
+        "--sandbox",
+        action="store_true",
+        help="evaluate the policy in a separate worker process with the limits below; its "
+        "crashes, timeouts and bad actions fail its episodes, not the run (not a security "
+        "boundary for untrusted code)",
+    )
+    parser.add_argument("--memory-mb", type=int, default=d.memory_mb, help="sandbox memory")
+    parser.add_argument("--cpu-s", type=int, default=d.cpu_s, help="sandbox CPU s per episode")
+    parser.add_argument("--act-s", type=float, default=d.act_s, help="sandbox seconds per act")
+    parser.add_argument(
+        "--startup-s", type=float, default=d.startup_s, help="sandbox seconds to build the policy"
+    )
+
+
+def sandbox_limits(args):
+    """The ``Limits`` of parsed ``add_policy_arguments`` options, or None without --sandbox."""
+    from eval.sandbox import Limits
+
+    if not args.sandbox:
+        return None
+    return Limits(args.memory_mb, args.cpu_s, args.startup_s, args.act_s)
 
 
 def main(argv=None) -> int:
@@ -294,11 +451,10 @@ def main(argv=None) -> int:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--scenario", required=True, help="scenario id (see eval/suites/*.toml)")
-    parser.add_argument(
-        "--policy", required=True, help="baseline name, ppo:PATH or module:callable"
-    )
-    parser.add_argument("--out", required=True, help="result file (JSON); resumed if it exists")
+    parser.add_argument("--list", action="store_true", help="list the suites and scenarios")
+    parser.add_argument("--scenario", help="scenario id (see --list)")
+    parser.add_argument("--policy", help="baseline name, ppo:PATH or module:callable")
+    parser.add_argument("--out", help="result file (JSON); resumed if it exists")
     parser.add_argument(
         "--episodes", type=int, default=None, help="episodes (default: the suite's)"
     )
@@ -310,8 +466,25 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--backend", default="local", choices=("local", "ray"))
     parser.add_argument("--address", default=None, help="Ray cluster address HOST:PORT")
+    add_policy_arguments(parser)
+    parser.add_argument(
+        "--rerun-invalid", action="store_true", help="discard an invalid result file and rerun"
+    )
+    parser.add_argument(
+        "--verify", type=int, default=0, help="rerun N stored episodes, refuse unless identical"
+    )
+    parser.add_argument(
+        "--lock-timeout", type=float, default=0.0, help="seconds to wait for --out's lock"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
+    if args.list:
+        print(list_text())
+        return 0
+    missing = [f"--{k}" for k in ("scenario", "policy", "out") if getattr(args, k) is None]
+    if missing:
+        print(f"error: {', '.join(missing)} required (or --list)", file=sys.stderr)
+        return 2
     try:
         result = run(
             args.scenario,
@@ -323,12 +496,18 @@ def main(argv=None) -> int:
             args.backend,
             args.address,
             progress=not args.quiet,
+            allow_code=args.allow_code,
+            sandbox=sandbox_limits(args),
+            rerun_invalid=args.rerun_invalid,
+            verify=args.verify,
+            lock_timeout=args.lock_timeout,
         )
-    except ValueError as err:  # includes PolicyLoadError
+    except ValueError as err:  # includes PolicyLoadError and ResultFileError
         print(f"error: {err}", file=sys.stderr)
         return 2
     summary = ", ".join(f"{k} = {v:.4g}" for k, v in result["summary"].items())
-    print(f"{args.scenario} / {args.policy}: {len(result['episodes'])} episodes: {summary}")
+    failed = f" ({result['failures']} failed)" if result["failures"] else ""
+    print(f"{args.scenario} / {args.policy}: {len(result['episodes'])} episodes{failed}: {summary}")
     print(f"wrote {args.out}")
     return 0
 

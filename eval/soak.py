@@ -85,6 +85,8 @@ import weakref
 
 import numpy as np
 
+from eval.provenance import cpu_model
+
 DEFAULT_STEPS = 20_000
 WARMUP_STEPS = 1_000
 RSS_TOLERANCE_MB = 64.0
@@ -466,16 +468,6 @@ def _soak_run(setting, policy_name, steps, seed, progress, alive) -> dict:
 # ----------------------------------------------------------------------------- many runs
 
 
-def _hardware() -> str:
-    try:
-        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def select_settings(envs=None, settings=None) -> list[str]:
     """Settings filtered by env ids and by names; ``ValueError`` for unknown ones."""
     import marl_sampling
@@ -560,21 +552,9 @@ def _soak_job(args, progress=None) -> dict:
 
 def _commit() -> str | None:
     """The git commit of this checkout (``+dirty`` if its tracked files differ), or None."""
-    import subprocess
+    from eval.provenance import git_commit
 
-    root = pathlib.Path(__file__).resolve().parent.parent
-    try:
-        head = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True
-        )
-        dirty = subprocess.run(
-            ["git", "diff", "--quiet", "HEAD", "--"], cwd=root, capture_output=True
-        )
-    except OSError:
-        return None
-    if head.returncode != 0:
-        return None
-    return head.stdout.strip() + ("+dirty" if dirty.returncode == 1 else "")
+    return git_commit(short=True, default=None)
 
 
 def _finished_runs(out, seed: int) -> dict:
@@ -628,7 +608,7 @@ def run_soak(
         done = sorted(runs, key=lambda r: order.get(_key(r), 1 << 30))
         return {
             "date": started,
-            "hardware": _hardware(),
+            "hardware": cpu_model(),
             "cpus": os.cpu_count(),
             "python": platform.python_version(),
             "numpy": np.__version__,
@@ -648,7 +628,7 @@ def run_soak(
     def finished(run):
         runs.append(run)
         if out is not None:
-            from eval.run import write_atomic
+            from eval.results import write_atomic
 
             write_atomic(out, report(), default=str)
 
@@ -855,7 +835,7 @@ def main(argv=None) -> int:
     except ValueError as err:
         ap.error(str(err))
     print(format_table(report))
-    from eval.run import write_atomic
+    from eval.results import write_atomic
 
     write_atomic(out, report, default=str)
     print(f"\n{report['problems']} problem(s); report written to {out}")
