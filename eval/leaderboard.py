@@ -1,7 +1,8 @@
 """The leaderboard of a suite: ``python -m eval.leaderboard --suite NAME --policies A,B --out DIR``.
 
-For every scenario of the suite and every policy it runs (or reuses, from ``DIR/runs/``) the
-result file of ``eval.run`` and writes
+For every scenario of the suite (or of ``--scenarios ID,ID`` / ``--envs ENV,ENV`` only) and every
+policy it runs (or reuses, from ``DIR/runs/``, after ``eval.results`` validated them) the result
+file of ``eval.run`` and writes
 
 * ``leaderboard.json``: rows ``{scenario, policy, metric, iqm, mean, ci_low, ci_high, episodes,
   privileged, normalised}`` plus a header with wall time, hardware, package versions and the git
@@ -14,15 +15,26 @@ result file of ``eval.run`` and writes
 * PNG plots: per-scenario bars with intervals, and the curves (captures, coverage, mapping error)
   averaged over episodes.
 
-Normalised score on the primary metric: 0 = ``random``, 1 = the best analytic baseline in the
-table (oriented so that higher is better). The same inputs give the same leaderboard, timing
-fields aside: the bootstrap draws from its own generator with a fixed seed.
+Normalised score on the primary metric: 0 = ``random``, 1 = the best analytic baseline of the
+scenario's stored reference (``eval.reference``: the suite's public seeds, the commit that
+produced them), the same whatever ``--policies`` says; None, with the reason in
+``normalised_note``, where the reference is missing or degenerate. The same inputs give the same
+leaderboard, timing fields aside: the bootstrap draws from its own generator with a fixed seed.
+
+A pair that cannot run is skipped with its reason in the header's ``skipped`` (a baseline that
+does not support the env or declines the config, a policy whose spaces do not fit, a policy
+directory or result file that fails validation, a ``module:callable`` that raises): one bad
+submission never stops the board. Failed episodes (``--sandbox``) are counted per row
+(``failures``) and left out of the estimates. Run files are named
+``SCENARIO__POLICY__HASH.json``, the hash over the policy SPEC and the seed set, so that SPECs
+that spell alike (``ppo:a/b``, ``ppo:a_b``) never share a file. Strict JSON throughout.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
 import pathlib
 import sys
 import time
@@ -76,48 +88,64 @@ def safe_name(text: str) -> str:
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in text)
 
 
+def runs_file_name(scenario_id: str, policy: str, seeds) -> str:
+    """The runs file of a (scenario, policy, seed set): readable, and collision-free through a
+    hash of the exact policy SPEC and seeds."""
+    import hashlib
+
+    key = json.dumps([scenario_id, policy, [int(s) for s in seeds]])
+    digest = hashlib.sha256(key.encode()).hexdigest()[:12]
+    return f"{safe_name(scenario_id)}__{safe_name(policy)[:80]}__{digest}.json"
+
+
 def rows_for(result: dict) -> list[dict]:
+    """One row per metric over the episodes that did not fail (``failures`` counts the others);
+    a result whose episodes all failed gives one primary row with no estimates."""
     from eval.metrics import PRIMARY
 
     rows = []
-    episodes = result["episodes"]
-    metrics = sorted({k for e in episodes for k in e["metrics"]})
+    ok = [e for e in result["episodes"] if e.get("failure") is None]
+    failures = len(result["episodes"]) - len(ok)
+    reasons = sorted({e["failure"] for e in result["episodes"] if e.get("failure")})
+    primary = PRIMARY.get(result["env"])
+    metrics = sorted({k for e in ok for k in e["metrics"]}) or [primary]
     for metric in metrics:
-        values = [e["metrics"][metric] for e in episodes if metric in e["metrics"]]
+        values = [e["metrics"][metric] for e in ok if metric in e["metrics"]]
+        estimates = (
+            interval_estimates(values)
+            if values
+            else dict.fromkeys(("iqm", "mean", "ci_low", "ci_high"))
+        )
         rows.append(
             {
                 "scenario": result["scenario"],
                 "env": result["env"],
                 "policy": result["policy"],
                 "metric": metric,
-                "primary": metric == PRIMARY.get(result["env"]),
-                **interval_estimates(values),
+                "primary": metric == primary,
+                **estimates,
                 "episodes": len(values),
+                "failures": failures,
+                "failure_reasons": reasons[:3],
                 "privileged": bool(result["privileged"]),
             }
         )
     return rows
 
 
-def normalise(rows: list[dict]) -> None:
-    """Add ``normalised`` to primary-metric rows: 0 = random, 1 = best analytic baseline."""
-    import baselines
-    from eval.metrics import HIGHER_IS_BETTER
+def normalise(rows: list[dict], references=None) -> None:
+    """Add ``normalised`` (and ``normalised_note``) to primary-metric rows from the scenarios'
+    stored references (``eval.reference``); ``references`` defaults to the stored ones."""
+    from eval.reference import load_references, normalised_score
+    from eval.suites import get_scenario
 
-    analytic = set(baselines.available()) - {"random"}
-    for scenario in {r["scenario"] for r in rows}:
-        prim = [r for r in rows if r["scenario"] == scenario and r["primary"]]
-        if not prim:
-            continue
-        sign = 1.0 if HIGHER_IS_BETTER.get(prim[0]["metric"], True) else -1.0
-        rand = [r["iqm"] for r in prim if r["policy"] == "random"]
-        best = [sign * r["iqm"] for r in prim if r["policy"] in analytic]
-        for r in prim:
-            if rand and best and max(best) != sign * rand[0]:
-                score = (sign * r["iqm"] - sign * rand[0]) / (max(best) - sign * rand[0])
-                r["normalised"] = score + 0.0  # no negative zero
-            else:
-                r["normalised"] = None
+    references = load_references() if references is None else references
+    for r in rows:
+        if r["primary"]:
+            score, note = normalised_score(
+                r["iqm"], get_scenario(r["scenario"]), r["metric"], references
+            )
+            r["normalised"], r["normalised_note"] = score, note
 
 
 def marl_eval_export(results: list[dict]) -> dict:
@@ -136,7 +164,7 @@ def markdown(rows: list[dict], header: dict) -> str:
         "",
         f"Commit {header['git_commit']}, {header['hardware']}; IQM over episodes with "
         f"stratified-bootstrap 95% intervals ({BOOTSTRAP_REPS} resamples, rliable); "
-        "normalised: 0 = random, 1 = best analytic baseline.",
+        "normalised: 0 = random, 1 = best analytic baseline of the stored reference scores.",
         "",
         "| scenario | policy | metric | IQM | 95% CI | mean | normalised | episodes | privileged |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -145,11 +173,19 @@ def markdown(rows: list[dict], header: dict) -> str:
         if not r["primary"]:
             continue
         norm = "" if r.get("normalised") is None else f"{r['normalised']:.2f}"
+        episodes = f"{r['episodes']}" + (f" ({r['failures']} failed)" if r["failures"] else "")
+        if r["iqm"] is None:
+            iqm = ci = mean = "-"
+        else:
+            iqm, mean = f"{r['iqm']:.3f}", f"{r['mean']:.3f}"
+            ci = f"[{r['ci_low']:.3f}, {r['ci_high']:.3f}]"
         lines.append(
-            f"| {r['scenario']} | {r['policy']} | {r['metric']} | {r['iqm']:.3f} | "
-            f"[{r['ci_low']:.3f}, {r['ci_high']:.3f}] | {r['mean']:.3f} | {norm} | "
-            f"{r['episodes']} | {'yes' if r['privileged'] else 'no'} |"
+            f"| {r['scenario']} | {r['policy']} | {r['metric']} | {iqm} | {ci} | {mean} | "
+            f"{norm} | {episodes} | {'yes' if r['privileged'] else 'no'} |"
         )
+    notes = sorted({r["normalised_note"] for r in rows if r.get("normalised_note")})
+    if notes:
+        lines += ["", "Not normalised: " + "; ".join(notes) + "."]
     return "\n".join(lines) + "\n"
 
 
@@ -161,7 +197,9 @@ def plots(rows: list[dict], results: list[dict], out: pathlib.Path) -> list[str]
 
     written = []
     for scenario in sorted({r["scenario"] for r in rows}):
-        prim = [r for r in rows if r["scenario"] == scenario and r["primary"]]
+        prim = [
+            r for r in rows if r["scenario"] == scenario and r["primary"] and r["iqm"] is not None
+        ]
         if prim:
             fig, ax = plt.subplots(figsize=(6, 3.5))
             names = [r["policy"] for r in prim]
@@ -183,7 +221,7 @@ def plots(rows: list[dict], results: list[dict], out: pathlib.Path) -> list[str]
             fig, axes = plt.subplots(1, len(keys), figsize=(4.5 * len(keys), 3.5), squeeze=False)
             for ax, key in zip(axes[0], keys):
                 for r in res:
-                    eps = [e for e in r["episodes"] if key in e["curves"]]
+                    eps = [e for e in r["episodes"] if key in e["curves"] and not e["failure"]]
                     if not eps:
                         continue
                     n = min(len(e["curves"][key]) for e in eps)
@@ -202,6 +240,45 @@ def plots(rows: list[dict], results: list[dict], out: pathlib.Path) -> list[str]
     return written
 
 
+def select_scenarios(suite: str, scenarios=None, envs=None) -> list:
+    """The suite's scenarios, only ``scenarios`` (ids) and only ``envs`` (env ids) where given;
+    ``ValueError`` for an id the suite lacks, or when nothing is left."""
+    from eval.suites import load_suite
+
+    chosen = load_suite(suite)
+    ids = {sc.id for sc in chosen}
+    unknown = sorted(set(scenarios or ()) - ids)
+    if unknown:
+        raise ValueError(f"suite {suite} has no scenarios {unknown}; it has {sorted(ids)}")
+    known_envs = {sc.env for sc in chosen}
+    unknown = sorted(set(envs or ()) - known_envs)
+    if unknown:
+        raise ValueError(f"suite {suite} has no scenarios of {unknown}; envs {sorted(known_envs)}")
+    chosen = [sc for sc in chosen if not scenarios or sc.id in scenarios]
+    chosen = [sc for sc in chosen if not envs or sc.env in envs]
+    if not chosen:
+        raise ValueError(f"no scenario of suite {suite} matches both --scenarios and --envs")
+    return chosen
+
+
+CSV_FIELDS = [
+    "scenario",
+    "env",
+    "policy",
+    "metric",
+    "primary",
+    "iqm",
+    "mean",
+    "ci_low",
+    "ci_high",
+    "normalised",
+    "normalised_note",
+    "episodes",
+    "failures",
+    "privileged",
+]
+
+
 def build(
     suite: str,
     policies: list[str],
@@ -210,24 +287,57 @@ def build(
     episodes=None,
     seeds_file=None,
     progress: bool = True,
+    scenarios=None,
+    envs=None,
+    allow_code: bool = False,
+    sandbox=None,
+    rerun_invalid: bool = False,
+    lock_timeout: float = 0.0,
 ) -> dict:
-    from eval.run import git_commit, hardware, run, versions, write_atomic
-    from eval.suites import load_suite
+    """Run (or resume) every pair and write the board; see the module docstring."""
+    from filelock import FileLock, Timeout
 
     out = pathlib.Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    chosen = select_scenarios(suite, scenarios, envs)
+    lock = FileLock(str(out / "board.lock"), timeout=lock_timeout)
+    try:
+        lock.acquire()
+    except Timeout:
+        raise ValueError(f"another leaderboard holds {out / 'board.lock'}") from None
+    try:
+        return _build_locked(
+            suite, chosen, policies, out, workers, episodes, seeds_file, progress, allow_code,
+            sandbox, rerun_invalid,
+        )  # fmt: skip
+    finally:
+        lock.release()
+
+
+def _build_locked(
+    suite, chosen, policies, out, workers, episodes, seeds_file, progress, allow_code, sandbox,
+    rerun_invalid,
+) -> dict:  # fmt: skip
+    import baselines
+    from eval.provenance import git_commit, hardware, versions
+    from eval.reference import load_references
+    from eval.results import write_atomic
+    from eval.run import run, run_seeds
+    from eval.suites import read_seeds_file
+
     runs = out / "runs"
     start = time.perf_counter()
-    import baselines
-
-    results = []
-    skipped = []
-    for scenario in load_suite(suite):
+    results, skipped = [], []
+    for scenario in chosen:
         for policy in policies:
             if policy in baselines.available() and not baselines.supports(policy, scenario.env):
-                skipped.append(f"{policy} on {scenario.id}")
+                skipped.append(f"{policy} on {scenario.id}: does not support {scenario.env}")
                 continue
-            path = runs / f"{safe_name(scenario.id)}__{safe_name(policy)}.json"
             try:
+                sc = scenario
+                if seeds_file is not None:
+                    sc = scenario.with_seeds(read_seeds_file(seeds_file, scenario.id))
+                path = runs / runs_file_name(scenario.id, policy, run_seeds(sc, episodes))
                 res = run(
                     scenario.id,
                     policy,
@@ -236,52 +346,54 @@ def build(
                     seeds_file=seeds_file,
                     workers=workers,
                     progress=progress,
+                    allow_code=allow_code,
+                    sandbox=sandbox,
+                    rerun_invalid=rerun_invalid,
                 )
-            except ValueError as err:
-                if policy in baselines.available() or policy.startswith("ppo:"):
-                    # a baseline that declines this config (e.g. explore_exploit needs unknown
-                    # scales), or a learned policy whose spaces do not fit this scenario
-                    skipped.append(f"{policy} on {scenario.id}: {err}")
-                    continue
-                raise
+            except Exception as err:  # noqa: BLE001 - one bad pair never stops the board
+                if policy in baselines.available() and not isinstance(err, ValueError):
+                    raise  # a baseline's own bug
+                # a baseline that declines this config (explore_exploit needs unknown scales),
+                # a policy whose spaces do not fit, a file that fails validation, code that raises
+                skipped.append(f"{policy} on {scenario.id}: {type(err).__name__}: {err}")
+                continue
+            res["runs_file"] = f"runs/{path.name}"
             results.append(res)
     rows = [row for res in results for row in rows_for(res)]
-    normalise(rows)
+    files = {(res["scenario"], res["policy"]): res["runs_file"] for res in results}
+    for row in rows:
+        row["runs_file"] = files[(row["scenario"], row["policy"])]
+    references = load_references()
+    normalise(rows, references)
     header = {
         "suite": suite,
+        "scenarios": [sc.id for sc in chosen],
         "policies": policies,
         "git_commit": git_commit(),
         "hardware": hardware(),
         "skipped": skipped,
         "versions": versions(),
+        "reference_commits": {
+            sc.id: references[sc.id]["git_commit"] for sc in chosen if sc.id in references
+        },
+        "private_seeds": seeds_file is not None,
         "wall_time_s": round(time.perf_counter() - start, 2),
     }
-    write_atomic(out / "leaderboard.json", {"header": header, "rows": rows})
     write_atomic(out / "marl_eval.json", marl_eval_export(results))
     with open(out / "leaderboard.csv", "w", newline="") as f:
-        fields = [
-            "scenario",
-            "env",
-            "policy",
-            "metric",
-            "primary",
-            "iqm",
-            "mean",
-            "ci_low",
-            "ci_high",
-            "normalised",
-            "episodes",
-            "privileged",
-        ]
-        w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
+        w = csv.DictWriter(f, fieldnames=CSV_FIELDS, extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)
     (out / "LEADERBOARD.md").write_text(markdown(rows, header))
     header["plots"] = plots(rows, results, out)
-    return {"header": header, "rows": rows}
+    board = {"header": header, "rows": rows}
+    write_atomic(out / "leaderboard.json", board)
+    return board
 
 
 def main(argv=None) -> int:
+    from eval.run import add_policy_arguments, sandbox_limits
+
     parser = argparse.ArgumentParser(
         prog="python -m eval.leaderboard",
         description=__doc__,
@@ -290,26 +402,42 @@ def main(argv=None) -> int:
     parser.add_argument("--suite", required=True, help="suite name (eval/suites/NAME.toml)")
     parser.add_argument("--policies", required=True, help="comma-separated policy SPECs")
     parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--scenarios", default=None, help="comma-separated scenario ids only")
+    parser.add_argument("--envs", default=None, help="comma-separated env ids only")
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--episodes", type=int, default=None)
     parser.add_argument("--seeds-file", default=None)
+    add_policy_arguments(parser)
+    parser.add_argument(
+        "--rerun-invalid", action="store_true", help="discard invalid runs files and rerun"
+    )
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
-    policies = [p.strip() for p in args.policies.split(",") if p.strip()]
+
+    def split(text):
+        return [p.strip() for p in text.split(",") if p.strip()] if text else None
+
     try:
         board = build(
             args.suite,
-            policies,
+            split(args.policies) or [],
             args.out,
             args.workers,
             args.episodes,
             args.seeds_file,
             progress=not args.quiet,
+            scenarios=split(args.scenarios),
+            envs=split(args.envs),
+            allow_code=args.allow_code,
+            sandbox=sandbox_limits(args),
+            rerun_invalid=args.rerun_invalid,
         )
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(markdown(board["rows"], board["header"]))
+    for line in board["header"]["skipped"]:
+        print(f"skipped: {line}", file=sys.stderr)
     print(
         f"wrote {args.out}/LEADERBOARD.md, leaderboard.json, leaderboard.csv, marl_eval.json and "
         f"{len(board['header']['plots'])} plots"

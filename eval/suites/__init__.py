@@ -15,7 +15,6 @@ A leaderboard host keeps its test seeds to itself with ``--seeds-file`` (a JSON 
 
 from __future__ import annotations
 
-import json
 import pathlib
 import tomllib
 from dataclasses import dataclass, field
@@ -52,7 +51,7 @@ def load_suite(name: str) -> list[Scenario]:
         missing = {"id", "env", "episodes", "seeds"} - set(raw)
         if missing:
             raise ValueError(f"suite {name}: scenario {raw.get('id', '?')} lacks {sorted(missing)}")
-        seeds = tuple(int(s) for s in raw["seeds"])
+        seeds = check_seeds(raw["seeds"], f"suite {name}: scenario {raw['id']}: seeds")
         episodes = int(raw["episodes"])
         if episodes > len(seeds):
             raise ValueError(
@@ -83,17 +82,37 @@ def get_scenario(scenario_id: str) -> Scenario:
     return scenarios[scenario_id]
 
 
+def check_seeds(seeds, where: str) -> tuple:
+    """``seeds`` as a tuple of ints if it is a non-empty list of distinct integers in
+    [0, 2**32 - 1] (Gymnasium refuses negative seeds; a repeated seed would count one episode
+    twice); else ``ValueError`` naming ``where`` and the first bad entry."""
+    from eval.results import SEED_MAX
+
+    if not isinstance(seeds, list) or not seeds:
+        raise ValueError(f"{where} must hold a non-empty list of integers")
+    seen = set()
+    for i, s in enumerate(seeds):
+        if isinstance(s, bool) or not isinstance(s, int):
+            raise ValueError(f"{where}: entry {i} is {s!r}, not an integer")
+        if not 0 <= s <= SEED_MAX:
+            raise ValueError(f"{where}: entry {i} is {s}, outside [0, {SEED_MAX}]")
+        if s in seen:
+            raise ValueError(f"{where}: seed {s} appears twice")
+        seen.add(s)
+    return tuple(seeds)
+
+
 def read_seeds_file(path, scenario_id: str) -> tuple:
-    """Seeds for ``scenario_id`` from a JSON list or a ``{scenario: [seeds]}`` mapping."""
-    p = pathlib.Path(path)
+    """Seeds for ``scenario_id`` from a JSON list or a ``{scenario: [seeds]}`` mapping (strict
+    JSON, at most 1 MiB), checked by ``check_seeds``; every error names the file."""
+    from eval.results import ResultFileError, read_json
+
     try:
-        data = json.loads(p.read_text())
-    except (OSError, json.JSONDecodeError) as err:
-        raise ValueError(f"cannot read seeds file {path}: {err}") from None
+        data = read_json(path, "seeds file", cap=1 << 20)
+    except ResultFileError as err:
+        raise ValueError(f"cannot read {err}") from None
     if isinstance(data, dict):
         if scenario_id not in data:
             raise ValueError(f"seeds file {path} has no seeds for scenario {scenario_id!r}")
-        data = data[scenario_id]
-    if not isinstance(data, list) or not data or not all(isinstance(s, int) for s in data):
-        raise ValueError(f"seeds file {path} must hold a non-empty list of integers")
-    return tuple(data)
+        return check_seeds(data[scenario_id], f"seeds file {path}, scenario {scenario_id}")
+    return check_seeds(data, f"seeds file {path}")
