@@ -40,6 +40,7 @@ def compute(suite: str, runs_dir, workers=None, progress=False) -> dict:
     from eval.run import run
     from eval.suites import load_suite
 
+    commit = git_commit()  # the code that runs is the code imported now
     runs_dir = pathlib.Path(runs_dir)
     scenarios = {}
     for sc in load_suite(suite):
@@ -76,7 +77,7 @@ def compute(suite: str, runs_dir, workers=None, progress=False) -> dict:
     return {
         "format": REFERENCE_FORMAT,
         "suite": suite,
-        "git_commit": git_commit(),
+        "git_commit": commit,
         "hardware": hardware(),
         "versions": versions(),
         "command": f"python -m eval.reference --suite {suite}",
