@@ -186,7 +186,7 @@ def test_a_policy_for_another_env_is_refused(tmp_path):
     env = marl_sampling.make("target_detection_v0", n_vehicles=4)
     write_mlp_dir(tmp_path / "pol", env)
     small = marl_sampling.make("target_detection_v0", n_vehicles=4, crop=5)
-    with pytest.raises(PolicyLoadError, match="env needs"):
+    with pytest.raises(PolicyLoadError, match=r"pi.0.weight has shape \(8, 135\).*need \(8, 39\)"):
         load_policy_dir(tmp_path / "pol", small)
 
 
@@ -201,8 +201,16 @@ def test_leaderboard_is_deterministic_and_complete(tmp_path):
     assert {r["policy"] for r in prim} == set(policies)
     for r in prim:
         assert r["ci_low"] <= r["iqm"] <= r["ci_high"]
-    rand = next(r for r in prim if r["policy"] == "random")
-    assert rand["normalised"] == 0.0
+    # td-smoke's reference is degenerate (random captures more than every analytic baseline):
+    # no score rather than one that runs backwards (issue 17)
+    assert all(r["normalised"] is None for r in prim)
+    assert all("degenerate" in r["normalised_note"] for r in prim)
+    gp = {
+        r["policy"]: r["normalised"]
+        for r in a["rows"]
+        if r["primary"] and r["env"] == "gp_coverage_v0"
+    }
+    assert gp == {"random": 0.0, "lawnmower": 1.0}  # the reference's best is the lawnmower
     md = (tmp_path / "a" / "LEADERBOARD.md").read_text()
     assert "| td-smoke | physics_inspired | captures_per_1000_steps |" in md
     exported = json.loads((tmp_path / "a" / "marl_eval.json").read_text())
@@ -263,7 +271,7 @@ def test_proximity_primary_metric_ranks_flying_to_the_goal_above_standing_still(
     rows = [r for res in results.values() for r in leaderboard.rows_for(res)]
     leaderboard.normalise(rows)
     score = {r["policy"]: r["normalised"] for r in rows if r["primary"]}
-    assert score == {"potential_field": 1.0, "random": 0.0}
+    assert score == {"potential_field": 1.0, "random": 0.0}  # the stored reference's ends
 
 
 def test_resume_reruns_episodes_stored_without_the_primary_metric(tmp_path):
