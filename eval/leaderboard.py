@@ -13,7 +13,9 @@ file of ``eval.run`` and writes
 * ``marl_eval.json``: the same episodes in the nested layout the marl-eval tooling reads
   (``{env: {scenario: {policy: {seed: {"absolute_metrics": {...}}}}}}``);
 * PNG plots: per-scenario bars with intervals, and the curves (captures, coverage, mapping error)
-  averaged over episodes.
+  averaged over episodes;
+* ``index.html``: the static HTML board (``eval.html``), sortable tables, the intervals drawn,
+  the plots, the provenance and links to the per-episode results.
 
 Normalised score on the primary metric: 0 = ``random``, 1 = the best analytic baseline of the
 scenario's stored reference (``eval.reference``: the suite's public seeds, the commit that
@@ -388,6 +390,9 @@ def _build_locked(
     header["plots"] = plots(rows, results, out)
     board = {"header": header, "rows": rows}
     write_atomic(out / "leaderboard.json", board)
+    from eval.html import write_index
+
+    write_index(board, out)
     return board
 
 

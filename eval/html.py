@@ -1,0 +1,203 @@
+"""The static HTML board: ``index.html`` in the board's folder, opened from disk (no server).
+
+``write_index(board, out)`` writes one self-contained page (no external scripts, styles or
+fonts) holding the board's JSON (``leaderboard.json``'s header and rows) in a
+``<script type="application/json">`` element and a small script that draws, per scenario, a
+table of the primary metric's rows (policy, metric, IQM, the 95% interval drawn to a common
+scale per table, mean, normalised score with its note, episodes, failures, privileged, a link to
+the per-episode result file where the board has public ones), sortable by clicking a column's
+header (again to reverse); below each table the scenario's plots; above them the provenance
+(suite, commit, hardware, versions, reference commits) and the skipped pairs. Every value is set
+as text (``textContent``), never parsed as HTML: a policy name is a submitter's string.
+``tests/test_board_html.py`` loads the page in headless Chromium.
+"""
+
+from __future__ import annotations
+
+import html
+import pathlib
+
+PAGE = """<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<title>Leaderboard: __TITLE__</title>
+<link rel="icon" href="data:,">
+<style>
+body { font-family: sans-serif; margin: 1.5em; color: #222; }
+table.board { border-collapse: collapse; margin: 0.5em 0 1em; }
+table.board th, table.board td { border: 1px solid #ccc; padding: 0.2em 0.5em; }
+table.board th { background: #eee; cursor: pointer; user-select: none; }
+table.board th[aria-sort=ascending]::after { content: " \\25B2"; }
+table.board th[aria-sort=descending]::after { content: " \\25BC"; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; }
+svg.ci line { stroke: #1f77b4; stroke-width: 2; }
+svg.ci circle { fill: #1f77b4; }
+img.plot { max-width: 45%; margin-right: 1em; }
+.note { color: #666; font-size: 0.85em; }
+</style>
+</head>
+<body>
+<h1>Leaderboard: suite <code id="suite"></code></h1>
+<div id="provenance"></div>
+<div id="scenarios"></div>
+<div id="skipped"></div>
+<script type="application/json" id="board-data">__DATA__</script>
+<script>
+"use strict";
+const board = JSON.parse(document.getElementById("board-data").textContent);
+const header = board.header;
+const COLUMNS = [
+  ["policy", "policy", "text"], ["metric", "metric", "text"], ["iqm", "IQM", "num"],
+  ["ci", "95% CI", "num"], ["mean", "mean", "num"], ["normalised", "normalised", "num"],
+  ["episodes", "episodes", "num"], ["failures", "failed", "num"],
+  ["privileged", "privileged", "text"], ["runs_file", "results", "text"],
+];
+function el(tag, text, attrs) {
+  const node = document.createElement(tag);
+  if (text !== undefined && text !== null) node.textContent = String(text);
+  for (const [k, v] of Object.entries(attrs || {})) node.setAttribute(k, v);
+  return node;
+}
+function fmt(x, digits) { return x === null || x === undefined ? "-" : x.toFixed(digits); }
+function sortValue(row, key) {
+  if (key === "ci") return row.ci_low;
+  if (key === "privileged") return row.privileged ? "yes" : "no";
+  return row[key];
+}
+function interval(row, lo, hi) {
+  const svgNS = "http://www.w3.org/2000/svg";
+  const svg = document.createElementNS(svgNS, "svg");
+  svg.setAttribute("class", "ci");
+  svg.setAttribute("width", "120");
+  svg.setAttribute("height", "12");
+  if (row.ci_low === null || !(hi > lo)) return svg;
+  const x = v => 5 + 110 * (v - lo) / (hi - lo);
+  const line = document.createElementNS(svgNS, "line");
+  line.setAttribute("x1", x(row.ci_low)); line.setAttribute("x2", x(row.ci_high));
+  line.setAttribute("y1", "6"); line.setAttribute("y2", "6");
+  const dot = document.createElementNS(svgNS, "circle");
+  dot.setAttribute("cx", x(row.iqm)); dot.setAttribute("cy", "6"); dot.setAttribute("r", "3");
+  svg.appendChild(line); svg.appendChild(dot);
+  return svg;
+}
+function rowNode(row, lo, hi) {
+  const tr = el("tr", null, {"data-policy": row.policy});
+  for (const [key, , kind] of COLUMNS) {
+    const td = el("td", null, {"data-key": key, "class": kind});
+    const value = sortValue(row, key);
+    td.dataset.value = value === null || value === undefined ? "" : String(value);
+    if (key === "ci") {
+      td.appendChild(el("span", row.ci_low === null ? "-" :
+        "[" + fmt(row.ci_low, 3) + ", " + fmt(row.ci_high, 3) + "] "));
+      td.appendChild(interval(row, lo, hi));
+    } else if (key === "runs_file") {
+      if (row.runs_file) td.appendChild(el("a", "episodes", {"href": row.runs_file}));
+    } else if (key === "normalised") {
+      td.textContent = fmt(row.normalised, 2);
+      if (row.normalised_note) td.setAttribute("title", row.normalised_note);
+    } else if (key === "iqm" || key === "mean") {
+      td.textContent = fmt(row[key], 3);
+    } else {
+      td.textContent = String(value);
+    }
+    tr.appendChild(td);
+  }
+  return tr;
+}
+function sortTable(table, index) {
+  const th = table.tHead.rows[0].cells[index];
+  const kind = COLUMNS[index][2];
+  const dir = th.getAttribute("aria-sort") === "ascending" ? -1 : 1;
+  for (const other of table.tHead.rows[0].cells) other.removeAttribute("aria-sort");
+  th.setAttribute("aria-sort", dir === 1 ? "ascending" : "descending");
+  const body = table.tBodies[0];
+  const rows = Array.from(body.rows);
+  const key = r => r.cells[index].dataset.value;
+  rows.sort((a, b) => {
+    const x = key(a), y = key(b);
+    if (x === "" || y === "") return (x === "") - (y === "");  // missing values last
+    const c = kind === "num" ? Number(x) - Number(y) : x.localeCompare(y);
+    return dir * c;
+  });
+  for (const r of rows) body.appendChild(r);
+}
+function provenance() {
+  const div = document.getElementById("provenance");
+  document.getElementById("suite").textContent = header.suite;
+  const facts = [
+    ["commit", header.git_commit], ["hardware", header.hardware],
+    ["versions", Object.entries(header.versions).map(([k, v]) => k + " " + v).join(", ")],
+    ["reference scores", Object.entries(header.reference_commits || {})
+      .map(([k, v]) => k + " at " + v).join("; ") || "none"],
+    ["seeds", header.private_seeds ? "private (results not published)"
+                                   : "the suite's public seeds"],
+  ];
+  const ul = el("ul");
+  for (const [k, v] of facts) ul.appendChild(el("li", k + ": " + v));
+  div.appendChild(ul);
+  div.appendChild(el("p", "IQM over episodes with stratified-bootstrap 95% intervals; " +
+    "normalised: 0 = random, 1 = best analytic baseline of the stored reference scores. " +
+    "Click a column's header to sort.", {"class": "note"}));
+}
+function scenarios() {
+  const root = document.getElementById("scenarios");
+  for (const id of header.scenarios) {
+    const rows = board.rows.filter(r => r.scenario === id && r.primary);
+    const section = el("section", null, {"id": "scenario-" + id});
+    section.appendChild(el("h2", id));
+    const table = el("table", null, {"class": "board", "data-scenario": id});
+    const head = table.createTHead().insertRow();
+    COLUMNS.forEach(([key, label], i) => {
+      const th = el("th", label, {"data-key": key});
+      th.addEventListener("click", () => sortTable(table, i));
+      head.appendChild(th);
+    });
+    const body = table.createTBody();
+    const lows = rows.filter(r => r.ci_low !== null).map(r => r.ci_low);
+    const highs = rows.filter(r => r.ci_high !== null).map(r => r.ci_high);
+    const lo = Math.min(...lows), hi = Math.max(...highs);
+    for (const r of rows) body.appendChild(rowNode(r, lo, hi));
+    section.appendChild(table);
+    const notes = [...new Set(rows.map(r => r.normalised_note).filter(Boolean))];
+    for (const n of notes) section.appendChild(el("p", "Not normalised: " + n, {"class": "note"}));
+    for (const plot of header.plots.filter(p => p === "bars_" + safe(id) + ".png" ||
+                                                p === "curves_" + safe(id) + ".png")) {
+      section.appendChild(el("img", null, {"src": plot, "alt": plot, "class": "plot"}));
+    }
+    root.appendChild(section);
+  }
+}
+function safe(text) { return text.replace(/[^A-Za-z0-9._-]/g, "_"); }
+function skipped() {
+  if (!header.skipped.length) return;
+  const div = document.getElementById("skipped");
+  div.appendChild(el("h2", "Skipped"));
+  const ul = el("ul");
+  for (const s of header.skipped) ul.appendChild(el("li", s));
+  div.appendChild(ul);
+}
+provenance();
+scenarios();
+skipped();
+document.body.dataset.ready = "true";
+</script>
+</body>
+</html>
+"""
+
+
+def page(board: dict) -> str:
+    """The HTML of ``board`` (``{"header": ..., "rows": ...}``)."""
+    from eval.results import dumps
+
+    # "<" only occurs inside JSON strings, where \u003c is the same character: no "</script>"
+    data = dumps(board).replace("<", "\\u003c")
+    title = html.escape(str(board["header"]["suite"]))
+    return PAGE.replace("__TITLE__", title).replace("__DATA__", data)
+
+
+def write_index(board: dict, out) -> pathlib.Path:
+    path = pathlib.Path(out) / "index.html"
+    path.write_text(page(board))
+    return path
