@@ -26,10 +26,16 @@ leaderboard, timing fields aside: the bootstrap draws from its own generator wit
 A pair that cannot run is skipped with its reason in the header's ``skipped`` (a baseline that
 does not support the env or declines the config, a policy whose spaces do not fit, a policy
 directory or result file that fails validation, a ``module:callable`` that raises): one bad
-submission never stops the board. Failed episodes (``--sandbox``) are counted per row
+submission never stops the board. ``--sandbox`` evaluates every policy but the analytic
+baselines (the package's own code) in ``eval.sandbox``. Failed episodes are counted per row
 (``failures``) and left out of the estimates. Run files are named
 ``SCENARIO__POLICY__HASH.json``, the hash over the policy SPEC and the seed set, so that SPECs
 that spell alike (``ppo:a/b``, ``ppo:a_b``) never share a file. Strict JSON throughout.
+
+With ``--seeds-file`` (private test seeds) the per-episode results, the marl-eval export and the
+full reasons of skipped pairs go to ``DIR/private/`` and the public part (``leaderboard.json``,
+CSV, Markdown, ``index.html``, plots) names no seed: its header records the seeds file's
+SHA-256, so that anyone holding the seeds can check they reproduce the board.
 """
 
 from __future__ import annotations
@@ -204,7 +210,7 @@ def plots(rows: list[dict], results: list[dict], out: pathlib.Path) -> list[str]
         ]
         if prim:
             fig, ax = plt.subplots(figsize=(6, 3.5))
-            names = [r["policy"] for r in prim]
+            names = [p if len(p) <= 40 else "..." + p[-37:] for p in (r["policy"] for r in prim)]
             iqm = np.array([r["iqm"] for r in prim])
             err = np.array(
                 [[r["iqm"] - r["ci_low"] for r in prim], [r["ci_high"] - r["iqm"] for r in prim]]
@@ -240,6 +246,12 @@ def plots(rows: list[dict], results: list[dict], out: pathlib.Path) -> list[str]
             plt.close(fig)
             written.append(path.name)
     return written
+
+
+def _sha256(path) -> str:
+    import hashlib
+
+    return hashlib.sha256(pathlib.Path(path).read_bytes()).hexdigest()
 
 
 def select_scenarios(suite: str, scenarios=None, envs=None) -> list:
@@ -295,8 +307,10 @@ def build(
     sandbox=None,
     rerun_invalid: bool = False,
     lock_timeout: float = 0.0,
+    extra_header=None,
 ) -> dict:
-    """Run (or resume) every pair and write the board; see the module docstring."""
+    """Run (or resume) every pair and write the board; see the module docstring.
+    ``extra_header``: more header keys (``eval.submit``'s ``submissions``)."""
     from filelock import FileLock, Timeout
 
     out = pathlib.Path(out)
@@ -310,7 +324,7 @@ def build(
     try:
         return _build_locked(
             suite, chosen, policies, out, workers, episodes, seeds_file, progress, allow_code,
-            sandbox, rerun_invalid,
+            sandbox, rerun_invalid, extra_header,
         )  # fmt: skip
     finally:
         lock.release()
@@ -318,7 +332,7 @@ def build(
 
 def _build_locked(
     suite, chosen, policies, out, workers, episodes, seeds_file, progress, allow_code, sandbox,
-    rerun_invalid,
+    rerun_invalid, extra_header,
 ) -> dict:  # fmt: skip
     import baselines
     from eval.provenance import git_commit, hardware, versions
@@ -327,9 +341,10 @@ def _build_locked(
     from eval.run import run, run_seeds
     from eval.suites import read_seeds_file
 
-    runs = out / "runs"
+    private = seeds_file is not None
+    runs = out / "private" / "runs" if private else out / "runs"
     start = time.perf_counter()
-    results, skipped = [], []
+    results, skipped, private_skipped = [], [], []
     for scenario in chosen:
         for policy in policies:
             if policy in baselines.available() and not baselines.supports(policy, scenario.env):
@@ -349,7 +364,7 @@ def _build_locked(
                     workers=workers,
                     progress=progress,
                     allow_code=allow_code,
-                    sandbox=sandbox,
+                    sandbox=None if policy in baselines.available() else sandbox,
                     rerun_invalid=rerun_invalid,
                 )
             except Exception as err:  # noqa: BLE001 - one bad pair never stops the board
@@ -357,9 +372,13 @@ def _build_locked(
                     raise  # a baseline's own bug
                 # a baseline that declines this config (explore_exploit needs unknown scales),
                 # a policy whose spaces do not fit, a file that fails validation, code that raises
-                skipped.append(f"{policy} on {scenario.id}: {type(err).__name__}: {err}")
+                reason = f"{policy} on {scenario.id}: {type(err).__name__}: {err}"
+                private_skipped.append(reason)
+                # a reason may quote seeds: a private board publishes only its kind
+                public = f"{policy} on {scenario.id}: {type(err).__name__} (see private/)"
+                skipped.append(public if private else reason)
                 continue
-            res["runs_file"] = f"runs/{path.name}"
+            res["runs_file"] = None if private else f"runs/{path.name}"
             results.append(res)
     rows = [row for res in results for row in rows_for(res)]
     files = {(res["scenario"], res["policy"]): res["runs_file"] for res in results}
@@ -378,10 +397,17 @@ def _build_locked(
         "reference_commits": {
             sc.id: references[sc.id]["git_commit"] for sc in chosen if sc.id in references
         },
-        "private_seeds": seeds_file is not None,
+        "private_seeds": private,
+        "seeds_sha256": _sha256(seeds_file) if private else None,
         "wall_time_s": round(time.perf_counter() - start, 2),
     }
-    write_atomic(out / "marl_eval.json", marl_eval_export(results))
+    if extra_header:
+        header.update(extra_header)
+    if private:
+        write_atomic(out / "private" / "marl_eval.json", marl_eval_export(results))
+        write_atomic(out / "private" / "skipped.json", private_skipped)
+    else:
+        write_atomic(out / "marl_eval.json", marl_eval_export(results))
     with open(out / "leaderboard.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=CSV_FIELDS, extrasaction="ignore")
         w.writeheader()

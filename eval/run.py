@@ -410,20 +410,23 @@ def list_text() -> str:
     return "\n".join(lines)
 
 
-def add_policy_arguments(parser) -> None:
-    """``--allow-code``, ``--sandbox`` and its limits (shared by run, leaderboard, submit)."""
+def add_policy_arguments(parser, code: bool = True, sandbox_default: bool = False) -> None:
+    """``--allow-code`` (with ``code``), ``--sandbox`` (``--no-sandbox`` where it is the
+    default) and the sandbox's limits: shared by run, leaderboard and submit."""
     from eval.sandbox import Limits
 
     d = Limits()
-    parser.add_argument(
-        "--allow-code",
-        action="store_true",
-        help="allow module:callable policies: this IMPORTS AND RUNS ARBITRARY CODE (the module "
-        "and the callable) with your permissions; only for code you trust",
-    )
+    if code:
+        parser.add_argument(
+            "--allow-code",
+            action="store_true",
+            help="allow module:callable policies: this IMPORTS AND RUNS ARBITRARY CODE (the "
+            "module and the callable) with your permissions; only for code you trust",
+        )
     parser.add_argument(
         "--sandbox",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
+        default=sandbox_default,
         help="evaluate the policy in a separate worker process with the limits below; its "
         "crashes, timeouts and bad actions fail its episodes, not the run (not a security "
         "boundary for untrusted code)",
