@@ -164,12 +164,11 @@ def load_existing(path: pathlib.Path, scenario, policy: str, seeds, rerun_invali
 
 def check_policy(scenario, policy_spec: str, allow_code=False, sandbox=None) -> bool:
     """Build env and policy once in this process (fails fast); returns the privileged flag.
-    With ``sandbox``, the policy is built and asked for one action in its sandbox."""
+    With ``sandbox``, the policy is only built in its sandbox (a load error is bad input): what
+    goes wrong while it acts fails the episodes, not the run."""
     import marl_sampling
     from eval.policies import PolicyLoadError, make_policy
 
-    env = marl_sampling.make(scenario.env, **scenario.config)
-    obs, _ = env.reset(seed=0)
     if sandbox is not None:
         from eval.sandbox import SandboxedPolicy, SandboxError
 
@@ -177,15 +176,12 @@ def check_policy(scenario, policy_spec: str, allow_code=False, sandbox=None) -> 
             policy = SandboxedPolicy(
                 policy_spec, scenario.env, scenario.config, sandbox, allow_code
             )
-            try:
-                policy.reset(0)
-                policy.act(obs)
-            finally:
-                policy.close()
         except SandboxError as err:
             raise PolicyLoadError(f"policy {policy_spec} in its sandbox: {err}") from None
-        env.close()
+        policy.close()
         return policy.privileged
+    env = marl_sampling.make(scenario.env, **scenario.config)
+    obs, _ = env.reset(seed=0)
     policy = make_policy(policy_spec, env, allow_code=allow_code)
     policy.reset(0)
     actions = policy.act(obs)

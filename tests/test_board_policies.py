@@ -224,6 +224,11 @@ class Flaky:
                 time.sleep(60)
             if self.mode == "exit":
                 os._exit(3)
+            if self.mode == "hog":
+                np.empty(8 << 30, np.uint8)  # 8 GiB of address space, never touched
+            if self.mode == "spin":
+                while True:
+                    pass
             if self.mode == "nan":
                 return {a: np.full(2, np.nan, np.float32) for a in obs}
         return {a: np.zeros(2, np.float32) for a in obs}
@@ -243,6 +248,18 @@ def nan_actions(env):
 
 def exiting(env):
     return Flaky(env, "exit")
+
+
+def hogging(env):
+    return Flaky(env, "hog")
+
+
+def spinning(env):
+    return Flaky(env, "spin")
+
+
+def crashing_at_once(env):
+    return Flaky(env, "crash", at=1)
 
 
 def target_detection_only(env):
@@ -269,6 +286,24 @@ def test_a_sandboxed_policy_failure_fails_its_episodes_not_the_runner(tmp_path, 
     assert res["failures"] == 2 and res["summary"] == {}
     for ep in json.loads(out.read_text())["episodes"]:
         assert reason in ep["failure"] and ep["metrics"] == {} and ep["steps"] == 4
+
+
+@pytest.mark.parametrize(
+    "factory, limits, reason",
+    [
+        ("hogging", Limits(memory_mb=3072), "MemoryError"),
+        ("spinning", Limits(cpu_s=6, act_s=120), "signal SIGXCPU: CPU time limit"),
+        ("crashing_at_once", Limits(), "RuntimeError: policy bug"),
+    ],
+)
+def test_the_sandbox_limits_memory_and_cpu_time(tmp_path, factory, limits, reason):
+    out = tmp_path / "r.json"
+    spec = f"tests.test_board_policies:{factory}"
+    res = run.run(
+        SMOKE, spec, out, workers=1, progress=False, allow_code=True, sandbox=limits, episodes=1
+    )
+    (ep,) = res["episodes"]
+    assert reason in ep["failure"] and res["failures"] == 1
 
 
 def test_a_sandboxed_episode_equals_the_unsandboxed_one(tmp_path):
