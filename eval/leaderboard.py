@@ -26,7 +26,9 @@ leaderboard, timing fields aside: the bootstrap draws from its own generator wit
 A pair that cannot run is skipped with its reason in the header's ``skipped`` (a baseline that
 does not support the env or declines the config, a policy whose spaces do not fit, a policy
 directory or result file that fails validation, a ``module:callable`` that raises): one bad
-submission never stops the board. ``--sandbox`` evaluates every policy but the analytic
+submission never stops the board (``--verify N`` reruns N stored episodes of each reused runs
+file and skips the pair unless they reproduce; each row lists the commits of its episodes in
+``git_commits``). ``--sandbox`` evaluates every policy but the analytic
 baselines (the package's own code) in ``eval.sandbox``. Failed episodes are counted per row
 (``failures``) and left out of the estimates. Run files are named
 ``SCENARIO__POLICY__HASH.json``, the hash over the policy SPEC and the seed set, so that SPECs
@@ -135,6 +137,7 @@ def rows_for(result: dict) -> list[dict]:
                 "episodes": len(values),
                 "failures": failures,
                 "failure_reasons": reasons[:3],
+                "git_commits": sorted({e["git_commit"] for e in result["episodes"]}),
                 "privileged": bool(result["privileged"]),
             }
         )
@@ -308,6 +311,7 @@ def build(
     rerun_invalid: bool = False,
     lock_timeout: float = 0.0,
     extra_header=None,
+    verify: int = 0,
 ) -> dict:
     """Run (or resume) every pair and write the board; see the module docstring.
     ``extra_header``: more header keys (``eval.submit``'s ``submissions``)."""
@@ -324,7 +328,7 @@ def build(
     try:
         return _build_locked(
             suite, chosen, policies, out, workers, episodes, seeds_file, progress, allow_code,
-            sandbox, rerun_invalid, extra_header,
+            sandbox, rerun_invalid, extra_header, verify,
         )  # fmt: skip
     finally:
         lock.release()
@@ -332,7 +336,7 @@ def build(
 
 def _build_locked(
     suite, chosen, policies, out, workers, episodes, seeds_file, progress, allow_code, sandbox,
-    rerun_invalid, extra_header,
+    rerun_invalid, extra_header, verify,
 ) -> dict:  # fmt: skip
     import baselines
     from eval.provenance import git_commit, hardware, versions
@@ -366,6 +370,7 @@ def _build_locked(
                     allow_code=allow_code,
                     sandbox=None if policy in baselines.available() else sandbox,
                     rerun_invalid=rerun_invalid,
+                    verify=verify,
                 )
             except Exception as err:  # noqa: BLE001 - one bad pair never stops the board
                 if policy in baselines.available() and not isinstance(err, ValueError):
@@ -442,6 +447,9 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--rerun-invalid", action="store_true", help="discard invalid runs files and rerun"
     )
+    parser.add_argument(
+        "--verify", type=int, default=0, help="rerun N stored episodes of each reused runs file"
+    )
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
 
@@ -462,6 +470,7 @@ def main(argv=None) -> int:
             allow_code=args.allow_code,
             sandbox=sandbox_limits(args),
             rerun_invalid=args.rerun_invalid,
+            verify=args.verify,
         )
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)

@@ -322,3 +322,17 @@ def test_random_does_not_succeed_at_hover(tmp_path):
     res = run.run("quadrotor-smoke", "random", tmp_path / "q.json", workers=1, progress=False)
     assert res["summary"]["success_rate"] == 0.0  # it was 1.0 (touching the target once)
     assert "landing_error_m" not in res["summary"]
+
+
+def test_the_board_skips_a_forged_runs_file_that_does_not_reproduce(tmp_path):
+    kw = dict(workers=1, progress=False, scenarios=["gp-smoke"])
+    first = leaderboard.build("smoke", ["random"], tmp_path, **kw)
+    assert first["rows"][0]["git_commits"] == [provenance.git_commit()]
+    (path,) = (tmp_path / "runs").glob("*.json")
+    data = json.loads(path.read_text())
+    data["episodes"][0]["metrics"]["mean_mapping_error"] = 0.01  # in range, better than any
+    path.write_text(json.dumps(data))
+    board = leaderboard.build("smoke", ["random"], tmp_path, verify=1, **kw)
+    assert board["rows"] == []
+    (reason,) = board["header"]["skipped"]
+    assert "random on gp-smoke" in reason and "does not reproduce" in reason
