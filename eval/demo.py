@@ -75,7 +75,8 @@ def main() -> int:
     shipped = sorted(str(p.parent) for p in pathlib.Path("policies").glob("*/manifest.json"))
     policies = baselines.available() + [f"ppo:{p}" for p in shipped]
     print(f"== smoke leaderboard: {', '.join(policies)}")
-    board = build("smoke", policies, "out/leaderboard", progress=False)
+    # out/leaderboard is the demo's cache: result files an older runner wrote are run again
+    board = build("smoke", policies, "out/leaderboard", progress=False, rerun_invalid=True)
     print(markdown(board["rows"], board["header"]))
     print("== leaderboard files in out/leaderboard/ (LEADERBOARD.md, leaderboard.json, plots)")
     out = pathlib.Path("out/figures")

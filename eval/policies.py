@@ -93,7 +93,8 @@ class Manifest(BaseModel):
     def _plain_name(cls, name):
         if not name.endswith(".safetensors"):
             raise ValueError(f"only .safetensors weights are accepted, got {name!r}")
-        if name in (".safetensors",) or "/" in name or "\\" in name or name.startswith(".."):
+        bad = ("/", "\\", "\x00")
+        if name == ".safetensors" or any(c in name for c in bad) or name.startswith(".."):
             raise ValueError(f"must be a file name inside the policy directory, got {name!r}")
         return name
 

@@ -111,6 +111,7 @@ def run_episode(
                 policy_spec, scenario["env"], scenario["config"], sandbox, allow_code
             )
         except SandboxError as err:
+            env.close()
             return failed_episode(seed, 0, str(err), commit)
         try:
             ep = rollout(env, policy, seed, callback=lambda _env, k: steps.append(k))
