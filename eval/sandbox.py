@@ -103,6 +103,7 @@ class SandboxedPolicy:
             env=child_env,
             cwd=os.getcwd(),
         )
+        os.set_blocking(self.proc.stdin.fileno(), False)
         self._buf = b""
         hello = {"spec": spec, "env": env_id, "config": config, "allow_code": bool(allow_code)}
         answer = self._call(hello, limits.startup_s, "building the policy")
@@ -111,12 +112,22 @@ class SandboxedPolicy:
     def _call(self, message: dict, timeout: float, what: str) -> dict:
         if self.proc.poll() is not None:
             raise SandboxError(f"policy process exited ({self._exit_reason()}) before {what}")
-        try:
-            self.proc.stdin.write(json.dumps(message, allow_nan=False).encode() + b"\n")
-            self.proc.stdin.flush()
-        except (BrokenPipeError, OSError):
-            raise SandboxError(f"policy process died ({self._exit_reason()}) {what}") from None
         deadline = time.monotonic() + timeout
+        data = memoryview(json.dumps(message, allow_nan=False).encode() + b"\n")
+        out = self.proc.stdin.fileno()  # non-blocking: a child that stops reading cannot stall us
+        while data:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                self.close()
+                raise SandboxError(f"policy took more than {timeout:g} s {what}")
+            if not select.select([], [out], [], left)[1]:
+                continue
+            try:
+                data = data[os.write(out, data) :]
+            except BlockingIOError:
+                continue
+            except OSError:
+                raise SandboxError(f"policy process died ({self._exit_reason()}) {what}") from None
         fd = self.proc.stdout.fileno()
         while b"\n" not in self._buf:
             left = deadline - time.monotonic()
