@@ -336,3 +336,17 @@ def test_the_board_skips_a_forged_runs_file_that_does_not_reproduce(tmp_path):
     assert board["rows"] == []
     (reason,) = board["header"]["skipped"]
     assert "random on gp-smoke" in reason and "does not reproduce" in reason
+
+
+def test_every_suite_has_a_current_reference():
+    """A suite whose scenarios change needs `python -m eval.reference --suite NAME` again."""
+    from eval.metrics import PRIMARY
+    from eval.suites import load_suite, suite_names
+
+    refs = reference.load_references()
+    for suite in suite_names():
+        for sc in load_suite(suite):
+            ref = refs[sc.id]
+            assert ref["config"] == sc.config and ref["seeds"] == list(sc.seeds), sc.id
+            assert ref["metric"] == PRIMARY[sc.env] and ref["random"] is not None, sc.id
+            assert "+dirty" not in ref["git_commit"], sc.id
