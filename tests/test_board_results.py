@@ -248,12 +248,17 @@ def test_write_atomic_refuses_nan_and_an_infinite_metric_is_a_failed_episode(tmp
             "privileged": False,
             "episodes": [
                 run.failed_episode(0, 3, "non-finite metrics ['captures_per_1000_steps']", "c"),
-                {"seed": 1, "metrics": {"captures_per_1000_steps": 2.0}, "failure": None},
+                {
+                    "seed": 1,
+                    "metrics": {"captures_per_1000_steps": 2.0},
+                    "failure": None,
+                    "git_commit": "c",
+                },
             ],
         }
     )
     (row,) = rows
-    assert row["failures"] == 1 and row["episodes"] == 1
+    assert row["failures"] == 1 and row["episodes"] == 1 and row["git_commits"] == ["c"]
     assert all(math.isfinite(row[k]) for k in ("iqm", "ci_low", "ci_high"))
 
 
