@@ -1,0 +1,122 @@
+"""BenchMARL adapter: the team envs as a BenchMARL task family (``MarlSamplingTask``).
+
+    from benchmarl.algorithms import MappoConfig
+    from benchmarl.experiment import Experiment, ExperimentConfig
+    from benchmarl.models.mlp import MlpConfig
+    from marl_sampling.integrations.benchmarl import MarlSamplingTask
+
+    task = MarlSamplingTask.TARGET_DETECTION_V0.get_task({"n_vehicles": 4, "horizon": 200})
+    Experiment(task, MappoConfig.get_from_yaml(), MlpConfig.get_from_yaml(), seed=0,
+               config=ExperimentConfig.get_from_yaml()).run()
+
+A task's config is the env's config overrides (the fields of its config dataclass, as in
+``marl_sampling.make``); ``get_task()`` / ``get_from_yaml()`` without a path use the env's own
+defaults (there is no yaml inside BenchMARL's package for these tasks). The envs are the TorchRL
+adapter's (``marl_sampling.integrations.torchrl``): already batched, one group ``"agents"``,
+continuous actions in [-1, 1] only (MAPPO, IPPO, MASAC, ISAC, IDDPG, MADDPG, ...), the global
+``"state"`` given to BenchMARL as its state spec (centralised critics read it), the per-agent
+infos as its info spec (BenchMARL logs them), no action mask. ``max_steps`` is the env's
+``horizon``. The agents' ``"mask"`` (agents still acting) is left out of the observation spec, so
+no model reads it; an agent that left sees zeros and gets reward 0 (black death).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable
+
+from benchmarl.environments.common import Task, TaskClass
+from torchrl.data import Composite
+from torchrl.envs import EnvBase
+
+from marl_sampling.integrations.torchrl import GROUP, make_env
+
+
+def _base(env: EnvBase):
+    """The ``TeamTorchRLEnv`` under BenchMARL's transforms."""
+    while hasattr(env, "base_env"):
+        env = env.base_env
+    return env
+
+
+class MarlSamplingClass(TaskClass):
+    """The TaskClass of every team env: ``name`` is the env id upper-cased."""
+
+    @property
+    def env_id(self) -> str:
+        return self.name.lower()
+
+    def get_env_fun(
+        self, num_envs: int, continuous_actions: bool, seed, device
+    ) -> Callable[[], EnvBase]:
+        if not continuous_actions:
+            raise ValueError(f"{self.env_id} has continuous actions only")
+        config = copy.deepcopy(self.config)
+        env_id = self.env_id
+        return lambda: make_env(env_id, num_envs, device=device, seed=seed, **config)
+
+    def supports_continuous_actions(self) -> bool:
+        return True
+
+    def supports_discrete_actions(self) -> bool:
+        return False
+
+    def has_render(self, env: EnvBase) -> bool:
+        return False
+
+    def max_steps(self, env: EnvBase) -> int:
+        return int(_base(env).cfg.horizon)
+
+    def group_map(self, env: EnvBase) -> dict[str, list[str]]:
+        return {GROUP: list(_base(env).agent_names)}
+
+    def _group_entries(self, env: EnvBase, keep: str) -> Composite:
+        spec = _base(env).full_observation_spec_unbatched.clone()
+        for key in list(spec[GROUP].keys()):
+            if key != keep:
+                del spec[(GROUP, key)]
+        del spec["state"]
+        return spec
+
+    def observation_spec(self, env: EnvBase) -> Composite:
+        return self._group_entries(env, "observation")
+
+    def info_spec(self, env: EnvBase) -> Composite | None:
+        if not _base(env).info_keys:
+            return None
+        return self._group_entries(env, "info")
+
+    def state_spec(self, env: EnvBase) -> Composite | None:
+        spec = _base(env).full_observation_spec_unbatched
+        return Composite({"state": spec["state"].clone()})
+
+    def action_mask_spec(self, env: EnvBase) -> Composite | None:
+        return None
+
+    def action_spec(self, env: EnvBase) -> Composite:
+        return _base(env).full_action_spec_unbatched.clone()
+
+    @staticmethod
+    def env_name() -> str:
+        return "marl_sampling"
+
+
+class MarlSamplingTask(Task):
+    """The team envs of ``marl_sampling`` as BenchMARL tasks."""
+
+    TARGET_DETECTION_V0 = None
+    PROXIMITY_FLIGHT_V0 = None
+    GP_COVERAGE_V0 = None
+
+    @staticmethod
+    def associated_class():
+        return MarlSamplingClass
+
+    def get_from_yaml(self, path: str | None = None) -> TaskClass:
+        """The task with the env's default config, or with the overrides in the yaml at
+        ``path``."""
+        if path is None:
+            return self.get_task(config={})
+        from benchmarl.utils import _read_yaml_config
+
+        return self.get_task(config=dict(_read_yaml_config(path)))
