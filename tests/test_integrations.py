@@ -361,8 +361,8 @@ def test_sb3_agents_that_leave_report_done_once_then_pad_until_the_copy_ends():
         assert info["reached"] is True and info["TimeLimit.truncated"] is False
         assert np.abs(info["terminal_observation"]).sum() > 0 and "episode" in info
         assert info["episode"]["l"] == t + 1
-        assert info["episode"]["r"] == pytest.approx(sum(float(rows[k][1][j]) for k in range(t + 1)),
-                                                     rel=1e-5)  # fmt: skip
+        paid = sum(float(rows[k][1][j]) for k in range(t + 1))
+        assert info["episode"]["r"] == pytest.approx(paid, rel=1e-5)
         for k in range(t, h - 1):  # padding: zeros observation, zero reward, not done
             assert (rows[k][0][j] == 0).all()
         for k in range(t + 1, h):

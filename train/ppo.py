@@ -8,9 +8,13 @@ sharing), or PPO / SAC on a single-agent Gymnasium env.
     python -m train.ppo --env pitch_stand_v0 --algo sac --timesteps 100000 \\
         [--learning-starts 1000] [--buffer-size 100000] --out policies/pitch_sac
 
-A PettingZoo ParallelEnv becomes a vector env with one sub-env per agent through SuperSuit
+A team env (PettingZoo ParallelEnv) becomes a vector env with one sub-env per agent, so a
+single SB3 PPO policy acts for every agent: by default (``--vectorise team``) through
+``marl_sampling.integrations.sb3.make_vec_env``, ``--n-envs`` copies stepped together by the
+batched env (``make_vec``; one process, ``--n-cpus`` unused; agents that leave early are padded
+as that module documents); with ``--vectorise supersuit`` through SuperSuit
 (``pettingzoo_env_to_vec_env_v1`` then ``concat_vec_envs_v1`` over ``--n-envs`` copies and
-``--n-cpus`` processes), so a single SB3 PPO policy acts for every agent. A single-agent
+``--n-cpus`` processes). A single-agent
 Gymnasium env (``quadrotor_wind_v0``, ``pitch_stand_v0``) trains with plain SB3 ``--algo ppo``
 or ``--algo sac`` on ``--n-envs`` copies (``DummyVecEnv``; ``SubprocVecEnv``, one process per
 copy, when ``--n-cpus`` > 1). SAC uses ``--learning-rate``, ``--batch-size``,
@@ -48,7 +52,10 @@ class Args(common.TrainArgs):
     n_envs: int = 2
     """env copies (each gives one sub-env per agent)"""
     n_cpus: int = 1
-    """processes for the env copies (Gymnasium envs: > 1 gives one process per copy)"""
+    """processes for the env copies (Gymnasium envs: > 1 gives one process per copy; team envs:
+    with --vectorise supersuit only)"""
+    vectorise: str = "team"
+    """how a team env becomes SB3 sub-envs: team (the batched env) or supersuit"""
     learning_rate: float = 3e-4
     """optimiser step size (PPO and SAC)"""
     n_steps: int = 256
@@ -68,6 +75,7 @@ def parse_args(argv=None) -> Args:
 
 
 ALGOS = ("ppo", "sac")
+VECTORISE = ("team", "supersuit")
 _ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu"}
 
 
@@ -132,10 +140,15 @@ def with_seeding(vec):
 
 
 def make_vec(args: Args, kind: str, config: dict):
-    """The training vector env: SuperSuit's per-agent vector of a ParallelEnv, or ``--n-envs``
-    copies of a Gymnasium env (``SubprocVecEnv`` when ``--n-cpus`` > 1)."""
+    """The training vector env: the per-agent vector of a team env (``--vectorise``: the batched
+    env's, or SuperSuit's over a ParallelEnv), or ``--n-envs`` copies of a Gymnasium env
+    (``SubprocVecEnv`` when ``--n-cpus`` > 1)."""
     import marl_sampling
 
+    if kind == "parallel" and args.vectorise == "team":
+        from marl_sampling.integrations.sb3 import make_vec_env as team_vec_env
+
+        return team_vec_env(args.env, args.n_envs, seed=args.seed, **config)
     if kind == "parallel":
         import supersuit as ss
 
@@ -188,6 +201,8 @@ def train(args: Args) -> dict:
 
     if args.algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {args.algo!r}")
+    if args.vectorise not in VECTORISE:
+        raise ValueError(f"vectorise must be one of {VECTORISE}, got {args.vectorise!r}")
     config = common.parse_overrides(args.config)
     spec = registry.spec(args.env)
     if args.algo == "sac" and spec.kind != "gymnasium":

@@ -2,12 +2,13 @@
 frameworks. Each submodule imports its framework when it is imported itself; importing this
 package (or ``marl_sampling``) imports none of them.
 
-| submodule      | entry point                                         | framework                    |
-|----------------|-----------------------------------------------------|------------------------------|
-| ``torchrl``    | ``make_env(env_id, num_envs, device, seed, **cfg)`` | TorchRL ``EnvBase``, one     |
-|                |                                                     | ``"agents"`` group           |
-| ``benchmarl``  | ``MarlSamplingTask`` (a BenchMARL ``Task`` enum)    | BenchMARL 1.5 (over torchrl) |
-| ``sb3``        | ``make_vec_env(env_id, num_envs, seed, **cfg)``     | stable-baselines3 ``VecEnv`` |
+| submodule     | entry point                                     | framework                   |
+|---------------|-------------------------------------------------|-----------------------------|
+| ``torchrl``   | ``make_env(env_id, num_envs, device, seed,      | TorchRL ``EnvBase``, one    |
+|               | **config)``                                     | ``"agents"`` group          |
+| ``benchmarl`` | ``MarlSamplingTask`` (a BenchMARL ``Task``)     | BenchMARL 1.5 (on TorchRL)  |
+| ``sb3``       | ``make_vec_env(env_id, num_envs, seed,          | stable-baselines3 ``VecEnv``|
+|               | **config)``                                     |                             |
 
 Requirements: the ``marl`` extra (``benchmarl``, ``torchrl``, ``tensordict``) for the first two,
 the ``train`` extra (``stable-baselines3``) for the last.

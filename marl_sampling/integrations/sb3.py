@@ -167,7 +167,7 @@ class TeamSB3VecEnv(VecEnv):
     def seed(self, seed: int | None = None):
         """Seed the next reset: copy i with ``seed + i``; returns each sub-env's copy seed."""
         if seed is None:
-            seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))
+            seed = int(np.random.default_rng().integers(np.iinfo(np.uint32).max))
         self._copy_seed = int(seed)
         return [self._copy_seed + j // self.n_agents for j in range(self.num_envs)]
 

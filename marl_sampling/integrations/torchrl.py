@@ -4,20 +4,19 @@ The layout is TorchRL's multi-agent one (as its own ``VmasEnv`` wrapper builds i
 agent group ``"agents"`` holding the env's ``possible_agents`` in order. With B = ``num_envs``
 copies of N agents (batch size ``(B,)``):
 
-| key                                   | shape, dtype         | meaning                             |
-|---------------------------------------|----------------------|-------------------------------------|
-| ``("agents", "observation")``         | (B, N, D) float32    | each agent's observation            |
-| ``("agents", "action")``              | (B, N, A) float32    | bounded in [-1, 1] (the env's Box)  |
-| ``("agents", "reward")``              | (B, N, 1) float32    | the env's reward (float64 -> 32)    |
-| ``("agents", "done" / "terminated" /  | (B, N, 1) bool       | the agent's flags: an agent that    |
-| "truncated")``                        |                      | left stays terminated (black death) |
-| ``("agents", "mask")``                | (B, N) bool          | the agents still acting (``active``)|
-| ``("agents", "info", key)``           | (B, N, 1) float32    | numeric per-agent infos             |
-| ``"state"``                           | (B, S) float32       | the global state (central critics)  |
-| ``"done" / "terminated" /             | (B, 1) bool          | the copy's episode has ended: every |
-| "truncated"``                         |                      | agent is done; ``terminated`` when  |
-|                                       |                      | every agent terminated, else        |
-|                                       |                      | ``truncated``                       |
+| key                               | shape, dtype      | meaning                               |
+|-----------------------------------|-------------------|---------------------------------------|
+| ``("agents", "observation")``     | (B, N, D) float32 | each agent's observation              |
+| ``("agents", "action")``          | (B, N, A) float32 | bounded in [-1, 1] (the env's Box)    |
+| ``("agents", "reward")``          | (B, N, 1) float32 | the env's reward (float64 -> 32)      |
+| ``("agents", "done")``,           | (B, N, 1) bool    | the agent's flags: an agent that left |
+| ``"terminated"``, ``"truncated"`` |                   | stays terminated (black death)        |
+| ``("agents", "mask")``            | (B, N) bool       | the agents still acting (``active``)  |
+| ``("agents", "info", key)``       | (B, N, 1) float32 | numeric per-agent infos               |
+| ``"state"``                       | (B, S) float32    | the global state (central critics)    |
+| ``"done"``, ``"terminated"``,     | (B, 1) bool       | the copy's episode has ended (every   |
+| ``"truncated"``                   |                   | agent done): ``terminated`` when all  |
+|                                   |                   | agents terminated, else ``truncated`` |
 
 An agent that has left its copy's episode (``proximity_flight_v0``) keeps its slot: zeros
 observation, reward 0, ``terminated`` True and ``mask`` False until the copy resets; its action
