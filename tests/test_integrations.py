@@ -423,3 +423,24 @@ def test_only_the_integrations_import_frameworks():
     assert offenders == []
     inside = {p.name for p in (root / "integrations").glob("*.py") if pattern.search(p.read_text())}
     assert inside == {"torchrl.py", "benchmarl.py", "sb3.py"}
+
+
+def test_train_ppo_vectorises_team_envs_with_the_adapter_or_supersuit(tmp_path, capsys):
+    from marl_sampling.integrations.sb3 import TeamSB3VecEnv
+    from train import ppo
+
+    args = ppo.parse_args(["--env", TD, "--n-envs", "2", "--seed", "6"])
+    assert args.vectorise == "team"
+    vec = ppo.make_vec(args, "parallel", CONFIGS[TD])
+    assert isinstance(vec, TeamSB3VecEnv) and vec.num_envs == 4
+    obs = vec.reset()  # the seed reaches the first reset: copy 1 is seed 7
+    single = marl_sampling.make(TD, **CONFIGS[TD])
+    o, _ = single.reset(seed=7)
+    np.testing.assert_array_equal(obs[3], o["quad_1"])
+    args = ppo.parse_args(["--env", TD, "--n-envs", "2", "--vectorise", "supersuit"])
+    vec = ppo.make_vec(args, "parallel", CONFIGS[TD])
+    assert not isinstance(vec, TeamSB3VecEnv) and vec.num_envs == 4
+    assert vec.reset().shape == (4, single.observation_space("quad_0").shape[0])
+    vec.close()
+    assert ppo.main(["--vectorise", "bogus", "--out", str(tmp_path / "x"), "--no-progress"]) == 2
+    assert "vectorise must be one of" in capsys.readouterr().err
