@@ -62,14 +62,22 @@ SINGLE: dict = {}
 # TorchRL ---------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("env_id", [TD, PF])
+# horizon 2: the checker's 3-step rollouts cross an episode end (auto-reset path) too
+TWO_STEPS = {
+    TD: {**CONFIGS[TD], "horizon": 2},
+    PF: {**CONFIGS[PF], "horizon": 2},
+    "gp_coverage_v0": {"n_vehicles": 2, "duration": 0.5, "dt": 0.25},
+}
+
+
+@pytest.mark.parametrize("env_id", list(TWO_STEPS))
 def test_torchrl_env_passes_check_env_specs(env_id):
     from torchrl.envs.utils import check_env_specs
 
     from marl_sampling.integrations.torchrl import make_env
 
-    # horizon 2: the checker's 3-step rollouts cross an episode end (auto-reset path) too
-    env = make_env(env_id, 3, seed=5, **{**CONFIGS[env_id], "horizon": 2})
+    env = make_env(env_id, 3, seed=5, **TWO_STEPS[env_id])
+    assert env.cfg.horizon == 2
     check_env_specs(env, break_when_any_done="both")
     B, N = 3, 2
     spec = env.full_observation_spec
@@ -82,7 +90,9 @@ def test_torchrl_env_passes_check_env_specs(env_id):
     for key in ("done", "terminated", "truncated"):
         assert env.full_done_spec[key].shape == (B, 1)
         assert env.full_done_spec["agents", key].shape == (B, N, 1)
-    assert env.group_map == {"agents": ["quad_0", "quad_1"]}
+    assert env.group_map == {
+        "agents": marl_sampling.make(env_id, **TWO_STEPS[env_id]).possible_agents
+    }
 
 
 def rollout_and_replay(env_id, steps, policy=None):
