@@ -250,7 +250,8 @@ def test_benchmarl_algorithm_runs_an_iteration(tmp_path, algo):
     assert exp.n_iters_performed == 1 and exp.total_frames == 120
     moved = any(not (p == q).all() for p, q in zip(params, exp.policy.parameters()))
     assert moved  # the iteration trained the policy
-    assert list(tmp_path.rglob("*.csv"))  # BenchMARL's csv logger wrote its scalars
+    scalars = {p.stem for p in tmp_path.rglob("*.csv")}  # BenchMARL's csv logger's files
+    assert "collection_agents_info_coverage" in scalars  # the info spec reached its logger
 
 
 def test_benchmarl_task_family_defaults_and_actions():

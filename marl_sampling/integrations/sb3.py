@@ -24,7 +24,8 @@ So each agent's own episode ends with exactly one ``done``, and a run of padding
 the next episode without a ``done`` between them (no value bootstrapped across a reset).
 ``infos[j]["episode"]`` = ``{"r": return, "l": length, "t": seconds since creation}`` marks the
 end of an agent's own episode (step 1, or the copy's end for an agent still flying), never the
-end of a padding run, so SB3's ``ep_info_buffer`` holds agents' episodes only. The other
+end of a padding run, so SB3's ``ep_info_buffer`` holds agents' episodes only (a
+``VecMonitor`` around this VecEnv would count the padding runs as episodes too). The other
 entries of ``infos[j]`` are the env's numeric per-agent infos (the ended episode's last on a
 copy's final step) and ``"agent"``.
 
