@@ -455,3 +455,17 @@ def test_train_ppo_vectorises_team_envs_with_the_adapter_or_supersuit(tmp_path, 
     vec.close()
     assert ppo.main(["--vectorise", "bogus", "--out", str(tmp_path / "x"), "--no-progress"]) == 2
     assert "vectorise must be one of" in capsys.readouterr().err
+
+
+def test_adapters_refuse_single_agent_envs_and_wrong_autoreset_modes():
+    from marl_sampling.envs.vector import make_vec
+    from marl_sampling.integrations.sb3 import TeamSB3VecEnv, make_vec_env
+    from marl_sampling.integrations.torchrl import TeamTorchRLEnv, make_env
+
+    for make in (make_env, make_vec_env):
+        with pytest.raises(ValueError, match="single-agent"):
+            make("quadrotor_wind_v0", 2)
+    with pytest.raises(ValueError, match="disabled"):
+        TeamTorchRLEnv(make_vec(TD, 2, autoreset_mode="same_step", **CONFIGS[TD]))
+    with pytest.raises(ValueError, match="same_step"):
+        TeamSB3VecEnv(make_vec(TD, 2, autoreset_mode="disabled", **CONFIGS[TD]))

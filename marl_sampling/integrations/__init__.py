@@ -16,3 +16,25 @@ the ``train`` extra (``stable-baselines3``) for the last.
 
 #: the team env ids the adapters serve (the registered PettingZoo ``ParallelEnv`` ids)
 TEAM_ENV_IDS = ("target_detection_v0", "proximity_flight_v0", "gp_coverage_v0")
+
+
+def team_vec(env_id: str, num_envs: int, autoreset_mode: str, **config):
+    """``make_vec`` of a team env, or ``ValueError`` for a single-agent Gymnasium env id (those
+    have their frameworks' own Gymnasium wrappers)."""
+    from marl_sampling import registry
+    from marl_sampling.envs.vector import make_vec
+
+    kind = registry.spec(env_id).kind
+    if kind != "parallel":
+        raise ValueError(
+            f"{env_id} is a single-agent Gymnasium env; these adapters take the team envs "
+            f"{TEAM_ENV_IDS} (and any other registered PettingZoo parallel env)"
+        )
+    return make_vec(env_id, num_envs, autoreset_mode=autoreset_mode, **config)
+
+
+def autoreset_name(vec) -> str:
+    """The vector env's auto-reset mode in snake case (``"same_step"``, ``"disabled"``)."""
+    mode = vec.autoreset_mode
+    name = getattr(mode, "name", None)
+    return name.lower() if name is not None else str(mode)

@@ -49,16 +49,16 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from marl_sampling.envs.vector import make_vec
+from marl_sampling.integrations import autoreset_name, team_vec
 
 
 class TeamSB3VecEnv(VecEnv):
     """B copies of a team env as B * N SB3 sub-envs (see the module docstring)."""
 
     def __init__(self, vec):
-        if vec.autoreset_mode != "same_step":
+        if autoreset_name(vec) != "same_step":
             raise ValueError(
-                f"the vector env must have autoreset_mode='same_step', got {vec.autoreset_mode!r}"
+                f"the vector env must have autoreset_mode='same_step', got {autoreset_name(vec)!r}"
             )
         self.vec = vec
         self.n_copies, self.n_agents = vec.num_envs, vec.n_agents
@@ -91,8 +91,9 @@ class TeamSB3VecEnv(VecEnv):
         return x.reshape(self.num_envs, *x.shape[2:])
 
     def _info_dicts(self, info: dict) -> list[dict]:
-        keys = [k for k in info if not k.startswith("_") and k not in ("active", "final_obs")]
-        keys = [k for k in keys if isinstance(info[k], np.ndarray)]
+        BN = (self.n_copies, self.n_agents)  # per-agent entries only (not final_obs, ...)
+        keys = [k for k in info if k != "active" and getattr(info[k], "shape", None) == BN]
+        keys = [k for k in keys if not k.startswith(("_", "final"))]
         cols = [self._flat(info[k]).tolist() for k in keys]
         agents = self.agent_names * self.n_copies
         return [
@@ -212,7 +213,7 @@ def make_vec_env(env_id: str, num_envs: int, seed=None, **config) -> TeamSB3VecE
     """An SB3 ``VecEnv`` of ``num_envs`` copies of the team env ``env_id`` (``num_envs * N``
     sub-envs); ``seed`` seeds the first reset (copy i with ``seed + i``); ``config`` overrides
     the env's config fields. See the module docstring."""
-    venv = TeamSB3VecEnv(make_vec(env_id, num_envs, autoreset_mode="same_step", **config))
+    venv = TeamSB3VecEnv(team_vec(env_id, num_envs, "same_step", **config))
     if seed is not None:
         venv.seed(seed)
     return venv

@@ -42,7 +42,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from marl_sampling.envs.vector import make_vec
+from marl_sampling.integrations import autoreset_name, team_vec
 
 GROUP = "agents"
 
@@ -53,9 +53,9 @@ class TeamTorchRLEnv(EnvBase):
     batch_locked = True
 
     def __init__(self, vec, device="cpu", seed=None):
-        if vec.autoreset_mode != "disabled":
+        if autoreset_name(vec) != "disabled":
             raise ValueError(
-                f"the vector env must have autoreset_mode='disabled', got {vec.autoreset_mode!r}"
+                f"the vector env must have autoreset_mode='disabled', got {autoreset_name(vec)!r}"
             )
         super().__init__(device=device, batch_size=torch.Size([vec.num_envs]))
         self.vec = vec
@@ -242,5 +242,5 @@ _FLAGS = ("done", "terminated", "truncated")
 def make_env(env_id: str, num_envs: int, device="cpu", seed=None, **config) -> TeamTorchRLEnv:
     """A TorchRL env of ``num_envs`` copies of the team env ``env_id`` (``config`` overrides its
     config fields as in ``marl_sampling.make``); see the module docstring."""
-    vec = make_vec(env_id, num_envs, autoreset_mode="disabled", **config)
+    vec = team_vec(env_id, num_envs, "disabled", **config)
     return TeamTorchRLEnv(vec, device=device, seed=seed)
