@@ -7,6 +7,8 @@ second) and microseconds per env-step, beside the single PettingZoo env in the s
 * ``target_detection_v0``, N = 10, kinematic, B = 1, 16, 64, 256, 1024, and the ratio of B = 256
   to the single env;
 * ``target_detection_v0`` in quadrotor mode (Dryden gusts, mutual downwash) at B = 1, 16, 64;
+* ``target_detection_v0`` kinematic at B = 256 with ``threaded=True`` (the predict step over
+  numba's threads) at 1 and 2 threads, in a subprocess allowed two threads;
 * ``proximity_flight_v0`` and ``gp_coverage_v0`` (their copies are stepped one after another,
   ``envs.vector.LoopTask``) at B = 16.
 
@@ -29,6 +31,35 @@ def _vec_rate(env_id, B, seconds, **config):
     actions = np.random.default_rng(0).uniform(-1, 1, (8,) + vec.action_space.shape)
     ticks = iter(range(10**12))
     return rate(lambda: vec.step(actions[next(ticks) % 8]), B, seconds)
+
+
+THREADED = """
+import sys
+import numba
+from eval.perf_vector import _vec_rate
+for k in (1, 2):
+    numba.set_num_threads(k)
+    r = _vec_rate("target_detection_v0", 256, float(sys.argv[1]), threaded=True, horizon=10**9)
+    print(k, r)
+"""
+
+
+def _threaded_rates(seconds) -> dict:
+    """{threads: env-steps/s} of the threaded batched env at B = 256, from a subprocess whose
+    numba may use two threads (this process pinned itself to one)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_NUM_THREADS": "2"}
+    out = subprocess.run(
+        [sys.executable, "-c", THREADED, str(seconds)],
+        env=env,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    return {int(k): float(v) for k, v in (line.split() for line in out.splitlines())}
 
 
 def _single_rate(env_id, seconds, **config):
@@ -59,6 +90,8 @@ def perf_vector(seconds: float) -> list[tuple[str, float]]:
         cost = 1e6 / at[B]
         rows.append((f"target_detection_v0 kinematic N=10, B={B:4d} (us per env-step)", cost))
     rows.append(("target_detection_v0 kinematic, B=256 / single env", at[256] / single))
+    for k, r in _threaded_rates(seconds).items():
+        rows.append((f"target_detection_v0 kinematic N=10, B= 256, {k} thread(s) (env-steps/s)", r))
     quad = {**td, "dynamics": "quadrotor", "wind": UniformWind(2.0, 0.3) + DrydenGusts()}
     single_q = _single_rate("target_detection_v0", seconds, **quad)
     rows.append(("target_detection_v0 quadrotor N=10, single env (env-steps/s)", single_q))

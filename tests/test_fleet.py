@@ -159,10 +159,13 @@ def test_bad_commands_raise():
 
 
 def test_the_core_never_imports_torch():
+    """Every module of the library but ``marl_sampling.integrations`` (whose job is to adapt the
+    learning frameworks, DESIGN.md) imports without torch."""
     code = (
         "import sys, importlib, pkgutil, marl_sampling\n"
         "for m in pkgutil.walk_packages(marl_sampling.__path__, 'marl_sampling.'):\n"
-        "    importlib.import_module(m.name)\n"
+        "    if not m.name.startswith('marl_sampling.integrations'):\n"
+        "        importlib.import_module(m.name)\n"
         "assert 'torch' not in sys.modules, 'torch was imported'\n"
         "print('ok')\n"
     )

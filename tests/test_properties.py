@@ -236,7 +236,8 @@ def scale_functions(draw):
         Dip(
             draw(finite(-5, 5)),
             draw(finite(-5, 5)),
-            draw(finite(-1.0, 0.8 * base)),
+            # two dips may overlap: each below half the base keeps the scale positive
+            draw(finite(-1.0, 0.45 * base)),
             draw(finite(0.3, 4.0)),
         )  # fmt: skip
         for _ in range(draw(st.integers(0, 2)))

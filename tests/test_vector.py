@@ -254,6 +254,22 @@ def test_single_agent_ids_give_their_gymnasium_vector_env():
     assert a.tobytes() == b.tobytes()
 
 
+def test_threaded_copies_give_the_same_episodes():
+    rng = np.random.default_rng(1)
+    actions = rng.uniform(-1, 1, (30, 4, 3, 2))
+    runs = []
+    for threaded in (False, True):
+        vec = make_vec("target_detection_v0", 4, threaded=threaded, n_vehicles=3, horizon=20)
+        rec = [vec.reset(seed=2)[0]]
+        for a in actions:
+            rec.append(vec.step(a)[:4])
+            rec.append(vec.state())
+        runs.append(trace_digest(rec))
+    assert runs[0] == runs[1]
+    with pytest.raises(ValueError, match="threaded"):
+        make_vec("gp_coverage_v0", 2, threaded=True)
+
+
 def test_spaces_and_layout_are_the_single_envs():
     vec = make_vec("target_detection_v0", 4, n_vehicles=3)
     env = marl_sampling.make("target_detection_v0", n_vehicles=3)

@@ -328,8 +328,11 @@ class Task:
     the rare declarations, rolling targets and quadrotor fleets go copy by copy.
     """
 
-    def __init__(self, cfg: TargetDetectionConfig, num_envs: int):
+    def __init__(self, cfg: TargetDetectionConfig, num_envs: int, threaded: bool = False):
+        """``threaded``: the predict step (most of a step) spreads the copies over numba's
+        threads (``numba.set_num_threads``); the same episodes at any thread count."""
         c = self.cfg = cfg
+        self.threaded = flag(threaded, "threaded")
         B, N, M, n = num_envs, c.n_vehicles, c.n_targets, c.grid_n
         self.num_envs = B
         self.possible_agents = [f"quad_{i}" for i in range(N)]
@@ -461,7 +464,7 @@ class Task:
         for i in np.flatnonzero(tops > -c.threshold):  # T < T_0 somewhere: declare
             captures[i], false[i] = self._declare(int(i))
             tops[i] = self.P[i].max()
-        predict_maps(self.P, self._diffuser, tops)  # ADI, 4.2.2
+        predict_maps(self.P, self._diffuser, tops, self.threaded)  # ADI, 4.2.2
         collisions = count_close_pairs(self.vehicles, c.safety_distance)
         self.t += 1
         self.last[:] = np.column_stack((captures, false, collisions))

@@ -303,28 +303,37 @@ class TeamVectorEnv:
         )
 
 
-def make_vec(env_id: str, num_envs: int, autoreset_mode=None, **config):
+def make_vec(env_id: str, num_envs: int, autoreset_mode=None, threaded: bool = False, **config):
     """``num_envs`` copies of a registered env; ``config`` overrides the env's config fields as
     in ``marl_sampling.make``. A team env gives a ``TeamVectorEnv``; a single-agent Gymnasium env
     its ``BatchVectorEnv`` (what ``gymnasium.make_vec(id, num_envs,
     vectorization_mode="vector_entry_point")`` builds). ``autoreset_mode``: a Gymnasium
     ``AutoresetMode`` (or its value or snake-case name); by default ``SameStep`` for a team env,
-    Gymnasium's ``NextStep`` for a single-agent one."""
+    Gymnasium's ``NextStep`` for a single-agent one. ``threaded``: spread the copies over numba's
+    threads where the env's kernels can (``target_detection_v0``, ``quadrotor_wind_v0``; the
+    same episodes at any thread count); ``ValueError`` for the others."""
     from marl_sampling import registry
 
     B = positive_int(num_envs, "num_envs")
     spec = registry.spec(env_id)
     module = spec.load()
+    if threaded not in (False, True):
+        raise ValueError(f"threaded must be True or False, got {threaded!r}")
     if spec.kind != "parallel":  # a single-agent env: its Gymnasium VectorEnv
         mode = AutoresetMode.NEXT_STEP if autoreset_mode is None else autoreset_mode
+        if threaded:
+            config["threaded"] = True  # an env without threads refuses it by name
         return module.vector_env(B, autoreset_mode=autoreset_mode_of(mode), **config)
     if autoreset_mode is None:
         autoreset_mode = AutoresetMode.SAME_STEP
     task_class = getattr(module, "Task", None)
     if task_class is not None:
         cfg = module.raw_env.config_class
-        task = task_class(build_config(cfg, config.pop("config", None), **config), B)
+        cfg = build_config(cfg, config.pop("config", None), **config)
+        task = task_class(cfg, B, threaded=threaded)
     else:
+        if threaded:
+            raise ValueError(f"{env_id} has no threaded kernels; make it with threaded=False")
         module.parallel_env(**config)  # a bad config raises here, once
         task = LoopTask(lambda: module.parallel_env(**config), B)
     return TeamVectorEnv(task, autoreset_mode)

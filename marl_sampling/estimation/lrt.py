@@ -47,7 +47,7 @@ import functools
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from scipy.special import ndtr, ndtri
 
 from marl_sampling._validation import as_array, positive, positive_int
@@ -219,18 +219,20 @@ def _subtract_max(P, means):
     return tops
 
 
-def predict_maps(P: np.ndarray, diffuser: ADIDiffuser, tops=None) -> None:
+def predict_maps(P: np.ndarray, diffuser: ADIDiffuser, tops=None, threads: bool = False) -> None:
     """The predict step (4.2.2) of B maps P (B, n, n) in place: the likelihood ratio, scaled by
     its maximum, diffused by ``diffuser``, floored at exp(LOG_FLOOR), back to the log domain.
     One fused kernel per map (the exponentials and logarithms are most of a batched step; the
     map stays in cache between the passes), the same arithmetic as the NumPy passes it
     replaced (numba's ``math.exp`` and ``math.log`` are the C library's, as NumPy's are on
     this machine's SIMD level; ``tests/test_lrt.py`` checks them against NumPy). ``tops`` (B,):
-    the maps' maxima when the caller has them (``normalise_maps`` returns them)."""
+    the maps' maxima when the caller has them (``normalise_maps`` returns them). ``threads``:
+    spread the maps over numba's threads (``numba.set_num_threads``); the same maps."""
     d = diffuser
     known = tops is not None
     tops = np.asarray(tops, dtype=np.float64) if known else np.empty(len(P))
-    bad = _predict_kernel(
+    kernel = _predict_kernel_threads if threads else _predict_kernel
+    bad = kernel(
         tops,
         known,
         P,
@@ -249,31 +251,56 @@ def predict_maps(P: np.ndarray, diffuser: ADIDiffuser, tops=None) -> None:
 
 
 @njit(cache=True)
+def _predict_one(Pb, top, known, ratio, work, diffuse, m_x, g_x, s_x, m_y, g_y, s_y, floor):
+    """One map of ``predict_maps``; False if it holds a non-finite value."""
+    nx, ny = Pb.shape
+    if not known:
+        top = Pb[0, 0]
+        for i in range(nx):
+            for j in range(ny):
+                top = max(top, Pb[i, j])
+    if not math.isfinite(top):
+        return False
+    for i in range(nx):
+        for j in range(ny):
+            ratio[i, j] = math.exp(Pb[i, j] - top)
+    if diffuse and not _adi_step(ratio, ratio, work, m_x, g_x, s_x, m_y, g_y, s_y):
+        return False
+    for i in range(nx):
+        for j in range(ny):
+            r = ratio[i, j]
+            if not math.isfinite(r):
+                return False
+            Pb[i, j] = math.log(r if r > floor else floor) + top
+    return True
+
+
+@njit(cache=True)
 def _predict_kernel(tops, known, P, work, diffuse, m_x, g_x, s_x, m_y, g_y, s_y, floor):
     """``predict_maps``' loop: -1, or the first copy whose map has a non-finite value."""
-    nx, ny = P.shape[1], P.shape[2]
-    ratio = np.empty((nx, ny))
+    ratio = np.empty(P.shape[1:])
     for b in range(P.shape[0]):
-        Pb = P[b]
-        top = tops[b]
-        if not known:
-            top = Pb[0, 0]
-            for i in range(nx):
-                for j in range(ny):
-                    top = max(top, Pb[i, j])
-        if not math.isfinite(top):
+        if not _predict_one(
+            P[b], tops[b], known, ratio, work, diffuse, m_x, g_x, s_x, m_y, g_y, s_y, floor
+        ):
             return b
-        for i in range(nx):
-            for j in range(ny):
-                ratio[i, j] = math.exp(Pb[i, j] - top)
-        if diffuse and not _adi_step(ratio, ratio, work, m_x, g_x, s_x, m_y, g_y, s_y):
+    return -1
+
+
+@njit(cache=True, parallel=True)
+def _predict_kernel_threads(tops, known, P, work, diffuse, m_x, g_x, s_x, m_y, g_y, s_y, floor):
+    """``_predict_kernel`` with the copies spread over numba's threads (each copy's arithmetic
+    is the serial kernel's, so the maps are the same bit for bit at any thread count)."""
+    ok = np.ones(P.shape[0], np.bool_)
+    for b in prange(P.shape[0]):
+        ratio = np.empty(P.shape[1:])
+        scratch = np.empty(P.shape[1:])
+        ok[b] = _predict_one(
+            P[b], tops[b], known, ratio, scratch, diffuse, m_x, g_x, s_x, m_y, g_y, s_y, floor
+        )
+    for b in range(P.shape[0]):
+        if not ok[b]:
             return b
-        for i in range(nx):
-            for j in range(ny):
-                r = ratio[i, j]
-                if not math.isfinite(r):
-                    return b
-                Pb[i, j] = math.log(r if r > floor else floor) + top
     return -1
 
 
