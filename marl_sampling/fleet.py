@@ -305,10 +305,14 @@ def saturate_commands(v: np.ndarray, max_speed: float) -> np.ndarray:
             f"velocity_commands has a non-finite value in row {bad[-1]}: {v[tuple(bad)]}"
         )
     vmax = max_speed
-    over = (n2 > vmax * vmax).any(axis=-1)
-    if over.any():
+    exceed = n2 > vmax * vmax
+    if exceed.any():
         scale = np.minimum(1.0, vmax / np.sqrt(np.maximum(n2, 1e-300)))
-        v *= np.where(over[..., None], scale, 1.0)[..., None]
+        if v.ndim > 2:
+            # a team with no row above the limit stays as a single fleet leaves it (at the
+            # limit the factor can round below 1)
+            scale = np.where(exceed.any(axis=-1)[..., None], scale, 1.0)
+        v *= scale[..., None]
     return v
 
 

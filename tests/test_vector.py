@@ -303,3 +303,18 @@ def test_same_episodes_in_another_process():
     )
     assert proc.stdout.strip() == ns["out"]
     assert trace_digest([1.0]) != trace_digest([1.0 + 1e-16 * 3])
+
+
+def test_readme_batched_example_runs():
+    import re
+
+    from tests.test_readme import README
+
+    blocks = [b for b in re.findall(r"```python\n(.*?)```", README, re.S) if "make_vec" in b]
+    assert blocks, "the README shows no make_vec example"
+    namespace: dict = {}
+    exec(compile(blocks[0], "README.md", "exec"), namespace)  # noqa: S102 - our own README
+    vec = namespace["vec"]
+    assert namespace["obs"].shape == (64, 10, vec.single_observation_space.shape[0])
+    assert namespace["rewards"].shape == (64, 10)
+    assert namespace["state"].shape == vec.state_space.shape

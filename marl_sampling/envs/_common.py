@@ -232,11 +232,6 @@ def constructors(raw_env):
     return parallel_env, env
 
 
-def _python(value):
-    """A NumPy scalar as the Python bool, int or float the single envs' infos hold."""
-    return value.item() if isinstance(value, np.generic) else value
-
-
 class TaskParallelEnv(TeamParallelEnv):
     """The PettingZoo adapter of a batched task (``envs.vector`` documents the interface) with
     one copy: agent dicts, action checks naming the agent, render. A subclass sets
@@ -253,8 +248,9 @@ class TaskParallelEnv(TeamParallelEnv):
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
 
     def _infos(self, agents) -> dict:
-        arrays = self.task.infos()
-        return {a: {k: _python(v[0, self._index[a]]) for k, v in arrays.items()} for a in agents}
+        """Per-agent info dicts of Python bools, ints and floats (``tolist`` converts them)."""
+        rows = {k: v[0].tolist() for k, v in self.task.infos().items()}
+        return {a: {k: row[self._index[a]] for k, row in rows.items()} for a in agents}
 
     def reset(self, seed=None, options=None):
         self.task.reset_copy(0, seed)

@@ -221,7 +221,14 @@ class TargetDetectionConfig:
                 f"wind must be a marl_sampling.wind field, got {type(self.wind).__name__}"
             )
         flag(self.mutual_downwash, "mutual_downwash")
-        fleet = config_with_overrides(
+        fleet = self.fleet_config()
+        if self.dynamics == "quadrotor":
+            substeps(self.dt, fleet.physics_dt, "dt / physics_dt (fleet_overrides)")
+
+    def fleet_config(self) -> FleetConfig:
+        """The ``FleetConfig`` of the vehicles (``ValueError`` naming ``fleet_overrides`` for a
+        bad override)."""
+        return config_with_overrides(
             self.fleet_overrides,
             n_vehicles=self.n_vehicles,
             max_speed=self.max_speed,
@@ -231,8 +238,6 @@ class TargetDetectionConfig:
             mutual_downwash=self.mutual_downwash,
             collision_distance=self.safety_distance,
         )
-        if self.dynamics == "quadrotor":
-            substeps(self.dt, fleet.physics_dt, "dt / physics_dt (fleet_overrides)")
 
     @property
     def footprint_radius(self) -> float:
@@ -344,16 +349,7 @@ class Task:
         self.seen = np.zeros((B, n, n), np.bool_)
         self.vehicles = np.zeros((B, N, 12))
         self.target_xy = np.zeros((B, M, 2))
-        fleet_cfg = FleetConfig(
-            n_vehicles=N,
-            max_speed=c.max_speed,
-            altitude=c.altitude,
-            dynamics=c.dynamics,
-            wind=c.wind,
-            mutual_downwash=c.mutual_downwash,
-            collision_distance=c.safety_distance,
-            **c.fleet_overrides,
-        )
+        fleet_cfg = c.fleet_config()
         self.fleets = [Fleet(fleet_cfg, state=self.vehicles[i]) for i in range(B)]
         self.trackers = [
             LikelihoodRatioTracker(
