@@ -51,6 +51,10 @@ Lennard-Jones parameters of Fig. 4.3 belong to the ``physics_inspired`` baseline
 
 Randomness: ``reset(seed)`` seeds four independent streams (layout, targets, sensor, wind).
 
+Batched: ``marl_sampling.make_vec("target_detection_v0", B, **config)`` steps B copies in one
+call (``Task``, of which this env is the B = 1 case; ``envs.vector`` documents the arrays, the
+seeds and the auto-reset); copy i reset with seed s replays this env's episode with seed s.
+
 Version history: v0, first release.
 """
 

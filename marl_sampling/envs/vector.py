@@ -124,10 +124,10 @@ class LoopTask:
         rewards = np.zeros((B, N))
         terminated = np.zeros((B, N), np.bool_)
         truncated = np.zeros((B, N), np.bool_)
+        index = {a: k for k, a in enumerate(self.possible_agents)}
         for i, env in enumerate(self.envs):
             was = self.active[i].copy()
             live = [a for k, a in enumerate(self.possible_agents) if was[k]]
-            index = {a: k for k, a in enumerate(self.possible_agents)}
             obs, rew, term, trunc, infos = env.step({a: actions[i, index[a]] for a in live})
             terminated[i] = ~was  # agents gone before this step stay terminated
             for a in live:
