@@ -10,7 +10,8 @@ second) and microseconds per env-step, beside the single PettingZoo env in the s
 * ``target_detection_v0`` kinematic at B = 256 with ``threaded=True`` (the predict step over
   numba's threads) at 1 and 2 threads, in a subprocess allowed two threads;
 * ``proximity_flight_v0`` and ``gp_coverage_v0`` (their copies are stepped one after another,
-  ``envs.vector.LoopTask``) at B = 16.
+  ``envs.vector.LoopTask``) at B = 16, ``gp_coverage_v0`` after 200 steps (its map's largest
+  window in the default scenario: a step's GP algebra grows with the window).
 
 Each figure is the best of three timed runs of at least ``seconds`` (``eval.perf.rate``), after a
 warm-up step (numba compile excluded).
@@ -21,7 +22,7 @@ from __future__ import annotations
 from eval.perf import rate  # pins the thread counts to one; numpy is imported after it
 
 
-def _vec_rate(env_id, B, seconds, **config):
+def _vec_rate(env_id, B, seconds, warm=0, **config):
     import numpy as np
 
     import marl_sampling
@@ -29,6 +30,8 @@ def _vec_rate(env_id, B, seconds, **config):
     vec = marl_sampling.make_vec(env_id, B, **config)
     vec.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (8,) + vec.action_space.shape)
+    for k in range(warm):
+        vec.step(actions[k % 8])
     ticks = iter(range(10**12))
     return rate(lambda: vec.step(actions[next(ticks) % 8]), B, seconds)
 
@@ -62,7 +65,7 @@ def _threaded_rates(seconds) -> dict:
     return {int(k): float(v) for k, v in (line.split() for line in out.splitlines())}
 
 
-def _single_rate(env_id, seconds, **config):
+def _single_rate(env_id, seconds, warm=0, **config):
     import numpy as np
 
     import marl_sampling
@@ -71,6 +74,8 @@ def _single_rate(env_id, seconds, **config):
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = [{a: rng.uniform(-1, 1, 2) for a in env.agents} for _ in range(8)]
+    for k in range(warm):
+        env.step(actions[k % 8])
     ticks = iter(range(10**12))
     return rate(lambda: env.step(actions[next(ticks) % 8]), 1, seconds)
 
@@ -98,10 +103,15 @@ def perf_vector(seconds: float) -> list[tuple[str, float]]:
     for B in (1, 16, 64):
         q = _vec_rate("target_detection_v0", B, seconds, **quad)
         rows.append((f"target_detection_v0 quadrotor N=10, B={B:4d} (env-steps/s)", q))
-    for env_id, cfg in (
-        ("proximity_flight_v0", {"horizon": 10**9, "goal_radius": 1e-9}),
-        ("gp_coverage_v0", {"duration": 1e6}),
+    # gp_coverage_v0's step grows with its map's window: fill it first (200 steps, the largest
+    # window of the default scenario), as eval.perf gp_coverage does
+    for env_id, cfg, warm in (
+        ("proximity_flight_v0", {"horizon": 10**9, "goal_radius": 1e-9}, 0),
+        ("gp_coverage_v0", {"duration": 1e6}, 200),
     ):
-        rows.append((f"{env_id}, single env (env-steps/s)", _single_rate(env_id, seconds, **cfg)))
-        rows.append((f"{env_id}, B=  16 (env-steps/s)", _vec_rate(env_id, 16, seconds, **cfg)))
+        single = _single_rate(env_id, seconds, warm, **cfg)
+        rows.append((f"{env_id}, single env (env-steps/s)", single))
+        rows.append(
+            (f"{env_id}, B=  16 (env-steps/s)", _vec_rate(env_id, 16, seconds, warm, **cfg))
+        )
     return rows
