@@ -30,6 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from marl_sampling.estimation.lrt import MAX_DECLARATIONS
+
 
 def target_detection(ep) -> dict:
     steps = max(ep.steps, 1)
@@ -125,9 +127,11 @@ HIGHER_IS_BETTER = {
 }
 UNIT = (0.0, 1.0)
 NON_NEGATIVE = (0.0, float("inf"))
+# the tracker declares at most MAX_DECLARATIONS targets a step: a capture or a false one each
+DECLARATIONS = (0.0, 1000.0 * MAX_DECLARATIONS)
 RANGES = {
-    "captures_per_1000_steps": NON_NEGATIVE,
-    "false_declarations_per_1000_steps": NON_NEGATIVE,
+    "captures_per_1000_steps": DECLARATIONS,
+    "false_declarations_per_1000_steps": DECLARATIONS,
     "coverage_fraction": UNIT,
     "mean_mapping_error": NON_NEGATIVE,
     "max_mapping_error": NON_NEGATIVE,

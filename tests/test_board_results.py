@@ -59,6 +59,11 @@ FORGERIES = {
         "bonus: unknown metric",
     ),
     "no commit": (lambda d: d["episodes"][0].pop("git_commit"), "episodes.0.git_commit"),
+    # at most four declarations a step (the tracker's MAX_DECLARATIONS): 4,000 per 1,000 steps
+    "captures beyond what the tracker can declare": (
+        lambda d: d["episodes"][0]["metrics"].update(captures_per_1000_steps=1e6),
+        "captures_per_1000_steps: 1000000.0 is outside its range [0.0, 4000.0]",
+    ),
 }
 
 
@@ -95,8 +100,12 @@ def test_a_nan_metric_is_refused_and_a_forged_value_in_range_is_caught_by_verify
     path.write_text(text)
     argv = ["--scenario", SMOKE, "--policy", "random", "--out", str(path), "--quiet"]
     assert run.main(argv) == 2 and "strict JSON" in capsys.readouterr().err
-    path = forged(
-        tmp_path, stored, lambda d: d["episodes"][0]["metrics"].update(captures_per_1000_steps=1e6)
+    path = forged(  # a plausible forged value: only a rerun can tell
+        tmp_path,
+        stored,
+        lambda d: d["episodes"][0]["metrics"].update(
+            captures_per_1000_steps=d["episodes"][0]["metrics"]["captures_per_1000_steps"] + 1.0
+        ),
     )
     assert run.main([*argv, "--verify", "1"]) == 2
     assert "does not reproduce" in capsys.readouterr().err

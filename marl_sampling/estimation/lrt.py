@@ -54,6 +54,7 @@ from marl_sampling._validation import as_array, positive, positive_int
 from marl_sampling.estimation.diffusion import ADIDiffuser, _adi_step
 
 LOG_FLOOR = -700.0  # exp(LOG_FLOOR) is the smallest likelihood ratio kept by the predict step
+MAX_DECLARATIONS = 4  # targets declared per step at most (``declare``)
 
 
 def z_transform(p):
@@ -517,7 +518,9 @@ class LikelihoodRatioTracker:
         """Diffuse the likelihood ratio over ``dt`` (4.2.2), in the probability domain."""
         predict_maps(self.P[None], self._diffuser)
 
-    def declare(self, t: float, max_declarations: int = 4) -> list[tuple[float, float]]:
+    def declare(
+        self, t: float, max_declarations: int = MAX_DECLARATIONS
+    ) -> list[tuple[float, float]]:
         """Declare targets where T < T_0; reset and zone each (see the module docstring).
 
         The declared point starts at the coldest cell and moves (three mean-shift steps) to the
