@@ -10,6 +10,7 @@ stable-baselines3 checkers on every id registered here.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import re
 from dataclasses import dataclass
@@ -41,12 +42,17 @@ def register(
     kind: str = "parallel",
     gymnasium_id: str | None = None,
     vector_entry_point: str | None = None,
+    max_episode_steps: int | None = None,
 ):
     """Add an environment module to the registry (and to Gymnasium's, for Gymnasium envs).
 
     vector_entry_point : the name in ``module`` of a Gymnasium ``VectorEnv`` class (Gymnasium
     envs only), registered so that ``gymnasium.make_vec(gymnasium_id, num_envs=B,
-    vectorization_mode="vector_entry_point", **config)`` builds it."""
+    vectorization_mode="vector_entry_point", **config)`` builds it.
+    max_episode_steps : the Gymnasium spec's ``max_episode_steps`` (the env's default
+    ``horizon``): ``gymnasium.make`` then adds its ``TimeLimit`` (pass ``max_episode_steps``
+    with a longer ``horizon``); the vector env truncates at ``horizon``
+    (``gymnasium_vector_env``)."""
     if not _ID.match(env_id):
         raise ValueError(f"env_id {env_id!r} must look like 'name_v0' (lower case, versioned)")
     if kind not in KINDS:
@@ -59,11 +65,28 @@ def register(
         import gymnasium
 
         if gymnasium_id not in gymnasium.registry:
-            vector = None if vector_entry_point is None else f"{module}:{vector_entry_point}"
+            vector = None
+            if vector_entry_point is not None:
+                vector = functools.partial(gymnasium_vector_env, f"{module}:{vector_entry_point}")
             gymnasium.register(
-                id=gymnasium_id, entry_point=f"{module}:raw_env", vector_entry_point=vector
+                id=gymnasium_id,
+                entry_point=f"{module}:raw_env",
+                vector_entry_point=vector,
+                max_episode_steps=max_episode_steps,
             )
     return spec
+
+
+def gymnasium_vector_env(target: str, num_envs: int, max_episode_steps=None, **config):
+    """The vector env ``target`` (``"module:Class"``) as ``gymnasium.make_vec`` builds it.
+
+    Gymnasium passes the spec's ``max_episode_steps`` to a vector entry point; the envs truncate
+    at their ``horizon`` instead, so it sets ``horizon`` only where ``config`` has none (a
+    ``horizon`` given wins)."""
+    module, _, name = target.partition(":")
+    if max_episode_steps is not None and "horizon" not in config:
+        config["horizon"] = max_episode_steps
+    return getattr(importlib.import_module(module), name)(num_envs, **config)
 
 
 def unregister(env_id: str) -> None:

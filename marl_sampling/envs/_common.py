@@ -3,11 +3,22 @@
 from __future__ import annotations
 
 import dataclasses
+import sys
 
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
+
+
+def documented(cls):
+    """Append the env module's docstring (its observation, action, reward, termination and info
+    tables) to the class's, so that ``help(env)`` on an instance shows them."""
+    module_doc = getattr(sys.modules.get(cls.__module__), "__doc__", None)
+    own = cls.__dict__.get("__doc__") or ""
+    if module_doc and module_doc not in own:
+        cls.__doc__ = f"{own}\n\n{module_doc}" if own else module_doc
+    return cls
 
 
 def build_config(cls, config=None, **overrides):
@@ -166,6 +177,10 @@ class TeamParallelEnv(ParallelEnv):
     config_class: type = None
     agent_prefix = "quad"
     render_figsize = (6, 6)
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        documented(cls)  # help(env) shows the env module's tables
 
     @staticmethod
     def layout(cfg) -> dict:

@@ -88,6 +88,7 @@ from marl_sampling._validation import (
 from marl_sampling.dynamics.pitch_stand import PitchStandParams, rk4_step, rotor_inflows
 from marl_sampling.envs._common import (
     build_config,
+    documented,
     figure_to_rgb,
     offscreen_figure,
     spawn_streams,
@@ -321,6 +322,7 @@ class PitchStandBatch:
         }
 
 
+@documented  # help(env) shows the module's tables
 class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention of this package
     """The ``pitch_stand_v0`` Gymnasium env; see the module docstring."""
 

@@ -187,6 +187,7 @@ from marl_sampling.dynamics.quadrotor import (
 )
 from marl_sampling.envs._common import (
     build_config,
+    documented,
     figure_to_rgb,
     layout_slices,
     offscreen_figure,
@@ -983,6 +984,7 @@ _EVENT_NAMES = np.array(EVENTS, dtype=object)
 # ----------------------------------------------------------------------------- the env
 
 
+@documented  # help(env) shows the module's tables
 class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module convention
     """The ``quadrotor_wind_v0`` Gymnasium env; see the module docstring."""
 

@@ -1,0 +1,93 @@
+"""Record one episode of a scenario as a video: MP4 (imageio with ``imageio-ffmpeg``, whose wheel
+ships ffmpeg) or GIF (Pillow), from the env's ``render_mode="rgb_array"`` frames.
+
+    marl-sampling record --scenario td-fig4-4 --policy physics_inspired --seed 0 --out td.mp4
+    python -m eval.record --scenario ship-landing --policy fl_nominal --seed 0 --out ship.gif
+
+``--policy`` takes what ``eval.run`` takes (a baseline name, ``ppo:DIR``, ``module:callable``
+with ``--allow-code``). ``--max-steps`` cuts long episodes; ``--every K`` keeps every K-th frame
+(rendering is most of the time: about 0.1-0.3 s a frame). Exit 2 on a bad argument.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+
+FORMATS = (".mp4", ".gif")
+
+
+def record(env, policy, seed: int, out, max_steps=None, every: int = 1, fps=None) -> int:
+    """Play one episode of ``env`` (made with ``render_mode="rgb_array"``) under ``policy`` from
+    ``reset(seed)`` and write every ``every``-th frame (the first and the last always) to
+    ``out``; returns the number of frames written."""
+    import imageio.v2 as imageio
+
+    from eval.rollout import rollout
+
+    out = pathlib.Path(out)
+    if out.suffix.lower() not in FORMATS:
+        raise ValueError(f"--out must end in one of {FORMATS}, got {out.name!r}")
+    if every < 1:
+        raise ValueError(f"--every must be >= 1, got {every}")
+    fps = fps or min(int(env.metadata.get("render_fps", 30)), 30)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.suffix.lower() == ".mp4":
+        writer = imageio.get_writer(out, fps=fps, codec="libx264", macro_block_size=16)
+    else:
+        writer = imageio.get_writer(out, duration=1000 / fps, loop=0)
+    count = 0
+
+    def grab(env, step):
+        nonlocal count
+        if step % every == 0:
+            writer.append_data(env.render())
+            count += 1
+
+    try:
+        env.reset(seed=seed)
+        grab(env, 0)
+        episode = rollout(env, policy, seed, max_steps=max_steps, callback=grab)
+        if episode.steps % every:
+            grab(env, 0)  # the last frame
+    finally:
+        writer.close()
+    return count
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="marl-sampling record", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("--scenario", required=True, help="scenario id (eval.run --list)")
+    parser.add_argument(
+        "--policy", default="random", help="baseline name, ppo:DIR, module:callable"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    parser.add_argument("--out", required=True, help="video file, .mp4 or .gif")
+    parser.add_argument("--max-steps", type=int, default=None, help="stop after N steps")
+    parser.add_argument("--every", type=int, default=1, help="keep every K-th frame")
+    parser.add_argument("--fps", type=int, default=None, help="frames per second of the video")
+    parser.add_argument("--allow-code", action="store_true", help="allow module:callable policies")
+    args = parser.parse_args(argv)
+
+    import marl_sampling
+    from eval.policies import PolicyLoadError, make_policy
+    from eval.suites import get_scenario
+
+    try:
+        scenario = get_scenario(args.scenario)
+        env = marl_sampling.make(scenario.env, render_mode="rgb_array", **scenario.config)
+        policy = make_policy(args.policy, env, allow_code=args.allow_code)
+        frames = record(env, policy, args.seed, args.out, args.max_steps, args.every, args.fps)
+    except (ValueError, PolicyLoadError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    env.close()
+    print(f"wrote {args.out}: {frames} frames of {args.scenario}, {args.policy}, seed {args.seed}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,22 @@
+"""TorchRL: the batched adapter (B copies in TorchRL's multi-agent layout) and TorchRL's own
+PettingZooWrapper around the PettingZoo env; both pass TorchRL's check_env_specs."""
+
+import torch
+from torchrl.envs import PettingZooWrapper
+from torchrl.envs.utils import check_env_specs
+
+from marl_sampling.envs import target_detection_v0
+from marl_sampling.integrations.torchrl import make_env
+
+torch.set_num_threads(1)
+
+batched = make_env("target_detection_v0", num_envs=4, seed=0, n_vehicles=2, horizon=30)
+check_env_specs(batched)
+rollout = batched.rollout(10)
+print("batched rollout:", tuple(rollout["next", "agents", "reward"].shape))  # (4, 10, 2, 1)
+
+wrapped = PettingZooWrapper(
+    target_detection_v0.parallel_env(n_vehicles=2, horizon=30), use_mask=True, seed=0
+)
+check_env_specs(wrapped)
+print("wrapped rollout:", wrapped.rollout(10).batch_size)

@@ -1,0 +1,13 @@
+"""``target_detection_v0``: PettingZoo's module convention (as MPE2's ``simple_spread_v3``)
+for the env of ``marl_sampling.envs.target_detection``, whose docstring follows (and ``help(env)``).
+
+    from marl_sampling.envs import target_detection_v0
+    env = target_detection_v0.parallel_env()  # the ParallelEnv
+    aec = target_detection_v0.env()  # the AEC one
+"""
+
+from marl_sampling.envs.target_detection import __doc__ as _doc
+from marl_sampling.envs.target_detection import env, parallel_env, raw_env
+
+__doc__ = f"{__doc__}\n{_doc}"
+__all__ = ["env", "parallel_env", "raw_env"]

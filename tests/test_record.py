@@ -1,0 +1,35 @@
+"""``marl-sampling record`` writes a video whose frames can be read back and counted."""
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from marl_sampling import cli
+
+
+@pytest.mark.parametrize(
+    ("scenario", "policy", "suffix", "steps", "every", "frames"),
+    [
+        ("td-smoke", "physics_inspired", ".mp4", 6, 1, 7),  # the first frame and one per step
+        ("pitch-smoke", "pitch_fl", ".gif", 9, 4, 4),  # frames 0, 4, 8 and the last
+    ],
+)
+def test_record_writes_the_episode_s_frames(
+    tmp_path, scenario, policy, suffix, steps, every, frames
+):  # noqa: E501
+    out = tmp_path / f"episode{suffix}"
+    argv = ["record", "--scenario", scenario, "--policy", policy, "--seed", "1"]
+    argv += ["--max-steps", str(steps), "--every", str(every), "--out", str(out)]
+    assert cli.main(argv) == 0
+    video = iio.imread(out, index=None)
+    assert video.shape[0] == frames
+    assert video.ndim == 4 and video.shape[-1] in (3, 4)
+    assert np.ptp(video[0].astype(int)) > 50  # a drawn frame, not a blank one
+
+
+def test_record_refuses_a_bad_format_and_an_unknown_scenario(tmp_path, capsys):
+    base = ["record", "--policy", "random", "--max-steps", "2"]
+    assert cli.main([*base, "--scenario", "td-smoke", "--out", str(tmp_path / "x.avi")]) == 2
+    assert ".mp4" in capsys.readouterr().err
+    assert cli.main([*base, "--scenario", "no-such", "--out", str(tmp_path / "x.gif")]) == 2
+    assert not (tmp_path / "x.gif").exists()
