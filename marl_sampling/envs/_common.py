@@ -131,6 +131,32 @@ def velocity_commands(actions, agents, max_speed: float) -> np.ndarray:
     return planar_velocity(action_rows(actions, agents, 2), max_speed)
 
 
+NON_INTERACTIVE = ("agg", "cairo", "pdf", "pgf", "ps", "svg", "template")
+
+
+def human_figure(figsize):
+    """A matplotlib window for ``render_mode="human"``; ``RuntimeError`` saying what to do when
+    there is no display (a non-interactive backend, or no ``DISPLAY`` / ``WAYLAND_DISPLAY`` on
+    Linux) instead of drawing nowhere."""
+    import os
+
+    import matplotlib
+
+    backend = matplotlib.get_backend().lower()
+    headless = sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    )
+    if backend in NON_INTERACTIVE or (headless and not backend.startswith("module://")):
+        raise RuntimeError(
+            f"render_mode='human' needs a display (matplotlib backend {backend!r}, "
+            f"DISPLAY={os.environ.get('DISPLAY')!r}); use render_mode='rgb_array' for frames, or "
+            "`marl-sampling record ... --out FILE.mp4` for a video"
+        )
+    import matplotlib.pyplot as plt
+
+    return plt.figure(figsize=figsize)
+
+
 def render_figure(env, draw, figsize=(6, 6)):
     """``env.render()`` for a matplotlib drawing ``draw(ax)``: an (H, W, 3) uint8 frame in
     ``"rgb_array"`` mode (off screen), a window in ``"human"`` mode; keeps the figure in
@@ -141,9 +167,7 @@ def render_figure(env, draw, figsize=(6, 6)):
         if env.render_mode == "rgb_array":
             env._fig = offscreen_figure(figsize)
         else:
-            import matplotlib.pyplot as plt
-
-            env._fig = plt.figure(figsize=figsize)
+            env._fig = human_figure(figsize)
     fig = env._fig
     fig.clf()
     draw(fig.add_subplot(111))

@@ -89,6 +89,7 @@ from marl_sampling.dynamics.pitch_stand import PitchStandParams, rk4_step, rotor
 from marl_sampling.envs._common import (
     build_config,
     documented,
+    human_figure,
     figure_to_rgb,
     offscreen_figure,
     spawn_streams,
@@ -421,9 +422,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention
             if self.render_mode == "rgb_array":
                 self._fig = offscreen_figure(figsize=(5, 5))
             else:
-                import matplotlib.pyplot as plt
-
-                self._fig = plt.figure(figsize=(5, 5))
+                self._fig = human_figure(figsize=(5, 5))
         fig = self._fig
         fig.clf()
         ax = fig.add_subplot(111)

@@ -188,6 +188,7 @@ from marl_sampling.dynamics.quadrotor import (
 from marl_sampling.envs._common import (
     build_config,
     documented,
+    human_figure,
     figure_to_rgb,
     layout_slices,
     offscreen_figure,
@@ -1096,9 +1097,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
             if self.render_mode == "rgb_array":
                 self._fig = offscreen_figure(figsize=(8, 4))
             else:
-                import matplotlib.pyplot as plt
-
-                self._fig = plt.figure(figsize=(8, 4))
+                self._fig = human_figure(figsize=(8, 4))
         fig = self._fig
         fig.clf()
         side = fig.add_subplot(1, 2, 1)
