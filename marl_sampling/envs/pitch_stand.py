@@ -89,8 +89,8 @@ from marl_sampling.dynamics.pitch_stand import PitchStandParams, rk4_step, rotor
 from marl_sampling.envs._common import (
     build_config,
     documented,
-    human_figure,
     figure_to_rgb,
+    human_figure,
     offscreen_figure,
     spawn_streams,
 )

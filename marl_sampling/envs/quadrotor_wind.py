@@ -188,8 +188,8 @@ from marl_sampling.dynamics.quadrotor import (
 from marl_sampling.envs._common import (
     build_config,
     documented,
-    human_figure,
     figure_to_rgb,
+    human_figure,
     layout_slices,
     offscreen_figure,
     spawn_streams,
