@@ -1,4 +1,4 @@
-"""``render_mode="human"`` without a display raises a clear error instead of returning None."""
+"""``render_mode="human"`` without a display warns what to do, instead of showing nothing."""
 
 import pytest
 
@@ -19,13 +19,15 @@ def test_human_mode_without_a_display_says_so(env_id, config, monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     monkeypatch.setattr(matplotlib, "get_backend", lambda: "agg")
     env = marl_sampling.make(env_id, render_mode="human", **config)
-    with pytest.raises(RuntimeError, match="needs a display.*rgb_array"):
+    from marl_sampling.envs._common import NoDisplayWarning
+
+    with pytest.warns(NoDisplayWarning, match="needs a display.*rgb_array"):
         env.reset(seed=0)
         env.render()
 
 
 def test_the_check_passes_with_an_interactive_backend_and_a_display(monkeypatch):
-    """The refusal depends on the display: an interactive backend with DISPLAY set gets a
+    """The warning depends on the display: an interactive backend with DISPLAY set gets a
     figure (made here by a stand-in for pyplot, no window)."""
     import matplotlib
     import matplotlib.pyplot as plt
@@ -35,4 +37,8 @@ def test_the_check_passes_with_an_interactive_backend_and_a_display(monkeypatch)
     monkeypatch.setenv("DISPLAY", ":0")
     monkeypatch.setattr(matplotlib, "get_backend", lambda: "tkagg")
     monkeypatch.setattr(plt, "figure", lambda figsize: ("figure", figsize))
-    assert _common.human_figure((3, 2)) == ("figure", (3, 2))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning here
+        assert _common.human_figure((3, 2)) == ("figure", (3, 2))

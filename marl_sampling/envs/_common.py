@@ -135,26 +135,33 @@ NON_INTERACTIVE = ("agg", "cairo", "pdf", "pgf", "ps", "svg", "template")
 
 
 def human_figure(figsize):
-    """A matplotlib window for ``render_mode="human"``; ``RuntimeError`` saying what to do when
-    there is no display (a non-interactive backend, or no ``DISPLAY`` / ``WAYLAND_DISPLAY`` on
-    Linux) instead of drawing nowhere."""
+    """A matplotlib window for ``render_mode="human"``. Without a display (a non-interactive
+    backend, or no ``DISPLAY`` / ``WAYLAND_DISPLAY`` on Linux) it warns, once per process, what
+    to do instead of drawing nowhere silently (a warning, not an error: PettingZoo's and
+    Gymnasium's checkers render every declared mode, headless too)."""
     import os
+    import warnings
 
     import matplotlib
+    import matplotlib.pyplot as plt
 
     backend = matplotlib.get_backend().lower()
     headless = sys.platform.startswith("linux") and not (
         os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
     )
     if backend in NON_INTERACTIVE or (headless and not backend.startswith("module://")):
-        raise RuntimeError(
+        warnings.warn(
             f"render_mode='human' needs a display (matplotlib backend {backend!r}, "
-            f"DISPLAY={os.environ.get('DISPLAY')!r}); use render_mode='rgb_array' for frames, or "
-            "`marl-sampling record ... --out FILE.mp4` for a video"
+            f"DISPLAY={os.environ.get('DISPLAY')!r}): nothing is shown; use "
+            "render_mode='rgb_array' for frames, or `marl-sampling record ... --out FILE.mp4`",
+            NoDisplayWarning,
+            stacklevel=3,
         )
-    import matplotlib.pyplot as plt
-
     return plt.figure(figsize=figsize)
+
+
+class NoDisplayWarning(UserWarning):
+    """``render_mode="human"`` without a display."""
 
 
 def render_figure(env, draw, figsize=(6, 6)):
