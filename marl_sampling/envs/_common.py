@@ -3,11 +3,22 @@
 from __future__ import annotations
 
 import dataclasses
+import sys
 
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
+
+
+def documented(cls):
+    """Append the env module's docstring (its observation, action, reward, termination and info
+    tables) to the class's, so that ``help(env)`` on an instance shows them."""
+    module_doc = getattr(sys.modules.get(cls.__module__), "__doc__", None)
+    own = cls.__dict__.get("__doc__") or ""
+    if module_doc and module_doc not in own:
+        cls.__doc__ = f"{own}\n\n{module_doc}" if own else module_doc
+    return cls
 
 
 def build_config(cls, config=None, **overrides):
@@ -120,6 +131,39 @@ def velocity_commands(actions, agents, max_speed: float) -> np.ndarray:
     return planar_velocity(action_rows(actions, agents, 2), max_speed)
 
 
+NON_INTERACTIVE = ("agg", "cairo", "pdf", "pgf", "ps", "svg", "template")
+
+
+def human_figure(figsize):
+    """A matplotlib window for ``render_mode="human"``. Without a display (a non-interactive
+    backend, or no ``DISPLAY`` / ``WAYLAND_DISPLAY`` on Linux) it warns, once per process, what
+    to do instead of drawing nowhere silently (a warning, not an error: PettingZoo's and
+    Gymnasium's checkers render every declared mode, headless too)."""
+    import os
+    import warnings
+
+    import matplotlib
+    import matplotlib.pyplot as plt
+
+    backend = matplotlib.get_backend().lower()
+    headless = sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    )
+    if backend in NON_INTERACTIVE or (headless and not backend.startswith("module://")):
+        warnings.warn(
+            f"render_mode='human' needs a display (matplotlib backend {backend!r}, "
+            f"DISPLAY={os.environ.get('DISPLAY')!r}): nothing is shown; use "
+            "render_mode='rgb_array' for frames, or `marl-sampling record ... --out FILE.mp4`",
+            NoDisplayWarning,
+            stacklevel=3,
+        )
+    return plt.figure(figsize=figsize)
+
+
+class NoDisplayWarning(UserWarning):
+    """``render_mode="human"`` without a display."""
+
+
 def render_figure(env, draw, figsize=(6, 6)):
     """``env.render()`` for a matplotlib drawing ``draw(ax)``: an (H, W, 3) uint8 frame in
     ``"rgb_array"`` mode (off screen), a window in ``"human"`` mode; keeps the figure in
@@ -130,9 +174,7 @@ def render_figure(env, draw, figsize=(6, 6)):
         if env.render_mode == "rgb_array":
             env._fig = offscreen_figure(figsize)
         else:
-            import matplotlib.pyplot as plt
-
-            env._fig = plt.figure(figsize=figsize)
+            env._fig = human_figure(figsize)
     fig = env._fig
     fig.clf()
     draw(fig.add_subplot(111))
@@ -166,6 +208,10 @@ class TeamParallelEnv(ParallelEnv):
     config_class: type = None
     agent_prefix = "quad"
     render_figsize = (6, 6)
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        documented(cls)  # help(env) shows the env module's tables
 
     @staticmethod
     def layout(cfg) -> dict:

@@ -88,7 +88,9 @@ from marl_sampling._validation import (
 from marl_sampling.dynamics.pitch_stand import PitchStandParams, rk4_step, rotor_inflows
 from marl_sampling.envs._common import (
     build_config,
+    documented,
     figure_to_rgb,
+    human_figure,
     offscreen_figure,
     spawn_streams,
 )
@@ -321,6 +323,7 @@ class PitchStandBatch:
         }
 
 
+@documented  # help(env) shows the module's tables
 class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention of this package
     """The ``pitch_stand_v0`` Gymnasium env; see the module docstring."""
 
@@ -419,9 +422,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention
             if self.render_mode == "rgb_array":
                 self._fig = offscreen_figure(figsize=(5, 5))
             else:
-                import matplotlib.pyplot as plt
-
-                self._fig = plt.figure(figsize=(5, 5))
+                self._fig = human_figure(figsize=(5, 5))
         fig = self._fig
         fig.clf()
         ax = fig.add_subplot(111)

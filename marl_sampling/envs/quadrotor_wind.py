@@ -187,7 +187,9 @@ from marl_sampling.dynamics.quadrotor import (
 )
 from marl_sampling.envs._common import (
     build_config,
+    documented,
     figure_to_rgb,
+    human_figure,
     layout_slices,
     offscreen_figure,
     spawn_streams,
@@ -983,6 +985,7 @@ _EVENT_NAMES = np.array(EVENTS, dtype=object)
 # ----------------------------------------------------------------------------- the env
 
 
+@documented  # help(env) shows the module's tables
 class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module convention
     """The ``quadrotor_wind_v0`` Gymnasium env; see the module docstring."""
 
@@ -1094,9 +1097,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
             if self.render_mode == "rgb_array":
                 self._fig = offscreen_figure(figsize=(8, 4))
             else:
-                import matplotlib.pyplot as plt
-
-                self._fig = plt.figure(figsize=(8, 4))
+                self._fig = human_figure(figsize=(8, 4))
         fig = self._fig
         fig.clf()
         side = fig.add_subplot(1, 2, 1)
