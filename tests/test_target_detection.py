@@ -249,3 +249,30 @@ def test_rgb_render_draws_the_state():
     assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
     assert img.std() > 10  # not a blank frame
     env.close()
+
+
+def test_the_render_explains_itself():
+    """A colour bar naming T and T_0, a legend, a footprint circle of the footprint radius per
+    vehicle, axes in metres, and in quadrotor mode in wind a quiver of the wind."""
+    from matplotlib.patches import Circle
+    from matplotlib.quiver import Quiver
+
+    for cfg, wind in (
+        ({}, False),
+        ({"dynamics": "quadrotor", "wind": {"uniform": {"speed": 3.0}}}, True),
+    ):
+        env = marl_sampling.make(ENV, n_vehicles=3, render_mode="rgb_array", **cfg)
+        env.reset(seed=0)
+        frame = env.render()
+        assert frame.ndim == 3 and frame.shape[2] == 3
+        ax, bar = env._fig.axes
+        assert "T_0 = -15" in bar.get_ylabel()
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert {"vehicle", "camera footprint", "target (hidden)"} <= set(labels)
+        assert ("wind at flight altitude" in labels) == wind
+        assert any(isinstance(c, Quiver) for c in ax.get_children()) == wind
+        rings = [p for p in ax.patches if isinstance(p, Circle) and not p.get_fill()]
+        assert len(rings) == 3
+        assert rings[0].get_radius() == pytest.approx(env.cfg.footprint_radius, rel=0.05)
+        assert ax.get_xlabel() == "x (m)"
+        env.close()

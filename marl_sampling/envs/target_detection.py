@@ -624,7 +624,7 @@ class raw_env(TaskParallelEnv):  # noqa: N801 - PettingZoo's naming convention
     config_class = TargetDetectionConfig
     task_class = Task
     agent_prefix = "quad"
-    render_figsize = (5, 5)
+    render_figsize = (6.4, 5.2)
     layout = staticmethod(observation_layout)
 
     # ------------------------------------------------------------------ spaces
@@ -647,28 +647,79 @@ class raw_env(TaskParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     # ------------------------------------------------------------------ rendering
     def draw(self, ax):
-        """Draw the state as in Fig. 4.4 on a matplotlib axis."""
+        """Draw the state as in Fig. 4.4 on a matplotlib axis: the temperature map with its
+        colour bar, each vehicle and its camera footprint, the targets (hidden from the agents),
+        the captures, obstacles and, in quadrotor mode, the wind at the flight altitude."""
+        from matplotlib.patches import Circle
+
         c = self.cfg
         T = -self.tracker.P
         ext = (-c.half_width, c.half_width, -c.half_width, c.half_width)
-        ax.imshow(
+        image = ax.imshow(
             T.T, origin="lower", extent=ext, cmap="coolwarm", vmin=c.threshold, vmax=-c.threshold
         )
+        bar = ax.figure.colorbar(image, ax=ax, fraction=0.046, pad=0.03)
+        bar.set_label(
+            f"temperature T = -log likelihood ratio (declared below T_0 = {c.threshold:g})"
+        )
+        for x, y, r in c.obstacles:
+            ax.add_patch(Circle((x, y), r, color="k", alpha=0.5))
+        if c.dynamics == "quadrotor" and c.wind is not None:
+            g = np.linspace(-c.half_width, c.half_width, 9)[1:-1]
+            X, Y = np.meshgrid(g, g, indexing="ij")
+            pts = np.column_stack((X.ravel(), Y.ravel(), np.full(X.size, c.altitude)))
+            w = self._fleet.wind_at(pts)
+            arrows = ax.quiver(
+                pts[:, 0],
+                pts[:, 1],
+                w[:, 0],
+                w[:, 1],
+                color="0.35",
+                alpha=0.7,
+                angles="xy",
+                label="wind at flight altitude",
+            )
+            ax.quiverkey(arrows, 0.86, 1.035, 2.0, "2 m/s", labelpos="E", coordinates="axes")
+        centres, radii = self.task._footprints()
+        for (x, y), r in zip(centres[0], radii[0]):
+            ax.add_patch(Circle((x, y), r, fill=False, ls="--", lw=0.8, color="darkred"))
         xy = self._fleet.xy
-        ax.scatter(xy[:, 0], xy[:, 1], s=60, facecolors="none", edgecolors="red", linewidths=1.5)
+        ax.plot([], [], ls="--", lw=0.8, color="darkred", label="camera footprint")
+        ax.scatter(
+            xy[:, 0],
+            xy[:, 1],
+            s=40,
+            facecolors="none",
+            edgecolors="red",
+            linewidths=1.5,
+            label="vehicle",
+        )
         t = self._targets.positions
-        ax.scatter(t[:, 0], t[:, 1], marker="x", color="white", s=60)
+        ax.scatter(t[:, 0], t[:, 1], marker="x", color="black", s=50, label="target (hidden)")
         captured = self.task.captured_xy[0]
         if captured:
             cx = np.asarray(captured)
-            ax.scatter(cx[:, 0], cx[:, 1], marker="x", color="red", s=60)
-        from matplotlib.patches import Circle
-
-        for x, y, r in c.obstacles:
-            ax.add_patch(Circle((x, y), r, color="k", alpha=0.5))
+            ax.scatter(
+                cx[:, 0],
+                cx[:, 1],
+                marker="*",
+                color="gold",
+                edgecolors="black",
+                s=90,
+                linewidths=0.6,
+                label="captured",
+            )
         ax.set_xlim(ext[0], ext[1])
         ax.set_ylim(ext[2], ext[3])
-        ax.set_title(f"t = {self.task.t[0] * c.dt:.2f} s, captures {self.task.totals[0, 0]}")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.legend(loc="upper left", fontsize=7, framealpha=0.8)
+        ax.set_title(
+            f"t = {self.task.t[0] * c.dt:.2f} s, captures {self.task.totals[0, 0]}, "
+            f"false {self.task.totals[0, 1]}",
+            loc="left",
+            fontsize=10,
+        )
 
 
 parallel_env, env = constructors(raw_env)
