@@ -10,17 +10,16 @@ checkout (the twins live in ``tests``): ``python -m eval.perf_adi [--seconds S]`
 
 from __future__ import annotations
 
-import os
+import eval.perf_threads  # noqa: F401  (first: one thread before numpy loads)
 
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")  # one core, before numpy loads (as eval/perf.py)
+# isort: split
 
-import argparse  # noqa: E402
-import sys  # noqa: E402
+import argparse
+import sys
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from eval.perf import rate  # noqa: E402
+from eval.perf import rate
 
 SHAPE, ALPHA, DT, DX = (50, 50), 0.5, 0.03, 0.2
 

@@ -10,18 +10,17 @@ is ``eval.perf.rate``'s best of three runs of at least ``seconds``, after a warm
 
 from __future__ import annotations
 
-import os
+import eval.perf_threads  # noqa: F401  (first: one thread before numpy loads)
 
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")  # one core, before numpy loads
+# isort: split
 
-import argparse  # noqa: E402
-import platform  # noqa: E402
-import sys  # noqa: E402
+import argparse
+import platform
+import sys
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from eval.perf import rate  # noqa: E402
+from eval.perf import rate
 
 
 def perf_proximity(seconds: float) -> list[tuple[str, float]]:

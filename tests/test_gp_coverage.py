@@ -161,3 +161,13 @@ def test_rgb_render():
     env.step({a: np.ones(2) for a in env.agents})
     img = env.render()
     assert img.dtype == np.uint8 and img.shape[2] == 3 and img.std() > 5
+
+
+def test_the_render_has_a_colour_bar_axes_and_a_legend():
+    env = marl_sampling.make("gp_coverage_v0", render_mode="rgb_array", grid_n=12)
+    env.reset(seed=0)
+    assert env.render().shape[2] == 3
+    ax, bar = env._fig.axes
+    assert "mapping error" in bar.get_ylabel() and ax.get_xlabel() == "x (km)"
+    assert {"vehicle", "recent track"} <= {t.get_text() for t in ax.get_legend().get_texts()}
+    env.close()

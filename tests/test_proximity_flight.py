@@ -3,6 +3,8 @@
 import importlib
 
 import numpy as np
+
+import marl_sampling
 import pytest
 
 from baselines.potential_field import PotentialFieldPolicy
@@ -286,3 +288,14 @@ def test_bank_rejects_bad_input():
         bank.predict(np.ones(3, bool))
     with pytest.raises(ValueError, match="b must"):
         bank.locator(2)
+
+
+def test_the_render_has_a_colour_bar_axes_and_a_legend():
+    env = marl_sampling.make("proximity_flight_v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    assert env.render().shape[2] == 3
+    ax, bar = env._fig.axes
+    assert "posterior" in bar.get_ylabel() and ax.get_xlabel() == "x (m)"
+    labels = {t.get_text() for t in ax.get_legend().get_texts()}
+    assert "agent's goal" in labels and any("upper vehicle" in t for t in labels)
+    env.close()

@@ -204,6 +204,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     config_class = GPCoverageConfig
     agent_prefix = "veh"
+    render_figsize = (6.6, 5.4)
     layout = staticmethod(observation_layout)
 
     def __init__(self, config: GPCoverageConfig | None = None, render_mode=None, **overrides):
@@ -384,10 +385,11 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     # ------------------------------------------------------------------ rendering
     def draw(self, ax):
-        """The mapping-error map now, the vehicles and their recent tracks."""
+        """The mapping-error map now (with its colour bar), the vehicles and their recent
+        tracks."""
         c = self.cfg
         h = c.half_width
-        ax.imshow(
+        image = ax.imshow(
             self.error_map.T,
             origin="lower",
             extent=(-h, h, -h, h),
@@ -395,16 +397,30 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
             vmin=0.0,
             vmax=1.0,
         )
+        bar = ax.figure.colorbar(image, ax=ax, fraction=0.046, pad=0.03)
+        bar.set_label("mapping error (2.7), a fraction of the prior variance")
         tracks = np.array(self._tracks[-40:])
         for i in range(c.n_vehicles):
-            ax.plot(tracks[:, i, 0], tracks[:, i, 1], "w-", lw=0.8, alpha=0.7)
+            ax.plot(
+                tracks[:, i, 0],
+                tracks[:, i, 1],
+                "w-",
+                lw=0.8,
+                alpha=0.7,
+                label="recent track" if i == 0 else None,
+            )
         xy = self._xy()
-        ax.scatter(xy[:, 0], xy[:, 1], s=40, c="red", edgecolors="white")
+        ax.scatter(xy[:, 0], xy[:, 1], s=40, c="red", edgecolors="white", label="vehicle")
         ax.set_xlim(-h, h)
         ax.set_ylim(-h, h)
         ax.set_xlabel("x (km)")
         ax.set_ylabel("y (km)")
-        ax.set_title(f"t = {self._t * c.dt:.2f} h, mean error {self._error.mean():.3f}")
+        ax.legend(loc="upper left", fontsize=7, framealpha=0.8)
+        ax.set_title(
+            f"t = {self._t * c.dt:.2f} h, mean error {self._error.mean():.3f}",
+            loc="left",
+            fontsize=10,
+        )
 
 
 parallel_env, env = constructors(raw_env)

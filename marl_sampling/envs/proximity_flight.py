@@ -388,6 +388,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     config_class = ProximityFlightConfig
     agent_prefix = "quad"
+    render_figsize = (6.8, 5.4)
     layout = staticmethod(observation_layout)
 
     def __init__(self, config: ProximityFlightConfig | None = None, render_mode=None, **overrides):
@@ -627,15 +628,20 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         d = 0.5 * c.grid_spacing
         post = self._bank.posterior()
         live = self._live if self._live.any() else np.ones_like(self._live)
-        ax.imshow(
+        image = ax.imshow(
             post[live].sum(axis=0).T,
             origin="lower",
             extent=(g0 - d, g1 + d, g0 - d, g1 + d),
             cmap="viridis",
         )
+        bar = ax.figure.colorbar(image, ax=ax, fraction=0.046, pad=0.03)
+        bar.set_label("source-locator posteriors of the live agents, summed")
         from matplotlib.patches import Circle
 
         R = self._fleet.config.quadrotor
+        ax.plot([], [], "kx", ms=9, mew=2, label="upper vehicle (hidden), its rotor wakes")
+        ax.plot([], [], "o", mfc="none", color="C0", ms=9, mew=2, label="agent (red: crashed)")
+        ax.plot([], [], "x", color="C0", ms=9, mew=2, label="agent's goal")
         for x, y in self._fleet.state[:K, :2]:
             ax.plot(x, y, "kx", ms=9, mew=2)
             for ox, oy in ((R.arm_length, 0), (-R.arm_length, 0), (0, R.arm_length),
@@ -654,7 +660,12 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         ax.set_xlim(-h, h)
         ax.set_ylim(-h, h)
         ax.set_aspect("equal")
-        ax.set_title(f"t = {self._t * c.dt:.2f} s, {len(self.agents)} agents flying")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.legend(loc="upper left", fontsize=7, framealpha=0.8)
+        ax.set_title(
+            f"t = {self._t * c.dt:.2f} s, {len(self.agents)} agents flying", loc="left", fontsize=10
+        )
 
 
 parallel_env, env = constructors(raw_env)
