@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import os
 
 import numpy as np
 
@@ -18,6 +19,31 @@ MIN_SCALE = 1e-9
 # The most physics steps one env step may take (control step / physics step): above it a step
 # runs for minutes.
 MAX_SUBSTEPS = 100_000
+
+# Physical bounds of the wind and time-step fields (checked at construction by every env).
+# MAX_WIND_SPEED (m/s) bounds every wind speed, gust intensity (Dryden sigma) and induced or jet
+# velocity of a config: above the strongest surface gust on record (113 m/s, 1996) less a
+# margin, far above anything a small quadrotor flies in (a vehicle crashes within a step there);
+# the integrators are tested finite up to it. MAX_RK4_STEP (s) bounds the RK4 step of the pitch
+# stand (dt / substeps): 50 times its default 0.01 s, beyond which one step swings the stand
+# through its stops (at 10 s the first step returns inf).
+MAX_WIND_SPEED = 100.0
+MAX_RK4_STEP = 1.0
+# Observation slots beyond the N - 1 teammates (``n_neighbours`` > N - 1 pads with zeros, so a
+# policy keeps its input size over team sizes): at most max(N - 1, MAX_PADDED_NEIGHBOURS).
+MAX_PADDED_NEIGHBOURS = 16
+
+# Caps on what one config may cost (``check_cost``): MAX_BYTES bytes of its largest arrays and
+# MAX_WORK elementary operations per step (about a second of one core at the measured rates:
+# target_detection_v0 at N = 10,000 is 4e8 and steps in 1 s) for one env; MAX_BATCH_BYTES and
+# MAX_BATCH_WORK for the B copies of a batched env (``make_vec``). Every config of
+# ``eval/suites`` and of the tests is below a thousandth of them. The environment variables
+# MARL_SAMPLING_MAX_BYTES, MARL_SAMPLING_MAX_WORK, MARL_SAMPLING_MAX_BATCH_BYTES and
+# MARL_SAMPLING_MAX_BATCH_WORK override them (read at each check).
+MAX_BYTES = 2 * 2**30
+MAX_WORK = 1e9
+MAX_BATCH_BYTES = 16 * 2**30
+MAX_BATCH_WORK = 1e10
 
 
 def _numbers(value, depth: int = 0):
@@ -100,7 +126,8 @@ def as_points(points, name: str = "points") -> np.ndarray:
 
 
 def finite_scalar(value, name: str) -> float:
-    if isinstance(value, (str, bytes)):  # float("1.0") would pass a string through as a number
+    # float("1.0") would pass a string through as a number, float(True) a flag
+    if isinstance(value, (str, bytes, bool, np.bool_)):
         raise ValueError(f"{name} must be a real number, got {value!r}")
     try:
         x = float(value)
@@ -129,3 +156,101 @@ def positive_int(value, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise ValueError(f"{name} must be a positive integer, got {value!r}")
     return int(value)
+
+
+def wind_speed(value, name: str) -> float:
+    """A wind speed, gust intensity or induced velocity (m/s) in [0, ``MAX_WIND_SPEED``]."""
+    x = non_negative(value, name)
+    if x > MAX_WIND_SPEED:
+        raise ValueError(
+            f"{name} must be at most MAX_WIND_SPEED = {MAX_WIND_SPEED:g} m/s, got {value!r}"
+        )
+    return x
+
+
+def neighbours(value, n_vehicles: int, name: str = "n_neighbours") -> int:
+    """A count of neighbour slots in [0, max(n_vehicles - 1, ``MAX_PADDED_NEIGHBOURS``)]."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
+    top = max(n_vehicles - 1, MAX_PADDED_NEIGHBOURS)
+    if value > top:
+        raise ValueError(
+            f"{name} = {value} exceeds max(n_vehicles - 1, {MAX_PADDED_NEIGHBOURS}) = {top} "
+            f"(n_vehicles = {n_vehicles}): the slots beyond the teammates are padding"
+        )
+    return int(value)
+
+
+def seed_value(seed, name: str = "seed"):
+    """``None`` or an integer >= 0 (a Python or NumPy integer, not a bool), as an ``int``; the
+    one seed rule of every env's ``reset``. ``ValueError`` saying so otherwise."""
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"{name} must be None or an integer >= 0, got {seed!r}")
+    if seed < 0:
+        raise ValueError(f"{name} must be None or an integer >= 0, got {seed!r}")
+    return int(seed)
+
+
+def reset_options(options, accepted=()) -> dict:
+    """``reset``'s ``options``: ``None`` or a dict whose keys are among ``accepted`` (``{}`` for
+    ``None``); ``ValueError`` listing the accepted keys otherwise."""
+    if options is None:
+        return {}
+    known = ", ".join(repr(k) for k in accepted) or "none"
+    if not isinstance(options, dict):
+        raise ValueError(f"options must be None or a dict (accepted keys: {known}), got {options!r}")
+    unknown = sorted(str(k) for k in options if k not in accepted)
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {unknown}; accepted: {known}")
+    return options
+
+
+@dataclasses.dataclass(frozen=True)
+class Cost:
+    """An estimate of what a config costs: ``bytes`` of its largest arrays (allocated at
+    construction, reset or in a step) and ``work``, elementary operations per step; ``fields``
+    the config fields they grow with, as ``{name: value}``."""
+
+    bytes: float
+    work: float
+    fields: dict
+
+
+def _cap(name: str, default: float) -> float:
+    raw = os.environ.get(f"MARL_SAMPLING_{name}")
+    if raw is None:
+        return default
+    try:
+        return float(raw)
+    except ValueError:
+        raise ValueError(f"MARL_SAMPLING_{name} must be a number, got {raw!r}") from None
+
+
+def check_cost(cost: Cost, num_envs: int | None = None) -> None:
+    """``ValueError`` naming the fields (and ``num_envs`` for a batch) if ``cost`` (one copy's)
+    exceeds ``MAX_BYTES`` or ``MAX_WORK``, or B = ``num_envs`` copies exceed ``MAX_BATCH_BYTES``
+    or ``MAX_BATCH_WORK``."""
+    if num_envs is None:
+        what, b, w = "", cost.bytes, cost.work
+        max_b, max_w = _cap("MAX_BYTES", MAX_BYTES), _cap("MAX_WORK", MAX_WORK)
+        names = ("MAX_BYTES", "MAX_WORK")
+    else:
+        what, b, w = f"num_envs = {num_envs} copies of ", num_envs * cost.bytes, num_envs * cost.work
+        max_b = _cap("MAX_BATCH_BYTES", MAX_BATCH_BYTES)
+        max_w = _cap("MAX_BATCH_WORK", MAX_BATCH_WORK)
+        names = ("MAX_BATCH_BYTES", "MAX_BATCH_WORK")
+    fields = ", ".join(f"{k} = {v!r}" for k, v in cost.fields.items())
+    if b > max_b:
+        raise ValueError(
+            f"{what}{fields} need about {b / 2**30:.3g} GiB of arrays, more than "
+            f"{names[0]} = {max_b / 2**30:.3g} GiB (marl_sampling._validation; the environment "
+            f"variable MARL_SAMPLING_{names[0]} raises it)"
+        )
+    if w > max_w:
+        raise ValueError(
+            f"{what}{fields} need about {w:.3g} operations per step, more than "
+            f"{names[1]} = {max_w:.3g} (marl_sampling._validation; the environment variable "
+            f"MARL_SAMPLING_{names[1]} raises it)"
+        )

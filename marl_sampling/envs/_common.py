@@ -9,6 +9,8 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
+from marl_sampling._validation import reset_options, seed_value
+
 
 def build_config(cls, config=None, **overrides):
     """``cls(**overrides)`` (or ``config`` with overrides); ``ValueError`` on unknown keys."""
@@ -42,10 +44,26 @@ def layout_slices(parts) -> dict:
     return out
 
 
+def check_reset(seed, options, accepted=()):
+    """The seed (``None`` or an int >= 0, ``_validation.seed_value``) of a ``reset``, after
+    checking its ``options`` (``None`` or a dict of the ``accepted`` keys); ``ValueError``
+    otherwise. Every env's ``reset`` starts with it."""
+    reset_options(options, accepted)
+    return seed_value(seed)
+
+
+def check_can_step(started: bool, finished: bool) -> None:
+    """``ValueError`` for a ``step`` before the first ``reset`` or after the episode ended."""
+    if not started:
+        raise ValueError("step() called before reset(); call reset() first")
+    if finished:
+        raise ValueError("step() called on a finished episode; call reset() first")
+
+
 def spawn_streams(seed, names):
     """Independent generators, one per source of randomness, from one seed (same seed, same
     streams; switching one source on does not move the others)."""
-    streams = np.random.SeedSequence(seed).spawn(len(names))
+    streams = np.random.SeedSequence(seed_value(seed)).spawn(len(names))
     return dict(zip(names, (np.random.default_rng(s) for s in streams)))
 
 
@@ -65,14 +83,23 @@ def figure_to_rgb(fig) -> np.ndarray:
     return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
 
 
+def check_action_dict(actions) -> None:
+    """``ValueError`` unless ``actions`` is a mapping (the dict ``{agent: action}`` of a
+    PettingZoo step)."""
+    if isinstance(actions, np.ndarray) or not hasattr(actions, "keys"):
+        raise ValueError(
+            f"actions must be a dict {{agent: action}} of the live agents, got "
+            f"{type(actions).__name__}"
+        )
+
+
 def action_rows(actions, agents, size: int) -> np.ndarray:
     """(len(agents), size) float64 from a dict of actions, one per live agent.
 
     ``ValueError`` naming the agent for a missing or unknown agent, a shape other than
     ``(size,)``, a value that is not a real number, or a non-finite value.
     """
-    if isinstance(actions, np.ndarray) or not hasattr(actions, "keys"):
-        raise ValueError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
+    check_action_dict(actions)
     if len(actions) != len(agents) or not all(a in actions for a in agents):
         unknown = sorted(str(a) for a in set(actions) - set(agents))
         if unknown:
@@ -174,6 +201,7 @@ class TeamParallelEnv(ParallelEnv):
     def __init__(self, config=None, render_mode=None, **overrides):
         self.cfg = build_config(self.config_class, config, **overrides)
         self.render_mode = check_render_mode(self.metadata, render_mode)
+        self._started = False  # set by the first reset
         self.possible_agents = [f"{self.agent_prefix}_{i}" for i in range(self.cfg.n_vehicles)]
         self.agents = []
         self.observation_layout = self.layout(self.cfg)
@@ -253,15 +281,15 @@ class TaskParallelEnv(TeamParallelEnv):
         return {a: {k: row[self._index[a]] for k, row in rows.items()} for a in agents}
 
     def reset(self, seed=None, options=None):
-        self.task.reset_copy(0, seed)
+        self.task.reset_copy(0, check_reset(seed, options))
+        self._started = True
         active = self.task.active[0]
         self.agents = [a for a, on in zip(self.possible_agents, active) if on]
         obs = self.task.observations()[0]
         return {a: obs[self._index[a]] for a in self.agents}, self._infos(self.agents)
 
     def step(self, actions):
-        if not self.agents:
-            raise ValueError("step() called on a finished episode; call reset() first")
+        check_can_step(self._started, not self.agents)
         agents = self.agents
         rows = action_rows(actions, agents, self.task.act_dim)
         full = np.zeros((1, len(self.possible_agents), self.task.act_dim))

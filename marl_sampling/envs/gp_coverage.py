@@ -76,6 +76,8 @@ from marl_sampling._validation import (
 )
 from marl_sampling.envs._common import (
     TeamParallelEnv,
+    check_can_step,
+    check_reset,
     constructors,
     layout_slices,
     spawn_streams,
@@ -240,10 +242,12 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     # ------------------------------------------------------------------ episode
     def reset(self, seed=None, options=None):
+        seed = check_reset(seed, options)
         if seed is not None or self._rngs is None:
             self._rngs = spawn_streams(seed, ("layout", "field", "wind"))
         c = self.cfg
         self.agents = list(self.possible_agents)
+        self._started = True
         self._t = 0
         start = self._rngs["layout"].uniform(-c.half_width, c.half_width, (c.n_vehicles, 2))
         self._fleet.reset(start * self._length_scale)
@@ -270,8 +274,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     def step(self, actions):
         c = self.cfg
-        if not self.agents:
-            raise ValueError("step() called on a finished episode; call reset() first")
+        check_can_step(self._started, not self.agents)
         cmd = self._commands(actions)
         step_time = c.dt * c.arena_s_per_h if self._quad else c.dt
         self._fleet.advance(cmd, step_time)

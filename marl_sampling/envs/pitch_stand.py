@@ -88,11 +88,13 @@ from marl_sampling._validation import (
 from marl_sampling.dynamics.pitch_stand import PitchStandParams, rk4_step, rotor_inflows
 from marl_sampling.envs._common import (
     build_config,
+    check_can_step,
+    check_reset,
     figure_to_rgb,
     offscreen_figure,
     spawn_streams,
 )
-from marl_sampling.envs.vector import BatchVectorEnv, check_copy_actions
+from marl_sampling.envs.vector import BatchVectorEnv, check_action
 from marl_sampling.estimation.wind_estimator import WindSpeedFilter
 from marl_sampling.pitch_scenarios import ESTIMATES
 
@@ -340,28 +342,21 @@ class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention
         self._live = np.ones(1, bool)
         self._fig = None
         self._done = True
+        self._started = False
 
     # ------------------------------------------------------------------ episode
     def reset(self, seed=None, options=None):
+        seed = check_reset(seed, options)
         super().reset(seed=seed)
         self._b.reset_copy(0, seed)
         self._done = False
+        self._started = True
         return self._b.obs[0].copy(), self._info()
 
-    def _action(self, action) -> np.ndarray:
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be a (2,) array of numbers, got {action!r}") from None
-        if a.shape != (2,):
-            raise ValueError(f"action must have shape (2,), got {a.shape}")
-        return check_copy_actions(a[None], 1, 2)
-
     def step(self, action):
-        if self._done:
-            raise ValueError("step() called on a finished episode; call reset() first")
+        check_can_step(self._started, self._done)
         b = self._b
-        b.step(self._live, self._action(action))
+        b.step(self._live, check_action(action, 2))
         crashed = bool(b.crashed[0])
         truncated = bool(b.truncated(b.crashed)[0])
         self._done = crashed or truncated

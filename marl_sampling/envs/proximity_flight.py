@@ -113,6 +113,9 @@ from marl_sampling._validation import (
 from marl_sampling.dynamics.quadrotor import POINTS_PER_VEHICLE, sample_points
 from marl_sampling.envs._common import (
     TeamParallelEnv,
+    check_action_dict,
+    check_can_step,
+    check_reset,
     constructors,
     layout_slices,
     spawn_streams,
@@ -430,6 +433,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     # ------------------------------------------------------------------ episode
     def reset(self, seed=None, options=None):
+        seed = check_reset(seed, options)
         if seed is not None or self._rngs is None:
             self._rngs = spawn_streams(seed, ("layout", "sensor", "wind"))
         c = self.cfg
@@ -454,6 +458,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         self._fleet.reset(positions)
         self.goals = goals
         self.agents = list(self.possible_agents)
+        self._started = True
         self._live = np.ones(N, np.bool_)
         self._t = 0
         self._bank.reset()
@@ -500,11 +505,11 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     def step(self, actions):
         c = self.cfg
-        if not self.agents:
-            raise ValueError("step() called on a finished episode; call reset() first")
+        check_can_step(self._started, not self.agents)
         K, N = c.n_upper, c.n_vehicles
         live = np.flatnonzero(self._live)
         cmd = np.zeros((K + N, 2))
+        check_action_dict(actions)
         finished = set(self.possible_agents) - set(self.agents)
         if finished & set(actions):  # the last observations of finished agents may be acted on
             actions = {a: v for a, v in actions.items() if a not in finished}

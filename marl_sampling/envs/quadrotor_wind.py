@@ -187,12 +187,14 @@ from marl_sampling.dynamics.quadrotor import (
 )
 from marl_sampling.envs._common import (
     build_config,
+    check_can_step,
+    check_reset,
     figure_to_rgb,
     layout_slices,
     offscreen_figure,
     spawn_streams,
 )
-from marl_sampling.envs.vector import BatchVectorEnv, check_copy_actions
+from marl_sampling.envs.vector import BatchVectorEnv, check_action
 from marl_sampling.wind.airwake import ShipAirwake
 from marl_sampling.wind.base import spec_of
 from marl_sampling.wind.downwash import RotorDownwash
@@ -1003,14 +1005,17 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
         self._b = QuadrotorWindBatch(c, 1)
         self._live = np.ones(1, bool)
         self._done = True
+        self._started = False
         self._fig = None
 
     # ------------------------------------------------------------------ episode
     def reset(self, seed=None, options=None):
+        seed = check_reset(seed, options)
         super().reset(seed=seed)
         b = self._b
         b.reset_copy(0, seed)
         self._done = False
+        self._started = True
         info = self._info(b.terminated())
         info["wind_parameters"] = dict(b.wind_parameters[0])
         if self.render_mode == "human":
@@ -1028,16 +1033,9 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
         }
 
     def step(self, action):
-        if self._done:
-            raise ValueError("step() called on a finished episode; call reset() first")
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be 4 real numbers, got {action!r}") from None
-        if a.shape != (4,):
-            raise ValueError(f"action must have shape (4,), got {a.shape}")
+        check_can_step(self._started, self._done)
         b = self._b
-        b.step(self._live, check_copy_actions(a[None], 1, 4))
+        b.step(self._live, check_action(action, 4))
         terminated = b.terminated()
         truncated = bool(b.truncated(terminated)[0])
         self._done = bool(terminated[0]) or truncated

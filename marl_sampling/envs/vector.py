@@ -70,7 +70,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from marl_sampling._validation import positive_int
+from marl_sampling._validation import check_cost, positive_int, reset_options, seed_value
 from marl_sampling.envs._common import build_config
 
 TEAM_AUTORESET_MODES = (AutoresetMode.SAME_STEP, AutoresetMode.DISABLED)
@@ -212,9 +212,10 @@ class TeamVectorEnv:
 
     def reset(self, seed=None, options=None):
         """Reset every copy (or those of ``options["reset_mask"]``); see the module docstring."""
+        options = reset_options(options, ("reset_mask",))
         seeds = vector_seeds(seed, self.num_envs)
         mask = np.ones(self.num_envs, np.bool_)
-        if options and "reset_mask" in options:
+        if "reset_mask" in options:
             mask = np.asarray(options["reset_mask"])
             if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
                 raise ValueError(
@@ -343,13 +344,33 @@ def make_vec(env_id: str, num_envs: int, autoreset_mode=None, threaded: bool = F
 # Gymnasium VectorEnvs of the single-agent envs (quadrotor_wind_v0, pitch_stand_v0)
 
 
+def _real_array(actions, what: str) -> np.ndarray:
+    """float64 of an array of real numbers (integers or floats, not bools, complex numbers or
+    strings: their conversion would drop or invent values); ``ValueError`` otherwise."""
+    try:
+        a = np.asarray(actions)
+        if a.dtype.kind == "O":  # Python objects: only if each is a real number
+            a = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be real numbers, got {actions!r}") from None
+    if a.dtype.kind not in "fiu":
+        raise ValueError(f"{what} must be real numbers, got dtype {a.dtype}: {actions!r}")
+    return a.astype(np.float64)
+
+
+def check_action(action, dim: int) -> np.ndarray:
+    """The (1, dim) float64 action of a single-agent env (``check_copy_actions`` with one
+    copy): ``ValueError`` for a wrong shape, a non-real dtype, NaN or inf."""
+    a = _real_array(action, f"action ({dim} real numbers)")
+    if a.shape != (dim,):
+        raise ValueError(f"action must have shape ({dim},), got {a.shape}")
+    return check_copy_actions(a[None], 1, dim)
+
+
 def check_copy_actions(actions, n: int, dim: int) -> np.ndarray:
     """The (n, dim) float64 actions of n copies; ``ValueError`` naming the first bad copy (a
     wrong shape, a non-number, NaN or inf), before anything is stepped."""
-    try:
-        a = np.asarray(actions, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"actions must be ({n}, {dim}) real numbers, got {actions!r}") from None
+    a = _real_array(actions, f"actions ({n}, {dim})")
     if a.shape != (n, dim):
         raise ValueError(f"actions must have shape ({n}, {dim}), got {a.shape}")
     ok = np.isfinite(a).all(axis=1)
@@ -361,22 +382,18 @@ def check_copy_actions(actions, n: int, dim: int) -> np.ndarray:
 
 def vector_seeds(seed, n: int) -> list:
     """Per-copy seeds of a vector ``reset``: ``None`` -> ``None`` each, an int s -> s + i for copy
-    i (as Gymnasium's ``SyncVectorEnv``), a list of n non-negative ints (or ``None``) -> as given;
-    anything else raises ``ValueError``."""
+    i (as Gymnasium's ``SyncVectorEnv``), a list of n seeds -> as given; each seed ``None`` or an
+    integer >= 0 (``_validation.seed_value``, the single envs' rule); anything else raises
+    ``ValueError``."""
     if seed is None:
         return [None] * n
     if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
-        if seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {seed}")
-        return [int(seed) + i for i in range(n)]
-    seeds = list(seed) if isinstance(seed, (list, tuple, np.ndarray)) else None
+        s = seed_value(seed)
+        return [s + i for i in range(n)]
+    seeds = list(seed) if isinstance(seed, (list, tuple)) or np.ndim(seed) == 1 else None
     if seeds is None or len(seeds) != n:
         raise ValueError(f"seed must be None, an int or a list of {n} ints, got {seed!r}")
-    for i, s in enumerate(seeds):
-        ok = s is None or (isinstance(s, (int, np.integer)) and not isinstance(s, (bool, np.bool_)))
-        if not ok or (s is not None and s < 0):
-            raise ValueError(f"seed of copy {i} must be a non-negative int or None, got {s!r}")
-    return [None if s is None else int(s) for s in seeds]
+    return [seed_value(s, f"seed of copy {i}") for i, s in enumerate(seeds)]
 
 
 def masked_info(values: dict, mask, base: dict | None = None) -> dict:
@@ -432,9 +449,10 @@ class BatchVectorEnv(VectorEnv):
 
     def reset(self, *, seed=None, options=None):
         n = self.num_envs
+        options = reset_options(options, ("reset_mask",))
         seeds = vector_seeds(seed, n)
         mask = np.ones(n, bool)
-        if options is not None and "reset_mask" in options:
+        if "reset_mask" in options:
             mask = np.asarray(options["reset_mask"])
             if mask.shape != (n,) or mask.dtype != np.bool_ or not mask.any():
                 raise ValueError(
