@@ -227,7 +227,8 @@ def induced_velocity(vh, mu, climb):
     """Root v_i > 0 of v_i^2 ((v_i + V_c)^2 + mu^2) = v_h^4, with V_c = max(climb, 0) (3.2).
 
     Newton from the axial root (an upper bound); the function is convex and increasing for
-    v_i > 0 when V_c >= 0, so the iterates decrease monotonically to the root.
+    v_i > 0 when V_c >= 0, so the iterates decrease monotonically to the root. Never divides by
+    zero (an axial root that rounds to 0 is returned as it is).
     """
     vc = climb if climb > 0.0 else 0.0
     v = -0.5 * vc + math.sqrt(0.25 * vc * vc + vh * vh)
@@ -239,6 +240,8 @@ def induced_velocity(vh, mu, climb):
         a = v + vc
         g = v * v * (a * a + mu2) - vh4
         dg = 2.0 * v * (a * a + mu2) + 2.0 * v * v * a
+        if dg == 0.0:  # v = 0: the axial root underflowed (a climb of ~1e8 m/s); no Newton step
+            break
         step = g / dg
         v -= step
         if abs(step) <= 1e-15 * v:

@@ -156,9 +156,10 @@ class GPCoverageConfig:
         positive(self.arena_m_per_km, "arena_m_per_km")
         positive(self.arena_s_per_h, "arena_s_per_h")
         flag(self.scales_known, "scales_known")
-        from marl_sampling.wind import from_spec
+        from marl_sampling.wind import check_speeds, from_spec
 
         object.__setattr__(self, "wind", from_spec(self.wind))
+        check_speeds(self.wind, "wind")
         if self.dynamics == "quadrotor":
             substeps(self.dt * self.arena_s_per_h, FleetConfig().physics_dt, "dt * arena_s_per_h")
 

@@ -79,7 +79,9 @@ import numpy as np
 from gymnasium import spaces
 
 from marl_sampling._validation import (
+    MAX_RK4_STEP,
     MAX_SUBSTEPS,
+    MAX_WIND_SPEED,
     check_magnitudes,
     non_negative,
     positive,
@@ -159,6 +161,11 @@ class PitchStandConfig:
         positive(self.dt, "dt")
         if positive_int(self.substeps, "substeps") > MAX_SUBSTEPS:
             raise ValueError(f"substeps must be at most {MAX_SUBSTEPS}, got {self.substeps}")
+        if self.dt / self.substeps > MAX_RK4_STEP:
+            raise ValueError(
+                f"dt / substeps (the RK4 step) must be at most MAX_RK4_STEP = {MAX_RK4_STEP:g} s, "
+                f"got dt = {self.dt!r}, substeps = {self.substeps!r}"
+            )
         positive_int(self.horizon, "horizon")
         positive(self.nominal_speed, "nominal_speed")
         positive(self.speed_span, "speed_span")
@@ -184,7 +191,7 @@ class PitchStandConfig:
             raise ValueError(
                 f"initial_angle_range {self.initial_angle_range} must lie inside{stops}"
             )
-        wind = _interval(self.wind_range, "wind_range", 0.0)
+        wind = _interval(self.wind_range, "wind_range", 0.0, MAX_WIND_SPEED, " (MAX_WIND_SPEED)")
         for name in ("angle_noise", "rate_noise", "wind_process_noise"):
             non_negative(getattr(self, name), name)
         positive(self.anemometer_noise, "anemometer_noise")

@@ -105,10 +105,12 @@ from marl_sampling._validation import (
     as_array,
     check_magnitudes,
     finite_scalar,
+    neighbours,
     non_negative,
     positive,
     positive_int,
     substeps,
+    wind_speed,
 )
 from marl_sampling.dynamics.quadrotor import POINTS_PER_VEHICLE, sample_points
 from marl_sampling.envs._common import (
@@ -228,16 +230,11 @@ class ProximityFlightConfig:
             raise ValueError(f"grid_n must be at least 2, got {self.grid_n}")
         if positive_int(self.crop, "crop") % 2 == 0:
             raise ValueError(f"crop must be odd (centred on the agent's cell), got {self.crop}")
-        if (
-            isinstance(self.n_neighbours, bool)
-            or not isinstance(self.n_neighbours, int)
-            or self.n_neighbours < 0
-        ):
-            raise ValueError(
-                f"n_neighbours must be a non-negative integer, got {self.n_neighbours!r}"
-            )
+        neighbours(self.n_neighbours, self.n_vehicles)
         for name in ("jet_W0", "jet_C", "jet_mu"):  # W0 > 0: the probes are observed / W0
             positive(getattr(self, name), name)
+        for name in ("jet_W0", "gust_sigma"):  # physical bounds (m/s)
+            wind_speed(getattr(self, name), name)
         JetDownwash(W0=self.jet_W0, C=self.jet_C, mu=self.jet_mu)  # validates the jet
         if self.compensation not in COMPENSATION:
             raise ValueError(

@@ -155,6 +155,7 @@ from gymnasium import spaces
 from numba import njit, prange
 
 from marl_sampling._validation import (
+    MAX_WIND_SPEED,
     as_array,
     check_magnitudes,
     finite_scalar,
@@ -243,8 +244,11 @@ N_LIMITS = 10
 _COLLISION_DISTANCE = 0.4  # m, proximity: centre to centre
 
 
-def _range(value, name: str, lower: float | None = None, strict: bool = False) -> tuple:
-    """A (lo, hi) pair with lo <= hi (each above ``lower``, strictly if ``strict``)."""
+def _range(
+    value, name: str, lower: float | None = None, strict: bool = False, upper: float | None = None
+) -> tuple:
+    """A (lo, hi) pair with lo <= hi (each above ``lower``, strictly if ``strict``, and at most
+    ``upper``)."""
     try:
         lo, hi = value
     except (TypeError, ValueError):
@@ -255,6 +259,8 @@ def _range(value, name: str, lower: float | None = None, strict: bool = False) -
     if lower is not None and (lo <= lower if strict else lo < lower):
         bound = f"> {lower}" if strict else f">= {lower}"
         raise ValueError(f"{name} must be {bound}, got {value!r}")
+    if upper is not None and hi > upper:
+        raise ValueError(f"{name} must be at most {upper:g}, got {value!r}")
     return (lo, hi)
 
 
@@ -350,14 +356,13 @@ class QuadrotorWindConfig:
             raise ValueError(f"max_tilt must be below pi/2 rad, got {self.max_tilt}")
         positive(self.max_yaw_rate, "max_yaw_rate")
         non_negative(self.pitot_sigma, "pitot_sigma")
-        set_(self, "wind_speed_range", _range(self.wind_speed_range, "wind_speed_range", 0.0))
-        set_(self, "gust_sigma_range", _range(self.gust_sigma_range, "gust_sigma_range", 0.0))
+        for name in ("wind_speed_range", "gust_sigma_range", "airwake_speed_range",
+                     "downwash_vi_range"):  # fmt: skip
+            # m/s: the physical bound of every wind speed (``_validation.MAX_WIND_SPEED``)
+            set_(self, name, _range(getattr(self, name), name, 0.0, upper=MAX_WIND_SPEED))
         positive(self.gust_time_scale, "gust_time_scale")
-        speeds = _range(self.airwake_speed_range, "airwake_speed_range", 0.0)
-        set_(self, "airwake_speed_range", speeds)
         set_(self, "vortex_p_range", _range(self.vortex_p_range, "vortex_p_range", -1.0, True))
         set_(self, "vortex_s_range", _range(self.vortex_s_range, "vortex_s_range", 0.0, True))
-        set_(self, "downwash_vi_range", _range(self.downwash_vi_range, "downwash_vi_range", 0.0))
         set_(self, "downwash_k_range", _range(self.downwash_k_range, "downwash_k_range", 0.0))
         positive(self.step_height, "step_height")
         for name in ("home", "ship_start", "ship_pad"):

@@ -68,6 +68,7 @@ from marl_sampling._validation import (
     check_magnitudes,
     finite_scalar,
     flag,
+    neighbours,
     non_negative,
     positive,
     positive_int,
@@ -103,6 +104,7 @@ from marl_sampling.fleet import (
     saturate_commands,
 )
 from marl_sampling.targets import KINDS, make_targets, reflected_walk, scaled_normals
+from marl_sampling.wind import check_speeds
 from marl_sampling.wind import from_spec as wind_from_spec
 from marl_sampling.wind.base import spec_of
 
@@ -190,14 +192,7 @@ class TargetDetectionConfig:
         positive_int(self.horizon, "horizon")
         if positive_int(self.crop, "crop") % 2 == 0:
             raise ValueError(f"crop must be odd (centred on the agent's cell), got {self.crop}")
-        if (
-            isinstance(self.n_neighbours, bool)
-            or not isinstance(self.n_neighbours, int)
-            or (self.n_neighbours < 0)
-        ):
-            raise ValueError(
-                f"n_neighbours must be a non-negative integer, got {self.n_neighbours}"
-            )
+        neighbours(self.n_neighbours, self.n_vehicles)
         for name in ("false_declaration_cost", "collision_cost", "info_gain_weight"):
             non_negative(getattr(self, name), name)
         if self.target_motion not in KINDS:
@@ -220,6 +215,7 @@ class TargetDetectionConfig:
             raise ValueError(
                 f"wind must be a marl_sampling.wind field, got {type(self.wind).__name__}"
             )
+        check_speeds(self.wind, "wind")
         flag(self.mutual_downwash, "mutual_downwash")
         fleet = self.fleet_config()
         if self.dynamics == "quadrotor":

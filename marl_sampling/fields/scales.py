@@ -345,6 +345,10 @@ def from_spec(spec):
     if len(spec) != 1:
         raise ValueError(f"a scales spec names exactly one kind, got {sorted(spec)}")
     ((kind, options),) = spec.items()
+    if kind not in ("constant", "dip"):
+        raise ValueError(f"unknown scales kind {kind!r}; known: constant, dip")
+    if options is not None and not isinstance(options, dict):
+        raise ValueError(f"the options of scales {kind!r} must be a mapping, got {options!r}")
     options = dict(options or {})
     try:
         if kind == "constant":
@@ -358,4 +362,3 @@ def from_spec(spec):
             return DipScales(**options)
     except TypeError as err:
         raise ValueError(f"bad options for scales {kind!r}: {err}") from None
-    raise ValueError(f"unknown scales kind {kind!r}; known: constant, dip")
