@@ -34,16 +34,18 @@ MAX_RK4_STEP = 1.0
 MAX_PADDED_NEIGHBOURS = 16
 
 # Caps on what one config may cost (``check_cost``): MAX_BYTES bytes of its largest arrays and
-# MAX_WORK elementary operations per step (about a second of one core at the measured rates:
-# target_detection_v0 at N = 10,000 is 4e8 and steps in 1 s) for one env; MAX_BATCH_BYTES and
-# MAX_BATCH_WORK for the B copies of a batched env (``make_vec``). Every config of
-# ``eval/suites`` and of the tests is below a thousandth of them. The environment variables
+# MAX_WORK elementary operations per step (about half a second of one core at the measured
+# rates: target_detection_v0 at N = 10,000 is 5e8 and steps in 1 s, gp_coverage_v0 at N = 50
+# is 1.2e8 and steps in 0.5 s) for one env; MAX_BATCH_BYTES and MAX_BATCH_WORK for the B
+# copies of a batched env (``make_vec``, ``vector_env``: B times one copy's estimate). Every
+# config of ``eval/suites`` and of the tests is far below them (the largest, gp_coverage_v0's
+# defaults, is 2e6 operations and 5 MB). The environment variables
 # MARL_SAMPLING_MAX_BYTES, MARL_SAMPLING_MAX_WORK, MARL_SAMPLING_MAX_BATCH_BYTES and
 # MARL_SAMPLING_MAX_BATCH_WORK override them (read at each check).
 MAX_BYTES = 2 * 2**30
-MAX_WORK = 1e9
+MAX_WORK = 2.5e8
 MAX_BATCH_BYTES = 16 * 2**30
-MAX_BATCH_WORK = 1e10
+MAX_BATCH_WORK = 2.5e9
 
 
 def _numbers(value, depth: int = 0):
@@ -200,7 +202,9 @@ def reset_options(options, accepted=()) -> dict:
         return {}
     known = ", ".join(repr(k) for k in accepted) or "none"
     if not isinstance(options, dict):
-        raise ValueError(f"options must be None or a dict (accepted keys: {known}), got {options!r}")
+        raise ValueError(
+            f"options must be None or a dict (accepted keys: {known}), got {options!r}"
+        )
     unknown = sorted(str(k) for k in options if k not in accepted)
     if unknown:
         raise ValueError(f"unknown reset option(s) {unknown}; accepted: {known}")
@@ -237,7 +241,11 @@ def check_cost(cost: Cost, num_envs: int | None = None) -> None:
         max_b, max_w = _cap("MAX_BYTES", MAX_BYTES), _cap("MAX_WORK", MAX_WORK)
         names = ("MAX_BYTES", "MAX_WORK")
     else:
-        what, b, w = f"num_envs = {num_envs} copies of ", num_envs * cost.bytes, num_envs * cost.work
+        what, b, w = (
+            f"num_envs = {num_envs} copies of ",
+            num_envs * cost.bytes,
+            num_envs * cost.work,
+        )
         max_b = _cap("MAX_BATCH_BYTES", MAX_BATCH_BYTES)
         max_w = _cap("MAX_BATCH_WORK", MAX_BATCH_WORK)
         names = ("MAX_BATCH_BYTES", "MAX_BATCH_WORK")

@@ -61,12 +61,15 @@ Version history: v0, first release.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from gymnasium import spaces
 
 from marl_sampling._validation import (
+    Cost,
+    check_cost,
     check_magnitudes,
     finite_scalar,
     flag,
@@ -162,6 +165,37 @@ class GPCoverageConfig:
         check_speeds(self.wind, "wind")
         if self.dynamics == "quadrotor":
             substeps(self.dt * self.arena_s_per_h, FleetConfig().physics_dt, "dt * arena_s_per_h")
+        check_cost(self.cost())
+
+    def cost(self) -> Cost:
+        """Estimated bytes and work per step of the env (``_validation.check_cost``).
+
+        The map keeps W = N w measurements, w the steps within which the temporal correlation
+        stays above ``correlation_threshold`` at the largest tau of the episode (at most the
+        horizon): its Cholesky factor (W^2), the cross-covariances with the G = grid_n^2 cells
+        and their scratch (4 W G), the padded crop map, the observations (N x D), and the
+        episode's measurements with the space-time slices of the last step (S x N x horizon).
+        Work: the triangular solve of a query (W^2 G) and the factor's update (N W^2), BLAS
+        flops counted a fortieth (they run about 40 times faster than the loops the unit is
+        calibrated on), and the space-time figures of the last step (S W G) likewise.
+        """
+        N, n, k = self.n_vehicles, self.grid_n, self.crop
+        G = n * n
+        ts = np.linspace(0.0, self.duration, 97)
+        tau = float(evaluate_scales(self.scales, np.column_stack([0 * ts, 0 * ts, ts]))[:, 2].max())
+        lag = tau * math.sqrt(2.0 * math.log(1.0 / self.correlation_threshold))
+        w = min(self.horizon, math.ceil(lag / self.dt) + 1)
+        W = N * w
+        S = max(2, round(self.duration * self.space_time_slices_per_h) + 1)
+        D = k * k + 2 + 2 * (N - 1) + 5
+        size = 8 * (W * W + 4 * W * G + (n + k) ** 2 + S * (N * self.horizon + G))
+        size += 4 * 2 * N * D
+        work = (W * W * G + N * W * W + S * W * G) / 40 + N * D
+        if self.dynamics == "quadrotor":
+            sub = substeps(self.dt * self.arena_s_per_h, FleetConfig().physics_dt, "dt")
+            work += sub * N * (2000 + 80 * N)
+        fields = {"n_vehicles": N, "grid_n": n, "crop": k, "duration": self.duration, "dt": self.dt}
+        return Cost(size, work, fields)
 
     @property
     def horizon(self) -> int:

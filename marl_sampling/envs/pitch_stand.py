@@ -82,6 +82,8 @@ from marl_sampling._validation import (
     MAX_RK4_STEP,
     MAX_SUBSTEPS,
     MAX_WIND_SPEED,
+    Cost,
+    check_cost,
     check_magnitudes,
     non_negative,
     positive,
@@ -209,6 +211,14 @@ class PitchStandConfig:
         object.__setattr__(self, "target_range", targets)
         object.__setattr__(self, "initial_angle_range", start)
         object.__setattr__(self, "wind_range", wind)
+        check_cost(self.cost())
+
+    def cost(self) -> Cost:
+        """Estimated bytes and work per step of one stand (``_validation.check_cost``): the
+        Bayes filter's 201-point grid and its transition, ``substeps`` RK4 steps."""
+        return Cost(
+            8 * 201 * 205 + 512, 200 * self.substeps + 201 * 210, {"substeps": self.substeps}
+        )
 
 
 OBSERVATION_LAYOUT = {"theta": 0, "theta_dot": 1, "target": 2, "wind_speed": 3}

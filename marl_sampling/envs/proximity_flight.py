@@ -102,7 +102,9 @@ from gymnasium import spaces
 from numba import njit
 
 from marl_sampling._validation import (
+    Cost,
     as_array,
+    check_cost,
     check_magnitudes,
     finite_scalar,
     neighbours,
@@ -240,7 +242,14 @@ class ProximityFlightConfig:
             raise ValueError(
                 f"compensation must be one of {COMPENSATION}, got {self.compensation!r}"
             )
-        fleet = config_with_overrides(
+        fleet = self.fleet_config()
+        substeps(self.dt, fleet.physics_dt, "dt / physics_dt (fleet_overrides)")
+        check_cost(self.cost())
+
+    def fleet_config(self) -> FleetConfig:
+        """The ``FleetConfig`` of the K + N vehicles, still air (the gusts are drawn per
+        episode); ``ValueError`` naming ``fleet_overrides`` for a bad override."""
+        return config_with_overrides(
             self.fleet_overrides,
             reserved=("wind",),  # the gusts are drawn per episode
             n_vehicles=self.n_upper + self.n_vehicles,
@@ -251,7 +260,23 @@ class ProximityFlightConfig:
             compensation=self.compensation,
             collision_distance=self.safety_distance,
         )
-        substeps(self.dt, fleet.physics_dt, "dt / physics_dt (fleet_overrides)")
+
+    def cost(self) -> Cost:
+        """Estimated bytes and work per step of the env (``_validation.check_cost``): N
+        posteriors of the G = grid_n^2 locator cells with the template's arrays and the two
+        (grid_n, grid_n) blur operators, the observations (N x D), the trail (N x horizon);
+        per step each live posterior's update (k probes) and banded blur (at most grid_n wide),
+        the crops and neighbours, and the K + N vehicles' RK4 substeps in each other's wakes."""
+        N, K, n, c = self.n_vehicles, self.n_upper, self.grid_n, self.crop
+        G = n * n
+        probes = len(self.probe_offsets)
+        D = 12 + probes + c * c + 3 * self.n_neighbours
+        band = n if self.process_noise > 0 else 1
+        size = 8 * G * (2 * N + 8) + 4 * 2 * N * D + 16 * N * (self.horizon + 1)
+        sub = substeps(self.dt, self.fleet_config().physics_dt, "dt / physics_dt")
+        work = N * G * (3 * probes + 2 * band) + N * (D + N) + sub * (K + N) * (2000 + 80 * (K + N))
+        fields = {"n_vehicles": N, "n_upper": K, "grid_n": n, "crop": c}
+        return Cost(size, work, fields)
 
     @property
     def grid_start(self) -> float:

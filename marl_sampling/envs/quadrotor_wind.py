@@ -156,7 +156,9 @@ from numba import njit, prange
 
 from marl_sampling._validation import (
     MAX_WIND_SPEED,
+    Cost,
     as_array,
+    check_cost,
     check_magnitudes,
     finite_scalar,
     non_negative,
@@ -412,6 +414,16 @@ class QuadrotorWindConfig:
         positive(self.success_radius, "success_radius")
         for name in ("position_weight", "velocity_weight", "effort_weight", "crash_cost"):
             non_negative(getattr(self, name), name)
+        check_cost(self.cost())
+
+    def cost(self) -> Cost:
+        """Estimated bytes and work per step of one copy (``_validation.check_cost``): the
+        episode's pitot noise, drawn at reset (horizon x 3), and ``substeps`` RK4 steps of the
+        6-DOF model with its wind."""
+        size = 8 * 3 * (self.horizon + 1) + 4096
+        return Cost(
+            size, 3000 * self.substeps, {"horizon": self.horizon, "substeps": self.substeps}
+        )
 
     @property
     def substeps(self) -> int:

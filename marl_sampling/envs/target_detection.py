@@ -65,6 +65,8 @@ from gymnasium import spaces
 from numba import njit
 
 from marl_sampling._validation import (
+    Cost,
+    check_cost,
     check_magnitudes,
     finite_scalar,
     flag,
@@ -220,6 +222,25 @@ class TargetDetectionConfig:
         fleet = self.fleet_config()
         if self.dynamics == "quadrotor":
             substeps(self.dt, fleet.physics_dt, "dt / physics_dt (fleet_overrides)")
+        check_cost(self.cost())
+
+    def cost(self) -> Cost:
+        """Estimated bytes and work per step of one copy (``_validation.check_cost``): the
+        tracker's maps and their scratch (n^2 cells), the observations (N x D), the frames'
+        draws and detections (N x M); per step the tracker's update and ADI predict (n^2), the
+        observations' crops and nearest teammates (N (k^2 + N (K + 2))), and in quadrotor mode
+        N vehicles' RK4 substeps, each vehicle in every other's wake with mutual downwash."""
+        N, M, n, k, K = self.n_vehicles, self.n_targets, self.grid_n, self.crop, self.n_neighbours
+        D = k * k + 5 + 3 * K
+        cells = n * n
+        size = 32 * cells + 4 * 2 * N * D + 8 * 16 * N * (M + 3)
+        work = 30 * cells + N * (k * k + N * (K + 2)) + 20 * N * M
+        fields = {"n_vehicles": N, "n_targets": M, "grid_n": n, "crop": k, "n_neighbours": K}
+        if self.dynamics == "quadrotor":
+            sub = substeps(self.dt, self.fleet_config().physics_dt, "dt / physics_dt")
+            work += sub * N * (2000 + (80 * N if self.mutual_downwash else 0))
+            fields["dt"] = self.dt
+        return Cost(size, work, fields)
 
     def fleet_config(self) -> FleetConfig:
         """The ``FleetConfig`` of the vehicles (``ValueError`` naming ``fleet_overrides`` for a

@@ -331,11 +331,12 @@ def make_vec(env_id: str, num_envs: int, autoreset_mode=None, threaded: bool = F
     if task_class is not None:
         cfg = module.raw_env.config_class
         cfg = build_config(cfg, config.pop("config", None), **config)
+        check_cost(cfg.cost(), num_envs=B)
         task = task_class(cfg, B, threaded=threaded)
     else:
         if threaded:
             raise ValueError(f"{env_id} has no threaded kernels; make it with threaded=False")
-        module.parallel_env(**config)  # a bad config raises here, once
+        check_cost(module.parallel_env(**config).cfg.cost(), num_envs=B)  # a bad config: once
         task = LoopTask(lambda: module.parallel_env(**config), B)
     return TeamVectorEnv(task, autoreset_mode)
 
@@ -434,6 +435,7 @@ class BatchVectorEnv(VectorEnv):
         names = {f.name for f in dataclasses.fields(self.config_class)}
         options = {k: overrides.pop(k) for k in list(overrides) if k not in names}
         self.cfg = build_config(self.config_class, config, **overrides)
+        check_cost(self.cfg.cost(), num_envs=n)
         self._batch = self._make_batch(self.cfg, n, options)
         if options:
             raise ValueError(f"unknown {type(self).__module__}.vector_env option(s) {options}")
