@@ -59,6 +59,17 @@ def _numbers(value, depth: int = 0):
             yield from _numbers(v, depth + 1)
 
 
+def _has_bool(value, depth: int = 0) -> bool:
+    """Whether ``value`` is a bool, a bool array or a tuple or list holding one (nested)."""
+    if isinstance(value, (bool, np.bool_)):
+        return True
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind == "b"
+    if isinstance(value, (tuple, list)) and depth < 4:
+        return any(_has_bool(v, depth + 1) for v in value)
+    return False
+
+
 def check_magnitudes(config, scales=()) -> None:
     """``ValueError`` naming the field if any real number of the dataclass ``config`` (a scalar
     field, or an entry of a tuple or list field) exceeds ``MAX_MAGNITUDE`` in magnitude
@@ -104,8 +115,11 @@ def as_array(
 ) -> np.ndarray:
     """Return ``value`` as a C-contiguous array of ``shape`` (``-1`` matches any length).
 
-    A single row of a batched shape (``(3,)`` for ``(-1, 3)``) is accepted and promoted.
+    A single row of a batched shape (``(3,)`` for ``(-1, 3)``) is accepted and promoted. For a
+    float ``dtype``, booleans are refused (``True`` is not the number 1 m).
     """
+    if np.dtype(dtype).kind == "f" and _has_bool(value):
+        raise ValueError(f"{name} must be an array of real numbers, got {value!r}")
     try:
         arr = np.asarray(value, dtype=dtype)
     except (TypeError, ValueError):  # strings, mappings, ragged nesting

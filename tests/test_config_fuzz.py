@@ -12,7 +12,10 @@ ragged tuples), sometimes plus an unknown key. ``check`` then asserts:
   rejected;
 * a config that constructs also resets and steps a few steps under random actions without any
   exception, with finite observations and rewards;
-* nothing hangs (each example runs under an alarm).
+* nothing hangs or blows up: each example runs under an alarm and a memory limit (``limits``:
+  ``RLIMIT_AS`` at the process's size plus ``MEMORY_BUDGET``), so a config that passes
+  validation and then allocates gigabytes fails with ``MemoryError`` instead of taking the
+  machine down.
 
 The ``@example`` cases are the configs that raised the wrong exception (or none) before their
 validation was fixed; see each one's comment.
@@ -23,6 +26,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
+import resource
 import signal
 
 import numpy as np
@@ -54,6 +58,7 @@ FUZZ = settings(
 )
 STEPS = 3
 ALARM_S = 300  # an example that runs longer than this has hung (numba may compile first)
+MEMORY_BUDGET = 3 * 2**30  # bytes an example may add to the process (its arrays and numba's)
 
 CONFIGS = {
     "target_detection_v0": TargetDetectionConfig,
@@ -94,16 +99,19 @@ NAN, INF = float("nan"), float("inf")
 # (value, certainly invalid for this kind of field)
 BAD_NUMBER = [(NAN, True), (INF, True), (-INF, True), ("1.0", True), (None, True), ((), True),
               ([1.0, 2.0], True), ({}, True), (0.0, False), (-1.0, False), (-1e-300, False),
-              (1e308, False), (-1e308, False), (1e-300, False), (True, False)]  # fmt: skip
+              (1e308, False), (-1e308, False), (1e-300, False), (True, True),
+              (np.True_, True), (1e5, False), (1e8, False)]  # fmt: skip
 BAD_COUNT = [(0, False), (-1, False), (2.5, True), (3.0, True), ("3", True), (None, True),
-             (NAN, True), (True, True), ((), True), (10**30, False)]  # fmt: skip
+             (NAN, True), (True, True), ((), True), (10**30, False), (100_001, False),
+             (20_001, False)]  # fmt: skip
 BAD_FLAG = [("yes", True), ("no", True), (None, True), (2.5, True), ("False", True), (0, False),
             (1, False), ((), True)]  # fmt: skip
 BAD_CHOICE = [("bogus", True), ("", True), (None, True), (3, True), (("hover",), True)]
 BAD_TUPLE = [((), False), ((1.0,), True), (("a", "b"), True), ((NAN, 1.0), True),
              ((1.0, INF), True), (((1.0, 2.0), (3.0,)), True), (None, True), (5.0, True),
              ("ab", True), ({"a": 1}, True), ((1e308, 1e308), False), ((-1.0, -2.0), False),
-             ((2.0, 1.0), False), ((0.0, 0.0, 0.0), False)]  # fmt: skip
+             ((2.0, 1.0), False), ((0.0, 0.0, 0.0), False), ((1e5, 1e5), False),
+             ((True, 1.0), True)]  # fmt: skip
 BAD_FLEET = [({"bogus": 1}, True), ({"n_vehicles": 3}, True), ({"wind": None}, True),
              ({"physics_dt": -1.0}, True), ({"physics_dt": NAN}, True), ([], True), ("x", True),
              (None, True), ({"quadrotor": None}, True), ({"physics_dt": 1e-300}, False),
@@ -116,7 +124,8 @@ GOOD_WIND = [None, {}, {"uniform": {"speed": 2.0}}, {"dryden": {"sigma": 0.5, "s
 BAD_WIND = [({"bogus": {}}, True), ({"uniform": {"speed": -1.0}}, True),
             ({"dryden": {"sigma": NAN}}, True), ({"uniform": {"nope": 1}}, True), ("wind", True),
             (3, True), ([1, 2], True), ({"uniform": 5}, True),
-            ({"airwake": {"step_height": 0.0}}, True)]  # fmt: skip
+            ({"airwake": {"step_height": 0.0}}, True), ({"dryden": {"sigma": 1e8}}, True),
+            ({"uniform": {"speed": 1e5}}, True)]  # fmt: skip
 GOOD_SCALES = [
     DipScales(),
     ConstantScales(1.0, 1.5, 3.0),
@@ -126,7 +135,8 @@ GOOD_SCALES = [
 BAD_SCALES = [({"constant": {"tau": -1.0}}, True), ({"dip": {"dips": [{"width": 0.0}]}}, True),
               ({"nope": {}}, True), ({}, True), (None, True), (3, True), ("x", True),
               ({"dip": {"dips": 3}}, True), ({"constant": {}, "dip": {}}, True),
-              ({"constant": {"tau": INF}}, True)]  # fmt: skip
+              ({"constant": {"tau": INF}}, True), ({"dip": 5}, True), ({"bogus": 1}, True),
+              ({"constant": "x"}, True), ({"dip": {"dips": [5]}}, True)]  # fmt: skip
 OBJECTS = {
     "params": ([PitchStandParams(), PitchStandParams(inertia=0.02)], [(None, True), ({}, True)]),
     "quadrotor": ([QuadrotorParams(), QuadrotorParams(mass=1.2)], [(None, True), ({}, True)]),
@@ -212,6 +222,28 @@ def alarm(seconds: int):
         signal.signal(signal.SIGALRM, old)
 
 
+def _address_space() -> int:
+    """Bytes of this process's virtual address space now (Linux: /proc/self/statm)."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[0]) * resource.getpagesize()
+
+
+@contextlib.contextmanager
+def limits(seconds: int = ALARM_S, budget: int = MEMORY_BUDGET):
+    """``alarm(seconds)`` and a soft ``RLIMIT_AS`` of the process's size now plus ``budget``
+    bytes (restored after): an allocation beyond it raises ``MemoryError``."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    cap = _address_space() + budget
+    if hard != resource.RLIM_INFINITY:
+        cap = min(cap, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (cap, hard))
+    try:
+        with alarm(seconds):
+            yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+
+
 def _actions(env, rng, parallel):
     if parallel:
         return {a: rng.uniform(-1, 1, env.action_space(a).shape).astype(np.float32)
@@ -235,7 +267,7 @@ def check(env_id: str, overrides: dict, must_fail=()) -> None:
         if k not in base or type(v) is not type(base[k]) or v != base[k]
     ] or list(overrides)
     parallel = registry.spec(env_id).kind == "parallel"
-    with alarm(ALARM_S):
+    with limits():
         try:
             env = marl_sampling.make(env_id, **overrides)
         except ValueError as err:
@@ -310,6 +342,15 @@ TD, GP, PF, PS, QW = (
 @bug(TD, max_speed=1e308)  # was ValueError at the first step (commands overflow)
 @bug(TD, dynamics="quadrotor", dt=1e6)  # was 2e8 physics steps per env step (a hang)
 @bug(TD, ["wind"], wind={"dryden": {"sigma": NAN}})  # "DrydenGusts.sigma ..." named no field
+@bug(TD, ["wind"], dynamics="quadrotor", wind={"dryden": {"sigma": 1e8}})  # ZeroDivisionError
+@bug(TD, ["n_vehicles"], n_vehicles=10_000)  # 34 s reset, a step of over 60 s (issue 18)
+@bug(TD, ["grid_n"], grid_n=20_000)  # 3 GiB of maps
+@bug(TD, ["grid_n"], grid_n=100_000)  # 75 GiB
+@bug(TD, ["crop"], crop=100_001)  # 75 GiB of observations
+@bug(TD, ["n_neighbours"], n_vehicles=2, n_neighbours=10_000_000)  # 3e7 floats per agent
+@bug(TD, ["dt"], dt=True)  # a bool as a number (a new numba specialisation)
+@bug(TD, ["max_speed"], max_speed=True)
+@bug(TD, ["altitude"], altitude=True)
 def test_fuzz_target_detection(c):
     check(TD, *c)
 
@@ -322,6 +363,10 @@ def test_fuzz_target_detection(c):
 @bug(GP, ["scales"], scales={"constant": {"tau": -1.0}})  # "ConstantScales.tau" only
 @bug(GP, ["wind"], wind={"uniform": {"speed": -1.0}})  # "UniformWind.speed" only
 @bug(GP, max_speed=1e308)  # was ValueError at the first step (commands overflow)
+@bug(GP, ["scales"], scales={"dip": 5})  # was TypeError ('int' object is not iterable)
+@bug(GP, ["scales"], scales={"bogus": 1})  # was TypeError
+@bug(GP, ["n_vehicles"], n_vehicles=10_000)  # 37 s and 5.3 GB for one step
+@bug(GP, ["grid_n"], grid_n=3000)  # 4.3 GiB
 def test_fuzz_gp_coverage(c):
     check(GP, *c)
 
@@ -344,6 +389,10 @@ def test_fuzz_gp_coverage(c):
 @bug(PF, grid_half_width=1e-300)  # numpy's "Maximum allowed size exceeded"
 @bug(PF, n_upper=10**30)  # numpy's "Maximum allowed dimension exceeded"
 @bug(PF, max_speed=1e-300)  # was infinite observations (velocity / v_max)
+@bug(PF, ["gust_sigma"], gust_sigma=1e6)  # was ZeroDivisionError in the fleet's substeps
+@bug(PF, ["grid_n"], grid_n=20_001)  # 9 GiB of posteriors
+@bug(PF, ["crop"], crop=100_001)  # 75 GiB
+@bug(PF, ["n_neighbours"], n_vehicles=2, n_neighbours=10_000_000)  # 3e7 floats per agent
 def test_fuzz_proximity_flight(c):
     check(PF, *c)
 
@@ -356,6 +405,8 @@ def test_fuzz_proximity_flight(c):
 @bug(PS, angle_limit=0.589)  # "target_range must be ..." did not name angle_limit
 @bug(PS, rate_scale=1e-300)  # was infinite observations
 @bug(PS, angle_noise=1e308)  # was infinite observations
+@bug(PS, ["dt"], dt=1e8)  # was the observation [inf, -inf, ...] and a reward of -4e123
+@bug(PS, ["target_range"], target_range=(True, 1.0))  # a bool as a number
 def test_fuzz_pitch_stand(c):
     check(PS, *c)
 
@@ -370,6 +421,11 @@ def test_fuzz_pitch_stand(c):
 @bug(QW, yaw_jitter=1e308)  # was OverflowError (uniform draw)
 @bug(QW, gust_time_scale=1e308)  # was NaN observations (spectrum inf / inf)
 @bug(QW, gust_sigma_range=(1e308, 1e308))  # was NaN observations
+@bug(QW, ["wind_speed_range"], wind_speed_range=(1e5, 1e5))  # was ZeroDivisionError in step()
+@bug(QW, ["gust_sigma_range"], gust_sigma_range=(1e8, 1e8))  # was ZeroDivisionError
+@bug(QW, ["airwake_speed_range"], task="ship_landing", airwake_speed_range=(1e6, 1e6))  # same
+@bug(QW, ["horizon"], horizon=10**9)  # 24 GB of pitot noise at reset
+@bug(QW, ["ship_pad"], ship_pad=(True, 0.0, 0.0))  # a bool as a number
 def test_fuzz_quadrotor_wind(c):
     check(QW, *c)
 
@@ -389,3 +445,202 @@ def test_a_nan_or_inf_in_any_number_field_is_rejected_naming_it():
 def test_unknown_keys_are_rejected_naming_them(env_id):
     with pytest.raises(ValueError, match="no_such_field"):
         marl_sampling.make(env_id, no_such_field=1)
+
+
+# ---------------------------------------------------------------------------------------------
+# Issue 18: one seed rule, reset options, step before reset, actions, costs and caps
+
+SMALL = {env_id: {**BASE[env_id], "horizon": 5} if env_id != GP else BASE[GP] for env_id in BASE}
+GOOD_SEEDS = [0, 5, np.int64(5), np.uint8(5), np.int32(5), 2**63]
+BAD_SEEDS = [-1, np.int64(-1), True, np.True_, 2.5, "3", np.array(3), [1], (1,), {}]
+
+
+def _first_obs(env, seed):
+    obs, _ = env.reset(seed=seed)
+    return np.concatenate([np.ravel(v) for v in obs.values()]) if isinstance(obs, dict) else obs
+
+
+@pytest.mark.parametrize("env_id", sorted(CONFIGS))
+def test_every_env_takes_none_or_an_integer_at_least_0_as_its_seed(env_id):
+    env = marl_sampling.make(env_id, **SMALL[env_id])
+    reference = _first_obs(env, 5)
+    for seed in GOOD_SEEDS:
+        obs = _first_obs(env, seed)
+        if seed == 5:  # a NumPy 5 is the int 5: the same episode
+            np.testing.assert_array_equal(obs, reference)
+    env.reset(seed=None)
+    for seed in BAD_SEEDS:
+        with pytest.raises(ValueError, match="seed must be None or an integer >= 0"):
+            env.reset(seed=seed)
+
+
+@pytest.mark.parametrize("env_id", sorted(CONFIGS))
+def test_batched_envs_take_the_same_seeds(env_id):
+    vec = marl_sampling.make_vec(env_id, 2, **SMALL[env_id])
+    vec.reset(seed=np.int64(3))
+    vec.reset(seed=[np.int64(3), None])
+    for seed in BAD_SEEDS[:-3]:
+        with pytest.raises(ValueError, match="seed"):
+            vec.reset(seed=seed)
+    with pytest.raises(ValueError, match="seed of copy 1"):
+        vec.reset(seed=[1, True])
+
+
+@pytest.mark.parametrize("env_id", sorted(CONFIGS))
+def test_unknown_reset_options_are_refused_listing_the_accepted_ones(env_id):
+    env = marl_sampling.make(env_id, **SMALL[env_id])
+    env.reset(seed=0, options=None)
+    env.reset(seed=0, options={})  # what Gymnasium's SyncVectorEnv passes
+    for options in ({"bogus": 1}, "notadict", 5, ["reset_mask"]):
+        with pytest.raises(ValueError, match="accepted") as err:
+            env.reset(seed=0, options=options)
+        assert "none" in str(err.value)
+    vec = marl_sampling.make_vec(env_id, 2, **SMALL[env_id])
+    vec.reset(seed=0, options={"reset_mask": np.array([True, True])})
+    for options in ({"bogus": 1}, "notadict", 5):
+        with pytest.raises(ValueError, match="'reset_mask'"):
+            vec.reset(seed=0, options=options)
+
+
+@pytest.mark.parametrize("env_id", sorted(CONFIGS))
+def test_step_before_the_first_reset_says_to_reset(env_id):
+    env = marl_sampling.make(env_id, **SMALL[env_id])
+    parallel = registry.spec(env_id).kind == "parallel"
+    action = (
+        {a: np.zeros(2) for a in env.possible_agents} if parallel else env.action_space.sample()
+    )
+    with pytest.raises(ValueError, match=r"before reset\(\); call reset\(\) first"):
+        env.step(action)
+
+
+@pytest.mark.parametrize("env_id", sorted(CONFIGS))
+def test_actions_must_be_real_numbers_in_the_documented_container(env_id):
+    env = marl_sampling.make(env_id, **SMALL[env_id])
+    env.reset(seed=0)
+    parallel = registry.spec(env_id).kind == "parallel"
+    shape = (2,) if parallel else env.action_space.shape
+
+    def act(value):
+        return {a: value for a in env.agents} if parallel else value
+
+    for bad in (np.zeros(shape, complex), np.zeros(shape, bool), np.full(shape, "a")):
+        with pytest.raises(ValueError, match="real numbers"):
+            env.step(act(bad))
+    if parallel:
+        for bad in (np.zeros((len(env.agents), 2)), [np.zeros(2)] * len(env.agents), 3.0):
+            with pytest.raises(ValueError, match=r"actions must be a dict \{agent: action\}"):
+                env.step(bad)
+    obs, rew, *_ = env.step(act(np.full(shape, 1e300)))  # clipped, as the action space documents
+    assert _finite(obs) and _finite(rew)
+
+
+ISSUE_SIZES = [
+    (TD, {"n_vehicles": 10_000}, "n_vehicles"),
+    (TD, {"grid_n": 20_000}, "grid_n"),
+    (TD, {"grid_n": 100_000}, "grid_n"),
+    (TD, {"crop": 100_001}, "crop"),
+    (GP, {"n_vehicles": 10_000}, "n_vehicles"),
+    (GP, {"grid_n": 3000}, "grid_n"),
+    (GP, {"crop": 100_001}, "crop"),
+    (PF, {"grid_n": 20_001}, "grid_n"),
+    (PF, {"crop": 100_001}, "crop"),
+    (QW, {"horizon": 10**9}, "horizon"),
+]
+
+
+@pytest.mark.parametrize(("env_id", "overrides", "field"), ISSUE_SIZES)
+def test_configs_beyond_the_caps_are_refused_naming_the_field_and_the_estimate(
+    env_id, overrides, field
+):
+    with limits(60, 2**30):  # refused before anything large is allocated
+        with pytest.raises(ValueError, match=rf"{field} = .* need about .* than MAX_") as err:
+            marl_sampling.make(env_id, **overrides)
+    assert str(overrides[field]) in str(err.value)
+
+
+def test_the_caps_can_be_raised_and_lowered_by_environment_variables(monkeypatch):
+    monkeypatch.setenv("MARL_SAMPLING_MAX_BYTES", "1000")
+    with pytest.raises(ValueError, match="MAX_BYTES = "):
+        marl_sampling.make(TD)
+    monkeypatch.setenv("MARL_SAMPLING_MAX_BYTES", str(2**30))
+    monkeypatch.setenv("MARL_SAMPLING_MAX_WORK", "1e3")
+    with pytest.raises(ValueError, match="MAX_WORK = 1e"):
+        marl_sampling.make(QW)
+    monkeypatch.setenv("MARL_SAMPLING_MAX_WORK", "1e12")
+    cfg = TargetDetectionConfig(n_vehicles=10_000)  # refused at the default cap, above
+    assert cfg.cost().work > 2.5e8
+
+
+@pytest.mark.parametrize("env_id", sorted(CONFIGS))
+def test_a_batch_has_its_own_cap_naming_num_envs(env_id):
+    with limits(60, 2**30):
+        with pytest.raises(ValueError, match=r"num_envs = 10000000 copies of .* MAX_BATCH_"):
+            marl_sampling.make_vec(env_id, 10_000_000, **BASE[env_id])
+
+
+def test_every_suite_and_the_readme_batch_fit_the_caps():
+    import tomllib
+    from pathlib import Path
+
+    from marl_sampling._validation import MAX_BATCH_BYTES, MAX_BATCH_WORK, MAX_BYTES, MAX_WORK
+
+    seen = 0
+    for path in sorted(Path(__file__).parents[1].glob("eval/suites/*.toml")):
+        for table in tomllib.loads(path.read_text()).values():
+            for task in table if isinstance(table, list) else ():
+                if isinstance(task, dict) and "env" in task:
+                    cost = marl_sampling.make(task["env"], **task.get("config", {})).cfg.cost()
+                    assert cost.bytes < MAX_BYTES / 100 and cost.work < MAX_WORK / 50, task
+                    seen += 1
+    assert seen >= 10
+    cost = TargetDetectionConfig().cost()  # make_vec(TD, 1024), eval.perf's largest batch
+    assert 1024 * cost.bytes < MAX_BATCH_BYTES / 10 and 1024 * cost.work < MAX_BATCH_WORK / 10
+
+
+def test_the_memory_limit_of_the_fuzzer_turns_a_blow_up_into_a_failure():
+    with limits(60, 2**30):
+        with pytest.raises(MemoryError):
+            np.ones(2**31 // 8 * 3)  # 3 GiB
+    np.ones(2**31 // 8 * 3 // 1000)  # the limit is lifted afterwards
+
+
+@pytest.mark.parametrize(
+    ("env_id", "overrides"),
+    [
+        (QW, {"wind_speed_range": (100.0, 100.0), "gust_sigma_range": (100.0, 100.0)}),
+        (QW, {"task": "ship_landing", "airwake_speed_range": (100.0, 100.0)}),
+        (QW, {"task": "proximity", "downwash_vi_range": (100.0, 100.0)}),
+        (PF, {"gust_sigma": 100.0, "jet_W0": 100.0}),
+        (
+            TD,
+            {
+                "dynamics": "quadrotor",
+                "wind": {"uniform": {"speed": 60.0}, "dryden": {"sigma": 40.0}},
+            },
+        ),  # fmt: skip
+        (PS, {"wind_range": (100.0, 100.0), "wind_scale": 100.0}),
+        (PS, {"dt": 1.0, "substeps": 1}),
+    ],
+)
+def test_the_physical_bounds_run_finite_episodes(env_id, overrides):
+    """At MAX_WIND_SPEED and MAX_RK4_STEP every observation and reward stays finite (the
+    vehicles crash; nothing divides by zero); just above them the config is refused."""
+    env = marl_sampling.make(env_id, **{**SMALL[env_id], "horizon": 30, **overrides})
+    parallel = registry.spec(env_id).kind == "parallel"
+    rng = np.random.default_rng(0)
+    for seed in (0, 1):
+        obs, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            obs, rew, term, trunc, _ = env.step(_actions(env, rng, parallel))
+            assert _finite(obs) and _finite(rew), (seed, obs, rew)
+            done = (not env.agents) if parallel else (term or trunc)
+    over = {}
+    for k, v in overrides.items():
+        if isinstance(v, tuple):
+            over[k] = (v[0], v[1] * 1.01)
+        elif k in ("dt", "gust_sigma", "jet_W0", "wind"):
+            over[k] = v * 1.01 if not isinstance(v, dict) else {"uniform": {"speed": 101.0}}
+    name = next(iter(over))
+    with pytest.raises(ValueError, match=name if name != "wind_range" else "wind_range"):
+        marl_sampling.make(env_id, **{**SMALL[env_id], **overrides, **over})

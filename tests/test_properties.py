@@ -32,10 +32,12 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from marl_sampling._validation import seed_value
 from marl_sampling.dynamics.quadrotor import (
     POINTS_PER_VEHICLE,
     QuadrotorParams,
     derivs_from_wind,
+    induced_velocity,
     quadrotor_derivatives,
 )
 from marl_sampling.estimation.diffusion import ADIDiffuser, adi_diffuse
@@ -535,3 +537,42 @@ def test_the_fleet_never_returns_nan(wind, n, downwash, compensation, altitude, 
         assert fleet.crashed.dtype == np.bool_
     # a crashed vehicle holds still and is reported
     assert np.all(fleet.velocities[fleet.crashed] == 0.0)
+
+
+# ----------------------------------------------------------------------------- issue 18
+
+
+@FAST
+@given(finite(0.1, 20.0), finite(0.0, 1e12), finite(-1e12, 1e12))
+def test_induced_velocity_never_divides_by_zero(vh, mu, climb):
+    """(3.2)'s Newton root: finite, non-negative and at most the hover value for any air speed,
+    even where the axial root rounds to 0 (a climb of 1e12 m/s), which divided by zero."""
+    v = induced_velocity(vh, mu, climb)
+    assert math.isfinite(v) and 0.0 <= v <= vh * (1 + 1e-12)
+
+
+@SLOW
+@given(st.sampled_from([1e4, 1e6, 1e8]), seeds)
+def test_the_fleet_survives_gusts_far_beyond_the_envs_bound(sigma, seed):
+    """The fleet itself takes any gust (the envs bound them at MAX_WIND_SPEED): a ZeroDivisionError
+    came out of its substeps at sigma = 1e6; now the vehicles crash and nothing is NaN."""
+    cfg = FleetConfig(n_vehicles=2, dynamics="quadrotor", wind=DrydenGusts(sigma=sigma, seed=seed))
+    fleet = Fleet(cfg)
+    fleet.reset(np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]]))
+    for _ in range(3):
+        fleet.advance(np.ones((2, 2)), 0.03)
+        assert np.all(np.isfinite(fleet.state))
+
+
+@FAST
+@given(st.one_of(st.integers(), st.booleans(), st.floats(), st.text(max_size=3), st.none()))
+def test_one_seed_rule(seed):
+    """``None`` or an integer >= 0 (NumPy integers too); anything else a ValueError."""
+    ok = seed is None or (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0)
+    if ok:
+        assert seed_value(seed) == seed
+        if seed is not None and seed < 2**63:
+            assert seed_value(np.int64(seed)) == seed
+    else:
+        with pytest.raises(ValueError, match="seed must be None or an integer >= 0"):
+            seed_value(seed)

@@ -85,6 +85,7 @@ from marl_sampling._validation import (
     Cost,
     check_cost,
     check_magnitudes,
+    finite_scalar,
     non_negative,
     positive,
     positive_int,
@@ -108,7 +109,7 @@ ENV_ID = "pitch_stand_v0"
 def _interval(value, name, lo=-math.inf, hi=math.inf, bound=""):
     """A finite (low, high) pair within [lo, hi]; ``bound`` names where the limits come from."""
     try:
-        a, b = (float(v) for v in value)
+        a, b = (finite_scalar(v, name) for v in value)  # no bools, no strings
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a (low, high) pair, got {value!r}") from None
     if not (math.isfinite(a) and math.isfinite(b)) or a > b or a < lo or b > hi:
