@@ -635,12 +635,12 @@ def test_the_physical_bounds_run_finite_episodes(env_id, overrides):
             obs, rew, term, trunc, _ = env.step(_actions(env, rng, parallel))
             assert _finite(obs) and _finite(rew), (seed, obs, rew)
             done = (not env.agents) if parallel else (term or trunc)
-    over = {}
-    for k, v in overrides.items():
-        if isinstance(v, tuple):
-            over[k] = (v[0], v[1] * 1.01)
-        elif k in ("dt", "gust_sigma", "jet_W0", "wind"):
-            over[k] = v * 1.01 if not isinstance(v, dict) else {"uniform": {"speed": 101.0}}
-    name = next(iter(over))
-    with pytest.raises(ValueError, match=name if name != "wind_range" else "wind_range"):
+    name, value = next((k, v) for k, v in overrides.items() if not isinstance(v, str))
+    if isinstance(value, tuple):
+        over = {name: (value[0], value[1] * 1.01)}
+    elif isinstance(value, dict):
+        over = {name: {"uniform": {"speed": 101.0}}}
+    else:
+        over = {name: value * 1.01}
+    with pytest.raises(ValueError, match=name):
         marl_sampling.make(env_id, **{**SMALL[env_id], **overrides, **over})
