@@ -55,6 +55,11 @@ is max_speed * arena_m_per_km / arena_s_per_h m/s; positions are mapped back to 
 ``scales_known=False`` is the explore-versus-exploit problem (5.6–5.7): the observation then holds
 measured values of a sampled ground-truth field (``FieldSampler``) instead of the scales.
 
+Bounds: a wind above ``_validation.MAX_WIND_SPEED`` and a config whose estimated arrays or work
+per step (``GPCoverageConfig.cost``: the measurement window, the grid, the space-time slices)
+exceed ``MAX_BYTES`` / ``MAX_WORK`` are refused. ``reset``: ``seed`` None or an integer >= 0,
+``options`` None or ``{}``.
+
 Version history: v0, first release.
 """
 

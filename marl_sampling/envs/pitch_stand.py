@@ -42,6 +42,10 @@ prior on [0, ``wind_scale``] and takes one reading. Per step: the action's rotor
 over ``substeps`` RK4 steps of dt / substeps (the full model (3.37)), then one anemometer reading
 (std ``anemometer_noise`` m/s) updates the filter and the pitch and rate are measured.
 
+Bounds: dt / substeps (the RK4 step) at most ``_validation.MAX_RK4_STEP`` = 1 s, ``wind_range`` at
+most ``MAX_WIND_SPEED`` = 100 m/s. ``reset``: ``seed`` None or an integer >= 0, ``options`` None
+or ``{}``.
+
 Randomness: ``reset(seed)`` seeds two independent streams (``task``: target, wind, initial
 angle; ``sensor``: every measurement noise); same seed, same episode.
 

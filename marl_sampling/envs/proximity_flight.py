@@ -86,7 +86,9 @@ probes 0.25 m out on the body axes, 0.1 m above the centre, noise 0.1 m/s; Dryde
 (``compensation="none"``; the default 9 N rotor limit cannot hold a vehicle under a full
 wake, see ``scenarios.proximity_flight``).
 
-Randomness: ``reset(seed)`` seeds three independent streams (layout, sensor, wind).
+Randomness: ``reset(seed)`` seeds three independent streams (layout, sensor, wind). ``seed`` is
+None or an integer >= 0 and ``options`` None or ``{}``; ``gust_sigma`` and ``jet_W0`` are at most
+``_validation.MAX_WIND_SPEED``; the estimated cost (``ProximityFlightConfig.cost``) is capped.
 
 Version history: v0, first release.
 """
@@ -144,7 +146,8 @@ class ProximityFlightConfig:
     horizon (steps); goal_radius, safety_distance (m); probe_offsets ((x, y, z) body frame, m);
     probe_sigma (m/s); grid_n, grid_half_width (m) of the locator; locator_sigma (m/s);
     process_noise (m per step); jet_W0 (m/s), jet_C (m), jet_mu (Pa s); crop c (odd);
-    n_neighbours M; progress_weight (per m), exposure_cost (per (m/s) s), collision_cost,
+    n_neighbours M (at most max(N - 1, 16): slots beyond the others are padding);
+    progress_weight (per m), exposure_cost (per (m/s) s), collision_cost,
     crash_cost, goal_bonus; gust_sigma (m/s); compensation (``fleet``); fleet_overrides.
     """
 

@@ -106,8 +106,13 @@ Timing: the control step ``control_dt`` = 0.02 s (50 Hz) is ``control_dt / physi
 classical RK4 steps of the model at ``physics_dt`` = 0.005 s (the model's step elsewhere in the
 package), all in one numba call with the wind evaluated in numba (``KernelWind`` fields).
 
+Bounds: the tops of ``wind_speed_range``, ``gust_sigma_range``, ``airwake_speed_range`` and
+``downwash_vi_range`` are at most ``_validation.MAX_WIND_SPEED`` = 100 m/s; ``horizon`` is
+capped by the episode's pitot noise against ``MAX_BYTES`` (``QuadrotorWindConfig.cost``).
+
 Randomness: ``reset(seed)`` seeds three streams (layout, wind, sensor); the pitot noise of the
-whole episode is drawn at reset. Same seed, same episode. ``reset``'s ``options`` are unused.
+whole episode is drawn at reset. Same seed, same episode. ``seed`` is None or an integer >= 0;
+``options`` must be None or ``{}``.
 
 Vector env: ``vector_env(num_envs=B, **config)``, also ``gymnasium.make_vec(
 "marl_sampling/QuadrotorWind-v0", num_envs=B, vectorization_mode="vector_entry_point",

@@ -50,6 +50,9 @@ physics-inspired search), safety distance 0.3 m. The
 Lennard-Jones parameters of Fig. 4.3 belong to the ``physics_inspired`` baseline.
 
 Randomness: ``reset(seed)`` seeds four independent streams (layout, targets, sensor, wind).
+``seed`` is None or an integer >= 0 and ``options`` None or ``{}`` (``_common.check_reset``);
+a config whose estimated arrays or work per step exceed ``_validation.MAX_BYTES`` /
+``MAX_WORK`` (``TargetDetectionConfig.cost``) and a wind above ``MAX_WIND_SPEED`` are refused.
 
 Version history: v0, first release.
 """
@@ -121,7 +124,8 @@ class TargetDetectionConfig:
     targets and of the tracker's predict step; threshold T_0; max_speed v_max (m/s); p_detect,
     p_false; grid_n n; half_width (m) of Omega = [-half_width, half_width]^2; dt (s);
     rho_target (m); altitude (m); fov_half_angle (rad); capture_radius, ignore_radius (m);
-    ignore_time (s); bbox_noise (m, std); horizon (steps); crop k (odd); n_neighbours K;
+    ignore_time (s); bbox_noise (m, std); horizon (steps); crop k (odd); n_neighbours K (at most
+    max(N - 1, 16): slots beyond the teammates are padding);
     false_declaration_cost, collision_cost, safety_distance (m), info_gain_weight;
     target_motion in ``random_walk``, ``static``, ``rolling``; obstacles ((x, y, r), m) for
     rolling targets; dynamics ``kinematic`` or ``quadrotor``; wind (a ``marl_sampling.wind``
