@@ -6,6 +6,7 @@ import dataclasses
 import math
 import numbers
 import os
+import warnings
 
 import numpy as np
 
@@ -209,9 +210,11 @@ def seed_value(seed, name: str = "seed"):
     return int(seed)
 
 
-def reset_options(options, accepted=()) -> dict:
+def reset_options(options, accepted=(), strict: bool = True) -> dict:
     """``reset``'s ``options``: ``None`` or a dict whose keys are among ``accepted`` (``{}`` for
-    ``None``); ``ValueError`` listing the accepted keys otherwise."""
+    ``None``); ``ValueError`` listing the accepted keys otherwise. ``strict=False`` (the
+    PettingZoo envs: PettingZoo's own API test resets with ``options={"options": 1}``) turns
+    the error for unknown keys of a dict into a ``UserWarning``; a non-dict is still refused."""
     if options is None:
         return {}
     known = ", ".join(repr(k) for k in accepted) or "none"
@@ -221,7 +224,10 @@ def reset_options(options, accepted=()) -> dict:
         )
     unknown = sorted(str(k) for k in options if k not in accepted)
     if unknown:
-        raise ValueError(f"unknown reset option(s) {unknown}; accepted: {known}")
+        msg = f"unknown reset option(s) {unknown}; accepted: {known}"
+        if strict:
+            raise ValueError(msg)
+        warnings.warn(msg + " (ignored)", UserWarning, stacklevel=4)
     return options
 
 

@@ -491,10 +491,15 @@ def test_unknown_reset_options_are_refused_listing_the_accepted_ones(env_id):
     env = marl_sampling.make(env_id, **SMALL[env_id])
     env.reset(seed=0, options=None)
     env.reset(seed=0, options={})  # what Gymnasium's SyncVectorEnv passes
-    for options in ({"bogus": 1}, "notadict", 5, ["reset_mask"]):
-        with pytest.raises(ValueError, match="accepted") as err:
+    for options in ("notadict", 5, ["reset_mask"]):
+        with pytest.raises(ValueError, match="accepted keys: none"):
             env.reset(seed=0, options=options)
-        assert "none" in str(err.value)
+    if registry.spec(env_id).kind == "parallel":  # PettingZoo's API test passes {"options": 1}
+        with pytest.warns(UserWarning, match=r"unknown reset option\(s\) \['bogus'\]; accepted"):
+            env.reset(seed=0, options={"bogus": 1})
+    else:
+        with pytest.raises(ValueError, match=r"unknown reset option\(s\) \['bogus'\]; accepted"):
+            env.reset(seed=0, options={"bogus": 1})
     vec = marl_sampling.make_vec(env_id, 2, **SMALL[env_id])
     vec.reset(seed=0, options={"reset_mask": np.array([True, True])})
     for options in ({"bogus": 1}, "notadict", 5):

@@ -44,11 +44,12 @@ def layout_slices(parts) -> dict:
     return out
 
 
-def check_reset(seed, options, accepted=()):
+def check_reset(seed, options, accepted=(), strict: bool = True):
     """The seed (``None`` or an int >= 0, ``_validation.seed_value``) of a ``reset``, after
     checking its ``options`` (``None`` or a dict of the ``accepted`` keys); ``ValueError``
-    otherwise. Every env's ``reset`` starts with it."""
-    reset_options(options, accepted)
+    otherwise. Every env's ``reset`` starts with it; the PettingZoo envs pass ``strict=False``
+    (unknown keys warn: PettingZoo's API test resets with ``options={"options": 1}``)."""
+    reset_options(options, accepted, strict)
     return seed_value(seed)
 
 
@@ -281,7 +282,7 @@ class TaskParallelEnv(TeamParallelEnv):
         return {a: {k: row[self._index[a]] for k, row in rows.items()} for a in agents}
 
     def reset(self, seed=None, options=None):
-        self.task.reset_copy(0, check_reset(seed, options))
+        self.task.reset_copy(0, check_reset(seed, options, strict=False))
         self._started = True
         active = self.task.active[0]
         self.agents = [a for a, on in zip(self.possible_agents, active) if on]

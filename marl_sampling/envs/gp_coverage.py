@@ -282,7 +282,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     # ------------------------------------------------------------------ episode
     def reset(self, seed=None, options=None):
-        seed = check_reset(seed, options)
+        seed = check_reset(seed, options, strict=False)
         if seed is not None or self._rngs is None:
             self._rngs = spawn_streams(seed, ("layout", "field", "wind"))
         c = self.cfg

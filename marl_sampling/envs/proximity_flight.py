@@ -458,7 +458,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     # ------------------------------------------------------------------ episode
     def reset(self, seed=None, options=None):
-        seed = check_reset(seed, options)
+        seed = check_reset(seed, options, strict=False)
         if seed is not None or self._rngs is None:
             self._rngs = spawn_streams(seed, ("layout", "sensor", "wind"))
         c = self.cfg
