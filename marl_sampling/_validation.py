@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import os
+import warnings
 
 import numpy as np
 
@@ -19,6 +21,33 @@ MIN_SCALE = 1e-9
 # runs for minutes.
 MAX_SUBSTEPS = 100_000
 
+# Physical bounds of the wind and time-step fields (checked at construction by every env).
+# MAX_WIND_SPEED (m/s) bounds every wind speed, gust intensity (Dryden sigma) and induced or jet
+# velocity of a config: above the strongest surface gust on record (113 m/s, 1996) less a
+# margin, far above anything a small quadrotor flies in (a vehicle crashes within a step there);
+# the integrators are tested finite up to it. MAX_RK4_STEP (s) bounds the RK4 step of the pitch
+# stand (dt / substeps): 50 times its default 0.01 s, beyond which one step swings the stand
+# through its stops (at 10 s the first step returns inf).
+MAX_WIND_SPEED = 100.0
+MAX_RK4_STEP = 1.0
+# Observation slots beyond the N - 1 teammates (``n_neighbours`` > N - 1 pads with zeros, so a
+# policy keeps its input size over team sizes): at most max(N - 1, MAX_PADDED_NEIGHBOURS).
+MAX_PADDED_NEIGHBOURS = 16
+
+# Caps on what one config may cost (``check_cost``): MAX_BYTES bytes of its largest arrays and
+# MAX_WORK elementary operations per step (about half a second of one core at the measured
+# rates: target_detection_v0 at N = 10,000 is 5e8 and steps in 1 s, gp_coverage_v0 at N = 50
+# is 1.2e8 and steps in 0.5 s) for one env; MAX_BATCH_BYTES and MAX_BATCH_WORK for the B
+# copies of a batched env (``make_vec``, ``vector_env``: B times one copy's estimate). Every
+# config of ``eval/suites`` and of the tests is far below them (the largest, gp_coverage_v0's
+# defaults, is 2e6 operations and 5 MB). The environment variables
+# MARL_SAMPLING_MAX_BYTES, MARL_SAMPLING_MAX_WORK, MARL_SAMPLING_MAX_BATCH_BYTES and
+# MARL_SAMPLING_MAX_BATCH_WORK override them (read at each check).
+MAX_BYTES = 2 * 2**30
+MAX_WORK = 2.5e8
+MAX_BATCH_BYTES = 16 * 2**30
+MAX_BATCH_WORK = 2.5e9
+
 
 def _numbers(value, depth: int = 0):
     """The real numbers (not bools) of a scalar or a nested tuple or list, flattened."""
@@ -29,6 +58,17 @@ def _numbers(value, depth: int = 0):
     elif isinstance(value, (tuple, list)) and depth < 4:
         for v in value:
             yield from _numbers(v, depth + 1)
+
+
+def _has_bool(value, depth: int = 0) -> bool:
+    """Whether ``value`` is a bool, a bool array or a tuple or list holding one (nested)."""
+    if isinstance(value, (bool, np.bool_)):
+        return True
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind == "b"
+    if isinstance(value, (tuple, list)) and depth < 4:
+        return any(_has_bool(v, depth + 1) for v in value)
+    return False
 
 
 def check_magnitudes(config, scales=()) -> None:
@@ -76,8 +116,11 @@ def as_array(
 ) -> np.ndarray:
     """Return ``value`` as a C-contiguous array of ``shape`` (``-1`` matches any length).
 
-    A single row of a batched shape (``(3,)`` for ``(-1, 3)``) is accepted and promoted.
+    A single row of a batched shape (``(3,)`` for ``(-1, 3)``) is accepted and promoted. For a
+    float ``dtype``, booleans are refused (``True`` is not the number 1 m).
     """
+    if np.dtype(dtype).kind == "f" and _has_bool(value):
+        raise ValueError(f"{name} must be an array of real numbers, got {value!r}")
     try:
         arr = np.asarray(value, dtype=dtype)
     except (TypeError, ValueError):  # strings, mappings, ragged nesting
@@ -100,7 +143,8 @@ def as_points(points, name: str = "points") -> np.ndarray:
 
 
 def finite_scalar(value, name: str) -> float:
-    if isinstance(value, (str, bytes)):  # float("1.0") would pass a string through as a number
+    # float("1.0") would pass a string through as a number, float(True) a flag
+    if isinstance(value, (str, bytes, bool, np.bool_)):
         raise ValueError(f"{name} must be a real number, got {value!r}")
     try:
         x = float(value)
@@ -129,3 +173,112 @@ def positive_int(value, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise ValueError(f"{name} must be a positive integer, got {value!r}")
     return int(value)
+
+
+def wind_speed(value, name: str) -> float:
+    """A wind speed, gust intensity or induced velocity (m/s) in [0, ``MAX_WIND_SPEED``]."""
+    x = non_negative(value, name)
+    if x > MAX_WIND_SPEED:
+        raise ValueError(
+            f"{name} must be at most MAX_WIND_SPEED = {MAX_WIND_SPEED:g} m/s, got {value!r}"
+        )
+    return x
+
+
+def neighbours(value, n_vehicles: int, name: str = "n_neighbours") -> int:
+    """A count of neighbour slots in [0, max(n_vehicles - 1, ``MAX_PADDED_NEIGHBOURS``)]."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
+    top = max(n_vehicles - 1, MAX_PADDED_NEIGHBOURS)
+    if value > top:
+        raise ValueError(
+            f"{name} = {value} exceeds max(n_vehicles - 1, {MAX_PADDED_NEIGHBOURS}) = {top} "
+            f"(n_vehicles = {n_vehicles}): the slots beyond the teammates are padding"
+        )
+    return int(value)
+
+
+def seed_value(seed, name: str = "seed"):
+    """``None`` or an integer >= 0 (a Python or NumPy integer, not a bool), as an ``int``; the
+    one seed rule of every env's ``reset``. ``ValueError`` saying so otherwise."""
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"{name} must be None or an integer >= 0, got {seed!r}")
+    if seed < 0:
+        raise ValueError(f"{name} must be None or an integer >= 0, got {seed!r}")
+    return int(seed)
+
+
+def reset_options(options, accepted=(), strict: bool = True) -> dict:
+    """``reset``'s ``options``: ``None`` or a dict whose keys are among ``accepted`` (``{}`` for
+    ``None``); ``ValueError`` listing the accepted keys otherwise. ``strict=False`` (the
+    PettingZoo envs: PettingZoo's own API test resets with ``options={"options": 1}``) turns
+    the error for unknown keys of a dict into a ``UserWarning``; a non-dict is still refused."""
+    if options is None:
+        return {}
+    known = ", ".join(repr(k) for k in accepted) or "none"
+    if not isinstance(options, dict):
+        raise ValueError(
+            f"options must be None or a dict (accepted keys: {known}), got {options!r}"
+        )
+    unknown = sorted(str(k) for k in options if k not in accepted)
+    if unknown:
+        msg = f"unknown reset option(s) {unknown}; accepted: {known}"
+        if strict:
+            raise ValueError(msg)
+        warnings.warn(msg + " (ignored)", UserWarning, stacklevel=4)
+    return options
+
+
+@dataclasses.dataclass(frozen=True)
+class Cost:
+    """An estimate of what a config costs: ``bytes`` of its largest arrays (allocated at
+    construction, reset or in a step) and ``work``, elementary operations per step; ``fields``
+    the config fields they grow with, as ``{name: value}``."""
+
+    bytes: float
+    work: float
+    fields: dict
+
+
+def _cap(name: str, default: float) -> float:
+    raw = os.environ.get(f"MARL_SAMPLING_{name}")
+    if raw is None:
+        return default
+    try:
+        return float(raw)
+    except ValueError:
+        raise ValueError(f"MARL_SAMPLING_{name} must be a number, got {raw!r}") from None
+
+
+def check_cost(cost: Cost, num_envs: int | None = None) -> None:
+    """``ValueError`` naming the fields (and ``num_envs`` for a batch) if ``cost`` (one copy's)
+    exceeds ``MAX_BYTES`` or ``MAX_WORK``, or B = ``num_envs`` copies exceed ``MAX_BATCH_BYTES``
+    or ``MAX_BATCH_WORK``."""
+    if num_envs is None:
+        what, b, w = "", cost.bytes, cost.work
+        max_b, max_w = _cap("MAX_BYTES", MAX_BYTES), _cap("MAX_WORK", MAX_WORK)
+        names = ("MAX_BYTES", "MAX_WORK")
+    else:
+        what, b, w = (
+            f"num_envs = {num_envs} copies of ",
+            num_envs * cost.bytes,
+            num_envs * cost.work,
+        )
+        max_b = _cap("MAX_BATCH_BYTES", MAX_BATCH_BYTES)
+        max_w = _cap("MAX_BATCH_WORK", MAX_BATCH_WORK)
+        names = ("MAX_BATCH_BYTES", "MAX_BATCH_WORK")
+    fields = ", ".join(f"{k} = {v!r}" for k, v in cost.fields.items())
+    if b > max_b:
+        raise ValueError(
+            f"{what}{fields} need about {b / 2**30:.3g} GiB of arrays, more than "
+            f"{names[0]} = {max_b / 2**30:.3g} GiB (marl_sampling._validation; the environment "
+            f"variable MARL_SAMPLING_{names[0]} raises it)"
+        )
+    if w > max_w:
+        raise ValueError(
+            f"{what}{fields} need about {w:.3g} operations per step, more than "
+            f"{names[1]} = {max_w:.3g} (marl_sampling._validation; the environment variable "
+            f"MARL_SAMPLING_{names[1]} raises it)"
+        )

@@ -55,18 +55,26 @@ is max_speed * arena_m_per_km / arena_s_per_h m/s; positions are mapped back to 
 ``scales_known=False`` is the explore-versus-exploit problem (5.6–5.7): the observation then holds
 measured values of a sampled ground-truth field (``FieldSampler``) instead of the scales.
 
+Bounds: a wind above ``_validation.MAX_WIND_SPEED`` and a config whose estimated arrays or work
+per step (``GPCoverageConfig.cost``: the measurement window, the grid, the space-time slices)
+exceed ``MAX_BYTES`` / ``MAX_WORK`` are refused. ``reset``: ``seed`` None or an integer >= 0,
+``options`` None or ``{}``.
+
 Version history: v0, first release.
 """
 
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from gymnasium import spaces
 
 from marl_sampling._validation import (
+    Cost,
+    check_cost,
     check_magnitudes,
     finite_scalar,
     flag,
@@ -76,6 +84,8 @@ from marl_sampling._validation import (
 )
 from marl_sampling.envs._common import (
     TeamParallelEnv,
+    check_can_step,
+    check_reset,
     constructors,
     layout_slices,
     spawn_streams,
@@ -154,11 +164,43 @@ class GPCoverageConfig:
         positive(self.arena_m_per_km, "arena_m_per_km")
         positive(self.arena_s_per_h, "arena_s_per_h")
         flag(self.scales_known, "scales_known")
-        from marl_sampling.wind import from_spec
+        from marl_sampling.wind import check_speeds, from_spec
 
         object.__setattr__(self, "wind", from_spec(self.wind))
+        check_speeds(self.wind, "wind")
         if self.dynamics == "quadrotor":
             substeps(self.dt * self.arena_s_per_h, FleetConfig().physics_dt, "dt * arena_s_per_h")
+        check_cost(self.cost())
+
+    def cost(self) -> Cost:
+        """Estimated bytes and work per step of the env (``_validation.check_cost``).
+
+        The map keeps W = N w measurements, w the steps within which the temporal correlation
+        stays above ``correlation_threshold`` at the largest tau of the episode (at most the
+        horizon): its Cholesky factor (W^2), the cross-covariances with the G = grid_n^2 cells
+        and their scratch (4 W G), the padded crop map, the observations (N x D), and the
+        episode's measurements with the space-time slices of the last step (S x N x horizon).
+        Work: the triangular solve of a query (W^2 G) and the factor's update (N W^2), BLAS
+        flops counted a fortieth (they run about 40 times faster than the loops the unit is
+        calibrated on), and the space-time figures of the last step (S W G) likewise.
+        """
+        N, n, k = self.n_vehicles, self.grid_n, self.crop
+        G = n * n
+        ts = np.linspace(0.0, self.duration, 97)
+        tau = float(evaluate_scales(self.scales, np.column_stack([0 * ts, 0 * ts, ts]))[:, 2].max())
+        lag = tau * math.sqrt(2.0 * math.log(1.0 / self.correlation_threshold))
+        w = min(self.horizon, math.ceil(lag / self.dt) + 1)
+        W = N * w
+        S = max(2, round(self.duration * self.space_time_slices_per_h) + 1)
+        D = k * k + 2 + 2 * (N - 1) + 5
+        size = 8 * (W * W + 4 * W * G + (n + k) ** 2 + S * (N * self.horizon + G))
+        size += 4 * 2 * N * D
+        work = (W * W * G + N * W * W + S * W * G) / 40 + N * D
+        if self.dynamics == "quadrotor":
+            sub = substeps(self.dt * self.arena_s_per_h, FleetConfig().physics_dt, "dt")
+            work += sub * N * (2000 + 80 * N)
+        fields = {"n_vehicles": N, "grid_n": n, "crop": k, "duration": self.duration, "dt": self.dt}
+        return Cost(size, work, fields)
 
     @property
     def horizon(self) -> int:
@@ -241,10 +283,12 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     # ------------------------------------------------------------------ episode
     def reset(self, seed=None, options=None):
+        seed = check_reset(seed, options, strict=False)
         if seed is not None or self._rngs is None:
             self._rngs = spawn_streams(seed, ("layout", "field", "wind"))
         c = self.cfg
         self.agents = list(self.possible_agents)
+        self._started = True
         self._t = 0
         start = self._rngs["layout"].uniform(-c.half_width, c.half_width, (c.n_vehicles, 2))
         self._fleet.reset(start * self._length_scale)
@@ -271,8 +315,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     def step(self, actions):
         c = self.cfg
-        if not self.agents:
-            raise ValueError("step() called on a finished episode; call reset() first")
+        check_can_step(self._started, not self.agents)
         cmd = self._commands(actions)
         step_time = c.dt * c.arena_s_per_h if self._quad else c.dt
         self._fleet.advance(cmd, step_time)

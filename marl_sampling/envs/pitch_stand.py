@@ -42,6 +42,10 @@ prior on [0, ``wind_scale``] and takes one reading. Per step: the action's rotor
 over ``substeps`` RK4 steps of dt / substeps (the full model (3.37)), then one anemometer reading
 (std ``anemometer_noise`` m/s) updates the filter and the pitch and rate are measured.
 
+Bounds: dt / substeps (the RK4 step) at most ``_validation.MAX_RK4_STEP`` = 1 s, ``wind_range`` at
+most ``MAX_WIND_SPEED`` = 100 m/s. ``reset``: ``seed`` None or an integer >= 0, ``options`` None
+or ``{}``.
+
 Randomness: ``reset(seed)`` seeds two independent streams (``task``: target, wind, initial
 angle; ``sensor``: every measurement noise); same seed, same episode.
 
@@ -79,8 +83,13 @@ import numpy as np
 from gymnasium import spaces
 
 from marl_sampling._validation import (
+    MAX_RK4_STEP,
     MAX_SUBSTEPS,
+    MAX_WIND_SPEED,
+    Cost,
+    check_cost,
     check_magnitudes,
+    finite_scalar,
     non_negative,
     positive,
     positive_int,
@@ -88,13 +97,15 @@ from marl_sampling._validation import (
 from marl_sampling.dynamics.pitch_stand import PitchStandParams, rk4_step, rotor_inflows
 from marl_sampling.envs._common import (
     build_config,
+    check_can_step,
+    check_reset,
     documented,
     figure_to_rgb,
     human_figure,
     offscreen_figure,
     spawn_streams,
 )
-from marl_sampling.envs.vector import BatchVectorEnv, check_copy_actions
+from marl_sampling.envs.vector import BatchVectorEnv, check_action
 from marl_sampling.estimation.wind_estimator import WindSpeedFilter
 from marl_sampling.pitch_scenarios import ESTIMATES
 
@@ -104,7 +115,7 @@ ENV_ID = "pitch_stand_v0"
 def _interval(value, name, lo=-math.inf, hi=math.inf, bound=""):
     """A finite (low, high) pair within [lo, hi]; ``bound`` names where the limits come from."""
     try:
-        a, b = (float(v) for v in value)
+        a, b = (finite_scalar(v, name) for v in value)  # no bools, no strings
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a (low, high) pair, got {value!r}") from None
     if not (math.isfinite(a) and math.isfinite(b)) or a > b or a < lo or b > hi:
@@ -159,6 +170,11 @@ class PitchStandConfig:
         positive(self.dt, "dt")
         if positive_int(self.substeps, "substeps") > MAX_SUBSTEPS:
             raise ValueError(f"substeps must be at most {MAX_SUBSTEPS}, got {self.substeps}")
+        if self.dt / self.substeps > MAX_RK4_STEP:
+            raise ValueError(
+                f"dt / substeps (the RK4 step) must be at most MAX_RK4_STEP = {MAX_RK4_STEP:g} s, "
+                f"got dt = {self.dt!r}, substeps = {self.substeps!r}"
+            )
         positive_int(self.horizon, "horizon")
         positive(self.nominal_speed, "nominal_speed")
         positive(self.speed_span, "speed_span")
@@ -184,7 +200,7 @@ class PitchStandConfig:
             raise ValueError(
                 f"initial_angle_range {self.initial_angle_range} must lie inside{stops}"
             )
-        wind = _interval(self.wind_range, "wind_range", 0.0)
+        wind = _interval(self.wind_range, "wind_range", 0.0, MAX_WIND_SPEED, " (MAX_WIND_SPEED)")
         for name in ("angle_noise", "rate_noise", "wind_process_noise"):
             non_negative(getattr(self, name), name)
         positive(self.anemometer_noise, "anemometer_noise")
@@ -202,6 +218,14 @@ class PitchStandConfig:
         object.__setattr__(self, "target_range", targets)
         object.__setattr__(self, "initial_angle_range", start)
         object.__setattr__(self, "wind_range", wind)
+        check_cost(self.cost())
+
+    def cost(self) -> Cost:
+        """Estimated bytes and work per step of one stand (``_validation.check_cost``): the
+        Bayes filter's 201-point grid and its transition, ``substeps`` RK4 steps."""
+        return Cost(
+            8 * 201 * 205 + 512, 200 * self.substeps + 201 * 210, {"substeps": self.substeps}
+        )
 
 
 OBSERVATION_LAYOUT = {"theta": 0, "theta_dot": 1, "target": 2, "wind_speed": 3}
@@ -343,28 +367,21 @@ class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention
         self._live = np.ones(1, bool)
         self._fig = None
         self._done = True
+        self._started = False
 
     # ------------------------------------------------------------------ episode
     def reset(self, seed=None, options=None):
+        seed = check_reset(seed, options)
         super().reset(seed=seed)
         self._b.reset_copy(0, seed)
         self._done = False
+        self._started = True
         return self._b.obs[0].copy(), self._info()
 
-    def _action(self, action) -> np.ndarray:
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be a (2,) array of numbers, got {action!r}") from None
-        if a.shape != (2,):
-            raise ValueError(f"action must have shape (2,), got {a.shape}")
-        return check_copy_actions(a[None], 1, 2)
-
     def step(self, action):
-        if self._done:
-            raise ValueError("step() called on a finished episode; call reset() first")
+        check_can_step(self._started, self._done)
         b = self._b
-        b.step(self._live, self._action(action))
+        b.step(self._live, check_action(action, 2))
         crashed = bool(b.crashed[0])
         truncated = bool(b.truncated(b.crashed)[0])
         self._done = crashed or truncated

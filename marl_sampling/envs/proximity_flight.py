@@ -86,7 +86,9 @@ probes 0.25 m out on the body axes, 0.1 m above the centre, noise 0.1 m/s; Dryde
 (``compensation="none"``; the default 9 N rotor limit cannot hold a vehicle under a full
 wake, see ``scenarios.proximity_flight``).
 
-Randomness: ``reset(seed)`` seeds three independent streams (layout, sensor, wind).
+Randomness: ``reset(seed)`` seeds three independent streams (layout, sensor, wind). ``seed`` is
+None or an integer >= 0 and ``options`` None or ``{}``; ``gust_sigma`` and ``jet_W0`` are at most
+``_validation.MAX_WIND_SPEED``; the estimated cost (``ProximityFlightConfig.cost``) is capped.
 
 Version history: v0, first release.
 """
@@ -102,17 +104,24 @@ from gymnasium import spaces
 from numba import njit
 
 from marl_sampling._validation import (
+    Cost,
     as_array,
+    check_cost,
     check_magnitudes,
     finite_scalar,
+    neighbours,
     non_negative,
     positive,
     positive_int,
     substeps,
+    wind_speed,
 )
 from marl_sampling.dynamics.quadrotor import POINTS_PER_VEHICLE, sample_points
 from marl_sampling.envs._common import (
     TeamParallelEnv,
+    check_action_dict,
+    check_can_step,
+    check_reset,
     constructors,
     layout_slices,
     spawn_streams,
@@ -137,7 +146,8 @@ class ProximityFlightConfig:
     horizon (steps); goal_radius, safety_distance (m); probe_offsets ((x, y, z) body frame, m);
     probe_sigma (m/s); grid_n, grid_half_width (m) of the locator; locator_sigma (m/s);
     process_noise (m per step); jet_W0 (m/s), jet_C (m), jet_mu (Pa s); crop c (odd);
-    n_neighbours M; progress_weight (per m), exposure_cost (per (m/s) s), collision_cost,
+    n_neighbours M (at most max(N - 1, 16): slots beyond the others are padding);
+    progress_weight (per m), exposure_cost (per (m/s) s), collision_cost,
     crash_cost, goal_bonus; gust_sigma (m/s); compensation (``fleet``); fleet_overrides.
     """
 
@@ -225,22 +235,24 @@ class ProximityFlightConfig:
             raise ValueError(f"grid_n must be at least 2, got {self.grid_n}")
         if positive_int(self.crop, "crop") % 2 == 0:
             raise ValueError(f"crop must be odd (centred on the agent's cell), got {self.crop}")
-        if (
-            isinstance(self.n_neighbours, bool)
-            or not isinstance(self.n_neighbours, int)
-            or self.n_neighbours < 0
-        ):
-            raise ValueError(
-                f"n_neighbours must be a non-negative integer, got {self.n_neighbours!r}"
-            )
+        neighbours(self.n_neighbours, self.n_vehicles)
         for name in ("jet_W0", "jet_C", "jet_mu"):  # W0 > 0: the probes are observed / W0
             positive(getattr(self, name), name)
+        for name in ("jet_W0", "gust_sigma"):  # physical bounds (m/s)
+            wind_speed(getattr(self, name), name)
         JetDownwash(W0=self.jet_W0, C=self.jet_C, mu=self.jet_mu)  # validates the jet
         if self.compensation not in COMPENSATION:
             raise ValueError(
                 f"compensation must be one of {COMPENSATION}, got {self.compensation!r}"
             )
-        fleet = config_with_overrides(
+        fleet = self.fleet_config()
+        substeps(self.dt, fleet.physics_dt, "dt / physics_dt (fleet_overrides)")
+        check_cost(self.cost())
+
+    def fleet_config(self) -> FleetConfig:
+        """The ``FleetConfig`` of the K + N vehicles, still air (the gusts are drawn per
+        episode); ``ValueError`` naming ``fleet_overrides`` for a bad override."""
+        return config_with_overrides(
             self.fleet_overrides,
             reserved=("wind",),  # the gusts are drawn per episode
             n_vehicles=self.n_upper + self.n_vehicles,
@@ -251,7 +263,23 @@ class ProximityFlightConfig:
             compensation=self.compensation,
             collision_distance=self.safety_distance,
         )
-        substeps(self.dt, fleet.physics_dt, "dt / physics_dt (fleet_overrides)")
+
+    def cost(self) -> Cost:
+        """Estimated bytes and work per step of the env (``_validation.check_cost``): N
+        posteriors of the G = grid_n^2 locator cells with the template's arrays and the two
+        (grid_n, grid_n) blur operators, the observations (N x D), the trail (N x horizon);
+        per step each live posterior's update (k probes) and banded blur (at most grid_n wide),
+        the crops and neighbours, and the K + N vehicles' RK4 substeps in each other's wakes."""
+        N, K, n, c = self.n_vehicles, self.n_upper, self.grid_n, self.crop
+        G = n * n
+        probes = len(self.probe_offsets)
+        D = 12 + probes + c * c + 3 * self.n_neighbours
+        band = n if self.process_noise > 0 else 1
+        size = 8 * G * (2 * N + 8) + 4 * 2 * N * D + 16 * N * (self.horizon + 1)
+        sub = substeps(self.dt, self.fleet_config().physics_dt, "dt / physics_dt")
+        work = N * G * (3 * probes + 2 * band) + N * (D + N) + sub * (K + N) * (2000 + 80 * (K + N))
+        fields = {"n_vehicles": N, "n_upper": K, "grid_n": n, "crop": c}
+        return Cost(size, work, fields)
 
     @property
     def grid_start(self) -> float:
@@ -431,6 +459,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     # ------------------------------------------------------------------ episode
     def reset(self, seed=None, options=None):
+        seed = check_reset(seed, options, strict=False)
         if seed is not None or self._rngs is None:
             self._rngs = spawn_streams(seed, ("layout", "sensor", "wind"))
         c = self.cfg
@@ -455,6 +484,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         self._fleet.reset(positions)
         self.goals = goals
         self.agents = list(self.possible_agents)
+        self._started = True
         self._live = np.ones(N, np.bool_)
         self._t = 0
         self._bank.reset()
@@ -501,11 +531,11 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     def step(self, actions):
         c = self.cfg
-        if not self.agents:
-            raise ValueError("step() called on a finished episode; call reset() first")
+        check_can_step(self._started, not self.agents)
         K, N = c.n_upper, c.n_vehicles
         live = np.flatnonzero(self._live)
         cmd = np.zeros((K + N, 2))
+        check_action_dict(actions)
         finished = set(self.possible_agents) - set(self.agents)
         if finished & set(actions):  # the last observations of finished agents may be acted on
             actions = {a: v for a, v in actions.items() if a not in finished}

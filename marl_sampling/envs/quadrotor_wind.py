@@ -106,8 +106,13 @@ Timing: the control step ``control_dt`` = 0.02 s (50 Hz) is ``control_dt / physi
 classical RK4 steps of the model at ``physics_dt`` = 0.005 s (the model's step elsewhere in the
 package), all in one numba call with the wind evaluated in numba (``KernelWind`` fields).
 
+Bounds: the tops of ``wind_speed_range``, ``gust_sigma_range``, ``airwake_speed_range`` and
+``downwash_vi_range`` are at most ``_validation.MAX_WIND_SPEED`` = 100 m/s; ``horizon`` is
+capped by the episode's pitot noise against ``MAX_BYTES`` (``QuadrotorWindConfig.cost``).
+
 Randomness: ``reset(seed)`` seeds three streams (layout, wind, sensor); the pitot noise of the
-whole episode is drawn at reset. Same seed, same episode. ``reset``'s ``options`` are unused.
+whole episode is drawn at reset. Same seed, same episode. ``seed`` is None or an integer >= 0;
+``options`` must be None or ``{}``.
 
 Vector env: ``vector_env(num_envs=B, **config)``, also ``gymnasium.make_vec(
 "marl_sampling/QuadrotorWind-v0", num_envs=B, vectorization_mode="vector_entry_point",
@@ -155,7 +160,10 @@ from gymnasium import spaces
 from numba import njit, prange
 
 from marl_sampling._validation import (
+    MAX_WIND_SPEED,
+    Cost,
     as_array,
+    check_cost,
     check_magnitudes,
     finite_scalar,
     non_negative,
@@ -187,6 +195,8 @@ from marl_sampling.dynamics.quadrotor import (
 )
 from marl_sampling.envs._common import (
     build_config,
+    check_can_step,
+    check_reset,
     documented,
     figure_to_rgb,
     human_figure,
@@ -194,7 +204,7 @@ from marl_sampling.envs._common import (
     offscreen_figure,
     spawn_streams,
 )
-from marl_sampling.envs.vector import BatchVectorEnv, check_copy_actions
+from marl_sampling.envs.vector import BatchVectorEnv, check_action
 from marl_sampling.wind.airwake import ShipAirwake
 from marl_sampling.wind.base import spec_of
 from marl_sampling.wind.downwash import RotorDownwash
@@ -243,8 +253,11 @@ N_LIMITS = 10
 _COLLISION_DISTANCE = 0.4  # m, proximity: centre to centre
 
 
-def _range(value, name: str, lower: float | None = None, strict: bool = False) -> tuple:
-    """A (lo, hi) pair with lo <= hi (each above ``lower``, strictly if ``strict``)."""
+def _range(
+    value, name: str, lower: float | None = None, strict: bool = False, upper: float | None = None
+) -> tuple:
+    """A (lo, hi) pair with lo <= hi (each above ``lower``, strictly if ``strict``, and at most
+    ``upper``)."""
     try:
         lo, hi = value
     except (TypeError, ValueError):
@@ -255,6 +268,8 @@ def _range(value, name: str, lower: float | None = None, strict: bool = False) -
     if lower is not None and (lo <= lower if strict else lo < lower):
         bound = f"> {lower}" if strict else f">= {lower}"
         raise ValueError(f"{name} must be {bound}, got {value!r}")
+    if upper is not None and hi > upper:
+        raise ValueError(f"{name} must be at most {upper:g}, got {value!r}")
     return (lo, hi)
 
 
@@ -350,14 +365,13 @@ class QuadrotorWindConfig:
             raise ValueError(f"max_tilt must be below pi/2 rad, got {self.max_tilt}")
         positive(self.max_yaw_rate, "max_yaw_rate")
         non_negative(self.pitot_sigma, "pitot_sigma")
-        set_(self, "wind_speed_range", _range(self.wind_speed_range, "wind_speed_range", 0.0))
-        set_(self, "gust_sigma_range", _range(self.gust_sigma_range, "gust_sigma_range", 0.0))
+        for name in ("wind_speed_range", "gust_sigma_range", "airwake_speed_range",
+                     "downwash_vi_range"):  # fmt: skip
+            # m/s: the physical bound of every wind speed (``_validation.MAX_WIND_SPEED``)
+            set_(self, name, _range(getattr(self, name), name, 0.0, upper=MAX_WIND_SPEED))
         positive(self.gust_time_scale, "gust_time_scale")
-        speeds = _range(self.airwake_speed_range, "airwake_speed_range", 0.0)
-        set_(self, "airwake_speed_range", speeds)
         set_(self, "vortex_p_range", _range(self.vortex_p_range, "vortex_p_range", -1.0, True))
         set_(self, "vortex_s_range", _range(self.vortex_s_range, "vortex_s_range", 0.0, True))
-        set_(self, "downwash_vi_range", _range(self.downwash_vi_range, "downwash_vi_range", 0.0))
         set_(self, "downwash_k_range", _range(self.downwash_k_range, "downwash_k_range", 0.0))
         positive(self.step_height, "step_height")
         for name in ("home", "ship_start", "ship_pad"):
@@ -407,6 +421,16 @@ class QuadrotorWindConfig:
         positive(self.success_radius, "success_radius")
         for name in ("position_weight", "velocity_weight", "effort_weight", "crash_cost"):
             non_negative(getattr(self, name), name)
+        check_cost(self.cost())
+
+    def cost(self) -> Cost:
+        """Estimated bytes and work per step of one copy (``_validation.check_cost``): the
+        episode's pitot noise, drawn at reset (horizon x 3), and ``substeps`` RK4 steps of the
+        6-DOF model with its wind."""
+        size = 8 * 3 * (self.horizon + 1) + 4096
+        return Cost(
+            size, 3000 * self.substeps, {"horizon": self.horizon, "substeps": self.substeps}
+        )
 
     @property
     def substeps(self) -> int:
@@ -1006,14 +1030,17 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
         self._b = QuadrotorWindBatch(c, 1)
         self._live = np.ones(1, bool)
         self._done = True
+        self._started = False
         self._fig = None
 
     # ------------------------------------------------------------------ episode
     def reset(self, seed=None, options=None):
+        seed = check_reset(seed, options)
         super().reset(seed=seed)
         b = self._b
         b.reset_copy(0, seed)
         self._done = False
+        self._started = True
         info = self._info(b.terminated())
         info["wind_parameters"] = dict(b.wind_parameters[0])
         if self.render_mode == "human":
@@ -1031,16 +1058,9 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
         }
 
     def step(self, action):
-        if self._done:
-            raise ValueError("step() called on a finished episode; call reset() first")
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be 4 real numbers, got {action!r}") from None
-        if a.shape != (4,):
-            raise ValueError(f"action must have shape (4,), got {a.shape}")
+        check_can_step(self._started, self._done)
         b = self._b
-        b.step(self._live, check_copy_actions(a[None], 1, 4))
+        b.step(self._live, check_action(action, 4))
         terminated = b.terminated()
         truncated = bool(b.truncated(terminated)[0])
         self._done = bool(terminated[0]) or truncated

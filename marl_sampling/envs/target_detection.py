@@ -50,6 +50,9 @@ physics-inspired search), safety distance 0.3 m. The
 Lennard-Jones parameters of Fig. 4.3 belong to the ``physics_inspired`` baseline.
 
 Randomness: ``reset(seed)`` seeds four independent streams (layout, targets, sensor, wind).
+``seed`` is None or an integer >= 0 and ``options`` None or ``{}`` (``_common.check_reset``);
+a config whose estimated arrays or work per step exceed ``_validation.MAX_BYTES`` /
+``MAX_WORK`` (``TargetDetectionConfig.cost``) and a wind above ``MAX_WIND_SPEED`` are refused.
 
 Batched: ``marl_sampling.make_vec("target_detection_v0", B, **config)`` steps B copies in one
 call (``Task``, of which this env is the B = 1 case; ``envs.vector`` documents the arrays, the
@@ -69,9 +72,12 @@ from gymnasium import spaces
 from numba import njit
 
 from marl_sampling._validation import (
+    Cost,
+    check_cost,
     check_magnitudes,
     finite_scalar,
     flag,
+    neighbours,
     non_negative,
     positive,
     positive_int,
@@ -107,6 +113,7 @@ from marl_sampling.fleet import (
     saturate_commands,
 )
 from marl_sampling.targets import KINDS, make_targets, reflected_walk, scaled_normals
+from marl_sampling.wind import check_speeds
 from marl_sampling.wind import from_spec as wind_from_spec
 from marl_sampling.wind.base import spec_of
 
@@ -121,7 +128,8 @@ class TargetDetectionConfig:
     targets and of the tracker's predict step; threshold T_0; max_speed v_max (m/s); p_detect,
     p_false; grid_n n; half_width (m) of Omega = [-half_width, half_width]^2; dt (s);
     rho_target (m); altitude (m); fov_half_angle (rad); capture_radius, ignore_radius (m);
-    ignore_time (s); bbox_noise (m, std); horizon (steps); crop k (odd); n_neighbours K;
+    ignore_time (s); bbox_noise (m, std); horizon (steps); crop k (odd); n_neighbours K (at most
+    max(N - 1, 16): slots beyond the teammates are padding);
     false_declaration_cost, collision_cost, safety_distance (m), info_gain_weight;
     target_motion in ``random_walk``, ``static``, ``rolling``; obstacles ((x, y, r), m) for
     rolling targets; dynamics ``kinematic`` or ``quadrotor``; wind (a ``marl_sampling.wind``
@@ -194,14 +202,7 @@ class TargetDetectionConfig:
         positive_int(self.horizon, "horizon")
         if positive_int(self.crop, "crop") % 2 == 0:
             raise ValueError(f"crop must be odd (centred on the agent's cell), got {self.crop}")
-        if (
-            isinstance(self.n_neighbours, bool)
-            or not isinstance(self.n_neighbours, int)
-            or (self.n_neighbours < 0)
-        ):
-            raise ValueError(
-                f"n_neighbours must be a non-negative integer, got {self.n_neighbours}"
-            )
+        neighbours(self.n_neighbours, self.n_vehicles)
         for name in ("false_declaration_cost", "collision_cost", "info_gain_weight"):
             non_negative(getattr(self, name), name)
         if self.target_motion not in KINDS:
@@ -224,10 +225,30 @@ class TargetDetectionConfig:
             raise ValueError(
                 f"wind must be a marl_sampling.wind field, got {type(self.wind).__name__}"
             )
+        check_speeds(self.wind, "wind")
         flag(self.mutual_downwash, "mutual_downwash")
         fleet = self.fleet_config()
         if self.dynamics == "quadrotor":
             substeps(self.dt, fleet.physics_dt, "dt / physics_dt (fleet_overrides)")
+        check_cost(self.cost())
+
+    def cost(self) -> Cost:
+        """Estimated bytes and work per step of one copy (``_validation.check_cost``): the
+        tracker's maps and their scratch (n^2 cells), the observations (N x D), the frames'
+        draws and detections (N x M); per step the tracker's update and ADI predict (n^2), the
+        observations' crops and nearest teammates (N (k^2 + N (K + 2))), and in quadrotor mode
+        N vehicles' RK4 substeps, each vehicle in every other's wake with mutual downwash."""
+        N, M, n, k, K = self.n_vehicles, self.n_targets, self.grid_n, self.crop, self.n_neighbours
+        D = k * k + 5 + 3 * K
+        cells = n * n
+        size = 32 * cells + 4 * 2 * N * D + 8 * 16 * N * (M + 3)
+        work = 30 * cells + N * (k * k + N * (K + 2)) + 20 * N * M
+        fields = {"n_vehicles": N, "n_targets": M, "grid_n": n, "crop": k, "n_neighbours": K}
+        if self.dynamics == "quadrotor":
+            sub = substeps(self.dt, self.fleet_config().physics_dt, "dt / physics_dt")
+            work += sub * N * (2000 + (80 * N if self.mutual_downwash else 0))
+            fields["dt"] = self.dt
+        return Cost(size, work, fields)
 
     def fleet_config(self) -> FleetConfig:
         """The ``FleetConfig`` of the vehicles (``ValueError`` naming ``fleet_overrides`` for a
