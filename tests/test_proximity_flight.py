@@ -3,10 +3,9 @@
 import importlib
 
 import numpy as np
-
-import marl_sampling
 import pytest
 
+import marl_sampling
 from baselines.potential_field import PotentialFieldPolicy
 from marl_sampling.envs import proximity_flight as pf
 from marl_sampling.estimation.source_locator import SourceLocator, SourceLocatorBank
