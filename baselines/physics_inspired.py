@@ -7,7 +7,7 @@ The desired velocity is
 
     rdot = -(1 + exp(T)) K_P grad T - K_V grad V                                   (4.6)
 
-saturated in norm at v_max (DESIGN.md: the printed min(1 + e^T, v_max) does not bound the
+saturated in norm at v_max (docs/ARCHITECTURE.md: the printed min(1 + e^T, v_max) does not bound the
 speed), and the action is rdot / v_max. Defaults from Fig. 4.3: sigma = 1.5 m, epsilon = 0.2,
 K_P = 5, K_V = 0.05. Not privileged: the map geometry (cell size, T_0 scaling) and v_max come
 from the env's published config.

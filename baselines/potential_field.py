@@ -5,7 +5,8 @@ The cost of being at ``(x, y)`` (m) at time t_k is (3.53)
     J(x, y) = k_w E[|w_z(x, y)|] + k_J sqrt((x - x_d)^2 + (y - y_d)^2 + eps^2),
 
 and the receding-horizon control (3.55) in the limit of a small step is steepest descent
-(3.56)-(3.57), ``u = -K grad J``, saturated in norm at v_max (as DESIGN.md saturates (4.6)).
+(3.56)-(3.57), ``u = -K grad J``, saturated in norm at v_max (as docs/ARCHITECTURE.md
+saturates (4.6)).
 
 Reading of the text. (3.53) prints the downwash term as ``p(z_bar(t_k) | beta)``, the likelihood
 of a reading, which is not a function of the position being costed. The text's intent ("the cost

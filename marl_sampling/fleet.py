@@ -4,8 +4,8 @@
 
 * ``dynamics="kinematic"`` (default, the single integrator xdot = u of the sampling chapters
   4 and 5, e.g. (3.51)–(3.52)): each vehicle moves at its commanded velocity, saturated in norm
-  at ``max_speed`` (the saturation DESIGN.md asks for in place of the speed factor of (4.6)), at a
-  fixed altitude.
+  at ``max_speed`` (the saturation docs/ARCHITECTURE.md asks for in place of the speed factor
+  of (4.6)), at a fixed altitude.
 * ``dynamics="quadrotor"``: the 6-DOF model of ``dynamics.quadrotor`` at a fixed inner step
   ``physics_dt``, each vehicle flown by the velocity-tracking mode of the layered controller
   (``control.feedback_linearization``) at the commanded velocity (same saturation) and altitude,

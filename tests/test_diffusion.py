@@ -9,7 +9,8 @@ import pytest
 from marl_sampling.estimation.diffusion import ADIDiffuser, adi_diffuse, thomas_coefficients
 from tests.twins import diffusion as twin
 
-# The chapter-4 grid: Omega = [-5, 5]^2 m, n = 50 (dx = 10 / n, DESIGN.md), alpha, dt of Fig. 4.3.
+# The chapter-4 grid: Omega = [-5, 5]^2 m, n = 50 (dx = 10 / n, docs/ARCHITECTURE.md), alpha,
+# dt of Fig. 4.3.
 EXTENT, N, DX, ALPHA, DT = 10.0, 50, 0.2, 0.5, 0.03
 
 

@@ -160,7 +160,7 @@ def test_bad_commands_raise():
 
 def test_the_core_never_imports_torch():
     """Every module of the library but ``marl_sampling.integrations`` (whose job is to adapt the
-    learning frameworks, DESIGN.md) imports without torch."""
+    learning frameworks, docs/ARCHITECTURE.md) imports without torch."""
     code = (
         "import sys, importlib, pkgutil, marl_sampling\n"
         "for m in pkgutil.walk_packages(marl_sampling.__path__, 'marl_sampling.'):\n"

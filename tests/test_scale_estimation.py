@@ -38,7 +38,8 @@ def sampled_field(scales, n_steps=40, dt=0.5, seed=0, step_km=1.0):
 
 
 def dense_log_likelihood(points, values, scales):
-    """-1/2 z^T M^-1 z - 1/2 log|M|, (5.34) as DESIGN.md corrects it, by dense linear algebra."""
+    """-1/2 z^T M^-1 z - 1/2 log|M|, (5.34) as docs/ARCHITECTURE.md corrects it, by dense
+    linear algebra."""
     M = nonstationary_covariance(points, points, scales) + NOISE * np.eye(len(points))
     sign, logdet = np.linalg.slogdet(M)
     assert sign > 0

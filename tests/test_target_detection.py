@@ -20,7 +20,7 @@ def test_defaults_are_those_of_fig_4_3():
     assert (c.max_speed, c.p_detect, c.p_false, c.grid_n, c.dt) == (0.3, 0.95, 0.10, 50, 0.03)
     assert c.bounds == (-5.0, 5.0, -5.0, 5.0)
     env = marl_sampling.make(ENV)
-    assert env.tracker.dx == pytest.approx(10 / 50)  # DESIGN.md: 10/n, not 2/n
+    assert env.tracker.dx == pytest.approx(10 / 50)  # docs/ARCHITECTURE.md: 10/n, not 2/n
     assert env.possible_agents == [f"quad_{i}" for i in range(10)]
 
 

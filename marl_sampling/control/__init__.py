@@ -1,1 +1,1 @@
-"""marl_sampling.control: see DESIGN.md for what lives here."""
+"""marl_sampling.control: see docs/ARCHITECTURE.md for what lives here."""

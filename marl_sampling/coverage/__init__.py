@@ -1,4 +1,4 @@
-"""marl_sampling.coverage: the coverage toolkit of chapter 5 (see DESIGN.md).
+"""marl_sampling.coverage: the coverage toolkit of chapter 5 (see docs/ARCHITECTURE.md).
 
 * ``transform``: the coupled lattice transform (5.5)–(5.14), the decoupled analytic transform
   (5.19)–(5.21), the inverse lookup, Theorem 5.3.1's checks;

@@ -16,7 +16,7 @@ joined to their four nearest neighbours. For an edge from node i to its forward 
 the R-domain separation that makes (5.4) hold between the two nodes. (5.5) is what (5.4) gives
 when both of its exponents carry the 1/2 of (2.6) as printed (this package's covariance): then
 the log of the prefactor enters without a 1/2, as printed. The edge keeps its r-domain direction
-phi_ij (DESIGN.md's reading of (5.7)–(5.9), whose printed tan(.) of a ratio and
+phi_ij (docs/ARCHITECTURE.md's reading of (5.7)–(5.9), whose printed tan(.) of a ratio and
 (1 + ratio)^-1 factors are a slip): d_X,ij = d_ij cos phi_ij, d_Y,ij = d_ij sin phi_ij. On the
 4-neighbour lattice an x-edge thus asks X_j - X_i = d_ij, Y_j - Y_i = 0 and a y-edge the converse.
 With B the (nodes x edges) incidence matrix (B[j, e] = +1, B[i, e] = -1), B^T X = d_X,
@@ -394,7 +394,8 @@ def coupled_transform(
     tail, head = edges[:, 0], edges[:, 1]
     d = spatial_edge_lengths(xy[tail], xy[head], sig[tail], sig[head])  # (5.5)
     rel = xy[head] - xy[tail]
-    phi = np.arctan2(rel[:, 1], rel[:, 0])  # the edge keeps its r-domain direction (DESIGN.md)
+    # the edge keeps its r-domain direction (docs/ARCHITECTURE.md)
+    phi = np.arctan2(rel[:, 1], rel[:, 0])
     pin = _pin_index(np.hypot(xy[:, 0], xy[:, 1]))
     X = _least_squares(B, d * np.cos(phi), pin, xy[pin, 0] / sig[pin, 0])  # (5.12)
     Y = _least_squares(B, d * np.sin(phi), pin, xy[pin, 1] / sig[pin, 1])  # (5.13)

@@ -1,1 +1,1 @@
-"""marl_sampling.dynamics: see DESIGN.md for what lives here."""
+"""marl_sampling.dynamics: see docs/ARCHITECTURE.md for what lives here."""

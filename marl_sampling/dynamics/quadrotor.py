@@ -7,7 +7,7 @@ axes), 3-2-1 Euler angles (yaw psi, pitch theta, roll phi):
 
 Control: the four rotor forces F_k (N), the "thrust applied to the air mass" of (3.3).
 
-Rotors, as DESIGN.md reads (3.10)–(3.13): r_1/G = (L, 0, -d), r_2/G = (-L, 0, -d),
+Rotors, as docs/ARCHITECTURE.md reads (3.10)–(3.13): r_1/G = (L, 0, -d), r_2/G = (-L, 0, -d),
 r_3/G = (0, L, -d), r_4/G = (0, -L, -d); rotors 1 and 2 spin opposite to 3 and 4.
 
 Per rotor k, with the wind w evaluated at the hub (whose velocity includes omega x r_k/G):

@@ -42,12 +42,12 @@ targets below T_0 (capture if a true target is within ``capture_radius``, else f
 target is replaced by a new one at a uniform place, as in Fig. 4.4) -> LRT predict (ADI, 4.2.2).
 
 Defaults are those of Fig. 4.3: N = 10, M = 3, alpha = 0.5 m^2/s, T_0 = -15, v_max = 0.3 m/s,
-P_d = 0.95, P_f = 0.10, n = 50, Omega = [-5, 5]^2 m (dx = 10/n, DESIGN.md), dt = 0.03 s. The table
-is silent on (assumed): rho_target = 0.5 m (DESIGN.md), altitude 1 m and a 35 degree half field
-of view (footprint radius 0.70 m), capture radius 0.5 m, ignore zones of 0.5 m for 10 s (4.4.1),
-bounding-box noise 0.05 m, horizon 3000 steps (90 s: about one coverage of the domain by the
-physics-inspired search), safety distance 0.3 m. The
-Lennard-Jones parameters of Fig. 4.3 belong to the ``physics_inspired`` baseline.
+P_d = 0.95, P_f = 0.10, n = 50, Omega = [-5, 5]^2 m (dx = 10/n, docs/ARCHITECTURE.md),
+dt = 0.03 s. The table is silent on (assumed): rho_target = 0.5 m (docs/ARCHITECTURE.md),
+altitude 1 m and a 35 degree half field of view (footprint radius 0.70 m), capture radius
+0.5 m, ignore zones of 0.5 m for 10 s (4.4.1), bounding-box noise 0.05 m, horizon 3000 steps
+(90 s: about one coverage of the domain by the physics-inspired search), safety distance 0.3 m.
+The Lennard-Jones parameters of Fig. 4.3 belong to the ``physics_inspired`` baseline.
 
 Randomness: ``reset(seed)`` seeds four independent streams (layout, targets, sensor, wind).
 ``seed`` is None or an integer >= 0 and ``options`` None or ``{}`` (``_common.check_reset``);

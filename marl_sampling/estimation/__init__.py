@@ -1,1 +1,1 @@
-"""marl_sampling.estimation: see DESIGN.md for what lives here."""
+"""marl_sampling.estimation: see docs/ARCHITECTURE.md for what lives here."""

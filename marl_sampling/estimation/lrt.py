@@ -24,9 +24,9 @@ P_f = 0.1: 0.47 / N), as a continuous response just below the criterion should: 
 than 0. ``sensor_responses`` draws these; the camera model uses it.
 
 Predict: the random-walk target model (the heat equation of 4.2.2) diffuses probability, not its
-logarithm (DESIGN.md): the map is exponentiated after subtracting its maximum (range), diffused
-by the ADI scheme of ``estimation.diffusion`` with Neumann boundaries, floored at exp(-700) and
-returned to the log domain.
+logarithm (docs/ARCHITECTURE.md): the map is exponentiated after subtracting its maximum
+(range), diffused by the ADI scheme of ``estimation.diffusion`` with Neumann boundaries,
+floored at exp(-700) and returned to the log domain.
 
 Declaration: a target is declared when the coldest cell's temperature is below T_0, at the
 centre of the cold region around it (see ``declare``). The declared disc of radius

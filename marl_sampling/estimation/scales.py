@@ -7,7 +7,8 @@ Gaussian vector with covariance M(theta) = C(r~, r~; theta) + sigma~_0 I (sectio
 
     log P(z | theta) = -1/2 z^T M^-1 z - 1/2 log|M|   (+ const),                    (5.34)
 
-the form DESIGN.md gives for (5.34) (the printed exponent has the wrong sign and no determinant).
+the form docs/ARCHITECTURE.md gives for (5.34) (the printed exponent has the wrong sign and no
+determinant).
 It is computed from the Cholesky factor M = L L^T: with w = L^-1 z, log P = -1/2 w.w -
 sum log L_dd, dropping -(D/2) log 2 pi, which is the same for every candidate. The posterior
 

@@ -3,8 +3,8 @@
 A lower, instrumented vehicle carries vertical airspeed probes. The upper vehicle hovers at the
 known altitude ``z_s`` at the unknown planar position ``beta = (x_s, y_s)``; its downwash is the
 Gaussian jet (3.49) of ``marl_sampling.wind.downwash.JetDownwash``. A ``GridFilter`` over
-``(x_s, y_s)`` assimilates each probe reading with the likelihood (3.50), squared as DESIGN.md
-corrects it,
+``(x_s, y_s)`` assimilates each probe reading with the likelihood (3.50), squared as
+docs/ARCHITECTURE.md corrects it,
 
     p(z^i | beta) = exp(-(z^i - w_z(x^i; beta))^2 / sigma^2),                          (3.50)
 

@@ -12,7 +12,7 @@ inertial vector ``w - v`` that would give inertial components, so its transpose 
 is the one that gives the body components ``(u, v, w)`` the tubes measure. Vehicle rotation
 induces nothing in the tubes (the text's assumption).
 
-Likelihood (2.27), with the exponent as DESIGN.md corrects it:
+Likelihood (2.27), with the exponent as docs/ARCHITECTURE.md corrects it:
 
     p(z | beta) = exp(-(v_rel - v_rel,e)^T (v_rel - v_rel,e) / sigma^2),             (2.27)
 
@@ -120,7 +120,8 @@ def pitot_measurement(true_wind, ground_velocity, attitude, sigma: float, rng) -
 
 
 def airspeed_log_likelihood(measured_airspeed, expected, sigma: float) -> np.ndarray:
-    """Log of (2.27) (DESIGN.md's exponent), summed over readings: ``-sum |z - e|^2 / sigma^2``.
+    """Log of (2.27) (docs/ARCHITECTURE.md's exponent), summed over readings:
+    ``-sum |z - e|^2 / sigma^2``.
 
     measured_airspeed : (n, 3) pitot readings, m/s; expected : (..., n, 3) expected readings
     (2.26) for any number of hypotheses, m/s; sigma > 0, m/s. Returns shape ``expected[..., 0, 0]``.

@@ -1,1 +1,1 @@
-"""marl_sampling.fields: see DESIGN.md for what lives here."""
+"""marl_sampling.fields: see docs/ARCHITECTURE.md for what lives here."""
