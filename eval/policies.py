@@ -1,10 +1,12 @@
-"""Policy SPECs for the runner: a baseline name, ``ppo:PATH``, or ``module:callable``.
+"""Policy SPECs for the runner: a baseline name, ``policy:PATH``, or ``module:callable``.
 
 * ``physics_inspired`` (any name in ``baselines.available()``): ``baselines.make(name, env)``.
-* ``ppo:PATH``: a policy directory written by ``train/`` (PPO or SAC): ``manifest.json``
+* ``policy:PATH`` (``ppo:PATH`` is an alias): a policy directory written by ``train/`` (SB3 PPO
+  or SAC, BenchMARL MAPPO, IPPO, MASAC or ISAC, RLlib PPO): ``manifest.json``
   describing the architecture and ``weights.safetensors`` holding the arrays. The network is
   rebuilt in NumPy from the manifest and evaluated deterministically (the action mean, clipped
-  to the action Box, or for SAC squashed by tanh and rescaled to it); no torch is needed. It acts
+  to the action Box, or for the SAC-like and BenchMARL actors squashed by tanh and rescaled to
+  it); no torch is needed. It acts
   for every agent of a ParallelEnv or for the one agent of a Gymnasium env.
   Nothing a submitter sends is ever unpickled: a weights file that is not a safetensors file
   (a pickle, a ``torch.save`` zip, ...) is refused before any of it is interpreted.
@@ -23,7 +25,9 @@ A policy directory is untrusted input and is read defensively (every refusal is 
 * size caps: ``MAX_MANIFEST_BYTES`` for the manifest, ``MAX_WEIGHTS_BYTES`` for the weights,
   checked before reading and while reading;
 * the manifest's schema (``Manifest``): strict types, ``architecture.hidden`` at most
-  ``MAX_LAYERS`` widths of 1 to ``MAX_WIDTH``, the activation and output from the lists below;
+  ``MAX_LAYERS`` widths of 1 to ``MAX_WIDTH``, the activation and output from the lists below,
+  ``algo`` one of ``ALGOS``, ``config`` (the env config overrides it was trained with) and
+  ``training`` (the trainer's settings) JSON objects with string keys, counts non-negative;
 * exact shapes: ``pi.i.weight`` is ``(sizes[i + 1], sizes[i])`` and ``pi.i.bias``
   ``(sizes[i + 1],)`` with ``sizes = [obs_dim, *hidden, act_dim]``, optional ``obs.mean`` and
   ``obs.std`` ``(obs_dim,)`` (the std positive), every array floating point and finite, no other
@@ -41,13 +45,16 @@ import struct
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, JsonValue, ValidationError, field_validator
 
 MANIFEST_FORMAT = "marl_sampling-policy"
 MANIFEST_VERSION = 1
 MAX_MANIFEST_BYTES = 1 << 20  # 1 MiB
 MAX_WEIGHTS_BYTES = 256 << 20  # 256 MiB
 MAX_LAYERS = 16
+#: the trainers' ``algo`` values: ``train.ppo`` (SB3), ``train.benchmarl``, ``train.rllib``
+ALGOS = ("ppo", "sac", "mappo", "ippo", "masac", "isac", "rllib_ppo")
+SPEC_PREFIXES = ("policy:", "ppo:")  # ppo: is the older name, kept as an alias
 MAX_WIDTH = 4096
 ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
 # how the network's last layer becomes an action in the Box [low, high]
@@ -78,7 +85,8 @@ class Architecture(BaseModel):
 
 
 class Manifest(BaseModel):
-    """``manifest.json`` of a policy directory (other top-level keys are kept, unchecked)."""
+    """``manifest.json`` of a policy directory (the keys below are checked; other top-level keys,
+    such as a ``note``, are kept, unchecked)."""
 
     model_config = ConfigDict(strict=True, extra="allow")
     format: Literal["marl_sampling-policy"]
@@ -87,6 +95,13 @@ class Manifest(BaseModel):
     architecture: Architecture
     weights: str = "weights.safetensors"
     privileged: bool = False
+    algo: Literal[ALGOS] | None = None
+    config: dict[str, JsonValue] = Field(default_factory=dict)
+    training: dict[str, JsonValue] | None = None
+    trained_timesteps: int | None = Field(default=None, ge=0)
+    trained_frames: int | None = Field(default=None, ge=0)
+    seed: int | None = None
+    wall_time_s: float | int | None = Field(default=None, ge=0)
 
     @field_validator("weights")
     @classmethod
@@ -304,7 +319,42 @@ def load_policy_dir(path, env) -> MLPPolicy:
         )
     raw = read_regular_file(root, manifest.weights, MAX_WEIGHTS_BYTES)
     arrays = _read_safetensors(raw, root / manifest.weights)
-    return MLPPolicy(env, manifest.model_dump(), arrays, name=f"ppo:{root}")
+    return MLPPolicy(env, manifest.model_dump(), arrays, name=f"policy:{root}")
+
+
+def policy_dir_of(spec: str) -> str | None:
+    """The directory of a ``policy:DIR`` (or ``ppo:DIR``) SPEC, else None."""
+    for prefix in SPEC_PREFIXES:
+        if spec.startswith(prefix):
+            return spec[len(prefix) :]
+    return None
+
+
+def resolved_config(env_id: str, overrides: dict) -> dict:
+    """Every field of env ``env_id``'s config dataclass with ``overrides`` applied."""
+    import dataclasses
+
+    import marl_sampling
+
+    env = marl_sampling.make(env_id, **overrides)
+    cfg = getattr(getattr(env, "unwrapped", env), "cfg", None)
+    env.close()
+    if cfg is None or not dataclasses.is_dataclass(cfg):
+        return dict(overrides)
+    return {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)}
+
+
+def config_differences(spec: str, env_id: str, scenario_config: dict) -> dict:
+    """``{field: (trained, scenario)}`` for each env config field in which the training config
+    that policy SPEC ``spec``'s manifest records differs from ``scenario_config`` (both resolved
+    against the env's defaults); empty for a SPEC that is not a policy directory."""
+    path = policy_dir_of(spec)
+    if path is None:
+        return {}
+    manifest = read_manifest(path)
+    trained = resolved_config(env_id, dict(manifest.config))
+    target = resolved_config(env_id, dict(scenario_config))
+    return {k: (trained.get(k), v) for k, v in target.items() if trained.get(k) != v}
 
 
 CODE_REFUSED = (
@@ -316,7 +366,7 @@ CODE_REFUSED = (
 def is_code_spec(spec: str) -> bool:
     import baselines
 
-    return spec not in baselines.available() and not spec.startswith("ppo:") and ":" in spec
+    return spec not in baselines.available() and policy_dir_of(spec) is None and ":" in spec
 
 
 def make_policy(spec: str, env, allow_code: bool = False):
@@ -326,8 +376,9 @@ def make_policy(spec: str, env, allow_code: bool = False):
 
     if spec in baselines.available():
         return baselines.make(spec, env)
-    if spec.startswith("ppo:"):
-        return load_policy_dir(spec[4:], env)
+    path = policy_dir_of(spec)
+    if path is not None:
+        return load_policy_dir(path, env)
     if ":" in spec:
         if not allow_code:
             raise PolicyLoadError(CODE_REFUSED.format(spec=spec))
@@ -351,5 +402,5 @@ def make_policy(spec: str, env, allow_code: bool = False):
         return policy
     raise PolicyLoadError(
         f"unknown policy {spec!r}: use a baseline ({', '.join(baselines.available())}), "
-        "ppo:PATH or module:callable (with --allow-code)"
+        "policy:PATH (or ppo:PATH) or module:callable (with --allow-code)"
     )

@@ -12,7 +12,9 @@ give identical per-episode results on either backend: each episode is a pure fun
 after every finished episode, so an interrupted run resumes and skips the seeds it has (an
 episode stored without the env's primary metric, by an older runner, is run again).
 
-Policies: a baseline name, ``ppo:DIR`` (read defensively, see ``eval.policies``), or
+Policies: a baseline name, ``policy:DIR`` (or its alias ``ppo:DIR``; read defensively, see
+``eval.policies``; a warning names the env config fields in which the config the manifest
+records as its training config differs from the scenario's), or
 ``module:callable``, which IMPORTS AND RUNS ARBITRARY CODE and is refused unless
 ``--allow-code`` is given. ``--sandbox`` evaluates the policy (any kind) in a separate worker
 process with limits on memory, CPU time and time per ``act`` (``eval.sandbox``): a crash, a
@@ -200,6 +202,23 @@ def check_policy(scenario, policy_spec: str, allow_code=False, sandbox=None) -> 
     return bool(getattr(policy, "privileged", False))
 
 
+def config_mismatch(scenario, policy_spec: str) -> str:
+    """A sentence naming the env config fields in which a policy directory's training config
+    (its manifest's ``config``) differs from the scenario's, or ``""`` (also for a SPEC that is
+    not a policy directory)."""
+    from eval.policies import config_differences
+
+    diff = config_differences(policy_spec, scenario.env, scenario.config)
+    if not diff:
+        return ""
+    trained = ", ".join(f"{k}={a!r}" for k, (a, _) in diff.items())
+    target = ", ".join(f"{k}={b!r}" for k, (_, b) in diff.items())
+    return (
+        f"policy {policy_spec} was trained with {trained}; scenario {scenario.id} runs "
+        f"{target} (fields {', '.join(diff)} differ)"
+    )
+
+
 def run_seeds(scenario, episodes=None) -> list[int]:
     """The seeds a run plays: the scenario's, or ``episodes`` of them, cycling with offsets."""
     seeds = list(scenario.seeds)
@@ -296,6 +315,9 @@ def _run_locked(
         if e["failure"] is not None or primary in e["metrics"]
     ]
     privileged = check_policy(scenario, policy_spec, allow_code, sandbox)
+    mismatch = config_mismatch(scenario, policy_spec)
+    if mismatch:
+        print(f"warning: {mismatch}", file=sys.stderr)
     payload = {"env": scenario.env, "config": scenario.config, "git_commit": commit}
     if verify:
         for stored in done[:verify]:

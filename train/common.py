@@ -1,8 +1,16 @@
 """What the training scripts share: their command lines and the policy-directory format.
 
-A policy directory is ``manifest.json`` (format, version, env id, architecture) beside
-``weights.safetensors`` (arrays ``pi.i.weight`` / ``pi.i.bias``, layer ``i`` of the actor), the
-format ``eval.policies`` loads without torch and without unpickling anything.
+A policy directory is ``manifest.json`` (format, version, env id, architecture, ``algo``, the
+training ``config``) beside ``weights.safetensors`` (arrays ``pi.i.weight`` / ``pi.i.bias``,
+layer ``i`` of the actor), the format ``eval.policies`` loads (``policy:DIR``) without torch and
+without unpickling anything.
+
+Periodic evaluation (``Evaluator``): the exported actor and the best analytic baseline are run
+with ``eval.rollout`` on the same episodes: the first ``--eval-episodes`` seeds of the target
+scenario (``--eval-scenario``, by default the env's scenario in the ``dissertation`` suite) in
+that scenario's config, not the training config; each point records the per-episode values, the
+mean and a 95% bootstrap interval (``eval.leaderboard.interval_estimates``), for the policy and
+the baseline alike.
 """
 
 from __future__ import annotations
@@ -26,18 +34,18 @@ class TrainArgs:
     """registered env id"""
     config: list = field(default_factory=list)
     """env config overrides as key=value (values parsed as JSON when they can be)"""
-    out: str = "policies/policy"
-    """output folder"""
+    out: str = "runs/policy"
+    """output folder (not policies/, where the shipped policies live)"""
     seed: int = 0
     """seed of the policy and of the training envs"""
     hidden: list = field(default_factory=lambda: [64, 64])
     """hidden layer sizes of the shared policy"""
     eval_every: int = 0
     """training progress between evaluations (0: only at the end)"""
-    eval_episodes: int = 3
-    """episodes per evaluation"""
-    eval_seeds_start: int = 10_000
-    """evaluation seeds, disjoint from the leaderboard's dev seeds"""
+    eval_episodes: int = 5
+    """episodes per evaluation: the first seeds of --eval-scenario"""
+    eval_scenario: str = ""
+    """scenario whose seeds and config the evaluations use ('': the env's dissertation one)"""
     progress: bool = True
     """show a progress bar"""
     torch_threads: int = 1
@@ -153,8 +161,51 @@ def set_torch_threads(n: int) -> None:
     torch.set_num_threads(n)
 
 
-def evaluate(policy_dir, env_id: str, config: dict, seeds) -> float:
-    """Mean primary metric of a policy directory over ``seeds`` (``eval.rollout``)."""
+DEFAULT_SUITE = "dissertation"
+#: the evaluation seeds of curves written before they recorded their own (10,000 to 10,002)
+LEGACY_EVAL_SEEDS = [10_000, 10_001, 10_002]
+
+
+def default_scenario(env_id: str) -> str:
+    """The first scenario of env ``env_id`` in the ``dissertation`` suite (the target of its
+    training), or ``ValueError``."""
+    from eval.suites import load_suite
+
+    for scenario in load_suite(DEFAULT_SUITE):
+        if scenario.env == env_id:
+            return scenario.id
+    raise ValueError(f"no {DEFAULT_SUITE} scenario for {env_id}: pass --eval-scenario")
+
+
+def eval_target(env_id: str, scenario_id: str, episodes: int) -> tuple[str, dict, list[int]]:
+    """(scenario id, its config, its first ``episodes`` seeds) of the periodic evaluations."""
+    from eval.suites import get_scenario
+
+    if episodes < 1:
+        raise ValueError(f"--eval-episodes must be positive, got {episodes}")
+    scenario = get_scenario(scenario_id or default_scenario(env_id))
+    if scenario.env != env_id:
+        raise ValueError(
+            f"--eval-scenario {scenario.id} is a {scenario.env} scenario, not {env_id}"
+        )
+    if episodes > len(scenario.seeds):
+        raise ValueError(
+            f"--eval-episodes {episodes}: scenario {scenario.id} has {len(scenario.seeds)} seeds"
+        )
+    return scenario.id, dict(scenario.config), [int(s) for s in scenario.seeds[:episodes]]
+
+
+def interval(values) -> dict:
+    """Mean and 95% bootstrap interval of per-episode values (the leaderboard's estimates)."""
+    from eval.leaderboard import interval_estimates
+
+    est = interval_estimates(values)
+    return {"mean": est["mean"], "iqm": est["iqm"], "ci_low": est["ci_low"],
+            "ci_high": est["ci_high"]}  # fmt: skip
+
+
+def evaluate_episodes(policy_dir, env_id: str, config: dict, seeds) -> list[float]:
+    """The primary metric of a policy directory on each of ``seeds`` (``eval.rollout``)."""
     import marl_sampling
     from eval.metrics import PRIMARY, episode_metrics
     from eval.policies import make_policy
@@ -163,31 +214,90 @@ def evaluate(policy_dir, env_id: str, config: dict, seeds) -> float:
     values = []
     for seed in seeds:
         env = marl_sampling.make(env_id, **config)
-        ep = rollout(env, make_policy(f"ppo:{policy_dir}", env), seed)
-        values.append(episode_metrics(env_id, ep)[PRIMARY[env_id]])
-    return float(np.mean(values))
+        ep = rollout(env, make_policy(f"policy:{policy_dir}", env), seed)
+        values.append(float(episode_metrics(env_id, ep, config)[PRIMARY[env_id]]))
+    return values
 
 
-def eval_seeds(args: TrainArgs) -> list[int]:
-    """The seeds of the periodic evaluations: ``eval_episodes`` from ``eval_seeds_start``."""
-    return list(range(args.eval_seeds_start, args.eval_seeds_start + args.eval_episodes))
+def evaluate(policy_dir, env_id: str, config: dict, seeds) -> float:
+    """Mean primary metric of a policy directory over ``seeds`` (``eval.rollout``)."""
+    return float(np.mean(evaluate_episodes(policy_dir, env_id, config, seeds)))
 
 
-def new_curve(env_id: str, config: dict, seeds) -> dict:
-    """An empty ``training_curve.json`` record: the best analytic baseline on ``seeds`` now (its
-    name and primary metric), the seeds, and the lists the periodic evaluations fill."""
-    name, value = baseline_score(env_id, config, seeds)
+def new_curve(env_id: str, config: dict, seeds, scenario: str = "") -> dict:
+    """An empty ``training_curve.json`` record: the best analytic baseline on the episodes of
+    ``seeds`` in ``config`` (its name, mean, per-episode values and interval), the scenario,
+    seeds and config of the evaluations, and the lists the periodic evaluations fill."""
+    name, values = baseline_episodes(env_id, config, seeds)
     return {
-        "baseline": name,
-        "baseline_value": value,
+        "scenario": scenario,
+        "eval_config": dict(config),
         "eval_seeds": list(seeds),
+        "baseline": name,
+        "baseline_value": float(np.mean(values)) if values else float("nan"),
+        "baseline_values": values,
+        "baseline_interval": interval(values) if values else None,
         "timesteps": [],
         "value": [],
+        "values": [],
+        "interval": [],
+        "ep_rew_mean": [],
     }
 
 
-def baseline_score(env_id: str, config: dict, seeds) -> tuple[str, float]:
-    """The best analytic baseline on the env's primary metric (oriented by HIGHER_IS_BETTER)."""
+class Evaluator:
+    """The periodic evaluations of one training run, written to ``out/training_curve.json``
+    after each (see the module docstring). ``resume``: continue the curve found there (points
+    past ``resume_step`` dropped) if it was made on the same scenario, seeds and config."""
+
+    def __init__(self, env_id, out, scenario_id="", episodes=5, resume=False, resume_step=None):
+        self.env_id, self.path = env_id, pathlib.Path(out) / "training_curve.json"
+        self.scenario, self.config, self.seeds = eval_target(env_id, scenario_id, episodes)
+        old = json.loads(self.path.read_text()) if resume and self.path.exists() else None
+        same = old is not None and (old.get("scenario"), old.get("eval_seeds"),
+                                    old.get("eval_config")) == (self.scenario, self.seeds,
+                                                                self.config)  # fmt: skip
+        if same:
+            self.curve = old
+            if resume_step is not None:
+                keep = [i for i, t in enumerate(old["timesteps"]) if t <= resume_step]
+                for key in ("timesteps", "value", "values", "interval", "ep_rew_mean"):
+                    self.curve[key] = [old[key][i] for i in keep]
+        else:
+            self.curve = new_curve(env_id, self.config, self.seeds, self.scenario)
+
+    @property
+    def baseline(self) -> tuple[str, float]:
+        return self.curve["baseline"], self.curve["baseline_value"]
+
+    def __call__(self, policy_dir, step: int, ep_rew_mean=None) -> dict:
+        """Evaluate ``policy_dir`` at training ``step``; returns the point (mean, interval)."""
+        values = evaluate_episodes(policy_dir, self.env_id, self.config, self.seeds)
+        point = interval(values)
+        rew = None if ep_rew_mean is None or not np.isfinite(ep_rew_mean) else float(ep_rew_mean)
+        c = self.curve
+        c["timesteps"].append(int(step))
+        c["value"].append(point["mean"])
+        c["values"].append(values)
+        c["interval"].append([point["ci_low"], point["ci_high"]])
+        c["ep_rew_mean"].append(rew)
+        self.path.write_text(json.dumps(c, indent=1))
+        return point
+
+    def line(self, point: dict) -> str:
+        """One line comparing ``point`` with the baseline on the same episodes."""
+        name, value = self.baseline
+        b = self.curve["baseline_interval"] or {"ci_low": np.nan, "ci_high": np.nan}
+        return (
+            f"eval on {self.scenario} ({len(self.seeds)} seeds): {point['mean']:.3f} "
+            f"[{point['ci_low']:.3f}, {point['ci_high']:.3f}] vs {name} {value:.3f} "
+            f"[{b['ci_low']:.3f}, {b['ci_high']:.3f}]"
+        )
+
+
+def baseline_episodes(env_id: str, config: dict, seeds) -> tuple[str, list[float]]:
+    """The best analytic baseline on the env's primary metric (oriented by HIGHER_IS_BETTER,
+    by its mean over ``seeds``) and its per-episode values."""
     import baselines
     import marl_sampling
     from eval.metrics import HIGHER_IS_BETTER, PRIMARY, episode_metrics
@@ -195,7 +305,7 @@ def baseline_score(env_id: str, config: dict, seeds) -> tuple[str, float]:
 
     metric = PRIMARY[env_id]
     sign = 1.0 if HIGHER_IS_BETTER.get(metric, True) else -1.0
-    best = ("", -np.inf, np.nan)
+    best = ("", -np.inf, [])
     for name in baselines.available():
         if name == "random" or not baselines.supports(name, env_id):
             continue
@@ -206,9 +316,15 @@ def baseline_score(env_id: str, config: dict, seeds) -> tuple[str, float]:
                 policy = baselines.make(name, env)
             except ValueError:  # the baseline declines this config
                 break
-            vals.append(episode_metrics(env_id, rollout(env, policy, seed))[metric])
+            vals.append(float(episode_metrics(env_id, rollout(env, policy, seed), config)[metric]))
         if not vals:
             continue
         if sign * np.mean(vals) > best[1]:
-            best = (name, sign * float(np.mean(vals)), float(np.mean(vals)))
+            best = (name, sign * float(np.mean(vals)), vals)
     return best[0], best[2]
+
+
+def baseline_score(env_id: str, config: dict, seeds) -> tuple[str, float]:
+    """The best analytic baseline on the env's primary metric and its mean over ``seeds``."""
+    name, values = baseline_episodes(env_id, config, seeds)
+    return name, float(np.mean(values)) if values else float("nan")

@@ -1,40 +1,53 @@
 """Train a policy with stable-baselines3: PPO shared by all agents of a PettingZoo env (parameter
 sharing), or PPO / SAC on a single-agent Gymnasium env.
 
-    python -m train.ppo --env target_detection_v0 --timesteps 200000 --out policies/td_ppo \\
+    python -m train.ppo --env target_detection_v0 --timesteps 200000 --out runs/td_ppo \\
         [--config n_vehicles=4 horizon=500] [--n-envs 4] [--n-cpus 2] [--seed 0] [--help]
     python -m train.ppo --env quadrotor_wind_v0 --algo ppo --timesteps 500000 \\
-        --config task=hover --out policies/qw_ppo
+        --config task=hover --out runs/qw_ppo
     python -m train.ppo --env pitch_stand_v0 --algo sac --timesteps 100000 \\
-        [--learning-starts 1000] [--buffer-size 100000] --out policies/pitch_sac
+        [--learning-starts 1000] [--buffer-size 100000] --out runs/pitch_sac
 
 A team env (PettingZoo ParallelEnv) becomes a vector env with one sub-env per agent, so a
 single SB3 PPO policy acts for every agent: by default (``--vectorise team``) through
 ``marl_sampling.integrations.sb3.make_vec_env``, ``--n-envs`` copies stepped together by the
 batched env (``make_vec``; one process, ``--n-cpus`` unused; agents that leave early are padded
-as that module documents); with ``--vectorise supersuit`` through SuperSuit
-(``pettingzoo_env_to_vec_env_v1`` then ``concat_vec_envs_v1`` over ``--n-envs`` copies and
-``--n-cpus`` processes). A single-agent
+as that module documents, and the adapter reports each agent's episode return, which SB3 logs
+as ``rollout/ep_rew_mean``); with ``--vectorise supersuit`` through SuperSuit
+(``black_death_v3``, so that agents that leave early, as in ``proximity_flight_v0``, become
+zero observations instead of a crash, then ``pettingzoo_env_to_vec_env_v1`` and
+``concat_vec_envs_v1`` over ``--n-envs`` copies and ``--n-cpus`` processes, then SB3's
+``VecMonitor`` for the episode returns). A single-agent
 Gymnasium env (``quadrotor_wind_v0``, ``pitch_stand_v0``) trains with plain SB3 ``--algo ppo``
 or ``--algo sac`` on ``--n-envs`` copies (``DummyVecEnv``; ``SubprocVecEnv``, one process per
 copy, when ``--n-cpus`` > 1). SAC uses ``--learning-rate``, ``--batch-size``,
 ``--buffer-size`` and ``--learning-starts``; ``--n-steps`` is PPO's only.
 
-Writes to ``--out``: ``manifest.json`` + ``weights.safetensors`` (the format ``eval.run`` loads
-as ``ppo:DIR``, never a pickle; the actor only, the manifest records ``algo`` and how the
-network's output becomes an action), ``checkpoints/step_N/`` in the same format, TensorBoard
-logs in ``tb/``, ``training_curve.json`` (periodic evaluations with ``eval.rollout`` against the
-best analytic baseline) and SB3's own ``sb3_model.zip`` for resuming training (trusted, local
-only).
+Writes to ``--out`` (default ``runs/ppo``, outside ``policies/`` where the shipped policies
+live): ``manifest.json`` + ``weights.safetensors`` (the format ``eval.run`` loads as
+``policy:DIR``, never a pickle; the actor only, the manifest records ``algo``, the training
+``config`` and how the network's output becomes an action), ``checkpoints/step_N/`` in the same
+format, TensorBoard logs in ``tb/`` (with ``rollout/ep_rew_mean``), ``training_curve.json``
+(periodic evaluations against the best analytic baseline on the same episodes of the target
+scenario, see ``train.common``) and SB3's own ``sb3_model.zip`` (trusted, local only). Each
+evaluation prints a line with the mean episode return of training (``ep_rew_mean``, per agent)
+and the evaluation's interval against the baseline's.
+
+Torch threads: ``--torch-threads`` (default 1). SB3 PPO's small MLPs run several times slower
+with torch's default (one thread per core) on a small machine: a SuperSuit + SB3 loop on
+``target_detection_v0`` ran at 94 steps/s with the default threads against 521 with one, on 2
+shared cores. ``marl_sampling.integrations.sb3.make_vec_env`` sets one thread too.
 """
 
 from __future__ import annotations
 
-import json
+import dataclasses
 import pathlib
 import sys
 import time
 from dataclasses import dataclass
+
+import numpy as np
 
 from train import common
 
@@ -45,8 +58,8 @@ class Args(common.TrainArgs):
 
     timesteps: int = 100_000
     """total environment steps (summed over agents and copies)"""
-    out: str = "policies/ppo"
-    """output folder"""
+    out: str = "runs/ppo"
+    """output folder (not policies/, where the shipped policies live)"""
     algo: str = "ppo"
     """ppo, or sac for single-agent Gymnasium envs"""
     n_envs: int = 2
@@ -68,6 +81,10 @@ class Args(common.TrainArgs):
     """steps of random actions before SAC's first update (SAC only)"""
     eval_every: int = 20_000
     """timesteps between evaluations (0: only at the end)"""
+    verbose: bool = False
+    """print each evaluation's line even with --no-progress"""
+    n_epochs: int = 10
+    """PPO's passes over each rollout (PPO only)"""
 
 
 def parse_args(argv=None) -> Args:
@@ -148,15 +165,21 @@ def make_vec(args: Args, kind: str, config: dict):
     if kind == "parallel" and args.vectorise == "team":
         from marl_sampling.integrations.sb3 import make_vec_env as team_vec_env
 
-        return team_vec_env(args.env, args.n_envs, seed=args.seed, **config)
+        return team_vec_env(
+            args.env, args.n_envs, seed=args.seed, torch_threads=args.torch_threads, **config
+        )
     if kind == "parallel":
         import supersuit as ss
+        from stable_baselines3.common.vec_env import VecMonitor
 
-        vec = ss.pettingzoo_env_to_vec_env_v1(marl_sampling.make(args.env, **config))
+        # black death: an agent that leaves early stays as zeros (SuperSuit's vector env needs
+        # a fixed set of agents: "MarkovVectorEnv does not support ... varying numbers")
+        env = ss.black_death_v3(marl_sampling.make(args.env, **config))
+        vec = ss.pettingzoo_env_to_vec_env_v1(env)
         vec = ss.concat_vec_envs_v1(
             vec, args.n_envs, num_cpus=args.n_cpus, base_class="stable_baselines3"
         )
-        return with_seeding(vec)
+        return VecMonitor(with_seeding(vec))
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
@@ -191,7 +214,38 @@ def make_model(args: Args, vec, tb_dir):
         )
     from stable_baselines3 import PPO
 
-    return PPO("MlpPolicy", vec, n_steps=args.n_steps, **common)
+    return PPO("MlpPolicy", vec, n_steps=args.n_steps, n_epochs=args.n_epochs, **common)
+
+
+class Timed:
+    """Seconds an SB3 model spends collecting rollouts (``collect_rollouts``, the env steps and
+    the policy's forward passes) and in its updates (``train``), by wrapping both methods."""
+
+    def __init__(self, model):
+        self.collect_s = self.update_s = 0.0
+        collect, update = model.collect_rollouts, model.train
+
+        def timed_collect(*a, **kw):
+            t = time.perf_counter()
+            try:
+                return collect(*a, **kw)
+            finally:
+                self.collect_s += time.perf_counter() - t
+
+        def timed_update(*a, **kw):
+            t = time.perf_counter()
+            try:
+                return update(*a, **kw)
+            finally:
+                self.update_s += time.perf_counter() - t
+
+        model.collect_rollouts, model.train = timed_collect, timed_update
+
+
+def ep_rew_mean(model) -> float:
+    """SB3's ``rollout/ep_rew_mean``: the mean return of the last 100 (agent) episodes."""
+    buf = getattr(model, "ep_info_buffer", None)
+    return float(np.mean([e["r"] for e in buf])) if buf else float("nan")
 
 
 def train(args: Args) -> dict:
@@ -213,11 +267,12 @@ def train(args: Args) -> dict:
     common.set_torch_threads(args.torch_threads)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    evaluator = common.Evaluator(args.env, out, args.eval_scenario, args.eval_episodes)
     vec = make_vec(args, spec.kind, config)
     model = make_model(args, vec, out / "tb")
-    eval_seeds = common.eval_seeds(args)
-    curve = common.new_curve(args.env, config, eval_seeds)
-    base_value = curve["baseline_value"]
+    timer = Timed(model)
+    base_value = evaluator.baseline[1]
+    say = print if args.progress or args.verbose else (lambda *a, **k: None)
 
     class Evaluate(BaseCallback):
         def __init__(self):
@@ -232,17 +287,19 @@ def train(args: Args) -> dict:
 
         def checkpoint(self):
             path = out / "checkpoints" / f"step_{self.num_timesteps}"
-            export_policy(self.model, path, args.env)
-            value = common.evaluate(path, args.env, config, eval_seeds)
-            curve["timesteps"].append(int(self.num_timesteps))
-            curve["value"].append(value)
-            self.logger.record("eval/primary_metric", value)
+            export_policy(self.model, path, args.env, {"config": config})
+            rew = ep_rew_mean(self.model)
+            point = evaluator(path, self.num_timesteps, rew)
+            self.logger.record("eval/primary_metric", point["mean"])
+            self.logger.record("eval/ci_low", point["ci_low"])
+            self.logger.record("eval/ci_high", point["ci_high"])
             self.logger.record("eval/baseline", base_value)
-            (out / "training_curve.json").write_text(json.dumps(curve, indent=1))
+            say(f"step {self.num_timesteps}: ep_rew_mean {rew:.3f}; {evaluator.line(point)}")
 
     start = time.perf_counter()
     cb = Evaluate()
     model.learn(total_timesteps=args.timesteps, callback=cb, progress_bar=args.progress)
+    curve = evaluator.curve
     if not curve["timesteps"] or curve["timesteps"][-1] != model.num_timesteps:
         cb.checkpoint()
     wall = time.perf_counter() - start
@@ -253,13 +310,26 @@ def train(args: Args) -> dict:
         {
             "trained_timesteps": int(model.num_timesteps),
             "config": config,
+            "training": {
+                "trainer": "train.ppo",
+                "vectorise": args.vectorise if spec.kind == "parallel" else "gymnasium",
+                **{k: v for k, v in dataclasses.asdict(args).items() if k not in ("config",)},
+            },
             "seed": args.seed,
             "wall_time_s": round(wall, 1),
         },
     )
     model.save(out / "sb3_model.zip")
     vec.close()
-    return {"out": str(out), "wall_time_s": wall, **curve}
+    return {
+        "out": str(out),
+        "wall_time_s": wall,
+        "collect_s": timer.collect_s,
+        "update_s": timer.update_s,
+        "timesteps": int(model.num_timesteps),
+        "ep_rew_mean": ep_rew_mean(model),
+        **curve,
+    }
 
 
 def main(argv=None) -> int:
@@ -270,10 +340,15 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     last = result["value"][-1] if result["value"] else float("nan")
+    lo, hi = result["interval"][-1] if result["interval"] else (float("nan"), float("nan"))
+    b = result["baseline_interval"] or {"ci_low": float("nan"), "ci_high": float("nan")}
     print(
-        f"trained {args.env} for {args.timesteps} steps in {result['wall_time_s']:.0f} s; "
-        f"eval {last:.3f} vs {result['baseline']} {result['baseline_value']:.3f}; "
-        f"policy in {result['out']}"
+        f"trained {args.env} for {result['timesteps']} steps in {result['wall_time_s']:.0f} s "
+        f"(collection {result['collect_s']:.0f} s, updates {result['update_s']:.0f} s); "
+        f"ep_rew_mean {result['ep_rew_mean']:.3f}; eval on {result['scenario']} "
+        f"({len(result['eval_seeds'])} seeds) {last:.3f} [{lo:.3f}, {hi:.3f}] vs "
+        f"{result['baseline']} {result['baseline_value']:.3f} [{b['ci_low']:.3f}, "
+        f"{b['ci_high']:.3f}]; policy in {result['out']}"
     )
     return 0
 

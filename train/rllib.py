@@ -1,6 +1,6 @@
 """Train one PPO policy shared by all agents with RLlib, on this machine or on a Ray cluster.
 
-    python -m train.rllib --env target_detection_v0 --iterations 50 --out policies/td_rllib \\
+    python -m train.rllib --env target_detection_v0 --iterations 50 --out runs/td_rllib \\
         [--config n_vehicles=4 horizon=500] [--address HOST:PORT] [--env-runners 2] [--help]
 
 For users who outgrow one machine: the PettingZoo ParallelEnv goes to RLlib through its
@@ -12,12 +12,13 @@ Needs ``pip install -e '.[dist]'``.
 
 Actions are clipped to the action space (``clip_actions=True``, ``normalize_actions=False``), so
 the exported network is the action mean clipped to the Box, which ``eval.run`` loads as
-``ppo:DIR`` like a ``train.ppo`` policy.
+``policy:DIR`` like a ``train.ppo`` policy.
 
 Writes to ``--out``: ``manifest.json`` + ``weights.safetensors`` (the actor: RLlib's actor
 encoder and the mean half of its ``pi`` head; never a pickle), ``checkpoints/iter_N/`` in the
 same format, ``training_curve.json`` (periodic evaluations with ``eval.rollout`` against the best
-analytic baseline, as ``train.ppo``), ``progress.csv`` (per-iteration RLlib metrics), TensorBoard
+analytic baseline on the target scenario's seeds, as ``train.ppo``: ``train.common``),
+``progress.csv`` (per-iteration RLlib metrics), TensorBoard
 logs in ``tb/`` and RLlib's own checkpoint in ``rllib_checkpoint/`` (trusted, local only: it
 holds pickles).
 """
@@ -25,7 +26,6 @@ holds pickles).
 from __future__ import annotations
 
 import csv
-import json
 import pathlib
 import sys
 import time
@@ -170,8 +170,8 @@ def train(args: Args) -> dict:
     if started:
         kw = {"address": args.address} if args.address else {"num_cpus": args.num_cpus}
         ray.init(**kw, include_dashboard=False, log_to_driver=False)
-    eval_seeds = common.eval_seeds(args)
-    curve = common.new_curve(args.env, config, eval_seeds)
+    evaluator = common.Evaluator(args.env, out, args.eval_scenario, args.eval_episodes)
+    curve = evaluator.curve
     base_value = curve["baseline_value"]
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
@@ -194,12 +194,9 @@ def train(args: Args) -> dict:
     def checkpoint(iteration):
         path = out / "checkpoints" / f"iter_{iteration}"
         export(path)
-        value = common.evaluate(path, args.env, config, eval_seeds)
-        curve["timesteps"].append(steps)
-        curve["value"].append(value)
+        value = evaluator(path, steps, rows[-1]["episode_return_mean"] if rows else None)["mean"]
         writer.add_scalar("eval/primary_metric", value, steps)
         writer.add_scalar("eval/baseline", base_value, steps)
-        (out / "training_curve.json").write_text(json.dumps(curve, indent=1))
 
     try:
         for it in tqdm(range(1, args.iterations + 1), disable=not args.progress, unit="iter"):

@@ -10,8 +10,9 @@ def training(out_dir: pathlib.Path, root: str = "policies") -> dict:
     """Periodic evaluations of each shipped PPO policy against its best analytic baseline.
 
     The baseline line is recomputed with the current baselines (``train.common.baseline_score``
-    on the curve's evaluation seeds, the trainers' defaults where an older curve does not record
-    them); where the baseline recorded at training time differs, it is drawn too, dotted.
+    on the curve's evaluation seeds and config; an older curve that does not record them was
+    evaluated on ``train.common.LEGACY_EVAL_SEEDS`` in the training config); where the baseline
+    recorded at training time differs, it is drawn too, dotted.
     """
     import matplotlib.pyplot as plt
 
@@ -28,8 +29,9 @@ def training(out_dir: pathlib.Path, root: str = "policies") -> dict:
         manifest = json.loads((path.parent / "manifest.json").read_text())
         env_id = manifest["env_id"]
         ax.plot(data["timesteps"], data["value"], "o-", label=f"PPO ({path.parent.name})")
-        seeds = data.get("eval_seeds") or common.eval_seeds(common.TrainArgs())
-        name, value = common.baseline_score(env_id, manifest.get("config", {}), seeds)
+        seeds = data.get("eval_seeds") or common.LEGACY_EVAL_SEEDS
+        config = data.get("eval_config", manifest.get("config", {}))  # older curves: training's
+        name, value = common.baseline_score(env_id, config, seeds)
         ax.axhline(value, color="k", ls="--", label=f"{name} (best baseline)")
         if (name, round(value, 9)) != (data["baseline"], round(data["baseline_value"], 9)):
             ax.axhline(

@@ -1,0 +1,454 @@
+"""Train a team policy with BenchMARL's own algorithms on the batched TorchRL env.
+
+    python -m train.benchmarl --algorithm mappo --task target_detection_v0 \\
+        [--config n_vehicles=4 horizon=500] [--frames 3000000] [--seed 0] [--resume] \\
+        --out runs/td_mappo [--help]
+
+``--algorithm`` is one of ``mappo``, ``ippo``, ``masac``, ``isac``: BenchMARL's
+``MappoConfig`` / ``IppoConfig`` / ``MasacConfig`` / ``IsacConfig`` (their yaml defaults; nothing
+is re-implemented here) on ``marl_sampling.integrations.benchmarl.MarlSamplingTask`` (the TorchRL
+adapter's env: ``--n-envs`` copies stepped together by ``make_vec``, one ``"agents"`` group,
+the global ``"state"`` as BenchMARL's state spec, so MAPPO's critic and MASAC's Q-function read
+the global state while IPPO's and ISAC's read each agent's observation). The policy's
+parameters are shared by the agents (BenchMARL's ``share_policy_params``), an MLP
+(``--hidden``, ``--activation``) for actor and critic.
+
+Counts: BenchMARL's *frames* are steps of one env copy (each holds N agent-steps); ``--frames``
+and the batch sizes are in frames, the curve's ``timesteps`` in agent-steps (frames * N, as in
+``train.ppo``).
+
+Periodic evaluation (every ``--eval-every`` frames, rounded up to a whole number of batches, and
+after the first batch): BenchMARL's own evaluation (``--benchmarl-eval-episodes`` episodes of
+the training config, deterministic actions) feeds its loggers and the marl-eval JSON; then the
+actor is exported and run by ``eval.rollout`` against the best analytic baseline on the same
+episodes of the target scenario (``train.common.Evaluator``: ``--eval-scenario``'s first
+``--eval-episodes`` seeds, in that scenario's config, with 95% intervals).
+
+Writes to ``--out`` (default ``runs/benchmarl``):
+
+* ``manifest.json`` + ``weights.safetensors``: the actor in the runner's format (``eval.run
+  --policy policy:DIR``, NumPy only, no torch): the shared MLP with the ``loc`` half of its last
+  layer; the action is BenchMARL's deterministic one, ``tanh(loc)`` rescaled to the Box
+  (``output: tanh_scale``) for its TanhNormal policies, ``loc`` clipped (``clip``) otherwise.
+  The manifest records ``algo`` (``mappo``, ...), the env ``config`` overrides and ``training``
+  (these flags and BenchMARL's algorithm, experiment and model settings);
+* ``checkpoints/frames_N/``: the actor at each evaluation, same format;
+* ``training_curve.json``: the periodic evaluations (``train.common``);
+* ``args.json``: the flags of the run (``--resume`` reads them);
+* ``benchmarl/<experiment>/``: BenchMARL's experiment folder: CSV and TensorBoard logs, the
+  marl-eval JSON (``<experiment>.json``), ``config.pkl`` and its checkpoints
+  (``checkpoints/checkpoint_<frames>.pt``, every evaluation and at the end, the last
+  ``--keep-checkpoints``); these hold pickles: trusted, local only.
+
+``--resume``: continue the run in ``--out`` from its last BenchMARL checkpoint (networks,
+optimisers, collector, counters; BenchMARL's ``restore_file``) up to ``--frames`` in all, with
+the flags of ``args.json`` (only ``--frames`` and ``--progress`` are taken from the command
+line) and the curve continued. A resumed run is not bit-identical to an uninterrupted one
+(BenchMARL reseeds torch when it starts again).
+
+Torch runs on one thread (``--torch-threads``), which is fastest for these small networks on a
+small CPU.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+import re
+import sys
+import time
+from dataclasses import dataclass, field
+
+from benchmarl.experiment.callback import Callback
+
+from train import common
+
+ALGORITHMS = ("mappo", "ippo", "masac", "isac")
+ON_POLICY = ("mappo", "ippo")
+ACTIVATIONS = {"tanh": "Tanh", "relu": "ReLU"}
+
+
+@dataclass
+class Args:
+    """BenchMARL training on a team env (CleanRL-style: every field is a --flag)."""
+
+    algorithm: str = "mappo"
+    """mappo, ippo, masac or isac (BenchMARL's)"""
+    task: str = "target_detection_v0"
+    """team env id (target_detection_v0, proximity_flight_v0, gp_coverage_v0)"""
+    config: list = field(default_factory=list)
+    """env config overrides as key=value (values parsed as JSON when they can be)"""
+    frames: int = 3_000_000
+    """total frames (env-copy steps; each is N agent-steps)"""
+    seed: int = 0
+    """seed of BenchMARL (torch) and of the training envs"""
+    resume: bool = False
+    """continue the run in --out from its last checkpoint (its args.json's flags)"""
+    out: str = "runs/benchmarl"
+    """output folder (not policies/, where the shipped policies live)"""
+    n_envs: int = 200
+    """env copies stepped together (BenchMARL's n_envs_per_worker)"""
+    frames_per_batch: int = 20_000
+    """frames collected per iteration"""
+    minibatch_iters: int = 4
+    """on-policy: minibatch updates per batch (BenchMARL's on_policy_n_minibatch_iters)"""
+    minibatch_size: int = 5_000
+    """on-policy: frames per minibatch"""
+    optimizer_steps: int = 200
+    """off-policy: gradient steps per batch"""
+    train_batch_size: int = 256
+    """off-policy: frames per gradient step"""
+    memory_size: int = 1_000_000
+    """off-policy: replay buffer frames"""
+    lr: float = 3e-4
+    """Adam step size"""
+    gamma: float = 0.99
+    """discount"""
+    hidden: list = field(default_factory=lambda: [64, 64])
+    """hidden layer sizes of actor and critic"""
+    activation: str = "tanh"
+    """hidden activation: tanh or relu"""
+    eval_every: int = 200_000
+    """frames between evaluations and checkpoints (rounded up to whole batches)"""
+    eval_episodes: int = 5
+    """episodes per evaluation: the first seeds of --eval-scenario"""
+    eval_scenario: str = ""
+    """scenario whose seeds and config the evaluations use ('': the env's dissertation one)"""
+    benchmarl_eval_episodes: int = 2
+    """episodes of BenchMARL's own evaluation (training config; its logs and marl-eval JSON)"""
+    keep_checkpoints: int = 3
+    """BenchMARL checkpoints kept"""
+    progress: bool = True
+    """show BenchMARL's progress bar and print each evaluation"""
+    torch_threads: int = 1
+    """torch intra-op threads (small MLPs run fastest on one)"""
+
+
+def parse_args(argv=None) -> Args:
+    return common.parse_args(Args, "python -m train.benchmarl", __doc__, argv)
+
+
+def round_up(x: int, step: int) -> int:
+    return max(step, -(-int(x) // step) * step)
+
+
+def check_args(args: Args) -> None:
+    from marl_sampling.integrations import TEAM_ENV_IDS
+
+    if args.algorithm not in ALGORITHMS:
+        raise ValueError(f"--algorithm must be one of {ALGORITHMS}, got {args.algorithm!r}")
+    if args.task not in TEAM_ENV_IDS:
+        raise ValueError(f"--task must be a team env, one of {TEAM_ENV_IDS}, got {args.task!r}")
+    if args.activation not in ACTIVATIONS:
+        raise ValueError(f"--activation must be one of {sorted(ACTIVATIONS)}")
+    for name in ("frames", "n_envs", "frames_per_batch", "minibatch_iters", "minibatch_size",
+                 "optimizer_steps", "train_batch_size", "memory_size", "eval_every",
+                 "benchmarl_eval_episodes", "keep_checkpoints"):  # fmt: skip
+        if getattr(args, name) < 1:
+            raise ValueError(
+                f"--{name.replace('_', '-')} must be positive, got {getattr(args, name)}"
+            )
+    if args.frames_per_batch % args.n_envs:
+        raise ValueError(
+            f"--frames-per-batch {args.frames_per_batch} must be a multiple of --n-envs "
+            f"{args.n_envs} (each copy steps frames_per_batch / n_envs times per batch)"
+        )
+
+
+def experiment_config(args: Args, folder: pathlib.Path, restore_file=None):
+    """BenchMARL's ``ExperimentConfig`` (its yaml defaults) with this run's settings."""
+    from benchmarl.experiment import ExperimentConfig
+
+    cfg = ExperimentConfig.get_from_yaml()
+    cfg.sampling_device = cfg.train_device = cfg.buffer_device = "cpu"
+    cfg.share_policy_params = True
+    cfg.lr, cfg.gamma = args.lr, args.gamma
+    cfg.max_n_iters, cfg.max_n_frames = None, round_up(args.frames, args.frames_per_batch)
+    cfg.on_policy_collected_frames_per_batch = args.frames_per_batch
+    cfg.off_policy_collected_frames_per_batch = args.frames_per_batch
+    cfg.on_policy_n_envs_per_worker = cfg.off_policy_n_envs_per_worker = args.n_envs
+    cfg.on_policy_n_minibatch_iters = args.minibatch_iters
+    cfg.on_policy_minibatch_size = args.minibatch_size
+    cfg.off_policy_n_optimizer_steps = args.optimizer_steps
+    cfg.off_policy_train_batch_size = args.train_batch_size
+    cfg.off_policy_memory_size = args.memory_size
+    every = round_up(args.eval_every, args.frames_per_batch)
+    cfg.evaluation, cfg.evaluation_interval = True, every
+    cfg.evaluation_episodes = args.benchmarl_eval_episodes
+    cfg.evaluation_deterministic_actions, cfg.render = True, False
+    cfg.loggers, cfg.create_json = ["csv", "tensorboard"], True
+    cfg.save_folder = str(folder)
+    cfg.checkpoint_interval, cfg.checkpoint_at_end = every, True
+    cfg.keep_checkpoints_num = args.keep_checkpoints
+    cfg.restore_file = None if restore_file is None else str(restore_file)
+    return cfg
+
+
+def algorithm_config(name: str):
+    from benchmarl.algorithms import IppoConfig, IsacConfig, MappoConfig, MasacConfig
+
+    classes = {"mappo": MappoConfig, "ippo": IppoConfig, "masac": MasacConfig,
+               "isac": IsacConfig}  # fmt: skip
+    return classes[name].get_from_yaml()
+
+
+def model_config(args: Args):
+    import torch
+    from benchmarl.models.mlp import MlpConfig
+
+    model = MlpConfig.get_from_yaml()
+    model.num_cells = [int(h) for h in args.hidden]
+    model.activation_class = getattr(torch.nn, ACTIVATIONS[args.activation])
+    return model
+
+
+def last_checkpoint(out: pathlib.Path):
+    """The newest BenchMARL checkpoint under ``out/benchmarl`` (most frames), or None."""
+    found = []
+    for path in (out / "benchmarl").glob("*/checkpoints/checkpoint_*.pt"):
+        m = re.fullmatch(r"checkpoint_(\d+)\.pt", path.name)
+        if m:
+            found.append((int(m.group(1)), path))
+    return max(found)[1] if found else None
+
+
+def actor_arrays(experiment) -> tuple[dict, list[int], str, str]:
+    """The deterministic actor of a BenchMARL experiment's ``"agents"`` policy as the runner's
+    arrays: (``pi.i.weight`` / ``pi.i.bias``, hidden widths, activation, output). The shared
+    MLP's last layer gives ``(loc, scale)`` (``NormalParamExtractor`` splits it in halves): only
+    the ``loc`` half is kept. ``ValueError`` for a policy this format cannot hold."""
+    from benchmarl.models.mlp import Mlp
+    from torch import nn
+    from torchrl.modules import TanhNormal
+
+    from marl_sampling.integrations.torchrl import GROUP
+
+    policy = experiment.group_policies[GROUP]
+    model = policy.module[0].module[0]
+    if not isinstance(model, Mlp) or not getattr(model, "share_params", False):
+        raise ValueError("only a shared-parameter BenchMARL Mlp actor can be exported")
+    if experiment.model_config.norm_class is not None:
+        raise ValueError("an actor with normalisation layers cannot be exported")
+    if getattr(model, "centralised", False):
+        raise ValueError("a centralised actor cannot be exported (it reads every agent)")
+    net = model.mlp
+    params = {k: v.detach() for k, v in net.named_parameters()}
+    index = sorted(
+        {int(m.group(1)) for k in params if (m := re.fullmatch(r"params\.(\d+)\.weight", k))}
+    )
+    acts = {type(m).__name__ for m in net._empty_net if not isinstance(m, nn.Linear)}
+    names = {v: k for k, v in ACTIVATIONS.items()}
+    if len(acts) != 1 or next(iter(acts)) not in names:
+        raise ValueError(f"activation must be one of {sorted(names)}, got {sorted(acts)}")
+    arrays = {}
+    for i, k in enumerate(index):
+        w, b = params[f"params.{k}.weight"].cpu().numpy(), params[f"params.{k}.bias"].cpu().numpy()
+        if i == len(index) - 1:  # (loc, scale): keep loc
+            half = w.shape[0] // 2
+            w, b = w[:half], b[:half]
+        arrays[f"pi.{i}.weight"], arrays[f"pi.{i}.bias"] = w, b
+    hidden = [int(arrays[f"pi.{i}.bias"].shape[0]) for i in range(len(index) - 1)]
+    dist = policy.module[1].distribution_class
+    output = "tanh_scale" if dist is TanhNormal else "clip"
+    return arrays, hidden, names[acts.pop()], output
+
+
+def jsonable(value):
+    """A JSON-safe copy of a config value (classes and other objects by name)."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    return getattr(value, "__name__", repr(value))
+
+
+def export(experiment, path, args: Args, config: dict, extra: dict | None = None) -> None:
+    """Write the experiment's actor to ``path`` in the runner's format (see the docstring)."""
+    arrays, hidden, activation, output = actor_arrays(experiment)
+    n_agents = len(experiment.group_map["agents"])
+    training = {
+        "trainer": "train.benchmarl",
+        "args": jsonable(dataclasses.asdict(args)),
+        "algorithm_config": jsonable(dataclasses.asdict(experiment.algorithm_config)),
+        "experiment_config": jsonable(
+            {
+                k: getattr(experiment.config, k)
+                for k in (
+                    "lr",
+                    "gamma",
+                    "on_policy_collected_frames_per_batch",
+                    "on_policy_n_envs_per_worker",
+                    "on_policy_n_minibatch_iters",
+                    "on_policy_minibatch_size",
+                    "off_policy_n_optimizer_steps",
+                    "off_policy_train_batch_size",
+                    "off_policy_memory_size",
+                    "share_policy_params",
+                    "clip_grad_norm",
+                    "clip_grad_val",
+                    "polyak_tau",
+                )
+            }  # fmt: skip
+        ),
+        "model_config": jsonable(dataclasses.asdict(experiment.model_config)),
+    }
+    frames = int(experiment.total_frames)
+    common.write_policy_dir(
+        path,
+        arrays,
+        args.task,
+        hidden,
+        {
+            "algo": args.algorithm,
+            "config": config,
+            "training": training,
+            "trained_frames": frames,
+            "trained_timesteps": frames * n_agents,
+            "seed": args.seed,
+            **(extra or {}),
+        },
+        activation=activation,
+        output=output,
+    )
+
+
+class RunnerEvaluation(Callback):
+    """The BenchMARL ``Callback`` that, after each of BenchMARL's own evaluations, exports the
+    actor to ``out/checkpoints/frames_N`` and runs ``evaluator`` on it (the runner's format,
+    the target scenario's episodes, the baseline's values on the same episodes)."""
+
+    def __init__(self, args: Args, out: pathlib.Path, config: dict, evaluator, say):
+        super().__init__()
+        self.args, self.out, self.config, self.evaluator, self.say = (
+            args, out, config, evaluator, say
+        )  # fmt: skip
+
+    def on_evaluation_end(self, rollouts):
+        exp = self.experiment
+        frames = int(exp.total_frames)
+        n_agents = len(exp.group_map["agents"])
+        path = self.out / "checkpoints" / f"frames_{frames}"
+        export(exp, path, self.args, self.config)
+        rew = float(exp.mean_return)
+        point = self.evaluator(path, frames * n_agents, rew)
+        exp.logger.log(
+            {"eval/primary_metric": point["mean"], "eval/ci_low": point["ci_low"],
+             "eval/ci_high": point["ci_high"], "eval/baseline": self.evaluator.baseline[1]},
+            step=exp.n_iters_performed,
+        )  # fmt: skip
+        self.say(f"frames {frames}: episode return {rew:.3f}; {self.evaluator.line(point)}")
+
+    def __getstate__(self):  # BenchMARL pickles the callbacks into config.pkl: nothing of ours
+        return {}
+
+
+def timers(folder: pathlib.Path) -> dict:
+    """Seconds BenchMARL spent collecting and training (its ``timers/*`` CSV logs), summed."""
+    import csv
+
+    out = {}
+    for name in ("collection_time", "training_time", "evaluation_time"):
+        path = next(folder.rglob(f"timers_{name}.csv"), None)
+        total = 0.0
+        if path is not None:
+            with open(path) as fh:
+                total = sum(float(row[-1]) for row in csv.reader(fh) if row)
+        out[name] = total
+    return out
+
+
+def train(args: Args) -> dict:
+    from benchmarl.experiment import Experiment
+
+    from marl_sampling.integrations.benchmarl import MarlSamplingTask
+
+    out = pathlib.Path(args.out)
+    restore = None
+    if args.resume:
+        saved = out / "args.json"
+        if not saved.exists():
+            raise ValueError(f"--resume: no run in {out} (no args.json)")
+        old = json.loads(saved.read_text())
+        args = dataclasses.replace(Args(**old), frames=args.frames, resume=True,
+                                   progress=args.progress)  # fmt: skip
+        restore = last_checkpoint(out)
+        if restore is None:
+            raise ValueError(f"--resume: no BenchMARL checkpoint under {out / 'benchmarl'}")
+    check_args(args)
+    config = common.parse_overrides(args.config)
+    import marl_sampling
+
+    marl_sampling.make(args.task, **config).close()  # ValueError for a bad override
+    common.set_torch_threads(args.torch_threads)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "benchmarl").mkdir(exist_ok=True)
+    (out / "args.json").write_text(json.dumps(dataclasses.asdict(args), indent=1))
+    say = print if args.progress else (lambda *a, **k: None)
+    resume_step = None
+    if restore is not None:
+        import torch
+
+        state = torch.load(restore, map_location="cpu", weights_only=False)  # our own file
+        frames_done = int(state["state"]["total_frames"])
+        del state
+        resume_step = frames_done * len(marl_sampling.make(args.task, **config).possible_agents)
+        say(f"resuming from {restore} ({frames_done} frames)")
+    evaluator = common.Evaluator(
+        args.task, out, args.eval_scenario, args.eval_episodes, args.resume, resume_step
+    )
+    task = getattr(MarlSamplingTask, args.task.upper()).get_task(dict(config))
+    exp = Experiment(
+        task=task,
+        algorithm_config=algorithm_config(args.algorithm),
+        model_config=model_config(args),
+        seed=args.seed,
+        config=experiment_config(args, out / "benchmarl", restore),
+        callbacks=[RunnerEvaluation(args, out, config, evaluator, say)],
+    )
+    if not args.progress:
+        import functools
+
+        import benchmarl.experiment.experiment as bexp
+
+        bexp.tqdm = functools.partial(bexp.tqdm, disable=True)
+    start = time.perf_counter()
+    exp.run()
+    wall = time.perf_counter() - start
+    export(exp, out, args, config, {"wall_time_s": round(wall, 1)})
+    n_agents = len(exp.group_map["agents"])
+    return {
+        "out": str(out),
+        "experiment_folder": str(exp.folder_name),
+        "frames": int(exp.total_frames),
+        "agent_steps": int(exp.total_frames) * n_agents,
+        "n_agents": n_agents,
+        "wall_time_s": wall,
+        **timers(exp.folder_name),
+        **evaluator.curve,
+    }
+
+
+def main(argv=None) -> int:
+    try:
+        args = parse_args(argv)
+        result = train(args)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    last = result["value"][-1] if result["value"] else float("nan")
+    lo, hi = result["interval"][-1] if result["interval"] else (float("nan"),) * 2
+    print(
+        f"trained {args.task} with {args.algorithm} to {result['frames']} frames "
+        f"({result['agent_steps']} agent-steps) in {result['wall_time_s']:.0f} s (collection "
+        f"{result['collection_time']:.0f} s, training {result['training_time']:.0f} s); eval on "
+        f"{result['scenario']} {last:.3f} [{lo:.3f}, {hi:.3f}] vs {result['baseline']} "
+        f"{result['baseline_value']:.3f}; policy in {result['out']}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
