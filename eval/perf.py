@@ -9,7 +9,8 @@ of the default scenario, and env-steps/s; the end-of-episode space-time error of
 largest window, ``windowed_errors`` against per-slice recomputes); ``proximity``
 (``proximity_flight_v0`` with three lower vehicles and one upper one, estimators included);
 ``vector`` (the batched envs of ``marl_sampling.make_vec`` against the single envs,
-``eval.perf_vector``).
+``eval.perf_vector``); ``train`` (only when named: each trainer's agent-steps/s on
+``target_detection_v0`` with N = 10, collection and updates apart, ``eval.perf_train``).
 Run from a checkout: the NumPy twins live in ``tests/twins``. Each figure is the best of three
 timed runs of at least ``--seconds`` each, after a warm-up call (numba compile excluded);
 ratios are from one run.
@@ -149,7 +150,14 @@ def perf_vector(seconds: float) -> list[tuple[str, float]]:
     return run(seconds)
 
 
+def perf_train(seconds: float) -> list[tuple[str, float]]:
+    from eval.perf_train import perf_train as run
+
+    return run(seconds)
+
+
 BENCHMARKS = {
+    "train": perf_train,
     "vector": perf_vector,
     "proximity": perf_proximity,
     "dynamics": perf_dynamics,
@@ -158,14 +166,20 @@ BENCHMARKS = {
 }
 
 
+OPT_IN = {"train"}  # minutes of training and torch: only when named
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m eval.perf", description=__doc__)
     parser.add_argument(
-        "names", nargs="*", help=f"benchmarks (default all of {sorted(BENCHMARKS)})"
+        "names",
+        nargs="*",
+        help=f"benchmarks (default all of {sorted(set(BENCHMARKS) - OPT_IN)}; {sorted(OPT_IN)} "
+        "only when named)",
     )
     parser.add_argument("--seconds", type=float, default=1.0, help="minimum time per timed run")
     args = parser.parse_args(argv)
-    names = args.names or sorted(BENCHMARKS)
+    names = args.names or sorted(set(BENCHMARKS) - OPT_IN)
     unknown = [n for n in names if n not in BENCHMARKS]
     if unknown:
         print(

@@ -67,6 +67,8 @@ from train import common
 ALGORITHMS = ("mappo", "ippo", "masac", "isac")
 ON_POLICY = ("mappo", "ippo")
 ACTIVATIONS = {"tanh": "Tanh", "relu": "ReLU"}
+EMPTY_CURVE = {"scenario": "", "baseline": "", "baseline_value": float("nan"), "value": [],
+               "interval": [], "eval_seeds": []}  # fmt: skip
 
 
 @dataclass
@@ -115,6 +117,8 @@ class Args:
     """episodes per evaluation: the first seeds of --eval-scenario"""
     eval_scenario: str = ""
     """scenario whose seeds and config the evaluations use ('': the env's dissertation one)"""
+    evaluate: bool = True
+    """run the evaluations (--no-evaluate: none, no marl-eval JSON; for speed measurements)"""
     benchmarl_eval_episodes: int = 2
     """episodes of BenchMARL's own evaluation (training config; its logs and marl-eval JSON)"""
     keep_checkpoints: int = 3
@@ -174,10 +178,10 @@ def experiment_config(args: Args, folder: pathlib.Path, restore_file=None):
     cfg.off_policy_train_batch_size = args.train_batch_size
     cfg.off_policy_memory_size = args.memory_size
     every = round_up(args.eval_every, args.frames_per_batch)
-    cfg.evaluation, cfg.evaluation_interval = True, every
+    cfg.evaluation, cfg.evaluation_interval = args.evaluate, every
     cfg.evaluation_episodes = args.benchmarl_eval_episodes
     cfg.evaluation_deterministic_actions, cfg.render = True, False
-    cfg.loggers, cfg.create_json = ["csv", "tensorboard"], True
+    cfg.loggers, cfg.create_json = ["csv", "tensorboard"], args.evaluate
     cfg.save_folder = str(folder)
     cfg.checkpoint_interval, cfg.checkpoint_at_end = every, True
     cfg.keep_checkpoints_num = args.keep_checkpoints
@@ -396,9 +400,11 @@ def train(args: Args) -> dict:
         del state
         resume_step = frames_done * len(marl_sampling.make(args.task, **config).possible_agents)
         say(f"resuming from {restore} ({frames_done} frames)")
-    evaluator = common.Evaluator(
-        args.task, out, args.eval_scenario, args.eval_episodes, args.resume, resume_step
-    )
+    evaluator = None
+    if args.evaluate:
+        evaluator = common.Evaluator(
+            args.task, out, args.eval_scenario, args.eval_episodes, args.resume, resume_step
+        )
     task = getattr(MarlSamplingTask, args.task.upper()).get_task(dict(config))
     exp = Experiment(
         task=task,
@@ -406,7 +412,7 @@ def train(args: Args) -> dict:
         model_config=model_config(args),
         seed=args.seed,
         config=experiment_config(args, out / "benchmarl", restore),
-        callbacks=[RunnerEvaluation(args, out, config, evaluator, say)],
+        callbacks=[RunnerEvaluation(args, out, config, evaluator, say)] if evaluator else [],
     )
     if not args.progress:
         import functools
@@ -427,7 +433,7 @@ def train(args: Args) -> dict:
         "n_agents": n_agents,
         "wall_time_s": wall,
         **timers(exp.folder_name),
-        **evaluator.curve,
+        **(evaluator.curve if evaluator else EMPTY_CURVE),
     }
 
 

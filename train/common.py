@@ -46,6 +46,8 @@ class TrainArgs:
     """episodes per evaluation: the first seeds of --eval-scenario"""
     eval_scenario: str = ""
     """scenario whose seeds and config the evaluations use ('': the env's dissertation one)"""
+    evaluate: bool = True
+    """run the periodic evaluations (--no-evaluate: none, for speed measurements)"""
     progress: bool = True
     """show a progress bar"""
     torch_threads: int = 1

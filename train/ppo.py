@@ -14,10 +14,10 @@ single SB3 PPO policy acts for every agent: by default (``--vectorise team``) th
 batched env (``make_vec``; one process, ``--n-cpus`` unused; agents that leave early are padded
 as that module documents, and the adapter reports each agent's episode return, which SB3 logs
 as ``rollout/ep_rew_mean``); with ``--vectorise supersuit`` through SuperSuit
-(``black_death_v3``, so that agents that leave early, as in ``proximity_flight_v0``, become
-zero observations instead of a crash, then ``pettingzoo_env_to_vec_env_v1`` and
-``concat_vec_envs_v1`` over ``--n-envs`` copies and ``--n-cpus`` processes, then SB3's
-``VecMonitor`` for the episode returns). A single-agent
+(``BlackDeath``, which pads agents that leave early, as in ``proximity_flight_v0``, as the
+SB3 adapter does, instead of SuperSuit's crash; SuperSuit's ``MarkovVectorEnv`` and
+``concat_vec_envs_v1`` over ``--n-envs`` copies and ``--n-cpus`` processes; SB3's
+``VecMonitor`` for the episode returns, less the padding runs). A single-agent
 Gymnasium env (``quadrotor_wind_v0``, ``pitch_stand_v0``) trains with plain SB3 ``--algo ppo``
 or ``--algo sac`` on ``--n-envs`` copies (``DummyVecEnv``; ``SubprocVecEnv``, one process per
 copy, when ``--n-cpus`` > 1). SAC uses ``--learning-rate``, ``--batch-size``,
@@ -93,6 +93,8 @@ def parse_args(argv=None) -> Args:
 
 ALGOS = ("ppo", "sac")
 VECTORISE = ("team", "supersuit")
+EMPTY_CURVE = {"scenario": "", "baseline": "", "baseline_value": float("nan"), "value": [],
+               "interval": [], "eval_seeds": [], "baseline_interval": None}  # fmt: skip
 _ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu"}
 
 
@@ -137,6 +139,83 @@ def export_policy(model, path, env_id: str, extra: dict | None = None) -> None:
     )
 
 
+class BlackDeath:
+    """A PettingZoo ``ParallelEnv`` whose agents that leave early stay in every step's dicts
+    until the episode ends, as the SB3 adapter pads them (``marl_sampling.integrations.sb3``):
+    zeros observation, reward 0, ``terminated`` False, their action ignored, and at the
+    episode's end ``terminated`` True with ``infos[agent]["padding"]`` True (so that
+    ``agent_vec_monitor`` does not count the padding run as an episode). The step in which an
+    agent leaves is reported as the env reports it (its last observation and reward, done).
+    SuperSuit's own ``black_death_v3`` keeps stepping the env after its last agent has left
+    (it tests ``terminations & truncations``), which fails here."""
+
+    def __init__(self, env):
+        self.env = env
+        self.possible_agents = list(env.possible_agents)
+        self._gone: set = set()
+
+    def __getattr__(self, name):  # metadata, render_mode, state, ... (not while unpickling)
+        if name.startswith("__") or name in ("env", "_gone", "possible_agents"):
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+    @property
+    def agents(self):
+        return list(self.possible_agents) if self.env.agents else []
+
+    def observation_space(self, agent):
+        return self.env.observation_space(agent)
+
+    def action_space(self, agent):
+        return self.env.action_space(agent)
+
+    def reset(self, seed=None, options=None):
+        self._gone = set()
+        return self.env.reset(seed=seed, options=options)
+
+    def step(self, actions):
+        live = {a: actions[a] for a in self.env.agents}
+        obs, rew, term, trunc, info = self.env.step(live)
+        ended = not self.env.agents
+        for a in self.possible_agents:
+            if a in self._gone:
+                obs[a] = np.zeros(self.observation_space(a).shape, self.observation_space(a).dtype)
+                rew[a], term[a], trunc[a] = 0.0, ended, False
+                info[a] = {"padding": True} if ended else {}
+            elif term.get(a, False) or trunc.get(a, False):
+                self._gone.add(a)
+        return obs, rew, term, trunc, info
+
+
+def agent_vec_monitor(venv):
+    """SB3's ``VecMonitor`` around ``venv`` (episode returns and lengths in ``infos``, hence
+    ``rollout/ep_rew_mean``), except that the end of a padding run (``infos[i]["padding"]``,
+    see ``BlackDeath``) is not counted as an episode."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    class AgentVecMonitor(VecMonitor):
+        def step_wait(self):
+            obs, rewards, dones, infos = self.venv.step_wait()
+            self.episode_returns += rewards
+            self.episode_lengths += 1
+            new_infos = list(infos[:])
+            for i in np.flatnonzero(dones):
+                if not infos[i].get("padding", False):
+                    info = dict(infos[i])
+                    info["episode"] = {
+                        "r": float(self.episode_returns[i]),
+                        "l": int(self.episode_lengths[i]),
+                        "t": round(time.time() - self.t_start, 6),
+                    }
+                    new_infos[i] = info
+                    self.episode_count += 1
+                self.episode_returns[i] = 0
+                self.episode_lengths[i] = 0
+            return obs, rewards, dones, new_infos
+
+    return AgentVecMonitor(venv)
+
+
 def with_seeding(vec):
     """SuperSuit 3.11's SB3 wrapper has no ``seed()``, which SB3 calls when given a seed: keep
     the seed and pass it to the next reset instead (the sub-envs then derive theirs from it)."""
@@ -170,16 +249,15 @@ def make_vec(args: Args, kind: str, config: dict):
         )
     if kind == "parallel":
         import supersuit as ss
-        from stable_baselines3.common.vec_env import VecMonitor
+        from supersuit.vector.markov_vector_wrapper import MarkovVectorEnv
 
-        # black death: an agent that leaves early stays as zeros (SuperSuit's vector env needs
-        # a fixed set of agents: "MarkovVectorEnv does not support ... varying numbers")
-        env = ss.black_death_v3(marl_sampling.make(args.env, **config))
-        vec = ss.pettingzoo_env_to_vec_env_v1(env)
+        # an agent that leaves early is padded (SuperSuit's own vector env otherwise fails with
+        # "MarkovVectorEnv does not support environments with varying numbers of active agents")
+        vec = MarkovVectorEnv(BlackDeath(marl_sampling.make(args.env, **config)), black_death=True)
         vec = ss.concat_vec_envs_v1(
             vec, args.n_envs, num_cpus=args.n_cpus, base_class="stable_baselines3"
         )
-        return VecMonitor(with_seeding(vec))
+        return agent_vec_monitor(with_seeding(vec))
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
@@ -267,11 +345,13 @@ def train(args: Args) -> dict:
     common.set_torch_threads(args.torch_threads)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    evaluator = common.Evaluator(args.env, out, args.eval_scenario, args.eval_episodes)
+    evaluator = None
+    if args.evaluate:
+        evaluator = common.Evaluator(args.env, out, args.eval_scenario, args.eval_episodes)
     vec = make_vec(args, spec.kind, config)
     model = make_model(args, vec, out / "tb")
     timer = Timed(model)
-    base_value = evaluator.baseline[1]
+    base_value = evaluator.baseline[1] if evaluator else float("nan")
     say = print if args.progress or args.verbose else (lambda *a, **k: None)
 
     class Evaluate(BaseCallback):
@@ -280,7 +360,7 @@ def train(args: Args) -> dict:
             self.next = args.eval_every
 
         def _on_step(self):
-            if args.eval_every and self.num_timesteps >= self.next:
+            if evaluator and args.eval_every and self.num_timesteps >= self.next:
                 self.next += args.eval_every
                 self.checkpoint()
             return True
@@ -299,8 +379,8 @@ def train(args: Args) -> dict:
     start = time.perf_counter()
     cb = Evaluate()
     model.learn(total_timesteps=args.timesteps, callback=cb, progress_bar=args.progress)
-    curve = evaluator.curve
-    if not curve["timesteps"] or curve["timesteps"][-1] != model.num_timesteps:
+    curve = evaluator.curve if evaluator else dict(EMPTY_CURVE)
+    if evaluator and (not curve["timesteps"] or curve["timesteps"][-1] != model.num_timesteps):
         cb.checkpoint()
     wall = time.perf_counter() - start
     export_policy(

@@ -1,0 +1,185 @@
+"""train.benchmarl: BenchMARL's MAPPO / IPPO / MASAC / ISAC on the batched TorchRL env (critics
+on the global state where the algorithm has one), logs, marl-eval JSON, checkpoints that resume,
+the export the runner loads without torch (checked against the TorchRL actor's actions), and
+the periodic evaluation on the target scenario's episodes. Tiny budgets: N = 2, 30-step
+episodes, a few hundred frames."""
+
+import json
+
+import numpy as np
+import pytest
+
+import marl_sampling
+from eval import run
+from eval.policies import PolicyLoadError, load_policy_dir, read_manifest
+
+TD = "target_detection_v0"
+CONFIG = {"n_vehicles": 2, "horizon": 30, "grid_n": 20}
+FLAGS = ["--task", TD, "--config", *[f"{k}={v}" for k, v in CONFIG.items()],
+         "--n-envs", "4", "--frames-per-batch", "120", "--minibatch-size", "60",
+         "--minibatch-iters", "2", "--optimizer-steps", "2", "--train-batch-size", "32",
+         "--memory-size", "1000", "--hidden", "32", "32", "--eval-every", "120",
+         "--eval-scenario", "td-smoke", "--eval-episodes", "1", "--no-progress"]  # fmt: skip
+
+
+def experiment(algo, tmp_path, **over):
+    """A BenchMARL experiment built as train.benchmarl builds it (not run)."""
+    from benchmarl.experiment import Experiment
+
+    from marl_sampling.integrations.benchmarl import MarlSamplingTask
+    from train import benchmarl as tb
+
+    args = tb.parse_args(["--algorithm", algo, *FLAGS, "--out", str(tmp_path)])
+    args = tb.dataclasses.replace(args, **over)
+    task = MarlSamplingTask.TARGET_DETECTION_V0.get_task(dict(CONFIG))
+    (tmp_path / "benchmarl").mkdir(parents=True, exist_ok=True)
+    exp = Experiment(
+        task=task,
+        algorithm_config=tb.algorithm_config(algo),
+        model_config=tb.model_config(args),
+        seed=0,
+        config=tb.experiment_config(args, tmp_path / "benchmarl"),
+    )
+    return exp, args
+
+
+@pytest.mark.parametrize("algo", ["mappo", "ippo", "masac", "isac"])
+def test_critics_read_the_global_state_and_the_exported_actor_matches_torchrl(tmp_path, algo):
+    """MAPPO's critic and MASAC's Q-function read the global ``state``, IPPO's and ISAC's each
+    agent's observation; the NumPy actor of the export gives the TorchRL actor's deterministic
+    actions to 1e-6 on observations recorded from a rollout."""
+    import torch
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from train import benchmarl as tb
+
+    torch.manual_seed(1)
+    exp, args = experiment(algo, tmp_path)
+    loss = exp.losses["agents"]
+    critic = loss.critic_network if algo in tb.ON_POLICY else loss.qvalue_network
+    keys = set(critic.in_keys)
+    if algo in ("mappo", "masac"):
+        assert "state" in keys and ("agents", "observation") not in keys
+    else:
+        assert "state" not in keys and ("agents", "observation") in keys
+    if algo in ("masac", "isac"):
+        assert ("agents", "action") in keys
+    policy = exp.group_policies["agents"]
+    with torch.no_grad():  # larger weights than the initialisation: saturating, varied actions
+        for p in policy.parameters():
+            p.mul_(3.0)
+    env = exp.test_env
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        rollout = env.rollout(12, policy=policy, break_when_any_done=False)
+        obs = rollout["agents", "observation"].reshape(
+            -1, rollout["agents", "observation"].shape[-1]
+        )
+        td = rollout.reshape(-1).select(("agents", "observation")).clone()
+        expect = policy(td)["agents", "action"].reshape(-1, 2).numpy()
+    tb.export(exp, tmp_path / "pol", args, CONFIG)
+    manifest = json.loads((tmp_path / "pol" / "manifest.json").read_text())
+    assert manifest["algo"] == algo and manifest["config"] == CONFIG
+    assert manifest["architecture"] == {"type": "mlp", "hidden": [32, 32], "activation": "tanh",
+                                        "output": "tanh_scale"}  # fmt: skip
+    assert manifest["training"]["trainer"] == "train.benchmarl"
+    assert manifest["training"]["args"]["algorithm"] == algo
+    assert read_manifest(tmp_path / "pol").algo == algo  # the loader's schema knows it
+    single = marl_sampling.make(TD, **CONFIG)
+    np_policy = load_policy_dir(tmp_path / "pol", single)
+    got = np_policy.forward(obs.numpy())
+    assert expect.std() > 0.2 and np.abs(expect).max() > 0.9  # not a trivial comparison
+    np.testing.assert_allclose(got, expect, rtol=0, atol=1e-6)
+    acts = np_policy.act({a: obs[i].numpy() for i, a in enumerate(single.possible_agents)})
+    np.testing.assert_allclose(np.stack(list(acts.values())), expect[:2], atol=1e-6)
+
+
+def test_mappo_trains_logs_checkpoints_resumes_and_the_runner_loads_it(tmp_path, capsys):
+    from train import benchmarl as tb
+
+    out = tmp_path / "run"
+    assert tb.main(["--algorithm", "mappo", *FLAGS, "--frames", "240", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "to 240 frames (480 agent-steps)" in printed and "eval on td-smoke" in printed
+    folder = next((out / "benchmarl").iterdir())
+    scalars = {p.stem for p in folder.rglob("*.csv")}  # BenchMARL's CSV logger
+    assert {"collection_reward_reward_mean", "timers_collection_time",
+            "eval_primary_metric", "eval_ci_low"} <= scalars  # fmt: skip
+    assert any(folder.rglob("events.out.tfevents.*"))  # TensorBoard
+    marl_eval = json.loads((folder / f"{folder.name}.json").read_text())  # marl-eval's layout
+    runs = marl_eval["marl_sampling"][TD]["mappo"]
+    steps = runs["seed_0"]
+    assert "absolute_metrics" in steps and [steps[f"step_{i}"]["step_count"] for i in (1, 2)] == [
+        120, 240]  # fmt: skip
+    assert len(steps["step_2"]["return"]) == 2  # --benchmarl-eval-episodes 2
+    ckpts = sorted(p.name for p in (folder / "checkpoints").glob("*.pt"))
+    assert ckpts == ["checkpoint_120.pt", "checkpoint_240.pt"]
+    curve = json.loads((out / "training_curve.json").read_text())
+    assert curve["timesteps"] == [240, 480]  # agent-steps: frames * N
+    assert curve["scenario"] == "td-smoke" and curve["eval_seeds"] == [0]
+    assert curve["eval_config"] == {"horizon": 300, "n_vehicles": 4}  # the scenario's, not ours
+    assert curve["baseline"] and len(curve["baseline_values"]) == 1
+    assert len(curve["values"]) == 2 and all(len(v) == 1 for v in curve["values"])
+    assert all(lo <= v <= hi for v, (lo, hi) in zip(curve["value"], curve["interval"]))
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["trained_frames"] == 240 and manifest["trained_timesteps"] == 480
+    before = (out / "weights.safetensors").read_bytes()
+
+    # --resume: the flags come from args.json, --frames is the new total
+    assert tb.main(["--resume", "--frames", "480", "--out", str(out), "--no-progress"]) == 0
+    assert "resuming from" not in capsys.readouterr().out  # --no-progress: quiet
+    assert (folder / "checkpoints" / "checkpoint_480.pt").exists()
+    assert len(list((out / "benchmarl").iterdir())) == 1  # the same experiment folder
+    curve = json.loads((out / "training_curve.json").read_text())
+    assert curve["timesteps"] == [240, 480, 720, 960]
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["trained_frames"] == 480 and manifest["algo"] == "mappo"
+    assert (out / "weights.safetensors").read_bytes() != before  # it trained on
+    rows = next(folder.rglob("counters_total_frames.csv")).read_text().split()
+    assert [int(float(r.split(",")[1])) for r in rows] == [120, 240, 360, 480]  # counters go on
+
+    # the runner loads it as policy:DIR (and ppo:DIR), no torch, and names the config change
+    res = run.main(["--scenario", "td-smoke", "--policy", f"policy:{out}", "--out",
+                    str(tmp_path / "r.json"), "--workers", "1"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert res == 0 and "warning:" in err
+    for name in ("n_vehicles", "horizon", "grid_n"):
+        assert name in err
+    assert "n_vehicles=2" in err and "n_vehicles=4" in err
+    env = marl_sampling.make(TD, **CONFIG)
+    assert load_policy_dir(out, env).name == f"policy:{out}"
+
+
+def test_resume_without_a_run_and_bad_flags_exit_2(tmp_path, capsys):
+    from train import benchmarl as tb
+
+    assert tb.main(["--resume", "--out", str(tmp_path / "none"), "--no-progress"]) == 2
+    assert "no run" in capsys.readouterr().err
+    assert tb.main(["--algorithm", "qmix", "--out", str(tmp_path / "x")]) == 2
+    assert "mappo" in capsys.readouterr().err
+    assert tb.main(["--task", "quadrotor_wind_v0", "--out", str(tmp_path / "x")]) == 2
+    assert "team env" in capsys.readouterr().err
+    bad = ["--n-envs", "7", "--frames-per-batch", "120", "--out", str(tmp_path / "x")]
+    assert tb.main(bad) == 2 and "multiple" in capsys.readouterr().err
+    assert tb.parse_args([]).out.startswith("runs/")
+
+
+def test_manifest_schema_knows_the_algorithms_and_refuses_others(tmp_path):
+    from train.common import write_policy_dir
+
+    env = marl_sampling.make(TD, **CONFIG)
+    D = env.observation_space(env.possible_agents[0]).shape[0]
+    arrays = {"pi.0.weight": np.zeros((4, D)), "pi.0.bias": np.zeros(4),
+              "pi.1.weight": np.zeros((2, 4)), "pi.1.bias": np.zeros(2)}  # fmt: skip
+    for algo in ("ppo", "sac", "mappo", "ippo", "masac", "isac", "rllib_ppo"):
+        write_policy_dir(tmp_path / algo, arrays, TD, [4], {"algo": algo, "config": CONFIG})
+        assert read_manifest(tmp_path / algo).algo == algo
+    bad = {
+        "algo": ({"algo": "qmix"}, "algo"),
+        "config": ({"config": ["n_vehicles", 2]}, "config"),
+        "training": ({"training": "mappo"}, "training"),
+        "frames": ({"trained_frames": -1}, "trained_frames"),
+    }
+    for name, (extra, field) in bad.items():
+        write_policy_dir(tmp_path / name, arrays, TD, [4], extra)
+        with pytest.raises(PolicyLoadError, match=field):
+            load_policy_dir(tmp_path / name, env)
