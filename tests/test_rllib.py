@@ -61,7 +61,8 @@ def test_rllib_trains_on_a_local_ray_and_the_runner_loads_it(tmp_path):
     cmd = [sys.executable, "-m", "train.rllib", "--env", "target_detection_v0"]
     cmd += ["--config", "n_vehicles=2", "horizon=100", "--iterations", "2"]
     cmd += ["--train-batch", "400", "--minibatch", "100", "--epochs", "1", "--hidden", "32", "32"]
-    cmd += ["--eval-every", "1", "--eval-episodes", "1", "--out", str(out), "--no-progress"]
+    cmd += ["--eval-every", "1", "--eval-episodes", "1", "--eval-scenario", "td-smoke"]
+    cmd += ["--out", str(out), "--no-progress"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     manifest = json.loads((out / "manifest.json").read_text())

@@ -399,16 +399,16 @@ def train(args: Args) -> dict:
             "wall_time_s": round(wall, 1),
         },
     )
-    model.save(out / "sb3_model.zip")
+    model.save(out / "sb3_model.zip", exclude=["collect_rollouts", "train"])  # Timed wrappers
     vec.close()
     return {
+        **curve,  # its "timesteps" (the evaluations') give way to the total below
         "out": str(out),
         "wall_time_s": wall,
         "collect_s": timer.collect_s,
         "update_s": timer.update_s,
         "timesteps": int(model.num_timesteps),
         "ep_rew_mean": ep_rew_mean(model),
-        **curve,
     }
 
 

@@ -44,7 +44,7 @@ class Args(common.TrainArgs):
 
     iterations: int = 20
     """RLlib training iterations (each samples --train-batch env steps)"""
-    out: str = "policies/rllib_ppo"
+    out: str = "runs/rllib_ppo"
     """output folder"""
     address: str = ""
     """Ray cluster address HOST:PORT (empty: start a local Ray)"""
