@@ -14,8 +14,9 @@ The trainers and their settings (``SETTINGS``; the BenchMARL one is ``train.benc
 default, the SB3 ones are ``train.ppo`` flags):
 
 * BenchMARL MAPPO (``train.benchmarl``): B = 200 copies, 20,000 frames (200,000 agent-steps)
-  per batch, 4 minibatch updates of 5,000 frames, MLP 64x64 for actor and the critic on the
-  global state; timings from BenchMARL's own ``timers/collection_time`` and
+  per batch, 3 passes over it in minibatches of 1,000 frames (60 updates; BenchMARL's default
+  is 45 passes of 15 minibatches of 400 frames over 6,000), MLP 64x64 for the actor and for the
+  critic on the global state; timings from BenchMARL's own ``timers/collection_time`` and
   ``timers/training_time``;
 * ``train.ppo`` with the SB3 adapter (``--vectorise team``): B = 16 copies (160 sub-envs),
   ``--n-steps 128``, ``--batch-size 2048``, ``--n-epochs 5``; timings of SB3's

@@ -52,10 +52,10 @@ MANIFEST_VERSION = 1
 MAX_MANIFEST_BYTES = 1 << 20  # 1 MiB
 MAX_WEIGHTS_BYTES = 256 << 20  # 256 MiB
 MAX_LAYERS = 16
+MAX_WIDTH = 4096
 #: the trainers' ``algo`` values: ``train.ppo`` (SB3), ``train.benchmarl``, ``train.rllib``
 ALGOS = ("ppo", "sac", "mappo", "ippo", "masac", "isac", "rllib_ppo")
 SPEC_PREFIXES = ("policy:", "ppo:")  # ppo: is the older name, kept as an alias
-MAX_WIDTH = 4096
 ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
 # how the network's last layer becomes an action in the Box [low, high]
 OUTPUTS = {
@@ -352,8 +352,12 @@ def config_differences(spec: str, env_id: str, scenario_config: dict) -> dict:
     if path is None:
         return {}
     manifest = read_manifest(path)
-    trained = resolved_config(env_id, dict(manifest.config))
     target = resolved_config(env_id, dict(scenario_config))
+    try:
+        trained = resolved_config(env_id, dict(manifest.config))
+    except (ValueError, TypeError) as err:  # a config this env does not take: say so, run on
+        return {"config": (f"{dict(manifest.config)} (not a valid {env_id} config: {err})",
+                           dict(scenario_config))}  # fmt: skip
     return {k: (trained.get(k), v) for k, v in target.items() if trained.get(k) != v}
 
 

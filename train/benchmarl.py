@@ -93,9 +93,10 @@ class Args:
     """env copies stepped together (BenchMARL's n_envs_per_worker)"""
     frames_per_batch: int = 20_000
     """frames collected per iteration"""
-    minibatch_iters: int = 4
-    """on-policy: minibatch updates per batch (BenchMARL's on_policy_n_minibatch_iters)"""
-    minibatch_size: int = 5_000
+    minibatch_iters: int = 3
+    """on-policy: passes over each batch (BenchMARL's on_policy_n_minibatch_iters; each pass is
+    frames_per_batch / minibatch_size minibatch updates: 3 x 20 by default)"""
+    minibatch_size: int = 1_000
     """on-policy: frames per minibatch"""
     optimizer_steps: int = 200
     """off-policy: gradient steps per batch"""
