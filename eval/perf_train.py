@@ -19,8 +19,8 @@ default, the SB3 ones are ``train.ppo`` flags):
   critic on the global state; timings from BenchMARL's own ``timers/collection_time`` and
   ``timers/training_time``;
 * ``train.ppo`` with the SB3 adapter (``--vectorise team``): B = 16 copies (160 sub-envs),
-  ``--n-steps 128``, ``--batch-size 2048``, ``--n-epochs 5``; timings of SB3's
-  ``collect_rollouts`` and ``train`` (``train.ppo.Timed``);
+  SB3's PPO defaults (``--n-steps 256``, ``--batch-size 256``, ``--n-epochs 10``, as
+  ``train.ppo``'s); timings of SB3's ``collect_rollouts`` and ``train`` (``train.ppo.Timed``);
 * ``train.ppo`` with SuperSuit (``--vectorise supersuit``): the same PPO settings over 16
   PettingZoo envs stepped one after another in this process.
 
@@ -41,8 +41,8 @@ import tempfile  # noqa: E402
 
 ENV = "target_detection_v0"
 #: the training config of the measurements (and of the README's learning run)
-TRAIN_CONFIG = {"n_vehicles": 10, "horizon": 500, "info_gain_weight": 1.0}
-SB3_FLAGS = {"n_envs": 16, "n_steps": 128, "batch_size": 2048, "n_epochs": 5}
+TRAIN_CONFIG = {"n_vehicles": 10, "horizon": 100, "info_gain_weight": 1.0}
+SB3_FLAGS = {"n_envs": 16, "n_steps": 256, "batch_size": 256, "n_epochs": 10}  # SB3's PPO
 
 
 def config_flags() -> list[str]:
