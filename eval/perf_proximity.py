@@ -27,7 +27,7 @@ def perf_proximity(seconds: float) -> list[tuple[str, float]]:
     from marl_sampling.envs.proximity_flight import parallel_env
     from marl_sampling.estimation.source_locator import SourceLocator
 
-    env = parallel_env(horizon=10**9)
+    env = parallel_env(horizon=10**6)  # longer than any timed run (the trail grows with it)
     env.reset(seed=0)
     c = env.cfg
     space = env.action_space("quad_0")

@@ -106,7 +106,7 @@ def perf_vector(seconds: float) -> list[tuple[str, float]]:
     # gp_coverage_v0's step grows with its map's window: fill it first (200 steps, the largest
     # window of the default scenario), as eval.perf gp_coverage does
     for env_id, cfg, warm in (
-        ("proximity_flight_v0", {"horizon": 10**9, "goal_radius": 1e-9}, 0),
+        ("proximity_flight_v0", {"horizon": 10**6, "goal_radius": 1e-9}, 0),
         ("gp_coverage_v0", {"duration": 1e6}, 200),
     ):
         single = _single_rate(env_id, seconds, warm, **cfg)

@@ -318,3 +318,14 @@ def test_readme_batched_example_runs():
     assert namespace["obs"].shape == (64, 10, vec.single_observation_space.shape[0])
     assert namespace["rewards"].shape == (64, 10)
     assert namespace["state"].shape == vec.state_space.shape
+
+
+def test_the_benchmarks_configs_are_accepted():
+    """eval.perf's proximity and batched benchmarks build configs the size caps accept (a cap
+    once refused their 10**9-step horizon) and give positive finite figures."""
+    from eval.perf_proximity import perf_proximity
+
+    rows = perf_proximity(0.001)
+    assert rows and all(np.isfinite(v) and v > 0 for _, v in rows)
+    make_vec("proximity_flight_v0", 16, horizon=10**6, goal_radius=1e-9)
+    make_vec("target_detection_v0", 1024, horizon=10**9)
