@@ -35,11 +35,10 @@ def test_defaults_construct_and_spec():
     assert spec.codes.tolist() == [KIND_DRYDEN]
     p = spec.params
     n = g.n_modes
-    assert p.size == 1 + 7 * n + 4 and p[0] == n  # the modes, then the cache of the last t
-    assert np.isnan(p[-4])  # nothing cached yet
+    assert p.size == 1 + 7 * n and p[0] == n
     np.testing.assert_array_equal(p[1 : 1 + n], g.frequencies)
     np.testing.assert_array_equal(p[1 + n : 1 + 4 * n], g.amplitudes.ravel())
-    np.testing.assert_array_equal(p[1 + 4 * n : 1 + 7 * n], g.phases.ravel())
+    np.testing.assert_array_equal(p[1 + 4 * n :], g.phases.ravel())
     # bin centres of N equal bins over the band
     d = 9.0 / 50
     np.testing.assert_allclose(g.frequencies, 1.0 + d * (np.arange(50) + 0.5), rtol=0, atol=1e-14)
@@ -212,24 +211,3 @@ def test_numpy_twin_agrees(config):
 def test_bad_config_raises(kwargs, field):
     with pytest.raises(ValueError, match=field.replace(".", r"\.")):
         DrydenGusts(**kwargs)
-
-
-def test_the_cache_of_the_last_time_gives_the_same_gust_bit_for_bit():
-    """dryden_add keeps the last t's sums in its block: a repeated t reads them back, a new t
-    recomputes, and both equal a block without the cache (NaN t_last) bit for bit."""
-    g = DrydenGusts(sigma=(0.4, 0.7, 0.2), seed=5)
-    params = g.kernel_spec().params.copy()
-    pts = np.zeros((2, 3))
-    own = np.full(2, -1, np.int64)
-    for t in (0.3, 0.3, 0.305, 0.3025, 0.3025, 0.305, 7.0):
-        fresh = g.kernel_spec().params.copy()
-        fresh[-4] = np.nan
-        a, b = np.zeros((2, 3)), np.zeros((2, 3))
-        dryden_add(params, pts, own, t, a)
-        dryden_add(fresh, pts, own, t, b)
-        assert a.tobytes() == b.tobytes(), t
-        assert params[-4] == t
-    params[-3:] = 99.0  # a stale cache for another t is never read
-    c = np.zeros((2, 3))
-    dryden_add(params, pts, own, 1.5, c)
-    assert np.abs(c).max() < 5.0

@@ -40,11 +40,7 @@ from marl_sampling.wind.base import KIND_DRYDEN, KernelWind
 def dryden_add(params, points, owners, t, out):
     """Add the frozen gust at time ``t`` to every point.
 
-    ``params`` = [N, omega_1..N, A_x(1..N), A_y(1..N), A_z(1..N), phi_x(1..N), phi_y, phi_z,
-    then a cache: t_last, w_x, w_y, w_z]. The gust depends on t alone, and an integrator asks
-    for the same t several times (RK4's two midpoint stages, a step's end and the next step's
-    start, the controller's wind estimate): the last t's sums are kept in the block and reused,
-    the same numbers bit for bit (NaN in t_last: nothing kept yet).
+    ``params`` = [N, omega_1..N, A_x(1..N), A_y(1..N), A_z(1..N), phi_x(1..N), phi_y, phi_z].
     """
     n = int(params[0])
     ax = 1 + n
@@ -53,24 +49,14 @@ def dryden_add(params, points, owners, t, out):
     px = az + n
     py = px + n
     pz = py + n
-    cache = pz + n
-    if params[cache] == t:
-        wx = params[cache + 1]
-        wy = params[cache + 2]
-        wz = params[cache + 3]
-    else:
-        wx = 0.0
-        wy = 0.0
-        wz = 0.0
-        for j in range(n):
-            wt = params[1 + j] * t
-            wx += params[ax + j] * math.sin(wt + params[px + j])
-            wy += params[ay + j] * math.sin(wt + params[py + j])
-            wz += params[az + j] * math.sin(wt + params[pz + j])
-        params[cache + 1] = wx
-        params[cache + 2] = wy
-        params[cache + 3] = wz
-        params[cache] = t
+    wx = 0.0
+    wy = 0.0
+    wz = 0.0
+    for j in range(n):
+        wt = params[1 + j] * t
+        wx += params[ax + j] * math.sin(wt + params[px + j])
+        wy += params[ay + j] * math.sin(wt + params[py + j])
+        wz += params[az + j] * math.sin(wt + params[pz + j])
     for i in range(points.shape[0]):
         out[i, 0] += wx
         out[i, 1] += wy
@@ -191,11 +177,5 @@ class DrydenGusts(KernelWind):
 
     def _params(self) -> np.ndarray:
         return np.concatenate(
-            (
-                [float(self.n_modes)],
-                self.frequencies,
-                self.amplitudes.ravel(),
-                self.phases.ravel(),
-                [np.nan, 0.0, 0.0, 0.0],  # dryden_add's cache of the last t
-            )
+            ([float(self.n_modes)], self.frequencies, self.amplitudes.ravel(), self.phases.ravel())
         )
