@@ -2,9 +2,9 @@
 
 import numpy as np
 
+import baselines
 import marl_sampling
 from eval.rollout import rollout
-from marl_sampling import baselines
 
 
 class SpiralPolicy(baselines.Policy):

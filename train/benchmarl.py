@@ -394,11 +394,9 @@ def train(args: Args) -> dict:
     say = print if args.progress else (lambda *a, **k: None)
     resume_step = None
     if restore is not None:
-        import torch
-
-        state = torch.load(restore, map_location="cpu", weights_only=False)  # our own file
-        frames_done = int(state["state"]["total_frames"])
-        del state
+        # BenchMARL names a checkpoint by its total frames (checkpoint_<frames>.pt): no need to
+        # unpickle it here (BenchMARL's own restore does, on the run's own file)
+        frames_done = int(re.fullmatch(r"checkpoint_(\d+)\.pt", restore.name).group(1))
         resume_step = frames_done * len(marl_sampling.make(args.task, **config).possible_agents)
         say(f"resuming from {restore} ({frames_done} frames)")
     evaluator = None
