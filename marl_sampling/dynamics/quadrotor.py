@@ -92,7 +92,7 @@ class QuadrotorParams:
     moment_coefficient : c_m of (3.13), N m per N of rotor force. 0.016 (assumed, typical of
         10-inch propellers).
     hover_induced_velocity : v_h, m/s. ``None`` (default): momentum theory at hover,
-        sqrt(m g / (8 rho pi R^2)), 5.67 m/s for the defaults.
+        sqrt(m g / (8 rho pi R^2)), 5.71 m/s for the defaults.
     rotor_radius : R, m. 0.127 (10-inch propellers).
     force_min, force_max : rotor force limits F_k in N. 0 and 9.0 (assumed: about 2.2 times the
         hover force, a thrust-to-weight ratio of 2.2).

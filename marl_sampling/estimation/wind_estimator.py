@@ -435,7 +435,7 @@ class DownwashEstimator(WindEstimator):
     source_position : (3,) m, the other vehicle's centre; source_attitude : (3,) rad, default
         level. Both may be changed at each ``update``.
     induced_velocities : grid of ``v_i``, m/s, >= 0. Default ``linspace(0, 8, 81)`` (0.1 m/s; the
-        Pelican hovers at v_h = 5.67 m/s).
+        Pelican hovers at v_h = 5.71 m/s).
     k_values : grid of ``k``, >= 0. Default ``linspace(0, 3, 13)``.
     h_values : grid of ``h``, m, > 0. Default ``(0.127,)``, the model default ``h = R``: (2.23)
         depends on ``k`` and ``h`` only through ``k / h``, so a grid over both has ridges of equal

@@ -54,12 +54,14 @@ Points with ``|zeta| > 1e16`` get the free stream (the relative deviation there 
 below the float64 resolution). Points inside the ship (``z_up < 0``, or ``x < 0`` and
 ``z_up < h``) get zero wind; points exactly on its surface count as air.
 
-Vortex core (an addition, off by default). The vortex at ``p + is`` is a point vortex, whose speed
+Vortex core (an addition, on by default). The vortex at ``p + is`` is a point vortex, whose speed
 grows like ``1/r`` at its centre. ``vortex_core = r_c > 0`` (Z units) multiplies the velocity by
 ``r^2/(r^2 + r_c^2)`` with ``r = |Z - p - is|``: a real positive factor, so the directions, the
 stagnation points and the no-through-flow surfaces are untouched, and the speed goes to zero at
-the centre like a Scully vortex core. With ``r_c = 0`` (the default, exactly (2.12)) the centre
-itself gets zero wind (the ``r_c -> 0`` limit), every other point the point-vortex value.
+the centre like a Scully vortex core. ``ShipAirwake``'s default is ``r_c = 1.0``, which bounds
+the speed near the vortex (and lowers it a little everywhere: the factor is below 1 at every
+finite r); ``vortex_core=0`` gives exactly (2.12): the centre itself gets zero wind (the
+``r_c -> 0`` limit), every other point the point-vortex value.
 """
 
 from __future__ import annotations
