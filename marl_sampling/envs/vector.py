@@ -212,16 +212,8 @@ class TeamVectorEnv:
 
     def reset(self, seed=None, options=None):
         """Reset every copy (or those of ``options["reset_mask"]``); see the module docstring."""
-        options = reset_options(options, ("reset_mask",))
         seeds = vector_seeds(seed, self.num_envs)
-        mask = np.ones(self.num_envs, np.bool_)
-        if "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"])
-            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
-                raise ValueError(
-                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), "
-                    f"got {mask.dtype} {mask.shape}"
-                )
+        mask = reset_mask(options, self.num_envs)
         for i in np.flatnonzero(mask):
             self.task.reset_copy(int(i), seeds[i])
         self._started |= mask
@@ -381,6 +373,21 @@ def check_copy_actions(actions, n: int, dim: int) -> np.ndarray:
     return a
 
 
+def reset_mask(options, n: int) -> np.ndarray:
+    """The (n,) bool mask of the copies a vector ``reset`` resets: all of them, or
+    ``options["reset_mask"]`` (a bool array of shape (n,) with a True; ``ValueError`` otherwise,
+    and for any other option)."""
+    options = reset_options(options, ("reset_mask",))
+    if "reset_mask" not in options:
+        return np.ones(n, np.bool_)
+    mask = np.asarray(options["reset_mask"])
+    if mask.shape != (n,) or mask.dtype != np.bool_ or not mask.any():
+        raise ValueError(
+            f"options['reset_mask'] must be a ({n},) bool array with a True, got {mask!r}"
+        )
+    return mask.copy()
+
+
 def vector_seeds(seed, n: int) -> list:
     """Per-copy seeds of a vector ``reset``: ``None`` -> ``None`` each, an int s -> s + i for copy
     i (as Gymnasium's ``SyncVectorEnv``), a list of n seeds -> as given; each seed ``None`` or an
@@ -451,15 +458,8 @@ class BatchVectorEnv(VectorEnv):
 
     def reset(self, *, seed=None, options=None):
         n = self.num_envs
-        options = reset_options(options, ("reset_mask",))
         seeds = vector_seeds(seed, n)
-        mask = np.ones(n, bool)
-        if "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"])
-            if mask.shape != (n,) or mask.dtype != np.bool_ or not mask.any():
-                raise ValueError(
-                    f"options['reset_mask'] must be a ({n},) bool array with a True, got {mask!r}"
-                )
+        mask = reset_mask(options, n)
         b = self._batch
         for i in np.flatnonzero(mask):
             b.reset_copy(int(i), seeds[i])
