@@ -44,14 +44,15 @@ from marl_sampling.dynamics.quadrotor import (
     P_VH,
     POINTS_PER_VEHICLE,
     QuadrotorParams,
-    rk4_kernel,
+    hub_position,
+    rk4_into,
+    rk4_workspace,
     rotation_matrix,
-    rotor_position,
     sample_points,
     vehicle_owners,
 )
 from marl_sampling.wind.base import KIND_ROTOR_DOWNWASH, KernelSpec, spec_of
-from marl_sampling.wind.kernel import wind_batch
+from marl_sampling.wind.kernel import new_memo, wind_batch, wind_batch_memo
 
 DYNAMICS = ("kinematic", "quadrotor")
 COMPENSATION = ("oracle", "none", "nominal")
@@ -155,16 +156,16 @@ def config_with_overrides(overrides, reserved=(), **env_kwargs) -> FleetConfig:
 def _fill_downwash(state, forces, crashed, params, block):
     """Write every vehicle's four rotors into a RotorDownwash parameter block (in place)."""
     R = np.empty((3, 3))
-    r = np.empty(3)
+    hub = np.empty(3)
     hover = params[P_MASS] * params[P_G] / 4.0
     vh = params[P_VH]
     for i in range(state.shape[0]):
         rotation_matrix(state[i, 6], state[i, 7], state[i, 8], R)
         for k in range(4):
-            rotor_position(k, params, r)
+            hub_position(state[i], R, k, params, hub)
             j = _DOWNWASH_HEADER + _DOWNWASH_STRIDE * (4 * i + k)
             for a in range(3):
-                block[j + a] = state[i, a] + R[a, 0] * r[0] + R[a, 1] * r[1] + R[a, 2] * r[2]
+                block[j + a] = hub[a]
                 block[j + 3 + a] = R[a, 2]
             f = forces[i, k] if forces[i, k] > 0.0 else 0.0
             block[j + 6] = 0.0 if crashed[i] else vh * math.sqrt(f / hover)
@@ -182,6 +183,7 @@ def _fleet_substeps(
     codes,
     offsets,
     wparams,
+    memo,
     dw_start,
     t0,
     dt,
@@ -191,7 +193,8 @@ def _fleet_substeps(
     ground,
     wind_cm,
 ):
-    """Advance the quadrotor fleet by ``n_sub`` inner steps of ``dt`` (all arrays in place)."""
+    """Advance the quadrotor fleet by ``n_sub`` inner steps of ``dt`` (all arrays in place;
+    memo the wind's gust memo, ``rk4_into``)."""
     n = state.shape[0]
     owners = vehicle_owners(n)
     cm_owners = np.arange(n)
@@ -200,6 +203,7 @@ def _fleet_substeps(
     cm = np.empty((n, 3))
     points = np.empty((n * POINTS_PER_VEHICLE, 3))
     est = np.zeros((n * POINTS_PER_VEHICLE, 3))
+    ws = rk4_workspace(n)
     aero = est_mode != 2
     t = t0
     for _ in range(n_sub):
@@ -207,7 +211,7 @@ def _fleet_substeps(
             _fill_downwash(state, f_prev, crashed, params, wparams[dw_start:])
         if est_mode == 0:  # the true wind at the hubs and centres of mass
             sample_points(state, params, points)
-            wind_batch(codes, offsets, wparams, points, owners, t, est)
+            wind_batch_memo(codes, offsets, wparams, points, owners, t, est, memo)
         est3 = est.reshape((n, POINTS_PER_VEHICLE, 3))
         fl_control(
             state, targets, MODE_VELOCITY, est3, aero, gains, dt, params, integ, f_prev, forces
@@ -216,7 +220,7 @@ def _fleet_substeps(
             if crashed[i]:
                 for k in range(4):
                     forces[i, k] = 0.0
-        rk4_kernel(state, forces, codes, offsets, wparams, owners, t, dt, params, new)
+        rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, memo, new)
         for i in range(n):
             if crashed[i]:
                 continue
@@ -244,7 +248,7 @@ def _fleet_substeps(
         cm[i, 0] = state[i, 0]
         cm[i, 1] = state[i, 1]
         cm[i, 2] = state[i, 2]
-    wind_batch(codes, offsets, wparams, cm, cm_owners, t, wind_cm)
+    wind_batch_memo(codes, offsets, wparams, cm, cm_owners, t, wind_cm, memo)
 
 
 @njit(cache=True)
@@ -352,6 +356,7 @@ class Fleet:
             ext = KernelSpec.concat([ext, KernelSpec.single(KIND_ROTOR_DOWNWASH, block)])
         self._spec = ext
         self._wparams = ext.params.copy()
+        self._memo = new_memo(len(ext.codes))  # the gusts last computed (rk4_into)
         self.reset(np.zeros((self.n, 2)))
 
     # ------------------------------------------------------------------ state
@@ -480,6 +485,7 @@ class Fleet:
             self._spec.codes,
             self._spec.offsets,
             self._wparams,
+            self._memo,
             self._dw_start,
             self.time,
             h,

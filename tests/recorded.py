@@ -3,7 +3,11 @@
 ``trace_digest(trace)`` is the SHA-256 of a trace of ``tests.test_determinism.play`` (every
 observation, reward, flag, info and ``state()`` bit for bit, in order); ``record(cases, path)``
 writes the digests of some cases, and the tests compare today's episodes with them. Refresh a
-file only when a change of episodes is intended (and the env's version is bumped).
+file only when a change of episodes is intended, and say in the commit which cases changed and
+how: a change of what a policy sees or scores bumps the env's version; a last-bit change of a
+float64 output does not (2026-12-18: the predict step's vectorised exp and log changed the
+``info-gain`` case's float64 information-gain reward by at most 2.2e-16, its observations, state
+and the other ten cases bit for bit the same).
 
     python -m tests.recorded target_detection_v0
 """

@@ -250,21 +250,33 @@ def _predict_numpy(P, diffuser):
     return np.log(ratio) + top
 
 
-def test_fused_predict_equals_the_numpy_passes_bit_for_bit():
-    """``predict_maps`` (numba's exp and log, fused with the ADI step) gives the NumPy passes'
-    maps exactly, on every copy of a batch, including maps reaching the floor."""
+def test_fused_predict_agrees_with_the_numpy_passes():
+    """``predict_maps`` (``_vecmath``'s exp and log, fused with the ADI step) gives the NumPy
+    passes' maps to rounding (each cell within a few ulp of its value; the exp and log are
+    within 1 ulp of the C library's), on every copy of a batch, including maps reaching the
+    floor and cells more than 708 below the maximum (the C library's exp takes those)."""
     from marl_sampling.estimation.diffusion import ADIDiffuser
-    from marl_sampling.estimation.lrt import predict_maps
+    from marl_sampling.estimation.lrt import LOG_FLOOR, predict_maps
 
     rng = np.random.default_rng(4)
     d = ADIDiffuser((30, 30), 0.5, 0.03, 0.2)
     P = rng.normal(0.0, 8.0, (5, 30, 30))
     P[2, 3:9, 4:7] = -900.0  # below the floor after scaling
     P[3] += 1e4
+    P[4, 10:12, 10:12] = P[4].max() - 720.0  # subnormal exponentials, kept by the C library
     expected = [_predict_numpy(p.copy(), d) for p in P]
     predict_maps(P, d)
     for b in range(5):
-        assert P[b].tobytes() == expected[b].tobytes(), b
+        np.testing.assert_allclose(P[b], expected[b], rtol=4e-16, atol=4e-14, err_msg=str(b))
+    # without diffusion, cells more than 700 below the top stay at the floor, LOG_FLOOR + top
+    still = ADIDiffuser((30, 30), 0.0, 0.03, 0.2)
+    Q = rng.normal(0.0, 8.0, (2, 30, 30))
+    Q[1, :5] -= 800.0
+    top = Q[1].max()
+    expected = [_predict_numpy(q.copy(), still) for q in Q]
+    predict_maps(Q, still)
+    np.testing.assert_allclose(Q, expected, rtol=4e-16, atol=4e-14)
+    assert np.all(np.abs(Q[1, :5] - (LOG_FLOOR + top)) < 1e-12)
     bad = np.zeros((2, 30, 30))
     bad[1, 2, 2] = np.nan
     with pytest.raises(ValueError, match="copy 1"):

@@ -60,7 +60,7 @@ from numba import njit
 
 from marl_sampling._validation import as_array, finite_scalar, positive
 from marl_sampling.wind.base import check_wind_output, spec_of
-from marl_sampling.wind.kernel import wind_batch
+from marl_sampling.wind.kernel import new_memo, wind_batch, wind_batch_memo
 
 GRAVITY = 9.81  # m/s^2
 AIR_DENSITY = 1.225  # kg/m^3, sea level ISA
@@ -200,20 +200,26 @@ def rotation_matrix(phi, theta, psi, R):
 
 
 @njit(cache=True)
-def rotor_position(k, params, r):
-    """Fill r with r_k/G (body frame, m) for rotor k = 0..3."""
+def rotor_position(k, params):
+    """r_k/G (body frame, m) of rotor k = 0..3, as a tuple (x, y, z)."""
     L = params[P_L]
-    r[0] = 0.0
-    r[1] = 0.0
-    r[2] = -params[P_D]
+    d = params[P_D]
     if k == 0:
-        r[0] = L
-    elif k == 1:
-        r[0] = -L
-    elif k == 2:
-        r[1] = L
-    else:
-        r[1] = -L
+        return L, 0.0, -d
+    if k == 1:
+        return -L, 0.0, -d
+    if k == 2:
+        return 0.0, L, -d
+    return 0.0, -L, -d
+
+
+@njit(cache=True)
+def hub_position(s, R, k, params, out):
+    """Fill out (3,) with the inertial position (m) of rotor k's hub: x + R r_k/G, for the
+    state s (12,) and its rotation matrix R (3, 3)."""
+    r0, r1, r2 = rotor_position(k, params)
+    for a in range(3):
+        out[a] = s[a] + R[a, 0] * r0 + R[a, 1] * r1 + R[a, 2] * r2
 
 
 @njit(cache=True)
@@ -253,17 +259,18 @@ def induced_velocity(vh, mu, climb):
 def sample_points(state, params, points):
     """Fill ``points`` (n*5, 3) with each vehicle's four rotor hubs, then its centre of mass (m)."""
     R = np.empty((3, 3))
-    r = np.empty(3)
     for i in range(state.shape[0]):
         rotation_matrix(state[i, 6], state[i, 7], state[i, 8], R)
-        for k in range(4):
-            rotor_position(k, params, r)
-            j = POINTS_PER_VEHICLE * i + k
-            for a in range(3):
-                points[j, a] = state[i, a] + R[a, 0] * r[0] + R[a, 1] * r[1] + R[a, 2] * r[2]
-        j = POINTS_PER_VEHICLE * i + 4
-        for a in range(3):
-            points[j, a] = state[i, a]
+        _vehicle_points(state[i], R, params, points[POINTS_PER_VEHICLE * i :])
+
+
+@njit(cache=True)
+def _vehicle_points(s, R, params, points):
+    """Rows 0..4 of points: the four hubs of the vehicle in state s (rotation R), then G."""
+    for k in range(4):
+        hub_position(s, R, k, params, points[k])
+    for a in range(3):
+        points[4, a] = s[a]
 
 
 @njit(cache=True)
@@ -279,17 +286,16 @@ def rotor_terms(s, R, wind5, params, aero, A_f, A_M, drag, vi):
     kf = params[P_KF]
     cm = params[P_CM]
     p, q, rr = s[9], s[10], s[11]
-    r = np.empty(3)
     for k in range(4):
-        rotor_position(k, params, r)
+        r0, r1, r2 = rotor_position(k, params)
         if aero:
             # air relative to the hub, inertial: w - v; in body: R^T (w - v) - omega x r
             dx = wind5[k, 0] - s[3]
             dy = wind5[k, 1] - s[4]
             dz = wind5[k, 2] - s[5]
-            u = R[0, 0] * dx + R[1, 0] * dy + R[2, 0] * dz - (q * r[2] - rr * r[1])
-            v = R[0, 1] * dx + R[1, 1] * dy + R[2, 1] * dz - (rr * r[0] - p * r[2])
-            w = R[0, 2] * dx + R[1, 2] * dy + R[2, 2] * dz - (p * r[1] - q * r[0])
+            u = R[0, 0] * dx + R[1, 0] * dy + R[2, 0] * dz - (q * r2 - rr * r1)
+            v = R[0, 1] * dx + R[1, 1] * dy + R[2, 1] * dz - (rr * r0 - p * r2)
+            w = R[0, 2] * dx + R[1, 2] * dy + R[2, 2] * dz - (p * r1 - q * r0)
             mu = math.sqrt(u * u + v * v)
             vi[k] = induced_velocity(vh, mu, -w)
             climb = -w if w < 0.0 else 0.0
@@ -313,9 +319,9 @@ def rotor_terms(s, R, wind5, params, aero, A_f, A_M, drag, vi):
         A_f[0, k] = fx
         A_f[1, k] = fy
         A_f[2, k] = fz
-        A_M[0, k] = r[1] * fz - r[2] * fy
-        A_M[1, k] = r[2] * fx - r[0] * fz
-        A_M[2, k] = r[0] * fy - r[1] * fx + cm * rotor_spin(k)
+        A_M[0, k] = r1 * fz - r2 * fy
+        A_M[1, k] = r2 * fx - r0 * fz
+        A_M[2, k] = r0 * fy - r1 * fx + cm * rotor_spin(k)
     drag[0] = 0.0
     drag[1] = 0.0
     drag[2] = 0.0
@@ -350,11 +356,48 @@ def euler_rates_matrix(phi, theta, W):
 
 
 @njit(cache=True)
-def derivs_from_wind(state, forces, winds, params, out):
-    """d(state)/dt for every vehicle, given the wind at its five sample points (m/s)."""
+def vehicle_derivs(s, f, wind5, R, params, A_f, A_M, drag, vi, out):
+    """d(state)/dt of one vehicle: state s (12,), rotor forces f (4,) N, the inertial wind
+    wind5 (5, 3) m/s at its four hubs and G, R (3, 3) its rotation matrix; A_f, A_M, drag, vi
+    the ``rotor_terms`` scratch; out (12,)."""
     m = params[P_MASS]
     g = params[P_G]
     Ix, Iy, Iz = params[P_IX], params[P_IY], params[P_IZ]
+    phi, theta = s[6], s[7]
+    p, q, r = s[9], s[10], s[11]
+    rotor_terms(s, R, wind5, params, True, A_f, A_M, drag, vi)
+    fb0, fb1, fb2 = drag[0], drag[1], drag[2]
+    mb0 = 0.0
+    mb1 = 0.0
+    mb2 = 0.0
+    for k in range(4):
+        F = f[k]
+        fb0 += A_f[0, k] * F
+        fb1 += A_f[1, k] * F
+        fb2 += A_f[2, k] * F
+        mb0 += A_M[0, k] * F
+        mb1 += A_M[1, k] * F
+        mb2 += A_M[2, k] * F
+    out[0] = s[3]
+    out[1] = s[4]
+    out[2] = s[5]
+    out[3] = (R[0, 0] * fb0 + R[0, 1] * fb1 + R[0, 2] * fb2) / m  # (3.9)
+    out[4] = (R[1, 0] * fb0 + R[1, 1] * fb1 + R[1, 2] * fb2) / m
+    out[5] = (R[2, 0] * fb0 + R[2, 1] * fb1 + R[2, 2] * fb2) / m - g
+    sf, cf = math.sin(phi), math.cos(phi)
+    ct = math.cos(theta)
+    tt = math.tan(theta)
+    out[6] = p + q * sf * tt + r * cf * tt  # (3.14)
+    out[7] = q * cf - r * sf  # (3.15)
+    out[8] = (q * sf + r * cf) / ct  # (3.16)
+    out[9] = (mb0 - (Iz - Iy) * q * r) / Ix  # (3.10)
+    out[10] = (mb1 - (Ix - Iz) * r * p) / Iy
+    out[11] = (mb2 - (Iy - Ix) * p * q) / Iz
+
+
+@njit(cache=True)
+def derivs_from_wind(state, forces, winds, params, out):
+    """d(state)/dt for every vehicle, given the wind at its five sample points (m/s)."""
     R = np.empty((3, 3))
     A_f = np.empty((3, 4))
     A_M = np.empty((3, 4))
@@ -362,38 +405,10 @@ def derivs_from_wind(state, forces, winds, params, out):
     vi = np.empty(4)
     for i in range(state.shape[0]):
         s = state[i]
-        phi, theta, psi = s[6], s[7], s[8]
-        p, q, r = s[9], s[10], s[11]
-        rotation_matrix(phi, theta, psi, R)
+        rotation_matrix(s[6], s[7], s[8], R)
         j = POINTS_PER_VEHICLE * i
-        rotor_terms(s, R, winds[j : j + POINTS_PER_VEHICLE], params, True, A_f, A_M, drag, vi)
-        fb0, fb1, fb2 = drag[0], drag[1], drag[2]
-        mb0 = 0.0
-        mb1 = 0.0
-        mb2 = 0.0
-        for k in range(4):
-            F = forces[i, k]
-            fb0 += A_f[0, k] * F
-            fb1 += A_f[1, k] * F
-            fb2 += A_f[2, k] * F
-            mb0 += A_M[0, k] * F
-            mb1 += A_M[1, k] * F
-            mb2 += A_M[2, k] * F
-        out[i, 0] = s[3]
-        out[i, 1] = s[4]
-        out[i, 2] = s[5]
-        out[i, 3] = (R[0, 0] * fb0 + R[0, 1] * fb1 + R[0, 2] * fb2) / m  # (3.9)
-        out[i, 4] = (R[1, 0] * fb0 + R[1, 1] * fb1 + R[1, 2] * fb2) / m
-        out[i, 5] = (R[2, 0] * fb0 + R[2, 1] * fb1 + R[2, 2] * fb2) / m - g
-        sf, cf = math.sin(phi), math.cos(phi)
-        ct = math.cos(theta)
-        tt = math.tan(theta)
-        out[i, 6] = p + q * sf * tt + r * cf * tt  # (3.14)
-        out[i, 7] = q * cf - r * sf  # (3.15)
-        out[i, 8] = (q * sf + r * cf) / ct  # (3.16)
-        out[i, 9] = (mb0 - (Iz - Iy) * q * r) / Ix  # (3.10)
-        out[i, 10] = (mb1 - (Ix - Iz) * r * p) / Iy
-        out[i, 11] = (mb2 - (Iy - Ix) * p * q) / Iz
+        vehicle_derivs(s, forces[i], winds[j : j + POINTS_PER_VEHICLE], R, params, A_f, A_M,
+                       drag, vi, out[i])  # fmt: skip
 
 
 @njit(cache=True)
@@ -407,46 +422,75 @@ def vehicle_owners(n):
 
 
 @njit(cache=True)
-def derivs_kernel(state, forces, codes, offsets, wparams, owners, t, params, points, winds, out):
-    """d(state)/dt with the wind of a ``KernelSpec`` evaluated in numba (scratch: points, winds)."""
-    sample_points(state, params, points)
-    wind_batch(codes, offsets, wparams, points, owners, t, winds)
-    derivs_from_wind(state, forces, winds, params, out)
+def rk4_workspace(n):
+    """The scratch of ``rk4_into`` for n vehicles: (stages (5, n, 12), points (5n, 3), winds
+    (5n, 3), rotations (n, 3, 3), A_f (3, 4), A_M (3, 4), drag (3,), vi (4,)). Allocate it once
+    for a caller that steps often."""
+    return (
+        np.empty((5, n, STATE_DIM)),
+        np.empty((n * POINTS_PER_VEHICLE, 3)),
+        np.empty((n * POINTS_PER_VEHICLE, 3)),
+        np.empty((n, 3, 3)),
+        np.empty((3, 4)),
+        np.empty((3, 4)),
+        np.empty(3),
+        np.empty(4),
+    )
 
 
 @njit(cache=True)
-def rk4_kernel(state, forces, codes, offsets, wparams, owners, t, dt, params, out):
-    """One classical RK4 step of every vehicle, rotor forces held over the step."""
+def _stage(state, forces, codes, offsets, wparams, owners, t, params, ws, memo, out):
+    """d(state)/dt of every vehicle into out, the wind evaluated in numba (scratch: ws)."""
+    points, winds, Rs = ws[1], ws[2], ws[3]
+    A_f, A_M, drag, vi = ws[4], ws[5], ws[6], ws[7]
+    for i in range(state.shape[0]):
+        s = state[i]
+        rotation_matrix(s[6], s[7], s[8], Rs[i])
+        _vehicle_points(s, Rs[i], params, points[POINTS_PER_VEHICLE * i :])
+    wind_batch_memo(codes, offsets, wparams, points, owners, t, winds, memo)
+    for i in range(state.shape[0]):
+        j = POINTS_PER_VEHICLE * i
+        vehicle_derivs(state[i], forces[i], winds[j : j + POINTS_PER_VEHICLE], Rs[i], params,
+                       A_f, A_M, drag, vi, out[i])  # fmt: skip
+
+
+@njit(cache=True)
+def rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, memo, out):
+    """One classical RK4 step of every vehicle, rotor forces held over the step, into out.
+
+    ws from ``rk4_workspace``; memo the gust memo of the wind (``new_memo``, ``wind_batch_memo``):
+    a caller stepping one wind field keeps it from step to step (the gust at a step's end time
+    is the next step's start), and clears it when the field changes. Nothing is allocated."""
     n = state.shape[0]
-    points = np.empty((n * POINTS_PER_VEHICLE, 3))
-    winds = np.empty((n * POINTS_PER_VEHICLE, 3))
-    k1 = np.empty_like(state)
-    k2 = np.empty_like(state)
-    k3 = np.empty_like(state)
-    k4 = np.empty_like(state)
-    tmp = np.empty_like(state)
-    derivs_kernel(state, forces, codes, offsets, wparams, owners, t, params, points, winds, k1)
+    K = ws[0]
+    k1, k2, k3, k4, tmp = K[0], K[1], K[2], K[3], K[4]
+    _stage(state, forces, codes, offsets, wparams, owners, t, params, ws, memo, k1)
     for i in range(n):
         for a in range(STATE_DIM):
             tmp[i, a] = state[i, a] + 0.5 * dt * k1[i, a]
-    derivs_kernel(
-        tmp, forces, codes, offsets, wparams, owners, t + 0.5 * dt, params, points, winds, k2
-    )
+    _stage(tmp, forces, codes, offsets, wparams, owners, t + 0.5 * dt, params, ws, memo, k2)
     for i in range(n):
         for a in range(STATE_DIM):
             tmp[i, a] = state[i, a] + 0.5 * dt * k2[i, a]
-    derivs_kernel(
-        tmp, forces, codes, offsets, wparams, owners, t + 0.5 * dt, params, points, winds, k3
-    )
+    _stage(tmp, forces, codes, offsets, wparams, owners, t + 0.5 * dt, params, ws, memo, k3)
     for i in range(n):
         for a in range(STATE_DIM):
             tmp[i, a] = state[i, a] + dt * k3[i, a]
-    derivs_kernel(tmp, forces, codes, offsets, wparams, owners, t + dt, params, points, winds, k4)
+    _stage(tmp, forces, codes, offsets, wparams, owners, t + dt, params, ws, memo, k4)
     for i in range(n):
         for a in range(STATE_DIM):
             out[i, a] = state[i, a] + dt / 6.0 * (
                 k1[i, a] + 2.0 * k2[i, a] + 2.0 * k3[i, a] + k4[i, a]
             )
+
+
+@njit(cache=True)
+def rk4_kernel(state, forces, codes, offsets, wparams, owners, t, dt, params, out):
+    """One classical RK4 step of every vehicle, rotor forces held over the step (``rk4_into``
+    with a workspace of its own)."""
+    ws = rk4_workspace(state.shape[0])
+    rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws,
+             new_memo(codes.shape[0]), out)  # fmt: skip
 
 
 # ----------------------------------------------------------------------------- public API

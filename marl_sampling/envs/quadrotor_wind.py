@@ -188,7 +188,8 @@ from marl_sampling.dynamics.quadrotor import (
     QuadrotorParams,
     euler_rates_matrix,
     hover_state,
-    rk4_kernel,
+    rk4_into,
+    rk4_workspace,
     rotation_matrix,
     rotor_terms,
     vehicle_owners,
@@ -208,7 +209,7 @@ from marl_sampling.envs.vector import BatchVectorEnv, check_action
 from marl_sampling.wind.airwake import ShipAirwake
 from marl_sampling.wind.base import spec_of
 from marl_sampling.wind.downwash import RotorDownwash
-from marl_sampling.wind.kernel import wind_batch
+from marl_sampling.wind.kernel import wind_batch, wind_batch_memo
 from marl_sampling.wind.turbulence import DrydenGusts
 from marl_sampling.wind.uniform import UniformWind
 
@@ -510,12 +511,13 @@ def _event(s, limits):
 
 
 @njit(cache=True)
-def advance(state, action, attitude, codes, offsets, wparams, t0, h, n_sub, params, gains, limits,
-            f_prev, forces, wind_cm):  # fmt: skip
+def advance(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub, params, gains,
+            limits, f_prev, forces, wind_cm):  # fmt: skip
     """Advance one vehicle by up to ``n_sub`` RK4 steps of ``h`` s under a normalised action.
 
     state (1, 12) in place; action (4,) in [-1, 1] (clipped here); attitude (bool) the action
-    mode; codes, offsets, wparams the wind's ``KernelSpec``; t0 (s); params, gains the
+    mode; codes, offsets, wparams the wind's ``KernelSpec`` and memo its gust memo (kept from
+    step to step, ``rk4_into``); t0 (s); params, gains the
     ``as_array()`` of ``QuadrotorParams`` and ``FLGains``; limits (N_LIMITS,) the termination
     geometry; f_prev (4,) the inner loop's last forces (attitude mode, in place). Fills forces
     (1, 4) with the rotor forces of the last physics step (N) and wind_cm (1, 3) with the wind at
@@ -543,6 +545,7 @@ def advance(state, action, attitude, codes, offsets, wparams, t0, h, n_sub, para
     F = np.empty(4)
     still = np.zeros((5, 3))
     new = np.empty_like(state)
+    ws = rk4_workspace(1)
     phi_d = a[0] * limits[L_TILT]
     theta_d = a[1] * limits[L_TILT]
     yaw_rate = a[2] * limits[L_YAW_RATE]
@@ -577,7 +580,7 @@ def advance(state, action, attitude, codes, offsets, wparams, t0, h, n_sub, para
             nu_z = R[2, 2] * thrust / m - g
             inner_loop(s, R, W, A_f, A_M, drag, params, gains, phi_d, theta_d, nu_psi, nu_z,
                        Delta, drift, rhs, F, f_prev, forces[0])  # fmt: skip
-        rk4_kernel(state, forces, codes, offsets, wparams, owners, t, h, params, new)
+        rk4_into(state, forces, codes, offsets, wparams, owners, t, h, params, ws, memo, new)
         t += h
         event = _event(new[0], limits)
         if event == EV_NONFINITE:
@@ -589,7 +592,7 @@ def advance(state, action, attitude, codes, offsets, wparams, t0, h, n_sub, para
     cm = np.empty((1, 3))
     for j in range(3):
         cm[0, j] = state[0, j]
-    wind_batch(codes, offsets, wparams, cm, owners[:1], t, wind_cm)
+    wind_batch_memo(codes, offsets, wparams, cm, owners[:1], t, wind_cm, memo)
     return event
 
 
@@ -640,10 +643,10 @@ def observe(state, target, wind_cm, noise, time_frac, out):
 
 
 @njit(cache=True)
-def env_step(state, action, attitude, codes, offsets, wparams, t0, h, n_sub, params, gains,
+def env_step(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub, params, gains,
              limits, f_prev, forces, wind_cm, target, noise, time_frac, obs, terms):  # fmt: skip
     """``advance``, then the observation (obs) and the reward terms (terms, ``reward_terms``)."""
-    event = advance(state, action, attitude, codes, offsets, wparams, t0, h, n_sub, params,
+    event = advance(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub, params,
                     gains, limits, f_prev, forces, wind_cm)  # fmt: skip
     if event == EV_BAD:
         return event
@@ -669,13 +672,14 @@ def _landed(s, target, conf):
 
 
 @njit(cache=True)
-def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, k, n_sub, horizon,
-              params, gains, limits, conf, f_prev, forces, wind_cm, target, noise, obs, terms,
-              event, reward):  # fmt: skip
+def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, k, n_sub,
+              horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target, noise, obs,
+              terms, event, reward):  # fmt: skip
     """One env step of copy i of a batch: ``env_step``, then its event (E_*) and reward.
 
     Rows i of: state (B, 12), action (B, 4), codes (B, C) / offsets (B, C + 1) / wparams
-    (B, P) the copy's ``KernelSpec`` padded (its first ncodes[i] codes), k (B,) steps taken (in
+    (B, P) the copy's ``KernelSpec`` padded (its first ncodes[i] codes), memo (B, C, 4) their
+    gust memos (``rk4_into``), k (B,) steps taken (in
     place), limits (B, N_LIMITS), f_prev, forces (B, 4), wind_cm (B, 3), target (B, 3), noise
     (B, horizon + 1, 3) the episode's pitot noise, obs (B, OBS_DIM) float32, terms (B, 3)
     (``reward_terms``); event (B,) and reward (B,) out. conf (N_CONF,) the scalar settings.
@@ -683,9 +687,9 @@ def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, k, n_
     kk = k[i] + 1
     nc = ncodes[i]
     ev = env_step(state[i : i + 1], action[i], attitude, codes[i, :nc], offsets[i, : nc + 1],
-                  wparams[i], k[i] * conf[C_DT], conf[C_H], n_sub, params, gains, limits[i],
-                  f_prev[i], forces[i : i + 1], wind_cm[i : i + 1], target[i], noise[i, kk],
-                  kk / horizon, obs[i], terms[i])  # fmt: skip
+                  wparams[i], memo[i, :nc], k[i] * conf[C_DT], conf[C_H], n_sub, params, gains,
+                  limits[i], f_prev[i], forces[i : i + 1], wind_cm[i : i + 1], target[i],
+                  noise[i, kk], kk / horizon, obs[i], terms[i])  # fmt: skip
     if ev == EV_BAD:
         event[i] = _E_INVALID
         return
@@ -716,26 +720,26 @@ def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, k, n_
 
 
 @njit(cache=True)
-def step_batch(live, state, action, attitude, codes, offsets, ncodes, wparams, k, n_sub, horizon,
-               params, gains, limits, conf, f_prev, forces, wind_cm, target, noise, obs, terms,
-               event, reward):  # fmt: skip
+def step_batch(live, state, action, attitude, codes, offsets, ncodes, wparams, memo, k, n_sub,
+               horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target, noise, obs,
+               terms, event, reward):  # fmt: skip
     """``step_copy`` for every copy i with live[i] (B,) (the others are left as they are)."""
     for i in range(state.shape[0]):
         if live[i]:
-            step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, k, n_sub,
+            step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, k, n_sub,
                       horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
                       noise, obs, terms, event, reward)  # fmt: skip
 
 
 @njit(cache=True, parallel=True)
-def step_batch_threaded(live, state, action, attitude, codes, offsets, ncodes, wparams, k, n_sub,
-                        horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
-                        noise, obs, terms, event, reward):  # fmt: skip
+def step_batch_threaded(live, state, action, attitude, codes, offsets, ncodes, wparams, memo, k,
+                        n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm,
+                        target, noise, obs, terms, event, reward):  # fmt: skip
     """``step_batch`` with the copies spread over numba's threads (``NUMBA_NUM_THREADS``); each
     copy writes only its own rows, so the result does not depend on the thread count."""
     for i in prange(state.shape[0]):  # noqa: B007 - prange
         if live[i]:
-            step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, k, n_sub,
+            step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, k, n_sub,
                       horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
                       noise, obs, terms, event, reward)  # fmt: skip
 
@@ -821,6 +825,7 @@ class QuadrotorWindBatch:
         self.offsets = np.zeros((n, 1), np.int64)
         self.ncodes = np.zeros(n, np.int64)
         self.wparams = np.zeros((n, 0))
+        self.memo = np.zeros((n, 0, 4))  # the gust memo of each copy's wind (rk4_into)
         self.rngs = [None] * n
         self.wind_field = [None] * n
         self.wind_parameters = [{}] * n
@@ -893,6 +898,7 @@ class QuadrotorWindBatch:
         """Row i of the padded wind arrays (grown when a spec does not fit)."""
         nc, npar = spec.codes.size, spec.params.size
         if nc > self.codes.shape[1]:
+            self.memo = np.pad(self.memo, ((0, 0), (0, nc - self.codes.shape[1]), (0, 0)))
             self.codes = np.pad(self.codes, ((0, 0), (0, nc - self.codes.shape[1])))
             self.offsets = np.pad(self.offsets, ((0, 0), (0, nc + 1 - self.offsets.shape[1])))
         if npar > self.wparams.shape[1]:
@@ -901,6 +907,7 @@ class QuadrotorWindBatch:
         self.offsets[i, : nc + 1] = spec.offsets
         self.wparams[i, :npar] = spec.params
         self.ncodes[i] = nc
+        self.memo[i, :, 0] = np.nan  # a new field: forget the last one's gusts
 
     def reset_copy(self, i: int, seed=None) -> None:
         """A new episode of copy i: fresh streams from ``seed`` (an int, or ``None`` to go on
@@ -957,6 +964,7 @@ class QuadrotorWindBatch:
             self.offsets,
             self.ncodes,
             self.wparams,
+            self.memo,
             self.k,
             self.n_sub,
             c.horizon,

@@ -51,6 +51,7 @@ from numba import njit, prange
 from scipy.special import ndtr, ndtri
 
 from marl_sampling._validation import as_array, positive, positive_int
+from marl_sampling._vecmath import EXP_MIN, exp_normal, log_normal
 from marl_sampling.estimation.diffusion import ADIDiffuser, _adi_step
 
 LOG_FLOOR = -700.0  # exp(LOG_FLOOR) is the smallest likelihood ratio kept by the predict step
@@ -224,9 +225,9 @@ def predict_maps(P: np.ndarray, diffuser: ADIDiffuser, tops=None, threads: bool 
     """The predict step (4.2.2) of B maps P (B, n, n) in place: the likelihood ratio, scaled by
     its maximum, diffused by ``diffuser``, floored at exp(LOG_FLOOR), back to the log domain.
     One fused kernel per map (the exponentials and logarithms are most of a batched step; the
-    map stays in cache between the passes), the same arithmetic as the NumPy passes it
-    replaced (numba's ``math.exp`` and ``math.log`` are the C library's, as NumPy's are on
-    this machine's SIMD level; ``tests/test_lrt.py`` checks them against NumPy). ``tops`` (B,):
+    map stays in cache between the passes), the arithmetic of the NumPy passes it replaced
+    with vectorised exp and log (``marl_sampling._vecmath``, within 1 ulp of NumPy's;
+    ``tests/test_lrt.py`` checks the maps against the NumPy passes). ``tops`` (B,):
     the maps' maxima when the caller has them (``normalise_maps`` returns them). ``threads``:
     spread the maps over numba's threads (``numba.set_num_threads``); the same maps."""
     d = diffuser
@@ -251,9 +252,14 @@ def predict_maps(P: np.ndarray, diffuser: ADIDiffuser, tops=None, threads: bool 
         raise ValueError(f"the likelihood map of copy {bad} is not finite")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _predict_one(Pb, top, known, ratio, work, diffuse, m_x, g_x, s_x, m_y, g_y, s_y, floor):
-    """One map of ``predict_maps``; False if it holds a non-finite value."""
+    """One map of ``predict_maps``; False if it holds a non-finite value.
+
+    The exponentials and logarithms are ``_vecmath``'s (this function's flags, NumPy's error
+    model and fused multiply-adds, let LLVM vectorise their loops); the rare cells more than
+    708 below the maximum (a normal exp_normal's range) take the C library's exp.
+    """
     nx, ny = Pb.shape
     if not known:
         top = Pb[0, 0]
@@ -262,18 +268,26 @@ def _predict_one(Pb, top, known, ratio, work, diffuse, m_x, g_x, s_x, m_y, g_y, 
                 top = max(top, Pb[i, j])
     if not math.isfinite(top):
         return False
+    below = 0  # a count, not a min: a min's branches would keep the loop scalar
     for i in range(nx):
         for j in range(ny):
-            ratio[i, j] = math.exp(Pb[i, j] - top)
+            x = Pb[i, j] - top
+            ratio[i, j] = exp_normal(x)
+            below += x < EXP_MIN
+    if below:
+        for i in range(nx):
+            for j in range(ny):
+                if Pb[i, j] - top < EXP_MIN:
+                    ratio[i, j] = math.exp(Pb[i, j] - top)
     if diffuse and not _adi_step(ratio, ratio, work, m_x, g_x, s_x, m_y, g_y, s_y):
         return False
+    finite = True
     for i in range(nx):
         for j in range(ny):
             r = ratio[i, j]
-            if not math.isfinite(r):
-                return False
-            Pb[i, j] = math.log(r if r > floor else floor) + top
-    return True
+            finite &= math.isfinite(r)
+            Pb[i, j] = log_normal(r if r > floor else floor) + top
+    return finite
 
 
 @njit(cache=True)

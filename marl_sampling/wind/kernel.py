@@ -1,13 +1,18 @@
 """Numba evaluation of any ``KernelSpec``: the wind inside the quadrotor and fleet kernels.
 
 ``wind_batch`` loops over the components of a spec and calls each kind's ``add`` function, which
-lives in the module of its maths (see ``marl_sampling.wind.base``). Note for developers: numba's
+lives in the module of its maths (see ``marl_sampling.wind.base``). ``wind_batch_memo`` is the
+same sum with a memo of the time-only Dryden gust: an RK4 step asks for it at t + dt/2 twice and
+at its end time again as the next step's start, and the gust's 3 N sines are most of the cost of
+a single vehicle's step in gusts. The memo returns the value computed for the same t, so both
+functions give the same bits. Note for developers: numba's
 on-disk cache keys a function on its own file, so after editing one of the ``*_add`` kernels,
 clear ``__pycache__`` before trusting a cached caller.
 """
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from marl_sampling.wind.airwake import airwake_add
@@ -19,13 +24,29 @@ from marl_sampling.wind.base import (
     KIND_UNIFORM,
 )
 from marl_sampling.wind.downwash import jet_add, rotor_downwash_add
-from marl_sampling.wind.turbulence import dryden_add
+from marl_sampling.wind.turbulence import add_to_points, dryden_gust
 from marl_sampling.wind.uniform import uniform_add
+
+
+@njit(cache=True)
+def new_memo(n_codes):
+    """An empty gust memo (``wind_batch_memo``) for a spec of n_codes components."""
+    memo = np.empty((n_codes, 4))
+    memo[:, 0] = np.nan
+    return memo
 
 
 @njit(cache=True)
 def wind_batch(codes, offsets, params, points, owners, t, out):
     """Set ``out[i]`` to the summed wind (m/s) at ``points[i]`` (m) at time ``t`` (s)."""
+    wind_batch_memo(codes, offsets, params, points, owners, t, out, new_memo(codes.shape[0]))
+
+
+@njit(cache=True)
+def wind_batch_memo(codes, offsets, params, points, owners, t, out, memo):
+    """``wind_batch`` with memo (n_codes, 4): row c = (t, w_x, w_y, w_z) of the last gust of a
+    Dryden component c (t = NaN: none yet), read when asked again at the same t and updated
+    otherwise. A memo belongs to one spec: clear it (``memo[:, 0] = NaN``) when the spec changes."""
     out[:, :] = 0.0
     for c in range(codes.shape[0]):
         block = params[offsets[c] : offsets[c + 1]]
@@ -39,4 +60,7 @@ def wind_batch(codes, offsets, params, points, owners, t, out):
         elif kind == KIND_JET:
             jet_add(block, points, owners, t, out)
         elif kind == KIND_DRYDEN:
-            dryden_add(block, points, owners, t, out)
+            if memo[c, 0] != t:  # also when memo[c, 0] is NaN
+                memo[c, 1], memo[c, 2], memo[c, 3] = dryden_gust(block, t)
+                memo[c, 0] = t
+            add_to_points(memo[c, 1], memo[c, 2], memo[c, 3], out)

@@ -37,8 +37,8 @@ from marl_sampling.wind.base import KIND_DRYDEN, KernelWind
 
 
 @njit(cache=True)
-def dryden_add(params, points, owners, t, out):
-    """Add the frozen gust at time ``t`` to every point.
+def dryden_gust(params, t):
+    """The frozen gust (w_x, w_y, w_z) at time ``t``, (2.24): a tuple, m/s.
 
     ``params`` = [N, omega_1..N, A_x(1..N), A_y(1..N), A_z(1..N), phi_x(1..N), phi_y, phi_z].
     """
@@ -57,10 +57,23 @@ def dryden_add(params, points, owners, t, out):
         wx += params[ax + j] * math.sin(wt + params[px + j])
         wy += params[ay + j] * math.sin(wt + params[py + j])
         wz += params[az + j] * math.sin(wt + params[pz + j])
-    for i in range(points.shape[0]):
+    return wx, wy, wz
+
+
+@njit(cache=True)
+def add_to_points(wx, wy, wz, out):
+    """Add one velocity (m/s) to every row of out (n, 3): a spatially constant field."""
+    for i in range(out.shape[0]):
         out[i, 0] += wx
         out[i, 1] += wy
         out[i, 2] += wz
+
+
+@njit(cache=True)
+def dryden_add(params, points, owners, t, out):
+    """Add the frozen gust at time ``t`` (``dryden_gust``) to every point."""
+    wx, wy, wz = dryden_gust(params, t)
+    add_to_points(wx, wy, wz, out)
 
 
 def _seed(value, name: str) -> int:
