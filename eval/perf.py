@@ -12,8 +12,9 @@ largest window, ``windowed_errors`` against per-slice recomputes); ``proximity``
 ``eval.perf_vector``); ``train`` (only when named: each trainer's agent-steps/s on
 ``target_detection_v0`` with N = 10, collection and updates apart, ``eval.perf_train``).
 Run from a checkout: the NumPy twins live in ``tests/twins``. Each figure is the best of three
-timed runs of at least ``--seconds`` each, after a warm-up call (numba compile excluded);
-ratios are from one run.
+timed runs of at least ``--seconds`` of this process's CPU time each (``rate``; wall time for the
+figures on several threads), after a warm-up call (numba compile excluded); ratios are from one
+run.
 """
 
 from __future__ import annotations
@@ -30,16 +31,21 @@ import time
 import numpy as np
 
 
-def rate(fn, work: float, seconds: float) -> float:
-    """Best throughput (work units per s) of ``fn`` over three runs of at least ``seconds``."""
+def rate(fn, work: float, seconds: float, clock=time.process_time) -> float:
+    """Best throughput (work units per s) of ``fn`` over three runs of at least ``seconds``.
+
+    ``clock``: this process's CPU time by default (the benchmarks run on one thread, where it is
+    the wall time of an idle machine, and the shared development machines are seldom idle: other
+    processes then slow the figure much less than the wall clock); ``time.perf_counter`` for a
+    figure on several threads, whose CPU time would count each thread."""
     fn()
     best = 0.0
     for _ in range(3):
-        calls, start = 0, time.perf_counter()
+        calls, start = 0, clock()
         while True:
             fn()
             calls += 1
-            elapsed = time.perf_counter() - start
+            elapsed = clock() - start
             if elapsed >= seconds:
                 break
         best = max(best, calls * work / elapsed)

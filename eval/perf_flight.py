@@ -22,6 +22,7 @@ import argparse
 import os
 import platform
 import sys
+import time
 
 from eval.perf import rate  # pins the thread counts to one; numpy is imported after it
 
@@ -95,10 +96,11 @@ def perf_vector(
         def step(venv=venv, actions=actions, ticks=ticks):
             venv.step(actions[next(ticks) % 16])
 
+        clock = time.perf_counter if threads else time.process_time  # threads: wall time
         rows.append(
             (
                 f"quadrotor_wind_v0 hover, vector env B = {n}{tag} (env-steps/s)",
-                rate(step, n, seconds),
+                rate(step, n, seconds, clock),
             )
         )
     return rows

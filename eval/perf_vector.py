@@ -13,8 +13,8 @@ second) and microseconds per env-step, beside the single PettingZoo env in the s
   ``envs.vector.LoopTask``) at B = 16, ``gp_coverage_v0`` after 200 steps (its map's largest
   window in the default scenario: a step's GP algebra grows with the window).
 
-Each figure is the best of three timed runs of at least ``seconds`` (``eval.perf.rate``), after a
-warm-up step (numba compile excluded).
+Each figure is the best of three timed runs of at least ``seconds`` (``eval.perf.rate``: CPU time,
+the threaded figures wall time), after a warm-up step (numba compile excluded).
 """
 
 from __future__ import annotations
@@ -22,7 +22,9 @@ from __future__ import annotations
 from eval.perf import rate  # pins the thread counts to one; numpy is imported after it
 
 
-def _vec_rate(env_id, B, seconds, warm=0, **config):
+def _vec_rate(env_id, B, seconds, warm=0, clock=None, **config):
+    import time
+
     import numpy as np
 
     import marl_sampling
@@ -33,16 +35,18 @@ def _vec_rate(env_id, B, seconds, warm=0, **config):
     for k in range(warm):
         vec.step(actions[k % 8])
     ticks = iter(range(10**12))
-    return rate(lambda: vec.step(actions[next(ticks) % 8]), B, seconds)
+    return rate(lambda: vec.step(actions[next(ticks) % 8]), B, seconds, clock or time.process_time)
 
 
 THREADED = """
 import sys
+import time
 import numba
 from eval.perf_vector import _vec_rate
 for k in (1, 2):
     numba.set_num_threads(k)
-    r = _vec_rate("target_detection_v0", 256, float(sys.argv[1]), threaded=True, horizon=10**9)
+    r = _vec_rate("target_detection_v0", 256, float(sys.argv[1]), clock=time.perf_counter,
+                  threaded=True, horizon=10**9)
     print(k, r)
 """
 

@@ -207,7 +207,8 @@ def test_attitude_mode_inner_loop_obeys_its_documented_laws():
         f_prev = np.full(4, P.hover_force)
         spec = spec_of(None)  # still air
         state = s[None].copy()
-        qw.advance(state, a, True, spec.codes, spec.offsets, spec.params, 0.0, 1e-4, 1,
+        memo = np.zeros((0, 4))  # still air: no gust to remember
+        qw.advance(state, a, True, spec.codes, spec.offsets, spec.params, memo, 0.0, 1e-4, 1,
                    P.as_array(), g.as_array(), limits, f_prev, forces, wind_cm)  # fmt: skip
         F = forces[0]
         assert np.all((F > P.force_min) & (F < P.force_max))  # unsaturated: the laws hold

@@ -211,3 +211,35 @@ def test_numpy_twin_agrees(config):
 def test_bad_config_raises(kwargs, field):
     with pytest.raises(ValueError, match=field.replace(".", r"\.")):
         DrydenGusts(**kwargs)
+
+
+def test_gust_memo_gives_the_same_bits_and_forgets_on_request():
+    """``wind_batch_memo`` reads a Dryden component's gust from its memo when asked again at the
+    same time (an RK4 step's t + dt/2 twice, its end as the next start) and gives exactly
+    ``wind_batch``'s values; a cleared memo is recomputed, a stale one would be reused."""
+    from marl_sampling.wind.kernel import new_memo, wind_batch, wind_batch_memo
+    from marl_sampling.wind.uniform import UniformWind
+
+    spec = (UniformWind(2.0, 0.4) + DrydenGusts(seed=3)).kernel_spec()
+    other = DrydenGusts(seed=4).kernel_spec()
+    pts = np.random.default_rng(0).uniform(-5.0, 5.0, (7, 3))
+    owners = np.full(7, -1, np.int64)
+    memo = new_memo(len(spec.codes))
+    t, h = 0.37, 0.005
+    for t_k in (t, t + 0.5 * h, t + 0.5 * h, t + h, t + h, t + 1.5 * h):
+        got, want = np.empty_like(pts), np.empty_like(pts)
+        wind_batch_memo(spec.codes, spec.offsets, spec.params, pts, owners, t_k, got, memo)
+        wind_batch(spec.codes, spec.offsets, spec.params, pts, owners, t_k, want)
+        assert got.tobytes() == want.tobytes()
+        assert memo[1, 0] == t_k and np.isnan(memo[0, 0])  # only the time-only gust is kept
+    # the memo is keyed on time alone: its owner clears it when the field changes
+    stale = np.empty_like(pts)
+    wind_batch_memo(other.codes, other.offsets, other.params, pts, owners, t + 1.5 * h, stale,
+                    memo[1:])  # fmt: skip
+    fresh = np.empty_like(pts)
+    wind_batch(other.codes, other.offsets, other.params, pts, owners, t + 1.5 * h, fresh)
+    assert not np.array_equal(stale, fresh)
+    memo[:, 0] = np.nan
+    wind_batch_memo(other.codes, other.offsets, other.params, pts, owners, t + 1.5 * h, stale,
+                    memo[1:])  # fmt: skip
+    assert stale.tobytes() == fresh.tobytes()

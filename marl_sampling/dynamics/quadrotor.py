@@ -264,7 +264,7 @@ def sample_points(state, params, points):
         _vehicle_points(state[i], R, params, points[POINTS_PER_VEHICLE * i :])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _vehicle_points(s, R, params, points):
     """Rows 0..4 of points: the four hubs of the vehicle in state s (rotation R), then G."""
     for k in range(4):
@@ -355,7 +355,7 @@ def euler_rates_matrix(phi, theta, W):
     W[2, 2] = cf * sec
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def vehicle_derivs(s, f, wind5, R, params, A_f, A_M, drag, vi, out):
     """d(state)/dt of one vehicle: state s (12,), rotor forces f (4,) N, the inertial wind
     wind5 (5, 3) m/s at its four hubs and G, R (3, 3) its rotation matrix; A_f, A_M, drag, vi
