@@ -192,10 +192,10 @@ class NoDisplayWarning(UserWarning):
     """``render_mode="human"`` without a display."""
 
 
-def render_figure(env, draw, figsize=(6, 6)):
-    """``env.render()`` for a matplotlib drawing ``draw(ax)``: an (H, W, 3) uint8 frame in
-    ``"rgb_array"`` mode (off screen), a window in ``"human"`` mode; keeps the figure in
-    ``env._fig``."""
+def render_figure(env, draw, figsize=(6, 6), panels: int = 1):
+    """``env.render()`` for a matplotlib drawing ``draw(ax)`` (``draw(ax_1, ..., ax_panels)``
+    for side-by-side panels): an (H, W, 3) uint8 frame in ``"rgb_array"`` mode (off screen), a
+    window in ``"human"`` mode; keeps the figure in ``env._fig``."""
     if env.render_mode is None:
         return None
     if env._fig is None:
@@ -205,7 +205,9 @@ def render_figure(env, draw, figsize=(6, 6)):
             env._fig = human_figure(figsize)
     fig = env._fig
     fig.clf()
-    draw(fig.add_subplot(111))
+    draw(*(fig.add_subplot(1, panels, k + 1) for k in range(panels)))
+    if panels > 1:
+        fig.tight_layout()
     if env.render_mode == "rgb_array":
         return figure_to_rgb(fig)
     import matplotlib.pyplot as plt

@@ -99,10 +99,9 @@ from marl_sampling.envs._common import (
     build_config,
     check_can_step,
     check_reset,
+    close_figure,
     documented,
-    figure_to_rgb,
-    human_figure,
-    offscreen_figure,
+    render_figure,
     spawn_streams,
 )
 from marl_sampling.envs.vector import BatchVectorEnv, check_action
@@ -433,23 +432,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention
 
     # ------------------------------------------------------------------ rendering
     def render(self):
-        if self.render_mode is None:
-            return None
-        if self._fig is None:
-            if self.render_mode == "rgb_array":
-                self._fig = offscreen_figure(figsize=(5, 5))
-            else:
-                self._fig = human_figure(figsize=(5, 5))
-        fig = self._fig
-        fig.clf()
-        ax = fig.add_subplot(111)
-        self.draw(ax)
-        if self.render_mode == "rgb_array":
-            return figure_to_rgb(fig)
-        import matplotlib.pyplot as plt
-
-        plt.pause(0.001)
-        return None
+        return render_figure(self, self.draw, (5, 5))
 
     def draw(self, ax):
         """Draw the stand (bar, rotor discs, thrust arrows), the target and the wind."""
@@ -499,11 +482,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention
         )
 
     def close(self):
-        if self._fig is not None and self.render_mode == "human":
-            import matplotlib.pyplot as plt
-
-            plt.close(self._fig)
-        self._fig = None
+        close_figure(self)
 
 
 def env(**config) -> raw_env:

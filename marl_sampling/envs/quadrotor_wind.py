@@ -48,18 +48,13 @@ Action modes (``action_mode=``), a = the action in [-1, 1]:
   ``dynamics.quadrotor``: 1 at +x, 2 at -x, 3 at +y, 4 at -y.
 * ``attitude``: roll phi_d = a_0 ``max_tilt``, pitch theta_d = a_1 ``max_tilt`` (rad, 0.6),
   body yaw rate r_d = a_2 ``max_yaw_rate`` (rad/s, 2.0) and collective thrust
-  T_c = 4 (F_min + (a_3 + 1)/2 (F_max - F_min)) (N; hover at a_3 = -0.101). An onboard inner
-  loop turns them into rotor forces at every physics step: the inner loop of the layered
-  controller (3.1.2, Fig. 3.3, ``control.feedback_linearization.inner_loop``) with the
-  *nominal* model (an autopilot that knows nothing of the wind). Roll and pitch: its PD laws
-  (w_n = 15 rad/s, zeta = 0.8, ``FLGains``). Yaw: r' = k (r_d - r), k = ``gains.yaw_kd`` (8 /s),
-  limited to half the yaw authority left at T_c (2 c_m min(T_c/4 - F_min, F_max - T_c/4) / I_z,
-  so that yaw never takes the rotors from roll and pitch), handed to the decoupling as the psi''
-  it implies (from r = -sin(phi) theta' + cos(phi) cos(theta) psi'). A body rate is used, not
-  the Euler psi' of the inner loop's output, because holding psi' = 0 while rolling and
-  pitching asks for yaw moments the small c_m cannot give. Thrust: the vertical row of (2.10)
-  asked for nu_z = cos(phi) cos(theta) T_c / m - g, which makes the nominal thrust
-  sum_k F_k = T_c exactly (before the rotor limits). The wind acts only through the physics.
+  T_c = 4 (F_min + (a_3 + 1)/2 (F_max - F_min)) (N; hover at a_3 = -0.101). An onboard
+  autopilot turns them into rotor forces at every physics step: ``control.attitude``'s
+  ``attitude_autopilot``, the inner loop of the layered controller (3.1.2, Fig. 3.3) with the
+  *nominal* model, knowing nothing of the wind (PD roll and pitch, w_n = 15 rad/s, zeta = 0.8;
+  a limited body yaw-rate law, k = ``gains.yaw_kd`` = 8 /s; the nominal thrust sum_k F_k = T_c
+  before the rotor limits; that module's docstring has the laws). The wind acts only through
+  the physics.
 
 Observation, in order (``env.observation_layout`` gives the slices; all float32, clipped to
 [-10, 10], which the flight volume keeps from happening):
@@ -171,38 +166,28 @@ from marl_sampling._validation import (
     positive_int,
     substeps,
 )
-from marl_sampling.control.feedback_linearization import (
-    G_ATT_KD,
-    G_ATT_KP,
-    G_YAW_KD,
-    FLGains,
-    inner_loop,
-)
+from marl_sampling.control.attitude import attitude_autopilot, autopilot_workspace
+from marl_sampling.control.feedback_linearization import FLGains
 from marl_sampling.dynamics.quadrotor import (
-    P_CM,
     P_FMAX,
     P_FMIN,
     P_G,
-    P_IZ,
     P_MASS,
     QuadrotorParams,
-    euler_rates_matrix,
     hover_state,
     rk4_into,
     rk4_workspace,
     rotation_matrix,
-    rotor_terms,
     vehicle_owners,
 )
 from marl_sampling.envs._common import (
     build_config,
     check_can_step,
     check_reset,
+    close_figure,
     documented,
-    figure_to_rgb,
-    human_figure,
     layout_slices,
-    offscreen_figure,
+    render_figure,
     spawn_streams,
 )
 from marl_sampling.envs.vector import BatchVectorEnv, check_action
@@ -231,9 +216,7 @@ OBS_PARTS = (
 )
 OBS_DIM = sum(size for _, size, _ in OBS_PARTS)
 
-# events of the physics kernel, then those decided in Python
-EV_NONE, EV_FLIP, EV_GROUND, EV_HANGAR, EV_TOUCHDOWN, EV_COLLISION, EV_NONFINITE, EV_BAD = range(8)
-_KERNEL_EVENTS = ("none", "flip", "ground_strike", "hangar_strike", "touchdown", "collision")
+# the events of an env step (info "event"), codes E_* into this table
 EVENTS = (
     "none",
     "flip",
@@ -245,6 +228,11 @@ EVENTS = (
     "non_finite",
     "out_of_bounds",
 )
+(E_NONE, E_FLIP, E_GROUND, E_HANGAR, E_LANDED, E_DECK, E_COLLISION, E_NONFINITE, E_OOB) = range(9)
+# the physics kernel's two codes beyond the table: a touchdown (``step_copy`` decides landed or
+# deck_strike) and a non-finite action (the envs check actions first)
+_E_TOUCHDOWN = len(EVENTS)
+_E_INVALID = -1
 
 # the flat array of limits the kernel reads
 (L_SHIP, L_STEP_H, L_TOUCH_Z, L_GROUND_Z, L_TILT, L_YAW_RATE, L_OX, L_OY, L_OZ, L_COLLIDE) = range(
@@ -488,26 +476,26 @@ def state_from_observation(obs) -> np.ndarray:
 
 @njit(cache=True)
 def _event(s, limits):
-    """The event (EV_*) the state s (12,) triggers, checked on the centre of mass."""
+    """The event (E_*, or _E_TOUCHDOWN) the state s (12,) triggers, on the centre of mass."""
     for a in range(12):
         if not math.isfinite(s[a]):
-            return EV_NONFINITE
+            return E_NONFINITE
     if abs(s[6]) >= 0.5 * math.pi or abs(s[7]) >= 0.5 * math.pi:
-        return EV_FLIP
+        return E_FLIP
     if limits[L_COLLIDE] > 0.0:
         dx = s[0] - limits[L_OX]
         dy = s[1] - limits[L_OY]
         dz = s[2] - limits[L_OZ]
         if dx * dx + dy * dy + dz * dz < limits[L_COLLIDE] * limits[L_COLLIDE]:
-            return EV_COLLISION
+            return E_COLLISION
     if limits[L_SHIP] > 0.0:
         if s[0] < 0.0 and s[2] < limits[L_STEP_H]:
-            return EV_HANGAR
+            return E_HANGAR
         if s[2] <= limits[L_TOUCH_Z]:
-            return EV_TOUCHDOWN
+            return _E_TOUCHDOWN
     elif s[2] < limits[L_GROUND_Z]:
-        return EV_GROUND
-    return EV_NONE
+        return E_GROUND
+    return E_NONE
 
 
 @njit(cache=True)
@@ -521,73 +509,42 @@ def advance(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub
     ``as_array()`` of ``QuadrotorParams`` and ``FLGains``; limits (N_LIMITS,) the termination
     geometry; f_prev (4,) the inner loop's last forces (attitude mode, in place). Fills forces
     (1, 4) with the rotor forces of the last physics step (N) and wind_cm (1, 3) with the wind at
-    the centre of mass at the end (m/s). Stops at the first event and returns it (EV_*); a
-    non-finite action returns EV_BAD and changes nothing; a non-finite step keeps the last state.
+    the centre of mass at the end (m/s). Stops at the first event and returns it (``_event``); a
+    non-finite action returns _E_INVALID and changes nothing; a non-finite step keeps the last
+    state. The attitude mode flies ``control.attitude.attitude_autopilot`` at every step.
     """
     for k in range(4):
         if not math.isfinite(action[k]):
-            return EV_BAD
+            return _E_INVALID
     a = np.empty(4)
     for k in range(4):
         a[k] = min(max(action[k], -1.0), 1.0)
     fmin, fmax = params[P_FMIN], params[P_FMAX]
-    m, g = params[P_MASS], params[P_G]
     owners = vehicle_owners(1)
-    R = np.empty((3, 3))
-    W = np.empty((3, 3))
-    A_f = np.empty((3, 4))
-    A_M = np.empty((3, 4))
-    drag = np.empty(3)
-    vi = np.empty(4)
-    Delta = np.empty((4, 4))
-    drift = np.empty(4)
-    rhs = np.empty(4)
-    F = np.empty(4)
-    still = np.zeros((5, 3))
     new = np.empty_like(state)
     ws = rk4_workspace(1)
+    pilot = autopilot_workspace()
     phi_d = a[0] * limits[L_TILT]
     theta_d = a[1] * limits[L_TILT]
     yaw_rate = a[2] * limits[L_YAW_RATE]
     thrust = 4.0 * (fmin + 0.5 * (a[3] + 1.0) * (fmax - fmin))
-    mean_f = 0.25 * thrust  # yaw has the lowest priority: half the differential margin
-    nu_r_max = 2.0 * params[P_CM] * min(mean_f - fmin, fmax - mean_f) / params[P_IZ]
     if not attitude:
         for k in range(4):
             forces[0, k] = fmin + 0.5 * (a[k] + 1.0) * (fmax - fmin)
     t = t0
-    event = EV_NONE
+    event = E_NONE
     for _ in range(n_sub):
-        if attitude:  # the nominal inner loop of 3.1.2 (see the module docstring)
-            s = state[0]
-            rotation_matrix(s[6], s[7], s[8], R)
-            euler_rates_matrix(s[6], s[7], W)
-            rotor_terms(s, R, still, params, False, A_f, A_M, drag, vi)
-            phid = W[0, 0] * s[9] + W[0, 1] * s[10] + W[0, 2] * s[11]
-            thetad = W[1, 0] * s[9] + W[1, 1] * s[10] + W[1, 2] * s[11]
-            psid = W[2, 0] * s[9] + W[2, 1] * s[10] + W[2, 2] * s[11]
-            nu_theta = (
-                gains[G_ATT_KP] * (theta_d - s[7]) - gains[G_ATT_KD] * thetad
-            )  # as inner_loop
-            nu_r = min(max(gains[G_YAW_KD] * (yaw_rate - s[11]), -nu_r_max), nu_r_max)
-            sf, cf = math.sin(s[6]), math.cos(s[6])
-            st, ct = math.sin(s[7]), math.cos(s[7])
-            # psi'' that gives r' = nu_r, from r = -sin(phi) theta' + cos(phi) cos(theta) psi'
-            nu_psi = (
-                nu_r + sf * nu_theta + cf * phid * thetad + sf * ct * phid * psid
-                + cf * st * thetad * psid
-            ) / (cf * ct)  # fmt: skip
-            nu_z = R[2, 2] * thrust / m - g
-            inner_loop(s, R, W, A_f, A_M, drag, params, gains, phi_d, theta_d, nu_psi, nu_z,
-                       Delta, drift, rhs, F, f_prev, forces[0])  # fmt: skip
+        if attitude:
+            attitude_autopilot(state[0], phi_d, theta_d, yaw_rate, thrust, params, gains, pilot,
+                               f_prev, forces[0])  # fmt: skip
         rk4_into(state, forces, codes, offsets, wparams, owners, t, h, params, ws, memo, new)
         t += h
         event = _event(new[0], limits)
-        if event == EV_NONFINITE:
+        if event == E_NONFINITE:
             break
         for j in range(12):
             state[0, j] = new[0, j]
-        if event != EV_NONE:
+        if event != E_NONE:
             break
     cm = np.empty((1, 3))
     for j in range(3):
@@ -648,7 +605,7 @@ def env_step(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_su
     """``advance``, then the observation (obs) and the reward terms (terms, ``reward_terms``)."""
     event = advance(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub, params,
                     gains, limits, f_prev, forces, wind_cm)  # fmt: skip
-    if event == EV_BAD:
+    if event == _E_INVALID:
         return event
     observe(state[0], target, wind_cm[0], noise, time_frac, obs)
     reward_terms(state[0], target, forces[0], params, terms)
@@ -658,9 +615,42 @@ def env_step(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_su
 # the flat array of scalar settings ``step_batch`` reads
 (C_DT, C_H, C_CRASH, C_WP, C_WV, C_WE, C_MAXD, C_LAND_TOL, C_TD_SPEED, C_TD_TILT) = range(10)
 N_CONF = 10
-# the events of an env step: indices into EVENTS
-(E_NONE, E_FLIP, E_GROUND, E_HANGAR, E_LANDED, E_DECK, E_COLLISION, E_NONFINITE, E_OOB) = range(9)
-_E_INVALID = -1  # a non-finite action reached the kernel (the envs check actions first)
+
+
+def settings(cfg: QuadrotorWindConfig) -> np.ndarray:
+    """The flat array (N_CONF,) of scalar settings the kernels read (indices C_*)."""
+    conf = np.zeros(N_CONF)
+    conf[[C_DT, C_H, C_CRASH, C_WP, C_WV, C_WE, C_MAXD]] = (
+        cfg.control_dt,
+        cfg.control_dt / cfg.substeps,
+        cfg.crash_cost,
+        cfg.position_weight,
+        cfg.velocity_weight,
+        cfg.effort_weight,
+        cfg.max_distance,
+    )
+    conf[[C_LAND_TOL, C_TD_SPEED, C_TD_TILT]] = (
+        cfg.landing_tolerance,
+        cfg.max_touchdown_speed,
+        cfg.max_touchdown_tilt,
+    )
+    return conf
+
+
+@njit(cache=True)
+def reward_of(terms, conf, failed, steps_left, parts=None):
+    """The reward of one step (the module docstring's): terms (3,) from ``reward_terms``, conf
+    from ``settings``, failed (the step ended the episode by a failure), steps_left (horizon -
+    steps taken). ``parts`` (4,), if given, receives its position, velocity, effort and crash
+    parts, whose sum it is."""
+    position = -(conf[C_WP] * terms[0])
+    velocity = -(conf[C_WV] * terms[1])
+    effort = -(conf[C_WE] * terms[2])
+    crash = -(conf[C_CRASH] * steps_left) if failed else 0.0
+    if parts is not None:
+        parts[0], parts[1], parts[2], parts[3] = position, velocity, effort, crash
+    r = position + velocity + effort
+    return r + crash if failed else r
 
 
 @njit(cache=True)
@@ -690,33 +680,19 @@ def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo,
                   wparams[i], memo[i, :nc], k[i] * conf[C_DT], conf[C_H], n_sub, params, gains,
                   limits[i], f_prev[i], forces[i : i + 1], wind_cm[i : i + 1], target[i],
                   noise[i, kk], kk / horizon, obs[i], terms[i])  # fmt: skip
-    if ev == EV_BAD:
+    if ev == _E_INVALID:
         event[i] = _E_INVALID
         return
     k[i] = kk
-    failed = ev != EV_NONE
-    if ev == EV_TOUCHDOWN:
+    failed = ev != E_NONE
+    if ev == _E_TOUCHDOWN:
         failed = not _landed(state[i], target[i], conf)
-        event[i] = E_DECK if failed else E_LANDED
-    elif ev == EV_NONFINITE:
-        event[i] = E_NONFINITE
-    elif ev == EV_FLIP:
-        event[i] = E_FLIP
-    elif ev == EV_GROUND:
-        event[i] = E_GROUND
-    elif ev == EV_HANGAR:
-        event[i] = E_HANGAR
-    elif ev == EV_COLLISION:
-        event[i] = E_COLLISION
-    elif terms[i, 0] > conf[C_MAXD]:
-        event[i] = E_OOB
+        ev = E_DECK if failed else E_LANDED
+    elif ev == E_NONE and terms[i, 0] > conf[C_MAXD]:
+        ev = E_OOB
         failed = True
-    else:
-        event[i] = E_NONE
-    r = -(conf[C_WP] * terms[i, 0] + conf[C_WV] * terms[i, 1] + conf[C_WE] * terms[i, 2])
-    if failed:
-        r -= conf[C_CRASH] * (horizon - kk)
-    reward[i] = r
+    event[i] = ev
+    reward[i] = reward_of(terms[i], conf, failed, horizon - kk)
 
 
 @njit(cache=True)
@@ -745,7 +721,8 @@ def step_batch_threaded(live, state, action, attitude, codes, offsets, ncodes, w
 
 
 def reward(cfg: QuadrotorWindConfig, state, target, forces, failed: bool, steps_left: int):
-    """The documented reward of one step and its terms: ``(r, {name: value})``.
+    """The documented reward of one step and its parts: ``(r, {name: value})`` (``reward_of``,
+    which the env's kernel computes).
 
     state (12,) after the step; target (3,) m; forces (4,) N of the last physics step; failed:
     the step ended the episode by a failure; steps_left: horizon - steps taken.
@@ -759,13 +736,9 @@ def reward(cfg: QuadrotorWindConfig, state, target, forces, failed: bool, steps_
         cfg.quadrotor.as_array(),
         terms,
     )
-    out = {
-        "position": -cfg.position_weight * terms[0],
-        "velocity": -cfg.velocity_weight * terms[1],
-        "effort": -cfg.effort_weight * terms[2],
-        "crash": -cfg.crash_cost * steps_left if failed else 0.0,
-    }
-    return float(sum(out.values())), out
+    parts = np.empty(4)
+    r = reward_of(terms, settings(cfg), bool(failed), float(steps_left), parts)
+    return float(r), dict(zip(("position", "velocity", "effort", "crash"), parts.tolist()))
 
 
 # ----------------------------------------------------------------------------- B copies
@@ -789,21 +762,7 @@ class QuadrotorWindBatch:
         self.gains = c.gains.as_array()
         self.attitude = c.action_mode == "attitude"
         self.n_sub = c.substeps
-        self.conf = np.zeros(N_CONF)
-        self.conf[[C_DT, C_H, C_CRASH, C_WP, C_WV, C_WE, C_MAXD]] = (
-            c.control_dt,
-            c.control_dt / c.substeps,
-            c.crash_cost,
-            c.position_weight,
-            c.velocity_weight,
-            c.effort_weight,
-            c.max_distance,
-        )
-        self.conf[[C_LAND_TOL, C_TD_SPEED, C_TD_TILT]] = (
-            c.landing_tolerance,
-            c.max_touchdown_speed,
-            c.max_touchdown_tilt,
-        )
+        self.conf = settings(c)
         self.limits = np.zeros((n, N_LIMITS))
         self.limits[:, L_SHIP] = 1.0 if c.task == "ship_landing" else 0.0
         self.limits[:, L_STEP_H] = c.step_height
@@ -1119,25 +1078,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
 
     # ------------------------------------------------------------------ rendering
     def render(self):
-        if self.render_mode is None:
-            return None
-        if self._fig is None:
-            if self.render_mode == "rgb_array":
-                self._fig = offscreen_figure(figsize=(8, 4))
-            else:
-                self._fig = human_figure(figsize=(8, 4))
-        fig = self._fig
-        fig.clf()
-        side = fig.add_subplot(1, 2, 1)
-        top = fig.add_subplot(1, 2, 2)
-        self.draw(side, top)
-        fig.tight_layout()
-        if self.render_mode == "rgb_array":
-            return figure_to_rgb(fig)
-        import matplotlib.pyplot as plt
-
-        plt.pause(0.001)
-        return None
+        return render_figure(self, self.draw, (8, 4), panels=2)
 
     def draw(self, side, top):
         """Side (x-z) and top (x-y) views of the vehicle, target, deck and other vehicle."""
@@ -1177,11 +1118,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
         top.set_title(f"event: {self._event}")
 
     def close(self):
-        if self._fig is not None and self.render_mode == "human":
-            import matplotlib.pyplot as plt
-
-            plt.close(self._fig)
-        self._fig = None
+        close_figure(self)
 
 
 def env(**config) -> raw_env:
