@@ -99,6 +99,14 @@ def flag(value, name: str) -> bool:
     return bool(value)
 
 
+def one_of(value, name: str, options) -> str:
+    """``value`` if it is one of ``options`` (strings); anything else raises ``ValueError``
+    naming ``name``, the value and the options."""
+    if not isinstance(value, str) or value not in options:
+        raise ValueError(f"{name} must be one of {tuple(options)}, got {value!r}")
+    return value
+
+
 def substeps(step: float, physics_dt: float, name: str) -> int:
     """Physics steps per env step, ``round(step / physics_dt)`` (at least 1); ``ValueError``
     naming ``name`` above ``MAX_SUBSTEPS``."""

@@ -7,6 +7,7 @@ import pytest
 from scipy.stats import norm
 
 from marl_sampling.estimation.lrt import (
+    SENSOR_MODELS,
     LikelihoodRatioTracker,
     expected_information_gain,
     footprint_update,
@@ -44,6 +45,46 @@ def test_sensor_responses_are_the_truncated_normals():
     assert miss.mean() == pytest.approx(-norm.pdf(c) / norm.cdf(c), abs=0.01)
     assert false.mean() == pytest.approx(norm.pdf(c) / norm.sf(c), abs=0.01)
     assert hit.mean() == pytest.approx(m + norm.pdf(c - m) / norm.sf(c - m), abs=0.01)
+
+
+def mean_updates(z_by_kind, m):
+    """Mean (4.4) update m (z - m / 2) per frame of each kind of response, before 1 / N."""
+    return np.array([log_likelihood_ratio(z, m).mean() for z in z_by_kind])
+
+
+def test_text_sensor_model_updates_by_m_squared_over_two_whatever_the_report():
+    """4.2.1: z = m + w for every reported box, true or false, and z = w for the rest of the
+    footprint, so the mean updates are +m^2/2, +m^2/2 and -m^2/2 (4.28 for 0.95 / 0.10). The
+    update's standard deviation is m (w is unit normal), so 5 standard errors are 5 m / sqrt(n);
+    the default model's means (4.60, 0.85, -4.85) lie outside that band."""
+    m, p_f, n = sensitivity(0.95, 0.10), 0.10, 200_000
+    expect = np.array([0.5, 0.5, -0.5]) * m * m
+    tol = 5 * m / math.sqrt(n)
+    text = mean_updates(sensor_responses(np.random.default_rng(4), p_f, m, n, n, n, "text"), m)
+    np.testing.assert_allclose(text, expect, rtol=0, atol=tol)
+    assert expect[0] == pytest.approx(4.28, abs=0.005)
+    conditioned = mean_updates(sensor_responses(np.random.default_rng(4), p_f, m, n, n, n), m)
+    assert np.all(np.abs(conditioned - expect) > 5 * tol)
+    np.testing.assert_allclose(conditioned, [4.60, 0.85, -4.85], atol=0.01)
+    assert SENSOR_MODELS[0] == "report_conditioned"  # the default, that of existing episodes
+
+
+def test_text_sensor_model_no_report_raises_a_cell_in_seven_percent_of_frames():
+    """A no-report response w raises its cells when w > m / 2: probability 1 - Phi(m / 2) =
+    0.0717 under the text's model (binomial tolerance, 5 standard errors), never under the
+    default one (P_d + P_f > 1)."""
+    m, p_f, n = sensitivity(0.95, 0.10), 0.10, 200_000
+    p = norm.sf(m / 2)
+    _, _, miss = sensor_responses(np.random.default_rng(5), p_f, m, 0, 0, n, "text")
+    assert (miss > m / 2).mean() == pytest.approx(p, abs=5 * math.sqrt(p * (1 - p) / n))
+    _, _, miss = sensor_responses(np.random.default_rng(5), p_f, m, 0, 0, n)
+    assert not np.any(miss > m / 2)
+
+
+def test_an_unknown_sensor_model_is_refused_by_name():
+    m = sensitivity(0.95, 0.10)
+    with pytest.raises(ValueError, match="sensor_model.*'binary'"):
+        sensor_responses(np.random.default_rng(0), 0.1, m, 1, 1, 1, "binary")
 
 
 def random_frame(rng, n_vehicles=6, n_det=5, half=5.0):
@@ -92,6 +133,29 @@ def test_a_frame_without_detections_never_raises_a_cell():
         )
         assert np.all(tr.P <= before)
         assert np.any(tr.P < before)
+
+
+def test_under_the_text_model_a_frame_without_detections_can_raise_a_cell():
+    rng = np.random.default_rng(2)
+    tr = LikelihoodRatioTracker(n_vehicles=6)
+    raised = 0
+    for _ in range(50):
+        centres, radii, _, _ = random_frame(rng)
+        _, _, z_miss = sensor_responses(rng, tr.p_f, tr.m, 0, 0, len(centres), "text")
+        before = tr.P.copy()
+        tr.update(
+            centres,
+            radii,
+            np.zeros((0, 2)),
+            np.zeros(0, np.int64),
+            np.zeros(0),
+            z_miss,
+            normalise=False,
+        )
+        raised += int(np.any(tr.P > before))
+        assert np.array_equal(tr.P > before, tr.P - before > 0)
+    # 6 footprints a frame, each raised with probability 0.072: about 18 of 50 frames
+    assert 5 <= raised <= 40
 
 
 def test_update_is_invariant_to_the_order_of_vehicles():

@@ -7,7 +7,9 @@ import pytest
 
 import marl_sampling
 from marl_sampling.camera import footprints, observe
+from marl_sampling.envs import target_detection
 from marl_sampling.envs.target_detection import TargetDetectionConfig, raw_env
+from marl_sampling.estimation.lrt import log_likelihood_ratio, sensitivity
 from marl_sampling.wind.turbulence import DrydenGusts
 from marl_sampling.wind.uniform import UniformWind
 
@@ -139,6 +141,8 @@ def test_actions_norm_clipped_and_bad_actions_raise():
         ({"obstacles": ((0, 0, -1),)}, "obstacles"),
         ({"dynamics": "plane"}, "dynamics"),
         ({"n_vehicles": 0}, "n_vehicles"),
+        ({"sensor_model": "binary"}, "sensor_model.*'binary'"),
+        ({"sensor_model": None}, "sensor_model"),
     ],
 )
 def test_bad_config_is_rejected_with_the_reason(kwargs, match):
@@ -226,6 +230,51 @@ def test_quadrotor_mode_flies_and_its_footprints_follow_attitude():
     c1, _ = footprints(pos, math.radians(35), attitudes=np.array([[0.0, 0.2, 0.0]]))
     assert r0[0] == pytest.approx(math.tan(math.radians(35)))
     assert c1[0, 0] < c0[0, 0] - 0.15  # pitching nose-down (theta > 0) looks behind (-x)
+
+
+def env_responses(monkeypatch, steps=1000, **cfg):
+    """The responses z the env's tracker updates took over an episode of random actions, by
+    kind (true reports, false alarms, footprint remainders), read from its ``update_batch``."""
+    kinds = ([], [], [])
+    real = target_detection.update_batch
+
+    def spy(*args):
+        det_target, n_det, z, z_off = args[10:14]  # update_batch's arguments, in its order
+        N = args[6].shape[1]  # radii (B, N)
+        for b in range(len(n_det)):
+            k, off = int(n_det[b]), int(z_off[b])
+            n_t = int((det_target[b, :k] >= 0).sum())
+            for kind, lo, hi in zip(kinds, (0, n_t, k), (n_t, k, k + N)):
+                kind.append(z[off + lo : off + hi].copy())
+        return real(*args)
+
+    monkeypatch.setattr(target_detection, "update_batch", spy)
+    env = marl_sampling.make(
+        ENV, horizon=steps, target_motion="static", n_targets=10, half_width=2.5, **cfg
+    )
+    env.reset(seed=3)
+    rng = np.random.default_rng(3)
+    while env.agents:
+        env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+    return [np.concatenate(k) for k in kinds]
+
+
+def test_the_text_sensor_model_is_what_the_env_updates_with(monkeypatch):
+    """``sensor_model="text"``: the env's mean (4.4) update per frame, before 1 / N, is +m^2/2
+    for a true report and for a false alarm and -m^2/2 for a footprint without a report
+    (tolerance 5 standard errors, 5 m / sqrt(n)), and some no-report frames raise their cells;
+    the default model's false alarms and remainders are outside that band, never raising."""
+    m = sensitivity(0.95, 0.10)
+    half = m * m / 2
+    text = env_responses(monkeypatch, sensor_model="text")
+    default = env_responses(monkeypatch)
+    for z, want in zip(text, (half, half, -half)):
+        assert len(z) >= 300  # enough frames of each kind for the tolerance to mean something
+        assert log_likelihood_ratio(z, m).mean() == pytest.approx(want, abs=5 * m / len(z) ** 0.5)
+    for z, want in zip(default[1:], (half, -half)):
+        assert abs(log_likelihood_ratio(z, m).mean() - want) > 5 * m / len(z) ** 0.5
+    assert 0.04 < (text[2] > m / 2).mean() < 0.11  # 1 - Phi(m / 2) = 0.072
+    assert not np.any(default[2] > m / 2)
 
 
 def test_camera_statistics():

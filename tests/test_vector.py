@@ -32,7 +32,8 @@ TEAM = tuple(SHORT)
 
 def published() -> dict:
     out = {sc.id: (sc.env, dict(sc.config)) for sc in all_scenarios().values() if sc.env in TEAM}
-    # the other modes of target detection: static targets, the 6-DOF fleet in gusts
+    # the other modes of target detection: static targets, the 6-DOF fleet in gusts, the text's
+    # sensor model
     out["td-static-declaring"] = (
         "target_detection_v0",
         {
@@ -46,6 +47,18 @@ def published() -> dict:
         },
     )
     out["td-info-gain"] = ("target_detection_v0", {"n_vehicles": 3, "info_gain_weight": 0.5})
+    # the text's sensor model (4.2.1: every report's response z = m + w), declaring often
+    out["td-text-sensor"] = (
+        "target_detection_v0",
+        {
+            "sensor_model": "text",
+            "target_motion": "static",
+            "n_vehicles": 3,
+            "threshold": -1.0,
+            "grid_n": 20,
+            "half_width": 2.0,
+        },
+    )
     return out
 
 

@@ -13,6 +13,7 @@ likelihood-ratio tracker (4.2) and search for targets that appear, move and are 
 |             | every vehicle's and every undiscovered target's position / half-width            |
 | Reward      | shared by all agents, see below                                                   |
 | Termination | none (a continuing search); truncation after ``horizon`` steps                    |
+| Sensor      | ``sensor_model``: the response z of each frame's (4.4) update, see below          |
 
 Observation of each agent, in order (``env.observation_layout`` gives the slices):
 
@@ -36,10 +37,26 @@ Infos per agent and step: ``captures``, ``false_declarations``, ``collisions`` (
 ``total_captures``, ``total_false_declarations``, ``coverage`` (fraction of cells seen at least
 once), ``crashed`` (quadrotor mode).
 
+The response z of each kind of report under each ``sensor_model`` (``estimation.lrt`` derives
+both; m = 2.926 for the defaults):
+
+| model                    | true report         | false alarm         | rest of a footprint      |
+|--------------------------|---------------------|---------------------|--------------------------|
+| ``"report_conditioned"`` | N(m, 1) given z > c | N(0, 1) given z > c | N(0, 1) given z < c      |
+| (default), mean update   | 4.60                | 0.85                | -4.85, never > 0         |
+| ``"text"`` (4.2.1)       | m + N(0, 1)         | m + N(0, 1)         | N(0, 1)                  |
+| mean update              | 4.28                | 4.28                | -4.28, > 0 in 7.2 %      |
+
+c = -z(P_f) is the detection criterion; a mean update is m (z - m / 2) per frame before the
+1 / N scaling. ``"text"`` is the text's binary camera: the tracker cannot tell a false alarm
+from a target. ``"report_conditioned"`` stays the default so that existing episodes are
+unchanged; the ``td-fig4-4`` scenario uses ``"text"``.
+
 Per step (``step``): commands -> fleet (kinematic or 6-DOF in wind) -> targets move -> camera
-frame (P_d, P_f, bounding-box noise) -> LRT update (4.4) scaled by 1/N and normalised -> declare
-targets below T_0 (capture if a true target is within ``capture_radius``, else false; a captured
-target is replaced by a new one at a uniform place, as in Fig. 4.4) -> LRT predict (ADI, 4.2.2).
+frame (P_d, P_f, bounding-box noise) -> the reports' responses (``sensor_model``) -> LRT update
+(4.4) scaled by 1/N and normalised -> declare targets below T_0 (capture if a true target is
+within ``capture_radius``, else false; a captured target is replaced by a new one at a uniform
+place, as in Fig. 4.4) -> LRT predict (ADI, 4.2.2).
 
 Defaults are those of Fig. 4.3: N = 10, M = 3, alpha = 0.5 m^2/s, T_0 = -15, v_max = 0.3 m/s,
 P_d = 0.95, P_f = 0.10, n = 50, Omega = [-5, 5]^2 m (dx = 10/n, docs/ARCHITECTURE.md),
@@ -58,7 +75,8 @@ Batched: ``marl_sampling.make_vec("target_detection_v0", B, **config)`` steps B 
 call (``Task``, of which this env is the B = 1 case; ``envs.vector`` documents the arrays, the
 seeds and the auto-reset); copy i reset with seed s replays this env's episode with seed s.
 
-Version history: v0, first release.
+Version history: v0, first release; ``sensor_model`` added later with today's model as the
+default (the same episodes).
 """
 
 from __future__ import annotations
@@ -79,6 +97,7 @@ from marl_sampling._validation import (
     flag,
     neighbours,
     non_negative,
+    one_of,
     positive,
     positive_int,
     substeps,
@@ -94,6 +113,7 @@ from marl_sampling.envs._common import (
 from marl_sampling.estimation.lrt import (
     FALSE_HIT,
     MISS,
+    SENSOR_MODELS,
     TRUE_HIT,
     LikelihoodRatioTracker,
     expected_information_gain,
@@ -131,6 +151,7 @@ class TargetDetectionConfig:
     ignore_time (s); bbox_noise (m, std); horizon (steps); crop k (odd); n_neighbours K (at most
     max(N - 1, 16): slots beyond the teammates are padding);
     false_declaration_cost, collision_cost, safety_distance (m), info_gain_weight;
+    sensor_model in ``estimation.lrt.SENSOR_MODELS`` (module docstring);
     target_motion in ``random_walk``, ``static``, ``rolling``; obstacles ((x, y, r), m) for
     rolling targets; dynamics ``kinematic`` or ``quadrotor``; wind (a ``marl_sampling.wind``
     field or a spec for ``marl_sampling.wind.from_spec``, quadrotor mode); mutual_downwash
@@ -161,6 +182,7 @@ class TargetDetectionConfig:
     collision_cost: float = 0.1
     safety_distance: float = 0.3
     info_gain_weight: float = 0.0
+    sensor_model: str = SENSOR_MODELS[0]
     target_motion: str = "random_walk"
     obstacles: tuple = ()
     dynamics: str = "kinematic"
@@ -205,6 +227,7 @@ class TargetDetectionConfig:
         neighbours(self.n_neighbours, self.n_vehicles)
         for name in ("false_declaration_cost", "collision_cost", "info_gain_weight"):
             non_negative(getattr(self, name), name)
+        one_of(self.sensor_model, "sensor_model", SENSOR_MODELS)
         if self.target_motion not in KINDS:
             raise ValueError(f"target_motion must be one of {KINDS}, got {self.target_motion!r}")
         try:
@@ -533,7 +556,7 @@ class Task:
             rngs["sensor"].random(out=u[lo:hi])
         counts = np.column_stack((self._n_true, self._n_false, np.full(B, N))).ravel()
         kind = np.repeat(np.tile(np.array([TRUE_HIT, FALSE_HIT, MISS], np.int8), B), counts)
-        z = responses_of_uniforms(u, kind, c.p_false, self.m)
+        z = responses_of_uniforms(u, kind, c.p_false, self.m, c.sensor_model)
         z_off = ends - (n_det + N)
         x0, _, y0, _ = c.bounds
         update_batch(

@@ -10,18 +10,29 @@ a detection) and uniformly over the rest of the footprint (the response z of "no
 each vehicle's update scaled by 1 / N as the text does (4.3 end). After the updates the surface
 is normalised by subtracting its mean (Algorithm 1 line 8, as the text describes it).
 
-Responses, the signal-detection reading of 4.2.1. The sensitivity (4.1) is that of a binary
-sensor with unit-normal response noise w: the response is z = m + w over a target and z = w
-elsewhere, and the sensor reports a detection when z exceeds the criterion c = -z(P_f) (then a
-target is reported with probability P(m + w > c) = P_d and a false alarm with probability P_f).
-A reported detection therefore carries a response drawn from N(m, 1) (or N(0, 1) for a false
-alarm) conditioned on z > c, and "no detection" a response from N(0, 1) conditioned on z < c.
-The criterion lies below m / 2 exactly when z(P_d) > -z(P_f), that is P_d + P_f > 1 (the text's
+Responses: two sensor models (``SENSOR_MODELS``; the env's ``sensor_model``). ``"text"`` is
+4.2.1 as printed: every reported bounding box, a true detection or a false alarm, carries the
+response z = m + w and the rest of the footprint z = w, w unit normal ((4.2)–(4.3), the
+paragraph after (4.4)). The mean update per frame before the 1 / N scaling is then +m^2 / 2 =
+4.28 in a detection disc, true or false, and -m^2 / 2 = -4.28 elsewhere in the footprint; a
+frame without a report raises a cell when w > m / 2, with probability 1 - Phi(m / 2) = 7.2 %.
+
+``"report_conditioned"`` (the default, the project's reading before issue 21) is the
+signal-detection reading of 4.2.1. The sensitivity (4.1) is that of a binary sensor with
+unit-normal response noise w: the response is z = m + w over a target and z = w elsewhere, and
+the sensor reports a detection when z exceeds the criterion c = -z(P_f) (then a target is
+reported with probability P(m + w > c) = P_d and a false alarm with probability P_f). A reported
+detection therefore carries a response drawn from N(m, 1) (or N(0, 1) for a false alarm)
+conditioned on z > c, and "no detection" a response from N(0, 1) conditioned on z < c. The
+criterion lies below m / 2 exactly when z(P_d) > -z(P_f), that is P_d + P_f > 1 (the text's
 0.95 and 0.10: c = 1.28 < m / 2 = 1.46); then a frame without a detection never raises any cell's
 P (issue 8's property), while a detection usually lowers the temperature. For P_d + P_f < 1 a
 response in (m / 2, c) raises its cells, by at most m (c - m / 2) / N per frame (P_d = 0.8,
 P_f = 0.1: 0.47 / N), as a continuous response just below the criterion should: it is nearer m
-than 0. ``sensor_responses`` draws these; the camera model uses it.
+than 0. Its mean updates per frame for 0.95 / 0.10 are 4.60 (true detection), 0.85 (false
+alarm) and -4.85 (no report): the tracker learns from the truth of a report, which a binary
+camera does not tell it. ``sensor_responses`` draws either model's responses; the env uses
+``responses_of_uniforms``, the same draws from its uniforms.
 
 Predict: the random-walk target model (the heat equation of 4.2.2) diffuses probability, not its
 logarithm (docs/ARCHITECTURE.md): the map is exponentiated after subtracting its maximum
@@ -50,7 +61,7 @@ import numpy as np
 from numba import njit, prange
 from scipy.special import ndtr, ndtri
 
-from marl_sampling._validation import as_array, positive, positive_int
+from marl_sampling._validation import as_array, one_of, positive, positive_int
 from marl_sampling.estimation.diffusion import ADIDiffuser, _adi_step
 
 LOG_FLOOR = -700.0  # exp(LOG_FLOOR) is the smallest likelihood ratio kept by the predict step
@@ -74,43 +85,60 @@ def log_likelihood_ratio(z, m: float):
     return m * (np.asarray(z, dtype=np.float64) - 0.5 * m)
 
 
+SENSOR_MODELS = ("report_conditioned", "text")  # the first is the default (module docstring)
+TRUE_HIT, FALSE_HIT, MISS = 0, 1, 2  # the kinds of ``responses_of_uniforms``
+
+
 def sensor_responses(
-    rng: np.random.Generator, p_f: float, m: float, n_hit_true: int, n_hit_false: int, n_miss: int
+    rng: np.random.Generator,
+    p_f: float,
+    m: float,
+    n_hit_true: int,
+    n_hit_false: int,
+    n_miss: int,
+    sensor_model: str = SENSOR_MODELS[0],
 ):
     """Responses z for reported true detections, false alarms and no-detection regions.
 
-    Drawn by inverse-CDF from the truncated normals of the module docstring, with the criterion
-    c = -z(P_f). Returns three arrays of lengths ``n_hit_true``, ``n_hit_false``, ``n_miss``.
+    Drawn by inverse-CDF from one uniform each (``responses_of_uniforms``) under
+    ``sensor_model`` (module docstring). Returns three arrays of lengths ``n_hit_true``,
+    ``n_hit_false``, ``n_miss``.
     """
     a, b = n_hit_true, n_hit_true + n_hit_false
     kind = np.full(b + n_miss, MISS, np.int8)
     kind[:a] = TRUE_HIT
     kind[a:b] = FALSE_HIT
-    z = responses_of_uniforms(rng.random(b + n_miss), kind, p_f, m)
+    z = responses_of_uniforms(rng.random(b + n_miss), kind, p_f, m, sensor_model)
     return z[:a], z[a:b], z[b:]
 
 
-TRUE_HIT, FALSE_HIT, MISS = 0, 1, 2  # the kinds of ``responses_of_uniforms``
-
-
-def responses_of_uniforms(u: np.ndarray, kind: np.ndarray, p_f: float, m: float) -> np.ndarray:
-    """The responses z of uniforms u, each of ``kind`` ``TRUE_HIT`` (N(m, 1) given z > c),
-    ``FALSE_HIT`` (N(0, 1) given z > c) or ``MISS`` (N(0, 1) given z < c): its quantile in its
-    truncated range. Elementwise, so the batched env transforms every copy's draws at once."""
-    lo_t, lo_f = _truncation(p_f, m)
-    lo = np.array([lo_t, lo_f, 0.0])[kind]
-    span = np.array([1.0 - lo_t, 1.0 - lo_f, lo_f])[kind]
-    z = ndtri(lo + u * span)  # one quantile call for all three kinds
-    true = kind == TRUE_HIT
-    z[true] += m
+def responses_of_uniforms(
+    u: np.ndarray, kind: np.ndarray, p_f: float, m: float, sensor_model: str = SENSOR_MODELS[0]
+) -> np.ndarray:
+    """The responses z of uniforms u, each of ``kind`` ``TRUE_HIT``, ``FALSE_HIT`` or ``MISS``:
+    its quantile in its range, shifted. ``"report_conditioned"``: N(m, 1) given z > c, N(0, 1)
+    given z > c and N(0, 1) given z < c; ``"text"``: m + N(0, 1) for both kinds of report and
+    N(0, 1) for the rest of a footprint. Elementwise, so the batched env transforms every copy's
+    draws at once."""
+    lo, span, shift = _kind_tables(p_f, m, one_of(sensor_model, "sensor_model", SENSOR_MODELS))
+    z = ndtri(lo[kind] + u * span[kind])  # one quantile call for all three kinds
+    z += shift[kind]
     return z
 
 
 @functools.lru_cache(maxsize=64)
-def _truncation(p_f: float, m: float):
-    """(P(m + w < c), P(w < c)) for the criterion c = -z(P_f)."""
-    c = -float(z_transform(p_f))
-    return float(ndtr(c - m)), float(ndtr(c))
+def _kind_tables(p_f: float, m: float, sensor_model: str):
+    """Per kind (``TRUE_HIT``, ``FALSE_HIT``, ``MISS``): the lower end and the width of the
+    uniform's range in the standard normal's CDF, and the shift of the response."""
+    if sensor_model == "text":
+        return np.zeros(3), np.ones(3), np.array([m, m, 0.0])
+    c = -float(z_transform(p_f))  # the criterion
+    lo_t, lo_f = float(ndtr(c - m)), float(ndtr(c))  # P(m + w < c), P(w < c)
+    return (
+        np.array([lo_t, lo_f, 0.0]),
+        np.array([1.0 - lo_t, 1.0 - lo_f, lo_f]),
+        np.array([m, 0.0, 0.0]),
+    )
 
 
 def expected_information_gain(q, p_d: float, p_f: float):
