@@ -14,13 +14,15 @@ Table 5.1, done once per scale function and env geometry (``coverage_plan``, cac
    speed does not exceed the vehicle speed limit" (5.4): the r-domain speed on the path is
    v = s_0 sigma_c dT/dt, sigma_c = |(dR/dr)^-1 e_t| the along-path scale (5.30), and s_0 =
    speed_fraction v_max / (max sigma_c over the path * rho), rho = dT/dt at the reference time.
-   ``speed_reference="base"`` (default) takes the smallest dT/dt of the episode (the base tau):
-   the fastest point of the path is at v_max whenever tau is at its base value, and where a
-   temporal dip asks for more (v = s_0 sigma_c / tau(t) > v_max) the command is saturated at
-   v_max by the env's clipping (direction kept). ``"peak"`` takes the largest dT/dt, the text's
-   literal rule (the speed limit is never exceeded), which on the default scenario makes the
-   vehicles fly at half speed for all but the few hours of the temporal dip
-   (``eval.figures.coverage.fig5_7`` reports both).
+   ``speed_reference="peak"`` (default) takes the largest dT/dt of the episode, the text's rule
+   (5.4, 5.5): the required speed s_0 sigma_c dT/dt is at most speed_fraction v_max everywhere
+   on the path at every time (dT/dt is piecewise constant on the time lattice, so its largest
+   segment is the exact maximum); on the default scenario the vehicles fly at about half speed
+   for all but the few hours of the temporal dip. ``"base"`` takes the smallest dT/dt (the base
+   tau): the fastest point of the path is at v_max whenever tau is at its base value, and where
+   a temporal dip asks for more (v = s_0 sigma_c / tau(t) > v_max) the command is saturated at
+   v_max by the env's clipping (direction kept), so the vehicles fall behind the plan there
+   (the default before issue 21; ``eval.figures.coverage.fig5_7`` reports both).
 
 Then at every step (``PathFollower``), from the vehicles' positions and the time:
 
@@ -66,7 +68,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from baselines.base import Policy
-from marl_sampling._validation import positive
+from marl_sampling._validation import one_of, positive
 from marl_sampling.coverage.formation import splay_control
 from marl_sampling.coverage.path import ClosedPath
 from marl_sampling.coverage.stc import StcPath, stc_path_in_polygon
@@ -82,6 +84,7 @@ GAIN_L = 2.0  # k_l, 1/h (assumed)
 GAIN_SPLAY = 3.0  # K of (5.2)-(5.3), rad/h (assumed)
 CORNER_RADIUS = 0.5  # arc radius of the rounded corners, in sub-cells (assumed)
 SPEED_FRACTION = 1.0  # the fastest point of the path at this fraction of max_speed (assumed)
+SPEED_REFERENCES = ("peak", "base")  # the first is the default (module docstring)
 PATH_SAMPLE = 0.05  # R units between the samples of the path for path_r and sigma_c
 
 
@@ -127,15 +130,14 @@ def coverage_plan(
     corner_radius: float = CORNER_RADIUS,
     speed_fraction: float = SPEED_FRACTION,
     direction: str = "y",
-    speed_reference: str = "base",
+    speed_reference: str = SPEED_REFERENCES[0],
 ) -> CoveragePlan:
     """Steps 1, 3, 4 of Table 5.1 and the speed s_0 (module docstring); the last
     ``PLAN_CACHE_SIZE`` plans are cached on the arguments (scale functions are frozen
     dataclasses, so equal scales share a plan; an unhashable one is planned anew each call)."""
     if transform not in ("coupled", "decoupled"):
         raise ValueError(f"transform must be 'coupled' or 'decoupled', got {transform!r}")
-    if speed_reference not in ("base", "peak"):
-        raise ValueError(f"speed_reference must be 'base' or 'peak', got {speed_reference!r}")
+    one_of(speed_reference, "speed_reference", SPEED_REFERENCES)
     args = (
         scales,
         tuple(bounds),
@@ -228,7 +230,7 @@ class StcSplayPolicy(Policy):
         corner_radius: float = CORNER_RADIUS,
         speed_fraction: float = SPEED_FRACTION,
         direction: str = "y",
-        speed_reference: str = "base",
+        speed_reference: str = SPEED_REFERENCES[0],
     ):
         super().__init__(env)
         cfg = env.cfg

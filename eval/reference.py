@@ -1,12 +1,15 @@
 """Reference scores per scenario, stored with the suite: ``eval/suites/NAME.reference.json``.
 
-    python -m eval.reference --suite NAME [--workers W] [--runs DIR]
+    python -m eval.reference --suite NAME [--scenarios ID,...] [--workers W] [--runs DIR]
 
 For every scenario of the suite: the primary metric's IQM on the scenario's public seeds of
 ``random`` and of every analytic baseline that runs on it (``baselines.available()``; a baseline
 that declines the scenario's config is left out), oriented by ``HIGHER_IS_BETTER``, the best of
 them, and the commit, hardware and versions that produced them (``eval.provenance``). The runs
-go to ``--runs`` (resumed there) or to a temporary folder.
+go to ``--runs`` (resumed there) or to a temporary folder. ``--scenarios`` recomputes only
+those scenarios and keeps the others of the stored file; each recomputed one records its own
+``git_commit``, hardware, versions and command (a scenario without them was made by the
+file's).
 
 Every board normalises with these, whatever its ``--policies`` (0 = random, 1 = the best
 analytic baseline): ``normalised_score`` gives None with a reason, never a number, where the
@@ -31,8 +34,9 @@ def reference_path(suite: str) -> pathlib.Path:
     return SUITE_DIR / f"{suite}.reference.json"
 
 
-def compute(suite: str, runs_dir, workers=None, progress=False) -> dict:
-    """The reference of ``suite`` (the scenarios' public seeds), running what is missing."""
+def compute(suite: str, runs_dir, workers=None, progress=False, only=None) -> dict:
+    """The reference of ``suite`` (the scenarios' public seeds), running what is missing;
+    ``only``: the ids of the scenarios to compute (the others are left out), or None for all."""
     import baselines
     from eval.leaderboard import interval_estimates, runs_file_name
     from eval.metrics import HIGHER_IS_BETTER, PRIMARY
@@ -43,7 +47,13 @@ def compute(suite: str, runs_dir, workers=None, progress=False) -> dict:
     commit = git_commit()  # the code that runs is the code imported now
     runs_dir = pathlib.Path(runs_dir)
     scenarios = {}
-    for sc in load_suite(suite):
+    chosen = load_suite(suite)
+    if only is not None:
+        unknown = sorted(set(only) - {sc.id for sc in chosen})
+        if unknown:
+            raise ValueError(f"scenarios {unknown} are not in suite {suite!r}")
+        chosen = [sc for sc in chosen if sc.id in only]
+    for sc in chosen:
         metric = PRIMARY[sc.env]
         higher = HIGHER_IS_BETTER.get(metric, True)
         scores = {}
@@ -96,7 +106,8 @@ def load_references() -> dict:
         if not isinstance(data, dict) or data.get("format") != REFERENCE_FORMAT:
             raise ValueError(f"{path}: not a {REFERENCE_FORMAT} file")
         for sid, ref in data["scenarios"].items():
-            found[sid] = {**ref, "suite": data["suite"], "git_commit": data["git_commit"]}
+            commit = ref.get("git_commit", data["git_commit"])
+            found[sid] = {**ref, "suite": data["suite"], "git_commit": commit}
     return found
 
 
@@ -125,8 +136,27 @@ def normalised_score(value, scenario, metric: str, references: dict):
     return sign * (value - ref["random"]) / gap + 0.0, None
 
 
+def merged(stored: dict, new: dict) -> dict:
+    """``stored`` (a suite's reference file) with the scenarios of ``new`` (``compute`` with
+    ``only``) replaced, each stamped with the commit, hardware, versions and command that made
+    it; the other scenarios keep the file's, in the suite's order."""
+    from eval.suites import load_suite
+
+    if stored.get("format") != REFERENCE_FORMAT or stored.get("suite") != new["suite"]:
+        raise ValueError(f"the stored reference is not a {new['suite']!r} reference file")
+    command = f"{new['command']} --scenarios {','.join(new['scenarios'])}"
+    stamp = {k: new[k] for k in ("git_commit", "hardware", "versions")}
+    scenarios = {}
+    for sc in load_suite(new["suite"]):
+        if sc.id in new["scenarios"]:
+            scenarios[sc.id] = {**new["scenarios"][sc.id], **stamp, "command": command}
+        elif sc.id in stored["scenarios"]:
+            scenarios[sc.id] = stored["scenarios"][sc.id]
+    return {**stored, "scenarios": scenarios}
+
+
 def main(argv=None) -> int:
-    from eval.results import write_atomic
+    from eval.results import read_json, write_atomic
 
     parser = argparse.ArgumentParser(
         prog="python -m eval.reference",
@@ -136,16 +166,22 @@ def main(argv=None) -> int:
     parser.add_argument("--suite", required=True, help="suite name (eval/suites/NAME.toml)")
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--runs", default=None, help="keep (and resume) the runs in this folder")
+    parser.add_argument(
+        "--scenarios", default=None, help="comma-separated ids: recompute these only, keep the rest"
+    )
     parser.add_argument("--out", default=None, help="default eval/suites/NAME.reference.json")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
+    only = None if args.scenarios is None else [s for s in args.scenarios.split(",") if s]
+    out = pathlib.Path(args.out) if args.out else reference_path(args.suite)
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            ref = compute(args.suite, args.runs or tmp, args.workers, progress=not args.quiet)
+            ref = compute(args.suite, args.runs or tmp, args.workers, not args.quiet, only)
+        if only is not None:
+            ref = merged(read_json(reference_path(args.suite), "reference file"), ref)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    out = pathlib.Path(args.out) if args.out else reference_path(args.suite)
     write_atomic(out, ref)
     for sid, r in ref["scenarios"].items():
         best = r["best"] or {"policy": "-", "iqm": float("nan")}

@@ -364,3 +364,35 @@ def test_every_suite_has_a_current_reference():
             assert ref["config"] == sc.config and ref["seeds"] == list(sc.seeds), sc.id
             assert ref["metric"] == PRIMARY[sc.env] and ref["random"] is not None, sc.id
             assert "+dirty" not in ref["git_commit"], sc.id
+
+
+def test_a_partial_reference_replaces_only_its_scenarios_and_stamps_them():
+    """``python -m eval.reference --suite NAME --scenarios ID``: the other scenarios keep the
+    stored file's entries (and commit), the recomputed one records its own commit."""
+    from eval.results import read_json
+    from eval.suites import load_suite
+
+    stored = read_json(reference.reference_path("smoke"), "reference file")
+    ids = [sc.id for sc in load_suite("smoke")]
+    redo = ids[1]
+    new = {
+        "format": reference.REFERENCE_FORMAT,
+        "suite": "smoke",
+        "git_commit": "abc1234",
+        "hardware": "test",
+        "versions": {"numpy": "0"},
+        "command": "python -m eval.reference --suite smoke",
+        "scenarios": {redo: {**stored["scenarios"][redo], "random": -1.0}},
+    }
+    out = reference.merged(stored, new)
+    assert list(out["scenarios"]) == ids and out["git_commit"] == stored["git_commit"]
+    assert out["scenarios"][redo]["random"] == -1.0
+    assert out["scenarios"][redo]["git_commit"] == "abc1234"
+    assert out["scenarios"][redo]["command"].endswith(f"--scenarios {redo}")
+    for sid in ids:
+        if sid != redo:
+            assert out["scenarios"][sid] == stored["scenarios"][sid]
+    with pytest.raises(ValueError, match="smoke"):
+        reference.merged({**stored, "suite": "hard"}, new)
+    with pytest.raises(ValueError, match="not in suite"):
+        reference.compute("smoke", "/nonexistent", only=["td-fig4-4"])

@@ -41,14 +41,27 @@ def test_fig5_7_nonstationary_coverage_lowers_the_space_time_error():
     """Fig. 5.7 on the proposed scenario (eval.figures.coverage.PROPOSED_FIG5_7; the env's
     default cannot show it, see there): the text reports mean 0.271 -> 0.178 (-34 %) and max
     0.983 -> 0.768. Five seeds; the reduction of the mean must be at least 25 %, seed by seed
-    the nonstationary run must be better, and the max must fall too."""
-    res = fig5_7_experiment(PROPOSED_FIG5_7, seeds=range(5))
+    the nonstationary run must be better, and the max must fall too. Only with
+    ``speed_reference="base"`` (the plan asks for more than v_max in the temporal dip and the env
+    clips it): under the text's speed rule, the default, the vehicles fly at a fraction of v_max
+    outside the dip and the nonstationary path is the worse one (the next test)."""
+    base = {"stc_splay": {"speed_reference": "base"}}
+    res = fig5_7_experiment(PROPOSED_FIG5_7, seeds=range(5), options=base)
     uni, non = res["stc_splay_uniform"], res["stc_splay"]
     assert non[:, 0].mean() <= 0.75 * uni[:, 0].mean()
     assert np.all(non[:, 0] < uni[:, 0])
     spread = uni[:, 0].std() + non[:, 0].std()
     assert uni[:, 0].mean() - non[:, 0].mean() > 3 * spread  # well outside the seed spread
     assert non[:, 1].mean() < uni[:, 1].mean()
+
+
+def test_fig5_7_under_the_texts_speed_rule_the_nonstationary_path_is_worse():
+    """The default plan keeps the required speed under v_max at the temporal dip's peak, so it
+    flies slowly the rest of the episode: on the proposed scenario its space-time error is above
+    the uniform path's on every one of five seeds (issue 21; README, "Chapter 5 reproduced")."""
+    res = fig5_7_experiment(PROPOSED_FIG5_7, seeds=range(5))
+    uni, non = res["stc_splay_uniform"], res["stc_splay"]
+    assert np.all(non[:, 0] > uni[:, 0])
 
 
 def test_fig5_6_twelve_vehicles_reach_splay_on_the_stc_path():
@@ -191,13 +204,36 @@ def test_baselines_follow_the_path_in_splay_and_share_their_plan():
             assert np.all(np.isfinite(actions[a]))
         obs, *_ = env.step(actions)
         ls.append(np.abs(policy.follower.l).max())
-    # on the path after 6 h (R units; lanes ~0.9 apart); during the temporal dip the plan asks
-    # for more than v_max, the env clips, and the vehicles fall a little off the path
+    # on the path after 6 h (R units; lanes ~0.9 apart); the plan never asks for more than
+    # v_max, so the vehicles stay on it through the temporal dip
     assert np.mean(ls[24:]) < 0.06 and np.max(ls[24:]) < 0.3 and ls[-1] < 0.05
     assert abs(order_parameter(policy.follower.theta)) < 0.05
     uniform = StcSplayUniformPolicy(env)
     assert uniform.scales() == ConstantScales(*env.cfg.base_scales)
     assert uniform.follower.plan is not plan
+
+
+def required_speed(plan) -> float:
+    """km/h: the largest r-domain speed the plan asks for on its path, s_0 sigma_c dT/dt over
+    the path's samples and the time lattice's segments (dT/dt is constant on each)."""
+    tr = plan.transform
+    return float(plan.speed * plan.sigma_c.max() * tr.time_rate(tr.t_nodes[:-1]).max())
+
+
+@pytest.mark.parametrize("config", [{}, {"max_speed": 6.0}])
+def test_the_default_plan_never_asks_for_more_than_the_speed_limit(config):
+    """5.4-5.5: s_0 is "chosen so that the maximum required vehicle speed does not exceed the
+    vehicle speed limit". The default plan's fastest point is at v_max exactly (at the temporal
+    dip); the "base" reference asks for more there (the env clips it)."""
+    env = marl_sampling.make(ENV, **config)
+    v_max = env.cfg.max_speed
+    default = StcSplayPolicy(env).follower.plan
+    assert required_speed(default) <= v_max * (1 + 1e-12)
+    assert required_speed(default) == pytest.approx(v_max, rel=1e-9)
+    base = StcSplayPolicy(env, speed_reference="base").follower.plan
+    assert required_speed(base) > 1.2 * v_max  # the default scenario has a temporal dip
+    with pytest.raises(ValueError, match="speed_reference.*'fastest'"):
+        StcSplayPolicy(env, speed_reference="fastest")
 
 
 def test_explore_exploit_needs_unknown_scales():

@@ -301,8 +301,8 @@ def fig5_7(out_dir: pathlib.Path) -> dict:
 
     proposed = fig5_7_experiment(PROPOSED_FIG5_7, record=True)
     default = fig5_7_experiment({})
-    peak = fig5_7_experiment(
-        PROPOSED_FIG5_7, policies=("stc_splay",), options={"stc_splay": {"speed_reference": "peak"}}
+    base = fig5_7_experiment(  # the plan that lets the required speed exceed v_max (clipped)
+        PROPOSED_FIG5_7, policies=("stc_splay",), options={"stc_splay": {"speed_reference": "base"}}
     )
     env = proposed["env"]
     h = env.cfg.half_width
@@ -356,8 +356,8 @@ def fig5_7(out_dir: pathlib.Path) -> dict:
                 merits[f"{cfg_name}_{name}_{what}_std"] = float(res[name][:, j].std())
         u, s = res["stc_splay_uniform"][:, 0].mean(), res["stc_splay"][:, 0].mean()
         merits[f"{cfg_name}_mean_reduction"] = float(1 - s / u)
-    merits["proposed_stc_splay_peak_speed_mean"] = float(peak["stc_splay"][:, 0].mean())
-    merits["proposed_stc_splay_peak_speed_max"] = float(peak["stc_splay"][:, 1].mean())
+    merits["proposed_stc_splay_base_speed_mean"] = float(base["stc_splay"][:, 0].mean())
+    merits["proposed_stc_splay_base_speed_max"] = float(base["stc_splay"][:, 1].mean())
     return merits
 
 
