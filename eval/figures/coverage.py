@@ -40,10 +40,15 @@ FIG5_3_SCALES = DipScales(1.0, (Dip(3.0, 3.0, 0.5, 1.0),), 4.0, None)
 # text's claim needs (a) a dip that uniform lanes cannot resolve and (b) a team fast enough to
 # cover the longer transformed path (Theorem 5.2.1 on the R-domain path). Proposed: sigma falls
 # from 2 to 0.5 km over a 3 km wide dip, vehicles at 6 km/h; the rest as the env's defaults.
-# Measured over 10 seeds: space-time mean 0.061 -> 0.039, max 0.75 -> 0.52; but the env's
-# per-step reward (the causal error, past measurements only) gets worse, 0.132 -> 0.163 mean
-# error, as the longer path doubles the revisit time away from the dip. At 7.5 km/h both
-# improve (space-time 0.087 -> 0.036, reward error 0.140 -> 0.129).
+# Measured over 10 seeds with stc_splay's speed_reference="base" (the plan asks for more than
+# v_max in the temporal dip and the env clips it; the default before issue 21): space-time mean
+# 0.061 -> 0.039, max 0.75 -> 0.52; but the env's per-step reward (the causal error, past
+# measurements only) gets worse, 0.132 -> 0.163 mean error, as the longer path doubles the
+# revisit time away from the dip. At 7.5 km/h both improve (space-time 0.087 -> 0.036, reward
+# error 0.140 -> 0.129). Under the text's speed rule (the default "peak": the required speed
+# never exceeds v_max, so the team flies at half speed outside the temporal dip) the
+# nonstationary path is the worse one: space-time mean 0.062 (uniform) -> 0.133, seeds 0-4
+# (tests/test_chapter5.py).
 PROPOSED_FIG5_7 = {"scales": DipScales(dips=(Dip(0.0, 0.0, 1.5, 3.0),)), "max_speed": 6.0}
 FIG5_11_SCALES = ConstantScales(1.5, 1.5, 4.0)  # assumed: the text gives no values
 

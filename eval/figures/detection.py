@@ -9,13 +9,16 @@ import numpy as np
 
 def fig4_4(out_dir: pathlib.Path, seeds=range(10), snapshot_steps=(125, 425)) -> dict:
     """Fig. 4.4: snapshots of the physics-inspired search and the cumulative captures and
-    coverage, with the random and lawnmower baselines for comparison (mean over ``seeds``)."""
+    coverage, with the random and lawnmower baselines for comparison (mean over ``seeds``), on
+    the ``td-fig4-4`` scenario's config (the text's sensor model)."""
     import matplotlib.pyplot as plt
 
     import baselines
     import marl_sampling
     from eval.rollout import rollout
+    from eval.suites import get_scenario
 
+    config = get_scenario("td-fig4-4").config
     snaps = {}
 
     def grab(env, step):
@@ -30,7 +33,7 @@ def fig4_4(out_dir: pathlib.Path, seeds=range(10), snapshot_steps=(125, 425)) ->
     for name in ("physics_inspired", "lawnmower", "random"):
         episodes = []
         for seed in seeds:
-            env = marl_sampling.make("target_detection_v0")
+            env = marl_sampling.make("target_detection_v0", **config)
             policy = baselines.make(name, env)
             cb = grab if (name == "physics_inspired" and seed == 0) else None
             episodes.append(rollout(env, policy, seed, callback=cb))
