@@ -25,13 +25,15 @@ import sys
 import numpy as np
 
 TEXT_STEP = 125  # Fig. 4.4(a): one target detected at k = 125
+MARKS = (125, 425, 1000, 2000, 3000)  # Fig. 4.4's snapshots, then every 1000 steps
 AT_LIMIT = 0.999  # a vehicle-step at |v| >= this fraction of v_max counts as at the limit
 MOTIONS = ("random_walk", "static")
 
 
 def episode(env_id: str, config: dict, policy_name: str, seed: int) -> dict:
     """One whole episode: the first capture's step (1-based; None without one), the captures,
-    the steps and the vehicle-steps at the speed limit (kinematic fleet)."""
+    the steps, the vehicle-steps at the speed limit (kinematic fleet), and the captures so far
+    and the fraction of the domain seen at each of ``MARKS`` within the episode."""
     import marl_sampling
     from eval.policies import make_policy
     from eval.rollout import rollout
@@ -50,6 +52,7 @@ def episode(env_id: str, config: dict, policy_name: str, seed: int) -> dict:
     env.close()
     total = np.asarray(ep.curves["total_captures"])
     hit = np.flatnonzero(total > 0)
+    marks = [k for k in MARKS if k <= ep.steps]
     return {
         "seed": int(seed),
         "first_capture": int(hit[0]) + 1 if hit.size else None,
@@ -57,6 +60,8 @@ def episode(env_id: str, config: dict, policy_name: str, seed: int) -> dict:
         "steps": ep.steps,
         "vehicle_steps_at_limit": fast[0],
         "vehicle_steps": fast[1],
+        "captures_at": {str(k): int(total[k - 1]) for k in marks},
+        "coverage_at": {str(k): float(ep.curves["coverage"][k - 1]) for k in marks},
     }
 
 
@@ -91,8 +96,16 @@ def summary(episodes: list, horizon: int, text_step: int = TEXT_STEP) -> dict:
         "median": finite(q[1]),
         "mean_captures": float(np.mean([e["captures"] for e in episodes])),
         "fraction_vehicle_steps_at_limit": at / steps,
+        "mean_captures_at": mean_at(episodes, "captures_at"),
+        "mean_coverage_at": mean_at(episodes, "coverage_at"),
         "first_capture": [e["first_capture"] for e in episodes],
     }
+
+
+def mean_at(episodes: list, key: str) -> dict:
+    """The mean over ``episodes`` of each step's entry of ``key`` (steps every episode has)."""
+    steps = set.intersection(*(set(e.get(key, {})) for e in episodes))
+    return {k: float(np.mean([e[key][k] for e in episodes])) for k in sorted(steps, key=int)}
 
 
 def measure(scenario_id: str, policy: str, motions=MOTIONS, workers: int = 1) -> dict:
@@ -128,8 +141,14 @@ def describe(name: str, s: dict) -> str:
         f"{step(s['quartiles'][0])} / {step(s['quartiles'][2])}; "
         f"{s['episodes_without_capture']} without a capture in {s['horizon']} steps; "
         f"{s['mean_captures']:.2f} captures per episode; "
-        f"{s['fraction_vehicle_steps_at_limit']:.2%} of vehicle-steps at v_max"
+        f"{s['fraction_vehicle_steps_at_limit']:.2%} of vehicle-steps at v_max; "
+        f"mean captures by step {fmt(s['mean_captures_at'], '.2f')}; "
+        f"coverage by step {fmt(s['mean_coverage_at'], '.3f')}"
     )
+
+
+def fmt(values: dict, spec: str) -> str:
+    return ", ".join(f"{k}: {v:{spec}}" for k, v in values.items())
 
 
 def plot(results: dict, path: pathlib.Path, scenario_id: str, policy: str) -> None:

@@ -13,6 +13,8 @@ def fake(first, n_vehicles=10, steps=3000):
         "steps": steps,
         "vehicle_steps_at_limit": n_vehicles * steps // 2,
         "vehicle_steps": n_vehicles * steps,
+        "captures_at": {"125": int(first is not None and first <= 125), "3000": int(bool(first))},
+        "coverage_at": {"125": 0.25, "3000": 0.75},
     }
 
 
@@ -24,6 +26,8 @@ def test_summary_counts_censored_episodes_as_later_than_every_step():
     lo, hi = s["fraction_by_text_step_ci95"]
     assert 0.0 < lo < 0.5 < hi < 1.0
     assert s["fraction_vehicle_steps_at_limit"] == 0.5
+    assert s["mean_captures_at"] == {"125": 0.5, "3000": 0.75}
+    assert s["mean_coverage_at"] == {"125": 0.25, "3000": 0.75}
     late = summary([fake(126), fake(None), fake(None), fake(None)], horizon=3000)
     assert late["captured_by_text_step"] == 0 and late["fraction_by_text_step_ci95"][0] == 0.0
     assert late["median"] is None and late["quartiles"] == [126, None, None]
@@ -37,10 +41,10 @@ def test_an_episode_reports_its_first_capture_step():
         "threshold": -1.0,
         "grid_n": 20,
         "half_width": 2.0,
-        "horizon": 120,
+        "horizon": 130,
     }
     ep = episode("target_detection_v0", config, "random", 4)
-    assert ep["steps"] == 120 and ep["vehicle_steps"] == 3 * 120
+    assert ep["steps"] == 130 and ep["vehicle_steps"] == 3 * 130
     # replay: the env's own info says when the first capture came
     from baselines import make
 
@@ -49,13 +53,16 @@ def test_an_episode_reports_its_first_capture_step():
     obs, _ = env.reset(seed=4)
     policy.reset(4)
     first = None
-    for k in range(1, 121):
+    for k in range(1, 131):
         obs, _, _, _, info = env.step(policy.act(obs))
         if first is None and info["quad_0"]["total_captures"] > 0:
             first = k
+        if k == 125:
+            at_125 = (info["quad_0"]["total_captures"], info["quad_0"]["coverage"])
     assert first is not None and ep["first_capture"] == first
     assert ep["captures"] == info["quad_0"]["total_captures"] >= 1
     assert 0 <= ep["vehicle_steps_at_limit"] <= ep["vehicle_steps"]
+    assert (ep["captures_at"], ep["coverage_at"]) == ({"125": at_125[0]}, {"125": at_125[1]})
 
 
 def test_an_unknown_scenario_is_an_error_not_a_traceback(capsys):
