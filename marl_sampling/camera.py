@@ -7,7 +7,8 @@ roll and pitch (the radius keeps the level value: the tilt's stretching of the f
 modelled). Each frame, every target inside a footprint is reported with probability P_d at its
 position plus Gaussian bounding-box noise, and each vehicle reports a false alarm with
 probability P_f at a uniform place in its footprint. The reports' sensor responses z come from
-``estimation.lrt.sensor_responses`` (the signal-detection reading of (4.1)).
+``estimation.lrt.sensor_responses`` under the env's ``sensor_model`` (4.2.1 as printed, or
+the signal-detection reading of (4.1)).
 """
 
 from __future__ import annotations

@@ -44,6 +44,7 @@ from marl_sampling.envs.pitch_stand import PitchStandConfig
 from marl_sampling.envs.proximity_flight import ProximityFlightConfig
 from marl_sampling.envs.quadrotor_wind import ACTION_MODES, TASKS, QuadrotorWindConfig
 from marl_sampling.envs.target_detection import TargetDetectionConfig
+from marl_sampling.estimation.lrt import SENSOR_MODELS
 from marl_sampling.fields.scales import ConstantScales, DipScales
 from marl_sampling.fleet import COMPENSATION
 from marl_sampling.pitch_scenarios import ESTIMATES
@@ -88,6 +89,7 @@ SIZES = {
 }
 CHOICES = {
     "target_motion": KINDS,
+    "sensor_model": SENSOR_MODELS,
     "dynamics": ("kinematic", "quadrotor"),
     "compensation": COMPENSATION,
     "wind_estimate": ESTIMATES,
