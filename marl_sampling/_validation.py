@@ -107,6 +107,27 @@ def one_of(value, name: str, options) -> str:
     return value
 
 
+def range_pair(
+    value, name: str, lower=None, upper=None, strict: bool = False, bound: str = ""
+) -> tuple:
+    """A finite (low, high) pair with low <= high, low >= ``lower`` (> if ``strict``) and
+    high <= ``upper`` where given; ``bound`` names where the limits come from. Anything else
+    raises ``ValueError`` naming ``name`` and the value."""
+    try:
+        lo, hi = value
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a (low, high) pair, got {value!r}") from None
+    lo, hi = finite_scalar(lo, name), finite_scalar(hi, name)
+    if hi < lo:
+        raise ValueError(f"{name} must have low <= high, got {value!r}")
+    if lower is not None and (lo <= lower if strict else lo < lower):
+        op = ">" if strict else ">="
+        raise ValueError(f"{name} must be {op} {lower:g}{bound}, got {value!r}")
+    if upper is not None and hi > upper:
+        raise ValueError(f"{name} must be at most {upper:g}{bound}, got {value!r}")
+    return (lo, hi)
+
+
 def substeps(step: float, physics_dt: float, name: str) -> int:
     """Physics steps per env step, ``round(step / physics_dt)`` (at least 1); ``ValueError``
     naming ``name`` above ``MAX_SUBSTEPS``."""

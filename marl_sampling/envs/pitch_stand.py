@@ -89,10 +89,10 @@ from marl_sampling._validation import (
     Cost,
     check_cost,
     check_magnitudes,
-    finite_scalar,
     non_negative,
     positive,
     positive_int,
+    range_pair,
 )
 from marl_sampling.dynamics.pitch_stand import PitchStandParams, rk4_step, rotor_inflows
 from marl_sampling.envs._common import (
@@ -109,20 +109,6 @@ from marl_sampling.estimation.wind_estimator import WindSpeedFilter
 from marl_sampling.pitch_scenarios import ESTIMATES
 
 ENV_ID = "pitch_stand_v0"
-
-
-def _interval(value, name, lo=-math.inf, hi=math.inf, bound=""):
-    """A finite (low, high) pair within [lo, hi]; ``bound`` names where the limits come from."""
-    try:
-        a, b = (finite_scalar(v, name) for v in value)  # no bools, no strings
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a (low, high) pair, got {value!r}") from None
-    if not (math.isfinite(a) and math.isfinite(b)) or a > b or a < lo or b > hi:
-        raise ValueError(
-            f"{name} must be a finite (low, high) with {lo} <= low <= high <= {hi}{bound}, "
-            f"got {value!r}"
-        )
-    return (a, b)
 
 
 @dataclass(frozen=True)
@@ -191,15 +177,17 @@ class PitchStandConfig:
         if lim > math.pi:
             raise ValueError(f"angle_limit must be at most pi rad, got {self.angle_limit}")
         stops = f" (the stops, +-angle_limit = {lim})"
-        targets = _interval(self.target_range, "target_range", -lim, lim, stops)
+        targets = range_pair(self.target_range, "target_range", -lim, lim, bound=stops)
         if max(abs(targets[0]), abs(targets[1])) >= lim:
             raise ValueError(f"target_range {self.target_range} must lie inside{stops}")
-        start = _interval(self.initial_angle_range, "initial_angle_range", -lim, lim, stops)
+        start = range_pair(self.initial_angle_range, "initial_angle_range", -lim, lim, bound=stops)
         if max(abs(start[0]), abs(start[1])) >= lim:
             raise ValueError(
                 f"initial_angle_range {self.initial_angle_range} must lie inside{stops}"
             )
-        wind = _interval(self.wind_range, "wind_range", 0.0, MAX_WIND_SPEED, " (MAX_WIND_SPEED)")
+        wind = range_pair(
+            self.wind_range, "wind_range", 0.0, MAX_WIND_SPEED, bound=" (MAX_WIND_SPEED)"
+        )
         for name in ("angle_noise", "rate_noise", "wind_process_noise"):
             non_negative(getattr(self, name), name)
         positive(self.anemometer_noise, "anemometer_noise")

@@ -160,10 +160,10 @@ from marl_sampling._validation import (
     as_array,
     check_cost,
     check_magnitudes,
-    finite_scalar,
     non_negative,
     positive,
     positive_int,
+    range_pair,
     substeps,
 )
 from marl_sampling.control.attitude import attitude_autopilot, autopilot_workspace
@@ -240,26 +240,6 @@ _E_INVALID = -1
 )
 N_LIMITS = 10
 _COLLISION_DISTANCE = 0.4  # m, proximity: centre to centre
-
-
-def _range(
-    value, name: str, lower: float | None = None, strict: bool = False, upper: float | None = None
-) -> tuple:
-    """A (lo, hi) pair with lo <= hi (each above ``lower``, strictly if ``strict``, and at most
-    ``upper``)."""
-    try:
-        lo, hi = value
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a (low, high) pair, got {value!r}") from None
-    lo, hi = finite_scalar(lo, name), finite_scalar(hi, name)
-    if hi < lo:
-        raise ValueError(f"{name} must have low <= high, got {value!r}")
-    if lower is not None and (lo <= lower if strict else lo < lower):
-        bound = f"> {lower}" if strict else f">= {lower}"
-        raise ValueError(f"{name} must be {bound}, got {value!r}")
-    if upper is not None and hi > upper:
-        raise ValueError(f"{name} must be at most {upper:g}, got {value!r}")
-    return (lo, hi)
 
 
 @dataclass(frozen=True)
@@ -357,18 +337,26 @@ class QuadrotorWindConfig:
         for name in ("wind_speed_range", "gust_sigma_range", "airwake_speed_range",
                      "downwash_vi_range"):  # fmt: skip
             # m/s: the physical bound of every wind speed (``_validation.MAX_WIND_SPEED``)
-            set_(self, name, _range(getattr(self, name), name, 0.0, upper=MAX_WIND_SPEED))
+            set_(self, name, range_pair(getattr(self, name), name, 0.0, upper=MAX_WIND_SPEED))
         positive(self.gust_time_scale, "gust_time_scale")
-        set_(self, "vortex_p_range", _range(self.vortex_p_range, "vortex_p_range", -1.0, True))
-        set_(self, "vortex_s_range", _range(self.vortex_s_range, "vortex_s_range", 0.0, True))
-        set_(self, "downwash_k_range", _range(self.downwash_k_range, "downwash_k_range", 0.0))
+        set_(
+            self,
+            "vortex_p_range",
+            range_pair(self.vortex_p_range, "vortex_p_range", -1.0, strict=True),
+        )
+        set_(
+            self,
+            "vortex_s_range",
+            range_pair(self.vortex_s_range, "vortex_s_range", 0.0, strict=True),
+        )
+        set_(self, "downwash_k_range", range_pair(self.downwash_k_range, "downwash_k_range", 0.0))
         positive(self.step_height, "step_height")
         for name in ("home", "ship_start", "ship_pad"):
             set_(self, name, tuple(map(float, as_array(getattr(self, name), name, (3,)))))
         for name in ("start_jitter", "yaw_jitter", "pad_jitter"):
             non_negative(getattr(self, name), name)
         positive(self.waypoint_half_width, "waypoint_half_width")
-        alt = _range(self.waypoint_altitude_range, "waypoint_altitude_range", 0.0, True)
+        alt = range_pair(self.waypoint_altitude_range, "waypoint_altitude_range", 0.0, strict=True)
         set_(self, "waypoint_altitude_range", alt)
         if self.home[2] - self.start_jitter <= 0.0 and self.task != "ship_landing":
             raise ValueError(
