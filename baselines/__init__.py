@@ -32,19 +32,23 @@ from baselines.potential_field import PotentialFieldPolicy
 from baselines.simple import LawnmowerPolicy, RandomPolicy
 from baselines.stc_splay import StcSplayPolicy, StcSplayUniformPolicy
 
+# the baselines by name; each class declares the envs it supports (``envs``, None: any)
 BASELINES = {
-    "random": (RandomPolicy, None),
-    "lawnmower": (LawnmowerPolicy, ("target_detection_v0", "gp_coverage_v0")),
-    "physics_inspired": (PhysicsInspiredPolicy, ("target_detection_v0",)),
-    "pitch_fl": (PitchFeedbackLinearizationPolicy, ("pitch_stand_v0",)),
-    "potential_field": (PotentialFieldPolicy, ("proximity_flight_v0",)),
-    "stc_splay_uniform": (StcSplayUniformPolicy, ("gp_coverage_v0",)),
-    "stc_splay": (StcSplayPolicy, ("gp_coverage_v0",)),
-    "explore_exploit": (ExploreExploitPolicy, ("gp_coverage_v0",)),
-    "fl_nominal": (FLNominalPolicy, ("quadrotor_wind_v0",)),
-    "fl_true_wind": (FLTrueWindPolicy, ("quadrotor_wind_v0",)),
-    "fl_estimated_wind": (FLEstimatedWindPolicy, ("quadrotor_wind_v0",)),
-    "attitude_pid": (AttitudePIDPolicy, ("quadrotor_wind_v0",)),
+    cls.name: cls
+    for cls in (
+        RandomPolicy,
+        LawnmowerPolicy,
+        PhysicsInspiredPolicy,
+        PitchFeedbackLinearizationPolicy,
+        PotentialFieldPolicy,
+        StcSplayUniformPolicy,
+        StcSplayPolicy,
+        ExploreExploitPolicy,
+        FLNominalPolicy,
+        FLTrueWindPolicy,
+        FLEstimatedWindPolicy,
+        AttitudePIDPolicy,
+    )
 }
 
 
@@ -52,23 +56,34 @@ def available() -> list[str]:
     return sorted(BASELINES)
 
 
-def supports(name: str, env_id: str) -> bool:
-    """Whether baseline ``name`` runs on env ``env_id``."""
+def _baseline(name: str):
     if name not in BASELINES:
         raise ValueError(f"unknown baseline {name!r}; available: {', '.join(available())}")
-    envs = BASELINES[name][1]
+    return BASELINES[name]
+
+
+def supports(name: str, env_id: str) -> bool:
+    """Whether baseline ``name`` runs on env ``env_id`` (its class's ``envs``)."""
+    envs = _baseline(name).envs
     return envs is None or env_id in envs
+
+
+def supporting(env_id: str, analytic_only: bool = False) -> list[str]:
+    """The baselines that support ``env_id``, sorted (``analytic_only``: without ``random``)."""
+    return [
+        name
+        for name in available()
+        if supports(name, env_id) and not (analytic_only and name == "random")
+    ]
 
 
 def make(name: str, env, **kwargs) -> Policy:
     """The baseline ``name`` for ``env`` (a ParallelEnv of this package)."""
-    if name not in BASELINES:
-        raise ValueError(f"unknown baseline {name!r}; available: {', '.join(available())}")
-    cls, envs = BASELINES[name]
+    cls = _baseline(name)
     env_id = env.metadata.get("name")
-    if envs is not None and env_id not in envs:
-        raise ValueError(f"baseline {name!r} supports {list(envs)}, not {env_id!r}")
+    if not supports(name, env_id):
+        raise ValueError(f"baseline {name!r} supports {list(cls.envs)}, not {env_id!r}")
     return cls(env, **kwargs)
 
 
-__all__ = ["Policy", "make", "available", "supports", "BASELINES"]
+__all__ = ["Policy", "make", "available", "supports", "supporting", "BASELINES"]

@@ -16,10 +16,15 @@ import numpy as np
 
 
 class Policy:
-    """Base class: subclasses set ``name`` and ``privileged`` and implement ``act``."""
+    """Base class: subclasses set ``name``, ``privileged`` and ``envs`` and implement ``act``.
+
+    ``envs`` : the env ids the policy supports (None: any env); ``baselines.supporting(env_id)``
+    and ``baselines.supports`` read it, so eval, the soak and train find a baseline's envs
+    here."""
 
     name: str = "policy"
     privileged: bool = False
+    envs: tuple[str, ...] | None = None
 
     def __init__(self, env):
         self.env = env

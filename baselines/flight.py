@@ -59,6 +59,7 @@ FLIGHT_GAINS = FLGains(attitude_kp=100.0, attitude_kd=16.0, yaw_kp=4.0, yaw_kd=3
 class _FlightPolicy(Policy):
     """Common part: checks the env, decodes observations, plans the landing approach."""
 
+    envs = ("quadrotor_wind_v0",)
     action_mode = "rotor"
 
     def __init__(self, env, approach_height: float = 1.0, capture: float = 0.1):

@@ -39,6 +39,7 @@ class PhysicsInspiredPolicy(Policy):
     """Algorithm 1 of the dissertation for ``target_detection_v0`` (see the module docstring)."""
 
     name = "physics_inspired"
+    envs = ("target_detection_v0",)
 
     def __init__(
         self, env, k_p: float = 5.0, k_v: float = 0.05, epsilon: float = 0.2, sigma: float = 1.5

@@ -30,6 +30,7 @@ class PitchFeedbackLinearizationPolicy(Policy):
     """
 
     name = "pitch_fl"
+    envs = ("pitch_stand_v0",)
     privileged = False
 
     def __init__(self, env, gains: PitchGains | None = None):

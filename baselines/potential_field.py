@@ -140,6 +140,7 @@ class PotentialFieldPolicy(Policy):
     """
 
     name = "potential_field"
+    envs = ("proximity_flight_v0",)
 
     def __init__(
         self,

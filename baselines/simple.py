@@ -40,6 +40,7 @@ class LawnmowerPolicy(Policy):
     """
 
     name = "lawnmower"
+    envs = ("target_detection_v0", "gp_coverage_v0")
 
     def __init__(self, env, lane_spacing: float | None = None, tolerance: float | None = None):
         super().__init__(env)

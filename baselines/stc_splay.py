@@ -217,6 +217,7 @@ class StcSplayPolicy(Policy):
     """Table 5.1 on ``gp_coverage_v0`` with the env's true scales (Fig. 5.7(b))."""
 
     name = "stc_splay"
+    envs = ("gp_coverage_v0",)
     privileged = True
 
     def __init__(

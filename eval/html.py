@@ -189,7 +189,7 @@ document.body.dataset.ready = "true";
 
 def page(board: dict) -> str:
     """The HTML of ``board`` (``{"header": ..., "rows": ...}``)."""
-    from eval.results import dumps
+    from eval.provenance import dumps
 
     # "<" only occurs inside JSON strings, where \u003c is the same character: no "</script>"
     data = dumps(board).replace("<", "\\u003c")

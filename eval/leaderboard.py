@@ -111,13 +111,13 @@ def runs_file_name(scenario_id: str, policy: str, seeds) -> str:
 def rows_for(result: dict) -> list[dict]:
     """One row per metric over the episodes that did not fail (``failures`` counts the others);
     a result whose episodes all failed gives one primary row with no estimates."""
-    from eval.metrics import PRIMARY
+    from eval.metrics import primary as primary_metric
 
     rows = []
     ok = [e for e in result["episodes"] if e.get("failure") is None]
     failures = len(result["episodes"]) - len(ok)
     reasons = sorted({e["failure"] for e in result["episodes"] if e.get("failure")})
-    primary = PRIMARY.get(result["env"])
+    primary = primary_metric(result["env"])
     metrics = sorted({k for e in ok for k in e["metrics"]}) or [primary]
     for metric in metrics:
         values = [e["metrics"][metric] for e in ok if metric in e["metrics"]]
@@ -339,9 +339,8 @@ def _build_locked(
     rerun_invalid, extra_header, verify,
 ) -> dict:  # fmt: skip
     import baselines
-    from eval.provenance import git_commit, hardware, versions
+    from eval.provenance import git_commit, hardware, versions, write_atomic
     from eval.reference import load_references
-    from eval.results import write_atomic
     from eval.run import run, run_seeds
     from eval.suites import read_seeds_file
 

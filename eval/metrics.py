@@ -19,21 +19,21 @@ episode ended in a landing (``is_success`` at its last step); ``hover``, ``waypo
 (the env's ``time`` info gives the step length). The maximum of ``is_success`` over the episode,
 the definition before, scored a hover that passed the target and then crashed as a success.
 
-``RANGES`` bounds what a stored metric can be (fractions in [0, 1], errors and rates
-non-negative); the result-file validation refuses a value outside it.
-
-Each function takes an ``eval.rollout.Episode`` (curves of the shared infos) and returns a dict;
-``HIGHER_IS_BETTER`` orients each metric for normalised scores.
+The names, each metric's direction and range, the primary metric and the curves a result file
+keeps are the env's record (``marl_sampling.registry.spec(env_id)``, written in
+``marl_sampling/envs/__init__.py``); this module computes them. Each function takes an
+``eval.rollout.Episode`` (curves of the shared infos) and the config overrides, and returns a
+dict; ``episode_metrics`` checks it against the record.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from marl_sampling.estimation.lrt import MAX_DECLARATIONS
+from marl_sampling.registry import spec
 
 
-def target_detection(ep) -> dict:
+def target_detection(ep, config=None) -> dict:
     steps = max(ep.steps, 1)
     return {
         "captures_per_1000_steps": 1000.0 * ep.final("total_captures") / steps,
@@ -42,14 +42,14 @@ def target_detection(ep) -> dict:
     }
 
 
-def gp_coverage(ep) -> dict:
+def gp_coverage(ep, config=None) -> dict:
     return {
         "mean_mapping_error": ep.final("space_time_mean_error"),
         "max_mapping_error": ep.final("space_time_max_error"),
     }
 
 
-def pitch_stand(ep) -> dict:
+def pitch_stand(ep, config=None) -> dict:
     err = ep.curves["error"]
     half = err[len(err) // 2 :]
     return {
@@ -59,7 +59,7 @@ def pitch_stand(ep) -> dict:
     }
 
 
-def proximity_flight(ep) -> dict:
+def proximity_flight(ep, config=None) -> dict:
     return {
         "return": float(ep.curves["team_reward"].sum()),
         "goal_rate": ep.final("team_reached_fraction"),
@@ -93,71 +93,39 @@ def quadrotor_wind(ep, config=None) -> dict:
     }
 
 
-METRICS = {
+# env id -> the function that computes its metrics (the names, directions and ranges are the
+# env's record, ``marl_sampling.registry.spec(env_id).metrics``)
+FUNCTIONS = {
     "quadrotor_wind_v0": quadrotor_wind,
     "proximity_flight_v0": proximity_flight,
     "target_detection_v0": target_detection,
     "gp_coverage_v0": gp_coverage,
     "pitch_stand_v0": pitch_stand,
 }
-# the metric the leaderboard normalises and ranks by, per env
-PRIMARY = {
-    "quadrotor_wind_v0": "return",
-    # the task's own objective (progress, exposure, collisions, goal, crash): crash_rate alone
-    # ranks a vehicle that never moves first
-    "proximity_flight_v0": "return",
-    "target_detection_v0": "captures_per_1000_steps",
-    "gp_coverage_v0": "mean_mapping_error",
-    "pitch_stand_v0": "tracking_rms_rad",
-}
-HIGHER_IS_BETTER = {
-    "captures_per_1000_steps": True,
-    "false_declarations_per_1000_steps": False,
-    "coverage_fraction": True,
-    "mean_mapping_error": False,
-    "max_mapping_error": False,
-    "landing_error_m": False,
-    "final_error_m": False,
-    "crash_rate": False,
-    "tracking_rms_rad": False,
-    "return": True,
-    "goal_rate": True,
-    "downwash_exposure": False,
-    "success_rate": True,
-}
-UNIT = (0.0, 1.0)
-NON_NEGATIVE = (0.0, float("inf"))
-# the tracker declares at most MAX_DECLARATIONS targets a step: a capture or a false one each
-DECLARATIONS = (0.0, 1000.0 * MAX_DECLARATIONS)
-RANGES = {
-    "captures_per_1000_steps": DECLARATIONS,
-    "false_declarations_per_1000_steps": DECLARATIONS,
-    "coverage_fraction": UNIT,
-    "mean_mapping_error": NON_NEGATIVE,
-    "max_mapping_error": NON_NEGATIVE,
-    "landing_error_m": NON_NEGATIVE,
-    "final_error_m": NON_NEGATIVE,
-    "crash_rate": UNIT,
-    "tracking_rms_rad": NON_NEGATIVE,
-    "goal_rate": UNIT,
-    "downwash_exposure": NON_NEGATIVE,
-    "success_rate": UNIT,
-}
-# curves kept in result files (subsampled), per env
-CURVES = {
-    "quadrotor_wind_v0": ("position_error",),
-    "proximity_flight_v0": ("team_reached_fraction", "team_crash_fraction", "team_exposure"),
-    "target_detection_v0": ("total_captures", "coverage", "total_false_declarations"),
-    "gp_coverage_v0": ("mean_error", "max_error"),
-    "pitch_stand_v0": ("theta", "target"),
-}
 
 
 def episode_metrics(env_id: str, ep, config=None) -> dict:
     """The metrics of ``ep`` on ``env_id`` with config overrides ``config`` (the task of
-    ``quadrotor_wind_v0``; the env's defaults when None)."""
-    if env_id not in METRICS:
+    ``quadrotor_wind_v0``; the env's defaults when None); every name one of the env's record,
+    the primary one always there."""
+    if env_id not in FUNCTIONS:
         raise ValueError(f"no metrics defined for env {env_id!r}")
-    if env_id == "quadrotor_wind_v0":
-        return quadrotor_wind(ep, config)
-    return METRICS[env_id](ep)
+    metrics = FUNCTIONS[env_id](ep, config)
+    record = spec(env_id)
+    unknown = sorted(set(metrics) - set(record.metric_names))
+    if unknown or record.primary not in metrics:
+        raise ValueError(
+            f"metrics of {env_id}: {sorted(metrics)} do not fit its record "
+            f"{list(record.metric_names)} (primary {record.primary})"
+        )
+    return metrics
+
+
+def primary(env_id: str) -> str:
+    """The metric the leaderboard normalises and ranks ``env_id`` by (its record's)."""
+    return spec(env_id).primary
+
+
+def higher_is_better(env_id: str, metric: str) -> bool:
+    """The direction of ``metric`` on ``env_id`` (its record's)."""
+    return spec(env_id).metric(metric).higher_is_better

@@ -47,6 +47,8 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, JsonValue, ValidationError, field_validator
 
+# the policy-directory format: its name and version, the one definition the trainers
+# (``train.common.write_policy_dir``) write and this loader accepts
 MANIFEST_FORMAT = "marl_sampling-policy"
 MANIFEST_VERSION = 1
 MAX_MANIFEST_BYTES = 1 << 20  # 1 MiB
@@ -89,8 +91,8 @@ class Manifest(BaseModel):
     such as a ``note``, are kept, unchecked)."""
 
     model_config = ConfigDict(strict=True, extra="allow")
-    format: Literal["marl_sampling-policy"]
-    version: Literal[1]
+    format: Literal[MANIFEST_FORMAT]
+    version: Literal[MANIFEST_VERSION]
     env_id: str
     architecture: Architecture
     weights: str = "weights.safetensors"

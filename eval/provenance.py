@@ -1,30 +1,39 @@
-"""Provenance of every file the leaderboard writes: the git commit, the hardware, the versions.
+"""Provenance of every file this repository writes, and how it writes them.
 
 One implementation for ``eval.run`` (result files), ``eval.leaderboard`` (the board's header),
-``eval.reference`` and ``eval.soak``, so that they record the same strings:
+``eval.reference``, ``eval.soak`` (soak reports) and ``train/`` (policy manifests, training
+curves), so that they record the same strings:
 
 * ``git_commit()``: the full ``HEAD`` hash of this checkout, with ``+dirty`` appended when its
   tracked files differ from ``HEAD`` (``"unknown"`` outside a git checkout);
 * ``hardware()``: ``"<CPU model>, <n> cores"`` (the model from ``/proc/cpuinfo`` where there is
-  one, else ``platform``'s processor or machine);
-* ``versions()``: the packages an episode depends on.
+  one, else ``platform``'s processor or machine), the string the board's header shows;
+* ``versions()``: the packages an episode depends on;
+* ``provenance()``: the three together, as the files store them;
+* ``write_atomic(path, data)``: JSON through a temporary file in the same folder and a rename,
+  never half-written, strict (``NaN`` or ``Infinity`` raise instead of being written) unless
+  ``allow_nan``; the file's mode is the umask's, as ``open`` gives (like the CSV and Markdown
+  files); ``remove_stale_temporaries`` deletes what a killed writer left.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import pathlib
 import platform
 import subprocess
+import tempfile
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
-def git_commit(short: bool = False, default: str | None = "unknown") -> str | None:
-    """``HEAD`` of this checkout (``short``: abbreviated), ``+dirty`` if tracked files differ."""
-    head_cmd = ["git", "rev-parse", *(["--short"] if short else []), "HEAD"]
+def git_commit(default: str = "unknown") -> str:
+    """``HEAD`` of this checkout, ``+dirty`` if tracked files differ; ``default`` outside git."""
     try:
-        head = subprocess.run(head_cmd, cwd=ROOT, capture_output=True, text=True, timeout=10)
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=10
+        )
         dirty = subprocess.run(
             ["git", "diff", "--quiet", "HEAD", "--"], cwd=ROOT, capture_output=True, timeout=30
         )
@@ -66,3 +75,49 @@ def versions() -> dict:
         "pettingzoo": pettingzoo.__version__,
         "python": platform.python_version(),
     }
+
+
+def provenance() -> dict:
+    """``{"git_commit", "hardware", "versions"}``, the keys every file stores them under."""
+    return {"git_commit": git_commit(), "hardware": hardware(), "versions": versions()}
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def dumps(data, default=None, allow_nan: bool = False) -> str:
+    """JSON, strict unless ``allow_nan`` (``ValueError`` on NaN or infinity)."""
+    return json.dumps(data, indent=1, default=default, allow_nan=allow_nan)
+
+
+def write_atomic(path, data, default=None, allow_nan: bool = False) -> None:
+    """``data`` as JSON at ``path`` through a temporary file and a rename (never half-written);
+    ``default`` as in ``json.dump``; strict unless ``allow_nan``. The mode is the umask's, as
+    ``open`` gives."""
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # before any file exists: a NaN leaves nothing behind
+    text = dumps(data, default=default, allow_nan=allow_nan)
+    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        pathlib.Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def remove_stale_temporaries(path) -> list[str]:
+    """Delete the temporary files ``write_atomic`` left beside ``path`` when a writer was killed
+    (call it only while holding ``path``'s lock); returns their names."""
+    path = pathlib.Path(path)
+    removed = []
+    for tmp in path.parent.glob(f"{path.name}*.tmp"):
+        tmp.unlink(missing_ok=True)
+        removed.append(tmp.name)
+    return removed

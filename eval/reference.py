@@ -3,10 +3,10 @@
     python -m eval.reference --suite NAME [--workers W] [--runs DIR]
 
 For every scenario of the suite: the primary metric's IQM on the scenario's public seeds of
-``random`` and of every analytic baseline that runs on it (``baselines.available()``; a baseline
-that declines the scenario's config is left out), oriented by ``HIGHER_IS_BETTER``, the best of
-them, and the commit, hardware and versions that produced them (``eval.provenance``). The runs
-go to ``--runs`` (resumed there) or to a temporary folder.
+``random`` and of every analytic baseline that runs on it (``baselines.supporting``; a baseline
+that declines the scenario's config is left out), oriented by the metric's direction (the env's
+record), the best of them, and the commit, hardware and versions that produced them
+(``eval.provenance``). The runs go to ``--runs`` (resumed there) or to a temporary folder.
 
 Every board normalises with these, whatever its ``--policies`` (0 = random, 1 = the best
 analytic baseline): ``normalised_score`` gives None with a reason, never a number, where the
@@ -35,7 +35,7 @@ def compute(suite: str, runs_dir, workers=None, progress=False) -> dict:
     """The reference of ``suite`` (the scenarios' public seeds), running what is missing."""
     import baselines
     from eval.leaderboard import interval_estimates, runs_file_name
-    from eval.metrics import HIGHER_IS_BETTER, PRIMARY
+    from eval.metrics import higher_is_better, primary
     from eval.provenance import git_commit, hardware, versions
     from eval.run import run
     from eval.suites import load_suite
@@ -44,12 +44,10 @@ def compute(suite: str, runs_dir, workers=None, progress=False) -> dict:
     runs_dir = pathlib.Path(runs_dir)
     scenarios = {}
     for sc in load_suite(suite):
-        metric = PRIMARY[sc.env]
-        higher = HIGHER_IS_BETTER.get(metric, True)
+        metric = primary(sc.env)
+        higher = higher_is_better(sc.env, metric)
         scores = {}
-        for name in baselines.available():
-            if not baselines.supports(name, sc.env):
-                continue
+        for name in baselines.supporting(sc.env):
             path = runs_dir / runs_file_name(sc.id, name, sc.seeds)
             try:
                 res = run(sc.id, name, path, workers=workers, progress=progress)
@@ -126,7 +124,7 @@ def normalised_score(value, scenario, metric: str, references: dict):
 
 
 def main(argv=None) -> int:
-    from eval.results import write_atomic
+    from eval.provenance import write_atomic
 
     parser = argparse.ArgumentParser(
         prog="python -m eval.reference",

@@ -1,16 +1,16 @@
 """Result files of ``eval.run``: strict JSON I/O and the schema a file must pass to be trusted.
 
-Every JSON file the leaderboard writes goes through ``write_atomic`` (strict JSON: ``NaN`` or
-``Infinity`` raise instead of being written; a temporary file in the same folder, then a
-rename; the mode the umask gives, like the CSV and Markdown files). ``read_json`` reads with a
-size cap and refuses ``NaN``, ``Infinity`` and nesting too deep, naming the file.
+Every JSON file the leaderboard writes goes through ``eval.provenance.write_atomic`` (strict
+JSON, a temporary file and a rename). ``read_json`` reads with a size cap and refuses ``NaN``,
+``Infinity`` and nesting too deep, naming the file.
 
 A result file (``schema_version`` 2) is trusted on resume or by the board only if
 ``validate_result`` accepts it against the run that wants it:
 
 * the schema (``ResultFile``, ``EpisodeRecord``): strict types (a seed stored as ``"0"`` is
-  refused), every metric a finite number named in ``eval.metrics.HIGHER_IS_BETTER`` and within
-  its range (``eval.metrics.RANGES``), each curve as long as its ``step`` list;
+  refused), every metric a finite number, one of the env's metrics and within its range (the
+  env's record, ``marl_sampling.registry.spec(env).metrics``), each curve as long as its
+  ``step`` list;
 * identity: the scenario, the env, the scenario's config (a forged config is refused, never
   rewritten), the policy and the *seed set* (``seeds``) are those of the run: a public run and a
   private-seed run cannot share a file;
@@ -26,9 +26,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import pathlib
-import tempfile
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -39,45 +37,6 @@ SEED_MAX = 2**32 - 1  # Gymnasium's seeding refuses negative seeds; NumPy's Seed
 
 class ResultFileError(ValueError):
     """A result file that cannot be trusted (the message names the file and the reason)."""
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def dumps(data, default=None) -> str:
-    """Strict JSON (``ValueError`` on NaN or infinity)."""
-    return json.dumps(data, indent=1, default=default, allow_nan=False)
-
-
-def write_atomic(path, data, default=None) -> None:
-    """``data`` as strict JSON at ``path`` through a temporary file and a rename (never
-    half-written); ``default`` as in ``json.dump``. The mode is the umask's, as ``open`` gives."""
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    text = dumps(data, default=default)  # before any file exists: a NaN leaves nothing behind
-    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        pathlib.Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def remove_stale_temporaries(path) -> list[str]:
-    """Delete the temporary files ``write_atomic`` left beside ``path`` when a writer was killed
-    (call it only while holding ``path``'s lock); returns their names."""
-    path = pathlib.Path(path)
-    removed = []
-    for tmp in path.parent.glob(f"{path.name}*.tmp"):
-        tmp.unlink(missing_ok=True)
-        removed.append(tmp.name)
-    return removed
 
 
 def _refuse_constant(name):
@@ -145,8 +104,6 @@ def validate_result(data, path, scenario, policy: str, seeds) -> dict:
     """``data`` (parsed from ``path``) if it is a trustworthy result file for this run
     (``scenario``: an ``eval.suites.Scenario``; ``seeds``: the run's seed list); else
     ``ResultFileError`` with the reason. See the module docstring for what is checked."""
-    from eval.metrics import HIGHER_IS_BETTER, RANGES
-
     if not isinstance(data, dict):
         raise ResultFileError(f"result file {path} holds {type(data).__name__}, not an object")
     if data.get("schema_version") != SCHEMA_VERSION:
@@ -165,6 +122,9 @@ def validate_result(data, path, scenario, policy: str, seeds) -> dict:
         raise ResultFileError(_first_error(err, path)) from None
     if data["env"] != scenario.env:
         raise ResultFileError(f"{path}: env {data['env']!r}, the scenario's is {scenario.env!r}")
+    from marl_sampling.registry import spec
+
+    record = {m.name: m for m in spec(scenario.env).metrics}
     if data["config"] != scenario.config:
         raise ResultFileError(
             f"{path}: config {data['config']} differs from the scenario's {scenario.config}"
@@ -186,11 +146,11 @@ def validate_result(data, path, scenario, policy: str, seeds) -> dict:
         if ep["failure"] is not None and ep["metrics"]:
             raise ResultFileError(f"{where}: a failed episode with metrics")
         for name, value in ep["metrics"].items():
-            if name not in HIGHER_IS_BETTER:
+            if name not in record:
                 raise ResultFileError(f"{where}.metrics.{name}: unknown metric")
             if not math.isfinite(value):
                 raise ResultFileError(f"{where}.metrics.{name}: {value} is not finite")
-            low, high = RANGES.get(name, (-math.inf, math.inf))
+            low, high = record[name].low, record[name].high
             if not low <= value <= high:
                 raise ResultFileError(
                     f"{where}.metrics.{name}: {value} is outside its range [{low}, {high}]"

@@ -56,15 +56,14 @@ import time
 
 import numpy as np
 
-from eval.provenance import git_commit, hardware, versions
-from eval.results import (
-    SCHEMA_VERSION,
-    ResultFileError,
-    read_json,
+from eval.provenance import (
+    git_commit,
+    hardware,
     remove_stale_temporaries,
-    validate_result,
+    versions,
     write_atomic,
 )
+from eval.results import SCHEMA_VERSION, ResultFileError, read_json, validate_result
 
 __all__ = ["SCHEMA_VERSION", "git_commit", "hardware", "versions", "write_atomic", "run", "main"]
 MAX_CURVE_POINTS = 300
@@ -95,9 +94,10 @@ def run_episode(
     ``sandbox``: ``eval.sandbox.Limits`` to run the policy in a limited child process (its
     failures become a failed episode), or None."""
     import marl_sampling
-    from eval.metrics import CURVES, episode_metrics
+    from eval.metrics import episode_metrics
     from eval.policies import make_policy
     from eval.rollout import rollout
+    from marl_sampling.registry import spec
 
     commit = scenario.get("git_commit", "unknown")
     env = marl_sampling.make(scenario["env"], **scenario["config"])
@@ -127,7 +127,7 @@ def run_episode(
     if bad:
         return failed_episode(seed, ep.steps, f"non-finite metrics {bad}", commit)
     curves = {}
-    for key in CURVES.get(scenario["env"], ()):
+    for key in spec(scenario["env"]).curves:
         if key in ep.curves:
             steps, values = subsample(ep.curves[key])
             if not all(math.isfinite(v) for v in values):
@@ -304,11 +304,11 @@ def _run_locked(
     rerun_invalid,
     verify,
 ) -> dict:
-    from eval.metrics import PRIMARY
+    from eval.metrics import primary as primary_metric
 
     commit = git_commit()
     # episodes stored by a runner that did not compute today's primary metric are run again
-    primary = PRIMARY.get(scenario.env)
+    primary = primary_metric(scenario.env)
     done = [
         e
         for e in load_existing(out, scenario, policy_spec, seeds, rerun_invalid)

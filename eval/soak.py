@@ -10,35 +10,31 @@ report is rewritten after every run, and ``--resume`` keeps the finished runs of
 report at ``--out``, so a soak of many hours can be stopped and continued. ``--chunk-steps N``
 splits every run into chunks of N steps, each a fresh env saved on its own (``split_chunks``):
 a soak that takes more than one sitting (``gp_coverage_v0``'s million steps) then loses at most
-the chunks in flight when it is stopped. Every run records the git commit it ran at.
+the chunks in flight when it is stopped. Every run records the git commit it ran at, the
+report the commit, hardware and versions (``eval.provenance``).
 
-Each *setting* below is one env id with config overrides that switch on the hazards its module
+Each *setting* of ``eval/soak.toml`` (``SETTINGS``, read from it; each entry says which hazards
+it switches on) is one env id with config overrides that switch on the hazards its module
 documents; each is run for ``N`` steps (default 20,000) under every *policy* that applies:
 ``random`` (uniform actions in the action space, ``baselines.make("random", env)``), every
-baseline of ``baselines.available()`` that ``baselines.supports`` the env and accepts the
-setting's config, and, for the quadrotor's attitude mode, ``descent`` (a scripted vertical
-descent, below). Episodes are reset when they end (``reset(seed=seed + episode)``; the policy is
-reset with the same seed), so a problem can be replayed from its episode and step.
+baseline of ``baselines.supporting(env_id)`` that accepts the setting's config, and the
+setting's soak-only scripted ``policies`` (``SCRIPTED``: ``descent``, a scripted vertical
+descent for the quadrotor's attitude mode, below). Episodes are reset when they end
+(``reset(seed=seed + episode)``; the policy is reset with the same seed), so a problem can be
+replayed from its episode and step.
 
-Settings (env: the hazards switched on):
+Settings (env: the hazards switched on; the file has the numbers):
 
-* ``td-quadrotor-airwake`` (``target_detection_v0``): the 6-DOF fleet of 10 crowded into a
-  6 m x 6 m domain (mutual downwash between closely spaced vehicles), a ship airwake of 6 m/s
-  whose separated corner lies at the flight altitude plus Dryden gusts of sigma 2 m/s per axis,
-  pymunk targets rolling into three obstacles.
-* ``gp-largest-window`` (``gp_coverage_v0``): 72 h episodes, 8 vehicles, correlation threshold
-  1e-8 (the map keeps the last 24.5 h, 784 measurements), scales unknown (the ground-truth
-  sampler's window too).
+* ``td-quadrotor-airwake`` (``target_detection_v0``): the 6-DOF fleet crowded into a small
+  domain (mutual downwash), a ship airwake with Dryden gusts, targets rolling into obstacles.
+* ``gp-largest-window`` (``gp_coverage_v0``): the largest GP window, scales unknown.
 * ``gp-quadrotor-airwake`` (``gp_coverage_v0``): the 6-DOF fleet in that airwake and those gusts.
-* ``proximity-gusts`` (``proximity_flight_v0``): two hovering upper vehicles, four lower ones
-  flying through their rotor wakes with no wind compensation, Dryden gusts of 2 m/s.
-* ``pitch-strong-wind`` (``pitch_stand_v0``): wind up to the top of the filter's grid, 10 m/s.
-* ``qw-ship-airwake`` (``quadrotor_wind_v0``): ship landing, free stream 6-8 m/s, gusts 1.5-2 m/s.
-* ``qw-proximity-downwash`` (``quadrotor_wind_v0``): hover 1 m under a vehicle whose induced
-  velocity is 4-6 m/s, gusts 1-2 m/s.
-* ``qw-vrs-descent`` (``quadrotor_wind_v0``): attitude mode from 9 m up; ``descent`` commands
-  40-70 % of the hover thrust, so the vehicle falls at up to 8 m/s through the vortex-ring region
-  (0 > V_c > -2 v_h, v_h = 5.7 m/s) until it strikes the ground; gusts 1-2 m/s.
+* ``proximity-gusts`` (``proximity_flight_v0``): lower vehicles through the upper ones' rotor
+  wakes with no wind compensation, Dryden gusts.
+* ``pitch-strong-wind`` (``pitch_stand_v0``): wind up to the top of the filter's grid.
+* ``qw-ship-airwake``, ``qw-proximity-downwash``, ``qw-vrs-descent`` (``quadrotor_wind_v0``):
+  ship landing in a strong airwake; hover under strong downwash; a descent through the
+  vortex-ring region until the vehicle strikes the ground.
 
 Checks after every ``reset`` and ``step``, each failure a *problem* (counted, the first few kept
 with their episode, seed and step):
@@ -76,16 +72,17 @@ import json
 import math
 import os
 import pathlib
-import platform
 import resource
 import sys
 import time
+import tomllib
 import traceback
 import weakref
+from typing import NamedTuple
 
 import numpy as np
 
-from eval.provenance import cpu_model
+from eval.provenance import git_commit, provenance, write_atomic
 
 DEFAULT_STEPS = 20_000
 WARMUP_STEPS = 1_000
@@ -94,74 +91,31 @@ RSS_TOLERANCE_FRACTION = 0.10
 MAX_EXAMPLES = 5  # problems kept per run (all are counted)
 MAX_EXCEPTIONS = 20  # a run stops after this many exceptions
 
-OBSTACLES_6M = [[-1.5, 1.5, 0.6], [1.6, -1.0, 0.7], [0.0, 0.0, 0.4]]
-STRONG_WIND = {"airwake": {"speed": 6.0}, "dryden": {"sigma": 2.0}}
+SETTINGS_FILE = pathlib.Path(__file__).resolve().parent / "soak.toml"
 
-# name -> (env id, config overrides, extra soak-only policies)
-SETTINGS: dict[str, tuple[str, dict, tuple]] = {
-    "td-quadrotor-airwake": (
-        "target_detection_v0",
-        {
-            "dynamics": "quadrotor",
-            "wind": STRONG_WIND,
-            "mutual_downwash": True,
-            "n_vehicles": 10,
-            "half_width": 3.0,
-            "grid_n": 30,
-            "n_targets": 5,
-            "target_motion": "rolling",
-            "obstacles": OBSTACLES_6M,
-            "horizon": 1000,
-        },
-        (),
-    ),
-    "gp-largest-window": (
-        "gp_coverage_v0",
-        {
-            "duration": 72.0,
-            "n_vehicles": 8,
-            "correlation_threshold": 1e-8,
-            "scales_known": False,
-        },
-        (),
-    ),
-    "gp-quadrotor-airwake": (
-        "gp_coverage_v0",
-        {"dynamics": "quadrotor", "wind": STRONG_WIND, "duration": 24.0},
-        (),
-    ),
-    "proximity-gusts": (
-        "proximity_flight_v0",
-        {"n_vehicles": 4, "n_upper": 2, "gust_sigma": 2.0, "compensation": "none"},
-        (),
-    ),
-    "pitch-strong-wind": ("pitch_stand_v0", {"wind_range": (0.0, 10.0), "wind_scale": 10.0}, ()),
-    "qw-ship-airwake": (
-        "quadrotor_wind_v0",
-        {
-            "task": "ship_landing",
-            "airwake_speed_range": (6.0, 8.0),
-            "gust_sigma_range": (1.5, 2.0),
-        },
-        (),
-    ),
-    "qw-proximity-downwash": (
-        "quadrotor_wind_v0",
-        {"task": "proximity", "downwash_vi_range": (4.0, 6.0), "gust_sigma_range": (1.0, 2.0)},
-        (),
-    ),
-    "qw-vrs-descent": (
-        "quadrotor_wind_v0",
-        {
-            "task": "hover",
-            "action_mode": "attitude",
-            "home": (0.0, 0.0, 9.0),
-            "max_distance": 19.0,
-            "gust_sigma_range": (1.0, 2.0),
-        },
-        ("descent",),
-    ),
-}
+
+class Setting(NamedTuple):
+    """One soak setting: env id, config overrides, the soak-only scripted policies it adds."""
+
+    env: str
+    config: dict
+    scripted: tuple
+
+
+def load_settings(path=SETTINGS_FILE) -> dict[str, Setting]:
+    """The settings of ``path`` (``eval/soak.toml``) by id, in the file's order."""
+    out = {}
+    for raw in tomllib.loads(pathlib.Path(path).read_text()).get("settings", []):
+        missing = {"id", "env", "config"} - set(raw)
+        if missing:
+            raise ValueError(f"{path}: setting {raw.get('id', '?')} lacks {sorted(missing)}")
+        if raw["id"] in out:
+            raise ValueError(f"{path}: setting {raw['id']} appears twice")
+        out[raw["id"]] = Setting(raw["env"], dict(raw["config"]), tuple(raw.get("policies", ())))
+    return out
+
+
+SETTINGS = load_settings()
 
 
 class DescentPolicy:
@@ -321,10 +275,7 @@ def policies_for(setting: str, requested=None) -> list[str]:
     import baselines
 
     env_id, _, scripted = SETTINGS[setting]
-    names = ["random"] + [
-        b for b in baselines.available() if b != "random" and baselines.supports(b, env_id)
-    ]
-    names += list(scripted)
+    names = ["random", *baselines.supporting(env_id, analytic_only=True), *scripted]
     if requested:
         names = [n for n in names if n in requested]
     return names
@@ -544,17 +495,10 @@ def _soak_job(args, progress=None) -> dict:
     job, seed, chunk_steps = args
     name, policy, planned, chunk, chunks, n = job
     run = soak_run(name, policy, n, seed=seed + chunk * (chunk_steps or 0), progress=progress)
-    out = {**run, "planned_steps": planned, "commit": _commit(), "pid": os.getpid()}
+    out = {**run, "planned_steps": planned, "git_commit": git_commit(), "pid": os.getpid()}
     if chunks > 1:
         out.update(chunk=chunk, chunks=chunks, chunk_steps=chunk_steps)
     return out
-
-
-def _commit() -> str | None:
-    """The git commit of this checkout (``+dirty`` if its tracked files differ), or None."""
-    from eval.provenance import git_commit
-
-    return git_commit(short=True, default=None)
 
 
 def _finished_runs(out, seed: int) -> dict:
@@ -603,21 +547,14 @@ def run_soak(
     started = datetime.datetime.now().astimezone().isoformat(timespec="seconds")
 
     def report():
-        import numba
-
         done = sorted(runs, key=lambda r: order.get(_key(r), 1 << 30))
         return {
             "date": started,
-            "hardware": cpu_model(),
-            "cpus": os.cpu_count(),
-            "python": platform.python_version(),
-            "numpy": np.__version__,
-            "numba": numba.__version__,
+            **provenance(),  # git_commit, hardware, versions (eval.provenance)
             "seed": seed,
             "workers": workers,
             "steps_per_env": steps_per_env,
             "chunk_steps": chunk_steps,
-            "commit": _commit(),
             "rss_tolerance_mb": RSS_TOLERANCE_MB,
             "rss_tolerance_fraction": RSS_TOLERANCE_FRACTION,
             "resumed_runs": resumed,
@@ -628,8 +565,6 @@ def run_soak(
     def finished(run):
         runs.append(run)
         if out is not None:
-            from eval.results import write_atomic
-
             write_atomic(out, report(), default=str)
 
     bar = None
@@ -756,7 +691,8 @@ def markdown_summary(reports) -> str:
         f"peak {growth:.1f} MB"
     )
     line += f", current {max(now):.1f} MB." if now else "."
-    commits = sorted({r["commit"] for r in runs if r.get("commit")})
+    # "commit": the key of reports written before eval.provenance was shared
+    commits = sorted({c for r in runs if (c := r.get("git_commit", r.get("commit")))})
     if commits:
         line += f" Commits: {', '.join(commits)}."
     return "\n".join(rows + ["", line])
@@ -835,8 +771,6 @@ def main(argv=None) -> int:
     except ValueError as err:
         ap.error(str(err))
     print(format_table(report))
-    from eval.results import write_atomic
-
     write_atomic(out, report, default=str)
     print(f"\n{report['problems']} problem(s); report written to {out}")
     for r in report["runs"]:

@@ -1,4 +1,5 @@
-"""The environment registry: ``make(env_id, **config)`` and ``registered_envs()``.
+"""The environment registry: ``make(env_id, **config)``, ``registered_envs()`` and ``spec(env_id)``,
+each env's record (``EnvSpec``: module, kind, metrics, primary metric, curves, short episode).
 
 Every environment module follows PettingZoo's convention: ``parallel_env(**config)`` (the
 ``ParallelEnv``), ``env(**config)`` (the AEC wrapper) and ``raw_env`` (the class); a single-agent
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import math
 import re
 from dataclasses import dataclass
 
@@ -20,17 +22,77 @@ _ID = re.compile(r"^[a-z][a-z0-9_]*_v\d+$")
 
 
 @dataclass(frozen=True)
+class Metric:
+    """One per-episode figure of merit, under the name result files store it.
+
+    higher_is_better : its direction (rankings, normalised scores, the best baseline);
+    low, high : what a stored value can be (``eval.results.validate_result`` refuses a value
+    outside: fractions in [0, 1], errors and rates non-negative)."""
+
+    name: str
+    higher_is_better: bool
+    low: float = -math.inf
+    high: float = math.inf
+
+
+@dataclass(frozen=True)
 class EnvSpec:
-    """env_id : versioned id; module : import path of the env module; kind : ``"parallel"`` or
-    ``"gymnasium"``; gymnasium_id : the Gymnasium registration (Gymnasium envs only)."""
+    """The record of one env: every fact about it that the layers above read.
+
+    env_id : versioned id; module : import path of the env module (``raw_env``, ``parallel_env``
+    / ``env``; ``raw_env.config_class`` is its config dataclass); kind : ``"parallel"`` or
+    ``"gymnasium"``; gymnasium_id, vector_entry_point, max_episode_steps : the Gymnasium
+    registration (Gymnasium envs only; see ``register``).
+
+    metrics : its ``Metric`` records (computed per episode by ``eval.metrics``, keyed by env id);
+    primary : the one the leaderboard ranks and normalises by; curves : the info keys a result
+    file keeps as curves (subsampled); short : config overrides that shorten an episode to a
+    few dozen or a hundred steps through its length field alone (``horizon`` or ``duration``),
+    for quick whole-episode checks (``tests/test_determinism.py``).
+
+    The baselines that support an env declare it themselves (``envs`` of a ``baselines.Policy``;
+    ``baselines.supporting(env_id)``), and the soak settings of an env are in
+    ``eval/soak.toml``: this layer imports nothing from the layers above it."""
 
     env_id: str
     module: str
     kind: str = "parallel"
     gymnasium_id: str | None = None
+    vector_entry_point: str | None = None
+    max_episode_steps: int | None = None
+    metrics: tuple[Metric, ...] = ()
+    primary: str | None = None
+    curves: tuple[str, ...] = ()
+    short: tuple[tuple[str, object], ...] = ()
 
     def load(self):
         return importlib.import_module(self.module)
+
+    def make(self, **config):
+        """The env with config overrides ``config`` (``marl_sampling.make``)."""
+        module = self.load()
+        return module.parallel_env(**config) if self.kind == "parallel" else module.env(**config)
+
+    def config_class(self):
+        """The env's config dataclass (``raw_env.config_class`` of its module)."""
+        return self.load().raw_env.config_class
+
+    def metric(self, name: str) -> Metric:
+        """The ``Metric`` record ``name`` of this env; ``ValueError`` if it has none."""
+        for m in self.metrics:
+            if m.name == name:
+                return m
+        known = ", ".join(m.name for m in self.metrics) or "none"
+        raise ValueError(f"env {self.env_id} has no metric {name!r}; its metrics: {known}")
+
+    @property
+    def metric_names(self) -> tuple[str, ...]:
+        return tuple(m.name for m in self.metrics)
+
+    @property
+    def short_config(self) -> dict:
+        """``short`` as config overrides."""
+        return dict(self.short)
 
 
 _REGISTRY: dict[str, EnvSpec] = {}
@@ -43,8 +105,13 @@ def register(
     gymnasium_id: str | None = None,
     vector_entry_point: str | None = None,
     max_episode_steps: int | None = None,
+    metrics=(),
+    primary: str | None = None,
+    curves=(),
+    short: dict | None = None,
 ):
-    """Add an environment module to the registry (and to Gymnasium's, for Gymnasium envs).
+    """Add an env's record (``EnvSpec``, whose docstring says what each field means) to the
+    registry, and a Gymnasium env to Gymnasium's registry.
 
     vector_entry_point : the name in ``module`` of a Gymnasium ``VectorEnv`` class (Gymnasium
     envs only), registered so that ``gymnasium.make_vec(gymnasium_id, num_envs=B,
@@ -57,10 +124,27 @@ def register(
         raise ValueError(f"env_id {env_id!r} must look like 'name_v0' (lower case, versioned)")
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
-    if env_id in _REGISTRY and _REGISTRY[env_id] != EnvSpec(env_id, module, kind, gymnasium_id):
+    metrics = tuple(metrics)
+    names = [m.name for m in metrics]
+    if len(set(names)) != len(names):
+        raise ValueError(f"env {env_id}: metric names {names} repeat")
+    if metrics and primary not in names:
+        raise ValueError(f"env {env_id}: primary {primary!r} is not one of its metrics {names}")
+    new = EnvSpec(
+        env_id,
+        module,
+        kind,
+        gymnasium_id,
+        vector_entry_point,
+        max_episode_steps,
+        metrics,
+        primary,
+        tuple(curves),
+        tuple((short or {}).items()),
+    )
+    if env_id in _REGISTRY and _REGISTRY[env_id] != new:
         raise ValueError(f"env_id {env_id!r} is already registered to {_REGISTRY[env_id].module}")
-    spec = EnvSpec(env_id, module, kind, gymnasium_id)
-    _REGISTRY[env_id] = spec
+    _REGISTRY[env_id] = new
     if kind == "gymnasium" and gymnasium_id is not None:
         import gymnasium
 
@@ -74,7 +158,7 @@ def register(
                 vector_entry_point=vector,
                 max_episode_steps=max_episode_steps,
             )
-    return spec
+    return new
 
 
 def gymnasium_vector_env(target: str, num_envs: int, max_episode_steps=None, **config):
@@ -100,6 +184,7 @@ def registered_envs() -> list[str]:
 
 
 def spec(env_id: str) -> EnvSpec:
+    """The record of ``env_id``; ``ValueError`` naming the registered ids if there is none."""
     if env_id not in _REGISTRY:
         known = ", ".join(registered_envs()) or "none yet"
         raise ValueError(f"unknown env_id {env_id!r}; registered: {known}")
@@ -110,8 +195,4 @@ def make(env_id: str, **config):
     """Build a registered environment: the ``ParallelEnv`` of a multi-agent id (PettingZoo
     parallel API) or the ``gymnasium.Env`` of a single-agent id. ``config`` overrides the env's
     config dataclass; an unknown key raises ``ValueError``."""
-    s = spec(env_id)
-    module = s.load()
-    if s.kind == "parallel":
-        return module.parallel_env(**config)
-    return module.env(**config)
+    return spec(env_id).make(**config)

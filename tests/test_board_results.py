@@ -163,7 +163,7 @@ def test_a_killed_runner_leaves_no_temporary_file_behind_the_resume(tmp_path):
 
     out = tmp_path / "r.json"
     code = (
-        "import os, signal, types, eval.results as r\n"
+        "import os, signal, types, eval.provenance as r\n"
         "def die(*a):\n"
         "    os.kill(os.getpid(), signal.SIGKILL)\n"
         "r.os = types.SimpleNamespace(**{**vars(os), 'replace': die})\n"
@@ -244,7 +244,7 @@ def test_the_board_json_is_strict_and_files_have_one_mode(tmp_path):
 
 
 def test_write_atomic_refuses_nan_and_an_infinite_metric_is_a_failed_episode(tmp_path):
-    from eval.results import write_atomic
+    from eval.provenance import write_atomic
 
     with pytest.raises(ValueError):
         write_atomic(tmp_path / "x.json", {"a": float("nan")})
@@ -354,7 +354,7 @@ def test_the_board_skips_a_forged_runs_file_that_does_not_reproduce(tmp_path):
 
 def test_every_suite_has_a_current_reference():
     """A suite whose scenarios change needs `python -m eval.reference --suite NAME` again."""
-    from eval.metrics import PRIMARY
+    from eval.metrics import primary
     from eval.suites import load_suite, suite_names
 
     refs = reference.load_references()
@@ -362,5 +362,5 @@ def test_every_suite_has_a_current_reference():
         for sc in load_suite(suite):
             ref = refs[sc.id]
             assert ref["config"] == sc.config and ref["seeds"] == list(sc.seeds), sc.id
-            assert ref["metric"] == PRIMARY[sc.env] and ref["random"] is not None, sc.id
+            assert ref["metric"] == primary(sc.env) and ref["random"] is not None, sc.id
             assert "+dirty" not in ref["git_commit"], sc.id

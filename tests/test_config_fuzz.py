@@ -39,10 +39,7 @@ from marl_sampling import registry
 from marl_sampling.control.feedback_linearization import FLGains
 from marl_sampling.dynamics.pitch_stand import PitchStandParams
 from marl_sampling.dynamics.quadrotor import QuadrotorParams
-from marl_sampling.envs.gp_coverage import GPCoverageConfig
-from marl_sampling.envs.pitch_stand import PitchStandConfig
-from marl_sampling.envs.proximity_flight import ProximityFlightConfig
-from marl_sampling.envs.quadrotor_wind import ACTION_MODES, TASKS, QuadrotorWindConfig
+from marl_sampling.envs.quadrotor_wind import ACTION_MODES, TASKS
 from marl_sampling.envs.target_detection import TargetDetectionConfig
 from marl_sampling.fields.scales import ConstantScales, DipScales
 from marl_sampling.fleet import COMPENSATION
@@ -60,13 +57,8 @@ STEPS = 3
 ALARM_S = 300  # an example that runs longer than this has hung (numba may compile first)
 MEMORY_BUDGET = 3 * 2**30  # bytes an example may add to the process (its arrays and numba's)
 
-CONFIGS = {
-    "target_detection_v0": TargetDetectionConfig,
-    "gp_coverage_v0": GPCoverageConfig,
-    "proximity_flight_v0": ProximityFlightConfig,
-    "pitch_stand_v0": PitchStandConfig,
-    "quadrotor_wind_v0": QuadrotorWindConfig,
-}
+# each registered env's config dataclass, from its record
+CONFIGS = {e: registry.spec(e).config_class() for e in marl_sampling.registered_envs()}
 # small, fast starting points (overrides of the defaults)
 BASE = {
     "target_detection_v0": {"n_vehicles": 3, "n_targets": 2, "grid_n": 12, "horizon": 5},
@@ -307,8 +299,8 @@ def test_base_configs_are_valid_and_fast(env_id):
     check(env_id, dict(BASE[env_id]))
 
 
-def test_the_configs_are_the_registered_envs():
-    assert set(CONFIGS) == set(marl_sampling.registered_envs())
+def test_every_registered_env_has_a_small_config_here():
+    assert set(BASE) == set(marl_sampling.registered_envs())
 
 
 def bug(env_id, must_fail=(), **overrides):
@@ -649,3 +641,39 @@ def test_the_physical_bounds_run_finite_episodes(env_id, overrides):
         over = {name: value * 1.01}
     with pytest.raises(ValueError, match=name):
         marl_sampling.make(env_id, **{**SMALL[env_id], **overrides, **over})
+
+
+def test_the_env_configs_reject_what_used_to_break_them():
+    """One representative of each class of failure, end to end through ``make``."""
+    cases = [
+        ("target_detection_v0", {"half_width": 1e-300}, "half_width"),  # ZeroDivisionError
+        ("target_detection_v0", {"diffusivity": 1e308}, "diffusivity"),  # NaN observations
+        ("target_detection_v0", {"fleet_overrides": {"bogus": 1}}, "fleet_overrides"),
+        ("target_detection_v0", {"mutual_downwash": "yes"}, "mutual_downwash"),
+        ("gp_coverage_v0", {"scales_known": "no"}, "scales_known"),  # silently True
+        ("gp_coverage_v0", {"scales": {"constant": {"tau": -1.0}}}, "scales"),
+        ("gp_coverage_v0", {"duration": 1e308}, "duration"),  # OverflowError
+        ("proximity_flight_v0", {"jet_W0": 0.0}, "jet_W0"),  # ZeroDivisionError
+        ("proximity_flight_v0", {"fleet_overrides": {"compensation": "none"}}, "fleet_overrides"),
+        ("proximity_flight_v0", {"dt": 1e6}, "dt"),  # 2e8 physics steps per step
+        ("pitch_stand_v0", {"angle_limit": 0.589}, "angle_limit"),
+        ("pitch_stand_v0", {"anemometer_noise": 1e308}, "anemometer_noise"),  # OverflowError
+        ("quadrotor_wind_v0", {"control_dt": 1e308}, "control_dt"),  # OverflowError
+        ("quadrotor_wind_v0", {"physics_dt": 1e-8}, "physics_dt"),  # 2e6 physics steps
+        ("quadrotor_wind_v0", {"home": {"a": 1}}, "home"),  # TypeError
+    ]
+    for env_id, overrides, name in cases:
+        with pytest.raises(ValueError, match=name):
+            marl_sampling.make(env_id, **overrides)
+
+
+def test_large_but_sane_values_still_run():
+    """The bounds leave room: noise of 1e6 (mixed in one step), slow but legal step ratios."""
+    env = marl_sampling.make("pitch_stand_v0", wind_process_noise=1e6, horizon=3)
+    env.reset(seed=0)
+    obs, *_ = env.step(np.zeros(2, np.float32))
+    assert np.all(np.isfinite(obs))
+    env = marl_sampling.make("proximity_flight_v0", process_noise=1e6, horizon=3, n_vehicles=1)
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step({"quad_0": np.zeros(2, np.float32)})
+    assert np.all(np.isfinite(obs["quad_0"]))

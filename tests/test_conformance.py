@@ -81,3 +81,85 @@ def test_make_builds_and_rejects(monkeypatch):
         registry.register("Probe", PROBE)
     with pytest.raises(ValueError, match="kind"):
         registry.register("probe_v1", PROBE, kind="aec")
+
+
+@pytest.mark.parametrize("env_id", registry.registered_envs())
+def test_the_env_record_is_complete(env_id):
+    """Everything the layers above read from an env's record (``registry.EnvSpec``) holds: its
+    config class is the env's, its metrics are computed (``eval.metrics``) under the names and
+    within the ranges it declares, its curves are infos of the env, its short episode ends
+    early; a suite scenario, a soak setting and a baseline cover it."""
+    import dataclasses
+
+    import baselines
+    from eval import soak
+    from eval.metrics import episode_metrics
+    from eval.rollout import rollout
+    from eval.suites import all_scenarios
+
+    record = registry.spec(env_id)
+    assert dataclasses.is_dataclass(record.config_class())
+    env = record.make(**record.short_config)
+    assert isinstance(env.unwrapped.cfg, record.config_class())
+    ep = rollout(env, baselines.make("random", env), seed=0)
+    assert ep.steps < 1000, "the short episode is not short"
+    metrics = episode_metrics(env_id, ep, record.short_config)
+    assert record.primary in metrics
+    for name, value in metrics.items():
+        m = record.metric(name)
+        assert m.low <= value <= m.high, (name, value)
+    assert set(record.curves) <= set(ep.curves), "a curve is not an info key of the env"
+    assert any(sc.env == env_id for sc in all_scenarios().values()), "no suite scenario"
+    assert any(s.env == env_id for s in soak.SETTINGS.values()), "no soak setting (eval/soak.toml)"
+    assert baselines.supporting(env_id, analytic_only=True), "no analytic baseline declares it"
+
+
+def test_the_records_agree_with_what_they_name():
+    """The baselines declare registered envs only; the tracker's declaration cap bounds the
+    detection rates (``marl_sampling/envs/__init__.py`` writes it without importing the LRT)."""
+    import baselines
+    from eval.metrics import FUNCTIONS
+    from marl_sampling.estimation.lrt import MAX_DECLARATIONS
+
+    for name in baselines.available():
+        envs = baselines.BASELINES[name].envs
+        assert envs is None or set(envs) <= set(registry.registered_envs()), name
+    assert set(FUNCTIONS) == set(registry.registered_envs())
+    td = registry.spec("target_detection_v0")
+    assert td.metric("captures_per_1000_steps").high == 1000.0 * MAX_DECLARATIONS
+    assert td.metric("false_declarations_per_1000_steps").high == 1000.0 * MAX_DECLARATIONS
+    with pytest.raises(ValueError, match="primary"):
+        registry.register("probe_v2", PROBE, metrics=(registry.Metric("m", True),), primary="x")
+    assert "probe_v2" not in registry.registered_envs()
+
+
+@pytest.mark.parametrize("env_id", marl_sampling.registered_envs())
+def test_an_env_is_freed_once_dropped(env_id):
+    """The chunked soak saw ~20 MB more resident memory per env a process had made: a
+    ``functools.cache`` on ``observation_space`` / ``action_space`` (the class's cache, keyed by
+    ``self``) kept every env that was asked for a space alive, GP window and all. After a reset,
+    steps, both spaces and ``state()``, dropping the env must free it."""
+    import gc
+    import weakref
+
+    from marl_sampling import registry
+
+    env = marl_sampling.make(env_id)
+    parallel = registry.spec(env_id).kind == "parallel"
+    if parallel:
+        env.reset(seed=0)
+        for agent in env.possible_agents:
+            assert env.observation_space(agent) is env.observation_space(agent)
+            env.action_space(agent)
+        env.step({a: env.action_space(a).sample() for a in env.agents})
+        env.state()
+        with pytest.raises(ValueError, match="unknown agent"):
+            env.observation_space("nobody")
+    else:
+        env.reset(seed=0)
+        env.step(env.action_space.sample())
+    ref = weakref.ref(env.unwrapped if not parallel else env)
+    env.close()
+    del env
+    gc.collect()
+    assert ref() is None

@@ -3,7 +3,8 @@
 For every scenario of ``eval/suites/*.toml`` (plus the extra cases below: quadrotor mode and
 every target-motion model of ``target_detection_v0``, both action modes of ``quadrotor_wind_v0``)
 ``check_determinism`` plays whole episodes, shortened through the config's episode-length field
-only (``horizon``, or ``duration`` for ``gp_coverage_v0``), under one seeded action sequence:
+only (the env record's ``short``: ``horizon``, or ``duration`` for ``gp_coverage_v0``), under one
+seeded action sequence:
 
 * two fresh envs reset with the same seed give identical observations, rewards, terminations,
   truncations, infos (numbers bit for bit, strings, arrays, nested dicts) and ``state()`` at
@@ -25,16 +26,6 @@ import marl_sampling
 from eval.suites import all_scenarios
 from marl_sampling import registry
 
-# env id -> (episode-length field, value): the only overrides applied to published configs
-SHORT = {
-    "target_detection_v0": ("horizon", 150),
-    # 72 steps of the default dt = 0.25 h: past the window of the default map (about 17 h:
-    # C_t >= 1e-4 with tau = 4 h), so the oldest measurements go stale and are dropped
-    "gp_coverage_v0": ("duration", 18.0),
-    "proximity_flight_v0": ("horizon", 150),
-    "pitch_stand_v0": ("horizon", 150),
-    "quadrotor_wind_v0": ("horizon", 150),
-}
 MIN_STEPS = 24  # "a few dozen": an episode shorter than this must have ended by termination
 
 OBSTACLES = [[-2.0, 2.0, 1.0], [2.5, -1.5, 1.2], [0.0, 0.0, 0.6]]
@@ -66,8 +57,8 @@ def cases() -> dict[str, tuple[str, dict]]:
 
 
 def shortened(env_id: str, config: dict) -> dict:
-    field, value = SHORT[env_id]
-    return {**config, field: value}
+    """``config`` with the env record's short episode (``EnvSpec.short``) applied."""
+    return {**config, **registry.spec(env_id).short_config}
 
 
 # ----------------------------------------------------------------------------- generic helpers
@@ -211,6 +202,8 @@ def test_cases_cover_every_env_and_target_motion():
     assert any(c.get("dynamics") == "quadrotor" for e, c in CASES.values() if "target" in e)
     for env_id in envs:
         assert registry.spec(env_id).kind in ("parallel", "gymnasium")
+        short = registry.spec(env_id).short_config
+        assert len(short) == 1 and set(short) <= {"horizon", "duration"}, env_id
 
 
 def test_most_episodes_reach_truncation():

@@ -245,9 +245,9 @@ def test_team_reward_is_the_mean_per_agent_return():
 
 def test_proximity_primary_metric_ranks_flying_to_the_goal_above_standing_still(tmp_path):
     """crash_rate, the old primary, ranked a policy that never moves first; the return does not."""
-    from eval.metrics import PRIMARY
+    from eval.metrics import primary
 
-    assert PRIMARY["proximity_flight_v0"] == "return"
+    assert primary("proximity_flight_v0") == "return"
     results = {
         p: run.run("proximity-smoke", p, tmp_path / f"{p}.json", workers=1, progress=False)
         for p in ("potential_field", "random")

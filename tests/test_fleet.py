@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from marl_sampling.fleet import Fleet, FleetConfig
+from marl_sampling.fleet import Fleet, FleetConfig, config_with_overrides
 from marl_sampling.wind.airwake import ShipAirwake
 from marl_sampling.wind.base import WindField
 from marl_sampling.wind.turbulence import DrydenGusts
@@ -172,3 +172,24 @@ def test_the_core_never_imports_torch():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
+
+
+def test_fleet_overrides_are_checked_by_name():
+    """Unknown or duplicated keys were TypeErrors, ``quadrotor=None`` an AttributeError."""
+    env = dict(n_vehicles=2, max_speed=0.5)
+    assert config_with_overrides({"physics_dt": 0.01}, **env).physics_dt == 0.01
+    cases = [
+        ({"bogus": 1}, "unknown FleetConfig field"),
+        ({"n_vehicles": 3}, "may not set"),
+        ({"wind": None}, "may not set"),
+        (None, "must be a dict"),
+        ({"quadrotor": None}, "quadrotor must be a QuadrotorParams"),
+        ({"physics_dt": -1.0}, "physics_dt must be positive"),
+    ]
+    for overrides, match in cases:
+        with pytest.raises(ValueError, match=f"fleet_overrides.*{match}"):
+            config_with_overrides(overrides, reserved=("wind",), **env)
+    with pytest.raises(ValueError, match="gains must be an FLGains"):
+        FleetConfig(gains="x")
+    with pytest.raises(ValueError, match="mutual_downwash must be True or False"):
+        FleetConfig(mutual_downwash="no")

@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
 
-from marl_sampling.estimation.grid_filter import BOUNDARIES, GridFilter, transition_matrix
+from marl_sampling.estimation.grid_filter import (
+    BOUNDARIES,
+    UNIFORM_AFTER,
+    GridFilter,
+    transition_matrix,
+)
 
 
 def gauss_log(x, mean, std):
@@ -250,3 +256,23 @@ def test_bad_input_names_the_field():
         f.predict([0.1, 0.1, 0.1])
     with pytest.raises(ValueError, match="axis must be in"):
         f.marginal(2)
+
+
+@pytest.mark.parametrize("boundary", ["reflect", "wrap"])
+def test_a_huge_random_walk_mixes_in_one_step(boundary):
+    """``process_noise=1e308`` was an OverflowError, 1e6 a blur over millions of images."""
+    x = np.linspace(0.0, 10.0, 21)
+    extent = 21 * 0.5 if boundary == "wrap" else 10.5
+    just_below = transition_matrix(x, UNIFORM_AFTER * extent * (1 - 1e-9), boundary)
+    at = transition_matrix(x, UNIFORM_AFTER * extent, boundary)
+    np.testing.assert_allclose(at, just_below, rtol=0, atol=1e-12)  # continuous at the switch
+    start = time.perf_counter()
+    for std in (1e6, 1e300):
+        t = transition_matrix(x, std, boundary)
+        np.testing.assert_allclose(t.sum(axis=0), 1.0)
+        np.testing.assert_array_equal(t, at)
+    assert time.perf_counter() - start < 1.0
+    f = GridFilter([x], boundary=boundary)
+    f.update(-((x - 3.0) ** 2))
+    f.predict(1e300)
+    np.testing.assert_allclose(f.posterior(), at[:, 0])

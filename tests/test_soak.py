@@ -178,7 +178,7 @@ def test_chunks_split_a_run_and_resume_one_by_one(tmp_path):
     first = json.loads(out.read_text())
     assert [(r["chunk"], r["steps"]) for r in first["runs"]] == [(0, 10), (1, 10), (2, 5)]
     assert all(r["planned_steps"] == 25 and r["chunks"] == 3 for r in first["runs"])
-    assert first["runs"][0]["commit"] and first["chunk_steps"] == 10
+    assert first["runs"][0]["git_commit"] and first["chunk_steps"] == 10
     # chunk 0 is the start of the unchunked run: same episodes, same seeds
     whole = soak.soak_run("pitch-strong-wind", "random", 10, seed=0)
     assert whole["episodes"] == first["runs"][0]["episodes"]
@@ -233,13 +233,15 @@ def test_summary_prints_the_readme_table(tmp_path, capsys):
         "rss_now_end_mb": 91.0,
         "problems": 0,
         "problem_kinds": {},
-        "commit": "abc1234",
+        "commit": "abc1234",  # the key of reports written before eval.provenance was shared
     }
     a = {"runs": [dict(base, setting="s1", policy="random", steps=10, chunk=0, chunks=2)]}
     b = {
         "runs": [
             dict(base, setting="s1", policy="random", steps=30, chunk=1, chunks=2, seconds=3.0),
-            dict(base, setting="s1", policy="pitch_fl", steps=5, rss_end_mb=103.0),
+            dict(
+                base, setting="s1", policy="pitch_fl", steps=5, rss_end_mb=103.0, git_commit="f00"
+            ),
             {"setting": "s1", "env": "pitch_stand_v0", "policy": "x", "skipped": "declines"},
         ]
     }
@@ -249,7 +251,7 @@ def test_summary_prints_the_readme_table(tmp_path, capsys):
     out = capsys.readouterr().out.splitlines()
     assert out[2] == "| s1 | pitch_stand_v0 | 45 (6) | 0 | random 10, pitch_fl 5 |"
     assert "pitch_stand_v0 45" in out[4] and "peak 3.0 MB" in out[4] and "current 1.0" in out[4]
-    assert "Commits: abc1234." in out[4]
+    assert "Commits: abc1234, f00." in out[4]
     with pytest.raises(SystemExit):
         soak.main(["--summary", str(tmp_path / "missing.json")])
 

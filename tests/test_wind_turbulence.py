@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from marl_sampling.wind import from_spec
 from marl_sampling.wind.base import KIND_DRYDEN
 from marl_sampling.wind.turbulence import DrydenGusts, dryden_add
 from tests.twins.turbulence import dryden_series, dryden_velocity
@@ -211,3 +212,10 @@ def test_numpy_twin_agrees(config):
 def test_bad_config_raises(kwargs, field):
     with pytest.raises(ValueError, match=field.replace(".", r"\.")):
         DrydenGusts(**kwargs)
+
+
+def test_a_bad_wind_spec_names_the_wind():
+    with pytest.raises(ValueError, match="wind 'dryden': DrydenGusts.sigma"):
+        from_spec({"dryden": {"sigma": -1.0}})
+    with pytest.raises(ValueError, match="bad options for wind 'uniform'"):
+        from_spec({"uniform": {"nope": 1}})

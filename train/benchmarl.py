@@ -390,7 +390,9 @@ def train(args: Args) -> dict:
     common.set_torch_threads(args.torch_threads)
     out.mkdir(parents=True, exist_ok=True)
     (out / "benchmarl").mkdir(exist_ok=True)
-    (out / "args.json").write_text(json.dumps(dataclasses.asdict(args), indent=1))
+    from eval.provenance import write_atomic
+
+    write_atomic(out / "args.json", dataclasses.asdict(args))
     say = print if args.progress else (lambda *a, **k: None)
     resume_step = None
     if restore is not None:

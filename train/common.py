@@ -127,9 +127,14 @@ def write_policy_dir(
 
     activation : of the hidden layers (``tanh``, ``relu``). output : how the last layer becomes
     an action, ``clip`` (to the Box) or ``tanh_scale`` (tanh, then rescaled to the Box); see
-    ``eval.policies``. extra : more manifest keys (``algo``, ``trained_timesteps``, ...).
+    ``eval.policies``. extra : more manifest keys (``algo``, ``trained_timesteps``, ...). The
+    manifest records the format and version ``eval.policies`` defines and the provenance of
+    ``eval.provenance`` (commit, hardware, versions), and is written atomically.
     """
     from safetensors.numpy import save_file
+
+    from eval.policies import MANIFEST_FORMAT, MANIFEST_VERSION
+    from eval.provenance import provenance, write_atomic
 
     path = pathlib.Path(path)
     path.mkdir(parents=True, exist_ok=True)
@@ -138,8 +143,8 @@ def write_policy_dir(
         str(path / "weights.safetensors"),
     )
     manifest = {
-        "format": "marl_sampling-policy",
-        "version": 1,
+        "format": MANIFEST_FORMAT,
+        "version": MANIFEST_VERSION,
         "env_id": env_id,
         "architecture": {
             "type": "mlp",
@@ -149,9 +154,10 @@ def write_policy_dir(
         },
         "weights": "weights.safetensors",
         "privileged": False,
+        **provenance(),
         **(extra or {}),
     }
-    (path / "manifest.json").write_text(json.dumps(manifest, indent=1))
+    write_atomic(path / "manifest.json", manifest)
 
 
 def set_torch_threads(n: int) -> None:
@@ -209,7 +215,7 @@ def interval(values) -> dict:
 def evaluate_episodes(policy_dir, env_id: str, config: dict, seeds) -> list[float]:
     """The primary metric of a policy directory on each of ``seeds`` (``eval.rollout``)."""
     import marl_sampling
-    from eval.metrics import PRIMARY, episode_metrics
+    from eval.metrics import episode_metrics, primary
     from eval.policies import make_policy
     from eval.rollout import rollout
 
@@ -217,7 +223,7 @@ def evaluate_episodes(policy_dir, env_id: str, config: dict, seeds) -> list[floa
     for seed in seeds:
         env = marl_sampling.make(env_id, **config)
         ep = rollout(env, make_policy(f"policy:{policy_dir}", env), seed)
-        values.append(float(episode_metrics(env_id, ep, config)[PRIMARY[env_id]]))
+        values.append(float(episode_metrics(env_id, ep, config)[primary(env_id)]))
     return values
 
 
@@ -283,7 +289,9 @@ class Evaluator:
         c["values"].append(values)
         c["interval"].append([point["ci_low"], point["ci_high"]])
         c["ep_rew_mean"].append(rew)
-        self.path.write_text(json.dumps(c, indent=1))
+        from eval.provenance import write_atomic
+
+        write_atomic(self.path, c, allow_nan=True)  # NaN: a baseline that declined every seed
         return point
 
     def line(self, point: dict) -> str:
@@ -298,19 +306,17 @@ class Evaluator:
 
 
 def baseline_episodes(env_id: str, config: dict, seeds) -> tuple[str, list[float]]:
-    """The best analytic baseline on the env's primary metric (oriented by HIGHER_IS_BETTER,
+    """The best analytic baseline on the env's primary metric (in its direction,
     by its mean over ``seeds``) and its per-episode values."""
     import baselines
     import marl_sampling
-    from eval.metrics import HIGHER_IS_BETTER, PRIMARY, episode_metrics
+    from eval.metrics import episode_metrics, higher_is_better, primary
     from eval.rollout import rollout
 
-    metric = PRIMARY[env_id]
-    sign = 1.0 if HIGHER_IS_BETTER.get(metric, True) else -1.0
+    metric = primary(env_id)
+    sign = 1.0 if higher_is_better(env_id, metric) else -1.0
     best = ("", -np.inf, [])
-    for name in baselines.available():
-        if name == "random" or not baselines.supports(name, env_id):
-            continue
+    for name in baselines.supporting(env_id, analytic_only=True):
         vals = []
         for seed in seeds:
             env = marl_sampling.make(env_id, **config)

@@ -16,7 +16,7 @@ def training(out_dir: pathlib.Path, root: str = "policies") -> dict:
     """
     import matplotlib.pyplot as plt
 
-    from eval.metrics import PRIMARY
+    from eval.metrics import primary
     from train import common
 
     curves = sorted(pathlib.Path(root).glob("*/training_curve.json"))
@@ -41,7 +41,7 @@ def training(out_dir: pathlib.Path, root: str = "policies") -> dict:
                 label=f"{data['baseline']} (best baseline at training time)",
             )
         ax.set_xlabel("training timesteps (agent steps)")
-        ax.set_ylabel(PRIMARY.get(env_id, "metric"))
+        ax.set_ylabel(primary(env_id))
         ax.set_title(f"{env_id} {manifest.get('config', {})}", fontsize=8)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)

@@ -1,6 +1,13 @@
 """The environments, registered with ``marl_sampling.registry`` (import of this package is cheap:
 each env module is imported when it is first made).
 
+This module holds one record per env (``marl_sampling.registry.EnvSpec``): its id, module,
+kind, Gymnasium registration, metrics with their directions and ranges, the primary metric, the
+curves a result file keeps and the config of a short episode. ``eval``, ``train`` and the tests
+read them from here (``marl_sampling.registry.spec(env_id)``); an env's metric functions are in
+``eval/metrics.py``, its soak settings in ``eval/soak.toml``, its scenarios in
+``eval/suites/*.toml``, and each baseline declares the envs it supports.
+
 PettingZoo-style modules: ``from marl_sampling.envs import target_detection_v0``, then
 ``target_detection_v0.parallel_env(**config)`` or ``target_detection_v0.env(**config)`` (AEC);
 the single-agent ``quadrotor_wind_v0`` and ``pitch_stand_v0`` have ``env(**config)`` (a
@@ -8,10 +15,49 @@ the single-agent ``quadrotor_wind_v0`` and ``pitch_stand_v0`` have ``env(**confi
 ``pyproject.toml``.
 """
 
-from marl_sampling.registry import register
+import math
 
-register("target_detection_v0", "marl_sampling.envs.target_detection")
-register("gp_coverage_v0", "marl_sampling.envs.gp_coverage")
+from marl_sampling.registry import Metric, register, registered_envs, spec
+
+INF = math.inf
+# the tracker declares at most MAX_DECLARATIONS = 4 targets a step (a capture or a false one
+# each; marl_sampling/estimation/lrt.py, not imported here: it pulls in scipy); a test checks it
+DECLARATIONS_PER_1000_STEPS = 1000.0 * 4
+
+
+def _fraction(name: str, higher_is_better: bool) -> Metric:
+    return Metric(name, higher_is_better, 0.0, 1.0)
+
+
+def _non_negative(name: str, higher_is_better: bool = False) -> Metric:
+    return Metric(name, higher_is_better, 0.0, INF)
+
+
+CRASH_RATE = _fraction("crash_rate", False)
+RETURN = Metric("return", True)  # the sum of the (team) reward over the episode
+
+register(
+    "target_detection_v0",
+    "marl_sampling.envs.target_detection",
+    metrics=(
+        Metric("captures_per_1000_steps", True, 0.0, DECLARATIONS_PER_1000_STEPS),
+        Metric("false_declarations_per_1000_steps", False, 0.0, DECLARATIONS_PER_1000_STEPS),
+        _fraction("coverage_fraction", True),
+    ),
+    primary="captures_per_1000_steps",
+    curves=("total_captures", "coverage", "total_false_declarations"),
+    short={"horizon": 150},
+)
+register(
+    "gp_coverage_v0",
+    "marl_sampling.envs.gp_coverage",
+    metrics=(_non_negative("mean_mapping_error"), _non_negative("max_mapping_error")),
+    primary="mean_mapping_error",
+    curves=("mean_error", "max_error"),
+    # 72 steps of the default dt = 0.25 h: past the window of the default map (about 17 h:
+    # C_t >= 1e-4 with tau = 4 h), so the oldest measurements go stale and are dropped
+    short={"duration": 18.0},
+)
 register(
     "pitch_stand_v0",
     "marl_sampling.envs.pitch_stand",
@@ -19,8 +65,26 @@ register(
     gymnasium_id="marl_sampling/PitchStand-v0",
     vector_entry_point="vector_env",
     max_episode_steps=500,  # the default horizon (tests/test_conventions.py checks it)
+    metrics=(_non_negative("tracking_rms_rad"), CRASH_RATE, RETURN),
+    primary="tracking_rms_rad",
+    curves=("theta", "target"),
+    short={"horizon": 150},
 )
-register("proximity_flight_v0", "marl_sampling.envs.proximity_flight")
+register(
+    "proximity_flight_v0",
+    "marl_sampling.envs.proximity_flight",
+    metrics=(
+        RETURN,
+        _fraction("goal_rate", True),
+        CRASH_RATE,
+        _non_negative("downwash_exposure"),  # (m/s) s
+    ),
+    # the task's own objective (progress, exposure, collisions, goal, crash): crash_rate alone
+    # ranks a vehicle that never moves first
+    primary="return",
+    curves=("team_reached_fraction", "team_crash_fraction", "team_exposure"),
+    short={"horizon": 150},
+)
 register(
     "quadrotor_wind_v0",
     "marl_sampling.envs.quadrotor_wind",
@@ -28,10 +92,22 @@ register(
     gymnasium_id="marl_sampling/QuadrotorWind-v0",
     vector_entry_point="vector_env",
     max_episode_steps=500,  # the default horizon (tests/test_conventions.py checks it)
+    metrics=(
+        _non_negative("landing_error_m"),  # ship_landing
+        _non_negative("final_error_m"),  # the other tasks
+        CRASH_RATE,
+        _fraction("success_rate", True),
+        RETURN,
+    ),
+    primary="return",
+    curves=("position_error",),
+    short={"horizon": 150},
 )
 
 
-GYMNASIUM_IDS = ("marl_sampling/PitchStand-v0", "marl_sampling/QuadrotorWind-v0")
+def gymnasium_ids() -> tuple:
+    """The Gymnasium ids of the registered Gymnasium envs, sorted."""
+    return tuple(sorted(s.gymnasium_id for s in map(spec, registered_envs()) if s.gymnasium_id))
 
 
 def register_gymnasium_envs() -> tuple:
@@ -39,7 +115,8 @@ def register_gymnasium_envs() -> tuple:
     ids are registered when this package is imported; returns them."""
     import gymnasium
 
-    missing = [i for i in GYMNASIUM_IDS if i not in gymnasium.registry]
+    ids = gymnasium_ids()
+    missing = [i for i in ids if i not in gymnasium.registry]
     if missing:
         raise RuntimeError(f"Gymnasium ids not registered: {missing}")
-    return GYMNASIUM_IDS
+    return ids

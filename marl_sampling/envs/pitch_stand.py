@@ -352,6 +352,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention
     """The ``pitch_stand_v0`` Gymnasium env; see the module docstring."""
 
     metadata = {"name": ENV_ID, "render_modes": ["rgb_array", "human"], "render_fps": 50}
+    config_class = PitchStandConfig
 
     def __init__(self, config: PitchStandConfig | None = None, render_mode=None, **overrides):
         self.cfg = build_config(PitchStandConfig, config, **overrides)

@@ -1014,6 +1014,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
     """The ``quadrotor_wind_v0`` Gymnasium env; see the module docstring."""
 
     metadata = {"name": ENV_ID, "render_modes": ["rgb_array", "human"], "render_fps": 50}
+    config_class = QuadrotorWindConfig
 
     def __init__(self, config: QuadrotorWindConfig | None = None, render_mode=None, **overrides):
         self.cfg = build_config(QuadrotorWindConfig, config, **overrides)
