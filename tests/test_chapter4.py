@@ -3,10 +3,12 @@ captures more targets per 1000 steps than the random and lawnmower baselines (me
 seeds) and covers the domain about once."""
 
 import numpy as np
+import pytest
 
 from eval.figures.detection import fig4_4
 
 
+@pytest.mark.slow
 def test_fig4_4_physics_inspired_beats_random_and_lawnmower(tmp_path):
     m = fig4_4(tmp_path, seeds=range(10))
     assert (tmp_path / "fig4_4.png").stat().st_size > 10_000

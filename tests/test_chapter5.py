@@ -37,6 +37,7 @@ TWO_PI = 2 * math.pi
 ENV = "gp_coverage_v0"
 
 
+@pytest.mark.slow
 def test_fig5_7_nonstationary_coverage_lowers_the_space_time_error():
     """Fig. 5.7 on the proposed scenario (eval.figures.coverage.PROPOSED_FIG5_7; the env's
     default cannot show it, see there): the text reports mean 0.271 -> 0.178 (-34 %) and max
@@ -51,6 +52,7 @@ def test_fig5_7_nonstationary_coverage_lowers_the_space_time_error():
     assert non[:, 1].mean() < uni[:, 1].mean()
 
 
+@pytest.mark.slow
 def test_fig5_6_twelve_vehicles_reach_splay_on_the_stc_path():
     rec = fig5_6_experiment(n=12, seed=1, T_end=30.0)
     assert np.abs(rec["l"][-1]).max() < 0.02
@@ -157,6 +159,7 @@ def test_theorem_5_2_1_against_simulated_coverage_of_a_closed_path(length, sigma
     assert simulate_splay_coverage(n - 1, length, sigma, tau, speed) < 1.0
 
 
+@pytest.mark.slow
 def test_fig5_11_explore_then_exploit_switches_and_the_error_falls():
     """Figs. 5.11-5.12: stationary field, sigma = 1.5 km unknown. The run switches after the
     KL metric falls below the threshold, with the right scale, and the mapping error falls

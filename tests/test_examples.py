@@ -21,7 +21,14 @@ def test_every_example_is_checked():
     assert {p.name for p in EXAMPLES} == set(EXPECTED)
 
 
-@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
+TRAINS = {"sb3_supersuit.py"}  # marked slow: it trains
+
+
+@pytest.mark.parametrize(
+    "path",
+    [pytest.param(p, marks=pytest.mark.slow) if p.name in TRAINS else p for p in EXAMPLES],
+    ids=lambda p: p.name,
+)
 def test_example_runs(path):
     done = subprocess.run(
         [sys.executable, str(path)],

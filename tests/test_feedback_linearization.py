@@ -109,6 +109,7 @@ def test_velocity_tracking_in_wind_with_the_wind_known():
     assert abs(traj[-1, 0, 2] - 1.0) < 0.01
 
 
+@pytest.mark.slow
 def test_fig3_4_aerodynamic_model_has_lower_overshoot_and_settling_time():
     _, m = waypoint_hold_in_wind()
     assert m["aero_overshoot_m"] < 0.5 * m["nominal_overshoot_m"]

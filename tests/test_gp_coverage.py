@@ -48,12 +48,14 @@ def test_the_map_agrees_with_the_direct_formula_through_an_episode():
     env = marl_sampling.make(ENV, n_vehicles=2, duration=6.0)
     env.reset(seed=1)
     rng = np.random.default_rng(1)
-    measured = []
+    measured, steps = [], 0
+    grid = env.grid_xy_km
     while env.agents:
         _, _, _, _, info = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
-        measured.append(np.column_stack([env.positions_km, np.full(2, env._t * env.cfg.dt)]))
-        if env._t % 6 == 0:
-            q = np.column_stack([env._grid_xy, np.full(len(env._grid_xy), env._t * env.cfg.dt)])
+        steps += 1
+        measured.append(np.column_stack([env.positions_km, np.full(2, steps * env.cfg.dt)]))
+        if steps % 6 == 0:
+            q = np.column_stack([grid, np.full(len(grid), steps * env.cfg.dt)])
             pts = env._map.points
             direct = mapping_error(q, pts, env.cfg.scales, env.cfg.noise_variance)
             np.testing.assert_allclose(env.error_map.ravel(), direct, atol=1e-8)

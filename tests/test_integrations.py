@@ -218,6 +218,7 @@ def test_torchrl_set_seed_returns_the_next_batch_seed_and_replays():
 ALGOS = ["mappo", "ippo", "masac", "isac"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ALGOS)
 def test_benchmarl_algorithm_runs_an_iteration(tmp_path, algo):
     from benchmarl.algorithms import IppoConfig, IsacConfig, MappoConfig, MasacConfig
@@ -388,6 +389,7 @@ def test_sb3_agents_that_leave_report_done_once_then_pad_until_the_copy_ends():
         assert end["TimeLimit.truncated"] is True and end["episode"]["l"] == h
 
 
+@pytest.mark.slow
 def test_sb3_ppo_trains_on_the_vecenv():
     from stable_baselines3 import PPO
 
@@ -436,6 +438,7 @@ def test_only_the_integrations_import_frameworks():
     assert inside == {"torchrl.py", "benchmarl.py", "sb3.py"}
 
 
+@pytest.mark.slow
 def test_train_ppo_vectorises_team_envs_with_the_adapter_or_supersuit(tmp_path, capsys):
     from marl_sampling.integrations.sb3 import TeamSB3VecEnv
     from train import ppo

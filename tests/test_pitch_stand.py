@@ -346,6 +346,7 @@ def test_wind_speed_filter_converges():
     assert f.estimate == pytest.approx(5.0)  # uniform prior on [0, 10]
 
 
+@pytest.mark.slow
 def test_fig3_8(tmp_path):
     m = fig3_8(tmp_path)
     assert (tmp_path / "fig3_8.png").stat().st_size > 10_000

@@ -248,7 +248,7 @@ def test_bank_matches_separate_source_locators():
             locs[b].predict()
             locs[b].update(probes[b], z[b])
     for b in range(3):
-        want = locs[b].filter.log_posterior.ravel() if active[b] else locs[b].filter._log_post
+        want = locs[b].filter.log_posterior
         np.testing.assert_allclose(bank.log_post[b], np.ravel(want), rtol=1e-10, atol=1e-10)
         np.testing.assert_allclose(bank.posterior()[b], locs[b].posterior(), atol=1e-14)
         np.testing.assert_array_equal(bank.map()[b], locs[b].estimate("map"))

@@ -67,7 +67,11 @@ def test_gymnasium_and_sb3_checkers_pass(task, mode):
 
 
 def test_registration_and_gymnasium_make():
-    registry.register(qw.ENV_ID, "marl_sampling.envs.quadrotor_wind", "gymnasium", qw.GYMNASIUM_ID)
+    record = registry.spec(qw.ENV_ID)
+    assert (record.module, record.kind) == ("marl_sampling.envs.quadrotor_wind", "gymnasium")
+    assert record.gymnasium_id == qw.GYMNASIUM_ID
+    with pytest.raises(ValueError, match="already registered"):  # another record, same id
+        registry.register(qw.ENV_ID, record.module, record.kind, record.gymnasium_id)
     env = gymnasium.make(qw.GYMNASIUM_ID, task="ship_landing")
     assert env.unwrapped.cfg.task == "ship_landing"
     gym_check(env.unwrapped, skip_render_check=False)  # with a spec: every render mode

@@ -56,6 +56,7 @@ def test_actor_export_matches_the_rllib_module(tmp_path):
     assert 0.0 < np.mean(np.abs(expected) == 1.0) < 1.0  # some clipped, some not
 
 
+@pytest.mark.slow
 def test_rllib_trains_on_a_local_ray_and_the_runner_loads_it(tmp_path):
     out = tmp_path / "rl"
     cmd = [sys.executable, "-m", "train.rllib", "--env", "target_detection_v0"]
@@ -95,6 +96,7 @@ def test_bad_input_exits_2(tmp_path, extra, message):
     assert not (tmp_path / "x" / "manifest.json").exists()
 
 
+@pytest.mark.slow
 def test_ray_backend_gives_the_local_episodes(tmp_path):
     """``eval.run --backend ray`` on a local Ray started here: per-episode results identical to
     the local process pool for the same seeds (a flight scenario and a detection one)."""

@@ -15,6 +15,9 @@ from marl_sampling.scenarios import (
 )
 from marl_sampling.wind.airwake import ShipAirwake
 
+# the flight scenarios of Figs. 3.4-3.10 (marl_sampling/scenarios.py), flown in full
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def landing():

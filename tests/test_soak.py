@@ -60,6 +60,7 @@ def report():
     return main
 
 
+@pytest.mark.slow
 def test_short_soak_has_no_problems(report):
     assert report["problems"] == 0, _describe(report)
     ran = [r for r in report["runs"] if "skipped" not in r]
@@ -129,6 +130,7 @@ def test_steps_per_env_shares_the_budget():
         assert 1001 <= sum(counts) < 1001 + len(counts), (env_id, counts)  # rounded up
 
 
+@pytest.mark.slow
 def test_parallel_workers_give_the_serial_report(tmp_path):
     """Two worker processes run the same steps and find the same (no) problems as one."""
     kw = dict(envs=["pitch_stand_v0"], steps=60, seed=3, progress=False)
@@ -147,6 +149,7 @@ def test_parallel_workers_give_the_serial_report(tmp_path):
         soak.main(["--workers", "0", "--out", str(tmp_path / "x.json")])
 
 
+@pytest.mark.slow
 def test_resume_keeps_finished_runs(tmp_path):
     """The report is written after every run; --resume reruns only what is missing."""
     out = tmp_path / "soak.json"
@@ -163,6 +166,7 @@ def test_resume_keeps_finished_runs(tmp_path):
     assert json.loads(out.read_text())["resumed_runs"] == 0
 
 
+@pytest.mark.slow
 def test_chunks_split_a_run_and_resume_one_by_one(tmp_path):
     """--chunk-steps: each run becomes chunks of fresh envs with their own episode seeds, each
     saved as it finishes; --resume reruns only the missing chunks; the table merges them."""

@@ -14,6 +14,7 @@ from eval.policies import load_policy_dir
 from eval.suites import get_scenario
 
 
+@pytest.mark.slow
 def test_ppo_trains_exports_and_the_runner_loads_it(tmp_path):
     out = tmp_path / "ppo"
     cmd = [
@@ -92,6 +93,7 @@ PF_LEAVE = ["n_vehicles=2", "horizon=40", "start_x=0.3", "start_jitter=0.0",
             "lane_half_width=0.6", "goal_radius=0.5"]  # fmt: skip
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("vectorise", ["team", "supersuit"])
 def test_ppo_trains_on_proximity_flight_where_agents_leave(tmp_path, vectorise):
     """SuperSuit's vector env failed as soon as an agent left ("MarkovVectorEnv does not support
@@ -127,6 +129,7 @@ def test_ppo_trains_on_proximity_flight_where_agents_leave(tmp_path, vectorise):
     assert result["collect_s"] > 0 and result["update_s"] > 0
 
 
+@pytest.mark.slow
 def test_training_figure_draws_the_current_best_baseline(tmp_path):
     """The figure recomputes the baseline on the curve's seeds; the recorded one is kept apart."""
     from eval.figures.training import training
@@ -167,6 +170,7 @@ def train_cli(*args, timeout=300):
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("algo", "output", "extra"),
     [

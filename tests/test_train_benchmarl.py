@@ -93,6 +93,7 @@ def test_critics_read_the_global_state_and_the_exported_actor_matches_torchrl(tm
     np.testing.assert_allclose(np.stack(list(acts.values())), expect[:2], atol=1e-6)
 
 
+@pytest.mark.slow
 def test_mappo_trains_logs_checkpoints_resumes_and_the_runner_loads_it(tmp_path, capsys):
     from train import benchmarl as tb
 

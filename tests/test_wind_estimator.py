@@ -261,6 +261,7 @@ def test_bad_input_names_the_field():
 # ----------------------------------------------------------------------------- Fig. 2.3
 
 
+@pytest.mark.slow
 def test_fig2_3_map_converges():
     rec = fig2_3_experiment(seconds=8.0, rng=np.random.default_rng(0))
     assert rec.t.shape == (161,) and rec.speed_marginal.shape == (161, 121)
