@@ -3,13 +3,13 @@
     python -m eval.reference --suite NAME [--scenarios ID,...] [--workers W] [--runs DIR]
 
 For every scenario of the suite: the primary metric's IQM on the scenario's public seeds of
-``random`` and of every analytic baseline that runs on it (``baselines.available()``; a baseline
-that declines the scenario's config is left out), oriented by ``HIGHER_IS_BETTER``, the best of
-them, and the commit, hardware and versions that produced them (``eval.provenance``). The runs
-go to ``--runs`` (resumed there) or to a temporary folder. ``--scenarios`` recomputes only
-those scenarios and keeps the others of the stored file; each recomputed one records its own
-``git_commit``, hardware, versions and command (a scenario without them was made by the
-file's).
+``random`` and of every analytic baseline that runs on it (``baselines.supporting``; a baseline
+that declines the scenario's config is left out), oriented by the metric's direction (the env's
+record), the best of them, and the commit, hardware and versions that produced them
+(``eval.provenance``). The runs go to ``--runs`` (resumed there) or to a temporary folder.
+``--scenarios`` recomputes only those scenarios and keeps the others of the stored file; each
+recomputed one records its own ``git_commit``, hardware, versions and command (a scenario
+without them was made by the file's).
 
 Every board normalises with these, whatever its ``--policies`` (0 = random, 1 = the best
 analytic baseline): ``normalised_score`` gives None with a reason, never a number, where the
@@ -39,7 +39,7 @@ def compute(suite: str, runs_dir, workers=None, progress=False, only=None) -> di
     ``only``: the ids of the scenarios to compute (the others are left out), or None for all."""
     import baselines
     from eval.leaderboard import interval_estimates, runs_file_name
-    from eval.metrics import HIGHER_IS_BETTER, PRIMARY
+    from eval.metrics import higher_is_better, primary
     from eval.provenance import git_commit, hardware, versions
     from eval.run import run
     from eval.suites import load_suite
@@ -54,12 +54,10 @@ def compute(suite: str, runs_dir, workers=None, progress=False, only=None) -> di
             raise ValueError(f"scenarios {unknown} are not in suite {suite!r}")
         chosen = [sc for sc in chosen if sc.id in only]
     for sc in chosen:
-        metric = PRIMARY[sc.env]
-        higher = HIGHER_IS_BETTER.get(metric, True)
+        metric = primary(sc.env)
+        higher = higher_is_better(sc.env, metric)
         scores = {}
-        for name in baselines.available():
-            if not baselines.supports(name, sc.env):
-                continue
+        for name in baselines.supporting(sc.env):
             path = runs_dir / runs_file_name(sc.id, name, sc.seeds)
             try:
                 res = run(sc.id, name, path, workers=workers, progress=progress)
@@ -156,7 +154,8 @@ def merged(stored: dict, new: dict) -> dict:
 
 
 def main(argv=None) -> int:
-    from eval.results import read_json, write_atomic
+    from eval.provenance import write_atomic
+    from eval.results import read_json
 
     parser = argparse.ArgumentParser(
         prog="python -m eval.reference",

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from marl_sampling.wind import from_spec
 from marl_sampling.wind.base import KIND_DRYDEN
 from marl_sampling.wind.turbulence import DrydenGusts, dryden_add
 from tests.twins.turbulence import dryden_series, dryden_velocity
@@ -243,3 +244,10 @@ def test_gust_memo_gives_the_same_bits_and_forgets_on_request():
     wind_batch_memo(other.codes, other.offsets, other.params, pts, owners, t + 1.5 * h, stale,
                     memo[1:])  # fmt: skip
     assert stale.tobytes() == fresh.tobytes()
+
+
+def test_a_bad_wind_spec_names_the_wind():
+    with pytest.raises(ValueError, match="wind 'dryden': DrydenGusts.sigma"):
+        from_spec({"dryden": {"sigma": -1.0}})
+    with pytest.raises(ValueError, match="bad options for wind 'uniform'"):
+        from_spec({"uniform": {"nope": 1}})
