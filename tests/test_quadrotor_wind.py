@@ -87,6 +87,26 @@ def test_render_shows_a_frame():
     assert qw.raw_env().render() is None
 
 
+def test_render_draws_the_wind_in_the_air_only():
+    """The side view's arrows are the episode's wind (the airwake over the deck), drawn only
+    outside the ship's hull and hangar."""
+    env = qw.raw_env(task="ship_landing", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.render()
+    side = env._fig.axes[0]
+    (arrows,) = side.collections  # the quiver; the ship is a patch
+    pts = arrows.get_offsets()
+    assert len(pts) > 20
+    h = env.cfg.step_height
+    assert np.all(pts[:, 1] >= 0.0) and not np.any((pts[:, 0] < 0.0) & (pts[:, 1] < h))
+    y = env.state[1]
+    xyz = np.column_stack((pts[:, 0], np.full(len(pts), y), pts[:, 1]))
+    w = env.wind_field.velocity(xyz, env.time)
+    np.testing.assert_allclose(arrows.U, w[:, 0])
+    np.testing.assert_allclose(arrows.V, w[:, 2])
+    env.close()
+
+
 # ----------------------------------------------------------------------------- determinism
 
 

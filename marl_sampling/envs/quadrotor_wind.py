@@ -1096,6 +1096,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
         zc = max(0.5 * (s[2] + tgt[2]), half - 0.5)  # the ground near the bottom
         side.set_ylim(zc - half, zc + half)
         top.set_ylim(cy - half, cy + half)
+        self._draw_wind(side, top, (cx, cy, zc), half)
         if c.task == "ship_landing":
             h = c.step_height
             ship = [(-10, -1), (10, -1), (10, 0), (0, 0), (0, h), (-10, h)]
@@ -1105,6 +1106,39 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
             side.axhspan(zc - half - 1.0, 0.0, color="0.85")
         side.set_title(f"{c.task}, t = {self.time:.2f} s")
         top.set_title(f"event: {self._event}")
+
+    def _draw_wind(self, side, top, centre, half):
+        """Arrows of the episode's wind now (gusts included) on a grid of the side view (x-z at
+        the vehicle's y: the ship airwake's step flow and vortices show there) and of the top
+        view (x-y at its altitude), with a 2 m/s key."""
+        field = self._b.wind_field[0]
+        if field is None:
+            return
+        cx, cy, zc = centre
+        s = self._b.state[0]
+        g = np.linspace(-0.85, 0.85, 7) * half
+        A, B = (m.ravel() for m in np.meshgrid(g, g, indexing="ij"))
+        n = A.size
+        side_pts = np.column_stack((cx + A, np.full(n, s[1]), zc + B))
+        top_pts = np.column_stack((cx + A, cy + B, np.full(n, s[2])))
+        views = [(ax, pts[self._in_air(pts)], j) for ax, pts, j in
+                 ((side, side_pts, 2), (top, top_pts, 1))]  # fmt: skip
+        winds = [field.velocity(pts, self.time) for _, pts, _ in views]
+        speed = float(np.median(np.linalg.norm(np.concatenate(winds), axis=1)))
+        key = max(1.0, round(speed))  # m/s: an arrow of the key's speed is 0.25 half-widths
+        for (ax, pts, j), w in zip(views, winds):
+            arrows = ax.quiver(pts[:, 0], pts[:, j], w[:, 0], w[:, j], color="0.45", alpha=0.6,
+                               angles="xy", scale_units="xy", scale=key / (0.25 * half),
+                               width=0.004)  # fmt: skip
+        top.quiverkey(arrows, 0.86, 1.05, key, f"wind {key:g} m/s", labelpos="W",
+                      coordinates="axes")  # fmt: skip
+
+    def _in_air(self, pts) -> np.ndarray:
+        """(n,) bool: points above the ground, or outside the ship's hull in ship landing."""
+        if self.cfg.task == "ship_landing":
+            hull = (pts[:, 2] < 0.0) | ((pts[:, 0] < 0.0) & (pts[:, 2] < self.cfg.step_height))
+            return ~hull
+        return pts[:, 2] > 0.0
 
     def close(self):
         close_figure(self)
