@@ -115,45 +115,28 @@ def test_footprint_update_matches_the_numpy_twin():
         assert seen.sum() > 0
 
 
-def test_a_frame_without_detections_never_raises_a_cell():
+def _frames_without_detections(model, n=50):
+    """(before, after) maps of n frames of six footprints with no report (seeded)."""
     rng = np.random.default_rng(2)
     tr = LikelihoodRatioTracker(n_vehicles=6)
-    for _ in range(50):
+    for _ in range(n):
         centres, radii, _, _ = random_frame(rng)
-        _, _, z_miss = sensor_responses(rng, tr.p_f, tr.m, 0, 0, len(centres))
+        _, _, z_miss = sensor_responses(rng, tr.p_f, tr.m, 0, 0, len(centres), model)
         before = tr.P.copy()
-        tr.update(
-            centres,
-            radii,
-            np.zeros((0, 2)),
-            np.zeros(0, np.int64),
-            np.zeros(0),
-            z_miss,
-            normalise=False,
-        )
-        assert np.all(tr.P <= before)
-        assert np.any(tr.P < before)
+        no_reports = (np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0))
+        tr.update(centres, radii, *no_reports, z_miss, normalise=False)
+        yield before, tr.P.copy()
+
+
+def test_a_frame_without_detections_never_raises_a_cell():
+    for before, after in _frames_without_detections("report_conditioned"):
+        assert np.all(after <= before)
+        assert np.any(after < before)
 
 
 def test_under_the_text_model_a_frame_without_detections_can_raise_a_cell():
-    rng = np.random.default_rng(2)
-    tr = LikelihoodRatioTracker(n_vehicles=6)
-    raised = 0
-    for _ in range(50):
-        centres, radii, _, _ = random_frame(rng)
-        _, _, z_miss = sensor_responses(rng, tr.p_f, tr.m, 0, 0, len(centres), "text")
-        before = tr.P.copy()
-        tr.update(
-            centres,
-            radii,
-            np.zeros((0, 2)),
-            np.zeros(0, np.int64),
-            np.zeros(0),
-            z_miss,
-            normalise=False,
-        )
-        raised += int(np.any(tr.P > before))
-        assert np.array_equal(tr.P > before, tr.P - before > 0)
+    frames = _frames_without_detections("text")
+    raised = sum(int(np.any(after > before)) for before, after in frames)
     # 6 footprints a frame, each raised with probability 0.072: about 18 of 50 frames
     assert 5 <= raised <= 40
 
