@@ -183,7 +183,7 @@ def plot(results: dict, path: pathlib.Path, scenario_id: str, policy: str) -> No
 
 
 def main(argv=None) -> int:
-    from eval.results import write_atomic
+    from eval.provenance import write_atomic
 
     parser = argparse.ArgumentParser(
         prog="python -m eval.first_capture",

@@ -1105,7 +1105,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
         else:
             side.axhspan(zc - half - 1.0, 0.0, color="0.85")
         side.set_title(f"{c.task}, t = {self.time:.2f} s")
-        top.set_title(f"event: {self._event}")
+        top.set_title(f"event: {self._event}", loc="left")
 
     def _draw_wind(self, side, top, centre, half):
         """Arrows of the episode's wind now (gusts included) on a grid of the side view (x-z at
