@@ -254,8 +254,10 @@ def fig5_7_experiment(
     record: bool = False,
 ) -> dict:
     """Space-time mean and max mapping error per seed for each policy on ``gp_coverage_v0``
-    with ``config``. Returns {name: (len(seeds), 2) array}; with ``record``, also
-    {name + "/points": the measurement points of the last seed's episode} and the env."""
+    with ``config``, and the env's reward (minus the causal mapping error now, from past
+    measurements only) averaged over the episode's steps. Returns {name: (len(seeds), 3) array
+    of (mean, max, mean reward)}; with ``record``, also {name + "/points": the measurement
+    points of the last seed's episode} and the env."""
     import marl_sampling
     from baselines.stc_splay import StcSplayPolicy, StcSplayUniformPolicy
     from eval.rollout import rollout
@@ -275,7 +277,13 @@ def fig5_7_experiment(
                 )
 
             ep = rollout(env, policy, seed, callback=grab if record else None)
-            rows.append((ep.final("space_time_mean_error"), ep.final("space_time_max_error")))
+            rows.append(
+                (
+                    ep.final("space_time_mean_error"),
+                    ep.final("space_time_max_error"),
+                    float(ep.curves["reward"].mean()),
+                )
+            )
             if record:
                 out[name + "/curve"] = ep.curves["mean_error"]
         out[name] = np.array(rows)
