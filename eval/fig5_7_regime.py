@@ -1,7 +1,7 @@
 """Fig. 5.7's regime: where uniform coverage maps as badly as the text's uniform run.
 
-    python -m eval.fig5_7_regime [--seeds 0,1,2] [--top 5] [--confirm-seeds 0,...,14]
-                                 [--out docs/fig5_7_regime.md]
+    python -m eval.fig5_7_regime [--seeds 0,1,2] [--top 5] [--compare N]
+                                 [--confirm-seeds 0,...,14] [--out docs/fig5_7_regime.md]
 
 The text fixes five vehicles on one closed path, a dip in the decorrelation scales centred at
 x = y = 0 km and t = 12 h, and a steady-state sampling speed "chosen so that the maximum required
@@ -16,9 +16,11 @@ script searches them:
    relative to tau_0 (``--tau-depth``, default 0.5: tau halves at t = 12 h; width 2 h). Every
    setting is run with uniform lanes (``stc_splay_uniform``) on ``--seeds``; its distance to
    the text's uniform run is the Euclidean distance of (mean, max) to (0.271, 0.983);
-2. the ``--top`` closest settings are also run with the nonstationary path (``stc_splay``,
-   the text's speed rule ``speed_reference="peak"``, and ``"base"``, which lets the required
-   speed exceed v_max in the temporal dip and relies on the env's clipping) on the same seeds;
+2. the ``--top`` closest settings are marked; the ``--compare`` closest (default: every
+   setting) are also run with the nonstationary path (``stc_splay``, with the text's speed
+   rule ``speed_reference="peak"`` and with ``"base"``, which lets the required speed exceed
+   v_max in the temporal dip and relies on the env's clipping) on the same seeds, to show where
+   it beats uniform lanes;
 3. the closest setting is run with all three on ``--confirm-seeds`` and reported with
    rliable-style estimates (``eval.leaderboard.interval_estimates``: IQM, mean, bootstrap 95%
    interval of the IQM) of the space-time mean and max error and of the env's own reward, the
@@ -45,8 +47,8 @@ TEMPORAL_DIP_T0_H = 12.0  # the text
 TEMPORAL_DIP_WIDTH_H = 2.0  # the env's default (assumed there)
 DEFAULT_GRID = {
     "sigma": (1.0, 1.5, 2.0),
-    "tau": (2.0, 3.0, 4.0),
-    "speed": (1.5, 2.0, 3.0, 4.5),
+    "tau": (2.0, 4.0),
+    "speed": (1.5, 3.0, 4.5),
     "depth": (0.5, 0.75),
     "width": (1.0, 2.0, 3.0),
 }
@@ -87,9 +89,10 @@ def run_policy(config: dict, label: str, seeds) -> np.ndarray:
     return fig5_7_experiment(config, seeds=seeds, policies=(name,), options={name: options})[name]
 
 
-def search(grid: dict, seeds, tau_depth=0.5, overrides=None, top=5) -> list[dict]:
-    """Step 1 and 2 of the module docstring: one row per setting, in grid order, with the uniform
-    run's figures, its distance and rank, and for the ``top`` closest the nonstationary runs."""
+def search(grid: dict, seeds, tau_depth=0.5, overrides=None, compare=None) -> list[dict]:
+    """Steps 1 and 2 of the module docstring: one row per setting, in grid order, with the
+    uniform run's figures, its distance and rank, and for the ``compare`` closest (None: all)
+    the nonstationary runs."""
     rows = []
     for values in itertools.product(*(grid[a] for a in AXES)):
         setting = dict(zip(AXES, values, strict=True))
@@ -101,11 +104,12 @@ def search(grid: dict, seeds, tau_depth=0.5, overrides=None, top=5) -> list[dict
         print(f"{fmt_setting(setting)}  uniform mean {mean:.3f} max {peak:.3f}", flush=True)
     for rank, row in enumerate(sorted(rows, key=lambda r: r["distance"]), start=1):
         row["rank"] = rank
-    for row in sorted(rows, key=lambda r: r["rank"])[:top]:
+    for row in sorted(rows, key=lambda r: r["rank"])[:compare]:
         cfg = setting_config(**{a: row[a] for a in AXES}, tau_depth=tau_depth, overrides=overrides)
         for label in ("stc_peak", "stc_base"):
             row[label] = tuple(run_policy(cfg, label, seeds).mean(axis=0))
-        print(f"rank {row['rank']}: peak {row['stc_peak'][:2]}, base {row['stc_base'][:2]}")
+        peak, base = row["stc_peak"], row["stc_base"]
+        print(f"rank {row['rank']}: stc_peak mean {peak[0]:.3f}, stc_base mean {base[0]:.3f}")
     return rows
 
 
@@ -203,19 +207,52 @@ def markdown(rows, seeds, tau_depth, top, confirmed=None, confirm_seeds=(), comm
                     f"mean error on {wins} of {len(u['values'])} seeds."
                 )
         lines.append("")
+    lines += _where_it_wins(rows)
     lines += [
-        "## The whole grid (uniform lanes)",
+        "## The whole grid",
+        "",
+        "Uniform lanes on every setting; `stc_peak` / `stc_base`: the change of the mean error "
+        "against uniform where they were run.",
         "",
         "| sigma_0 km | tau_0 h | v_max km/h | depth | width km | mean | max | reward | distance "
-        "| rank |",
-        "|" + "---|" * 10,
+        "| rank | stc_peak | stc_base |",
+        "|" + "---|" * 12,
     ]
     for r in rows:
         mark = " **<-**" if r["rank"] <= top else ""
         cells = [f"{r[a]:g}" for a in AXES] + [f"{v:.3f}" for v in r["uniform"]]
         cells += [f"{r['distance']:.3f}", f"{r['rank']}{mark}"]
+        cells += [_change(r, label) for label in ("stc_peak", "stc_base")]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _change(row: dict, label: str) -> str:
+    if label not in row:
+        return ""
+    return f"{100 * (row[label][0] / row['uniform'][0] - 1):+.0f}%"
+
+
+def _where_it_wins(rows) -> list[str]:
+    """Lines naming the settings where the nonstationary path beats uniform lanes."""
+    run = [r for r in rows if "stc_peak" in r]
+    if not run:
+        return []
+    lines = ["## Where the nonstationary path beats uniform lanes", ""]
+    for label in ("stc_peak", "stc_base"):
+        wins = sorted((r for r in run if r[label][0] < r["uniform"][0]), key=lambda r: r["rank"])
+        lines.append(
+            f"`{label}` has the lower mean error on {len(wins)} of the {len(run)} settings run"
+            + (":" if wins else ".")
+        )
+        for r in wins:
+            lines.append(
+                f"- {fmt_setting(r)} (rank {r['rank']}): uniform {r['uniform'][0]:.3f}, "
+                f"{label} {r[label][0]:.3f} ({_change(r, label)}); max {r['uniform'][1]:.3f} -> "
+                f"{r[label][1]:.3f}"
+            )
+        lines.append("")
+    return lines
 
 
 def _floats(text: str) -> tuple:
@@ -236,7 +273,10 @@ def main(argv=None) -> int:
         ap.add_argument(f"--{axis}", type=_floats, default=values, help=f"default {values}")
     ap.add_argument("--tau-depth", type=float, default=0.5)
     ap.add_argument("--seeds", type=_ints, default=(0, 1, 2))
-    ap.add_argument("--top", type=int, default=5, help="closest settings run with stc_splay")
+    ap.add_argument("--top", type=int, default=5, help="closest settings marked")
+    ap.add_argument(
+        "--compare", type=int, default=None, help="closest settings run with stc_splay (all)"
+    )
     ap.add_argument(
         "--confirm-seeds",
         type=_ints,
@@ -256,7 +296,7 @@ def main(argv=None) -> int:
     }
     grid = {a: getattr(args, a) for a in AXES}
     start = time.process_time()
-    rows = search(grid, args.seeds, args.tau_depth, overrides, args.top)
+    rows = search(grid, args.seeds, args.tau_depth, overrides, args.compare)
     confirmed = None
     if not args.no_confirm:
         best = min(rows, key=lambda r: r["distance"])
