@@ -53,6 +53,9 @@ DEFAULT_GRID = {
     "width": (1.0, 2.0, 3.0),
 }
 AXES = tuple(DEFAULT_GRID)
+# the closest setting of the default search (docs/fig5_7_regime.md): the config of the
+# dissertation suite's gp-fig5-7 (``setting_config(**CHOSEN)``; tests/test_fig5_7_regime.py)
+CHOSEN = {"sigma": 1.5, "tau": 2.0, "speed": 3.0, "depth": 0.75, "width": 1.0}
 POLICIES = {  # label: (policy name of fig5_7_experiment, its options)
     "uniform": ("stc_splay_uniform", {}),
     "stc_peak": ("stc_splay", {"speed_reference": "peak"}),

@@ -51,3 +51,13 @@ def test_a_setting_is_the_texts_fixed_part_and_the_free_values():
 def test_distance_is_zero_at_the_texts_uniform_run():
     assert regime.distance(*regime.TEXT_UNIFORM) == 0.0
     assert regime.distance(0.271, 0.883) == pytest.approx(0.1)
+
+
+def test_the_suites_gp_fig5_7_is_the_chosen_setting():
+    """eval/suites/dissertation.toml's gp-fig5-7 runs the setting the search chose."""
+    from eval.suites import load_suite
+
+    (sc,) = [s for s in load_suite("dissertation") if s.id == "gp-fig5-7"]
+    assert sc.config == regime.setting_config(**regime.CHOSEN)
+    assert regime.DEFAULT_GRID.keys() == regime.CHOSEN.keys()
+    assert all(regime.CHOSEN[a] in regime.DEFAULT_GRID[a] for a in regime.AXES)
