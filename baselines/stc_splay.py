@@ -56,7 +56,9 @@ Measured (``eval.figures.coverage.fig5_7``): the nonstationary plan trades revis
 the dip for denser lanes and slower flight in it. Where the team can afford the longer R-domain
 path (Theorem 5.2.1 on it) this lowers Fig. 5.7's space-time error (every measurement used);
 the env's reward, the error now from past measurements only, weighs the longer revisit more and
-can get worse at the same time (5 vehicles at 6 km/h on the proposed scenario).
+can get worse at the same time (5 vehicles at 6 km/h on the proposed scenario). In the text's
+regime (the dissertation suite's ``gp-fig5-7``, where uniform lanes map with the text's uniform
+errors, ``eval.fig5_7_regime``) it maps worse than uniform lanes with either speed reference.
 """
 
 from __future__ import annotations
