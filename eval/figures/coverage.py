@@ -48,7 +48,9 @@ FIG5_3_SCALES = DipScales(1.0, (Dip(3.0, 3.0, 0.5, 1.0),), 4.0, None)
 # error 0.140 -> 0.129). Under the text's speed rule (the default "peak": the required speed
 # never exceeds v_max, so the team flies at half speed outside the temporal dip) the
 # nonstationary path is the worse one: space-time mean 0.062 (uniform) -> 0.133, seeds 0-4
-# (tests/test_chapter5.py).
+# (tests/test_chapter5.py). In the text's regime (uniform errors near the text's 0.271 / 0.983:
+# the dissertation suite's gp-fig5-7, found by eval.fig5_7_regime, docs/fig5_7_regime.md) the
+# nonstationary path is worse with either speed reference.
 PROPOSED_FIG5_7 = {"scales": DipScales(dips=(Dip(0.0, 0.0, 1.5, 3.0),)), "max_speed": 6.0}
 FIG5_11_SCALES = ConstantScales(1.5, 1.5, 4.0)  # assumed: the text gives no values
 
@@ -254,8 +256,10 @@ def fig5_7_experiment(
     record: bool = False,
 ) -> dict:
     """Space-time mean and max mapping error per seed for each policy on ``gp_coverage_v0``
-    with ``config``. Returns {name: (len(seeds), 2) array}; with ``record``, also
-    {name + "/points": the measurement points of the last seed's episode} and the env."""
+    with ``config``, and the env's reward (minus the causal mapping error now, from past
+    measurements only) averaged over the episode's steps. Returns {name: (len(seeds), 3) array
+    of (mean, max, mean reward)}; with ``record``, also {name + "/points": the measurement
+    points of the last seed's episode} and the env."""
     import marl_sampling
     from baselines.stc_splay import StcSplayPolicy, StcSplayUniformPolicy
     from eval.rollout import rollout
@@ -275,7 +279,13 @@ def fig5_7_experiment(
                 )
 
             ep = rollout(env, policy, seed, callback=grab if record else None)
-            rows.append((ep.final("space_time_mean_error"), ep.final("space_time_max_error")))
+            rows.append(
+                (
+                    ep.final("space_time_mean_error"),
+                    ep.final("space_time_max_error"),
+                    float(ep.curves["reward"].mean()),
+                )
+            )
             if record:
                 out[name + "/curve"] = ep.curves["mean_error"]
         out[name] = np.array(rows)
