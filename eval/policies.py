@@ -54,7 +54,7 @@ MAX_WEIGHTS_BYTES = 256 << 20  # 256 MiB
 MAX_LAYERS = 16
 MAX_WIDTH = 4096
 #: the trainers' ``algo`` values: ``train.ppo`` (SB3), ``train.benchmarl``, ``train.rllib``
-ALGOS = ("ppo", "sac", "mappo", "ippo", "masac", "isac", "rllib_ppo")
+ALGOS = ("ppo", "sac", "mappo", "ippo", "masac", "isac", "rllib_ppo", "bc")
 SPEC_PREFIXES = ("policy:", "ppo:")  # ppo: is the older name, kept as an alias
 ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
 # how the network's last layer becomes an action in the Box [low, high]

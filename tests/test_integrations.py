@@ -170,6 +170,85 @@ def test_torchrl_agents_that_leave_are_masked_and_the_rollout_replays_the_single
         check_copy_replays(r, PF, config, copy, seed, h)
 
 
+def test_torchrl_frame_skip_holds_the_action_sums_the_rewards_and_stops_at_the_episode_end():
+    """frame_skip=3 over a 40-step horizon: each TorchRL step is 3 steps of the single env under
+    one action (rewards summed, the last observation), and the 14th stops after 1 step, at the
+    truncation; the next episode starts fresh. BenchMARL's task counts max_steps in decisions."""
+    import torch
+
+    from marl_sampling.integrations.benchmarl import MarlSamplingTask
+    from marl_sampling.integrations.torchrl import make_env
+
+    config = CONFIGS[TD]
+    h, k = config["horizon"], 3
+    env = make_env(TD, 2, seed=11, frame_skip=k, **config)
+    rng = np.random.default_rng(1)
+
+    def policy(td):
+        td["agents", "action"] = torch.from_numpy(rng.uniform(-1, 1, (2, 2, 2)).astype(np.float32))
+        return td
+
+    decisions = -(-h // k)  # 14: 13 full ones and one of 1 step
+    r = env.rollout(decisions + 2, policy=policy, break_when_any_done=False)
+    done = r["next", "done"][:, :, 0].numpy()
+    assert done[:, decisions - 1].all() and not done[:, : decisions - 1].any()
+    assert r["next", "agents", "truncated"][:, decisions - 1].all()
+    for copy, seed in ((0, 11), (1, 12)):
+        actions = r["agents", "action"][copy, :decisions].numpy()
+        held = np.repeat(actions, k, axis=0)[:h]
+        obs, rew, _ = single_episode(TD, config, seed, held)
+        np.testing.assert_array_equal(r["agents", "observation"][copy, 0].numpy(), obs[0])
+        ends = np.minimum(np.arange(1, decisions + 1) * k, h)
+        np.testing.assert_array_equal(
+            r["next", "agents", "observation"][copy, :decisions].numpy(), obs[ends]
+        )
+        summed = np.add.reduceat(rew, np.arange(0, h, k), axis=0).astype(np.float32)
+        np.testing.assert_allclose(
+            r["next", "agents", "reward"][copy, :decisions, :, 0].numpy(), summed, rtol=1e-6
+        )
+        t_slot = env.vec.observation_layout["time"].start
+        assert r["agents", "observation"][copy, decisions, 0, t_slot].item() == 0.0  # reset
+    with pytest.raises(ValueError, match="frame_skip"):
+        make_env(TD, 2, frame_skip=0, **config)
+    task = MarlSamplingTask.TARGET_DETECTION_V0.get_task({**config, "frame_skip": k})
+    benv = task.get_env_fun(2, True, 0, "cpu")()
+    assert benv.frame_skip == k and task.max_steps(benv) == decisions
+    assert "frame_skip" not in benv.cfg.__dict__
+
+
+def test_torchrl_temperature_reward_adds_the_cold_of_each_agents_cell_per_env_step():
+    """temperature_reward=w: each agent's reward is the env's plus -w T / abs(T_0) of its cell
+    (its crop's centre) after every env step, summed over a frame_skip; the episode is the
+    same. Checked against a frame_skip=1 env stepped twice per decision."""
+    import torch
+
+    from marl_sampling.integrations.torchrl import make_env
+
+    config, w = CONFIGS[TD], 0.5
+    fine = make_env(TD, 2, seed=3, **config)
+    warm = make_env(TD, 2, seed=3, frame_skip=2, temperature_reward=w, **config)
+    crop = fine.vec.observation_layout["crop"]
+    centre = crop.start + (crop.stop - crop.start) // 2
+    rng = np.random.default_rng(2)
+    f, b = fine.reset(), warm.reset()
+    for _ in range(5):
+        act = torch.from_numpy(rng.uniform(-1, 1, (2, 2, 2)).astype(np.float32))
+        want = np.zeros((2, 2), np.float32)
+        for _ in range(2):
+            f["agents", "action"] = act
+            f = fine.step(f)["next"]
+            cold = -w * f["agents", "observation"][..., centre].numpy()
+            want += f["agents", "reward"][..., 0].numpy() + cold
+        b["agents", "action"] = act
+        b = warm.step(b)["next"]
+        np.testing.assert_array_equal(b["agents", "observation"], f["agents", "observation"])
+        np.testing.assert_allclose(b["agents", "reward"][..., 0].numpy(), want, rtol=1e-5)
+    with pytest.raises(ValueError, match="temperature_reward"):
+        make_env(TD, 2, temperature_reward=float("nan"), **config)
+    with pytest.raises(ValueError, match="crop"):
+        make_env(PF, 2, temperature_reward=0.1, **CONFIGS[PF])
+
+
 def test_torchrl_partial_reset_resets_only_the_masked_copies():
     import torch
 

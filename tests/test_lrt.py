@@ -9,6 +9,7 @@ from scipy.stats import norm
 from marl_sampling.estimation.lrt import (
     LikelihoodRatioTracker,
     expected_information_gain,
+    footprint_masses,
     footprint_update,
     log_likelihood_ratio,
     sensitivity,
@@ -269,3 +270,26 @@ def test_fused_predict_equals_the_numpy_passes_bit_for_bit():
     bad[1, 2, 2] = np.nan
     with pytest.raises(ValueError, match="copy 1"):
         predict_maps(bad, d)
+
+
+def test_batched_footprint_masses_equal_the_trackers_own_bit_for_bit():
+    """``footprint_masses`` (one kernel over B maps) gives each tracker's ``footprint_mass``
+    exactly: discs inside, across the edge, outside the grid, of 0 radius, and wide ones (over
+    128 cells: NumPy's pairwise summation splits them, and so must the kernel)."""
+    rng = np.random.default_rng(3)
+    B, K = 4, 9
+    trackers = [LikelihoodRatioTracker(n=40, n_vehicles=3) for _ in range(B)]
+    P = rng.normal(0.0, 3.0, (B, 40, 40))
+    for t, p in zip(trackers, P):
+        t.P[:] = p
+    centres = rng.uniform(-5.5, 5.5, (B, K, 2))
+    centres[:, 0] = (-5.0, 4.99)  # a corner
+    centres[:, 1] = (20.0, 0.0)  # off the grid
+    radii = rng.uniform(0.2, 1.0, (B, K))
+    radii[:, 2] = 0.0
+    radii[:, 3] = 1.6  # ~200 cells of 0.25 m
+    radii[:, 4] = 3.5  # ~600 cells
+    got = footprint_masses(P, trackers[0], centres, radii)
+    want = np.stack([t.footprint_mass(c, r) for t, c, r in zip(trackers, centres, radii)])
+    assert want[:, 4].min() > 0 and np.all(want[:, 1] == 0)
+    np.testing.assert_array_equal(got, want)

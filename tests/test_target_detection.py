@@ -139,11 +139,40 @@ def test_actions_norm_clipped_and_bad_actions_raise():
         ({"obstacles": ((0, 0, -1),)}, "obstacles"),
         ({"dynamics": "plane"}, "dynamics"),
         ({"n_vehicles": 0}, "n_vehicles"),
+        ({"info_gain_sharing": "mine"}, "info_gain_sharing"),
     ],
 )
 def test_bad_config_is_rejected_with_the_reason(kwargs, match):
     with pytest.raises(ValueError, match=match):
         marl_sampling.make(ENV, **kwargs)
+
+
+def test_own_info_gain_splits_the_team_gain_among_the_agents_and_nothing_else_changes():
+    """info_gain_sharing='own': agent i's reward is the shared terms plus its own frame's gain;
+    the agents' gains add up to the team's (the default, every agent the sum) on the same
+    episode, and the episode itself (observations, captures) is the same."""
+    cfg = {"n_vehicles": 4, "horizon": 150, "info_gain_weight": 1.0, "collision_cost": 0.0,
+           "false_declaration_cost": 0.0}  # fmt: skip
+    team = marl_sampling.make_vec(ENV, 3, **cfg)
+    own = marl_sampling.make_vec(ENV, 3, info_gain_sharing="own", **cfg)
+    o_team, _ = team.reset(seed=4)
+    o_own, _ = own.reset(seed=4)
+    rng = np.random.default_rng(0)
+    spread = 0.0
+    for _ in range(cfg["horizon"] - 1):
+        a = rng.uniform(-1, 1, (3, 4, 2))
+        o_team, r_team, *_, info = team.step(a)
+        o_own, r_own, *_, info_own = own.step(a)
+        np.testing.assert_array_equal(o_own, o_team)
+        np.testing.assert_array_equal(info_own["captures"], info["captures"])
+        assert np.all(r_team == r_team[:, :1])  # the team reward: the same for every agent
+        captures = info["captures"][:, 0]
+        np.testing.assert_allclose(
+            r_own.sum(axis=1) - 3 * captures, r_team[:, 0], rtol=1e-12, atol=1e-15
+        )
+        assert np.all(r_own - captures[:, None] > 0)  # a gain is positive
+        spread = max(spread, float(np.ptp(r_own, axis=1).max()))
+    assert spread > 1e-3  # the agents' own gains differ
 
 
 def run_episode(seed, steps, **cfg):

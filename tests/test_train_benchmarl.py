@@ -170,7 +170,7 @@ def test_manifest_schema_knows_the_algorithms_and_refuses_others(tmp_path):
     D = env.observation_space(env.possible_agents[0]).shape[0]
     arrays = {"pi.0.weight": np.zeros((4, D)), "pi.0.bias": np.zeros(4),
               "pi.1.weight": np.zeros((2, 4)), "pi.1.bias": np.zeros(2)}  # fmt: skip
-    for algo in ("ppo", "sac", "mappo", "ippo", "masac", "isac", "rllib_ppo"):
+    for algo in ("ppo", "sac", "mappo", "ippo", "masac", "isac", "rllib_ppo", "bc"):
         write_policy_dir(tmp_path / algo, arrays, TD, [4], {"algo": algo, "config": CONFIG})
         assert read_manifest(tmp_path / algo).algo == algo
     bad = {
@@ -183,3 +183,46 @@ def test_manifest_schema_knows_the_algorithms_and_refuses_others(tmp_path):
         write_policy_dir(tmp_path / name, arrays, TD, [4], extra)
         with pytest.raises(PolicyLoadError, match=field):
             load_policy_dir(tmp_path / name, env)
+
+
+def test_imitation_then_init_policy_starts_the_actor_from_the_clone(tmp_path, capsys):
+    """train.imitate writes a runner policy (``algo: bc``) that imitates its teacher, and
+    ``load_actor`` (``--init-policy``) puts it into BenchMARL's actor: the deterministic TorchRL
+    actions equal the clone's NumPy ones, the loss's actor is the same, and the action std is
+    the one asked for."""
+    import torch
+    from tensordict import TensorDict
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from train import benchmarl as tb
+    from train import imitate
+
+    out = tmp_path / "bc"
+    code = imitate.main(["--config", *[f"{k}={v}" for k, v in CONFIG.items()], "--copies", "2",
+                         "--rounds", "2", "--epochs", "20", "--batch", "64", "--hidden", "32",
+                         "32", "--out", str(out)])  # fmt: skip
+    assert code == 0
+    log = json.loads((out / "imitate_log.json").read_text())
+    assert [r["rollout"] for r in log] == ["physics_inspired", "student"]
+    assert log[-1]["mse"] < 0.5  # it fits the teacher (actions of norm ~1)
+    assert read_manifest(out).algo == "bc"
+    single = marl_sampling.make(TD, **CONFIG)
+    clone = load_policy_dir(out, single)
+    exp, args = experiment("ippo", tmp_path / "run")
+    tb.load_actor(exp, out, 0.25)
+    obs = np.random.default_rng(0).normal(
+        0.0, 0.3, (16, single.observation_space("quad_0").shape[0])
+    )
+    td = TensorDict({("agents", "observation"): torch.as_tensor(obs, dtype=torch.float32)
+                     .reshape(8, 2, -1)}, batch_size=[8])  # fmt: skip
+    policy = exp.group_policies["agents"]
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        got = policy(td.clone())["agents", "action"].reshape(-1, 2).numpy()
+        scale = policy(td.clone())["agents", "scale"].numpy()
+    np.testing.assert_allclose(got, clone.forward(obs), atol=1e-5)
+    np.testing.assert_allclose(scale, 0.25, rtol=1e-4)
+    arrays, *_ = tb.actor_arrays(exp)
+    loss_params = dict(exp.losses["agents"].actor_network_params.flatten_keys(".").items())
+    assert any(torch.equal(v, torch.as_tensor(arrays["pi.0.weight"])) for v in loss_params.values())
+    with pytest.raises(ValueError, match="init-policy"):
+        tb.load_actor(experiment("ippo", tmp_path / "wide", hidden=[16, 16])[0], out, 0.3)

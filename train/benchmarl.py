@@ -13,7 +13,8 @@ the global state while IPPO's and ISAC's read each agent's observation). The pol
 parameters are shared by the agents (BenchMARL's ``share_policy_params``), an MLP
 (``--hidden``, ``--activation``) for actor and critic.
 
-Counts: BenchMARL's *frames* are steps of one env copy (each holds N agent-steps); ``--frames``
+Counts: BenchMARL's *frames* are steps of one env copy (each holds N agent-steps; with
+``--frame-skip k`` a frame is one decision, k env steps); ``--frames``
 and the batch sizes are in frames, the curve's ``timesteps`` in agent-steps (frames * N, as in
 ``train.ppo``).
 
@@ -128,6 +129,20 @@ class Args:
     """show BenchMARL's progress bar and print each evaluation"""
     torch_threads: int = 1
     """torch intra-op threads (small MLPs run fastest on one)"""
+    algorithm_config: list = field(default_factory=list)
+    """BenchMARL algorithm settings over its yaml defaults, as key=value (entropy_coef=0.01
+    lmbda=0.95 ...; the fields of its MappoConfig / IppoConfig / ...)"""
+    temperature_reward: float = 0.0
+    """target_detection_v0: the TorchRL adapter's per-agent reward -w T / abs(T_0) of the agent's
+    cell per env step (dense, aligned with captures; training only)"""
+    init_policy: str = ""
+    """a policy directory (train.imitate's, or an export) whose MLP the actor starts from: its
+    layers become the loc half of the actor, the scale half starts at --init-std"""
+    init_std: float = 0.3
+    """with --init-policy: the actor's initial action std (before tanh)"""
+    frame_skip: int = 1
+    """env steps per decision in training (the TorchRL adapter's frame_skip: the action held,
+    the rewards summed); frames and gamma count decisions; the exported policy acts every step"""
 
 
 def parse_args(argv=None) -> Args:
@@ -147,13 +162,14 @@ def check_args(args: Args) -> None:
         raise ValueError(f"--task must be a team env, one of {TEAM_ENV_IDS}, got {args.task!r}")
     if args.activation not in ACTIVATIONS:
         raise ValueError(f"--activation must be one of {sorted(ACTIVATIONS)}")
-    for name in ("frames", "n_envs", "frames_per_batch", "minibatch_iters", "minibatch_size",
-                 "optimizer_steps", "train_batch_size", "memory_size", "eval_every",
-                 "benchmarl_eval_episodes", "keep_checkpoints"):  # fmt: skip
+    for name in ("frames", "frame_skip", "n_envs", "frames_per_batch", "minibatch_iters",
+                 "minibatch_size", "optimizer_steps", "train_batch_size", "memory_size",
+                 "eval_every", "benchmarl_eval_episodes", "keep_checkpoints"):  # fmt: skip
         if getattr(args, name) < 1:
             raise ValueError(
                 f"--{name.replace('_', '-')} must be positive, got {getattr(args, name)}"
             )
+    algorithm_config(args.algorithm, args.algorithm_config)  # ValueError for an unknown key
     if args.frames_per_batch % args.n_envs:
         raise ValueError(
             f"--frames-per-batch {args.frames_per_batch} must be a multiple of --n-envs "
@@ -190,12 +206,22 @@ def experiment_config(args: Args, folder: pathlib.Path, restore_file=None):
     return cfg
 
 
-def algorithm_config(name: str):
+def algorithm_config(name: str, overrides=()):
+    """BenchMARL's config of algorithm ``name`` (its yaml defaults) with ``overrides``
+    (``["key=value", ...]``; ``ValueError`` naming a key it does not have)."""
     from benchmarl.algorithms import IppoConfig, IsacConfig, MappoConfig, MasacConfig
 
     classes = {"mappo": MappoConfig, "ippo": IppoConfig, "masac": MasacConfig,
                "isac": IsacConfig}  # fmt: skip
-    return classes[name].get_from_yaml()
+    cfg = classes[name].get_from_yaml()
+    values = common.parse_overrides(overrides)
+    known = {f.name for f in dataclasses.fields(cfg)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ValueError(
+            f"--algorithm-config: {name} has no setting {unknown[0]!r} (it has {sorted(known)})"
+        )
+    return dataclasses.replace(cfg, **values)
 
 
 def model_config(args: Args):
@@ -257,6 +283,57 @@ def actor_arrays(experiment) -> tuple[dict, list[int], str, str]:
     dist = policy.module[1].distribution_class
     output = "tanh_scale" if dist is TanhNormal else "clip"
     return arrays, hidden, names[acts.pop()], output
+
+
+def load_actor(experiment, policy_dir, std: float) -> None:
+    """Start the experiment's shared actor from the MLP of ``policy_dir`` (the runner's format,
+    read by ``eval.policies``, same hidden widths and activation): its layers in place (the
+    collector, the loss and the optimiser hold the same tensors), the last one as the ``loc``
+    half, the ``scale`` half's weights 0 and its bias giving ``std`` through the algorithm's
+    scale mapping. ``ValueError`` for a directory that does not fit."""
+    import torch
+    from safetensors.numpy import load_file
+    from torchrl.modules.utils import mappings
+
+    from eval.policies import read_manifest
+
+    manifest = read_manifest(policy_dir)
+    arrays = load_file(str(pathlib.Path(policy_dir) / manifest.weights))
+    have, hidden, activation, _ = actor_arrays(experiment)
+    if list(manifest.architecture.hidden) != hidden or manifest.architecture.activation != (
+        activation
+    ):
+        raise ValueError(
+            f"--init-policy {policy_dir}: an MLP {manifest.architecture.hidden} "
+            f"{manifest.architecture.activation}, the actor is {hidden} {activation}"
+        )
+    if set(arrays) != set(have) or any(arrays[k].shape != have[k].shape for k in have):
+        raise ValueError(f"--init-policy {policy_dir}: its arrays do not fit the actor's")
+    mapping = mappings(experiment.algorithm_config.scale_mapping)
+    lo, hi = -20.0, 20.0  # the pre-mapping value that gives std (the mapping increases)
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if float(mapping(torch.tensor(mid))) < std else (lo, mid)
+    from marl_sampling.integrations.torchrl import GROUP
+
+    net = experiment.group_policies[GROUP].module[0].module[0].mlp
+    params = dict(net.named_parameters())
+    index = sorted(
+        {int(m.group(1)) for k in params if (m := re.fullmatch(r"params\.(\d+)\.weight", k))}
+    )  # the Linear layers' places in the Sequential (as actor_arrays reads them)
+    last = len(hidden)
+    with torch.no_grad():
+        for i, k in enumerate(index):
+            w = torch.as_tensor(arrays[f"pi.{i}.weight"], dtype=torch.float32)
+            b = torch.as_tensor(arrays[f"pi.{i}.bias"], dtype=torch.float32)
+            pw, pb = params[f"params.{k}.weight"], params[f"params.{k}.bias"]
+            if i == last:  # (loc, scale)
+                half = w.shape[0]
+                pw[:half], pb[:half] = w, b
+                pw[half:], pb[half:] = 0.0, 0.5 * (lo + hi)
+            else:
+                pw.copy_(w)
+                pb.copy_(b)
 
 
 def jsonable(value):
@@ -404,15 +481,23 @@ def train(args: Args) -> dict:
         evaluator = common.Evaluator(
             args.task, out, args.eval_scenario, args.eval_episodes, args.resume, resume_step
         )
-    task = getattr(MarlSamplingTask, args.task.upper()).get_task(dict(config))
+    task_config = dict(config)
+    if args.frame_skip > 1:  # the adapter's, not the env's (the manifest's config stays the env's)
+        task_config["frame_skip"] = args.frame_skip
+    if args.temperature_reward:
+        task_config["temperature_reward"] = args.temperature_reward
+    task = getattr(MarlSamplingTask, args.task.upper()).get_task(task_config)
     exp = Experiment(
         task=task,
-        algorithm_config=algorithm_config(args.algorithm),
+        algorithm_config=algorithm_config(args.algorithm, args.algorithm_config),
         model_config=model_config(args),
         seed=args.seed,
         config=experiment_config(args, out / "benchmarl", restore),
         callbacks=[RunnerEvaluation(args, out, config, evaluator, say)] if evaluator else [],
     )
+    if args.init_policy and restore is None:
+        load_actor(exp, args.init_policy, args.init_std)
+        say(f"actor starts from {args.init_policy} (std {args.init_std})")
     if not args.progress:
         import functools
 

@@ -30,7 +30,11 @@ Observation of each agent, in order (``env.observation_layout`` gives the slices
 Reward per step (the same for every agent): +1 per capture, -``false_declaration_cost`` per
 false declaration, -``collision_cost`` per pair of vehicles closer than ``safety_distance``,
 plus ``info_gain_weight`` times the summed expected information gain (nats, (4.7)–(4.10)) of the
-vehicles' frames (default weight 0).
+vehicles' frames (default weight 0). With ``info_gain_sharing="own"`` the gain term is each
+agent's own frame's instead (the capture, false-declaration and collision terms stay shared):
+the team's gain is then the sum of the agents' terms, and an agent's reward no longer carries
+its teammates' gains (credit assignment for learners); the default ``"team"`` gives every agent
+the summed gain, as above.
 
 Infos per agent and step: ``captures``, ``false_declarations``, ``collisions`` (this step),
 ``total_captures``, ``total_false_declarations``, ``coverage`` (fraction of cells seen at least
@@ -97,6 +101,7 @@ from marl_sampling.estimation.lrt import (
     TRUE_HIT,
     LikelihoodRatioTracker,
     expected_information_gain,
+    footprint_masses,
     normalise_maps,
     predict_maps,
     responses_of_uniforms,
@@ -118,6 +123,8 @@ from marl_sampling.wind import from_spec as wind_from_spec
 from marl_sampling.wind.base import spec_of
 
 ENV_ID = "target_detection_v0"
+#: ``info_gain_sharing``: every agent gets the team's summed gain, or its own frame's
+INFO_GAIN_SHARING = ("team", "own")
 
 
 @dataclass(frozen=True)
@@ -131,6 +138,7 @@ class TargetDetectionConfig:
     ignore_time (s); bbox_noise (m, std); horizon (steps); crop k (odd); n_neighbours K (at most
     max(N - 1, 16): slots beyond the teammates are padding);
     false_declaration_cost, collision_cost, safety_distance (m), info_gain_weight;
+    info_gain_sharing ``team`` (every agent gets the summed gain) or ``own`` (its own frame's);
     target_motion in ``random_walk``, ``static``, ``rolling``; obstacles ((x, y, r), m) for
     rolling targets; dynamics ``kinematic`` or ``quadrotor``; wind (a ``marl_sampling.wind``
     field or a spec for ``marl_sampling.wind.from_spec``, quadrotor mode); mutual_downwash
@@ -159,6 +167,7 @@ class TargetDetectionConfig:
     n_neighbours: int = 3
     false_declaration_cost: float = 1.0
     collision_cost: float = 0.1
+    info_gain_sharing: str = "team"
     safety_distance: float = 0.3
     info_gain_weight: float = 0.0
     target_motion: str = "random_walk"
@@ -203,6 +212,11 @@ class TargetDetectionConfig:
         if positive_int(self.crop, "crop") % 2 == 0:
             raise ValueError(f"crop must be odd (centred on the agent's cell), got {self.crop}")
         neighbours(self.n_neighbours, self.n_vehicles)
+        if self.info_gain_sharing not in INFO_GAIN_SHARING:
+            raise ValueError(
+                f"info_gain_sharing must be one of {INFO_GAIN_SHARING}, "
+                f"got {self.info_gain_sharing!r}"
+            )
         for name in ("false_declaration_cost", "collision_cost", "info_gain_weight"):
             non_negative(getattr(self, name), name)
         if self.target_motion not in KINDS:
@@ -455,7 +469,7 @@ class Task:
         confine(self.vehicles, c.bounds)  # agents stay in Omega (4.3)
         self._move_targets()
         centres, radii = self._footprints()
-        gain = np.zeros(B)
+        gain = np.zeros((B, N))  # each vehicle's expected information gain
         for i, rngs in enumerate(self.rngs):  # the frame's draws, as camera.observe makes them
             rngs["sensor"].random(out=self._u[i])
             if c.bbox_noise > 0:
@@ -476,10 +490,9 @@ class Task:
             self._n_true,
             self._n_false,
         )
-        if c.info_gain_weight > 0:
-            for i, tracker in enumerate(self.trackers):
-                q = tracker.footprint_mass(centres[i], radii[i])
-                gain[i] = float(expected_information_gain(q, c.p_detect, c.p_false).sum())
+        if c.info_gain_weight > 0:  # every copy's footprint masses in one kernel
+            q = footprint_masses(self.P, self.trackers[0], centres, radii)
+            gain[:] = expected_information_gain(q, c.p_detect, c.p_false)
         tops = self._update_trackers(centres, radii)
         captures, false = np.zeros(B, np.int64), np.zeros(B, np.int64)
         for i in np.flatnonzero(tops > -c.threshold):  # T < T_0 somewhere: declare
@@ -490,15 +503,15 @@ class Task:
         self.t += 1
         self.last[:] = np.column_stack((captures, false, collisions))
         self.totals += self.last[:, :2]
-        reward = (
-            captures
-            - c.false_declaration_cost * false
-            - c.collision_cost * collisions
-            + c.info_gain_weight * gain
-        )
+        shared = captures - c.false_declaration_cost * false - c.collision_cost * collisions
+        if c.info_gain_sharing == "own":
+            reward = shared[:, None] + c.info_gain_weight * gain
+        else:  # each copy's summed gain, row by row (the sums of the team reward's first release)
+            team = np.array([row.sum() for row in gain]) if B else np.zeros(0)
+            reward = np.repeat((shared + c.info_gain_weight * team)[:, None], N, axis=1)
         truncated = np.repeat((self.t >= c.horizon)[:, None], N, axis=1)
         self.active &= ~truncated
-        return np.repeat(reward[:, None], N, axis=1), np.zeros((B, N), np.bool_), truncated
+        return reward, np.zeros((B, N), np.bool_), truncated
 
     def _move_targets(self):
         c = self.cfg

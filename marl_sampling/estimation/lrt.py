@@ -592,3 +592,124 @@ class LikelihoodRatioTracker:
             inside = (self._X - c[k, 0]) ** 2 + (self._Y - c[k, 1]) ** 2 <= radii[k] ** 2
             out[k] = p[inside].sum()
         return out
+
+
+@njit(cache=True)
+def _block_sum(a, lo, n):
+    """NumPy's float64 ``pairwise_sum`` of a[lo : lo + n] for n <= 128: a plain loop below 8
+    values, else eight partial sums combined as a tree, then the rest."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - (n % 8):
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def _pairwise_sum(a, lo, n):
+    """NumPy's pairwise summation of a[lo : lo + n] (above 128 values it sums two halves, the
+    first a multiple of 8 long, and adds them), so that the result equals ``a[lo : lo + n].sum()``
+    bit for bit. The recursion runs on an explicit stack (a recursive kernel called from
+    another cached kernel crashed numba)."""
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    depth = 64
+    s_lo = np.empty(depth, np.int64)
+    s_n = np.empty(depth, np.int64)
+    phase = np.zeros(depth, np.int64)
+    left = np.zeros(depth)
+    top = 0
+    s_lo[0], s_n[0], phase[0] = lo, n, 0
+    ret = 0.0
+    while top >= 0:
+        fl, fn = s_lo[top], s_n[top]
+        if fn <= 128:
+            ret = _block_sum(a, fl, fn)
+            top -= 1
+            continue
+        half = fn // 2
+        half -= half % 8
+        if phase[top] == 0:  # sum the first half
+            phase[top] = 1
+            top += 1
+            s_lo[top], s_n[top], phase[top] = fl, half, 0
+        elif phase[top] == 1:  # first half done: sum the second
+            left[top] = ret
+            phase[top] = 2
+            top += 1
+            s_lo[top], s_n[top], phase[top] = fl + half, fn - half, 0
+        else:
+            ret = left[top] + ret
+            top -= 1
+    return ret
+
+
+@njit(cache=True)
+def _footprint_masses_kernel(p, x0, y0, dx, X, Y, centres, radii, out):
+    """out[b, k] = the sum of p[b] over the cells whose centre (X, Y) lies in disc k of copy b,
+    in row-major order and NumPy's pairwise order (``p[b][inside].sum()``); only the rows and
+    columns of the disc's bounding box (one cell wider) are visited."""
+    B, n0, n1 = p.shape
+    buf = np.empty(n0 * n1)
+    for b in range(B):
+        pb = p[b]
+        for k in range(centres.shape[1]):
+            cx, cy, r = centres[b, k, 0], centres[b, k, 1], radii[b, k]
+            r2 = r * r
+            i0 = min(max(int(math.floor((cx - r - x0) / dx)) - 1, 0), n0)
+            i1 = min(max(int(math.floor((cx + r - x0) / dx)) + 2, 0), n0)
+            j0 = min(max(int(math.floor((cy - r - y0) / dx)) - 1, 0), n1)
+            j1 = min(max(int(math.floor((cy + r - y0) / dx)) + 2, 0), n1)
+            m = 0
+            for i in range(i0, i1):
+                for j in range(j0, j1):
+                    ex = X[i, j] - cx
+                    ey = Y[i, j] - cy
+                    if ex * ex + ey * ey <= r2:
+                        buf[m] = pb[i, j]
+                        m += 1
+            out[b, k] = _pairwise_sum(buf, 0, m)
+
+
+def footprint_masses(P, tracker, centres, radii) -> np.ndarray:
+    """``LikelihoodRatioTracker.footprint_mass`` of B maps on ``tracker``'s grid at once, bit
+    for bit: P (B, n, n) log maps, centres (B, K, 2) m, radii (B, K) m; returns q (B, K). The
+    normalised maps exp(P - max P) / sum are formed by NumPy as there; the footprints' cells are
+    gathered and summed in one kernel (NumPy's pairwise order) instead of a whole-grid mask per
+    vehicle."""
+    P = np.asarray(P, dtype=np.float64)
+    p = np.exp(P - P.reshape(len(P), -1).max(axis=1)[:, None, None])
+    for b in range(len(p)):
+        p[b] /= p[b].sum()
+    out = np.empty(np.shape(radii))
+    x0, _, y0, _ = tracker.bounds
+    _footprint_masses_kernel(
+        p,
+        float(x0),
+        float(y0),
+        float(tracker.dx),
+        tracker._X,
+        tracker._Y,
+        np.ascontiguousarray(centres, dtype=np.float64),
+        np.ascontiguousarray(radii, dtype=np.float64),
+        out,
+    )
+    return out

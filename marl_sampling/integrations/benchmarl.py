@@ -10,14 +10,17 @@
                config=ExperimentConfig.get_from_yaml()).run()
 
 A task's config is the env's config overrides (the fields of its config dataclass, as in
-``marl_sampling.make``); ``get_task()`` / ``get_from_yaml()`` without a path use the env's own
+``marl_sampling.make``), and optionally the TorchRL adapter's ``frame_skip`` (env steps per
+decision; ``max_steps`` is then the horizon in decisions, rounded up) and
+``temperature_reward``; ``get_task()`` / ``get_from_yaml()`` without a path use the env's own
 defaults (there is no yaml inside BenchMARL's package for these tasks). The envs are the TorchRL
 adapter's (``marl_sampling.integrations.torchrl``): already batched, one group ``"agents"``,
 continuous actions in [-1, 1] only (MAPPO, IPPO, MASAC, ISAC, IDDPG, MADDPG, ...), the global
 ``"state"`` given to BenchMARL as its state spec (centralised critics read it), the per-agent
 infos as its info spec (BenchMARL logs them), no action mask. ``max_steps`` is the env's
-``horizon``. The agents' ``"mask"`` (agents still acting) is left out of the observation spec, so
-no model reads it; an agent that left sees zeros and gets reward 0 (black death).
+``horizon`` (over ``frame_skip``). The agents' ``"mask"`` (agents still acting) is left out of
+the observation spec, so no model reads it; an agent that left sees zeros and gets reward 0
+(black death).
 """
 
 from __future__ import annotations
@@ -30,6 +33,9 @@ from torchrl.data import Composite
 from torchrl.envs import EnvBase
 
 from marl_sampling.integrations.torchrl import GROUP, make_env
+
+#: task config keys that are the TorchRL adapter's options, not env config fields
+ADAPTER_KEYS = ("frame_skip", "temperature_reward")
 
 
 def _base(env: EnvBase):
@@ -52,8 +58,9 @@ class MarlSamplingClass(TaskClass):
         if not continuous_actions:
             raise ValueError(f"{self.env_id} has continuous actions only")
         config = copy.deepcopy(self.config)
+        adapter = {k: config.pop(k) for k in ADAPTER_KEYS if k in config}
         env_id = self.env_id
-        return lambda: make_env(env_id, num_envs, device=device, seed=seed, **config)
+        return lambda: make_env(env_id, num_envs, device=device, seed=seed, **adapter, **config)
 
     def supports_continuous_actions(self) -> bool:
         return True
@@ -65,7 +72,8 @@ class MarlSamplingClass(TaskClass):
         return False
 
     def max_steps(self, env: EnvBase) -> int:
-        return int(_base(env).cfg.horizon)
+        base = _base(env)
+        return -(-int(base.cfg.horizon) // base.frame_skip)
 
     def group_map(self, env: EnvBase) -> dict[str, list[str]]:
         return {GROUP: list(_base(env).agent_names)}

@@ -1,0 +1,170 @@
+"""Imitate an analytic baseline with a shared MLP (behaviour cloning with DAgger rounds).
+
+    python -m train.imitate --task target_detection_v0 --teacher physics_inspired \\
+        [--config n_vehicles=10] [--copies 20] [--rounds 3] [--hidden 64 64] --out runs/td_bc
+
+Round 0 rolls out the teacher (``baselines.make(teacher, env)``, from observations only) on
+``--copies`` batched copies (``marl_sampling.make_vec``) for one horizon and records every
+agent's (observation, teacher action); each later round rolls out the student trained so far
+and labels the observations it visits with the teacher's actions (DAgger), and the student is
+trained again on everything. The student is the runner's MLP (``train.common``: tanh hidden
+layers, ``output: tanh_scale``), fitted by the squared error of its action, tanh(out), to the
+teacher's, on inputs standardised by round 0's mean and std (folded into the first layer on
+export, so the policy reads raw observations, as BenchMARL's actor does). The rollouts' seeds
+start at ``--seed`` * 1000 + 100000, away from the scenarios'.
+
+The result is a policy directory (``eval.run --policy policy:DIR``, ``algo: bc``) that
+``train.benchmarl --init-policy DIR`` can start from. Torch runs on one thread.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from train import common
+
+
+@dataclass
+class Args:
+    """Behaviour cloning of a baseline (every field is a --flag)."""
+
+    task: str = "target_detection_v0"
+    """team env id"""
+    teacher: str = "physics_inspired"
+    """the baseline imitated (a name in baselines.available())"""
+    config: list = field(default_factory=list)
+    """env config overrides as key=value (values parsed as JSON when they can be)"""
+    copies: int = 20
+    """env copies per round (each one episode of the horizon)"""
+    rounds: int = 3
+    """rollout rounds: the teacher's, then rounds - 1 of the student's (DAgger)"""
+    epochs: int = 8
+    """passes over all data after each round"""
+    batch: int = 4096
+    """samples (agent-steps) per gradient step"""
+    lr: float = 1e-3
+    """Adam step size"""
+    hidden: list = field(default_factory=lambda: [64, 64])
+    """hidden layer sizes of the MLP"""
+    seed: int = 0
+    """seed of torch and of the rollouts"""
+    out: str = "runs/imitate"
+    """output folder"""
+    torch_threads: int = 1
+    """torch intra-op threads"""
+
+
+def rollout(vec, act, seed: int):
+    """Observations (T B N, D) visited and the episode's captures (B,) under ``act``."""
+    obs, _ = vec.reset(seed=seed)
+    B, N, D = obs.shape
+    seen, caps = [], np.zeros(B)
+    for t in range(vec.cfg.horizon):
+        seen.append(obs.reshape(-1, D).copy())
+        obs, _, _, _, info = vec.step(act(obs.reshape(-1, D)).reshape(B, N, -1))
+        last = info["final_info"] if "final_info" in info and t == vec.cfg.horizon - 1 else info
+        caps += last["captures"][:, 0]
+    return np.concatenate(seen), caps
+
+
+def train(args: Args) -> dict:
+    import torch
+
+    import baselines
+    import marl_sampling
+
+    common.set_torch_threads(args.torch_threads)
+    torch.manual_seed(args.seed)
+    config = common.parse_overrides(args.config)
+    env = marl_sampling.make(args.task, **config)
+    teacher = baselines.make(args.teacher, env)
+    vec = marl_sampling.make_vec(args.task, args.copies, **config)
+    low = env.action_space(env.possible_agents[0]).low
+
+    def teach(obs):
+        out = teacher.act({i: o for i, o in enumerate(obs)})
+        return np.stack([out[i] for i in range(len(obs))]).astype(np.float32)
+
+    D, A = obs_dim, act_dim = vec.single_observation_space.shape[0], len(low)
+    sizes = [obs_dim, *[int(h) for h in args.hidden], act_dim]
+    layers = []
+    for i in range(len(sizes) - 1):
+        layers.append(torch.nn.Linear(sizes[i], sizes[i + 1]))
+        if i < len(sizes) - 2:
+            layers.append(torch.nn.Tanh())
+    net = torch.nn.Sequential(*layers).double()
+    opt = torch.optim.Adam(net.parameters(), lr=args.lr)
+    mean, std = np.zeros(D), np.ones(D)  # input standardisation, set from round 0's data
+
+    def student(obs):
+        with torch.no_grad():
+            x = torch.as_tensor((obs - mean) / std, dtype=torch.float64)
+            return torch.tanh(net(x)).numpy()
+
+    X, Y, log = np.zeros((0, D)), np.zeros((0, A)), []
+    start = time.perf_counter()
+    for r in range(args.rounds):
+        seed = 100_000 + 1000 * args.seed + r * args.copies
+        obs, caps = rollout(vec, teach if r == 0 else student, seed)
+        X, Y = np.concatenate([X, obs]), np.concatenate([Y, teach(obs)])
+        if r == 0:
+            mean, std = X.mean(axis=0), np.maximum(X.std(axis=0), 1e-3)
+        Xt, Yt = torch.as_tensor((X - mean) / std), torch.as_tensor(Y)
+        for _ in range(args.epochs):
+            perm = torch.randperm(len(Xt))
+            for k in range(0, len(Xt), args.batch):
+                idx = perm[k : k + args.batch]
+                loss = ((torch.tanh(net(Xt[idx])) - Yt[idx]) ** 2).sum(dim=1).mean()
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+        with torch.no_grad():
+            fit = float(((torch.tanh(net(Xt)) - Yt) ** 2).sum(dim=1).mean())
+        who = args.teacher if r == 0 else "student"
+        log.append({"round": r, "rollout": who, "captures_per_episode": float(caps.mean()),
+                    "samples": len(X), "mse": fit})  # fmt: skip
+        print(f"round {r}: {who} rollout captures/episode {caps.mean():.2f}; "
+              f"{len(X)} samples, mse {fit:.4f}", flush=True)  # fmt: skip
+    arrays = {}
+    linears = [m for m in net if isinstance(m, torch.nn.Linear)]
+    for i, m in enumerate(linears):
+        w, b = m.weight.detach().numpy(), m.bias.detach().numpy()
+        if i == 0:  # fold the standardisation in: W ((x - mean) / std) + b = W' x + b'
+            w = w / std
+            b = b - w @ mean
+        arrays[f"pi.{i}.weight"], arrays[f"pi.{i}.bias"] = w, b
+    wall = time.perf_counter() - start
+    common.write_policy_dir(
+        args.out,
+        arrays,
+        args.task,
+        sizes[1:-1],
+        {"algo": "bc", "config": config, "training": {"trainer": "train.imitate",
+         "args": dataclasses.asdict(args), "rounds": log}, "wall_time_s": round(wall, 1)},
+        activation="tanh",
+        output="tanh_scale",
+    )  # fmt: skip
+    pathlib.Path(args.out, "imitate_log.json").write_text(json.dumps(log, indent=1))
+    return {"out": args.out, "wall_time_s": wall, "rounds": log}
+
+
+def main(argv=None) -> int:
+    try:
+        args = common.parse_args(Args, "python -m train.imitate", __doc__, argv)
+        result = train(args)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"imitated {args.teacher} in {result['wall_time_s']:.0f} s; policy in {result['out']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
