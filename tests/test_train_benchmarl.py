@@ -226,3 +226,18 @@ def test_imitation_then_init_policy_starts_the_actor_from_the_clone(tmp_path, ca
     assert any(torch.equal(v, torch.as_tensor(arrays["pi.0.weight"])) for v in loss_params.values())
     with pytest.raises(ValueError, match="init-policy"):
         tb.load_actor(experiment("ippo", tmp_path / "wide", hidden=[16, 16])[0], out, 0.3)
+
+
+def test_the_summary_names_the_resumed_runs_algorithm(monkeypatch, capsys):
+    """``--resume`` takes the algorithm from args.json: the closing line must name that one,
+    not the command line's default (it said "with mappo" after resuming an IPPO run)."""
+    from train import benchmarl as tb
+
+    def fake_train(args):
+        return {"out": "runs/x", "algorithm": "ippo", "frames": 10, "agent_steps": 20,
+                "wall_time_s": 1.0, "collection_time": 0.5, "training_time": 0.5,
+                **tb.EMPTY_CURVE}  # fmt: skip
+
+    monkeypatch.setattr(tb, "train", fake_train)
+    assert tb.main(["--resume", "--out", "runs/x", "--frames", "10"]) == 0
+    assert "with ippo to 10 frames" in capsys.readouterr().out

@@ -511,6 +511,7 @@ def train(args: Args) -> dict:
     n_agents = len(exp.group_map["agents"])
     return {
         "out": str(out),
+        "algorithm": args.algorithm,  # a resumed run's, from its args.json
         "experiment_folder": str(exp.folder_name),
         "frames": int(exp.total_frames),
         "agent_steps": int(exp.total_frames) * n_agents,
@@ -531,7 +532,7 @@ def main(argv=None) -> int:
     last = result["value"][-1] if result["value"] else float("nan")
     lo, hi = result["interval"][-1] if result["interval"] else (float("nan"),) * 2
     print(
-        f"trained {args.task} with {args.algorithm} to {result['frames']} frames "
+        f"trained {args.task} with {result['algorithm']} to {result['frames']} frames "
         f"({result['agent_steps']} agent-steps) in {result['wall_time_s']:.0f} s (collection "
         f"{result['collection_time']:.0f} s, training {result['training_time']:.0f} s); eval on "
         f"{result['scenario']} {last:.3f} [{lo:.3f}, {hi:.3f}] vs {result['baseline']} "
