@@ -241,3 +241,16 @@ def test_the_summary_names_the_resumed_runs_algorithm(monkeypatch, capsys):
     monkeypatch.setattr(tb, "train", fake_train)
     assert tb.main(["--resume", "--out", "runs/x", "--frames", "10"]) == 0
     assert "with ippo to 10 frames" in capsys.readouterr().out
+
+
+def test_algorithm_config_overrides_the_yaml_and_refuses_unknown_keys():
+    from train import benchmarl as tb
+
+    cfg = tb.algorithm_config("mappo", ["share_param_critic=false", "entropy_coef=0.01"])
+    assert cfg.share_param_critic is False and cfg.entropy_coef == 0.01
+    assert tb.algorithm_config("mappo").share_param_critic is True  # the yaml's
+    with pytest.raises(ValueError, match="no setting 'lambda'"):
+        tb.algorithm_config("ippo", ["lambda=0.95"])
+    args = tb.parse_args(["--algorithm-config", "bogus=1"])
+    with pytest.raises(ValueError, match="bogus"):
+        tb.check_args(args)
