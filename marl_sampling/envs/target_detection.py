@@ -526,7 +526,10 @@ class Task:
         if c.info_gain_sharing == "own":
             reward = shared[:, None] + c.info_gain_weight * gain
         else:  # each copy's summed gain, row by row (the sums of the team reward's first release)
-            team = np.array([row.sum() for row in gain]) if B else np.zeros(0)
+            if c.info_gain_weight > 0 and B:
+                team = np.array([row.sum() for row in gain])
+            else:  # no gain term: skip B sums of zeros (a tenth of a batched step)
+                team = np.zeros(B)
             reward = np.repeat((shared + c.info_gain_weight * team)[:, None], N, axis=1)
         truncated = np.repeat((self.t >= c.horizon)[:, None], N, axis=1)
         self.active &= ~truncated
