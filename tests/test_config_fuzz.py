@@ -40,7 +40,7 @@ from marl_sampling.control.feedback_linearization import FLGains
 from marl_sampling.dynamics.pitch_stand import PitchStandParams
 from marl_sampling.dynamics.quadrotor import QuadrotorParams
 from marl_sampling.envs.quadrotor_wind import ACTION_MODES, TASKS
-from marl_sampling.envs.target_detection import TargetDetectionConfig
+from marl_sampling.envs.target_detection import INFO_GAIN_SHARING, TargetDetectionConfig
 from marl_sampling.estimation.lrt import SENSOR_MODELS
 from marl_sampling.fields.scales import ConstantScales, DipScales
 from marl_sampling.fleet import COMPENSATION
@@ -82,6 +82,7 @@ SIZES = {
 CHOICES = {
     "target_motion": KINDS,
     "sensor_model": SENSOR_MODELS,
+    "info_gain_sharing": INFO_GAIN_SHARING,
     "dynamics": ("kinematic", "quadrotor"),
     "compensation": COMPENSATION,
     "wind_estimate": ESTIMATES,
