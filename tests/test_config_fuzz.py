@@ -48,11 +48,15 @@ from marl_sampling.pitch_scenarios import ESTIMATES
 from marl_sampling.targets import KINDS
 from marl_sampling.wind import DrydenGusts, UniformWind
 
-# examples per env; MARL_PROPERTY_SCALE=20 (say) runs a deeper search
+# examples per env; MARL_PROPERTY_SCALE=20 (say) runs a deeper search, on fresh random examples
+# each run; without it the examples are the same every run (derandomised), so that the suite's
+# result does not depend on the draw (a find of the deeper search becomes a fixed case below)
+_SCALE = os.environ.get("MARL_PROPERTY_SCALE")
 FUZZ = settings(
-    max_examples=int(200 * float(os.environ.get("MARL_PROPERTY_SCALE", "1"))),
+    max_examples=int(200 * float(_SCALE or "1")),
     deadline=None,
     suppress_health_check=list(HealthCheck),
+    derandomize=_SCALE is None,
 )
 STEPS = 3
 ALARM_S = 300  # an example that runs longer than this has hung (numba may compile first)
@@ -542,6 +546,8 @@ ISSUE_SIZES = [
     (GP, {"n_vehicles": 10_000}, "n_vehicles"),
     (GP, {"grid_n": 3000}, "grid_n"),
     (GP, {"crop": 100_001}, "crop"),
+    # found by the fuzz (2026-12-18): the space-time slices were missing from the message
+    (GP, {"space_time_slices_per_h": 1e8}, "space_time_slices_per_h"),
     (PF, {"grid_n": 20_001}, "grid_n"),
     (PF, {"crop": 100_001}, "crop"),
     (QW, {"horizon": 10**9}, "horizon"),

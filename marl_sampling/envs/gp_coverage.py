@@ -199,7 +199,9 @@ class GPCoverageConfig:
         if self.dynamics == "quadrotor":
             sub = substeps(self.dt * self.arena_s_per_h, FleetConfig().physics_dt, "dt")
             work += sub * N * (2000 + 80 * N)
-        fields = {"n_vehicles": N, "grid_n": n, "crop": k, "duration": self.duration, "dt": self.dt}
+        fields = {"n_vehicles": N, "grid_n": n, "crop": k, "duration": self.duration, "dt": self.dt,
+                  "space_time_slices_per_h": self.space_time_slices_per_h,
+                  "correlation_threshold": self.correlation_threshold}  # fmt: skip
         return Cost(size, work, fields)
 
     @property
