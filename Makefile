@@ -11,7 +11,7 @@ $(STAMP): pyproject.toml Makefile constraints.txt
 	$(BIN)/pip install --quiet --upgrade pip
 	# torch before anything that pulls it in: on Linux, the CPU build pinned for these machines
 	if [ "$$(uname -s)" = "Linux" ]; then $(BIN)/pip install --quiet torch==2.13.0; fi
-	$(BIN)/pip install --quiet -e '.[dev,render,train,eval,dist,marl]' --constraint constraints.txt
+	$(BIN)/pip install --quiet -e '.[dev,render,video,train,eval,dist,marl]' --constraint constraints.txt
 	touch $(STAMP)
 
 demo: $(STAMP)

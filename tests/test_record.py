@@ -33,3 +33,37 @@ def test_record_refuses_a_bad_format_and_an_unknown_scenario(tmp_path, capsys):
     assert ".mp4" in capsys.readouterr().err
     assert cli.main([*base, "--scenario", "no-such", "--out", str(tmp_path / "x.gif")]) == 2
     assert not (tmp_path / "x.gif").exists()
+
+
+@pytest.mark.parametrize(
+    "gym_id",
+    [
+        "marl_sampling/QuadrotorWind-v0",
+        "marl_sampling/PitchStand-v0",
+    ],
+)
+def test_gymnasium_record_video_writes_every_frame_of_the_episode(tmp_path, gym_id):
+    """Gymnasium's own ``RecordVideo`` (MoviePy, the ``video`` extra) on the Gymnasium envs: it
+    collects the reset frame and one per step, each a drawn frame, and writes them to an MP4."""
+    import gymnasium as gym
+
+    import marl_sampling  # noqa: F401  (registers the ids)
+
+    steps = 12
+    env = gym.make(gym_id, render_mode="rgb_array", max_episode_steps=steps)
+    env = gym.wrappers.RecordVideo(
+        env, str(tmp_path / "videos"), episode_trigger=lambda episode: True, disable_logger=True
+    )
+    env.reset(seed=3)
+    env.action_space.seed(3)
+    done = False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        done = terminated or truncated
+    assert len(env.recorded_frames) == steps + 1  # the reset frame and one per step
+    env.close()
+    (path,) = (tmp_path / "videos").glob("*.mp4")
+    video = np.stack(list(iio.imiter(path)))
+    # MoviePy rounds the clip's duration (frames / fps) and can drop the last frame in the file
+    assert video.shape[0] in (steps, steps + 1)
+    assert np.ptp(video[0].astype(int)) > 50
