@@ -22,11 +22,13 @@ test: $(STAMP)
 	$(BIN)/ruff format --check .
 	$(BIN)/python -m pytest -q -n 2
 
-# the tests not marked slow (no training, Ray, soak or figure reproduction): under a minute
+# the tests not marked slow (training, Ray, soaks, figures, and those over a second by
+# tests/durations.json; see tests/conftest.py): under a minute. Bytecode is written even where
+# PYTHONDONTWRITEBYTECODE is set, so that pytest's rewritten test modules are cached between runs.
 test-fast: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	$(BIN)/python -m pytest -q -n 2 -m "not slow"
+	PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -q -n 2 -m "not slow"
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache
