@@ -1,4 +1,4 @@
-"""``exp`` and ``log`` that numba can vectorise: the predict step's 5,000 calls a map.
+"""``exp``, ``log``, ``sin`` and ``cos`` that numba can vectorise (or inline without a call).
 
 The LRT's predict step (``estimation/lrt.py``) takes the exponential of every cell of a map,
 diffuses it and takes the logarithm back: at 50 x 50 cells that was most of a batched
@@ -24,11 +24,25 @@ of the C library's on the ranges below; exp(0) = 1 and log(1) = 0 exactly.
   log(1 + f) = 2 atanh(s) = f - s (f - T), T = 2 z (1/3 + z/5 + ... + z^11/25), z = s^2
   (|s| <= 0.172: truncation below 1e-19), plus e ln 2 in two parts.
 
+* ``sin_cos(x)``, both at once, for |x| <= ``SINCOS_MAX`` = 2^20 (about 1e6 rad; larger or
+  non-finite arguments go to ``math.sin`` / ``math.cos``, a branch that stays out of the hot
+  path): k = round(x 2 / pi), r = x - k pi / 2 with pi / 2 in four parts (fdlibm's split: three
+  of 33 bits, whose products with k are exact for |k| < 2^20, and a 53-bit rest), kept as a head
+  and a tail (two-sums), so that r is accurate also next to multiples of pi / 2; then fdlibm's
+  ``__kernel_sin`` / ``__kernel_cos`` polynomials on [-pi/4, pi/4] with the tail's first-order
+  term, and the quadrant k mod 4 chosen with selects (no branch). ``sin_cos_reduced`` is the
+  same without the range check, for loops that should vectorise: the caller guarantees
+  |x| <= SINCOS_MAX (the Dryden gust checks it once per evaluation). Used by the 6-DOF model,
+  the gusts and the controller (``dynamics.quadrotor``, ``wind.turbulence``): libm's sin and cos
+  were the largest part of a ``quadrotor_wind_v0`` step.
+
 Hand-rolled for speed (the library alternatives cannot be inlined into a numba loop); the bit
 casts are LLVM ``bitcast`` instructions (``_float_bits``, ``_bits_float``).
 """
 
 from __future__ import annotations
+
+import math
 
 from llvmlite import ir
 from numba import njit, types
@@ -124,3 +138,71 @@ def log_normal(x):
     p = p * z + 1.0 / 3.0
     log1p = f - s * (f - 2.0 * z * p)
     return ef * LN2_HI + (log1p + ef * LN2_LO)
+
+
+# ----------------------------------------------------------------------------- sin, cos
+
+SINCOS_MAX = 1048576.0  # 2^20: |k| < 2^20 keeps k times each 33-bit part of pi / 2 exact
+_TWO_OVER_PI = 6.36619772367581382433e-01
+_PIO2_1 = 1.57079632673412561417e00  # the first 33 bits of pi / 2 (fdlibm's pio2_1)
+_PIO2_2 = 6.07710050630396597660e-11  # the next 33 bits (pio2_2)
+_PIO2_3 = 2.02226624871116645580e-21  # the next 33 (pio2_3)
+_PIO2_3T = 8.47842766036889956997e-32  # pi / 2 less the three, rounded (pio2_3t)
+# fdlibm's __kernel_sin and __kernel_cos coefficients on [-pi/4, pi/4]
+_S1 = -1.66666666666666324348e-01
+_S2 = 8.33333333332248946124e-03
+_S3 = -1.98412698298579493134e-04
+_S4 = 2.75573137070700676789e-06
+_S5 = -2.50507602534068634195e-08
+_S6 = 1.58969099521155010221e-10
+_C1 = 4.16666666666666019037e-02
+_C2 = -1.38888888888741095749e-03
+_C3 = 2.48015872894767294178e-05
+_C4 = -2.75573143513906633035e-07
+_C5 = 2.08757232129817482790e-09
+_C6 = -1.13596475577881948265e-11
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def sin_cos_reduced(x):
+    """(sin x, cos x) for |x| <= SINCOS_MAX (unchecked; see the module docstring)."""
+    t = x * _TWO_OVER_PI + _SHIFT
+    kf = t - _SHIFT  # round(2 x / pi), an integer valued float
+    q = _float_bits(t) & 3  # k mod 4 (the low bits of 1.5 2^52 + k, also for k < 0)
+    a = x - kf * _PIO2_1  # exact
+    b = kf * _PIO2_2  # exact
+    hi = a - b  # two-sum of a and -b: a - b = hi + e1
+    bb = hi - a
+    e1 = (a - (hi - bb)) - (b + bb)
+    c = kf * _PIO2_3  # exact
+    h2 = hi - c  # two-sum of hi and -c
+    cc = h2 - hi
+    e2 = (hi - (h2 - cc)) - (c + cc)
+    lo = (e1 + e2) - kf * _PIO2_3T
+    r = h2 + lo
+    y = lo - (r - h2)  # r + y = h2 + lo
+    z = r * r
+    # fdlibm __kernel_sin(r, y)
+    v = z * r
+    ps = _S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))
+    sn = r - ((z * (0.5 * y - v * ps) - y) - v * _S1)
+    # fdlibm __kernel_cos(r, y)
+    w = z * z
+    pc = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
+    hz = 0.5 * z
+    w = 1.0 - hz
+    cs = w + (((1.0 - w) - hz) + (z * pc - r * y))
+    odd = (q & 1) == 1
+    s = cs if odd else sn
+    c = sn if odd else cs
+    s = -s if (q & 2) == 2 else s
+    c = -c if ((q + 1) & 2) == 2 else c
+    return s, c
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def sin_cos(x):
+    """(sin x, cos x) of any float: ``sin_cos_reduced`` for |x| <= SINCOS_MAX, else libm's."""
+    if abs(x) <= SINCOS_MAX:
+        return sin_cos_reduced(x)
+    return math.sin(x), math.cos(x)

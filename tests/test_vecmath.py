@@ -1,4 +1,5 @@
-"""``marl_sampling._vecmath``: the vectorisable exp and log against NumPy's (the C library's)."""
+"""``marl_sampling._vecmath``: the vectorisable exp, log, sin and cos against NumPy's (the C
+library's)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,14 @@ import numpy as np
 import pytest
 from numba import njit
 
-from marl_sampling._vecmath import EXP_MIN, exp_normal, log_normal
+from marl_sampling._vecmath import (
+    EXP_MIN,
+    SINCOS_MAX,
+    exp_normal,
+    log_normal,
+    sin_cos,
+    sin_cos_reduced,
+)
 
 # compiled as the predict step compiles its loops (NumPy's error model, fused multiply-adds)
 FLAGS = dict(error_model="numpy", fastmath={"contract"})
@@ -26,6 +34,24 @@ def _log(x, out):
         out[i] = log_normal(x[i])
 
 
+@njit(**FLAGS)
+def _sincos(x, s, c):
+    for i in range(x.shape[0]):
+        s[i], c[i] = sin_cos_reduced(x[i])
+
+
+@njit(cache=True)
+def _sincos_checked(x, s, c):
+    for i in range(x.shape[0]):
+        s[i], c[i] = sin_cos(x[i])
+
+
+def _apply2(fn, x):
+    s, c = np.empty_like(x), np.empty_like(x)
+    fn(x, s, c)
+    return s, c
+
+
 def _apply(fn, x):
     out = np.empty_like(x)
     fn(x, out)
@@ -35,6 +61,13 @@ def _apply(fn, x):
 def _ulps(a, b):
     """Distance in units in the last place between float64 arrays of one sign."""
     return np.abs(a.view(np.int64) - b.view(np.int64))
+
+
+def _signed_ulps(a, b):
+    """Distance in ulps between float64 arrays of any signs (the bits as a monotone integer)."""
+    ai, bi = a.view(np.int64), b.view(np.int64)
+    lo = np.int64(-(2**63))
+    return np.abs(np.where(ai < 0, lo - ai, ai) - np.where(bi < 0, lo - bi, bi))
 
 
 def test_exp_is_within_one_ulp_of_the_c_library():
@@ -89,3 +122,38 @@ def test_exact_values_and_edges():
 def test_exp_and_log_invert_each_other(x):
     y = _apply(_exp, np.array([x]))
     assert abs(_apply(_log, y)[0] - x) <= 4e-16 * max(1.0, abs(x))
+
+
+def test_sin_cos_is_within_one_ulp_of_the_c_library():
+    rng = np.random.default_rng(2)
+    k = np.arange(-600_000, 600_001, 7) * (math.pi / 2)
+    x = np.concatenate(
+        [
+            rng.uniform(-4.0, 4.0, 200_000),
+            rng.uniform(-120.0, 120.0, 200_000),  # a gust's omega t + phi over an episode
+            rng.uniform(-SINCOS_MAX, SINCOS_MAX, 200_000),
+            rng.uniform(-1e-6, 1e-6, 20_000),
+            k,  # next to multiples of pi / 2: the reduction's cancellation
+            np.nextafter(k, np.inf),
+            np.nextafter(k, -np.inf),
+            (np.arange(-2000, 2001) + 0.5) * (math.pi / 2),  # the quadrant boundaries
+            [0.0, -0.0, SINCOS_MAX, -SINCOS_MAX, 5e-324],
+        ]
+    )
+    s, c = _apply2(_sincos, x)
+    assert _signed_ulps(s, np.sin(x)).max() <= 1
+    assert _signed_ulps(c, np.cos(x)).max() <= 1
+    assert np.mean(s == np.sin(x)) > 0.9 and np.mean(c == np.cos(x)) > 0.9
+    assert _apply2(_sincos, np.array([0.0]))[0][0] == 0.0
+    assert _apply2(_sincos, np.array([0.0]))[1][0] == 1.0
+
+
+def test_sin_cos_outside_its_range_is_the_c_library():
+    x = np.array([SINCOS_MAX * 1.5, -1e12, 1e300, np.inf, -np.inf, np.nan])
+    s, c = _apply2(_sincos_checked, x)
+    np.testing.assert_array_equal(s, np.sin(x))
+    np.testing.assert_array_equal(c, np.cos(x))
+    inside = np.array([1.0, -3.0, 1e5])
+    np.testing.assert_array_equal(
+        np.stack(_apply2(_sincos_checked, inside)), np.stack(_apply2(_sincos, inside))
+    )
