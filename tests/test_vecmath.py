@@ -151,8 +151,9 @@ def test_sin_cos_is_within_one_ulp_of_the_c_library():
 def test_sin_cos_outside_its_range_is_the_c_library():
     x = np.array([SINCOS_MAX * 1.5, -1e12, 1e300, np.inf, -np.inf, np.nan])
     s, c = _apply2(_sincos_checked, x)
-    np.testing.assert_array_equal(s, np.sin(x))
-    np.testing.assert_array_equal(c, np.cos(x))
+    with np.errstate(invalid="ignore"):  # sin(inf) = NaN
+        np.testing.assert_array_equal(s, np.sin(x))
+        np.testing.assert_array_equal(c, np.cos(x))
     inside = np.array([1.0, -3.0, 1e5])
     np.testing.assert_array_equal(
         np.stack(_apply2(_sincos_checked, inside)), np.stack(_apply2(_sincos, inside))

@@ -183,6 +183,43 @@ def test_numpy_twin_agrees(seed):
     )  # fmt: skip
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_runs_of_one_owner_give_the_point_by_point_sums(seed):
+    """Vehicles' clusters of five points (the fleet's hubs and centres, one owner each) are
+    tested against a rotor's tube together first; the sums are those of the points one by one
+    (bit for bit) and the twin's, with clusters inside, across and outside the tubes."""
+    rng = np.random.default_rng(seed)
+    n_rotors, n_vehicles = 16, 400
+    hubs = rng.uniform(-0.6, 0.6, size=(n_rotors, 3))
+    axes = np.column_stack((rng.normal(scale=0.2, size=(n_rotors, 2)), np.ones(n_rotors)))
+    vi = rng.uniform(0, 6, n_rotors)
+    owners = rng.integers(-1, 5, n_rotors)
+    f = RotorDownwash(hubs=hubs, induced_velocity=vi, axes=axes, owners=owners,
+                      rotor_radius=0.2, k=1.0, h=0.2)  # fmt: skip
+    params = f.kernel_spec().params
+    centres = np.column_stack(
+        (rng.uniform(-0.8, 0.8, (n_vehicles, 2)), rng.uniform(-2.0, 0.8, n_vehicles))
+    )
+    offsets = rng.uniform(-0.2, 0.2, (n_vehicles, 5, 3))
+    offsets[:, 4] = 0.0
+    pts = (centres[:, None, :] + offsets).reshape(-1, 3)
+    point_owners = np.repeat(rng.integers(-1, 5, n_vehicles), 5)
+    out = np.zeros_like(pts)
+    rotor_downwash_add(params, pts, point_owners, 0.0, out)
+    one_by_one = np.zeros_like(pts)
+    for i in range(len(pts)):
+        rotor_downwash_add(params, pts[i : i + 1], point_owners[i : i + 1], 0.0, one_by_one[i : i + 1])
+    np.testing.assert_array_equal(out, one_by_one)
+    twin = rotor_downwash_velocity(
+        pts, hubs, axes / np.linalg.norm(axes, axis=1)[:, None], vi, owners, 0.2, 1.0, 0.2,
+        point_owners,
+    )  # fmt: skip
+    np.testing.assert_allclose(out, twin, rtol=0, atol=1e-12)
+    hit = np.any(out != 0, axis=1).reshape(n_vehicles, 5)
+    assert 0.05 < hit.mean() < 0.9
+    assert np.any(hit.any(axis=1) & ~hit.all(axis=1))  # clusters across a tube's edge
+
+
 def test_quadrotor_rotor_layout():
     att = (0.1, -0.2, 0.7)
     pos = np.array([1.0, -2.0, 5.0])

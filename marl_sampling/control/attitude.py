@@ -25,6 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
+from marl_sampling._vecmath import sin_cos
 from marl_sampling.control.feedback_linearization import G_ATT_KD, G_ATT_KP, G_YAW_KD, inner_loop
 from marl_sampling.dynamics.quadrotor import (
     P_CM,
@@ -80,8 +81,8 @@ def attitude_autopilot(s, phi_d, theta_d, yaw_rate, thrust, params, gains, ws, f
     psid = W[2, 0] * s[9] + W[2, 1] * s[10] + W[2, 2] * s[11]
     nu_theta = gains[G_ATT_KP] * (theta_d - s[7]) - gains[G_ATT_KD] * thetad  # as inner_loop
     nu_r = min(max(gains[G_YAW_KD] * (yaw_rate - s[11]), -nu_r_max), nu_r_max)
-    sf, cf = math.sin(s[6]), math.cos(s[6])
-    st, ct = math.sin(s[7]), math.cos(s[7])
+    sf, cf = sin_cos(s[6])
+    st, ct = sin_cos(s[7])
     # psi'' that gives r' = nu_r, from r = -sin(phi) theta' + cos(phi) cos(theta) psi'
     nu_psi = (
         nu_r + sf * nu_theta + cf * phid * thetad + sf * ct * phid * psid + cf * st * thetad * psid

@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit
 
 from marl_sampling._validation import as_array, finite_scalar, non_negative, positive
+from marl_sampling._vecmath import sin_cos
 from marl_sampling.dynamics.quadrotor import (
     P_FMAX,
     P_FMIN,
@@ -161,9 +162,10 @@ def inner_decoupling(s, R, W, A_f, A_M, drag, params, Delta, drift):
     p, q, r = s[9], s[10], s[11]
     phid = W[0, 0] * p + W[0, 1] * q + W[0, 2] * r
     thetad = W[1, 0] * p + W[1, 1] * q + W[1, 2] * r
-    sf, cf = math.sin(phi), math.cos(phi)
-    tt = math.tan(theta)
-    sec = 1.0 / math.cos(theta)
+    sf, cf = sin_cos(phi)
+    st, ct = sin_cos(theta)
+    tt = st / ct
+    sec = 1.0 / ct
     # dW/dt omega = (dW/dphi phid + dW/dtheta thetad) omega
     wd0 = (cf * tt * q - sf * tt * r) * phid + (sf * sec * sec * q + cf * sec * sec * r) * thetad
     wd1 = (-sf * q - cf * r) * phid
@@ -244,9 +246,10 @@ def fl_control(state, targets, mode, wind_est, aero, gains, dt, params, integ, f
             nu2 = gains[G_VEL_KP] * evy + gains[G_VEL_KI] * integ[i, 1]
         a1 = m * nu1
         a2 = m * nu2
-        sp, cp = math.sin(psi), math.cos(psi)
+        sp, cp = sin_cos(psi)
         phi_d = _clamp((sp * a1 - cp * a2 + C2) / C3, -tilt, tilt)  # (3.17)
-        den = C2 * math.sin(phi_d) + C3 * math.cos(phi_d)
+        sd, cd = sin_cos(phi_d)
+        den = C2 * sd + C3 * cd
         theta_d = _clamp((cp * a1 + sp * a2 - C1) / den, -tilt, tilt)  # (3.18)
         # ---- inner loop: linear control of the double integrators y_in'' = nu_in
         euler_rates_matrix(phi, theta, W)

@@ -59,6 +59,7 @@ import numpy as np
 from numba import njit
 
 from marl_sampling._validation import as_array, finite_scalar, positive
+from marl_sampling._vecmath import sin_cos
 from marl_sampling.wind.base import check_wind_output, spec_of
 from marl_sampling.wind.kernel import new_memo, wind_batch, wind_batch_memo
 
@@ -185,9 +186,9 @@ class QuadrotorParams:
 @njit(cache=True)
 def rotation_matrix(phi, theta, psi, R):
     """Fill R with ^I R^B of (3.5) (body to inertial, 3-2-1 Euler angles)."""
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
+    sf, cf = sin_cos(phi)
+    st, ct = sin_cos(theta)
+    sp, cp = sin_cos(psi)
     R[0, 0] = ct * cp
     R[0, 1] = sf * st * cp - cf * sp
     R[0, 2] = cf * st * cp + sf * sp
@@ -232,9 +233,12 @@ def rotor_spin(k):
 def induced_velocity(vh, mu, climb):
     """Root v_i > 0 of v_i^2 ((v_i + V_c)^2 + mu^2) = v_h^4, with V_c = max(climb, 0) (3.2).
 
-    Newton from the axial root (an upper bound); the function is convex and increasing for
-    v_i > 0 when V_c >= 0, so the iterates decrease monotonically to the root. Never divides by
-    zero (an axial root that rounds to 0 is returned as it is).
+    Newton from an upper bound of the root, the smaller of the axial root (mu = 0) and the
+    root at V_c = 0, v^2 = 2 v_h^4 / (mu^2 + sqrt(mu^4 + 4 v_h^4)) (the quadratic in v^2 of
+    level flight, so at V_c = 0 the start is the root to rounding and one step confirms it); the
+    function is convex and increasing for v_i > 0 when V_c >= 0, so the iterates decrease
+    monotonically to the root. Never divides by zero (an axial root that rounds to 0 is returned
+    as it is).
     """
     vc = climb if climb > 0.0 else 0.0
     v = -0.5 * vc + math.sqrt(0.25 * vc * vc + vh * vh)
@@ -242,6 +246,9 @@ def induced_velocity(vh, mu, climb):
         return v
     vh4 = vh * vh * vh * vh
     mu2 = mu * mu
+    level = math.sqrt(2.0 * vh4 / (mu2 + math.sqrt(mu2 * mu2 + 4.0 * vh4)))
+    if level < v:
+        v = level
     for _ in range(50):
         a = v + vc
         g = v * v * (a * a + mu2) - vh4
@@ -301,14 +308,14 @@ def rotor_terms(s, R, wind5, params, aero, A_f, A_M, drag, vi):
             climb = -w if w < 0.0 else 0.0
             eta = vh / (vi[k] + climb)  # T_k / F_k, (3.3) as power balance
             alpha = kf * mu
-            sa = math.sin(alpha)
+            sa, ca = sin_cos(alpha)
             if mu > 0.0:
                 tx = u / mu * sa
                 ty = v / mu * sa
             else:
                 tx = 0.0
                 ty = 0.0
-            tz = math.cos(alpha)
+            tz = ca
         else:
             vi[k] = vh
             eta = 1.0
@@ -341,9 +348,10 @@ def rotor_terms(s, R, wind5, params, aero, A_f, A_M, drag, vi):
 @njit(cache=True)
 def euler_rates_matrix(phi, theta, W):
     """Fill W with the map from body rates (p, q, r) to Euler rates, (3.14)–(3.16)."""
-    sf, cf = math.sin(phi), math.cos(phi)
-    tt = math.tan(theta)
-    sec = 1.0 / math.cos(theta)
+    sf, cf = sin_cos(phi)
+    st, ct = sin_cos(theta)
+    tt = st / ct
+    sec = 1.0 / ct
     W[0, 0] = 1.0
     W[0, 1] = sf * tt
     W[0, 2] = cf * tt
@@ -384,9 +392,9 @@ def vehicle_derivs(s, f, wind5, R, params, A_f, A_M, drag, vi, out):
     out[3] = (R[0, 0] * fb0 + R[0, 1] * fb1 + R[0, 2] * fb2) / m  # (3.9)
     out[4] = (R[1, 0] * fb0 + R[1, 1] * fb1 + R[1, 2] * fb2) / m
     out[5] = (R[2, 0] * fb0 + R[2, 1] * fb1 + R[2, 2] * fb2) / m - g
-    sf, cf = math.sin(phi), math.cos(phi)
-    ct = math.cos(theta)
-    tt = math.tan(theta)
+    sf, cf = sin_cos(phi)
+    st, ct = sin_cos(theta)
+    tt = st / ct
     out[6] = p + q * sf * tt + r * cf * tt  # (3.14)
     out[7] = q * cf - r * sf  # (3.15)
     out[8] = (q * sf + r * cf) / ct  # (3.16)

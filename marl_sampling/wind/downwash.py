@@ -46,17 +46,59 @@ _ROTOR_STRIDE = 8  # x, y, z, n_x, n_y, n_z, v_i, owner
 _ROTOR_HEAD = 4  # n_rotors, R, k, h
 
 
+_GROUP = 8  # at most this many consecutive points share a bounding sphere
+
+
+@njit(cache=True)
+def _point_groups(points, owners):
+    """Runs of consecutive points with one owner (at most ``_GROUP`` long; a vehicle's five
+    sample points are one): (starts (g + 1,), centres (g, 3), radii (g,)), each run's first
+    point its centre and its radius the largest distance from it to a point of the run."""
+    n = points.shape[0]
+    starts = np.empty(n + 1, np.int64)
+    g = 0
+    i = 0
+    while i < n:
+        starts[g] = i
+        j = i + 1
+        while j < n and j - i < _GROUP and owners[j] == owners[i]:
+            j += 1
+        g += 1
+        i = j
+    starts[g] = n
+    centres = np.empty((g, 3))
+    radii = np.empty(g)
+    for k in range(g):
+        a = starts[k]
+        r2 = 0.0
+        for i in range(a + 1, starts[k + 1]):
+            dx = points[i, 0] - points[a, 0]
+            dy = points[i, 1] - points[a, 1]
+            dz = points[i, 2] - points[a, 2]
+            r2 = max(r2, dx * dx + dy * dy + dz * dz)
+        for c in range(3):
+            centres[k, c] = points[a, c]
+        radii[k] = np.sqrt(r2)
+    return starts[: g + 1], centres, radii
+
+
 @njit(cache=True)
 def rotor_downwash_add(params, points, owners, t, out):
     """Add the streamtubes of all rotors (see the module docstring) to every point.
 
     ``params`` = [n_rotors, R, k, h, then per rotor x, y, z, n_x, n_y, n_z, v_i, owner].
+    Consecutive points of one owner (``_point_groups``: a vehicle's hubs and centre) are tested
+    together first: s and the distance from the axis change by at most the distance between two
+    points (|n| = 1), so a run whose first point lies more than its radius (and a margin of
+    1e-9 m for rounding) above the rotor plane or outside the tube's radius R holds no point in
+    the wake and is skipped; the points of the other runs are tested one by one as always, each
+    rotor's contribution added in rotor order (the same sums as without the test).
     """
     n_rotors = int(params[0])
     radius = params[1]
     r2 = radius * radius
     kh = params[2] / params[3]
-    n_points = points.shape[0]
+    starts, centres, radii = _point_groups(points, owners)
     for r in range(n_rotors):
         b = 4 + 8 * r
         hx = params[b]
@@ -69,28 +111,45 @@ def rotor_downwash_add(params, points, owners, t, out):
         own = int(params[b + 7])
         if vi == 0.0:
             continue
-        for i in range(n_points):
-            if own >= 0 and owners[i] == own:
+        for g in range(radii.shape[0]):
+            a = starts[g]
+            if own >= 0 and owners[a] == own:  # the whole run is the rotor's own vehicle
                 continue
-            dx = hx - points[i, 0]
-            dy = hy - points[i, 1]
-            dz = hz - points[i, 2]
+            margin = radii[g] + 1e-9
+            dx = hx - centres[g, 0]
+            dy = hy - centres[g, 1]
+            dz = hz - centres[g, 2]
             s = dx * nx + dy * ny + dz * nz
-            if s <= 0.0:
+            if s <= -margin:
                 continue
             ex = dx - s * nx
             ey = dy - s * ny
             ez = dz - s * nz
-            rho2 = ex * ex + ey * ey + ez * ez
-            if rho2 >= r2:  # outside even the uncontracted tube (f >= 1)
+            reach = radius + margin
+            if ex * ex + ey * ey + ez * ez >= reach * reach:
                 continue
-            f = 1.0 + math.tanh(kh * s)
-            if rho2 * f >= r2:
-                continue
-            w = vi * f
-            out[i, 0] -= w * nx
-            out[i, 1] -= w * ny
-            out[i, 2] -= w * nz
+            for i in range(a, starts[g + 1]):
+                if own >= 0 and owners[i] == own:
+                    continue
+                dx = hx - points[i, 0]
+                dy = hy - points[i, 1]
+                dz = hz - points[i, 2]
+                s = dx * nx + dy * ny + dz * nz
+                if s <= 0.0:
+                    continue
+                ex = dx - s * nx
+                ey = dy - s * ny
+                ez = dz - s * nz
+                rho2 = ex * ex + ey * ey + ez * ez
+                if rho2 >= r2:  # outside even the uncontracted tube (f >= 1)
+                    continue
+                f = 1.0 + math.tanh(kh * s)
+                if rho2 * f >= r2:
+                    continue
+                w = vi * f
+                out[i, 0] -= w * nx
+                out[i, 1] -= w * ny
+                out[i, 2] -= w * nz
 
 
 @njit(cache=True)

@@ -33,14 +33,18 @@ import numpy as np
 from numba import njit
 
 from marl_sampling._validation import finite_scalar, non_negative, positive, positive_int
+from marl_sampling._vecmath import SINCOS_MAX, sin_cos_reduced
 from marl_sampling.wind.base import KIND_DRYDEN, KernelWind
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dryden_gust(params, t):
     """The frozen gust (w_x, w_y, w_z) at time ``t``, (2.24): a tuple, m/s.
 
     ``params`` = [N, omega_1..N, A_x(1..N), A_y(1..N), A_z(1..N), phi_x(1..N), phi_y, phi_z].
+    The 3 N sines are ``_vecmath.sin_cos_reduced`` (within 1 ulp of the C library's), in a loop
+    that compiles to SIMD code, while every argument omega_n t + phi lies within its range (an
+    episode's; beyond it, the C library's sine); the terms are summed in the order n = 1..N.
     """
     n = int(params[0])
     ax = 1 + n
@@ -49,14 +53,30 @@ def dryden_gust(params, t):
     px = az + n
     py = px + n
     pz = py + n
+    top = 0.0
+    for j in range(n):
+        top = max(top, abs(params[1 + j] * t) + max(abs(params[px + j]), abs(params[py + j]),
+                                                   abs(params[pz + j])))  # fmt: skip
+    terms = np.empty(3 * n)
+    if top <= SINCOS_MAX:
+        for j in range(n):  # vectorised
+            wt = params[1 + j] * t
+            terms[j] = params[ax + j] * sin_cos_reduced(wt + params[px + j])[0]
+            terms[n + j] = params[ay + j] * sin_cos_reduced(wt + params[py + j])[0]
+            terms[2 * n + j] = params[az + j] * sin_cos_reduced(wt + params[pz + j])[0]
+    else:
+        for j in range(n):
+            wt = params[1 + j] * t
+            terms[j] = params[ax + j] * math.sin(wt + params[px + j])
+            terms[n + j] = params[ay + j] * math.sin(wt + params[py + j])
+            terms[2 * n + j] = params[az + j] * math.sin(wt + params[pz + j])
     wx = 0.0
     wy = 0.0
     wz = 0.0
     for j in range(n):
-        wt = params[1 + j] * t
-        wx += params[ax + j] * math.sin(wt + params[px + j])
-        wy += params[ay + j] * math.sin(wt + params[py + j])
-        wz += params[az + j] * math.sin(wt + params[pz + j])
+        wx += terms[j]
+        wy += terms[n + j]
+        wz += terms[2 * n + j]
     return wx, wy, wz
 
 
