@@ -166,6 +166,7 @@ from marl_sampling._validation import (
     range_pair,
     substeps,
 )
+from marl_sampling._vecmath import sin_cos
 from marl_sampling.control.attitude import attitude_autopilot, autopilot_workspace
 from marl_sampling.control.feedback_linearization import FLGains
 from marl_sampling.dynamics.quadrotor import (
@@ -173,6 +174,7 @@ from marl_sampling.dynamics.quadrotor import (
     P_FMIN,
     P_G,
     P_MASS,
+    STATE_DIM,
     QuadrotorParams,
     hover_state,
     rk4_into,
@@ -487,8 +489,18 @@ def _event(s, limits):
 
 
 @njit(cache=True)
+def step_workspace():
+    """The scratch of one copy's step (``advance``, ``observe``): the clipped action (4,), the
+    owners (1,), the next state (1, 12), ``rk4_workspace(1)``, ``autopilot_workspace()``, the
+    centre of mass (1, 3), R (3, 3) and the observation's values (OBS_DIM,). A batch allocates
+    it once per call (per copy when threaded), not per copy and step."""
+    return (np.empty(4), vehicle_owners(1), np.empty((1, STATE_DIM)), rk4_workspace(1),
+            autopilot_workspace(), np.empty((1, 3)), np.empty((3, 3)), np.empty(OBS_DIM))  # fmt: skip
+
+
+@njit(cache=True)
 def advance(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub, params, gains,
-            limits, f_prev, forces, wind_cm):  # fmt: skip
+            limits, f_prev, forces, wind_cm, work):  # fmt: skip
     """Advance one vehicle by up to ``n_sub`` RK4 steps of ``h`` s under a normalised action.
 
     state (1, 12) in place; action (4,) in [-1, 1] (clipped here); attitude (bool) the action
@@ -500,18 +512,15 @@ def advance(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub
     the centre of mass at the end (m/s). Stops at the first event and returns it (``_event``); a
     non-finite action returns _E_INVALID and changes nothing; a non-finite step keeps the last
     state. The attitude mode flies ``control.attitude.attitude_autopilot`` at every step.
+    work : ``step_workspace()``.
     """
     for k in range(4):
         if not math.isfinite(action[k]):
             return _E_INVALID
-    a = np.empty(4)
+    a, owners, new, ws, pilot = work[0], work[1], work[2], work[3], work[4]
     for k in range(4):
         a[k] = min(max(action[k], -1.0), 1.0)
     fmin, fmax = params[P_FMIN], params[P_FMAX]
-    owners = vehicle_owners(1)
-    new = np.empty_like(state)
-    ws = rk4_workspace(1)
-    pilot = autopilot_workspace()
     phi_d = a[0] * limits[L_TILT]
     theta_d = a[1] * limits[L_TILT]
     yaw_rate = a[2] * limits[L_YAW_RATE]
@@ -534,7 +543,7 @@ def advance(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub
             state[0, j] = new[0, j]
         if event != E_NONE:
             break
-    cm = np.empty((1, 3))
+    cm = work[5]
     for j in range(3):
         cm[0, j] = state[0, j]
     wind_batch_memo(codes, offsets, wparams, cm, owners[:1], t, wind_cm, memo)
@@ -560,23 +569,23 @@ def reward_terms(state, target, forces, params, out):
 
 
 @njit(cache=True)
-def observe(state, target, wind_cm, noise, time_frac, out):
+def observe(state, target, wind_cm, noise, time_frac, out, work):
     """Fill the float32 observation out (22,) (layout of ``observation_layout``).
 
-    wind_cm (3,) the wind at the centre of mass (m/s); noise (3,) the pitot noise (m/s).
+    wind_cm (3,) the wind at the centre of mass (m/s); noise (3,) the pitot noise (m/s); work
+    ``step_workspace()``.
     """
     s = state
-    R = np.empty((3, 3))
+    R = work[6]
     rotation_matrix(s[6], s[7], s[8], R)
     dx = wind_cm[0] - s[3]
     dy = wind_cm[1] - s[4]
     dz = wind_cm[2] - s[5]
-    vals = np.empty(OBS_DIM)
+    vals = work[7]
     for a in range(3):
         vals[a] = (s[a] - target[a]) / _POS
         vals[3 + a] = s[3 + a] / _VEL
-        vals[6 + 2 * a] = math.sin(s[6 + a])
-        vals[7 + 2 * a] = math.cos(s[6 + a])
+        vals[6 + 2 * a], vals[7 + 2 * a] = sin_cos(s[6 + a])
         vals[12 + a] = s[9 + a] / _RATE
         u = R[0, a] * dx + R[1, a] * dy + R[2, a] * dz  # (2.26): R^T (w - v)
         vals[15 + a] = (u + noise[a]) / _AIR
@@ -589,13 +598,13 @@ def observe(state, target, wind_cm, noise, time_frac, out):
 
 @njit(cache=True)
 def env_step(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub, params, gains,
-             limits, f_prev, forces, wind_cm, target, noise, time_frac, obs, terms):  # fmt: skip
+             limits, f_prev, forces, wind_cm, target, noise, time_frac, obs, terms, work):  # fmt: skip
     """``advance``, then the observation (obs) and the reward terms (terms, ``reward_terms``)."""
     event = advance(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub, params,
-                    gains, limits, f_prev, forces, wind_cm)  # fmt: skip
+                    gains, limits, f_prev, forces, wind_cm, work)  # fmt: skip
     if event == _E_INVALID:
         return event
-    observe(state[0], target, wind_cm[0], noise, time_frac, obs)
+    observe(state[0], target, wind_cm[0], noise, time_frac, obs, work)
     reward_terms(state[0], target, forces[0], params, terms)
     return event
 
@@ -652,7 +661,7 @@ def _landed(s, target, conf):
 @njit(cache=True)
 def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, k, n_sub,
               horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target, noise, obs,
-              terms, event, reward):  # fmt: skip
+              terms, event, reward, work):  # fmt: skip
     """One env step of copy i of a batch: ``env_step``, then its event (E_*) and reward.
 
     Rows i of: state (B, 12), action (B, 4), codes (B, C) / offsets (B, C + 1) / wparams
@@ -660,14 +669,15 @@ def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo,
     gust memos (``rk4_into``), k (B,) steps taken (in
     place), limits (B, N_LIMITS), f_prev, forces (B, 4), wind_cm (B, 3), target (B, 3), noise
     (B, horizon + 1, 3) the episode's pitot noise, obs (B, OBS_DIM) float32, terms (B, 3)
-    (``reward_terms``); event (B,) and reward (B,) out. conf (N_CONF,) the scalar settings.
+    (``reward_terms``); event (B,) and reward (B,) out. conf (N_CONF,) the scalar settings;
+    work ``step_workspace()``.
     """
     kk = k[i] + 1
     nc = ncodes[i]
     ev = env_step(state[i : i + 1], action[i], attitude, codes[i, :nc], offsets[i, : nc + 1],
                   wparams[i], memo[i, :nc], k[i] * conf[C_DT], conf[C_H], n_sub, params, gains,
                   limits[i], f_prev[i], forces[i : i + 1], wind_cm[i : i + 1], target[i],
-                  noise[i, kk], kk / horizon, obs[i], terms[i])  # fmt: skip
+                  noise[i, kk], kk / horizon, obs[i], terms[i], work)  # fmt: skip
     if ev == _E_INVALID:
         event[i] = _E_INVALID
         return
@@ -688,11 +698,12 @@ def step_batch(live, state, action, attitude, codes, offsets, ncodes, wparams, m
                horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target, noise, obs,
                terms, event, reward):  # fmt: skip
     """``step_copy`` for every copy i with live[i] (B,) (the others are left as they are)."""
+    work = step_workspace()
     for i in range(state.shape[0]):
         if live[i]:
             step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, k, n_sub,
                       horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
-                      noise, obs, terms, event, reward)  # fmt: skip
+                      noise, obs, terms, event, reward, work)  # fmt: skip
 
 
 @njit(cache=True, parallel=True)
@@ -705,7 +716,7 @@ def step_batch_threaded(live, state, action, attitude, codes, offsets, ncodes, w
         if live[i]:
             step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, k, n_sub,
                       horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
-                      noise, obs, terms, event, reward)  # fmt: skip
+                      noise, obs, terms, event, reward, step_workspace())  # fmt: skip
 
 
 def reward(cfg: QuadrotorWindConfig, state, target, forces, failed: bool, steps_left: int):
@@ -746,6 +757,7 @@ class QuadrotorWindBatch:
         c = self.cfg = cfg
         self.n = n
         self._kernel = step_batch_threaded if threaded else step_batch
+        self._work = step_workspace()  # observe() at reset
         self.params = c.quadrotor.as_array()
         self.gains = c.gains.as_array()
         self.attitude = c.action_mode == "attitude"
@@ -894,7 +906,9 @@ class QuadrotorWindBatch:
             0.0,
             self.wind_cm[i : i + 1],
         )
-        observe(self.state[i], target, self.wind_cm[i], self.noise[i, 0], 0.0, self.obs[i])
+        observe(
+            self.state[i], target, self.wind_cm[i], self.noise[i, 0], 0.0, self.obs[i], self._work
+        )
         reward_terms(self.state[i], target, self.forces[i], self.params, self.terms[i])
 
     # ------------------------------------------------------------------ step
@@ -902,7 +916,7 @@ class QuadrotorWindBatch:
         """Step the copies with live (B,) bool under actions (B, 4) float64 (``check_copy_actions``:
         finite), in one numba call; the others keep their arrays."""
         c = self.cfg
-        step_batch(
+        self._kernel(
             live,
             self.state,
             actions,
