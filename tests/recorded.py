@@ -7,7 +7,12 @@ file only when a change of episodes is intended, and say in the commit which cas
 how: a change of what a policy sees or scores bumps the env's version; a last-bit change of a
 float64 output does not (2026-12-18: the predict step's vectorised exp and log changed the
 ``info-gain`` case's float64 information-gain reward by at most 2.2e-16, its observations, state
-and the other ten cases bit for bit the same).
+and the other ten cases bit for bit the same; 2026-12-18, issue 15 item 5: the flight kernels'
+vectorised sin/cos (``_vecmath.sin_cos``, in the 6-DOF model, the controllers and the Dryden
+gust) left every case of ``tests/data/episodes_target_detection_v0.json`` bit for bit the same,
+the quadrotor ones included, and changed the 16 ``quadrotor_wind_v0`` episodes of
+``tests/test_vector_gym.py``'s ``DIGESTS``: observations and events bit for bit the same, float64
+rewards by at most 2.9e-14 (on rewards of order 1 to 1000), measured against the old code).
 
     python -m tests.recorded target_detection_v0
 """

@@ -38,24 +38,27 @@ GYM_IDS = {
 
 HORIZON = 150
 
-# recorded from the code before the vector envs (commit be0cad1), see the module docstring
+# recorded from the code before the vector envs (commit be0cad1), see the module docstring;
+# the quadrotor_wind_v0 rows refreshed on 2026-12-18 for the flight kernel's vectorised sin/cos
+# (issue 15 item 5, tests/recorded.py's policy): observations and events bit for bit the same,
+# float64 rewards within 2.9e-14 of the old code's (max abs difference over these 16 episodes)
 DIGESTS = {
-    ("quadrotor_wind_v0", "action_mode=rotor,task=hover", 0): "458a040d4025b549",
-    ("quadrotor_wind_v0", "action_mode=rotor,task=hover", 7): "500cb68f89bd69cb",
-    ("quadrotor_wind_v0", "action_mode=attitude,task=hover", 0): "b63546e5aea1a741",
-    ("quadrotor_wind_v0", "action_mode=attitude,task=hover", 7): "8d94ce64a15d5601",
-    ("quadrotor_wind_v0", "action_mode=rotor,task=waypoint", 0): "19e996aeeb9f7ba9",
-    ("quadrotor_wind_v0", "action_mode=rotor,task=waypoint", 7): "f1781ac9e8036df4",
-    ("quadrotor_wind_v0", "action_mode=attitude,task=waypoint", 0): "373a7a0fb2a17e08",
-    ("quadrotor_wind_v0", "action_mode=attitude,task=waypoint", 7): "367e6da22a105d2b",
-    ("quadrotor_wind_v0", "action_mode=rotor,task=ship_landing", 0): "62e79dafffc5ba43",
-    ("quadrotor_wind_v0", "action_mode=rotor,task=ship_landing", 7): "a6d63813be83ec59",
-    ("quadrotor_wind_v0", "action_mode=attitude,task=ship_landing", 0): "e6daf8cd80ab18b6",
-    ("quadrotor_wind_v0", "action_mode=attitude,task=ship_landing", 7): "7b1d7e79c6eef4cd",
-    ("quadrotor_wind_v0", "action_mode=rotor,task=proximity", 0): "baffff909921446c",
-    ("quadrotor_wind_v0", "action_mode=rotor,task=proximity", 7): "b5e0b2cf4b09f6a6",
-    ("quadrotor_wind_v0", "action_mode=attitude,task=proximity", 0): "a63be9c03c8452ea",
-    ("quadrotor_wind_v0", "action_mode=attitude,task=proximity", 7): "6fedf628479200bb",
+    ("quadrotor_wind_v0", "action_mode=rotor,task=hover", 0): "911b1c6013d6caa8",
+    ("quadrotor_wind_v0", "action_mode=rotor,task=hover", 7): "0bc839894cca4030",
+    ("quadrotor_wind_v0", "action_mode=attitude,task=hover", 0): "adf12f73d7359761",
+    ("quadrotor_wind_v0", "action_mode=attitude,task=hover", 7): "19888219c0a2696a",
+    ("quadrotor_wind_v0", "action_mode=rotor,task=waypoint", 0): "8375ec4fa1fd93cf",
+    ("quadrotor_wind_v0", "action_mode=rotor,task=waypoint", 7): "d113c676c52c7bef",
+    ("quadrotor_wind_v0", "action_mode=attitude,task=waypoint", 0): "de8a0228eea8c9f8",
+    ("quadrotor_wind_v0", "action_mode=attitude,task=waypoint", 7): "a0e0488b343427e7",
+    ("quadrotor_wind_v0", "action_mode=rotor,task=ship_landing", 0): "ce06404069706e55",
+    ("quadrotor_wind_v0", "action_mode=rotor,task=ship_landing", 7): "4e517a5d408b88ca",
+    ("quadrotor_wind_v0", "action_mode=attitude,task=ship_landing", 0): "5b8e150f691da5f3",
+    ("quadrotor_wind_v0", "action_mode=attitude,task=ship_landing", 7): "3a130239b42707be",
+    ("quadrotor_wind_v0", "action_mode=rotor,task=proximity", 0): "7cdd4ddd83f6d534",
+    ("quadrotor_wind_v0", "action_mode=rotor,task=proximity", 7): "0843aa4c3e82715e",
+    ("quadrotor_wind_v0", "action_mode=attitude,task=proximity", 0): "532b8d5b2a8be8cc",
+    ("quadrotor_wind_v0", "action_mode=attitude,task=proximity", 7): "958bbbbcf494fced",
     ("pitch_stand_v0", "wind_estimate=bayes", 0): "f158e13a02c34c94",
     ("pitch_stand_v0", "wind_estimate=bayes", 7): "cfce951735543fe1",
     ("pitch_stand_v0", "wind_estimate=true", 0): "79afdae5219396fe",

@@ -500,7 +500,7 @@ def step_workspace():
 
 @njit(cache=True)
 def advance(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub, params, gains,
-            limits, f_prev, forces, wind_cm, work):  # fmt: skip
+            limits, f_prev, forces, wind_cm, work=None):  # fmt: skip
     """Advance one vehicle by up to ``n_sub`` RK4 steps of ``h`` s under a normalised action.
 
     state (1, 12) in place; action (4,) in [-1, 1] (clipped here); attitude (bool) the action
@@ -512,8 +512,10 @@ def advance(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub
     the centre of mass at the end (m/s). Stops at the first event and returns it (``_event``); a
     non-finite action returns _E_INVALID and changes nothing; a non-finite step keeps the last
     state. The attitude mode flies ``control.attitude.attitude_autopilot`` at every step.
-    work : ``step_workspace()``.
+    work : ``step_workspace()`` (default: a new one).
     """
+    if work is None:
+        work = step_workspace()
     for k in range(4):
         if not math.isfinite(action[k]):
             return _E_INVALID
@@ -569,12 +571,14 @@ def reward_terms(state, target, forces, params, out):
 
 
 @njit(cache=True)
-def observe(state, target, wind_cm, noise, time_frac, out, work):
+def observe(state, target, wind_cm, noise, time_frac, out, work=None):
     """Fill the float32 observation out (22,) (layout of ``observation_layout``).
 
     wind_cm (3,) the wind at the centre of mass (m/s); noise (3,) the pitot noise (m/s); work
-    ``step_workspace()``.
+    ``step_workspace()`` (default: a new one).
     """
+    if work is None:
+        work = step_workspace()
     s = state
     R = work[6]
     rotation_matrix(s[6], s[7], s[8], R)
