@@ -6,7 +6,8 @@ second) and microseconds per env-step, beside the single PettingZoo env in the s
 
 * ``target_detection_v0``, N = 10, kinematic, B = 1, 16, 64, 256, 1024, and the ratio of B = 256
   to the single env;
-* ``target_detection_v0`` in quadrotor mode (Dryden gusts, mutual downwash) at B = 1, 16, 64;
+* ``target_detection_v0`` in quadrotor mode (Dryden gusts, mutual downwash) at B = 1, 16, 64,
+  256;
 * ``target_detection_v0`` kinematic at B = 256 with ``threaded=True`` (the predict step over
   numba's threads) at 1 and 2 threads, in a subprocess allowed two threads;
 * ``proximity_flight_v0`` and ``gp_coverage_v0`` (their copies are stepped one after another,
@@ -104,7 +105,7 @@ def perf_vector(seconds: float) -> list[tuple[str, float]]:
     quad = {**td, "dynamics": "quadrotor", "wind": UniformWind(2.0, 0.3) + DrydenGusts()}
     single_q = _single_rate("target_detection_v0", seconds, **quad)
     rows.append(("target_detection_v0 quadrotor N=10, single env (env-steps/s)", single_q))
-    for B in (1, 16, 64):
+    for B in (1, 16, 64, 256):
         q = _vec_rate("target_detection_v0", B, seconds, **quad)
         rows.append((f"target_detection_v0 quadrotor N=10, B={B:4d} (env-steps/s)", q))
     # gp_coverage_v0's step grows with its map's window: fill it first (200 steps, the largest

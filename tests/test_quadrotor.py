@@ -188,6 +188,40 @@ def test_induced_velocity_solves_momentum_theory():
             assert len(real) == 1 and abs(real[0] - v) < 1e-9
 
 
+def _newton_from_the_axial_root(vh, mu, climb):
+    """The solve of (3.2) as it was before the level-flight start: Newton from the axial root
+    alone (plain Python)."""
+    vc = max(climb, 0.0)
+    v = -0.5 * vc + math.sqrt(0.25 * vc * vc + vh * vh)
+    for _ in range(200):
+        a = v + vc
+        step = (v * v * (a * a + mu * mu) - vh**4) / (2 * v * (a * a + mu * mu) + 2 * v * v * a)
+        v -= step
+        if abs(step) <= 1e-15 * v:
+            break
+    return v
+
+
+def test_induced_velocity_started_at_level_flight_agrees_with_the_axial_start():
+    """The start at the smaller of the axial and level-flight roots (both upper bounds) gives
+    the root of the solve from the axial root to a few ulps, over hover to fast forward flight
+    and climb."""
+    vh = P.hover_induced_velocity
+    rng = np.random.default_rng(0)
+    mus = np.concatenate([[1e-9, 0.01], rng.uniform(0, 3, 200), rng.uniform(0, 40, 200)])
+    climbs = np.concatenate([[0.0, 1e-12, -1.0], rng.uniform(0, 0.5, 200), rng.uniform(0, 30, 200)])
+    worst = 0.0
+    for mu, climb in zip(mus, climbs):
+        v = induced_velocity(vh, mu, climb)
+        want = _newton_from_the_axial_root(vh, mu, climb)
+        worst = max(worst, abs(v - want) / want)
+    assert worst <= 1e-15
+    # at V_c = 0 the level-flight start is the root: the closed form of the quadratic in v^2
+    for mu in (0.3, 2.0, 9.0):
+        level = math.sqrt((math.sqrt(mu**4 + 4 * vh**4) - mu**2) / 2)
+        assert induced_velocity(vh, mu, 0.0) == pytest.approx(level, rel=1e-15)
+
+
 def test_induced_velocity_in_hover_translation_climb_and_descent():
     vh = P.hover_induced_velocity
     assert induced_velocity(vh, 0.0, 0.0) == pytest.approx(vh, rel=1e-14)

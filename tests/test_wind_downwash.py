@@ -208,7 +208,9 @@ def test_runs_of_one_owner_give_the_point_by_point_sums(seed):
     rotor_downwash_add(params, pts, point_owners, 0.0, out)
     one_by_one = np.zeros_like(pts)
     for i in range(len(pts)):
-        rotor_downwash_add(params, pts[i : i + 1], point_owners[i : i + 1], 0.0, one_by_one[i : i + 1])
+        rotor_downwash_add(
+            params, pts[i : i + 1], point_owners[i : i + 1], 0.0, one_by_one[i : i + 1]
+        )
     np.testing.assert_array_equal(out, one_by_one)
     twin = rotor_downwash_velocity(
         pts, hubs, axes / np.linalg.norm(axes, axis=1)[:, None], vi, owners, 0.2, 1.0, 0.2,

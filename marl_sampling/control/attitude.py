@@ -20,8 +20,6 @@ nothing of the wind (the wind acts only through the physics). ``quadrotor_wind_v
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 

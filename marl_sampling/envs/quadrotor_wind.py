@@ -494,8 +494,16 @@ def step_workspace():
     owners (1,), the next state (1, 12), ``rk4_workspace(1)``, ``autopilot_workspace()``, the
     centre of mass (1, 3), R (3, 3) and the observation's values (OBS_DIM,). A batch allocates
     it once per call (per copy when threaded), not per copy and step."""
-    return (np.empty(4), vehicle_owners(1), np.empty((1, STATE_DIM)), rk4_workspace(1),
-            autopilot_workspace(), np.empty((1, 3)), np.empty((3, 3)), np.empty(OBS_DIM))  # fmt: skip
+    return (
+        np.empty(4),
+        vehicle_owners(1),
+        np.empty((1, STATE_DIM)),
+        rk4_workspace(1),
+        autopilot_workspace(),
+        np.empty((1, 3)),
+        np.empty((3, 3)),
+        np.empty(OBS_DIM),
+    )
 
 
 @njit(cache=True)
@@ -602,7 +610,8 @@ def observe(state, target, wind_cm, noise, time_frac, out, work=None):
 
 @njit(cache=True)
 def env_step(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub, params, gains,
-             limits, f_prev, forces, wind_cm, target, noise, time_frac, obs, terms, work):  # fmt: skip
+             limits, f_prev, forces, wind_cm, target, noise, time_frac, obs, terms,
+             work):  # fmt: skip
     """``advance``, then the observation (obs) and the reward terms (terms, ``reward_terms``)."""
     event = advance(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub, params,
                     gains, limits, f_prev, forces, wind_cm, work)  # fmt: skip
