@@ -189,6 +189,24 @@ def test_numpy_twin_agrees(config):
         )
 
 
+def test_gust_sines_within_an_ulp_and_libm_beyond_the_vectorised_range():
+    """The kernel's sines (``_vecmath.sin_cos_reduced``) give the gust of the C library's sines
+    to rounding; at times whose arguments leave its range the kernel uses the C library's."""
+    g = DrydenGusts(n_modes=50)
+    w, a, ph = g.frequencies, g.amplitudes, g.phases
+
+    def libm(t):  # (2.24) term by term, summed in the kernel's order
+        return [
+            sum(a[k, j] * math.sin(w[j] * t + ph[k, j]) for j in range(len(w))) for k in range(3)
+        ]
+
+    scale = a.sum(axis=1)
+    for t in (0.0, 0.005, 3.7, 9.995, 250.0):
+        np.testing.assert_allclose(record(g, [t])[0], libm(t), rtol=0, atol=4e-16 * scale.max())
+    for t in (2.0e5, 1.0e7, -3.3e8):  # omega_max t beyond 2^20 rad
+        np.testing.assert_array_equal(record(g, [t])[0], libm(t))
+
+
 @pytest.mark.parametrize(
     "kwargs, field",
     [
