@@ -152,7 +152,7 @@ from dataclasses import dataclass, field
 import gymnasium
 import numpy as np
 from gymnasium import spaces
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 from marl_sampling._validation import (
     MAX_WIND_SPEED,
@@ -725,11 +725,15 @@ def step_batch_threaded(live, state, action, attitude, codes, offsets, ncodes, w
                         target, noise, obs, terms, event, reward):  # fmt: skip
     """``step_batch`` with the copies spread over numba's threads (``NUMBA_NUM_THREADS``); each
     copy writes only its own rows, so the result does not depend on the thread count."""
-    for i in prange(state.shape[0]):  # noqa: B007 - prange
-        if live[i]:
-            step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, k, n_sub,
-                      horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
-                      noise, obs, terms, event, reward, step_workspace())  # fmt: skip
+    n = state.shape[0]
+    lanes = min(get_num_threads(), n)
+    for lane in prange(lanes):  # one workspace per lane; lane j steps copies j, j + lanes, ...
+        work = step_workspace()
+        for i in range(lane, n, lanes):
+            if live[i]:
+                step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, k,
+                          n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm,
+                          target, noise, obs, terms, event, reward, work)  # fmt: skip
 
 
 def reward(cfg: QuadrotorWindConfig, state, target, forces, failed: bool, steps_left: int):
