@@ -152,7 +152,7 @@ from dataclasses import dataclass, field
 import gymnasium
 import numpy as np
 from gymnasium import spaces
-from numba import get_num_threads, njit, prange
+from numba import njit, prange
 
 from marl_sampling._validation import (
     MAX_WIND_SPEED,
@@ -719,6 +719,9 @@ def step_batch(live, state, action, attitude, codes, offsets, ncodes, wparams, m
                       noise, obs, terms, event, reward, work)  # fmt: skip
 
 
+_LANES = 64  # the threaded batch's work items (a constant: numba caches no thread-count query)
+
+
 @njit(cache=True, parallel=True)
 def step_batch_threaded(live, state, action, attitude, codes, offsets, ncodes, wparams, memo, k,
                         n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm,
@@ -726,7 +729,7 @@ def step_batch_threaded(live, state, action, attitude, codes, offsets, ncodes, w
     """``step_batch`` with the copies spread over numba's threads (``NUMBA_NUM_THREADS``); each
     copy writes only its own rows, so the result does not depend on the thread count."""
     n = state.shape[0]
-    lanes = min(get_num_threads(), n)
+    lanes = min(_LANES, n)
     for lane in prange(lanes):  # one workspace per lane; lane j steps copies j, j + lanes, ...
         work = step_workspace()
         for i in range(lane, n, lanes):
