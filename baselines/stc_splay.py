@@ -17,7 +17,7 @@ Table 5.1, done once per scale function and env geometry (``coverage_plan``, cac
    ``speed_reference="peak"`` (default) takes the largest dT/dt of the episode, the text's rule
    (5.4, 5.5): the required speed s_0 sigma_c dT/dt is at most speed_fraction v_max everywhere
    on the path at every time (dT/dt is piecewise constant on the time lattice, so its largest
-   segment is the exact maximum); on the default scenario the vehicles fly at about half speed
+   segment is the exact maximum); on the env's default config the vehicles fly at about half speed
    for all but the few hours of the temporal dip. ``"base"`` takes the smallest dT/dt (the base
    tau): the fastest point of the path is at v_max whenever tau is at its base value, and where
    a temporal dip asks for more (v = s_0 sigma_c / tau(t) > v_max) the command is saturated at
@@ -56,9 +56,10 @@ Measured (``eval.figures.coverage.fig5_7``): the nonstationary plan trades revis
 the dip for denser lanes and slower flight in it. Where the team can afford the longer R-domain
 path (Theorem 5.2.1 on it) this lowers Fig. 5.7's space-time error (every measurement used);
 the env's reward, the error now from past measurements only, weighs the longer revisit more and
-can get worse at the same time (5 vehicles at 6 km/h on the proposed scenario). In the text's
-regime (the dissertation suite's ``gp-fig5-7``, where uniform lanes map with the text's uniform
-errors, ``eval.fig5_7_regime``) it maps worse than uniform lanes with either speed reference.
+can get worse at the same time (5 vehicles at 6 km/h on the proposed config,
+``eval.figures.coverage.PROPOSED_FIG5_7``). In the text's regime (the dissertation suite's
+``gp-fig5-7``, where uniform lanes map with the text's uniform errors, ``eval.fig5_7_regime``)
+it maps worse than uniform lanes with either speed reference.
 """
 
 from __future__ import annotations

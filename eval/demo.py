@@ -68,9 +68,9 @@ def main() -> int:
 
     matplotlib.use("Agg")
     import baselines
+    from eval.experiments.flight import waypoint_hold_in_wind
     from eval.figures import get
     from eval.leaderboard import build, markdown
-    from marl_sampling.scenarios import waypoint_hold_in_wind
 
     shipped = sorted(str(p.parent) for p in pathlib.Path("policies").glob("*/manifest.json"))
     policies = baselines.available() + [f"ppo:{p}" for p in shipped]

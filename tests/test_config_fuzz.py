@@ -42,9 +42,9 @@ from marl_sampling.dynamics.quadrotor import QuadrotorParams
 from marl_sampling.envs.quadrotor_wind import ACTION_MODES, TASKS
 from marl_sampling.envs.target_detection import INFO_GAIN_SHARING, TargetDetectionConfig
 from marl_sampling.estimation.lrt import SENSOR_MODELS
+from marl_sampling.estimation.wind_estimator import WIND_ESTIMATES
 from marl_sampling.fields.scales import ConstantScales, DipScales
 from marl_sampling.fleet import COMPENSATION
-from marl_sampling.pitch_scenarios import ESTIMATES
 from marl_sampling.targets import KINDS
 from marl_sampling.wind import DrydenGusts, UniformWind
 
@@ -89,7 +89,7 @@ CHOICES = {
     "info_gain_sharing": INFO_GAIN_SHARING,
     "dynamics": ("kinematic", "quadrotor"),
     "compensation": COMPENSATION,
-    "wind_estimate": ESTIMATES,
+    "wind_estimate": WIND_ESTIMATES,
     "task": TASKS,
     "action_mode": ACTION_MODES,
 }

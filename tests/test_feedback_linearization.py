@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from eval.experiments.flight import waypoint_hold_in_wind
 from marl_sampling.control.feedback_linearization import (
     FeedbackLinearization,
     FLGains,
@@ -20,7 +21,6 @@ from marl_sampling.dynamics.quadrotor import (
     rotation_matrix,
     rotor_terms,
 )
-from marl_sampling.scenarios import waypoint_hold_in_wind
 from marl_sampling.wind.uniform import UniformWind
 from tests.twins import quadrotor as twin
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from baselines.pitch_fl import PitchFeedbackLinearizationPolicy
+from eval.experiments.pitch import closed_loop_tracking, open_loop_settling
 from eval.figures.pitch import fig3_8
 from marl_sampling.control.pitch_control import (
     PitchFeedbackLinearization,
@@ -27,11 +28,7 @@ from marl_sampling.dynamics.pitch_stand import (
 )
 from marl_sampling.envs import pitch_stand as env_module
 from marl_sampling.envs.pitch_stand import PitchStandConfig, raw_env
-from marl_sampling.pitch_scenarios import (
-    WindSpeedFilter,
-    closed_loop_tracking,
-    open_loop_settling,
-)
+from marl_sampling.estimation.wind_estimator import WindSpeedFilter
 
 P = PitchStandParams()
 RHO_A = P.air_density * P.disc_area

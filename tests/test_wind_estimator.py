@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from eval.experiments.wind_estimation import fig2_3_experiment
 from marl_sampling.estimation.wind_estimator import (
     AirwakeEstimator,
     DownwashEstimator,
@@ -15,7 +16,6 @@ from marl_sampling.estimation.wind_estimator import (
     body_rotations,
     candidate_fields,
     expected_airspeed,
-    fig2_3_experiment,
     measured_wind,
     pitot_measurement,
 )

@@ -1,8 +1,10 @@
 """The flight experiments of chapter 3 as functions that return trajectories.
 
-Each function runs the 6-DOF model of ``dynamics.quadrotor`` under the layered controller of
-``control.feedback_linearization`` and returns a ``FlightRecord`` plus figures of merit; the
-figures live in ``eval/figures`` and the assertions in ``tests``.
+Each function runs the 6-DOF model of ``marl_sampling.dynamics.quadrotor`` under the layered
+controller of ``marl_sampling.control.feedback_linearization`` and returns a ``FlightRecord``
+plus figures of merit; the figures live in ``eval/figures`` and the assertions in ``tests``.
+Each is split into its reference (the path asked for), its simulation loop and its merits, the
+parts named after it (``landing_reference``, ``_fly_landing``, ``landing_merits``, ...).
 
 * ``waypoint_hold_in_wind``: section 3.1.2, Fig. 3.4.
 * ``ship_landing``: section 3.1.3, Fig. 3.5.
@@ -38,7 +40,7 @@ from marl_sampling.wind.turbulence import DrydenGusts
 class FlightRecord:
     """Trajectories of a few vehicles: t (T,) s, states (T, n, 12), forces (T, n, 4) N.
 
-    estimates : histories of the estimators a scenario runs, by name (see the scenario).
+    estimates : histories of the estimators an experiment runs, by name (see the experiment).
     """
 
     t: np.ndarray
@@ -218,7 +220,21 @@ def ship_landing(
     gust_seed = int(rng.integers(0, 2**63 - 1)) if isinstance(seed, np.random.Generator) else seed
     wind = airwake + DrydenGusts(sigma=gust_sigma, seed=gust_seed)
     est = AirwakeEstimator(template=airwake, sigma=estimator_sigma)
-    ctrl = FeedbackLinearization(params, gains, aero=True)
+    reference, end = landing_reference(
+        start, pad, approach_height, approach_time, hold_time, descent_time
+    )
+    record, touchdown = _fly_landing(
+        start, reference, end + timeout, airwake, wind, est, rng, pitot_sigma, rate_hz, dt,
+        gear_height, params, gains,
+    )  # fmt: skip
+    return record, landing_merits(record, airwake, pad, touchdown, gear_height, tolerance)
+
+
+def landing_reference(start, pad, approach_height, approach_time, hold_time, descent_time):
+    """The reference of ``ship_landing``: ``(reference, end)``, ``reference(t)`` the position and
+    velocity (3,) of minimum-jerk segments (to ``approach_height`` m above ``pad`` in
+    ``approach_time`` s, a hold of ``hold_time`` s, a descent to the pad in ``descent_time`` s),
+    ``end`` (s) the end of the descent."""
     above = pad + (0.0, 0.0, approach_height)
     t1 = approach_time
     t2 = t1 + hold_time
@@ -231,7 +247,17 @@ def ship_landing(
             return above, np.zeros(3)
         return _min_jerk(above, pad, descent_time, t - t2)
 
-    steps = int(math.ceil((t3 + timeout) / dt))
+    return reference, t3
+
+
+def _fly_landing(start, reference, until, airwake, wind, est, rng, pitot_sigma, rate_hz, dt,
+                 gear_height, params, gains):  # fmt: skip
+    """The simulation loop of ``ship_landing``: from rest at ``start``, RK4 and control at
+    ``dt`` until touchdown or ``until`` s, pitot readings assimilated by ``est`` at ``rate_hz``;
+    ``(record, touchdown)``, ``touchdown`` the record's row of touchdown (None if the run timed
+    out)."""
+    ctrl = FeedbackLinearization(params, gains, aero=True)
+    steps = int(math.ceil(until / dt))
     every = max(1, int(round(1.0 / (rate_hz * dt))))
     state = hover_state(start)[None]
     ts, xs, fs = [0.0], [state[0].copy()], []
@@ -258,10 +284,9 @@ def ship_landing(
             touchdown = len(ts) - 1
             break
     fs.append(fs[-1])
-    states = np.array(xs)[:, None, :]
     record = FlightRecord(
         np.array(ts),
-        states,
+        np.array(xs)[:, None, :],
         np.array(fs)[:, None, :],
         ("airwake estimate",),
         {
@@ -271,21 +296,26 @@ def ship_landing(
             "map": np.array(est_map),
         },
     )
+    return record, touchdown
+
+
+def landing_merits(record, airwake, pad, touchdown, gear_height, tolerance) -> dict:
+    """The merits of ``ship_landing`` (its docstring lists them) from its record."""
+    states = record.states
     x_ship, _ = airwake.ship_frame(states[:, 0, :3])
     clearance = states[:, 0, 2] - ship_surface(airwake, x_ship)
     end = states[-1, 0]
     error = float(np.linalg.norm(end[:3] - (0.0, 0.0, gear_height) - pad))
-    merits = {
+    return {
         "landing_error_m": error,
         "landed": bool(touchdown is not None and error <= tolerance),
         "tolerance_m": float(tolerance),
-        "touchdown_time_s": float(ts[-1]) if touchdown is not None else math.inf,
+        "touchdown_time_s": float(record.t[-1]) if touchdown is not None else math.inf,
         "touchdown_speed_m_s": float(-end[5]),
         "min_clearance_m": float(clearance.min()),
-        "speed_estimate_m_s": float(est_map[-1][0]),
+        "speed_estimate_m_s": float(record.estimates["map"][-1][0]),
         "true_speed_m_s": float(airwake.speed),
     }
-    return record, merits
 
 
 # ----------------------------------------------------------------------------- 3.1.4, Fig. 3.6
@@ -366,13 +396,6 @@ def proximity_flight(
     rng = _rng(seed)
     gust_seed = int(rng.integers(0, 2**63 - 1)) if isinstance(seed, np.random.Generator) else seed
     gusts = DrydenGusts(sigma=gust_sigma, seed=gust_seed)
-    ctrls = (
-        FeedbackLinearization(params, gains, aero=True),
-        FeedbackLinearization(params, gains, aero=True),
-        FeedbackLinearization(params, gains, aero=False),
-    )
-    state = np.stack([hover_state(hover), hover_state(start), hover_state(start)])
-    forces = np.full((3, 4), params.hover_force)
     est = DownwashEstimator(
         hover,
         sigma=estimator_sigma,
@@ -380,6 +403,23 @@ def proximity_flight(
         rotor_offset=params.rotor_offset,
         rotor_radius=params.rotor_radius,
     )
+    record, forces = _fly_proximity(
+        hover, start, goal, duration, gusts, est, rng, pitot_sigma, rate_hz, dt, params, gains
+    )
+    return record, proximity_merits(record, goal, induced_velocities(params, forces[0]))
+
+
+def _fly_proximity(hover, start, goal, duration, gusts, est, rng, pitot_sigma, rate_hz, dt,
+                   params, gains):  # fmt: skip
+    """The simulation loop of ``proximity_flight`` (references: the fixed waypoints ``hover`` and
+    ``goal``): ``(record, forces)``, the last rotor forces (3, 4) N."""
+    ctrls = (
+        FeedbackLinearization(params, gains, aero=True),
+        FeedbackLinearization(params, gains, aero=True),
+        FeedbackLinearization(params, gains, aero=False),
+    )
+    state = np.stack([hover_state(hover), hover_state(start), hover_state(start)])
+    forces = np.full((3, 4), params.hover_force)
     steps = int(round(duration / dt))
     every = max(1, int(round(1.0 / (rate_hz * dt))))
     t = np.arange(steps + 1) * dt
@@ -421,15 +461,22 @@ def proximity_flight(
             "map": np.array(est_map),
         },
     )
+    return record, forces
+
+
+def proximity_merits(record, goal, source_induced) -> dict:
+    """The merits of ``proximity_flight`` (its docstring lists them); ``source_induced`` (4,)
+    m/s, the hovering vehicle's rotor induced velocities at the end."""
+    states = record.states
     merits = {}
     for j, key in ((1, "compensated"), (2, "nominal")):
         under = states[:, j, 0] > -0.5
         drop = goal[2] - states[under, j, 2].min() if under.any() else 0.0
         merits[f"{key}_drop_m"] = float(drop)
         merits[f"{key}_final_error_m"] = float(np.linalg.norm(states[-1, j, :3] - goal))
-    merits["vi_estimate_m_s"] = float(est_map[-1][0])
-    merits["vi_true_m_s"] = float(induced_velocities(params, forces[0]).mean())
-    return record, merits
+    merits["vi_estimate_m_s"] = float(record.estimates["map"][-1][0])
+    merits["vi_true_m_s"] = float(source_induced.mean())
+    return merits
 
 
 # ----------------------------------------------------------------------------- 3.3.2, Fig. 3.10
@@ -504,13 +551,28 @@ def downwash_avoidance(
     truth = JetDownwash(source=src, W0=base.W0, C=base.C, rho=base.rho, mu=base.mu)
     grid = np.linspace(-3.0, 3.0, 61) if grid is None else grid
     rng = _rng(seed)
+    locators = [
+        SourceLocator(grid, grid, source_altitude, probe_offsets, sigma, base, process_noise)
+        for _ in range(len(starts))
+    ]
+    record = _fly_avoidance(
+        planner, starts, goal, truth, locators, altitude, sigma, v_max, dt, duration, snapshots,
+        rng,
+    )  # fmt: skip
+    radius = significant_radius(truth, source_xy, source_altitude, altitude, significant)
+    record.estimates["grid"] = np.asarray(grid, float)
+    record.estimates["significant_radius_m"] = radius
+    return record, avoidance_merits(record, starts, goal, source_xy, radius, goal_radius)
+
+
+def _fly_avoidance(planner, starts, goal, truth, locators, altitude, sigma, v_max, dt, duration,
+                   snapshots, rng):  # fmt: skip
+    """The simulation loop of ``downwash_avoidance``: the kinematic fleet flies the ``planner``'s
+    commands (the reference) for ``duration`` s, each vehicle's ``locators`` entry assimilating
+    its probes; the record holds ``map`` and ``posteriors`` (at ``snapshots`` s)."""
     n = len(starts)
     fleet = Fleet(FleetConfig(n_vehicles=n, max_speed=v_max, altitude=altitude))
     fleet.reset(starts)
-    locators = [
-        SourceLocator(grid, grid, source_altitude, probe_offsets, sigma, base, process_noise)
-        for _ in range(n)
-    ]
     steps = int(round(duration / dt))
     t = np.arange(steps + 1) * dt
     states = np.empty((steps + 1, n, 12))
@@ -534,30 +596,34 @@ def downwash_avoidance(
         fleet.advance(cmd, dt)
         states[k + 1] = fleet.state
         maps[k + 1] = [loc.estimate() for loc in locators]
-    # the significant region: |w| > significant at the vehicle's altitude
-    probe = truth.velocity([[source_xy[0], source_xy[1], altitude]])[0, 2]
-    radius = 0.0
-    if -probe > significant:
-        depth = max(source_altitude - altitude, truth.C)
-        ell2 = 4.0 * depth * truth.nu_eff / truth.W0
-        radius = math.sqrt(ell2 * math.log(-probe / significant))
-    rel = states[:, :, :2] - source_xy
-    dist = np.hypot(rel[..., 0], rel[..., 1])
-    record = FlightRecord(
+    return FlightRecord(
         t,
         states,
         np.full((steps + 1, n, 4), fleet.config.quadrotor.hover_force),
         tuple(f"start ({x:g}, {y:g})" for x, y in starts),
-        {
-            "map": maps,
-            "posteriors": shots,
-            "grid": np.asarray(grid, float),
-            "significant_radius_m": radius,
-        },  # fmt: skip
+        {"map": maps, "posteriors": shots},
     )
+
+
+def significant_radius(truth, source_xy, source_altitude, altitude, significant) -> float:
+    """Radius (m) of the region where the jet ``truth`` at ``altitude`` exceeds ``significant``
+    m/s downward (0 if it nowhere does): the Gaussian profile of (3.49) solved for |w|."""
+    probe = truth.velocity([[source_xy[0], source_xy[1], altitude]])[0, 2]
+    if not -probe > significant:
+        return 0.0
+    depth = max(source_altitude - altitude, truth.C)
+    ell2 = 4.0 * depth * truth.nu_eff / truth.W0
+    return math.sqrt(ell2 * math.log(-probe / significant))
+
+
+def avoidance_merits(record, starts, goal, source_xy, radius, goal_radius) -> dict:
+    """The merits of ``downwash_avoidance`` (its docstring lists them) from its record."""
+    t, states, maps = record.t, record.states, record.estimates["map"]
+    rel = states[:, :, :2] - source_xy
+    dist = np.hypot(rel[..., 0], rel[..., 1])
     merits = {"significant_radius_m": radius}
     crosses = []
-    for r in range(n):
+    for r in range(len(starts)):
         to_goal = np.hypot(*(states[:, r, :2] - goal).T)
         arrived = np.nonzero(to_goal <= goal_radius)[0]
         merits[f"run{r}_min_distance_m"] = float(dist[:, r].min())
@@ -567,7 +633,7 @@ def downwash_avoidance(
         merits[f"run{r}_map_error_m"] = float(np.hypot(*(maps[-1, r] - source_xy)))
         crosses.append(_segment_distance(source_xy, starts[r], goal) < radius)
     merits["straight_line_crosses"] = bool(all(crosses))
-    return record, merits
+    return merits
 
 
 def _segment_distance(point, a, b) -> float:

@@ -7,7 +7,9 @@
   the wind, the wind speed estimated by the recursive Bayesian filter ``WindSpeedFilter``.
 
 Each returns a ``PitchRecord`` plus figures of merit; the figure lives in
-``eval/figures/pitch.py`` and the assertions in ``tests/test_pitch_stand.py``.
+``eval/figures/pitch.py`` and the assertions in ``tests/test_pitch_stand.py``. The wind-estimate
+modes are ``marl_sampling.estimation.wind_estimator.WIND_ESTIMATES`` (``pitch_stand_v0``'s
+``wind_estimate`` takes the same).
 
 The text gives no numbers for this experiment; assumed here: a 4 m/s wind, the stand starting at
 rest at theta = 0, a common rotor speed Omega = 500 rad/s, 10 s at a 0.01 s control and RK4
@@ -21,9 +23,8 @@ wind speed with Gaussian noise, z = v_inf + n. The filter runs (2.1)–(2.2) on 
 (``estimation.grid_filter.GridFilter``) with the likelihood in the form of (2.27),
 p(z | v) = exp(-(z - v)^2 / sigma^2) (no factor 1/2, the text's choice, as in
 ``estimation.wind_estimator``), and a small random-walk process noise in the predict step so
-that the posterior never collapses. The estimate is the posterior mean. (It lives here because
-the controller's layer sits below ``estimation``; its natural home is
-``estimation/wind_estimator.py``.)
+that the posterior never collapses. The estimate is the posterior mean. (The filter lives in
+``marl_sampling/estimation/wind_estimator.py``.)
 """
 
 from __future__ import annotations
@@ -33,13 +34,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from marl_sampling._validation import finite_scalar, non_negative, positive
+from eval.experiments.flight import settling_time
+from marl_sampling._validation import finite_scalar, non_negative, one_of, positive
 from marl_sampling.control.pitch_control import PitchFeedbackLinearization, PitchGains
 from marl_sampling.dynamics.pitch_stand import PitchStandParams, rk4_step
-from marl_sampling.estimation.wind_estimator import WindSpeedFilter, anemometer_reading
-from marl_sampling.scenarios import settling_time
+from marl_sampling.estimation.wind_estimator import (
+    WIND_ESTIMATES,
+    WindSpeedFilter,
+    anemometer_reading,
+)
 
-ESTIMATES = ("bayes", "true", "none")
+#: The wind estimates of ``closed_loop_tracking`` (``WIND_ESTIMATES``; the old name).
+ESTIMATES = WIND_ESTIMATES
 
 
 @dataclass
@@ -131,8 +137,7 @@ def closed_loop_tracking(
     half (rad), ``final_wind_estimate`` (m/s), ``wind_estimate_error`` (m/s, final).
     """
     params = params or PitchStandParams()
-    if estimate not in ESTIMATES:
-        raise ValueError(f"estimate must be one of {ESTIMATES}, got {estimate!r}")
+    one_of(estimate, "estimate", WIND_ESTIMATES)
     steps, dt = _steps(duration, dt)
     target = finite_scalar(target, "target")
     wind = non_negative(wind_speed, "wind_speed")
@@ -143,12 +148,20 @@ def closed_loop_tracking(
     rng = np.random.default_rng(seed)
     ctrl = PitchFeedbackLinearization(params, gains, nominal_speed)
     filt = WindSpeedFilter(sigma=an_noise) if estimate == "bayes" else None
+    x0 = (finite_scalar(theta0, "theta0"), 0.0)
+    record = _track(ctrl, filt, estimate, target, wind, x0, steps, dt, noise, an_noise, rng, params)
+    return record, tracking_merits(record, band)
+
+
+def _track(ctrl, filt, estimate, target, wind, x0, steps, dt, noise, an_noise, rng, params):
+    """The simulation loop of ``closed_loop_tracking`` (the reference: the constant ``target``):
+    the wind estimate of the step, noisy measurements, the controller's rotor speeds, RK4."""
     t = np.arange(steps + 1) * dt
     states = np.empty((steps + 1, 2))
     speeds = np.empty((steps + 1, 2))
     west = np.empty(steps + 1)
     post = np.empty((steps + 1, len(filt.grid))) if filt is not None else None
-    states[0] = (finite_scalar(theta0, "theta0"), 0.0)
+    states[0] = x0
     x = states[:1].copy()
     for k in range(steps + 1):
         if filt is not None:
@@ -162,12 +175,18 @@ def closed_loop_tracking(
         if k < steps:
             x = rk4_step(x, speeds[k : k + 1], wind, dt, params)
             states[k + 1] = x[0]
-    record = PitchRecord(
+    return PitchRecord(
         t, states, speeds, west, post, None if filt is None else filt.grid, target, wind
     )
+
+
+def tracking_merits(record: PitchRecord, band: float) -> dict:
+    """The merits of ``closed_loop_tracking`` (its docstring lists them) from its record."""
+    t, states, west = record.t, record.states, record.wind_estimate
+    target, wind = record.target, record.wind_speed
     err = np.abs(states[:, 0] - target)
-    half = steps // 2
-    merits = {
+    half = (len(t) - 1) // 2
+    return {
         "overshoot": float(np.max(states[:, 0]) - target),
         "settling_s": settling_time(t, err, band),
         "rms_error": float(np.sqrt(np.mean(err[half:] ** 2))),
@@ -175,4 +194,3 @@ def closed_loop_tracking(
         "final_wind_estimate": float(west[-1]),
         "wind_estimate_error": float(abs(west[-1] - wind)),
     }
-    return record, merits

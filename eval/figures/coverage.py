@@ -14,7 +14,7 @@ checks the numbers the figures print.
   in the R- and r-domains (recent tracks as tails).
 * ``fig5_7``: ``stc_splay_uniform`` (a) against ``stc_splay`` (b): the space-time mapping error
   (2.7) averaged over the episode's hourly slices, with the path; the error over time; and the
-  figures of merit over ``SEEDS`` for the env's default scenario and for the proposed one
+  figures of merit over ``SEEDS`` for the env's default config and for the proposed one
   (``PROPOSED_FIG5_7``, see its comment).
 * ``fig5_11``: the explore/exploit run of 5.7 on a stationary field with unknown scale: the
   error map at the last step, the posterior of sigma over time, the KL metric (5.37) with its
@@ -344,7 +344,7 @@ def fig5_7(out_dir: pathlib.Path) -> dict:
     ax.set_xlabel("t (h)")
     ax.set_ylabel("mean mapping error now (grid)")
     ax.legend()
-    ax.set_title(f"proposed scenario, seed {SEEDS[-1]}")
+    ax.set_title(f"proposed config, seed {SEEDS[-1]}")
     ax = axes[1, 1]
     labels, means, spreads = [], [], []
     for cfg_name, res in (("default", default), ("proposed", proposed)):

@@ -90,6 +90,7 @@ from marl_sampling._validation import (
     check_cost,
     check_magnitudes,
     non_negative,
+    one_of,
     positive,
     positive_int,
     range_pair,
@@ -105,8 +106,7 @@ from marl_sampling.envs._common import (
     spawn_streams,
 )
 from marl_sampling.envs.vector import BatchVectorEnv, check_action
-from marl_sampling.estimation.wind_estimator import WindSpeedFilter
-from marl_sampling.pitch_scenarios import ESTIMATES
+from marl_sampling.estimation.wind_estimator import WIND_ESTIMATES, WindSpeedFilter
 
 ENV_ID = "pitch_stand_v0"
 
@@ -191,10 +191,7 @@ class PitchStandConfig:
         for name in ("angle_noise", "rate_noise", "wind_process_noise"):
             non_negative(getattr(self, name), name)
         positive(self.anemometer_noise, "anemometer_noise")
-        if self.wind_estimate not in ESTIMATES:
-            raise ValueError(
-                f"wind_estimate must be one of {ESTIMATES}, got {self.wind_estimate!r}"
-            )
+        one_of(self.wind_estimate, "wind_estimate", WIND_ESTIMATES)
         if positive(self.wind_scale, "wind_scale") < wind[1]:
             raise ValueError(
                 f"wind_scale ({self.wind_scale} m/s) is below the top of wind_range ({wind[1]})"

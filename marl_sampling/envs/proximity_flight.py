@@ -84,7 +84,7 @@ may cross); v_max = 0.5 m/s; dt = 0.05 s (20 Hz; 200 Hz physics); horizon 600 st
 probes 0.25 m out on the body axes, 0.1 m above the centre, noise 0.1 m/s; Dryden gusts of
 ``gust_sigma`` = 0.1 m/s drawn per episode; the vehicles' controllers do not know the wind
 (``compensation="none"``; the default 9 N rotor limit cannot hold a vehicle under a full
-wake, see ``scenarios.proximity_flight``).
+wake, see ``eval.experiments.flight.proximity_flight``).
 
 Randomness: ``reset(seed)`` seeds three independent streams (layout, sensor, wind). ``seed`` is
 None or an integer >= 0 and ``options`` None or ``{}``; ``gust_sigma`` and ``jet_W0`` are at most
