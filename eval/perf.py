@@ -125,7 +125,7 @@ def perf_gp_coverage(seconds: float) -> list[tuple[str, float]]:
     from marl_sampling.envs.gp_coverage import GPCoverageConfig
 
     defaults = GPCoverageConfig()
-    env = marl_sampling.make("gp_coverage_v0", duration=2000.0)  # h, past any timed run
+    env = marl_sampling.make("gp_coverage_v0", horizon=8000)  # 2000 h, past any timed run
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = [{a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents} for _ in range(64)]

@@ -51,7 +51,7 @@ def perf_coverage_baselines(seconds: float, episodes: int = 2) -> list[tuple[str
     from marl_sampling.fields.scales import ConstantScales
 
     rows = []
-    env = marl_sampling.make(ENV, duration=2000.0)  # h, past any timed run
+    env = marl_sampling.make(ENV, horizon=8000)  # 2000 h, past any timed run
     env.reset(seed=0)
     fixed = {a: np.array([0.3, 0.2], dtype=np.float32) for a in env.agents}
     rng = np.random.default_rng(0)

@@ -111,7 +111,7 @@ def perf_vector(seconds: float) -> list[tuple[str, float]]:
     # window of the default scenario), as eval.perf gp_coverage does
     for env_id, cfg, warm in (
         ("proximity_flight_v0", {"horizon": 10**6, "goal_radius": 1e-9}, 0),
-        ("gp_coverage_v0", {"duration": 2000.0}, 200),
+        ("gp_coverage_v0", {"horizon": 8000}, 200),
     ):
         single = _single_rate(env_id, seconds, warm, **cfg)
         rows.append((f"{env_id}, single env (env-steps/s)", single))

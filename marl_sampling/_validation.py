@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import functools
+import inspect
 import math
 import numbers
 import os
+import textwrap
 import warnings
 
 import numpy as np
@@ -126,6 +130,30 @@ def range_pair(
     if upper is not None and hi > upper:
         raise ValueError(f"{name} must be at most {upper:g}{bound}, got {value!r}")
     return (lo, hi)
+
+
+def odd_positive_int(value, name: str, why: str = "centred on the agent's cell") -> int:
+    """A positive odd integer (a crop centred on a cell); ``ValueError`` naming ``name``
+    otherwise, saying ``why`` it must be odd."""
+    if positive_int(value, name) % 2 == 0:
+        raise ValueError(f"{name} must be odd ({why}), got {value}")
+    return int(value)
+
+
+def int_at_least(value, name: str, low: int) -> int:
+    """A positive integer of at least ``low``; ``ValueError`` naming ``name`` otherwise."""
+    if positive_int(value, name) < low:
+        raise ValueError(f"{name} must be at least {low}, got {value}")
+    return int(value)
+
+
+def open_interval(value, name: str, low: float, high: float, text: str = "") -> float:
+    """A real number in the open interval (``low``, ``high``); ``text`` writes the interval in
+    the message (e.g. ``"(0, pi/2) rad"``). ``ValueError`` naming ``name`` otherwise."""
+    x = finite_scalar(value, name)
+    if not low < x < high:
+        raise ValueError(f"{name} must be in {text or f'({low:g}, {high:g})'}, got {x}")
+    return x
 
 
 def substeps(step: float, physics_dt: float, name: str) -> int:
@@ -311,3 +339,137 @@ def check_cost(cost: Cost, num_envs: int | None = None) -> None:
             f"{names[1]} = {max_w:.3g} (marl_sampling._validation; the environment variable "
             f"MARL_SAMPLING_{names[1]} raises it)"
         )
+
+
+# ----------------------------------------------------------------------------- config classes
+
+
+def field_docs(cls) -> dict:
+    """``{field: text}``, the string literal under each field of dataclass ``cls`` and of its
+    dataclass bases (an attribute docstring; a subclass's redeclared field keeps its own)."""
+    docs = {}
+    for klass in reversed([k for k in cls.__mro__ if dataclasses.is_dataclass(k)]):
+        try:
+            source = inspect.getsource(klass)
+        except (OSError, TypeError):  # defined where no source is kept (an interactive session)
+            continue
+        body = ast.parse(textwrap.dedent(source)).body[0].body
+        for a, b in zip(body, body[1:]):
+            if (
+                isinstance(a, ast.AnnAssign)
+                and isinstance(a.target, ast.Name)
+                and isinstance(b, ast.Expr)
+                and isinstance(b.value, ast.Constant)
+                and isinstance(b.value.value, str)
+            ):
+                docs[a.target.id] = inspect.cleandoc(b.value.value)
+    return docs
+
+
+def documented_fields(cls):
+    """Class decorator for a config dataclass: appends a ``Fields`` section, each field with
+    its default and its attribute docstring (``field_docs``), to the class docstring, so that
+    ``help(cls)`` and the rendered docs show every field's own text."""
+    docs = field_docs(cls)
+    lines = ["", "Fields", "------"]
+    for f in dataclasses.fields(cls):
+        if f.default is not dataclasses.MISSING:
+            default = repr(f.default)
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f"{getattr(f.default_factory, '__name__', 'factory')}()"
+        else:
+            default = "required"
+        lines.append(f"{f.name} = {default}")
+        text = docs.get(f.name, "")
+        lines.extend("    " + line for line in text.splitlines() or ["(undocumented)"])
+    renamed = getattr(cls, "_renamed", {})
+    if renamed:
+        lines += [
+            "",
+            "Deprecated names (accepted for one version with a DeprecationWarning): "
+            + ", ".join(f"{old} -> {new}" for old, (new, _) in renamed.items())
+            + ".",
+        ]
+    cls.__doc__ = inspect.cleandoc(cls.__doc__ or "") + "\n" + "\n".join(lines) + "\n"
+    return cls
+
+
+def renamed_fields(**renames):
+    """Class decorator for a config dataclass (above ``@dataclass``): the keyword ``old`` of a
+    field renamed to ``new`` keeps working for one version, with a ``DeprecationWarning``.
+
+    ``renames`` maps ``old`` to ``new`` (a plain rename: the value passes unchanged, and the
+    attribute ``cfg.old`` reads ``cfg.new``, warning too) or to ``(new, convert)``, where
+    ``convert(value, kwargs)`` turns the old value into the new field's (given the other
+    keywords; no ``cfg.old`` attribute is made, the class may define its own). Passing both
+    names is a ``ValueError``. ``cls._renamed`` records the map (``build_config`` accepts the
+    old names; ``documented_fields`` lists them)."""
+
+    def decorate(cls):
+        table = {
+            old: (spec, None) if isinstance(spec, str) else (spec[0], spec[1])
+            for old, spec in renames.items()
+        }
+        init = cls.__init__
+
+        @functools.wraps(init)
+        def __init__(self, *args, **kwargs):
+            init(self, *args, **renamed_keywords(cls, kwargs, table))
+
+        cls.__init__ = __init__
+        for old, (new, convert) in table.items():
+            if convert is None:
+                setattr(cls, old, _deprecated_alias(cls.__name__, old, new))
+        cls._renamed = {**getattr(cls, "_renamed", {}), **table}
+        return cls
+
+    return decorate
+
+
+def renamed_keywords(cls, kwargs: dict, table: dict | None = None) -> dict:
+    """``kwargs`` with the deprecated names of config class ``cls`` (``renamed_fields``)
+    turned into the new ones, one ``DeprecationWarning`` each; ``ValueError`` if both names of
+    a field are given."""
+    table = getattr(cls, "_renamed", {}) if table is None else table
+    out = dict(kwargs)
+    for old, (new, convert) in table.items():
+        if old not in out:
+            continue
+        if new in out:
+            raise ValueError(
+                f"{cls.__name__}: pass {new} (the new name) or {old} (deprecated), not both"
+            )
+        warnings.warn(
+            f"{cls.__name__}: {old} is deprecated, use {new} (the old name goes in the next "
+            "version)",
+            DeprecationWarning,
+            stacklevel=_caller_level(),
+        )
+        value = out.pop(old)
+        out[new] = value if convert is None else convert(value, out)
+    return out
+
+
+def _caller_level() -> int:
+    """The stack level of the first frame outside this library and ``dataclasses`` (the user's
+    call), for a deprecation warning raised inside a config's ``__init__``."""
+    frame, level = inspect.currentframe().f_back, 1
+    while frame is not None:
+        name = os.path.abspath(frame.f_code.co_filename)
+        if not (name.startswith(_PACKAGE_DIR) or name == dataclasses.__file__):
+            return level
+        frame, level = frame.f_back, level + 1
+    return 2
+
+
+_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__)) + os.sep
+
+
+def _deprecated_alias(owner: str, old: str, new: str) -> property:
+    def get(self):
+        warnings.warn(
+            f"{owner}.{old} is deprecated, use {owner}.{new}", DeprecationWarning, stacklevel=2
+        )
+        return getattr(self, new)
+
+    return property(get, doc=f"Deprecated alias of ``{new}``.")

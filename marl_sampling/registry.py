@@ -47,7 +47,7 @@ class EnvSpec:
     metrics : its ``Metric`` records (computed per episode by ``eval.metrics``, keyed by env id);
     primary : the one the leaderboard ranks and normalises by; curves : the info keys a result
     file keeps as curves (subsampled); short : config overrides that shorten an episode to a
-    few dozen or a hundred steps through its length field alone (``horizon`` or ``duration``),
+    few dozen or a hundred steps through its length field alone (``horizon``),
     for quick whole-episode checks (``tests/test_determinism.py``).
 
     The baselines that support an env declare it themselves (``envs`` of a ``baselines.Policy``;

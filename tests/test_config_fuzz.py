@@ -67,7 +67,7 @@ CONFIGS = {e: registry.spec(e).config_class() for e in marl_sampling.registered_
 # small, fast starting points (overrides of the defaults)
 BASE = {
     "target_detection_v0": {"n_vehicles": 3, "n_targets": 2, "grid_n": 12, "horizon": 5},
-    "gp_coverage_v0": {"n_vehicles": 2, "grid_n": 6, "duration": 1.0, "crop": 3},
+    "gp_coverage_v0": {"n_vehicles": 2, "grid_n": 6, "horizon": 4, "crop": 3},
     "proximity_flight_v0": {"n_vehicles": 2, "horizon": 5, "grid_n": 9, "crop": 5},
     "pitch_stand_v0": {"horizon": 5},
     "quadrotor_wind_v0": {"horizon": 5},
@@ -356,7 +356,7 @@ def test_fuzz_target_detection(c):
 
 @FUZZ
 @given(case(GP))
-@bug(GP, duration=1e308)  # was OverflowError (horizon = round(inf))
+@bug(GP, horizon=10**308)  # was OverflowError (horizon = round(inf)) as duration=1e308
 @bug(GP, half_width=1e308)  # "grid_xy has a non-finite value" named no field
 @bug(GP, ["scales_known"], scales_known="no")  # was accepted, and meant True
 @bug(GP, ["scales"], scales={"constant": {"tau": -1.0}})  # "ConstantScales.tau" only
@@ -661,7 +661,8 @@ def test_the_env_configs_reject_what_used_to_break_them():
         ("target_detection_v0", {"mutual_downwash": "yes"}, "mutual_downwash"),
         ("gp_coverage_v0", {"scales_known": "no"}, "scales_known"),  # silently True
         ("gp_coverage_v0", {"scales": {"constant": {"tau": -1.0}}}, "scales"),
-        ("gp_coverage_v0", {"duration": 1e308}, "duration"),  # OverflowError
+        ("gp_coverage_v0", {"duration": 1e308}, "duration"),  # OverflowError (the old name)
+        ("gp_coverage_v0", {"horizon": 10**308}, "horizon"),
         ("proximity_flight_v0", {"jet_W0": 0.0}, "jet_W0"),  # ZeroDivisionError
         ("proximity_flight_v0", {"fleet_overrides": {"compensation": "none"}}, "fleet_overrides"),
         ("proximity_flight_v0", {"dt": 1e6}, "dt"),  # 2e8 physics steps per step

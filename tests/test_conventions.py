@@ -20,7 +20,7 @@ from marl_sampling import registry
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SMALL = {
     "target_detection_v0": {"n_vehicles": 2, "horizon": 5},
-    "gp_coverage_v0": {"n_vehicles": 2, "duration": 1.0, "grid_n": 8},
+    "gp_coverage_v0": {"n_vehicles": 2, "horizon": 4, "grid_n": 8},
     "proximity_flight_v0": {"n_vehicles": 2, "horizon": 5},
     "quadrotor_wind_v0": {"horizon": 5},
     "pitch_stand_v0": {"horizon": 5},

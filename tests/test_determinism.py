@@ -3,7 +3,7 @@
 For every scenario of ``eval/suites/*.toml`` (plus the extra cases below: quadrotor mode and
 every target-motion model of ``target_detection_v0``, both action modes of ``quadrotor_wind_v0``)
 ``check_determinism`` plays whole episodes, shortened through the config's episode-length field
-only (the env record's ``short``: ``horizon``, or ``duration`` for ``gp_coverage_v0``), under one
+only (the env record's ``short``: ``horizon``), under one
 seeded action sequence:
 
 * two fresh envs reset with the same seed give identical observations, rewards, terminations,
@@ -203,7 +203,7 @@ def test_cases_cover_every_env_and_target_motion():
     for env_id in envs:
         assert registry.spec(env_id).kind in ("parallel", "gymnasium")
         short = registry.spec(env_id).short_config
-        assert len(short) == 1 and set(short) <= {"horizon", "duration"}, env_id
+        assert set(short) == {"horizon"}, env_id
 
 
 def test_most_episodes_reach_truncation():

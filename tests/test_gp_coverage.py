@@ -44,8 +44,71 @@ def test_observation_layout_and_reward_is_minus_the_mean_error():
     assert env.state().shape == env.state_space.shape
 
 
+def _nearest_teammates_plain(xy, i, K, half_width):
+    """The K-nearest layout built the plain way: sort the others by distance (then index)."""
+    others = sorted((float(np.hypot(*(xy[j] - xy[i]))), j) for j in range(len(xy)) if j != i)
+    pairs, masks = [], []
+    for q in range(K):
+        if q < len(others):
+            j = others[q][1]
+            pairs += list((xy[j] - xy[i]) / half_width)
+            masks.append(1.0)
+        else:
+            pairs += [0.0, 0.0]
+            masks.append(0.0)
+    return np.array(pairs + masks)
+
+
+@pytest.mark.parametrize("n, K", [(6, 3), (3, 4), (8, 7), (2, 0)])
+def test_n_teammates_gives_the_k_nearest_with_a_mask(n, K):
+    env = marl_sampling.make(ENV, n_vehicles=n, n_teammates=K, horizon=8, grid_n=8, crop=3)
+    plain = marl_sampling.make(ENV, n_vehicles=n, horizon=8, grid_n=8, crop=3)
+    lay, lay0 = env.observation_layout, plain.observation_layout
+    assert lay["teammates"].stop - lay["teammates"].start == 3 * K
+    assert env.observation_space("veh_0").shape == (9 + 2 + 3 * K + 5,)
+    obs, _ = env.reset(seed=3)
+    obs0, _ = plain.reset(seed=3)
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        xy = env.positions_km
+        for i, a in enumerate(env.agents):
+            want = _nearest_teammates_plain(xy, i, K, env.cfg.half_width)
+            np.testing.assert_allclose(obs[a][lay["teammates"]], want, rtol=1e-6, atol=1e-7)
+            for part in ("crop", "position", "local", "time"):  # the rest is the default's
+                np.testing.assert_array_equal(obs[a][lay[part]], obs0[a][lay0[part]])
+        acts = {a: rng.uniform(-1, 1, 2) for a in env.agents}
+        obs, *_ = env.step(acts)
+        obs0, *_ = plain.step(acts)
+
+
+def test_n_teammates_keeps_the_observation_size_over_team_sizes():
+    sizes = {marl_sampling.make(ENV, n_vehicles=n, n_teammates=3).observation_space("veh_0").shape
+             for n in (2, 4, 9, 17)}  # fmt: skip
+    assert sizes == {(49 + 2 + 9 + 5,)}
+    assert marl_sampling.make(ENV, n_vehicles=4).observation_layout["teammates"] == slice(51, 57)
+    with pytest.raises(ValueError, match="n_teammates"):
+        marl_sampling.make(ENV, n_vehicles=4, n_teammates=17)
+    with pytest.raises(ValueError, match="n_teammates"):
+        marl_sampling.make(ENV, n_teammates=-1)
+
+
+def test_duration_is_the_deprecated_name_of_horizon():
+    with pytest.warns(DeprecationWarning, match="duration is deprecated, use horizon"):
+        env = marl_sampling.make(ENV, duration=6.0, dt=0.5)
+    assert env.cfg.horizon == 12 and env.cfg.duration == 6.0
+    with pytest.warns(DeprecationWarning):
+        assert GPCoverageConfig(duration=24.0) == GPCoverageConfig()
+    with pytest.raises(ValueError, match="not both"):
+        GPCoverageConfig(duration=6.0, horizon=24)
+    with pytest.raises(ValueError, match="must not exceed duration"):
+        with pytest.warns(DeprecationWarning):
+            GPCoverageConfig(duration=0.1)
+    assert "n_teammates = None" in GPCoverageConfig.__doc__  # every field's own text in help()
+    assert "duration -> horizon" in GPCoverageConfig.__doc__
+
+
 def test_the_map_agrees_with_the_direct_formula_through_an_episode():
-    env = marl_sampling.make(ENV, n_vehicles=2, duration=6.0)
+    env = marl_sampling.make(ENV, n_vehicles=2, horizon=24)
     env.reset(seed=1)
     rng = np.random.default_rng(1)
     measured, steps = [], 0
@@ -66,7 +129,7 @@ def test_the_map_agrees_with_the_direct_formula_through_an_episode():
 
 def test_more_vehicles_map_better():
     def final(n):
-        env = marl_sampling.make(ENV, n_vehicles=n, duration=8.0)
+        env = marl_sampling.make(ENV, n_vehicles=n, horizon=32)
         env.reset(seed=3)
         rng = np.random.default_rng(3)
         while env.agents:
@@ -98,7 +161,7 @@ def test_scales_spec_from_a_suite():
 
 
 def run(seed, **cfg):
-    env = marl_sampling.make(ENV, duration=3.0, **cfg)
+    env = marl_sampling.make(ENV, horizon=12, **cfg)
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     out = []
@@ -119,7 +182,7 @@ def test_same_seed_same_episode(cfg):
 
 
 def test_quadrotor_mode_follows_the_commands_in_the_scaled_arena():
-    env = marl_sampling.make(ENV, n_vehicles=2, dynamics="quadrotor", duration=2.0)
+    env = marl_sampling.make(ENV, n_vehicles=2, dynamics="quadrotor", horizon=8)
     env.reset(seed=0)
     start = env.positions_km
     for _ in range(4):
@@ -136,7 +199,7 @@ def test_quadrotor_mode_follows_the_commands_in_the_scaled_arena():
         ({"noise_variance": 0.0}, "noise_variance"),
         ({"crop": 4}, "odd"),
         ({"grid_n": 2}, "grid_n"),
-        ({"dt": 30.0}, "duration"),
+        ({"horizon": 0}, "horizon"),
         ({"correlation_threshold": 1.5}, "correlation_threshold"),
         ({"max_speed": -1.0}, "max_speed"),
         ({"nonsense": 1}, "unknown"),

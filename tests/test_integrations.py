@@ -66,7 +66,7 @@ SINGLE: dict = {}
 TWO_STEPS = {
     TD: {**CONFIGS[TD], "horizon": 2},
     PF: {**CONFIGS[PF], "horizon": 2},
-    "gp_coverage_v0": {"n_vehicles": 2, "duration": 0.5, "dt": 0.25},
+    "gp_coverage_v0": {"n_vehicles": 2, "horizon": 2, "dt": 0.25},
 }
 
 

@@ -24,7 +24,7 @@ def _track(env, policy, steps, seed=0):
 def test_lawnmower_sweeps_its_lane_when_a_step_is_longer_than_the_tolerance():
     """gp_coverage_v0: one step at full speed is 0.75 km, the tolerance 0.05 km; every vehicle
     lands on its lane ends in turn and sweeps the whole lane, back and forth."""
-    env = marl_sampling.make("gp_coverage_v0", n_vehicles=3, duration=12.0)
+    env = marl_sampling.make("gp_coverage_v0", n_vehicles=3, horizon=48)
     policy = baselines.make("lawnmower", env)
     assert env.cfg.max_speed * env.cfg.dt > 10 * policy.tolerance
     xy, nxt = _track(env, policy, env.cfg.horizon)

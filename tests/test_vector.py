@@ -25,7 +25,7 @@ from tests.recorded import trace_digest
 SHORT = {
     "target_detection_v0": ("horizon", 25),
     "proximity_flight_v0": ("horizon", 25),
-    "gp_coverage_v0": ("duration", 3.0),
+    "gp_coverage_v0": ("horizon", 12),
 }
 TEAM = tuple(SHORT)
 
@@ -343,5 +343,5 @@ def test_the_benchmarks_configs_are_accepted():
     assert rows and all(np.isfinite(v) and v > 0 for _, v in rows)
     make_vec("proximity_flight_v0", 16, horizon=10**6, goal_radius=1e-9)
     make_vec("target_detection_v0", 1024, horizon=10**9)
-    make_vec("gp_coverage_v0", 16, duration=2000.0)  # eval.perf's and eval.perf_vector's
-    marl_sampling.make("gp_coverage_v0", duration=2000.0)
+    make_vec("gp_coverage_v0", 16, horizon=8000)  # eval.perf's and eval.perf_vector's
+    marl_sampling.make("gp_coverage_v0", horizon=8000)

@@ -16,14 +16,14 @@ the baseline alike.
 from __future__ import annotations
 
 import argparse
-import ast
 import dataclasses
-import inspect
 import json
 import pathlib
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from marl_sampling._validation import field_docs  # the one reader of attribute docstrings
 
 
 @dataclass
@@ -52,22 +52,6 @@ class TrainArgs:
     """show a progress bar"""
     torch_threads: int = 1
     """torch intra-op threads (small MLPs run fastest on one)"""
-
-
-def field_docs(cls) -> dict:
-    """The string literal under each field of dataclass ``cls`` and of its bases (its
-    ``--help`` text; a subclass's redeclared field keeps its own)."""
-    docs = {}
-    for klass in reversed([k for k in cls.__mro__ if dataclasses.is_dataclass(k)]):
-        body = ast.parse(inspect.getsource(klass)).body[0].body
-        for a, b in zip(body, body[1:]):
-            if (
-                isinstance(a, ast.AnnAssign)
-                and isinstance(b, ast.Expr)
-                and isinstance(b.value, ast.Constant)
-            ):
-                docs[a.target.id] = str(b.value.value)
-    return docs
 
 
 def dataclass_parser(cls, prog: str, description: str) -> argparse.ArgumentParser:

@@ -56,7 +56,7 @@ register(
     curves=("mean_error", "max_error"),
     # 72 steps of the default dt = 0.25 h: past the window of the default map (about 17 h:
     # C_t >= 1e-4 with tau = 4 h), so the oldest measurements go stale and are dropped
-    short={"duration": 18.0},
+    short={"horizon": 72},
 )
 register(
     "pitch_stand_v0",

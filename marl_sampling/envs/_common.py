@@ -10,7 +10,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
-from marl_sampling._validation import reset_options, seed_value
+from marl_sampling._validation import renamed_keywords, reset_options, seed_value
 
 
 def documented(cls):
@@ -24,15 +24,16 @@ def documented(cls):
 
 
 def build_config(cls, config=None, **overrides):
-    """``cls(**overrides)`` (or ``config`` with overrides); ``ValueError`` on unknown keys."""
+    """``cls(**overrides)`` (or ``config`` with overrides); ``ValueError`` on unknown keys.
+    A deprecated field name (``_validation.renamed_fields``) is accepted, with its warning."""
     names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(overrides) - names)
+    unknown = sorted(set(overrides) - names - set(getattr(cls, "_renamed", {})))
     if unknown:
         raise ValueError(f"unknown {cls.__name__} option(s) {unknown}; known: {sorted(names)}")
     if config is not None:
         if not isinstance(config, cls):
             raise ValueError(f"config must be a {cls.__name__}, got {type(config).__name__}")
-        return dataclasses.replace(config, **overrides)
+        return dataclasses.replace(config, **renamed_keywords(cls, overrides))
     return cls(**overrides)
 
 
@@ -53,6 +54,14 @@ def layout_slices(parts) -> dict:
         out[name] = slice(start, start + size)
         start += size
     return out
+
+
+def layout_starts(layout: dict, names=None) -> np.ndarray:
+    """The start index (int64) of each slice of ``layout`` (``{name: slice}``), in the order of
+    ``names`` (default the layout's): what an observation kernel takes instead of hard-coded
+    offsets."""
+    names = tuple(layout) if names is None else tuple(names)
+    return np.array([layout[name].start for name in names], dtype=np.int64)
 
 
 def check_reset(seed, options, accepted=(), strict: bool = True):

@@ -9,12 +9,13 @@ error (2.7) low over the domain and over time.
 |-------------|----------------------------------------------------------------------------------|
 | Action      | ``Box(-1, 1, (2,), float32)``: desired planar velocity / ``max_speed``; a norm   |
 |             | above 1 is clipped to 1 (the only clipping); NaN, inf or a wrong shape raise     |
-| Observation | ``Box(-inf, inf, (D,), float32)``, D = k^2 + 2 + 2 (N - 1) + 3 + 2; layout below  |
-|             | and in ``env.observation_layout``                                                 |
-| State       | ``Box(0, 1, (n^2 + 2 N,))``: the mapping-error map now, then all positions       |
-|             | / half-width                                                                      |
+| Observation | ``Box(-inf, inf, (D,), float32)``, D = k^2 + 2 + T + 3 + 2 with T = 2 (N - 1)    |
+|             | (default) or 3 K (``n_teammates`` = K); layout below, ``env.observation_layout`` |
+| State       | ``Box(-inf, inf, (n^2 + 2 N,), float32)``: the mapping-error map now (n x n,     |
+|             | rows along +x, each in [0, 1]), then every vehicle's (x, y) / half-width in     |
+|             | agent order (each in [-1, 1])                                                     |
 | Reward      | shared: minus the mean mapping error over the grid at the current time           |
-| Termination | none; truncation at the end of the ``duration``                                  |
+| Termination | none; truncation after ``horizon`` steps (96 of 0.25 h: 24 h)                    |
 
 Observation of each agent, in order:
 
@@ -23,7 +24,11 @@ Observation of each agent, in order:
 | ``crop``     | k x k (default 7 x 7) egocentric crop of the mapping-error map now (in   |
 |              | [0, 1]), rows along +x, centred on the agent's cell; outside the domain 0 |
 | ``position`` | own (x, y) / half-width                                                  |
-| ``teammates``| every teammate's relative (dx, dy) / half-width, in agent order          |
+| ``teammates``| ``n_teammates=None`` (default): every teammate's relative (dx, dy) /      |
+|              | half-width, in agent order; ``n_teammates=K``: the K nearest teammates,  |
+|              | nearest first (lower index on a tie), (dx, dy) / half-width each, then K |
+|              | mask entries (1 real, 0 padding; padding positions are 0), as in         |
+|              | ``target_detection_v0``: the size no longer grows with N                 |
 | ``local``    | ``scales_known``: (sigma_x, sigma_y, tau) at the agent / their base values; |
 |              | otherwise the agent's last two measured values and the team's mean last  |
 |              | value (the field has unit variance)                                      |
@@ -67,19 +72,27 @@ from __future__ import annotations
 
 import functools
 import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 from gymnasium import spaces
 
 from marl_sampling._validation import (
+    MAX_MAGNITUDE,
     Cost,
     check_cost,
     check_magnitudes,
-    finite_scalar,
+    documented_fields,
     flag,
+    int_at_least,
+    neighbours,
+    odd_positive_int,
+    one_of,
+    open_interval,
     positive,
     positive_int,
+    renamed_fields,
     substeps,
 )
 from marl_sampling.envs._common import (
@@ -101,35 +114,70 @@ from marl_sampling.fleet import Fleet, FleetConfig
 ENV_ID = "gp_coverage_v0"
 
 
+def _horizon_from_duration(duration, kwargs) -> int:
+    """The deprecated ``duration`` (h) as ``horizon`` steps: round(duration / dt)."""
+    d = positive(duration, "duration")
+    dt = positive(kwargs.get("dt", 0.25), "dt")
+    if dt > d:
+        raise ValueError(f"dt ({dt} h) must not exceed duration ({d} h)")
+    if not d / dt <= MAX_MAGNITUDE:
+        raise ValueError(
+            f"duration must be at most {MAX_MAGNITUDE:g} steps of dt = {dt:g} h, got {d!r} h"
+        )
+    return int(round(d / dt))
+
+
+@documented_fields
+@renamed_fields(duration=("horizon", _horizon_from_duration))
 @dataclass(frozen=True)
 class GPCoverageConfig:
     """Configuration of ``gp_coverage_v0`` (see the module docstring for the defaults' sources).
 
-    n_vehicles; half_width (km); duration (h); dt (h, one measurement per vehicle per step);
-    max_speed (km/h); noise_variance (of the unit-variance field); scales (a scale function of
-    ``marl_sampling.fields.scales``, or a spec for its ``from_spec``); scales_known; grid_n;
-    crop (odd); correlation_threshold; space_time_slices_per_h (time resolution of the episode's
-    figures of merit); dynamics
-    (``kinematic`` or ``quadrotor``); arena_m_per_km, arena_s_per_h (quadrotor mode); wind
-    (quadrotor mode); horizon is derived: duration / dt steps.
+    The episode is ``horizon`` steps of ``dt`` h (``duration`` = horizon * dt h, 24 by default).
+    ``duration=`` (h) is the deprecated way to set it: it becomes horizon = round(duration /
+    dt) steps, with a ``DeprecationWarning``, for one version.
     """
 
     n_vehicles: int = 5
+    """N, the vehicles (agents ``veh_0`` ... ``veh_{N-1}``)."""
     half_width: float = 5.0
-    duration: float = 24.0
+    """km; the domain is [-half_width, half_width]^2."""
+    horizon: int = 96
+    """steps of ``dt`` per episode (96: 24 h, the dip at t = 12 h mid-episode)."""
     dt: float = 0.25
+    """h, the step: one measurement per vehicle per step."""
     max_speed: float = 3.0
+    """km/h, the speed limit (an action of norm 1)."""
     noise_variance: float = 0.01
+    """measurement noise variance, of the unit-variance field."""
     scales: object = field(default_factory=DipScales)
+    """the decorrelation scales (sigma_x, sigma_y, tau) of (2.6): a scale function of
+    ``marl_sampling.fields.scales`` or a spec for its ``from_spec``."""
     scales_known: bool = True
+    """True: the observation holds the scales at the agent; False: measured values of a sampled
+    ground-truth field instead (the explore-versus-exploit problem, 5.6-5.7)."""
     grid_n: int = 20
+    """cells per side of the mapping-error grid (at least 3)."""
     crop: int = 7
+    """k, the side (odd) of the egocentric crop of the error map in the observation."""
     correlation_threshold: float = 1e-4
+    """in (0, 1): the map drops measurements whose temporal correlation with now fell below
+    it."""
     space_time_slices_per_h: float = 1.0
+    """time resolution of the episode's figures of merit (Fig. 5.7's space-time error)."""
     dynamics: str = "kinematic"
+    """``"kinematic"`` (the single integrator of chapter 5) or ``"quadrotor"`` (the 6-DOF fleet
+    in a scaled arena)."""
     arena_m_per_km: float = 1.0
+    """quadrotor mode: metres of flight per km of field."""
     arena_s_per_h: float = 4.0
+    """quadrotor mode: seconds of flight per hour of field time."""
     wind: object = None
+    """quadrotor mode: a ``marl_sampling.wind`` field or a spec for ``wind.from_spec``."""
+    n_teammates: int | None = None
+    """None: the observation's ``teammates`` part holds every teammate's (dx, dy), in agent
+    order (its size grows with N); K: the K nearest teammates, nearest first, each (dx, dy)
+    then K masks, as in the other team envs (size 3 K, whatever N; at most max(N - 1, 16))."""
 
     def __post_init__(self):
         check_magnitudes(
@@ -137,10 +185,8 @@ class GPCoverageConfig:
         )
         positive_int(self.n_vehicles, "n_vehicles")
         positive(self.half_width, "half_width")
-        positive(self.duration, "duration")
+        positive_int(self.horizon, "horizon")
         positive(self.dt, "dt")
-        if self.dt > self.duration:
-            raise ValueError(f"dt ({self.dt} h) must not exceed duration ({self.duration} h)")
         positive(self.max_speed, "max_speed")
         positive(self.noise_variance, "noise_variance")
         try:
@@ -151,16 +197,13 @@ class GPCoverageConfig:
             evaluate_scales(self.scales, np.zeros((1, 3)))
         except (ValueError, TypeError) as err:
             raise ValueError(f"scales: {err}") from None
-        if positive_int(self.grid_n, "grid_n") < 3:
-            raise ValueError(f"grid_n must be at least 3, got {self.grid_n}")
-        if positive_int(self.crop, "crop") % 2 == 0:
-            raise ValueError(f"crop must be odd (centred on the agent's cell), got {self.crop}")
-        thr = finite_scalar(self.correlation_threshold, "correlation_threshold")
-        if not 0.0 < thr < 1.0:
-            raise ValueError(f"correlation_threshold must be in (0, 1), got {thr}")
+        int_at_least(self.grid_n, "grid_n", 3)
+        odd_positive_int(self.crop, "crop")
+        open_interval(self.correlation_threshold, "correlation_threshold", 0.0, 1.0)
         positive(self.space_time_slices_per_h, "space_time_slices_per_h")
-        if self.dynamics not in ("kinematic", "quadrotor"):
-            raise ValueError(f"dynamics must be 'kinematic' or 'quadrotor', got {self.dynamics!r}")
+        one_of(self.dynamics, "dynamics", DYNAMICS)
+        if self.n_teammates is not None:
+            neighbours(self.n_teammates, self.n_vehicles, "n_teammates")
         positive(self.arena_m_per_km, "arena_m_per_km")
         positive(self.arena_s_per_h, "arena_s_per_h")
         flag(self.scales_known, "scales_known")
@@ -192,21 +235,22 @@ class GPCoverageConfig:
         w = min(self.horizon, math.ceil(lag / self.dt) + 1)
         W = N * w
         S = max(2, round(self.duration * self.space_time_slices_per_h) + 1)
-        D = k * k + 2 + 2 * (N - 1) + 5
+        D = k * k + 2 + _teammate_size(self) + 5
         size = 8 * (W * W + 4 * W * G + (n + k) ** 2 + S * (N * self.horizon + G))
         size += 4 * 2 * N * D
         work = (W * W * G + N * W * W + S * W * G) / 40 + N * D
         if self.dynamics == "quadrotor":
             sub = substeps(self.dt * self.arena_s_per_h, FleetConfig().physics_dt, "dt")
             work += sub * N * (2000 + 80 * N)
-        fields = {"n_vehicles": N, "grid_n": n, "crop": k, "duration": self.duration, "dt": self.dt,
+        fields = {"n_vehicles": N, "grid_n": n, "crop": k, "horizon": self.horizon, "dt": self.dt,
                   "space_time_slices_per_h": self.space_time_slices_per_h,
                   "correlation_threshold": self.correlation_threshold}  # fmt: skip
         return Cost(size, work, fields)
 
     @property
-    def horizon(self) -> int:
-        return int(round(self.duration / self.dt))
+    def duration(self) -> float:
+        """h, the episode's length: horizon * dt."""
+        return self.horizon * self.dt
 
     @property
     def bounds(self) -> tuple:
@@ -225,15 +269,39 @@ class GPCoverageConfig:
         return float(self.base_scales[0])
 
 
+DYNAMICS = ("kinematic", "quadrotor")
+
+
+def _teammate_size(cfg: GPCoverageConfig) -> int:
+    """Entries of the ``teammates`` part: 2 (N - 1), or 3 K with ``n_teammates`` = K."""
+    return 2 * (cfg.n_vehicles - 1) if cfg.n_teammates is None else 3 * cfg.n_teammates
+
+
 def observation_layout(cfg: GPCoverageConfig) -> dict:
+    """Slices of the flat observation vector (see the module docstring)."""
     parts = [
         ("crop", cfg.crop**2),
         ("position", 2),
-        ("teammates", 2 * (cfg.n_vehicles - 1)),
+        ("teammates", _teammate_size(cfg)),
         ("local", 3),
         ("time", 2),
     ]
     return layout_slices(parts)
+
+
+def nearest_teammates(xy: np.ndarray, i: int, K: int, scale: float) -> np.ndarray:
+    """The ``teammates`` part (3 K,) of agent ``i`` with ``n_teammates`` = K: the K nearest
+    other vehicles of ``xy`` (N, 2), nearest first (the lower index first on a tie), each
+    relative (dx, dy) / ``scale``, then K masks (1 real, 0 padding; padding positions 0)."""
+    rel = xy - xy[i]
+    d2 = rel[:, 0] * rel[:, 0] + rel[:, 1] * rel[:, 1]
+    d2[i] = np.inf
+    order = np.argsort(d2, kind="stable")[: min(K, len(xy) - 1)]
+    out = np.zeros(3 * K)
+    m = len(order)
+    out[: 2 * m] = (rel[order] / scale).ravel()
+    out[2 * K : 2 * K + m] = 1.0
+    return out
 
 
 class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
@@ -264,7 +332,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         self._quad = c.dynamics == "quadrotor"
         scale = c.arena_m_per_km if self._quad else 1.0
         speed = c.max_speed * c.arena_m_per_km / c.arena_s_per_h if self._quad else c.max_speed
-        self._length_scale = scale
+        self._m_per_km = scale  # fleet metres per km of field (1 in kinematic mode)
         self._fleet = Fleet(
             FleetConfig(
                 n_vehicles=c.n_vehicles,
@@ -293,7 +361,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         self._started = True
         self._t = 0
         start = self._rngs["layout"].uniform(-c.half_width, c.half_width, (c.n_vehicles, 2))
-        self._fleet.reset(start * self._length_scale)
+        self._fleet.reset(start * self._m_per_km)
         self._map.clear()
         self._sampler = (
             FieldSampler(c.scales, c.noise_variance, c.correlation_threshold, self._rngs["field"])
@@ -309,7 +377,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         return obs, {a: dict(info) for a in self.agents}
 
     def _xy(self) -> np.ndarray:
-        return self._fleet.xy / self._length_scale
+        return self._fleet.xy / self._m_per_km
 
     def _commands(self, actions) -> np.ndarray:
         """(N, 2) in the fleet's units from the action dict (validated; norm clipped to 1)."""
@@ -321,7 +389,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         cmd = self._commands(actions)
         step_time = c.dt * c.arena_s_per_h if self._quad else c.dt
         self._fleet.advance(cmd, step_time)
-        self._fleet.confine(tuple(b * self._length_scale for b in c.bounds))
+        self._fleet.confine(tuple(b * self._m_per_km for b in c.bounds))
         self._t += 1
         t_now = self._t * c.dt
         pts = np.column_stack([self._xy(), np.full(c.n_vehicles, t_now)])
@@ -402,7 +470,10 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
             ci, cj = cells[i]
             o[lay["crop"]] = self._padded[ci : ci + c.crop, cj : cj + c.crop].ravel()
             o[lay["position"]] = xy[i] / c.half_width
-            o[lay["teammates"]] = (np.delete(xy, i, axis=0) - xy[i]).ravel() / c.half_width
+            if c.n_teammates is None:
+                o[lay["teammates"]] = (np.delete(xy, i, axis=0) - xy[i]).ravel() / c.half_width
+            else:
+                o[lay["teammates"]] = nearest_teammates(xy, i, c.n_teammates, c.half_width)
             o[lay["local"]] = local[i]
             o[lay["time"]] = time
             obs[agent] = o

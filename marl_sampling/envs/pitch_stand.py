@@ -278,12 +278,11 @@ class PitchStandBatch:
             self.wind_est[i] = 0.0
         noise = sensor.standard_normal(2) * (c.angle_noise, c.rate_noise)
         theta, rate = self.state[i] + noise
-        self.obs[i] = (
-            theta / math.pi,
-            rate / c.rate_scale,
-            self.target[i] / math.pi,
-            self.wind_est[i] / c.wind_scale,
-        )
+        o, lay = self.obs[i], OBSERVATION_LAYOUT
+        o[lay["theta"]] = theta / math.pi
+        o[lay["theta_dot"]] = rate / c.rate_scale
+        o[lay["target"]] = self.target[i] / math.pi
+        o[lay["wind_speed"]] = self.wind_est[i] / c.wind_scale
 
     def step(self, live, actions) -> None:
         """Step the copies with live (B,) bool under actions (B, 2) float64 (finite: see

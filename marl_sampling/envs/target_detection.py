@@ -111,6 +111,7 @@ from marl_sampling.envs._common import (
     TaskParallelEnv,
     constructors,
     layout_slices,
+    layout_starts,
     planar_velocity,
     spawn_streams,
 )
@@ -309,10 +310,13 @@ class TargetDetectionConfig:
 
 
 @njit(cache=True)
-def observations_batch(P, lo, dx, k, states, t_scale, pos_scale, vel_scale, time_frac, K, out):
+def observations_batch(
+    P, lo, dx, k, states, t_scale, pos_scale, vel_scale, time_frac, K, starts, out
+):
     """Fill out (B, N, D) with every agent's observation of each of B copies (the layout of
-    ``observation_layout``): maps P (B, n, n), states (B, N, 12), time_frac (B,); lo, dx : the
-    domain's lower edge and the cell size (m). A crop cell outside the domain holds the
+    ``observation_layout``, whose slices' starts are ``starts``, in its order: crop, position,
+    velocity, time, neighbours): maps P (B, n, n), states (B, N, 12), time_frac (B,); lo, dx :
+    the domain's lower edge and the cell size (m). A crop cell outside the domain holds the
     temperature map's current maximum; the K nearest teammates are taken in order of distance,
     the lower index first on a tie.
 
@@ -321,8 +325,8 @@ def observations_batch(P, lo, dx, k, states, t_scale, pos_scale, vel_scale, time
     """
     B, n = P.shape[0], P.shape[1]
     N = states.shape[1]
-    kk = k * k
     p = k // 2
+    p_crop, p_pos, p_vel, p_time, p_nb = starts[0], starts[1], starts[2], starts[3], starts[4]
     dist = np.empty(N)
     taken = np.empty(N, np.bool_)
     for bb in range(B):
@@ -337,7 +341,7 @@ def observations_batch(P, lo, dx, k, states, t_scale, pos_scale, vel_scale, time
             o = out[bb, i]
             ci = min(max(int(math.floor((state[i, 0] - lo) / dx)), 0), n - 1)
             cj = min(max(int(math.floor((state[i, 1] - lo) / dx)), 0), n - 1)
-            c = 0
+            c = p_crop
             for a in range(k):
                 x = ci + a - p
                 for b in range(k):
@@ -345,12 +349,12 @@ def observations_batch(P, lo, dx, k, states, t_scale, pos_scale, vel_scale, time
                     inside = 0 <= x < n and 0 <= y < n
                     o[c] = (-Pb[x, y] if inside else top) * t_scale
                     c += 1
-            o[kk] = state[i, 0] * pos_scale
-            o[kk + 1] = state[i, 1] * pos_scale
-            o[kk + 2] = state[i, 3] * vel_scale
-            o[kk + 3] = state[i, 4] * vel_scale
-            o[kk + 4] = time_frac[bb]
-            base = kk + 5
+            o[p_pos] = state[i, 0] * pos_scale
+            o[p_pos + 1] = state[i, 1] * pos_scale
+            o[p_vel] = state[i, 3] * vel_scale
+            o[p_vel + 1] = state[i, 4] * vel_scale
+            o[p_time] = time_frac[bb]
+            base = p_nb
             for q in range(3 * K):
                 o[base + q] = 0.0
             for j in range(N):
@@ -373,8 +377,13 @@ def observation_layout(cfg: TargetDetectionConfig) -> dict:
     """Slices of the flat observation vector (see the module docstring)."""
     k2 = cfg.crop * cfg.crop
     K = cfg.n_neighbours
-    parts = [("crop", k2), ("position", 2), ("velocity", 2), ("time", 1), ("neighbours", 3 * K)]
-    return layout_slices(parts)
+    sizes = {"crop": k2, "position": 2, "velocity": 2, "time": 1, "neighbours": 3 * K}
+    return layout_slices([(name, sizes[name]) for name in OBSERVATION_PARTS])
+
+
+#: The parts of the observation, in order (``observation_layout`` sizes them; the kernel
+#: ``observations_batch`` reads their starts in this order).
+OBSERVATION_PARTS = ("crop", "position", "velocity", "time", "neighbours")
 
 
 INFO_KEYS = ("captures", "false_declarations", "collisions")
@@ -401,6 +410,7 @@ class Task:
         self.possible_agents = [f"quad_{i}" for i in range(N)]
         self.observation_layout = observation_layout(c)
         self.obs_dim = max(sl.stop for sl in self.observation_layout.values())
+        self._layout_starts = layout_starts(self.observation_layout, OBSERVATION_PARTS)
         self.act_dim = 2
         self.state_dim = n * n + 2 * N + 2 * M
         self.P = np.zeros((B, n, n))
@@ -635,6 +645,7 @@ class Task:
             1.0 / c.max_speed,
             self.t / c.horizon,
             c.n_neighbours,
+            self._layout_starts,
             out,
         )
         return out
