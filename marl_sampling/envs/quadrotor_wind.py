@@ -425,6 +425,11 @@ def observation_layout() -> dict:
 
 
 _LAYOUT = observation_layout()
+# the starts of the layout's slices, which ``observe`` (numba, compiled with them as constants)
+# writes at: the layout is the one source of the offsets
+_O_POS, _O_VEL, _O_ATT, _O_RATE, _O_AIR, _O_TGT, _O_TIME = (
+    _LAYOUT[name].start for name, _, _ in OBS_PARTS
+)
 
 
 def decode_observation(obs, cfg: QuadrotorWindConfig | None = None) -> dict:
@@ -573,15 +578,15 @@ def observe(state, target, wind_cm, noise, time_frac, out):
     dz = wind_cm[2] - s[5]
     vals = np.empty(OBS_DIM)
     for a in range(3):
-        vals[a] = (s[a] - target[a]) / _POS
-        vals[3 + a] = s[3 + a] / _VEL
-        vals[6 + 2 * a] = math.sin(s[6 + a])
-        vals[7 + 2 * a] = math.cos(s[6 + a])
-        vals[12 + a] = s[9 + a] / _RATE
+        vals[_O_POS + a] = (s[a] - target[a]) / _POS
+        vals[_O_VEL + a] = s[3 + a] / _VEL
+        vals[_O_ATT + 2 * a] = math.sin(s[6 + a])
+        vals[_O_ATT + 2 * a + 1] = math.cos(s[6 + a])
+        vals[_O_RATE + a] = s[9 + a] / _RATE
         u = R[0, a] * dx + R[1, a] * dy + R[2, a] * dz  # (2.26): R^T (w - v)
-        vals[15 + a] = (u + noise[a]) / _AIR
-        vals[18 + a] = target[a] / _TGT
-    vals[21] = time_frac
+        vals[_O_AIR + a] = (u + noise[a]) / _AIR
+        vals[_O_TGT + a] = target[a] / _TGT
+    vals[_O_TIME] = time_frac
     for j in range(OBS_DIM):
         v = vals[j]
         out[j] = -OBS_CLIP if v < -OBS_CLIP else (OBS_CLIP if v > OBS_CLIP else v)
