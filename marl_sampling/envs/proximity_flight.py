@@ -82,13 +82,15 @@ Defaults otherwise assumed: domain [-3, 3]^2 m; starts at x = -2.5 m and goals a
 (+-0.2 m), in evenly spaced, jittered lanes of y in [-2, 2] m (goals' lanes shuffled, so paths
 may cross); v_max = 0.5 m/s; dt = 0.05 s (20 Hz; 200 Hz physics); horizon 600 steps (30 s);
 probes 0.25 m out on the body axes, 0.1 m above the centre, noise 0.1 m/s; Dryden gusts of
-``gust_sigma`` = 0.1 m/s drawn per episode; the vehicles' controllers do not know the wind
+intensity in ``gust_sigma_range`` = (0.1, 0.1) m/s (uniform per episode; a single value is not
+drawn), their phases drawn per episode; the vehicles' controllers do not know the wind
 (``compensation="none"``; the default 9 N rotor limit cannot hold a vehicle under a full
 wake, see ``eval.experiments.flight.proximity_flight``).
 
 Randomness: ``reset(seed)`` seeds three independent streams (layout, sensor, wind). ``seed`` is
-None or an integer >= 0 and ``options`` None or ``{}``; ``gust_sigma`` and ``jet_W0`` are at most
-``_validation.MAX_WIND_SPEED``; the estimated cost (``ProximityFlightConfig.cost``) is capped.
+None or an integer >= 0 and ``options`` None or ``{}``; ``gust_sigma_range`` and ``jet_W0`` are
+at most ``_validation.MAX_WIND_SPEED``; the estimated cost (``ProximityFlightConfig.cost``) is
+capped.
 
 Version history: v0, first release.
 """
@@ -104,15 +106,22 @@ from gymnasium import spaces
 from numba import njit
 
 from marl_sampling._validation import (
+    MAX_WIND_SPEED,
     Cost,
     as_array,
     check_cost,
     check_magnitudes,
+    documented_fields,
     finite_scalar,
+    int_at_least,
     neighbours,
     non_negative,
+    odd_positive_int,
+    one_of,
     positive,
     positive_int,
+    range_pair,
+    renamed_fields,
     substeps,
     wind_speed,
 )
@@ -135,61 +144,95 @@ from marl_sampling.wind.turbulence import DrydenGusts
 ENV_ID = "proximity_flight_v0"
 
 
+def _gust_range(sigma, kwargs) -> tuple:
+    """The deprecated ``gust_sigma`` (m/s) as ``gust_sigma_range``: (sigma, sigma)."""
+    return (sigma, sigma)
+
+
+@documented_fields
+@renamed_fields(gust_sigma=("gust_sigma_range", _gust_range))
 @dataclass(frozen=True)
 class ProximityFlightConfig:
     """Configuration of ``proximity_flight_v0`` (see the module docstring for every default).
-
-    n_vehicles N (agents); n_upper K; half_width (m) of the square domain; altitude,
-    upper_altitude (m); upper_region (m): the upper vehicles are drawn in [-r, r]^2 at least
-    upper_separation (m) apart; start_x (m): starts at -start_x, goals at +start_x, with
-    start_jitter (m); lane_half_width (m) of the lanes' span in y; max_speed v_max (m/s); dt (s);
-    horizon (steps); goal_radius, safety_distance (m); probe_offsets ((x, y, z) body frame, m);
-    probe_sigma (m/s); grid_n, grid_half_width (m) of the locator; locator_sigma (m/s);
-    process_noise (m per step); jet_W0 (m/s), jet_C (m), jet_mu (Pa s); crop c (odd);
-    n_neighbours M (at most max(N - 1, 16): slots beyond the others are padding);
-    progress_weight (per m), exposure_cost (per (m/s) s), collision_cost,
-    crash_cost, goal_bonus; gust_sigma (m/s); compensation (``fleet``); fleet_overrides.
+    Every field's own text is in the ``Fields`` section below; ``gust_sigma=s`` is the
+    deprecated form of ``gust_sigma_range=(s, s)`` (one version, with a ``DeprecationWarning``).
     """
 
     n_vehicles: int = 3
+    """N, the lower vehicles (agents ``quad_0`` ... ``quad_{N-1}``)."""
     n_upper: int = 1
+    """K, the hovering upper vehicles whose downwash is the hazard."""
     half_width: float = 3.0
+    """m; the domain is [-half_width, half_width]^2, walled."""
     altitude: float = 1.5
+    """m, the lower vehicles' altitude."""
     upper_altitude: float = 2.5
+    """m, the upper vehicles' altitude (above ``altitude``)."""
     upper_region: float = 1.2
+    """m: the upper vehicles are drawn in [-r, r]^2 ..."""
     upper_separation: float = 1.0
+    """m: ... at least this far apart."""
     start_x: float = 2.5
+    """m: starts at x = -start_x, goals at x = +start_x."""
     start_jitter: float = 0.2
+    """m, uniform about the starts' and goals' x."""
     lane_half_width: float = 2.0
+    """m, the span in y of the starts' and goals' lanes."""
     max_speed: float = 0.5
+    """v_max, m/s: the speed limit (an action of norm 1)."""
     dt: float = 0.05
+    """s, the env step."""
     horizon: int = 600
+    """steps per episode (30 s at the default dt)."""
     goal_radius: float = 0.2
+    """m: within it of its goal an agent has reached it."""
     safety_distance: float = 0.5
+    """m, 3-D: pairs of vehicles closer than this collide (``collision_cost``)."""
     probe_offsets: tuple = (
         (0.25, 0.0, 0.1),
         (-0.25, 0.0, 0.1),
         (0.0, 0.25, 0.1),
         (0.0, -0.25, 0.1),
     )
+    """((x, y, z), ...) m, body frame: the air-velocity probes (at least one)."""
     probe_sigma: float = 0.1
+    """m/s, the probes' noise std."""
     grid_n: int = 29
+    """cells per side of the locator's grid (at least 2)."""
     grid_half_width: float = 2.1
+    """m; the locator's grid spans [-w, w]^2."""
     locator_sigma: float = 1.0
+    """m/s, the locator's likelihood sigma of (3.50)."""
     process_noise: float = 0.03
+    """m per step, the locator's random-walk predict."""
     jet_W0: float = 4.0
+    """m/s, the locator's jet (3.49): W0."""
     jet_C: float = 0.5
+    """m, the locator's jet (3.49): C."""
     jet_mu: float = 0.16
+    """Pa s, the locator's jet (3.49): the eddy viscosity mu."""
     crop: int = 13
+    """c, the side (odd) of the crop of the locator's posterior in the observation."""
     n_neighbours: int = 2
+    """M, the nearest other lower vehicles in the observation (at most max(N - 1, 16): slots
+    beyond the others are padding)."""
     progress_weight: float = 1.0
+    """reward per m of progress to the goal."""
     exposure_cost: float = 1.0
+    """reward per (m/s) s of downwash exposure (subtracted)."""
     collision_cost: float = 0.5
+    """reward per other vehicle closer than ``safety_distance`` (subtracted)."""
     crash_cost: float = 10.0
+    """reward on crashing (subtracted)."""
     goal_bonus: float = 1.0
-    gust_sigma: float = 0.1
+    """reward on reaching the goal."""
+    gust_sigma_range: tuple = (0.1, 0.1)
+    """(low, high) m/s: the Dryden gust intensity, uniform per episode (low == high: that value,
+    no draw), as ``quadrotor_wind_v0``'s."""
     compensation: str = "none"
+    """the controllers' wind estimate: one of ``fleet.COMPENSATION``."""
     fleet_overrides: dict = field(default_factory=dict, hash=False, compare=False)
+    """further ``FleetConfig`` fields (physics_dt, gains, ...)."""
 
     def __post_init__(self):
         check_magnitudes(
@@ -203,7 +246,7 @@ class ProximityFlightConfig:
             positive(getattr(self, name), name)
         for name in ("upper_region", "upper_separation", "start_jitter", "process_noise",
                      "progress_weight", "exposure_cost", "collision_cost", "crash_cost",
-                     "goal_bonus", "gust_sigma"):  # fmt: skip
+                     "goal_bonus"):  # fmt: skip
             non_negative(getattr(self, name), name)
         if finite_scalar(self.upper_altitude, "upper_altitude") <= self.altitude:
             raise ValueError(
@@ -229,22 +272,20 @@ class ProximityFlightConfig:
         if len(probes) == 0:
             raise ValueError("probe_offsets must hold at least one probe")
         object.__setattr__(self, "probe_offsets", tuple(tuple(map(float, p)) for p in probes))
-        if positive_int(self.horizon, "horizon") < 1:
-            raise ValueError(f"horizon must be positive, got {self.horizon}")
-        if positive_int(self.grid_n, "grid_n") < 2:
-            raise ValueError(f"grid_n must be at least 2, got {self.grid_n}")
-        if positive_int(self.crop, "crop") % 2 == 0:
-            raise ValueError(f"crop must be odd (centred on the agent's cell), got {self.crop}")
+        positive_int(self.horizon, "horizon")
+        int_at_least(self.grid_n, "grid_n", 2)
+        odd_positive_int(self.crop, "crop")
         neighbours(self.n_neighbours, self.n_vehicles)
         for name in ("jet_W0", "jet_C", "jet_mu"):  # W0 > 0: the probes are observed / W0
             positive(getattr(self, name), name)
-        for name in ("jet_W0", "gust_sigma"):  # physical bounds (m/s)
-            wind_speed(getattr(self, name), name)
+        wind_speed(self.jet_W0, "jet_W0")  # physical bounds (m/s)
+        gusts = range_pair(
+            self.gust_sigma_range, "gust_sigma_range", 0.0, MAX_WIND_SPEED,
+            bound=" (MAX_WIND_SPEED)",
+        )  # fmt: skip
+        object.__setattr__(self, "gust_sigma_range", gusts)
         JetDownwash(W0=self.jet_W0, C=self.jet_C, mu=self.jet_mu)  # validates the jet
-        if self.compensation not in COMPENSATION:
-            raise ValueError(
-                f"compensation must be one of {COMPENSATION}, got {self.compensation!r}"
-            )
+        one_of(self.compensation, "compensation", COMPENSATION)
         fleet = self.fleet_config()
         substeps(self.dt, fleet.physics_dt, "dt / physics_dt (fleet_overrides)")
         check_cost(self.cost())
@@ -261,7 +302,7 @@ class ProximityFlightConfig:
             dynamics="quadrotor",
             mutual_downwash=True,
             compensation=self.compensation,
-            collision_distance=self.safety_distance,
+            safety_distance=self.safety_distance,
         )
 
     def cost(self) -> Cost:
@@ -442,7 +483,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
             dynamics="quadrotor",
             mutual_downwash=True,
             compensation=c.compensation,
-            collision_distance=c.safety_distance,
+            safety_distance=c.safety_distance,
             **c.fleet_overrides,
         )
         FleetConfig(**self._fleet_kwargs)  # fail on bad overrides at construction
@@ -478,7 +519,9 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
                 rng.permutation(_lanes(rng, N, c.lane_half_width)),
             )
         )
-        gusts = DrydenGusts.from_rng(self._rngs["wind"], sigma=c.gust_sigma)
+        low, high = c.gust_sigma_range  # no draw for a single value: the same episodes
+        sigma = low if low == high else self._rngs["wind"].uniform(low, high)
+        gusts = DrydenGusts.from_rng(self._rngs["wind"], sigma=sigma)
         self._fleet = Fleet(FleetConfig(wind=gusts, **self._fleet_kwargs))
         positions = np.column_stack((np.vstack((upper, starts)), self._altitudes))
         self._fleet.reset(positions)
