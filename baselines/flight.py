@@ -18,7 +18,7 @@ configuration (``env.cfg``), except where marked privileged.
 
 The layered controller is ``control.feedback_linearization.FeedbackLinearization`` (waypoint
 mode, holding the heading of the episode's first observation), run once per env step
-(``env.cfg.control_dt``) with the gains ``FLIGHT_GAINS``; its rotor forces become the normalised
+(``env.cfg.dt``) with the gains ``FLIGHT_GAINS``; its rotor forces become the normalised
 rotor action. The estimator of ``fl_estimated_wind`` follows the task: a
 ``UniformWindEstimator`` (hover, waypoint: the mean wind; the gusts average out), an
 ``AirwakeEstimator`` (ship landing: the free-stream speed and the vortex location of the known
@@ -132,7 +132,7 @@ class _FLPolicy(_FlightPolicy):
         state = np.concatenate([d["position"], d["velocity"], d["attitude"], d["body_rates"]])
         wind = self._wind_estimate(d, state[None])
         forces = self.controller.waypoint(
-            state[None], self._goal(d), self._heading(d), dt=self.cfg.control_dt, wind_estimate=wind
+            state[None], self._goal(d), self._heading(d), dt=self.cfg.dt, wind_estimate=wind
         )
         return self._action_from_forces(forces)
 
@@ -239,7 +239,7 @@ class AttitudePIDPolicy(_FlightPolicy):
         d = decode_observation(obs, c)
         e = self._goal(d) - d["position"]
         lim = self.integral_limit
-        self._integral = np.clip(self._integral + e * c.control_dt, -lim, lim)
+        self._integral = np.clip(self._integral + e * c.dt, -lim, lim)
         gains = np.array([self.planar, self.planar, self.vertical])  # (3, [kp, kd, ki])
         acc = gains[:, 0] * e - gains[:, 1] * d["velocity"] + gains[:, 2] * self._integral
         phi, theta, psi = d["attitude"]

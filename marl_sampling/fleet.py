@@ -21,7 +21,7 @@ velocities are zeroed, it receives no commands and stops producing a wake. Nothi
 
 Reported per vehicle: positions (N, 3) m, velocities (N, 3) m/s, attitudes (N, 3) rad
 (phi, theta, psi), the wind at its centre of mass (N, 3) m/s, crashed (N,) bool, and the pairs
-closer than ``collision_distance``.
+closer than ``safety_distance``.
 """
 
 from __future__ import annotations
@@ -32,7 +32,16 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 from numba import njit
 
-from marl_sampling._validation import as_array, finite_scalar, flag, positive, positive_int
+from marl_sampling._validation import (
+    as_array,
+    documented_fields,
+    finite_scalar,
+    flag,
+    positive,
+    positive_int,
+    renamed_fields,
+    renamed_keywords,
+)
 from marl_sampling.control.feedback_linearization import (
     MODE_VELOCITY,
     FLGains,
@@ -56,42 +65,51 @@ from marl_sampling.wind.kernel import new_memo, wind_batch, wind_batch_memo
 
 DYNAMICS = ("kinematic", "quadrotor")
 COMPENSATION = ("oracle", "none", "nominal")
+# the controller's wind estimate as the kernels take it: COMPENSATION's indices
+EST_ORACLE, EST_NONE, EST_NOMINAL = (COMPENSATION.index(c) for c in ("oracle", "none", "nominal"))
 _DOWNWASH_HEADER = 4  # n_rotors, R, k, h (layout of marl_sampling.wind.downwash)
 _DOWNWASH_STRIDE = 8  # x, y, z, n_x, n_y, n_z, v_i, owner
 
 
+@documented_fields
+@renamed_fields(collision_distance="safety_distance")
 @dataclass(frozen=True)
 class FleetConfig:
-    """Configuration of a ``Fleet``.
-
-    n_vehicles : N. max_speed : m/s, norm limit of the commanded planar velocity (v_max).
-    altitude : m, commanded flight altitude (and the kinematic vehicles' altitude).
-    dynamics : ``"kinematic"`` or ``"quadrotor"``.
-    physics_dt : s, inner step of control and RK4 in quadrotor mode (200 Hz by default).
-    wind : wind field for quadrotor mode (``None``: still air). Must have a ``kernel_spec``.
-    mutual_downwash : add every other vehicle's rotor downwash (quadrotor mode).
-    downwash_k, downwash_h : shaping parameters k and h (m) of (2.22)–(2.23).
-    compensation : the controller's wind estimate: ``"oracle"`` (the true wind at its hubs and
-        centre of mass, refreshed every inner step, with the aerodynamic model), ``"none"``
-        (aerodynamic model, zero wind estimate) or ``"nominal"`` (the nominal model of Fig. 3.4).
-    quadrotor, gains : vehicle and controller parameters.
-    collision_distance : m, pairs closer than this are reported. ground_altitude : m.
-    """
+    """Configuration of a ``Fleet`` (an env's ``fleet_overrides`` set these fields). Every
+    field's own text is in the ``Fields`` section below; ``collision_distance`` is the
+    deprecated name of ``safety_distance`` (one version, with a ``DeprecationWarning``)."""
 
     n_vehicles: int = 10
+    """N, the vehicles."""
     max_speed: float = 0.3
+    """v_max, m/s: the norm limit of the commanded planar velocity."""
     altitude: float = 1.0
+    """m, the commanded flight altitude (and the kinematic vehicles' altitude)."""
     dynamics: str = "kinematic"
+    """one of ``DYNAMICS``: ``"kinematic"`` or ``"quadrotor"`` (6-DOF in wind)."""
     physics_dt: float = 0.005
+    """s, the inner step of control and RK4 in quadrotor mode (200 Hz)."""
     wind: object = None
+    """quadrotor mode: the wind field (``None``: still air); it must have a ``kernel_spec``."""
     mutual_downwash: bool = True
+    """quadrotor mode: add every other vehicle's rotor downwash."""
     downwash_k: float = 1.0
+    """the downwash's shaping parameter k of (2.22)-(2.23)."""
     downwash_h: float = 0.127
+    """m, the downwash's shaping parameter h of (2.22)-(2.23)."""
     compensation: str = "oracle"
+    """the controller's wind estimate, one of ``COMPENSATION``: ``"oracle"`` (the true wind at
+    its hubs and centre of mass, refreshed every inner step, with the aerodynamic model),
+    ``"none"`` (aerodynamic model, zero wind estimate) or ``"nominal"`` (the nominal model of
+    Fig. 3.4); the kernels take its index (``EST_ORACLE``, ``EST_NONE``, ``EST_NOMINAL``)."""
     quadrotor: QuadrotorParams = field(default_factory=QuadrotorParams)
+    """the vehicle's parameters."""
     gains: FLGains = field(default_factory=FLGains)
-    collision_distance: float = 0.3
+    """the controller's gains."""
+    safety_distance: float = 0.3
+    """m: pairs of vehicles closer than this are reported (``Fleet.collisions``)."""
     ground_altitude: float = 0.0
+    """m, the ground's height (quadrotor mode: a vehicle below it has crashed)."""
 
     def __post_init__(self):
         positive_int(self.n_vehicles, "FleetConfig.n_vehicles")
@@ -108,7 +126,7 @@ class FleetConfig:
             )
         positive(self.downwash_k, "FleetConfig.downwash_k")
         positive(self.downwash_h, "FleetConfig.downwash_h")
-        positive(self.collision_distance, "FleetConfig.collision_distance")
+        positive(self.safety_distance, "FleetConfig.safety_distance")
         finite_scalar(self.ground_altitude, "FleetConfig.ground_altitude")
         flag(self.mutual_downwash, "FleetConfig.mutual_downwash")
         if not isinstance(self.quadrotor, QuadrotorParams):
@@ -139,10 +157,14 @@ def config_with_overrides(overrides, reserved=(), **env_kwargs) -> FleetConfig:
     """
     if not isinstance(overrides, dict):
         raise ValueError(f"fleet_overrides must be a dict of FleetConfig fields, got {overrides!r}")
-    known = {f.name for f in fields(FleetConfig)}
+    known = {f.name for f in fields(FleetConfig)} | set(FleetConfig._renamed)
     unknown = sorted(str(k) for k in overrides if k not in known)
     if unknown:
         raise ValueError(f"fleet_overrides has unknown FleetConfig field(s) {unknown}")
+    try:  # a deprecated name as its field's (with its warning)
+        overrides = renamed_keywords(FleetConfig, overrides)
+    except ValueError as err:
+        raise ValueError(f"fleet_overrides: {err}") from None
     taken = sorted(k for k in overrides if k in env_kwargs or k in reserved)
     if taken:
         raise ValueError(f"fleet_overrides may not set {taken}: the env sets them from its config")
@@ -204,12 +226,12 @@ def _fleet_substeps(
     points = np.empty((n * POINTS_PER_VEHICLE, 3))
     est = np.zeros((n * POINTS_PER_VEHICLE, 3))
     ws = rk4_workspace(n)
-    aero = est_mode != 2
+    aero = est_mode != EST_NOMINAL
     t = t0
     for _ in range(n_sub):
         if dw_start >= 0:
             _fill_downwash(state, f_prev, crashed, params, wparams[dw_start:])
-        if est_mode == 0:  # the true wind at the hubs and centres of mass
+        if est_mode == EST_ORACLE:  # the true wind at the hubs and centres of mass
             sample_points(state, params, points)
             wind_batch_memo(codes, offsets, wparams, points, owners, t, est, memo)
         est3 = est.reshape((n, POINTS_PER_VEHICLE, 3))
@@ -433,8 +455,8 @@ class Fleet:
         return self._f_prev.copy()
 
     def collisions(self) -> list[tuple[int, int]]:
-        """Pairs (i, j), i < j, of vehicles closer than ``collision_distance``, crashed included."""
-        pairs = _close_pairs(self.state, self.config.collision_distance)
+        """Pairs (i, j), i < j, of vehicles closer than ``safety_distance``, crashed included."""
+        pairs = _close_pairs(self.state, self.config.safety_distance)
         return [(int(a), int(b)) for a, b in pairs]
 
     def confine(self, bounds) -> None:

@@ -97,7 +97,7 @@ Infos: ``event`` (``"none"``, ``"flip"``, ``"ground_strike"``, ``"hangar_strike"
 and ``"landed"``), ``position_error`` (m), ``time`` (s); ``reset`` adds
 ``wind_parameters`` (the episode's draw).
 
-Timing: the control step ``control_dt`` = 0.02 s (50 Hz) is ``control_dt / physics_dt`` = 4
+Timing: the control step ``dt`` = 0.02 s (50 Hz) is ``dt / physics_dt`` = 4
 classical RK4 steps of the model at ``physics_dt`` = 0.005 s (the model's step elsewhere in the
 package), all in one numba call with the wind evaluated in numba (``KernelWind`` fields).
 
@@ -160,10 +160,13 @@ from marl_sampling._validation import (
     as_array,
     check_cost,
     check_magnitudes,
+    documented_fields,
     non_negative,
+    one_of,
     positive,
     positive_int,
     range_pair,
+    renamed_fields,
     substeps,
 )
 from marl_sampling.control.attitude import attitude_autopilot, autopilot_workspace
@@ -242,87 +245,105 @@ N_LIMITS = 10
 _COLLISION_DISTANCE = 0.4  # m, proximity: centre to centre
 
 
+@documented_fields
+@renamed_fields(control_dt="dt")
 @dataclass(frozen=True)
 class QuadrotorWindConfig:
-    """Configuration of ``quadrotor_wind_v0`` (see the module docstring for the tables).
-
-    task : one of ``TASKS``; action_mode : ``"rotor"`` or ``"attitude"``.
-    control_dt : s, the env step (0.02); physics_dt : s, the RK4 step (0.005); control_dt must
-        be a whole multiple of it. horizon : steps (500).
-    quadrotor : the vehicle (``QuadrotorParams``); gains : the attitude-mode inner loop
-        (``FLGains``: attitude_kp, attitude_kd, yaw_kd are used).
-    max_tilt : rad, full-scale roll and pitch command (0.6); max_yaw_rate : rad/s (2.0).
-    pitot_sigma : m/s, pitot noise std per axis (0.1, Fig. 2.3).
-    Wind ranges (low, high), uniform draws per episode: wind_speed_range (m/s, hover and
-    waypoint mean wind, (0, 4)); gust_sigma_range (m/s, Dryden intensity, all tasks, (0, 0.5));
-    gust_time_scale (s, 0.5); airwake_speed_range (m/s, (2, 4)); vortex_p_range (1.5, 2.5) and
-    vortex_s_range (3, 5) (Z-domain units of (2.12)); downwash_vi_range (m/s, (2, 4));
-    downwash_k_range ((0.5, 1.5)). step_height : m, the ship's hangar step (1.0).
-    Geometry: home (m, (0, 0, 1)); start_jitter (m, 0.2, uniform per axis); yaw_jitter (rad,
-    0.3); waypoint_half_width (m, 2.0) and waypoint_altitude_range (m, (0.5, 2.5));
-    ship_start (m, (4, 0, 2)); ship_pad (m, (2, 0, 0)); pad_jitter (m, 0.25);
-    proximity_separation (m, 1.0: the other vehicle above the target); proximity_offset (m,
-    1.0: the lateral start distance).
-    Ends: touchdown_height (m, 0.05); landing_tolerance (m, 0.3); max_touchdown_speed (m/s,
-    1.0); max_touchdown_tilt (rad, 0.35); max_distance (m, 10); success_radius (m, 0.25).
-    Reward: position_weight (per m, 1.0), velocity_weight (per m/s, 0.1), effort_weight (0.1),
-    crash_cost (per step left, 4.0).
-    """
+    """Configuration of ``quadrotor_wind_v0`` (see the module docstring for the tables). Every
+    field's own text is in the ``Fields`` section below; ``control_dt`` is the deprecated name
+    of ``dt`` (one version, with a ``DeprecationWarning``)."""
 
     task: str = "hover"
+    """one of ``TASKS``: ``"hover"``, ``"waypoint"``, ``"ship_landing"``, ``"proximity"``."""
     action_mode: str = "rotor"
-    control_dt: float = 0.02
+    """``"rotor"`` (four normalised rotor forces) or ``"attitude"`` (roll, pitch, yaw rate and
+    thrust commands to ``control.attitude``'s autopilot)."""
+    dt: float = 0.02
+    """s, the env (control) step: a whole multiple of physics_dt."""
     physics_dt: float = 0.005
+    """s, the RK4 step of the model."""
     horizon: int = 500
+    """steps per episode (10 s at the default dt)."""
     quadrotor: QuadrotorParams = field(default_factory=QuadrotorParams)
+    """the vehicle (``dynamics.quadrotor.QuadrotorParams``)."""
     gains: FLGains = field(default_factory=FLGains)
+    """the attitude mode's inner loop (``FLGains``: attitude_kp, attitude_kd, yaw_kd are used)."""
     max_tilt: float = 0.6
+    """rad (below pi/2), the full-scale roll and pitch command."""
     max_yaw_rate: float = 2.0
+    """rad/s, the full-scale yaw-rate command."""
     pitot_sigma: float = 0.1
+    """m/s, pitot noise std per axis (Fig. 2.3)."""
     wind_speed_range: tuple = (0.0, 4.0)
+    """(low, high) m/s, uniform per episode: the mean wind of hover and waypoint."""
     gust_sigma_range: tuple = (0.0, 0.5)
+    """(low, high) m/s, uniform per episode: the Dryden gust intensity, all tasks."""
     gust_time_scale: float = 0.5
+    """s, the gusts' time scale."""
     airwake_speed_range: tuple = (2.0, 4.0)
+    """(low, high) m/s, uniform per episode: the ship air wake's free stream."""
     vortex_p_range: tuple = (1.5, 2.5)
+    """(low, high), uniform per episode: the wake vortex's p (Z-domain units of (2.12))."""
     vortex_s_range: tuple = (3.0, 5.0)
+    """(low, high), uniform per episode: the wake vortex's s (Z-domain units of (2.12))."""
     downwash_vi_range: tuple = (2.0, 4.0)
+    """(low, high) m/s, uniform per episode: the other vehicle's induced velocity (proximity)."""
     downwash_k_range: tuple = (0.5, 1.5)
+    """(low, high), uniform per episode: the downwash's shaping k of (2.22)-(2.23)."""
     step_height: float = 1.0
+    """m, the ship's hangar step."""
     home: tuple = (0.0, 0.0, 1.0)
+    """m, the hover target and the start of hover and waypoint."""
     start_jitter: float = 0.2
+    """m, uniform per axis about the start."""
     yaw_jitter: float = 0.3
+    """rad, uniform about the starting yaw."""
     waypoint_half_width: float = 2.0
+    """m: waypoint targets are uniform in [-w, w]^2 ..."""
     waypoint_altitude_range: tuple = (0.5, 2.5)
+    """(low, high) m: ... at an altitude uniform in this range."""
     ship_start: tuple = (4.0, 0.0, 2.0)
+    """m, ship_landing's start (the text's)."""
     ship_pad: tuple = (2.0, 0.0, 0.0)
+    """m, ship_landing's pad on the deck."""
     pad_jitter: float = 0.25
+    """m, uniform per axis about the pad."""
     proximity_separation: float = 1.0
+    """m, proximity: the other vehicle hovers this far above the target."""
     proximity_offset: float = 1.0
+    """m, proximity: the lateral distance of the start from the target."""
     touchdown_height: float = 0.05
+    """m: ship_landing touches down with the centre of mass this close to the deck."""
     landing_tolerance: float = 0.3
+    """m, the largest touchdown distance from the pad that lands."""
     max_touchdown_speed: float = 1.0
+    """m/s, the fastest touchdown that lands."""
     max_touchdown_tilt: float = 0.35
+    """rad (below pi/2), the largest tilt at touchdown that lands."""
     max_distance: float = 10.0
+    """m: farther from the target ends the episode (a failure)."""
     success_radius: float = 0.25
+    """m, the info's ``success`` radius about the target."""
     position_weight: float = 1.0
+    """reward per m of position error (subtracted)."""
     velocity_weight: float = 0.1
+    """reward per m/s of velocity (subtracted)."""
     effort_weight: float = 0.1
+    """reward weight of the control effort (subtracted)."""
     crash_cost: float = 4.0
+    """reward per step left on a crash (subtracted)."""
 
     def __post_init__(self):
         set_ = object.__setattr__
-        check_magnitudes(self, scales=("control_dt", "physics_dt"))
-        if self.task not in TASKS:
-            raise ValueError(f"task must be one of {TASKS}, got {self.task!r}")
-        if self.action_mode not in ACTION_MODES:
-            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
-        positive(self.control_dt, "control_dt")
+        check_magnitudes(self, scales=("dt", "physics_dt"))
+        one_of(self.task, "task", TASKS)
+        one_of(self.action_mode, "action_mode", ACTION_MODES)
+        positive(self.dt, "dt")
         positive(self.physics_dt, "physics_dt")
-        n_sub = substeps(self.control_dt, self.physics_dt, "control_dt / physics_dt")
-        if abs(n_sub * self.physics_dt - self.control_dt) > 1e-9 * self.control_dt:
+        n_sub = substeps(self.dt, self.physics_dt, "dt / physics_dt")
+        if abs(n_sub * self.physics_dt - self.dt) > 1e-9 * self.dt:
             raise ValueError(
-                f"control_dt ({self.control_dt} s) must be a whole multiple of physics_dt "
-                f"({self.physics_dt} s)"
+                f"dt ({self.dt} s) must be a whole multiple of physics_dt ({self.physics_dt} s)"
             )
         positive_int(self.horizon, "horizon")
         if not isinstance(self.quadrotor, QuadrotorParams):
@@ -411,12 +432,12 @@ class QuadrotorWindConfig:
 
     @property
     def substeps(self) -> int:
-        """RK4 steps per env step, control_dt / physics_dt."""
-        return round(self.control_dt / self.physics_dt)
+        """RK4 steps per env step, dt / physics_dt."""
+        return round(self.dt / self.physics_dt)
 
     @property
     def episode_seconds(self) -> float:
-        return self.horizon * self.control_dt
+        return self.horizon * self.dt
 
 
 def observation_layout() -> dict:
@@ -614,8 +635,8 @@ def settings(cfg: QuadrotorWindConfig) -> np.ndarray:
     """The flat array (N_CONF,) of scalar settings the kernels read (indices C_*)."""
     conf = np.zeros(N_CONF)
     conf[[C_DT, C_H, C_CRASH, C_WP, C_WV, C_WE, C_MAXD]] = (
-        cfg.control_dt,
-        cfg.control_dt / cfg.substeps,
+        cfg.dt,
+        cfg.dt / cfg.substeps,
         cfg.crash_cost,
         cfg.position_weight,
         cfg.velocity_weight,
@@ -959,7 +980,7 @@ class QuadrotorWindBatch:
             "is_success": success,
             "crashed": (self.event != E_NONE) & (self.event != E_LANDED),
             "position_error": err,
-            "time": self.k * c.control_dt,
+            "time": self.k * c.dt,
         }
 
 
@@ -984,7 +1005,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
             )
         self.render_mode = render_mode
         c = self.cfg
-        self.metadata = {**type(self).metadata, "render_fps": round(1.0 / c.control_dt)}
+        self.metadata = {**type(self).metadata, "render_fps": round(1.0 / c.dt)}
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (OBS_DIM,), np.float32)
         self.observation_layout = observation_layout()
@@ -1015,7 +1036,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
             "is_success": bool(info["is_success"][0]),
             "crashed": bool(info["crashed"][0]),
             "position_error": float(info["position_error"][0]),
-            "time": int(self._b.k[0]) * self.cfg.control_dt,
+            "time": int(self._b.k[0]) * self.cfg.dt,
         }
 
     def step(self, action):
@@ -1048,7 +1069,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
     @property
     def time(self) -> float:
         """s since the start of the episode."""
-        return int(self._b.k[0]) * self.cfg.control_dt
+        return int(self._b.k[0]) * self.cfg.dt
 
     @property
     def state(self) -> np.ndarray:
