@@ -292,11 +292,12 @@ def main(argv=None) -> int:
     ap.add_argument("--dt", type=float, default=None, help="h (the env's default 0.25)")
     ap.add_argument("--out", type=pathlib.Path, default=pathlib.Path("docs/fig5_7_regime.md"))
     args = ap.parse_args(argv)
-    overrides = {
-        k: v
-        for k, v in (("duration", args.duration), ("grid_n", args.grid_n), ("dt", args.dt))
-        if v is not None
-    }
+    overrides = {k: v for k, v in (("grid_n", args.grid_n), ("dt", args.dt)) if v is not None}
+    if args.duration is not None:  # the env's length field is horizon, in steps of dt
+        from marl_sampling.envs.gp_coverage import GPCoverageConfig
+
+        dt = args.dt if args.dt is not None else GPCoverageConfig.dt
+        overrides["horizon"] = int(round(args.duration / dt))
     grid = {a: getattr(args, a) for a in AXES}
     start = time.process_time()
     rows = search(grid, args.seeds, args.tau_depth, overrides, args.compare)

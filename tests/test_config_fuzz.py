@@ -143,6 +143,11 @@ OBJECTS = {
     "wind": (GOOD_WIND, BAD_WIND),
     "scales": (GOOD_SCALES, BAD_SCALES),
     "fleet_overrides": (GOOD_FLEET, BAD_FLEET),
+    # gp_coverage_v0's opt-in K nearest teammates (None: every teammate, the default layout)
+    "n_teammates": (
+        [None, 0, 1, 3],
+        [(-1, True), (2.5, True), ("3", True), (True, True), (10**30, True), (17, False)],
+    ),  # fmt: skip
 }
 
 
@@ -356,6 +361,7 @@ def test_fuzz_target_detection(c):
 
 @FUZZ
 @given(case(GP))
+@bug(GP, ["n_teammates"], n_teammates=10**30)  # a count beyond the teammates' padding cap
 @bug(GP, horizon=10**308)  # was OverflowError (horizon = round(inf)) as duration=1e308
 @bug(GP, half_width=1e308)  # "grid_xy has a non-finite value" named no field
 @bug(GP, ["scales_known"], scales_known="no")  # was accepted, and meant True
@@ -388,7 +394,7 @@ def test_fuzz_gp_coverage(c):
 @bug(PF, grid_half_width=1e-300)  # numpy's "Maximum allowed size exceeded"
 @bug(PF, n_upper=10**30)  # numpy's "Maximum allowed dimension exceeded"
 @bug(PF, max_speed=1e-300)  # was infinite observations (velocity / v_max)
-@bug(PF, ["gust_sigma"], gust_sigma=1e6)  # was ZeroDivisionError in the fleet's substeps
+@bug(PF, ["gust_sigma_range"], gust_sigma_range=(1e6, 1e6))  # was ZeroDivisionError (substeps)
 @bug(PF, ["grid_n"], grid_n=20_001)  # 9 GiB of posteriors
 @bug(PF, ["crop"], crop=100_001)  # 75 GiB
 @bug(PF, ["n_neighbours"], n_vehicles=2, n_neighbours=10_000_000)  # 3e7 floats per agent
@@ -412,7 +418,7 @@ def test_fuzz_pitch_stand(c):
 
 @FUZZ
 @given(case(QW))
-@bug(QW, control_dt=1e308)  # was OverflowError at construction
+@bug(QW, dt=1e308)  # was OverflowError at construction (as control_dt)
 @bug(QW, physics_dt=1e-300)  # was OverflowError in the numba kernel
 @bug(QW, physics_dt=1e-8)  # was 2e6 physics steps per env step (a hang)
 @bug(QW, ["home"], home={"a": 1})  # was TypeError
@@ -616,7 +622,7 @@ def test_the_memory_limit_of_the_fuzzer_turns_a_blow_up_into_a_failure():
         (QW, {"wind_speed_range": (100.0, 100.0), "gust_sigma_range": (100.0, 100.0)}),
         (QW, {"task": "ship_landing", "airwake_speed_range": (100.0, 100.0)}),
         (QW, {"task": "proximity", "downwash_vi_range": (100.0, 100.0)}),
-        (PF, {"gust_sigma": 100.0, "jet_W0": 100.0}),
+        (PF, {"gust_sigma_range": (100.0, 100.0), "jet_W0": 100.0}),
         (
             TD,
             {
@@ -668,7 +674,7 @@ def test_the_env_configs_reject_what_used_to_break_them():
         ("proximity_flight_v0", {"dt": 1e6}, "dt"),  # 2e8 physics steps per step
         ("pitch_stand_v0", {"angle_limit": 0.589}, "angle_limit"),
         ("pitch_stand_v0", {"anemometer_noise": 1e308}, "anemometer_noise"),  # OverflowError
-        ("quadrotor_wind_v0", {"control_dt": 1e308}, "control_dt"),  # OverflowError
+        ("quadrotor_wind_v0", {"dt": 1e308}, "dt"),  # OverflowError
         ("quadrotor_wind_v0", {"physics_dt": 1e-8}, "physics_dt"),  # 2e6 physics steps
         ("quadrotor_wind_v0", {"home": {"a": 1}}, "home"),  # TypeError
     ]

@@ -106,7 +106,7 @@ def test_hitting_the_ground_is_a_crash():
 
 
 def test_collisions_are_reported():
-    fleet = Fleet(FleetConfig(n_vehicles=3, collision_distance=0.3))
+    fleet = Fleet(FleetConfig(n_vehicles=3, safety_distance=0.3))
     fleet.reset([[0.0, 0.0], [0.2, 0.0], [2.0, 0.0]])
     assert fleet.collisions() == [(0, 1)]
 

@@ -51,7 +51,7 @@ def test_same_seed_same_episode_bit_for_bit():
 
 
 def test_a_vehicle_under_an_upper_one_is_pushed_down_and_localises_it():
-    env = pf.parallel_env(gust_sigma=0.0)
+    env = pf.parallel_env(gust_sigma_range=(0.0, 0.0))
     env.reset(seed=0)
     upper = env.upper_positions[0]
     # put quad_0 under the upper vehicle (hubs in its rotor wakes), the others far away
@@ -89,7 +89,7 @@ def test_reaching_the_goal_terminates_and_removes_the_agent():
 
 
 def test_a_crash_terminates_with_its_cost():
-    log, env = play(0, gust_sigma=25.0, horizon=200)  # far beyond the vehicles' authority
+    log, env = play(0, gust_sigma_range=(25.0, 25.0), horizon=200)  # beyond the vehicles' authority
     crashed = {}
     for _obs, rewards, terms, _truncs, infos in log[1:]:
         for a, done in terms.items():
@@ -133,7 +133,7 @@ def test_step_after_the_end_raises():
 
 
 def test_an_action_norm_above_one_is_clipped():
-    env = pf.parallel_env(gust_sigma=0.0)
+    env = pf.parallel_env(gust_sigma_range=(0.0, 0.0))
     env.reset(seed=0)
     big = {a: np.array([30.0, 40.0], np.float32) for a in env.agents}
     for _ in range(60):

@@ -157,7 +157,7 @@ def test_wind_parameters_within_their_documented_ranges():
 
 
 def test_rotor_mode_step_matches_the_numpy_twin():
-    """One env step is control_dt / physics_dt RK4 steps of the twin at the mapped forces."""
+    """One env step is dt / physics_dt RK4 steps of the twin at the mapped forces."""
     for task in qw.TASKS:
         env = qw.raw_env(task=task, pitot_sigma=0.0)
         env.reset(seed=2)
@@ -274,7 +274,7 @@ def test_ground_strike_ends_the_episode_with_the_crash_cost():
         if terminated:
             break
     assert info["event"] == "ground_strike" and not truncated and not info["is_success"]
-    steps = round(info["time"] / env.cfg.control_dt)
+    steps = round(info["time"] / env.cfg.dt)
     assert r < -env.cfg.crash_cost * (env.cfg.horizon - steps) + 1e-9
     with pytest.raises(ValueError, match="reset"):
         env.step(np.zeros(4, np.float32))
@@ -355,7 +355,7 @@ def test_env_reward_is_the_documented_function_of_its_state():
     [
         ({"task": "loop"}, "task"),
         ({"action_mode": "velocity"}, "action_mode"),
-        ({"control_dt": 0.021}, "physics_dt"),
+        ({"dt": 0.021}, "physics_dt"),
         ({"horizon": 0}, "horizon"),
         ({"max_tilt": 2.0}, "max_tilt"),
         ({"wind_speed_range": (3.0, 1.0)}, "wind_speed_range"),

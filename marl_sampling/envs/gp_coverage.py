@@ -72,7 +72,6 @@ from __future__ import annotations
 
 import functools
 import math
-import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -109,7 +108,7 @@ from marl_sampling.fields.covariance import evaluate_scales
 from marl_sampling.fields.sampler import FieldSampler
 from marl_sampling.fields.scales import DipScales
 from marl_sampling.fields.scales import from_spec as scales_from_spec
-from marl_sampling.fleet import Fleet, FleetConfig
+from marl_sampling.fleet import DYNAMICS, Fleet, FleetConfig
 
 ENV_ID = "gp_coverage_v0"
 
@@ -267,9 +266,6 @@ class GPCoverageConfig:
     def lane_spacing(self) -> float:
         """km, the base spatial scale: lawnmower lanes one decorrelation scale apart."""
         return float(self.base_scales[0])
-
-
-DYNAMICS = ("kinematic", "quadrotor")
 
 
 def _teammate_size(cfg: GPCoverageConfig) -> int:

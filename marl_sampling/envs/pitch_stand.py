@@ -89,6 +89,7 @@ from marl_sampling._validation import (
     Cost,
     check_cost,
     check_magnitudes,
+    documented_fields,
     non_negative,
     one_of,
     positive,
@@ -111,42 +112,56 @@ from marl_sampling.estimation.wind_estimator import WIND_ESTIMATES, WindSpeedFil
 ENV_ID = "pitch_stand_v0"
 
 
+@documented_fields
 @dataclass(frozen=True)
 class PitchStandConfig:
     """Configuration of ``pitch_stand_v0`` (see the module docstring; all values assumed, the
-    text gives none for the experiment).
-
-    params : the stand (``PitchStandParams``); dt (s) control period; substeps RK4 steps per
-    control step; horizon (steps); nominal_speed, speed_span (rad/s) of the action map, with
-    nominal_speed - speed_span >= 0 and nominal_speed + speed_span <= params.speed_max;
-    target_range (rad), wind_range (m/s), initial_angle_range (rad) of the task; angle_limit
-    (rad) of the mechanical stops; angle_noise (rad), rate_noise (rad/s), anemometer_noise
-    (m/s) measurement noise stds; wind_estimate in ``("bayes", "true", "none")``;
-    wind_process_noise (m/s per step) of the filter's predict; wind_scale (m/s: observation
-    scale and top of the filter's grid, at least wind_range's top); rate_scale (rad/s);
-    tracking_weight, effort_weight, crash_cost of the reward.
-    """
+    text gives none for the experiment). Every field's own text is in the ``Fields`` section
+    below."""
 
     params: PitchStandParams = field(default_factory=PitchStandParams)
+    """the stand (``dynamics.pitch_stand.PitchStandParams``)."""
     dt: float = 0.02
+    """s, the env step (the control period)."""
     substeps: int = 2
+    """RK4 steps per env step (dt / substeps at most ``MAX_RK4_STEP``)."""
     horizon: int = 500
+    """steps per episode (10 s at the default dt, as Fig. 3.8)."""
     nominal_speed: float = 500.0
+    """rad/s, the rotor speed of a zero action (nominal_speed - speed_span >= 0)."""
     speed_span: float = 100.0
+    """rad/s, the rotor-speed change of a full action (nominal_speed + speed_span at most
+    params.speed_max)."""
     target_range: tuple = (math.pi / 12, 5 * math.pi / 12)
+    """(low, high) rad: the target angle theta_d, uniform per episode, inside the stops."""
     wind_range: tuple = (0.0, 6.0)
+    """(low, high) m/s: the wind speed, uniform per episode (at most ``MAX_WIND_SPEED``)."""
     initial_angle_range: tuple = (-0.2, 0.2)
+    """(low, high) rad: the starting angle, uniform per episode, the stand at rest."""
     angle_limit: float = 0.75 * math.pi
+    """rad (at most pi): the mechanical stops at +-angle_limit (a crash)."""
     angle_noise: float = 0.005
+    """rad, std of the measured pitch."""
     rate_noise: float = 0.02
+    """rad/s, std of the measured pitch rate."""
     anemometer_noise: float = 0.5
+    """m/s, std of the anemometer reading."""
     wind_estimate: str = "bayes"
+    """the observed wind: one of ``estimation.wind_estimator.WIND_ESTIMATES`` (the Bayes
+    filter's posterior mean, the true speed, or 0)."""
     wind_process_noise: float = 0.01
+    """m/s per step, the random walk of the filter's predict."""
     wind_scale: float = 10.0
+    """m/s: the observation's wind scale and the top of the filter's grid (at least wind_range's
+    top)."""
     rate_scale: float = 2.0 * math.pi
+    """rad/s, the observation's pitch-rate scale."""
     tracking_weight: float = 1.0
+    """reward weight of the squared tracking error (theta - theta_d)^2, rad^2."""
     effort_weight: float = 0.01
+    """reward weight of the mean squared clipped action, (a_1^2 + a_2^2) / 2."""
     crash_cost: float = 10.0
+    """reward on hitting a stop (subtracted)."""
 
     def __post_init__(self):
         check_magnitudes(self, scales=("rate_scale", "wind_scale", "anemometer_noise"))

@@ -97,11 +97,15 @@ from marl_sampling._validation import (
     Cost,
     check_cost,
     check_magnitudes,
+    documented_fields,
     finite_scalar,
     flag,
+    int_at_least,
     neighbours,
     non_negative,
+    odd_positive_int,
     one_of,
+    open_interval,
     positive,
     positive_int,
     substeps,
@@ -130,6 +134,7 @@ from marl_sampling.estimation.lrt import (
     update_batch,
 )
 from marl_sampling.fleet import (
+    DYNAMICS,
     Fleet,
     FleetConfig,
     config_with_overrides,
@@ -148,57 +153,79 @@ ENV_ID = "target_detection_v0"
 INFO_GAIN_SHARING = ("team", "own")
 
 
+@documented_fields
 @dataclass(frozen=True)
 class TargetDetectionConfig:
-    """Configuration of ``target_detection_v0`` (units in the names' docs; see module docstring).
-
-    n_vehicles N; n_targets M present at once; diffusivity alpha (m^2/s) of the random-walk
-    targets and of the tracker's predict step; threshold T_0; max_speed v_max (m/s); p_detect,
-    p_false; grid_n n; half_width (m) of Omega = [-half_width, half_width]^2; dt (s);
-    rho_target (m); altitude (m); fov_half_angle (rad); capture_radius, ignore_radius (m);
-    ignore_time (s); bbox_noise (m, std); horizon (steps); crop k (odd); n_neighbours K (at most
-    max(N - 1, 16): slots beyond the teammates are padding);
-    false_declaration_cost, collision_cost, safety_distance (m), info_gain_weight;
-    sensor_model in ``estimation.lrt.SENSOR_MODELS`` (module docstring);
-    info_gain_sharing ``team`` (every agent gets the summed gain) or ``own`` (its own frame's);
-    target_motion in ``random_walk``, ``static``, ``rolling``; obstacles ((x, y, r), m) for
-    rolling targets; dynamics ``kinematic`` or ``quadrotor``; wind (a ``marl_sampling.wind``
-    field or a spec for ``marl_sampling.wind.from_spec``, quadrotor mode); mutual_downwash
-    (quadrotor mode).
-    """
+    """Configuration of ``target_detection_v0`` (defaults: Fig. 4.3 and the module docstring's
+    assumptions). Every field's own text is in the ``Fields`` section below."""
 
     n_vehicles: int = 10
+    """N, the vehicles (agents ``quad_0`` ... ``quad_{N-1}``)."""
     n_targets: int = 3
+    """M, the targets present at once (a captured one is replaced)."""
     diffusivity: float = 0.5
+    """alpha, m^2/s: of the random-walk targets and of the tracker's predict step (4.2.2)."""
     threshold: float = -15.0
+    """T_0 (negative): a cell whose log likelihood ratio map falls below it is declared."""
     max_speed: float = 0.3
+    """v_max, m/s: the speed limit (an action of norm 1)."""
     p_detect: float = 0.95
+    """P_d, the camera's detection probability (0 < p_false < p_detect < 1)."""
     p_false: float = 0.10
+    """P_f, the camera's false-alarm probability."""
     grid_n: int = 50
+    """n, cells per side of the tracker's grid (at least 3)."""
     half_width: float = 5.0
+    """m; the domain Omega is [-half_width, half_width]^2."""
     dt: float = 0.03
+    """s, the env step."""
     rho_target: float = 0.5
+    """m, the target's extent in the sensor model (at most the footprint radius)."""
     altitude: float = 1.0
+    """m, the vehicles' flight altitude (with fov_half_angle, the footprint radius)."""
     fov_half_angle: float = math.radians(35.0)
+    """rad, in (0, pi/2): the camera's half field of view."""
     capture_radius: float = 0.5
+    """m: a declaration within it of a true target captures it."""
     ignore_radius: float = 0.5
+    """m, the radius of the ignore zone about a declaration (4.4.1)."""
     ignore_time: float = 10.0
+    """s, how long an ignore zone lasts."""
     bbox_noise: float = 0.05
+    """m, std of the bounding-box centre's noise."""
     horizon: int = 3000
+    """steps per episode (90 s at the default dt)."""
     crop: int = 11
+    """k, the side (odd) of the egocentric crop of the temperature map in the observation."""
     n_neighbours: int = 3
+    """K, the nearest teammates in the observation (at most max(N - 1, 16): slots beyond the
+    teammates are padding)."""
     false_declaration_cost: float = 1.0
+    """reward per false declaration (subtracted)."""
     collision_cost: float = 0.1
+    """reward per pair of vehicles closer than ``safety_distance`` (subtracted)."""
     info_gain_sharing: str = "team"
+    """``"team"`` (every agent gets the summed information gain) or ``"own"`` (its own
+    frame's)."""
     safety_distance: float = 0.3
+    """m: pairs of vehicles closer than this collide (``collision_cost``)."""
     info_gain_weight: float = 0.0
+    """weight of the expected information gain (nats, (4.7)-(4.10)) in the reward."""
     sensor_model: str = SENSOR_MODELS[0]
+    """one of ``estimation.lrt.SENSOR_MODELS``: the reports' responses (module docstring)."""
     target_motion: str = "random_walk"
+    """``"random_walk"``, ``"static"`` or ``"rolling"`` (past ``obstacles``)."""
     obstacles: tuple = ()
+    """((x, y, r), ...) m: discs the rolling targets roll around."""
     dynamics: str = "kinematic"
+    """``"kinematic"`` (the single integrator of chapter 4) or ``"quadrotor"`` (6-DOF in
+    wind)."""
     wind: object = None
+    """quadrotor mode: a ``marl_sampling.wind`` field or a spec for ``wind.from_spec``."""
     mutual_downwash: bool = True
+    """quadrotor mode: each vehicle flies in the others' rotor downwash."""
     fleet_overrides: dict = field(default_factory=dict, hash=False, compare=False)
+    """further ``FleetConfig`` fields (quadrotor mode: physics_dt, gains, ...)."""
 
     def __post_init__(self):
         check_magnitudes(self, scales=("half_width", "max_speed", "threshold"))
@@ -214,15 +241,12 @@ class TargetDetectionConfig:
                 f"need 0 < p_false < p_detect < 1 (P_d <= P_f carries no information), "
                 f"got p_detect = {p_d}, p_false = {p_f}"
             )
-        if positive_int(self.grid_n, "grid_n") < 3:
-            raise ValueError(f"grid_n must be at least 3, got {self.grid_n}")
+        int_at_least(self.grid_n, "grid_n", 3)
         positive(self.half_width, "half_width")
         positive(self.dt, "dt")
         positive(self.rho_target, "rho_target")
         positive(self.altitude, "altitude")
-        a = finite_scalar(self.fov_half_angle, "fov_half_angle")
-        if not 0.0 < a < math.pi / 2:
-            raise ValueError(f"fov_half_angle must be in (0, pi/2) rad, got {a}")
+        open_interval(self.fov_half_angle, "fov_half_angle", 0.0, math.pi / 2, "(0, pi/2) rad")
         if self.rho_target > self.footprint_radius:
             raise ValueError(
                 f"rho_target ({self.rho_target} m) is larger than the camera footprint radius "
@@ -232,15 +256,13 @@ class TargetDetectionConfig:
             positive(getattr(self, name), name)
         non_negative(self.bbox_noise, "bbox_noise")
         positive_int(self.horizon, "horizon")
-        if positive_int(self.crop, "crop") % 2 == 0:
-            raise ValueError(f"crop must be odd (centred on the agent's cell), got {self.crop}")
+        odd_positive_int(self.crop, "crop")
         neighbours(self.n_neighbours, self.n_vehicles)
         one_of(self.info_gain_sharing, "info_gain_sharing", INFO_GAIN_SHARING)
         for name in ("false_declaration_cost", "collision_cost", "info_gain_weight"):
             non_negative(getattr(self, name), name)
         one_of(self.sensor_model, "sensor_model", SENSOR_MODELS)
-        if self.target_motion not in KINDS:
-            raise ValueError(f"target_motion must be one of {KINDS}, got {self.target_motion!r}")
+        one_of(self.target_motion, "target_motion", KINDS)
         try:
             obstacles = np.asarray(self.obstacles, dtype=np.float64)
         except (TypeError, ValueError):
@@ -252,8 +274,7 @@ class TargetDetectionConfig:
                 f"obstacles need finite centres and positive radii, got {self.obstacles!r}"
             )
         object.__setattr__(self, "obstacles", tuple(tuple(float(v) for v in o) for o in obstacles))
-        if self.dynamics not in ("kinematic", "quadrotor"):
-            raise ValueError(f"dynamics must be 'kinematic' or 'quadrotor', got {self.dynamics!r}")
+        one_of(self.dynamics, "dynamics", DYNAMICS)
         object.__setattr__(self, "wind", wind_from_spec(self.wind))
         if self.wind is not None and spec_of(self.wind) is None:
             raise ValueError(
@@ -295,7 +316,7 @@ class TargetDetectionConfig:
             dynamics=self.dynamics,
             wind=self.wind,
             mutual_downwash=self.mutual_downwash,
-            collision_distance=self.safety_distance,
+            safety_distance=self.safety_distance,
         )
 
     @property
@@ -387,6 +408,8 @@ OBSERVATION_PARTS = ("crop", "position", "velocity", "time", "neighbours")
 
 
 INFO_KEYS = ("captures", "false_declarations", "collisions")
+#: agents are ``quad_0`` ... (kept: agent names are part of the recorded episodes' digests)
+AGENT_PREFIX = "quad"
 
 
 class Task:
@@ -407,7 +430,7 @@ class Task:
         self.threaded = flag(threaded, "threaded")
         B, N, M, n = num_envs, c.n_vehicles, c.n_targets, c.grid_n
         self.num_envs = B
-        self.possible_agents = [f"quad_{i}" for i in range(N)]
+        self.possible_agents = [f"{AGENT_PREFIX}_{i}" for i in range(N)]
         self.observation_layout = observation_layout(c)
         self.obs_dim = max(sl.stop for sl in self.observation_layout.values())
         self._layout_starts = layout_starts(self.observation_layout, OBSERVATION_PARTS)
@@ -690,7 +713,7 @@ class raw_env(TaskParallelEnv):  # noqa: N801 - PettingZoo's naming convention
 
     config_class = TargetDetectionConfig
     task_class = Task
-    agent_prefix = "quad"
+    agent_prefix = AGENT_PREFIX
     render_figsize = (6.4, 5.2)
     layout = staticmethod(observation_layout)
 
