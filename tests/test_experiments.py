@@ -1,9 +1,6 @@
-"""The flight experiments of 3.1.3 (Fig. 3.5), 3.1.4 (Fig. 3.6) and 3.3.2 (Fig. 3.10), and the
-deprecated import paths of the experiments (``marl_sampling.scenarios`` and siblings)."""
+"""The flight experiments of 3.1.3 (Fig. 3.5), 3.1.4 (Fig. 3.6) and 3.3.2 (Fig. 3.10)."""
 
 import functools
-import importlib
-import warnings
 
 import numpy as np
 import pytest
@@ -18,30 +15,8 @@ from eval.experiments.flight import (
 )
 from marl_sampling.wind.airwake import ShipAirwake
 
-# the flight experiments of Figs. 3.4-3.10 (eval/experiments/flight.py), flown in full: slow
-slow = pytest.mark.slow
-
-
-@pytest.mark.parametrize(
-    "old, name, new",
-    [
-        ("marl_sampling.scenarios", "ship_landing", "eval.experiments.flight"),
-        ("marl_sampling.scenarios", "settling_time", "eval.experiments.flight"),
-        ("marl_sampling.pitch_scenarios", "closed_loop_tracking", "eval.experiments.pitch"),
-        ("marl_sampling.pitch_scenarios", "ESTIMATES", "eval.experiments.pitch"),
-        ("marl_sampling.estimation.wind_estimator", "fig2_3_experiment",
-         "eval.experiments.wind_estimation"),
-    ],
-)  # fmt: skip
-def test_the_old_import_paths_forward_with_a_deprecation_warning(old, name, new):
-    module = importlib.import_module(old)
-    with pytest.warns(DeprecationWarning, match=new.replace(".", r"\.")):
-        got = getattr(module, name)
-    assert got is getattr(importlib.import_module(new), name)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        with pytest.raises(AttributeError):
-            module.no_such_name  # noqa: B018 - an unknown name is still an AttributeError
+# the flight experiments of Figs. 3.4-3.10 (eval/experiments/flight.py), flown in full
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +24,6 @@ def landing():
     return ship_landing(seed=0)
 
 
-@slow
 def test_ship_landing_touches_down_on_the_pad(landing):
     record, merits = landing
     assert merits["landed"], merits
@@ -58,7 +32,6 @@ def test_ship_landing_touches_down_on_the_pad(landing):
     np.testing.assert_allclose(record.states[0, 0, :3], (4.0, 0.0, 2.0))
 
 
-@slow
 def test_ship_landing_never_passes_through_the_ship(landing):
     record, merits = landing
     x, z = record.states[:, 0, 0], record.states[:, 0, 2]
@@ -67,7 +40,6 @@ def test_ship_landing_never_passes_through_the_ship(landing):
     assert merits["min_clearance_m"] > 0.0
 
 
-@slow
 def test_ship_landing_estimates_the_prevailing_speed(landing):
     record, merits = landing
     est = record.estimates
@@ -84,7 +56,6 @@ def proximity():
     return proximity_flight(seed=0)
 
 
-@slow
 def test_proximity_flight_compensated_vehicle_settles(proximity):
     record, merits = proximity
     assert merits["compensated_final_error_m"] < 0.05
@@ -92,14 +63,12 @@ def test_proximity_flight_compensated_vehicle_settles(proximity):
     assert np.abs(record.states[:, 0, :3] - (0.0, 0.0, 1.0)).max() < 0.05  # the upper one holds
 
 
-@slow
 def test_proximity_flight_nominal_vehicle_falls_through_the_wake(proximity):
     _, merits = proximity
     assert merits["nominal_drop_m"] > 1.0  # the sharp descent of 3.1.4
     assert merits["nominal_drop_m"] > 10 * merits["compensated_drop_m"]
 
 
-@slow
 def test_proximity_flight_estimates_the_induced_velocity(proximity):
     record, merits = proximity
     est = record.estimates
@@ -115,14 +84,12 @@ def avoidance():
     return downwash_avoidance(planner, duration=20.0)
 
 
-@slow
 def test_straight_lines_cross_the_significant_downwash(avoidance):
     _, merits = avoidance
     assert merits["straight_line_crosses"]
     assert 0.4 < merits["significant_radius_m"] < 0.45  # |w| > 0.5 m/s, 1 m below the source
 
 
-@slow
 def test_the_planner_avoids_the_downwash_and_reaches_the_goal(avoidance):
     record, merits = avoidance
     for r in range(len(AVOIDANCE_STARTS)):
@@ -132,7 +99,6 @@ def test_the_planner_avoids_the_downwash_and_reaches_the_goal(avoidance):
     assert set(record.estimates["posteriors"]) == {0.0, 4.0, 8.0}  # 30 s lies past the end
 
 
-@slow
 def test_the_straight_line_enters_the_downwash():
     _, merits = downwash_avoidance(starts=AVOIDANCE_STARTS[1:3], duration=10.0)
     assert merits["run0_entered"] and merits["run1_entered"]

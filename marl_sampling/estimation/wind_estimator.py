@@ -50,6 +50,7 @@ import math
 import numpy as np
 from numba import njit
 
+from marl_sampling._moved import forwarder
 from marl_sampling._validation import as_array, finite_scalar, non_negative, positive
 from marl_sampling.dynamics.quadrotor import rotation_matrix
 from marl_sampling.estimation.grid_filter import GridFilter
@@ -594,22 +595,7 @@ def anemometer_reading(wind_speed: float, sigma: float, rng: np.random.Generator
     return float(wind_speed + sigma * rng.standard_normal())
 
 
-_MOVED = {"fig2_3_experiment": "eval.experiments.wind_estimation",
-          "WindEstimationRecord": "eval.experiments.wind_estimation"}  # fmt: skip
-
-
-def __getattr__(name):
-    # the experiment of Fig. 2.3 moved out of the library (issue 20); the old path keeps
-    # working for one version
-    if name in _MOVED:
-        import importlib
-        import warnings
-
-        warnings.warn(
-            f"marl_sampling.estimation.wind_estimator.{name} moved to {_MOVED[name]}.{name}; "
-            "the old path goes in the next version",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return getattr(importlib.import_module(_MOVED[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+# the experiment of Fig. 2.3 moved out of the library (issue 20); the old path works one version
+__getattr__ = forwarder(
+    __name__, "eval.experiments.wind_estimation", ("fig2_3_experiment", "WindEstimationRecord")
+)
