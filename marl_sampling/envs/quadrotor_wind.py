@@ -163,6 +163,7 @@ from marl_sampling._validation import (
     documented_fields,
     non_negative,
     one_of,
+    open_interval,
     positive,
     positive_int,
     range_pair,
@@ -242,7 +243,7 @@ _E_INVALID = -1
     10
 )
 N_LIMITS = 10
-_COLLISION_DISTANCE = 0.4  # m, proximity: centre to centre
+_SAFETY_DISTANCE = 0.4  # m, proximity: centre to centre
 
 
 @documented_fields
@@ -350,9 +351,7 @@ class QuadrotorWindConfig:
             raise ValueError(f"quadrotor must be a QuadrotorParams, got {self.quadrotor!r}")
         if not isinstance(self.gains, FLGains):
             raise ValueError(f"gains must be an FLGains, got {self.gains!r}")
-        tilt = positive(self.max_tilt, "max_tilt")
-        if tilt >= 0.5 * math.pi:
-            raise ValueError(f"max_tilt must be below pi/2 rad, got {self.max_tilt}")
+        open_interval(self.max_tilt, "max_tilt", 0.0, 0.5 * math.pi, "(0, pi/2) rad")
         positive(self.max_yaw_rate, "max_yaw_rate")
         non_negative(self.pitot_sigma, "pitot_sigma")
         for name in ("wind_speed_range", "gust_sigma_range", "airwake_speed_range",
@@ -399,17 +398,16 @@ class QuadrotorWindConfig:
             ):
                 raise ValueError(f"ship_start ({self.ship_start}) lies in the hangar")
         positive(self.proximity_separation, "proximity_separation")
-        if self.task == "proximity" and self.proximity_separation <= _COLLISION_DISTANCE:
+        if self.task == "proximity" and self.proximity_separation <= _SAFETY_DISTANCE:
             raise ValueError(
-                f"proximity_separation ({self.proximity_separation} m) must exceed the collision "
-                f"distance {_COLLISION_DISTANCE} m"
+                f"proximity_separation ({self.proximity_separation} m) must exceed the safety "
+                f"distance {_SAFETY_DISTANCE} m"
             )
         non_negative(self.proximity_offset, "proximity_offset")
         for name in ("touchdown_height", "landing_tolerance", "max_touchdown_speed"):
             positive(getattr(self, name), name)
-        t = positive(self.max_touchdown_tilt, "max_touchdown_tilt")
-        if t >= 0.5 * math.pi:
-            raise ValueError(f"max_touchdown_tilt must be below pi/2 rad, got {t}")
+        open_interval(self.max_touchdown_tilt, "max_touchdown_tilt", 0.0, 0.5 * math.pi,
+                      "(0, pi/2) rad")  # fmt: skip
         positive(self.max_distance, "max_distance")
         if self.max_distance >= OBS_CLIP * OBS_PARTS[0][2]:
             raise ValueError(
@@ -903,7 +901,7 @@ class QuadrotorWindBatch:
         lim[L_TOUCH_Z] = target[2] + c.touchdown_height
         if other is not None:
             lim[L_OX], lim[L_OY], lim[L_OZ] = other
-            lim[L_COLLIDE] = _COLLISION_DISTANCE
+            lim[L_COLLIDE] = _SAFETY_DISTANCE
         self.noise[i] = rngs["sensor"].normal(0.0, 1.0, (c.horizon + 1, 3)) * c.pitot_sigma
         self.state[i] = hover_state(start, yaw)
         self.f_prev[i] = c.quadrotor.hover_force
