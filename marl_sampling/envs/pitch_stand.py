@@ -228,6 +228,7 @@ class PitchStandConfig:
 
 
 OBSERVATION_LAYOUT = {"theta": 0, "theta_dot": 1, "target": 2, "wind_speed": 3}
+OBS_DIM = len(OBSERVATION_LAYOUT)
 
 
 class PitchStandBatch:
@@ -250,7 +251,7 @@ class PitchStandBatch:
         self.wind = np.zeros(n)
         self.wind_est = np.zeros(n)
         self.t = np.zeros(n, np.int64)
-        self.obs = np.zeros((n, 4), np.float32)
+        self.obs = np.zeros((n, OBS_DIM), np.float32)
         self.reward = np.zeros(n)
         self.crashed = np.zeros(n, bool)
 
@@ -360,7 +361,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention
             )
         self.render_mode = render_mode
         self.observation_layout = dict(OBSERVATION_LAYOUT)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (4,), np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self._b = PitchStandBatch(self.cfg, 1)
         self._live = np.ones(1, bool)
@@ -504,7 +505,7 @@ class vector_env(BatchVectorEnv):  # noqa: N801 - the module convention, as raw_
 
     def _single_spaces(self):
         return (
-            spaces.Box(-np.inf, np.inf, (4,), np.float32),
+            spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32),
             spaces.Box(-1.0, 1.0, (2,), np.float32),
         )
 
