@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from baselines.potential_field import potential_field_velocity
-from marl_sampling.scenarios import (
+from eval.experiments.flight import (
     AVOIDANCE_STARTS,
     downwash_avoidance,
     proximity_flight,
@@ -15,7 +15,7 @@ from marl_sampling.scenarios import (
 )
 from marl_sampling.wind.airwake import ShipAirwake
 
-# the flight scenarios of Figs. 3.4-3.10 (marl_sampling/scenarios.py), flown in full
+# the flight experiments of Figs. 3.4-3.10 (eval/experiments/flight.py), flown in full
 pytestmark = pytest.mark.slow
 
 
