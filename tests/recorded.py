@@ -107,6 +107,29 @@ CASES = {
         ),
         "crop-odd": ({"n_vehicles": 2, "crop": 5, "n_neighbours": 4, "horizon": 100}, 9, 8),
     },
+    # recorded from fd1e4a7, before proximity_flight_v0 became a batched task: goals reached
+    # (agents leave mid-episode), crashes, two upper vehicles, ten agents (sums over N > 8),
+    # the oracle controller on a small grid without process noise
+    "proximity_flight_v0": {
+        "default": ({"horizon": 200}, 3, 11),
+        "reach": ({"goal_radius": 5.1726, "horizon": 200}, 2, 2),
+        "crash": ({"gust_sigma": 25.0, "horizon": 150}, 0, 3),
+        "k2-n5": ({"n_upper": 2, "n_vehicles": 5, "n_neighbours": 3, "horizon": 120}, 5, 4),
+        "n10": ({"n_vehicles": 10, "n_neighbours": 4, "horizon": 60}, 6, 5),
+        "oracle-small": (
+            {
+                "compensation": "oracle",
+                "grid_n": 15,
+                "crop": 5,
+                "process_noise": 0.0,
+                "n_neighbours": 1,
+                "n_vehicles": 2,
+                "horizon": 120,
+            },
+            7,
+            6,
+        ),
+    },
 }
 
 
