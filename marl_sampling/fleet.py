@@ -252,6 +252,53 @@ def _fleet_substeps(
 
 
 @njit(cache=True)
+def fleets_substeps(
+    states,
+    integ,
+    f_prev,
+    crashed,
+    targets,
+    est_mode,
+    codes,
+    offsets,
+    wparams,
+    memos,
+    dw_start,
+    t0,
+    dt,
+    n_sub,
+    params,
+    gains,
+    ground,
+    wind_cm,
+):
+    """``_fleet_substeps`` for B fleets of one wind layout in one call (a batched env's copies):
+    the arrays stacked (B, ...), fleet b with its own wind parameters ``wparams[b]``, gust memo
+    ``memos[b]`` and time ``t0[b]``; the same arithmetic as B ``Fleet.advance`` calls."""
+    for b in range(states.shape[0]):
+        _fleet_substeps(
+            states[b],
+            integ[b],
+            f_prev[b],
+            crashed[b],
+            targets[b],
+            est_mode,
+            codes,
+            offsets,
+            wparams[b],
+            memos[b],
+            dw_start,
+            t0[b],
+            dt,
+            n_sub,
+            params,
+            gains,
+            ground,
+            wind_cm[b],
+        )
+
+
+@njit(cache=True)
 def _close_pairs(state, distance):
     """(k, 2) index pairs i < j whose positions are closer than ``distance``."""
     n = state.shape[0]

@@ -95,6 +95,7 @@ Version history: v0, first release.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
@@ -109,6 +110,7 @@ from marl_sampling._validation import (
     check_cost,
     check_magnitudes,
     finite_scalar,
+    flag,
     neighbours,
     non_negative,
     positive,
@@ -118,18 +120,26 @@ from marl_sampling._validation import (
 )
 from marl_sampling.dynamics.quadrotor import POINTS_PER_VEHICLE, sample_points
 from marl_sampling.envs._common import (
-    TeamParallelEnv,
+    TaskParallelEnv,
     check_action_dict,
     check_can_step,
-    check_reset,
     constructors,
     layout_slices,
+    planar_velocity,
     spawn_streams,
-    velocity_commands,
 )
 from marl_sampling.estimation.source_locator import SourceLocatorBank
-from marl_sampling.fleet import COMPENSATION, Fleet, FleetConfig, config_with_overrides
+from marl_sampling.fleet import (
+    COMPENSATION,
+    Fleet,
+    FleetConfig,
+    config_with_overrides,
+    confine,
+    fleets_substeps,
+    saturate_commands,
+)
 from marl_sampling.wind.downwash import JetDownwash
+from marl_sampling.wind.kernel import wind_batch
 from marl_sampling.wind.turbulence import DrydenGusts
 
 ENV_ID = "proximity_flight_v0"
@@ -404,28 +414,138 @@ def build_observations(
         o[p_time] = time_frac
 
 
-class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
-    """The ``proximity_flight_v0`` ParallelEnv; see the module docstring."""
+@njit(cache=True)
+def observations_batch(
+    states, K, goals, readings, prob, maps, gx, gy, crop, crashed, M, inv_half, inv_vmax,
+    altitude, inv_w0, time_frac, starts, out,
+):  # fmt: skip
+    """``build_observations`` for each of B copies: states (B, K + N, 12) of every vehicle (the
+    K upper ones first), goals (B, N, 2), readings (B, N, k), prob (B N, nx ny) and maps
+    (B N, 2) the bank's rows (copy b's agents at rows b N ... b N + N - 1), crashed (B, K + N),
+    time_frac (B,), out (B, N, D)."""
+    N = goals.shape[1]
+    for b in range(states.shape[0]):
+        rows = slice(b * N, (b + 1) * N)
+        build_observations(
+            states[b, K:], goals[b], readings[b], prob[rows], maps[rows], gx, gy, crop,
+            crashed[b, K:], M, inv_half, inv_vmax, altitude, inv_w0, time_frac[b], starts, out[b],
+        )  # fmt: skip
 
-    metadata = {
-        "name": ENV_ID,
-        "render_modes": ["rgb_array", "human"],
-        "is_parallelizable": True,
-        "render_fps": 20,
-    }
 
-    config_class = ProximityFlightConfig
-    agent_prefix = "quad"
-    render_figsize = (6.8, 5.4)
-    layout = staticmethod(observation_layout)
+@njit(cache=True)
+def winds_batch(codes, offsets, wparams, start, points, owners, t, out):
+    """``Fleet.wind_at`` of each of B copies in one call: copy b's wind parameters
+    ``wparams[b]`` (layout ``codes``, ``offsets``), its points (P, 3) m ``points[b]``, each
+    riding on vehicle ``owners[p]`` (its own wake left out), at its time ``t[b]`` s, into
+    ``out[b]``. ``start`` > 0: the mutual downwash alone (the last component, whose parameters
+    begin at ``start``; ``downwash_only``)."""
+    if start > 0:
+        off = np.array([0, wparams.shape[1] - start], np.int64)
+        last = codes[codes.size - 1 :]
+        for b in range(points.shape[0]):
+            wind_batch(last, off, wparams[b, start:], points[b], owners, t[b], out[b])
+    else:
+        for b in range(points.shape[0]):
+            wind_batch(codes, offsets, wparams[b], points[b], owners, t[b], out[b])
 
-    def __init__(self, config: ProximityFlightConfig | None = None, render_mode=None, **overrides):
-        super().__init__(config, render_mode, **overrides)
-        c = self.cfg
+
+@njit(cache=True)
+def collision_counts(states, distance, out):
+    """out (B, V) int64: how many other vehicles of its copy each vehicle of states (B, V, 12)
+    is closer to than ``distance`` (3-D; ``Fleet.collisions``' pairs, counted per vehicle)."""
+    d2 = distance * distance
+    for b in range(states.shape[0]):
+        s = states[b]
+        n = s.shape[0]
+        for i in range(n):
+            out[b, i] = 0
+        for i in range(n):
+            for j in range(i + 1, n):
+                dx = s[i, 0] - s[j, 0]
+                dy = s[i, 1] - s[j, 1]
+                dz = s[i, 2] - s[j, 2]
+                if dx * dx + dy * dy + dz * dz < d2:
+                    out[b, i] += 1
+                    out[b, j] += 1
+
+
+class CopyFleet(Fleet):
+    """A ``Fleet`` whose arrays are copy b's rows of a batched task's stacked ones: ``views``
+    maps ``"state"`` and the names of ``_BOUND`` to them; every ``reset`` (the env's, or a
+    caller's on ``env.fleet``) writes its fresh arrays into them, so that the task's one kernel
+    call for all copies (``fleet.fleets_substeps``) steps what this fleet holds."""
+
+    _BOUND = ("crashed", "_integ", "_f_prev", "_yaw_ref", "_wparams", "_memo")
+
+    def __init__(self, config: FleetConfig, views: dict):
+        self._views = views
+        super().__init__(config, state=views["state"])
+
+    def reset(self, positions, t0: float = 0.0, yaw=None) -> None:
+        super().reset(positions, t0, yaw)
+        for name in self._BOUND:
+            view, value = self._views[name], getattr(self, name)
+            if value is view:
+                continue
+            if value.shape != view.shape:  # a wind whose layout differs from the task's
+                raise ValueError(f"CopyFleet: {name} has shape {value.shape}, not {view.shape}")
+            view[...] = value
+            setattr(self, name, view)
+
+
+def _draw_upper(c: ProximityFlightConfig, rng) -> np.ndarray:
+    """(K, 2) m, the upper vehicles' planar positions: uniform in the region, at least
+    ``upper_separation`` apart (rejection, 1000 tries)."""
+    pts = []
+    for _ in range(1000):
+        p = rng.uniform(-c.upper_region, c.upper_region, 2)
+        if all(np.hypot(*(p - q)) >= c.upper_separation for q in pts):
+            pts.append(p)
+            if len(pts) == c.n_upper:
+                return np.array(pts)
+    raise ValueError(
+        f"cannot place n_upper = {c.n_upper} vehicles {c.upper_separation} m apart in "
+        f"[-{c.upper_region}, {c.upper_region}]^2 m"
+    )
+
+
+class Task:
+    """``proximity_flight_v0`` over B copies: the one implementation of its step.
+
+    The PettingZoo env (``raw_env``) is this task with B = 1, and ``marl_sampling.make_vec``
+    wraps it for B copies (``envs.vector.TeamVectorEnv``). The task owns every copy's world
+    parts on stacked arrays: the K + N vehicles of each copy (B, K + N, 12), with their
+    controller integrators, rotor forces, crash flags and wind parameters (each copy's
+    ``CopyFleet`` views its rows; the gusts are drawn per episode), one ``SourceLocatorBank`` of
+    B N posteriors (copy b's agents at rows b N ... b N + N - 1), goals, probe readings and
+    scores. A step runs the fleets of all copies in one numba call
+    (``fleet.fleets_substeps``), the probes' and hubs' winds in one call each
+    (``winds_batch``), the bank's predict and update in one call each, and the observations in
+    one (``observations_batch``); only the generators' draws (a normal draw per copy) and the
+    fleets' clocks go copy by copy.
+
+    Agents that leave (goal reached, crashed) keep their slot: ``active`` (B, N) turns False
+    after the step in which they terminated, their commands are zero, their posterior frozen,
+    and from the next step on their observation and infos read zeros (``envs.vector``'s black
+    death).
+    """
+
+    def __init__(self, cfg: ProximityFlightConfig, num_envs: int, threaded: bool = False):
+        if flag(threaded, "threaded"):
+            raise ValueError(f"{ENV_ID} has no threaded kernels; make it with threaded=False")
+        c = self.cfg = cfg
+        B, K, N = num_envs, c.n_upper, c.n_vehicles
+        V, k = K + N, len(c.probe_offsets)
+        self.num_envs = B
+        self.possible_agents = [f"quad_{i}" for i in range(N)]
+        self.observation_layout = observation_layout(c)
+        self.obs_dim = max(sl.stop for sl in self.observation_layout.values())
+        self.act_dim = 2
+        self.state_dim = 2 * (K + 2 * N) + 1
         self._starts = np.array([sl.start for sl in self.observation_layout.values()], np.int64)
         grid = c.grid_start + c.grid_spacing * np.arange(c.grid_n)
-        self._bank = SourceLocatorBank(
-            c.n_vehicles,
+        self.bank = SourceLocatorBank(
+            B * N,
             grid,
             grid,
             c.upper_altitude,
@@ -434,38 +554,65 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
             jet=JetDownwash(W0=c.jet_W0, C=c.jet_C, mu=c.jet_mu),
             process_noise=c.process_noise,
         )
-        K, N = c.n_upper, c.n_vehicles
-        self._fleet_kwargs = dict(
-            n_vehicles=K + N,
-            max_speed=c.max_speed,
-            altitude=c.altitude,
-            dynamics="quadrotor",
-            mutual_downwash=True,
-            compensation=c.compensation,
-            collision_distance=c.safety_distance,
-            **c.fleet_overrides,
-        )
-        FleetConfig(**self._fleet_kwargs)  # fail on bad overrides at construction
-        self._altitudes = np.concatenate((np.full(K, c.upper_altitude), np.full(N, c.altitude)))
-        self._owners_probe = np.repeat(np.arange(K, K + N), len(c.probe_offsets))
-        self._owners_body = np.repeat(np.arange(K, K + N), POINTS_PER_VEHICLE)
-        self._fleet = None
+        self._fleet_cfg = c.fleet_config()
+        # the wind layout every copy shares (Dryden gusts, then the mutual downwash); each
+        # episode draws its own gusts' parameters into it
+        template = Fleet(dataclasses.replace(self._fleet_cfg, wind=DrydenGusts(sigma=c.gust_sigma)))
+        self._codes, self._offsets = template._spec.codes, template._spec.offsets
+        self._dw_start = template._dw_start
+        self._qp, self._gains, self._est_mode = template._p, template._g, template._est_mode
+        self._n_sub = max(1, int(round(c.dt / self._fleet_cfg.physics_dt)))  # Fleet.advance's
+        self._h = c.dt / self._n_sub
+        self.vehicles = np.zeros((B, V, 12))
+        self.crashed = np.zeros((B, V), np.bool_)
+        self._integ = np.zeros((B, V, 3))
+        self._f_prev = np.zeros((B, V, 4))
+        self._yaw = np.zeros((B, V))
+        self._wparams = np.zeros((B, template._wparams.size))
+        self._memo = np.zeros((B,) + template._memo.shape)
+        self.fleets: list = [None] * B
+        self.altitudes = np.concatenate((np.full(K, c.upper_altitude), np.full(N, c.altitude)))
+        self._targets = np.zeros((B, V, 7))  # Fleet.advance's: altitude, yaw, velocity
+        self._targets[:, :, 2] = self.altitudes
+        self._owners_probe = np.repeat(np.arange(K, V), k)
+        self._owners_body = np.repeat(np.arange(K, V), POINTS_PER_VEHICLE)
+        self.goals = np.zeros((B, N, 2))
+        self.distance = np.zeros((B, N))
+        self.readings = np.zeros((B, N, k))
+        self.maps = np.zeros((B * N, 2))
+        self.exposure = np.zeros((B, N))
+        self.collisions = np.zeros((B, N), np.int64)
+        self.reached = np.zeros((B, N), np.bool_)
+        self.ever_reached = np.zeros((B, N), np.bool_)
+        self.exposure_total = np.zeros(B)
+        self.t = np.zeros(B, np.int64)
+        self.active = np.zeros((B, N), np.bool_)
+        self._shown = np.zeros((B, N), np.bool_)  # observed and reported at the last step
+        self._counts = np.zeros((B, V), np.int64)
+        self.rngs: list = [None] * B
+        self.trail: list = []  # copy 0's agents' (x, y) per step, kept for rendering when B = 1
 
-    # ------------------------------------------------------------------ spaces
-    @functools.cached_property
-    def state_space(self):
-        c = self.cfg
-        return spaces.Box(-np.inf, np.inf, (2 * (c.n_upper + 2 * c.n_vehicles) + 1,), np.float32)
+    def _views(self, i: int) -> dict:
+        return {
+            "state": self.vehicles[i],
+            "crashed": self.crashed[i],
+            "_integ": self._integ[i],
+            "_f_prev": self._f_prev[i],
+            "_yaw_ref": self._yaw[i],
+            "_wparams": self._wparams[i],
+            "_memo": self._memo[i],
+        }
 
-    # ------------------------------------------------------------------ episode
-    def reset(self, seed=None, options=None):
-        seed = check_reset(seed, options, strict=False)
-        if seed is not None or self._rngs is None:
-            self._rngs = spawn_streams(seed, ("layout", "sensor", "wind"))
+    # ------------------------------------------------------------------ episodes
+    def reset_copy(self, i: int, seed=None) -> None:
+        """Start copy i's next episode; ``seed`` None continues its generators."""
         c = self.cfg
-        rng = self._rngs["layout"]
-        K, N = c.n_upper, c.n_vehicles
-        upper = self._draw_upper(rng)
+        if seed is not None or self.rngs[i] is None:
+            self.rngs[i] = spawn_streams(seed, ("layout", "sensor", "wind"))
+        rngs = self.rngs[i]
+        rng = rngs["layout"]
+        N = c.n_vehicles
+        upper = _draw_upper(c, rng)
         starts = np.column_stack(
             (
                 -c.start_x + rng.uniform(-c.start_jitter, c.start_jitter, N),
@@ -478,90 +625,102 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
                 rng.permutation(_lanes(rng, N, c.lane_half_width)),
             )
         )
-        gusts = DrydenGusts.from_rng(self._rngs["wind"], sigma=c.gust_sigma)
-        self._fleet = Fleet(FleetConfig(wind=gusts, **self._fleet_kwargs))
-        positions = np.column_stack((np.vstack((upper, starts)), self._altitudes))
-        self._fleet.reset(positions)
-        self.goals = goals
-        self.agents = list(self.possible_agents)
-        self._started = True
-        self._live = np.ones(N, np.bool_)
-        self._t = 0
-        self._bank.reset()
-        self._distance = np.hypot(*(starts - goals).T)
-        self._trail = [self._fleet.state[K:, :2].copy()]
-        self._last = {
-            "exposure": np.zeros(N),
-            "collisions": np.zeros(N, np.int64),
-            "reached": np.zeros(N, np.bool_),
-        }
-        self._ever_reached = np.zeros(N, np.bool_)
-        self._exposure_total = 0.0
-        self._sense()
-        obs = self._observations(self.agents)
-        return obs, {a: self._info(i) for i, a in enumerate(self.possible_agents)}
+        gusts = DrydenGusts.from_rng(rngs["wind"], sigma=c.gust_sigma)
+        fleet = CopyFleet(dataclasses.replace(self._fleet_cfg, wind=gusts), self._views(i))
+        fleet.reset(np.column_stack((np.vstack((upper, starts)), self.altitudes)))
+        self.fleets[i] = fleet
+        self.goals[i] = goals
+        self.active[i] = True
+        self._shown[i] = True
+        self.t[i] = 0
+        self.bank.reset(slice(i * N, (i + 1) * N))
+        self.distance[i] = np.hypot(*(starts - goals).T)
+        self.exposure[i] = 0.0
+        self.collisions[i] = 0
+        self.reached[i] = False
+        self.ever_reached[i] = False
+        self.exposure_total[i] = 0.0
+        if self.num_envs == 1:
+            self.trail = [self.vehicles[0, c.n_upper :, :2].copy()]
+        self._sense(i, i + 1, self.active[i : i + 1])
 
-    def _draw_upper(self, rng) -> np.ndarray:
+    def _times(self, lo: int, hi: int) -> np.ndarray:
+        return np.array([f.time for f in self.fleets[lo:hi]])
+
+    def _sense(self, lo: int, hi: int, live: np.ndarray) -> None:
+        """Copies lo ... hi - 1: every lower vehicle's probe readings (the true wind plus noise),
+        and the update of the ``live`` (hi - lo, N) agents' locators."""
         c = self.cfg
-        pts = []
-        for _ in range(1000):
-            p = rng.uniform(-c.upper_region, c.upper_region, 2)
-            if all(np.hypot(*(p - q)) >= c.upper_separation for q in pts):
-                pts.append(p)
-                if len(pts) == c.n_upper:
-                    return np.array(pts)
-        raise ValueError(
-            f"cannot place n_upper = {c.n_upper} vehicles {c.upper_separation} m apart in "
-            f"[-{c.upper_region}, {c.upper_region}]^2 m"
+        K, N, k = c.n_upper, c.n_vehicles, len(c.probe_offsets)
+        low = self.vehicles[lo:hi, K:]
+        n = hi - lo
+        rows = slice(lo * N, hi * N)
+        probes = self.bank.probe_positions(
+            low[:, :, :3].reshape(-1, 3), low[:, :, 6:9].reshape(-1, 3), rows
         )
+        wind = np.empty((n, N * k, 3))
+        winds_batch(
+            self._codes, self._offsets, self._wparams[lo:hi], 0, probes.reshape(n, N * k, 3),
+            self._owners_probe, self._times(lo, hi), wind,
+        )  # fmt: skip
+        noise = np.stack(
+            [self.rngs[i]["sensor"].normal(0.0, c.probe_sigma, (N, k)) for i in range(lo, hi)]
+        )
+        w = wind[:, :, 2].reshape(n, N, k) + noise
+        self.readings[lo:hi] = w - low[:, :, 5:6]  # a probe on a climbing vehicle reads w - zdot
+        mask = live.reshape(-1)
+        self.bank.predict(mask, rows)
+        self.bank.update(probes, w.reshape(-1, k), mask, rows)
+        self.maps[rows] = self.bank.map(rows)
 
-    def _sense(self) -> None:
-        """Probe readings of every lower vehicle, and the update of the live ones' locators."""
+    def step(self, actions: np.ndarray):
+        """One step of every copy; actions (B, N, 2) float64, checked finite (fractions of
+        v_max; those of inactive agents are ignored). Returns rewards (B, N), terminated,
+        truncated (B, N)."""
         c = self.cfg
+        B, N = self.active.shape
         K = c.n_upper
-        s = self._fleet.state
-        probes = self._bank.probe_positions(s[K:, :3], s[K:, 6:9])
-        w = self._fleet.wind_at(probes.reshape(-1, 3), self._owners_probe)[:, 2]
-        w = w.reshape(c.n_vehicles, -1) + self._rngs["sensor"].normal(0.0, c.probe_sigma, (
-            c.n_vehicles, len(c.probe_offsets)))  # fmt: skip
-        self._readings = w - s[K:, 5:6]  # a probe on a climbing vehicle reads w - zdot
-        self._bank.predict(self._live)
-        self._bank.update(probes, w, self._live)
-        self._map = self._bank.map()
-
-    def step(self, actions):
-        c = self.cfg
-        check_can_step(self._started, not self.agents)
-        K, N = c.n_upper, c.n_vehicles
-        live = np.flatnonzero(self._live)
-        cmd = np.zeros((K + N, 2))
-        check_action_dict(actions)
-        finished = set(self.possible_agents) - set(self.agents)
-        if finished & set(actions):  # the last observations of finished agents may be acted on
-            actions = {a: v for a, v in actions.items() if a not in finished}
-        cmd[K + live] = velocity_commands(actions, self.agents, c.max_speed)
-        fleet = self._fleet
-        fleet.advance(cmd, c.dt, altitude=self._altitudes)
-        fleet.confine(c.bounds)
-        self._sense()
-        self._t += 1
-        s = fleet.state
+        was = self.active.copy()
+        cmd = np.zeros((B, K + N, 2))
+        cmd[:, K:] = planar_velocity(np.where(was[:, :, None], actions, 0.0), c.max_speed)
+        # Fleet.advance for every copy: saturation, the targets, the substeps in one call
+        v = saturate_commands(cmd, self._fleet_cfg.max_speed)
+        targets = self._targets
+        targets[:, :, 4:6] = v
+        targets[:, :, 3] = self._yaw  # hold the heading of reset()
+        wind_cm = np.empty((B, K + N, 3))
+        fleets_substeps(
+            self.vehicles, self._integ, self._f_prev, self.crashed, targets, self._est_mode,
+            self._codes, self._offsets, self._wparams, self._memo, self._dw_start,
+            self._times(0, B), self._h, self._n_sub, self._qp, self._gains,
+            self._fleet_cfg.ground_altitude, wind_cm,
+        )  # fmt: skip
+        for b, fleet in enumerate(self.fleets):
+            fleet.time += c.dt
+            fleet.wind = wind_cm[b]
+        confine(self.vehicles, c.bounds)
+        self._sense(0, B, was)
+        self.t += 1
+        low = self.vehicles[:, K:]
         # progress
-        dist = np.hypot(*(s[K:, :2] - self.goals).T)
-        progress = self._distance - dist
-        self._distance = dist
+        dist = np.hypot(low[:, :, 0] - self.goals[:, :, 0], low[:, :, 1] - self.goals[:, :, 1])
+        progress = self.distance - dist
+        self.distance = dist
         # exposure: the others' downwash at the hubs and the centre of mass
-        pts = np.empty((N * POINTS_PER_VEHICLE, 3))
-        sample_points(s[K:], fleet.config.quadrotor.as_array(), pts)
-        dw = fleet.wind_at(pts, self._owners_body, downwash_only=True)[:, 2]
-        exposure = np.maximum(-dw, 0.0).reshape(N, POINTS_PER_VEHICLE).mean(axis=1)
+        P = POINTS_PER_VEHICLE
+        pts = np.empty((B * N * P, 3))
+        sample_points(np.ascontiguousarray(low).reshape(-1, 12), self._qp, pts)
+        dw = np.zeros((B, N * P, 3))
+        if self._dw_start >= 0:
+            winds_batch(
+                self._codes, self._offsets, self._wparams, self._dw_start,
+                pts.reshape(B, N * P, 3), self._owners_body, self._times(0, B), dw,
+            )  # fmt: skip
+        exposure = np.maximum(-dw[:, :, 2], 0.0).reshape(B, N, P).mean(axis=2)
         # collisions with any other vehicle
-        collisions = np.zeros(K + N, np.int64)
-        for i, j in fleet.collisions():
-            collisions[i] += 1
-            collisions[j] += 1
-        collisions = collisions[K:]
-        crashed = fleet.crashed[K:]
+        collision_counts(self.vehicles, self._fleet_cfg.collision_distance, self._counts)
+        collisions = self._counts[:, K:].copy()
+        crashed = self.crashed[:, K:]
         reached = (dist <= c.goal_radius) & ~crashed
         reward = (
             c.progress_weight * progress
@@ -570,82 +729,139 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
             + c.goal_bonus * reached
             - c.crash_cost * crashed
         )
-        self._last = {"exposure": exposure, "collisions": collisions, "reached": reached}
-        self._ever_reached |= reached
-        self._exposure_total += float(c.dt * exposure.sum()) / len(exposure)
-        truncated = self._t >= c.horizon
+        self.exposure, self.collisions, self.reached = exposure, collisions, reached
+        self.ever_reached |= reached
+        self.exposure_total += c.dt * exposure.sum(axis=1) / N
+        truncated = np.repeat((self.t >= c.horizon)[:, None], N, axis=1)
         done = reached | crashed
-        agents = self.agents
-        index = {a: int(a.rsplit("_", 1)[1]) for a in agents}
-        obs = self._observations(agents)
-        rewards = {a: float(reward[index[a]]) for a in agents}
-        terminations = {a: bool(done[index[a]]) for a in agents}
-        truncations = {a: truncated and not terminations[a] for a in agents}
-        infos = {a: self._info(index[a]) for a in agents}
-        self._live &= ~done
-        self.agents = [] if truncated else [a for a in agents if not terminations[a]]
-        self._trail.append(s[K:, :2].copy())
-        if self.render_mode == "human":
-            self.render()
-        return obs, rewards, terminations, truncations, infos
+        self._shown = was
+        self.active = was & ~done & ~truncated
+        if self.num_envs == 1:
+            self.trail.append(low[0, :, :2].copy())
+        return np.where(was, reward, 0.0), done | ~was, truncated & was & ~done
 
-    def _info(self, i: int) -> dict:
-        est = self._map[i]
-        err = float(np.min(np.hypot(*(self.upper_positions - est).T)))
-        return {
-            "distance_to_goal": float(self._distance[i]),
-            "exposure": float(self._last["exposure"][i]),
-            "collisions": int(self._last["collisions"][i]),
-            "reached": bool(self._last["reached"][i]),
-            "crashed": bool(self._fleet.crashed[self.cfg.n_upper + i]),
-            "locator_error": err,
-            # team figures (the same for every agent), for evaluation
-            "team_reached_fraction": float(self._ever_reached.mean()),
-            "team_crash_fraction": float(self._fleet.crashed[self.cfg.n_upper :].mean()),
-            "team_exposure": self._exposure_total,
-        }
-
-    def _observations(self, agents) -> dict:
+    # ------------------------------------------------------------------ outputs
+    def observations(self) -> np.ndarray:
+        """(B, N, D) float32, the module docstring's layout; zeros for agents that had left
+        before the last step."""
         c = self.cfg
+        gx, gy = self.bank.axes
+        out = np.empty((self.num_envs, c.n_vehicles, self.obs_dim), dtype=np.float32)
+        observations_batch(
+            self.vehicles, c.n_upper, self.goals, self.readings, self.bank.prob, self.maps,
+            gx, gy, c.crop, self.crashed, c.n_neighbours, 1.0 / c.half_width, 1.0 / c.max_speed,
+            c.altitude, 1.0 / c.jet_W0, self.t / c.horizon, self._starts, out,
+        )  # fmt: skip
+        out[~self._shown] = 0.0
+        return out
+
+    def infos(self) -> dict:
+        """Per-agent infos (the module docstring's keys) as (B, N) arrays; zeros for agents
+        that had left before the last step."""
+        c = self.cfg
+        B, N = self.active.shape
         K = c.n_upper
-        out = np.empty((c.n_vehicles, self._obs_dim), dtype=np.float32)
-        build_observations(
-            self._fleet.state[K:],
-            self.goals,
-            self._readings,
-            self._bank.prob,
-            self._map,
-            self._bank.axes[0],
-            self._bank.axes[1],
-            c.crop,
-            self._fleet.crashed[K:],
-            c.n_neighbours,
-            1.0 / c.half_width,
-            1.0 / c.max_speed,
-            c.altitude,
-            1.0 / c.jet_W0,
-            self._t / c.horizon,
-            self._starts,
-            out,
-        )
-        return {a: out[int(a.rsplit("_", 1)[1])] for a in agents}
+        up = self.vehicles[:, None, :K, :2]  # (B, 1, K, 2)
+        est = self.maps.reshape(B, N, 1, 2)
+        error = np.hypot(up[..., 0] - est[..., 0], up[..., 1] - est[..., 1]).min(axis=2)
+        crashed = self.crashed[:, K:]
+        team = {
+            "team_reached_fraction": self.ever_reached.mean(axis=1),
+            "team_crash_fraction": crashed.mean(axis=1),
+            "team_exposure": self.exposure_total,
+        }
+        values = {
+            "distance_to_goal": self.distance,
+            "exposure": self.exposure,
+            "collisions": self.collisions,
+            "reached": self.reached,
+            "crashed": crashed,
+            "locator_error": error,
+            **{k: np.repeat(v[:, None], N, axis=1) for k, v in team.items()},
+        }
+        shown = self._shown
+        return {k: np.where(shown, v, np.zeros_like(v)) for k, v in values.items()}
 
     def state(self) -> np.ndarray:
+        """(B, S) float32: every vehicle's (x, y) (upper first) and every goal / half-width,
+        then the elapsed fraction of the horizon."""
         c = self.cfg
-        xy = self._fleet.state[:, :2]
+        B = self.num_envs
         return np.concatenate(
-            (xy.ravel() / c.half_width, self.goals.ravel() / c.half_width, [self._t / c.horizon])
+            (
+                self.vehicles[:, :, :2].reshape(B, -1) / c.half_width,
+                self.goals.reshape(B, -1) / c.half_width,
+                (self.t / c.horizon)[:, None],
+            ),
+            axis=1,
         ).astype(np.float32)
+
+
+class raw_env(TaskParallelEnv):  # noqa: N801 - PettingZoo's naming convention
+    """The ``proximity_flight_v0`` ParallelEnv (``Task`` with one copy); see the module
+    docstring."""
+
+    metadata = {
+        "name": ENV_ID,
+        "render_modes": ["rgb_array", "human"],
+        "is_parallelizable": True,
+        "render_fps": 20,
+    }
+
+    config_class = ProximityFlightConfig
+    task_class = Task
+    agent_prefix = "quad"
+    render_figsize = (6.8, 5.4)
+    layout = staticmethod(observation_layout)
+
+    # ------------------------------------------------------------------ spaces
+    @functools.cached_property
+    def state_space(self):
+        return spaces.Box(-np.inf, np.inf, (self.task.state_dim,), np.float32)
+
+    def step(self, actions):
+        check_can_step(self._started, not self.agents)
+        check_action_dict(actions)
+        finished = set(self.possible_agents) - set(self.agents)
+        if finished & set(actions):  # the last observations of finished agents may be acted on
+            actions = {a: v for a, v in actions.items() if a not in finished}
+        return super().step(actions)
 
     # ------------------------------------------------------------------ for baselines and eval
     @property
+    def fleet(self) -> Fleet:
+        """The ``Fleet`` of the K + N vehicles (upper first), rebuilt at every reset."""
+        return self.task.fleets[0]
+
+    @property
     def locators(self) -> SourceLocatorBank:
-        return self._bank
+        return self.task.bank
+
+    @property
+    def goals(self) -> np.ndarray:
+        """(N, 2) m, the agents' goals (a view of the task's)."""
+        return self.task.goals[0]
 
     @property
     def upper_positions(self) -> np.ndarray:
         """(K, 2) m, where the upper vehicles are now (hidden from the agents)."""
-        return self._fleet.state[: self.cfg.n_upper, :2].copy()
+        return self.task.vehicles[0, : self.cfg.n_upper, :2].copy()
+
+    @property
+    def _readings(self) -> np.ndarray:
+        return self.task.readings[0]
+
+    @property
+    def _t(self) -> int:
+        return int(self.task.t[0])
+
+    @property
+    def _altitudes(self) -> np.ndarray:
+        return self.task.altitudes
+
+    def _observations(self, agents) -> dict:
+        obs = self.task.observations()[0]
+        return {a: obs[self._index[a]] for a in agents}
 
     # ------------------------------------------------------------------ rendering
     def draw(self, ax):
@@ -654,10 +870,12 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         red once crashed), their goals (x) and trails."""
         c = self.cfg
         K = c.n_upper
+        task = self.task
+        fleet = self.fleet
         g0, g1 = c.grid_start, -c.grid_start
         d = 0.5 * c.grid_spacing
-        post = self._bank.posterior()
-        live = self._live if self._live.any() else np.ones_like(self._live)
+        post = task.bank.posterior()
+        live = task.active[0] if task.active[0].any() else np.ones(c.n_vehicles, np.bool_)
         image = ax.imshow(
             post[live].sum(axis=0).T,
             origin="lower",
@@ -668,22 +886,22 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         bar.set_label("source-locator posteriors of the live agents, summed")
         from matplotlib.patches import Circle
 
-        R = self._fleet.config.quadrotor
+        R = fleet.config.quadrotor
         ax.plot([], [], "kx", ms=9, mew=2, label="upper vehicle (hidden), its rotor wakes")
         ax.plot([], [], "o", mfc="none", color="C0", ms=9, mew=2, label="agent (red: crashed)")
         ax.plot([], [], "x", color="C0", ms=9, mew=2, label="agent's goal")
-        for x, y in self._fleet.state[:K, :2]:
+        for x, y in fleet.state[:K, :2]:
             ax.plot(x, y, "kx", ms=9, mew=2)
             for ox, oy in ((R.arm_length, 0), (-R.arm_length, 0), (0, R.arm_length),
                            (0, -R.arm_length)):  # fmt: skip
                 ax.add_patch(Circle((x + ox, y + oy), R.rotor_radius / math.sqrt(2.0),
                                     fill=False, color="w", lw=1))  # fmt: skip
-        trail = np.array(self._trail)
+        trail = np.array(task.trail)
         for i in range(c.n_vehicles):
             color = f"C{i % 10}"
             ax.plot(trail[:, i, 0], trail[:, i, 1], "-", color=color, lw=1)
-            xy = self._fleet.state[K + i, :2]
-            edge = "red" if self._fleet.crashed[K + i] else color
+            xy = fleet.state[K + i, :2]
+            edge = "red" if fleet.crashed[K + i] else color
             ax.add_patch(Circle(xy, 0.2, fill=False, color=edge, lw=2))
             ax.plot(*self.goals[i], "x", color=color, ms=9, mew=2)
         h = c.half_width

@@ -347,6 +347,10 @@ class SourceLocatorBank:
     to the ``template`` locator that validates them; its ``log_prior`` is shared by all.
     ``update`` and ``predict`` take an ``active`` mask (B,) (default all): a finished vehicle's
     posterior stays as it is. ``locator(b)`` gives posterior ``b`` as a ``SourceLocator``.
+
+    ``rows`` (``reset``, ``update``, ``predict``, ``map``): a slice of the posteriors to work on
+    alone, the arrays and masks then of its length (a batched env holds the N posteriors of each
+    of its B copies in one bank of B N rows, and resets or senses one copy at a time).
     """
 
     def __init__(self, n: int, *locator_args, **locator_kwargs):
@@ -376,64 +380,79 @@ class SourceLocatorBank:
     def n_probes(self) -> int:
         return len(self._offsets)
 
-    def reset(self) -> None:
-        """Every posterior back to the prior."""
-        self.log_post[:] = self._prior
-        self.prob[:] = np.exp(self._prior)
+    def reset(self, rows: slice | None = None) -> None:
+        """Every posterior (of ``rows``) back to the prior."""
+        r = self._rows(rows)
+        self.log_post[r] = self._prior
+        self.prob[r] = np.exp(self._prior)
 
-    def _mask(self, active) -> np.ndarray:
+    def _rows(self, rows) -> slice:
+        if rows is None:
+            return slice(None)
+        if not isinstance(rows, slice) or rows.step not in (None, 1):
+            raise ValueError(f"rows must be a slice of step 1, got {rows!r}")
+        return rows
+
+    def _count(self, rows) -> int:
+        return len(range(*self._rows(rows).indices(self.n)))
+
+    def _mask(self, active, n=None) -> np.ndarray:
+        n = self.n if n is None else n
         if active is None:
-            return np.ones(self.n, np.bool_)
+            return np.ones(n, np.bool_)
         m = np.asarray(active, dtype=np.bool_)
-        if m.shape != (self.n,):
-            raise ValueError(f"active must have shape ({self.n},), got {m.shape}")
+        if m.shape != (n,):
+            raise ValueError(f"active must have shape ({n},), got {m.shape}")
         return m
 
-    def probe_positions(self, positions, attitudes) -> np.ndarray:
+    def probe_positions(self, positions, attitudes, rows=None) -> np.ndarray:
         """(n, k, 3) inertial probe positions, m, of vehicles at ``positions`` (n, 3) m with
         3-2-1 ``attitudes`` (n, 3) rad."""
-        pos = as_array(positions, "positions", (self.n, 3))
-        att = as_array(attitudes, "attitudes", (self.n, 3))
-        out = np.empty((self.n, self.n_probes, 3))
+        n = self._count(rows)
+        pos = as_array(positions, "positions", (n, 3))
+        att = as_array(attitudes, "attitudes", (n, 3))
+        out = np.empty((n, self.n_probes, 3))
         bank_probe_positions(pos, att, self._offsets, out)
         return out
 
-    def update(self, probe_positions, readings, active=None) -> None:
+    def update(self, probe_positions, readings, active=None, rows=None) -> None:
         """(3.50) for each posterior ``b`` with the readings (n, k) m/s (z up) of its probes at
         ``probe_positions`` (n, k, 3) m."""
-        k = self.n_probes
-        pts = as_array(probe_positions, "SourceLocatorBank.update probe_positions", (self.n, k, 3))
-        z = as_array(readings, "SourceLocatorBank.update readings", (self.n, k))
+        k, n, r = self.n_probes, self._count(rows), self._rows(rows)
+        pts = as_array(probe_positions, "SourceLocatorBank.update probe_positions", (n, k, 3))
+        z = as_array(readings, "SourceLocatorBank.update readings", (n, k))
         t = self.template
         gx, gy = t.axes
-        mask = self._mask(active)
-        bank_update(self.log_post, self.prob, gx, gy, t._params, pts, z, mask, 1.0 / t.sigma**2)
+        mask = self._mask(active, n)
+        lp, prob = self.log_post[r], self.prob[r]
+        bank_update(lp, prob, gx, gy, t._params, pts, z, mask, 1.0 / t.sigma**2)
 
-    def predict(self, active=None) -> None:
+    def predict(self, active=None, rows=None) -> None:
         """The process-noise blur (2.1) of each active posterior (``process_noise`` per call)."""
         if self.template.process_noise == 0.0:
             return
         nx, ny = self.shape
+        r = self._rows(rows)
         bank_predict(
-            self.log_post,
-            self.prob,
+            self.log_post[r],
+            self.prob[r],
             nx,
             ny,
             self._tx,
             self._tx_band,
             self._ty,
             self._ty_band,
-            self._mask(active),
+            self._mask(active, self._count(rows)),
         )
 
     def posterior(self) -> np.ndarray:
         """(n, nx, ny) grid-point probabilities, each summing to one (a copy of ``prob``)."""
         return self.prob.reshape(self.n, *self.shape).copy()
 
-    def map(self) -> np.ndarray:
+    def map(self, rows=None) -> np.ndarray:
         """(n, 2) MAP grid points, m (the first on ties)."""
         gx, gy = self.axes
-        i, j = np.unravel_index(np.argmax(self.log_post, axis=1), self.shape)
+        i, j = np.unravel_index(np.argmax(self.log_post[self._rows(rows)], axis=1), self.shape)
         return np.column_stack((gx[i], gy[j]))
 
     def mean_std(self) -> tuple[np.ndarray, np.ndarray]:
