@@ -9,9 +9,12 @@ second) and microseconds per env-step, beside the single PettingZoo env in the s
 * ``target_detection_v0`` in quadrotor mode (Dryden gusts, mutual downwash) at B = 1, 16, 64;
 * ``target_detection_v0`` kinematic at B = 256 with ``threaded=True`` (the predict step over
   numba's threads) at 1 and 2 threads, in a subprocess allowed two threads;
-* ``proximity_flight_v0`` and ``gp_coverage_v0`` (their copies are stepped one after another,
-  ``envs.vector.LoopTask``) at B = 16, ``gp_coverage_v0`` after 200 steps (its map's largest
-  window in the default scenario: a step's GP algebra grows with the window).
+* ``proximity_flight_v0`` (three agents under one upper vehicle, 6-DOF at 200 Hz with mutual
+  downwash, probes and locators; its batched task) at B = 1, 16, 64, 256, with the cost per
+  env-step and the ratio of B = 256 to the single env;
+* ``gp_coverage_v0`` (its copies are stepped one after another, ``envs.vector.LoopTask``) at
+  B = 16, after 200 steps (its map's largest window in the default scenario: a step's GP algebra
+  grows with the window).
 
 Each figure is the best of three timed runs of at least ``seconds`` (``eval.perf.rate``: CPU time,
 the threaded figures wall time), after a warm-up step (numba compile excluded).
@@ -107,15 +110,28 @@ def perf_vector(seconds: float) -> list[tuple[str, float]]:
     for B in (1, 16, 64):
         q = _vec_rate("target_detection_v0", B, seconds, **quad)
         rows.append((f"target_detection_v0 quadrotor N=10, B={B:4d} (env-steps/s)", q))
+    rows += perf_proximity_vector(seconds)
     # gp_coverage_v0's step grows with its map's window: fill it first (200 steps, the largest
     # window of the default scenario), as eval.perf gp_coverage does
-    for env_id, cfg, warm in (
-        ("proximity_flight_v0", {"horizon": 10**6, "goal_radius": 1e-9}, 0),
-        ("gp_coverage_v0", {"duration": 2000.0}, 200),
-    ):
-        single = _single_rate(env_id, seconds, warm, **cfg)
-        rows.append((f"{env_id}, single env (env-steps/s)", single))
-        rows.append(
-            (f"{env_id}, B=  16 (env-steps/s)", _vec_rate(env_id, 16, seconds, warm, **cfg))
-        )
+    env_id, cfg, warm = "gp_coverage_v0", {"duration": 2000.0}, 200
+    single = _single_rate(env_id, seconds, warm, **cfg)
+    rows.append((f"{env_id}, single env (env-steps/s)", single))
+    rows.append((f"{env_id}, B=  16 (env-steps/s)", _vec_rate(env_id, 16, seconds, warm, **cfg)))
+    return rows
+
+
+def perf_proximity_vector(seconds: float) -> list[tuple[str, float]]:
+    """``proximity_flight_v0``'s rows: the single env, then B = 1, 16, 64, 256 (env-steps/s
+    and microseconds per env-step) and the ratio of B = 256 to the single env (no agent reaches
+    its goal: ``goal_radius`` 1e-9 m, so every copy keeps its three agents)."""
+    env_id, cfg = "proximity_flight_v0", {"horizon": 10**6, "goal_radius": 1e-9}
+    rows = []
+    single = _single_rate(env_id, seconds, **cfg)
+    rows.append((f"{env_id}, single env (env-steps/s)", single))
+    at = {}
+    for B in (1, 16, 64, 256):
+        at[B] = _vec_rate(env_id, B, seconds, **cfg)
+        rows.append((f"{env_id}, B={B:4d} (env-steps/s)", at[B]))
+        rows.append((f"{env_id}, B={B:4d} (us per env-step)", 1e6 / at[B]))
+    rows.append((f"{env_id}, B=256 / single env", at[256] / single))
     return rows
