@@ -7,6 +7,7 @@ import pytest
 
 import marl_sampling
 from baselines.potential_field import PotentialFieldPolicy
+from marl_sampling.dynamics.quadrotor import sample_points
 from marl_sampling.envs import proximity_flight as pf
 from marl_sampling.estimation.source_locator import SourceLocator, SourceLocatorBank
 from tests.test_conformance import check_parallel_module
@@ -298,3 +299,91 @@ def test_the_render_has_a_colour_bar_axes_and_a_legend():
     labels = {t.get_text() for t in ax.get_legend().get_texts()}
     assert "agent's goal" in labels and any("upper vehicle" in t for t in labels)
     env.close()
+
+
+def test_bank_rows_work_on_their_posteriors_alone():
+    """``rows``: a slice of the bank (a batched env's copy) reset, predicted, updated and read
+    alone gives what the whole bank gives with the other rows masked, and leaves them as they
+    are."""
+    rng = np.random.default_rng(2)
+    whole = SourceLocatorBank(4, GRID, GRID, 2.5, PROBES, sigma=0.4, process_noise=0.05)
+    part = SourceLocatorBank(4, GRID, GRID, 2.5, PROBES, sigma=0.4, process_noise=0.05)
+    mask = np.array([False, False, True, True])
+    for k, (probes, z) in enumerate(bank_steps(whole, rng, steps=6)):
+        for bank in (whole, part):  # both banks leave the prior the same way
+            bank.predict()
+            bank.update(probes, z)
+        whole.predict(mask)
+        whole.update(probes, z, mask)
+        before = part.log_post[:2].copy()
+        part.predict(None, slice(2, 4))
+        part.update(probes[2:], z[2:], None, slice(2, 4))
+        assert part.log_post[:2].tobytes() == before.tobytes()
+        assert part.log_post.tobytes() == whole.log_post.tobytes(), k
+        assert part.prob.tobytes() == whole.prob.tobytes(), k
+    assert part.map(slice(1, 3)).tobytes() == whole.map()[1:3].tobytes()
+    pos = rng.normal(0.0, 1.0, (4, 3))
+    att = rng.normal(0.0, 0.1, (4, 3))
+    assert part.probe_positions(pos[1:3], att[1:3], slice(1, 3)).tobytes() == (
+        whole.probe_positions(pos, att)[1:3].tobytes()
+    )
+    part.reset(slice(0, 1))
+    assert np.allclose(part.prob[0], 1.0 / part.prob.shape[1]) and not np.allclose(
+        part.prob[1], 1.0 / part.prob.shape[1]
+    )
+    with pytest.raises(ValueError, match="rows"):
+        part.reset(slice(0, 4, 2))
+    with pytest.raises(ValueError, match="rows"):
+        part.map([0, 1])
+    with pytest.raises(ValueError, match=r"probe_positions must have shape \(3, 3, 3\)"):
+        part.update(probes[2:], z[2:], None, slice(1, 4))
+
+
+def test_the_batched_kernels_match_the_fleets_own_methods():
+    """``winds_batch`` and ``collision_counts`` (one call for every copy) against each copy's
+    ``Fleet.wind_at`` and ``Fleet.collisions``, bit for bit; the fleets are views of the task's
+    arrays, also after a caller resets one."""
+    task = pf.Task(pf.ProximityFlightConfig(n_vehicles=4, n_upper=2, safety_distance=2.0), 3)
+    for i in range(3):
+        task.reset_copy(i, seed=i)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        task.step(rng.uniform(-1, 1, (3, 4, 2)))
+    V = 6
+    pts = rng.uniform(-2.0, 2.0, (3, 7, 3))
+    owners = np.array([-1, -1, 1, 2, 3, 4, 5])
+    hubs = np.empty((3 * V * 5, 3))
+    sample_points(task.vehicles.reshape(-1, 12), task._qp, hubs)
+    pts[:, :2] = hubs.reshape(3, V * 5, 3)[:, :2] - (0.0, 0.0, 0.4)  # in vehicle 0's wakes
+    times = np.array([f.time for f in task.fleets])
+    for start, kw in ((0, {}), (task._dw_start, {"downwash_only": True})):
+        out = np.empty_like(pts)
+        pf.winds_batch(task._codes, task._offsets, task._wparams, start, pts, owners, times, out)
+        for i, fleet in enumerate(task.fleets):
+            want = fleet.wind_at(pts[i], owners, **kw)
+            assert out[i].tobytes() == want.tobytes(), (i, kw)
+            assert np.abs(want).max() > 0.0
+    counts = np.empty((3, V), np.int64)
+    pf.collision_counts(task.vehicles, 2.0, counts)
+    for i, fleet in enumerate(task.fleets):
+        want = np.zeros(V, np.int64)
+        for a, b in fleet.collisions():
+            want[a] += 1
+            want[b] += 1
+        assert counts[i].tolist() == want.tolist()
+    assert counts.any()
+    fleet = task.fleets[1]
+    fleet.reset(fleet.positions)  # a caller's reset: the fleet stays the task's copy 1
+    views = task._views(1)
+    assert set(views) == {"state", *pf.CopyFleet._BOUND}
+    for name, view in views.items():
+        assert np.shares_memory(getattr(fleet, name), view), name
+
+
+def test_make_vec_steps_the_batched_task():
+    from marl_sampling.envs.vector import make_vec
+
+    vec = make_vec("proximity_flight_v0", 2, n_vehicles=2, horizon=5)
+    assert isinstance(vec.task, pf.Task) and vec.task.bank.n == 4
+    with pytest.raises(ValueError, match="threaded"):
+        make_vec("proximity_flight_v0", 2, threaded=True)

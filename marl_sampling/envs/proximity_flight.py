@@ -86,6 +86,12 @@ probes 0.25 m out on the body axes, 0.1 m above the centre, noise 0.1 m/s; Dryde
 (``compensation="none"``; the default 9 N rotor limit cannot hold a vehicle under a full
 wake, see ``scenarios.proximity_flight``).
 
+Batched: ``marl_sampling.make_vec("proximity_flight_v0", B, **config)`` steps B copies in one
+call (``Task``, of which this env is the B = 1 case; ``envs.vector`` documents the arrays, the
+seeds and the auto-reset); copy i reset with seed s replays this env's episode with seed s. An
+agent that has left keeps its slot there: zeros for its observation, reward and infos from the
+step after it terminated, ``terminated`` True, ``active`` False, until its copy's episode ends.
+
 Randomness: ``reset(seed)`` seeds three independent streams (layout, sensor, wind). ``seed`` is
 None or an integer >= 0 and ``options`` None or ``{}``; ``gust_sigma`` and ``jet_W0`` are at most
 ``_validation.MAX_WIND_SPEED``; the estimated cost (``ProximityFlightConfig.cost``) is capped.

@@ -56,9 +56,9 @@ Tasks. ``TeamVectorEnv`` takes any object with the attributes ``num_envs``, ``po
 ``observation_layout``, ``obs_dim``, ``act_dim``, ``state_dim``, ``active`` and the methods
 ``reset_copy(i, seed)``, ``step(actions)`` -> ``(rewards, terminated, truncated)``,
 ``observations()``, ``infos()``, ``state()``. An env module's ``Task`` (``target_detection``'s
-steps all copies in numba kernels; its PettingZoo env is the same task with B = 1) is used when
-there is one; otherwise ``LoopTask`` steps B single envs one after another (same episodes, no
-speed-up).
+and ``proximity_flight``'s step all copies in numba kernels; their PettingZoo envs are the same
+tasks with B = 1) is used when there is one; otherwise (``gp_coverage_v0``) ``LoopTask`` steps
+B single envs one after another (same episodes, no speed-up).
 """
 
 from __future__ import annotations
