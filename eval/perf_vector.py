@@ -11,7 +11,8 @@ second) and microseconds per env-step, beside the single PettingZoo env in the s
   numba's threads) at 1 and 2 threads, in a subprocess allowed two threads;
 * ``proximity_flight_v0`` (three agents under one upper vehicle, 6-DOF at 200 Hz with mutual
   downwash, probes and locators; its batched task) at B = 1, 16, 64, 256, with the cost per
-  env-step and the ratio of B = 256 to the single env;
+  env-step and the ratio of B = 256 to the single env, and at B = 256 with ``threaded=True``
+  (fleets and locators over numba's threads) at 1 and 2 threads, as above;
 * ``gp_coverage_v0`` (its copies are stepped one after another, ``envs.vector.LoopTask``) at
   B = 16, after 200 steps (its map's largest window in the default scenario: a step's GP algebra
   grows with the window).
@@ -42,28 +43,31 @@ def _vec_rate(env_id, B, seconds, warm=0, clock=None, **config):
 
 
 THREADED = """
+import json
 import sys
 import time
 import numba
 from eval.perf_vector import _vec_rate
 for k in (1, 2):
     numba.set_num_threads(k)
-    r = _vec_rate("target_detection_v0", 256, float(sys.argv[1]), clock=time.perf_counter,
-                  threaded=True, horizon=10**9)
+    r = _vec_rate(sys.argv[2], 256, float(sys.argv[1]), clock=time.perf_counter,
+                  threaded=True, **json.loads(sys.argv[3]))
     print(k, r)
 """
 
 
-def _threaded_rates(seconds) -> dict:
+def _threaded_rates(seconds, env_id="target_detection_v0", config=None) -> dict:
     """{threads: env-steps/s} of the threaded batched env at B = 256, from a subprocess whose
     numba may use two threads (this process pinned itself to one)."""
+    import json
     import os
     import subprocess
     import sys
 
+    config = {"horizon": 10**9} if config is None else config
     env = {**os.environ, "NUMBA_NUM_THREADS": "2"}
     out = subprocess.run(
-        [sys.executable, "-c", THREADED, str(seconds)],
+        [sys.executable, "-c", THREADED, str(seconds), env_id, json.dumps(config)],
         env=env,
         check=True,
         capture_output=True,
@@ -134,4 +138,6 @@ def perf_proximity_vector(seconds: float) -> list[tuple[str, float]]:
         rows.append((f"{env_id}, B={B:4d} (env-steps/s)", at[B]))
         rows.append((f"{env_id}, B={B:4d} (us per env-step)", 1e6 / at[B]))
     rows.append((f"{env_id}, B=256 / single env", at[256] / single))
+    for k, r in _threaded_rates(seconds, env_id, cfg).items():
+        rows.append((f"{env_id}, B= 256, {k} thread(s) (env-steps/s)", r))
     return rows

@@ -30,7 +30,7 @@ import math
 from dataclasses import dataclass, field, fields
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from marl_sampling._validation import as_array, finite_scalar, flag, positive, positive_int
 from marl_sampling.control.feedback_linearization import (
@@ -276,6 +276,52 @@ def fleets_substeps(
     the arrays stacked (B, ...), fleet b with its own wind parameters ``wparams[b]``, gust memo
     ``memos[b]`` and time ``t0[b]``; the same arithmetic as B ``Fleet.advance`` calls."""
     for b in range(states.shape[0]):
+        _fleet_substeps(
+            states[b],
+            integ[b],
+            f_prev[b],
+            crashed[b],
+            targets[b],
+            est_mode,
+            codes,
+            offsets,
+            wparams[b],
+            memos[b],
+            dw_start,
+            t0[b],
+            dt,
+            n_sub,
+            params,
+            gains,
+            ground,
+            wind_cm[b],
+        )
+
+
+@njit(cache=True, parallel=True)
+def fleets_substeps_threads(
+    states,
+    integ,
+    f_prev,
+    crashed,
+    targets,
+    est_mode,
+    codes,
+    offsets,
+    wparams,
+    memos,
+    dw_start,
+    t0,
+    dt,
+    n_sub,
+    params,
+    gains,
+    ground,
+    wind_cm,
+):
+    """``fleets_substeps`` with the fleets spread over numba's threads (each fleet's arithmetic
+    is the serial kernel's, so the states are the same bit for bit at any thread count)."""
+    for b in prange(states.shape[0]):
         _fleet_substeps(
             states[b],
             integ[b],

@@ -380,10 +380,21 @@ def test_the_batched_kernels_match_the_fleets_own_methods():
         assert np.shares_memory(getattr(fleet, name), view), name
 
 
-def test_make_vec_steps_the_batched_task():
+def test_make_vec_steps_the_batched_task_and_threads_give_the_same_episodes():
     from marl_sampling.envs.vector import make_vec
+    from tests.recorded import trace_digest
 
-    vec = make_vec("proximity_flight_v0", 2, n_vehicles=2, horizon=5)
-    assert isinstance(vec.task, pf.Task) and vec.task.bank.n == 4
+    actions = np.random.default_rng(1).uniform(-1, 1, (12, 3, 2, 2))
+    runs = []
+    for threaded in (False, True):
+        vec = make_vec("proximity_flight_v0", 3, threaded=threaded, n_vehicles=2, horizon=8)
+        assert isinstance(vec.task, pf.Task) and vec.task.bank.n == 6
+        assert vec.task.bank.threaded == threaded
+        rec = [vec.reset(seed=2)[0]]
+        for a in actions:
+            rec.append(vec.step(a)[:4])
+            rec.append(vec.state())
+        runs.append(trace_digest(rec))
+    assert runs[0] == runs[1]
     with pytest.raises(ValueError, match="threaded"):
-        make_vec("proximity_flight_v0", 2, threaded=True)
+        make_vec("proximity_flight_v0", 2, threaded=1)

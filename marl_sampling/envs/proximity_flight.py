@@ -142,6 +142,7 @@ from marl_sampling.fleet import (
     config_with_overrides,
     confine,
     fleets_substeps,
+    fleets_substeps_threads,
     saturate_commands,
 )
 from marl_sampling.wind.downwash import JetDownwash
@@ -537,8 +538,11 @@ class Task:
     """
 
     def __init__(self, cfg: ProximityFlightConfig, num_envs: int, threaded: bool = False):
-        if flag(threaded, "threaded"):
-            raise ValueError(f"{ENV_ID} has no threaded kernels; make it with threaded=False")
+        """``threaded``: the fleets' substeps and the bank's predict and update (nine tenths of a
+        step) spread the copies over numba's threads (``numba.set_num_threads``); the same
+        episodes at any thread count."""
+        self.threaded = flag(threaded, "threaded")
+        self._substeps = fleets_substeps_threads if self.threaded else fleets_substeps
         c = self.cfg = cfg
         B, K, N = num_envs, c.n_upper, c.n_vehicles
         V, k = K + N, len(c.probe_offsets)
@@ -559,6 +563,7 @@ class Task:
             sigma=c.locator_sigma,
             jet=JetDownwash(W0=c.jet_W0, C=c.jet_C, mu=c.jet_mu),
             process_noise=c.process_noise,
+            threaded=self.threaded,
         )
         self._fleet_cfg = c.fleet_config()
         # the wind layout every copy shares (Dryden gusts, then the mutual downwash); each
@@ -695,7 +700,7 @@ class Task:
         targets[:, :, 4:6] = v
         targets[:, :, 3] = self._yaw  # hold the heading of reset()
         wind_cm = np.empty((B, K + N, 3))
-        fleets_substeps(
+        self._substeps(
             self.vehicles, self._integ, self._f_prev, self.crashed, targets, self._est_mode,
             self._codes, self._offsets, self._wparams, self._memo, self._dw_start,
             self._times(0, B), self._h, self._n_sub, self._qp, self._gains,

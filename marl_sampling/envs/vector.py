@@ -303,8 +303,9 @@ def make_vec(env_id: str, num_envs: int, autoreset_mode=None, threaded: bool = F
     vectorization_mode="vector_entry_point")`` builds). ``autoreset_mode``: a Gymnasium
     ``AutoresetMode`` (or its value or snake-case name); by default ``SameStep`` for a team env,
     Gymnasium's ``NextStep`` for a single-agent one. ``threaded``: spread the copies over numba's
-    threads where the env's kernels can (``target_detection_v0``, ``quadrotor_wind_v0``; the
-    same episodes at any thread count); ``ValueError`` for the others."""
+    threads where the env's kernels can (``target_detection_v0``, ``proximity_flight_v0``,
+    ``quadrotor_wind_v0``; the same episodes at any thread count); ``ValueError`` for the
+    others."""
     from marl_sampling import registry
 
     B = positive_int(num_envs, "num_envs")

@@ -42,11 +42,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from marl_sampling._validation import (
     as_array,
     finite_scalar,
+    flag,
     non_negative,
     positive,
     positive_int,
@@ -214,6 +215,48 @@ def _normalise_log(lp, top, prob):
 
 
 @njit(cache=True)
+def _update_row(lp, prob, gx, gy, jet, probes, readings, inv_sigma2, ex, ey, amp, ll):
+    """``bank_update`` of one posterior: lp, prob (nx ny,), probes (k, 3), readings (k,); ex
+    (k, nx), ey (k, ny), amp (k,), ll (nx ny,) scratch."""
+    nx = gx.size
+    ny = gy.size
+    zs, w0, c, nu = jet[2], jet[3], jet[4], jet[5]
+    k = probes.shape[0]
+    for q in range(k):
+        zeta = zs - probes[q, 2]
+        if zeta <= 0.0:
+            amp[q] = 0.0
+            continue
+        if zeta < c:
+            zeta = c
+        amp[q] = c / zeta * w0
+        a = w0 / (4.0 * zeta * nu)
+        for i in range(nx):
+            d = probes[q, 0] - gx[i]
+            ex[q, i] = math.exp(-a * d * d)
+        for j in range(ny):
+            d = probes[q, 1] - gy[j]
+            ey[q, j] = math.exp(-a * d * d)
+    top = -np.inf
+    for i in range(nx):
+        for j in range(ny):
+            acc = 0.0
+            for q in range(k):
+                d = readings[q] + amp[q] * ex[q, i] * ey[q, j]
+                acc += d * d
+            g = i * ny + j
+            ll[g] = -acc * inv_sigma2
+            if ll[g] > top:
+                top = ll[g]
+    peak = -np.inf
+    for g in range(nx * ny):
+        lp[g] += ll[g] - top
+        if lp[g] > peak:
+            peak = lp[g]
+    _normalise_log(lp, peak, prob)
+
+
+@njit(cache=True)
 def bank_update(log_post, prob, gx, gy, jet, probes, readings, active, inv_sigma2):
     """(3.50) for every active posterior, in place.
 
@@ -227,50 +270,61 @@ def bank_update(log_post, prob, gx, gy, jet, probes, readings, active, inv_sigma
     (zeta floored at C, nothing at and above the source, as ``jet_add``), so a probe costs
     nx + ny exponentials instead of nx ny.
     """
-    nx = gx.size
-    ny = gy.size
-    zs, w0, c, nu = jet[2], jet[3], jet[4], jet[5]
     k = probes.shape[1]
-    ex = np.empty((k, nx))
-    ey = np.empty((k, ny))
+    ex = np.empty((k, gx.size))
+    ey = np.empty((k, gy.size))
     amp = np.empty(k)
-    ll = np.empty(nx * ny)
+    ll = np.empty(gx.size * gy.size)
     for b in range(log_post.shape[0]):
-        if not active[b]:
-            continue
-        for q in range(k):
-            zeta = zs - probes[b, q, 2]
-            if zeta <= 0.0:
-                amp[q] = 0.0
-                continue
-            if zeta < c:
-                zeta = c
-            amp[q] = c / zeta * w0
-            a = w0 / (4.0 * zeta * nu)
-            for i in range(nx):
-                d = probes[b, q, 0] - gx[i]
-                ex[q, i] = math.exp(-a * d * d)
+        if active[b]:
+            _update_row(log_post[b], prob[b], gx, gy, jet, probes[b], readings[b], inv_sigma2,
+                        ex, ey, amp, ll)  # fmt: skip
+
+
+@njit(cache=True, parallel=True)
+def bank_update_threads(log_post, prob, gx, gy, jet, probes, readings, active, inv_sigma2):
+    """``bank_update`` with the posteriors spread over numba's threads (each row's arithmetic
+    is the serial kernel's: the same posteriors bit for bit at any thread count)."""
+    k = probes.shape[1]
+    for b in prange(log_post.shape[0]):
+        if active[b]:
+            ex = np.empty((k, gx.size))
+            ey = np.empty((k, gy.size))
+            amp = np.empty(k)
+            ll = np.empty(gx.size * gy.size)
+            _update_row(log_post[b], prob[b], gx, gy, jet, probes[b], readings[b], inv_sigma2,
+                        ex, ey, amp, ll)  # fmt: skip
+
+
+@njit(cache=True)
+def _predict_row(lp, prob, nx, ny, tx, tx_band, ty, ty_band, p, q):
+    """``bank_predict`` of one posterior: lp, prob (nx ny,); p, q (nx, ny) scratch."""
+    top = -np.inf
+    for g in range(nx * ny):
+        if lp[g] > top:
+            top = lp[g]
+    for i in range(nx):
+        for j in range(ny):
+            p[i, j] = math.exp(lp[i * ny + j] - top)
+    for i in range(nx):
+        for j in range(ny):
+            q[i, j] = 0.0
+        for m in range(tx_band[i, 0], tx_band[i, 1]):
+            t = tx[i, m]
             for j in range(ny):
-                d = probes[b, q, 1] - gy[j]
-                ey[q, j] = math.exp(-a * d * d)
-        top = -np.inf
-        for i in range(nx):
-            for j in range(ny):
-                acc = 0.0
-                for q in range(k):
-                    d = readings[b, q] + amp[q] * ex[q, i] * ey[q, j]
-                    acc += d * d
-                g = i * ny + j
-                ll[g] = -acc * inv_sigma2
-                if ll[g] > top:
-                    top = ll[g]
-        lp = log_post[b]
-        peak = -np.inf
-        for g in range(nx * ny):
-            lp[g] += ll[g] - top
+                q[i, j] += t * p[m, j]
+    peak = -np.inf
+    for i in range(nx):
+        for j in range(ny):
+            acc = 0.0
+            for m in range(ty_band[j, 0], ty_band[j, 1]):
+                acc += ty[j, m] * q[i, m]
+            g = i * ny + j
+            if acc > 0.0:
+                lp[g] = math.log(acc) + top
             if lp[g] > peak:
                 peak = lp[g]
-        _normalise_log(lp, peak, prob[b])
+    _normalise_log(lp, peak, prob)
 
 
 @njit(cache=True)
@@ -285,35 +339,19 @@ def bank_predict(log_post, prob, nx, ny, tx, tx_band, ty, ty_band, active):
     p = np.empty((nx, ny))
     q = np.empty((nx, ny))
     for b in range(log_post.shape[0]):
-        if not active[b]:
-            continue
-        lp = log_post[b]
-        top = -np.inf
-        for g in range(nx * ny):
-            if lp[g] > top:
-                top = lp[g]
-        for i in range(nx):
-            for j in range(ny):
-                p[i, j] = math.exp(lp[i * ny + j] - top)
-        for i in range(nx):
-            for j in range(ny):
-                q[i, j] = 0.0
-            for m in range(tx_band[i, 0], tx_band[i, 1]):
-                t = tx[i, m]
-                for j in range(ny):
-                    q[i, j] += t * p[m, j]
-        peak = -np.inf
-        for i in range(nx):
-            for j in range(ny):
-                acc = 0.0
-                for m in range(ty_band[j, 0], ty_band[j, 1]):
-                    acc += ty[j, m] * q[i, m]
-                g = i * ny + j
-                if acc > 0.0:
-                    lp[g] = math.log(acc) + top
-                if lp[g] > peak:
-                    peak = lp[g]
-        _normalise_log(lp, peak, prob[b])
+        if active[b]:
+            _predict_row(log_post[b], prob[b], nx, ny, tx, tx_band, ty, ty_band, p, q)
+
+
+@njit(cache=True, parallel=True)
+def bank_predict_threads(log_post, prob, nx, ny, tx, tx_band, ty, ty_band, active):
+    """``bank_predict`` with the posteriors spread over numba's threads (bit for bit the serial
+    kernel's posteriors at any thread count)."""
+    for b in prange(log_post.shape[0]):
+        if active[b]:
+            p = np.empty((nx, ny))
+            q = np.empty((nx, ny))
+            _predict_row(log_post[b], prob[b], nx, ny, tx, tx_band, ty, ty_band, p, q)
 
 
 def _band(op: np.ndarray) -> np.ndarray:
@@ -351,10 +389,16 @@ class SourceLocatorBank:
     ``rows`` (``reset``, ``update``, ``predict``, ``map``): a slice of the posteriors to work on
     alone, the arrays and masks then of its length (a batched env holds the N posteriors of each
     of its B copies in one bank of B N rows, and resets or senses one copy at a time).
+
+    ``threaded`` (keyword, default False): ``update`` and ``predict`` spread the posteriors over
+    numba's threads (``numba.set_num_threads``); the same posteriors bit for bit.
     """
 
-    def __init__(self, n: int, *locator_args, **locator_kwargs):
+    def __init__(self, n: int, *locator_args, threaded: bool = False, **locator_kwargs):
         self.n = positive_int(n, "SourceLocatorBank.n")
+        self.threaded = flag(threaded, "SourceLocatorBank.threaded")
+        self._update = bank_update_threads if self.threaded else bank_update
+        self._predict = bank_predict_threads if self.threaded else bank_predict
         self.template = SourceLocator(*locator_args, **locator_kwargs)
         t = self.template
         self.shape = t.filter.shape
@@ -425,7 +469,7 @@ class SourceLocatorBank:
         gx, gy = t.axes
         mask = self._mask(active, n)
         lp, prob = self.log_post[r], self.prob[r]
-        bank_update(lp, prob, gx, gy, t._params, pts, z, mask, 1.0 / t.sigma**2)
+        self._update(lp, prob, gx, gy, t._params, pts, z, mask, 1.0 / t.sigma**2)
 
     def predict(self, active=None, rows=None) -> None:
         """The process-noise blur (2.1) of each active posterior (``process_noise`` per call)."""
@@ -433,7 +477,7 @@ class SourceLocatorBank:
             return
         nx, ny = self.shape
         r = self._rows(rows)
-        bank_predict(
+        self._predict(
             self.log_post[r],
             self.prob[r],
             nx,
