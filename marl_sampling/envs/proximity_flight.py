@@ -653,26 +653,27 @@ class Task:
         self.exposure_total[i] = 0.0
         if self.num_envs == 1:
             self.trail = [self.vehicles[0, c.n_upper :, :2].copy()]
-        self._sense(i, i + 1, self.active[i : i + 1])
+        self._sense(i, i + 1, self.active[i : i + 1], self._times(i, i + 1))
 
     def _times(self, lo: int, hi: int) -> np.ndarray:
         return np.array([f.time for f in self.fleets[lo:hi]])
 
-    def _sense(self, lo: int, hi: int, live: np.ndarray) -> None:
-        """Copies lo ... hi - 1: every lower vehicle's probe readings (the true wind plus noise),
-        and the update of the ``live`` (hi - lo, N) agents' locators."""
+    def _sense(self, lo: int, hi: int, live: np.ndarray, times: np.ndarray) -> None:
+        """Copies lo ... hi - 1 at their fleets' ``times``: every lower vehicle's probe readings
+        (the true wind plus noise), and the update of the ``live`` (hi - lo, N) agents'
+        locators."""
         c = self.cfg
         K, N, k = c.n_upper, c.n_vehicles, len(c.probe_offsets)
         low = self.vehicles[lo:hi, K:]
         n = hi - lo
         rows = slice(lo * N, hi * N)
         probes = self.bank.probe_positions(
-            low[:, :, :3].reshape(-1, 3), low[:, :, 6:9].reshape(-1, 3), rows
+            low[:, :, :3].reshape(-1, 3), low[:, :, 6:9].reshape(-1, 3), rows, check=False
         )
         wind = np.empty((n, N * k, 3))
         winds_batch(
             self._codes, self._offsets, self._wparams[lo:hi], 0, probes.reshape(n, N * k, 3),
-            self._owners_probe, self._times(lo, hi), wind,
+            self._owners_probe, times, wind,
         )  # fmt: skip
         noise = np.stack(
             [self.rngs[i]["sensor"].normal(0.0, c.probe_sigma, (N, k)) for i in range(lo, hi)]
@@ -681,7 +682,7 @@ class Task:
         self.readings[lo:hi] = w - low[:, :, 5:6]  # a probe on a climbing vehicle reads w - zdot
         mask = live.reshape(-1)
         self.bank.predict(mask, rows)
-        self.bank.update(probes, w.reshape(-1, k), mask, rows)
+        self.bank.update(probes, w.reshape(-1, k), mask, rows, check=False)
         self.maps[rows] = self.bank.map(rows)
 
     def step(self, actions: np.ndarray):
@@ -700,17 +701,19 @@ class Task:
         targets[:, :, 4:6] = v
         targets[:, :, 3] = self._yaw  # hold the heading of reset()
         wind_cm = np.empty((B, K + N, 3))
+        times = self._times(0, B)
         self._substeps(
             self.vehicles, self._integ, self._f_prev, self.crashed, targets, self._est_mode,
             self._codes, self._offsets, self._wparams, self._memo, self._dw_start,
-            self._times(0, B), self._h, self._n_sub, self._qp, self._gains,
+            times, self._h, self._n_sub, self._qp, self._gains,
             self._fleet_cfg.ground_altitude, wind_cm,
         )  # fmt: skip
+        times = times + c.dt  # each fleet's clock, as Fleet.advance moves it
         for b, fleet in enumerate(self.fleets):
-            fleet.time += c.dt
+            fleet.time = float(times[b])
             fleet.wind = wind_cm[b]
         confine(self.vehicles, c.bounds)
-        self._sense(0, B, was)
+        self._sense(0, B, was, times)
         self.t += 1
         low = self.vehicles[:, K:]
         # progress
@@ -725,7 +728,7 @@ class Task:
         if self._dw_start >= 0:
             winds_batch(
                 self._codes, self._offsets, self._wparams, self._dw_start,
-                pts.reshape(B, N * P, 3), self._owners_body, self._times(0, B), dw,
+                pts.reshape(B, N * P, 3), self._owners_body, times, dw,
             )  # fmt: skip
         exposure = np.maximum(-dw[:, :, 2], 0.0).reshape(B, N, P).mean(axis=2)
         # collisions with any other vehicle
@@ -763,7 +766,8 @@ class Task:
             gx, gy, c.crop, self.crashed, c.n_neighbours, 1.0 / c.half_width, 1.0 / c.max_speed,
             c.altitude, 1.0 / c.jet_W0, self.t / c.horizon, self._starts, out,
         )  # fmt: skip
-        out[~self._shown] = 0.0
+        if not self._shown.all():
+            out[~self._shown] = 0.0
         return out
 
     def infos(self) -> dict:
@@ -782,16 +786,19 @@ class Task:
             "team_exposure": self.exposure_total,
         }
         values = {
-            "distance_to_goal": self.distance,
-            "exposure": self.exposure,
-            "collisions": self.collisions,
-            "reached": self.reached,
-            "crashed": crashed,
+            "distance_to_goal": self.distance.copy(),
+            "exposure": self.exposure.copy(),
+            "collisions": self.collisions.copy(),
+            "reached": self.reached.copy(),
+            "crashed": crashed.copy(),
             "locator_error": error,
             **{k: np.repeat(v[:, None], N, axis=1) for k, v in team.items()},
         }
-        shown = self._shown
-        return {k: np.where(shown, v, np.zeros_like(v)) for k, v in values.items()}
+        hidden = ~self._shown
+        if hidden.any():
+            for v in values.values():
+                v[hidden] = 0
+        return values
 
     def state(self) -> np.ndarray:
         """(B, S) float32: every vehicle's (x, y) (upper first) and every goal / half-width,

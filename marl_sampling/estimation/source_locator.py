@@ -449,22 +449,29 @@ class SourceLocatorBank:
             raise ValueError(f"active must have shape ({n},), got {m.shape}")
         return m
 
-    def probe_positions(self, positions, attitudes, rows=None) -> np.ndarray:
+    def probe_positions(self, positions, attitudes, rows=None, check: bool = True) -> np.ndarray:
         """(n, k, 3) inertial probe positions, m, of vehicles at ``positions`` (n, 3) m with
-        3-2-1 ``attitudes`` (n, 3) rad."""
+        3-2-1 ``attitudes`` (n, 3) rad. ``check=False``: the arrays are float64 of the right
+        shapes (a batched env's own), not checked."""
         n = self._count(rows)
-        pos = as_array(positions, "positions", (n, 3))
-        att = as_array(attitudes, "attitudes", (n, 3))
+        if check:
+            pos = as_array(positions, "positions", (n, 3))
+            att = as_array(attitudes, "attitudes", (n, 3))
+        else:
+            pos, att = np.ascontiguousarray(positions), np.ascontiguousarray(attitudes)
         out = np.empty((n, self.n_probes, 3))
         bank_probe_positions(pos, att, self._offsets, out)
         return out
 
-    def update(self, probe_positions, readings, active=None, rows=None) -> None:
+    def update(self, probe_positions, readings, active=None, rows=None, check=True) -> None:
         """(3.50) for each posterior ``b`` with the readings (n, k) m/s (z up) of its probes at
-        ``probe_positions`` (n, k, 3) m."""
+        ``probe_positions`` (n, k, 3) m (``check=False`` as in ``probe_positions``)."""
         k, n, r = self.n_probes, self._count(rows), self._rows(rows)
-        pts = as_array(probe_positions, "SourceLocatorBank.update probe_positions", (n, k, 3))
-        z = as_array(readings, "SourceLocatorBank.update readings", (n, k))
+        if check:
+            pts = as_array(probe_positions, "SourceLocatorBank.update probe_positions", (n, k, 3))
+            z = as_array(readings, "SourceLocatorBank.update readings", (n, k))
+        else:
+            pts, z = np.ascontiguousarray(probe_positions), np.ascontiguousarray(readings)
         t = self.template
         gx, gy = t.axes
         mask = self._mask(active, n)
