@@ -599,6 +599,8 @@ class Task:
         self.t = np.zeros(B, np.int64)
         self.active = np.zeros((B, N), np.bool_)
         self._shown = np.zeros((B, N), np.bool_)  # observed and reported at the last step
+        self.live = np.zeros((B, N), np.bool_)  # neither reached nor crashed (the truncation
+        # ends ``active``, not this)
         self._counts = np.zeros((B, V), np.int64)
         self.rngs: list = [None] * B
         self.trail: list = []  # copy 0's agents' (x, y) per step, kept for rendering when B = 1
@@ -643,6 +645,7 @@ class Task:
         self.goals[i] = goals
         self.active[i] = True
         self._shown[i] = True
+        self.live[i] = True
         self.t[i] = 0
         self.bank.reset(slice(i * N, (i + 1) * N))
         self.distance[i] = np.hypot(*(starts - goals).T)
@@ -749,6 +752,7 @@ class Task:
         truncated = np.repeat((self.t >= c.horizon)[:, None], N, axis=1)
         done = reached | crashed
         self._shown = was
+        self.live &= ~done
         self.active = was & ~done & ~truncated
         if self.num_envs == 1:
             self.trail.append(low[0, :, :2].copy())
@@ -893,7 +897,7 @@ class raw_env(TaskParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         g0, g1 = c.grid_start, -c.grid_start
         d = 0.5 * c.grid_spacing
         post = task.bank.posterior()
-        live = task.active[0] if task.active[0].any() else np.ones(c.n_vehicles, np.bool_)
+        live = task.live[0] if task.live[0].any() else np.ones(c.n_vehicles, np.bool_)
         image = ax.imshow(
             post[live].sum(axis=0).T,
             origin="lower",
