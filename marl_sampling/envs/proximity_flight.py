@@ -733,7 +733,8 @@ class Task:
                 self._codes, self._offsets, self._wparams, self._dw_start,
                 pts.reshape(B, N * P, 3), self._owners_body, times, dw,
             )  # fmt: skip
-        exposure = np.maximum(-dw[:, :, 2], 0.0).reshape(B, N, P).mean(axis=2)
+        # the mean over the P points (ndarray.mean's sum and division, without its overhead)
+        exposure = np.add.reduce(np.maximum(-dw[:, :, 2], 0.0).reshape(B, N, P), axis=2) / P
         # collisions with any other vehicle
         collision_counts(self.vehicles, self._fleet_cfg.collision_distance, self._counts)
         collisions = self._counts[:, K:].copy()
@@ -784,9 +785,9 @@ class Task:
         est = self.maps.reshape(B, N, 1, 2)
         error = np.hypot(up[..., 0] - est[..., 0], up[..., 1] - est[..., 1]).min(axis=2)
         crashed = self.crashed[:, K:]
-        team = {
-            "team_reached_fraction": self.ever_reached.mean(axis=1),
-            "team_crash_fraction": crashed.mean(axis=1),
+        team = {  # the fractions as ndarray.mean computes them: a float64 sum, divided by N
+            "team_reached_fraction": np.add.reduce(self.ever_reached, 1, np.float64) / N,
+            "team_crash_fraction": np.add.reduce(crashed, 1, np.float64) / N,
             "team_exposure": self.exposure_total,
         }
         values = {

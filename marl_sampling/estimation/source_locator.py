@@ -503,7 +503,7 @@ class SourceLocatorBank:
     def map(self, rows=None) -> np.ndarray:
         """(n, 2) MAP grid points, m (the first on ties)."""
         gx, gy = self.axes
-        i, j = np.unravel_index(np.argmax(self.log_post[self._rows(rows)], axis=1), self.shape)
+        i, j = np.divmod(np.argmax(self.log_post[self._rows(rows)], axis=1), self.shape[1])
         return np.column_stack((gx[i], gy[j]))
 
     def mean_std(self) -> tuple[np.ndarray, np.ndarray]:
