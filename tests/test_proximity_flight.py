@@ -398,3 +398,31 @@ def test_make_vec_steps_the_batched_task_and_threads_give_the_same_episodes():
     assert runs[0] == runs[1]
     with pytest.raises(ValueError, match="threaded"):
         make_vec("proximity_flight_v0", 2, threaded=1)
+
+
+VEC_DIGEST = """
+import numpy as np
+from marl_sampling.envs.vector import make_vec
+from tests.recorded import trace_digest
+vec = make_vec("proximity_flight_v0", 3, n_vehicles=2, horizon=12, goal_radius=5.15)
+rng = np.random.default_rng(0)
+rec = [vec.reset(seed=[4, 5, 6])[0]]
+for _ in range(20):
+    out = vec.step(rng.uniform(-1, 1, (3, 2, 2)))
+    rec += [out[:4], out[4]["active"], vec.state()]
+print(trace_digest(rec))
+"""
+
+
+def test_the_batched_episodes_are_the_same_in_another_process():
+    """Three copies through an auto-reset, agents leaving at their goals: the same digest in a
+    fresh process (its generators, kernels and cache)."""
+    import subprocess
+    import sys
+
+    ns: dict = {}
+    exec(VEC_DIGEST.replace("print(trace_digest(rec))", "out = trace_digest(rec)"), ns)
+    proc = subprocess.run(
+        [sys.executable, "-c", VEC_DIGEST], capture_output=True, text=True, check=True
+    )
+    assert proc.stdout.strip() == ns["out"]
