@@ -56,9 +56,9 @@ Tasks. ``TeamVectorEnv`` takes any object with the attributes ``num_envs``, ``po
 ``observation_layout``, ``obs_dim``, ``act_dim``, ``state_dim``, ``active`` and the methods
 ``reset_copy(i, seed)``, ``step(actions)`` -> ``(rewards, terminated, truncated)``,
 ``observations()``, ``infos()``, ``state()``. An env module's ``Task`` (``target_detection``'s
-steps all copies in numba kernels; its PettingZoo env is the same task with B = 1) is used when
-there is one; otherwise ``LoopTask`` steps B single envs one after another (same episodes, no
-speed-up).
+and ``proximity_flight``'s step all copies in numba kernels; their PettingZoo envs are the same
+tasks with B = 1) is used when there is one; otherwise (``gp_coverage_v0``) ``LoopTask`` steps
+B single envs one after another (same episodes, no speed-up).
 """
 
 from __future__ import annotations
@@ -303,8 +303,9 @@ def make_vec(env_id: str, num_envs: int, autoreset_mode=None, threaded: bool = F
     vectorization_mode="vector_entry_point")`` builds). ``autoreset_mode``: a Gymnasium
     ``AutoresetMode`` (or its value or snake-case name); by default ``SameStep`` for a team env,
     Gymnasium's ``NextStep`` for a single-agent one. ``threaded``: spread the copies over numba's
-    threads where the env's kernels can (``target_detection_v0``, ``quadrotor_wind_v0``; the
-    same episodes at any thread count); ``ValueError`` for the others."""
+    threads where the env's kernels can (``target_detection_v0``, ``proximity_flight_v0``,
+    ``quadrotor_wind_v0``; the same episodes at any thread count); ``ValueError`` for the
+    others."""
     from marl_sampling import registry
 
     B = positive_int(num_envs, "num_envs")

@@ -42,11 +42,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from marl_sampling._validation import (
     as_array,
     finite_scalar,
+    flag,
     non_negative,
     positive,
     positive_int,
@@ -214,6 +215,48 @@ def _normalise_log(lp, top, prob):
 
 
 @njit(cache=True)
+def _update_row(lp, prob, gx, gy, jet, probes, readings, inv_sigma2, ex, ey, amp, ll):
+    """``bank_update`` of one posterior: lp, prob (nx ny,), probes (k, 3), readings (k,); ex
+    (k, nx), ey (k, ny), amp (k,), ll (nx ny,) scratch."""
+    nx = gx.size
+    ny = gy.size
+    zs, w0, c, nu = jet[2], jet[3], jet[4], jet[5]
+    k = probes.shape[0]
+    for q in range(k):
+        zeta = zs - probes[q, 2]
+        if zeta <= 0.0:
+            amp[q] = 0.0
+            continue
+        if zeta < c:
+            zeta = c
+        amp[q] = c / zeta * w0
+        a = w0 / (4.0 * zeta * nu)
+        for i in range(nx):
+            d = probes[q, 0] - gx[i]
+            ex[q, i] = math.exp(-a * d * d)
+        for j in range(ny):
+            d = probes[q, 1] - gy[j]
+            ey[q, j] = math.exp(-a * d * d)
+    top = -np.inf
+    for i in range(nx):
+        for j in range(ny):
+            acc = 0.0
+            for q in range(k):
+                d = readings[q] + amp[q] * ex[q, i] * ey[q, j]
+                acc += d * d
+            g = i * ny + j
+            ll[g] = -acc * inv_sigma2
+            if ll[g] > top:
+                top = ll[g]
+    peak = -np.inf
+    for g in range(nx * ny):
+        lp[g] += ll[g] - top
+        if lp[g] > peak:
+            peak = lp[g]
+    _normalise_log(lp, peak, prob)
+
+
+@njit(cache=True)
 def bank_update(log_post, prob, gx, gy, jet, probes, readings, active, inv_sigma2):
     """(3.50) for every active posterior, in place.
 
@@ -227,50 +270,61 @@ def bank_update(log_post, prob, gx, gy, jet, probes, readings, active, inv_sigma
     (zeta floored at C, nothing at and above the source, as ``jet_add``), so a probe costs
     nx + ny exponentials instead of nx ny.
     """
-    nx = gx.size
-    ny = gy.size
-    zs, w0, c, nu = jet[2], jet[3], jet[4], jet[5]
     k = probes.shape[1]
-    ex = np.empty((k, nx))
-    ey = np.empty((k, ny))
+    ex = np.empty((k, gx.size))
+    ey = np.empty((k, gy.size))
     amp = np.empty(k)
-    ll = np.empty(nx * ny)
+    ll = np.empty(gx.size * gy.size)
     for b in range(log_post.shape[0]):
-        if not active[b]:
-            continue
-        for q in range(k):
-            zeta = zs - probes[b, q, 2]
-            if zeta <= 0.0:
-                amp[q] = 0.0
-                continue
-            if zeta < c:
-                zeta = c
-            amp[q] = c / zeta * w0
-            a = w0 / (4.0 * zeta * nu)
-            for i in range(nx):
-                d = probes[b, q, 0] - gx[i]
-                ex[q, i] = math.exp(-a * d * d)
+        if active[b]:
+            _update_row(log_post[b], prob[b], gx, gy, jet, probes[b], readings[b], inv_sigma2,
+                        ex, ey, amp, ll)  # fmt: skip
+
+
+@njit(cache=True, parallel=True)
+def bank_update_threads(log_post, prob, gx, gy, jet, probes, readings, active, inv_sigma2):
+    """``bank_update`` with the posteriors spread over numba's threads (each row's arithmetic
+    is the serial kernel's: the same posteriors bit for bit at any thread count)."""
+    k = probes.shape[1]
+    for b in prange(log_post.shape[0]):
+        if active[b]:
+            ex = np.empty((k, gx.size))
+            ey = np.empty((k, gy.size))
+            amp = np.empty(k)
+            ll = np.empty(gx.size * gy.size)
+            _update_row(log_post[b], prob[b], gx, gy, jet, probes[b], readings[b], inv_sigma2,
+                        ex, ey, amp, ll)  # fmt: skip
+
+
+@njit(cache=True)
+def _predict_row(lp, prob, nx, ny, tx, tx_band, ty, ty_band, p, q):
+    """``bank_predict`` of one posterior: lp, prob (nx ny,); p, q (nx, ny) scratch."""
+    top = -np.inf
+    for g in range(nx * ny):
+        if lp[g] > top:
+            top = lp[g]
+    for i in range(nx):
+        for j in range(ny):
+            p[i, j] = math.exp(lp[i * ny + j] - top)
+    for i in range(nx):
+        for j in range(ny):
+            q[i, j] = 0.0
+        for m in range(tx_band[i, 0], tx_band[i, 1]):
+            t = tx[i, m]
             for j in range(ny):
-                d = probes[b, q, 1] - gy[j]
-                ey[q, j] = math.exp(-a * d * d)
-        top = -np.inf
-        for i in range(nx):
-            for j in range(ny):
-                acc = 0.0
-                for q in range(k):
-                    d = readings[b, q] + amp[q] * ex[q, i] * ey[q, j]
-                    acc += d * d
-                g = i * ny + j
-                ll[g] = -acc * inv_sigma2
-                if ll[g] > top:
-                    top = ll[g]
-        lp = log_post[b]
-        peak = -np.inf
-        for g in range(nx * ny):
-            lp[g] += ll[g] - top
+                q[i, j] += t * p[m, j]
+    peak = -np.inf
+    for i in range(nx):
+        for j in range(ny):
+            acc = 0.0
+            for m in range(ty_band[j, 0], ty_band[j, 1]):
+                acc += ty[j, m] * q[i, m]
+            g = i * ny + j
+            if acc > 0.0:
+                lp[g] = math.log(acc) + top
             if lp[g] > peak:
                 peak = lp[g]
-        _normalise_log(lp, peak, prob[b])
+    _normalise_log(lp, peak, prob)
 
 
 @njit(cache=True)
@@ -285,35 +339,19 @@ def bank_predict(log_post, prob, nx, ny, tx, tx_band, ty, ty_band, active):
     p = np.empty((nx, ny))
     q = np.empty((nx, ny))
     for b in range(log_post.shape[0]):
-        if not active[b]:
-            continue
-        lp = log_post[b]
-        top = -np.inf
-        for g in range(nx * ny):
-            if lp[g] > top:
-                top = lp[g]
-        for i in range(nx):
-            for j in range(ny):
-                p[i, j] = math.exp(lp[i * ny + j] - top)
-        for i in range(nx):
-            for j in range(ny):
-                q[i, j] = 0.0
-            for m in range(tx_band[i, 0], tx_band[i, 1]):
-                t = tx[i, m]
-                for j in range(ny):
-                    q[i, j] += t * p[m, j]
-        peak = -np.inf
-        for i in range(nx):
-            for j in range(ny):
-                acc = 0.0
-                for m in range(ty_band[j, 0], ty_band[j, 1]):
-                    acc += ty[j, m] * q[i, m]
-                g = i * ny + j
-                if acc > 0.0:
-                    lp[g] = math.log(acc) + top
-                if lp[g] > peak:
-                    peak = lp[g]
-        _normalise_log(lp, peak, prob[b])
+        if active[b]:
+            _predict_row(log_post[b], prob[b], nx, ny, tx, tx_band, ty, ty_band, p, q)
+
+
+@njit(cache=True, parallel=True)
+def bank_predict_threads(log_post, prob, nx, ny, tx, tx_band, ty, ty_band, active):
+    """``bank_predict`` with the posteriors spread over numba's threads (bit for bit the serial
+    kernel's posteriors at any thread count)."""
+    for b in prange(log_post.shape[0]):
+        if active[b]:
+            p = np.empty((nx, ny))
+            q = np.empty((nx, ny))
+            _predict_row(log_post[b], prob[b], nx, ny, tx, tx_band, ty, ty_band, p, q)
 
 
 def _band(op: np.ndarray) -> np.ndarray:
@@ -347,10 +385,20 @@ class SourceLocatorBank:
     to the ``template`` locator that validates them; its ``log_prior`` is shared by all.
     ``update`` and ``predict`` take an ``active`` mask (B,) (default all): a finished vehicle's
     posterior stays as it is. ``locator(b)`` gives posterior ``b`` as a ``SourceLocator``.
+
+    ``rows`` (``reset``, ``update``, ``predict``, ``map``): a slice of the posteriors to work on
+    alone, the arrays and masks then of its length (a batched env holds the N posteriors of each
+    of its B copies in one bank of B N rows, and resets or senses one copy at a time).
+
+    ``threaded`` (keyword, default False): ``update`` and ``predict`` spread the posteriors over
+    numba's threads (``numba.set_num_threads``); the same posteriors bit for bit.
     """
 
-    def __init__(self, n: int, *locator_args, **locator_kwargs):
+    def __init__(self, n: int, *locator_args, threaded: bool = False, **locator_kwargs):
         self.n = positive_int(n, "SourceLocatorBank.n")
+        self.threaded = flag(threaded, "SourceLocatorBank.threaded")
+        self._update = bank_update_threads if self.threaded else bank_update
+        self._predict = bank_predict_threads if self.threaded else bank_predict
         self.template = SourceLocator(*locator_args, **locator_kwargs)
         t = self.template
         self.shape = t.filter.shape
@@ -376,64 +424,86 @@ class SourceLocatorBank:
     def n_probes(self) -> int:
         return len(self._offsets)
 
-    def reset(self) -> None:
-        """Every posterior back to the prior."""
-        self.log_post[:] = self._prior
-        self.prob[:] = np.exp(self._prior)
+    def reset(self, rows: slice | None = None) -> None:
+        """Every posterior (of ``rows``) back to the prior."""
+        r = self._rows(rows)
+        self.log_post[r] = self._prior
+        self.prob[r] = np.exp(self._prior)
 
-    def _mask(self, active) -> np.ndarray:
+    def _rows(self, rows) -> slice:
+        if rows is None:
+            return slice(None)
+        if not isinstance(rows, slice) or rows.step not in (None, 1):
+            raise ValueError(f"rows must be a slice of step 1, got {rows!r}")
+        return rows
+
+    def _count(self, rows) -> int:
+        return len(range(*self._rows(rows).indices(self.n)))
+
+    def _mask(self, active, n=None) -> np.ndarray:
+        n = self.n if n is None else n
         if active is None:
-            return np.ones(self.n, np.bool_)
+            return np.ones(n, np.bool_)
         m = np.asarray(active, dtype=np.bool_)
-        if m.shape != (self.n,):
-            raise ValueError(f"active must have shape ({self.n},), got {m.shape}")
+        if m.shape != (n,):
+            raise ValueError(f"active must have shape ({n},), got {m.shape}")
         return m
 
-    def probe_positions(self, positions, attitudes) -> np.ndarray:
+    def probe_positions(self, positions, attitudes, rows=None, check: bool = True) -> np.ndarray:
         """(n, k, 3) inertial probe positions, m, of vehicles at ``positions`` (n, 3) m with
-        3-2-1 ``attitudes`` (n, 3) rad."""
-        pos = as_array(positions, "positions", (self.n, 3))
-        att = as_array(attitudes, "attitudes", (self.n, 3))
-        out = np.empty((self.n, self.n_probes, 3))
+        3-2-1 ``attitudes`` (n, 3) rad. ``check=False``: the arrays are float64 of the right
+        shapes (a batched env's own), not checked."""
+        n = self._count(rows)
+        if check:
+            pos = as_array(positions, "positions", (n, 3))
+            att = as_array(attitudes, "attitudes", (n, 3))
+        else:
+            pos, att = np.ascontiguousarray(positions), np.ascontiguousarray(attitudes)
+        out = np.empty((n, self.n_probes, 3))
         bank_probe_positions(pos, att, self._offsets, out)
         return out
 
-    def update(self, probe_positions, readings, active=None) -> None:
+    def update(self, probe_positions, readings, active=None, rows=None, check=True) -> None:
         """(3.50) for each posterior ``b`` with the readings (n, k) m/s (z up) of its probes at
-        ``probe_positions`` (n, k, 3) m."""
-        k = self.n_probes
-        pts = as_array(probe_positions, "SourceLocatorBank.update probe_positions", (self.n, k, 3))
-        z = as_array(readings, "SourceLocatorBank.update readings", (self.n, k))
+        ``probe_positions`` (n, k, 3) m (``check=False`` as in ``probe_positions``)."""
+        k, n, r = self.n_probes, self._count(rows), self._rows(rows)
+        if check:
+            pts = as_array(probe_positions, "SourceLocatorBank.update probe_positions", (n, k, 3))
+            z = as_array(readings, "SourceLocatorBank.update readings", (n, k))
+        else:
+            pts, z = np.ascontiguousarray(probe_positions), np.ascontiguousarray(readings)
         t = self.template
         gx, gy = t.axes
-        mask = self._mask(active)
-        bank_update(self.log_post, self.prob, gx, gy, t._params, pts, z, mask, 1.0 / t.sigma**2)
+        mask = self._mask(active, n)
+        lp, prob = self.log_post[r], self.prob[r]
+        self._update(lp, prob, gx, gy, t._params, pts, z, mask, 1.0 / t.sigma**2)
 
-    def predict(self, active=None) -> None:
+    def predict(self, active=None, rows=None) -> None:
         """The process-noise blur (2.1) of each active posterior (``process_noise`` per call)."""
         if self.template.process_noise == 0.0:
             return
         nx, ny = self.shape
-        bank_predict(
-            self.log_post,
-            self.prob,
+        r = self._rows(rows)
+        self._predict(
+            self.log_post[r],
+            self.prob[r],
             nx,
             ny,
             self._tx,
             self._tx_band,
             self._ty,
             self._ty_band,
-            self._mask(active),
+            self._mask(active, self._count(rows)),
         )
 
     def posterior(self) -> np.ndarray:
         """(n, nx, ny) grid-point probabilities, each summing to one (a copy of ``prob``)."""
         return self.prob.reshape(self.n, *self.shape).copy()
 
-    def map(self) -> np.ndarray:
+    def map(self, rows=None) -> np.ndarray:
         """(n, 2) MAP grid points, m (the first on ties)."""
         gx, gy = self.axes
-        i, j = np.unravel_index(np.argmax(self.log_post, axis=1), self.shape)
+        i, j = np.divmod(np.argmax(self.log_post[self._rows(rows)], axis=1), self.shape[1])
         return np.column_stack((gx[i], gy[j]))
 
     def mean_std(self) -> tuple[np.ndarray, np.ndarray]:
