@@ -612,3 +612,108 @@ class Fleet:
         )
         self.time += dt
         self.wind = wind_cm
+
+
+class CopyFleet(Fleet):
+    """A ``Fleet`` whose arrays are copy b's rows of a ``FleetStack``'s stacked ones: ``views``
+    maps ``"state"`` and the names of ``_BOUND`` to them; every ``reset`` (the env's, or a
+    caller's on ``env.fleet``) writes its fresh arrays into them, so that the stack's one kernel
+    call for all copies (``fleets_substeps``) steps what this fleet holds."""
+
+    _BOUND = ("crashed", "_integ", "_f_prev", "_yaw_ref", "_wparams", "_memo")
+
+    def __init__(self, config: FleetConfig, views: dict):
+        self._views = views
+        super().__init__(config, state=views["state"])
+
+    def reset(self, positions, t0: float = 0.0, yaw=None) -> None:
+        super().reset(positions, t0, yaw)
+        for name in self._BOUND:
+            view, value = self._views[name], getattr(self, name)
+            if value is view:
+                continue
+            if value.shape != view.shape:  # a wind whose layout differs from the stack's
+                raise ValueError(f"CopyFleet: {name} has shape {value.shape}, not {view.shape}")
+            view[...] = value
+            setattr(self, name, view)
+
+
+class FleetStack:
+    """B quadrotor fleets of one configuration and one wind layout (a batched env's copies) on
+    stacked arrays, advanced by one numba call: ``Fleet.advance``'s arithmetic for each copy,
+    bit for bit.
+
+    ``config``'s wind fixes the layout (which fields, how many parameters); each copy's own
+    fleet, ``start(b, config)``, may bring its own wind of that layout (e.g. gusts drawn per
+    episode). Public arrays, copy b in row b: ``vehicles`` (B, N, 12), ``crashed`` (B, N),
+    ``wparams`` (B, P) the wind kernel's parameters (with ``codes``, ``offsets``, ``dw_start``
+    the wind layout, ``params`` the vehicle's), and ``fleets`` the B ``CopyFleet`` views.
+    ``threaded``: the copies spread over numba's threads (the same bits).
+    """
+
+    def __init__(self, config: FleetConfig, num: int, threaded: bool = False):
+        if config.dynamics != "quadrotor":
+            raise ValueError("FleetStack steps quadrotor fleets (kinematic ones need no stack)")
+        template = Fleet(config)
+        self.config = config
+        self.threaded = flag(threaded, "threaded")
+        B, N = positive_int(num, "num"), config.n_vehicles
+        self.codes, self.offsets = template._spec.codes, template._spec.offsets
+        self.dw_start = template._dw_start
+        self.params, self._gains, self._est_mode = template._p, template._g, template._est_mode
+        self.vehicles = np.zeros((B, N, 12))
+        self.crashed = np.zeros((B, N), np.bool_)
+        self._integ = np.zeros((B, N, 3))
+        self._f_prev = np.zeros((B, N, 4))
+        self._yaw = np.zeros((B, N))
+        self.wparams = np.zeros((B, template._wparams.size))
+        self._memo = np.zeros((B,) + template._memo.shape)
+        self._targets = np.zeros((B, N, 7))  # Fleet.advance's: altitude, yaw, velocity
+        self._targets[:, :, 2] = config.altitude
+        self.fleets: list = [None] * B
+
+    def views(self, b: int) -> dict:
+        """Row b of the stacked arrays, keyed by the ``Fleet`` attribute each stands for."""
+        return {
+            "state": self.vehicles[b],
+            "crashed": self.crashed[b],
+            "_integ": self._integ[b],
+            "_f_prev": self._f_prev[b],
+            "_yaw_ref": self._yaw[b],
+            "_wparams": self.wparams[b],
+            "_memo": self._memo[b],
+        }
+
+    def start(self, b: int, config: FleetConfig | None = None) -> CopyFleet:
+        """A new fleet for copy b (``config`` default: the stack's), viewing row b; the caller
+        then ``reset``s it."""
+        self.fleets[b] = CopyFleet(self.config if config is None else config, self.views(b))
+        return self.fleets[b]
+
+    def times(self, lo: int = 0, hi: int | None = None) -> np.ndarray:
+        """The clocks (s) of copies lo ... hi - 1."""
+        return np.array([f.time for f in self.fleets[lo:hi]])
+
+    def advance(self, velocity_commands: np.ndarray, dt: float, altitude=None) -> np.ndarray:
+        """``Fleet.advance`` of every copy: commands (B, N, 2) m/s (saturated here), for ``dt``
+        s, at ``altitude`` (N,) m (default the config's). Returns the clocks after the step."""
+        c = self.config
+        n_sub = max(1, int(round(dt / c.physics_dt)))
+        targets = self._targets
+        targets[:, :, 4:6] = saturate_commands(velocity_commands, c.max_speed)
+        if altitude is not None:
+            targets[:, :, 2] = altitude
+        targets[:, :, 3] = self._yaw  # hold the heading of reset()
+        wind_cm = np.empty(self.vehicles.shape[:2] + (3,))
+        times = self.times()
+        substeps = fleets_substeps_threads if self.threaded else fleets_substeps
+        substeps(
+            self.vehicles, self._integ, self._f_prev, self.crashed, targets, self._est_mode,
+            self.codes, self.offsets, self.wparams, self._memo, self.dw_start,
+            times, dt / n_sub, n_sub, self.params, self._gains, c.ground_altitude, wind_cm,
+        )  # fmt: skip
+        times = times + dt  # each fleet's clock, as Fleet.advance moves it
+        for b, fleet in enumerate(self.fleets):
+            fleet.time = float(times[b])
+            fleet.wind = wind_cm[b]
+        return times

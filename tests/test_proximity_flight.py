@@ -10,6 +10,7 @@ from baselines.potential_field import PotentialFieldPolicy
 from marl_sampling.dynamics.quadrotor import sample_points
 from marl_sampling.envs import proximity_flight as pf
 from marl_sampling.estimation.source_locator import SourceLocator, SourceLocatorBank
+from marl_sampling.fleet import CopyFleet
 from tests.test_conformance import check_parallel_module
 from tests.twins import proximity_flight as obs_twin
 from tests.twins import source_locator as bank_twin
@@ -374,8 +375,9 @@ def test_the_batched_kernels_match_the_fleets_own_methods():
     assert counts.any()
     fleet = task.fleets[1]
     fleet.reset(fleet.positions)  # a caller's reset: the fleet stays the task's copy 1
-    views = task._views(1)
-    assert set(views) == {"state", *pf.CopyFleet._BOUND}
+    views = task.stack.views(1)
+    assert set(views) == {"state", *CopyFleet._BOUND}
+    assert np.shares_memory(fleet.state, task.vehicles[1])
     for name, view in views.items():
         assert np.shares_memory(getattr(fleet, name), view), name
 

@@ -148,11 +148,9 @@ from marl_sampling.fleet import (
     COMPENSATION,
     Fleet,
     FleetConfig,
+    FleetStack,
     config_with_overrides,
     confine,
-    fleets_substeps,
-    fleets_substeps_threads,
-    saturate_commands,
 )
 from marl_sampling.wind.downwash import JetDownwash
 from marl_sampling.wind.kernel import wind_batch
@@ -517,30 +515,6 @@ def collision_counts(states, distance, out):
                     out[b, j] += 1
 
 
-class CopyFleet(Fleet):
-    """A ``Fleet`` whose arrays are copy b's rows of a batched task's stacked ones: ``views``
-    maps ``"state"`` and the names of ``_BOUND`` to them; every ``reset`` (the env's, or a
-    caller's on ``env.fleet``) writes its fresh arrays into them, so that the task's one kernel
-    call for all copies (``fleet.fleets_substeps``) steps what this fleet holds."""
-
-    _BOUND = ("crashed", "_integ", "_f_prev", "_yaw_ref", "_wparams", "_memo")
-
-    def __init__(self, config: FleetConfig, views: dict):
-        self._views = views
-        super().__init__(config, state=views["state"])
-
-    def reset(self, positions, t0: float = 0.0, yaw=None) -> None:
-        super().reset(positions, t0, yaw)
-        for name in self._BOUND:
-            view, value = self._views[name], getattr(self, name)
-            if value is view:
-                continue
-            if value.shape != view.shape:  # a wind whose layout differs from the task's
-                raise ValueError(f"CopyFleet: {name} has shape {value.shape}, not {view.shape}")
-            view[...] = value
-            setattr(self, name, view)
-
-
 def _draw_upper(c: ProximityFlightConfig, rng) -> np.ndarray:
     """(K, 2) m, the upper vehicles' planar positions: uniform in the region, at least
     ``upper_separation`` apart (rejection, 1000 tries)."""
@@ -563,11 +537,12 @@ class Task:
     The PettingZoo env (``raw_env``) is this task with B = 1, and ``marl_sampling.make_vec``
     wraps it for B copies (``envs.vector.TeamVectorEnv``). The task owns every copy's world
     parts on stacked arrays: the K + N vehicles of each copy (B, K + N, 12), with their
-    controller integrators, rotor forces, crash flags and wind parameters (each copy's
-    ``CopyFleet`` views its rows; the gusts are drawn per episode), one ``SourceLocatorBank`` of
+    controller integrators, rotor forces, crash flags and wind parameters (a ``fleet.FleetStack``;
+    each copy's ``CopyFleet`` views its rows; the gusts are drawn per episode), one
+    ``SourceLocatorBank`` of
     B N posteriors (copy b's agents at rows b N ... b N + N - 1), goals, probe readings and
     scores. A step runs the fleets of all copies in one numba call
-    (``fleet.fleets_substeps``), the probes' and hubs' winds in one call each
+    (``FleetStack.advance``), the probes' and hubs' winds in one call each
     (``winds_batch``), the bank's predict and update in one call each, and the observations in
     one (``observations_batch``); only the generators' draws (a normal draw per copy) and the
     fleets' clocks go copy by copy.
@@ -583,7 +558,6 @@ class Task:
         step) spread the copies over numba's threads (``numba.set_num_threads``); the same
         episodes at any thread count."""
         self.threaded = flag(threaded, "threaded")
-        self._substeps = fleets_substeps_threads if self.threaded else fleets_substeps
         c = self.cfg = cfg
         B, K, N = num_envs, c.n_upper, c.n_vehicles
         V, k = K + N, len(c.probe_offsets)
@@ -609,23 +583,17 @@ class Task:
         self._fleet_cfg = c.fleet_config()
         # the wind layout every copy shares (Dryden gusts, then the mutual downwash); each
         # episode draws its own gusts' parameters into it
-        template = Fleet(dataclasses.replace(self._fleet_cfg, wind=DrydenGusts()))
-        self._codes, self._offsets = template._spec.codes, template._spec.offsets
-        self._dw_start = template._dw_start
-        self._qp, self._gains, self._est_mode = template._p, template._g, template._est_mode
-        self._n_sub = max(1, int(round(c.dt / self._fleet_cfg.physics_dt)))  # Fleet.advance's
-        self._h = c.dt / self._n_sub
-        self.vehicles = np.zeros((B, V, 12))
-        self.crashed = np.zeros((B, V), np.bool_)
-        self._integ = np.zeros((B, V, 3))
-        self._f_prev = np.zeros((B, V, 4))
-        self._yaw = np.zeros((B, V))
-        self._wparams = np.zeros((B, template._wparams.size))
-        self._memo = np.zeros((B,) + template._memo.shape)
-        self.fleets: list = [None] * B
+        self.stack = FleetStack(
+            dataclasses.replace(self._fleet_cfg, wind=DrydenGusts()), B, threaded=self.threaded
+        )
+        self.vehicles, self.crashed, self.fleets = (
+            self.stack.vehicles, self.stack.crashed, self.stack.fleets
+        )  # fmt: skip
+        self._codes, self._offsets = self.stack.codes, self.stack.offsets
+        self._wparams, self._dw_start, self._qp = (
+            self.stack.wparams, self.stack.dw_start, self.stack.params
+        )  # fmt: skip
         self.altitudes = np.concatenate((np.full(K, c.upper_altitude), np.full(N, c.altitude)))
-        self._targets = np.zeros((B, V, 7))  # Fleet.advance's: altitude, yaw, velocity
-        self._targets[:, :, 2] = self.altitudes
         self._owners_probe = np.repeat(np.arange(K, V), k)
         self._owners_body = np.repeat(np.arange(K, V), POINTS_PER_VEHICLE)
         self.goals = np.zeros((B, N, 2))
@@ -645,17 +613,6 @@ class Task:
         self._counts = np.zeros((B, V), np.int64)
         self.rngs: list = [None] * B
         self.trail: list = []  # copy 0's agents' (x, y) per step, kept for rendering when B = 1
-
-    def _views(self, i: int) -> dict:
-        return {
-            "state": self.vehicles[i],
-            "crashed": self.crashed[i],
-            "_integ": self._integ[i],
-            "_f_prev": self._f_prev[i],
-            "_yaw_ref": self._yaw[i],
-            "_wparams": self._wparams[i],
-            "_memo": self._memo[i],
-        }
 
     # ------------------------------------------------------------------ episodes
     def reset_copy(self, i: int, seed=None) -> None:
@@ -682,9 +639,8 @@ class Task:
         low, high = c.gust_sigma_range  # no draw for a single value: the same episodes
         sigma = low if low == high else rngs["wind"].uniform(low, high)
         gusts = DrydenGusts.from_rng(rngs["wind"], sigma=sigma)
-        fleet = CopyFleet(dataclasses.replace(self._fleet_cfg, wind=gusts), self._views(i))
+        fleet = self.stack.start(i, dataclasses.replace(self._fleet_cfg, wind=gusts))
         fleet.reset(np.column_stack((np.vstack((upper, starts)), self.altitudes)))
-        self.fleets[i] = fleet
         self.goals[i] = goals
         self.active[i] = True
         self._shown[i] = True
@@ -699,10 +655,7 @@ class Task:
         self.exposure_total[i] = 0.0
         if self.num_envs == 1:
             self.trail = [self.vehicles[0, c.n_upper :, :2].copy()]
-        self._sense(i, i + 1, self.active[i : i + 1], self._times(i, i + 1))
-
-    def _times(self, lo: int, hi: int) -> np.ndarray:
-        return np.array([f.time for f in self.fleets[lo:hi]])
+        self._sense(i, i + 1, self.active[i : i + 1], self.stack.times(i, i + 1))
 
     def _sense(self, lo: int, hi: int, live: np.ndarray, times: np.ndarray) -> None:
         """Copies lo ... hi - 1 at their fleets' ``times``: every lower vehicle's probe readings
@@ -741,23 +694,7 @@ class Task:
         was = self.active.copy()
         cmd = np.zeros((B, K + N, 2))
         cmd[:, K:] = planar_velocity(np.where(was[:, :, None], actions, 0.0), c.max_speed)
-        # Fleet.advance for every copy: saturation, the targets, the substeps in one call
-        v = saturate_commands(cmd, self._fleet_cfg.max_speed)
-        targets = self._targets
-        targets[:, :, 4:6] = v
-        targets[:, :, 3] = self._yaw  # hold the heading of reset()
-        wind_cm = np.empty((B, K + N, 3))
-        times = self._times(0, B)
-        self._substeps(
-            self.vehicles, self._integ, self._f_prev, self.crashed, targets, self._est_mode,
-            self._codes, self._offsets, self._wparams, self._memo, self._dw_start,
-            times, self._h, self._n_sub, self._qp, self._gains,
-            self._fleet_cfg.ground_altitude, wind_cm,
-        )  # fmt: skip
-        times = times + c.dt  # each fleet's clock, as Fleet.advance moves it
-        for b, fleet in enumerate(self.fleets):
-            fleet.time = float(times[b])
-            fleet.wind = wind_cm[b]
+        times = self.stack.advance(cmd, c.dt, self.altitudes)  # Fleet.advance, every copy
         confine(self.vehicles, c.bounds)
         self._sense(0, B, was, times)
         self.t += 1
