@@ -700,7 +700,8 @@ class FleetStack:
         c = self.config
         n_sub = max(1, int(round(dt / c.physics_dt)))
         targets = self._targets
-        targets[:, :, 4:6] = saturate_commands(velocity_commands, c.max_speed)
+        v = np.array(velocity_commands, dtype=np.float64)  # the caller's stays as it is
+        targets[:, :, 4:6] = saturate_commands(v, c.max_speed)
         if altitude is not None:
             targets[:, :, 2] = altitude
         targets[:, :, 3] = self._yaw  # hold the heading of reset()

@@ -1,5 +1,6 @@
 """The fleet layer: kinematic and quadrotor modes, mutual downwash, crashes, bad input."""
 
+import dataclasses
 import subprocess
 import sys
 
@@ -193,3 +194,33 @@ def test_fleet_overrides_are_checked_by_name():
         FleetConfig(gains="x")
     with pytest.raises(ValueError, match="mutual_downwash must be True or False"):
         FleetConfig(mutual_downwash="no")
+
+
+def test_fleet_stack_advances_each_copy_as_its_own_fleet_would():
+    """``FleetStack.advance``: B copies in one call, each bit for bit ``Fleet.advance`` of a
+    fleet of its own (gusts drawn per copy, mutual downwash); the caller's commands untouched."""
+    from marl_sampling.fleet import FleetStack
+
+    B, N = 3, 3
+    base = FleetConfig(n_vehicles=N, dynamics="quadrotor", mutual_downwash=True)
+    stack = FleetStack(dataclasses.replace(base, wind=DrydenGusts()), B)
+    alone = []
+    for b in range(B):
+        cfg = dataclasses.replace(base, wind=DrydenGusts.from_rng(np.random.default_rng(b)))
+        start = np.column_stack((np.arange(N) * 1.5, np.full(N, b * 0.5)))
+        stack.start(b, cfg).reset(start)
+        alone.append(Fleet(cfg))
+        alone[-1].reset(start)
+    cmd = np.random.default_rng(9).uniform(-3, 3, (4, B, N, 2))
+    for k in range(4):
+        given = cmd[k].copy()
+        times = stack.advance(given, 0.03)
+        assert given.tobytes() == cmd[k].tobytes()
+        for b, fleet in enumerate(alone):
+            fleet.advance(cmd[k, b], 0.03)
+            assert stack.vehicles[b].tobytes() == fleet.state.tobytes(), (k, b)
+            assert stack.fleets[b].wind.tobytes() == fleet.wind.tobytes(), (k, b)
+            assert times[b] == fleet.time == stack.fleets[b].time
+    assert np.abs(stack.vehicles[:, :, 3:5]).max() > 1e-3  # they moved
+    with pytest.raises(ValueError, match="quadrotor"):
+        FleetStack(FleetConfig(n_vehicles=2), 2)

@@ -47,6 +47,16 @@ def published() -> dict:
         },
     )
     out["td-info-gain"] = ("target_detection_v0", {"n_vehicles": 3, "info_gain_weight": 0.5})
+    # the copies' 6-DOF fleets stepped together (fleet.FleetStack), in gusts, mutual downwash
+    out["td-quadrotor-gusts"] = (
+        "target_detection_v0",
+        {
+            "dynamics": "quadrotor",
+            "n_vehicles": 3,
+            "wind": {"uniform": {"speed": 2.0}, "dryden": {"sigma": 0.5}},
+            "threshold": -4.0,
+        },
+    )
     # the text's sensor model (4.2.1: every report's response z = m + w), declaring often
     out["td-text-sensor"] = (
         "target_detection_v0",

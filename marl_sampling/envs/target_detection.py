@@ -137,6 +137,7 @@ from marl_sampling.fleet import (
     DYNAMICS,
     Fleet,
     FleetConfig,
+    FleetStack,
     config_with_overrides,
     confine,
     count_close_pairs,
@@ -438,10 +439,16 @@ class Task:
         self.state_dim = n * n + 2 * N + 2 * M
         self.P = np.zeros((B, n, n))
         self.seen = np.zeros((B, n, n), np.bool_)
-        self.vehicles = np.zeros((B, N, 12))
         self.target_xy = np.zeros((B, M, 2))
         fleet_cfg = c.fleet_config()
-        self.fleets = [Fleet(fleet_cfg, state=self.vehicles[i]) for i in range(B)]
+        self.stack = None  # quadrotor mode: the copies' fleets stepped in one call
+        if c.dynamics == "kinematic":
+            self.vehicles = np.zeros((B, N, 12))
+            self.fleets = [Fleet(fleet_cfg, state=self.vehicles[i]) for i in range(B)]
+        else:
+            self.stack = FleetStack(fleet_cfg, B, threaded=self.threaded)
+            self.vehicles = self.stack.vehicles
+            self.fleets = [self.stack.start(i) for i in range(B)]
         self.trackers = [
             LikelihoodRatioTracker(
                 n=n,
@@ -514,10 +521,9 @@ class Task:
             kinematic_advance(self.vehicles, saturate_commands(cmd, c.max_speed), c.dt)
             for fleet in self.fleets:
                 fleet.time += c.dt
-        else:
-            for i, fleet in enumerate(self.fleets):
-                fleet.advance(cmd[i], c.dt)  # 6-DOF in wind
-                self._crashed[i] = fleet.crashed
+        else:  # 6-DOF in wind, every copy's fleet in one call
+            self.stack.advance(cmd, c.dt)
+            self._crashed[:] = self.stack.crashed
         confine(self.vehicles, c.bounds)  # agents stay in Omega (4.3)
         self._move_targets()
         centres, radii = self._footprints()
