@@ -38,20 +38,22 @@ class Frame:
 
 
 def footprints(positions, fov_half_angle: float, attitudes=None):
-    """Footprint centres (N, 2) m and radii (N,) m of downward cameras at ``positions`` (N, 3)."""
+    """Footprint centres (..., N, 2) m and radii (..., N) m of downward cameras at ``positions``
+    (..., N, 3) m, the camera along the body z axis where ``attitudes`` (..., N, 3) rad are given
+    (a batched env passes its (B, N, 3) arrays: the same arithmetic element by element)."""
     pos = np.asarray(positions, dtype=np.float64)
-    height = np.maximum(pos[:, 2], 0.0)
+    height = np.maximum(pos[..., 2], 0.0)
     radii = height * math.tan(fov_half_angle)
-    centres = pos[:, :2].copy()
+    centres = pos[..., :2].copy()
     if attitudes is not None:
         att = np.asarray(attitudes, dtype=np.float64)
-        phi, theta, psi = att[:, 0], att[:, 1], att[:, 2]
+        phi, theta, psi = att[..., 0], att[..., 1], att[..., 2]
         # the body z axis in the inertial frame, third column of (3.5)
         bx = np.cos(phi) * np.sin(theta) * np.cos(psi) + np.sin(phi) * np.sin(psi)
         by = np.cos(phi) * np.sin(theta) * np.sin(psi) - np.sin(phi) * np.cos(psi)
         bz = np.maximum(np.cos(phi) * np.cos(theta), 1e-3)
-        centres[:, 0] -= height * bx / bz
-        centres[:, 1] -= height * by / bz
+        centres[..., 0] -= height * bx / bz
+        centres[..., 1] -= height * by / bz
     return centres, radii
 
 

@@ -592,8 +592,7 @@ class Task:
             centres = self.vehicles[:, :, :2].copy()
             radii = np.maximum(self.vehicles[:, :, 2], 0.0) * math.tan(c.fov_half_angle)
             return centres, radii
-        feet = [footprints(f.positions, c.fov_half_angle, f.attitudes) for f in self.fleets]
-        return np.stack([f[0] for f in feet]), np.stack([f[1] for f in feet])
+        return footprints(self.vehicles[:, :, :3], c.fov_half_angle, self.vehicles[:, :, 6:9])
 
     def _update_trackers(self, centres, radii) -> np.ndarray:
         """The frames' (4.4) updates, scaled by 1/N, then the mean normalisation; returns the
