@@ -34,7 +34,13 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import njit
 
-from marl_sampling._validation import as_array, finite_scalar, non_negative, positive
+from marl_sampling._validation import (
+    as_array,
+    finite_scalar,
+    non_negative,
+    open_interval,
+    positive,
+)
 from marl_sampling._vecmath import sin_cos
 from marl_sampling.dynamics.quadrotor import (
     P_FMAX,
@@ -88,9 +94,7 @@ class FLGains:
     def __post_init__(self):
         for f in fields(self):
             non_negative(getattr(self, f.name), f"FLGains.{f.name}")
-        positive(self.max_tilt, "FLGains.max_tilt")
-        if self.max_tilt >= 0.5 * math.pi:
-            raise ValueError(f"FLGains.max_tilt must be below pi/2, got {self.max_tilt}")
+        open_interval(self.max_tilt, "FLGains.max_tilt", 0.0, 0.5 * math.pi, "(0, pi/2) rad")
 
     def as_array(self) -> np.ndarray:
         return np.array([getattr(self, f.name) for f in fields(self)], dtype=np.float64)
