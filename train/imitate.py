@@ -4,14 +4,19 @@
         [--config n_vehicles=10] [--copies 20] [--rounds 3] [--hidden 64 64] --out runs/td_bc
 
 Round 0 rolls out the teacher (``baselines.make(teacher, env)``, from observations only) on
-``--copies`` batched copies (``marl_sampling.make_vec``) for one horizon and records every
-agent's (observation, teacher action); each later round rolls out the student trained so far
+``--copies`` batched copies (``marl_sampling.make_vec``, auto-resetting) for one horizon of
+steps and records every acting agent's (observation, teacher action) (agents that have left, as
+in ``proximity_flight_v0``, are skipped); each later round rolls out the student trained so far
 and labels the observations it visits with the teacher's actions (DAgger), and the student is
 trained again on everything. The student is the runner's MLP (``train.common``: tanh hidden
 layers, ``output: tanh_scale``), fitted by the squared error of its action, tanh(out), to the
 teacher's, on inputs standardised by round 0's mean and std (folded into the first layer on
 export, so the policy reads raw observations, as BenchMARL's actor does). The rollouts' seeds
-start at ``--seed`` * 1000 + 100000, away from the scenarios'.
+start at ``--seed`` * 1000 + 100000, away from the scenarios'. Each round logs the rollout's
+team return per episode (the runner's ``return``, each copy's first episode) and, on
+``target_detection_v0``, its captures.
+
+    python -m train.imitate --task proximity_flight_v0 --teacher potential_field --out runs/pf_bc
 
 The result is a policy directory (``eval.run --policy policy:DIR``, ``algo: bc``) that
 ``train.benchmarl --init-policy DIR`` can start from. Torch runs on one thread.
@@ -53,6 +58,9 @@ class Args:
     """Adam step size"""
     hidden: list = field(default_factory=lambda: [64, 64])
     """hidden layer sizes of the MLP"""
+    std_floor: float = 1e-3
+    """smallest std of an input's standardisation (an input nearly constant in round 0 is
+    divided by this, so a larger floor keeps rare values of it from saturating the MLP)"""
     seed: int = 0
     """seed of torch and of the rollouts"""
     out: str = "runs/imitate"
@@ -62,16 +70,29 @@ class Args:
 
 
 def rollout(vec, act, seed: int):
-    """Observations (T B N, D) visited and the episode's captures (B,) under ``act``."""
+    """One horizon of steps of every copy under ``act`` (``vec`` auto-resets, so a copy whose
+    episode ends early, as in ``proximity_flight_v0``, starts its next one): the observations
+    (M, D) of the agents that were acting, and per copy the team return of its first episode
+    (the runner's ``return``: the agents' mean return, (B,)) and that episode's captures (B,),
+    or None where the env reports none."""
     obs, _ = vec.reset(seed=seed)
     B, N, D = obs.shape
-    seen, caps = [], np.zeros(B)
+    seen, ret, caps = [], np.zeros(B), np.zeros(B)
+    first = np.ones(B, bool)  # the copy is still in its first episode
+    has_caps = None
     for t in range(vec.cfg.horizon):
-        seen.append(obs.reshape(-1, D).copy())
-        obs, _, _, _, info = vec.step(act(obs.reshape(-1, D)).reshape(B, N, -1))
-        last = info["final_info"] if "final_info" in info and t == vec.cfg.horizon - 1 else info
-        caps += last["captures"][:, 0]
-    return np.concatenate(seen), caps
+        seen.append(obs[vec.active].copy())
+        obs, rew, term, trunc, info = vec.step(act(obs.reshape(-1, D)).reshape(B, N, -1))
+        ret += np.where(first, rew.mean(axis=1), 0.0)
+        ended = info.get("_final_obs", np.zeros(B, bool))
+        last = info["final_info"] if ended.any() else info
+        if has_caps is None:
+            has_caps = "captures" in info
+        if has_caps:
+            step_caps = np.where(ended, last["captures"][:, 0], info["captures"][:, 0])
+            caps += np.where(first, step_caps, 0.0)
+        first &= ~ended
+    return np.concatenate(seen), ret, (caps if has_caps else None)
 
 
 def train(args: Args) -> dict:
@@ -81,6 +102,8 @@ def train(args: Args) -> dict:
     import marl_sampling
 
     common.set_torch_threads(args.torch_threads)
+    if not args.std_floor > 0:
+        raise ValueError(f"--std-floor must be positive, got {args.std_floor}")
     torch.manual_seed(args.seed)
     config = common.parse_overrides(args.config)
     env = marl_sampling.make(args.task, **config)
@@ -112,10 +135,10 @@ def train(args: Args) -> dict:
     start = time.perf_counter()
     for r in range(args.rounds):
         seed = 100_000 + 1000 * args.seed + r * args.copies
-        obs, caps = rollout(vec, teach if r == 0 else student, seed)
+        obs, ret, caps = rollout(vec, teach if r == 0 else student, seed)
         X, Y = np.concatenate([X, obs]), np.concatenate([Y, teach(obs)])
         if r == 0:
-            mean, std = X.mean(axis=0), np.maximum(X.std(axis=0), 1e-3)
+            mean, std = X.mean(axis=0), np.maximum(X.std(axis=0), args.std_floor)
         Xt, Yt = torch.as_tensor((X - mean) / std), torch.as_tensor(Y)
         for _ in range(args.epochs):
             perm = torch.randperm(len(Xt))
@@ -128,10 +151,14 @@ def train(args: Args) -> dict:
         with torch.no_grad():
             fit = float(((torch.tanh(net(Xt)) - Yt) ** 2).sum(dim=1).mean())
         who = args.teacher if r == 0 else "student"
-        log.append({"round": r, "rollout": who, "captures_per_episode": float(caps.mean()),
-                    "samples": len(X), "mse": fit})  # fmt: skip
-        print(f"round {r}: {who} rollout captures/episode {caps.mean():.2f}; "
-              f"{len(X)} samples, mse {fit:.4f}", flush=True)  # fmt: skip
+        entry = {"round": r, "rollout": who, "return_per_episode": float(ret.mean()),
+                 "samples": len(X), "mse": fit}  # fmt: skip
+        line = f"round {r}: {who} rollout return/episode {ret.mean():.3f}"
+        if caps is not None:
+            entry["captures_per_episode"] = float(caps.mean())
+            line += f", captures/episode {caps.mean():.2f}"
+        log.append(entry)
+        print(f"{line}; {len(X)} samples, mse {fit:.4f}", flush=True)
     arrays = {}
     linears = [m for m in net if isinstance(m, torch.nn.Linear)]
     for i, m in enumerate(linears):
