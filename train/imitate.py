@@ -7,7 +7,9 @@ Round 0 rolls out the teacher (``baselines.make(teacher, env)``, from observatio
 ``--copies`` batched copies (``marl_sampling.make_vec``, auto-resetting) for one horizon of
 steps and records every acting agent's (observation, teacher action) (agents that have left, as
 in ``proximity_flight_v0``, are skipped); each later round rolls out the student trained so far
-and labels the observations it visits with the teacher's actions (DAgger), and the student is
+while the teacher labels, step by step, the observations it visits (DAgger; one teacher per
+copy, following the student's episode, so a team baseline with state such as ``stc_splay``
+labels as it would act there), and the student is
 trained again on everything. The student is the runner's MLP (``train.common``: tanh hidden
 layers, ``output: tanh_scale``), fitted by the squared error of its action, tanh(out), to the
 teacher's, on inputs standardised by round 0's mean and std (folded into the first layer on
@@ -33,6 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from marl_sampling.envs._common import planar_velocity
 from train import common
 
 
@@ -69,20 +72,64 @@ class Args:
     """torch intra-op threads"""
 
 
-def rollout(vec, act, seed: int):
-    """One horizon of steps of every copy under ``act`` (``vec`` auto-resets, so a copy whose
-    episode ends early, as in ``proximity_flight_v0``, starts its next one): the observations
-    (M, D) of the agents that were acting, and per copy the team return of its first episode
-    (the runner's ``return``: the agents' mean return, (B,)) and that episode's captures (B,),
-    or None where the env reports none."""
+class Teachers:
+    """One instance of the baseline ``name`` per env copy, so that a team baseline with state
+    (``stc_splay``'s path follower keeps each vehicle's path coordinate from step to step)
+    plans for its own copy's agents only; each is reset when its copy starts an episode."""
+
+    def __init__(self, name: str, task: str, config: dict, copies: int):
+        import baselines
+        import marl_sampling
+
+        self.agents = marl_sampling.make(task, **config).possible_agents
+        self.policies = [
+            baselines.make(name, marl_sampling.make(task, **config)) for _ in range(copies)
+        ]
+
+    def reset(self, mask) -> None:
+        for b in np.flatnonzero(mask):
+            self.policies[b].reset()
+
+    def __call__(self, obs, active) -> np.ndarray:
+        """The teachers' actions (B, N, A) float32 on ``obs`` (B, N, D) for the ``active``
+        (B, N) agents (zeros for the others)."""
+        B, N, _ = obs.shape
+        out = None
+        for b, policy in enumerate(self.policies):
+            acting = np.flatnonzero(active[b])
+            if not len(acting):
+                continue
+            got = policy.act({self.agents[n]: obs[b, n] for n in acting})
+            if out is None:
+                out = np.zeros((B, N, len(got[self.agents[acting[0]]])), np.float32)
+            for n in acting:
+                out[b, n] = got[self.agents[n]]
+        return out
+
+
+def rollout(vec, teachers: Teachers, student=None, seed: int = 0):
+    """One horizon of steps of every copy (``vec`` auto-resets, so a copy whose episode ends
+    early, as in ``proximity_flight_v0``, starts its next one), acted by the teachers or, given
+    ``student`` ((M, D) -> (M, A)), by it, the teachers labelling every step online (DAgger).
+    Returns the observations (M, D) of the agents that were acting, the teachers' actions
+    (M, A) on them, and per copy the team return of its first episode (the runner's
+    ``return``: the agents' mean return, (B,)) and that episode's captures (B,), or None where
+    the env reports none."""
     obs, _ = vec.reset(seed=seed)
     B, N, D = obs.shape
-    seen, ret, caps = [], np.zeros(B), np.zeros(B)
+    teachers.reset(np.ones(B, bool))
+    seen, labels, ret, caps = [], [], np.zeros(B), np.zeros(B)
     first = np.ones(B, bool)  # the copy is still in its first episode
     has_caps = None
     for t in range(vec.cfg.horizon):
-        seen.append(obs[vec.active].copy())
-        obs, rew, term, trunc, info = vec.step(act(obs.reshape(-1, D)).reshape(B, N, -1))
+        active = vec.active
+        label = teachers(obs, active)
+        seen.append(obs[active].copy())
+        # the label is the action the env applies: a norm above 1 is clipped to 1 (stc_splay
+        # asks for more while it converges onto its path), which tanh can represent
+        labels.append(planar_velocity(label[active], 1.0))
+        act = label if student is None else student(obs.reshape(-1, D)).reshape(B, N, -1)
+        obs, rew, term, trunc, info = vec.step(act)
         ret += np.where(first, rew.mean(axis=1), 0.0)
         ended = info.get("_final_obs", np.zeros(B, bool))
         last = info["final_info"] if ended.any() else info
@@ -92,13 +139,13 @@ def rollout(vec, act, seed: int):
             step_caps = np.where(ended, last["captures"][:, 0], info["captures"][:, 0])
             caps += np.where(first, step_caps, 0.0)
         first &= ~ended
-    return np.concatenate(seen), ret, (caps if has_caps else None)
+        teachers.reset(ended)
+    return np.concatenate(seen), np.concatenate(labels), ret, (caps if has_caps else None)
 
 
 def train(args: Args) -> dict:
     import torch
 
-    import baselines
     import marl_sampling
 
     common.set_torch_threads(args.torch_threads)
@@ -107,13 +154,9 @@ def train(args: Args) -> dict:
     torch.manual_seed(args.seed)
     config = common.parse_overrides(args.config)
     env = marl_sampling.make(args.task, **config)
-    teacher = baselines.make(args.teacher, env)
+    teachers = Teachers(args.teacher, args.task, config, args.copies)
     vec = marl_sampling.make_vec(args.task, args.copies, **config)
     low = env.action_space(env.possible_agents[0]).low
-
-    def teach(obs):
-        out = teacher.act({i: o for i, o in enumerate(obs)})
-        return np.stack([out[i] for i in range(len(obs))]).astype(np.float32)
 
     D, A = obs_dim, act_dim = vec.single_observation_space.shape[0], len(low)
     sizes = [obs_dim, *[int(h) for h in args.hidden], act_dim]
@@ -135,8 +178,8 @@ def train(args: Args) -> dict:
     start = time.perf_counter()
     for r in range(args.rounds):
         seed = 100_000 + 1000 * args.seed + r * args.copies
-        obs, ret, caps = rollout(vec, teach if r == 0 else student, seed)
-        X, Y = np.concatenate([X, obs]), np.concatenate([Y, teach(obs)])
+        obs, labels, ret, caps = rollout(vec, teachers, None if r == 0 else student, seed)
+        X, Y = np.concatenate([X, obs]), np.concatenate([Y, labels])
         if r == 0:
             mean, std = X.mean(axis=0), np.maximum(X.std(axis=0), args.std_floor)
         Xt, Yt = torch.as_tensor((X - mean) / std), torch.as_tensor(Y)

@@ -1,0 +1,56 @@
+"""Every shipped policy (``policies/*/``) loads as ``eval.run`` loads it (``policy:DIR``, NumPy
+only) on its env's ``dissertation`` scenario and acts there: actions of the action space's
+shape, finite, inside the Box, a function of the observation (the same observations give the
+same actions; different ones, different actions), for a few steps of a real episode. No scores:
+those are the leaderboard's (README) and the training docs' (docs/training-*.md)."""
+
+import pathlib
+
+import numpy as np
+import pytest
+
+import marl_sampling
+from eval.policies import make_policy, read_manifest
+from train.common import default_scenario
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SHIPPED = sorted(p.parent.name for p in (ROOT / "policies").glob("*/manifest.json"))
+STEPS = 5
+
+
+def test_the_policies_of_issue_16_are_shipped():
+    assert {"td_ippo_bc", "pf_ippo_bc"} <= set(SHIPPED)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_a_shipped_policy_loads_and_acts_on_its_scenario(name):
+    from eval.suites import get_scenario
+
+    path = ROOT / "policies" / name
+    manifest = read_manifest(path)
+    scenario = get_scenario(default_scenario(manifest.env_id))
+    env = marl_sampling.make(manifest.env_id, **scenario.config)
+    policy = make_policy(f"policy:{path}", env)
+    obs, _ = env.reset(seed=int(scenario.seeds[0]))
+    policy.reset(int(scenario.seeds[0]))
+    space = env.action_space(env.possible_agents[0])
+    for _ in range(STEPS):
+        if not env.agents:
+            break
+        actions = policy.act(obs)
+        assert set(actions) == set(obs)
+        for a in actions.values():
+            a = np.asarray(a)
+            assert a.shape == space.shape
+            assert np.all(np.isfinite(a))
+            assert np.all(a >= space.low - 1e-6) and np.all(a <= space.high + 1e-6)
+        again = policy.act(obs)
+        for agent in actions:
+            np.testing.assert_array_equal(actions[agent], again[agent])
+        obs, *_ = env.step(actions)
+    # the actions depend on the observation: two different agents' views give different ones
+    views = list(obs.values())
+    assert len(views) >= 2
+    acts = list(policy.act(obs).values())
+    assert not np.allclose(views[0], views[1])
+    assert not np.allclose(acts[0], acts[1])
