@@ -255,3 +255,37 @@ def test_algorithm_config_overrides_the_yaml_and_refuses_unknown_keys():
     args = tb.parse_args(["--algorithm-config", "bogus=1"])
     with pytest.raises(ValueError, match="bogus"):
         tb.check_args(args)
+
+
+@pytest.mark.parametrize("warmup", [0, 120])
+def test_critic_warmup_holds_the_actor_for_its_frames(tmp_path, warmup):
+    """``--critic-warmup F``: the actor exported after the first batch (120 frames) is still
+    the ``--init-policy`` clone when F = 120 (only the critic learned) and has moved when F = 0;
+    after the warm-up the actor learns (the second batch moves it)."""
+    from safetensors.numpy import load_file
+
+    from train import benchmarl as tb
+    from train import imitate
+
+    bc = tmp_path / "bc"
+    assert imitate.main(["--config", *[f"{k}={v}" for k, v in CONFIG.items()], "--copies", "1",
+                         "--rounds", "1", "--epochs", "1", "--batch", "64", "--hidden", "32",
+                         "32", "--out", str(bc)]) == 0  # fmt: skip
+    out = tmp_path / "run"
+    assert tb.main(["--algorithm", "ippo", *FLAGS, "--frames", "240", "--init-policy", str(bc),
+                    "--critic-warmup", str(warmup), "--out", str(out)]) == 0  # fmt: skip
+    clone = load_file(str(bc / "weights.safetensors"))
+    first = load_file(str(out / "checkpoints" / "frames_120" / "weights.safetensors"))
+    last = load_file(str(out / "checkpoints" / "frames_240" / "weights.safetensors"))
+    same = all(np.allclose(first[k], clone[k], atol=1e-6) for k in clone)
+    assert same == (warmup == 120)
+    assert not all(np.allclose(last[k], first[k], atol=1e-6) for k in clone)
+
+
+def test_critic_warmup_is_refused_off_policy_and_negative():
+    from train import benchmarl as tb
+
+    for flags, match in ((["--algorithm", "masac", "--critic-warmup", "10"], "on-policy|for"),
+                         (["--critic-warmup", "-1"], "critic-warmup")):  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            tb.check_args(tb.parse_args(flags))

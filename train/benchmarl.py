@@ -140,6 +140,10 @@ class Args:
     layers become the loc half of the actor, the scale half starts at --init-std"""
     init_std: float = 0.3
     """with --init-policy: the actor's initial action std (before tanh)"""
+    critic_warmup: int = 0
+    """on-policy: frames during which only the critic learns (the actor's optimiser runs with
+    step size 0), so that a critic starting from scratch values the --init-policy actor before
+    its advantages move it"""
     frame_skip: int = 1
     """env steps per decision in training (the TorchRL adapter's frame_skip: the action held,
     the rewards summed); frames and gamma count decisions; the exported policy acts every step"""
@@ -169,6 +173,10 @@ def check_args(args: Args) -> None:
             raise ValueError(
                 f"--{name.replace('_', '-')} must be positive, got {getattr(args, name)}"
             )
+    if args.critic_warmup < 0:
+        raise ValueError(f"--critic-warmup must be >= 0, got {args.critic_warmup}")
+    if args.critic_warmup and args.algorithm not in ON_POLICY:
+        raise ValueError(f"--critic-warmup is for {ON_POLICY}, not {args.algorithm}")
     algorithm_config(args.algorithm, args.algorithm_config)  # ValueError for an unknown key
     if args.frames_per_batch % args.n_envs:
         raise ValueError(
@@ -397,6 +405,27 @@ def export(experiment, path, args: Args, config: dict, extra: dict | None = None
     )
 
 
+class CriticWarmup(Callback):
+    """The BenchMARL ``Callback`` of ``--critic-warmup``: after each collected batch, the step
+    size of every group's actor optimiser (``loss_objective``) is 0 while the frames so far are
+    at most ``frames``, and ``lr`` after (the batch's updates follow the call)."""
+
+    def __init__(self, frames: int, lr: float):
+        super().__init__()
+        self.frames, self.lr = int(frames), float(lr)
+
+    def on_batch_collected(self, batch):
+        exp = self.experiment
+        lr = 0.0 if exp.total_frames <= self.frames else self.lr
+        for optimisers in exp.optimizers.values():
+            if "loss_objective" in optimisers:
+                for group in optimisers["loss_objective"].param_groups:
+                    group["lr"] = lr
+
+    def __getstate__(self):  # BenchMARL pickles the callbacks into config.pkl: nothing of ours
+        return {}
+
+
 class RunnerEvaluation(Callback):
     """The BenchMARL ``Callback`` that, after each of BenchMARL's own evaluations, exports the
     actor to ``out/checkpoints/frames_N`` and runs ``evaluator`` on it (the runner's format,
@@ -489,13 +518,16 @@ def train(args: Args) -> dict:
     if args.temperature_reward:
         task_config["temperature_reward"] = args.temperature_reward
     task = getattr(MarlSamplingTask, args.task.upper()).get_task(task_config)
+    callbacks = [RunnerEvaluation(args, out, config, evaluator, say)] if evaluator else []
+    if args.critic_warmup:
+        callbacks.append(CriticWarmup(args.critic_warmup, args.lr))
     exp = Experiment(
         task=task,
         algorithm_config=algorithm_config(args.algorithm, args.algorithm_config),
         model_config=model_config(args),
         seed=args.seed,
         config=experiment_config(args, out / "benchmarl", restore),
-        callbacks=[RunnerEvaluation(args, out, config, evaluator, say)] if evaluator else [],
+        callbacks=callbacks,
     )
     if args.init_policy and restore is None:
         load_actor(exp, args.init_policy, args.init_std)

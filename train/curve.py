@@ -1,13 +1,16 @@
 """Draw the periodic evaluations of training runs (their ``training_curve.json``) as one PNG.
 
     python -m train.curve runs/a/training_curve.json [runs/b/training_curve.json ...] \\
-        [--labels A B ...] [--offsets 0 1000 ...] --out docs/training-x.png
+        [--labels A B ...] [--offsets 0 1000 ...] [--hline "lawnmower=0.085" ...] \
+        --out docs/training-x.png
 
 Each curve is its evaluations' mean with the 95% interval as a band, against training
 agent-steps (``--offsets`` shifts a curve, e.g. a fine-tune by the samples of the clone it
 started from); the best analytic baseline of the first curve (its mean over the same episodes,
-recorded by ``train.common.Evaluator``) is the dashed line with its interval dotted. The
-y-axis is the scenario's primary metric. Nothing is recomputed: the figure shows what the runs
+recorded by ``train.common.Evaluator``) is the dashed line with its interval dotted;
+``--hline NAME=VALUE`` draws further reference values (another baseline on the same episodes).
+The y-axis is the scenario's primary metric ("best" in the printed summary follows its
+direction). Nothing is recomputed: the figure shows what the runs
 recorded.
 """
 
@@ -19,7 +22,7 @@ import pathlib
 import sys
 
 
-def draw(paths, out, labels=None, offsets=None, title: str = "") -> dict:
+def draw(paths, out, labels=None, offsets=None, title: str = "", hlines=()) -> dict:
     """Write the figure to ``out``; returns each curve's last and best mean and the baseline."""
     import matplotlib
 
@@ -33,6 +36,17 @@ def draw(paths, out, labels=None, offsets=None, title: str = "") -> dict:
     offsets = list(offsets or [0] * len(curves))
     if len(labels) != len(curves) or len(offsets) != len(curves):
         raise ValueError("--labels and --offsets need one entry per curve")
+    from eval.metrics import higher_is_better, primary
+    from eval.suites import get_scenario
+
+    env_id = get_scenario(curves[0]["scenario"]).env
+    best = max if higher_is_better(env_id, primary(env_id)) else min
+    refs = []
+    for item in hlines:
+        name, sep, value = str(item).rpartition("=")
+        if not sep or not name:
+            raise ValueError(f"--hline {item!r} must look like NAME=VALUE")
+        refs.append((name, float(value)))
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     summary = {}
     for curve, label, off in zip(curves, labels, offsets):
@@ -43,7 +57,7 @@ def draw(paths, out, labels=None, offsets=None, title: str = "") -> dict:
         hi = [i[1] for i in curve["interval"]]
         (line,) = ax.plot(x, curve["value"], "o-", ms=3, label=label)
         ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.15)
-        summary[label] = {"last": curve["value"][-1], "best": max(curve["value"])}
+        summary[label] = {"last": curve["value"][-1], "best": best(curve["value"])}
     base = curves[0]
     b = base.get("baseline_interval") or {}
     ax.axhline(base["baseline_value"], color="k", ls="--", label=f"{base['baseline']} (mean)")
@@ -51,6 +65,8 @@ def draw(paths, out, labels=None, offsets=None, title: str = "") -> dict:
         if k in b:
             ax.axhline(b[k], color="k", ls=":", lw=0.8)
     summary["baseline"] = {"name": base["baseline"], "mean": base["baseline_value"]}
+    for (name, value), ls in zip(refs, ["-.", (0, (5, 1, 1, 1)), (0, (1, 1))] * len(refs)):
+        ax.axhline(value, color="0.4", ls=ls, label=name)
     n = len(base.get("eval_seeds", []))
     ax.set_xlabel("training agent-steps")
     ax.set_ylabel(f"mean over {n} seeds of {base.get('scenario', '')}, 95% CI")
@@ -71,10 +87,12 @@ def main(argv=None) -> int:
     parser.add_argument("--labels", nargs="*", default=None)
     parser.add_argument("--offsets", nargs="*", type=int, default=None)
     parser.add_argument("--title", default="")
+    parser.add_argument("--hline", nargs="*", default=[], help="NAME=VALUE reference lines")
     parser.add_argument("--out", required=True, help="PNG to write")
     args = parser.parse_args(argv)
     try:
-        summary = draw(args.curves, args.out, args.labels, args.offsets, args.title)
+        summary = draw(args.curves, args.out, args.labels, args.offsets, args.title,
+                       args.hline)
     except (ValueError, OSError, KeyError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
