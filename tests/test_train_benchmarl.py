@@ -289,3 +289,28 @@ def test_critic_warmup_is_refused_off_policy_and_negative():
                          (["--critic-warmup", "-1"], "critic-warmup")):  # fmt: skip
         with pytest.raises(ValueError, match=match):
             tb.check_args(tb.parse_args(flags))
+
+
+def test_imitation_rollouts_skip_agents_that_left_and_label_the_applied_action():
+    """``train.imitate.rollout`` on ``proximity_flight_v0`` (agents leave at their goal): every
+    recorded sample is an acting agent's (no zero observation of one that left), there are
+    fewer samples than slots, their count is the active agent-steps, and the teachers' labels
+    are actions the env applies (norm at most 1)."""
+    from train import imitate
+
+    config = {"start_x": 0.3, "start_jitter": 0.0, "horizon": 60}  # goals reached in ~25 steps
+    vec = marl_sampling.make_vec("proximity_flight_v0", 2, **config)
+    teachers = imitate.Teachers("potential_field", "proximity_flight_v0", config, 2)
+    X, Y, ret, caps = imitate.rollout(vec, teachers, None, seed=3)
+    # the same episodes again (a deterministic teacher), counting the acting agents
+    obs, _ = vec.reset(seed=3)
+    teachers.reset(np.ones(2, bool))
+    active = 0
+    for _ in range(config["horizon"]):
+        active += int(vec.active.sum())
+        obs, _, _, _, info = vec.step(teachers(obs, vec.active))
+        teachers.reset(info.get("_final_obs", np.zeros(2, bool)))
+    assert len(X) == len(Y) == active < 2 * 3 * config["horizon"]
+    assert np.all(np.abs(X).sum(axis=1) > 0)
+    assert np.all(np.hypot(Y[:, 0], Y[:, 1]) <= 1.0 + 1e-9)
+    assert caps is None and ret.shape == (2,) and np.all(np.isfinite(ret))
