@@ -255,3 +255,62 @@ def test_algorithm_config_overrides_the_yaml_and_refuses_unknown_keys():
     args = tb.parse_args(["--algorithm-config", "bogus=1"])
     with pytest.raises(ValueError, match="bogus"):
         tb.check_args(args)
+
+
+@pytest.mark.parametrize("warmup", [0, 120])
+def test_critic_warmup_holds_the_actor_for_its_frames(tmp_path, warmup):
+    """``--critic-warmup F``: the actor exported after the first batch (120 frames) is still
+    the ``--init-policy`` clone when F = 120 (only the critic learned) and has moved when F = 0;
+    after the warm-up the actor learns (the second batch moves it)."""
+    from safetensors.numpy import load_file
+
+    from train import benchmarl as tb
+    from train import imitate
+
+    bc = tmp_path / "bc"
+    assert imitate.main(["--config", *[f"{k}={v}" for k, v in CONFIG.items()], "--copies", "1",
+                         "--rounds", "1", "--epochs", "1", "--batch", "64", "--hidden", "32",
+                         "32", "--out", str(bc)]) == 0  # fmt: skip
+    out = tmp_path / "run"
+    assert tb.main(["--algorithm", "ippo", *FLAGS, "--frames", "240", "--init-policy", str(bc),
+                    "--critic-warmup", str(warmup), "--out", str(out)]) == 0  # fmt: skip
+    clone = load_file(str(bc / "weights.safetensors"))
+    first = load_file(str(out / "checkpoints" / "frames_120" / "weights.safetensors"))
+    last = load_file(str(out / "checkpoints" / "frames_240" / "weights.safetensors"))
+    same = all(np.allclose(first[k], clone[k], atol=1e-6) for k in clone)
+    assert same == (warmup == 120)
+    assert not all(np.allclose(last[k], first[k], atol=1e-6) for k in clone)
+
+
+def test_critic_warmup_is_refused_off_policy_and_negative():
+    from train import benchmarl as tb
+
+    for flags, match in ((["--algorithm", "masac", "--critic-warmup", "10"], "on-policy|for"),
+                         (["--critic-warmup", "-1"], "critic-warmup")):  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            tb.check_args(tb.parse_args(flags))
+
+
+def test_imitation_rollouts_skip_agents_that_left_and_label_the_applied_action():
+    """``train.imitate.rollout`` on ``proximity_flight_v0`` (agents leave at their goal): every
+    recorded sample is an acting agent's (no zero observation of one that left), there are
+    fewer samples than slots, their count is the active agent-steps, and the teachers' labels
+    are actions the env applies (norm at most 1)."""
+    from train import imitate
+
+    config = {"start_x": 0.3, "start_jitter": 0.0, "horizon": 60}  # goals reached in ~25 steps
+    vec = marl_sampling.make_vec("proximity_flight_v0", 2, **config)
+    teachers = imitate.Teachers("potential_field", "proximity_flight_v0", config, 2)
+    X, Y, ret, caps = imitate.rollout(vec, teachers, None, seed=3)
+    # the same episodes again (a deterministic teacher), counting the acting agents
+    obs, _ = vec.reset(seed=3)
+    teachers.reset(np.ones(2, bool))
+    active = 0
+    for _ in range(config["horizon"]):
+        active += int(vec.active.sum())
+        obs, _, _, _, info = vec.step(teachers(obs, vec.active))
+        teachers.reset(info.get("_final_obs", np.zeros(2, bool)))
+    assert len(X) == len(Y) == active < 2 * 3 * config["horizon"]
+    assert np.all(np.abs(X).sum(axis=1) > 0)
+    assert np.all(np.hypot(Y[:, 0], Y[:, 1]) <= 1.0 + 1e-9)
+    assert caps is None and ret.shape == (2,) and np.all(np.isfinite(ret))
