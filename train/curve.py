@@ -81,8 +81,11 @@ def draw(paths, out, labels=None, offsets=None, title: str = "", hlines=()) -> d
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m train.curve", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser = argparse.ArgumentParser(
+        prog="python -m train.curve",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("curves", nargs="+", help="training_curve.json files")
     parser.add_argument("--labels", nargs="*", default=None)
     parser.add_argument("--offsets", nargs="*", type=int, default=None)
@@ -91,8 +94,7 @@ def main(argv=None) -> int:
     parser.add_argument("--out", required=True, help="PNG to write")
     args = parser.parse_args(argv)
     try:
-        summary = draw(args.curves, args.out, args.labels, args.offsets, args.title,
-                       args.hline)
+        summary = draw(args.curves, args.out, args.labels, args.offsets, args.title, args.hline)
     except (ValueError, OSError, KeyError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -121,7 +121,7 @@ def rollout(vec, teachers: Teachers, student=None, seed: int = 0):
     seen, labels, ret, caps = [], [], np.zeros(B), np.zeros(B)
     first = np.ones(B, bool)  # the copy is still in its first episode
     has_caps = None
-    for t in range(vec.cfg.horizon):
+    for _ in range(vec.cfg.horizon):
         active = vec.active
         label = teachers(obs, active)
         seen.append(obs[active].copy())
