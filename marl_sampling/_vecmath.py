@@ -24,17 +24,16 @@ of the C library's on the ranges below; exp(0) = 1 and log(1) = 0 exactly.
   log(1 + f) = 2 atanh(s) = f - s (f - T), T = 2 z (1/3 + z/5 + ... + z^11/25), z = s^2
   (|s| <= 0.172: truncation below 1e-19), plus e ln 2 in two parts.
 
-* ``sin_cos(x)``, both at once, for |x| <= ``SINCOS_MAX`` = 2^20 (about 1e6 rad; larger or
-  non-finite arguments go to ``math.sin`` / ``math.cos``, a branch that stays out of the hot
-  path): k = round(x 2 / pi), r = x - k pi / 2 with pi / 2 in four parts (fdlibm's split: three
-  of 33 bits, whose products with k are exact for |k| < 2^20, and a 53-bit rest), kept as a head
-  and a tail (two-sums), so that r is accurate also next to multiples of pi / 2; then fdlibm's
+* ``sin_cos_reduced(x)``, sin and cos at once, for |x| <= ``SINCOS_MAX`` = 2^20 (about 1e6 rad;
+  unchecked: the caller guarantees the range, as the Dryden gust does once per evaluation):
+  k = round(x 2 / pi), r = x - k pi / 2 with pi / 2 in four parts (fdlibm's split: three of 33
+  bits, whose products with k are exact for |k| < 2^20, and a 53-bit rest), kept as a head and
+  a tail (two-sums), so that r is accurate also next to multiples of pi / 2; then fdlibm's
   ``__kernel_sin`` / ``__kernel_cos`` polynomials on [-pi/4, pi/4] with the tail's first-order
-  term, and the quadrant k mod 4 chosen with selects (no branch). ``sin_cos_reduced`` is the
-  same without the range check, for loops that should vectorise: the caller guarantees
-  |x| <= SINCOS_MAX (the Dryden gust checks it once per evaluation). Used by the 6-DOF model,
-  the gusts and the controller (``dynamics.quadrotor``, ``wind.turbulence``): libm's sin and cos
-  were the largest part of a ``quadrotor_wind_v0`` step.
+  term, and the quadrant k mod 4 chosen with selects (no branch), so that a loop over it
+  vectorises: the gust's 150 sines per evaluation (``wind.turbulence``), where libm's were the
+  largest part of a ``quadrotor_wind_v0`` step. ``sin_cos(x)`` is the C library's pair, for
+  scalar code (the 6-DOF model, the controllers), where it measured faster.
 
 Hand-rolled for speed (the library alternatives cannot be inlined into a numba loop); the bit
 casts are LLVM ``bitcast`` instructions (``_float_bits``, ``_bits_float``).
@@ -202,7 +201,7 @@ def sin_cos_reduced(x):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def sin_cos(x):
-    """(sin x, cos x) of any float: ``sin_cos_reduced`` for |x| <= SINCOS_MAX, else libm's."""
-    if abs(x) <= SINCOS_MAX:
-        return sin_cos_reduced(x)
+    """(sin x, cos x) of any float, the C library's: in scalar code (the 6-DOF model's and the
+    controllers' angles) they ran 2-5% faster than ``sin_cos_reduced`` (``eval.perf dynamics``,
+    2026-12-18); loops that numba vectorises (the Dryden gust's sum) call ``sin_cos_reduced``."""
     return math.sin(x), math.cos(x)

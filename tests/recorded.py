@@ -7,20 +7,20 @@ file only when a change of episodes is intended, and say in the commit which cas
 how: a change of what a policy sees or scores bumps the env's version; a last-bit change of a
 float64 output does not (2026-12-18: the predict step's vectorised exp and log changed the
 ``info-gain`` case's float64 information-gain reward by at most 2.2e-16, its observations, state
-and the other ten cases bit for bit the same; 2026-12-18, issue 15 item 5: the flight kernels'
-vectorised sin/cos (``_vecmath.sin_cos``, in the 6-DOF model, the controllers and the Dryden
-gust) left every case of ``tests/data/episodes_target_detection_v0.json`` bit for bit the same,
-the quadrotor ones included, and changed the 16 ``quadrotor_wind_v0`` episodes of
-``tests/test_vector_gym.py``'s ``DIGESTS``: observations and events bit for bit the same, float64
-rewards by at most 2.9e-14 (on rewards of order 1 to 1000), measured against the old code; the
-same kernels changed five of ``proximity_flight_v0``'s six cases (``k2-n5`` bit for bit the
-same), recorded from fd1e4a7 by its batched task's branch, which had not seen the kernels: the
-probes' winds moved in their last bits, so the locators' posteriors did, and in two cases
-(``crash``, ``oracle-small``) a near tie of a posterior's argmax went the other way, moving that
-agent's MAP estimate in the observation by up to one grid cell (1.1 of the clipped scale) for
-the rest of the episode; elsewhere rewards within 2.5e-14, observations within 1.5e-10, states
-bit for bit. The model and the draws are the same, so this is no new version; the leaderboard's
-rows flown in 6-DOF were rerun and match the README to its printed digits).
+and the other ten cases bit for bit the same; 2026-12-18, issue 15 item 5: the flight kernels
+(the Dryden gust's sines through ``_vecmath.sin_cos_reduced``, the induced-velocity Newton's new
+start) left every case of ``tests/data/episodes_target_detection_v0.json`` bit for bit the same,
+the quadrotor ones included, and changed the ``quadrotor_wind_v0`` episodes of
+``tests/test_vector_gym.py``'s ``DIGESTS`` (9 of them): observations and events bit for bit the
+same, float64 rewards, infos and states within 1.4e-14 of fd1e4a7's over 16 whole episodes
+(every task, both action modes); they changed the six cases of ``proximity_flight_v0`` (recorded
+from fd1e4a7 by its batched task's branch, which had not seen the kernels): the probes' winds
+moved in their last bits, so the locators' posteriors did, and in two cases (``crash``,
+``oracle-small``) a near tie of a posterior's argmax went the other way, moving that agent's MAP
+estimate in the observation by up to one grid cell (1.1 of the clipped scale) for the rest of
+the episode; elsewhere rewards within 2.5e-14, observations within 1.5e-10, states bit for bit.
+The model and the draws are the same, so this is no new version; the leaderboard's rows flown in
+6-DOF were rerun and match the README to its printed digits).
 
     python -m tests.recorded target_detection_v0
 """

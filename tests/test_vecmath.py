@@ -148,13 +148,13 @@ def test_sin_cos_is_within_one_ulp_of_the_c_library():
     assert _apply2(_sincos, np.array([0.0]))[1][0] == 1.0
 
 
-def test_sin_cos_outside_its_range_is_the_c_library():
-    x = np.array([SINCOS_MAX * 1.5, -1e12, 1e300, np.inf, -np.inf, np.nan])
+def test_sin_cos_is_the_c_library():
+    """``sin_cos`` (the scalar code's pair) is libm's at every argument, in and out of the
+    reduced kernel's range."""
+    x = np.array([0.3, -3.0, 1e5, SINCOS_MAX * 1.5, -1e12, 1e300, np.inf, -np.inf, np.nan])
     s, c = _apply2(_sincos_checked, x)
     with np.errstate(invalid="ignore"):  # sin(inf) = NaN
-        np.testing.assert_array_equal(s, np.sin(x))
-        np.testing.assert_array_equal(c, np.cos(x))
-    inside = np.array([1.0, -3.0, 1e5])
-    np.testing.assert_array_equal(
-        np.stack(_apply2(_sincos_checked, inside)), np.stack(_apply2(_sincos, inside))
-    )
+        want_s = np.array([math.sin(v) if math.isfinite(v) else math.nan for v in x])
+        want_c = np.array([math.cos(v) if math.isfinite(v) else math.nan for v in x])
+    np.testing.assert_array_equal(s, want_s)
+    np.testing.assert_array_equal(c, want_c)
