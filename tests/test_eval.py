@@ -271,7 +271,8 @@ def test_proximity_primary_metric_ranks_flying_to_the_goal_above_standing_still(
     rows = [r for res in results.values() for r in leaderboard.rows_for(res)]
     leaderboard.normalise(rows)
     score = {r["policy"]: r["normalised"] for r in rows if r["primary"]}
-    assert score == {"potential_field": 1.0, "random": 0.0}  # the stored reference's ends
+    # the stored reference's ends (to rounding: the 6-DOF kernels' last bits move the returns)
+    assert score == pytest.approx({"potential_field": 1.0, "random": 0.0}, abs=1e-9)
 
 
 def test_resume_reruns_episodes_stored_without_the_primary_metric(tmp_path):

@@ -246,8 +246,9 @@ def induced_velocity(vh, mu, climb):
         return v
     vh4 = vh * vh * vh * vh
     mu2 = mu * mu
-    level = math.sqrt(2.0 * vh4 / (mu2 + math.sqrt(mu2 * mu2 + 4.0 * vh4)))
-    if level < v:
+    den = mu2 + math.sqrt(mu2 * mu2 + 4.0 * vh4)
+    level = math.sqrt(2.0 * vh4 / den) if den > 0.0 else 0.0
+    if 0.0 < level < v:  # a level root that underflowed to 0 would end Newton at v = 0
         v = level
     for _ in range(50):
         a = v + vc
