@@ -22,7 +22,7 @@ test: $(STAMP)
 	$(BIN)/ruff format --check .
 	$(BIN)/python -m pytest -q -n 2
 
-# the tests not marked slow (training, Ray, soaks, figures, and those over a second by
+# the tests not marked slow (training, Ray, soaks, figures, and those over half a second by
 # tests/durations.json; see tests/conftest.py): under a minute. Bytecode is written even where
 # PYTHONDONTWRITEBYTECODE is set, so that pytest's rewritten test modules are cached between runs.
 test-fast: $(STAMP)

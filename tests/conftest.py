@@ -20,7 +20,7 @@ from collections import defaultdict
 import pytest
 
 DURATIONS = pathlib.Path(__file__).with_name("durations.json")
-FAST_LIMIT_S = 1.0
+FAST_LIMIT_S = 0.5
 
 _measured: dict = defaultdict(float)
 
