@@ -189,6 +189,23 @@ def rotation_matrix(phi, theta, psi, R):
     sf, cf = sin_cos(phi)
     st, ct = sin_cos(theta)
     sp, cp = sin_cos(psi)
+    rotation_from_trig(sf, cf, st, ct, sp, cp, R)
+
+
+@njit(cache=True, inline="always")
+def oriented(s, R):
+    """Fill R with the rotation matrix of the state s (12,) and return (sin phi, cos phi,
+    sin theta, cos theta), which the Euler kinematics (3.14)–(3.16) reuse."""
+    sf, cf = sin_cos(s[6])
+    st, ct = sin_cos(s[7])
+    sp, cp = sin_cos(s[8])
+    rotation_from_trig(sf, cf, st, ct, sp, cp, R)
+    return sf, cf, st, ct
+
+
+@njit(cache=True, inline="always")
+def rotation_from_trig(sf, cf, st, ct, sp, cp, R):
+    """``rotation_matrix`` from the sines and cosines of phi, theta and psi."""
     R[0, 0] = ct * cp
     R[0, 1] = sf * st * cp - cf * sp
     R[0, 2] = cf * st * cp + sf * sp
@@ -200,7 +217,7 @@ def rotation_matrix(phi, theta, psi, R):
     R[2, 2] = cf * ct
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rotor_position(k, params):
     """r_k/G (body frame, m) of rotor k = 0..3, as a tuple (x, y, z)."""
     L = params[P_L]
@@ -214,7 +231,7 @@ def rotor_position(k, params):
     return 0.0, -L, -d
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def hub_position(s, R, k, params, out):
     """Fill out (3,) with the inertial position (m) of rotor k's hub: x + R r_k/G, for the
     state s (12,) and its rotation matrix R (3, 3)."""
@@ -223,10 +240,39 @@ def hub_position(s, R, k, params, out):
         out[a] = s[a] + R[a, 0] * r0 + R[a, 1] * r1 + R[a, 2] * r2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rotor_spin(k):
     """Sign of rotor k's reaction torque about b_z: rotors 1, 2 against 3, 4."""
     return 1.0 if k < 2 else -1.0
+
+
+@njit(cache=True, inline="always")
+def _induced_start(vh, mu, vc):
+    """``induced_velocity``'s start: (v, done), done when v is already the root (mu = 0)."""
+    v = -0.5 * vc + math.sqrt(0.25 * vc * vc + vh * vh)
+    if mu == 0.0:
+        return v, True
+    vh4 = vh * vh * vh * vh
+    mu2 = mu * mu
+    den = mu2 + math.sqrt(mu2 * mu2 + 4.0 * vh4)
+    level = math.sqrt(2.0 * vh4 / den) if den > 0.0 else 0.0
+    if 0.0 < level < v:  # a level root that underflowed to 0 would end Newton at v = 0
+        v = level
+    return v, False
+
+
+@njit(cache=True, inline="always")
+def _induced_newton(v, vc, mu2, vh4):
+    """One Newton step of ``induced_velocity``: (v, done); done once the step is below
+    1e-15 v, or when v = 0 (the axial root underflowed, a climb of ~1e8 m/s: no step)."""
+    a = v + vc
+    g = v * v * (a * a + mu2) - vh4
+    dg = 2.0 * v * (a * a + mu2) + 2.0 * v * v * a
+    if dg == 0.0:
+        return v, True
+    step = g / dg
+    v -= step
+    return v, abs(step) <= 1e-15 * v
 
 
 @njit(cache=True)
@@ -237,29 +283,18 @@ def induced_velocity(vh, mu, climb):
     root at V_c = 0, v^2 = 2 v_h^4 / (mu^2 + sqrt(mu^4 + 4 v_h^4)) (the quadratic in v^2 of
     level flight, so at V_c = 0 the start is the root to rounding and one step confirms it); the
     function is convex and increasing for v_i > 0 when V_c >= 0, so the iterates decrease
-    monotonically to the root. Never divides by zero (an axial root that rounds to 0 is returned
-    as it is).
+    monotonically to the root (at most 50 steps). Never divides by zero (an axial root that
+    rounds to 0 is returned as it is). ``rotor_terms`` runs the same steps for its four rotors
+    side by side (``_induced_start``, ``_induced_newton``).
     """
     vc = climb if climb > 0.0 else 0.0
-    v = -0.5 * vc + math.sqrt(0.25 * vc * vc + vh * vh)
-    if mu == 0.0:
-        return v
-    vh4 = vh * vh * vh * vh
+    v, done = _induced_start(vh, mu, vc)
     mu2 = mu * mu
-    den = mu2 + math.sqrt(mu2 * mu2 + 4.0 * vh4)
-    level = math.sqrt(2.0 * vh4 / den) if den > 0.0 else 0.0
-    if 0.0 < level < v:  # a level root that underflowed to 0 would end Newton at v = 0
-        v = level
+    vh4 = vh * vh * vh * vh
     for _ in range(50):
-        a = v + vc
-        g = v * v * (a * a + mu2) - vh4
-        dg = 2.0 * v * (a * a + mu2) + 2.0 * v * v * a
-        if dg == 0.0:  # v = 0: the axial root underflowed (a climb of ~1e8 m/s); no Newton step
+        if done:
             break
-        step = g / dg
-        v -= step
-        if abs(step) <= 1e-15 * v:
-            break
+        v, done = _induced_newton(v, vc, mu2, vh4)
     return v
 
 
@@ -281,7 +316,7 @@ def _vehicle_points(s, R, params, points):
         points[4, a] = s[a]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rotor_terms(s, R, wind5, params, aero, A_f, A_M, drag, vi):
     """Forces and moments of one vehicle that are linear in the rotor forces F, (3.1)–(3.13).
 
@@ -294,9 +329,14 @@ def rotor_terms(s, R, wind5, params, aero, A_f, A_M, drag, vi):
     kf = params[P_KF]
     cm = params[P_CM]
     p, q, rr = s[9], s[10], s[11]
-    for k in range(4):
-        r0, r1, r2 = rotor_position(k, params)
-        if aero:
+    if aero:
+        # The four rotors' induced-velocity solves side by side (their Newton steps are
+        # latency bound; interleaved, the CPU overlaps them): A_f holds (u, v, w) of rotor k in
+        # column k and A_M (mu, V_c, done) until the loop below writes the forces over them;
+        # each rotor takes exactly the steps of ``induced_velocity``.
+        vh4 = vh * vh * vh * vh
+        for k in range(4):
+            r0, r1, r2 = rotor_position(k, params)
             # air relative to the hub, inertial: w - v; in body: R^T (w - v) - omega x r
             dx = wind5[k, 0] - s[3]
             dy = wind5[k, 1] - s[4]
@@ -305,7 +345,26 @@ def rotor_terms(s, R, wind5, params, aero, A_f, A_M, drag, vi):
             v = R[0, 1] * dx + R[1, 1] * dy + R[2, 1] * dz - (rr * r0 - p * r2)
             w = R[0, 2] * dx + R[1, 2] * dy + R[2, 2] * dz - (p * r1 - q * r0)
             mu = math.sqrt(u * u + v * v)
-            vi[k] = induced_velocity(vh, mu, -w)
+            vc = -w if -w > 0.0 else 0.0
+            vi[k], done = _induced_start(vh, mu, vc)
+            A_f[0, k], A_f[1, k], A_f[2, k] = u, v, w
+            A_M[0, k], A_M[1, k], A_M[2, k] = mu, vc, 1.0 if done else 0.0
+        for _ in range(50):
+            busy = False
+            for k in range(4):
+                if A_M[2, k] == 0.0:
+                    mu = A_M[0, k]
+                    vi[k], done = _induced_newton(vi[k], A_M[1, k], mu * mu, vh4)
+                    if done:
+                        A_M[2, k] = 1.0
+                    else:
+                        busy = True
+            if not busy:
+                break
+    for k in range(4):
+        r0, r1, r2 = rotor_position(k, params)
+        if aero:
+            u, v, w, mu = A_f[0, k], A_f[1, k], A_f[2, k], A_M[0, k]
             climb = -w if w < 0.0 else 0.0
             eta = vh / (vi[k] + climb)  # T_k / F_k, (3.3) as power balance
             alpha = kf * mu
@@ -365,14 +424,14 @@ def euler_rates_matrix(phi, theta, W):
 
 
 @njit(cache=True, inline="always")
-def vehicle_derivs(s, f, wind5, R, params, A_f, A_M, drag, vi, out):
+def vehicle_derivs(s, f, wind5, R, trig, params, A_f, A_M, drag, vi, out):
     """d(state)/dt of one vehicle: state s (12,), rotor forces f (4,) N, the inertial wind
-    wind5 (5, 3) m/s at its four hubs and G, R (3, 3) its rotation matrix; A_f, A_M, drag, vi
-    the ``rotor_terms`` scratch; out (12,)."""
+    wind5 (5, 3) m/s at its four hubs and G, R (3, 3) its rotation matrix and trig its
+    (sin phi, cos phi, sin theta, cos theta) (``oriented``); A_f, A_M, drag, vi the
+    ``rotor_terms`` scratch; out (12,)."""
     m = params[P_MASS]
     g = params[P_G]
     Ix, Iy, Iz = params[P_IX], params[P_IY], params[P_IZ]
-    phi, theta = s[6], s[7]
     p, q, r = s[9], s[10], s[11]
     rotor_terms(s, R, wind5, params, True, A_f, A_M, drag, vi)
     fb0, fb1, fb2 = drag[0], drag[1], drag[2]
@@ -393,8 +452,7 @@ def vehicle_derivs(s, f, wind5, R, params, A_f, A_M, drag, vi, out):
     out[3] = (R[0, 0] * fb0 + R[0, 1] * fb1 + R[0, 2] * fb2) / m  # (3.9)
     out[4] = (R[1, 0] * fb0 + R[1, 1] * fb1 + R[1, 2] * fb2) / m
     out[5] = (R[2, 0] * fb0 + R[2, 1] * fb1 + R[2, 2] * fb2) / m - g
-    sf, cf = sin_cos(phi)
-    st, ct = sin_cos(theta)
+    sf, cf, st, ct = trig
     tt = st / ct
     out[6] = p + q * sf * tt + r * cf * tt  # (3.14)
     out[7] = q * cf - r * sf  # (3.15)
@@ -414,10 +472,10 @@ def derivs_from_wind(state, forces, winds, params, out):
     vi = np.empty(4)
     for i in range(state.shape[0]):
         s = state[i]
-        rotation_matrix(s[6], s[7], s[8], R)
+        trig = oriented(s, R)
         j = POINTS_PER_VEHICLE * i
-        vehicle_derivs(s, forces[i], winds[j : j + POINTS_PER_VEHICLE], R, params, A_f, A_M,
-                       drag, vi, out[i])  # fmt: skip
+        vehicle_derivs(s, forces[i], winds[j : j + POINTS_PER_VEHICLE], R, trig, params, A_f,
+                       A_M, drag, vi, out[i])  # fmt: skip
 
 
 @njit(cache=True)
@@ -433,8 +491,8 @@ def vehicle_owners(n):
 @njit(cache=True)
 def rk4_workspace(n):
     """The scratch of ``rk4_into`` for n vehicles: (stages (5, n, 12), points (5n, 3), winds
-    (5n, 3), rotations (n, 3, 3), A_f (3, 4), A_M (3, 4), drag (3,), vi (4,)). Allocate it once
-    for a caller that steps often."""
+    (5n, 3), rotations (n, 3, 3), A_f (3, 4), A_M (3, 4), drag (3,), vi (4,), the attitudes'
+    sines and cosines (n, 4)). Allocate it once for a caller that steps often."""
     return (
         np.empty((5, n, STATE_DIM)),
         np.empty((n * POINTS_PER_VEHICLE, 3)),
@@ -444,23 +502,46 @@ def rk4_workspace(n):
         np.empty((3, 4)),
         np.empty(3),
         np.empty(4),
+        np.empty((n, 4)),
     )
 
 
-@njit(cache=True)
-def _stage(state, forces, codes, offsets, wparams, owners, t, params, ws, memo, out):
-    """d(state)/dt of every vehicle into out, the wind evaluated in numba (scratch: ws)."""
-    points, winds, Rs = ws[1], ws[2], ws[3]
-    A_f, A_M, drag, vi = ws[4], ws[5], ws[6], ws[7]
+@njit(cache=True, error_model="numpy")
+def _stage_points(state, params, Rs, trig, points):
+    """Rotations Rs (n, 3, 3), their (sin phi, cos phi, sin theta, cos theta) trig (n, 4) and
+    the five sample points (``_vehicle_points``) of every vehicle.
+
+    The stage is split around the wind's call so that these two loops call no other compiled
+    function: numba then drops the reference counting of their arrays (an atomic operation for
+    each array argument and view; about half of an RK4 step's time when it was one function)."""
     for i in range(state.shape[0]):
         s = state[i]
-        rotation_matrix(s[6], s[7], s[8], Rs[i])
+        trig[i, 0], trig[i, 1], trig[i, 2], trig[i, 3] = oriented(s, Rs[i])
         _vehicle_points(s, Rs[i], params, points[POINTS_PER_VEHICLE * i :])
-    wind_batch_memo(codes, offsets, wparams, points, owners, t, winds, memo)
+
+
+@njit(cache=True, error_model="numpy")
+def _stage_derivs(state, forces, winds, Rs, trig, params, A_f, A_M, drag, vi, K, j):
+    """``vehicle_derivs`` of every vehicle into K[j] (n, 12), given the winds at its sample
+    points."""
     for i in range(state.shape[0]):
-        j = POINTS_PER_VEHICLE * i
-        vehicle_derivs(state[i], forces[i], winds[j : j + POINTS_PER_VEHICLE], Rs[i], params,
-                       A_f, A_M, drag, vi, out[i])  # fmt: skip
+        p = POINTS_PER_VEHICLE * i
+        tr = (trig[i, 0], trig[i, 1], trig[i, 2], trig[i, 3])
+        vehicle_derivs(state[i], forces[i], winds[p : p + POINTS_PER_VEHICLE], Rs[i], tr,
+                       params, A_f, A_M, drag, vi, K[j, i])  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def _rk4_combine(state, K, j, c, out):
+    """out = state + c K[j] (j < 4), or the RK4 sum state + c (k1 + 2 k2 + 2 k3 + k4) (j = 4)."""
+    for i in range(state.shape[0]):
+        for a in range(STATE_DIM):
+            if j < 4:
+                out[i, a] = state[i, a] + c * K[j, i, a]
+            else:
+                out[i, a] = state[i, a] + c * (
+                    K[0, i, a] + 2.0 * K[1, i, a] + 2.0 * K[2, i, a] + K[3, i, a]
+                )
 
 
 @njit(cache=True)
@@ -469,28 +550,25 @@ def rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, 
 
     ws from ``rk4_workspace``; memo the gust memo of the wind (``new_memo``, ``wind_batch_memo``):
     a caller stepping one wind field keeps it from step to step (the gust at a step's end time
-    is the next step's start), and clears it when the field changes. Nothing is allocated."""
-    n = state.shape[0]
-    K = ws[0]
-    k1, k2, k3, k4, tmp = K[0], K[1], K[2], K[3], K[4]
-    _stage(state, forces, codes, offsets, wparams, owners, t, params, ws, memo, k1)
-    for i in range(n):
-        for a in range(STATE_DIM):
-            tmp[i, a] = state[i, a] + 0.5 * dt * k1[i, a]
-    _stage(tmp, forces, codes, offsets, wparams, owners, t + 0.5 * dt, params, ws, memo, k2)
-    for i in range(n):
-        for a in range(STATE_DIM):
-            tmp[i, a] = state[i, a] + 0.5 * dt * k2[i, a]
-    _stage(tmp, forces, codes, offsets, wparams, owners, t + 0.5 * dt, params, ws, memo, k3)
-    for i in range(n):
-        for a in range(STATE_DIM):
-            tmp[i, a] = state[i, a] + dt * k3[i, a]
-    _stage(tmp, forces, codes, offsets, wparams, owners, t + dt, params, ws, memo, k4)
-    for i in range(n):
-        for a in range(STATE_DIM):
-            out[i, a] = state[i, a] + dt / 6.0 * (
-                k1[i, a] + 2.0 * k2[i, a] + 2.0 * k3[i, a] + k4[i, a]
-            )
+    is the next step's start), and clears it when the field changes. Nothing is allocated.
+
+    Speed: each stage is two loops that call no other compiled function, around the wind's
+    call (``_stage_points``, ``_stage_derivs``), compiled with ``error_model="numpy"`` (no
+    exception paths): numba then drops the reference counting of their arrays, an atomic
+    operation per array argument and view that took about half of an RK4 step's time.
+    The workspace is passed whole (unpacking it here would count references again)."""
+    K, points, winds, Rs, trig = ws[0], ws[1], ws[2], ws[3], ws[8]
+    A_f, A_M, drag, vi = ws[4], ws[5], ws[6], ws[7]
+    tmp = K[4]
+    for j in range(4):
+        x = state if j == 0 else tmp
+        tj = t if j == 0 else (t + dt if j == 3 else t + 0.5 * dt)
+        _stage_points(x, params, Rs, trig, points)
+        wind_batch_memo(codes, offsets, wparams, points, owners, tj, winds, memo)
+        _stage_derivs(x, forces, winds, Rs, trig, params, A_f, A_M, drag, vi, K, j)
+        if j < 3:
+            _rk4_combine(state, K, j, dt if j == 2 else 0.5 * dt, tmp)
+    _rk4_combine(state, K, 4, dt / 6.0, out)
 
 
 @njit(cache=True)
