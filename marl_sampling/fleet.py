@@ -46,6 +46,7 @@ from marl_sampling.control.feedback_linearization import (
     MODE_VELOCITY,
     FLGains,
     fl_control,
+    fl_workspace,
 )
 from marl_sampling.dynamics.quadrotor import (
     P_G,
@@ -226,6 +227,7 @@ def _fleet_substeps(
     points = np.empty((n * POINTS_PER_VEHICLE, 3))
     est = np.zeros((n * POINTS_PER_VEHICLE, 3))
     ws = rk4_workspace(n)
+    ctrl = fl_workspace()
     aero = est_mode != EST_NOMINAL
     t = t0
     for _ in range(n_sub):
@@ -236,7 +238,18 @@ def _fleet_substeps(
             wind_batch_memo(codes, offsets, wparams, points, owners, t, est, memo)
         est3 = est.reshape((n, POINTS_PER_VEHICLE, 3))
         fl_control(
-            state, targets, MODE_VELOCITY, est3, aero, gains, dt, params, integ, f_prev, forces
+            state,
+            targets,
+            MODE_VELOCITY,
+            est3,
+            aero,
+            gains,
+            dt,
+            params,
+            integ,
+            f_prev,
+            forces,
+            ctrl,
         )
         for i in range(n):
             if crashed[i]:

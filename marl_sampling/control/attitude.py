@@ -24,7 +24,13 @@ import numpy as np
 from numba import njit
 
 from marl_sampling._vecmath import sin_cos
-from marl_sampling.control.feedback_linearization import G_ATT_KD, G_ATT_KP, G_YAW_KD, inner_loop
+from marl_sampling.control.feedback_linearization import (
+    G_ATT_KD,
+    G_ATT_KP,
+    G_YAW_KD,
+    fl_workspace,
+    inner_loop,
+)
 from marl_sampling.dynamics.quadrotor import (
     P_CM,
     P_FMAX,
@@ -41,24 +47,12 @@ from marl_sampling.dynamics.quadrotor import (
 @njit(cache=True)
 def autopilot_workspace():
     """The scratch arrays of ``attitude_autopilot`` (allocate once for a caller that steps
-    often): R, W (3, 3), A_f, A_M (3, 4), drag (3,), vi (4,), Delta (4, 4), drift, rhs, F (4,),
-    and the still air (5, 3) of the nominal model."""
-    return (
-        np.empty((3, 3)),
-        np.empty((3, 3)),
-        np.empty((3, 4)),
-        np.empty((3, 4)),
-        np.empty(3),
-        np.empty(4),
-        np.empty((4, 4)),
-        np.empty(4),
-        np.empty(4),
-        np.empty(4),
-        np.zeros((5, 3)),
-    )
+    often): ``fl_workspace()``'s (R, W (3, 3), A_f, A_M (3, 4), drag (3,), vi (4,), Delta (4, 4),
+    drift, rhs, F (4,)), then the still air (5, 3) of the nominal model."""
+    return fl_workspace() + (np.zeros((5, 3)),)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def attitude_autopilot(s, phi_d, theta_d, yaw_rate, thrust, params, gains, ws, f_prev, out):
     """Rotor forces out (4,) N for the state s (12,) under the commands roll phi_d and pitch
     theta_d (rad), body yaw rate yaw_rate (rad/s) and collective thrust (N) (module docstring).

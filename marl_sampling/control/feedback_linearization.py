@@ -104,7 +104,7 @@ class FLGains:
  G_POS_KI, G_VEL_KP, G_VEL_KI, G_MAX_TILT, G_INT_LIMIT, G_INT_ZONE) = range(15)  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def solve4(A, b, x):
     """Solve the 4 x 4 system A x = b by Gaussian elimination with partial pivoting.
 
@@ -136,12 +136,12 @@ def solve4(A, b, x):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _clamp(v, lo, hi):
     return lo if v < lo else (hi if v > hi else v)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _integrate(acc, err, dt, zone, lim):
     """Clamped integrator that only accumulates inside the zone (anti-windup)."""
     if abs(err) <= zone:
@@ -149,12 +149,12 @@ def _integrate(acc, err, dt, zone, lim):
     return _clamp(acc, -lim, lim)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _wrap(a):
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def inner_decoupling(s, R, W, A_f, A_M, drag, params, Delta, drift):
     """Decoupling matrix and drift of the inner outputs (phi, theta, psi, z), (2.10)–(2.11).
 
@@ -193,7 +193,26 @@ def inner_decoupling(s, R, W, A_f, A_M, drag, params, Delta, drift):
 
 
 @njit(cache=True)
-def fl_control(state, targets, mode, wind_est, aero, gains, dt, params, integ, f_prev, out):
+def fl_workspace():
+    """The scratch arrays of ``fl_control`` and the inner loop (allocate once for a caller
+    that steps often): R, W (3, 3), A_f, A_M (3, 4), drag (3,), vi (4,), Delta (4, 4), drift,
+    rhs, F (4,)."""
+    return (
+        np.empty((3, 3)),
+        np.empty((3, 3)),
+        np.empty((3, 4)),
+        np.empty((3, 4)),
+        np.empty(3),
+        np.empty(4),
+        np.empty((4, 4)),
+        np.empty(4),
+        np.empty(4),
+        np.empty(4),
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def fl_control(state, targets, mode, wind_est, aero, gains, dt, params, integ, f_prev, out, work):
     """Rotor forces (N) of the layered controller for every vehicle.
 
     state (n, 12); targets (n, 7) = x_d, y_d, z_d, psi_d, xdot_d, ydot_d, zdot_d (positions are
@@ -202,23 +221,18 @@ def fl_control(state, targets, mode, wind_est, aero, gains, dt, params, integ, f
     vehicle's four hubs and centre of mass (``sample_points`` order; a uniform estimate repeats);
     aero (bool) full aerodynamic model or nominal; gains ``FLGains.as_array()``; dt (s) the control
     period; params ``QuadrotorParams.as_array()``. integ (n, 3) (planar, altitude integrators) and
-    f_prev (n, 4) (the last forces) are the controller's memory, updated in place; out (n, 4).
+    f_prev (n, 4) (the last forces) are the controller's memory, updated in place; out (n, 4);
+    work ``fl_workspace()``.
+
+    Speed: everything it calls is inlined and it has no exception paths, so numba counts no
+    references of its arrays (an atomic operation per array and view otherwise).
     """
     m = params[P_MASS]
     g = params[P_G]
     lim = gains[G_INT_LIMIT]
     zone = gains[G_INT_ZONE]
     tilt = gains[G_MAX_TILT]
-    R = np.empty((3, 3))
-    W = np.empty((3, 3))
-    A_f = np.empty((3, 4))
-    A_M = np.empty((3, 4))
-    drag = np.empty(3)
-    vi = np.empty(4)
-    Delta = np.empty((4, 4))
-    drift = np.empty(4)
-    rhs = np.empty(4)
-    F = np.empty(4)
+    R, W, A_f, A_M, drag, vi, Delta, drift, rhs, F = work
     for i in range(state.shape[0]):
         s = state[i]
         phi, theta, psi = s[6], s[7], s[8]
@@ -270,7 +284,7 @@ def fl_control(state, targets, mode, wind_est, aero, gains, dt, params, integ, f
         )  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def inner_loop(
     s, R, W, A_f, A_M, drag, params, gains, phi_d, theta_d, nu_psi, nu_z,
     Delta, drift, rhs, F, f_prev, out,
@@ -342,6 +356,7 @@ class FeedbackLinearization:
         self._p = self.params.as_array()
         self._g = self.gains.as_array()
         self._n = 0
+        self._work = fl_workspace()
         self.reset(1)
 
     def reset(self, n: int = 1) -> None:
@@ -369,6 +384,7 @@ class FeedbackLinearization:
             self.integrators,
             self.last_forces,
             out,
+            self._work,
         )
         return out
 

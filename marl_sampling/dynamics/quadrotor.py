@@ -183,7 +183,7 @@ class QuadrotorParams:
 # ----------------------------------------------------------------------------- kernels
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rotation_matrix(phi, theta, psi, R):
     """Fill R with ^I R^B of (3.5) (body to inertial, 3-2-1 Euler angles)."""
     sf, cf = sin_cos(phi)
@@ -405,7 +405,7 @@ def rotor_terms(s, R, wind5, params, aero, A_f, A_M, drag, vi):
         drag[2] = c * wb
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def euler_rates_matrix(phi, theta, W):
     """Fill W with the map from body rates (p, q, r) to Euler rates, (3.14)–(3.16)."""
     sf, cf = sin_cos(phi)

@@ -91,65 +91,114 @@ def rotor_downwash_add(params, points, owners, t, out):
     together first: s and the distance from the axis change by at most the distance between two
     points (|n| = 1), so a run whose first point lies more than its radius (and a margin of
     1e-9 m for rounding) above the rotor plane or outside the tube's radius R holds no point in
-    the wake and is skipped; the points of the other runs are tested one by one as always, each
-    rotor's contribution added in rotor order (the same sums as without the test).
+    the wake and is skipped. Consecutive rotors of one owner with the same axis (a vehicle's
+    four) are tested against a run of points together before that, the same way with the
+    rotors' spread added to the run's radius. The points of the runs left are tested one by
+    one as always, each rotor's contribution added in rotor order (the same sums as without
+    the tests).
     """
     n_rotors = int(params[0])
     radius = params[1]
     r2 = radius * radius
     kh = params[2] / params[3]
     starts, centres, radii = _point_groups(points, owners)
-    for r in range(n_rotors):
-        b = 4 + 8 * r
-        hx = params[b]
-        hy = params[b + 1]
-        hz = params[b + 2]
-        nx = params[b + 3]
-        ny = params[b + 4]
-        nz = params[b + 5]
-        vi = params[b + 6]
-        own = int(params[b + 7])
-        if vi == 0.0:
-            continue
+    r0 = 0
+    while r0 < n_rotors:  # a run of rotors r0 .. r1 - 1: one owner, one axis
+        b0 = 4 + 8 * r0
+        own = int(params[b0 + 7])
+        r1 = r0 + 1
+        spread2 = 0.0
+        while r1 < n_rotors and r1 - r0 < _GROUP:
+            b = 4 + 8 * r1
+            if (
+                int(params[b + 7]) != own
+                or params[b + 3] != params[b0 + 3]
+                or params[b + 4] != params[b0 + 4]
+                or params[b + 5] != params[b0 + 5]
+            ):
+                break
+            dx = params[b] - params[b0]
+            dy = params[b + 1] - params[b0 + 1]
+            dz = params[b + 2] - params[b0 + 2]
+            spread2 = max(spread2, dx * dx + dy * dy + dz * dz)
+            r1 += 1
+        spread = math.sqrt(spread2)
+        nx = params[b0 + 3]
+        ny = params[b0 + 4]
+        nz = params[b0 + 5]
         for g in range(radii.shape[0]):
             a = starts[g]
-            if own >= 0 and owners[a] == own:  # the whole run is the rotor's own vehicle
+            if own >= 0 and owners[a] == own:  # the whole run is the rotors' own vehicle
                 continue
-            margin = radii[g] + 1e-9
-            dx = hx - centres[g, 0]
-            dy = hy - centres[g, 1]
-            dz = hz - centres[g, 2]
-            s = dx * nx + dy * ny + dz * nz
-            if s <= -margin:
-                continue
-            ex = dx - s * nx
-            ey = dy - s * ny
-            ez = dz - s * nz
-            reach = radius + margin
-            if ex * ex + ey * ey + ez * ez >= reach * reach:
-                continue
-            for i in range(a, starts[g + 1]):
-                if own >= 0 and owners[i] == own:
-                    continue
-                dx = hx - points[i, 0]
-                dy = hy - points[i, 1]
-                dz = hz - points[i, 2]
+            if r1 - r0 > 1:
+                margin = radii[g] + spread + 1e-9
+                dx = params[b0] - centres[g, 0]
+                dy = params[b0 + 1] - centres[g, 1]
+                dz = params[b0 + 2] - centres[g, 2]
                 s = dx * nx + dy * ny + dz * nz
-                if s <= 0.0:
+                if s <= -margin:
                     continue
                 ex = dx - s * nx
                 ey = dy - s * ny
                 ez = dz - s * nz
-                rho2 = ex * ex + ey * ey + ez * ez
-                if rho2 >= r2:  # outside even the uncontracted tube (f >= 1)
+                reach = radius + margin
+                if ex * ex + ey * ey + ez * ez >= reach * reach:
                     continue
-                f = 1.0 + math.tanh(kh * s)
-                if rho2 * f >= r2:
-                    continue
-                w = vi * f
-                out[i, 0] -= w * nx
-                out[i, 1] -= w * ny
-                out[i, 2] -= w * nz
+            for r in range(r0, r1):
+                _rotor_into_run(params, 4 + 8 * r, points, owners, a, starts[g + 1],
+                                centres[g], radii[g], radius, r2, kh, out)  # fmt: skip
+        r0 = r1
+
+
+@njit(cache=True, inline="always")
+def _rotor_into_run(params, b, points, owners, a, end, centre, run_radius, radius, r2, kh, out):
+    """Rotor b's (its block offset in params) wake at points a .. end - 1, a run of one owner
+    with the given centre and radius (``rotor_downwash_add``)."""
+    hx = params[b]
+    hy = params[b + 1]
+    hz = params[b + 2]
+    nx = params[b + 3]
+    ny = params[b + 4]
+    nz = params[b + 5]
+    vi = params[b + 6]
+    own = int(params[b + 7])
+    if vi == 0.0:
+        return
+    margin = run_radius + 1e-9
+    dx = hx - centre[0]
+    dy = hy - centre[1]
+    dz = hz - centre[2]
+    s = dx * nx + dy * ny + dz * nz
+    if s <= -margin:
+        return
+    ex = dx - s * nx
+    ey = dy - s * ny
+    ez = dz - s * nz
+    reach = radius + margin
+    if ex * ex + ey * ey + ez * ez >= reach * reach:
+        return
+    for i in range(a, end):
+        if own >= 0 and owners[i] == own:
+            continue
+        dx = hx - points[i, 0]
+        dy = hy - points[i, 1]
+        dz = hz - points[i, 2]
+        s = dx * nx + dy * ny + dz * nz
+        if s <= 0.0:
+            continue
+        ex = dx - s * nx
+        ey = dy - s * ny
+        ez = dz - s * nz
+        rho2 = ex * ex + ey * ey + ez * ez
+        if rho2 >= r2:  # outside even the uncontracted tube (f >= 1)
+            continue
+        f = 1.0 + math.tanh(kh * s)
+        if rho2 * f >= r2:
+            continue
+        w = vi * f
+        out[i, 0] -= w * nx
+        out[i, 1] -= w * ny
+        out[i, 2] -= w * nz
 
 
 @njit(cache=True)
