@@ -20,7 +20,16 @@ moved in their last bits, so the locators' posteriors did, and in two cases (``c
 estimate in the observation by up to one grid cell (1.1 of the clipped scale) for the rest of
 the episode; elsewhere rewards within 2.5e-14, observations within 1.5e-10, states bit for bit.
 The model and the draws are the same, so this is no new version; the leaderboard's rows flown in
-6-DOF were rerun and match the README to its printed digits).
+6-DOF were rerun and match the README to its printed digits; 2026-12-18, later, issue 15: the
+Dryden gust by angle addition, sin(omega t + phi) = sin(omega t) cos(phi) + cos(omega t)
+sin(phi), N sine-cosine pairs per evaluation instead of 3 N sines, moved the gust by up to 2e-14
+m/s: ``tests/test_vector_gym.py``'s 16 ``quadrotor_wind_v0`` digests changed with their
+observations and events bit for bit the same and float64 rewards and infos within 2.9e-14;
+``target_detection_v0``'s cases, its two in 6-DOF included, bit for bit the same; the six
+``proximity_flight_v0`` cases changed as in the flight-kernel refresh before: within 1.5e-10
+(float32 observations) and 2.5e-14 (float64) in four, and in ``crash`` and ``oracle-small`` the
+same near ties of a posterior's argmax went the other way again, moving an agent's MAP estimate
+by one grid cell).
 
     python -m tests.recorded target_detection_v0
 """

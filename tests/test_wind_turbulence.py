@@ -36,10 +36,12 @@ def test_defaults_construct_and_spec():
     assert spec.codes.tolist() == [KIND_DRYDEN]
     p = spec.params
     n = g.n_modes
-    assert p.size == 1 + 7 * n and p[0] == n
+    assert p.size == 1 + 10 * n and p[0] == n
     np.testing.assert_array_equal(p[1 : 1 + n], g.frequencies)
     np.testing.assert_array_equal(p[1 + n : 1 + 4 * n], g.amplitudes.ravel())
-    np.testing.assert_array_equal(p[1 + 4 * n :], g.phases.ravel())
+    trig = p[1 + 4 * n :].reshape(3, 2, n)  # per axis: sin phi, cos phi
+    np.testing.assert_array_equal(trig[:, 0], np.sin(g.phases))
+    np.testing.assert_array_equal(trig[:, 1], np.cos(g.phases))
     # bin centres of N equal bins over the band
     d = 9.0 / 50
     np.testing.assert_allclose(g.frequencies, 1.0 + d * (np.arange(50) + 0.5), rtol=0, atol=1e-14)
@@ -183,26 +185,39 @@ def test_numpy_twin_agrees(config):
     }
     rng = np.random.default_rng(1)
     pts = rng.normal(size=(5, 3))
+    scale = g.amplitudes.sum(axis=1).max()
     for t in rng.uniform(0, 1000, size=20):
+        # the kernel adds the phase by angle addition, the twin inside the sine: they differ by
+        # the twin's rounding of omega t + phi, at most half an ulp of it per term
+        tol = 1e-15 + scale * np.spacing(g.frequencies.max() * t + 2 * math.pi)
         np.testing.assert_allclose(
-            g.velocity(pts, t), dryden_velocity(pts, t, **twin_config), rtol=0, atol=1e-12
+            g.velocity(pts, t), dryden_velocity(pts, t, **twin_config), rtol=0, atol=tol
         )
 
 
 def test_gust_sines_within_an_ulp_and_libm_beyond_the_vectorised_range():
-    """The kernel's sines (``_vecmath.sin_cos_reduced``) give the gust of the C library's sines
-    to rounding; at times whose arguments leave its range the kernel uses the C library's."""
+    """The kernel's sine-cosine pairs (``_vecmath.sin_cos_reduced``) give the gust of the C
+    library's to rounding; at times whose arguments leave its range the kernel uses the C
+    library's, and its angle addition is then (2.24) to the last bit of that formula."""
     g = DrydenGusts(n_modes=50)
-    w, a, ph = g.frequencies, g.amplitudes, g.phases
+    w, a = g.frequencies, g.amplitudes
+    sin_ph, cos_ph = np.sin(g.phases), np.cos(g.phases)
 
-    def libm(t):  # (2.24) term by term, summed in the kernel's order
-        return [
-            sum(a[k, j] * math.sin(w[j] * t + ph[k, j]) for j in range(len(w))) for k in range(3)
-        ]
+    def libm(t):  # sin(w t + phi) = sin(w t) cos(phi) + cos(w t) sin(phi), the kernel's order
+        out = [0.0, 0.0, 0.0]
+        for j in range(len(w)):
+            sn, cs = math.sin(w[j] * t), math.cos(w[j] * t)
+            for k in range(3):
+                out[k] += a[k, j] * (sn * cos_ph[k, j] + cs * sin_ph[k, j])
+        return out
 
     scale = a.sum(axis=1)
     for t in (0.0, 0.005, 3.7, 9.995, 250.0):
         np.testing.assert_allclose(record(g, [t])[0], libm(t), rtol=0, atol=4e-16 * scale.max())
+        direct = [sum(a[k, j] * math.sin(w[j] * t + g.phases[k, j]) for j in range(len(w)))
+                  for k in range(3)]  # fmt: skip
+        tol = 1e-15 + scale.max() * np.spacing(w.max() * t + 2 * math.pi)
+        np.testing.assert_allclose(record(g, [t])[0], direct, rtol=0, atol=tol)
     for t in (2.0e5, 1.0e7, -3.3e8):  # omega_max t beyond 2^20 rad
         np.testing.assert_array_equal(record(g, [t])[0], libm(t))
 
