@@ -146,6 +146,18 @@ CASES = {
 }
 
 
+# recorded from bd54c7a before gp_coverage_v1 (issue 20 items 4-5): v0 must stay bit for bit
+# what it was (agent names ``veh_i``, every teammate by default; the opt-in K nearest, padded
+# when N - 1 < K; scales unknown; the 6-DOF fleet)
+CASES["gp_coverage_v0"] = {
+    "default": ({"horizon": 30}, 3, 11),
+    "k-nearest": ({"n_vehicles": 6, "n_teammates": 3, "horizon": 30}, 5, 1),
+    "k-padded": ({"n_vehicles": 2, "n_teammates": 3, "grid_n": 12, "horizon": 30}, 6, 2),
+    "unknown-scales": ({"scales_known": False, "n_vehicles": 3, "grid_n": 12, "horizon": 30}, 2, 3),
+    "quadrotor": ({"dynamics": "quadrotor", "n_vehicles": 3, "grid_n": 10, "horizon": 12}, 4, 5),
+}
+
+
 def play_case(env_id: str, name: str):
     import marl_sampling
     from tests.test_determinism import play
