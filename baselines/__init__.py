@@ -63,9 +63,16 @@ def _baseline(name: str):
 
 
 def supports(name: str, env_id: str) -> bool:
-    """Whether baseline ``name`` runs on env ``env_id`` (its class's ``envs``)."""
+    """Whether baseline ``name`` runs on env ``env_id`` (its class's ``envs``; a later version
+    of a declared env too, through its record: ``registry.inherited``)."""
     envs = _baseline(name).envs
-    return envs is None or env_id in envs
+    if envs is None:
+        return True
+    from marl_sampling import registry
+
+    return env_id in envs or (
+        env_id in registry.registered_envs() and registry.inherited(envs, env_id) is not None
+    )
 
 
 def supporting(env_id: str, analytic_only: bool = False) -> list[str]:

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from marl_sampling.registry import spec
+from marl_sampling.registry import inherited, spec
 
 
 def target_detection(ep, config=None) -> dict:
@@ -94,7 +94,8 @@ def quadrotor_wind(ep, config=None) -> dict:
 
 
 # env id -> the function that computes its metrics (the names, directions and ranges are the
-# env's record, ``marl_sampling.registry.spec(env_id).metrics``)
+# env's record, ``marl_sampling.registry.spec(env_id).metrics``); a later version of an env
+# (``gp_coverage_v1``) is served by its previous version's entry (``registry.inherited``)
 FUNCTIONS = {
     "quadrotor_wind_v0": quadrotor_wind,
     "proximity_flight_v0": proximity_flight,
@@ -108,10 +109,11 @@ def episode_metrics(env_id: str, ep, config=None) -> dict:
     """The metrics of ``ep`` on ``env_id`` with config overrides ``config`` (the task of
     ``quadrotor_wind_v0``; the env's defaults when None); every name one of the env's record,
     the primary one always there."""
-    if env_id not in FUNCTIONS:
-        raise ValueError(f"no metrics defined for env {env_id!r}")
-    metrics = FUNCTIONS[env_id](ep, config)
     record = spec(env_id)
+    key = inherited(FUNCTIONS, env_id)
+    if key is None:
+        raise ValueError(f"no metrics defined for env {env_id!r}")
+    metrics = FUNCTIONS[key](ep, config)
     unknown = sorted(set(metrics) - set(record.metric_names))
     if unknown or record.primary not in metrics:
         raise ValueError(

@@ -50,6 +50,15 @@ class EnvSpec:
     few dozen or a hundred steps through its length field alone (``horizon``),
     for quick whole-episode checks (``tests/test_determinism.py``).
 
+    previous : the id of the version this one replaces (``gp_coverage_v1``'s is
+    ``gp_coverage_v0``), or None. The versions of one env are a *family* (``family``, the id
+    without its ``_vK``): they share the record's metrics, curves and short episode (``register``
+    takes them from ``previous``), the metric functions of ``eval.metrics`` (keyed by family),
+    the baselines that declare the family and the tests' small configs; a version changes what
+    an episode is (agent names, observations), not what is scored. ``current_envs()`` lists the
+    newest version of each family, the one the suites and the soak run; the older ones stay
+    registered, unchanged, so stored results and shipped policies keep working.
+
     The baselines that support an env declare it themselves (``envs`` of a ``baselines.Policy``;
     ``baselines.supporting(env_id)``), and the soak settings of an env are in
     ``eval/soak.toml``: this layer imports nothing from the layers above it."""
@@ -64,6 +73,17 @@ class EnvSpec:
     primary: str | None = None
     curves: tuple[str, ...] = ()
     short: tuple[tuple[str, object], ...] = ()
+    previous: str | None = None
+
+    @property
+    def family(self) -> str:
+        """The id without its version: ``"gp_coverage"`` for ``gp_coverage_v1``."""
+        return self.env_id.rsplit("_v", 1)[0]
+
+    @property
+    def version(self) -> int:
+        """The id's version number K of ``_vK``."""
+        return int(self.env_id.rsplit("_v", 1)[1])
 
     def load(self):
         return importlib.import_module(self.module)
@@ -109,6 +129,7 @@ def register(
     primary: str | None = None,
     curves=(),
     short: dict | None = None,
+    previous: str | None = None,
 ):
     """Add an env's record (``EnvSpec``, whose docstring says what each field means) to the
     registry, and a Gymnasium env to Gymnasium's registry.
@@ -119,9 +140,24 @@ def register(
     max_episode_steps : the Gymnasium spec's ``max_episode_steps`` (the env's default
     ``horizon``): ``gymnasium.make`` then adds its ``TimeLimit`` (pass ``max_episode_steps``
     with a longer ``horizon``); the vector env truncates at ``horizon``
-    (``gymnasium_vector_env``)."""
+    (``gymnasium_vector_env``).
+    previous : the registered id of the version this one replaces (same family, a lower
+    version): the metrics, primary metric, curves and short episode not given here are its."""
     if not _ID.match(env_id):
         raise ValueError(f"env_id {env_id!r} must look like 'name_v0' (lower case, versioned)")
+    if previous is not None:
+        old = spec(previous)
+        family, version = env_id.rsplit("_v", 1)
+        if old.family != family or old.version >= int(version):
+            raise ValueError(
+                f"env {env_id}: previous {previous!r} must be a lower version of {family!r}"
+            )
+        if old.kind != kind:
+            raise ValueError(f"env {env_id}: kind {kind!r}, its previous version's {old.kind!r}")
+        metrics = metrics or old.metrics
+        primary = primary or old.primary
+        curves = curves or old.curves
+        short = dict(old.short) if short is None else short
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
     metrics = tuple(metrics)
@@ -141,6 +177,7 @@ def register(
         primary,
         tuple(curves),
         tuple((short or {}).items()),
+        previous,
     )
     if env_id in _REGISTRY and _REGISTRY[env_id] != new:
         raise ValueError(f"env_id {env_id!r} is already registered to {_REGISTRY[env_id].module}")
@@ -181,6 +218,50 @@ def unregister(env_id: str) -> None:
 def registered_envs() -> list[str]:
     """The registered env ids, sorted."""
     return sorted(_REGISTRY)
+
+
+def current_envs() -> list[str]:
+    """The newest registered version of each family, sorted (what the suites and the soak run;
+    ``EnvSpec.previous``)."""
+    newest: dict[str, EnvSpec] = {}
+    for s in _REGISTRY.values():
+        if s.family not in newest or s.version > newest[s.family].version:
+            newest[s.family] = s
+    return sorted(s.env_id for s in newest.values())
+
+
+def lineage(env_id: str) -> list[str]:
+    """``env_id`` and the versions it replaces (``EnvSpec.previous``), newest first."""
+    out = [spec(env_id).env_id]
+    while _REGISTRY[out[-1]].previous is not None:
+        out.append(_REGISTRY[out[-1]].previous)
+    return out
+
+
+def inherited(table, env_id: str):
+    """The key of ``table`` (a mapping or a collection keyed by env id) that serves
+    ``env_id``: ``env_id`` itself or else the newest version it replaces (``lineage``); None if
+    none does. So ``eval.metrics.FUNCTIONS``, a baseline's ``envs`` and the tests' per-env
+    configs serve a new version through its record, without an entry of its own."""
+    return next((e for e in lineage(env_id) if e in table), None)
+
+
+def per_version(table: dict) -> dict:
+    """``table`` (keyed by env id) extended to every registered id that it serves through
+    ``inherited``: ``{"gp_coverage_v0": x}`` becomes ``{"gp_coverage_v0": x, "gp_coverage_v1":
+    x}``. Keys that are not registered ids are dropped."""
+    out = {}
+    for e in registered_envs():
+        key = inherited(table, e)
+        if key is not None:
+            out[e] = table[key]
+    return out
+
+
+def versions(family: str) -> list[str]:
+    """The registered ids of ``family`` (``"gp_coverage"``), oldest first."""
+    return sorted((s.env_id for s in _REGISTRY.values() if s.family == family),
+                  key=lambda e: _REGISTRY[e].version)  # fmt: skip
 
 
 def spec(env_id: str) -> EnvSpec:

@@ -218,7 +218,7 @@ def test_the_board_json_is_strict_and_files_have_one_mode(tmp_path):
             tmp_path,
             workers=1,
             progress=False,
-            envs=["gp_coverage_v0"],
+            envs=["gp_coverage_v1"],
         )
     finally:
         os.umask(old)

@@ -109,8 +109,11 @@ def test_the_env_record_is_complete(env_id):
         m = record.metric(name)
         assert m.low <= value <= m.high, (name, value)
     assert set(record.curves) <= set(ep.curves), "a curve is not an info key of the env"
-    assert any(sc.env == env_id for sc in all_scenarios().values()), "no suite scenario"
-    assert any(s.env == env_id for s in soak.SETTINGS.values()), "no soak setting (eval/soak.toml)"
+    # the suites and the soak run each env's newest version; an older one (gp_coverage_v0) is
+    # covered there through the newest of its family, and its episodes by tests/recorded.py
+    newest = next(e for e in registry.current_envs() if registry.spec(e).family == record.family)
+    assert any(sc.env == newest for sc in all_scenarios().values()), "no suite scenario"
+    assert any(s.env == newest for s in soak.SETTINGS.values()), "no soak setting (eval/soak.toml)"
     assert baselines.supporting(env_id, analytic_only=True), "no analytic baseline declares it"
 
 
@@ -124,7 +127,9 @@ def test_the_records_agree_with_what_they_name():
     for name in baselines.available():
         envs = baselines.BASELINES[name].envs
         assert envs is None or set(envs) <= set(registry.registered_envs()), name
-    assert set(FUNCTIONS) == set(registry.registered_envs())
+    assert set(FUNCTIONS) <= set(registry.registered_envs())
+    for env_id in registry.registered_envs():  # a later version is served by its previous one's
+        assert registry.inherited(FUNCTIONS, env_id) is not None, env_id
     td = registry.spec("target_detection_v0")
     assert td.metric("captures_per_1000_steps").high == 1000.0 * MAX_DECLARATIONS
     assert td.metric("false_declarations_per_1000_steps").high == 1000.0 * MAX_DECLARATIONS

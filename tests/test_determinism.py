@@ -44,7 +44,11 @@ EXTRA = {
             "wind": {"airwake": {"speed": 4.0}, "dryden": {"sigma": 1.0}},
         },
     ),
-    "gp-quadrotor": ("gp_coverage_v0", {"dynamics": "quadrotor", "n_vehicles": 3}),
+    "gp-quadrotor": ("gp_coverage_v1", {"dynamics": "quadrotor", "n_vehicles": 3}),
+    # the previous version, which the suites no longer run (its episodes are also recorded:
+    # tests/data/episodes_gp_coverage_v0.json)
+    "gp-v0": ("gp_coverage_v0", {}),
+    "gp-v0-unknown-scales": ("gp_coverage_v0", {"scales_known": False, "n_vehicles": 3}),
     "qw-waypoint-attitude": ("quadrotor_wind_v0", {"task": "waypoint", "action_mode": "attitude"}),
     "qw-ship-attitude": ("quadrotor_wind_v0", {"task": "ship_landing", "action_mode": "attitude"}),
 }

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import marl_sampling
+from marl_sampling import registry
 from eval import leaderboard, run
 from eval.policies import PolicyLoadError, load_policy_dir, make_policy
 from eval.suites import all_scenarios, load_suite, read_seeds_file, suite_names
@@ -25,7 +26,8 @@ def test_suites_load_and_name_the_published_scenarios():
         assert len(sc.seeds) == sc.episodes
         marl_sampling.make(sc.env, **sc.config)  # every published config constructs
     smoke_envs = {sc.env for sc in load_suite("smoke")}
-    assert smoke_envs == set(marl_sampling.registered_envs())  # smoke covers every env
+    # smoke covers every env, in its newest version (registry.current_envs)
+    assert smoke_envs == set(registry.current_envs())
 
 
 def test_runner_writes_a_versioned_file_and_resumes(tmp_path, monkeypatch):
@@ -208,7 +210,7 @@ def test_leaderboard_is_deterministic_and_complete(tmp_path):
     gp = {
         r["policy"]: r["normalised"]
         for r in a["rows"]
-        if r["primary"] and r["env"] == "gp_coverage_v0"
+        if r["primary"] and r["env"] == "gp_coverage_v1"
     }
     assert gp == {"random": 0.0, "lawnmower": 1.0}  # the reference's best is the lawnmower
     md = (tmp_path / "a" / "LEADERBOARD.md").read_text()

@@ -1,10 +1,12 @@
-"""gp_coverage_v0: the coverage env of chapter 5."""
+"""gp_coverage_v0 and gp_coverage_v1: the coverage env of chapter 5 (one implementation; v1's
+agent names and default teammates are tested at the end)."""
 
 import numpy as np
 import pytest
 
 import marl_sampling
-from marl_sampling.envs.gp_coverage import GPCoverageConfig, raw_env
+from marl_sampling import registry
+from marl_sampling.envs.gp_coverage import GPCoverageConfig, GPCoverageConfigV1, raw_env
 from marl_sampling.estimation.gp import mapping_error
 from marl_sampling.fields.scales import ConstantScales, DipScales
 
@@ -236,3 +238,94 @@ def test_the_render_has_a_colour_bar_axes_and_a_legend():
     assert "mapping error" in bar.get_ylabel() and ax.get_xlabel() == "x (km)"
     assert {"vehicle", "recent track"} <= {t.get_text() for t in ax.get_legend().get_texts()}
     env.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# gp_coverage_v1 (issue 20): agents quad_i, the K = 3 nearest teammates by default
+
+V1 = "gp_coverage_v1"
+
+
+@pytest.mark.parametrize("n", [2, 7])
+def test_v1_names_its_agents_quad_and_keeps_its_size_over_n(n):
+    env = marl_sampling.make(V1, n_vehicles=n, horizon=6, grid_n=8)
+    assert env.possible_agents == [f"quad_{i}" for i in range(n)]
+    assert env.metadata["name"] == V1 and env.cfg.n_teammates == 3
+    lay = env.observation_layout
+    assert lay["teammates"] == slice(49 + 2, 49 + 2 + 9)  # 3 K, K = 3, whatever N
+    assert env.observation_space("quad_0").shape == (49 + 2 + 9 + 3 + 2,)
+    obs, _ = env.reset(seed=4)
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        xy = env.positions_km
+        for i, a in enumerate(env.agents):  # the NumPy construction, the masks 0 past N - 1
+            want = _nearest_teammates_plain(xy, i, 3, env.cfg.half_width)
+            np.testing.assert_allclose(obs[a][lay["teammates"]], want, rtol=1e-6, atol=1e-7)
+            assert obs[a][lay["teammates"]][6:].sum() == min(n - 1, 3)
+        obs, *_ = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+
+
+def test_v1_is_v0_with_k_nearest_and_other_names():
+    """One implementation: v1's episode is v0's with ``n_teammates=3`` under other agent names,
+    bit for bit (observations, rewards, infos, state)."""
+    cfg = {"n_vehicles": 4, "horizon": 10, "grid_n": 10}
+    v1 = marl_sampling.make(V1, **cfg)
+    v0 = marl_sampling.make(ENV, **cfg, n_teammates=3)
+    o1, i1 = v1.reset(seed=2)
+    o0, i0 = v0.reset(seed=2)
+    rename = dict(zip(v0.possible_agents, v1.possible_agents))
+    rng = np.random.default_rng(2)
+    while v1.agents:
+        assert {rename[a]: o for a, o in o0.items()}.keys() == o1.keys()
+        for a0, a1 in rename.items():
+            np.testing.assert_array_equal(o0[a0], o1[a1])
+            assert i0[a0] == i1[a1]
+        np.testing.assert_array_equal(v0.state(), v1.state())
+        acts = rng.uniform(-1, 1, (4, 2))
+        o1, r1, _, t1, i1 = v1.step({a: acts[k] for k, a in enumerate(v1.agents)})
+        o0, r0, _, t0, i0 = v0.step({a: acts[k] for k, a in enumerate(v0.agents)})
+        assert [r0[a] for a in rename] == [r1[a] for a in rename.values()]
+    assert not v0.agents
+
+
+def test_v1_and_v0_are_registered_with_one_record_family():
+    s0, s1 = registry.spec(ENV), registry.spec(V1)
+    assert s1.previous == ENV and s0.previous is None
+    assert s0.family == s1.family == "gp_coverage" and (s0.version, s1.version) == (0, 1)
+    assert (s1.metrics, s1.primary, s1.curves, s1.short) == (
+        s0.metrics, s0.primary, s0.curves, s0.short,
+    )
+    assert registry.versions("gp_coverage") == [ENV, V1]
+    assert V1 in registry.current_envs() and ENV not in registry.current_envs()
+    assert registry.lineage(V1) == [V1, ENV]
+    assert s1.config_class() is GPCoverageConfigV1 and s0.config_class() is GPCoverageConfig
+    assert GPCoverageConfig().n_teammates is None  # v0's default is unchanged
+    assert "n_teammates = 3" in GPCoverageConfigV1.__doc__
+    # the state space is what state() builds: the error map, then the positions
+    env = marl_sampling.make(V1, n_vehicles=3, grid_n=6, horizon=4)
+    env.reset(seed=0)
+    env.step({a: np.array([0.5, -0.5]) for a in env.agents})
+    state = env.state()
+    assert state.shape == env.state_space.shape == (36 + 6,)
+    np.testing.assert_array_equal(state[:36], env.error_map.ravel().astype(np.float32))
+    np.testing.assert_array_equal(
+        state[36:], (env.positions_km / 5.0).ravel().astype(np.float32)
+    )
+    cells = env.grid_xy_km
+    assert cells[1, 1] > cells[0, 1] and cells[6, 0] > cells[0, 0]  # (i, j) at i n + j, i along x
+
+
+def test_a_later_version_inherits_what_is_keyed_by_its_previous_one():
+    import baselines
+    from eval.metrics import FUNCTIONS
+
+    assert registry.inherited(FUNCTIONS, V1) == ENV
+    assert registry.inherited({"pitch_stand_v0": 1}, V1) is None
+    assert set(baselines.supporting(V1)) == set(baselines.supporting(ENV)) >= {
+        "lawnmower", "stc_splay", "stc_splay_uniform", "explore_exploit", "random",
+    }
+    assert registry.per_version({ENV: 1, "nope_v0": 2}) == {ENV: 1, V1: 1}
+    with pytest.raises(ValueError, match="lower version"):
+        registry.register("gp_coverage_v1", "x", previous="gp_coverage_v1")
+    with pytest.raises(ValueError, match="lower version"):
+        registry.register("other_v1", "x", previous=ENV)

@@ -10,12 +10,22 @@ import numpy as np
 import pytest
 
 import marl_sampling
-from eval.policies import make_policy, read_manifest
-from train.common import default_scenario
+from eval.policies import PolicyLoadError, make_policy, read_manifest
+from marl_sampling import registry
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SHIPPED = sorted(p.parent.name for p in (ROOT / "policies").glob("*/manifest.json"))
 STEPS = 5
+
+
+def family_scenario(env_id: str):
+    """The first ``dissertation`` scenario of ``env_id``'s family: the suites run an env's newest
+    version, and a policy of an older one (``gp_coverage_v0``) acts on its own version with
+    that scenario's config."""
+    from eval.suites import load_suite
+
+    family = registry.spec(env_id).family
+    return next(sc for sc in load_suite("dissertation") if registry.spec(sc.env).family == family)
 
 
 def test_the_policies_of_issue_16_are_shipped():
@@ -24,11 +34,9 @@ def test_the_policies_of_issue_16_are_shipped():
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_a_shipped_policy_loads_and_acts_on_its_scenario(name):
-    from eval.suites import get_scenario
-
     path = ROOT / "policies" / name
     manifest = read_manifest(path)
-    scenario = get_scenario(default_scenario(manifest.env_id))
+    scenario = family_scenario(manifest.env_id)
     env = marl_sampling.make(manifest.env_id, **scenario.config)
     policy = make_policy(f"policy:{path}", env)
     obs, _ = env.reset(seed=int(scenario.seeds[0]))
@@ -54,3 +62,17 @@ def test_a_shipped_policy_loads_and_acts_on_its_scenario(name):
     acts = list(policy.act(obs).values())
     assert not np.allclose(views[0], views[1])
     assert not np.allclose(acts[0], acts[1])
+
+
+def test_a_policy_of_another_env_version_is_refused():
+    """``eval.run`` loads through ``make_policy``: a manifest's ``env_id`` must be the
+    scenario's env, so the policies of ``gp_coverage_v0`` are refused on the suites' v1
+    scenarios (their observations are laid out differently), and a v1 policy on v0."""
+    by_env = {}
+    for name in SHIPPED:
+        by_env.setdefault(read_manifest(ROOT / "policies" / name).env_id, []).append(name)
+    for old, new in (("gp_coverage_v0", "gp_coverage_v1"), ("gp_coverage_v1", "gp_coverage_v0")):
+        env = marl_sampling.make(new, n_vehicles=2, grid_n=6, horizon=4)
+        for name in by_env[old]:
+            with pytest.raises(PolicyLoadError, match=f"trained on '{old}', not '{new}'"):
+                make_policy(f"policy:{ROOT / 'policies' / name}", env)

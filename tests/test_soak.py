@@ -74,7 +74,9 @@ def test_short_soak_has_no_problems(report):
     for name in STEPS:
         assert any(r["setting"] == name and r["policy"] != "random" for r in ran), name
     # episodes did end and restart
-    assert all(r["episodes"] >= 1 for r in ran if r["env"] != "gp_coverage_v0"), _describe(report)
+    assert all(r["episodes"] >= 1 for r in ran if not r["env"].startswith("gp_coverage")), (
+        _describe(report)
+    )
     json.dumps(report)  # the report is JSON-ready
 
 

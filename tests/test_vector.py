@@ -19,14 +19,15 @@ import pytest
 
 import marl_sampling
 from eval.suites import all_scenarios
+from marl_sampling import registry
 from marl_sampling.envs.vector import TeamVectorEnv, make_vec
 from tests.recorded import trace_digest
 
-SHORT = {
+SHORT = registry.per_version({  # every version of each team env
     "target_detection_v0": ("horizon", 25),
     "proximity_flight_v0": ("horizon", 25),
     "gp_coverage_v0": ("horizon", 12),
-}
+})
 TEAM = tuple(SHORT)
 
 
@@ -152,7 +153,7 @@ def test_copies_replay_the_single_env_through_an_auto_reset(case):
     seeds = [11, 3, 11]
     vec = make_vec(env_id, len(seeds), **config)
     single = marl_sampling.make(env_id, **config)
-    steps = 40 if env_id != "gp_coverage_v0" else 20
+    steps = 40 if registry.spec(env_id).family != "gp_coverage" else 20
     B, N, A = vec.action_space.shape
     actions = np.random.default_rng(5).uniform(-1, 1, (steps, B, N, A))
     episodes, starts = play_vec(vec, seeds, actions)

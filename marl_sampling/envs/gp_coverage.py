@@ -1,19 +1,22 @@
-"""``gp_coverage_v0``: coverage of a nonstationary spatiotemporal Gaussian-process field.
+"""``gp_coverage_v1`` (and the previous version, ``gp_coverage_v0``): coverage of a
+nonstationary spatiotemporal Gaussian-process field.
 
 Chapter 5 of the dissertation: N vehicles sample a zero-mean, unit-variance GP whose covariance
 is the nonstationary squared exponential (2.6) with decorrelation scales sigma_x(x, y),
 sigma_y(x, y), tau(t); each takes one noisy measurement per step; the team keeps the mapping
 error (2.7) low over the domain and over time.
 
-| Agents      | ``veh_0`` ... ``veh_{N-1}`` (N = ``n_vehicles``, default 5)                       |
+| Agents      | ``quad_0`` ... ``quad_{N-1}`` (N = ``n_vehicles``, default 5; v0: ``veh_i``)      |
 |-------------|----------------------------------------------------------------------------------|
 | Action      | ``Box(-1, 1, (2,), float32)``: desired planar velocity / ``max_speed``; a norm   |
 |             | above 1 is clipped to 1 (the only clipping); NaN, inf or a wrong shape raise     |
-| Observation | ``Box(-inf, inf, (D,), float32)``, D = k^2 + 2 + T + 3 + 2 with T = 2 (N - 1)    |
-|             | (default) or 3 K (``n_teammates`` = K); layout below, ``env.observation_layout`` |
-| State       | ``Box(-inf, inf, (n^2 + 2 N,), float32)``: the mapping-error map now (n x n,     |
-|             | rows along +x, each in [0, 1]), then every vehicle's (x, y) / half-width in     |
-|             | agent order (each in [-1, 1])                                                     |
+| Observation | ``Box(-inf, inf, (D,), float32)``, D = k^2 + 2 + T + 3 + 2 with T = 3 K          |
+|             | (``n_teammates`` = K, default 3: D = 65 whatever N) or T = 2 (N - 1)            |
+|             | (``n_teammates=None``, v0's default); layout below, ``env.observation_layout``   |
+| State       | ``Box(-inf, inf, (n^2 + 2 N,), float32)``, n = ``grid_n``: the mapping-error map |
+|             | now (2.7), the n x n cells flattened with the cell (i, j) at i n + j, i along +x |
+|             | (``grid_xy_km`` holds the cells' centres in this order), each in [0, 1]; then  |
+|             | every vehicle's (x, y) / half-width in agent order (each in [-1, 1])             |
 | Reward      | shared: minus the mean mapping error over the grid at the current time           |
 | Termination | none; truncation after ``horizon`` steps (96 of 0.25 h: 24 h)                    |
 
@@ -24,11 +27,12 @@ Observation of each agent, in order:
 | ``crop``     | k x k (default 7 x 7) egocentric crop of the mapping-error map now (in   |
 |              | [0, 1]), rows along +x, centred on the agent's cell; outside the domain 0 |
 | ``position`` | own (x, y) / half-width                                                  |
-| ``teammates``| ``n_teammates=None`` (default): every teammate's relative (dx, dy) /      |
-|              | half-width, in agent order; ``n_teammates=K``: the K nearest teammates,  |
+| ``teammates``| ``n_teammates=K`` (v1's default, K = 3): the K nearest teammates,        |
 |              | nearest first (lower index on a tie), (dx, dy) / half-width each, then K |
-|              | mask entries (1 real, 0 padding; padding positions are 0), as in         |
-|              | ``target_detection_v0``: the size no longer grows with N                 |
+|              | mask entries (1 real, 0 padding when N - 1 < K; padding positions are    |
+|              | 0), as ``target_detection_v0``'s neighbours: the size does not grow with |
+|              | N; ``n_teammates=None`` (v0's default): every teammate's relative        |
+|              | (dx, dy) / half-width, in agent order (2 (N - 1) entries)                |
 | ``local``    | ``scales_known``: (sigma_x, sigma_y, tau) at the agent / their base values; |
 |              | otherwise the agent's last two measured values and the team's mean last  |
 |              | value (the field has unit variance)                                      |
@@ -65,7 +69,18 @@ per step (``GPCoverageConfig.cost``: the measurement window, the grid, the space
 exceed ``MAX_BYTES`` / ``MAX_WORK`` are refused. ``reset``: ``seed`` None or an integer >= 0,
 ``options`` None or ``{}``.
 
-Version history: v0, first release.
+Versions (one implementation; ``raw_env`` is v0, ``raw_env_v1`` sets v1's three class
+attributes: ``metadata["name"]``, ``config_class`` and ``agent_prefix``):
+
+* v1 (``gp_coverage_v1``, issue 20): agents ``quad_i``, the prefix of the other team envs;
+  ``n_teammates`` defaults to K = 3 (``GPCoverageConfigV1``), as ``target_detection_v0``'s
+  ``n_neighbours`` and ``proximity_flight_v0``'s: three teammates are the ones a vehicle can
+  collide with or duplicate the coverage of in the next steps (at the default 3 km/h and
+  0.25 h, a step is 0.75 km against lanes 1.5-2 km apart); K nearest keeps the observation's
+  size fixed, so one policy runs at any N. Everything else is v0's, step for step.
+* v0 (``gp_coverage_v0``, first release): agents ``veh_i``, every teammate in agent order by
+  default; kept registered and unchanged (``tests/data/episodes_gp_coverage_v0.json``) for the
+  stored results and the policies trained on it.
 """
 
 from __future__ import annotations
@@ -111,6 +126,7 @@ from marl_sampling.fields.scales import from_spec as scales_from_spec
 from marl_sampling.fleet import DYNAMICS, Fleet, FleetConfig
 
 ENV_ID = "gp_coverage_v0"
+ENV_ID_V1 = "gp_coverage_v1"
 
 
 def _horizon_from_duration(duration, kwargs) -> int:
@@ -268,6 +284,21 @@ class GPCoverageConfig:
         return float(self.base_scales[0])
 
 
+@documented_fields
+@renamed_fields(duration=("horizon", _horizon_from_duration))
+@dataclass(frozen=True)
+class GPCoverageConfigV1(GPCoverageConfig):
+    """Configuration of ``gp_coverage_v1``: ``GPCoverageConfig`` (v0's) with the K = 3 nearest
+    teammates by default (see the module docstring's "Versions"), so the observation's size
+    does not grow with N."""
+
+    n_teammates: int | None = 3
+    """K: the K nearest teammates in the observation's ``teammates`` part, nearest first, each
+    (dx, dy) then K masks (0 for the slots beyond the N - 1 teammates), as in the other team
+    envs (size 3 K, whatever N; at most max(N - 1, 16)); None: every teammate's (dx, dy), in
+    agent order (v0's default; the size grows with N)."""
+
+
 def _teammate_size(cfg: GPCoverageConfig) -> int:
     """Entries of the ``teammates`` part: 2 (N - 1), or 3 K with ``n_teammates`` = K."""
     return 2 * (cfg.n_vehicles - 1) if cfg.n_teammates is None else 3 * cfg.n_teammates
@@ -311,7 +342,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
     }
 
     config_class = GPCoverageConfig
-    agent_prefix = "veh"
+    agent_prefix = "veh"  # v0's; gp_coverage_v1's is "quad", as the other team envs'
     render_figsize = (6.6, 5.4)
     layout = staticmethod(observation_layout)
 
@@ -535,4 +566,14 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         )
 
 
+class raw_env_v1(raw_env):  # noqa: N801 - PettingZoo's naming convention
+    """The ``gp_coverage_v1`` ParallelEnv: v0's code, with agents ``quad_i`` and the K = 3
+    nearest teammates by default (the module docstring's "Versions")."""
+
+    metadata = {**raw_env.metadata, "name": ENV_ID_V1}
+    config_class = GPCoverageConfigV1
+    agent_prefix = "quad"
+
+
 parallel_env, env = constructors(raw_env)
+parallel_env_v1, env_v1 = constructors(raw_env_v1)

@@ -32,6 +32,7 @@ from benchmarl.environments.common import Task, TaskClass
 from torchrl.data import Composite
 from torchrl.envs import EnvBase
 
+from marl_sampling.integrations import TEAM_ENV_IDS
 from marl_sampling.integrations.torchrl import GROUP, make_env
 
 #: task config keys that are the TorchRL adapter's options, not env config fields
@@ -109,12 +110,8 @@ class MarlSamplingClass(TaskClass):
         return "marl_sampling"
 
 
-class MarlSamplingTask(Task):
-    """The team envs of ``marl_sampling`` as BenchMARL tasks."""
-
-    TARGET_DETECTION_V0 = None
-    PROXIMITY_FLIGHT_V0 = None
-    GP_COVERAGE_V0 = None
+class _MarlSamplingTasks(Task):
+    """The methods of ``MarlSamplingTask`` (an Enum with members cannot be subclassed)."""
 
     @staticmethod
     def associated_class():
@@ -128,3 +125,13 @@ class MarlSamplingTask(Task):
         from benchmarl.utils import _read_yaml_config
 
         return self.get_task(config=dict(_read_yaml_config(path)))
+
+
+#: The team envs of ``marl_sampling`` as BenchMARL tasks: one member per registered team env
+#: id, upper case (``GP_COVERAGE_V1``), from the registry's records (``TEAM_ENV_IDS``)
+MarlSamplingTask = _MarlSamplingTasks(
+    "MarlSamplingTask",
+    [e.upper() for e in TEAM_ENV_IDS],
+    module=__name__,
+    qualname="MarlSamplingTask",
+)
