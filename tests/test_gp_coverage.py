@@ -329,3 +329,34 @@ def test_a_later_version_inherits_what_is_keyed_by_its_previous_one():
         registry.register("gp_coverage_v1", "x", previous="gp_coverage_v1")
     with pytest.raises(ValueError, match="lower version"):
         registry.register("other_v1", "x", previous=ENV)
+
+
+@pytest.mark.parametrize(
+    "name, cfg",
+    [
+        ("lawnmower", {}),
+        ("stc_splay", {}),
+        ("stc_splay_uniform", {}),
+        ("explore_exploit", {"scales_known": False}),
+    ],
+)
+def test_the_analytic_baselines_fly_v1_as_they_fly_v0(name, cfg):
+    """The analytic baselines read the position, local and time parts (not the teammates), by
+    the layout's names: on v1 they give v0's actions, and so its episode, step for step."""
+    import baselines
+
+    cfg = {"n_vehicles": 4, "horizon": 12, "grid_n": 10, **cfg}
+    envs = [marl_sampling.make(e, **cfg) for e in (ENV, V1)]
+    pols = [baselines.make(name, e) for e in envs]
+    obs = []
+    for env, pol in zip(envs, pols):
+        obs.append(env.reset(seed=5)[0])
+        pol.reset(5)
+    while envs[0].agents:
+        acts = [pol.act(o) for pol, o in zip(pols, obs)]
+        np.testing.assert_array_equal(np.array(list(acts[0].values())),
+                                      np.array(list(acts[1].values())))  # fmt: skip
+        steps = [env.step(a) for env, a in zip(envs, acts)]
+        obs = [s[0] for s in steps]
+        assert list(steps[0][1].values()) == list(steps[1][1].values())  # the rewards
+    assert not envs[1].agents
