@@ -157,6 +157,15 @@ CASES["gp_coverage_v0"] = {
     "quadrotor": ({"dynamics": "quadrotor", "n_vehicles": 3, "grid_n": 10, "horizon": 12}, 4, 5),
 }
 
+# recorded at 4bf7d68, when gp_coverage_v1 was added: its default (N = 5, K = 3), more vehicles
+# than slots, fewer teammates than slots (masks 0), scales unknown
+CASES["gp_coverage_v1"] = {
+    "default": ({"horizon": 30}, 3, 11),
+    "n8": ({"n_vehicles": 8, "grid_n": 12, "horizon": 30}, 5, 1),
+    "n2-padded": ({"n_vehicles": 2, "grid_n": 12, "horizon": 30}, 6, 2),
+    "unknown-scales": ({"scales_known": False, "n_vehicles": 3, "grid_n": 12, "horizon": 30}, 2, 3),
+}
+
 
 def play_case(env_id: str, name: str):
     import marl_sampling
