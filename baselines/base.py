@@ -18,9 +18,10 @@ import numpy as np
 class Policy:
     """Base class: subclasses set ``name``, ``privileged`` and ``envs`` and implement ``act``.
 
-    ``envs`` : the env ids the policy supports (None: any env); ``baselines.supporting(env_id)``
-    and ``baselines.supports`` read it, so eval, the soak and train find a baseline's envs
-    here."""
+    ``envs`` : the env ids the policy supports (None: any env); a later version of a listed id
+    is supported too, through its registry record (``registry.inherited``: ``gp_coverage_v1``
+    through ``gp_coverage_v0``); ``baselines.supporting(env_id)`` and ``baselines.supports``
+    read it, so eval, the soak and train find a baseline's envs here."""
 
     name: str = "policy"
     privileged: bool = False

@@ -4,7 +4,7 @@
 |---|---|
 | ``target_detection_v0`` | ``captures_per_1000_steps``, ``false_declarations_per_1000_steps``, |
 |                         | ``coverage_fraction``                                                 |
-| ``gp_coverage_v0``      | ``mean_mapping_error``, ``max_mapping_error`` (space-time, Fig. 5.7)  |
+| ``gp_coverage_v0``, v1  | ``mean_mapping_error``, ``max_mapping_error`` (space-time, Fig. 5.7)  |
 | ``pitch_stand_v0``      | ``tracking_rms_rad`` (second half), ``crash_rate``, ``return``        |
 | ``proximity_flight_v0`` | ``return`` (mean per-agent return), ``goal_rate``, ``crash_rate``,     |
 |                         | ``downwash_exposure`` ((m/s) s)                                       |

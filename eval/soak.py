@@ -27,8 +27,8 @@ Settings (env: the hazards switched on; the file has the numbers):
 
 * ``td-quadrotor-airwake`` (``target_detection_v0``): the 6-DOF fleet crowded into a small
   domain (mutual downwash), a ship airwake with Dryden gusts, targets rolling into obstacles.
-* ``gp-largest-window`` (``gp_coverage_v0``): the largest GP window, scales unknown.
-* ``gp-quadrotor-airwake`` (``gp_coverage_v0``): the 6-DOF fleet in that airwake and those gusts.
+* ``gp-largest-window`` (``gp_coverage_v1``): the largest GP window, scales unknown.
+* ``gp-quadrotor-airwake`` (``gp_coverage_v1``): the 6-DOF fleet in that airwake and those gusts.
 * ``proximity-gusts`` (``proximity_flight_v0``): lower vehicles through the upper ones' rotor
   wakes with no wind compensation, Dryden gusts.
 * ``pitch-strong-wind`` (``pitch_stand_v0``): wind up to the top of the filter's grid.
