@@ -7,9 +7,9 @@
 | ``physics_inspired`` | ``target_detection_v0`` | 4.3, Algorithm 1, (4.5)–(4.6) | no |
 | ``pitch_fl`` | ``pitch_stand_v0`` | 3.2.2, (3.43) | no |
 | ``potential_field`` | ``proximity_flight_v0`` | 3.3.2, (3.53)–(3.57) | no |
-| ``stc_splay_uniform`` | ``gp_coverage_v0`` (and v1) | 5.4, STC path for the base scale (Fig. 5.7a) | yes |
+| ``stc_splay_uniform`` | ``gp_coverage_v0`` (and v1) | 5.4, STC path, base scale (5.7a) | yes |
 | ``stc_splay`` | ``gp_coverage_v0`` (and v1) | Table 5.1: transform, STC, splay (Fig. 5.7b) | yes |
-| ``explore_exploit`` | ``gp_coverage_v0`` (and v1), unknown scales | 5.5–5.7, lag splay, then STC | no |
+| ``explore_exploit`` | ``gp_coverage_v0`` (and v1), unknown scales | 5.5–5.7, lag splay, STC | no |
 | ``fl_nominal`` | ``quadrotor_wind_v0`` | 3.1.2, nominal model (Fig. 3.4 dashed) | no |
 | ``fl_true_wind`` | ``quadrotor_wind_v0`` | 3.1.2, aerodynamic model, true wind | yes |
 | ``fl_estimated_wind`` | ``quadrotor_wind_v0`` | 3.1.2–3.1.4, wind estimated (2.26)–(2.27) | no |

@@ -66,13 +66,15 @@ MEMORY_BUDGET = 3 * 2**30  # bytes an example may add to the process (its arrays
 CONFIGS = {e: registry.spec(e).config_class() for e in marl_sampling.registered_envs()}
 # small, fast starting points (overrides of the defaults)
 # (an env's later version, gp_coverage_v1, takes its previous version's: registry.per_version)
-BASE = registry.per_version({
-    "target_detection_v0": {"n_vehicles": 3, "n_targets": 2, "grid_n": 12, "horizon": 5},
-    "gp_coverage_v0": {"n_vehicles": 2, "grid_n": 6, "horizon": 4, "crop": 3},
-    "proximity_flight_v0": {"n_vehicles": 2, "horizon": 5, "grid_n": 9, "crop": 5},
-    "pitch_stand_v0": {"horizon": 5},
-    "quadrotor_wind_v0": {"horizon": 5},
-})
+BASE = registry.per_version(
+    {
+        "target_detection_v0": {"n_vehicles": 3, "n_targets": 2, "grid_n": 12, "horizon": 5},
+        "gp_coverage_v0": {"n_vehicles": 2, "grid_n": 6, "horizon": 4, "crop": 3},
+        "proximity_flight_v0": {"n_vehicles": 2, "horizon": 5, "grid_n": 9, "crop": 5},
+        "pitch_stand_v0": {"horizon": 5},
+        "quadrotor_wind_v0": {"horizon": 5},
+    }
+)
 # counts and sizes: plausible draws stay in [lo, cap] so that a valid config is fast
 SIZES = {
     "n_vehicles": (1, 5),

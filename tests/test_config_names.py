@@ -18,13 +18,15 @@ from marl_sampling.fleet import FleetConfig
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIGS = {e: registry.spec(e).config_class() for e in marl_sampling.registered_envs()}
-SMALL = registry.per_version({  # a later version takes its previous version's
-    "target_detection_v0": {"n_vehicles": 2, "grid_n": 8, "horizon": 5},
-    "gp_coverage_v0": {"n_vehicles": 2, "grid_n": 6, "crop": 3},
-    "proximity_flight_v0": {"n_vehicles": 2, "grid_n": 9, "crop": 5, "horizon": 5},
-    "pitch_stand_v0": {"horizon": 5},
-    "quadrotor_wind_v0": {"horizon": 5},
-})
+SMALL = registry.per_version(
+    {  # a later version takes its previous version's
+        "target_detection_v0": {"n_vehicles": 2, "grid_n": 8, "horizon": 5},
+        "gp_coverage_v0": {"n_vehicles": 2, "grid_n": 6, "crop": 3},
+        "proximity_flight_v0": {"n_vehicles": 2, "grid_n": 9, "crop": 5, "horizon": 5},
+        "pitch_stand_v0": {"horizon": 5},
+        "quadrotor_wind_v0": {"horizon": 5},
+    }
+)
 # (env, old keyword, its value, new field, the value the new field then holds)
 RENAMED = [
     ("quadrotor_wind_v0", "control_dt", 0.01, "dt", 0.01),

@@ -18,13 +18,15 @@ import marl_sampling
 from marl_sampling import registry
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SMALL = registry.per_version({  # a later version takes its previous version's
-    "target_detection_v0": {"n_vehicles": 2, "horizon": 5},
-    "gp_coverage_v0": {"n_vehicles": 2, "horizon": 4, "grid_n": 8},
-    "proximity_flight_v0": {"n_vehicles": 2, "horizon": 5},
-    "quadrotor_wind_v0": {"horizon": 5},
-    "pitch_stand_v0": {"horizon": 5},
-})
+SMALL = registry.per_version(
+    {  # a later version takes its previous version's
+        "target_detection_v0": {"n_vehicles": 2, "horizon": 5},
+        "gp_coverage_v0": {"n_vehicles": 2, "horizon": 4, "grid_n": 8},
+        "proximity_flight_v0": {"n_vehicles": 2, "horizon": 5},
+        "quadrotor_wind_v0": {"horizon": 5},
+        "pitch_stand_v0": {"horizon": 5},
+    }
+)
 
 
 def test_every_id_has_a_small_config_here():

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import marl_sampling
-from marl_sampling import registry
 from eval import leaderboard, run
 from eval.policies import PolicyLoadError, load_policy_dir, make_policy
 from eval.suites import all_scenarios, load_suite, read_seeds_file, suite_names
+from marl_sampling import registry
 
 SMOKE = "td-smoke"
 

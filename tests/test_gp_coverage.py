@@ -293,7 +293,10 @@ def test_v1_and_v0_are_registered_with_one_record_family():
     assert s1.previous == ENV and s0.previous is None
     assert s0.family == s1.family == "gp_coverage" and (s0.version, s1.version) == (0, 1)
     assert (s1.metrics, s1.primary, s1.curves, s1.short) == (
-        s0.metrics, s0.primary, s0.curves, s0.short,
+        s0.metrics,
+        s0.primary,
+        s0.curves,
+        s0.short,
     )
     assert registry.versions("gp_coverage") == [ENV, V1]
     assert V1 in registry.current_envs() and ENV not in registry.current_envs()
@@ -308,9 +311,7 @@ def test_v1_and_v0_are_registered_with_one_record_family():
     state = env.state()
     assert state.shape == env.state_space.shape == (36 + 6,)
     np.testing.assert_array_equal(state[:36], env.error_map.ravel().astype(np.float32))
-    np.testing.assert_array_equal(
-        state[36:], (env.positions_km / 5.0).ravel().astype(np.float32)
-    )
+    np.testing.assert_array_equal(state[36:], (env.positions_km / 5.0).ravel().astype(np.float32))
     cells = env.grid_xy_km
     assert cells[1, 1] > cells[0, 1] and cells[6, 0] > cells[0, 0]  # (i, j) at i n + j, i along x
 
@@ -321,9 +322,17 @@ def test_a_later_version_inherits_what_is_keyed_by_its_previous_one():
 
     assert registry.inherited(FUNCTIONS, V1) == ENV
     assert registry.inherited({"pitch_stand_v0": 1}, V1) is None
-    assert set(baselines.supporting(V1)) == set(baselines.supporting(ENV)) >= {
-        "lawnmower", "stc_splay", "stc_splay_uniform", "explore_exploit", "random",
-    }
+    assert (
+        set(baselines.supporting(V1))
+        == set(baselines.supporting(ENV))
+        >= {
+            "lawnmower",
+            "stc_splay",
+            "stc_splay_uniform",
+            "explore_exploit",
+            "random",
+        }
+    )
     assert registry.per_version({ENV: 1, "nope_v0": 2}) == {ENV: 1, V1: 1}
     with pytest.raises(ValueError, match="lower version"):
         registry.register("gp_coverage_v1", "x", previous="gp_coverage_v1")

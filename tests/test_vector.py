@@ -23,11 +23,13 @@ from marl_sampling import registry
 from marl_sampling.envs.vector import TeamVectorEnv, make_vec
 from tests.recorded import trace_digest
 
-SHORT = registry.per_version({  # every version of each team env
-    "target_detection_v0": ("horizon", 25),
-    "proximity_flight_v0": ("horizon", 25),
-    "gp_coverage_v0": ("horizon", 12),
-})
+SHORT = registry.per_version(
+    {  # every version of each team env
+        "target_detection_v0": ("horizon", 25),
+        "proximity_flight_v0": ("horizon", 25),
+        "gp_coverage_v0": ("horizon", 12),
+    }
+)
 TEAM = tuple(SHORT)
 
 

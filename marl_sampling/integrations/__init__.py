@@ -18,9 +18,7 @@ from marl_sampling import registry as _registry
 
 #: the team env ids the adapters serve: the package's registered PettingZoo ``ParallelEnv`` ids
 #: (every version: ``gp_coverage_v0`` and ``gp_coverage_v1``), from their records
-TEAM_ENV_IDS = tuple(
-    e for e in _registry.registered_envs() if _registry.spec(e).kind == "parallel"
-)
+TEAM_ENV_IDS = tuple(e for e in _registry.registered_envs() if _registry.spec(e).kind == "parallel")
 
 
 def team_vec(env_id: str, num_envs: int, autoreset_mode: str, **config):
