@@ -73,11 +73,12 @@ Versions (one implementation; ``raw_env`` is v0, ``raw_env_v1`` sets v1's three 
 attributes: ``metadata["name"]``, ``config_class`` and ``agent_prefix``):
 
 * v1 (``gp_coverage_v1``, issue 20): agents ``quad_i``, the prefix of the other team envs;
-  ``n_teammates`` defaults to K = 3 (``GPCoverageConfigV1``), as ``target_detection_v0``'s
-  ``n_neighbours`` and ``proximity_flight_v0``'s: three teammates are the ones a vehicle can
-  collide with or duplicate the coverage of in the next steps (at the default 3 km/h and
-  0.25 h, a step is 0.75 km against lanes 1.5-2 km apart); K nearest keeps the observation's
-  size fixed, so one policy runs at any N. Everything else is v0's, step for step.
+  ``n_teammates`` defaults to K = 3 (``GPCoverageConfigV1``), ``target_detection_v0``'s
+  ``n_neighbours``: three of the default four teammates, the near ones, whose coverage a vehicle
+  would duplicate in its next steps (a step is 0.75 km at the default 3 km/h and 0.25 h, lanes
+  are 1.5-2 km apart); a fixed K keeps the observation's size at any N, so one policy runs on
+  any team (v0's policies, remapped onto v1's layout and fine-tuned, moved by under 0.004 of
+  mapping error: docs/training-gp.md). Everything else is v0's, step for step.
 * v0 (``gp_coverage_v0``, first release): agents ``veh_i``, every teammate in agent order by
   default; kept registered and unchanged (``tests/data/episodes_gp_coverage_v0.json``) for the
   stored results and the policies trained on it.
