@@ -29,7 +29,8 @@ observations and events bit for bit the same and float64 rewards and infos withi
 ``proximity_flight_v0`` cases changed as in the flight-kernel refresh before: within 1.5e-10
 (float32 observations) and 2.5e-14 (float64) in four, and in ``crash`` and ``oracle-small`` the
 same near ties of a posterior's argmax went the other way again, moving an agent's MAP estimate
-by one grid cell).
+by one grid cell; then the locator bank's exponentials and logarithms through ``_vecmath``
+moved two of them, ``crash`` and ``n10``, by at most 3e-11 in their float32 observations).
 
     python -m tests.recorded target_detection_v0
 """

@@ -52,9 +52,12 @@ from marl_sampling._validation import (
     positive,
     positive_int,
 )
+from marl_sampling._vecmath import EXP_MIN, exp_normal, log_normal
 from marl_sampling.dynamics.quadrotor import rotation_matrix
 from marl_sampling.estimation.grid_filter import GridFilter
 from marl_sampling.wind.downwash import JetDownwash, jet_add
+
+_NORMAL_MIN = 2.2250738585072014e-308  # the smallest normal float64 (log_normal's range)
 
 
 def probe_measurement(field, probe_positions, sigma: float, rng, t: float = 0.0) -> np.ndarray:
@@ -199,13 +202,25 @@ class SourceLocator:
 # ----------------------------------------------------------------------------- many vehicles
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _normalise_log(lp, top, prob):
     """Subtract ``log sum exp`` from the flat log posterior ``lp`` (whose max is ``top``) and
-    write the probabilities ``exp(lp)`` (summing to one) into ``prob``."""
+    write the probabilities ``exp(lp)`` (summing to one) into ``prob``.
+
+    The exponentials are ``_vecmath.exp_normal`` in a loop that compiles to SIMD code (this
+    function's flags, as ``estimation.lrt._predict_one``'s); the rare cells more than 708 below
+    the maximum take the C library's exp."""
+    below = 0
+    for g in range(lp.size):  # vectorised
+        x = lp[g] - top
+        prob[g] = exp_normal(x)
+        below += x < EXP_MIN
+    if below:
+        for g in range(lp.size):
+            if lp[g] - top < EXP_MIN:
+                prob[g] = math.exp(lp[g] - top)
     acc = 0.0
     for g in range(lp.size):
-        prob[g] = math.exp(lp[g] - top)
         acc += prob[g]
     shift = top + math.log(acc)
     inv = 1.0 / acc
@@ -296,16 +311,27 @@ def bank_update_threads(log_post, prob, gx, gy, jet, probes, readings, active, i
                         ex, ey, amp, ll)  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _predict_row(lp, prob, nx, ny, tx, tx_band, ty, ty_band, p, q):
-    """``bank_predict`` of one posterior: lp, prob (nx ny,); p, q (nx, ny) scratch."""
+    """``bank_predict`` of one posterior: lp, prob (nx ny,); p, q (nx, ny) scratch. The
+    exponentials and logarithms are ``_vecmath``'s in SIMD loops (``_normalise_log``); cells
+    outside their ranges (more than 708 below the maximum; a blurred mass below the smallest
+    normal float) take the C library's."""
     top = -np.inf
     for g in range(nx * ny):
         if lp[g] > top:
             top = lp[g]
+    below = 0
     for i in range(nx):
-        for j in range(ny):
-            p[i, j] = math.exp(lp[i * ny + j] - top)
+        for j in range(ny):  # vectorised
+            x = lp[i * ny + j] - top
+            p[i, j] = exp_normal(x)
+            below += x < EXP_MIN
+    if below:
+        for i in range(nx):
+            for j in range(ny):
+                if lp[i * ny + j] - top < EXP_MIN:
+                    p[i, j] = math.exp(lp[i * ny + j] - top)
     for i in range(nx):
         for j in range(ny):
             q[i, j] = 0.0
@@ -313,17 +339,33 @@ def _predict_row(lp, prob, nx, ny, tx, tx_band, ty, ty_band, p, q):
             t = tx[i, m]
             for j in range(ny):
                 q[i, j] += t * p[m, j]
-    peak = -np.inf
+    tiny = 0
     for i in range(nx):
         for j in range(ny):
             acc = 0.0
             for m in range(ty_band[j, 0], ty_band[j, 1]):
                 acc += ty[j, m] * q[i, m]
+            p[i, j] = acc  # the blurred mass, reused
+            tiny += acc < _NORMAL_MIN
+    for i in range(nx):
+        for j in range(ny):  # vectorised
             g = i * ny + j
-            if acc > 0.0:
-                lp[g] = math.log(acc) + top
-            if lp[g] > peak:
-                peak = lp[g]
+            acc = p[i, j]
+            lp[g] = (
+                log_normal(acc if acc >= _NORMAL_MIN else 1.0) + top
+                if acc >= _NORMAL_MIN
+                else lp[g]
+            )
+    if tiny:  # subnormal masses: the C library's log; zero keeps the log value
+        for i in range(nx):
+            for j in range(ny):
+                acc = p[i, j]
+                if 0.0 < acc < _NORMAL_MIN:
+                    lp[i * ny + j] = math.log(acc) + top
+    peak = -np.inf
+    for g in range(nx * ny):
+        if lp[g] > peak:
+            peak = lp[g]
     _normalise_log(lp, peak, prob)
 
 
