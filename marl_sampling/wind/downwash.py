@@ -123,31 +123,38 @@ def rotor_downwash_add(params, points, owners, t, out):
             spread2 = max(spread2, dx * dx + dy * dy + dz * dz)
             r1 += 1
         spread = math.sqrt(spread2)
-        nx = params[b0 + 3]
-        ny = params[b0 + 4]
-        nz = params[b0 + 5]
         for g in range(radii.shape[0]):
             a = starts[g]
             if own >= 0 and owners[a] == own:  # the whole run is the rotors' own vehicle
                 continue
-            if r1 - r0 > 1:
-                margin = radii[g] + spread + 1e-9
-                dx = params[b0] - centres[g, 0]
-                dy = params[b0 + 1] - centres[g, 1]
-                dz = params[b0 + 2] - centres[g, 2]
-                s = dx * nx + dy * ny + dz * nz
-                if s <= -margin:
-                    continue
-                ex = dx - s * nx
-                ey = dy - s * ny
-                ez = dz - s * nz
-                reach = radius + margin
-                if ex * ex + ey * ey + ez * ez >= reach * reach:
-                    continue
+            if r1 - r0 > 1 and _clear_of_tube(params, b0, centres[g], radii[g] + spread, radius):
+                continue
             for r in range(r0, r1):
                 _rotor_into_run(params, 4 + 8 * r, points, owners, a, starts[g + 1],
                                 centres[g], radii[g], radius, r2, kh, out)  # fmt: skip
         r0 = r1
+
+
+@njit(cache=True, inline="always")
+def _clear_of_tube(params, b, centre, extent, radius):
+    """Whether every point within ``extent`` (m, plus 1e-9 m for rounding) of ``centre`` lies
+    above the plane of rotor b (its block offset in params) or outside its tube of ``radius``,
+    so that no point there is in its wake."""
+    margin = extent + 1e-9
+    nx = params[b + 3]
+    ny = params[b + 4]
+    nz = params[b + 5]
+    dx = params[b] - centre[0]
+    dy = params[b + 1] - centre[1]
+    dz = params[b + 2] - centre[2]
+    s = dx * nx + dy * ny + dz * nz
+    if s <= -margin:
+        return True
+    ex = dx - s * nx
+    ey = dy - s * ny
+    ez = dz - s * nz
+    reach = radius + margin
+    return ex * ex + ey * ey + ez * ez >= reach * reach
 
 
 @njit(cache=True, inline="always")
@@ -164,18 +171,7 @@ def _rotor_into_run(params, b, points, owners, a, end, centre, run_radius, radiu
     own = int(params[b + 7])
     if vi == 0.0:
         return
-    margin = run_radius + 1e-9
-    dx = hx - centre[0]
-    dy = hy - centre[1]
-    dz = hz - centre[2]
-    s = dx * nx + dy * ny + dz * nz
-    if s <= -margin:
-        return
-    ex = dx - s * nx
-    ey = dy - s * ny
-    ez = dz - s * nz
-    reach = radius + margin
-    if ex * ex + ey * ey + ez * ez >= reach * reach:
+    if _clear_of_tube(params, b, centre, run_radius, radius):
         return
     for i in range(a, end):
         if own >= 0 and owners[i] == own:
