@@ -183,7 +183,7 @@ class QuadrotorParams:
 # ----------------------------------------------------------------------------- kernels
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rotation_matrix(phi, theta, psi, R):
     """Fill R with ^I R^B of (3.5) (body to inertial, 3-2-1 Euler angles)."""
     sf, cf = sin_cos(phi)
@@ -217,7 +217,7 @@ def rotation_from_trig(sf, cf, st, ct, sp, cp, R):
     R[2, 2] = cf * ct
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rotor_position(k, params):
     """r_k/G (body frame, m) of rotor k = 0..3, as a tuple (x, y, z)."""
     L = params[P_L]
@@ -231,7 +231,7 @@ def rotor_position(k, params):
     return 0.0, -L, -d
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def hub_position(s, R, k, params, out):
     """Fill out (3,) with the inertial position (m) of rotor k's hub: x + R r_k/G, for the
     state s (12,) and its rotation matrix R (3, 3)."""
@@ -240,7 +240,7 @@ def hub_position(s, R, k, params, out):
         out[a] = s[a] + R[a, 0] * r0 + R[a, 1] * r1 + R[a, 2] * r2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rotor_spin(k):
     """Sign of rotor k's reaction torque about b_z: rotors 1, 2 against 3, 4."""
     return 1.0 if k < 2 else -1.0
@@ -316,7 +316,7 @@ def _vehicle_points(s, R, params, points):
         points[4, a] = s[a]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rotor_terms(s, R, wind5, params, aero, A_f, A_M, drag, vi):
     """Forces and moments of one vehicle that are linear in the rotor forces F, (3.1)–(3.13).
 
@@ -405,7 +405,7 @@ def rotor_terms(s, R, wind5, params, aero, A_f, A_M, drag, vi):
         drag[2] = c * wb
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def euler_rates_matrix(phi, theta, W):
     """Fill W with the map from body rates (p, q, r) to Euler rates, (3.14)–(3.16)."""
     sf, cf = sin_cos(phi)
@@ -423,6 +423,12 @@ def euler_rates_matrix(phi, theta, W):
     W[2, 2] = cf * sec
 
 
+# rotor_terms inlined where it is hot (the RK4 stages, through vehicle_derivs), so that those
+# loops call no compiled function and numba drops their reference counts (``rk4_into``); the
+# controllers call the plain one, which compiles faster
+_rotor_terms_inline = njit(cache=True, inline="always")(rotor_terms.py_func)
+
+
 @njit(cache=True, inline="always")
 def vehicle_derivs(s, f, wind5, R, trig, params, A_f, A_M, drag, vi, out):
     """d(state)/dt of one vehicle: state s (12,), rotor forces f (4,) N, the inertial wind
@@ -433,7 +439,7 @@ def vehicle_derivs(s, f, wind5, R, trig, params, A_f, A_M, drag, vi, out):
     g = params[P_G]
     Ix, Iy, Iz = params[P_IX], params[P_IY], params[P_IZ]
     p, q, r = s[9], s[10], s[11]
-    rotor_terms(s, R, wind5, params, True, A_f, A_M, drag, vi)
+    _rotor_terms_inline(s, R, wind5, params, True, A_f, A_M, drag, vi)
     fb0, fb1, fb2 = drag[0], drag[1], drag[2]
     mb0 = 0.0
     mb1 = 0.0
