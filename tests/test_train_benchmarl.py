@@ -314,3 +314,41 @@ def test_imitation_rollouts_skip_agents_that_left_and_label_the_applied_action()
     assert np.all(np.abs(X).sum(axis=1) > 0)
     assert np.all(np.hypot(Y[:, 0], Y[:, 1]) <= 1.0 + 1e-9)
     assert caps is None and ret.shape == (2,) and np.all(np.isfinite(ret))
+
+
+def test_imitation_action_noise_perturbs_the_rollout_not_the_labels():
+    """``rollout(noise=...)`` (DART): the executed actions carry the noise, so the visited
+    observations leave the noiseless episode's, while every label is still the teacher's
+    action on the observation it was recorded with; the same seed gives the same samples."""
+    from train import imitate
+
+    config = {"horizon": 40}
+    vec = marl_sampling.make_vec("proximity_flight_v0", 2, **config)
+    teachers = imitate.Teachers("potential_field", "proximity_flight_v0", config, 2)
+    X0, Y0, _, _ = imitate.rollout(vec, teachers, None, seed=5)
+    X1, Y1, _, _ = imitate.rollout(vec, teachers, None, seed=5, noise=0.3)
+    X2, Y2, _, _ = imitate.rollout(vec, teachers, None, seed=5, noise=0.3)
+    np.testing.assert_array_equal(X1, X2)
+    np.testing.assert_array_equal(Y1, Y2)
+    n = min(len(X0), len(X1))
+    assert not np.allclose(X0[:n], X1[:n])
+    import baselines
+
+    single = marl_sampling.make("proximity_flight_v0", **config)
+    teacher = baselines.make("potential_field", single)
+    want = np.stack([teacher.act({"quad_0": x})["quad_0"] for x in X1])
+    np.testing.assert_allclose(Y1, want, atol=1e-6)
+
+
+def test_imitation_teacher_kwargs_reach_the_teacher_and_bad_ones_are_refused(tmp_path):
+    from train import imitate
+
+    teachers = imitate.Teachers("potential_field", "proximity_flight_v0", {}, 2, {"k_w": 3.0})
+    assert all(p.k_w == 3.0 for p in teachers.policies)
+    for flags, match in ((["--teacher-kwargs", "[1]"], "JSON object"),
+                         (["--teacher-kwargs", "{"], "JSON object"),
+                         (["--action-noise", "-0.1"], "action-noise")):  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            imitate.train(imitate.common.parse_args(
+                imitate.Args, "x", "", ["--task", "proximity_flight_v0", "--teacher",
+                                        "potential_field", "--out", str(tmp_path), *flags]))

@@ -47,6 +47,12 @@ class Args:
     """team env id"""
     teacher: str = "physics_inspired"
     """the baseline imitated (a name in baselines.available())"""
+    teacher_kwargs: str = "{}"
+    """keyword arguments of the teacher's constructor as a JSON object (its gains, say)"""
+    action_noise: float = 0.0
+    """std of Gaussian noise added to every executed action of the rollouts, the teacher's and
+    the student's (DART: the teacher labels the states the perturbed policy reaches; the
+    labels themselves are clean); 0 is plain DAgger"""
     config: list = field(default_factory=list)
     """env config overrides as key=value (values parsed as JSON when they can be)"""
     copies: int = 20
@@ -77,13 +83,14 @@ class Teachers:
     (``stc_splay``'s path follower keeps each vehicle's path coordinate from step to step)
     plans for its own copy's agents only; each is reset when its copy starts an episode."""
 
-    def __init__(self, name: str, task: str, config: dict, copies: int):
+    def __init__(self, name: str, task: str, config: dict, copies: int, kwargs=None):
         import baselines
         import marl_sampling
 
         self.agents = marl_sampling.make(task, **config).possible_agents
         self.policies = [
-            baselines.make(name, marl_sampling.make(task, **config)) for _ in range(copies)
+            baselines.make(name, marl_sampling.make(task, **config), **(kwargs or {}))
+            for _ in range(copies)
         ]
 
     def reset(self, mask) -> None:
@@ -107,16 +114,19 @@ class Teachers:
         return out
 
 
-def rollout(vec, teachers: Teachers, student=None, seed: int = 0):
+def rollout(vec, teachers: Teachers, student=None, seed: int = 0, noise: float = 0.0):
     """One horizon of steps of every copy (``vec`` auto-resets, so a copy whose episode ends
     early, as in ``proximity_flight_v0``, starts its next one), acted by the teachers or, given
     ``student`` ((M, D) -> (M, A)), by it, the teachers labelling every step online (DAgger).
-    Returns the observations (M, D) of the agents that were acting, the teachers' actions
+    ``noise`` > 0 adds N(0, noise^2) to every executed action (DART; drawn from a
+    ``numpy.random.Generator`` seeded with ``seed``, so a rollout is reproducible), never to
+    the labels. Returns the observations (M, D) of the agents that were acting, the teachers' actions
     (M, A) on them, and per copy the team return of its first episode (the runner's
     ``return``: the agents' mean return, (B,)) and that episode's captures (B,), or None where
     the env reports none."""
     obs, _ = vec.reset(seed=seed)
     B, N, D = obs.shape
+    rng = np.random.default_rng(seed)
     teachers.reset(np.ones(B, bool))
     seen, labels, ret, caps = [], [], np.zeros(B), np.zeros(B)
     first = np.ones(B, bool)  # the copy is still in its first episode
@@ -129,6 +139,8 @@ def rollout(vec, teachers: Teachers, student=None, seed: int = 0):
         # asks for more while it converges onto its path), which tanh can represent
         labels.append(planar_velocity(label[active], 1.0))
         act = label if student is None else student(obs.reshape(-1, D)).reshape(B, N, -1)
+        if noise > 0:
+            act = np.clip(act + rng.normal(0.0, noise, act.shape), -1.0, 1.0)
         obs, rew, term, trunc, info = vec.step(act)
         ret += np.where(first, rew.mean(axis=1), 0.0)
         ended = info.get("_final_obs", np.zeros(B, bool))
@@ -151,10 +163,18 @@ def train(args: Args) -> dict:
     common.set_torch_threads(args.torch_threads)
     if not args.std_floor > 0:
         raise ValueError(f"--std-floor must be positive, got {args.std_floor}")
+    if not (np.isfinite(args.action_noise) and args.action_noise >= 0):
+        raise ValueError(f"--action-noise must be >= 0, got {args.action_noise}")
+    try:
+        teacher_kwargs = json.loads(args.teacher_kwargs)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"--teacher-kwargs must be a JSON object: {err}") from None
+    if not isinstance(teacher_kwargs, dict):
+        raise ValueError(f"--teacher-kwargs must be a JSON object, got {args.teacher_kwargs!r}")
     torch.manual_seed(args.seed)
     config = common.parse_overrides(args.config)
     env = marl_sampling.make(args.task, **config)
-    teachers = Teachers(args.teacher, args.task, config, args.copies)
+    teachers = Teachers(args.teacher, args.task, config, args.copies, teacher_kwargs)
     vec = marl_sampling.make_vec(args.task, args.copies, **config)
     low = env.action_space(env.possible_agents[0]).low
 
@@ -178,7 +198,9 @@ def train(args: Args) -> dict:
     start = time.perf_counter()
     for r in range(args.rounds):
         seed = 100_000 + 1000 * args.seed + r * args.copies
-        obs, labels, ret, caps = rollout(vec, teachers, None if r == 0 else student, seed)
+        obs, labels, ret, caps = rollout(
+            vec, teachers, None if r == 0 else student, seed, args.action_noise
+        )
         X, Y = np.concatenate([X, obs]), np.concatenate([Y, labels])
         if r == 0:
             mean, std = X.mean(axis=0), np.maximum(X.std(axis=0), args.std_floor)
