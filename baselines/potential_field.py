@@ -150,6 +150,7 @@ class PotentialFieldPolicy(Policy):
         eps: float = 0.1,
         k_n: float = 2.0,
         r_n: float = 1.0,
+        jet_mu_scale: float = 1.0,
     ):
         super().__init__(env)
         cfg = env.cfg
@@ -163,7 +164,8 @@ class PotentialFieldPolicy(Policy):
         self._x0, self._dx, self._cells = cfg.grid_start, cfg.grid_spacing, cfg.grid_n
         half = cfg.crop // 2
         offsets = np.arange(-half, half + 1) * cfg.grid_spacing
-        jet = JetDownwash(W0=cfg.jet_W0, C=cfg.jet_C, mu=cfg.jet_mu)
+        self.jet_mu_scale = positive(jet_mu_scale, "jet_mu_scale")
+        jet = JetDownwash(W0=cfg.jet_W0, C=cfg.jet_C, mu=cfg.jet_mu * self.jet_mu_scale)
         # candidates relative to the agent's cell centre; planar coordinates only shift
         self._local = SourceLocator(offsets, offsets, cfg.upper_altitude, jet=jet,
                                     process_noise=0.0)  # fmt: skip

@@ -105,3 +105,34 @@ def test_the_policy_from_observations_matches_the_full_posterior():
     assert np.hypot(*got) > 0.0
     acts = policy.act(obs)
     assert set(acts) == set(obs) and all(np.abs(a).max() <= 1.0 + 1e-6 for a in acts.values())
+
+
+def test_jet_mu_scale_widens_the_planners_jet_and_defaults_to_the_published_planner():
+    """``jet_mu_scale`` multiplies the planner's jet viscosity: its half width grows by the
+    square root ((3.49), ``JetDownwash.half_width``); 1 gives the published planner's actions
+    bit for bit; a wider avoided wake pushes harder at the same place next to a localised
+    source; a non-positive scale is refused."""
+    env = pf.parallel_env()
+    obs, _ = env.reset(seed=2)
+    default = PotentialFieldPolicy(env)
+    one = PotentialFieldPolicy(env, jet_mu_scale=1.0)
+    wide = PotentialFieldPolicy(env, jet_mu_scale=2.0)
+    np.testing.assert_allclose(
+        wide._local.jet.half_width(1.0), math.sqrt(2.0) * default._local.jet.half_width(1.0)
+    )
+    for _ in range(60):
+        acts = default.act(obs)
+        same = one.act(obs)
+        for a in acts:
+            np.testing.assert_array_equal(acts[a], same[a])
+        obs, *_ = env.step(acts)
+    # a source localised 0.55 m beside the vehicle, the goal straight ahead: at 0.55 m the
+    # published jet (half width 0.3 m) barely reaches, the doubled viscosity's (0.42 m) does
+    base = potential_field_velocity((0.0, 0.0), (3.0, 0.0), located((0.0, 0.55)), Z_V)
+    loc = SourceLocator(GRID, GRID, Z_S, jet=JetDownwash(mu=2.0 * JetDownwash().mu),
+                        process_noise=0.0)  # fmt: skip
+    loc.reset(located((0.0, 0.55)).filter.log_posterior)
+    wider = potential_field_velocity((0.0, 0.0), (3.0, 0.0), loc, Z_V)
+    assert wider[1] < base[1] <= 0.0  # pushed away from the source (in -y), harder
+    with pytest.raises(ValueError, match="jet_mu_scale"):
+        PotentialFieldPolicy(env, jet_mu_scale=0.0)
