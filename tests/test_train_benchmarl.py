@@ -352,3 +352,32 @@ def test_imitation_teacher_kwargs_reach_the_teacher_and_bad_ones_are_refused(tmp
             imitate.train(imitate.common.parse_args(
                 imitate.Args, "x", "", ["--task", "proximity_flight_v0", "--teacher",
                                         "potential_field", "--out", str(tmp_path), *flags]))
+
+
+def test_an_ensemble_merges_into_one_mlp_that_computes_the_mean_pre_tanh_output():
+    """``merged_arrays`` of K nets is one MLP (the runner's ``pi.i`` arrays: first layers
+    stacked, hidden block-diagonal, last side by side over K) whose NumPy forward pass on raw
+    inputs is tanh(mean_k z_k((x - mean) / std)); K = 1 is the net itself."""
+    import torch
+
+    from train import imitate
+
+    torch.manual_seed(0)
+    g = np.random.default_rng(1)
+    D, A = 7, 2
+    nets = [torch.nn.Sequential(torch.nn.Linear(D, 5), torch.nn.Tanh(), torch.nn.Linear(5, 4),
+                                torch.nn.Tanh(), torch.nn.Linear(4, A)).double()
+            for _ in range(3)]  # fmt: skip
+    mean, std = g.normal(size=D), g.uniform(0.5, 2.0, D)
+    x = g.normal(size=(11, D))
+    with torch.no_grad():
+        z = [net(torch.as_tensor((x - mean) / std)).numpy() for net in nets]
+    for k in (1, 3):
+        arrays = imitate.merged_arrays(nets[:k], mean, std)
+        assert arrays["pi.1.weight"].shape == (4 * k, 5 * k)
+        h = x
+        for i in range(3):
+            h = h @ arrays[f"pi.{i}.weight"].T + arrays[f"pi.{i}.bias"]
+            if i < 2:
+                h = np.tanh(h)
+        np.testing.assert_allclose(np.tanh(h), np.tanh(np.mean(z[:k], axis=0)), atol=1e-12)

@@ -49,6 +49,11 @@ class Args:
     """the baseline imitated (a name in baselines.available())"""
     teacher_kwargs: str = "{}"
     """keyword arguments of the teacher's constructor as a JSON object (its gains, say)"""
+    oracle: bool = False
+    """label with the teacher given the truth (``proximity_flight_v0`` only): each agent's
+    posterior crop replaced by all its mass on the upper vehicle's true cell
+    (``oracle_observations``); the student still learns from the real observations
+    ("learning by cheating": it learns the truth's expected action given what it sees)"""
     action_noise: float = 0.0
     """std of Gaussian noise added to every executed action of the rollouts, the teacher's and
     the student's (DART: the teacher labels the states the perturbed policy reaches; the
@@ -67,9 +72,17 @@ class Args:
     """Adam step size"""
     hidden: list = field(default_factory=lambda: [64, 64])
     """hidden layer sizes of the MLP"""
+    ensemble: int = 1
+    """K students trained side by side on the same samples (each its own initialisation and
+    minibatch order), acting and shipped as one MLP: their hidden layers side by side
+    (block-diagonal), the output the mean of their pre-tanh outputs, tanh(mean_k z_k)
+    (``merged_arrays``); the hidden widths grow K-fold"""
     std_floor: float = 1e-3
     """smallest std of an input's standardisation (an input nearly constant in round 0 is
     divided by this, so a larger floor keeps rare values of it from saturating the MLP)"""
+    save_rounds: bool = False
+    """also write the policy after every round to OUT/rounds/rK (to choose a round on
+    validation seeds)"""
     seed: int = 0
     """seed of torch and of the rollouts"""
     out: str = "runs/imitate"
@@ -114,26 +127,58 @@ class Teachers:
         return out
 
 
-def rollout(vec, teachers: Teachers, student=None, seed: int = 0, noise: float = 0.0):
+def oracle_observations(obs, state, cfg, layout) -> np.ndarray:
+    """``proximity_flight_v0``'s observations (B, N, D) with each agent's posterior crop
+    replaced by the truth: mass 1 on the grid cell nearest the (first) upper vehicle, whose
+    planar position is ``state[:, :2]`` times the half-width (the env's ``state()``), 0
+    elsewhere (all 0 when that cell is outside the agent's crop, which is centred on the
+    agent's own nearest cell as the env's is). Everything else is the observation as given."""
+    out = np.array(obs, dtype=np.float64)
+    B, N, _ = out.shape
+    c, half = cfg.crop, cfg.crop // 2
+    sl = layout["posterior"]
+
+    def cell(xy):
+        return np.clip(np.rint((xy - cfg.grid_start) / cfg.grid_spacing), 0, cfg.grid_n - 1)
+
+    src = cell(np.asarray(state, np.float64)[:, :2] * cfg.half_width)  # (B, 2)
+    own = cell(out[..., layout["position"]] * cfg.half_width)  # (B, N, 2)
+    idx = (src[:, None, :] - own + half).astype(np.int64)  # the source's cell in each crop
+    inside = np.all((idx >= 0) & (idx < c), axis=-1)
+    crops = np.zeros((B, N, c * c))
+    b, n = np.nonzero(inside)
+    crops[b, n, idx[b, n, 0] * c + idx[b, n, 1]] = 1.0
+    out[..., sl] = crops
+    return out
+
+
+def rollout(vec, teachers: Teachers, student=None, seed: int = 0, noise: float = 0.0,
+            oracle: bool = False):  # fmt: skip
     """One horizon of steps of every copy (``vec`` auto-resets, so a copy whose episode ends
     early, as in ``proximity_flight_v0``, starts its next one), acted by the teachers or, given
     ``student`` ((M, D) -> (M, A)), by it, the teachers labelling every step online (DAgger).
     ``noise`` > 0 adds N(0, noise^2) to every executed action (DART; drawn from a
     ``numpy.random.Generator`` seeded with ``seed``, so a rollout is reproducible), never to
-    the labels. Returns the observations (M, D) of the agents that were acting, the teachers' actions
+    the labels. ``oracle`` labels with the teacher on ``oracle_observations`` (the truth);
+    the samples are the real observations. Returns the observations (M, D) of the agents that were acting, the teachers' actions
     (M, A) on them, and per copy the team return of its first episode (the runner's
     ``return``: the agents' mean return, (B,)) and that episode's captures (B,), or None where
     the env reports none."""
     obs, _ = vec.reset(seed=seed)
     B, N, D = obs.shape
     rng = np.random.default_rng(seed)
+    if oracle:
+        layout = getattr(vec, "observation_layout", None) or {}
+        if "posterior" not in layout:
+            raise ValueError("--oracle is for proximity_flight_v0 only")
     teachers.reset(np.ones(B, bool))
     seen, labels, ret, caps = [], [], np.zeros(B), np.zeros(B)
     first = np.ones(B, bool)  # the copy is still in its first episode
     has_caps = None
     for _ in range(vec.cfg.horizon):
         active = vec.active
-        label = teachers(obs, active)
+        seen_by_teacher = oracle_observations(obs, vec.state(), vec.cfg, layout) if oracle else obs
+        label = teachers(seen_by_teacher, active)
         seen.append(obs[active].copy())
         # the label is the action the env applies: a norm above 1 is clipped to 1 (stc_splay
         # asks for more while it converges onto its path), which tanh can represent
@@ -180,41 +225,49 @@ def train(args: Args) -> dict:
 
     D, A = obs_dim, act_dim = vec.single_observation_space.shape[0], len(low)
     sizes = [obs_dim, *[int(h) for h in args.hidden], act_dim]
-    layers = []
-    for i in range(len(sizes) - 1):
-        layers.append(torch.nn.Linear(sizes[i], sizes[i + 1]))
-        if i < len(sizes) - 2:
-            layers.append(torch.nn.Tanh())
-    net = torch.nn.Sequential(*layers).double()
-    opt = torch.optim.Adam(net.parameters(), lr=args.lr)
+    if not (isinstance(args.ensemble, int) and args.ensemble >= 1):
+        raise ValueError(f"--ensemble must be an integer >= 1, got {args.ensemble}")
+
+    def mlp():
+        layers = []
+        for i in range(len(sizes) - 1):
+            layers.append(torch.nn.Linear(sizes[i], sizes[i + 1]))
+            if i < len(sizes) - 2:
+                layers.append(torch.nn.Tanh())
+        return torch.nn.Sequential(*layers).double()
+
+    nets = [mlp() for _ in range(args.ensemble)]
+    opts = [torch.optim.Adam(net.parameters(), lr=args.lr) for net in nets]
     mean, std = np.zeros(D), np.ones(D)  # input standardisation, set from round 0's data
 
     def student(obs):
         with torch.no_grad():
             x = torch.as_tensor((obs - mean) / std, dtype=torch.float64)
-            return torch.tanh(net(x)).numpy()
+            return torch.tanh(sum(net(x) for net in nets) / len(nets)).numpy()
 
     X, Y, log = np.zeros((0, D)), np.zeros((0, A)), []
     start = time.perf_counter()
     for r in range(args.rounds):
         seed = 100_000 + 1000 * args.seed + r * args.copies
         obs, labels, ret, caps = rollout(
-            vec, teachers, None if r == 0 else student, seed, args.action_noise
+            vec, teachers, None if r == 0 else student, seed, args.action_noise, args.oracle
         )
         X, Y = np.concatenate([X, obs]), np.concatenate([Y, labels])
         if r == 0:
             mean, std = X.mean(axis=0), np.maximum(X.std(axis=0), args.std_floor)
         Xt, Yt = torch.as_tensor((X - mean) / std), torch.as_tensor(Y)
-        for _ in range(args.epochs):
-            perm = torch.randperm(len(Xt))
-            for k in range(0, len(Xt), args.batch):
-                idx = perm[k : k + args.batch]
-                loss = ((torch.tanh(net(Xt[idx])) - Yt[idx]) ** 2).sum(dim=1).mean()
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
+        for net, opt in zip(nets, opts):
+            for _ in range(args.epochs):
+                perm = torch.randperm(len(Xt))
+                for k in range(0, len(Xt), args.batch):
+                    idx = perm[k : k + args.batch]
+                    loss = ((torch.tanh(net(Xt[idx])) - Yt[idx]) ** 2).sum(dim=1).mean()
+                    opt.zero_grad()
+                    loss.backward()
+                    opt.step()
         with torch.no_grad():
-            fit = float(((torch.tanh(net(Xt)) - Yt) ** 2).sum(dim=1).mean())
+            out = torch.tanh(sum(net(Xt) for net in nets) / len(nets))
+            fit = float(((out - Yt) ** 2).sum(dim=1).mean())
         who = args.teacher if r == 0 else "student"
         entry = {"round": r, "rollout": who, "return_per_episode": float(ret.mean()),
                  "samples": len(X), "mse": fit}  # fmt: skip
@@ -224,27 +277,53 @@ def train(args: Args) -> dict:
             line += f", captures/episode {caps.mean():.2f}"
         log.append(entry)
         print(f"{line}; {len(X)} samples, mse {fit:.4f}", flush=True)
-    arrays = {}
-    linears = [m for m in net if isinstance(m, torch.nn.Linear)]
-    for i, m in enumerate(linears):
-        w, b = m.weight.detach().numpy(), m.bias.detach().numpy()
-        if i == 0:  # fold the standardisation in: W ((x - mean) / std) + b = W' x + b'
-            w = w / std
-            b = b - w @ mean
+        if args.save_rounds:
+            where = pathlib.Path(args.out, "rounds", f"r{r}")
+            write(where, nets, mean, std, args, config, sizes, log, time.perf_counter() - start)
+    write(args.out, nets, mean, std, args, config, sizes, log, time.perf_counter() - start)
+    pathlib.Path(args.out, "imitate_log.json").write_text(json.dumps(log, indent=1))
+    return {"out": args.out, "wall_time_s": time.perf_counter() - start, "rounds": log}
+
+
+def merged_arrays(nets, mean, std) -> dict:
+    """One MLP's ``pi.i.weight`` / ``pi.i.bias`` computing tanh(mean_k z_k(x)) of the K nets
+    (torch ``Sequential`` of Linear and Tanh, one architecture) on raw inputs x: the input
+    standardisation folded into the first layer, W ((x - mean) / std) + b = W' x + b'; the
+    first layers stacked, the hidden ones block-diagonal, the last ones side by side divided
+    by K (with the mean of their biases). K = 1 is the net itself."""
+    import scipy.linalg
+    import torch
+
+    per = [[m for m in net if isinstance(m, torch.nn.Linear)] for net in nets]
+    K, arrays = len(nets), {}
+    for i in range(len(per[0])):
+        ws = [p[i].weight.detach().numpy().astype(np.float64) for p in per]
+        bs = [p[i].bias.detach().numpy().astype(np.float64) for p in per]
+        if i == 0:
+            ws = [w / std for w in ws]
+            bs = [b - w @ mean for w, b in zip(ws, bs)]
+            w, b = np.vstack(ws), np.concatenate(bs)
+        elif i < len(per[0]) - 1:
+            w, b = scipy.linalg.block_diag(*ws), np.concatenate(bs)
+        else:
+            w, b = np.hstack(ws) / K, np.mean(bs, axis=0)
         arrays[f"pi.{i}.weight"], arrays[f"pi.{i}.bias"] = w, b
-    wall = time.perf_counter() - start
+    return arrays
+
+
+def write(out, nets, mean, std, args: Args, config: dict, sizes: list, log: list, wall: float):
+    """The runner's policy directory of the ``nets`` (``merged_arrays``) at ``out``."""
+    arrays = merged_arrays(nets, mean, std)
     common.write_policy_dir(
-        args.out,
+        str(out),
         arrays,
         args.task,
-        sizes[1:-1],
+        [h * len(nets) for h in sizes[1:-1]],
         {"algo": "bc", "config": config, "training": {"trainer": "train.imitate",
          "args": dataclasses.asdict(args), "rounds": log}, "wall_time_s": round(wall, 1)},
         activation="tanh",
         output="tanh_scale",
     )  # fmt: skip
-    pathlib.Path(args.out, "imitate_log.json").write_text(json.dumps(log, indent=1))
-    return {"out": args.out, "wall_time_s": wall, "rounds": log}
 
 
 def main(argv=None) -> int:
