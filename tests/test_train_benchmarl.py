@@ -381,3 +381,65 @@ def test_an_ensemble_merges_into_one_mlp_that_computes_the_mean_pre_tanh_output(
             if i < 2:
                 h = np.tanh(h)
         np.testing.assert_allclose(np.tanh(h), np.tanh(np.mean(z[:k], axis=0)), atol=1e-12)
+
+
+def test_near_weights_weigh_the_samples_with_a_real_teammate_close_by():
+    """``near_weights``: weight w where a real (mask 1) observed teammate is within the
+    distance, 1 elsewhere (a padded slot at zero offset does not count); w = 1 is unweighted
+    for any env, and w != 1 is refused off ``proximity_flight_v0``."""
+    from train import imitate
+
+    vec = marl_sampling.make_vec("proximity_flight_v0", 1)
+    lay, hw = vec.observation_layout, vec.cfg.half_width
+    X = np.zeros((3, vec.single_observation_space.shape[0]))
+    nb = lay["neighbours"].start  # (dx, dy) x 2, then 2 masks
+    X[0, nb : nb + 2] = (0.6 / hw, 0.0)  # 0.6 m away, real
+    X[0, nb + 4] = 1.0
+    X[1, nb : nb + 2] = (1.5 / hw, 0.0)  # 1.5 m away, real
+    X[1, nb + 4] = 1.0
+    X[2, nb + 2 : nb + 4] = 0.0  # the second slot at zero offset, but padded (mask 0)
+    np.testing.assert_array_equal(imitate.near_weights(X, vec, 5.0, 1.0), [5.0, 1.0, 1.0])
+    np.testing.assert_array_equal(imitate.near_weights(X, vec, 5.0, 2.0), [5.0, 5.0, 1.0])
+    np.testing.assert_array_equal(imitate.near_weights(X, vec, 1.0, 1.0), [1.0, 1.0, 1.0])
+    td = marl_sampling.make_vec("target_detection_v0", 1)
+    with pytest.raises(ValueError, match="near-weight"):
+        imitate.near_weights(np.zeros((1, td.single_observation_space.shape[0])), td, 5.0, 1.0)
+
+
+def test_the_oracle_observations_put_the_mass_on_the_true_sources_cell():
+    """``oracle_observations``: each agent's crop holds mass 1 at the cell of the upper
+    vehicle's true position (the planner's candidate there is within half a cell of it) or
+    nothing when that cell is outside the crop; every other entry is the observation's; a
+    rollout with ``oracle`` is refused off ``proximity_flight_v0``."""
+    from train import imitate
+
+    vec = marl_sampling.make_vec("proximity_flight_v0", 4)
+    obs, _ = vec.reset(seed=11)
+    for _ in range(120):  # fly towards the goals so that some crops hold the source
+        obs, *_ = vec.step(np.tile([1.0, 0.0], (4, 3, 1)))
+    cfg, lay = vec.cfg, vec.observation_layout
+    got = imitate.oracle_observations(obs, vec.state(), cfg, lay)
+    keep = np.ones(obs.shape[-1], bool)
+    keep[lay["posterior"]] = False
+    np.testing.assert_array_equal(got[..., keep], obs[..., keep].astype(np.float64))
+    src = vec.state()[:, :2].astype(np.float64) * cfg.half_width
+    half, seen = cfg.crop // 2, 0
+    for b in range(4):
+        for n in range(3):
+            crop = got[b, n, lay["posterior"]].reshape(cfg.crop, cfg.crop)
+            pos = obs[b, n, lay["position"]].astype(np.float64) * cfg.half_width
+            cell = np.clip(np.rint((pos - cfg.grid_start) / cfg.grid_spacing), 0, cfg.grid_n - 1)
+            centre = cfg.grid_start + cell * cfg.grid_spacing
+            if crop.sum() == 0:
+                assert np.abs(src[b] - centre).max() > (half - 0.5) * cfg.grid_spacing
+                continue
+            seen += 1
+            assert crop.sum() == 1.0 and crop.max() == 1.0
+            i, j = np.unravel_index(np.argmax(crop), crop.shape)
+            cand = centre + (np.array([i, j]) - half) * cfg.grid_spacing
+            assert np.abs(cand - src[b]).max() <= 0.5 * cfg.grid_spacing + 1e-6
+    assert seen > 0
+    td = marl_sampling.make_vec("target_detection_v0", 1, horizon=5)
+    teachers = imitate.Teachers("physics_inspired", "target_detection_v0", {"horizon": 5}, 1)
+    with pytest.raises(ValueError, match="oracle"):
+        imitate.rollout(td, teachers, None, seed=0, oracle=True)

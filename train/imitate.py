@@ -54,6 +54,12 @@ class Args:
     posterior crop replaced by all its mass on the upper vehicle's true cell
     (``oracle_observations``); the student still learns from the real observations
     ("learning by cheating": it learns the truth's expected action given what it sees)"""
+    near_weight: float = 1.0
+    """loss weight of the samples (``proximity_flight_v0``) whose nearest observed teammate is
+    closer than --near-distance (the teammate repulsion is a small part of the squared error
+    where the labels also carry what the student cannot see, as with --oracle); 1: unweighted"""
+    near_distance: float = 1.0
+    """m, see --near-weight"""
     action_noise: float = 0.0
     """std of Gaussian noise added to every executed action of the rollouts, the teacher's and
     the student's (DART: the teacher labels the states the perturbed policy reaches; the
@@ -152,6 +158,29 @@ def oracle_observations(obs, state, cfg, layout) -> np.ndarray:
     return out
 
 
+def is_proximity_flight(vec) -> bool:
+    """Whether the batched env ``vec`` is ``proximity_flight_v0``'s."""
+    from marl_sampling.envs.proximity_flight import ProximityFlightConfig
+
+    return isinstance(getattr(vec, "cfg", None), ProximityFlightConfig)
+
+
+def near_weights(X, vec, weight: float, distance: float) -> np.ndarray:
+    """Per-sample loss weights (M,): ``weight`` where the observation ``X`` (M, D) of
+    ``proximity_flight_v0`` shows a real teammate (mask 1) closer than ``distance`` m, else 1
+    (all 1 when ``weight`` is 1, for any env)."""
+    if weight == 1.0:
+        return np.ones(len(X))
+    if not is_proximity_flight(vec):
+        raise ValueError("--near-weight is for proximity_flight_v0 only")
+    layout = vec.observation_layout
+    nb = X[:, layout["neighbours"]]
+    M = nb.shape[1] // 3
+    rel = nb[:, : 2 * M].reshape(len(X), M, 2) * vec.cfg.half_width
+    near = ((np.hypot(rel[..., 0], rel[..., 1]) < distance) & (nb[:, 2 * M :] > 0.5)).any(axis=1)
+    return np.where(near, weight, 1.0)
+
+
 def rollout(vec, teachers: Teachers, student=None, seed: int = 0, noise: float = 0.0,
             oracle: bool = False):  # fmt: skip
     """One horizon of steps of every copy (``vec`` auto-resets, so a copy whose episode ends
@@ -168,9 +197,9 @@ def rollout(vec, teachers: Teachers, student=None, seed: int = 0, noise: float =
     B, N, D = obs.shape
     rng = np.random.default_rng(seed)
     if oracle:
-        layout = getattr(vec, "observation_layout", None) or {}
-        if "posterior" not in layout:
+        if not is_proximity_flight(vec):
             raise ValueError("--oracle is for proximity_flight_v0 only")
+        layout = vec.observation_layout
     teachers.reset(np.ones(B, bool))
     seen, labels, ret, caps = [], [], np.zeros(B), np.zeros(B)
     first = np.ones(B, bool)  # the copy is still in its first episode
@@ -208,6 +237,10 @@ def train(args: Args) -> dict:
     common.set_torch_threads(args.torch_threads)
     if not args.std_floor > 0:
         raise ValueError(f"--std-floor must be positive, got {args.std_floor}")
+    if not (np.isfinite(args.near_weight) and args.near_weight > 0):
+        raise ValueError(f"--near-weight must be positive, got {args.near_weight}")
+    if not (np.isfinite(args.near_distance) and args.near_distance > 0):
+        raise ValueError(f"--near-distance must be positive, got {args.near_distance}")
     if not (np.isfinite(args.action_noise) and args.action_noise >= 0):
         raise ValueError(f"--action-noise must be >= 0, got {args.action_noise}")
     try:
@@ -256,12 +289,14 @@ def train(args: Args) -> dict:
         if r == 0:
             mean, std = X.mean(axis=0), np.maximum(X.std(axis=0), args.std_floor)
         Xt, Yt = torch.as_tensor((X - mean) / std), torch.as_tensor(Y)
+        Wt = torch.as_tensor(near_weights(X, vec, args.near_weight, args.near_distance))
         for net, opt in zip(nets, opts):
             for _ in range(args.epochs):
                 perm = torch.randperm(len(Xt))
                 for k in range(0, len(Xt), args.batch):
                     idx = perm[k : k + args.batch]
-                    loss = ((torch.tanh(net(Xt[idx])) - Yt[idx]) ** 2).sum(dim=1).mean()
+                    err = ((torch.tanh(net(Xt[idx])) - Yt[idx]) ** 2).sum(dim=1)
+                    loss = (Wt[idx] * err).sum() / Wt[idx].sum()
                     opt.zero_grad()
                     loss.backward()
                     opt.step()
