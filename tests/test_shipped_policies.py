@@ -19,7 +19,7 @@ STEPS = 5
 
 
 def test_the_policies_of_issue_16_are_shipped():
-    assert {"td_ippo_bc", "pf_bc", "gp_mappo"} <= set(SHIPPED)
+    assert {"td_ippo_bc", "pf_bc", "pf_oracle_bc", "gp_mappo"} <= set(SHIPPED)
 
 
 @pytest.mark.parametrize("name", SHIPPED)
