@@ -349,9 +349,9 @@ def test_imitation_teacher_kwargs_reach_the_teacher_and_bad_ones_are_refused(tmp
                          (["--teacher-kwargs", "{"], "JSON object"),
                          (["--action-noise", "-0.1"], "action-noise")):  # fmt: skip
         with pytest.raises(ValueError, match=match):
-            imitate.train(imitate.common.parse_args(
-                imitate.Args, "x", "", ["--task", "proximity_flight_v0", "--teacher",
-                                        "potential_field", "--out", str(tmp_path), *flags]))
+            argv = ["--task", "proximity_flight_v0", "--teacher", "potential_field",
+                    "--out", str(tmp_path), *flags]  # fmt: skip
+            imitate.train(imitate.common.parse_args(imitate.Args, "x", "", argv))
 
 
 def test_an_ensemble_merges_into_one_mlp_that_computes_the_mean_pre_tanh_output():

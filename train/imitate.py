@@ -20,6 +20,18 @@ team return per episode (the runner's ``return``, each copy's first episode) and
 
     python -m train.imitate --task proximity_flight_v0 --teacher potential_field --out runs/pf_bc
 
+Options for ``proximity_flight_v0`` (docs/training-proximity.md section 5): ``--oracle``
+labels with the teacher given the true source (``oracle_observations``; the student still
+learns from the real observations), ``--near-weight`` weighs the samples with a teammate close
+by; for any env, ``--teacher-kwargs`` sets the teacher's gains, ``--ensemble K`` trains K
+students shipped as one MLP (``merged_arrays``), ``--action-noise`` perturbs the executed
+actions (DART) and ``--save-rounds`` writes every round's policy.
+
+    python -m train.imitate --task proximity_flight_v0 --teacher potential_field \\
+        --teacher-kwargs '{"jet_mu_scale": 1.8, "k_w": 4.0}' --oracle --near-weight 5 \\
+        --ensemble 2 --copies 30 --rounds 9 --batch 512 --epochs 10 --std-floor 0.05 \\
+        --save-rounds --seed 1 --out runs/prox/or3     # policies/pf_oracle_bc: rounds/r4
+
 The result is a policy directory (``eval.run --policy policy:DIR``, ``algo: bc``) that
 ``train.benchmarl --init-policy DIR`` can start from. Torch runs on one thread.
 """
@@ -189,10 +201,10 @@ def rollout(vec, teachers: Teachers, student=None, seed: int = 0, noise: float =
     ``noise`` > 0 adds N(0, noise^2) to every executed action (DART; drawn from a
     ``numpy.random.Generator`` seeded with ``seed``, so a rollout is reproducible), never to
     the labels. ``oracle`` labels with the teacher on ``oracle_observations`` (the truth);
-    the samples are the real observations. Returns the observations (M, D) of the agents that were acting, the teachers' actions
-    (M, A) on them, and per copy the team return of its first episode (the runner's
-    ``return``: the agents' mean return, (B,)) and that episode's captures (B,), or None where
-    the env reports none."""
+    the samples are the real observations. Returns the observations (M, D) of the agents that
+    were acting, the teachers' actions (M, A) on them, and per copy the team return of its
+    first episode (the runner's ``return``: the agents' mean return, (B,)) and that episode's
+    captures (B,), or None where the env reports none."""
     obs, _ = vec.reset(seed=seed)
     B, N, D = obs.shape
     rng = np.random.default_rng(seed)
