@@ -137,6 +137,12 @@ class PotentialFieldPolicy(Policy):
     and v_max come from ``env.cfg``. Gains as ``potential_field_velocity``. An addition to
     (3.53) for the team: the repulsion ``teammate_gradient`` (k_n = 2, r_n = 1 m, assumed) from
     the observed neighbours; ``k_n = 0`` is the text's single-vehicle planner. Not privileged.
+
+    ``jet_mu_scale`` (an option; default 1, the published planner bit for bit) multiplies the
+    planner's jet viscosity ``mu`` of (3.49) over the env's ``jet_mu``, so the avoided wake is
+    ``sqrt(jet_mu_scale)`` times as wide (``JetDownwash.half_width``): a margin around the true
+    rotor streamtubes, which the filter's jet smooths. ``policies/pf_oracle_bc``'s teacher uses
+    1.8 (``train.imitate --teacher-kwargs``, docs/training-proximity.md).
     """
 
     name = "potential_field"
