@@ -137,6 +137,12 @@ class PotentialFieldPolicy(Policy):
     and v_max come from ``env.cfg``. Gains as ``potential_field_velocity``. An addition to
     (3.53) for the team: the repulsion ``teammate_gradient`` (k_n = 2, r_n = 1 m, assumed) from
     the observed neighbours; ``k_n = 0`` is the text's single-vehicle planner. Not privileged.
+
+    ``jet_mu_scale`` (an option; default 1, the published planner bit for bit) multiplies the
+    planner's jet viscosity ``mu`` of (3.49) over the env's ``jet_mu``, so the avoided wake is
+    ``sqrt(jet_mu_scale)`` times as wide (``JetDownwash.half_width``): a margin around the true
+    rotor streamtubes, which the filter's jet smooths. ``policies/pf_oracle_bc``'s teacher uses
+    1.8 (``train.imitate --teacher-kwargs``, docs/training-proximity.md).
     """
 
     name = "potential_field"
@@ -150,6 +156,7 @@ class PotentialFieldPolicy(Policy):
         eps: float = 0.1,
         k_n: float = 2.0,
         r_n: float = 1.0,
+        jet_mu_scale: float = 1.0,
     ):
         super().__init__(env)
         cfg = env.cfg
@@ -163,7 +170,8 @@ class PotentialFieldPolicy(Policy):
         self._x0, self._dx, self._cells = cfg.grid_start, cfg.grid_spacing, cfg.grid_n
         half = cfg.crop // 2
         offsets = np.arange(-half, half + 1) * cfg.grid_spacing
-        jet = JetDownwash(W0=cfg.jet_W0, C=cfg.jet_C, mu=cfg.jet_mu)
+        self.jet_mu_scale = positive(jet_mu_scale, "jet_mu_scale")
+        jet = JetDownwash(W0=cfg.jet_W0, C=cfg.jet_C, mu=cfg.jet_mu * self.jet_mu_scale)
         # candidates relative to the agent's cell centre; planar coordinates only shift
         self._local = SourceLocator(offsets, offsets, cfg.upper_altitude, jet=jet,
                                     process_noise=0.0)  # fmt: skip

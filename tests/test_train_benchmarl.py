@@ -314,3 +314,132 @@ def test_imitation_rollouts_skip_agents_that_left_and_label_the_applied_action()
     assert np.all(np.abs(X).sum(axis=1) > 0)
     assert np.all(np.hypot(Y[:, 0], Y[:, 1]) <= 1.0 + 1e-9)
     assert caps is None and ret.shape == (2,) and np.all(np.isfinite(ret))
+
+
+def test_imitation_action_noise_perturbs_the_rollout_not_the_labels():
+    """``rollout(noise=...)`` (DART): the executed actions carry the noise, so the visited
+    observations leave the noiseless episode's, while every label is still the teacher's
+    action on the observation it was recorded with; the same seed gives the same samples."""
+    from train import imitate
+
+    config = {"horizon": 40}
+    vec = marl_sampling.make_vec("proximity_flight_v0", 2, **config)
+    teachers = imitate.Teachers("potential_field", "proximity_flight_v0", config, 2)
+    X0, Y0, _, _ = imitate.rollout(vec, teachers, None, seed=5)
+    X1, Y1, _, _ = imitate.rollout(vec, teachers, None, seed=5, noise=0.3)
+    X2, Y2, _, _ = imitate.rollout(vec, teachers, None, seed=5, noise=0.3)
+    np.testing.assert_array_equal(X1, X2)
+    np.testing.assert_array_equal(Y1, Y2)
+    n = min(len(X0), len(X1))
+    assert not np.allclose(X0[:n], X1[:n])
+    import baselines
+
+    single = marl_sampling.make("proximity_flight_v0", **config)
+    teacher = baselines.make("potential_field", single)
+    want = np.stack([teacher.act({"quad_0": x})["quad_0"] for x in X1])
+    np.testing.assert_allclose(Y1, want, atol=1e-6)
+
+
+def test_imitation_teacher_kwargs_reach_the_teacher_and_bad_ones_are_refused(tmp_path):
+    from train import imitate
+
+    teachers = imitate.Teachers("potential_field", "proximity_flight_v0", {}, 2, {"k_w": 3.0})
+    assert all(p.k_w == 3.0 for p in teachers.policies)
+    for flags, match in ((["--teacher-kwargs", "[1]"], "JSON object"),
+                         (["--teacher-kwargs", "{"], "JSON object"),
+                         (["--action-noise", "-0.1"], "action-noise")):  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            argv = ["--task", "proximity_flight_v0", "--teacher", "potential_field",
+                    "--out", str(tmp_path), *flags]  # fmt: skip
+            imitate.train(imitate.common.parse_args(imitate.Args, "x", "", argv))
+
+
+def test_an_ensemble_merges_into_one_mlp_that_computes_the_mean_pre_tanh_output():
+    """``merged_arrays`` of K nets is one MLP (the runner's ``pi.i`` arrays: first layers
+    stacked, hidden block-diagonal, last side by side over K) whose NumPy forward pass on raw
+    inputs is tanh(mean_k z_k((x - mean) / std)); K = 1 is the net itself."""
+    import torch
+
+    from train import imitate
+
+    torch.manual_seed(0)
+    g = np.random.default_rng(1)
+    D, A = 7, 2
+    nets = [torch.nn.Sequential(torch.nn.Linear(D, 5), torch.nn.Tanh(), torch.nn.Linear(5, 4),
+                                torch.nn.Tanh(), torch.nn.Linear(4, A)).double()
+            for _ in range(3)]  # fmt: skip
+    mean, std = g.normal(size=D), g.uniform(0.5, 2.0, D)
+    x = g.normal(size=(11, D))
+    with torch.no_grad():
+        z = [net(torch.as_tensor((x - mean) / std)).numpy() for net in nets]
+    for k in (1, 3):
+        arrays = imitate.merged_arrays(nets[:k], mean, std)
+        assert arrays["pi.1.weight"].shape == (4 * k, 5 * k)
+        h = x
+        for i in range(3):
+            h = h @ arrays[f"pi.{i}.weight"].T + arrays[f"pi.{i}.bias"]
+            if i < 2:
+                h = np.tanh(h)
+        np.testing.assert_allclose(np.tanh(h), np.tanh(np.mean(z[:k], axis=0)), atol=1e-12)
+
+
+def test_near_weights_weigh_the_samples_with_a_real_teammate_close_by():
+    """``near_weights``: weight w where a real (mask 1) observed teammate is within the
+    distance, 1 elsewhere (a padded slot at zero offset does not count); w = 1 is unweighted
+    for any env, and w != 1 is refused off ``proximity_flight_v0``."""
+    from train import imitate
+
+    vec = marl_sampling.make_vec("proximity_flight_v0", 1)
+    lay, hw = vec.observation_layout, vec.cfg.half_width
+    X = np.zeros((3, vec.single_observation_space.shape[0]))
+    nb = lay["neighbours"].start  # (dx, dy) x 2, then 2 masks
+    X[0, nb : nb + 2] = (0.6 / hw, 0.0)  # 0.6 m away, real
+    X[0, nb + 4] = 1.0
+    X[1, nb : nb + 2] = (1.5 / hw, 0.0)  # 1.5 m away, real
+    X[1, nb + 4] = 1.0
+    X[2, nb + 2 : nb + 4] = 0.0  # the second slot at zero offset, but padded (mask 0)
+    np.testing.assert_array_equal(imitate.near_weights(X, vec, 5.0, 1.0), [5.0, 1.0, 1.0])
+    np.testing.assert_array_equal(imitate.near_weights(X, vec, 5.0, 2.0), [5.0, 5.0, 1.0])
+    np.testing.assert_array_equal(imitate.near_weights(X, vec, 1.0, 1.0), [1.0, 1.0, 1.0])
+    td = marl_sampling.make_vec("target_detection_v0", 1)
+    with pytest.raises(ValueError, match="near-weight"):
+        imitate.near_weights(np.zeros((1, td.single_observation_space.shape[0])), td, 5.0, 1.0)
+
+
+def test_the_oracle_observations_put_the_mass_on_the_true_sources_cell():
+    """``oracle_observations``: each agent's crop holds mass 1 at the cell of the upper
+    vehicle's true position (the planner's candidate there is within half a cell of it) or
+    nothing when that cell is outside the crop; every other entry is the observation's; a
+    rollout with ``oracle`` is refused off ``proximity_flight_v0``."""
+    from train import imitate
+
+    vec = marl_sampling.make_vec("proximity_flight_v0", 4)
+    obs, _ = vec.reset(seed=11)
+    for _ in range(120):  # fly towards the goals so that some crops hold the source
+        obs, *_ = vec.step(np.tile([1.0, 0.0], (4, 3, 1)))
+    cfg, lay = vec.cfg, vec.observation_layout
+    got = imitate.oracle_observations(obs, vec.state(), cfg, lay)
+    keep = np.ones(obs.shape[-1], bool)
+    keep[lay["posterior"]] = False
+    np.testing.assert_array_equal(got[..., keep], obs[..., keep].astype(np.float64))
+    src = vec.state()[:, :2].astype(np.float64) * cfg.half_width
+    half, seen = cfg.crop // 2, 0
+    for b in range(4):
+        for n in range(3):
+            crop = got[b, n, lay["posterior"]].reshape(cfg.crop, cfg.crop)
+            pos = obs[b, n, lay["position"]].astype(np.float64) * cfg.half_width
+            cell = np.clip(np.rint((pos - cfg.grid_start) / cfg.grid_spacing), 0, cfg.grid_n - 1)
+            centre = cfg.grid_start + cell * cfg.grid_spacing
+            if crop.sum() == 0:
+                assert np.abs(src[b] - centre).max() > (half - 0.5) * cfg.grid_spacing
+                continue
+            seen += 1
+            assert crop.sum() == 1.0 and crop.max() == 1.0
+            i, j = np.unravel_index(np.argmax(crop), crop.shape)
+            cand = centre + (np.array([i, j]) - half) * cfg.grid_spacing
+            assert np.abs(cand - src[b]).max() <= 0.5 * cfg.grid_spacing + 1e-6
+    assert seen > 0
+    td = marl_sampling.make_vec("target_detection_v0", 1, horizon=5)
+    teachers = imitate.Teachers("physics_inspired", "target_detection_v0", {"horizon": 5}, 1)
+    with pytest.raises(ValueError, match="oracle"):
+        imitate.rollout(td, teachers, None, seed=0, oracle=True)
