@@ -562,7 +562,8 @@ def rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, 
     call (``_stage_points``, ``_stage_derivs``), compiled with ``error_model="numpy"`` (no
     exception paths): numba then drops the reference counting of their arrays, an atomic
     operation per array argument and view that took about half of an RK4 step's time.
-    The workspace is passed whole (unpacking it here would count references again)."""
+    The workspace is unpacked once, before the stage loop (each array taken out of it is
+    counted here, a function with calls), and the stages index K[j] inside their own loops."""
     K, points, winds, Rs, trig = ws[0], ws[1], ws[2], ws[3], ws[8]
     A_f, A_M, drag, vi = ws[4], ws[5], ws[6], ws[7]
     tmp = K[4]
