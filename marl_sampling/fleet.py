@@ -63,6 +63,7 @@ from marl_sampling.dynamics.quadrotor import (
 )
 from marl_sampling.wind.base import KIND_ROTOR_DOWNWASH, KernelSpec, spec_of
 from marl_sampling.wind.kernel import new_memo, wind_batch, wind_batch_memo
+from marl_sampling.wind.turbulence import no_gust_table
 
 DYNAMICS = ("kinematic", "quadrotor")
 COMPENSATION = ("oracle", "none", "nominal")
@@ -227,6 +228,7 @@ def _fleet_substeps(
     points = np.empty((n * POINTS_PER_VEHICLE, 3))
     est = np.zeros((n * POINTS_PER_VEHICLE, 3))
     ws = rk4_workspace(n)
+    gusts = no_gust_table()
     ctrl = fl_workspace()
     aero = est_mode != EST_NOMINAL
     t = t0
@@ -235,7 +237,7 @@ def _fleet_substeps(
             _fill_downwash(state, f_prev, crashed, params, wparams[dw_start:])
         if est_mode == EST_ORACLE:  # the true wind at the hubs and centres of mass
             sample_points(state, params, points)
-            wind_batch_memo(codes, offsets, wparams, points, owners, t, est, memo)
+            wind_batch_memo(codes, offsets, wparams, points, owners, t, est, memo, gusts)
         est3 = est.reshape((n, POINTS_PER_VEHICLE, 3))
         fl_control(
             state,
@@ -255,7 +257,8 @@ def _fleet_substeps(
             if crashed[i]:
                 for k in range(4):
                     forces[i, k] = 0.0
-        rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, memo, new)
+        rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, memo, gusts,
+                 new)  # fmt: skip
         for i in range(n):
             if crashed[i]:
                 continue
@@ -283,7 +286,7 @@ def _fleet_substeps(
         cm[i, 0] = state[i, 0]
         cm[i, 1] = state[i, 1]
         cm[i, 2] = state[i, 2]
-    wind_batch_memo(codes, offsets, wparams, cm, cm_owners, t, wind_cm, memo)
+    wind_batch_memo(codes, offsets, wparams, cm, cm_owners, t, wind_cm, memo, gusts)
 
 
 @njit(cache=True)

@@ -252,7 +252,10 @@ def test_gust_memo_gives_the_same_bits_and_forgets_on_request():
     same time (an RK4 step's t + dt/2 twice, its end as the next start) and gives exactly
     ``wind_batch``'s values; a cleared memo is recomputed, a stale one would be reused."""
     from marl_sampling.wind.kernel import new_memo, wind_batch, wind_batch_memo
+    from marl_sampling.wind.turbulence import no_gust_table
     from marl_sampling.wind.uniform import UniformWind
+
+    none = no_gust_table()
 
     spec = (UniformWind(2.0, 0.4) + DrydenGusts(seed=3)).kernel_spec()
     other = DrydenGusts(seed=4).kernel_spec()
@@ -262,20 +265,20 @@ def test_gust_memo_gives_the_same_bits_and_forgets_on_request():
     t, h = 0.37, 0.005
     for t_k in (t, t + 0.5 * h, t + 0.5 * h, t + h, t + h, t + 1.5 * h):
         got, want = np.empty_like(pts), np.empty_like(pts)
-        wind_batch_memo(spec.codes, spec.offsets, spec.params, pts, owners, t_k, got, memo)
+        wind_batch_memo(spec.codes, spec.offsets, spec.params, pts, owners, t_k, got, memo, none)
         wind_batch(spec.codes, spec.offsets, spec.params, pts, owners, t_k, want)
         assert got.tobytes() == want.tobytes()
         assert memo[1, 0] == t_k and np.isnan(memo[0, 0])  # only the time-only gust is kept
     # the memo is keyed on time alone: its owner clears it when the field changes
     stale = np.empty_like(pts)
     wind_batch_memo(other.codes, other.offsets, other.params, pts, owners, t + 1.5 * h, stale,
-                    memo[1:])  # fmt: skip
+                    memo[1:], none)  # fmt: skip
     fresh = np.empty_like(pts)
     wind_batch(other.codes, other.offsets, other.params, pts, owners, t + 1.5 * h, fresh)
     assert not np.array_equal(stale, fresh)
     memo[:, 0] = np.nan
     wind_batch_memo(other.codes, other.offsets, other.params, pts, owners, t + 1.5 * h, stale,
-                    memo[1:])  # fmt: skip
+                    memo[1:], none)  # fmt: skip
     assert stale.tobytes() == fresh.tobytes()
 
 
@@ -284,3 +287,54 @@ def test_a_bad_wind_spec_names_the_wind():
         from_spec({"dryden": {"sigma": -1.0}})
     with pytest.raises(ValueError, match="bad options for wind 'uniform'"):
         from_spec({"uniform": {"nope": 1}})
+
+
+def test_gust_table_holds_every_time_of_an_integration_with_the_same_bits():
+    """``gust_table`` tabulates the modes' sines and cosines at the times ``advance`` and
+    ``rk4_into`` ask for (t = k dt, then t + h / 2 and t + h per substep, t += h); ``gust_row``
+    finds each of them, and the gust summed from the table is ``dryden_gust``'s, bit for bit,
+    also for a field of other phases and amplitudes (the frequencies are the band's)."""
+    from marl_sampling.wind.kernel import new_memo, wind_batch, wind_batch_memo
+    from marl_sampling.wind.turbulence import _gust_sum, dryden_gust, gust_row, gust_table
+
+    dt, n_sub, steps = 0.02, 4, 40
+    h = dt / n_sub
+    table = gust_table(DrydenGusts(seed=1).kernel_spec().params, dt, h, n_sub, steps)
+    block = DrydenGusts(seed=9, sigma=(0.3, 1.2, 0.7)).kernel_spec().params
+    asked = []
+    for k in range(steps):
+        t = k * dt
+        for _ in range(n_sub):
+            asked += [t, t + 0.5 * h, t + h]
+            t += h
+    assert len(set(asked)) > 8 * steps  # k dt and the accumulated end of step k - 1 differ
+    for t in asked:
+        r = gust_row(table, block, t)
+        assert r > 0 and table[r, 0] == t
+        assert _gust_sum(block, table, r) == dryden_gust(block, t)
+    # through the wind kernel, with its memo: the same bits as without a table
+    spec = DrydenGusts(seed=9, sigma=(0.3, 1.2, 0.7)).kernel_spec()
+    pts = np.zeros((2, 3))
+    owners = np.full(2, -1, np.int64)
+    memo = new_memo(1)
+    got, want = np.empty_like(pts), np.empty_like(pts)
+    for t in asked[:30]:
+        wind_batch_memo(spec.codes, spec.offsets, spec.params, pts, owners, t, got, memo, table)
+        wind_batch(spec.codes, spec.offsets, spec.params, pts, owners, t, want)
+        assert got.tobytes() == want.tobytes()
+
+
+def test_gust_row_finds_nothing_for_other_times_or_frequencies():
+    from marl_sampling.wind.turbulence import gust_row, gust_table, no_gust_table
+
+    dt, n_sub, steps = 0.02, 4, 10
+    params = DrydenGusts(seed=1).kernel_spec().params
+    table = gust_table(params, dt, dt / n_sub, n_sub, steps)
+    assert gust_row(table, params, 3 * dt) > 0
+    for t in (3 * dt + 1e-12, -dt, steps * dt + dt, float("nan"), float("inf"), 1e300):
+        assert gust_row(table, params, t) == -1
+    other_band = DrydenGusts(seed=1, band=(1.0, 9.0)).kernel_spec().params
+    other_n = DrydenGusts(seed=1, n_modes=20).kernel_spec().params
+    assert gust_row(table, other_band, 3 * dt) == -1
+    assert gust_row(table, other_n, 3 * dt) == -1
+    assert gust_row(no_gust_table(), params, 0.0) == -1

@@ -62,6 +62,7 @@ from marl_sampling._validation import as_array, finite_scalar, positive
 from marl_sampling._vecmath import sin_cos
 from marl_sampling.wind.base import check_wind_output, spec_of
 from marl_sampling.wind.kernel import new_memo, wind_batch, wind_batch_memo
+from marl_sampling.wind.turbulence import no_gust_table
 
 GRAVITY = 9.81  # m/s^2
 AIR_DENSITY = 1.225  # kg/m^3, sea level ISA
@@ -551,11 +552,13 @@ def _rk4_combine(state, K, j, c, out):
 
 
 @njit(cache=True)
-def rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, memo, out):
+def rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, memo, gusts,
+             out):  # fmt: skip
     """One classical RK4 step of every vehicle, rotor forces held over the step, into out.
 
-    ws from ``rk4_workspace``; memo the gust memo of the wind (``new_memo``, ``wind_batch_memo``):
-    a caller stepping one wind field keeps it from step to step (the gust at a step's end time
+    ws from ``rk4_workspace``; memo the gust memo of the wind (``new_memo``, ``wind_batch_memo``)
+    and gusts its gust table (``wind.turbulence.gust_table``, or ``no_gust_table()``):
+    a caller stepping one wind field keeps the memo from step to step (the gust at a step's end time
     is the next step's start), and clears it when the field changes. Nothing is allocated.
 
     Speed: each stage is two loops that call no other compiled function, around the wind's
@@ -571,7 +574,7 @@ def rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, 
         x = state if j == 0 else tmp
         tj = t if j == 0 else (t + dt if j == 3 else t + 0.5 * dt)
         _stage_points(x, params, Rs, trig, points)
-        wind_batch_memo(codes, offsets, wparams, points, owners, tj, winds, memo)
+        wind_batch_memo(codes, offsets, wparams, points, owners, tj, winds, memo, gusts)
         _stage_derivs(x, forces, winds, Rs, trig, params, A_f, A_M, drag, vi, K, j)
         if j < 3:
             _rk4_combine(state, K, j, dt if j == 2 else 0.5 * dt, tmp)
@@ -584,7 +587,7 @@ def rk4_kernel(state, forces, codes, offsets, wparams, owners, t, dt, params, ou
     with a workspace of its own)."""
     ws = rk4_workspace(state.shape[0])
     rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws,
-             new_memo(codes.shape[0]), out)  # fmt: skip
+             new_memo(codes.shape[0]), no_gust_table(), out)  # fmt: skip
 
 
 # ----------------------------------------------------------------------------- public API

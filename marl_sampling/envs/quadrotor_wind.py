@@ -198,10 +198,10 @@ from marl_sampling.envs._common import (
 )
 from marl_sampling.envs.vector import BatchVectorEnv, check_action
 from marl_sampling.wind.airwake import ShipAirwake
-from marl_sampling.wind.base import spec_of
+from marl_sampling.wind.base import KIND_DRYDEN, spec_of
 from marl_sampling.wind.downwash import RotorDownwash
 from marl_sampling.wind.kernel import wind_batch, wind_batch_memo
-from marl_sampling.wind.turbulence import DrydenGusts
+from marl_sampling.wind.turbulence import DrydenGusts, gust_table, no_gust_table
 from marl_sampling.wind.uniform import UniformWind
 
 ENV_ID = "quadrotor_wind_v0"
@@ -531,13 +531,13 @@ def step_workspace():
 
 
 @njit(cache=True)
-def advance(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub, params, gains,
-            limits, f_prev, forces, wind_cm, work=None):  # fmt: skip
+def advance(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h, n_sub, params,
+            gains, limits, f_prev, forces, wind_cm, work=None):  # fmt: skip
     """Advance one vehicle by up to ``n_sub`` RK4 steps of ``h`` s under a normalised action.
 
     state (1, 12) in place; action (4,) in [-1, 1] (clipped here); attitude (bool) the action
     mode; codes, offsets, wparams the wind's ``KernelSpec`` and memo its gust memo (kept from
-    step to step, ``rk4_into``); t0 (s); params, gains the
+    step to step, ``rk4_into``) and gusts the gust table (``rk4_into``); t0 (s); params, gains the
     ``as_array()`` of ``QuadrotorParams`` and ``FLGains``; limits (N_LIMITS,) the termination
     geometry; f_prev (4,) the inner loop's last forces (attitude mode, in place). Fills forces
     (1, 4) with the rotor forces of the last physics step (N) and wind_cm (1, 3) with the wind at
@@ -568,7 +568,7 @@ def advance(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub
         if attitude:
             attitude_autopilot(state[0], phi_d, theta_d, yaw_rate, thrust, params, gains, pilot,
                                f_prev, forces[0])  # fmt: skip
-        rk4_into(state, forces, codes, offsets, wparams, owners, t, h, params, ws, memo, new)
+        rk4_into(state, forces, codes, offsets, wparams, owners, t, h, params, ws, memo, gusts, new)
         t += h
         event = _event(new[0], limits)
         if event == E_NONFINITE:
@@ -580,7 +580,7 @@ def advance(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub
     cm = work[5]
     for j in range(3):
         cm[0, j] = state[0, j]
-    wind_batch_memo(codes, offsets, wparams, cm, owners[:1], t, wind_cm, memo)
+    wind_batch_memo(codes, offsets, wparams, cm, owners[:1], t, wind_cm, memo, gusts)
     return event
 
 
@@ -633,11 +633,11 @@ def observe(state, target, wind_cm, noise, time_frac, out, work=None):
 
 
 @njit(cache=True)
-def env_step(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub, params, gains,
-             limits, f_prev, forces, wind_cm, target, noise, time_frac, obs, terms,
+def env_step(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h, n_sub, params,
+             gains, limits, f_prev, forces, wind_cm, target, noise, time_frac, obs, terms,
              work):  # fmt: skip
     """``advance``, then the observation (obs) and the reward terms (terms, ``reward_terms``)."""
-    event = advance(state, action, attitude, codes, offsets, wparams, memo, t0, h, n_sub, params,
+    event = advance(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h, n_sub, params,
                     gains, limits, f_prev, forces, wind_cm, work)  # fmt: skip
     if event == _E_INVALID:
         return event
@@ -696,7 +696,7 @@ def _landed(s, target, conf):
 
 
 @njit(cache=True)
-def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, k, n_sub,
+def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts, k, n_sub,
               horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target, noise, obs,
               terms, event, reward, work):  # fmt: skip
     """One env step of copy i of a batch: ``env_step``, then its event (E_*) and reward.
@@ -712,7 +712,7 @@ def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo,
     kk = k[i] + 1
     nc = ncodes[i]
     ev = env_step(state[i : i + 1], action[i], attitude, codes[i, :nc], offsets[i, : nc + 1],
-                  wparams[i], memo[i, :nc], k[i] * conf[C_DT], conf[C_H], n_sub, params, gains,
+                  wparams[i], memo[i, :nc], gusts, k[i] * conf[C_DT], conf[C_H], n_sub, params, gains,
                   limits[i], f_prev[i], forces[i : i + 1], wind_cm[i : i + 1], target[i],
                   noise[i, kk], kk / horizon, obs[i], terms[i], work)  # fmt: skip
     if ev == _E_INVALID:
@@ -731,14 +731,14 @@ def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo,
 
 
 @njit(cache=True)
-def step_batch(live, state, action, attitude, codes, offsets, ncodes, wparams, memo, k, n_sub,
+def step_batch(live, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts, k, n_sub,
                horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target, noise, obs,
                terms, event, reward):  # fmt: skip
     """``step_copy`` for every copy i with live[i] (B,) (the others are left as they are)."""
     work = step_workspace()
     for i in range(state.shape[0]):
         if live[i]:
-            step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, k, n_sub,
+            step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts, k, n_sub,
                       horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
                       noise, obs, terms, event, reward, work)  # fmt: skip
 
@@ -747,7 +747,8 @@ _LANES = 64  # the threaded batch's work items (a constant: numba caches no thre
 
 
 @njit(cache=True, parallel=True)
-def step_batch_threaded(live, state, action, attitude, codes, offsets, ncodes, wparams, memo, k,
+def step_batch_threaded(live, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts,
+                        k,
                         n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm,
                         target, noise, obs, terms, event, reward):  # fmt: skip
     """``step_batch`` with the copies spread over numba's threads (``NUMBA_NUM_THREADS``); each
@@ -758,7 +759,7 @@ def step_batch_threaded(live, state, action, attitude, codes, offsets, ncodes, w
         work = step_workspace()
         for i in range(lane, n, lanes):
             if live[i]:
-                step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, k,
+                step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts, k,
                           n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm,
                           target, noise, obs, terms, event, reward, work)  # fmt: skip
 
@@ -829,6 +830,7 @@ class QuadrotorWindBatch:
         self.ncodes = np.zeros(n, np.int64)
         self.wparams = np.zeros((n, 0))
         self.memo = np.zeros((n, 0, 4))  # the gust memo of each copy's wind (rk4_into)
+        self.gusts = no_gust_table()  # the gust table of the copies' frequencies (_store_wind)
         self.rngs = [None] * n
         self.wind_field = [None] * n
         self.wind_parameters = [{}] * n
@@ -911,6 +913,14 @@ class QuadrotorWindBatch:
         self.wparams[i, :npar] = spec.params
         self.ncodes[i] = nc
         self.memo[i, :, 0] = np.nan  # a new field: forget the last one's gusts
+        if self.gusts.shape[0] < 2:  # the first gusts: their frequencies' table (gust_table)
+            for c in range(nc):
+                if spec.codes[c] == KIND_DRYDEN:
+                    block = spec.params[spec.offsets[c] : spec.offsets[c + 1]]
+                    self.gusts = gust_table(
+                        block, self.cfg.dt, self.conf[C_H], self.n_sub, self.cfg.horizon
+                    )
+                    break
 
     def reset_copy(self, i: int, seed=None) -> None:
         """A new episode of copy i: fresh streams from ``seed`` (an int, or ``None`` to go on
@@ -970,6 +980,7 @@ class QuadrotorWindBatch:
             self.ncodes,
             self.wparams,
             self.memo,
+            self.gusts,
             self.k,
             self.n_sub,
             c.horizon,

@@ -3,9 +3,10 @@
 ``wind_batch`` loops over the components of a spec and calls each kind's ``add`` function, which
 lives in the module of its maths (see ``marl_sampling.wind.base``). ``wind_batch_memo`` is the
 same sum with a memo of the time-only Dryden gust: an RK4 step asks for it at t + dt/2 twice and
-at its end time again as the next step's start, and the gust's 3 N sines are most of the cost of
-a single vehicle's step in gusts. The memo returns the value computed for the same t, so both
-functions give the same bits. Note for developers: numba's
+at its end time again as the next step's start, and the gust's sines are most of the cost of
+a single vehicle's step in gusts. The memo returns the value computed for the same t, and a gust
+table (``wind.turbulence.gust_table``, shared by a batch of copies) holds the sines of the
+times an integration asks for, so both functions give the same bits. Note for developers: numba's
 on-disk cache keys a function on its own file, so after editing one of the ``*_add`` kernels,
 clear ``__pycache__`` before trusting a cached caller.
 """
@@ -24,7 +25,13 @@ from marl_sampling.wind.base import (
     KIND_UNIFORM,
 )
 from marl_sampling.wind.downwash import jet_add, rotor_downwash_add
-from marl_sampling.wind.turbulence import add_to_points, dryden_gust
+from marl_sampling.wind.turbulence import (
+    _gust_sum,
+    add_to_points,
+    dryden_gust,
+    gust_row,
+    no_gust_table,
+)
 from marl_sampling.wind.uniform import uniform_add
 
 
@@ -39,14 +46,17 @@ def new_memo(n_codes):
 @njit(cache=True)
 def wind_batch(codes, offsets, params, points, owners, t, out):
     """Set ``out[i]`` to the summed wind (m/s) at ``points[i]`` (m) at time ``t`` (s)."""
-    wind_batch_memo(codes, offsets, params, points, owners, t, out, new_memo(codes.shape[0]))
+    wind_batch_memo(codes, offsets, params, points, owners, t, out, new_memo(codes.shape[0]),
+                    no_gust_table())  # fmt: skip
 
 
 @njit(cache=True)
-def wind_batch_memo(codes, offsets, params, points, owners, t, out, memo):
+def wind_batch_memo(codes, offsets, params, points, owners, t, out, memo, gusts):
     """``wind_batch`` with memo (n_codes, 4): row c = (t, w_x, w_y, w_z) of the last gust of a
     Dryden component c (t = NaN: none yet), read when asked again at the same t and updated
-    otherwise. A memo belongs to one spec: clear it (``memo[:, 0] = NaN``) when the spec changes."""
+    otherwise, from the sines and cosines of the table ``gusts`` (``gust_table``; the same
+    values) where it holds t and the component's frequencies (``no_gust_table()``: none). A memo
+    belongs to one spec: clear it (``memo[:, 0] = NaN``) when the spec changes."""
     out[:, :] = 0.0
     for c in range(codes.shape[0]):
         block = params[offsets[c] : offsets[c + 1]]
@@ -61,6 +71,10 @@ def wind_batch_memo(codes, offsets, params, points, owners, t, out, memo):
             jet_add(block, points, owners, t, out)
         elif kind == KIND_DRYDEN:
             if memo[c, 0] != t:  # also when memo[c, 0] is NaN
-                memo[c, 1], memo[c, 2], memo[c, 3] = dryden_gust(block, t)
+                r = gust_row(gusts, block, t)
+                if r >= 0:
+                    memo[c, 1], memo[c, 2], memo[c, 3] = _gust_sum(block, gusts, r)
+                else:
+                    memo[c, 1], memo[c, 2], memo[c, 3] = dryden_gust(block, t)
                 memo[c, 0] = t
             add_to_points(memo[c, 1], memo[c, 2], memo[c, 3], out)

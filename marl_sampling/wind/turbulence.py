@@ -43,18 +43,32 @@ from marl_sampling._vecmath import SINCOS_MAX, sin_cos_reduced
 from marl_sampling.wind.base import KIND_DRYDEN, KernelWind
 
 
-@njit(cache=True, error_model="numpy")
-def dryden_gust(params, t):
-    """The frozen gust (w_x, w_y, w_z) at time ``t``, (2.24): a tuple, m/s.
+@njit(cache=True, error_model="numpy", inline="always")
+def _mode_trig(params, t, trig, r):
+    """sin(omega_n t) into trig[r, 1 : 1 + N] and cos(omega_n t) into trig[r, 1 + N : 1 + 2 N]
+    for the N modes of the block ``params`` (``dryden_gust``'s layout).
 
-    ``params`` = [N, omega_1..N, A_x(1..N), A_y(1..N), A_z(1..N), then sin phi_x, cos phi_x,
-    sin phi_y, cos phi_y, sin phi_z, cos phi_z (N each)]: the phases enter through their sines
-    and cosines, sin(omega t + phi) = sin(omega t) cos(phi) + cos(omega t) sin(phi), so an
-    evaluation takes N sine-cosine pairs (shared by the three axes) instead of 3 N sines. The
-    pairs are ``_vecmath.sin_cos_reduced`` (within 1 ulp of the C library's) in a loop that
-    compiles to SIMD code, while |omega_n t| stays within its range (beyond it, the C
-    library's); the terms are summed in the order n = 1..N.
-    """
+    The pairs are ``_vecmath.sin_cos_reduced`` (within 1 ulp of the C library's) in a loop that
+    compiles to SIMD code, while every |omega_n t| stays within its range (otherwise, and for a
+    non-finite t, the C library's)."""
+    n = int(params[0])
+    inside = True
+    for j in range(n):  # an and-reduction: vectorised, and False for NaN
+        inside &= abs(params[1 + j] * t) <= SINCOS_MAX
+    if inside:
+        for j in range(n):  # vectorised
+            trig[r, 1 + j], trig[r, 1 + n + j] = sin_cos_reduced(params[1 + j] * t)
+    else:
+        for j in range(n):
+            wt = params[1 + j] * t
+            trig[r, 1 + j] = math.sin(wt)
+            trig[r, 1 + n + j] = math.cos(wt)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _gust_sum(params, trig, r):
+    """(2.24) from the modes' sines and cosines in trig row r (``_mode_trig``): the terms
+    A (sin(omega t) cos(phi) + cos(omega t) sin(phi)) summed in the order n = 1..N."""
     n = int(params[0])
     ax = 1 + n
     ay = ax + n
@@ -65,28 +79,105 @@ def dryden_gust(params, t):
     cy = sy + n
     sz = cy + n
     cz = sz + n
-    top = 0.0
-    for j in range(n):
-        top = max(top, abs(params[1 + j] * t))
-    sc = np.empty(2 * n)
-    if top <= SINCOS_MAX:
-        for j in range(n):  # vectorised
-            sc[j], sc[n + j] = sin_cos_reduced(params[1 + j] * t)
-    else:
-        for j in range(n):
-            wt = params[1 + j] * t
-            sc[j] = math.sin(wt)
-            sc[n + j] = math.cos(wt)
     wx = 0.0
     wy = 0.0
     wz = 0.0
     for j in range(n):
-        sn = sc[j]
-        cs = sc[n + j]
+        sn = trig[r, 1 + j]
+        cs = trig[r, 1 + n + j]
         wx += params[ax + j] * (sn * params[cx + j] + cs * params[sx + j])
         wy += params[ay + j] * (sn * params[cy + j] + cs * params[sy + j])
         wz += params[az + j] * (sn * params[cz + j] + cs * params[sz + j])
     return wx, wy, wz
+
+
+@njit(cache=True, error_model="numpy")
+def dryden_gust(params, t):
+    """The frozen gust (w_x, w_y, w_z) at time ``t``, (2.24): a tuple, m/s.
+
+    ``params`` = [N, omega_1..N, A_x(1..N), A_y(1..N), A_z(1..N), then sin phi_x, cos phi_x,
+    sin phi_y, cos phi_y, sin phi_z, cos phi_z (N each)]: the phases enter through their sines
+    and cosines, sin(omega t + phi) = sin(omega t) cos(phi) + cos(omega t) sin(phi), so an
+    evaluation takes N sine-cosine pairs (shared by the three axes, ``_mode_trig``) instead of
+    3 N sines, then the sums (``_gust_sum``). ``gust_row`` finds the pairs in a table instead.
+    """
+    trig = np.empty((1, 1 + 2 * int(params[0])))
+    _mode_trig(params, t, trig, 0)
+    return _gust_sum(params, trig, 0)
+
+
+# the header of a gust table (row 0): N, the grid step h / 2, P = 2 n_sub rows per step, the
+# number of steps K, then omega_1..N
+_G_N, _G_HALF, _G_P, _G_K, _G_OMEGA = 0, 1, 2, 3, 4
+
+
+@njit(cache=True, error_model="numpy")
+def gust_table(params, dt, h, n_sub, steps):
+    """The modes' sines and cosines (``_mode_trig``) at every time an RK4 integration asks the
+    gust of ``params`` for: ``steps`` steps k of ``dt`` s, each from t = k dt in ``n_sub``
+    substeps of ``h`` s, the substep from t at t, t + h / 2 and t + h, then t += h (the float
+    arithmetic of ``envs.quadrotor_wind.advance`` and ``dynamics.quadrotor.rk4_into``).
+
+    The frequencies are the same for every field of a given band and N, whatever its seed and
+    intensity, so one table serves a batch of copies whose gusts differ in phases and
+    amplitudes: a lookup (``gust_row``) replaces the N sine-cosine pairs of an evaluation.
+    Returns (1 + steps (2 n_sub + 1), W): row 0 the header (N, h / 2, 2 n_sub, steps, omega),
+    row 1 + k (2 n_sub + 1) + p time t (column 0) of point p of step k, then its N sines and
+    N cosines. About 3.6 MB for ``quadrotor_wind_v0`` (500 steps, N = 50)."""
+    n = int(params[0])
+    p_rows = 2 * n_sub
+    table = np.full((1 + steps * (p_rows + 1), max(1 + 2 * n, _G_OMEGA + n)), np.nan)
+    table[0, _G_N] = n
+    table[0, _G_HALF] = 0.5 * h
+    table[0, _G_P] = p_rows
+    table[0, _G_K] = steps
+    for j in range(n):
+        table[0, _G_OMEGA + j] = params[1 + j]
+    for k in range(steps):
+        base = 1 + k * (p_rows + 1)
+        t = k * dt
+        table[base, 0] = t
+        for s in range(n_sub):
+            table[base + 2 * s + 1, 0] = t + 0.5 * h
+            table[base + 2 * s + 2, 0] = t + h
+            t += h
+        for p in range(p_rows + 1):
+            _mode_trig(params, table[base + p, 0], table, base + p)
+    return table
+
+
+@njit(cache=True)
+def no_gust_table():
+    """The empty gust table: ``gust_row`` finds nothing in it."""
+    return np.zeros((1, _G_OMEGA))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def gust_row(table, params, t):
+    """The row of ``table`` (``gust_table``) holding the sines and cosines of the block
+    ``params``'s modes at exactly t, or -1 (another t, other frequencies, the empty table)."""
+    n = int(params[0])
+    if table.shape[0] < 2 or table[0, _G_N] != n:
+        return -1
+    same = True
+    for j in range(n):  # vectorised
+        same &= params[1 + j] == table[0, _G_OMEGA + j]
+    g = t / table[0, _G_HALF]
+    if not (same and g >= 0.0 and g < 1e15):
+        return -1
+    p_rows = int(table[0, _G_P])
+    gi = int(g + 0.5)
+    k = gi // p_rows
+    p = gi - k * p_rows
+    if k < table[0, _G_K]:
+        r = 1 + k * (p_rows + 1) + p
+        if table[r, 0] == t:
+            return r
+    if p == 0 and 1 <= k <= table[0, _G_K]:  # the end of step k - 1 (t + h accumulated)
+        r = k * (p_rows + 1)
+        if table[r, 0] == t:
+            return r
+    return -1
 
 
 @njit(cache=True)
