@@ -22,6 +22,7 @@ from marl_sampling.control.feedback_linearization import FLGains
 from marl_sampling.dynamics.quadrotor import QuadrotorParams, euler_rates_matrix, hover_state
 from marl_sampling.envs import quadrotor_wind as qw
 from marl_sampling.wind.base import spec_of
+from marl_sampling.wind.turbulence import no_gust_table
 from tests.twins import quadrotor as twin
 
 P = QuadrotorParams()
@@ -232,8 +233,9 @@ def test_attitude_mode_inner_loop_obeys_its_documented_laws():
         spec = spec_of(None)  # still air
         state = s[None].copy()
         memo = np.zeros((0, 4))  # still air: no gust to remember
-        qw.advance(state, a, True, spec.codes, spec.offsets, spec.params, memo, 0.0, 1e-4, 1,
-                   P.as_array(), g.as_array(), limits, f_prev, forces, wind_cm)  # fmt: skip
+        qw.advance(state, a, True, spec.codes, spec.offsets, spec.params, memo, no_gust_table(),
+                   0.0, 1e-4, 1, P.as_array(), g.as_array(), limits, f_prev, forces, wind_cm,
+                   qw.step_workspace(), True)  # fmt: skip
         F = forces[0]
         assert np.all((F > P.force_min) & (F < P.force_max))  # unsaturated: the laws hold
         thrust = 4.0 * (P.force_min + 0.5 * (a[3] + 1.0) * (P.force_max - P.force_min))
@@ -450,3 +452,27 @@ def test_attitude_pid_holds_hover_and_the_baselines_check_their_env():
     )
     action = FLEstimatedWindPolicy(qw.raw_env()).act(qw.raw_env().reset(seed=0)[0])
     assert action.shape == (4,) and action.dtype == np.float32
+
+
+@pytest.mark.parametrize("task", ["hover", "waypoint"])
+def test_the_time_only_kernel_steps_as_the_general_one(task):
+    """Rotor actions in a uniform wind with gusts take ``step_batch_time_only`` (the step inlined,
+    the point-dependent winds left out); ``step_batch`` on the same arrays gives the same bits."""
+    from marl_sampling.envs.quadrotor_wind import QuadrotorWindBatch
+
+    cfg = qw.QuadrotorWindConfig(task=task, action_mode="rotor")
+    a, b = QuadrotorWindBatch(cfg, 3), QuadrotorWindBatch(cfg, 3)
+    for i in range(3):
+        a.reset_copy(i, seed=20 + i)
+        b.reset_copy(i, seed=20 + i)
+    assert not a.spatial.any() and a.gusts.shape[0] > 1
+    b._threaded = True  # keeps b on its own kernel, step_batch
+    b._kernel = qw.step_batch
+    rng = np.random.default_rng(5)
+    live = np.ones(3, bool)
+    for _ in range(40):
+        act = rng.uniform(-0.2, 0.2, (3, 4))
+        a.step(live, act)
+        b.step(live, act)
+        for name in ("state", "obs", "reward", "event", "wind_cm", "forces", "memo", "k"):
+            assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name

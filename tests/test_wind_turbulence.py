@@ -309,9 +309,9 @@ def test_gust_table_holds_every_time_of_an_integration_with_the_same_bits():
             t += h
     assert len(set(asked)) > 8 * steps  # k dt and the accumulated end of step k - 1 differ
     for t in asked:
-        r = gust_row(table, block, t)
+        r = gust_row(table, block, 0, t)
         assert r > 0 and table[r, 0] == t
-        assert _gust_sum(block, table, r) == dryden_gust(block, t)
+        assert _gust_sum(block, 0, table, r) == dryden_gust(block, t)
     # through the wind kernel, with its memo: the same bits as without a table
     spec = DrydenGusts(seed=9, sigma=(0.3, 1.2, 0.7)).kernel_spec()
     pts = np.zeros((2, 3))
@@ -330,11 +330,11 @@ def test_gust_row_finds_nothing_for_other_times_or_frequencies():
     dt, n_sub, steps = 0.02, 4, 10
     params = DrydenGusts(seed=1).kernel_spec().params
     table = gust_table(params, dt, dt / n_sub, n_sub, steps)
-    assert gust_row(table, params, 3 * dt) > 0
+    assert gust_row(table, params, 0, 3 * dt) > 0
     for t in (3 * dt + 1e-12, -dt, steps * dt + dt, float("nan"), float("inf"), 1e300):
-        assert gust_row(table, params, t) == -1
+        assert gust_row(table, params, 0, t) == -1
     other_band = DrydenGusts(seed=1, band=(1.0, 9.0)).kernel_spec().params
     other_n = DrydenGusts(seed=1, n_modes=20).kernel_spec().params
-    assert gust_row(table, other_band, 3 * dt) == -1
-    assert gust_row(table, other_n, 3 * dt) == -1
-    assert gust_row(no_gust_table(), params, 0.0) == -1
+    assert gust_row(table, other_band, 0, 3 * dt) == -1
+    assert gust_row(table, other_n, 0, 3 * dt) == -1
+    assert gust_row(no_gust_table(), params, 0, 0.0) == -1

@@ -61,7 +61,7 @@ from numba import njit
 from marl_sampling._validation import as_array, finite_scalar, positive
 from marl_sampling._vecmath import sin_cos
 from marl_sampling.wind.base import check_wind_output, spec_of
-from marl_sampling.wind.kernel import new_memo, wind_batch, wind_batch_memo
+from marl_sampling.wind.kernel import new_memo, wind_batch, wind_batch_memo, wind_into
 from marl_sampling.wind.turbulence import no_gust_table
 
 GRAVITY = 9.81  # m/s^2
@@ -184,7 +184,7 @@ class QuadrotorParams:
 # ----------------------------------------------------------------------------- kernels
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rotation_matrix(phi, theta, psi, R):
     """Fill R with ^I R^B of (3.5) (body to inertial, 3-2-1 Euler angles)."""
     sf, cf = sin_cos(phi)
@@ -557,16 +557,30 @@ def rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, 
     """One classical RK4 step of every vehicle, rotor forces held over the step, into out.
 
     ws from ``rk4_workspace``; memo the gust memo of the wind (``new_memo``, ``wind_batch_memo``)
-    and gusts its gust table (``wind.turbulence.gust_table``, or ``no_gust_table()``):
-    a caller stepping one wind field keeps the memo from step to step (the gust at a step's end time
-    is the next step's start), and clears it when the field changes. Nothing is allocated.
+    and gusts its gust table (``wind.turbulence.gust_table``, or ``no_gust_table()``): a
+    caller stepping one wind field keeps the memo from step to step (the gust at a step's end
+    time is the next step's start), and clears it when the field changes. Nothing is allocated.
+    ``rk4_stages`` inlines it into a caller.
+    """
+    rk4_stages(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, memo, gusts,
+               out, True)  # fmt: skip
 
-    Speed: each stage is two loops that call no other compiled function, around the wind's
-    call (``_stage_points``, ``_stage_derivs``), compiled with ``error_model="numpy"`` (no
-    exception paths): numba then drops the reference counting of their arrays, an atomic
-    operation per array argument and view that took about half of an RK4 step's time.
-    The workspace is unpacked once, before the stage loop (each array taken out of it is
-    counted here, a function with calls), and the stages index K[j] inside their own loops."""
+
+@njit(cache=True, inline="always")
+def rk4_stages(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, memo, gusts,
+               out, spatial):  # fmt: skip
+    """``rk4_into``, inlined into its caller; ``spatial`` (a constant of the caller) as in
+    ``wind.kernel.wind_into``.
+
+    Speed: numba counts the references of every array that is alive across a call to a compiled
+    function it has not inlined (an atomic operation at each end, about half of an RK4 step's
+    time when the step was one function): each such call can raise, and llvmlite's pruning pass
+    keeps the counts across an exit that is not a raise (and gives up in a large function).
+    Each stage is therefore two small loops that call nothing (``_stage_points``,
+    ``_stage_derivs``, compiled with ``error_model="numpy"``: their own counts are dropped)
+    around the wind, and the workspace is unpacked once, before the stage loop. With spatial
+    False the wind is inlined (``wind_into``) and the caller saves the calls' overhead
+    (``envs.quadrotor_wind.step_batch_time_only``)."""
     K, points, winds, Rs, trig = ws[0], ws[1], ws[2], ws[3], ws[8]
     A_f, A_M, drag, vi = ws[4], ws[5], ws[6], ws[7]
     tmp = K[4]
@@ -574,7 +588,10 @@ def rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, 
         x = state if j == 0 else tmp
         tj = t if j == 0 else (t + dt if j == 3 else t + 0.5 * dt)
         _stage_points(x, params, Rs, trig, points)
-        wind_batch_memo(codes, offsets, wparams, points, owners, tj, winds, memo, gusts)
+        if spatial:
+            wind_batch_memo(codes, offsets, wparams, points, owners, tj, winds, memo, gusts)
+        else:
+            wind_into(codes, offsets, wparams, points, owners, tj, winds, memo, gusts, False)
         _stage_derivs(x, forces, winds, Rs, trig, params, A_f, A_M, drag, vi, K, j)
         if j < 3:
             _rk4_combine(state, K, j, dt if j == 2 else 0.5 * dt, tmp)

@@ -182,6 +182,7 @@ from marl_sampling.dynamics.quadrotor import (
     QuadrotorParams,
     hover_state,
     rk4_into,
+    rk4_stages,
     rk4_workspace,
     rotation_matrix,
     vehicle_owners,
@@ -198,9 +199,9 @@ from marl_sampling.envs._common import (
 )
 from marl_sampling.envs.vector import BatchVectorEnv, check_action
 from marl_sampling.wind.airwake import ShipAirwake
-from marl_sampling.wind.base import KIND_DRYDEN, spec_of
+from marl_sampling.wind.base import KIND_DRYDEN, KIND_UNIFORM, spec_of
 from marl_sampling.wind.downwash import RotorDownwash
-from marl_sampling.wind.kernel import wind_batch, wind_batch_memo
+from marl_sampling.wind.kernel import wind_batch, wind_batch_memo, wind_into
 from marl_sampling.wind.turbulence import DrydenGusts, gust_table, no_gust_table
 from marl_sampling.wind.uniform import UniformWind
 
@@ -488,7 +489,7 @@ def state_from_observation(obs) -> np.ndarray:
 # ----------------------------------------------------------------------------- kernels
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _event(s, limits):
     """The event (E_*, or _E_TOUCHDOWN) the state s (12,) triggers, on the centre of mass."""
     for a in range(12):
@@ -530,9 +531,9 @@ def step_workspace():
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def advance(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h, n_sub, params,
-            gains, limits, f_prev, forces, wind_cm, work=None):  # fmt: skip
+            gains, limits, f_prev, forces, wind_cm, work, spatial):  # fmt: skip
     """Advance one vehicle by up to ``n_sub`` RK4 steps of ``h`` s under a normalised action.
 
     state (1, 12) in place; action (4,) in [-1, 1] (clipped here); attitude (bool) the action
@@ -544,10 +545,10 @@ def advance(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h
     the centre of mass at the end (m/s). Stops at the first event and returns it (``_event``); a
     non-finite action returns _E_INVALID and changes nothing; a non-finite step keeps the last
     state. The attitude mode flies ``control.attitude.attitude_autopilot`` at every step.
-    work : ``step_workspace()`` (default: a new one).
+    work : ``step_workspace()``. spatial: whether the wind may hold kinds that depend on the point
+    (``wind.kernel.wind_into``; False, with attitude False, makes the step call-free when
+    inlined: ``step_batch_time_only``).
     """
-    if work is None:
-        work = step_workspace()
     for k in range(4):
         if not math.isfinite(action[k]):
             return _E_INVALID
@@ -568,7 +569,12 @@ def advance(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h
         if attitude:
             attitude_autopilot(state[0], phi_d, theta_d, yaw_rate, thrust, params, gains, pilot,
                                f_prev, forces[0])  # fmt: skip
-        rk4_into(state, forces, codes, offsets, wparams, owners, t, h, params, ws, memo, gusts, new)
+        if spatial:
+            rk4_into(state, forces, codes, offsets, wparams, owners, t, h, params, ws, memo, gusts,
+                     new)  # fmt: skip
+        else:
+            rk4_stages(state, forces, codes, offsets, wparams, owners, t, h, params, ws, memo,
+                       gusts, new, False)  # fmt: skip
         t += h
         event = _event(new[0], limits)
         if event == E_NONFINITE:
@@ -580,11 +586,14 @@ def advance(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h
     cm = work[5]
     for j in range(3):
         cm[0, j] = state[0, j]
-    wind_batch_memo(codes, offsets, wparams, cm, owners[:1], t, wind_cm, memo, gusts)
+    if spatial:
+        wind_batch_memo(codes, offsets, wparams, cm, owners[:1], t, wind_cm, memo, gusts)
+    else:
+        wind_into(codes, offsets, wparams, cm, owners, t, wind_cm, memo, gusts, False)
     return event
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def reward_terms(state, target, forces, params, out):
     """Fill out (3,) with e_p = |x - target| (m), e_v = |xdot| (m/s) and the effort
     mean_k ((F_k - F_hover) / (F_max - F_min))^2 of forces (4,) N; state (12,)."""
@@ -602,7 +611,7 @@ def reward_terms(state, target, forces, params, out):
     out[2] = 0.25 * e
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def observe(state, target, wind_cm, noise, time_frac, out, work=None):
     """Fill the float32 observation out (22,) (layout of ``observation_layout``).
 
@@ -632,13 +641,13 @@ def observe(state, target, wind_cm, noise, time_frac, out, work=None):
         out[j] = -OBS_CLIP if v < -OBS_CLIP else (OBS_CLIP if v > OBS_CLIP else v)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def env_step(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h, n_sub, params,
              gains, limits, f_prev, forces, wind_cm, target, noise, time_frac, obs, terms,
-             work):  # fmt: skip
+             work, spatial):  # fmt: skip
     """``advance``, then the observation (obs) and the reward terms (terms, ``reward_terms``)."""
-    event = advance(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h, n_sub, params,
-                    gains, limits, f_prev, forces, wind_cm, work)  # fmt: skip
+    event = advance(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h, n_sub,
+                    params, gains, limits, f_prev, forces, wind_cm, work, spatial)  # fmt: skip
     if event == _E_INVALID:
         return event
     observe(state[0], target, wind_cm[0], noise, time_frac, obs, work)
@@ -671,7 +680,7 @@ def settings(cfg: QuadrotorWindConfig) -> np.ndarray:
     return conf
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def reward_of(terms, conf, failed, steps_left, parts=None):
     """The reward of one step (the module docstring's): terms (3,) from ``reward_terms``, conf
     from ``settings``, failed (the step ended the episode by a failure), steps_left (horizon -
@@ -687,7 +696,7 @@ def reward_of(terms, conf, failed, steps_left, parts=None):
     return r + crash if failed else r
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _landed(s, target, conf):
     """Whether a touchdown at state s (12,) is a landing (see the module docstring)."""
     horizontal = math.hypot(s[0] - target[0], s[1] - target[1])
@@ -695,10 +704,10 @@ def _landed(s, target, conf):
     return horizontal <= conf[C_LAND_TOL] and s[5] >= -conf[C_TD_SPEED] and tilt <= conf[C_TD_TILT]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts, k, n_sub,
               horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target, noise, obs,
-              terms, event, reward, work):  # fmt: skip
+              terms, event, reward, work, spatial):  # fmt: skip
     """One env step of copy i of a batch: ``env_step``, then its event (E_*) and reward.
 
     Rows i of: state (B, 12), action (B, 4), codes (B, C) / offsets (B, C + 1) / wparams
@@ -707,14 +716,15 @@ def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo,
     place), limits (B, N_LIMITS), f_prev, forces (B, 4), wind_cm (B, 3), target (B, 3), noise
     (B, horizon + 1, 3) the episode's pitot noise, obs (B, OBS_DIM) float32, terms (B, 3)
     (``reward_terms``); event (B,) and reward (B,) out. conf (N_CONF,) the scalar settings;
-    work ``step_workspace()``.
+    gusts the copies' gust table (``rk4_into``); work ``step_workspace()``; spatial as in
+    ``advance``.
     """
     kk = k[i] + 1
     nc = ncodes[i]
     ev = env_step(state[i : i + 1], action[i], attitude, codes[i, :nc], offsets[i, : nc + 1],
-                  wparams[i], memo[i, :nc], gusts, k[i] * conf[C_DT], conf[C_H], n_sub, params, gains,
-                  limits[i], f_prev[i], forces[i : i + 1], wind_cm[i : i + 1], target[i],
-                  noise[i, kk], kk / horizon, obs[i], terms[i], work)  # fmt: skip
+                  wparams[i], memo[i, :nc], gusts, k[i] * conf[C_DT], conf[C_H], n_sub, params,
+                  gains, limits[i], f_prev[i], forces[i : i + 1], wind_cm[i : i + 1], target[i],
+                  noise[i, kk], kk / horizon, obs[i], terms[i], work, spatial)  # fmt: skip
     if ev == _E_INVALID:
         event[i] = _E_INVALID
         return
@@ -730,38 +740,57 @@ def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo,
     reward[i] = reward_of(terms[i], conf, failed, horizon - kk)
 
 
-@njit(cache=True)
-def step_batch(live, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts, k, n_sub,
-               horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target, noise, obs,
-               terms, event, reward):  # fmt: skip
-    """``step_copy`` for every copy i with live[i] (B,) (the others are left as they are)."""
-    work = step_workspace()
-    for i in range(state.shape[0]):
+@njit(cache=True, inline="always")
+def _step_copies(first, stride, live, state, action, attitude, codes, offsets, ncodes, wparams,
+                 memo, gusts, k, n_sub, horizon, params, gains, limits, conf, f_prev, forces,
+                 wind_cm, target, noise, obs, terms, event, reward, work, spatial):  # fmt: skip
+    """``step_copy`` for the copies i = first, first + stride, ... with live[i]."""
+    for i in range(first, state.shape[0], stride):
         if live[i]:
-            step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts, k, n_sub,
-                      horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
-                      noise, obs, terms, event, reward, work)  # fmt: skip
+            step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts, k,
+                      n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm,
+                      target, noise, obs, terms, event, reward, work, spatial)  # fmt: skip
+
+
+@njit(cache=True)
+def step_batch(live, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts, k,
+               n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target, noise,
+               obs, terms, event, reward):  # fmt: skip
+    """``step_copy`` for every copy i with live[i] (B,) (the others are left as they are)."""
+    _step_copies(0, 1, live, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts,
+                 k, n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
+                 noise, obs, terms, event, reward, step_workspace(), True)  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def step_batch_time_only(live, state, action, attitude, codes, offsets, ncodes, wparams, memo,
+                         gusts, k, n_sub, horizon, params, gains, limits, conf, f_prev, forces,
+                         wind_cm, target, noise, obs, terms, event, reward):  # fmt: skip
+    """``step_batch`` for rotor actions (attitude False: ignored) and winds of kinds that do not
+    depend on the point (uniform, Dryden gusts): the whole step inlined into one function that
+    calls no other compiled function, so that numba drops the reference counting of its arrays
+    (``dynamics.quadrotor.rk4_stages``; about a quarter of a step's time otherwise). The same
+    arithmetic as ``step_batch``."""
+    _step_copies(0, 1, live, state, action, False, codes, offsets, ncodes, wparams, memo, gusts,
+                 k, n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
+                 noise, obs, terms, event, reward, step_workspace(), False)  # fmt: skip
 
 
 _LANES = 64  # the threaded batch's work items (a constant: numba caches no thread-count query)
 
 
 @njit(cache=True, parallel=True)
-def step_batch_threaded(live, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts,
-                        k,
-                        n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm,
-                        target, noise, obs, terms, event, reward):  # fmt: skip
+def step_batch_threaded(live, state, action, attitude, codes, offsets, ncodes, wparams, memo,
+                        gusts, k, n_sub, horizon, params, gains, limits, conf, f_prev, forces,
+                        wind_cm, target, noise, obs, terms, event, reward):  # fmt: skip
     """``step_batch`` with the copies spread over numba's threads (``NUMBA_NUM_THREADS``); each
     copy writes only its own rows, so the result does not depend on the thread count."""
-    n = state.shape[0]
-    lanes = min(_LANES, n)
+    lanes = min(_LANES, state.shape[0])
     for lane in prange(lanes):  # one workspace per lane; lane j steps copies j, j + lanes, ...
-        work = step_workspace()
-        for i in range(lane, n, lanes):
-            if live[i]:
-                step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts, k,
-                          n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm,
-                          target, noise, obs, terms, event, reward, work)  # fmt: skip
+        _step_copies(lane, lanes, live, state, action, attitude, codes, offsets, ncodes, wparams,
+                     memo, gusts, k, n_sub, horizon, params, gains, limits, conf, f_prev, forces,
+                     wind_cm, target, noise, obs, terms, event, reward, step_workspace(),
+                     True)  # fmt: skip
 
 
 def reward(cfg: QuadrotorWindConfig, state, target, forces, failed: bool, steps_left: int):
@@ -802,6 +831,7 @@ class QuadrotorWindBatch:
         c = self.cfg = cfg
         self.n = n
         self._kernel = step_batch_threaded if threaded else step_batch
+        self._threaded = threaded
         self._work = step_workspace()  # observe() at reset
         self.params = c.quadrotor.as_array()
         self.gains = c.gains.as_array()
@@ -828,6 +858,7 @@ class QuadrotorWindBatch:
         self.codes = np.zeros((n, 0), np.int64)
         self.offsets = np.zeros((n, 1), np.int64)
         self.ncodes = np.zeros(n, np.int64)
+        self.spatial = np.zeros(n, bool)  # copy i has point-dependent wind
         self.wparams = np.zeros((n, 0))
         self.memo = np.zeros((n, 0, 4))  # the gust memo of each copy's wind (rk4_into)
         self.gusts = no_gust_table()  # the gust table of the copies' frequencies (_store_wind)
@@ -912,6 +943,7 @@ class QuadrotorWindBatch:
         self.offsets[i, : nc + 1] = spec.offsets
         self.wparams[i, :npar] = spec.params
         self.ncodes[i] = nc
+        self.spatial[i] = not np.isin(spec.codes, (KIND_UNIFORM, KIND_DRYDEN)).all()
         self.memo[i, :, 0] = np.nan  # a new field: forget the last one's gusts
         if self.gusts.shape[0] < 2:  # the first gusts: their frequencies' table (gust_table)
             for c in range(nc):
@@ -970,7 +1002,10 @@ class QuadrotorWindBatch:
         """Step the copies with live (B,) bool under actions (B, 4) float64 (``check_copy_actions``:
         finite), in one numba call; the others keep their arrays."""
         c = self.cfg
-        self._kernel(
+        kernel = self._kernel
+        if not (self._threaded or self.attitude or self.spatial.any()):
+            kernel = step_batch_time_only  # the same arithmetic, without reference counting
+        kernel(
             live,
             self.state,
             actions,

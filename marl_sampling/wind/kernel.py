@@ -26,13 +26,12 @@ from marl_sampling.wind.base import (
 )
 from marl_sampling.wind.downwash import jet_add, rotor_downwash_add
 from marl_sampling.wind.turbulence import (
+    _gust_at,
     _gust_sum,
     add_to_points,
-    dryden_gust,
     gust_row,
     no_gust_table,
 )
-from marl_sampling.wind.uniform import uniform_add
 
 
 @njit(cache=True)
@@ -57,24 +56,39 @@ def wind_batch_memo(codes, offsets, params, points, owners, t, out, memo, gusts)
     otherwise, from the sines and cosines of the table ``gusts`` (``gust_table``; the same
     values) where it holds t and the component's frequencies (``no_gust_table()``: none). A memo
     belongs to one spec: clear it (``memo[:, 0] = NaN``) when the spec changes."""
-    out[:, :] = 0.0
+    wind_into(codes, offsets, params, points, owners, t, out, memo, gusts, True)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def wind_into(codes, offsets, params, points, owners, t, out, memo, gusts, spatial):
+    """``wind_batch_memo``, inlined into its caller. ``spatial`` (a constant of the caller):
+    False leaves out the kinds that depend on the point (airwake, downwash, jet), for a caller
+    that knows its spec has none: the function then calls no other compiled function, and numba
+    drops the reference counting of the arrays of a caller that inlines it all (see
+    ``dynamics.quadrotor.rk4_into``). The components are summed in their order."""
+    for i in range(out.shape[0]):
+        out[i, 0] = 0.0
+        out[i, 1] = 0.0
+        out[i, 2] = 0.0
     for c in range(codes.shape[0]):
-        block = params[offsets[c] : offsets[c + 1]]
         kind = codes[c]
+        a = offsets[c]
         if kind == KIND_UNIFORM:
-            uniform_add(block, points, owners, t, out)
-        elif kind == KIND_AIRWAKE:
-            airwake_add(block, points, owners, t, out)
-        elif kind == KIND_ROTOR_DOWNWASH:
-            rotor_downwash_add(block, points, owners, t, out)
-        elif kind == KIND_JET:
-            jet_add(block, points, owners, t, out)
+            add_to_points(params[a], params[a + 1], params[a + 2], out)
         elif kind == KIND_DRYDEN:
             if memo[c, 0] != t:  # also when memo[c, 0] is NaN
-                r = gust_row(gusts, block, t)
+                r = gust_row(gusts, params, a, t)
                 if r >= 0:
-                    memo[c, 1], memo[c, 2], memo[c, 3] = _gust_sum(block, gusts, r)
+                    memo[c, 1], memo[c, 2], memo[c, 3] = _gust_sum(params, a, gusts, r)
                 else:
-                    memo[c, 1], memo[c, 2], memo[c, 3] = dryden_gust(block, t)
+                    memo[c, 1], memo[c, 2], memo[c, 3] = _gust_at(params, a, t)
                 memo[c, 0] = t
             add_to_points(memo[c, 1], memo[c, 2], memo[c, 3], out)
+        elif spatial:
+            block = params[a : offsets[c + 1]]
+            if kind == KIND_AIRWAKE:
+                airwake_add(block, points, owners, t, out)
+            elif kind == KIND_ROTOR_DOWNWASH:
+                rotor_downwash_add(block, points, owners, t, out)
+            elif kind == KIND_JET:
+                jet_add(block, points, owners, t, out)

@@ -44,33 +44,35 @@ from marl_sampling.wind.base import KIND_DRYDEN, KernelWind
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _mode_trig(params, t, trig, r):
+def _mode_trig(params, a, t, trig, r):
     """sin(omega_n t) into trig[r, 1 : 1 + N] and cos(omega_n t) into trig[r, 1 + N : 1 + 2 N]
-    for the N modes of the block ``params`` (``dryden_gust``'s layout).
+    for the N modes of the block at params[a:] (``dryden_gust``'s layout).
 
     The pairs are ``_vecmath.sin_cos_reduced`` (within 1 ulp of the C library's) in a loop that
     compiles to SIMD code, while every |omega_n t| stays within its range (otherwise, and for a
     non-finite t, the C library's)."""
-    n = int(params[0])
+    n = int(params[a])
+    w = a + 1
     inside = True
     for j in range(n):  # an and-reduction: vectorised, and False for NaN
-        inside &= abs(params[1 + j] * t) <= SINCOS_MAX
+        inside &= abs(params[w + j] * t) <= SINCOS_MAX
     if inside:
         for j in range(n):  # vectorised
-            trig[r, 1 + j], trig[r, 1 + n + j] = sin_cos_reduced(params[1 + j] * t)
+            trig[r, 1 + j], trig[r, 1 + n + j] = sin_cos_reduced(params[w + j] * t)
     else:
         for j in range(n):
-            wt = params[1 + j] * t
+            wt = params[w + j] * t
             trig[r, 1 + j] = math.sin(wt)
             trig[r, 1 + n + j] = math.cos(wt)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _gust_sum(params, trig, r):
-    """(2.24) from the modes' sines and cosines in trig row r (``_mode_trig``): the terms
-    A (sin(omega t) cos(phi) + cos(omega t) sin(phi)) summed in the order n = 1..N."""
-    n = int(params[0])
-    ax = 1 + n
+def _gust_sum(params, a, trig, r):
+    """(2.24) of the block at params[a:] from the modes' sines and cosines in trig row r
+    (``_mode_trig``): the terms A (sin(omega t) cos(phi) + cos(omega t) sin(phi)) summed in the
+    order n = 1..N."""
+    n = int(params[a])
+    ax = a + 1 + n
     ay = ax + n
     az = ay + n
     sx = az + n
@@ -101,9 +103,15 @@ def dryden_gust(params, t):
     evaluation takes N sine-cosine pairs (shared by the three axes, ``_mode_trig``) instead of
     3 N sines, then the sums (``_gust_sum``). ``gust_row`` finds the pairs in a table instead.
     """
-    trig = np.empty((1, 1 + 2 * int(params[0])))
-    _mode_trig(params, t, trig, 0)
-    return _gust_sum(params, trig, 0)
+    return _gust_at(params, 0, t)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _gust_at(params, a, t):
+    """``dryden_gust`` of the block at params[a:]."""
+    trig = np.empty((1, 1 + 2 * int(params[a])))
+    _mode_trig(params, a, t, trig, 0)
+    return _gust_sum(params, a, trig, 0)
 
 
 # the header of a gust table (row 0): N, the grid step h / 2, P = 2 n_sub rows per step, the
@@ -142,7 +150,7 @@ def gust_table(params, dt, h, n_sub, steps):
             table[base + 2 * s + 2, 0] = t + h
             t += h
         for p in range(p_rows + 1):
-            _mode_trig(params, table[base + p, 0], table, base + p)
+            _mode_trig(params, 0, table[base + p, 0], table, base + p)
     return table
 
 
@@ -153,15 +161,15 @@ def no_gust_table():
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def gust_row(table, params, t):
-    """The row of ``table`` (``gust_table``) holding the sines and cosines of the block
-    ``params``'s modes at exactly t, or -1 (another t, other frequencies, the empty table)."""
-    n = int(params[0])
+def gust_row(table, params, a, t):
+    """The row of ``table`` (``gust_table``) holding the sines and cosines of the modes of the
+    block at params[a:] at exactly t, or -1 (another t, other frequencies, the empty table)."""
+    n = int(params[a])
     if table.shape[0] < 2 or table[0, _G_N] != n:
         return -1
     same = True
     for j in range(n):  # vectorised
-        same &= params[1 + j] == table[0, _G_OMEGA + j]
+        same &= params[a + 1 + j] == table[0, _G_OMEGA + j]
     g = t / table[0, _G_HALF]
     if not (same and g >= 0.0 and g < 1e15):
         return -1
@@ -180,7 +188,7 @@ def gust_row(table, params, t):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def add_to_points(wx, wy, wz, out):
     """Add one velocity (m/s) to every row of out (n, 3): a spatially constant field."""
     for i in range(out.shape[0]):

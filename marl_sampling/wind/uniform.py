@@ -10,14 +10,13 @@ from numba import njit
 
 from marl_sampling._validation import finite_scalar, non_negative
 from marl_sampling.wind.base import KIND_UNIFORM, KernelWind
+from marl_sampling.wind.turbulence import add_to_points
 
 
 @njit(cache=True)
 def uniform_add(params, points, owners, t, out):
-    for i in range(points.shape[0]):
-        out[i, 0] += params[0]
-        out[i, 1] += params[1]
-        out[i, 2] += params[2]
+    """Add the wind vector params[:3] (m/s) to every row of out."""
+    add_to_points(params[0], params[1], params[2], out)
 
 
 @dataclass(frozen=True)
