@@ -61,7 +61,7 @@ from numba import njit
 from marl_sampling._validation import as_array, finite_scalar, positive
 from marl_sampling._vecmath import sin_cos
 from marl_sampling.wind.base import check_wind_output, spec_of
-from marl_sampling.wind.kernel import new_memo, wind_batch, wind_batch_memo, wind_into
+from marl_sampling.wind.kernel import new_memo, wind_batch, wind_batch_memo, wind_time_only
 from marl_sampling.wind.turbulence import no_gust_table
 
 GRAVITY = 9.81  # m/s^2
@@ -579,7 +579,7 @@ def rk4_stages(state, forces, codes, offsets, wparams, owners, t, dt, params, ws
     Each stage is therefore two small loops that call nothing (``_stage_points``,
     ``_stage_derivs``, compiled with ``error_model="numpy"``: their own counts are dropped)
     around the wind, and the workspace is unpacked once, before the stage loop. With spatial
-    False the wind is inlined (``wind_into``) and the caller saves the calls' overhead
+    False the wind is ``wind_time_only``, which calls nothing either
     (``envs.quadrotor_wind.step_batch_time_only``)."""
     K, points, winds, Rs, trig = ws[0], ws[1], ws[2], ws[3], ws[8]
     A_f, A_M, drag, vi = ws[4], ws[5], ws[6], ws[7]
@@ -591,7 +591,7 @@ def rk4_stages(state, forces, codes, offsets, wparams, owners, t, dt, params, ws
         if spatial:
             wind_batch_memo(codes, offsets, wparams, points, owners, tj, winds, memo, gusts)
         else:
-            wind_into(codes, offsets, wparams, points, owners, tj, winds, memo, gusts, False)
+            wind_time_only(codes, offsets, wparams, points, owners, tj, winds, memo, gusts)
         _stage_derivs(x, forces, winds, Rs, trig, params, A_f, A_M, drag, vi, K, j)
         if j < 3:
             _rk4_combine(state, K, j, dt if j == 2 else 0.5 * dt, tmp)

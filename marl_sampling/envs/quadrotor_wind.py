@@ -201,7 +201,7 @@ from marl_sampling.envs.vector import BatchVectorEnv, check_action
 from marl_sampling.wind.airwake import ShipAirwake
 from marl_sampling.wind.base import KIND_DRYDEN, KIND_UNIFORM, spec_of
 from marl_sampling.wind.downwash import RotorDownwash
-from marl_sampling.wind.kernel import wind_batch, wind_batch_memo, wind_into
+from marl_sampling.wind.kernel import wind_batch, wind_batch_memo, wind_time_only
 from marl_sampling.wind.turbulence import DrydenGusts, gust_table, no_gust_table
 from marl_sampling.wind.uniform import UniformWind
 
@@ -589,7 +589,7 @@ def advance(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h
     if spatial:
         wind_batch_memo(codes, offsets, wparams, cm, owners[:1], t, wind_cm, memo, gusts)
     else:
-        wind_into(codes, offsets, wparams, cm, owners, t, wind_cm, memo, gusts, False)
+        wind_time_only(codes, offsets, wparams, cm, owners, t, wind_cm, memo, gusts)
     return event
 
 
@@ -762,18 +762,23 @@ def step_batch(live, state, action, attitude, codes, offsets, ncodes, wparams, m
                  noise, obs, terms, event, reward, step_workspace(), True)  # fmt: skip
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def step_batch_time_only(live, state, action, attitude, codes, offsets, ncodes, wparams, memo,
                          gusts, k, n_sub, horizon, params, gains, limits, conf, f_prev, forces,
-                         wind_cm, target, noise, obs, terms, event, reward):  # fmt: skip
+                         wind_cm, target, noise, obs, terms, event, reward, work):  # fmt: skip
     """``step_batch`` for rotor actions (attitude False: ignored) and winds of kinds that do not
-    depend on the point (uniform, Dryden gusts): the whole step inlined into one function that
-    calls no other compiled function, so that numba drops the reference counting of its arrays
-    (``dynamics.quadrotor.rk4_stages``; about a quarter of a step's time otherwise). The same
-    arithmetic as ``step_batch``."""
+    depend on the point (uniform, Dryden gusts), with the caller's ``step_workspace()`` work:
+    the same arithmetic, compiled without numba's reference counting (``_nrt=False``).
+
+    Why: numba counts the references of the arrays that a function and the functions inlined
+    into it hold (an atomic operation at each end) and llvmlite's pass prunes the counts only
+    in small functions that call nothing; they were about a quarter of this step's time. This
+    kernel allocates nothing and returns no array, which is all that compiling it without the
+    counts asks: every array it touches is owned by the caller for the whole call. The wind
+    is ``wind.kernel.wind_time_only`` (no point-dependent kinds, no allocation)."""
     _step_copies(0, 1, live, state, action, False, codes, offsets, ncodes, wparams, memo, gusts,
                  k, n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
-                 noise, obs, terms, event, reward, step_workspace(), False)  # fmt: skip
+                 noise, obs, terms, event, reward, work, False)  # fmt: skip
 
 
 _LANES = 64  # the threaded batch's work items (a constant: numba caches no thread-count query)
@@ -943,7 +948,7 @@ class QuadrotorWindBatch:
         self.offsets[i, : nc + 1] = spec.offsets
         self.wparams[i, :npar] = spec.params
         self.ncodes[i] = nc
-        self.spatial[i] = not np.isin(spec.codes, (KIND_UNIFORM, KIND_DRYDEN)).all()
+        self.spatial[i] = any(k not in (KIND_UNIFORM, KIND_DRYDEN) for k in spec.codes.tolist())
         self.memo[i, :, 0] = np.nan  # a new field: forget the last one's gusts
         if self.gusts.shape[0] < 2:  # the first gusts: their frequencies' table (gust_table)
             for c in range(nc):
@@ -1002,10 +1007,7 @@ class QuadrotorWindBatch:
         """Step the copies with live (B,) bool under actions (B, 4) float64 (``check_copy_actions``:
         finite), in one numba call; the others keep their arrays."""
         c = self.cfg
-        kernel = self._kernel
-        if not (self._threaded or self.attitude or self.spatial.any()):
-            kernel = step_batch_time_only  # the same arithmetic, without reference counting
-        kernel(
+        args = (
             live,
             self.state,
             actions,
@@ -1033,6 +1035,10 @@ class QuadrotorWindBatch:
             self.event,
             self.reward,
         )
+        if self._threaded or self.attitude or self.spatial.any():
+            self._kernel(*args)
+        else:  # the same arithmetic, without numba's reference counting
+            step_batch_time_only(*args, self._work)
         if (
             self.event[live] == _E_INVALID
         ).any():  # pragma: no cover - check_copy_actions prevents it

@@ -27,6 +27,7 @@ from marl_sampling.wind.base import (
 from marl_sampling.wind.downwash import jet_add, rotor_downwash_add
 from marl_sampling.wind.turbulence import (
     _gust_at,
+    _gust_streamed,
     _gust_sum,
     add_to_points,
     gust_row,
@@ -59,13 +60,20 @@ def wind_batch_memo(codes, offsets, params, points, owners, t, out, memo, gusts)
     wind_into(codes, offsets, params, points, owners, t, out, memo, gusts, True)
 
 
+@njit(cache=True, error_model="numpy")
+def wind_time_only(codes, offsets, params, points, owners, t, out, memo, gusts):
+    """``wind_batch_memo`` for a spec without the kinds that depend on the point (uniform winds
+    and Dryden gusts only; the others are left out): a function that calls no other compiled
+    function, so that numba drops the reference counting of its arrays."""
+    wind_into(codes, offsets, params, points, owners, t, out, memo, gusts, False)
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def wind_into(codes, offsets, params, points, owners, t, out, memo, gusts, spatial):
     """``wind_batch_memo``, inlined into its caller. ``spatial`` (a constant of the caller):
     False leaves out the kinds that depend on the point (airwake, downwash, jet), for a caller
-    that knows its spec has none: the function then calls no other compiled function, and numba
-    drops the reference counting of the arrays of a caller that inlines it all (see
-    ``dynamics.quadrotor.rk4_into``). The components are summed in their order."""
+    that knows its spec has none (``wind_time_only``). The components are summed in their
+    order."""
     for i in range(out.shape[0]):
         out[i, 0] = 0.0
         out[i, 1] = 0.0
@@ -80,8 +88,10 @@ def wind_into(codes, offsets, params, points, owners, t, out, memo, gusts, spati
                 r = gust_row(gusts, params, a, t)
                 if r >= 0:
                     memo[c, 1], memo[c, 2], memo[c, 3] = _gust_sum(params, a, gusts, r)
-                else:
+                elif spatial:
                     memo[c, 1], memo[c, 2], memo[c, 3] = _gust_at(params, a, t)
+                else:  # wind_time_only allocates nothing
+                    memo[c, 1], memo[c, 2], memo[c, 3] = _gust_streamed(params, a, t)
                 memo[c, 0] = t
             add_to_points(memo[c, 1], memo[c, 2], memo[c, 3], out)
         elif spatial:

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 from numba import njit
@@ -41,6 +41,16 @@ from numba import njit
 from marl_sampling._validation import finite_scalar, non_negative, positive, positive_int
 from marl_sampling._vecmath import SINCOS_MAX, sin_cos_reduced
 from marl_sampling.wind.base import KIND_DRYDEN, KernelWind
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _in_range(params, a, t):
+    """Whether every |omega_n t| of the block at params[a:] is within ``SINCOS_MAX`` (False
+    for a non-finite t): then ``_vecmath.sin_cos_reduced`` gives the modes' pairs."""
+    inside = True
+    for j in range(int(params[a])):  # an and-reduction: vectorised
+        inside &= abs(params[a + 1 + j] * t) <= SINCOS_MAX
+    return inside
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -53,10 +63,7 @@ def _mode_trig(params, a, t, trig, r):
     non-finite t, the C library's)."""
     n = int(params[a])
     w = a + 1
-    inside = True
-    for j in range(n):  # an and-reduction: vectorised, and False for NaN
-        inside &= abs(params[w + j] * t) <= SINCOS_MAX
-    if inside:
+    if _in_range(params, a, t):
         for j in range(n):  # vectorised
             trig[r, 1 + j], trig[r, 1 + n + j] = sin_cos_reduced(params[w + j] * t)
     else:
@@ -67,11 +74,9 @@ def _mode_trig(params, a, t, trig, r):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _gust_sum(params, a, trig, r):
-    """(2.24) of the block at params[a:] from the modes' sines and cosines in trig row r
-    (``_mode_trig``): the terms A (sin(omega t) cos(phi) + cos(omega t) sin(phi)) summed in the
-    order n = 1..N."""
-    n = int(params[a])
+def _gust_add(params, a, n, j, sn, cs, wx, wy, wz):
+    """(wx, wy, wz) plus mode j's terms A (sin(omega t) cos(phi) + cos(omega t) sin(phi)) of
+    the block at params[a:] with N = n modes, given sn = sin(omega_j t), cs = cos(omega_j t)."""
     ax = a + 1 + n
     ay = ax + n
     az = ay + n
@@ -81,15 +86,42 @@ def _gust_sum(params, a, trig, r):
     cy = sy + n
     sz = cy + n
     cz = sz + n
+    wx += params[ax + j] * (sn * params[cx + j] + cs * params[sx + j])
+    wy += params[ay + j] * (sn * params[cy + j] + cs * params[sy + j])
+    wz += params[az + j] * (sn * params[cz + j] + cs * params[sz + j])
+    return wx, wy, wz
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _gust_sum(params, a, trig, r):
+    """(2.24) of the block at params[a:] from the modes' sines and cosines in trig row r
+    (``_mode_trig``): the terms summed in the order n = 1..N (``_gust_add``)."""
+    n = int(params[a])
     wx = 0.0
     wy = 0.0
     wz = 0.0
     for j in range(n):
-        sn = trig[r, 1 + j]
-        cs = trig[r, 1 + n + j]
-        wx += params[ax + j] * (sn * params[cx + j] + cs * params[sx + j])
-        wy += params[ay + j] * (sn * params[cy + j] + cs * params[sy + j])
-        wz += params[az + j] * (sn * params[cz + j] + cs * params[sz + j])
+        wx, wy, wz = _gust_add(params, a, n, j, trig[r, 1 + j], trig[r, 1 + n + j], wx, wy, wz)
+    return wx, wy, wz
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _gust_streamed(params, a, t):
+    """``dryden_gust`` of the block at params[a:] without a buffer: each mode's pair computed
+    where it is summed (a scalar loop; the same values and order, so the same bits). For code
+    that must not allocate (an allocation keeps numba's reference counts)."""
+    n = int(params[a])
+    inside = _in_range(params, a, t)
+    wx = 0.0
+    wy = 0.0
+    wz = 0.0
+    for j in range(n):
+        wt = params[a + 1 + j] * t
+        if inside:
+            sn, cs = sin_cos_reduced(wt)
+        else:
+            sn, cs = math.sin(wt), math.cos(wt)
+        wx, wy, wz = _gust_add(params, a, n, j, sn, cs, wx, wy, wz)
     return wx, wy, wz
 
 
@@ -204,6 +236,27 @@ def dryden_add(params, points, owners, t, out):
     add_to_points(wx, wy, wz, out)
 
 
+@lru_cache(maxsize=64)
+def _mode_grid(band, n_modes, time_scale):
+    """The N bin centres omega_n of the band and the spectrum's shape 2 L_t / pi / (1 + (L_t
+    omega_n)^2) there, read-only: the same for every field of these settings (a cache, so that
+    an episode's reset does not recompute them)."""
+    lo, hi = band
+    w = lo + (np.arange(n_modes) + 0.5) * ((hi - lo) / n_modes)
+    shape = _spectrum_shape(time_scale, w)
+    w.flags.writeable = False
+    shape.flags.writeable = False
+    return w, shape
+
+
+def _spectrum_shape(lt, omega):
+    return 2.0 * lt / math.pi / (1.0 + (lt * omega) ** 2)
+
+
+def _sigma_squared(sigma, ndim):
+    return np.asarray(sigma).reshape((3,) + (1,) * ndim) ** 2
+
+
 def _seed(value, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
         raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
@@ -276,25 +329,21 @@ class DrydenGusts(KernelWind):
         lo, hi = self.band
         return (hi - lo) / self.n_modes
 
-    @cached_property
+    @property
     def frequencies(self) -> np.ndarray:
         """``omega_n`` (N,), rad/s: the centres of the N bins of the band (read-only)."""
-        lo, _ = self.band
-        w = lo + (np.arange(self.n_modes) + 0.5) * self.bin_width
-        w.flags.writeable = False
-        return w
+        return _mode_grid(self.band, self.n_modes, self.time_scale)[0]
 
     def spectrum(self, omega) -> np.ndarray:
         """``Phi(omega)`` per axis, (3, ...) in (m/s)^2 / (rad/s); one-sided."""
         omega = np.asarray(omega, dtype=np.float64)
-        lt = self.time_scale
-        shape = 2.0 * lt / math.pi / (1.0 + (lt * omega) ** 2)
-        return np.asarray(self.sigma).reshape((3,) + (1,) * omega.ndim) ** 2 * shape
+        return _sigma_squared(self.sigma, omega.ndim) * _spectrum_shape(self.time_scale, omega)
 
     @cached_property
     def amplitudes(self) -> np.ndarray:
         """``A_a,n = sqrt(2 d_omega Phi_a(omega_n))`` (3, N), m/s (read-only)."""
-        a = np.sqrt(2.0 * self.bin_width * self.spectrum(self.frequencies))
+        shape = _mode_grid(self.band, self.n_modes, self.time_scale)[1]  # the spectrum's, cached
+        a = np.sqrt(2.0 * self.bin_width * (_sigma_squared(self.sigma, 1) * shape))
         a.flags.writeable = False
         return a
 
@@ -318,8 +367,14 @@ class DrydenGusts(KernelWind):
 
     def _params(self) -> np.ndarray:
         """[N, omega (N), A (3 N, axis-major), then (sin phi, cos phi) of each axis (2 N
-        each)]: the block ``dryden_gust`` reads."""
-        trig = np.stack((np.sin(self.phases), np.cos(self.phases)), axis=1)  # (3, 2, N)
-        return np.concatenate(
-            ([float(self.n_modes)], self.frequencies, self.amplitudes.ravel(), trig.ravel())
-        )
+        each)]: the block ``dryden_gust`` reads (filled in place: an episode's reset builds
+        one)."""
+        n = self.n_modes
+        out = np.empty(1 + 10 * n)
+        out[0] = n
+        out[1 : 1 + n] = self.frequencies
+        out[1 + n : 1 + 4 * n] = self.amplitudes.ravel()
+        trig = out[1 + 4 * n :].reshape(3, 2, n)
+        np.sin(self.phases, out=trig[:, 0])
+        np.cos(self.phases, out=trig[:, 1])
+        return out
