@@ -61,7 +61,7 @@ from numba import njit
 from marl_sampling._validation import as_array, finite_scalar, positive
 from marl_sampling._vecmath import sin_cos
 from marl_sampling.wind.base import check_wind_output, spec_of
-from marl_sampling.wind.kernel import new_memo, wind_batch, wind_batch_memo, wind_time_only
+from marl_sampling.wind.kernel import new_memo, wind_batch, wind_batch_memo, wind_into
 from marl_sampling.wind.turbulence import no_gust_table
 
 GRAVITY = 9.81  # m/s^2
@@ -566,6 +566,11 @@ def rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, 
                out, True)  # fmt: skip
 
 
+# inlined twins of the stage loops for a caller compiled without reference counting
+_stage_points_inline = njit(cache=True, inline="always")(_stage_points.py_func)
+_stage_derivs_inline = njit(cache=True, inline="always")(_stage_derivs.py_func)
+
+
 @njit(cache=True, inline="always")
 def rk4_stages(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, memo, gusts,
                out, spatial):  # fmt: skip
@@ -587,12 +592,14 @@ def rk4_stages(state, forces, codes, offsets, wparams, owners, t, dt, params, ws
     for j in range(4):
         x = state if j == 0 else tmp
         tj = t if j == 0 else (t + dt if j == 3 else t + 0.5 * dt)
-        _stage_points(x, params, Rs, trig, points)
         if spatial:
+            _stage_points(x, params, Rs, trig, points)
             wind_batch_memo(codes, offsets, wparams, points, owners, tj, winds, memo, gusts)
+            _stage_derivs(x, forces, winds, Rs, trig, params, A_f, A_M, drag, vi, K, j)
         else:
-            wind_time_only(codes, offsets, wparams, points, owners, tj, winds, memo, gusts)
-        _stage_derivs(x, forces, winds, Rs, trig, params, A_f, A_M, drag, vi, K, j)
+            _stage_points_inline(x, params, Rs, trig, points)
+            wind_into(codes, offsets, wparams, points, owners, tj, winds, memo, gusts, False)
+            _stage_derivs_inline(x, forces, winds, Rs, trig, params, A_f, A_M, drag, vi, K, j)
         if j < 3:
             _rk4_combine(state, K, j, dt if j == 2 else 0.5 * dt, tmp)
     _rk4_combine(state, K, 4, dt / 6.0, out)
