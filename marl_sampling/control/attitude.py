@@ -52,7 +52,7 @@ def autopilot_workspace():
     return fl_workspace() + (np.zeros((5, 3)),)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def attitude_autopilot(s, phi_d, theta_d, yaw_rate, thrust, params, gains, ws, f_prev, out):
     """Rotor forces out (4,) N for the state s (12,) under the commands roll phi_d and pitch
     theta_d (rad), body yaw rate yaw_rate (rad/s) and collective thrust (N) (module docstring).

@@ -211,7 +211,7 @@ def fl_workspace():
     )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def fl_control(state, targets, mode, wind_est, aero, gains, dt, params, integ, f_prev, out, work):
     """Rotor forces (N) of the layered controller for every vehicle.
 

@@ -551,7 +551,7 @@ def _rk4_combine(state, K, j, c, out):
                 )
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, memo, gusts,
              out):  # fmt: skip
     """One classical RK4 step of every vehicle, rotor forces held over the step, into out.
