@@ -42,6 +42,8 @@ from marl_sampling._validation import finite_scalar, non_negative, positive, pos
 from marl_sampling._vecmath import SINCOS_MAX, sin_cos_reduced
 from marl_sampling.wind.base import KIND_DRYDEN, KernelWind
 
+_U1 = np.uint64(1)
+
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _in_range(params, a, t):
@@ -76,8 +78,11 @@ def _mode_trig(params, a, t, trig, r):
 @njit(cache=True, error_model="numpy", inline="always")
 def _gust_add(params, a, n, j, sn, cs, wx, wy, wz):
     """(wx, wy, wz) plus mode j's terms A (sin(omega t) cos(phi) + cos(omega t) sin(phi)) of
-    the block at params[a:] with N = n modes, given sn = sin(omega_j t), cs = cos(omega_j t)."""
-    ax = a + 1 + n
+    the block at params[a:] with N = n modes, given sn = sin(omega_j t), cs = cos(omega_j t).
+
+    a, n, j are unsigned (np.uint64): numba then indexes without its check for negative
+    indices, which kept the loops around this scalar (2x the time of the sum)."""
+    ax = a + _U1 + n
     ay = ax + n
     az = ay + n
     sx = az + n
@@ -96,12 +101,15 @@ def _gust_add(params, a, n, j, sn, cs, wx, wy, wz):
 def _gust_sum(params, a, trig, r):
     """(2.24) of the block at params[a:] from the modes' sines and cosines in trig row r
     (``_mode_trig``): the terms summed in the order n = 1..N (``_gust_add``)."""
-    n = int(params[a])
+    n = np.uint64(int(params[a]))
+    ua = np.uint64(a)
     wx = 0.0
     wy = 0.0
     wz = 0.0
     for j in range(n):
-        wx, wy, wz = _gust_add(params, a, n, j, trig[r, 1 + j], trig[r, 1 + n + j], wx, wy, wz)
+        sn = trig[r, _U1 + j]
+        cs = trig[r, _U1 + n + j]
+        wx, wy, wz = _gust_add(params, ua, n, j, sn, cs, wx, wy, wz)
     return wx, wy, wz
 
 
@@ -110,18 +118,19 @@ def _gust_streamed(params, a, t):
     """``dryden_gust`` of the block at params[a:] without a buffer: each mode's pair computed
     where it is summed (a scalar loop; the same values and order, so the same bits). For code
     that must not allocate (an allocation keeps numba's reference counts)."""
-    n = int(params[a])
+    n = np.uint64(int(params[a]))
+    ua = np.uint64(a)
     inside = _in_range(params, a, t)
     wx = 0.0
     wy = 0.0
     wz = 0.0
     for j in range(n):
-        wt = params[a + 1 + j] * t
+        wt = params[ua + _U1 + j] * t
         if inside:
             sn, cs = sin_cos_reduced(wt)
         else:
             sn, cs = math.sin(wt), math.cos(wt)
-        wx, wy, wz = _gust_add(params, a, n, j, sn, cs, wx, wy, wz)
+        wx, wy, wz = _gust_add(params, ua, n, j, sn, cs, wx, wy, wz)
     return wx, wy, wz
 
 
