@@ -50,8 +50,9 @@ def _in_range(params, a, t):
     """Whether every |omega_n t| of the block at params[a:] is within ``SINCOS_MAX`` (False
     for a non-finite t): then ``_vecmath.sin_cos_reduced`` gives the modes' pairs."""
     inside = True
-    for j in range(int(params[a])):  # an and-reduction: vectorised
-        inside &= abs(params[a + 1 + j] * t) <= SINCOS_MAX
+    w = np.uint64(a) + _U1
+    for j in range(np.uint64(int(params[a]))):  # an and-reduction: vectorised
+        inside &= abs(params[w + j] * t) <= SINCOS_MAX
     return inside
 
 
@@ -63,16 +64,16 @@ def _mode_trig(params, a, t, trig, r):
     The pairs are ``_vecmath.sin_cos_reduced`` (within 1 ulp of the C library's) in a loop that
     compiles to SIMD code, while every |omega_n t| stays within its range (otherwise, and for a
     non-finite t, the C library's)."""
-    n = int(params[a])
-    w = a + 1
+    n = np.uint64(int(params[a]))
+    w = np.uint64(a) + _U1
     if _in_range(params, a, t):
-        for j in range(n):  # vectorised
-            trig[r, 1 + j], trig[r, 1 + n + j] = sin_cos_reduced(params[w + j] * t)
+        for j in range(n):  # vectorised (unsigned indices: see _gust_add)
+            trig[r, _U1 + j], trig[r, _U1 + n + j] = sin_cos_reduced(params[w + j] * t)
     else:
         for j in range(n):
             wt = params[w + j] * t
-            trig[r, 1 + j] = math.sin(wt)
-            trig[r, 1 + n + j] = math.cos(wt)
+            trig[r, _U1 + j] = math.sin(wt)
+            trig[r, _U1 + n + j] = math.cos(wt)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -209,8 +210,9 @@ def gust_row(table, params, a, t):
     if table.shape[0] < 2 or table[0, _G_N] != n:
         return -1
     same = True
-    for j in range(n):  # vectorised
-        same &= params[a + 1 + j] == table[0, _G_OMEGA + j]
+    w = np.uint64(a) + _U1
+    for j in range(np.uint64(n)):  # vectorised (unsigned indices: see _gust_add)
+        same &= params[w + j] == table[0, np.uint64(_G_OMEGA) + j]
     g = t / table[0, _G_HALF]
     if not (same and g >= 0.0 and g < 1e15):
         return -1
