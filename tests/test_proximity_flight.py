@@ -277,6 +277,37 @@ def test_bank_kernels_match_their_numpy_twin():
         np.testing.assert_allclose(bank.prob[b].sum(), 1.0, rtol=1e-12)
 
 
+@pytest.mark.parametrize("noise", [0.05, 0.45])  # a blur 3 cells wide, and one wider than the grid
+def test_bank_step_is_predict_then_update_bit_for_bit(noise):
+    """``SourceLocatorBank.step`` (one kernel, serial or threaded) leaves the posteriors that
+    ``predict`` then ``update`` leave, bit for bit, and matches the NumPy twin; a probe at the
+    source's height sees no jet (its readings change nothing but the likelihood's constant)."""
+    rng = np.random.default_rng(3)
+    kw = dict(sigma=0.4, process_noise=noise)
+    two = SourceLocatorBank(4, GRID, GRID[:9], 2.5, PROBES, **kw)
+    ones = [
+        SourceLocatorBank(4, GRID, GRID[:9], 2.5, PROBES, threaded=t, **kw) for t in (False, True)
+    ]
+    jet = two.template.jet
+    want = [two.log_post[b].reshape(11, 9).copy() for b in range(4)]
+    mask = np.array([True, False, True, True])
+    for k, (probes, z) in enumerate(bank_steps(two, rng, steps=8)):
+        probes[3, 0, 2] = 2.5 if k % 2 else 2.7  # at and above the source
+        two.predict(mask)
+        two.update(probes, z, mask)
+        for bank in ones:
+            bank.step(probes, z, mask)
+            assert bank.log_post.tobytes() == two.log_post.tobytes(), k
+            assert bank.prob.tobytes() == two.prob.tobytes(), k
+        for b in np.flatnonzero(mask):
+            want[b] = bank_twin.predict(want[b], two._tx, two._ty)
+            want[b] = bank_twin.update(want[b], GRID, GRID[:9], 2.5, jet.W0, jet.C, jet.rho,
+                                       jet.mu, probes[b], z[b], 0.4)  # fmt: skip
+    assert np.all(np.isfinite(two.log_post))
+    for b in range(4):
+        np.testing.assert_allclose(two.log_post[b], want[b].ravel(), rtol=1e-10, atol=1e-9)
+
+
 def test_bank_rejects_bad_input():
     bank = SourceLocatorBank(2, GRID, GRID, 2.5, PROBES)
     with pytest.raises(ValueError, match="n"):

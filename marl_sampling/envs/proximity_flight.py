@@ -680,8 +680,7 @@ class Task:
         w = wind[:, :, 2].reshape(n, N, k) + noise
         self.readings[lo:hi] = w - low[:, :, 5:6]  # a probe on a climbing vehicle reads w - zdot
         mask = live.reshape(-1)
-        self.bank.predict(mask, rows)
-        self.bank.update(probes, w.reshape(-1, k), mask, rows, check=False)
+        self.bank.step(probes, w.reshape(-1, k), mask, rows, check=False)  # predict, update
         self.maps[rows] = self.bank.map(rows)
 
     def step(self, actions: np.ndarray):

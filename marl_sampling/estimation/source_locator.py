@@ -203,9 +203,10 @@ class SourceLocator:
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _normalise_log(lp, top, prob):
+def _normalise_log(lp, top, prob, probabilities=True):
     """Subtract ``log sum exp`` from the flat log posterior ``lp`` (whose max is ``top``) and
-    write the probabilities ``exp(lp)`` (summing to one) into ``prob``.
+    write the probabilities ``exp(lp)`` (summing to one) into ``prob`` (``probabilities``
+    False: ``prob`` is scratch, left unscaled, for a caller that rewrites it next).
 
     The exponentials are ``_vecmath.exp_normal`` in a loop that compiles to SIMD code (this
     function's flags, as ``estimation.lrt._predict_one``'s); the rare cells more than 708 below
@@ -224,23 +225,34 @@ def _normalise_log(lp, top, prob):
         acc += prob[g]
     shift = top + math.log(acc)
     inv = 1.0 / acc
-    for g in range(lp.size):
+    for g in range(lp.size):  # vectorised
         lp[g] -= shift
-        prob[g] *= inv
+    if probabilities:
+        for g in range(lp.size):  # vectorised
+            prob[g] *= inv
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _update_row(lp, prob, gx, gy, jet, probes, readings, inv_sigma2, ex, ey, amp, ll):
     """``bank_update`` of one posterior: lp, prob (nx ny,), probes (k, 3), readings (k,); ex
-    (k, nx), ey (k, ny), amp (k,), ll (nx ny,) scratch."""
+    (k, nx), ey (k, ny), amp (k,), ll (nx ny,) scratch.
+
+    Each cell's sum over the probes runs in probe order, row by row along y (SIMD; the
+    indices unsigned, so that numba's negative-index wraparound does not keep the loops
+    scalar). No fused multiply-adds (this function's flags): the bits of (3.50) as written."""
     nx = gx.size
     ny = gy.size
+    nyu = np.uint64(ny)
     zs, w0, c, nu = jet[2], jet[3], jet[4], jet[5]
     k = probes.shape[0]
     for q in range(k):
         zeta = zs - probes[q, 2]
-        if zeta <= 0.0:
+        if zeta <= 0.0:  # at or above the source: no jet (e_x = e_y = 0, amp 0)
             amp[q] = 0.0
+            for i in range(nx):
+                ex[q, i] = 0.0
+            for j in range(ny):
+                ey[q, j] = 0.0
             continue
         if zeta < c:
             zeta = c
@@ -252,20 +264,27 @@ def _update_row(lp, prob, gx, gy, jet, probes, readings, inv_sigma2, ex, ey, amp
         for j in range(ny):
             d = probes[q, 1] - gy[j]
             ey[q, j] = math.exp(-a * d * d)
-    top = -np.inf
     for i in range(nx):
-        for j in range(ny):
-            acc = 0.0
-            for q in range(k):
-                d = readings[q] + amp[q] * ex[q, i] * ey[q, j]
-                acc += d * d
-            g = i * ny + j
-            ll[g] = -acc * inv_sigma2
-            if ll[g] > top:
-                top = ll[g]
-    peak = -np.inf
-    for g in range(nx * ny):
+        row = np.uint64(i) * nyu
+        for j in range(nyu):
+            ll[row + j] = 0.0
+        for q in range(k):
+            aq = amp[q] * ex[q, i]
+            rq = readings[q]
+            for j in range(nyu):  # vectorised
+                d = rq + aq * ey[q, j]
+                ll[row + j] += d * d
+    n = nx * ny
+    for g in range(n):  # vectorised
+        ll[g] = -ll[g] * inv_sigma2
+    top = -np.inf
+    for g in range(n):
+        if ll[g] > top:
+            top = ll[g]
+    for g in range(n):  # vectorised
         lp[g] += ll[g] - top
+    peak = -np.inf
+    for g in range(n):
         if lp[g] > peak:
             peak = lp[g]
     _normalise_log(lp, peak, prob)
@@ -312,88 +331,133 @@ def bank_update_threads(log_post, prob, gx, gy, jet, probes, readings, active, i
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _predict_row(lp, prob, nx, ny, tx, tx_band, ty, ty_band, p, q):
-    """``bank_predict`` of one posterior: lp, prob (nx ny,); p, q (nx, ny) scratch. The
-    exponentials and logarithms are ``_vecmath``'s in SIMD loops (``_normalise_log``); cells
-    outside their ranges (more than 708 below the maximum; a blurred mass below the smallest
-    normal float) take the C library's."""
+def _predict_row(lp, prob, tx, tx_band, tyd, p, q, probabilities=True):
+    """``bank_predict`` of one posterior: lp, prob (nx ny,); tyd (2 H + 1, ny) the diagonals of
+    ty (``_diagonals``); p (nx ny,), q (nx, ny + 2 H) scratch, q's H columns on either side
+    zero. The exponentials and logarithms are ``_vecmath``'s in SIMD loops
+    (``_normalise_log``); cells outside their ranges (more than 708 below the maximum; a
+    blurred mass below the smallest normal float) take the C library's.
+
+    Both blurs run along the contiguous axis (SIMD, the indices unsigned so that numba's
+    negative-index wraparound does not keep the loops scalar): ``T_x`` row by row over its
+    band, ``T_y`` diagonal by diagonal on the padded q. Each cell's sum over m runs in
+    ascending order, as the banded product has it; the diagonals' extra terms are exact zeros
+    added to a non-negative sum, so the bits are the banded product's."""
+    nx = tx.shape[0]
+    ny = tyd.shape[1]
+    n = nx * ny
+    nyu = np.uint64(ny)
+    w = np.uint64(tyd.shape[0])
+    h = np.uint64(tyd.shape[0] // 2)
     top = -np.inf
-    for g in range(nx * ny):
+    for g in range(n):
         if lp[g] > top:
             top = lp[g]
     below = 0
-    for i in range(nx):
-        for j in range(ny):  # vectorised
-            x = lp[i * ny + j] - top
-            p[i, j] = exp_normal(x)
-            below += x < EXP_MIN
+    for g in range(n):  # vectorised
+        x = lp[g] - top
+        p[g] = exp_normal(x)
+        below += x < EXP_MIN
     if below:
-        for i in range(nx):
-            for j in range(ny):
-                if lp[i * ny + j] - top < EXP_MIN:
-                    p[i, j] = math.exp(lp[i * ny + j] - top)
+        for g in range(n):
+            if lp[g] - top < EXP_MIN:
+                p[g] = math.exp(lp[g] - top)
     for i in range(nx):
-        for j in range(ny):
-            q[i, j] = 0.0
+        for j in range(nyu):
+            q[i, h + j] = 0.0
         for m in range(tx_band[i, 0], tx_band[i, 1]):
             t = tx[i, m]
-            for j in range(ny):
-                q[i, j] += t * p[m, j]
+            row = np.uint64(m) * nyu
+            for j in range(nyu):  # vectorised
+                q[i, h + j] += t * p[row + j]
+    for i in range(nx):
+        row = np.uint64(i) * nyu
+        for j in range(nyu):
+            p[row + j] = 0.0  # the blurred mass, reused
+        for d in range(w):
+            for j in range(nyu):  # vectorised
+                p[row + j] += tyd[d, j] * q[i, j + d]
     tiny = 0
-    for i in range(nx):
-        for j in range(ny):
-            acc = 0.0
-            for m in range(ty_band[j, 0], ty_band[j, 1]):
-                acc += ty[j, m] * q[i, m]
-            p[i, j] = acc  # the blurred mass, reused
-            tiny += acc < _NORMAL_MIN
-    for i in range(nx):
-        for j in range(ny):  # vectorised
-            g = i * ny + j
-            acc = p[i, j]
-            lp[g] = (
-                log_normal(acc if acc >= _NORMAL_MIN else 1.0) + top
-                if acc >= _NORMAL_MIN
-                else lp[g]
-            )
+    for g in range(n):  # vectorised
+        acc = p[g]
+        tiny += acc < _NORMAL_MIN
+        lp[g] = (
+            log_normal(acc if acc >= _NORMAL_MIN else 1.0) + top if acc >= _NORMAL_MIN else lp[g]
+        )
     if tiny:  # subnormal masses: the C library's log; zero keeps the log value
-        for i in range(nx):
-            for j in range(ny):
-                acc = p[i, j]
-                if 0.0 < acc < _NORMAL_MIN:
-                    lp[i * ny + j] = math.log(acc) + top
+        for g in range(n):
+            acc = p[g]
+            if 0.0 < acc < _NORMAL_MIN:
+                lp[g] = math.log(acc) + top
     peak = -np.inf
-    for g in range(nx * ny):
+    for g in range(n):
         if lp[g] > peak:
             peak = lp[g]
-    _normalise_log(lp, peak, prob)
+    _normalise_log(lp, peak, prob, probabilities)
 
 
 @njit(cache=True)
-def bank_predict(log_post, prob, nx, ny, tx, tx_band, ty, ty_band, active):
+def bank_predict(log_post, prob, nx, ny, tx, tx_band, tyd, active):
     """The random-walk blur (2.1) of every active posterior, in place, as ``GridFilter.predict``:
     ``p = T_x p T_y^T`` on ``exp(lp - max)``; cells that underflow keep their log value.
 
-    log_post (B, nx * ny), prob as ``bank_update``; tx (nx, nx), ty (ny, ny) the
-    column-stochastic operators; tx_band
-    (nx, 2) the range ``[lo, hi)`` of the nonzero entries of each row of tx (ty_band likewise).
+    log_post (B, nx * ny), prob as ``bank_update``; tx (nx, nx) the column-stochastic operator
+    of x, tx_band (nx, 2) the range ``[lo, hi)`` of the nonzero entries of each of its rows;
+    tyd the operator of y as its diagonals (``_diagonals``).
     """
-    p = np.empty((nx, ny))
-    q = np.empty((nx, ny))
+    p = np.empty(nx * ny)
+    q = np.zeros((nx, ny + tyd.shape[0] - 1))
     for b in range(log_post.shape[0]):
         if active[b]:
-            _predict_row(log_post[b], prob[b], nx, ny, tx, tx_band, ty, ty_band, p, q)
+            _predict_row(log_post[b], prob[b], tx, tx_band, tyd, p, q)
 
 
 @njit(cache=True, parallel=True)
-def bank_predict_threads(log_post, prob, nx, ny, tx, tx_band, ty, ty_band, active):
+def bank_predict_threads(log_post, prob, nx, ny, tx, tx_band, tyd, active):
     """``bank_predict`` with the posteriors spread over numba's threads (bit for bit the serial
     kernel's posteriors at any thread count)."""
     for b in prange(log_post.shape[0]):
         if active[b]:
-            p = np.empty((nx, ny))
-            q = np.empty((nx, ny))
-            _predict_row(log_post[b], prob[b], nx, ny, tx, tx_band, ty, ty_band, p, q)
+            p = np.empty(nx * ny)
+            q = np.zeros((nx, ny + tyd.shape[0] - 1))
+            _predict_row(log_post[b], prob[b], tx, tx_band, tyd, p, q)
+
+
+@njit(cache=True)
+def bank_step(log_post, prob, tx, tx_band, tyd, gx, gy, jet, probes, readings, active,
+              inv_sigma2):  # fmt: skip
+    """``bank_predict`` then ``bank_update`` of every active posterior, row by row (each row
+    read once; the predict's probabilities, which the update rewrites, left unscaled): the
+    same posteriors bit for bit as the two calls."""
+    nx, ny, k = gx.size, gy.size, probes.shape[1]
+    p = np.empty(nx * ny)
+    q = np.zeros((nx, ny + tyd.shape[0] - 1))
+    ex = np.empty((k, nx))
+    ey = np.empty((k, ny))
+    amp = np.empty(k)
+    for b in range(log_post.shape[0]):
+        if active[b]:
+            _predict_row(log_post[b], prob[b], tx, tx_band, tyd, p, q, False)
+            _update_row(log_post[b], prob[b], gx, gy, jet, probes[b], readings[b], inv_sigma2,
+                        ex, ey, amp, p)  # fmt: skip
+
+
+@njit(cache=True, parallel=True)
+def bank_step_threads(log_post, prob, tx, tx_band, tyd, gx, gy, jet, probes, readings, active,
+                      inv_sigma2):  # fmt: skip
+    """``bank_step`` with the posteriors spread over numba's threads (bit for bit the serial
+    kernel's posteriors at any thread count)."""
+    nx, ny, k = gx.size, gy.size, probes.shape[1]
+    for b in prange(log_post.shape[0]):
+        if active[b]:
+            p = np.empty(nx * ny)
+            q = np.zeros((nx, ny + tyd.shape[0] - 1))
+            ex = np.empty((k, nx))
+            ey = np.empty((k, ny))
+            amp = np.empty(k)
+            _predict_row(log_post[b], prob[b], tx, tx_band, tyd, p, q, False)
+            _update_row(log_post[b], prob[b], gx, gy, jet, probes[b], readings[b], inv_sigma2,
+                        ex, ey, amp, p)  # fmt: skip
 
 
 def _band(op: np.ndarray) -> np.ndarray:
@@ -402,6 +466,20 @@ def _band(op: np.ndarray) -> np.ndarray:
     lo = np.argmax(nz, axis=1)
     hi = op.shape[1] - np.argmax(nz[:, ::-1], axis=1)
     return np.ascontiguousarray(np.column_stack((lo, hi)), dtype=np.int64)
+
+
+def _diagonals(op: np.ndarray) -> np.ndarray:
+    """(2 H + 1, n): ``d[h + H, j] = op[j, j + h]`` for |h| <= H (zero off the matrix), H the
+    widest reach of a row's nonzero entries from the diagonal."""
+    n = op.shape[0]
+    band = _band(op)
+    rows = np.arange(n)
+    H = int(max(np.max(rows - band[:, 0]), np.max(band[:, 1] - 1 - rows), 0))
+    d = np.zeros((2 * H + 1, n))
+    for h in range(-H, H + 1):
+        j = rows[(rows + h >= 0) & (rows + h < n)]
+        d[h + H, j] = op[j, j + h]
+    return d
 
 
 @njit(cache=True)
@@ -441,6 +519,7 @@ class SourceLocatorBank:
         self.threaded = flag(threaded, "SourceLocatorBank.threaded")
         self._update = bank_update_threads if self.threaded else bank_update
         self._predict = bank_predict_threads if self.threaded else bank_predict
+        self._step = bank_step_threads if self.threaded else bank_step
         self.template = SourceLocator(*locator_args, **locator_kwargs)
         t = self.template
         self.shape = t.filter.shape
@@ -452,7 +531,7 @@ class SourceLocatorBank:
             else:
                 ops.append(t.filter.transition_matrix(axis, t.process_noise))
         self._tx, self._ty = (np.ascontiguousarray(o) for o in ops)
-        self._tx_band, self._ty_band = _band(self._tx), _band(self._ty)
+        self._tx_band, self._tyd = _band(self._tx), _diagonals(self._ty)
         self._offsets = np.ascontiguousarray(t.probe_offsets)
         self.log_post = np.empty((self.n, t.filter.size))
         self.prob = np.empty((self.n, t.filter.size))
@@ -508,17 +587,35 @@ class SourceLocatorBank:
     def update(self, probe_positions, readings, active=None, rows=None, check=True) -> None:
         """(3.50) for each posterior ``b`` with the readings (n, k) m/s (z up) of its probes at
         ``probe_positions`` (n, k, 3) m (``check=False`` as in ``probe_positions``)."""
+        pts, z, mask, r = self._update_args(probe_positions, readings, active, rows, check)
+        t = self.template
+        gx, gy = t.axes
+        lp, prob = self.log_post[r], self.prob[r]
+        self._update(lp, prob, gx, gy, t._params, pts, z, mask, 1.0 / t.sigma**2)
+
+    def _update_args(self, probe_positions, readings, active, rows, check):
+        """``update``'s arrays, checked (``check``), its mask and its rows."""
         k, n, r = self.n_probes, self._count(rows), self._rows(rows)
         if check:
             pts = as_array(probe_positions, "SourceLocatorBank.update probe_positions", (n, k, 3))
             z = as_array(readings, "SourceLocatorBank.update readings", (n, k))
         else:
             pts, z = np.ascontiguousarray(probe_positions), np.ascontiguousarray(readings)
+        return pts, z, self._mask(active, n), r
+
+    def step(self, probe_positions, readings, active=None, rows=None, check=True) -> None:
+        """``predict`` then ``update`` (the same arguments and posteriors, bit for bit) in one
+        kernel call that reads each posterior once."""
+        if self.template.process_noise == 0.0:
+            self.update(probe_positions, readings, active, rows, check)
+            return
+        pts, z, mask, r = self._update_args(probe_positions, readings, active, rows, check)
         t = self.template
         gx, gy = t.axes
-        mask = self._mask(active, n)
-        lp, prob = self.log_post[r], self.prob[r]
-        self._update(lp, prob, gx, gy, t._params, pts, z, mask, 1.0 / t.sigma**2)
+        self._step(
+            self.log_post[r], self.prob[r], self._tx, self._tx_band, self._tyd, gx, gy,
+            t._params, pts, z, mask, 1.0 / t.sigma**2,
+        )  # fmt: skip
 
     def predict(self, active=None, rows=None) -> None:
         """The process-noise blur (2.1) of each active posterior (``process_noise`` per call)."""
@@ -533,8 +630,7 @@ class SourceLocatorBank:
             ny,
             self._tx,
             self._tx_band,
-            self._ty,
-            self._ty_band,
+            self._tyd,
             self._mask(active, self._count(rows)),
         )
 
