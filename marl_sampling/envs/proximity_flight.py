@@ -612,6 +612,9 @@ class Task:
         # ends ``active``, not this)
         self._counts = np.zeros((B, V), np.int64)
         self.rngs: list = [None] * B
+        self._draws: list = [None] * B  # each copy's sensor stream's standard_normal
+        self._noise = np.zeros((B, N, k))  # the probes' noise of the last _sense
+        self._noise_rows = list(self._noise)
         self.trail: list = []  # copy 0's agents' (x, y) per step, kept for rendering when B = 1
 
     # ------------------------------------------------------------------ episodes
@@ -621,6 +624,7 @@ class Task:
         if seed is not None or self.rngs[i] is None:
             self.rngs[i] = spawn_streams(seed, ("layout", "sensor", "wind"))
         rngs = self.rngs[i]
+        self._draws[i] = rngs["sensor"].standard_normal
         rng = rngs["layout"]
         N = c.n_vehicles
         upper = _draw_upper(c, rng)
@@ -674,14 +678,19 @@ class Task:
             self._codes, self._offsets, self._wparams[lo:hi], 0, probes.reshape(n, N * k, 3),
             self._owners_probe, times, wind,
         )  # fmt: skip
-        noise = np.stack(
-            [self.rngs[i]["sensor"].normal(0.0, c.probe_sigma, (N, k)) for i in range(lo, hi)]
-        )
+        # each copy's N(0, sigma^2) draws, (N, k), as ``Generator.normal(0, sigma, (N, k))``
+        # has them (loc + scale z, with 0 + so that the sign of a zero is normal's), into views
+        # of one buffer kept from the reset
+        for draw, row in zip(self._draws[lo:hi], self._noise_rows[lo:hi]):
+            draw(out=row)
+        noise = self._noise[lo:hi]
+        noise *= c.probe_sigma
+        noise += 0.0
         w = wind[:, :, 2].reshape(n, N, k) + noise
         self.readings[lo:hi] = w - low[:, :, 5:6]  # a probe on a climbing vehicle reads w - zdot
         mask = live.reshape(-1)
         self.bank.step(probes, w.reshape(-1, k), mask, rows, check=False)  # predict, update
-        self.maps[rows] = self.bank.map(rows)
+        self.bank.map(rows, self.maps[rows])
 
     def step(self, actions: np.ndarray):
         """One step of every copy; actions (B, N, 2) float64, checked finite (fractions of
