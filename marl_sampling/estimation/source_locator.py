@@ -42,7 +42,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 from marl_sampling._validation import (
     as_array,
@@ -444,20 +444,24 @@ def bank_step(log_post, prob, tx, tx_band, tyd, gx, gy, jet, probes, readings, a
 
 @njit(cache=True, parallel=True)
 def bank_step_threads(log_post, prob, tx, tx_band, tyd, gx, gy, jet, probes, readings, active,
-                      inv_sigma2):  # fmt: skip
-    """``bank_step`` with the posteriors spread over numba's threads (bit for bit the serial
-    kernel's posteriors at any thread count)."""
+                      inv_sigma2, chunks):  # fmt: skip
+    """``bank_step`` with the posteriors spread over numba's threads in ``chunks`` contiguous
+    chunks (>= 1), each with its own scratch (bit for bit the serial kernel's posteriors at any
+    thread count)."""
     nx, ny, k = gx.size, gy.size, probes.shape[1]
-    for b in prange(log_post.shape[0]):
-        if active[b]:
-            p = np.empty(nx * ny)
-            q = np.zeros((nx, ny + tyd.shape[0] - 1))
-            ex = np.empty((k, nx))
-            ey = np.empty((k, ny))
-            amp = np.empty(k)
-            _predict_row(log_post[b], prob[b], tx, tx_band, tyd, p, q, False)
-            _update_row(log_post[b], prob[b], gx, gy, jet, probes[b], readings[b], inv_sigma2,
-                        ex, ey, amp, p)  # fmt: skip
+    B = log_post.shape[0]
+    chunks = max(1, min(B, chunks))
+    for c in prange(chunks):
+        p = np.empty(nx * ny)
+        q = np.zeros((nx, ny + tyd.shape[0] - 1))
+        ex = np.empty((k, nx))
+        ey = np.empty((k, ny))
+        amp = np.empty(k)
+        for b in range(c * B // chunks, (c + 1) * B // chunks):
+            if active[b]:
+                _predict_row(log_post[b], prob[b], tx, tx_band, tyd, p, q, False)
+                _update_row(log_post[b], prob[b], gx, gy, jet, probes[b], readings[b],
+                            inv_sigma2, ex, ey, amp, p)  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy")
@@ -543,7 +547,6 @@ class SourceLocatorBank:
         self.threaded = flag(threaded, "SourceLocatorBank.threaded")
         self._update = bank_update_threads if self.threaded else bank_update
         self._predict = bank_predict_threads if self.threaded else bank_predict
-        self._step = bank_step_threads if self.threaded else bank_step
         self.template = SourceLocator(*locator_args, **locator_kwargs)
         t = self.template
         self.shape = t.filter.shape
@@ -636,10 +639,12 @@ class SourceLocatorBank:
         pts, z, mask, r = self._update_args(probe_positions, readings, active, rows, check)
         t = self.template
         gx, gy = t.axes
-        self._step(
-            self.log_post[r], self.prob[r], self._tx, self._tx_band, self._tyd, gx, gy,
-            t._params, pts, z, mask, 1.0 / t.sigma**2,
-        )  # fmt: skip
+        args = (self.log_post[r], self.prob[r], self._tx, self._tx_band, self._tyd, gx, gy,
+                t._params, pts, z, mask, 1.0 / t.sigma**2)  # fmt: skip
+        if self.threaded:  # four chunks of rows per thread
+            bank_step_threads(*args, 4 * get_num_threads())
+        else:
+            bank_step(*args)
 
     def predict(self, active=None, rows=None) -> None:
         """The process-noise blur (2.1) of each active posterior (``process_noise`` per call)."""
