@@ -70,9 +70,10 @@ upper vehicles are drawn in [-1.2, 1.2]^2 m), the known ``upper_altitude``, the 
 ``JetDownwash`` with ``jet_W0``, ``jet_C``, ``jet_mu`` (its defaults: 2 m/s on the axis 1 m below,
 half width 0.3 m), likelihood sigma ``locator_sigma`` and ``process_noise`` per step. Grid and
 rate are chosen for speed (``eval/perf_proximity.py``): the numba update costs k (nx + ny)
-exponentials and the predict a banded blur, about 40 us per agent and step at 29^2 cells and 20
-Hz, against about 0.4 ms for ``SourceLocator`` on the same grid and 4 ms at 121^2 (four probes;
-0.9 ms a probe). Model error: the truth is four narrow rotor
+exponentials and the predict a banded blur, predict and update together about 15 us per agent
+and step at 29^2 cells and 20 Hz in the batched task (``SourceLocatorBank.step``), against
+about 0.4 ms for ``SourceLocator`` on the same grid and 4 ms at 121^2 (four probes; 0.9 ms a
+probe). Model error: the truth is four narrow rotor
 streamtubes (radius 0.09 m, 11.3 m/s) at 0.21 m around the upper vehicle, which the jet
 smooths; ``locator_sigma`` = 1 m/s (assumed) makes the filter tolerate it, and the process noise
 (0.03 m per step, assumed) lets it recover. With K > 1 the single-source model is misspecified
@@ -543,9 +544,10 @@ class Task:
     B N posteriors (copy b's agents at rows b N ... b N + N - 1), goals, probe readings and
     scores. A step runs the fleets of all copies in one numba call
     (``FleetStack.advance``), the probes' and hubs' winds in one call each
-    (``winds_batch``), the bank's predict and update in one call each, and the observations in
-    one (``observations_batch``); only the generators' draws (a normal draw per copy) and the
-    fleets' clocks go copy by copy.
+    (``winds_batch``), the bank's predict and update in one (``SourceLocatorBank.step``), its
+    MAP estimates in one, and the observations in one (``observations_batch``); only the
+    generators' draws (a standard-normal draw per copy, into a buffer kept from the reset) and
+    the fleets' clocks go copy by copy.
 
     Agents that leave (goal reached, crashed) keep their slot: ``active`` (B, N) turns False
     after the step in which they terminated, their commands are zero, their posterior frozen,

@@ -34,7 +34,13 @@ information only), and does not collapse onto a wrong point.
 Many vehicles. ``SourceLocatorBank`` holds ``n`` independent posteriors of one configuration (one
 per vehicle of an env) and steps them together in numba: the same (3.50) update and (2.1) predict
 as ``SourceLocator`` (its jet is ``JetDownwash``'s kernel, its blur ``GridFilter``'s operators),
-without the per-call Python work that dominates ``SourceLocator`` on small grids.
+without the per-call Python work that dominates ``SourceLocator`` on small grids. Every loop over
+the cells runs along the contiguous axis in SIMD (the exponentials and logarithms of
+``_vecmath``, the blur by rows and by diagonals, the likelihood row by row; the indices unsigned,
+so that numba's negative-index wraparound does not keep a loop scalar); ``step`` runs predict
+and update in one call, each posterior read once. Written for speed, with the same bits as the
+plain loops they replace (each sum in its order: ``proximity_flight_v0``'s recorded episodes,
+``tests/recorded.py``, pin them; ``tests/twins/source_locator.py`` is their NumPy twin).
 """
 
 from __future__ import annotations
