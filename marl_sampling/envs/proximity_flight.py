@@ -616,7 +616,6 @@ class Task:
         self.rngs: list = [None] * B
         self._draws: list = [None] * B  # each copy's sensor stream's standard_normal
         self._noise = np.zeros((B, N, k))  # the probes' noise of the last _sense
-        self._noise_rows = list(self._noise)
         self.trail: list = []  # copy 0's agents' (x, y) per step, kept for rendering when B = 1
 
     # ------------------------------------------------------------------ episodes
@@ -681,11 +680,11 @@ class Task:
             self._owners_probe, times, wind,
         )  # fmt: skip
         # each copy's N(0, sigma^2) draws, (N, k), as ``Generator.normal(0, sigma, (N, k))``
-        # has them (loc + scale z, with 0 + so that the sign of a zero is normal's), into views
-        # of one buffer kept from the reset
-        for draw, row in zip(self._draws[lo:hi], self._noise_rows[lo:hi]):
-            draw(out=row)
+        # has them (loc + scale z, with 0 + so that the sign of a zero is normal's), into one
+        # buffer
         noise = self._noise[lo:hi]
+        for draw, row in zip(self._draws[lo:hi], noise):
+            draw(out=row)
         noise *= c.probe_sigma
         noise += 0.0
         w = wind[:, :, 2].reshape(n, N, k) + noise
