@@ -308,25 +308,6 @@ def test_bank_step_is_predict_then_update_bit_for_bit(noise):
         np.testing.assert_allclose(two.log_post[b], want[b].ravel(), rtol=1e-10, atol=1e-9)
 
 
-def test_bank_map_is_numpy_argmax_cell():
-    """``SourceLocatorBank.map``'s kernel picks ``np.argmax``'s cell: the first of tied maxima
-    (signed zeros too), the first NaN, the first cell of an all -inf row."""
-    gx, gy = np.linspace(-1, 1, 7), np.linspace(-1, 1, 5)
-    bank = SourceLocatorBank(6, gx, gy, 2.5)
-    bank.log_post[:] = np.random.default_rng(0).normal(size=bank.log_post.shape)
-    bank.log_post[1] = 0.0
-    bank.log_post[2, [9, 3]] = 5.0
-    bank.log_post[3, [4, 2]] = np.nan
-    bank.log_post[4] = -np.inf
-    bank.log_post[5] = -1.0
-    bank.log_post[5, [2, 6]] = (-0.0, 0.0)
-    i, j = np.divmod(np.argmax(bank.log_post, axis=1), 5)
-    want = np.column_stack((gx[i], gy[j]))
-    assert bank.map().tobytes() == want.tobytes()
-    out = np.zeros((2, 2))
-    assert bank.map(slice(2, 4), out) is out and out.tobytes() == want[2:4].tobytes()
-
-
 def test_bank_rejects_bad_input():
     bank = SourceLocatorBank(2, GRID, GRID, 2.5, PROBES)
     with pytest.raises(ValueError, match="n"):

@@ -544,10 +544,10 @@ class Task:
     B N posteriors (copy b's agents at rows b N ... b N + N - 1), goals, probe readings and
     scores. A step runs the fleets of all copies in one numba call
     (``FleetStack.advance``), the probes' and hubs' winds in one call each
-    (``winds_batch``), the bank's predict and update in one (``SourceLocatorBank.step``), its
-    MAP estimates in one, and the observations in one (``observations_batch``); only the
-    generators' draws (a standard-normal draw per copy, into a buffer kept from the reset) and
-    the fleets' clocks go copy by copy.
+    (``winds_batch``), the bank's predict and update in one (``SourceLocatorBank.step``), and
+    the observations in one (``observations_batch``); only the generators' draws (a
+    standard-normal draw per copy, into a buffer kept from the reset) and the fleets' clocks go
+    copy by copy.
 
     Agents that leave (goal reached, crashed) keep their slot: ``active`` (B, N) turns False
     after the step in which they terminated, their commands are zero, their posterior frozen,
@@ -691,7 +691,7 @@ class Task:
         self.readings[lo:hi] = w - low[:, :, 5:6]  # a probe on a climbing vehicle reads w - zdot
         mask = live.reshape(-1)
         self.bank.step(probes, w.reshape(-1, k), mask, rows, check=False)  # predict, update
-        self.bank.map(rows, self.maps[rows])
+        self.maps[rows] = self.bank.map(rows)
 
     def step(self, actions: np.ndarray):
         """One step of every copy; actions (B, N, 2) float64, checked finite (fractions of

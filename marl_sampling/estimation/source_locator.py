@@ -470,30 +470,6 @@ def bank_step_threads(log_post, prob, tx, tx_band, tyd, gx, gy, jet, probes, rea
                             inv_sigma2, ex, ey, amp, p)  # fmt: skip
 
 
-@njit(cache=True, error_model="numpy")
-def bank_map(log_post, gx, gy, out):
-    """out (B, 2) = the MAP grid points ``(gx[i], gy[j])`` of the rows of log_post (B, nx ny),
-    ``np.argmax``'s cell (the first of equal maxima; the first NaN if any): the maximum in
-    a SIMD pass (a value: any order finds it), then the first cell equal to it."""
-    ny = gy.size
-    n = log_post.shape[1]
-    for b in range(log_post.shape[0]):
-        top = -np.inf
-        nan = 0
-        for g in range(n):  # vectorised
-            x = log_post[b, g]
-            top = x if x > top else top
-            nan += x != x
-        at = 0
-        for g in range(n):
-            x = log_post[b, g]
-            if (x != x) if nan else (x == top):
-                at = g
-                break
-        out[b, 0] = gx[at // ny]
-        out[b, 1] = gy[at % ny]
-
-
 def _band(op: np.ndarray) -> np.ndarray:
     """(n, 2) int64: the range [lo, hi) of each row's nonzero entries."""
     nz = op != 0.0
@@ -673,14 +649,11 @@ class SourceLocatorBank:
         """(n, nx, ny) grid-point probabilities, each summing to one (a copy of ``prob``)."""
         return self.prob.reshape(self.n, *self.shape).copy()
 
-    def map(self, rows=None, out=None) -> np.ndarray:
-        """(n, 2) MAP grid points, m (the first on ties), into ``out`` (n, 2) float64 if given
-        (a C-contiguous array: a batched env's own, not checked)."""
+    def map(self, rows=None) -> np.ndarray:
+        """(n, 2) MAP grid points, m (the first on ties)."""
         gx, gy = self.axes
-        lp = self.log_post[self._rows(rows)]
-        out = np.empty((len(lp), 2)) if out is None else out
-        bank_map(lp, gx, gy, out)
-        return out
+        i, j = np.divmod(np.argmax(self.log_post[self._rows(rows)], axis=1), self.shape[1])
+        return np.column_stack((gx[i], gy[j]))
 
     def mean_std(self) -> tuple[np.ndarray, np.ndarray]:
         """Posterior means (n, 2) m and standard deviations (n, 2) m of ``(x_s, y_s)``."""
