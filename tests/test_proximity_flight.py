@@ -199,6 +199,35 @@ def test_observation_kernel_matches_its_twin():
     assert env.state().shape == env.state_space.shape
 
 
+def test_observation_neighbours_in_stable_distance_order():
+    """The neighbour slots: the M nearest agents that have not crashed, ties to the lower
+    index (a stable sort's order, as the twin has it), padding once the others run out."""
+    cfg = pf.ProximityFlightConfig(n_vehicles=5, n_neighbours=4, grid_n=5, crop=3)
+    task = pf.Task(cfg, 1)
+    low = np.zeros((5, 12))
+    low[:, :2] = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (0.5, 0.0), (-2.0, 0.0)]
+    low[:, 2] = cfg.altitude
+    crashed = np.array([False, False, False, True, False])
+    prob = np.full((5, 25), 1.0 / 25)
+    gx, gy = task.bank.axes
+    maps = np.zeros((5, 2))
+    out = np.empty((5, task.obs_dim), np.float32)
+    pf.build_observations(
+        low, np.zeros((5, 2)), np.zeros((5, 4)), prob, maps, gx, gy, cfg.crop, crashed, 4,
+        1.0 / cfg.half_width, 1.0 / cfg.max_speed, cfg.altitude, 1.0 / cfg.jet_W0, 0.5,
+        task._starts, out,
+    )  # fmt: skip
+    want = obs_twin.observations(
+        low, np.zeros((5, 2)), np.zeros((5, 4)), prob, maps, gx, gy, task.observation_layout, cfg,
+        crashed, 0.5,
+    )  # fmt: skip
+    nb = task.observation_layout["neighbours"]
+    np.testing.assert_array_equal(out[:, nb], want[:, nb].astype(np.float32))
+    h = cfg.half_width  # agent 0: 1 and 2 tie at 1 m (1 first), then 4; 3 crashed: padding
+    np.testing.assert_array_equal(out[0, nb], np.float32([1 / h, 0, 0, 1 / h, -2 / h, 0, 0, 0,
+                                                          1, 1, 1, 0]))  # fmt: skip
+
+
 def test_render_rgb_array():
     env = pf.parallel_env(render_mode="rgb_array")
     env.reset(seed=0)

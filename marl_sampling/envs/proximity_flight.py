@@ -450,11 +450,18 @@ def build_observations(
             ex = low[j, 0] - low[i, 0]
             ey = low[j, 1] - low[i, 1]
             dist[j] = ex * ex + ey * ey if (j != i and not crashed[j]) else np.inf
-        order = np.argsort(dist, kind="mergesort")
         for q in range(min(M, n)):
-            j = order[q]
-            if dist[j] == np.inf:
+            # the q-th of a stable sort by distance (agent i's own inf ends the finite ones
+            # before any NaN): the first nearest finite one not yet taken (then set to inf)
+            j = -1
+            best = np.inf
+            for m in range(n):
+                if dist[m] < best:
+                    j = m
+                    best = dist[m]
+            if j < 0:
                 break
+            dist[j] = np.inf
             o[p_nb + 2 * q] = (low[j, 0] - low[i, 0]) * inv_half
             o[p_nb + 2 * q + 1] = (low[j, 1] - low[i, 1]) * inv_half
             o[p_nb + 2 * M + q] = 1.0
