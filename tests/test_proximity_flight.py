@@ -199,6 +199,35 @@ def test_observation_kernel_matches_its_twin():
     assert env.state().shape == env.state_space.shape
 
 
+def test_observation_neighbours_in_stable_distance_order():
+    """The neighbour slots: the M nearest agents that have not crashed, ties to the lower
+    index (a stable sort's order, as the twin has it), padding once the others run out."""
+    cfg = pf.ProximityFlightConfig(n_vehicles=5, n_neighbours=4, grid_n=5, crop=3)
+    task = pf.Task(cfg, 1)
+    low = np.zeros((5, 12))
+    low[:, :2] = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (0.5, 0.0), (-2.0, 0.0)]
+    low[:, 2] = cfg.altitude
+    crashed = np.array([False, False, False, True, False])
+    prob = np.full((5, 25), 1.0 / 25)
+    gx, gy = task.bank.axes
+    maps = np.zeros((5, 2))
+    out = np.empty((5, task.obs_dim), np.float32)
+    pf.build_observations(
+        low, np.zeros((5, 2)), np.zeros((5, 4)), prob, maps, gx, gy, cfg.crop, crashed, 4,
+        1.0 / cfg.half_width, 1.0 / cfg.max_speed, cfg.altitude, 1.0 / cfg.jet_W0, 0.5,
+        task._starts, out,
+    )  # fmt: skip
+    want = obs_twin.observations(
+        low, np.zeros((5, 2)), np.zeros((5, 4)), prob, maps, gx, gy, task.observation_layout, cfg,
+        crashed, 0.5,
+    )  # fmt: skip
+    nb = task.observation_layout["neighbours"]
+    np.testing.assert_array_equal(out[:, nb], want[:, nb].astype(np.float32))
+    h = cfg.half_width  # agent 0: 1 and 2 tie at 1 m (1 first), then 4; 3 crashed: padding
+    np.testing.assert_array_equal(out[0, nb], np.float32([1 / h, 0, 0, 1 / h, -2 / h, 0, 0, 0,
+                                                          1, 1, 1, 0]))  # fmt: skip
+
+
 def test_render_rgb_array():
     env = pf.parallel_env(render_mode="rgb_array")
     env.reset(seed=0)
@@ -275,6 +304,37 @@ def test_bank_kernels_match_their_numpy_twin():
     for b in range(2):
         np.testing.assert_allclose(bank.log_post[b], want[b].ravel(), rtol=1e-10, atol=1e-9)
         np.testing.assert_allclose(bank.prob[b].sum(), 1.0, rtol=1e-12)
+
+
+@pytest.mark.parametrize("noise", [0.05, 0.45])  # a blur 3 cells wide, and one wider than the grid
+def test_bank_step_is_predict_then_update_bit_for_bit(noise):
+    """``SourceLocatorBank.step`` (one kernel, serial or threaded) leaves the posteriors that
+    ``predict`` then ``update`` leave, bit for bit, and matches the NumPy twin; a probe at the
+    source's height sees no jet (its readings change nothing but the likelihood's constant)."""
+    rng = np.random.default_rng(3)
+    kw = dict(sigma=0.4, process_noise=noise)
+    two = SourceLocatorBank(4, GRID, GRID[:9], 2.5, PROBES, **kw)
+    ones = [
+        SourceLocatorBank(4, GRID, GRID[:9], 2.5, PROBES, threaded=t, **kw) for t in (False, True)
+    ]
+    jet = two.template.jet
+    want = [two.log_post[b].reshape(11, 9).copy() for b in range(4)]
+    mask = np.array([True, False, True, True])
+    for k, (probes, z) in enumerate(bank_steps(two, rng, steps=8)):
+        probes[3, 0, 2] = 2.5 if k % 2 else 2.7  # at and above the source
+        two.predict(mask)
+        two.update(probes, z, mask)
+        for bank in ones:
+            bank.step(probes, z, mask)
+            assert bank.log_post.tobytes() == two.log_post.tobytes(), k
+            assert bank.prob.tobytes() == two.prob.tobytes(), k
+        for b in np.flatnonzero(mask):
+            want[b] = bank_twin.predict(want[b], two._tx, two._ty)
+            want[b] = bank_twin.update(want[b], GRID, GRID[:9], 2.5, jet.W0, jet.C, jet.rho,
+                                       jet.mu, probes[b], z[b], 0.4)  # fmt: skip
+    assert np.all(np.isfinite(two.log_post))
+    for b in range(4):
+        np.testing.assert_allclose(two.log_post[b], want[b].ravel(), rtol=1e-10, atol=1e-9)
 
 
 def test_bank_rejects_bad_input():

@@ -70,9 +70,10 @@ upper vehicles are drawn in [-1.2, 1.2]^2 m), the known ``upper_altitude``, the 
 ``JetDownwash`` with ``jet_W0``, ``jet_C``, ``jet_mu`` (its defaults: 2 m/s on the axis 1 m below,
 half width 0.3 m), likelihood sigma ``locator_sigma`` and ``process_noise`` per step. Grid and
 rate are chosen for speed (``eval/perf_proximity.py``): the numba update costs k (nx + ny)
-exponentials and the predict a banded blur, about 40 us per agent and step at 29^2 cells and 20
-Hz, against about 0.4 ms for ``SourceLocator`` on the same grid and 4 ms at 121^2 (four probes;
-0.9 ms a probe). Model error: the truth is four narrow rotor
+exponentials and the predict a banded blur, predict and update together about 15 us per agent
+and step at 29^2 cells and 20 Hz in the batched task (``SourceLocatorBank.step``), against
+about 0.4 ms for ``SourceLocator`` on the same grid and 4 ms at 121^2 (four probes; 0.9 ms a
+probe). Model error: the truth is four narrow rotor
 streamtubes (radius 0.09 m, 11.3 m/s) at 0.21 m around the upper vehicle, which the jet
 smooths; ``locator_sigma`` = 1 m/s (assumed) makes the filter tolerate it, and the process noise
 (0.03 m per step, assumed) lets it recover. With K > 1 the single-source model is misspecified
@@ -449,11 +450,18 @@ def build_observations(
             ex = low[j, 0] - low[i, 0]
             ey = low[j, 1] - low[i, 1]
             dist[j] = ex * ex + ey * ey if (j != i and not crashed[j]) else np.inf
-        order = np.argsort(dist, kind="mergesort")
         for q in range(min(M, n)):
-            j = order[q]
-            if dist[j] == np.inf:
+            # the q-th of a stable sort by distance (agent i's own inf ends the finite ones
+            # before any NaN): the first nearest finite one not yet taken (then set to inf)
+            j = -1
+            best = np.inf
+            for m in range(n):
+                if dist[m] < best:
+                    j = m
+                    best = dist[m]
+            if j < 0:
                 break
+            dist[j] = np.inf
             o[p_nb + 2 * q] = (low[j, 0] - low[i, 0]) * inv_half
             o[p_nb + 2 * q + 1] = (low[j, 1] - low[i, 1]) * inv_half
             o[p_nb + 2 * M + q] = 1.0
@@ -543,9 +551,10 @@ class Task:
     B N posteriors (copy b's agents at rows b N ... b N + N - 1), goals, probe readings and
     scores. A step runs the fleets of all copies in one numba call
     (``FleetStack.advance``), the probes' and hubs' winds in one call each
-    (``winds_batch``), the bank's predict and update in one call each, and the observations in
-    one (``observations_batch``); only the generators' draws (a normal draw per copy) and the
-    fleets' clocks go copy by copy.
+    (``winds_batch``), the bank's predict and update in one (``SourceLocatorBank.step``), and
+    the observations in one (``observations_batch``); only the generators' draws (a
+    standard-normal draw per copy, into a buffer kept from the reset) and the fleets' clocks go
+    copy by copy.
 
     Agents that leave (goal reached, crashed) keep their slot: ``active`` (B, N) turns False
     after the step in which they terminated, their commands are zero, their posterior frozen,
@@ -612,6 +621,8 @@ class Task:
         # ends ``active``, not this)
         self._counts = np.zeros((B, V), np.int64)
         self.rngs: list = [None] * B
+        self._draws: list = [None] * B  # each copy's sensor stream's standard_normal
+        self._noise = np.zeros((B, N, k))  # the probes' noise of the last _sense
         self.trail: list = []  # copy 0's agents' (x, y) per step, kept for rendering when B = 1
 
     # ------------------------------------------------------------------ episodes
@@ -621,6 +632,7 @@ class Task:
         if seed is not None or self.rngs[i] is None:
             self.rngs[i] = spawn_streams(seed, ("layout", "sensor", "wind"))
         rngs = self.rngs[i]
+        self._draws[i] = rngs["sensor"].standard_normal
         rng = rngs["layout"]
         N = c.n_vehicles
         upper = _draw_upper(c, rng)
@@ -674,14 +686,18 @@ class Task:
             self._codes, self._offsets, self._wparams[lo:hi], 0, probes.reshape(n, N * k, 3),
             self._owners_probe, times, wind,
         )  # fmt: skip
-        noise = np.stack(
-            [self.rngs[i]["sensor"].normal(0.0, c.probe_sigma, (N, k)) for i in range(lo, hi)]
-        )
+        # each copy's N(0, sigma^2) draws, (N, k), as ``Generator.normal(0, sigma, (N, k))``
+        # has them (loc + scale z, with 0 + so that the sign of a zero is normal's), into one
+        # buffer
+        noise = self._noise[lo:hi]
+        for draw, row in zip(self._draws[lo:hi], noise):
+            draw(out=row)
+        noise *= c.probe_sigma
+        noise += 0.0
         w = wind[:, :, 2].reshape(n, N, k) + noise
         self.readings[lo:hi] = w - low[:, :, 5:6]  # a probe on a climbing vehicle reads w - zdot
         mask = live.reshape(-1)
-        self.bank.predict(mask, rows)
-        self.bank.update(probes, w.reshape(-1, k), mask, rows, check=False)
+        self.bank.step(probes, w.reshape(-1, k), mask, rows, check=False)  # predict, update
         self.maps[rows] = self.bank.map(rows)
 
     def step(self, actions: np.ndarray):
