@@ -58,9 +58,10 @@ against a peak of 0.117 after one step at r = 2, and -0.16 at r = 10. Nothing he
 ``ADIDiffuser.positivity_preserving`` says whether r_x, r_y <= 1. The chapter-4 grid
 (Omega = [-5, 5]^2 m, n = 50, dx = 0.2 m, alpha = 0.5 m^2/s, dt = 0.03 s) has r = 0.375.
 
-Speed. The whole step is one numba kernel: a pass for min(P) and the finite check, then the two
-half steps, each the explicit right-hand side fused with the forward elimination and then the
-back substitution, with the other axis innermost so that every inner loop runs over independent
+Speed. The whole step is one numba kernel: a pass for min(P) and the finite check (the running
+minima of the columns, ``column_minima``), then the two half steps, each the explicit right-hand
+side as one contiguous pass, then the forward elimination and the back substitution, with the
+other axis innermost so that every inner loop runs over independent
 grid lines. The Thomas coefficients are computed once by ``ADIDiffuser`` (in plain Python). It is
 hand-rolled because ``scipy.linalg.solve_banded`` is dominated by call overhead at n = 50: one
 call on one 50-unknown line took 20-34 us on the development machine (one core), 2-4 times
@@ -107,6 +108,37 @@ def thomas_coefficients(n: int, s: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True)
+def column_minima(u, lanes):
+    """The minimum of each column of ``u`` (n_x, n_y) into ``lanes[n_x % 2]`` (``lanes`` is
+    (2, n_y) scratch), rows in order (``c if c < m else m``: ties keep the earlier row); returns
+    True if ``u`` has a non-finite value. The running minima alternate between the two rows of
+    ``lanes``: a minimum stored back to the row it was read from compiles, vectorised, to a
+    masked store (slow on AMD, 2-3x this pass's time)."""
+    nx, ny = u.shape
+    for j in range(ny):
+        lanes[0, j] = u[0, j]
+    nonfinite = False
+    for i in range(nx):
+        src = lanes[i & 1]
+        dst = lanes[1 - (i & 1)]
+        for j in range(ny):
+            c = u[i, j]
+            nonfinite |= (c - c) != 0.0  # 0 for finite c, NaN otherwise
+            m = src[j]
+            dst[j] = c if c < m else m
+    return nonfinite
+
+
+@njit(cache=True)
+def lowest(lanes):
+    """The minimum of the n_y column minima of ``column_minima`` (in column order)."""
+    lo = lanes[0]
+    for j in range(1, lanes.shape[0]):
+        lo = min(lo, lanes[j])
+    return lo
+
+
+@njit(cache=True)
 def _adi_step(u, out, work, m_x, g_x, s_x, m_y, g_y, s_y):
     """One Peaceman-Rachford step of the module docstring, from ``u`` into ``out``.
 
@@ -114,71 +146,78 @@ def _adi_step(u, out, work, m_x, g_x, s_x, m_y, g_y, s_y):
     ``thomas_coefficients``; ``work`` holds P*. ``out`` may be ``u`` (``u`` is read only before
     ``out`` is first written). Returns False, with ``out`` untouched, if ``u`` has a non-finite
     value. The step is taken on u - min(u) and min(u) added back (see "Positivity").
-
-    Every elimination runs along one axis with the other axis innermost, so the inner loops are
-    independent lines (vectorised) rather than one recurrence.
     """
     nx, ny = u.shape
-    lanes = work[0]  # per-column minima first (a vectorised pass), then their minimum
-    for j in range(ny):
-        lanes[j] = u[0, j]
-    nonfinite = False
-    for i in range(nx):
-        for j in range(ny):
-            c = u[i, j]
-            nonfinite |= (c - c) != 0.0  # 0 for finite c, NaN otherwise
-            lanes[j] = c if c < lanes[j] else lanes[j]
-    if nonfinite:
+    if column_minima(u, work[:2]):
         return False
-    lo = lanes[0]
-    for j in range(1, ny):
-        lo = min(lo, lanes[j])
-    # First half step, (I - h A_x) P* = (I + h A_y) (u - lo): the explicit y part of row i, then
-    # the forward elimination down the columns.
-    for i in range(nx):
-        a = u[i, 0] - lo
-        b = u[i, 1] - lo
-        work[i, 0] = a + s_y * (b - a)
-        for j in range(1, ny - 1):
-            c = u[i, j] - lo
-            work[i, j] = c + s_y * ((u[i, j + 1] - lo) - 2.0 * c + (u[i, j - 1] - lo))
-        a = u[i, ny - 1] - lo
-        b = u[i, ny - 2] - lo
-        work[i, ny - 1] = a + s_y * (b - a)
-        mi = m_x[i]
-        if i == 0:
-            for j in range(ny):
-                work[0, j] *= mi
-        else:
-            for j in range(ny):
-                work[i, j] = (work[i, j] + s_x * work[i - 1, j]) * mi
-    for i in range(nx - 2, -1, -1):
-        gi = g_x[i]
-        for j in range(ny):
-            work[i, j] += gi * work[i + 1, j]
-    # Second half step, (I - h A_y) P_new = (I + h A_x) P*: the explicit x part of column j, then
-    # the forward elimination along the rows, all rows together; back substitution; + lo.
-    for j in range(ny):
-        out[0, j] = work[0, j] + s_x * (work[1, j] - work[0, j])
-        for i in range(1, nx - 1):
-            c = work[i, j]
-            out[i, j] = c + s_x * (work[i + 1, j] - 2.0 * c + work[i - 1, j])
-        out[nx - 1, j] = work[nx - 1, j] + s_x * (work[nx - 2, j] - work[nx - 1, j])
-        mj = m_y[j]
-        if j == 0:
-            for i in range(nx):
-                out[i, 0] *= mj
-        else:
-            for i in range(nx):
-                out[i, j] = (out[i, j] + s_y * out[i, j - 1]) * mj
-    for j in range(ny - 2, -1, -1):
-        gj = g_y[j]
-        for i in range(nx):
-            out[i, j] += gj * out[i, j + 1]
+    lo = lowest(work[nx & 1])
+    adi_shifted(u, out, work, lo, m_x, g_x, s_x, m_y, g_y, s_y)
     for i in range(nx):
         for j in range(ny):
             out[i, j] += lo
     return True
+
+
+@njit(cache=True)
+def adi_shifted(u, out, work, lo, m_x, g_x, s_x, m_y, g_y, s_y):
+    """``_adi_step``'s two half steps of u - lo into ``out``, without adding lo back: the
+    caller passes lo = min(u) (``column_minima``, ``lowest``) and adds it (the LRT's predict
+    step fuses both into its exponential and logarithm passes). ``work`` (n_x, n_y) scratch;
+    ``out`` may be ``u``.
+
+    Every elimination runs along one axis with the other axis innermost, so the inner loops are
+    independent lines rather than one recurrence; the explicit parts, stencils across the lines,
+    run as contiguous (vectorised) passes before the eliminations.
+    """
+    nx, ny = u.shape
+    # First half step, (I - h A_x) P* = (I + h A_y) (u - lo): the explicit y part, one pass
+    # over the grid as one line (the cells at the ends of a row are then redone), then the
+    # forward elimination down the columns.
+    n = nx * ny
+    uf = u.reshape(n)
+    wf = work.reshape(n)
+    for k in range(1, n - 1):
+        c = uf[k] - lo
+        wf[k] = c + s_y * ((uf[k + 1] - lo) - 2.0 * c + (uf[k - 1] - lo))
+    for i in range(nx):
+        a = u[i, 0] - lo
+        b = u[i, 1] - lo
+        work[i, 0] = a + s_y * (b - a)
+        a = u[i, ny - 1] - lo
+        b = u[i, ny - 2] - lo
+        work[i, ny - 1] = a + s_y * (b - a)
+    mi = m_x[0]
+    for j in range(ny):
+        work[0, j] *= mi
+    for i in range(1, nx):
+        mi = m_x[i]
+        for j in range(ny):
+            work[i, j] = (work[i, j] + s_x * work[i - 1, j]) * mi
+    for i in range(nx - 2, -1, -1):
+        gi = g_x[i]
+        for j in range(ny):
+            work[i, j] += gi * work[i + 1, j]
+    # Second half step, (I - h A_y) P_new = (I + h A_x) P*: the explicit x part row by row,
+    # then the forward elimination along the rows, all rows together; back substitution.
+    for j in range(ny):
+        out[0, j] = work[0, j] + s_x * (work[1, j] - work[0, j])
+    for i in range(1, nx - 1):
+        for j in range(ny):
+            c = work[i, j]
+            out[i, j] = c + s_x * (work[i + 1, j] - 2.0 * c + work[i - 1, j])
+    for j in range(ny):
+        out[nx - 1, j] = work[nx - 1, j] + s_x * (work[nx - 2, j] - work[nx - 1, j])
+    mj = m_y[0]
+    for i in range(nx):
+        out[i, 0] *= mj
+    for j in range(1, ny):
+        mj = m_y[j]
+        for i in range(nx):
+            out[i, j] = (out[i, j] + s_y * out[i, j - 1]) * mj
+    for j in range(ny - 2, -1, -1):
+        gj = g_y[j]
+        for i in range(nx):
+            out[i, j] += gj * out[i, j + 1]
 
 
 @njit(cache=True)

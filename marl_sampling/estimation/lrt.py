@@ -63,7 +63,12 @@ from scipy.special import ndtr, ndtri
 
 from marl_sampling._validation import as_array, one_of, positive, positive_int
 from marl_sampling._vecmath import EXP_MIN, exp_normal, log_normal
-from marl_sampling.estimation.diffusion import ADIDiffuser, _adi_step
+from marl_sampling.estimation.diffusion import (
+    ADIDiffuser,
+    adi_shifted,
+    column_minima,
+    lowest,
+)
 
 LOG_FLOOR = -700.0  # exp(LOG_FLOOR) is the smallest likelihood ratio kept by the predict step
 MAX_DECLARATIONS = 4  # targets declared per step at most (``declare``)
@@ -286,7 +291,11 @@ def _predict_one(Pb, top, known, ratio, work, diffuse, m_x, g_x, s_x, m_y, g_y, 
 
     The exponentials and logarithms are ``_vecmath``'s (this function's flags, NumPy's error
     model and fused multiply-adds, let LLVM vectorise their loops); the rare cells more than
-    708 below the maximum (a normal exp_normal's range) take the C library's exp.
+    708 below the maximum (a normal exp_normal's range) take the C library's exp. The ADI step
+    (``estimation.diffusion``, compiled without fused multiply-adds) is ``_adi_step``'s
+    arithmetic with its two extra passes fused into this function's: the minimum of the ratio
+    and its finite check into the exponential pass (``column_minima``'s running minima, the same
+    values in the same order), adding the minimum back into the logarithm pass.
     """
     nx, ny = Pb.shape
     if not known:
@@ -296,26 +305,43 @@ def _predict_one(Pb, top, known, ratio, work, diffuse, m_x, g_x, s_x, m_y, g_y, 
                 top = max(top, Pb[i, j])
     if not math.isfinite(top):
         return False
-    below = 0  # a count, not a min: a min's branches would keep the loop scalar
+    # below counts the cells under exp_normal's range and the NaN ones (a count, not a min or
+    # a flag: a min's branches would keep the loop scalar, a flag costs a fifth of the pass);
+    # either is rare, and then the ratio's minimum and finite check are redone in full
+    below = 0
+    lanes = work[:2]  # column_minima's running minima, before the ADI step uses work
+    for j in range(ny):
+        lanes[0, j] = math.inf
     for i in range(nx):
+        src = i & 1  # rows of lanes, indexed (a view per row would cost two atomic counts)
+        dst = 1 - src
         for j in range(ny):
             x = Pb[i, j] - top
-            ratio[i, j] = exp_normal(x)
-            below += x < EXP_MIN
+            r = exp_normal(x)
+            ratio[i, j] = r
+            below += (x < EXP_MIN) | (x != x)
+            m = lanes[src, j]
+            lanes[dst, j] = r if r < m else m
+    nonfinite = False
     if below:
         for i in range(nx):
             for j in range(ny):
                 if Pb[i, j] - top < EXP_MIN:
                     ratio[i, j] = math.exp(Pb[i, j] - top)
-    if diffuse and not _adi_step(ratio, ratio, work, m_x, g_x, s_x, m_y, g_y, s_y):
-        return False
-    finite = True
+        nonfinite = column_minima(ratio, lanes)
+    lo = 0.0  # the ratio is >= +0, so r + 0.0 is r bit for bit
+    if diffuse:
+        if nonfinite:
+            return False
+        lo = lowest(lanes[nx & 1])
+        adi_shifted(ratio, ratio, work, lo, m_x, g_x, s_x, m_y, g_y, s_y)
+    nonfinite = 0  # a count: a flag's reduction vectorises worse
     for i in range(nx):
         for j in range(ny):
-            r = ratio[i, j]
-            finite &= math.isfinite(r)
+            r = ratio[i, j] + lo
+            nonfinite += (r - r) != 0.0  # 0 for finite r, NaN otherwise
             Pb[i, j] = log_normal(r if r > floor else floor) + top
-    return finite
+    return nonfinite == 0
 
 
 @njit(cache=True)
