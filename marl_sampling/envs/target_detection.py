@@ -93,6 +93,7 @@ import numpy as np
 from gymnasium import spaces
 from numba import njit
 
+from marl_sampling import _bitgen
 from marl_sampling._validation import (
     Cost,
     check_cost,
@@ -474,6 +475,10 @@ class Task:
             self.targets.append(t)
         self.m = sensitivity(c.p_detect, c.p_false)
         self.rngs = [None] * B
+        # each copy's sensor and targets generators for ``_bitgen``'s kernels, set by reset_copy
+        self._h_sensor = np.zeros((B, 3), np.int64)
+        self._h_targets = np.zeros((B, 3), np.int64)
+        self._has_streams = np.zeros(B, np.bool_)
         self.t = np.zeros(B, np.int64)
         self.totals = np.zeros((B, 2), np.int64)  # captures, false declarations
         self.last = np.zeros((B, 3), np.int64)  # INFO_KEYS of the last step
@@ -498,6 +503,10 @@ class Task:
         c = self.cfg
         if seed is not None or self.rngs[i] is None:
             self.rngs[i] = spawn_streams(seed, ("layout", "targets", "sensor", "wind"))
+            self._h_sensor[i], self._h_targets[i] = _bitgen.handles(
+                [self.rngs[i]["sensor"], self.rngs[i]["targets"]]
+            )
+            self._has_streams[i] = True
         rngs = self.rngs[i]
         self.t[i] = 0
         self.trackers[i].reset()
@@ -516,6 +525,8 @@ class Task:
         v_max). Returns rewards (B, N), terminated, truncated (B, N)."""
         c = self.cfg
         B, N = self.active.shape
+        if not self._has_streams.all():
+            raise ValueError("every copy must be reset (reset_copy) before a step")
         cmd = planar_velocity(actions, c.max_speed)
         if c.dynamics == "kinematic":
             kinematic_advance(self.vehicles, saturate_commands(cmd, c.max_speed), c.dt)
@@ -528,10 +539,11 @@ class Task:
         self._move_targets()
         centres, radii = self._footprints()
         gain = np.zeros((B, N))  # each vehicle's expected information gain
-        for i, rngs in enumerate(self.rngs):  # the frame's draws, as camera.observe makes them
-            rngs["sensor"].random(out=self._u[i])
-            if c.bbox_noise > 0:
-                rngs["sensor"].standard_normal(out=self._noise[i])
+        # the frame's draws, as camera.observe makes them (each copy's uniforms, then its
+        # normals, from its sensor generator), every copy's in one kernel call
+        _bitgen.uniform(self._h_sensor, self._u)
+        if c.bbox_noise > 0:
+            _bitgen.standard_normal(self._h_sensor, self._noise.reshape(B, -1))
         if c.bbox_noise > 0:
             scaled_normals(self._noise, c.bbox_noise)
         frames_batch(
@@ -578,8 +590,7 @@ class Task:
         c = self.cfg
         if c.target_motion == "random_walk":  # each copy's draws, then one kernel for all
             steps = self._steps
-            for i, rngs in enumerate(self.rngs):
-                rngs["targets"].standard_normal(out=steps[i])
+            _bitgen.standard_normal(self._h_targets, steps.reshape(len(steps), -1))
             scaled_normals(steps, self.targets[0].step_std(c.dt))
             reflected_walk(self.target_xy.reshape(-1, 2), steps.reshape(-1, 2), *c.bounds)
             return
@@ -602,8 +613,7 @@ class Task:
         n_det = self._n_true + self._n_false
         ends = np.cumsum(n_det + N)
         u = np.empty(ends[-1])
-        for rngs, lo, hi in zip(self.rngs, ends - (n_det + N), ends):
-            rngs["sensor"].random(out=u[lo:hi])
+        _bitgen.uniform_ragged(self._h_sensor, u, ends - (n_det + N), n_det + N)
         counts = np.column_stack((self._n_true, self._n_false, np.full(B, N))).ravel()
         kind = np.repeat(np.tile(np.array([TRUE_HIT, FALSE_HIT, MISS], np.int8), B), counts)
         z = responses_of_uniforms(u, kind, c.p_false, self.m, c.sensor_model)
