@@ -37,7 +37,7 @@ def test_uniforms_are_numpys_and_each_row_has_its_own_generator():
 
 
 def test_a_step_before_reset_is_refused():
-    from marl_sampling.envs.target_detection import Task, TargetDetectionConfig
+    from marl_sampling.envs.target_detection import TargetDetectionConfig, Task
 
     task = Task(TargetDetectionConfig(), 2)
     task.reset_copy(0, 3)

@@ -116,6 +116,46 @@ def test_footprint_update_matches_the_numpy_twin():
         assert seen.sum() > 0
 
 
+def test_footprint_update_of_frames_without_reports_is_numpys_bit_for_bit():
+    """The kernel's path for a vehicle without reports (its footprint's cells, no branches)
+    adds each footprint's update to exactly the cells whose centre lies in its disc, vehicle
+    after vehicle, as NumPy's masked additions do, and marks those cells seen."""
+    rng = np.random.default_rng(11)
+    m = sensitivity(0.95, 0.10)
+    X, Y = np.meshgrid(
+        -5.0 + (np.arange(50) + 0.5) * 0.2, -5.0 + (np.arange(50) + 0.5) * 0.2, indexing="ij"
+    )
+    for _ in range(20):
+        centres, radii, _, _ = random_frame(rng)
+        centres[:3] = centres[3]  # overlapping footprints: the order of additions shows
+        z_miss = rng.normal(0, 1, len(centres))
+        P0 = rng.normal(0, 1, (50, 50))
+        P, seen = P0.copy(), np.zeros((50, 50), bool)
+        no_reports = (np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0))
+        footprint_update(
+            P,
+            -5.0,
+            -5.0,
+            0.2,
+            centres,
+            radii,
+            *no_reports[:2],
+            no_reports[2],
+            z_miss,
+            m,
+            0.1,
+            0.5,
+            seen,
+        )
+        want, mask = P0.copy(), np.zeros((50, 50), bool)
+        for (cx, cy), r, z in zip(centres, radii, z_miss):
+            ex, ey = X - cx, Y - cy
+            inside = ex * ex + ey * ey <= r * r
+            want = np.where(inside, want + 0.1 * m * (z - 0.5 * m), want)
+            mask |= inside
+        assert np.array_equal(P, want) and np.array_equal(seen, mask) and mask.any()
+
+
 def _frames_without_detections(model, n=50):
     """(before, after) maps of n frames of six footprints with no report (seeded)."""
     rng = np.random.default_rng(2)

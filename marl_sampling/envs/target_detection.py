@@ -396,6 +396,19 @@ def observations_batch(
                 o[base + 2 * K + q] = 1.0
 
 
+@njit(cache=True)
+def count_true(flags):
+    """(B,) int64: the ones in each row of flags (B, K), 0/1 bytes (a bool array's
+    ``view(np.uint8)``): ``flags.sum(axis=1)`` without NumPy's cast of every byte to int64."""
+    out = np.zeros(flags.shape[0], np.int64)
+    for b in range(flags.shape[0]):
+        total = 0
+        for k in range(flags.shape[1]):
+            total += flags[b, k]
+        out[b] = total
+    return out
+
+
 def observation_layout(cfg: TargetDetectionConfig) -> dict:
     """Slices of the flat observation vector (see the module docstring)."""
     k2 = cfg.crop * cfg.crop
@@ -696,7 +709,7 @@ class Task:
             **{k: self.last[:, j] for j, k in enumerate(INFO_KEYS)},
             "total_captures": self.totals[:, 0],
             "total_false_declarations": self.totals[:, 1],
-            "coverage": seen.sum(axis=1) / seen.shape[1],
+            "coverage": count_true(seen.view(np.uint8)) / seen.shape[1],
             "crashed": self._crashed.any(axis=1),
         }
         return {k: np.repeat(np.asarray(v)[:, None], N, axis=1) for k, v in team.items()}

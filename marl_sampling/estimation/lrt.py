@@ -178,6 +178,7 @@ def footprint_update(
     n0, n1 = P.shape
     r2 = rho_target * rho_target
     mine = np.empty(det_xy.shape[0], np.int64)  # this vehicle's detections, in report order
+    ey2 = np.empty(n1)  # (y - cy)^2 of the cells' centres
     for j in range(centres.shape[0]):
         cx, cy, rad = centres[j, 0], centres[j, 1], radii[j]
         miss = scale * m * (z_miss[j] - 0.5 * m)
@@ -195,6 +196,19 @@ def footprint_update(
         i_hi = min(n0 - 1, int(math.floor((cx + reach - x0) / dx)))
         j_lo = max(0, int(math.floor((cy - reach - y0) / dx)))
         j_hi = min(n1 - 1, int(math.floor((cy + reach - y0) / dx)))
+        if n_mine == 0:  # most frames: the footprint's cells only, without branches
+            for b in range(j_lo, j_hi + 1):
+                ey = y0 + (b + 0.5) * dx - cy
+                ey2[b] = ey * ey
+            for a in range(i_lo, i_hi + 1):
+                ex = x0 + (a + 0.5) * dx - cx
+                ex2 = ex * ex
+                for b in range(j_lo, j_hi + 1):
+                    inside = ex2 + ey2[b] <= rad * rad
+                    v = P[a, b]
+                    P[a, b] = v + miss if inside else v
+                    seen[a, b] = seen[a, b] | inside
+            continue
         for a in range(i_lo, i_hi + 1):
             x = x0 + (a + 0.5) * dx
             for b in range(j_lo, j_hi + 1):
@@ -241,15 +255,36 @@ def normalise_maps(P: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def _subtract_max(P, means):
-    tops = np.empty(P.shape[0])
-    for b in range(P.shape[0]):
+    """P[b] -= means[b] for each map, in place; returns each map's maximum after it (B,), as
+    a row-major scan of ``max`` finds it. The running maxima of the columns alternate between two
+    rows (``estimation.diffusion.column_minima``'s way, which vectorises; the scan's chain of
+    compare-and-selects was most of this pass). A tie is told apart only by a zero's sign, so a
+    zero maximum is found again by the scan. For finite maps (the tracker's always are)."""
+    B, nx, ny = P.shape
+    tops = np.empty(B)
+    lanes = np.empty((2, ny))
+    for b in range(B):
         Pb = P[b]
-        top = Pb[0, 0] - means[b]
-        for i in range(Pb.shape[0]):
-            for j in range(Pb.shape[1]):
-                v = Pb[i, j] - means[b]
+        mean = means[b]
+        for j in range(ny):
+            lanes[0, j] = Pb[0, j] - mean
+        for i in range(nx):
+            src = i & 1
+            dst = 1 - src
+            for j in range(ny):
+                v = Pb[i, j] - mean
                 Pb[i, j] = v
-                top = max(top, v)
+                m = lanes[src, j]
+                lanes[dst, j] = v if v > m else m
+        last = nx & 1
+        top = lanes[last, 0]
+        for j in range(1, ny):
+            top = max(top, lanes[last, j])
+        if top == 0.0:
+            top = Pb[0, 0]
+            for i in range(nx):
+                for j in range(ny):
+                    top = max(top, Pb[i, j])
         tops[b] = top
     return tops
 
