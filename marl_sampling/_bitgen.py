@@ -79,7 +79,7 @@ _LOW8 = np.uint64(0xFF)
 _LOW52 = np.uint64(0x000FFFFFFFFFFFFF)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _standard_normal(state, next_uint64, next_double):
     """One standard normal by NumPy's ziggurat (``random_standard_normal``)."""
     while True:
