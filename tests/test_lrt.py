@@ -392,3 +392,35 @@ def test_batched_footprint_masses_equal_the_trackers_own_bit_for_bit():
     want = np.stack([t.footprint_mass(c, r) for t, c, r in zip(trackers, centres, radii)])
     assert want[:, 4].min() > 0 and np.all(want[:, 1] == 0)
     np.testing.assert_array_equal(got, want)
+
+
+ADI_FIRST = """
+import numpy as np
+from marl_sampling.estimation.diffusion import ADIDiffuser
+from tests import recorded
+ADIDiffuser((50, 50), 0.5, 0.03, 0.2).step(np.random.default_rng(1).random((50, 50)))
+trace = recorded.play_case("target_detection_v0", "info-gain")
+print(recorded.trace_digest(trace) == recorded.load("target_detection_v0")["info-gain"]["digest"])
+"""
+
+
+@pytest.mark.slow
+def test_the_predict_steps_adi_does_not_depend_on_the_order_of_compilation(tmp_path):
+    """In a fresh numba cache, compiling ``ADIDiffuser.step`` before the env's predict step
+    leaves the recorded ``info-gain`` episode (the one whose reward sees the maps' last bits)
+    the same: the predict step's ADI is inlined, so it always takes the predict step's flags
+    (as a separate kernel it took them only when compiled in the same process)."""
+    import pathlib
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [sys.executable, "-c", ADI_FIRST],
+        cwd=pathlib.Path(__file__).resolve().parents[1],
+        env={"NUMBA_CACHE_DIR": str(tmp_path), "MARL_SAMPLING_QUIET": "1", "PATH": "/usr/bin:/bin"},
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "True"

@@ -158,12 +158,20 @@ def _adi_step(u, out, work, m_x, g_x, s_x, m_y, g_y, s_y):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def adi_shifted(u, out, work, lo, m_x, g_x, s_x, m_y, g_y, s_y):
     """``_adi_step``'s two half steps of u - lo into ``out``, without adding lo back: the
     caller passes lo = min(u) (``column_minima``, ``lowest``) and adds it (the LRT's predict
     step fuses both into its exponential and logarithm passes). ``work`` (n_x, n_y) scratch;
     ``out`` may be ``u``.
+
+    Inlined into its callers (``inline="always"``), so that it takes each caller's flags: the
+    LRT's predict step compiles it with fused multiply-adds (its recorded episodes have them),
+    ``_adi_step`` without. As a separate kernel its arithmetic inside the predict step depended
+    on the order of compilation: numba applies a caller's fast-math flags to a callee compiled
+    in the same process, not to one loaded from its cache (before this, a fresh cache in which
+    ``ADIDiffuser.step`` ran first changed the ``info-gain`` episode's digest; the base code's
+    ``_adi_step`` had the same dependence, ``tests/test_lrt.py`` checks it is gone).
 
     Every elimination runs along one axis with the other axis innermost, so the inner loops are
     independent lines rather than one recurrence; the explicit parts, stencils across the lines,

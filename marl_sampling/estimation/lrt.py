@@ -327,10 +327,11 @@ def _predict_one(Pb, top, known, ratio, work, diffuse, m_x, g_x, s_x, m_y, g_y, 
     The exponentials and logarithms are ``_vecmath``'s (this function's flags, NumPy's error
     model and fused multiply-adds, let LLVM vectorise their loops); the rare cells more than
     708 below the maximum (a normal exp_normal's range) take the C library's exp. The ADI step
-    (``estimation.diffusion``, compiled without fused multiply-adds) is ``_adi_step``'s
-    arithmetic with its two extra passes fused into this function's: the minimum of the ratio
-    and its finite check into the exponential pass (``column_minima``'s running minima, the same
-    values in the same order), adding the minimum back into the logarithm pass.
+    is ``estimation.diffusion.adi_shifted``, inlined (with this function's fused multiply-adds,
+    as the recorded episodes have them, whatever the order of compilation), and ``_adi_step``'s
+    two other passes are fused into this function's: the minimum of the ratio and its finite
+    check into the exponential pass (``column_minima``'s running minima, the same values in the
+    same order), adding the minimum back into the logarithm pass.
     """
     nx, ny = Pb.shape
     if not known:
