@@ -329,9 +329,8 @@ def _predict_one(Pb, top, known, ratio, work, diffuse, m_x, g_x, s_x, m_y, g_y, 
     708 below the maximum (a normal exp_normal's range) take the C library's exp. The ADI step
     is ``estimation.diffusion.adi_shifted``, inlined (with this function's fused multiply-adds,
     as the recorded episodes have them, whatever the order of compilation), and ``_adi_step``'s
-    two other passes are fused into this function's: the minimum of the ratio and its finite
-    check into the exponential pass (``column_minima``'s running minima, the same values in the
-    same order), adding the minimum back into the logarithm pass.
+    two other passes are its own (``column_minima``, the minimum of the ratio and its finite
+    check) and fused into this function's logarithm pass (adding the minimum back).
     """
     nx, ny = Pb.shape
     if not known:
@@ -341,42 +340,30 @@ def _predict_one(Pb, top, known, ratio, work, diffuse, m_x, g_x, s_x, m_y, g_y, 
                 top = max(top, Pb[i, j])
     if not math.isfinite(top):
         return False
-    # below counts the cells under exp_normal's range and the NaN ones (a count, not a min or
-    # a flag: a min's branches would keep the loop scalar, a flag costs a fifth of the pass);
-    # either is rare, and then the ratio's minimum and finite check are redone in full
-    below = 0
-    lanes = work[:2]  # column_minima's running minima, before the ADI step uses work
-    for j in range(ny):
-        lanes[0, j] = math.inf
-    for i in range(nx):
-        src = i & 1  # rows of lanes, indexed (a view per row would cost two atomic counts)
-        dst = 1 - src
-        for j in range(ny):
-            x = Pb[i, j] - top
-            r = exp_normal(x)
-            ratio[i, j] = r
-            below += (x < EXP_MIN) | (x != x)
-            m = lanes[src, j]
-            lanes[dst, j] = r if r < m else m
-    nonfinite = False
+    # each pass runs over the map as one line of cells (a row's 50 cells left a scalar rest)
+    cells = nx * ny
+    flat, rflat = Pb.reshape(cells), ratio.reshape(cells)
+    below = 0  # a count, not a min: a min's branches would keep the loop scalar
+    for q in range(cells):
+        x = flat[q] - top
+        rflat[q] = exp_normal(x)
+        below += x < EXP_MIN
     if below:
-        for i in range(nx):
-            for j in range(ny):
-                if Pb[i, j] - top < EXP_MIN:
-                    ratio[i, j] = math.exp(Pb[i, j] - top)
-        nonfinite = column_minima(ratio, lanes)
+        for q in range(cells):
+            if flat[q] - top < EXP_MIN:
+                rflat[q] = math.exp(flat[q] - top)
     lo = 0.0  # the ratio is >= +0, so r + 0.0 is r bit for bit
     if diffuse:
-        if nonfinite:
+        lanes = work[:2]  # before the ADI step uses work
+        if column_minima(ratio, lanes):
             return False
         lo = lowest(lanes[nx & 1])
         adi_shifted(ratio, ratio, work, lo, m_x, g_x, s_x, m_y, g_y, s_y)
     nonfinite = 0  # a count: a flag's reduction vectorises worse
-    for i in range(nx):
-        for j in range(ny):
-            r = ratio[i, j] + lo
-            nonfinite += (r - r) != 0.0  # 0 for finite r, NaN otherwise
-            Pb[i, j] = log_normal(r if r > floor else floor) + top
+    for q in range(cells):
+        r = rflat[q] + lo
+        nonfinite += (r - r) != 0.0  # 0 for finite r, NaN otherwise
+        flat[q] = log_normal(r if r > floor else floor) + top
     return nonfinite == 0
 
 
