@@ -43,3 +43,19 @@ def test_a_step_before_reset_is_refused():
     task.reset_copy(0, 3)
     with pytest.raises(ValueError, match="reset"):
         task.step(np.zeros((2, 10, 2)))
+
+
+def test_a_copied_task_draws_from_its_own_generators():
+    import copy
+
+    from marl_sampling.envs.target_detection import TargetDetectionConfig, Task
+
+    task = Task(TargetDetectionConfig(), 2)
+    for i in range(2):
+        task.reset_copy(i, 7 + i)
+    twin = copy.deepcopy(task)
+    before = [r["sensor"].bit_generator.state for r in task.rngs]
+    twin.step(np.zeros((2, 10, 2)))
+    assert [r["sensor"].bit_generator.state for r in task.rngs] == before
+    assert [r["sensor"].bit_generator.state for r in twin.rngs] != before
+    assert not np.array_equal(twin._h_sensor[:, 0], task._h_sensor[:, 0])

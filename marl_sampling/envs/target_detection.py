@@ -510,6 +510,16 @@ class Task:
         self._n_false = np.empty(B, np.int64)
         self._steps = np.empty((B, M, 2))
 
+    def __setstate__(self, state):
+        """A copy (``copy.deepcopy``, pickle) draws from its own generators: their addresses
+        (``_bitgen.handles``) are taken again, not the original's (which may be gone)."""
+        self.__dict__.update(state)
+        for i, rngs in enumerate(self.rngs):
+            if rngs is not None:
+                self._h_sensor[i], self._h_targets[i] = _bitgen.handles(
+                    [rngs["sensor"], rngs["targets"]]
+                )
+
     # ------------------------------------------------------------------ episodes
     def reset_copy(self, i: int, seed=None) -> None:
         """Start copy i's next episode; ``seed`` None continues its generators."""
