@@ -63,7 +63,12 @@ from scipy.special import ndtr, ndtri
 
 from marl_sampling._validation import as_array, one_of, positive, positive_int
 from marl_sampling._vecmath import EXP_MIN, exp_normal, log_normal
-from marl_sampling.estimation.diffusion import ADIDiffuser, _adi_step
+from marl_sampling.estimation.diffusion import (
+    ADIDiffuser,
+    adi_shifted,
+    column_minima,
+    lowest,
+)
 
 LOG_FLOOR = -700.0  # exp(LOG_FLOOR) is the smallest likelihood ratio kept by the predict step
 MAX_DECLARATIONS = 4  # targets declared per step at most (``declare``)
@@ -173,6 +178,7 @@ def footprint_update(
     n0, n1 = P.shape
     r2 = rho_target * rho_target
     mine = np.empty(det_xy.shape[0], np.int64)  # this vehicle's detections, in report order
+    ey2 = np.empty(n1)  # (y - cy)^2 of the cells' centres
     for j in range(centres.shape[0]):
         cx, cy, rad = centres[j, 0], centres[j, 1], radii[j]
         miss = scale * m * (z_miss[j] - 0.5 * m)
@@ -190,6 +196,19 @@ def footprint_update(
         i_hi = min(n0 - 1, int(math.floor((cx + reach - x0) / dx)))
         j_lo = max(0, int(math.floor((cy - reach - y0) / dx)))
         j_hi = min(n1 - 1, int(math.floor((cy + reach - y0) / dx)))
+        if n_mine == 0:  # most frames: the footprint's cells only, without branches
+            for b in range(j_lo, j_hi + 1):
+                ey = y0 + (b + 0.5) * dx - cy
+                ey2[b] = ey * ey
+            for a in range(i_lo, i_hi + 1):
+                ex = x0 + (a + 0.5) * dx - cx
+                ex2 = ex * ex
+                for b in range(j_lo, j_hi + 1):
+                    inside = ex2 + ey2[b] <= rad * rad
+                    v = P[a, b]
+                    P[a, b] = v + miss if inside else v
+                    seen[a, b] = seen[a, b] | inside
+            continue
         for a in range(i_lo, i_hi + 1):
             x = x0 + (a + 0.5) * dx
             for b in range(j_lo, j_hi + 1):
@@ -236,15 +255,36 @@ def normalise_maps(P: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def _subtract_max(P, means):
-    tops = np.empty(P.shape[0])
-    for b in range(P.shape[0]):
+    """P[b] -= means[b] for each map, in place; returns each map's maximum after it (B,), as
+    a row-major scan of ``max`` finds it. The running maxima of the columns alternate between two
+    rows (``estimation.diffusion.column_minima``'s way, which vectorises; the scan's chain of
+    compare-and-selects was most of this pass). A tie is told apart only by a zero's sign, so a
+    zero maximum is found again by the scan. For finite maps (the tracker's always are)."""
+    B, nx, ny = P.shape
+    tops = np.empty(B)
+    lanes = np.empty((2, ny))
+    for b in range(B):
         Pb = P[b]
-        top = Pb[0, 0] - means[b]
-        for i in range(Pb.shape[0]):
-            for j in range(Pb.shape[1]):
-                v = Pb[i, j] - means[b]
+        mean = means[b]
+        for j in range(ny):
+            lanes[0, j] = Pb[0, j] - mean
+        for i in range(nx):
+            src = i & 1
+            dst = 1 - src
+            for j in range(ny):
+                v = Pb[i, j] - mean
                 Pb[i, j] = v
-                top = max(top, v)
+                m = lanes[src, j]
+                lanes[dst, j] = v if v > m else m
+        last = nx & 1
+        top = lanes[last, 0]
+        for j in range(1, ny):
+            top = max(top, lanes[last, j])
+        if top == 0.0:
+            top = Pb[0, 0]
+            for i in range(nx):
+                for j in range(ny):
+                    top = max(top, Pb[i, j])
         tops[b] = top
     return tops
 
@@ -286,7 +326,11 @@ def _predict_one(Pb, top, known, ratio, work, diffuse, m_x, g_x, s_x, m_y, g_y, 
 
     The exponentials and logarithms are ``_vecmath``'s (this function's flags, NumPy's error
     model and fused multiply-adds, let LLVM vectorise their loops); the rare cells more than
-    708 below the maximum (a normal exp_normal's range) take the C library's exp.
+    708 below the maximum (a normal exp_normal's range) take the C library's exp. The ADI step
+    is ``estimation.diffusion.adi_shifted``, inlined (with this function's fused multiply-adds,
+    as the recorded episodes have them, whatever the order of compilation), and ``_adi_step``'s
+    two other passes are its own (``column_minima``, the minimum of the ratio and its finite
+    check) and fused into this function's logarithm pass (adding the minimum back).
     """
     nx, ny = Pb.shape
     if not known:
@@ -296,26 +340,31 @@ def _predict_one(Pb, top, known, ratio, work, diffuse, m_x, g_x, s_x, m_y, g_y, 
                 top = max(top, Pb[i, j])
     if not math.isfinite(top):
         return False
+    # each pass runs over the map as one line of cells (a row's 50 cells left a scalar rest)
+    cells = nx * ny
+    flat, rflat = Pb.reshape(cells), ratio.reshape(cells)
     below = 0  # a count, not a min: a min's branches would keep the loop scalar
-    for i in range(nx):
-        for j in range(ny):
-            x = Pb[i, j] - top
-            ratio[i, j] = exp_normal(x)
-            below += x < EXP_MIN
+    for q in range(cells):
+        x = flat[q] - top
+        rflat[q] = exp_normal(x)
+        below += x < EXP_MIN
     if below:
-        for i in range(nx):
-            for j in range(ny):
-                if Pb[i, j] - top < EXP_MIN:
-                    ratio[i, j] = math.exp(Pb[i, j] - top)
-    if diffuse and not _adi_step(ratio, ratio, work, m_x, g_x, s_x, m_y, g_y, s_y):
-        return False
-    finite = True
-    for i in range(nx):
-        for j in range(ny):
-            r = ratio[i, j]
-            finite &= math.isfinite(r)
-            Pb[i, j] = log_normal(r if r > floor else floor) + top
-    return finite
+        for q in range(cells):
+            if flat[q] - top < EXP_MIN:
+                rflat[q] = math.exp(flat[q] - top)
+    lo = 0.0  # the ratio is >= +0, so r + 0.0 is r bit for bit
+    if diffuse:
+        lanes = work[:2]  # before the ADI step uses work
+        if column_minima(ratio, lanes):
+            return False
+        lo = lowest(lanes[nx & 1])
+        adi_shifted(ratio, ratio, work, lo, m_x, g_x, s_x, m_y, g_y, s_y)
+    nonfinite = 0  # a count: a flag's reduction vectorises worse
+    for q in range(cells):
+        r = rflat[q] + lo
+        nonfinite += (r - r) != 0.0  # 0 for finite r, NaN otherwise
+        flat[q] = log_normal(r if r > floor else floor) + top
+    return nonfinite == 0
 
 
 @njit(cache=True)
