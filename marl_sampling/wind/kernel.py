@@ -60,11 +60,12 @@ def wind_batch_memo(codes, offsets, params, points, owners, t, out, memo, gusts)
     wind_into(codes, offsets, params, points, owners, t, out, memo, gusts, True)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def wind_time_only(codes, offsets, params, points, owners, t, out, memo, gusts):
     """``wind_batch_memo`` for a spec without the kinds that depend on the point (uniform winds
-    and Dryden gusts only; the others are left out): a function that calls no other compiled
-    function, so that numba drops the reference counting of its arrays."""
+    and Dryden gusts only; the others are left out): it allocates nothing (a gust not in the
+    table is ``_gust_streamed``), so it is compiled without numba's reference counting
+    (``_nrt=False``, as ``envs.quadrotor_wind.step_batch_time_only``, which calls it)."""
     wind_into(codes, offsets, params, points, owners, t, out, memo, gusts, False)
 
 
