@@ -581,11 +581,13 @@ def rk4_stages(state, forces, codes, offsets, wparams, owners, t, dt, params, ws
     function it has not inlined (an atomic operation at each end, about half of an RK4 step's
     time when the step was one function): each such call can raise, and llvmlite's pruning pass
     keeps the counts across an exit that is not a raise (and gives up in a large function).
-    Each stage is therefore two small loops that call nothing (``_stage_points``,
-    ``_stage_derivs``, compiled with ``error_model="numpy"``: their own counts are dropped)
-    around the wind, and the workspace is unpacked once, before the stage loop. With spatial
-    False the wind is ``wind_time_only``, which calls nothing either
-    (``envs.quadrotor_wind.step_batch_time_only``)."""
+    With spatial True each stage is therefore two small loops that call nothing
+    (``_stage_points``, ``_stage_derivs``, compiled with ``error_model="numpy"``: their own
+    counts are dropped) around the wind's call, and the workspace is unpacked once, before the
+    stage loop. With spatial False (a wind of uniform and gust components only) the stages and
+    the wind (``wind.kernel.wind_into``) are inlined, for a caller compiled without reference
+    counting (``envs.quadrotor_wind.step_batch_time_only``), where inlining saves the calls'
+    argument passing (about 15% of its step) and costs no counts."""
     K, points, winds, Rs, trig = ws[0], ws[1], ws[2], ws[3], ws[8]
     A_f, A_M, drag, vi = ws[4], ws[5], ws[6], ws[7]
     tmp = K[4]

@@ -546,8 +546,8 @@ def advance(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h
     non-finite action returns _E_INVALID and changes nothing; a non-finite step keeps the last
     state. The attitude mode flies ``control.attitude.attitude_autopilot`` at every step.
     work : ``step_workspace()``. spatial: whether the wind may hold kinds that depend on the point
-    (``wind.kernel.wind_into``; False, with attitude False, makes the step call-free when
-    inlined: ``step_batch_time_only``).
+    (``wind.kernel.wind_into``; False, with attitude False, leaves out everything that
+    allocates, for ``step_batch_time_only``).
     """
     for k in range(4):
         if not math.isfinite(action[k]):
@@ -775,7 +775,8 @@ def step_batch_time_only(live, state, action, attitude, codes, offsets, ncodes, 
     in small functions that call nothing; they were about a quarter of this step's time. This
     kernel allocates nothing and returns no array, which is all that compiling it without the
     counts asks: every array it touches is owned by the caller for the whole call. The wind
-    is ``wind.kernel.wind_time_only`` (no point-dependent kinds, no allocation)."""
+    is ``wind.kernel.wind_into`` without the point-dependent kinds, inlined into the stages
+    (``dynamics.quadrotor.rk4_stages``), and ``wind_time_only`` at the centre of mass."""
     _step_copies(0, 1, live, state, action, False, codes, offsets, ncodes, wparams, memo, gusts,
                  k, n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
                  noise, obs, terms, event, reward, work, False)  # fmt: skip
