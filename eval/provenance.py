@@ -8,7 +8,8 @@ curves), so that they record the same strings:
   tracked files differ from ``HEAD`` (``"unknown"`` outside a git checkout);
 * ``hardware()``: ``"<CPU model>, <n> cores"`` (the model from ``/proc/cpuinfo`` where there is
   one, else ``platform``'s processor or machine), the string the board's header shows;
-* ``versions()``: the packages an episode depends on;
+* ``versions()``: the packages an episode depends on, and the numerics mode it ran in
+  (``"numerics"``: ``portable``, ``native`` or ``partial: ...``, ``marl_sampling._numerics``);
 * ``provenance()``: the three together, as the files store them;
 * ``write_atomic(path, data)``: JSON through a temporary file in the same folder and a rename,
   never half-written, strict (``NaN`` or ``Infinity`` raise instead of being written) unless
@@ -66,9 +67,11 @@ def versions() -> dict:
     import pettingzoo
 
     import marl_sampling
+    from marl_sampling import _numerics
 
     return {
         "marl_sampling": marl_sampling.__version__,
+        "numerics": _numerics.mode(),
         "numpy": np.__version__,
         "numba": numba.__version__,
         "gymnasium": gymnasium.__version__,

@@ -8,6 +8,10 @@ suite) exceeds ``FAST_LIMIT_S``. ``make test`` runs every test; ``make test-fast
 file is refreshed, which a run of the suite does when asked:
 
     MARL_TEST_DURATIONS=tests/durations.json python -m pytest -n 2
+
+Numerics: the suite runs in the package's portable numerics mode (``marl_sampling._numerics``),
+set up here before any test module imports numpy; the header of a run names the mode, and
+``tests/test_numerics.py`` checks that it is in force.
 """
 
 from __future__ import annotations
@@ -18,6 +22,9 @@ import pathlib
 from collections import defaultdict
 
 import pytest
+
+import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy loads)
+from marl_sampling import _numerics
 
 DURATIONS = pathlib.Path(__file__).with_name("durations.json")
 FAST_LIMIT_S = 0.5
@@ -35,6 +42,10 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if durations.get(item.nodeid, 0.0) > FAST_LIMIT_S:
             item.add_marker(pytest.mark.slow)
+
+
+def pytest_report_header(config):
+    return f"marl_sampling numerics: {_numerics.mode()} ({_numerics.MODE_VARIABLE} selects it)"
 
 
 def pytest_runtest_logreport(report):

@@ -5,6 +5,7 @@ intervals are drawn, the plots and the per-episode result files are linked, and 
 is shown as text, never run as HTML."""
 
 import json
+import os
 import pathlib
 import shutil
 
@@ -31,14 +32,45 @@ def board_dir(tmp_path_factory):
     return out
 
 
+# .ci/run installs the browser and sets this: there, a missing browser fails these tests
+REQUIRE_BROWSER = "MARL_SAMPLING_REQUIRE_BROWSER"
+
+
+def browser_paths() -> tuple[str, str]:
+    """Chromium and ChromeDriver on PATH (Debian's packages). Where either is missing, the tests
+    that need them are skipped with the reason, or fail where ``REQUIRE_BROWSER`` is set."""
+    chromium, chromedriver = shutil.which("chromium"), shutil.which("chromedriver")
+    missing = [n for n, p in (("chromium", chromium), ("chromedriver", chromedriver)) if not p]
+    if missing:
+        why = (
+            f"no headless browser: {' and '.join(missing)} not on PATH (Debian: apt-get install "
+            "chromium chromium-driver; .ci/run installs them)"
+        )
+        if os.environ.get(REQUIRE_BROWSER):
+            pytest.fail(f"{why}, and {REQUIRE_BROWSER} is set")
+        pytest.skip(why)
+    return chromium, chromedriver
+
+
+def test_a_missing_browser_is_a_skip_here_and_a_failure_where_required(monkeypatch):
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    monkeypatch.delenv(REQUIRE_BROWSER, raising=False)
+    with pytest.raises(pytest.skip.Exception, match="chromium and chromedriver"):
+        browser_paths()
+    monkeypatch.setenv(REQUIRE_BROWSER, "1")
+    with pytest.raises(pytest.fail.Exception, match=REQUIRE_BROWSER):
+        browser_paths()
+
+
 @pytest.fixture(scope="module")
 def browser():
+    chromium, chromedriver = browser_paths()
     options = webdriver.ChromeOptions()
     for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage"):
         options.add_argument(arg)
-    options.binary_location = shutil.which("chromium") or "/usr/bin/chromium"
+    options.binary_location = chromium
     options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    service = Service(shutil.which("chromedriver") or "/usr/bin/chromedriver")
+    service = Service(chromedriver)
     driver = webdriver.Chrome(options=options, service=service)
     yield driver
     driver.quit()
