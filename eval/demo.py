@@ -10,6 +10,10 @@
 
 from __future__ import annotations
 
+import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy loads)
+
+# isort: split
+
 import pathlib
 import sys
 import time

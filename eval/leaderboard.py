@@ -42,6 +42,10 @@ SHA-256, so that anyone holding the seeds can check they reproduce the board.
 
 from __future__ import annotations
 
+import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy loads)
+
+# isort: split
+
 import argparse
 import csv
 import json

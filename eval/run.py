@@ -47,6 +47,10 @@ code 2, writing nothing.
 
 from __future__ import annotations
 
+import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy loads)
+
+# isort: split
+
 import argparse
 import math
 import os
@@ -93,7 +97,6 @@ def run_episode(
     """One episode, as a plain dict (a pure function of its arguments; runs in a worker).
     ``sandbox``: ``eval.sandbox.Limits`` to run the policy in a limited child process (its
     failures become a failed episode), or None."""
-    import marl_sampling
     from eval.metrics import episode_metrics
     from eval.policies import make_policy
     from eval.rollout import rollout
@@ -169,7 +172,6 @@ def check_policy(scenario, policy_spec: str, allow_code=False, sandbox=None) -> 
     """Build env and policy once in this process (fails fast); returns the privileged flag.
     With ``sandbox``, the policy is only built in its sandbox (a load error is bad input): what
     goes wrong while it acts fails the episodes, not the run."""
-    import marl_sampling
     from eval.policies import PolicyLoadError, make_policy
 
     if sandbox is not None:

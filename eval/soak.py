@@ -65,6 +65,10 @@ with status 1 if any run had a problem. ``run_soak`` is the same in-process
 
 from __future__ import annotations
 
+import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy loads)
+
+# isort: split
+
 import argparse
 import datetime
 import gc
@@ -284,7 +288,6 @@ def policies_for(setting: str, requested=None) -> list[str]:
 def _declines(setting: str, policy_name: str) -> str | None:
     """Why ``policy_name`` declines ``setting``'s config (its constructor's ``ValueError``), or
     None if it accepts it."""
-    import marl_sampling
 
     env_id, config, _ = SETTINGS[setting]
     env = marl_sampling.make(env_id, **config)
@@ -322,7 +325,6 @@ def soak_run(setting: str, policy_name: str, steps: int, seed: int = 0, progress
 
 def _soak_run(setting, policy_name, steps, seed, progress, alive) -> dict:
     """The run of ``soak_run``; appends a weak reference to its env to ``alive`` at the end."""
-    import marl_sampling
     from marl_sampling import registry
 
     env_id, config, _ = SETTINGS[setting]
@@ -421,7 +423,6 @@ def _soak_run(setting, policy_name, steps, seed, progress, alive) -> dict:
 
 def select_settings(envs=None, settings=None) -> list[str]:
     """Settings filtered by env ids and by names; ``ValueError`` for unknown ones."""
-    import marl_sampling
 
     known_envs = set(marl_sampling.registered_envs())
     for e in envs or ():

@@ -158,3 +158,24 @@ def test_recorded_episodes_under_another_numerics_setting(setting):
     )
     digests = python(code, bare_environment(**SETTINGS[setting])).stdout.split()
     assert digests == [recorded.load(e)[n]["digest"] for e, n in CROSS_CASES]
+
+
+
+def entry_modules() -> list[str]:
+    """The modules a user runs with ``python -m`` (the ``marl-sampling`` commands' modules)."""
+    from marl_sampling.cli import COMMANDS
+
+    return sorted({module for module, _ in COMMANDS.values()} | {"train.benchmarl"})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("module", entry_modules())
+def test_every_entry_module_sets_the_mode_up_before_numpy_loads(module):
+    """``python -m eval.run`` and the other tools import ``marl_sampling`` before numpy, so
+    their processes run in the whole mode on any CPU (on one without AVX-512 a late numpy would
+    go unnoticed in the mode, so the order itself is checked)."""
+    code = (
+        f"import importlib\nimportlib.import_module({module!r})\n"
+        "from marl_sampling import _numerics\nprint(_numerics._state.get('numpy_first'))\n"
+    )
+    assert python(code, bare_environment()).stdout.strip() == "False"

@@ -53,6 +53,10 @@ small CPU.
 
 from __future__ import annotations
 
+import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy loads)
+
+# isort: split
+
 import dataclasses
 import json
 import pathlib
@@ -490,7 +494,6 @@ def train(args: Args) -> dict:
             raise ValueError(f"--resume: no BenchMARL checkpoint under {out / 'benchmarl'}")
     check_args(args)
     config = common.parse_overrides(args.config)
-    import marl_sampling
 
     marl_sampling.make(args.task, **config).close()  # ValueError for a bad override
     common.set_torch_threads(args.torch_threads)

@@ -41,6 +41,10 @@ shared cores. ``marl_sampling.integrations.sb3.make_vec_env`` sets one thread to
 
 from __future__ import annotations
 
+import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy loads)
+
+# isort: split
+
 import dataclasses
 import pathlib
 import sys
@@ -239,7 +243,6 @@ def make_vec(args: Args, kind: str, config: dict):
     """The training vector env: the per-agent vector of a team env (``--vectorise``: the batched
     env's, or SuperSuit's over a ParallelEnv), or ``--n-envs`` copies of a Gymnasium env
     (``SubprocVecEnv`` when ``--n-cpus`` > 1)."""
-    import marl_sampling
 
     if kind == "parallel" and args.vectorise == "team":
         from marl_sampling.integrations.sb3 import make_vec_env as team_vec_env

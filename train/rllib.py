@@ -25,6 +25,10 @@ holds pickles).
 
 from __future__ import annotations
 
+import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy loads)
+
+# isort: split
+
 import csv
 import pathlib
 import sys
@@ -143,7 +147,6 @@ def train(args: Args) -> dict:
         from ray.tune.registry import register_env
     except ImportError:
         raise ValueError("train.rllib needs Ray RLlib: pip install -e '.[dist]'") from None
-    import marl_sampling
     from marl_sampling import registry
 
     config = common.parse_overrides(args.config)
