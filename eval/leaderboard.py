@@ -43,6 +43,7 @@ SHA-256, so that anyone holding the seeds can check they reproduce the board.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
 import pathlib
@@ -82,6 +83,9 @@ def interval_estimates(values) -> dict:
     x = np.asarray(values, dtype=np.float64).ravel()
     if x.size == 0:
         raise ValueError("interval_estimates needs at least one value")
+    scale = float(np.max(np.abs(x)))
+    if scale > 1e300:  # sums of finite values could overflow: estimate on x / scale (equivariant)
+        return {k: v * scale for k, v in interval_estimates(x / scale).items()}
     g = np.random.default_rng(BOOTSTRAP_SEED)
     samples = x[g.integers(0, x.size, size=(BOOTSTRAP_REPS, x.size))]  # resampled episodes
     boot = np.column_stack([trim_mean(samples, 0.25, axis=1), samples.mean(axis=1)])
@@ -92,6 +96,43 @@ def interval_estimates(values) -> dict:
         "ci_low": float(lo_iqm),
         "ci_high": float(hi_iqm),
     }
+
+
+def failure_category(reason: str) -> str:
+    """The category of a stored failure reason (``eval.sandbox.CATEGORIES``, or the runner's
+    ``non-finite metrics``); ``"other"`` for any other text, which is never published."""
+    from eval.sandbox import CATEGORIES
+
+    if reason in CATEGORIES:
+        return reason
+    return "non-finite metrics" if reason.startswith("non-finite metrics [") else "other"
+
+
+_MARKDOWN_SPECIAL = set("\\`*[]|<>&")
+
+
+def markdown_text(text) -> str:
+    """``text`` safe in a Markdown table cell: the marks that end a cell (``|``) or make HTML, a
+    link, code or emphasis (``< > & [ ] ` * \\``) backslash-escaped, control characters
+    (newlines, ESC, ...) written as ``\\xNN``."""
+    out = []
+    for c in str(text):
+        if c in _MARKDOWN_SPECIAL:
+            out.append("\\" + c)
+        elif not c.isprintable():
+            out.append(f"\\x{ord(c):02x}" if ord(c) < 256 else f"\\u{ord(c):04x}")
+        else:
+            out.append(c)
+    return "".join(out)
+
+
+def terminal_text(text) -> str:
+    """``text`` safe to print on a terminal: control characters (ESC sequences, carriage
+    returns, newlines) written as ``\\xNN`` or ``\\uNNNN``."""
+    return "".join(
+        c if c.isprintable() else (f"\\x{ord(c):02x}" if ord(c) < 256 else f"\\u{ord(c):04x}")
+        for c in str(text)
+    )
 
 
 def safe_name(text: str) -> str:
@@ -116,7 +157,7 @@ def rows_for(result: dict) -> list[dict]:
     rows = []
     ok = [e for e in result["episodes"] if e.get("failure") is None]
     failures = len(result["episodes"]) - len(ok)
-    reasons = sorted({e["failure"] for e in result["episodes"] if e.get("failure")})
+    reasons = sorted({failure_category(e["failure"]) for e in result["episodes"] if e["failure"]})
     primary = primary_metric(result["env"])
     metrics = sorted({k for e in ok for k in e["metrics"]}) or [primary]
     for metric in metrics:
@@ -170,10 +211,12 @@ def marl_eval_export(results: list[dict]) -> dict:
 
 
 def markdown(rows: list[dict], header: dict) -> str:
+    """The board as Markdown, every name escaped (``markdown_text``)."""
+    md = markdown_text
     lines = [
-        f"# Leaderboard: suite `{header['suite']}`",
+        f"# Leaderboard: suite {md(header['suite'])}",
         "",
-        f"Commit {header['git_commit']}, {header['hardware']}; IQM over episodes with "
+        f"Commit {md(header['git_commit'])}, {md(header['hardware'])}; IQM over episodes with "
         f"stratified-bootstrap 95% intervals ({BOOTSTRAP_REPS} resamples, rliable); "
         "normalised: 0 = random, 1 = best analytic baseline of the stored reference scores.",
         "",
@@ -191,12 +234,12 @@ def markdown(rows: list[dict], header: dict) -> str:
             iqm, mean = f"{r['iqm']:.3f}", f"{r['mean']:.3f}"
             ci = f"[{r['ci_low']:.3f}, {r['ci_high']:.3f}]"
         lines.append(
-            f"| {r['scenario']} | {r['policy']} | {r['metric']} | {iqm} | {ci} | {mean} | "
-            f"{norm} | {episodes} | {'yes' if r['privileged'] else 'no'} |"
+            f"| {md(r['scenario'])} | {md(r['policy'])} | {md(r['metric'])} | {iqm} | {ci} | "
+            f"{mean} | {norm} | {episodes} | {'yes' if r['privileged'] else 'no'} |"
         )
     notes = sorted({r["normalised_note"] for r in rows if r.get("normalised_note")})
     if notes:
-        lines += ["", "Not normalised: " + "; ".join(notes) + "."]
+        lines += ["", "Not normalised: " + "; ".join(map(md, notes)) + "."]
     return "\n".join(lines) + "\n"
 
 
@@ -312,33 +355,94 @@ def build(
     lock_timeout: float = 0.0,
     extra_header=None,
     verify: int = 0,
+    locked: bool = False,
+    required=(),
 ) -> dict:
     """Run (or resume) every pair and write the board; see the module docstring.
-    ``extra_header``: more header keys (``eval.submit``'s ``submissions``)."""
-    from filelock import FileLock, Timeout
+    ``extra_header``: more header keys (``eval.submit``'s ``submissions``); ``locked``: the
+    caller holds the board's lock (``board_lock``); ``required``: (scenario id, policy) pairs
+    that must not be skipped (``ValueError`` before anything is written)."""
+    import contextlib
 
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
     chosen = select_scenarios(suite, scenarios, envs)
-    lock = FileLock(str(out / "board.lock"), timeout=lock_timeout)
+    if episodes is not None:
+        from eval.run import run_seeds
+
+        run_seeds(chosen[0], episodes)  # --episodes out of range: refused before any run
+    with contextlib.nullcontext() if locked else board_lock(out, lock_timeout):
+        return _build_locked(
+            suite, chosen, policies, out, workers, episodes, seeds_file, progress, allow_code,
+            sandbox, rerun_invalid, extra_header, verify, set(required),
+        )  # fmt: skip
+
+
+@contextlib.contextmanager
+def board_lock(out, timeout: float = 0.0):
+    """Hold ``OUT/board.lock`` (waiting up to ``timeout`` s, then ``ValueError``)."""
+    from filelock import FileLock, Timeout
+
+    pathlib.Path(out).mkdir(parents=True, exist_ok=True)
+    lock = FileLock(str(pathlib.Path(out) / "board.lock"), timeout=timeout)
     try:
         lock.acquire()
     except Timeout:
-        raise ValueError(f"another leaderboard holds {out / 'board.lock'}") from None
+        raise ValueError(
+            f"another leaderboard holds {pathlib.Path(out) / 'board.lock'} (waited {timeout:g} s)"
+        ) from None
     try:
-        return _build_locked(
-            suite, chosen, policies, out, workers, episodes, seeds_file, progress, allow_code,
-            sandbox, rerun_invalid, extra_header, verify,
-        )  # fmt: skip
+        yield
     finally:
         lock.release()
 
 
+def complete_result(path, scenario, policy: str, seeds):
+    """The result file at ``path`` if it is valid (``eval.results.validate_result``) and holds
+    every seed of ``seeds`` with the env's primary metric, else None: the board reuses it as it
+    is, without loading the policy again."""
+    from eval.metrics import primary
+    from eval.results import ResultFileError, read_json, validate_result
+
+    if not pathlib.Path(path).is_file():
+        return None
+    try:
+        data = validate_result(read_json(path, "result file"), path, scenario, policy, seeds)
+    except ResultFileError:
+        return None
+    key = primary(scenario.env)
+    episodes = data["episodes"]
+    if len(episodes) != len(seeds) or any(
+        e["failure"] is None and key not in e["metrics"] for e in episodes
+    ):
+        return None
+    return data
+
+
+def _skip_without_running(policy: str, scenario) -> str | None:
+    """Why ``policy`` cannot run on ``scenario``, known without running it, or None."""
+    import baselines
+    from eval.policies import PolicyLoadError, policy_dir_of, read_manifest
+
+    if policy in baselines.available() and not baselines.supports(policy, scenario.env):
+        return f"does not support {scenario.env}"
+    directory = policy_dir_of(policy)
+    if directory is not None:
+        try:
+            env_id = read_manifest(directory).env_id
+        except PolicyLoadError:
+            return None  # run() gives the reason
+        if env_id != scenario.env:
+            return f"trained on {env_id}, not {scenario.env}"
+    return None
+
+
 def _build_locked(
     suite, chosen, policies, out, workers, episodes, seeds_file, progress, allow_code, sandbox,
-    rerun_invalid, extra_header, verify,
+    rerun_invalid, extra_header, verify, required,
 ) -> dict:  # fmt: skip
     import baselines
+    from eval.policies import is_code_spec
     from eval.provenance import git_commit, hardware, versions, write_atomic
     from eval.reference import load_references
     from eval.run import run, run_seeds
@@ -350,27 +454,33 @@ def _build_locked(
     results, skipped, private_skipped = [], [], []
     for scenario in chosen:
         for policy in policies:
-            if policy in baselines.available() and not baselines.supports(policy, scenario.env):
-                skipped.append(f"{policy} on {scenario.id}: does not support {scenario.env}")
+            why = _skip_without_running(policy, scenario)
+            if why is not None:
+                skipped.append(f"{policy} on {scenario.id}: {why}")
+                private_skipped.append(skipped[-1])
                 continue
             try:
                 sc = scenario
                 if seeds_file is not None:
                     sc = scenario.with_seeds(read_seeds_file(seeds_file, scenario.id))
-                path = runs / runs_file_name(scenario.id, policy, run_seeds(sc, episodes))
-                res = run(
-                    scenario.id,
-                    policy,
-                    path,
-                    episodes=episodes,
-                    seeds_file=seeds_file,
-                    workers=workers,
-                    progress=progress,
-                    allow_code=allow_code,
-                    sandbox=None if policy in baselines.available() else sandbox,
-                    rerun_invalid=rerun_invalid,
-                    verify=verify,
-                )
+                seeds = run_seeds(sc, episodes)
+                path = runs / runs_file_name(scenario.id, policy, seeds)
+                res = None if verify else complete_result(path, sc, policy, seeds)
+                if res is None:
+                    res = run(
+                        scenario.id,
+                        policy,
+                        path,
+                        episodes=episodes,
+                        seeds_file=seeds_file,
+                        workers=workers,
+                        progress=progress,
+                        allow_code=allow_code,
+                        sandbox=None if policy in baselines.available() else sandbox,
+                        rerun_invalid=rerun_invalid,
+                        verify=verify,
+                        failure_log=out / "private" / "failures.log",
+                    )
             except Exception as err:  # noqa: BLE001 - one bad pair never stops the board
                 if policy in baselines.available() and not isinstance(err, ValueError):
                     raise  # a baseline's own bug
@@ -378,12 +488,17 @@ def _build_locked(
                 # a policy whose spaces do not fit, a file that fails validation, code that raises
                 reason = f"{policy} on {scenario.id}: {type(err).__name__}: {err}"
                 private_skipped.append(reason)
-                # a reason may quote seeds: a private board publishes only its kind
+                # a reason may quote seeds, and code's own words are never published
                 public = f"{policy} on {scenario.id}: {type(err).__name__} (see private/)"
-                skipped.append(public if private else reason)
+                skipped.append(public if private or is_code_spec(policy) else reason)
+                if (scenario.id, policy) in required:
+                    raise ValueError(reason) from None
                 continue
             res["runs_file"] = None if private else f"runs/{path.name}"
             results.append(res)
+    missing = required - {(res["scenario"], res["policy"]) for res in results}
+    if missing:
+        raise ValueError(f"cannot run {sorted(missing)}: {'; '.join(private_skipped)}")
     rows = [row for res in results for row in rows_for(res)]
     files = {(res["scenario"], res["policy"]): res["runs_file"] for res in results}
     for row in rows:
@@ -407,9 +522,9 @@ def _build_locked(
     }
     if extra_header:
         header.update(extra_header)
+    write_atomic(out / "private" / "skipped.json", private_skipped)
     if private:
         write_atomic(out / "private" / "marl_eval.json", marl_eval_export(results))
-        write_atomic(out / "private" / "skipped.json", private_skipped)
     else:
         write_atomic(out / "marl_eval.json", marl_eval_export(results))
     with open(out / "leaderboard.csv", "w", newline="") as f:
@@ -472,11 +587,11 @@ def main(argv=None) -> int:
             verify=args.verify,
         )
     except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
+        print(f"error: {terminal_text(err)}", file=sys.stderr)
         return 2
     print(markdown(board["rows"], board["header"]))
     for line in board["header"]["skipped"]:
-        print(f"skipped: {line}", file=sys.stderr)
+        print(f"skipped: {terminal_text(line)}", file=sys.stderr)
     print(
         f"wrote {args.out}/LEADERBOARD.md, leaderboard.json, leaderboard.csv, marl_eval.json and "
         f"{len(board['header']['plots'])} plots"

@@ -19,11 +19,13 @@ A policy directory is untrusted input and is read defensively (every refusal is 
 ``PolicyLoadError`` naming the file or the manifest field; the runner exits 2):
 
 * only regular files directly inside the directory are read: ``weights`` is a plain file name
-  (no ``/``, no ``..``, not absolute); a symlink (wherever it points), a FIFO, a device or a
-  directory is refused after an ``lstat`` and before it is opened, and the file is opened with
+  (no ``/``, no ``..``, not absolute); a symlink (wherever it points), a hard link (a file with
+  more than one name may be a file outside the directory), a FIFO, a device or a directory is
+  refused after an ``lstat`` and before it is opened, and the file is opened with
   ``O_NOFOLLOW | O_NONBLOCK`` and checked again on its descriptor (no blocking, no swap);
 * size caps: ``MAX_MANIFEST_BYTES`` for the manifest, ``MAX_WEIGHTS_BYTES`` for the weights,
-  checked before reading and while reading;
+  checked before reading and while reading, and ``MAX_HEADER_BYTES`` for the safetensors
+  header, checked from its 8-byte length before any of it is parsed;
 * the manifest's schema (``Manifest``): strict types, ``architecture.hidden`` at most
   ``MAX_LAYERS`` widths of 1 to ``MAX_WIDTH``, the activation and output from the lists below,
   ``algo`` one of ``ALGOS``, ``config`` (the env config overrides it was trained with) and
@@ -53,6 +55,7 @@ MANIFEST_FORMAT = "marl_sampling-policy"
 MANIFEST_VERSION = 1
 MAX_MANIFEST_BYTES = 1 << 20  # 1 MiB
 MAX_WEIGHTS_BYTES = 256 << 20  # 256 MiB
+MAX_HEADER_BYTES = 1 << 20  # a safetensors header: the largest network allowed needs about 2 KiB
 MAX_LAYERS = 16
 MAX_WIDTH = 4096
 #: the trainers' ``algo`` values: ``train.ppo`` (SB3), ``train.benchmarl``, ``train.rllib``
@@ -125,8 +128,9 @@ def validation_message(err: ValidationError, what: str) -> str:
 
 
 def read_regular_file(root, name: str, cap: int) -> bytes:
-    """The bytes of ``root/name``, only if it is a regular file (not a symlink, FIFO, device or
-    directory) directly inside ``root`` and at most ``cap`` bytes; else ``PolicyLoadError``."""
+    """The bytes of ``root/name``, only if it is a regular file (not a symlink, hard link, FIFO,
+    device or directory) directly inside ``root`` and at most ``cap`` bytes; else
+    ``PolicyLoadError``."""
     root = pathlib.Path(root)
     path = root / name
     if os.sep in name or (os.altsep and os.altsep in name) or name in ("", ".", ".."):
@@ -144,6 +148,10 @@ def read_regular_file(root, name: str, cap: int) -> bytes:
             raise PolicyLoadError(f"{path}: is a symlink (only regular files are read)")
         if not stat.S_ISREG(st.st_mode):
             raise PolicyLoadError(f"{path}: not a regular file (only regular files are read)")
+        if st.st_nlink != 1:
+            raise PolicyLoadError(
+                f"{path}: has {st.st_nlink} hard links (only files with one name are read)"
+            )
         if st.st_size > cap:
             raise PolicyLoadError(f"{path}: {st.st_size} bytes, more than the cap of {cap}")
         flags = os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)
@@ -153,7 +161,8 @@ def read_regular_file(root, name: str, cap: int) -> bytes:
             raise PolicyLoadError(f"{path}: cannot open ({err.strerror})") from None
         with os.fdopen(fd, "rb") as f:
             st2 = os.fstat(f.fileno())
-            if not stat.S_ISREG(st2.st_mode) or (st2.st_dev, st2.st_ino) != (st.st_dev, st.st_ino):
+            same = (st2.st_dev, st2.st_ino, st2.st_nlink) == (st.st_dev, st.st_ino, 1)
+            if not stat.S_ISREG(st2.st_mode) or not same:
                 raise PolicyLoadError(f"{path}: changed while being opened")
             raw = f.read(cap + 1)
         if len(raw) > cap:
@@ -169,6 +178,10 @@ def _read_safetensors(raw: bytes, path) -> dict:
     if len(raw) < 10:
         raise PolicyLoadError(f"{path}: too short to be a safetensors file")
     (n,) = struct.unpack("<Q", raw[:8])
+    if n > MAX_HEADER_BYTES:
+        raise PolicyLoadError(
+            f"{path}: safetensors header of {n} bytes, more than the cap of {MAX_HEADER_BYTES}"
+        )
     header = raw[8 : 8 + n] if 8 + n <= len(raw) else b""
     if not header.lstrip().startswith(b"{"):
         raise PolicyLoadError(
@@ -292,7 +305,11 @@ def read_manifest(root) -> Manifest:
     if not root.is_dir():
         raise PolicyLoadError(f"{root}: not a directory (a policy directory holds manifest.json)")
     raw = read_regular_file(root, "manifest.json", MAX_MANIFEST_BYTES)
-    path = root / "manifest.json"
+    return parse_manifest(raw, root / "manifest.json")
+
+
+def parse_manifest(raw: bytes, path) -> Manifest:
+    """The validated manifest of the bytes ``raw`` read from ``path``."""
     try:
         data = json.loads(raw)
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
@@ -309,6 +326,19 @@ def read_manifest(root) -> Manifest:
         raise PolicyLoadError(validation_message(err, str(path))) from None
     except RecursionError:
         raise PolicyLoadError(f"{path}: nested too deeply") from None
+
+
+def read_policy_files(root) -> tuple[Manifest, bytes, bytes]:
+    """(manifest, its bytes, the weights' bytes) of policy directory ``root``, each file read
+    once under ``read_regular_file``'s checks and the weights checked to be safetensors."""
+    root = pathlib.Path(root)
+    if not root.is_dir():
+        raise PolicyLoadError(f"{root}: not a directory (a policy directory holds manifest.json)")
+    raw = read_regular_file(root, "manifest.json", MAX_MANIFEST_BYTES)
+    manifest = parse_manifest(raw, root / "manifest.json")
+    weights = read_regular_file(root, manifest.weights, MAX_WEIGHTS_BYTES)
+    _read_safetensors(weights, root / manifest.weights)
+    return manifest, raw, weights
 
 
 def load_policy_dir(path, env) -> MLPPolicy:

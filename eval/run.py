@@ -105,22 +105,18 @@ def run_episode(
         policy = make_policy(policy_spec, env, allow_code=allow_code)
         ep = rollout(env, policy, seed)
     else:
-        from eval.sandbox import SandboxedPolicy, SandboxError
+        from eval.sandbox import SandboxError, sandboxed_policy
 
         steps = []
         try:
-            policy = SandboxedPolicy(
+            policy = sandboxed_policy(
                 policy_spec, scenario["env"], scenario["config"], sandbox, allow_code
             )
-        except SandboxError as err:
-            env.close()
-            return failed_episode(seed, 0, str(err), commit)
-        try:
             ep = rollout(env, policy, seed, callback=lambda _env, k: steps.append(k))
-        except SandboxError as err:
-            return failed_episode(seed, steps[-1] if steps else 0, str(err), commit)
-        finally:
-            policy.close()
+        except SandboxError as err:  # the category only: the detail may be the policy's words
+            env.close()
+            failed = failed_episode(seed, steps[-1] if steps else 0, err.category, commit)
+            return {**failed, "failure_detail": err.detail}
     env.close()
     metrics = episode_metrics(scenario["env"], ep, scenario["config"])
     bad = sorted(k for k, v in metrics.items() if not math.isfinite(v))
@@ -144,10 +140,21 @@ def run_episode(
     }
 
 
+def finite_mean(values) -> float:
+    """The mean of finite ``values``, finite even where their sum overflows (then computed on
+    the values divided by their largest magnitude, and scaled back)."""
+    x = np.asarray(values, dtype=np.float64)
+    mean = float(np.mean(x))
+    if not math.isfinite(mean):
+        scale = float(np.max(np.abs(x)))
+        mean = scale * float(np.mean(x / scale))
+    return mean
+
+
 def summarise(episodes: list) -> dict:
     ok = [e for e in episodes if e.get("failure") is None]
     keys = sorted({k for e in ok for k in e["metrics"]})
-    return {k: float(np.mean([e["metrics"][k] for e in ok if k in e["metrics"]])) for k in keys}
+    return {k: finite_mean([e["metrics"][k] for e in ok if k in e["metrics"]]) for k in keys}
 
 
 def load_existing(path: pathlib.Path, scenario, policy: str, seeds, rerun_invalid=False) -> list:
@@ -173,15 +180,16 @@ def check_policy(scenario, policy_spec: str, allow_code=False, sandbox=None) -> 
     from eval.policies import PolicyLoadError, make_policy
 
     if sandbox is not None:
-        from eval.sandbox import SandboxedPolicy, SandboxError
+        from eval.sandbox import SandboxError, sandboxed_policy
 
-        try:
-            policy = SandboxedPolicy(
+        try:  # the worker is kept for the episodes that this process plays
+            policy = sandboxed_policy(
                 policy_spec, scenario.env, scenario.config, sandbox, allow_code
             )
         except SandboxError as err:
-            raise PolicyLoadError(f"policy {policy_spec} in its sandbox: {err}") from None
-        policy.close()
+            failure = PolicyLoadError(f"policy {policy_spec} failed in its sandbox: {err.category}")
+            failure.detail = err.detail  # for the host's log, never a board
+            raise failure from None
         return policy.privileged
     env = marl_sampling.make(scenario.env, **scenario.config)
     obs, _ = env.reset(seed=0)
@@ -219,14 +227,29 @@ def config_mismatch(scenario, policy_spec: str) -> str:
     )
 
 
+MAX_EPISODES = 100_000
+
+
 def run_seeds(scenario, episodes=None) -> list[int]:
-    """The seeds a run plays: the scenario's, or ``episodes`` of them, cycling with offsets."""
+    """The seeds a run plays: the scenario's, or ``episodes`` (1 to ``MAX_EPISODES``) of them,
+    cycling with offsets of 1,000,003 per cycle, modulo 2**32 (``eval.results.SEED_MAX``);
+    ``ValueError`` if that repeats a seed."""
+    from eval.results import SEED_MAX
+
     seeds = list(scenario.seeds)
     if episodes is None:
         return seeds
-    if episodes < 1:
-        raise ValueError(f"--episodes must be positive, got {episodes}")
-    return [seeds[i % len(seeds)] + (i // len(seeds)) * 1_000_003 for i in range(episodes)]
+    if isinstance(episodes, bool) or not isinstance(episodes, int):
+        raise ValueError(f"--episodes must be an integer, got {episodes!r}")
+    if not 1 <= episodes <= MAX_EPISODES:
+        raise ValueError(f"--episodes must be 1 to {MAX_EPISODES}, got {episodes}")
+    out = [
+        (seeds[i % len(seeds)] + (i // len(seeds)) * 1_000_003) % (SEED_MAX + 1)
+        for i in range(episodes)
+    ]
+    if len(set(out)) < len(out):
+        raise ValueError(f"--episodes {episodes} repeats seeds of scenario {scenario.id}")
+    return out
 
 
 def run(
@@ -244,8 +267,11 @@ def run(
     rerun_invalid: bool = False,
     verify: int = 0,
     lock_timeout: float = 0.0,
+    failure_log=None,
 ) -> dict:
-    """Run (or resume) and return the result dict; see the module docstring."""
+    """Run (or resume) and return the result dict; see the module docstring.
+    ``failure_log``: the file that the details of failed episodes are appended to (default
+    ``OUT.failures.log``)."""
     from filelock import FileLock, Timeout
 
     from eval.policies import PolicyLoadError, is_code_spec
@@ -272,6 +298,7 @@ def run(
         ) from None
     try:
         remove_stale_temporaries(out)
+        log = pathlib.Path(failure_log or f"{out}.failures.log")
         return _run_locked(
             scenario,
             policy_spec,
@@ -285,9 +312,23 @@ def run(
             sandbox,
             rerun_invalid,
             verify,
+            log,
         )
     finally:
+        from eval.sandbox import close_workers
+
+        close_workers()
         lock.release()
+
+
+def log_failure(log: pathlib.Path, scenario_id: str, policy: str, seed, detail: str) -> None:
+    """Append one failure's detail (which may be the policy's own words) to the host's log."""
+    import json
+
+    log.parent.mkdir(parents=True, exist_ok=True)
+    entry = {"time": time.time(), "scenario": scenario_id, "policy": policy, "seed": seed}
+    with open(log, "a") as f:
+        f.write(json.dumps({**entry, "detail": detail}) + "\n")
 
 
 def _run_locked(
@@ -303,6 +344,7 @@ def _run_locked(
     sandbox,
     rerun_invalid,
     verify,
+    log,
 ) -> dict:
     from eval.metrics import primary as primary_metric
 
@@ -314,7 +356,12 @@ def _run_locked(
         for e in load_existing(out, scenario, policy_spec, seeds, rerun_invalid)
         if e["failure"] is not None or primary in e["metrics"]
     ]
-    privileged = check_policy(scenario, policy_spec, allow_code, sandbox)
+    try:
+        privileged = check_policy(scenario, policy_spec, allow_code, sandbox)
+    except ValueError as err:
+        if getattr(err, "detail", None):
+            log_failure(log, scenario.id, policy_spec, None, err.detail)
+        raise
     mismatch = config_mismatch(scenario, policy_spec)
     if mismatch:
         print(f"warning: {mismatch}", file=sys.stderr)
@@ -322,6 +369,7 @@ def _run_locked(
     if verify:
         for stored in done[:verify]:
             again = run_episode(payload, policy_spec, stored["seed"], allow_code, sandbox)
+            again.pop("failure_detail", None)
             keys = ("seed", "steps", "metrics", "curves", "failure")
             if any(again[k] != stored[k] for k in keys):
                 raise ResultFileError(
@@ -364,6 +412,9 @@ def _run_locked(
     order = {s: i for i, s in enumerate(seeds)}
 
     def finished(ep):
+        detail = ep.pop("failure_detail", None)
+        if detail is not None:
+            log_failure(log, scenario.id, policy_spec, ep["seed"], detail)
         done.append(ep)
         done.sort(key=lambda e: order[e["seed"]])
         result["episodes"] = done
@@ -395,12 +446,27 @@ def _run_local(payload, policy_spec, seeds, allow_code, sandbox, finished, worke
         return
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    from eval.sandbox import close_workers, pool_process
+
+    close_workers()  # the check's worker: the pool's processes start their own
+    pool = ProcessPoolExecutor(workers, initializer=pool_process, initargs=(os.getpid(),))
+    with pool:
         futures = [
             pool.submit(run_episode, payload, policy_spec, s, allow_code, sandbox) for s in seeds
         ]
         for f in as_completed(futures):
             finished(f.result())
+
+
+def episode_alone(*args) -> dict:
+    """``run_episode`` in a process that outlives the run (a Ray worker): its sandbox worker is
+    closed after the episode."""
+    from eval.sandbox import close_workers
+
+    try:
+        return run_episode(*args)
+    finally:
+        close_workers()
 
 
 def _run_ray(payload, policy_spec, seeds, allow_code, sandbox, finished, address=None):
@@ -410,7 +476,7 @@ def _run_ray(payload, policy_spec, seeds, allow_code, sandbox, finished, address
         raise ValueError("--backend ray needs Ray: pip install -e '.[dist]'") from None
     if not ray.is_initialized():
         ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
-    remote = ray.remote(run_episode)
+    remote = ray.remote(episode_alone)
     pending = [remote.remote(payload, policy_spec, s, allow_code, sandbox) for s in seeds]
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
@@ -450,6 +516,12 @@ def add_policy_arguments(parser, code: bool = True, sandbox_default: bool = Fals
         "crashes, timeouts and bad actions fail its episodes, not the run (not a security "
         "boundary for untrusted code)",
     )
+    parser.add_argument(
+        "--require-isolation",
+        action="store_true",
+        help="refuse to run unless the sandbox is bubblewrap (no network, no files but the "
+        "interpreter, the package and the submission, its own PID namespace)",
+    )
     parser.add_argument("--memory-mb", type=int, default=d.memory_mb, help="sandbox memory")
     parser.add_argument("--cpu-s", type=int, default=d.cpu_s, help="sandbox CPU s per episode")
     parser.add_argument("--act-s", type=float, default=d.act_s, help="sandbox seconds per act")
@@ -460,11 +532,16 @@ def add_policy_arguments(parser, code: bool = True, sandbox_default: bool = Fals
 
 def sandbox_limits(args):
     """The ``Limits`` of parsed ``add_policy_arguments`` options, or None without --sandbox."""
-    from eval.sandbox import Limits
+    from eval.sandbox import Limits, isolation_mode
 
     if not args.sandbox:
+        if args.require_isolation:
+            raise ValueError("--require-isolation needs the sandbox (drop --no-sandbox)")
         return None
-    return Limits(args.memory_mb, args.cpu_s, args.startup_s, args.act_s)
+    isolation = "bwrap" if args.require_isolation else "auto"
+    limits = Limits(args.memory_mb, args.cpu_s, args.startup_s, args.act_s, isolation)
+    isolation_mode(limits)  # refuses, or warns that the process sandbox is no boundary, now
+    return limits
 
 
 def main(argv=None) -> int:

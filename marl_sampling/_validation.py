@@ -304,9 +304,12 @@ def _cap(name: str, default: float) -> float:
     if raw is None:
         return default
     try:
-        return float(raw)
+        value = float(raw)
     except ValueError:
-        raise ValueError(f"MARL_SAMPLING_{name} must be a number, got {raw!r}") from None
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):  # NaN would switch the cap off
+        raise ValueError(f"MARL_SAMPLING_{name} must be a positive finite number, got {raw!r}")
+    return value
 
 
 def check_cost(cost: Cost, num_envs: int | None = None) -> None:

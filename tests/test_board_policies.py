@@ -268,16 +268,24 @@ def target_detection_only(env):
     return Flaky(env, "none")
 
 
+def failure_details(out):
+    """The details that the runner logged beside result file ``out``, one per failure."""
+    lines = (out.parent / f"{out.name}.failures.log").read_text().splitlines()
+    return [json.loads(line)["detail"] for line in lines]
+
+
 @pytest.mark.parametrize(
-    "factory, reason",
+    "factory, category, reason",
     [
-        ("crashing", "RuntimeError: policy bug at step 5"),
-        ("hanging", "more than 2 s in act"),
-        ("nan_actions", "bad action: action of quad_0 holds NaN"),
-        ("exiting", "exit code 3"),
+        ("crashing", "crash", "RuntimeError: policy bug at step 5"),
+        ("hanging", "timeout", "more than 2 s in act"),
+        ("nan_actions", "bad action", "action of quad_0 holds NaN"),
+        ("exiting", "crash", "exit code 3"),
     ],
 )
-def test_a_sandboxed_policy_failure_fails_its_episodes_not_the_runner(tmp_path, factory, reason):
+def test_a_sandboxed_policy_failure_fails_its_episodes_not_the_runner(
+    tmp_path, factory, category, reason
+):
     out = tmp_path / "r.json"
     limits = Limits(act_s=2.0)
     spec = f"tests.test_board_policies:{factory}"
@@ -285,25 +293,28 @@ def test_a_sandboxed_policy_failure_fails_its_episodes_not_the_runner(tmp_path, 
     res = run.run(SMOKE, spec, out, workers=1, progress=False, allow_code=True, sandbox=limits)
     assert res["failures"] == 2 and res["summary"] == {}
     for ep in json.loads(out.read_text())["episodes"]:
-        assert reason in ep["failure"] and ep["metrics"] == {} and ep["steps"] == 4
+        assert ep["failure"] == category and ep["metrics"] == {} and ep["steps"] == 4
+    details = failure_details(out)
+    assert len(details) == 2 and all(reason in d for d in details)
 
 
 @pytest.mark.parametrize(
-    "factory, limits, reason",
+    "factory, limits, category, reason",
     [
-        ("hogging", Limits(memory_mb=3072), "MemoryError"),
-        ("spinning", Limits(cpu_s=6, act_s=120), "signal SIGXCPU: CPU time limit"),
-        ("crashing_at_once", Limits(), "RuntimeError: policy bug"),
+        ("hogging", Limits(memory_mb=3072), "memory", "MemoryError"),
+        ("spinning", Limits(cpu_s=6, act_s=120), "cpu time", "signal SIGXCPU"),
+        ("crashing_at_once", Limits(), "crash", "RuntimeError: policy bug"),
     ],
 )
-def test_the_sandbox_limits_memory_and_cpu_time(tmp_path, factory, limits, reason):
+def test_the_sandbox_limits_memory_and_cpu_time(tmp_path, factory, limits, category, reason):
     out = tmp_path / "r.json"
     spec = f"tests.test_board_policies:{factory}"
     res = run.run(
         SMOKE, spec, out, workers=1, progress=False, allow_code=True, sandbox=limits, episodes=1
     )
     (ep,) = res["episodes"]
-    assert reason in ep["failure"] and res["failures"] == 1
+    assert ep["failure"] == category and res["failures"] == 1
+    assert reason in failure_details(out)[0]
 
 
 def test_a_sandboxed_episode_equals_the_unsandboxed_one(tmp_path):
@@ -337,4 +348,8 @@ def test_a_bad_submission_or_a_partial_code_policy_does_not_abort_the_board(tmp_
     }
     skipped = "\n".join(board["header"]["skipped"])
     assert f"ppo:{bad} on td-smoke" in skipped and "field architecture" in skipped
-    assert "target_detection_only on gp-smoke" in skipped and "flies target_detection_v0" in skipped
+    # the words of code are kept out of the board, for the host only
+    assert "target_detection_only on gp-smoke: PolicyLoadError (see private/)" in skipped
+    assert "flies target_detection_v0" not in skipped
+    private = "\n".join(json.loads((tmp_path / "board/private/skipped.json").read_text()))
+    assert "target_detection_only on gp-smoke" in private and "flies target_detection_v0" in private

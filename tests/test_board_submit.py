@@ -1,5 +1,5 @@
-"""Issue 17, item 7: ``python -m eval.submit DIR --suite NAME [--seeds-file F] --board BOARD``
-evaluates a submitted policy directory in the sandbox and adds its rows to the board; with
+"""``python -m eval.submit DIR --suite NAME [--seeds-file F] --board BOARD`` evaluates a submitted
+policy directory in the sandbox and adds its rows to the board under its content address; with
 private seeds the public part names no seed and anyone holding the seeds reproduces it."""
 
 import hashlib
@@ -27,18 +27,24 @@ def test_a_submission_is_added_to_a_board_in_the_sandbox(tmp_path, capsys):
     pol = policy_dir(tmp_path)
     argv = [str(pol), "--suite", "smoke", "--board", str(board_dir), "--workers", "1", "--quiet"]
     assert submit.main(argv) == 0
-    assert f"added ppo:{pol}" in capsys.readouterr().out
     board = json.loads((board_dir / "leaderboard.json").read_text())
-    spec = f"ppo:{pol}"
+    (record,) = board["header"]["submissions"]
+    weights = (pol / "weights.safetensors").read_bytes()
+    manifest = (pol / "manifest.json").read_bytes()
+    assert record["weights_sha256"] == hashlib.sha256(weights).hexdigest()
+    assert record["id"] == submit.submission_id(
+        hashlib.sha256(manifest).hexdigest(), record["weights_sha256"]
+    )
+    spec = f"policy:{board_dir.resolve() / 'store' / record['id']}"
+    assert record["policy"] == spec and record["source"] == str(pol)
+    assert f"added {pol} to {board_dir} as {spec}" in capsys.readouterr().out
+    assert (board_dir / "store" / record["id"] / "weights.safetensors").read_bytes() == weights
     assert board["header"]["policies"] == ["random", "lawnmower", spec]
     assert board["header"]["scenarios"] == [SMOKE]
     old = [r for r in board["rows"] if r["policy"] != spec]
     assert old == before["rows"]  # the board's rows are kept
     mine = [r for r in board["rows"] if r["policy"] == spec and r["primary"]]
     assert len(mine) == 1 and mine[0]["episodes"] == 2 and mine[0]["failures"] == 0
-    (record,) = board["header"]["submissions"]
-    weights = (pol / "weights.safetensors").read_bytes()
-    assert record["weights_sha256"] == hashlib.sha256(weights).hexdigest()
     assert spec in (board_dir / "index.html").read_text()
     # a directory that fails validation changes nothing and exits 2
     manifest = json.loads((pol / "manifest.json").read_text())
@@ -88,4 +94,10 @@ def test_private_seeds_stay_out_of_the_public_part_and_reproduce(tmp_path):
     a, b = boards
     assert a["header"]["seeds_sha256"] == hashlib.sha256(seeds.read_bytes()).hexdigest()
     assert a["header"]["private_seeds"] and all(r["runs_file"] is None for r in a["rows"])
-    assert a["rows"] == b["rows"]  # reproduced by another holder of the seeds
+    # reproduced by another holder of the seeds: the same rows under the same content address
+    assert a["header"]["submissions"][0]["id"] == b["header"]["submissions"][0]["id"]
+
+    def by_id(rows):
+        return [{**r, "policy": r["policy"].rpartition("/")[2]} for r in rows]
+
+    assert by_id(a["rows"]) == by_id(b["rows"])
