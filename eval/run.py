@@ -144,7 +144,8 @@ def finite_mean(values) -> float:
     """The mean of finite ``values``, finite even where their sum overflows (then computed on
     the values divided by their largest magnitude, and scaled back)."""
     x = np.asarray(values, dtype=np.float64)
-    mean = float(np.mean(x))
+    with np.errstate(over="ignore"):
+        mean = float(np.mean(x))
     if not math.isfinite(mean):
         scale = float(np.max(np.abs(x)))
         mean = scale * float(np.mean(x / scale))
