@@ -28,9 +28,13 @@ does not support the env or declines the config, a policy whose spaces do not fi
 directory or result file that fails validation, a ``module:callable`` that raises): one bad
 submission never stops the board (``--verify N`` reruns N stored episodes of each reused runs
 file and skips the pair unless they reproduce; each row lists the commits of its episodes in
-``git_commits``). ``--sandbox`` evaluates every policy but the analytic
+``git_commits``). A pair whose runs file is valid and complete is reused as it is, without
+loading its policy. ``--sandbox`` evaluates every policy but the analytic
 baselines (the package's own code) in ``eval.sandbox``. Failed episodes are counted per row
-(``failures``) and left out of the estimates. Run files are named
+(``failures``, with ``failure_reasons`` their categories only) and left out of the estimates;
+the details, and the full reasons of skipped pairs, go to ``DIR/private/`` (``failures.log``,
+``skipped.json``): the public skip reason of a ``module:callable`` names only the error's type.
+Names are escaped in ``LEADERBOARD.md`` and on the terminal. Run files are named
 ``SCENARIO__POLICY__HASH.json``, the hash over the policy SPEC and the seed set, so that SPECs
 that spell alike (``ppo:a/b``, ``ppo:a_b``) never share a file. Strict JSON throughout.
 

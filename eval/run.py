@@ -18,8 +18,12 @@ records as its training config differs from the scenario's), or
 ``module:callable``, which IMPORTS AND RUNS ARBITRARY CODE and is refused unless
 ``--allow-code`` is given. ``--sandbox`` evaluates the policy (any kind) in a separate worker
 process with limits on memory, CPU time and time per ``act`` (``eval.sandbox``): a crash, a
-timeout or a bad action fails that episode with the reason (``failure`` in the file) instead of
-the run. It bounds resources; it does not make untrusted code safe to run.
+timeout or a bad action fails that episode with its category (``failure`` in the file: one of
+``eval.sandbox.CATEGORIES``) instead of the run, the detail appended to ``OUT.failures.log``.
+Inside bubblewrap, where it is installed, the worker is isolated (no network, no files but the
+interpreter, the package and the submission); without it a warning says the process sandbox is
+no boundary, and ``--require-isolation`` refuses to run. ``--episodes`` is 1 to
+``MAX_EPISODES``.
 
 Resume trusts nothing: a result file at ``--out`` must pass ``eval.results.validate_result``
 (schema, finite metrics, the scenario's config, the run's seed set, no duplicate or foreign
@@ -514,8 +518,8 @@ def add_policy_arguments(parser, code: bool = True, sandbox_default: bool = Fals
         action=argparse.BooleanOptionalAction,
         default=sandbox_default,
         help="evaluate the policy in a separate worker process with the limits below; its "
-        "crashes, timeouts and bad actions fail its episodes, not the run (not a security "
-        "boundary for untrusted code)",
+        "crashes, timeouts and bad actions fail its episodes, not the run (isolated inside "
+        "bubblewrap where it is installed; otherwise not a security boundary)",
     )
     parser.add_argument(
         "--require-isolation",

@@ -107,7 +107,9 @@ class Limits:
                     f"sandbox limit {name} must be {kind} in (0, {high:g}], got {value!r}"
                 )
         if self.isolation not in ISOLATION:
-            raise ValueError(f"sandbox isolation must be one of {ISOLATION}, got {self.isolation!r}")
+            raise ValueError(
+                f"sandbox isolation must be one of {ISOLATION}, got {self.isolation!r}"
+            )
 
 
 class SandboxError(RuntimeError):
@@ -547,7 +549,13 @@ def _worker() -> None:
                 action = np.asarray(policy.act(np.asarray(msg["obs"], spaces.dtype))).tolist()
             send({"ok": True, "action": action})
     except BaseException as err:  # noqa: BLE001 - every failure goes back as a reason
-        send({"ok": False, "type": type(err).__name__, "error": f"{type(err).__name__}: {err}"[:2000]})
+        send(
+            {
+                "ok": False,
+                "type": type(err).__name__,
+                "error": f"{type(err).__name__}: {err}"[:2000],
+            }
+        )
 
 
 if __name__ == "__main__":

@@ -173,9 +173,7 @@ def test_modules_in_the_working_directory_never_run_in_the_sandbox(tmp_path, mon
 
 
 @pytest.mark.parametrize("mode", MODES)
-def test_a_file_outside_is_unreadable_in_bwrap_and_readable_in_the_process_sandbox(
-    tmp_path, mode
-):
+def test_a_file_outside_is_unreadable_in_bwrap_and_readable_in_the_process_sandbox(tmp_path, mode):
     SECRET.parent.mkdir(exist_ok=True)
     SECRET.write_text(f"the host's secret {uuid.uuid4()}")
     try:
@@ -275,7 +273,9 @@ def test_results_follow_the_contents_not_the_path(tmp_path):
     board = json.loads((board_dir / "leaderboard.json").read_text())
     first, second = board["header"]["submissions"]
     weights = (pol / "weights.safetensors").read_bytes()
-    assert second["weights_sha256"] == hashlib.sha256(weights).hexdigest() != first["weights_sha256"]
+    assert (
+        second["weights_sha256"] == hashlib.sha256(weights).hexdigest() != first["weights_sha256"]
+    )
     assert first["id"] != second["id"] and first["policy"] != second["policy"]
     # the second submission's row is the new weights' score, computed apart from the old one
     direct = run.run(SMOKE, f"policy:{pol}", tmp_path / "direct.json", workers=1, progress=False)
@@ -410,7 +410,9 @@ def descendants(pid: int) -> list[int]:
     while todo:
         p = todo.pop()
         try:
-            kids = [int(k) for k in pathlib.Path(f"/proc/{p}/task/{p}/children").read_text().split()]
+            kids = [
+                int(k) for k in pathlib.Path(f"/proc/{p}/task/{p}/children").read_text().split()
+            ]
         except OSError:
             kids = []
         out += kids
@@ -433,6 +435,7 @@ def test_nothing_is_left_after_the_runner_is_killed(tmp_path):
     runner = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120
+
         def pool_started():  # two pool processes, each with its sandbox
             return len(descendants(runner.pid)) >= 4 and len(descendants_of_children()) >= 2
 
@@ -473,7 +476,14 @@ def test_concurrent_submits_both_land(tmp_path):
         write_mlp_dir(pol, td_env(), seed=seed)
     procs = [
         subprocess.Popen(
-            [sys.executable, "-m", "eval.submit", *submit_argv(pol, board_dir), "--scenarios", SMOKE],
+            [
+                sys.executable,
+                "-m",
+                "eval.submit",
+                *submit_argv(pol, board_dir),
+                "--scenarios",
+                SMOKE,
+            ],
             cwd=ROOT,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
