@@ -178,15 +178,15 @@ def _read_safetensors(raw: bytes, path) -> dict:
     if len(raw) < 10:
         raise PolicyLoadError(f"{path}: too short to be a safetensors file")
     (n,) = struct.unpack("<Q", raw[:8])
-    if n > MAX_HEADER_BYTES:
-        raise PolicyLoadError(
-            f"{path}: safetensors header of {n} bytes, more than the cap of {MAX_HEADER_BYTES}"
-        )
-    header = raw[8 : 8 + n] if 8 + n <= len(raw) else b""
+    header = raw[8 : 8 + min(n, MAX_HEADER_BYTES)] if 8 + n <= len(raw) else b""
     if not header.lstrip().startswith(b"{"):
         raise PolicyLoadError(
             f"{path} is not a safetensors file (refusing it: pickled or torch.save weights can "
             "run code when loaded; export the weights with safetensors)"
+        )
+    if n > MAX_HEADER_BYTES:  # before any of it is parsed
+        raise PolicyLoadError(
+            f"{path}: safetensors header of {n} bytes, more than the cap of {MAX_HEADER_BYTES}"
         )
     try:
         json.loads(header)

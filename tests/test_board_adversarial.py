@@ -157,6 +157,7 @@ def tagged_processes(tag: str) -> list[int]:
 # ---------------------------------------------------------------------------------- finding 1
 
 
+@pytest.mark.slow  # a sandbox or a submission: seconds
 @pytest.mark.parametrize("mode", MODES)
 def test_modules_in_the_working_directory_never_run_in_the_sandbox(tmp_path, monkeypatch, mode):
     marker = tmp_path / "ran"
@@ -172,6 +173,7 @@ def test_modules_in_the_working_directory_never_run_in_the_sandbox(tmp_path, mon
     assert res["failures"] == 0 and len(res["episodes"]) == 2
 
 
+@pytest.mark.slow  # a sandbox or a submission: seconds
 @pytest.mark.parametrize("mode", MODES)
 def test_a_file_outside_is_unreadable_in_bwrap_and_readable_in_the_process_sandbox(tmp_path, mode):
     SECRET.parent.mkdir(exist_ok=True)
@@ -189,6 +191,7 @@ def test_a_file_outside_is_unreadable_in_bwrap_and_readable_in_the_process_sandb
     assert secret not in out.read_text()
 
 
+@pytest.mark.slow  # a sandbox or a submission: seconds
 @pytest.mark.parametrize("mode", MODES)
 def test_sockets_reach_nothing_from_bwrap(tmp_path, mode):
     server = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
@@ -205,6 +208,7 @@ def test_sockets_reach_nothing_from_bwrap(tmp_path, mode):
         assert ep["failure"] == "crash" and "escaped: connected" in logged(out)
 
 
+@pytest.mark.slow  # a sandbox or a submission: seconds
 @pytest.mark.parametrize("mode", MODES)
 def test_a_forked_process_dies_with_the_sandbox(tmp_path, monkeypatch, mode):
     tag = f"{TAG}-{uuid.uuid4()}"
@@ -220,6 +224,7 @@ def test_a_forked_process_dies_with_the_sandbox(tmp_path, monkeypatch, mode):
     assert left == []
 
 
+@pytest.mark.slow  # a sandbox or a submission: seconds
 @pytest.mark.skipif(bwrap() is None, reason="no bubblewrap")
 def test_a_new_session_forked_twice_dies_with_the_bwrap_sandbox(tmp_path, monkeypatch):
     tag = f"{TAG}-{uuid.uuid4()}"
@@ -263,6 +268,7 @@ def submit_argv(pol, board_dir):
     return [str(pol), "--suite", "smoke", "--board", str(board_dir), "--workers", "1", "--quiet"]
 
 
+@pytest.mark.slow  # a sandbox or a submission: seconds
 def test_results_follow_the_contents_not_the_path(tmp_path):
     board_dir = small_board(tmp_path)
     pol = tmp_path / "pol"
@@ -345,6 +351,7 @@ def test_an_invalid_submission_exits_2_and_leaves_the_board_unchanged(tmp_path, 
 # ---------------------------------------------------------------------------------- finding 4
 
 
+@pytest.mark.slow  # a sandbox or a submission: seconds
 def test_earlier_submissions_stay_when_their_directory_and_cwd_are_gone(tmp_path, monkeypatch):
     import shutil
 
@@ -369,6 +376,7 @@ def test_earlier_submissions_stay_when_their_directory_and_cwd_are_gone(tmp_path
 # ---------------------------------------------------------------------------------- finding 5
 
 
+@pytest.mark.slow  # a sandbox or a submission: seconds
 def test_a_policys_words_never_reach_the_board(tmp_path):
     seeds = tmp_path / "private.json"
     seeds.write_text(json.dumps({SMOKE: [424242, 515151]}))
@@ -524,6 +532,7 @@ def test_cycled_seeds_stay_in_the_validators_range_and_resume(tmp_path):
     assert again["episodes"] == first["episodes"]
 
 
+@pytest.mark.slow  # a sandbox or a submission: seconds
 def test_a_huge_episode_count_exits_2_without_allocating(tmp_path):
     import resource
 
