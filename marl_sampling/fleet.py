@@ -654,6 +654,11 @@ class CopyFleet(Fleet):
             setattr(self, name, view)
 
 
+#: the ``FleetStack`` arrays that hold a copy's state (row b: copy b) and a step writes: a
+#: batched task that leaves a copy as it was (``envs.task.copies_kept``) puts these rows back
+FLEET_STACK_ARRAYS = ("vehicles", "crashed", "_integ", "_f_prev", "_yaw", "_memo", "_targets")
+
+
 class FleetStack:
     """B quadrotor fleets of one configuration and one wind layout (a batched env's copies) on
     stacked arrays, advanced by one numba call: ``Fleet.advance``'s arithmetic for each copy,

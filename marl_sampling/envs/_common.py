@@ -11,6 +11,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
 from marl_sampling._validation import renamed_keywords, reset_options, seed_value
+from marl_sampling.envs.task import held_step
 
 
 def documented(cls):
@@ -319,23 +320,36 @@ def constructors(raw_env):
 
 
 class TaskParallelEnv(TeamParallelEnv):
-    """The PettingZoo adapter of a batched task (``envs.vector`` documents the interface) with
-    one copy: agent dicts, action checks naming the agent, render. A subclass sets
-    ``task_class`` besides ``TeamParallelEnv``'s attributes; the task's step is the env's step,
-    so the env and ``make_vec``'s copies run the same code.
+    """The PettingZoo adapter of a batched task (``envs.task.BatchedTask``) with one copy: agent
+    dicts, action checks naming the agent, render. A subclass sets ``task_class`` besides
+    ``TeamParallelEnv``'s attributes (or overrides ``make_task``); each ``step`` is one
+    decision of the task (``envs.task.held_step``: the action held for the config's
+    ``action_repeat`` steps), so the env and ``make_vec``'s copies run the same code.
     """
 
     task_class: type = None
 
     def __init__(self, config=None, render_mode=None, **overrides):
         super().__init__(config, render_mode, **overrides)
-        self.task = self.task_class(self.cfg, 1)
+        self.task = self.make_task()
         self._fleet = self.task.fleets[0] if hasattr(self.task, "fleets") else None
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
 
-    def _infos(self, agents) -> dict:
-        """Per-agent info dicts of Python bools, ints and floats (``tolist`` converts them)."""
-        rows = {k: v[0].tolist() for k, v in self.task.infos().items()}
+    def make_task(self):
+        """The task of this env's one copy (``task_class(cfg, 1)``)."""
+        return self.task_class(self.cfg, 1)
+
+    def _infos(self, agents, infos=None) -> dict:
+        """Per-agent info dicts of Python bools, ints and floats (``tolist`` converts them),
+        from ``infos`` ({key: (1, N)}; default the task's now). A task that keeps the envs'
+        own dicts (``vector.LoopTask``) gives those, as the env made them."""
+        dicts = getattr(self.task, "agent_infos", None)
+        if dicts is not None:
+            row = dicts(0)
+            return {a: dict(row[self._index[a]]) for a in agents}
+        rows = {
+            k: v[0].tolist() for k, v in (self.task.infos() if infos is None else infos).items()
+        }
         return {a: {k: row[self._index[a]] for k, row in rows.items()} for a in agents}
 
     def reset(self, seed=None, options=None):
@@ -352,15 +366,15 @@ class TaskParallelEnv(TeamParallelEnv):
         rows = action_rows(actions, agents, self.task.act_dim)
         full = np.zeros((1, len(self.possible_agents), self.task.act_dim))
         full[0, [self._index[a] for a in agents]] = rows
-        rewards, terminated, truncated = self.task.step(full)
-        obs = self.task.observations()[0]
+        rewards, terminated, truncated, obs, infos = held_step(self.task, full)
+        obs = obs[0]
         idx = self._index
         out = (
             {a: obs[idx[a]] for a in agents},
             {a: float(rewards[0, idx[a]]) for a in agents},
             {a: bool(terminated[0, idx[a]]) for a in agents},
             {a: bool(truncated[0, idx[a]]) for a in agents},
-            self._infos(agents),
+            self._infos(agents, infos),
         )
         active = self.task.active[0]
         self.agents = [a for a in agents if active[idx[a]]]

@@ -111,7 +111,7 @@ from marl_sampling._validation import (
     substeps,
 )
 from marl_sampling.envs._common import (
-    TeamParallelEnv,
+    TaskParallelEnv,
     check_can_step,
     check_reset,
     constructors,
@@ -119,6 +119,7 @@ from marl_sampling.envs._common import (
     spawn_streams,
     velocity_commands,
 )
+from marl_sampling.envs.vector import LoopTask
 from marl_sampling.estimation.gp import GPMap, windowed_errors
 from marl_sampling.fields.covariance import evaluate_scales
 from marl_sampling.fields.sampler import FieldSampler
@@ -194,8 +195,12 @@ class GPCoverageConfig:
     """None: the observation's ``teammates`` part holds every teammate's (dx, dy), in agent
     order (its size grows with N); K: the K nearest teammates, nearest first, each (dx, dy)
     then K masks, as in the other team envs (size 3 K, whatever N; at most max(N - 1, 16))."""
+    action_repeat: int = 1
+    """k, the decision interval: each action is held for k steps of ``dt`` (rewards summed,
+    the last step's observation; ``envs.task``). 1: a decision every step."""
 
     def __post_init__(self):
+        positive_int(self.action_repeat, "action_repeat")
         check_magnitudes(
             self, scales=("half_width", "dt", "noise_variance", "arena_m_per_km", "arena_s_per_h")
         )
@@ -332,8 +337,11 @@ def nearest_teammates(xy: np.ndarray, i: int, K: int, scale: float) -> np.ndarra
     return out
 
 
-class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
-    """The ``gp_coverage_v0`` ParallelEnv; see the module docstring."""
+class raw_env(TaskParallelEnv):  # noqa: N801 - PettingZoo's naming convention
+    """The ``gp_coverage_v0`` ParallelEnv; see the module docstring. Its one copy is itself
+    (``vector.LoopTask``): ``reset_episode`` and ``step_once`` are the env's reset and one step
+    of ``dt``, and ``reset`` / ``step`` (one decision, ``action_repeat`` steps) come from
+    ``TaskParallelEnv``, as ``make_vec``'s copies are held by ``TeamVectorEnv``."""
 
     metadata = {
         "name": ENV_ID,
@@ -379,8 +387,12 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         c = self.cfg
         return spaces.Box(-np.inf, np.inf, (c.grid_n**2 + 2 * c.n_vehicles,), np.float32)
 
+    def make_task(self):
+        return LoopTask.of([self])
+
     # ------------------------------------------------------------------ episode
-    def reset(self, seed=None, options=None):
+    def reset_episode(self, seed=None, options=None):
+        """The episode's reset (``reset`` calls it through the task)."""
         seed = check_reset(seed, options, strict=False)
         if seed is not None or self._rngs is None:
             self._rngs = spawn_streams(seed, ("layout", "field", "wind"))
@@ -411,7 +423,9 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         """(N, 2) in the fleet's units from the action dict (validated; norm clipped to 1)."""
         return velocity_commands(actions, self.agents, self._fleet.config.max_speed)
 
-    def step(self, actions):
+    def step_once(self, actions):
+        """One step of ``dt`` under the action dict (``step`` holds it ``action_repeat``
+        times)."""
         c = self.cfg
         check_can_step(self._started, not self.agents)
         cmd = self._commands(actions)
@@ -442,8 +456,6 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         infos = {a: dict(info) for a in agents}
         if truncated:
             self.agents = []
-        if self.render_mode == "human":
-            self.render()
         return obs, rewards, terms, truncs, infos
 
     def _info(self) -> dict:

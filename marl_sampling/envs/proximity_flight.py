@@ -144,9 +144,11 @@ from marl_sampling.envs._common import (
     planar_velocity,
     spawn_streams,
 )
+from marl_sampling.envs.task import copies_kept
 from marl_sampling.estimation.source_locator import SourceLocatorBank
 from marl_sampling.fleet import (
     COMPENSATION,
+    FLEET_STACK_ARRAYS,
     Fleet,
     FleetConfig,
     FleetStack,
@@ -249,8 +251,12 @@ class ProximityFlightConfig:
     """the controllers' wind estimate: one of ``fleet.COMPENSATION``."""
     fleet_overrides: dict = field(default_factory=dict, hash=False, compare=False)
     """further ``FleetConfig`` fields (physics_dt, gains, ...)."""
+    action_repeat: int = 1
+    """k, the decision interval: each action is held for k steps of ``dt`` (rewards summed,
+    the last step's observation; ``envs.task``). 1: a decision every step."""
 
     def __post_init__(self):
+        positive_int(self.action_repeat, "action_repeat")
         check_magnitudes(
             self, scales=("half_width", "max_speed", "grid_half_width", "locator_sigma", "jet_W0")
         )
@@ -700,10 +706,27 @@ class Task:
         self.bank.step(probes, w.reshape(-1, k), mask, rows, check=False)  # predict, update
         self.maps[rows] = self.bank.map(rows)
 
-    def step(self, actions: np.ndarray):
-        """One step of every copy; actions (B, N, 2) float64, checked finite (fractions of
-        v_max; those of inactive agents are ignored). Returns rewards (B, N), terminated,
-        truncated (B, N)."""
+    def step(self, actions: np.ndarray, live: np.ndarray | None = None):
+        """One step of the copies of ``live`` (B,) bool (None: every copy); actions (B, N, 2)
+        float64, checked finite (fractions of v_max; those of inactive agents are ignored).
+        Returns rewards (B, N), terminated, truncated (B, N). A copy outside ``live`` is left
+        as it was (``BatchedTask``): the kernels run over every copy, and
+        ``task.copies_kept`` puts its rows, its posteriors and its generators back."""
+        if live is None or live.all():
+            return self._step(actions)
+        N = self.cfg.n_vehicles
+        kept = [(self, name, 1) for name in self._COPY_ARRAYS]
+        kept += [(self.stack, name, 1) for name in FLEET_STACK_ARRAYS]
+        kept += [(self, "maps", N), (self.bank, "log_post", N), (self.bank, "prob", N)]
+        with copies_kept(~live, kept, self.rngs, [(self.fleets, "time"), (self.fleets, "wind")]):
+            return self._step(actions)
+
+    #: the arrays of a copy's state (row b) that a step writes (``step``'s ``live``)
+    _COPY_ARRAYS = ("distance", "readings", "exposure", "collisions", "reached",
+                    "ever_reached", "exposure_total", "t", "active", "_shown", "live", "_counts",
+                    "_noise")  # fmt: skip
+
+    def _step(self, actions: np.ndarray):
         c = self.cfg
         B, N = self.active.shape
         K = c.n_upper

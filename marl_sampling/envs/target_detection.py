@@ -120,6 +120,7 @@ from marl_sampling.envs._common import (
     planar_velocity,
     spawn_streams,
 )
+from marl_sampling.envs.task import copies_kept
 from marl_sampling.estimation.lrt import (
     FALSE_HIT,
     MISS,
@@ -136,6 +137,7 @@ from marl_sampling.estimation.lrt import (
 )
 from marl_sampling.fleet import (
     DYNAMICS,
+    FLEET_STACK_ARRAYS,
     Fleet,
     FleetConfig,
     FleetStack,
@@ -228,8 +230,12 @@ class TargetDetectionConfig:
     """quadrotor mode: each vehicle flies in the others' rotor downwash."""
     fleet_overrides: dict = field(default_factory=dict, hash=False, compare=False)
     """further ``FleetConfig`` fields (quadrotor mode: physics_dt, gains, ...)."""
+    action_repeat: int = 1
+    """k, the decision interval: each action is held for k steps of ``dt`` (rewards summed,
+    the last step's observation; ``envs.task``). 1: a decision every step."""
 
     def __post_init__(self):
+        positive_int(self.action_repeat, "action_repeat")
         check_magnitudes(self, scales=("half_width", "max_speed", "threshold"))
         positive_int(self.n_vehicles, "n_vehicles")
         positive_int(self.n_targets, "n_targets")
@@ -543,13 +549,30 @@ class Task:
         self.captured_xy[i] = []
         self.active[i] = True
 
-    def step(self, actions: np.ndarray):
-        """One step of every copy; actions (B, N, 2) float64, checked finite (fractions of
-        v_max). Returns rewards (B, N), terminated, truncated (B, N)."""
-        c = self.cfg
-        B, N = self.active.shape
+    def step(self, actions: np.ndarray, live: np.ndarray | None = None):
+        """One step of the copies of ``live`` (B,) bool (None: every copy); actions (B, N, 2)
+        float64, checked finite (fractions of v_max). Returns rewards (B, N), terminated,
+        truncated (B, N). A copy outside ``live`` is left as it was (``BatchedTask``): the
+        kernels run over every copy, and ``task.copies_kept`` puts its rows and generators
+        back; its declarations and rolling targets, which are stepped copy by copy, are not
+        run."""
         if not self._has_streams.all():
             raise ValueError("every copy must be reset (reset_copy) before a step")
+        if live is None or live.all():
+            return self._step(actions, None)
+        kept = [(self, name, 1) for name in self._COPY_ARRAYS]
+        if self.stack is not None:
+            kept += [(self.stack, name, 1) for name in FLEET_STACK_ARRAYS]
+        with copies_kept(~live, kept, self.rngs, [(self.fleets, "time"), (self.fleets, "wind")]):
+            return self._step(actions, live)
+
+    #: the arrays of a copy's state that a step writes (``step``'s ``live``)
+    _COPY_ARRAYS = ("P", "seen", "target_xy", "vehicles", "t", "totals", "last", "_crashed",
+                    "active")  # fmt: skip
+
+    def _step(self, actions: np.ndarray, live):
+        c = self.cfg
+        B, N = self.active.shape
         cmd = planar_velocity(actions, c.max_speed)
         if c.dynamics == "kinematic":
             kinematic_advance(self.vehicles, saturate_commands(cmd, c.max_speed), c.dt)
@@ -559,7 +582,7 @@ class Task:
             self.stack.advance(cmd, c.dt)
             self._crashed[:] = self.stack.crashed
         confine(self.vehicles, c.bounds)  # agents stay in Omega (4.3)
-        self._move_targets()
+        self._move_targets(live)
         centres, radii = self._footprints()
         gain = np.zeros((B, N))  # each vehicle's expected information gain
         # the frame's draws, as camera.observe makes them (each copy's uniforms, then its
@@ -588,7 +611,8 @@ class Task:
             gain[:] = expected_information_gain(q, c.p_detect, c.p_false)
         tops = self._update_trackers(centres, radii)
         captures, false = np.zeros(B, np.int64), np.zeros(B, np.int64)
-        for i in np.flatnonzero(tops > -c.threshold):  # T < T_0 somewhere: declare
+        declaring = tops > -c.threshold if live is None else (tops > -c.threshold) & live
+        for i in np.flatnonzero(declaring):  # T < T_0 somewhere: declare
             captures[i], false[i] = self._declare(int(i))
             tops[i] = self.P[i].max()
         predict_maps(self.P, self._diffuser, tops, self.threaded)  # ADI, 4.2.2
@@ -609,7 +633,7 @@ class Task:
         self.active &= ~truncated
         return reward, np.zeros((B, N), np.bool_), truncated
 
-    def _move_targets(self):
+    def _move_targets(self, live=None):
         c = self.cfg
         if c.target_motion == "random_walk":  # each copy's draws, then one kernel for all
             steps = self._steps
@@ -618,7 +642,8 @@ class Task:
             reflected_walk(self.target_xy.reshape(-1, 2), steps.reshape(-1, 2), *c.bounds)
             return
         for i, targets in enumerate(self.targets):
-            targets.step(c.dt, self.rngs[i]["targets"])
+            if live is None or live[i]:
+                targets.step(c.dt, self.rngs[i]["targets"])
 
     def _footprints(self):
         c = self.cfg

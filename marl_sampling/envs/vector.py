@@ -72,6 +72,7 @@ from gymnasium.vector.utils import batch_space
 
 from marl_sampling._validation import check_cost, positive_int, reset_options, seed_value
 from marl_sampling.envs._common import build_config
+from marl_sampling.envs.task import held_step
 
 TEAM_AUTORESET_MODES = (AutoresetMode.SAME_STEP, AutoresetMode.DISABLED)
 
@@ -89,11 +90,26 @@ def autoreset_mode_of(mode) -> AutoresetMode:
 
 
 class LoopTask:
-    """B single PettingZoo envs behind the task interface (the fallback of ``make_vec``)."""
+    """B single PettingZoo envs behind the task interface (``envs.task.BatchedTask``; the
+    fallback of ``make_vec``, and the one copy of ``gp_coverage``'s own PettingZoo env). Each
+    env provides ``reset_episode(seed)`` and ``step_once(actions)``: its reset and one step of
+    ``dt`` (the held decision is ``envs.task.held_step``'s). Agents leave when every agent's
+    episode ends (``gp_coverage`` has no other end)."""
 
     def __init__(self, make_env, num_envs: int):
-        self.envs = [make_env() for _ in range(num_envs)]
+        self._setup([make_env() for _ in range(num_envs)])
+
+    @classmethod
+    def of(cls, envs: list) -> LoopTask:
+        """The task over the given envs (copy i is ``envs[i]``)."""
+        task = cls.__new__(cls)
+        task._setup(list(envs))
+        return task
+
+    def _setup(self, envs: list) -> None:
+        self.envs = envs
         first = self.envs[0]
+        num_envs = len(envs)
         self.num_envs = num_envs
         self.possible_agents = list(first.possible_agents)
         self.observation_layout = dict(first.observation_layout)
@@ -116,21 +132,23 @@ class LoopTask:
         self.active[i] = [a in self.envs[i].agents for a in self.possible_agents]
 
     def reset_copy(self, i: int, seed) -> None:
-        obs, infos = self.envs[i].reset(seed=seed)
+        obs, infos = self.envs[i].reset_episode(seed=seed)
         self._store(i, obs, infos)
 
-    def step(self, actions):
+    def step(self, actions, live=None):
         B, N = self.active.shape
         rewards = np.zeros((B, N))
         terminated = np.zeros((B, N), np.bool_)
         truncated = np.zeros((B, N), np.bool_)
         index = {a: k for k, a in enumerate(self.possible_agents)}
         for i, env in enumerate(self.envs):
+            if live is not None and not live[i]:
+                continue  # left as it was
             was = self.active[i].copy()
-            live = [a for k, a in enumerate(self.possible_agents) if was[k]]
-            obs, rew, term, trunc, infos = env.step({a: actions[i, index[a]] for a in live})
+            agents = [a for k, a in enumerate(self.possible_agents) if was[k]]
+            obs, rew, term, trunc, infos = env.step_once({a: actions[i, index[a]] for a in agents})
             terminated[i] = ~was  # agents gone before this step stay terminated
-            for a in live:
+            for a in agents:
                 k = index[a]
                 rewards[i, k] = rew[a]
                 terminated[i, k] = term[a]
@@ -143,6 +161,10 @@ class LoopTask:
 
     def infos(self) -> dict:
         return stack_infos(self._infos)
+
+    def agent_infos(self, i: int) -> list[dict]:
+        """Copy i's per-agent info dicts of its last step or reset, as its env made them."""
+        return self._infos[i]
 
     def state(self):
         return np.stack([env.state() for env in self.envs]).astype(np.float32)
@@ -254,9 +276,7 @@ class TeamVectorEnv:
                 "episodes; reset them (options={'reset_mask': ...})"
             )
         a = self.check_actions(actions)
-        rewards, terminated, truncated = self.task.step(a)
-        obs = self.task.observations()
-        info = self.task.infos()
+        rewards, terminated, truncated, obs, info = held_step(self.task, a)
         info["active"] = self.task.active.copy()
         ended = ~self.task.active.any(axis=1)
         if ended.any():
