@@ -23,7 +23,10 @@ The names, each metric's direction and range, the primary metric and the curves 
 keeps are the env's record (``marl_sampling.registry.spec(env_id)``, written in
 ``marl_sampling/envs/__init__.py``); this module computes them. Each function takes an
 ``eval.rollout.Episode`` (curves of the shared infos) and the config overrides, and returns a
-dict; ``episode_metrics`` checks it against the record.
+dict; ``episode_metrics`` checks it against the record. With ``action_repeat`` = k in the config,
+``ep`` counts decisions: a rate per step is per env step (``env_steps``), a sum over the episode
+(``return``) is the same sum (a decision's reward is its steps'), so the metrics are the task's
+at any k.
 """
 
 from __future__ import annotations
@@ -33,8 +36,20 @@ import numpy as np
 from marl_sampling.registry import inherited, spec
 
 
+def env_steps(ep, env_id: str, config=None) -> int:
+    """The env steps (of ``dt``) an episode of ``ep.steps`` decisions took: k per decision
+    (``action_repeat``), the last decision cut at the horizon (``target_detection_v0`` ends
+    only there)."""
+    config = config or {}
+    k = config.get("action_repeat", 1)
+    if k == 1:
+        return ep.steps
+    horizon = config.get("horizon", spec(env_id).config_class().horizon)
+    return min(ep.steps * k, horizon)
+
+
 def target_detection(ep, config=None) -> dict:
-    steps = max(ep.steps, 1)
+    steps = max(env_steps(ep, "target_detection_v0", config), 1)
     return {
         "captures_per_1000_steps": 1000.0 * ep.final("total_captures") / steps,
         "false_declarations_per_1000_steps": 1000.0 * ep.final("total_false_declarations") / steps,

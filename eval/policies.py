@@ -45,7 +45,15 @@ import struct
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, JsonValue, ValidationError, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    JsonValue,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 # the policy-directory format: its name and version, the one definition the trainers
 # (``train.common.write_policy_dir``) write and this loader accepts
@@ -104,6 +112,30 @@ class Manifest(BaseModel):
     trained_frames: int | None = Field(default=None, ge=0)
     seed: int | None = None
     wall_time_s: float | int | None = Field(default=None, ge=0)
+    action_repeat: int | None = Field(default=None, ge=1)
+
+    @property
+    def decision_interval(self) -> int:
+        """k, the env steps per decision the policy was trained at: ``action_repeat`` (what
+        ``train.common.write_policy_dir`` records), else its training ``config``'s, else 1 (a
+        manifest from before the field: its policy acted every step)."""
+        k = self.config.get("action_repeat", 1)
+        return k if self.action_repeat is None else self.action_repeat
+
+    @model_validator(mode="after")
+    def _one_interval(self):
+        k = self.config.get("action_repeat", 1)
+        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise ValueError(f"config.action_repeat must be an integer >= 1, got {k!r}")
+        if (
+            self.action_repeat is not None
+            and "action_repeat" in self.config
+            and (k != self.action_repeat)
+        ):
+            raise ValueError(
+                f"action_repeat {self.action_repeat} and config.action_repeat {k} disagree"
+            )
+        return self
 
     @field_validator("weights")
     @classmethod
@@ -354,13 +386,29 @@ def config_differences(spec: str, env_id: str, scenario_config: dict) -> dict:
     if path is None:
         return {}
     manifest = read_manifest(path)
-    target = resolved_config(env_id, dict(scenario_config))
+    target = resolved_config(env_id, evaluation_config(spec, scenario_config))
     try:
         trained = resolved_config(env_id, dict(manifest.config))
     except (ValueError, TypeError) as err:  # a config this env does not take: say so, run on
         return {"config": (f"{dict(manifest.config)} (not a valid {env_id} config: {err})",
                            dict(scenario_config))}  # fmt: skip
     return {k: (trained.get(k), v) for k, v in target.items() if trained.get(k) != v}
+
+
+def evaluation_config(spec: str, scenario_config: dict) -> dict:
+    """The env config overrides under which policy SPEC ``spec`` plays a scenario: the
+    scenario's ``scenario_config``, and for a policy directory the decision interval it was
+    trained at (``action_repeat``, its manifest's ``decision_interval``; 1, the field's default,
+    is left out). Baselines and ``module:callable`` policies act at the scenario's interval
+    (every step unless the scenario sets ``action_repeat``)."""
+    config = dict(scenario_config)
+    path = policy_dir_of(spec)
+    if path is None:
+        return config
+    k = read_manifest(path).decision_interval
+    if k != 1 or "action_repeat" in config:
+        config["action_repeat"] = k
+    return config
 
 
 CODE_REFUSED = (

@@ -40,6 +40,12 @@ Result file (``schema_version`` 2)::
      summary: {metric: mean over the episodes that did not fail}, failures, wall_time_s,
      hardware, versions, git_commit, other_commits}
 
+Decision interval: a policy directory plays at the ``action_repeat`` it was trained at (its
+manifest's; 1 where the manifest has none), the scenario's config otherwise unchanged; the
+baselines and ``module:callable`` policies act at the scenario's (every step unless the
+scenario's config sets ``action_repeat``). An episode's ``steps`` counts decisions; the metrics
+are the task's, per env step where they are rates (``eval.metrics``).
+
 Bad input (unknown scenario, policy, env option or seeds file; a policy whose spaces do not match
 the env; a result file that fails validation) prints one line naming the problem and exits with
 code 2, writing nothing.
@@ -95,12 +101,13 @@ def run_episode(
     failures become a failed episode), or None."""
     import marl_sampling
     from eval.metrics import episode_metrics
-    from eval.policies import make_policy
+    from eval.policies import evaluation_config, make_policy
     from eval.rollout import rollout
     from marl_sampling.registry import spec
 
     commit = scenario.get("git_commit", "unknown")
-    env = marl_sampling.make(scenario["env"], **scenario["config"])
+    config = evaluation_config(policy_spec, scenario["config"])  # a policy's own interval
+    env = marl_sampling.make(scenario["env"], **config)
     if sandbox is None:
         policy = make_policy(policy_spec, env, allow_code=allow_code)
         ep = rollout(env, policy, seed)
@@ -122,7 +129,7 @@ def run_episode(
         finally:
             policy.close()
     env.close()
-    metrics = episode_metrics(scenario["env"], ep, scenario["config"])
+    metrics = episode_metrics(scenario["env"], ep, config)
     bad = sorted(k for k, v in metrics.items() if not math.isfinite(v))
     if bad:
         return failed_episode(seed, ep.steps, f"non-finite metrics {bad}", commit)
@@ -170,7 +177,7 @@ def check_policy(scenario, policy_spec: str, allow_code=False, sandbox=None) -> 
     With ``sandbox``, the policy is only built in its sandbox (a load error is bad input): what
     goes wrong while it acts fails the episodes, not the run."""
     import marl_sampling
-    from eval.policies import PolicyLoadError, make_policy
+    from eval.policies import PolicyLoadError, evaluation_config, make_policy
 
     if sandbox is not None:
         from eval.sandbox import SandboxedPolicy, SandboxError
@@ -183,7 +190,7 @@ def check_policy(scenario, policy_spec: str, allow_code=False, sandbox=None) -> 
             raise PolicyLoadError(f"policy {policy_spec} in its sandbox: {err}") from None
         policy.close()
         return policy.privileged
-    env = marl_sampling.make(scenario.env, **scenario.config)
+    env = marl_sampling.make(scenario.env, **evaluation_config(policy_spec, scenario.config))
     obs, _ = env.reset(seed=0)
     policy = make_policy(policy_spec, env, allow_code=allow_code)
     policy.reset(0)

@@ -231,3 +231,72 @@ def test_k_1_is_the_unheld_step():
     vec.task.step = lambda *args: calls.append(len(args)) or step(*args)
     held_step(vec.task, a)
     assert calls == [1]
+
+
+def test_a_policy_directory_plays_at_the_interval_it_was_trained_at(tmp_path):
+    """The manifest records k (``train.common.write_policy_dir``, from the training config);
+    ``eval.run`` plays the policy at it and a baseline every step; the scenario's config and
+    the metric per env step are unchanged; a manifest without it means 1."""
+    import json
+
+    from eval.metrics import episode_metrics
+    from eval.policies import PolicyLoadError, evaluation_config, read_manifest
+    from eval.run import run_episode
+    from train.common import write_policy_dir
+
+    config = {"n_vehicles": 2, "grid_n": 10, "horizon": 10}
+    env = marl_sampling.make("target_detection_v0", **config)
+    D = env.observation_space("quad_0").shape[0]
+    rng = np.random.default_rng(0)
+    arrays = {"pi.0.weight": rng.normal(size=(8, D)), "pi.0.bias": np.zeros(8),
+              "pi.1.weight": rng.normal(size=(2, 8)), "pi.1.bias": np.zeros(2)}  # fmt: skip
+    trained = tmp_path / "k3"
+    write_policy_dir(trained, arrays, "target_detection_v0", [8],
+                     extra={"config": {**config, "action_repeat": 3}})  # fmt: skip
+    assert json.loads((trained / "manifest.json").read_text())["action_repeat"] == 3
+    assert read_manifest(trained).decision_interval == 3
+    spec = f"policy:{trained}"
+    assert evaluation_config(spec, config) == {**config, "action_repeat": 3}
+    assert evaluation_config("random", config) == config
+    scenario = {"env": "target_detection_v0", "config": config}
+    ep = run_episode(scenario, spec, 4)
+    assert ep["steps"] == 4  # ceil(10 / 3) decisions
+    assert run_episode(scenario, "random", 4)["steps"] == 10
+    # a rate per env step: the horizon's 10 steps, not 4 decisions
+    from eval.rollout import Episode
+
+    curves = {"total_captures": np.array([0, 0, 0, 2.0]), "coverage": np.ones(4),
+              "total_false_declarations": np.zeros(4)}  # fmt: skip
+    fake = Episode(0, 4, curves)
+    got = episode_metrics("target_detection_v0", fake, {**config, "action_repeat": 3})
+    assert got["captures_per_1000_steps"] == 200.0
+    old = tmp_path / "old"
+    write_policy_dir(old, arrays, "target_detection_v0", [8], extra={"config": config})
+    manifest = json.loads((old / "manifest.json").read_text())
+    del manifest["action_repeat"]
+    (old / "manifest.json").write_text(json.dumps(manifest))
+    assert read_manifest(old).decision_interval == 1
+    assert evaluation_config(f"policy:{old}", config) == config
+    manifest["action_repeat"], manifest["config"] = 2, {"action_repeat": 3}
+    (old / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(PolicyLoadError, match="action_repeat"):
+        read_manifest(old)
+
+
+def test_the_shipped_policies_load_and_act_every_step():
+    import pathlib
+
+    from eval.policies import evaluation_config, make_policy, read_manifest
+
+    dirs = sorted(p for p in pathlib.Path("policies").iterdir() if (p / "manifest.json").exists())
+    assert dirs
+    for path in dirs:
+        manifest = read_manifest(path)
+        assert manifest.decision_interval == 1, path
+        config = evaluation_config(f"policy:{path}", dict(manifest.config))
+        assert "action_repeat" not in config, path
+        env = marl_sampling.make(manifest.env_id, **config)
+        obs, _ = env.reset(seed=0)
+        policy = make_policy(f"policy:{path}", env)
+        assert set(policy.act(obs)) == set(env.agents), path
+        env.close()

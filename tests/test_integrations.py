@@ -170,10 +170,11 @@ def test_torchrl_agents_that_leave_are_masked_and_the_rollout_replays_the_single
         check_copy_replays(r, PF, config, copy, seed, h)
 
 
-def test_torchrl_frame_skip_holds_the_action_sums_the_rewards_and_stops_at_the_episode_end():
-    """frame_skip=3 over a 40-step horizon: each TorchRL step is 3 steps of the single env under
-    one action (rewards summed, the last observation), and the 14th stops after 1 step, at the
-    truncation; the next episode starts fresh. BenchMARL's task counts max_steps in decisions."""
+def test_torchrl_action_repeat_holds_the_action_sums_the_rewards_and_stops_at_the_episode_end():
+    """The env's action_repeat=3 over a 40-step horizon: each TorchRL step is 3 steps of the
+    single env under one action (rewards summed, the last observation), and the 14th stops
+    after 1 step, at the truncation; the next episode starts fresh. BenchMARL's task counts
+    max_steps in decisions."""
     import torch
 
     from marl_sampling.integrations.benchmarl import MarlSamplingTask
@@ -181,7 +182,7 @@ def test_torchrl_frame_skip_holds_the_action_sums_the_rewards_and_stops_at_the_e
 
     config = CONFIGS[TD]
     h, k = config["horizon"], 3
-    env = make_env(TD, 2, seed=11, frame_skip=k, **config)
+    env = make_env(TD, 2, seed=11, action_repeat=k, **config)
     rng = np.random.default_rng(1)
 
     def policy(td):
@@ -208,37 +209,37 @@ def test_torchrl_frame_skip_holds_the_action_sums_the_rewards_and_stops_at_the_e
         )
         t_slot = env.vec.observation_layout["time"].start
         assert r["agents", "observation"][copy, decisions, 0, t_slot].item() == 0.0  # reset
-    with pytest.raises(ValueError, match="frame_skip"):
-        make_env(TD, 2, frame_skip=0, **config)
-    task = MarlSamplingTask.TARGET_DETECTION_V0.get_task({**config, "frame_skip": k})
+    with pytest.raises(ValueError, match="action_repeat"):
+        make_env(TD, 2, action_repeat=0, **config)
+    task = MarlSamplingTask.TARGET_DETECTION_V0.get_task({**config, "action_repeat": k})
     benv = task.get_env_fun(2, True, 0, "cpu")()
-    assert benv.frame_skip == k and task.max_steps(benv) == decisions
-    assert "frame_skip" not in benv.cfg.__dict__
+    assert benv.cfg.action_repeat == k and task.max_steps(benv) == decisions
+    assert not hasattr(benv, "frame_skip")  # one mechanism: the env's
 
 
-def test_torchrl_temperature_reward_adds_the_cold_of_each_agents_cell_per_env_step():
+def test_torchrl_temperature_reward_adds_the_cold_of_each_agents_cell_per_decision():
     """temperature_reward=w: each agent's reward is the env's plus -w T / abs(T_0) of its cell
-    (its crop's centre) after every env step, summed over a frame_skip; the episode is the
-    same. Checked against a frame_skip=1 env stepped twice per decision."""
+    (its crop's centre) after every decision; the episode is the same. Checked against the
+    same env without it, at action_repeat=2."""
     import torch
 
     from marl_sampling.integrations.torchrl import make_env
 
     config, w = CONFIGS[TD], 0.5
-    fine = make_env(TD, 2, seed=3, **config)
-    warm = make_env(TD, 2, seed=3, frame_skip=2, temperature_reward=w, **config)
+    fine = make_env(TD, 2, seed=3, action_repeat=2, **config)
+    warm = make_env(TD, 2, seed=3, action_repeat=2, temperature_reward=w, **config)
     crop = fine.vec.observation_layout["crop"]
     centre = crop.start + (crop.stop - crop.start) // 2
     rng = np.random.default_rng(2)
     f, b = fine.reset(), warm.reset()
     for _ in range(5):
         act = torch.from_numpy(rng.uniform(-1, 1, (2, 2, 2)).astype(np.float32))
-        want = np.zeros((2, 2), np.float32)
-        for _ in range(2):
-            f["agents", "action"] = act
-            f = fine.step(f)["next"]
-            cold = -w * f["agents", "observation"][..., centre].numpy()
-            want += f["agents", "reward"][..., 0].numpy() + cold
+        f["agents", "action"] = act
+        f = fine.step(f)["next"]
+        want = (
+            f["agents", "reward"][..., 0].numpy()
+            - w * f["agents", "observation"][..., centre].numpy()
+        )
         b["agents", "action"] = act
         b = warm.step(b)["next"]
         np.testing.assert_array_equal(b["agents", "observation"], f["agents", "observation"])

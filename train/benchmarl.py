@@ -145,8 +145,9 @@ class Args:
     step size 0), so that a critic starting from scratch values the --init-policy actor before
     its advantages move it"""
     frame_skip: int = 1
-    """env steps per decision in training (the TorchRL adapter's frame_skip: the action held,
-    the rewards summed); frames and gamma count decisions; the exported policy acts every step"""
+    """alias of --config action_repeat=K, the env's decision interval (the action held for K
+    env steps, the rewards summed); frames and gamma count decisions; the manifest's config
+    records it and eval.run evaluates the policy at it"""
 
 
 def parse_args(argv=None) -> Args:
@@ -490,6 +491,13 @@ def train(args: Args) -> dict:
             raise ValueError(f"--resume: no BenchMARL checkpoint under {out / 'benchmarl'}")
     check_args(args)
     config = common.parse_overrides(args.config)
+    if args.frame_skip > 1:  # the alias of the env's action_repeat
+        k = config.setdefault("action_repeat", args.frame_skip)
+        if k != args.frame_skip:
+            raise ValueError(
+                f"--frame-skip {args.frame_skip} and --config action_repeat={k!r} disagree "
+                "(--frame-skip is an alias of action_repeat)"
+            )
     import marl_sampling
 
     marl_sampling.make(args.task, **config).close()  # ValueError for a bad override
@@ -513,8 +521,6 @@ def train(args: Args) -> dict:
             args.task, out, args.eval_scenario, args.eval_episodes, args.resume, resume_step
         )
     task_config = dict(config)
-    if args.frame_skip > 1:  # the adapter's, not the env's (the manifest's config stays the env's)
-        task_config["frame_skip"] = args.frame_skip
     if args.temperature_reward:
         task_config["temperature_reward"] = args.temperature_reward
     task = getattr(MarlSamplingTask, args.task.upper()).get_task(task_config)

@@ -138,6 +138,8 @@ def write_policy_dir(
         },
         "weights": "weights.safetensors",
         "privileged": False,
+        # the decision interval it was trained at (its env config's), at which eval.run plays it
+        "action_repeat": int((extra or {}).get("config", {}).get("action_repeat", 1)),
         **provenance(),
         **(extra or {}),
     }
@@ -197,16 +199,19 @@ def interval(values) -> dict:
 
 
 def evaluate_episodes(policy_dir, env_id: str, config: dict, seeds) -> list[float]:
-    """The primary metric of a policy directory on each of ``seeds`` (``eval.rollout``)."""
+    """The primary metric of a policy directory on each of ``seeds`` (``eval.rollout``), at the
+    decision interval its manifest records (``eval.policies.evaluation_config``)."""
     import marl_sampling
     from eval.metrics import episode_metrics, primary
-    from eval.policies import make_policy
+    from eval.policies import evaluation_config, make_policy
     from eval.rollout import rollout
 
     values = []
+    spec = f"policy:{policy_dir}"
+    config = evaluation_config(spec, config)  # at the decision interval it was trained at
     for seed in seeds:
         env = marl_sampling.make(env_id, **config)
-        ep = rollout(env, make_policy(f"policy:{policy_dir}", env), seed)
+        ep = rollout(env, make_policy(spec, env), seed)
         values.append(float(episode_metrics(env_id, ep, config)[primary(env_id)]))
     return values
 

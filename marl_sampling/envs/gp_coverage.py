@@ -19,6 +19,9 @@ error (2.7) low over the domain and over time.
 |             | every vehicle's (x, y) / half-width in agent order (each in [-1, 1])             |
 | Reward      | shared: minus the mean mapping error over the grid at the current time           |
 | Termination | none; truncation after ``horizon`` steps (96 of 0.25 h: 24 h)                    |
+| Decision    | ``action_repeat`` = k steps of ``dt`` per ``step`` (default 1): the action held,   |
+|             | the rewards summed, one measurement per vehicle per step; ceil(horizon / k)      |
+|             | decisions (``marl_sampling.envs.task``)                                          |
 
 Observation of each agent, in order:
 
@@ -39,7 +42,7 @@ Observation of each agent, in order:
 | ``time``     | time of day / 24 h, and elapsed fraction of the episode                 |
 
 Infos per agent and step: ``mean_error``, ``max_error`` (over the grid now), ``measurements``
-(kept in the map's window). At the last step the infos also hold the episode's figures of merit
+(kept in the map's window); with ``action_repeat`` = k, those of a decision's last step. At the last step the infos also hold the episode's figures of merit
 of Fig. 5.7: ``space_time_mean_error`` and ``space_time_max_error``, the mapping error over the
 whole space-time grid (``grid_n`` x ``grid_n`` x hourly slices), each slice from every
 measurement of the episode, before or after it, whose temporal correlation with it reaches

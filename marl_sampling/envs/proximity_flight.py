@@ -21,6 +21,8 @@ lower vehicle carries vertical airspeed probes and its own source-localisation p
 | Termination | an agent is done when it is within ``goal_radius`` (0.2 m) of its goal or has     |
 |             | crashed (flip, ground, see ``fleet``); it leaves ``agents``. Truncation after     |
 |             | ``horizon`` steps                                                                |
+| Decision    | ``action_repeat`` = k steps of ``dt`` per ``step`` (default 1): the action held,   |
+|             | the rewards summed; an agent that leaves during the hold is out of the rest      |
 
 Observation of each agent, in order (``env.observation_layout`` gives the slices):
 
@@ -57,7 +59,10 @@ Infos per agent and step: ``distance_to_goal`` (m), ``exposure`` (m/s, the mean 
 ``collisions`` (this step), ``reached``, ``crashed``, ``locator_error`` (m, MAP to the nearest
 upper vehicle: privileged, for evaluation only), and the team's figures: ``team_reached_fraction``
 and ``team_crash_fraction`` of the lower vehicles so far, ``team_exposure`` (the per-vehicle
-mean of the integrated downwash exposure, (m/s) s).
+mean of the integrated downwash exposure, (m/s) s). With ``action_repeat`` = k a decision's infos
+are its last step's (an agent that left during it: the step it left in): ``exposure`` and
+``collisions`` are that step's, the ``team_*`` figures cover the episode so far
+(``marl_sampling.envs.task`` has the hold's table).
 
 Per step: commands -> fleet (upper vehicles held with zero commands at ``upper_altitude``, done
 agents with zero commands) -> walls -> probes read the true wind (everything the fleet flies

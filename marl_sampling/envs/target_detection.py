@@ -13,6 +13,8 @@ likelihood-ratio tracker (4.2) and search for targets that appear, move and are 
 |             | every vehicle's and every undiscovered target's position / half-width            |
 | Reward      | shared by all agents, see below                                                   |
 | Termination | none (a continuing search); truncation after ``horizon`` steps                    |
+| Decision    | ``action_repeat`` = k steps of ``dt`` per ``step`` (default 1): the action held,   |
+|             | the rewards summed, the last step's observation; ceil(horizon / k) decisions     |
 | Sensor      | ``sensor_model``: the response z of each frame's (4.4) update, see below          |
 
 Observation of each agent, in order (``env.observation_layout`` gives the slices):
@@ -39,7 +41,9 @@ the summed gain, as above.
 
 Infos per agent and step: ``captures``, ``false_declarations``, ``collisions`` (this step),
 ``total_captures``, ``total_false_declarations``, ``coverage`` (fraction of cells seen at least
-once), ``crashed`` (quadrotor mode).
+once), ``crashed`` (quadrotor mode). With ``action_repeat`` = k a decision's infos are its last
+step's: ``captures``, ``false_declarations`` and ``collisions`` count that step, the totals and
+``coverage`` the whole episode so far (``marl_sampling.envs.task`` has the hold's table).
 
 The response z of each kind of report under each ``sensor_model`` (``estimation.lrt`` derives
 both; m = 2.926 for the defaults):

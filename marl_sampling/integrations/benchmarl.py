@@ -10,17 +10,17 @@
                config=ExperimentConfig.get_from_yaml()).run()
 
 A task's config is the env's config overrides (the fields of its config dataclass, as in
-``marl_sampling.make``), and optionally the TorchRL adapter's ``frame_skip`` (env steps per
-decision; ``max_steps`` is then the horizon in decisions, rounded up) and
+``marl_sampling.make``; ``action_repeat`` = k the env steps per decision, ``max_steps`` is then
+the horizon in decisions, ceil(horizon / k)), and optionally the TorchRL adapter's
 ``temperature_reward``; ``get_task()`` / ``get_from_yaml()`` without a path use the env's own
 defaults (there is no yaml inside BenchMARL's package for these tasks). The envs are the TorchRL
 adapter's (``marl_sampling.integrations.torchrl``): already batched, one group ``"agents"``,
 continuous actions in [-1, 1] only (MAPPO, IPPO, MASAC, ISAC, IDDPG, MADDPG, ...), the global
 ``"state"`` given to BenchMARL as its state spec (centralised critics read it), the per-agent
 infos as its info spec (BenchMARL logs them), no action mask. ``max_steps`` is the env's
-``horizon`` (over ``frame_skip``). The agents' ``"mask"`` (agents still acting) is left out of
-the observation spec, so no model reads it; an agent that left sees zeros and gets reward 0
-(black death).
+``horizon`` over ``action_repeat``, rounded up. The agents' ``"mask"`` (agents still acting) is
+left out of the observation spec, so no model reads it; an agent that left sees zeros and gets
+reward 0 (black death).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from marl_sampling.integrations import TEAM_ENV_IDS
 from marl_sampling.integrations.torchrl import GROUP, make_env
 
 #: task config keys that are the TorchRL adapter's options, not env config fields
-ADAPTER_KEYS = ("frame_skip", "temperature_reward")
+ADAPTER_KEYS = ("temperature_reward",)
 
 
 def _base(env: EnvBase):
@@ -74,7 +74,7 @@ class MarlSamplingClass(TaskClass):
 
     def max_steps(self, env: EnvBase) -> int:
         base = _base(env)
-        return -(-int(base.cfg.horizon) // base.frame_skip)
+        return -(-int(base.cfg.horizon) // base.cfg.action_repeat)
 
     def group_map(self, env: EnvBase) -> dict[str, list[str]]:
         return {GROUP: list(_base(env).agent_names)}

@@ -28,17 +28,17 @@ asks for a reset whenever any done entry is True, so while an agent that left si
 copy, each step is followed by a ``_reset`` call with no copy to reset: it returns the last
 step's data and resets nothing (TorchRL keeps its input for those copies anyway).
 
-Frame skip. ``frame_skip=k`` (default 1) makes one TorchRL step up to k steps of the vector env
-under the same action (a learner's decision held for k env steps, TorchRL's ``FrameSkipTransform``
-done on the arrays): the rewards are summed over those steps, observations, flags, infos and the
-state are those of the last one, and the step ends early, for every copy, at a step where any
-copy's episode ends (the vector env steps all copies together). An agent's per-step reward is
-that of the steps it was in its episode (agents that left get 0, as above). Exported policies
-act on every env step; with ``frame_skip`` a smooth deterministic policy acts almost as it did.
+Decision interval. The env's own ``action_repeat=k`` config field (``marl_sampling.envs.task``)
+holds each action for k env steps: one TorchRL step is one decision (rewards summed over the
+held steps, the last step's observation, flags, infos and state; a copy whose episode ends
+inside the hold is not stepped further while the others finish theirs). It is passed with the
+other config fields (``make_env(env_id, B, action_repeat=k)``); the adapter has no frame skip
+of its own, so a policy trained through it is evaluated at the same k (its manifest records
+it, ``eval.run`` builds the env with it).
 
 Temperature reward (``target_detection_v0``). ``temperature_reward=w`` (default 0) adds
 ``-w T / abs(T_0)`` of the agent's cell (the centre of its observed crop) to its reward after
-every env step: a dense, per-agent term that pays for standing on cold cells, where evidence of a
+every decision: a dense, per-agent term that pays for standing on cold cells, where evidence of a
 target accumulates, which is what Algorithm 1 descends (the map is normalised to mean 0, so
 explored, hot ground costs). It is a training aid of the adapter; the env's reward is unchanged.
 
@@ -66,14 +66,7 @@ class TeamTorchRLEnv(EnvBase):
 
     batch_locked = True
 
-    def __init__(
-        self, vec, device="cpu", seed=None, frame_skip: int = 1, temperature_reward: float = 0.0
-    ):
-        if isinstance(frame_skip, bool) or not isinstance(frame_skip, (int, np.integer)):
-            raise ValueError(f"frame_skip must be an integer >= 1, got {frame_skip!r}")
-        if frame_skip < 1:
-            raise ValueError(f"frame_skip must be an integer >= 1, got {frame_skip}")
-        self.frame_skip = int(frame_skip)
+    def __init__(self, vec, device="cpu", seed=None, temperature_reward: float = 0.0):
         w = float(temperature_reward)
         if not np.isfinite(w):
             raise ValueError(f"temperature_reward must be finite, got {temperature_reward!r}")
@@ -250,17 +243,9 @@ class TeamTorchRLEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get((GROUP, "action")).detach().cpu().numpy()
-        total = None
-        for _ in range(self.frame_skip):
-            obs, rewards, terminated, truncated, info = self.vec.step(action)
-            if self._centre is not None:  # -w T / |T_0| of each agent's cell; 0 for agents gone
-                rewards = (
-                    rewards - self.temperature_reward * obs[..., self._centre] * info["active"]
-                )
-            total = rewards if total is None else total + rewards
-            if (~info["active"].any(axis=1)).any():  # a copy's episode ended: stop for all
-                break
-        rewards = total
+        obs, rewards, terminated, truncated, info = self.vec.step(action)
+        if self._centre is not None:  # -w T / |T_0| of each agent's cell; 0 for agents gone
+            rewards = rewards - self.temperature_reward * obs[..., self._centre] * info["active"]
         self._last = self._arrays(obs, info, rewards, terminated, truncated)
         return self._to_td(self._last, with_reward=True)
 
@@ -285,14 +270,11 @@ def make_env(
     num_envs: int,
     device="cpu",
     seed=None,
-    frame_skip: int = 1,
     temperature_reward: float = 0.0,
     **config,
 ) -> TeamTorchRLEnv:
     """A TorchRL env of ``num_envs`` copies of the team env ``env_id`` (``config`` overrides its
-    config fields as in ``marl_sampling.make``; ``frame_skip`` env steps per TorchRL step,
+    config fields as in ``marl_sampling.make``, ``action_repeat`` the decision interval;
     ``temperature_reward`` the adapter's reward term); see the module docstring."""
     vec = team_vec(env_id, num_envs, "disabled", **config)
-    return TeamTorchRLEnv(
-        vec, device=device, seed=seed, frame_skip=frame_skip, temperature_reward=temperature_reward
-    )
+    return TeamTorchRLEnv(vec, device=device, seed=seed, temperature_reward=temperature_reward)
