@@ -156,6 +156,15 @@ def open_interval(value, name: str, low: float, high: float, text: str = "") -> 
     return x
 
 
+def closed_unit_interval(value, name: str) -> float:
+    """A real number in [0, 1] (a discount, a fraction); ``ValueError`` naming ``name``
+    otherwise."""
+    x = finite_scalar(value, name)
+    if not 0.0 <= x <= 1.0:
+        raise ValueError(f"{name} must be in [0, 1], got {x}")
+    return x
+
+
 def substeps(step: float, physics_dt: float, name: str) -> int:
     """Physics steps per env step, ``round(step / physics_dt)`` (at least 1); ``ValueError``
     naming ``name`` above ``MAX_SUBSTEPS``."""

@@ -42,9 +42,10 @@ Observation of each agent, in order:
 | ``time``     | time of day / 24 h, and elapsed fraction of the episode                 |
 
 Infos per agent and step: ``mean_error``, ``max_error`` (over the grid now), ``measurements``
-(kept in the map's window); with ``action_repeat`` = k, those of a decision's last step. At the last step the infos also hold the episode's figures of merit
-of Fig. 5.7: ``space_time_mean_error`` and ``space_time_max_error``, the mapping error over the
-whole space-time grid (``grid_n`` x ``grid_n`` x hourly slices), each slice from every
+(kept in the map's window); with ``action_repeat`` = k, those of a decision's last step. At the
+last step the infos also hold the episode's figures of merit of Fig. 5.7:
+``space_time_mean_error`` and ``space_time_max_error``, the mapping error over the whole
+space-time grid (``grid_n`` x ``grid_n`` x hourly slices), each slice from every
 measurement of the episode, before or after it, whose temporal correlation with it reaches
 ``correlation_threshold`` (``estimation.gp.windowed_errors``).
 

@@ -39,6 +39,19 @@ the team's gain is then the sum of the agents' terms, and an agent's reward no l
 its teammates' gains (credit assignment for learners); the default ``"team"`` gives every agent
 the summed gain, as above.
 
+Shaping (opt-in, ``shaping_weight`` = w > 0; default 0, off): agent i's reward of a decision
+from s to s' also holds w (gamma Phi_i(s') - Phi_i(s)), gamma = ``shaping_gamma`` (0.99), the
+potential-based shaping of Ng, Harada and Russell (1999), which leaves the optimal policies of
+the discounted task unchanged, with one potential per agent (Devlin and Kudenko 2011: the
+Nash equilibria stay those of the task). Phi_i is the evidence toward a declaration in agent
+i's own camera footprint: the mean over its cells of clip(log likelihood ratio / abs(T_0), 0,
+1), i.e. of the temperature on its way from 0 to T_0, clipped (``footprint_evidence``). It pays
+an agent for bringing its frame onto evidence and for the evidence its frames build there; a
+declaration resets those cells, giving back at most w against the capture's +1. It is taken
+per decision (``envs.task.shaped``), so that the discounted shaping of an episode telescopes
+to w (gamma^D Phi(s_D) - Phi(s_0)) over its D decisions at any ``action_repeat``. The infos,
+and so the leaderboard's metrics, do not see it.
+
 Infos per agent and step: ``captures``, ``false_declarations``, ``collisions`` (this step),
 ``total_captures``, ``total_false_declarations``, ``coverage`` (fraction of cells seen at least
 once), ``crashed`` (quadrotor mode). With ``action_repeat`` = k a decision's infos are its last
@@ -102,6 +115,7 @@ from marl_sampling._validation import (
     Cost,
     check_cost,
     check_magnitudes,
+    closed_unit_interval,
     documented_fields,
     finite_scalar,
     flag,
@@ -237,6 +251,12 @@ class TargetDetectionConfig:
     action_repeat: int = 1
     """k, the decision interval: each action is held for k steps of ``dt`` (rewards summed,
     the last step's observation; ``envs.task``). 1: a decision every step."""
+    shaping_weight: float = 0.0
+    """w >= 0: adds the potential-based shaping w (gamma Phi_i(s') - Phi_i(s)) to agent i's
+    reward per decision (``envs.task.shaped``), Phi_i the tracker's evidence in its camera
+    footprint (module docstring); 0 (default): off, the episodes unchanged."""
+    shaping_gamma: float = 0.99
+    """gamma in [0, 1], the discount per decision the shaping assumes (the learner's)."""
 
     def __post_init__(self):
         positive_int(self.action_repeat, "action_repeat")
@@ -271,8 +291,10 @@ class TargetDetectionConfig:
         odd_positive_int(self.crop, "crop")
         neighbours(self.n_neighbours, self.n_vehicles)
         one_of(self.info_gain_sharing, "info_gain_sharing", INFO_GAIN_SHARING)
-        for name in ("false_declaration_cost", "collision_cost", "info_gain_weight"):
+        for name in ("false_declaration_cost", "collision_cost", "info_gain_weight",
+                     "shaping_weight"):  # fmt: skip
             non_negative(getattr(self, name), name)
+        closed_unit_interval(self.shaping_gamma, "shaping_gamma")
         one_of(self.sensor_model, "sensor_model", SENSOR_MODELS)
         one_of(self.target_motion, "target_motion", KINDS)
         try:
@@ -404,6 +426,40 @@ def observations_batch(
                 o[base + 2 * q] = (state[best, 0] - state[i, 0]) * pos_scale
                 o[base + 2 * q + 1] = (state[best, 1] - state[i, 1]) * pos_scale
                 o[base + 2 * K + q] = 1.0
+
+
+@njit(cache=True)
+def footprint_evidence(P, lo, dx, centres, radii, scale, out):
+    """Fill out (B, N) with each camera footprint's mean evidence toward a declaration: over
+    the cells of map P (B, n, n) whose centres lie within radius radii[b, i] of centres[b, i]
+    (m; the cell under the centre when none does), the mean of clip(P scale, 0, 1), scale =
+    1 / abs(T_0): 0 where the log likelihood ratio is at most 0 (T >= 0), 1 where it has
+    reached the detection threshold (T <= T_0). lo, dx: the domain's lower edge and the cell
+    size (m)."""
+    B, n = P.shape[0], P.shape[1]
+    N = centres.shape[1]
+    for b in range(B):
+        for i in range(N):
+            cx, cy, r = centres[b, i, 0], centres[b, i, 1], radii[b, i]
+            x0 = max(int(math.floor((cx - r - lo) / dx)), 0)
+            x1 = min(int(math.floor((cx + r - lo) / dx)), n - 1)
+            y0 = max(int(math.floor((cy - r - lo) / dx)), 0)
+            y1 = min(int(math.floor((cy + r - lo) / dx)), n - 1)
+            total = 0.0
+            count = 0
+            for x in range(x0, x1 + 1):
+                ex = lo + (x + 0.5) * dx - cx
+                for y in range(y0, y1 + 1):
+                    ey = lo + (y + 0.5) * dx - cy
+                    if ex * ex + ey * ey <= r * r:
+                        total += min(max(P[b, x, y] * scale, 0.0), 1.0)
+                        count += 1
+            if count == 0:
+                x = min(max(int(math.floor((cx - lo) / dx)), 0), n - 1)
+                y = min(max(int(math.floor((cy - lo) / dx)), 0), n - 1)
+                total = min(max(P[b, x, y] * scale, 0.0), 1.0)
+                count = 1
+            out[b, i] = total / count
 
 
 @njit(cache=True)
@@ -752,6 +808,18 @@ class Task:
             "crashed": self._crashed.any(axis=1),
         }
         return {k: np.repeat(np.asarray(v)[:, None], N, axis=1) for k, v in team.items()}
+
+    def potential(self) -> np.ndarray:
+        """(B, N) float64: Phi_i, the evidence in agent i's camera footprint now
+        (``footprint_evidence``), the potential of ``shaping_weight``."""
+        c = self.cfg
+        centres, radii = self._footprints()
+        out = np.empty(self.active.shape)
+        footprint_evidence(
+            self.P, -c.half_width, self.trackers[0].dx, centres, radii, 1.0 / abs(c.threshold),
+            out,
+        )  # fmt: skip
+        return out
 
     def state(self) -> np.ndarray:
         """(B, S) float32: temperature map / abs(T_0), vehicles' and targets' xy / half-width."""

@@ -30,6 +30,11 @@ k = 1 a decision is one step, through the very calls of the unheld step (the sam
 for bit). Holding the action for k steps and summing the rewards is exactly what stepping the
 k = 1 env k times with the same action and adding its rewards gives
 (``tests/test_action_repeat.py``).
+
+Shaping. A config with ``shaping_weight`` = w > 0 (``target_detection_v0``; docs/training.md
+says why the other team envs have none) adds w (gamma Phi_i(s') - Phi_i(s)) to agent i's
+reward of each decision from s to s' (``shaped``; Phi the task's ``potential()``, gamma the
+config's ``shaping_gamma``, per decision), which telescopes over an episode whatever k is.
 """
 
 from __future__ import annotations
@@ -76,6 +81,14 @@ class BatchedTask(Protocol):
     def state(self) -> np.ndarray: ...
 
 
+class ShapedTask(BatchedTask, Protocol):
+    """A task whose config can turn on potential-based shaping (``shaping_weight``,
+    ``shaping_gamma``): ``potential()`` (B, N) float64, each agent's Phi of its copy's state
+    now (``shaped``)."""
+
+    def potential(self) -> np.ndarray: ...
+
+
 class Decision(NamedTuple):
     """One decision's outputs (``held_step``): rewards (B, N), terminated, truncated (B, N),
     observations (B, N, D), infos {key: (B, N)}."""
@@ -89,8 +102,33 @@ class Decision(NamedTuple):
 
 def held_step(task: BatchedTask, actions: np.ndarray) -> Decision:
     """One decision of ``task``: ``actions`` (B, N, A) held for ``task.cfg.action_repeat`` = k
-    steps (the module docstring's table). With k = 1, ``task.step(actions)`` and the outputs
-    after it. With k > 1, step j runs the copies still in their episode (``live``); an agent's
+    steps (the module docstring's table), plus the potential-based shaping where the config
+    turns it on (``shaping_weight`` > 0, ``shaped``)."""
+    w = getattr(task.cfg, "shaping_weight", 0.0)
+    if not w:
+        return _held(task, actions)
+    phi = task.potential()
+    was = task.active.copy()
+    out = _held(task, actions)
+    return out._replace(rewards=shaped(out.rewards, was, phi, task.potential(), task.cfg))
+
+
+def shaped(rewards, active, phi, phi_next, cfg) -> np.ndarray:
+    """``rewards`` (B, N) plus w (gamma Phi(s') - Phi(s)) for the agents ``active`` at the
+    decision's start (w = ``cfg.shaping_weight``, gamma = ``cfg.shaping_gamma``, ``phi`` and
+    ``phi_next`` (B, N) the task's ``potential()`` before and after the decision): Ng, Harada
+    and Russell's (1999) potential-based shaping, one potential per agent (Devlin and Kudenko
+    2011). It is taken per decision, with gamma the discount per decision, so that the
+    discounted sum over an episode of D decisions telescopes to w (gamma^D Phi(s_D) - Phi(s_0))
+    at any ``action_repeat`` (a learner that discounts each of the k env steps by g sets gamma
+    = g^k)."""
+    F = cfg.shaping_weight * (cfg.shaping_gamma * phi_next - phi)
+    return np.where(active, rewards + F, rewards)
+
+
+def _held(task: BatchedTask, actions: np.ndarray) -> Decision:
+    """The decision without shaping. With k = 1, ``task.step(actions)`` and the outputs after
+    it. With k > 1, step j runs the copies still in their episode (``live``); an agent's
     reward is added where it was active before the step; an agent that leaves before the last
     step keeps its observation and infos of the step it left in."""
     k = task.cfg.action_repeat
