@@ -85,6 +85,7 @@ SIZES = {
     "horizon": (1, 8),
     "substeps": (1, 6),
     "n_neighbours": (0, 5),
+    "action_repeat": (1, 4),
 }
 CHOICES = {
     "target_motion": KINDS,
