@@ -13,6 +13,8 @@ likelihood-ratio tracker (4.2) and search for targets that appear, move and are 
 |             | every vehicle's and every undiscovered target's position / half-width            |
 | Reward      | shared by all agents, see below                                                   |
 | Termination | none (a continuing search); truncation after ``horizon`` steps                    |
+| Decision    | ``action_repeat`` = k steps of ``dt`` per ``step`` (default 1): the action held,   |
+|             | the rewards summed, the last step's observation; ceil(horizon / k) decisions     |
 | Sensor      | ``sensor_model``: the response z of each frame's (4.4) update, see below          |
 
 Observation of each agent, in order (``env.observation_layout`` gives the slices):
@@ -37,9 +39,24 @@ the team's gain is then the sum of the agents' terms, and an agent's reward no l
 its teammates' gains (credit assignment for learners); the default ``"team"`` gives every agent
 the summed gain, as above.
 
+Shaping (opt-in, ``shaping_weight`` = w > 0; default 0, off): agent i's reward of a decision
+from s to s' also holds w (gamma Phi_i(s') - Phi_i(s)), gamma = ``shaping_gamma`` (0.99), the
+potential-based shaping of Ng, Harada and Russell (1999), which leaves the optimal policies of
+the discounted task unchanged, with one potential per agent (Devlin and Kudenko 2011: the
+Nash equilibria stay those of the task). Phi_i is the evidence toward a declaration in agent
+i's own camera footprint: the mean over its cells of clip(log likelihood ratio / abs(T_0), 0,
+1), i.e. of the temperature on its way from 0 to T_0, clipped (``footprint_evidence``). It pays
+an agent for bringing its frame onto evidence and for the evidence its frames build there; a
+declaration resets those cells, giving back at most w against the capture's +1. It is taken
+per decision (``envs.task.shaped``), so that the discounted shaping of an episode telescopes
+to w (gamma^D Phi(s_D) - Phi(s_0)) over its D decisions at any ``action_repeat``. The infos,
+and so the leaderboard's metrics, do not see it.
+
 Infos per agent and step: ``captures``, ``false_declarations``, ``collisions`` (this step),
 ``total_captures``, ``total_false_declarations``, ``coverage`` (fraction of cells seen at least
-once), ``crashed`` (quadrotor mode).
+once), ``crashed`` (quadrotor mode). With ``action_repeat`` = k a decision's infos are its last
+step's: ``captures``, ``false_declarations`` and ``collisions`` count that step, the totals and
+``coverage`` the whole episode so far (``marl_sampling.envs.task`` has the hold's table).
 
 The response z of each kind of report under each ``sensor_model`` (``estimation.lrt`` derives
 both; m = 2.926 for the defaults):
@@ -98,6 +115,7 @@ from marl_sampling._validation import (
     Cost,
     check_cost,
     check_magnitudes,
+    closed_unit_interval,
     documented_fields,
     finite_scalar,
     flag,
@@ -120,6 +138,7 @@ from marl_sampling.envs._common import (
     planar_velocity,
     spawn_streams,
 )
+from marl_sampling.envs.task import copies_kept
 from marl_sampling.estimation.lrt import (
     FALSE_HIT,
     MISS,
@@ -136,6 +155,7 @@ from marl_sampling.estimation.lrt import (
 )
 from marl_sampling.fleet import (
     DYNAMICS,
+    FLEET_STACK_ARRAYS,
     Fleet,
     FleetConfig,
     FleetStack,
@@ -228,8 +248,18 @@ class TargetDetectionConfig:
     """quadrotor mode: each vehicle flies in the others' rotor downwash."""
     fleet_overrides: dict = field(default_factory=dict, hash=False, compare=False)
     """further ``FleetConfig`` fields (quadrotor mode: physics_dt, gains, ...)."""
+    action_repeat: int = 1
+    """k, the decision interval: each action is held for k steps of ``dt`` (rewards summed,
+    the last step's observation; ``envs.task``). 1: a decision every step."""
+    shaping_weight: float = 0.0
+    """w >= 0: adds the potential-based shaping w (gamma Phi_i(s') - Phi_i(s)) to agent i's
+    reward per decision (``envs.task.shaped``), Phi_i the tracker's evidence in its camera
+    footprint (module docstring); 0 (default): off, the episodes unchanged."""
+    shaping_gamma: float = 0.99
+    """gamma in [0, 1], the discount per decision the shaping assumes (the learner's)."""
 
     def __post_init__(self):
+        positive_int(self.action_repeat, "action_repeat")
         check_magnitudes(self, scales=("half_width", "max_speed", "threshold"))
         positive_int(self.n_vehicles, "n_vehicles")
         positive_int(self.n_targets, "n_targets")
@@ -261,8 +291,10 @@ class TargetDetectionConfig:
         odd_positive_int(self.crop, "crop")
         neighbours(self.n_neighbours, self.n_vehicles)
         one_of(self.info_gain_sharing, "info_gain_sharing", INFO_GAIN_SHARING)
-        for name in ("false_declaration_cost", "collision_cost", "info_gain_weight"):
+        for name in ("false_declaration_cost", "collision_cost", "info_gain_weight",
+                     "shaping_weight"):  # fmt: skip
             non_negative(getattr(self, name), name)
+        closed_unit_interval(self.shaping_gamma, "shaping_gamma")
         one_of(self.sensor_model, "sensor_model", SENSOR_MODELS)
         one_of(self.target_motion, "target_motion", KINDS)
         try:
@@ -394,6 +426,40 @@ def observations_batch(
                 o[base + 2 * q] = (state[best, 0] - state[i, 0]) * pos_scale
                 o[base + 2 * q + 1] = (state[best, 1] - state[i, 1]) * pos_scale
                 o[base + 2 * K + q] = 1.0
+
+
+@njit(cache=True)
+def footprint_evidence(P, lo, dx, centres, radii, scale, out):
+    """Fill out (B, N) with each camera footprint's mean evidence toward a declaration: over
+    the cells of map P (B, n, n) whose centres lie within radius radii[b, i] of centres[b, i]
+    (m; the cell under the centre when none does), the mean of clip(P scale, 0, 1), scale =
+    1 / abs(T_0): 0 where the log likelihood ratio is at most 0 (T >= 0), 1 where it has
+    reached the detection threshold (T <= T_0). lo, dx: the domain's lower edge and the cell
+    size (m)."""
+    B, n = P.shape[0], P.shape[1]
+    N = centres.shape[1]
+    for b in range(B):
+        for i in range(N):
+            cx, cy, r = centres[b, i, 0], centres[b, i, 1], radii[b, i]
+            x0 = max(int(math.floor((cx - r - lo) / dx)), 0)
+            x1 = min(int(math.floor((cx + r - lo) / dx)), n - 1)
+            y0 = max(int(math.floor((cy - r - lo) / dx)), 0)
+            y1 = min(int(math.floor((cy + r - lo) / dx)), n - 1)
+            total = 0.0
+            count = 0
+            for x in range(x0, x1 + 1):
+                ex = lo + (x + 0.5) * dx - cx
+                for y in range(y0, y1 + 1):
+                    ey = lo + (y + 0.5) * dx - cy
+                    if ex * ex + ey * ey <= r * r:
+                        total += min(max(P[b, x, y] * scale, 0.0), 1.0)
+                        count += 1
+            if count == 0:
+                x = min(max(int(math.floor((cx - lo) / dx)), 0), n - 1)
+                y = min(max(int(math.floor((cy - lo) / dx)), 0), n - 1)
+                total = min(max(P[b, x, y] * scale, 0.0), 1.0)
+                count = 1
+            out[b, i] = total / count
 
 
 @njit(cache=True)
@@ -543,13 +609,30 @@ class Task:
         self.captured_xy[i] = []
         self.active[i] = True
 
-    def step(self, actions: np.ndarray):
-        """One step of every copy; actions (B, N, 2) float64, checked finite (fractions of
-        v_max). Returns rewards (B, N), terminated, truncated (B, N)."""
-        c = self.cfg
-        B, N = self.active.shape
+    def step(self, actions: np.ndarray, live: np.ndarray | None = None):
+        """One step of the copies of ``live`` (B,) bool (None: every copy); actions (B, N, 2)
+        float64, checked finite (fractions of v_max). Returns rewards (B, N), terminated,
+        truncated (B, N). A copy outside ``live`` is left as it was (``BatchedTask``): the
+        kernels run over every copy, and ``task.copies_kept`` puts its rows and generators
+        back; its declarations and rolling targets, which are stepped copy by copy, are not
+        run."""
         if not self._has_streams.all():
             raise ValueError("every copy must be reset (reset_copy) before a step")
+        if live is None or live.all():
+            return self._step(actions, None)
+        kept = [(self, name, 1) for name in self._COPY_ARRAYS]
+        if self.stack is not None:
+            kept += [(self.stack, name, 1) for name in FLEET_STACK_ARRAYS]
+        with copies_kept(~live, kept, self.rngs, [(self.fleets, "time"), (self.fleets, "wind")]):
+            return self._step(actions, live)
+
+    #: the arrays of a copy's state that a step writes (``step``'s ``live``)
+    _COPY_ARRAYS = ("P", "seen", "target_xy", "vehicles", "t", "totals", "last", "_crashed",
+                    "active")  # fmt: skip
+
+    def _step(self, actions: np.ndarray, live):
+        c = self.cfg
+        B, N = self.active.shape
         cmd = planar_velocity(actions, c.max_speed)
         if c.dynamics == "kinematic":
             kinematic_advance(self.vehicles, saturate_commands(cmd, c.max_speed), c.dt)
@@ -559,7 +642,7 @@ class Task:
             self.stack.advance(cmd, c.dt)
             self._crashed[:] = self.stack.crashed
         confine(self.vehicles, c.bounds)  # agents stay in Omega (4.3)
-        self._move_targets()
+        self._move_targets(live)
         centres, radii = self._footprints()
         gain = np.zeros((B, N))  # each vehicle's expected information gain
         # the frame's draws, as camera.observe makes them (each copy's uniforms, then its
@@ -588,7 +671,8 @@ class Task:
             gain[:] = expected_information_gain(q, c.p_detect, c.p_false)
         tops = self._update_trackers(centres, radii)
         captures, false = np.zeros(B, np.int64), np.zeros(B, np.int64)
-        for i in np.flatnonzero(tops > -c.threshold):  # T < T_0 somewhere: declare
+        declaring = tops > -c.threshold if live is None else (tops > -c.threshold) & live
+        for i in np.flatnonzero(declaring):  # T < T_0 somewhere: declare
             captures[i], false[i] = self._declare(int(i))
             tops[i] = self.P[i].max()
         predict_maps(self.P, self._diffuser, tops, self.threaded)  # ADI, 4.2.2
@@ -609,7 +693,7 @@ class Task:
         self.active &= ~truncated
         return reward, np.zeros((B, N), np.bool_), truncated
 
-    def _move_targets(self):
+    def _move_targets(self, live=None):
         c = self.cfg
         if c.target_motion == "random_walk":  # each copy's draws, then one kernel for all
             steps = self._steps
@@ -618,7 +702,8 @@ class Task:
             reflected_walk(self.target_xy.reshape(-1, 2), steps.reshape(-1, 2), *c.bounds)
             return
         for i, targets in enumerate(self.targets):
-            targets.step(c.dt, self.rngs[i]["targets"])
+            if live is None or live[i]:
+                targets.step(c.dt, self.rngs[i]["targets"])
 
     def _footprints(self):
         c = self.cfg
@@ -723,6 +808,18 @@ class Task:
             "crashed": self._crashed.any(axis=1),
         }
         return {k: np.repeat(np.asarray(v)[:, None], N, axis=1) for k, v in team.items()}
+
+    def potential(self) -> np.ndarray:
+        """(B, N) float64: Phi_i, the evidence in agent i's camera footprint now
+        (``footprint_evidence``), the potential of ``shaping_weight``."""
+        c = self.cfg
+        centres, radii = self._footprints()
+        out = np.empty(self.active.shape)
+        footprint_evidence(
+            self.P, -c.half_width, self.trackers[0].dx, centres, radii, 1.0 / abs(c.threshold),
+            out,
+        )  # fmt: skip
+        return out
 
     def state(self) -> np.ndarray:
         """(B, S) float32: temperature map / abs(T_0), vehicles' and targets' xy / half-width."""
