@@ -160,7 +160,6 @@ def test_recorded_episodes_under_another_numerics_setting(setting):
     assert digests == [recorded.load(e)[n]["digest"] for e, n in CROSS_CASES]
 
 
-
 def entry_modules() -> list[str]:
     """The modules a user runs with ``python -m`` (the ``marl-sampling`` commands' modules)."""
     from marl_sampling.cli import COMMANDS
