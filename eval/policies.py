@@ -285,12 +285,37 @@ class MLPPolicy:
         return {a: out[i] for i, a in enumerate(agents)}
 
 
+def shipped_policies_dir() -> pathlib.Path | None:
+    """The folder of the policy directories this distribution ships: ``eval/shipped_policies``
+    of an installed wheel (``pyproject.toml`` maps ``policies/`` there), else ``policies/`` of
+    the checkout this package runs from; None when neither exists."""
+    here = pathlib.Path(__file__).resolve().parent
+    for folder in (here / "shipped_policies", here.parent / "policies"):
+        if folder.is_dir():
+            return folder
+    return None
+
+
+def shipped_policy_hint(path) -> str:
+    """For a policy directory ``path`` that does not exist: where the shipped policy of the same
+    name is, as a SPEC to pass (``policy:/.../td_ippo_bc``), or "" when none is."""
+    folder = shipped_policies_dir()
+    name = pathlib.PurePath(path).name
+    if folder is None or not name or not (folder / name / "manifest.json").is_file():
+        return ""
+    return f"; the shipped policy {name} is policy:{folder / name}"
+
+
 def read_manifest(root) -> Manifest:
-    """The validated manifest of policy directory ``root`` (``PolicyLoadError`` naming the
-    field that fails)."""
+    """The validated manifest of policy directory ``root``, a path resolved against the working
+    directory (``PolicyLoadError`` naming the field that fails; for a missing directory whose
+    name is a shipped policy's, the error names where that one is)."""
     root = pathlib.Path(root)
     if not root.is_dir():
-        raise PolicyLoadError(f"{root}: not a directory (a policy directory holds manifest.json)")
+        raise PolicyLoadError(
+            f"{root.absolute()}: not a directory (a policy directory holds manifest.json)"
+            + shipped_policy_hint(root)
+        )
     raw = read_regular_file(root, "manifest.json", MAX_MANIFEST_BYTES)
     path = root / "manifest.json"
     try:

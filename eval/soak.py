@@ -105,7 +105,13 @@ class Setting(NamedTuple):
 def load_settings(path=SETTINGS_FILE) -> dict[str, Setting]:
     """The settings of ``path`` (``eval/soak.toml``) by id, in the file's order."""
     out = {}
-    for raw in tomllib.loads(pathlib.Path(path).read_text()).get("settings", []):
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"the soak settings {path} do not exist: this installation lacks its package data; "
+            "reinstall marl_sampling from a wheel or a checkout (pip install .)"
+        )
+    for raw in tomllib.loads(path.read_text()).get("settings", []):
         missing = {"id", "env", "config"} - set(raw)
         if missing:
             raise ValueError(f"{path}: setting {raw.get('id', '?')} lacks {sorted(missing)}")

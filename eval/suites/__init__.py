@@ -36,8 +36,22 @@ class Scenario:
         return Scenario(self.id, self.env, len(seeds), seeds, self.config, self.suite)
 
 
+class SuiteFolderError(ValueError):
+    """The suite folder is missing or holds no suite: an installation without its package data
+    (a ``ValueError``, so that every tool reports it as a message and exits 2)."""
+
+
 def suite_names() -> list[str]:
-    return sorted(p.stem for p in SUITE_DIR.glob("*.toml"))
+    """The names of the suites in ``SUITE_DIR``; ``SuiteFolderError`` naming the folder when it
+    is missing or holds none."""
+    names = sorted(p.stem for p in SUITE_DIR.glob("*.toml"))
+    if not names:
+        state = "holds no suite (*.toml)" if SUITE_DIR.is_dir() else "does not exist"
+        raise SuiteFolderError(
+            f"the suite folder {SUITE_DIR} {state}: this installation lacks its package data; "
+            "reinstall marl_sampling from a wheel or a checkout (pip install .)"
+        )
+    return names
 
 
 def load_suite(name: str) -> list[Scenario]:
