@@ -175,10 +175,12 @@ def _read_safetensors(raw: bytes, path) -> dict:
             f"{path} is not a safetensors file (refusing it: pickled or torch.save weights can "
             "run code when loaded; export the weights with safetensors)"
         )
+    from marl_sampling._extras import needs_extra
+
+    with needs_extra("reading a policy directory's weights", "eval"):
+        from safetensors.numpy import load
     try:
         json.loads(header)
-        from safetensors.numpy import load
-
         return load(raw)
     except Exception as err:  # noqa: BLE001 - any parse failure is a refusal
         raise PolicyLoadError(f"{path}: malformed safetensors file ({err})") from None

@@ -22,9 +22,11 @@ def record(env, policy, seed: int, out, max_steps=None, every: int = 1, fps=None
     """Play one episode of ``env`` (made with ``render_mode="rgb_array"``) under ``policy`` from
     ``reset(seed)`` and write every ``every``-th frame (the first and the last always) to
     ``out``; returns the number of frames written."""
-    import imageio.v2 as imageio
-
     from eval.rollout import rollout
+    from marl_sampling._extras import needs_extra
+
+    with needs_extra("recording a video", "render"):
+        import imageio.v2 as imageio
 
     out = pathlib.Path(out)
     if out.suffix.lower() not in FORMATS:

@@ -1,4 +1,6 @@
-"""SuperSuit + stable-baselines3: one PPO policy shared by every agent (parameter sharing)."""
+"""SuperSuit + stable-baselines3: one PPO policy shared by every agent (parameter sharing).
+
+Needs the ``train`` extra: ``pip install '.[train]' --constraint constraints.txt``."""
 
 import supersuit as ss
 import torch

@@ -1,5 +1,7 @@
 """TorchRL: the batched adapter (B copies in TorchRL's multi-agent layout) and TorchRL's own
-PettingZooWrapper around the PettingZoo env; both pass TorchRL's check_env_specs."""
+PettingZooWrapper around the PettingZoo env; both pass TorchRL's check_env_specs.
+
+Needs the ``marl`` extra: ``pip install '.[marl]' --constraint constraints.txt``."""
 
 import torch
 from torchrl.envs import PettingZooWrapper

@@ -77,16 +77,34 @@ def main(argv=None) -> int:
         return 2
     try:
         module = load(command)
+        if command == "demo":
+            if rest:
+                print("marl-sampling demo takes no arguments", file=sys.stderr)
+                return 2
+            return module.main()
+        result = module.main(rest)
     except ImportError as err:
-        print(f"marl-sampling {command}: {err}", file=sys.stderr)
+        message = missing_dependency(err)
+        if message is None:
+            raise
+        print(f"marl-sampling {command}: {message}", file=sys.stderr)
         return 2
-    if command == "demo":
-        if rest:
-            print("marl-sampling demo takes no arguments", file=sys.stderr)
-            return 2
-        return module.main()
-    result = module.main(rest)
     return 0 if result is None else int(result)
+
+
+def missing_dependency(err: ImportError) -> str | None:
+    """What to print for ``err``: a missing optional dependency with the extra that provides it
+    (``marl_sampling._extras``), a shadowed module (``load``) as it is; None for an import
+    error of this distribution's own code (a bug: its traceback is kept)."""
+    from marl_sampling._extras import OWN_PACKAGES, install_hint
+
+    text = str(err)
+    name = getattr(err, "name", None)
+    if not isinstance(err, ModuleNotFoundError):
+        return text if "shadows it" in text else None
+    if not name or name.split(".")[0] in OWN_PACKAGES:
+        return None
+    return text if "extra" in text else f"{text}; {install_hint(name)}"
 
 
 if __name__ == "__main__":

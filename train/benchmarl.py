@@ -61,7 +61,10 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from benchmarl.experiment.callback import Callback
+from marl_sampling._extras import needs_extra
+
+with needs_extra("train.benchmarl", "marl"):
+    from benchmarl.experiment.callback import Callback
 
 from train import common
 

@@ -10,6 +10,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
+from marl_sampling._extras import needs_extra
 from marl_sampling._validation import renamed_keywords, reset_options, seed_value
 
 
@@ -90,8 +91,9 @@ def spawn_streams(seed, names):
 
 def offscreen_figure(figsize=(5, 5), dpi=80):
     """A matplotlib Figure on an Agg canvas (no display, no pyplot state)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    with needs_extra("rendering", "render"):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
 
     fig = Figure(figsize=figsize, dpi=dpi)
     FigureCanvasAgg(fig)
@@ -179,8 +181,9 @@ def human_figure(figsize):
     import os
     import warnings
 
-    import matplotlib
-    import matplotlib.pyplot as plt
+    with needs_extra("render_mode='human'", "render"):
+        import matplotlib
+        import matplotlib.pyplot as plt
 
     backend = matplotlib.get_backend().lower()
     headless = sys.platform.startswith("linux") and not (

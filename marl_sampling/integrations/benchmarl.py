@@ -28,9 +28,12 @@ from __future__ import annotations
 import copy
 from collections.abc import Callable
 
-from benchmarl.environments.common import Task, TaskClass
-from torchrl.data import Composite
-from torchrl.envs import EnvBase
+from marl_sampling._extras import needs_extra
+
+with needs_extra("marl_sampling.integrations.benchmarl", "marl"):
+    from benchmarl.environments.common import Task, TaskClass
+    from torchrl.data import Composite
+    from torchrl.envs import EnvBase
 
 from marl_sampling.integrations import TEAM_ENV_IDS
 from marl_sampling.integrations.torchrl import GROUP, make_env

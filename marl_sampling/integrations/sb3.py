@@ -47,7 +47,11 @@ import time
 
 import numpy as np
 from gymnasium import spaces
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from marl_sampling._extras import needs_extra
+
+with needs_extra("marl_sampling.integrations.sb3", "train"):
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from marl_sampling.integrations import autoreset_name, team_vec
 

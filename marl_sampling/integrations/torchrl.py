@@ -51,10 +51,14 @@ copy's generators. ``set_seed`` returns ``s + B``, the first seed of a next, dis
 from __future__ import annotations
 
 import numpy as np
-import torch
-from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
-from torchrl.envs import EnvBase
+
+from marl_sampling._extras import needs_extra
+
+with needs_extra("marl_sampling.integrations.torchrl", "marl"):
+    import torch
+    from tensordict import TensorDict, TensorDictBase
+    from torchrl.data import Bounded, Categorical, Composite, Unbounded
+    from torchrl.envs import EnvBase
 
 from marl_sampling.integrations import autoreset_name, team_vec
 
