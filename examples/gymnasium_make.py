@@ -6,6 +6,7 @@ import gymnasium
 env = gymnasium.make("marl_sampling:marl_sampling/QuadrotorWind-v0", task="hover", horizon=100)
 print(env.spec.id, "max_episode_steps:", env.spec.max_episode_steps)
 observation, info = env.reset(seed=0)
+env.action_space.seed(0)  # the random actions too: the same return every run
 total, steps, done = 0.0, 0, False
 while not done:
     observation, reward, terminated, truncated, info = env.step(env.action_space.sample())

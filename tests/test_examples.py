@@ -1,4 +1,4 @@
-"""Every script of examples/ runs to its end and prints what it reports."""
+"""Every script of examples/ runs to its end, prints what it reports, and prints the same twice."""
 
 import pathlib
 import subprocess
@@ -24,13 +24,8 @@ def test_every_example_is_checked():
 TRAINS = {"sb3_supersuit.py"}  # marked slow: it trains
 
 
-@pytest.mark.parametrize(
-    "path",
-    [pytest.param(p, marks=pytest.mark.slow) if p.name in TRAINS else p for p in EXAMPLES],
-    ids=lambda p: p.name,
-)
-def test_example_runs(path):
-    done = subprocess.run(
+def run_example(path) -> subprocess.CompletedProcess:
+    return subprocess.run(
         [sys.executable, str(path)],
         cwd=ROOT,
         env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"},
@@ -38,5 +33,24 @@ def test_example_runs(path):
         text=True,
         timeout=300,
     )
-    assert done.returncode == 0, done.stderr[-3000:]
-    assert EXPECTED[path.name] in done.stdout
+
+
+@pytest.mark.parametrize(
+    "path",
+    [pytest.param(p, marks=pytest.mark.slow) if p.name in TRAINS else p for p in EXAMPLES],
+    ids=lambda p: p.name,
+)
+def test_example_runs(path):
+    """Each example is seeded end to end (the env, its action spaces, the learner): two runs
+    print the same text, numbers included."""
+    first, second = run_example(path), run_example(path)
+    for done in (first, second):
+        assert done.returncode == 0, done.stderr[-3000:]
+    assert EXPECTED[path.name] in first.stdout
+    assert any(c.isdigit() for c in first.stdout)
+    assert printed(first.stdout) == printed(second.stdout)
+
+
+def printed(stdout: str) -> list[str]:
+    """The lines an example prints, without TorchRL's log lines (they carry a timestamp)."""
+    return [line for line in stdout.splitlines() if "[torchrl][" not in line]
