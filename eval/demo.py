@@ -1,7 +1,8 @@
 """``make demo``: the smoke leaderboard, then the flight demos, with their figures.
 
 1. ``python -m eval.leaderboard --suite smoke`` with every baseline and every shipped learned
-   policy (``policies/*/manifest.json``), printing the table; files in ``out/leaderboard``.
+   policy (``policies/*/manifest.json``, ``eval.policies.shipped_policies_dir``), printing the
+   table; files in ``out/leaderboard``.
 2. The waypoint-holding experiment of Fig. 3.4, and a fleet of ten 6-DOF quadrotors, each flown
    by the feedback-linearization controller, nine circling in a rotating ring at 2 m and one
    sweeping across it at 3 m, in a 3 m/s wind with Dryden gusts and each other's downwash.
@@ -63,7 +64,15 @@ def fleet_ring(seconds: float = 30.0, dt: float = 0.05) -> dict:
     }
 
 
-def main() -> int:
+def main(argv=None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="marl-sampling demo",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.parse_args(argv)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -71,9 +80,11 @@ def main() -> int:
     from eval.experiments.flight import waypoint_hold_in_wind
     from eval.figures import get
     from eval.leaderboard import build, markdown
+    from eval.policies import shipped_policies_dir
 
-    shipped = sorted(str(p.parent) for p in pathlib.Path("policies").glob("*/manifest.json"))
-    policies = baselines.available() + [f"ppo:{p}" for p in shipped]
+    folder = shipped_policies_dir()
+    shipped = sorted(str(p.parent) for p in folder.glob("*/manifest.json")) if folder else []
+    policies = baselines.available() + [f"policy:{p}" for p in shipped]
     print(f"== smoke leaderboard: {', '.join(policies)}")
     # out/leaderboard is the demo's cache: result files an older runner wrote are run again
     board = build("smoke", policies, "out/leaderboard", progress=False, rerun_invalid=True)

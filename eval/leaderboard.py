@@ -94,6 +94,14 @@ def interval_estimates(values) -> dict:
     }
 
 
+def estimate_text(iqm, low, high) -> str:
+    """An estimate with its interval at 3 significant digits, ``"0.104 [0.0625, 0.146]"``
+    (``"-"`` for none): how the tools print a row's IQM and its 95% interval."""
+    if iqm is None:
+        return "-"
+    return f"{iqm:.3g} [{low:.3g}, {high:.3g}]"
+
+
 def safe_name(text: str) -> str:
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in text)
 
@@ -191,13 +199,19 @@ def markdown(rows: list[dict], header: dict) -> str:
             iqm, mean = f"{r['iqm']:.3f}", f"{r['mean']:.3f}"
             ci = f"[{r['ci_low']:.3f}, {r['ci_high']:.3f}]"
         lines.append(
-            f"| {r['scenario']} | {r['policy']} | {r['metric']} | {iqm} | {ci} | {mean} | "
+            f"| {r['scenario']} | {label(r)} | {r['metric']} | {iqm} | {ci} | {mean} | "
             f"{norm} | {episodes} | {'yes' if r['privileged'] else 'no'} |"
         )
     notes = sorted({r["normalised_note"] for r in rows if r.get("normalised_note")})
     if notes:
         lines += ["", "Not normalised: " + "; ".join(notes) + "."]
     return "\n".join(lines) + "\n"
+
+
+def label(row: dict) -> str:
+    """The short name of a row's policy (``eval.policies.policy_label``; a board written before
+    rows had labels: its SPEC)."""
+    return row.get("label") or row["policy"]
 
 
 def plots(rows: list[dict], results: list[dict], out: pathlib.Path) -> list[str]:
@@ -213,7 +227,7 @@ def plots(rows: list[dict], results: list[dict], out: pathlib.Path) -> list[str]
         ]
         if prim:
             fig, ax = plt.subplots(figsize=(6, 3.5))
-            names = [p if len(p) <= 40 else "..." + p[-37:] for p in (r["policy"] for r in prim)]
+            names = [p if len(p) <= 40 else "..." + p[-37:] for p in (label(r) for r in prim)]
             iqm = np.array([r["iqm"] for r in prim])
             err = np.array(
                 [[r["iqm"] - r["ci_low"] for r in prim], [r["ci_high"] - r["iqm"] for r in prim]]
@@ -237,7 +251,7 @@ def plots(rows: list[dict], results: list[dict], out: pathlib.Path) -> list[str]
                         continue
                     n = min(len(e["curves"][key]) for e in eps)
                     mean = np.mean([e["curves"][key][:n] for e in eps], axis=0)
-                    ax.plot(eps[0]["curves"]["step"][:n], mean, label=r["policy"])
+                    ax.plot(eps[0]["curves"]["step"][:n], mean, label=label(r))
                 ax.set_xlabel("step")
                 ax.set_ylabel(key)
                 ax.grid(alpha=0.3)
@@ -282,6 +296,7 @@ CSV_FIELDS = [
     "scenario",
     "env",
     "policy",
+    "label",
     "metric",
     "primary",
     "iqm",
@@ -339,6 +354,7 @@ def _build_locked(
     rerun_invalid, extra_header, verify,
 ) -> dict:  # fmt: skip
     import baselines
+    from eval.policies import policy_labels
     from eval.provenance import git_commit, hardware, versions, write_atomic
     from eval.reference import load_references
     from eval.run import run, run_seeds
@@ -386,8 +402,10 @@ def _build_locked(
             results.append(res)
     rows = [row for res in results for row in rows_for(res)]
     files = {(res["scenario"], res["policy"]): res["runs_file"] for res in results}
+    labels = policy_labels({row["policy"] for row in rows})
     for row in rows:
         row["runs_file"] = files[(row["scenario"], row["policy"])]
+        row["label"] = labels[row["policy"]]
     references = load_references()
     normalise(rows, references)
     header = {

@@ -359,6 +359,36 @@ def policy_dir_of(spec: str) -> str | None:
     return None
 
 
+MAX_LABEL = 60  # characters of a manifest's own ``name`` shown as a label
+
+
+def policy_label(spec: str) -> str:
+    """A short name for ``spec`` on boards and in plots: a baseline's name; for a policy
+    directory its manifest's ``name`` (a string of at most ``MAX_LABEL`` characters, optional)
+    or else the directory's name, with the algorithm that trained it, ``td_ippo_bc (ippo)``; a
+    ``module:callable`` SPEC as it is."""
+    path = policy_dir_of(spec)
+    if path is None:
+        return spec
+    name = pathlib.PurePath(path).name or path
+    try:
+        manifest = read_manifest(path)
+    except PolicyLoadError:
+        return name
+    own = (manifest.model_extra or {}).get("name")
+    if isinstance(own, str) and 0 < len(own.strip()) <= MAX_LABEL:
+        name = own.strip()
+    return f"{name} ({manifest.algo})" if manifest.algo else name
+
+
+def policy_labels(specs) -> dict[str, str]:
+    """``{spec: policy_label(spec)}``, where a label two SPECs share is the SPEC itself (a
+    board's labels tell its policies apart)."""
+    labels = {spec: policy_label(spec) for spec in specs}
+    taken = [label for label in labels.values()]
+    return {spec: label if taken.count(label) == 1 else spec for spec, label in labels.items()}
+
+
 def resolved_config(env_id: str, overrides: dict) -> dict:
     """Every field of env ``env_id``'s config dataclass with ``overrides`` applied."""
     import dataclasses

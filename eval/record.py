@@ -60,7 +60,9 @@ def record(env, policy, seed: int, out, max_steps=None, every: int = 1, fps=None
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
-        prog="marl-sampling record", description=__doc__.split("\n")[0]
+        prog="marl-sampling record",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--scenario", required=True, help="scenario id (eval.run --list)")
     parser.add_argument(

@@ -144,6 +144,20 @@ def run_episode(
     }
 
 
+def summary_text(episodes: list) -> str:
+    """Each metric's IQM over the episodes that did not fail, with its 95% interval, at 3
+    significant digits (``eval.leaderboard.estimate_text``), one line each."""
+    from eval.leaderboard import estimate_text, interval_estimates
+
+    ok = [e for e in episodes if e.get("failure") is None]
+    lines = []
+    for key in sorted({k for e in ok for k in e["metrics"]}):
+        est = interval_estimates([e["metrics"][key] for e in ok if key in e["metrics"]])
+        text = estimate_text(est["iqm"], est["ci_low"], est["ci_high"])
+        lines.append(f"  {key}: IQM {text} (95% CI)")
+    return "\n".join(lines) or "  no episode finished"
+
+
 def summarise(episodes: list) -> dict:
     ok = [e for e in episodes if e.get("failure") is None]
     keys = sorted({k for e in ok for k in e["metrics"]})
@@ -527,9 +541,9 @@ def main(argv=None) -> int:
     except ValueError as err:  # includes PolicyLoadError and ResultFileError
         print(f"error: {err}", file=sys.stderr)
         return 2
-    summary = ", ".join(f"{k} = {v:.4g}" for k, v in result["summary"].items())
     failed = f" ({result['failures']} failed)" if result["failures"] else ""
-    print(f"{args.scenario} / {args.policy}: {len(result['episodes'])} episodes{failed}: {summary}")
+    print(f"{args.scenario} / {args.policy}: {len(result['episodes'])} episodes{failed}")
+    print(summary_text(result["episodes"]))
     print(f"wrote {args.out}")
     return 0
 

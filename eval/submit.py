@@ -85,6 +85,7 @@ def submit(
 
 
 def main(argv=None) -> int:
+    from eval.leaderboard import estimate_text
     from eval.run import add_policy_arguments, sandbox_limits
 
     parser = argparse.ArgumentParser(
@@ -120,7 +121,8 @@ def main(argv=None) -> int:
     rows = [r for r in board["rows"] if r["policy"] == spec and r["primary"]]
     for r in rows:
         failed = f", {r['failures']} failed" if r["failures"] else ""
-        print(f"{r['scenario']}: {r['metric']} IQM {r['iqm']}{failed}")
+        estimate = estimate_text(r["iqm"], r["ci_low"], r["ci_high"])
+        print(f"{r['scenario']}: {r['metric']} IQM {estimate} (95% CI){failed}")
     skipped = [s for s in board["header"]["skipped"] if s.startswith(spec + " on ")]
     for s in skipped:
         print(f"skipped: {s}", file=sys.stderr)

@@ -3,9 +3,13 @@
     marl-sampling run --scenario td-fig4-4 --policy physics_inspired --out runs/pi.json
     marl-sampling leaderboard --suite smoke --policies random --out board/
     marl-sampling record --scenario td-fig4-4 --policy physics_inspired --seed 0 --out td.mp4
+    marl-sampling train benchmarl --algorithm mappo --task target_detection_v0 --out runs/td
+    marl-sampling warmup target_detection_v0
     marl-sampling --help
 
-``marl-sampling COMMAND ARGS`` runs ``python -m MODULE ARGS`` for the module of ``COMMANDS``.
+``marl-sampling COMMAND ARGS`` runs ``python -m MODULE ARGS`` for the module of ``COMMANDS``;
+``marl-sampling train TRAINER ARGS`` the module of ``TRAINERS`` (SB3 PPO or SAC, BenchMARL,
+imitation, RLlib: the flags are the module's own), ``train ppo`` without a TRAINER word.
 The tools live in the top-level packages ``eval`` and ``train`` of this distribution; those
 names are common, so a folder on ``sys.path`` holding its own ``eval/`` or ``train.py`` would
 shadow them under ``python -m``. This command imports the tool and refuses, exit 2 with the
@@ -25,13 +29,22 @@ COMMANDS = {
     "leaderboard": ("eval.leaderboard", "run a suite for several policies and write the board"),
     "submit": ("eval.submit", "evaluate a submitted policy directory and add it to a board"),
     "reference": ("eval.reference", "compute a suite's reference scores"),
-    "train": ("train.ppo", "train an SB3 PPO (parameter sharing) or SAC policy"),
+    "train": ("train.ppo", "train a policy: train [ppo|benchmarl|imitate|rllib] (SB3 default)"),
     "train-rllib": ("train.rllib", "train an RLlib PPO policy, locally or on a Ray cluster"),
     "soak": ("eval.soak", "long randomised runs checking every step's outputs"),
     "perf": ("eval.perf", "speed benchmarks"),
     "figures": ("eval.figures.__main__", "the dissertation's figures"),
     "record": ("eval.record", "record an episode as MP4 or GIF"),
     "demo": ("eval.demo", "the smoke leaderboard and the flight demos (make demo)"),
+    "warmup": ("eval.warmup", "compile the numba kernels of envs ahead of their first use"),
+}
+
+# `marl-sampling train TRAINER ARGS` runs `python -m MODULE ARGS`; without a TRAINER word, ppo
+TRAINERS = {
+    "ppo": "train.ppo",
+    "benchmarl": "train.benchmarl",
+    "imitate": "train.imitate",
+    "rllib": "train.rllib",
 }
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]  # where this distribution's packages are
@@ -47,9 +60,9 @@ def usage() -> str:
     )
 
 
-def load(command: str):
-    """The module of ``command``, checked to be this distribution's own."""
-    module_name = COMMANDS[command][0]
+def load(command: str, module_name: str | None = None):
+    """The module of ``command`` (or ``module_name``), checked to be this distribution's own."""
+    module_name = module_name or COMMANDS[command][0]
     top = module_name.split(".")[0]
     # this distribution's folder first, so that a same-named module elsewhere on sys.path (the
     # working directory under `python -c`, PYTHONPATH) does not win
@@ -75,13 +88,11 @@ def main(argv=None) -> int:
     if command not in COMMANDS:
         print(f"marl-sampling: unknown command {command!r}\n\n{usage()}", file=sys.stderr)
         return 2
+    module_name = None
+    if command == "train":
+        module_name, rest = train_module(rest)
     try:
-        module = load(command)
-        if command == "demo":
-            if rest:
-                print("marl-sampling demo takes no arguments", file=sys.stderr)
-                return 2
-            return module.main()
+        module = load(command, module_name)
         result = module.main(rest)
     except ImportError as err:
         message = missing_dependency(err)
@@ -90,6 +101,22 @@ def main(argv=None) -> int:
         print(f"marl-sampling {command}: {message}", file=sys.stderr)
         return 2
     return 0 if result is None else int(result)
+
+
+def train_module(rest: list) -> tuple[str, list]:
+    """The trainer module of ``marl-sampling train [TRAINER] ARGS`` and the arguments it gets;
+    ``train --help`` (no TRAINER) first lists the trainers."""
+    if rest and rest[0] in TRAINERS:
+        return TRAINERS[rest[0]], rest[1:]
+    if rest[:1] in (["-h"], ["--help"]):
+        names = "|".join(TRAINERS)
+        print(
+            f"marl-sampling train [{names}] ARGS: "
+            + ", ".join(f"{name} runs python -m {mod}" for name, mod in TRAINERS.items())
+            + "; without a trainer, ppo. `marl-sampling train benchmarl --help` and so on give "
+            "each one's flags; train ppo's follow.\n"
+        )
+    return TRAINERS["ppo"], rest
 
 
 def missing_dependency(err: ImportError) -> str | None:

@@ -35,13 +35,37 @@ def test_help_lists_every_command_and_unknown_ones_fail():
     assert cli.main([]) == 2
 
 
-@pytest.mark.parametrize("command", sorted(set(cli.COMMANDS) - {"demo", "train-rllib"}))
-def test_every_command_answers_help(command):
+def _help(argv) -> str:
     out = io.StringIO()
     with contextlib.redirect_stdout(out), pytest.raises(SystemExit) as done:
-        cli.main([command, "--help"])
+        cli.main([*argv, "--help"])
     assert done.value.code == 0
-    assert "--" in out.getvalue()
+    return out.getvalue()
+
+
+@pytest.mark.parametrize("command", sorted(set(cli.COMMANDS) - {"train-rllib"}))
+def test_every_command_answers_help_with_its_whole_first_paragraph(command):
+    import importlib
+
+    text = _help([command])
+    assert "--" in text or command == "demo"
+    doc = importlib.import_module(cli.COMMANDS[command][0]).__doc__
+    first = " ".join(doc.strip().split("\n\n")[0].split())
+    assert first in " ".join(text.split()), f"{command} --help cuts its description"
+
+
+@pytest.mark.parametrize("trainer", sorted(set(cli.TRAINERS) - {"rllib"}))
+def test_train_runs_each_trainer_with_its_own_flags(trainer):
+    text = _help(["train", trainer])
+    assert f"python -m {cli.TRAINERS[trainer]}" in text
+    if trainer == "benchmarl":
+        assert "--algorithm" in text and "gp_coverage_v1" in text
+
+
+def test_train_without_a_trainer_is_ppo_and_lists_the_trainers():
+    text = _help(["train"])
+    assert "marl-sampling train [ppo|benchmarl|imitate|rllib]" in text
+    assert "python -m train.ppo" in text and "--algo" in text
 
 
 def test_run_list_is_eval_run_list():

@@ -69,7 +69,7 @@ class _Tool:
 
 
 def test_the_command_names_the_extra_and_exits_2(monkeypatch, capsys):
-    monkeypatch.setattr(cli, "load", lambda command: _Tool("rliable"))
+    monkeypatch.setattr(cli, "load", lambda *args: _Tool("rliable"))
     assert cli.main(["leaderboard", "--suite", "smoke"]) == 2
     err = capsys.readouterr().err
     assert "marl-sampling leaderboard: No module named 'rliable'" in err
@@ -77,7 +77,7 @@ def test_the_command_names_the_extra_and_exits_2(monkeypatch, capsys):
 
 
 def test_the_command_keeps_the_traceback_of_its_own_missing_module(monkeypatch):
-    monkeypatch.setattr(cli, "load", lambda command: _Tool("eval.no_such_module"))
+    monkeypatch.setattr(cli, "load", lambda *args: _Tool("eval.no_such_module"))
     with pytest.raises(ModuleNotFoundError, match="eval.no_such_module"):
         cli.main(["leaderboard"])
 

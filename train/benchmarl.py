@@ -82,7 +82,8 @@ class Args:
     algorithm: str = "mappo"
     """mappo, ippo, masac or isac (BenchMARL's)"""
     task: str = "target_detection_v0"
-    """team env id (target_detection_v0, proximity_flight_v0, gp_coverage_v0)"""
+    """team env id (target_detection_v0, proximity_flight_v0, gp_coverage_v1 as the suites run
+    it, or gp_coverage_v0, its previous version)"""
     config: list = field(default_factory=list)
     """env config overrides as key=value (values parsed as JSON when they can be)"""
     frames: int = 3_000_000
