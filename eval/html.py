@@ -9,13 +9,21 @@ the per-episode result file where the board has public ones), sortable by clicki
 header (again to reverse); below each table the scenario's plots; above them the provenance
 (suite, commit, hardware, versions, reference commits) and the skipped pairs. Every value is set
 as text (``textContent``), never parsed as HTML: a policy name is a submitter's string.
-``tests/test_board_html.py`` loads the page in headless Chromium.
+Policies are shown by their short label (``eval.policies.policy_label``; the full SPEC as the
+cell's tooltip), and each table is headed by its metric's direction and unit (the env record's
+``Metric``).
+
+Without JavaScript the page still reads: the same tables, with the same numbers, are written
+into the page as static HTML (``static_tables``, every value escaped), and the script replaces
+them with the sortable ones. ``tests/test_board_html.py`` loads the page in headless Chromium,
+with and without JavaScript.
 """
 
 from __future__ import annotations
 
 import html
 import pathlib
+import re
 
 PAGE = """<!DOCTYPE html>
 <html lang="en">
@@ -40,7 +48,7 @@ img.plot { max-width: 45%; margin-right: 1em; }
 <body>
 <h1>Leaderboard: suite <code id="suite"></code></h1>
 <div id="provenance"></div>
-<div id="scenarios"></div>
+<div id="scenarios">__STATIC__</div>
 <div id="skipped"></div>
 <script type="application/json" id="board-data">__DATA__</script>
 <script>
@@ -81,6 +89,10 @@ function interval(row, lo, hi) {
   svg.appendChild(line); svg.appendChild(dot);
   return svg;
 }
+function direction(row) {
+  return row.metric + ": " + (row.higher_is_better ? "higher" : "lower") + " is better" +
+    (row.unit ? " (" + row.unit + ")" : "");
+}
 function rowNode(row, lo, hi) {
   const tr = el("tr", null, {"data-policy": row.policy});
   for (const [key, , kind] of COLUMNS) {
@@ -98,6 +110,9 @@ function rowNode(row, lo, hi) {
       if (row.normalised_note) td.setAttribute("title", row.normalised_note);
     } else if (key === "iqm" || key === "mean") {
       td.textContent = fmt(row[key], 3);
+    } else if (key === "policy") {
+      td.textContent = row.label || row.policy;
+      td.setAttribute("title", row.policy);
     } else {
       td.textContent = String(value);
     }
@@ -142,10 +157,14 @@ function provenance() {
 }
 function scenarios() {
   const root = document.getElementById("scenarios");
+  root.replaceChildren();  // the static tables, for readers without JavaScript
   for (const id of header.scenarios) {
     const rows = board.rows.filter(r => r.scenario === id && r.primary);
     const section = el("section", null, {"id": "scenario-" + id});
     section.appendChild(el("h2", id));
+    if (rows.length && "higher_is_better" in rows[0]) {
+      section.appendChild(el("p", direction(rows[0]), {"class": "direction"}));
+    }
     const table = el("table", null, {"class": "board", "data-scenario": id});
     const head = table.createTHead().insertRow();
     COLUMNS.forEach(([key, label], i) => {
@@ -187,6 +206,74 @@ document.body.dataset.ready = "true";
 """
 
 
+# the static tables' columns: (row key, header), as the script's COLUMNS
+STATIC_COLUMNS = (
+    ("policy", "policy"), ("metric", "metric"), ("iqm", "IQM"), ("ci", "95% CI"),
+    ("mean", "mean"), ("normalised", "normalised"), ("episodes", "episodes"),
+    ("failures", "failed"), ("privileged", "privileged"), ("runs_file", "results"),
+)  # fmt: skip
+
+
+def _number(x, digits: int) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def _static_cell(row: dict, key: str) -> str:
+    """One cell of a static table: the text the script shows, escaped."""
+    esc = html.escape
+    if key == "policy":
+        label = row.get("label") or row["policy"]
+        return f'<td title="{esc(row["policy"])}">{esc(label)}</td>'
+    if key == "ci":
+        text = "-" if row["ci_low"] is None else (
+            f"[{_number(row['ci_low'], 3)}, {_number(row['ci_high'], 3)}]"
+        )  # fmt: skip
+        return f'<td class="num">{text}</td>'
+    if key in ("iqm", "mean"):
+        return f'<td class="num">{_number(row[key], 3)}</td>'
+    if key == "normalised":
+        note = row.get("normalised_note")
+        title = f' title="{esc(note)}"' if note else ""
+        return f'<td class="num"{title}>{_number(row.get("normalised"), 2)}</td>'
+    if key == "privileged":
+        return f"<td>{'yes' if row['privileged'] else 'no'}</td>"
+    if key == "runs_file":
+        link = row.get("runs_file")
+        return f'<td><a href="{esc(link)}">episodes</a></td>' if link else "<td></td>"
+    cls = ' class="num"' if key in ("episodes", "failures") else ""
+    return f"<td{cls}>{esc(str(row[key]))}</td>"
+
+
+def static_tables(board: dict) -> str:
+    """Per scenario of the board, its primary rows as a plain HTML table (what the script
+    draws, less the interval bars and the sorting), headed by the metric's direction and
+    unit, and the board's provenance in one line: the page for a reader without JavaScript."""
+    from eval.leaderboard import direction_text
+
+    header, esc = board["header"], html.escape
+    parts = [
+        f'<p class="note">Commit {esc(str(header.get("git_commit")))}, '
+        f"{esc(str(header.get('hardware')))}; IQM over episodes with stratified-bootstrap 95% "
+        "intervals; normalised: 0 = random, 1 = best analytic baseline of the stored reference "
+        "scores. (Without JavaScript: the tables are not sortable.)</p>"
+    ]
+    for sid in header["scenarios"]:
+        rows = [r for r in board["rows"] if r["scenario"] == sid and r["primary"]]
+        parts.append(f'<section class="static" id="static-{esc(sid)}"><h2>{esc(sid)}</h2>')
+        if rows and "higher_is_better" in rows[0]:
+            parts.append(f'<p class="direction">{esc(direction_text(rows[0]))}</p>')
+        head = "".join(f"<th>{esc(label)}</th>" for _, label in STATIC_COLUMNS)
+        body = "".join(
+            "<tr>" + "".join(_static_cell(r, key) for key, _ in STATIC_COLUMNS) + "</tr>"
+            for r in rows
+        )
+        parts.append(
+            f'<table class="board static" data-scenario="{esc(sid)}"><thead><tr>{head}</tr>'
+            f"</thead><tbody>{body}</tbody></table></section>"
+        )
+    return "\n".join(parts)
+
+
 def page(board: dict) -> str:
     """The HTML of ``board`` (``{"header": ..., "rows": ...}``)."""
     from eval.provenance import dumps
@@ -194,7 +281,9 @@ def page(board: dict) -> str:
     # "<" only occurs inside JSON strings, where \u003c is the same character: no "</script>"
     data = dumps(board).replace("<", "\\u003c")
     title = html.escape(str(board["header"]["suite"]))
-    return PAGE.replace("__TITLE__", title).replace("__DATA__", data)
+    parts = {"__TITLE__": title, "__STATIC__": static_tables(board), "__DATA__": data}
+    # one pass: a submitter's string that reads "__DATA__" stays text
+    return re.sub("|".join(parts), lambda m: parts[m.group()], PAGE)
 
 
 def write_index(board: dict, out) -> pathlib.Path:

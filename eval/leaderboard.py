@@ -125,9 +125,12 @@ def rows_for(result: dict) -> list[dict]:
     ok = [e for e in result["episodes"] if e.get("failure") is None]
     failures = len(result["episodes"]) - len(ok)
     reasons = sorted({e["failure"] for e in result["episodes"] if e.get("failure")})
+    from marl_sampling import registry
+
     primary = primary_metric(result["env"])
     metrics = sorted({k for e in ok for k in e["metrics"]}) or [primary]
     for metric in metrics:
+        record = registry.spec(result["env"]).metric(metric)
         values = [e["metrics"][metric] for e in ok if metric in e["metrics"]]
         estimates = (
             interval_estimates(values)
@@ -141,6 +144,8 @@ def rows_for(result: dict) -> list[dict]:
                 "policy": result["policy"],
                 "metric": metric,
                 "primary": metric == primary,
+                "higher_is_better": record.higher_is_better,
+                "unit": record.unit,
                 **estimates,
                 "episodes": len(values),
                 "failures": failures,
@@ -202,10 +207,21 @@ def markdown(rows: list[dict], header: dict) -> str:
             f"| {r['scenario']} | {label(r)} | {r['metric']} | {iqm} | {ci} | {mean} | "
             f"{norm} | {episodes} | {'yes' if r['privileged'] else 'no'} |"
         )
+    legend = sorted({direction_text(r) for r in rows if r["primary"] and "unit" in r})
+    if legend:
+        lines += ["", "Metrics: " + "; ".join(legend) + "."]
     notes = sorted({r["normalised_note"] for r in rows if r.get("normalised_note")})
     if notes:
         lines += ["", "Not normalised: " + "; ".join(notes) + "."]
     return "\n".join(lines) + "\n"
+
+
+def direction_text(row: dict) -> str:
+    """``"captures_per_1000_steps: higher is better (captures / 1000 steps)"``: a row's metric,
+    its direction and its unit (from the env's record, ``marl_sampling.registry.Metric``)."""
+    way = "higher" if row["higher_is_better"] else "lower"
+    unit = f" ({row['unit']})" if row.get("unit") else ""
+    return f"{row['metric']}: {way} is better{unit}"
 
 
 def label(row: dict) -> str:

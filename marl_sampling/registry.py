@@ -27,12 +27,14 @@ class Metric:
 
     higher_is_better : its direction (rankings, normalised scores, the best baseline);
     low, high : what a stored value can be (``eval.results.validate_result`` refuses a value
-    outside: fractions in [0, 1], errors and rates non-negative)."""
+    outside: fractions in [0, 1], errors and rates non-negative); unit : what a value counts,
+    shown beside it on the board ("m", "rad", "captures / 1000 steps", "fraction, 0-1")."""
 
     name: str
     higher_is_better: bool
     low: float = -math.inf
     high: float = math.inf
+    unit: str = ""
 
 
 @dataclass(frozen=True)

@@ -88,6 +88,15 @@ def test_the_page_loads_and_its_tables_hold_the_json_rows(browser, board_dir):
     assert all(browser.execute_script("return arguments[0].naturalWidth", p) > 0 for p in plots)
     text = browser.find_element(By.ID, "provenance").text
     assert board["header"]["git_commit"] in text and board["header"]["hardware"] in text
+    # the script replaced the static tables (one table per scenario), each headed by its
+    # metric's direction and unit
+    assert len(browser.find_elements(By.CSS_SELECTOR, "table.board")) == 2
+    assert not browser.find_elements(By.CSS_SELECTOR, "table.static")
+    heads = [p.text for p in browser.find_elements(By.CSS_SELECTOR, "section p.direction")]
+    assert sorted(heads) == [
+        "captures_per_1000_steps: higher is better (captures / 1000 steps)",
+        "mean_mapping_error: lower is better (posterior variance (2.7), prior 1)",
+    ]
 
 
 def test_clicking_a_header_sorts_the_table(browser, board_dir):

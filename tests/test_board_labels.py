@@ -2,6 +2,7 @@
 
 import json
 import shutil
+from html.parser import HTMLParser
 
 from eval.leaderboard import estimate_text, markdown
 from eval.policies import policy_label, policy_labels, shipped_policies_dir
@@ -41,3 +42,63 @@ def test_the_markdown_board_shows_the_label():
     header = {"suite": "smoke", "git_commit": "abc", "hardware": "here"}
     text = markdown([row], header)
     assert "| td-smoke | td_ippo_bc (ippo) | m |" in text and "/very/long" not in text
+
+
+def _board(policy, label):
+    row = dict(scenario="s", env="target_detection_v0", policy=policy, label=label,
+               metric="captures_per_1000_steps", primary=True, higher_is_better=True,
+               unit="captures / 1000 steps", iqm=0.10416, mean=0.2, ci_low=0.0625,
+               ci_high=0.146, episodes=3, failures=1, privileged=False, normalised=0.5,
+               normalised_note=None, runs_file="runs/s__x.json")  # fmt: skip
+    header = dict(suite="smoke", scenarios=["s"], git_commit="abc123", hardware="2 cores",
+                  versions={}, skipped=[], plots=[])  # fmt: skip
+    return {"header": header, "rows": [row]}
+
+
+class _Cells(HTMLParser):
+    """The text of each cell of the static tables, the tags seen, outside the script."""
+
+    def __init__(self):
+        super().__init__()
+        self.cells, self.tags, self._in, self._script = [], [], False, False
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append(tag)
+        self._script = self._script or tag == "script"
+        if tag == "td" and not self._script:
+            self._in = True
+            self.cells.append("")
+
+    def handle_endtag(self, tag):
+        self._in = self._in and tag != "td"
+        self._script = self._script and tag != "script"
+
+    def handle_data(self, data):
+        if self._in:
+            self.cells[-1] += data
+
+
+def test_the_board_reads_without_javascript():
+    from eval.html import page
+
+    text = page(_board("policy:/a/long/path/td_ippo_bc", "td_ippo_bc (ippo)"))
+    cells = _Cells()
+    cells.feed(text)
+    want = ["td_ippo_bc (ippo)", "captures_per_1000_steps", "0.104", "[0.062, 0.146]",
+            "0.200", "0.50", "3", "1", "no", "episodes"]  # fmt: skip
+    assert cells.cells == want
+    assert "captures_per_1000_steps: higher is better (captures / 1000 steps)" in text
+    assert 'title="policy:/a/long/path/td_ippo_bc"' in text
+
+
+def test_a_static_cell_is_escaped_text():
+    from eval.html import page
+
+    evil = '<img src=x onerror="alert(1)">__DATA__'
+    text = page(_board(evil, evil))
+    cells = _Cells()
+    cells.feed(text)
+    assert cells.cells[0] == evil  # shown as text, once
+    assert "img" not in cells.tags
+    # the cell, its tooltip, and the JSON's policy and label: no JSON put in for the name
+    assert text.count('id="board-data"') == 1 and text.count("__DATA__") == 4

@@ -25,24 +25,37 @@ INF = math.inf
 DECLARATIONS_PER_1000_STEPS = 1000.0 * 4
 
 
-def _fraction(name: str, higher_is_better: bool) -> Metric:
-    return Metric(name, higher_is_better, 0.0, 1.0)
+def _fraction(name: str, higher_is_better: bool, of: str) -> Metric:
+    return Metric(name, higher_is_better, 0.0, 1.0, f"fraction of {of}, 0-1")
 
 
-def _non_negative(name: str, higher_is_better: bool = False) -> Metric:
-    return Metric(name, higher_is_better, 0.0, INF)
+def _non_negative(name: str, unit: str, higher_is_better: bool = False) -> Metric:
+    return Metric(name, higher_is_better, 0.0, INF, unit)
 
 
-CRASH_RATE = _fraction("crash_rate", False)
-RETURN = Metric("return", True)  # the sum of the (team) reward over the episode
+CRASH_RATE = _fraction("crash_rate", False, "episodes with a crash")
+# the sum of the (team) reward over the episode
+RETURN = Metric("return", True, unit="reward summed over the episode")
 
 register(
     "target_detection_v0",
     "marl_sampling.envs.target_detection",
     metrics=(
-        Metric("captures_per_1000_steps", True, 0.0, DECLARATIONS_PER_1000_STEPS),
-        Metric("false_declarations_per_1000_steps", False, 0.0, DECLARATIONS_PER_1000_STEPS),
-        _fraction("coverage_fraction", True),
+        Metric(
+            "captures_per_1000_steps",
+            True,
+            0.0,
+            DECLARATIONS_PER_1000_STEPS,
+            "captures / 1000 steps",
+        ),
+        Metric(
+            "false_declarations_per_1000_steps",
+            False,
+            0.0,
+            DECLARATIONS_PER_1000_STEPS,
+            "false declarations / 1000 steps",
+        ),
+        _fraction("coverage_fraction", True, "cells seen at least once"),
     ),
     primary="captures_per_1000_steps",
     curves=("total_captures", "coverage", "total_false_declarations"),
@@ -51,7 +64,11 @@ register(
 register(
     "gp_coverage_v0",
     "marl_sampling.envs.gp_coverage",
-    metrics=(_non_negative("mean_mapping_error"), _non_negative("max_mapping_error")),
+    # (2.7): the posterior variance of the unit-variance field, a fraction of its prior
+    metrics=(
+        _non_negative("mean_mapping_error", "posterior variance (2.7), prior 1"),
+        _non_negative("max_mapping_error", "posterior variance (2.7), prior 1"),
+    ),
     primary="mean_mapping_error",
     curves=("mean_error", "max_error"),
     # 72 steps of the default dt = 0.25 h: past the window of the default map (about 17 h:
@@ -67,7 +84,7 @@ register(
     gymnasium_id="marl_sampling/PitchStand-v0",
     vector_entry_point="vector_env",
     max_episode_steps=500,  # the default horizon (tests/test_conventions.py checks it)
-    metrics=(_non_negative("tracking_rms_rad"), CRASH_RATE, RETURN),
+    metrics=(_non_negative("tracking_rms_rad", "rad"), CRASH_RATE, RETURN),
     primary="tracking_rms_rad",
     curves=("theta", "target"),
     short={"horizon": 150},
@@ -77,9 +94,9 @@ register(
     "marl_sampling.envs.proximity_flight",
     metrics=(
         RETURN,
-        _fraction("goal_rate", True),
+        _fraction("goal_rate", True, "vehicles at their goal"),
         CRASH_RATE,
-        _non_negative("downwash_exposure"),  # (m/s) s
+        _non_negative("downwash_exposure", "(m/s) s"),
     ),
     # the task's own objective (progress, exposure, collisions, goal, crash): crash_rate alone
     # ranks a vehicle that never moves first
@@ -95,10 +112,10 @@ register(
     vector_entry_point="vector_env",
     max_episode_steps=500,  # the default horizon (tests/test_conventions.py checks it)
     metrics=(
-        _non_negative("landing_error_m"),  # ship_landing
-        _non_negative("final_error_m"),  # the other tasks
+        _non_negative("landing_error_m", "m"),  # ship_landing
+        _non_negative("final_error_m", "m"),  # the other tasks
         CRASH_RATE,
-        _fraction("success_rate", True),
+        _fraction("success_rate", True, "episodes that met the task's criterion"),
         RETURN,
     ),
     primary="return",
