@@ -58,7 +58,13 @@ def available() -> list[str]:
 
 def _baseline(name: str):
     if name not in BASELINES:
-        raise ValueError(f"unknown baseline {name!r}; available: {', '.join(available())}")
+        hint = (
+            "; a policy directory or module:callable SPEC loads with "
+            "eval.policies.make_policy(spec, env)"
+            if ":" in name
+            else ""
+        )
+        raise ValueError(f"unknown baseline {name!r}; available: {', '.join(available())}{hint}")
     return BASELINES[name]
 
 

@@ -102,3 +102,14 @@ def test_a_static_cell_is_escaped_text():
     assert "img" not in cells.tags
     # the cell, its tooltip, and the JSON's policy and label: no JSON put in for the name
     assert text.count('id="board-data"') == 1 and text.count("__DATA__") == 4
+
+
+def test_baselines_make_points_a_policy_spec_to_make_policy():
+    import pytest
+
+    import baselines
+    import marl_sampling
+
+    env = marl_sampling.make("pitch_stand_v0")
+    with pytest.raises(ValueError, match=r"eval\.policies\.make_policy\(spec, env\)"):
+        baselines.make("policy:policies/td_ippo_bc", env)
