@@ -18,10 +18,15 @@ import sys
 FORMATS = (".mp4", ".gif")
 
 
-def record(env, policy, seed: int, out, max_steps=None, every: int = 1, fps=None) -> int:
+def record(
+    env, policy, seed: int, out, max_steps=None, every: int = 1, fps=None, progress=False
+) -> int:
     """Play one episode of ``env`` (made with ``render_mode="rgb_array"``) under ``policy`` from
     ``reset(seed)`` and write every ``every``-th frame (the first and the last always) to
-    ``out``; returns the number of frames written."""
+    ``out``; returns the number of frames written. ``progress``: a bar of the steps on stderr
+    (to ``max_steps``, else the config's ``horizon``)."""
+    from tqdm import tqdm
+
     from eval.rollout import rollout
     from marl_sampling._extras import needs_extra
 
@@ -40,9 +45,20 @@ def record(env, policy, seed: int, out, max_steps=None, every: int = 1, fps=None
     else:
         writer = imageio.get_writer(out, duration=1000 / fps, loop=0)
     count = 0
+    horizon = getattr(getattr(getattr(env, "unwrapped", env), "cfg", None), "horizon", None)
+    total = min(x for x in (max_steps, horizon, float("inf")) if x is not None)
+    bar = tqdm(
+        total=None if total == float("inf") else total,
+        desc=f"recording {out.name}",
+        unit="step",
+        disable=not progress,
+        file=sys.stderr,
+    )
 
     def grab(env, step):
         nonlocal count
+        if step:
+            bar.update(1)
         if step % every == 0:
             writer.append_data(env.render())
             count += 1
@@ -55,6 +71,7 @@ def record(env, policy, seed: int, out, max_steps=None, every: int = 1, fps=None
             grab(env, 0)  # the last frame
     finally:
         writer.close()
+        bar.close()
     return count
 
 
@@ -74,6 +91,7 @@ def main(argv=None) -> int:
     parser.add_argument("--every", type=int, default=1, help="keep every K-th frame")
     parser.add_argument("--fps", type=int, default=None, help="frames per second of the video")
     parser.add_argument("--allow-code", action="store_true", help="allow module:callable policies")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
 
     import marl_sampling
@@ -84,7 +102,10 @@ def main(argv=None) -> int:
         scenario = get_scenario(args.scenario)
         env = marl_sampling.make(scenario.env, render_mode="rgb_array", **scenario.config)
         policy = make_policy(args.policy, env, allow_code=args.allow_code)
-        frames = record(env, policy, args.seed, args.out, args.max_steps, args.every, args.fps)
+        frames = record(
+            env, policy, args.seed, args.out, args.max_steps, args.every, args.fps,
+            progress=not args.quiet,
+        )  # fmt: skip
     except (ValueError, PolicyLoadError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

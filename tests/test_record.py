@@ -67,3 +67,12 @@ def test_gymnasium_record_video_writes_every_frame_of_the_episode(tmp_path, gym_
     # MoviePy rounds the clip's duration (frames / fps) and can drop the last frame in the file
     assert video.shape[0] in (steps, steps + 1)
     assert np.ptp(video[0].astype(int)) > 50
+
+
+def test_record_shows_the_steps_on_a_progress_bar_unless_quiet(tmp_path, capsys):
+    argv = ["record", "--scenario", "pitch-smoke", "--policy", "pitch_fl", "--max-steps", "7"]
+    assert cli.main([*argv, "--out", str(tmp_path / "a.gif")]) == 0
+    err = capsys.readouterr().err
+    assert "recording a.gif" in err and "7/7" in err
+    assert cli.main([*argv, "--quiet", "--out", str(tmp_path / "b.gif")]) == 0
+    assert "recording" not in capsys.readouterr().err
