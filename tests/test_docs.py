@@ -124,10 +124,10 @@ def test_readme_env_table_gives_the_defaults_of_the_code():
         env.close()
 
 
-def _cli_help(command: str) -> str:
+def _cli_help(*command: str) -> str:
     out = io.StringIO()
     with contextlib.redirect_stdout(out), pytest.raises(SystemExit) as done:
-        cli.main([command, "--help"])
+        cli.main([*command, "--help"])
     assert done.value.code == 0
     return out.getvalue()
 
@@ -142,6 +142,7 @@ def test_readme_console_commands_exist_with_their_flags():
         flags = re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", args)
         if not flags:
             continue
-        help_text = _cli_help(command)
+        trainer = args.split()[0] if command == "train" and args.split() else None
+        help_text = _cli_help(command, trainer) if trainer in cli.TRAINERS else _cli_help(command)
         for flag in flags:
             assert re.search(rf"{flag}(?![\w-])", help_text), f"marl-sampling {command} {flag}"
