@@ -542,7 +542,8 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     failed = f" ({result['failures']} failed)" if result["failures"] else ""
-    print(f"{args.scenario} / {args.policy}: {len(result['episodes'])} episodes{failed}")
+    n = len(result["episodes"])
+    print(f"{args.scenario} / {args.policy}: {n} episode{'s' * (n != 1)}{failed}")
     print(summary_text(result["episodes"]))
     print(f"wrote {args.out}")
     return 0
