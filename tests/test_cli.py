@@ -114,3 +114,11 @@ def test_a_shadow_already_imported_is_refused_naming_the_file(tmp_path):
     )  # fmt: skip
     assert done.returncode == 2
     assert str(folder / "eval" / "__init__.py") in done.stderr
+
+
+def test_warmup_compiles_the_named_envs_and_refuses_unknown_ones(capsys):
+    assert cli.main(["warmup", "pitch_stand_v0"]) == 0
+    out = capsys.readouterr().out
+    assert "pitch_stand_v0: 2 episodes (2 policies) in" in out and "numba cache:" in out
+    assert cli.main(["warmup", "no_such_env_v0"]) == 2
+    assert "unknown env no_such_env_v0; known: gp_coverage_v0" in capsys.readouterr().err
