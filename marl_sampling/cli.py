@@ -60,6 +60,10 @@ def usage() -> str:
     )
 
 
+class ShadowedModuleError(ImportError):
+    """A tool's top-level package resolves to a module that is not this distribution's."""
+
+
 def load(command: str, module_name: str | None = None):
     """The module of ``command`` (or ``module_name``), checked to be this distribution's own."""
     module_name = module_name or COMMANDS[command][0]
@@ -71,7 +75,7 @@ def load(command: str, module_name: str | None = None):
     module = importlib.import_module(module_name)
     where = pathlib.Path(sys.modules[top].__file__).resolve()
     if ROOT not in where.parents:
-        raise ImportError(
+        raise ShadowedModuleError(
             f"`{top}` resolves to {where}, not to marl_sampling's installation ({ROOT}): a "
             f"module of that name elsewhere on sys.path shadows it; rename it or run from "
             f"another folder"
@@ -127,8 +131,10 @@ def missing_dependency(err: ImportError) -> str | None:
 
     text = str(err)
     name = getattr(err, "name", None)
+    if isinstance(err, ShadowedModuleError):
+        return text
     if not isinstance(err, ModuleNotFoundError):
-        return text if "shadows it" in text else None
+        return None
     if not name or name.split(".")[0] in OWN_PACKAGES:
         return None
     return text if "extra" in text else f"{text}; {install_hint(name)}"
