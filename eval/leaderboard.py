@@ -143,6 +143,14 @@ def terminal_text(text) -> str:
     )
 
 
+def estimate_text(iqm, low, high) -> str:
+    """An estimate with its interval at 3 significant digits, ``"0.104 [0.0625, 0.146]"``
+    (``"-"`` for none): how the tools print a row's IQM and its 95% interval."""
+    if iqm is None:
+        return "-"
+    return f"{iqm:.3g} [{low:.3g}, {high:.3g}]"
+
+
 def safe_name(text: str) -> str:
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in text)
 
@@ -165,10 +173,15 @@ def rows_for(result: dict) -> list[dict]:
     rows = []
     ok = [e for e in result["episodes"] if e.get("failure") is None]
     failures = len(result["episodes"]) - len(ok)
-    reasons = sorted({failure_category(e["failure"]) for e in result["episodes"] if e["failure"]})
+    reasons = sorted(
+        {failure_category(e["failure"]) for e in result["episodes"] if e.get("failure")}
+    )
+    from marl_sampling import registry
+
     primary = primary_metric(result["env"])
     metrics = sorted({k for e in ok for k in e["metrics"]}) or [primary]
     for metric in metrics:
+        record = registry.spec(result["env"]).metric(metric)
         values = [e["metrics"][metric] for e in ok if metric in e["metrics"]]
         estimates = (
             interval_estimates(values)
@@ -182,6 +195,8 @@ def rows_for(result: dict) -> list[dict]:
                 "policy": result["policy"],
                 "metric": metric,
                 "primary": metric == primary,
+                "higher_is_better": record.higher_is_better,
+                "unit": record.unit,
                 **estimates,
                 "episodes": len(values),
                 "failures": failures,
@@ -242,13 +257,30 @@ def markdown(rows: list[dict], header: dict) -> str:
             iqm, mean = f"{r['iqm']:.3f}", f"{r['mean']:.3f}"
             ci = f"[{r['ci_low']:.3f}, {r['ci_high']:.3f}]"
         lines.append(
-            f"| {md(r['scenario'])} | {md(r['policy'])} | {md(r['metric'])} | {iqm} | {ci} | "
+            f"| {md(r['scenario'])} | {md(label(r))} | {md(r['metric'])} | {iqm} | {ci} | "
             f"{mean} | {norm} | {episodes} | {'yes' if r['privileged'] else 'no'} |"
         )
+    legend = sorted({direction_text(r) for r in rows if r["primary"] and "unit" in r})
+    if legend:
+        lines += ["", "Metrics: " + "; ".join(legend) + "."]
     notes = sorted({r["normalised_note"] for r in rows if r.get("normalised_note")})
     if notes:
         lines += ["", "Not normalised: " + "; ".join(map(md, notes)) + "."]
     return "\n".join(lines) + "\n"
+
+
+def direction_text(row: dict) -> str:
+    """``"captures_per_1000_steps: higher is better (captures / 1000 steps)"``: a row's metric,
+    its direction and its unit (from the env's record, ``marl_sampling.registry.Metric``)."""
+    way = "higher" if row["higher_is_better"] else "lower"
+    unit = f" ({row['unit']})" if row.get("unit") else ""
+    return f"{row['metric']}: {way} is better{unit}"
+
+
+def label(row: dict) -> str:
+    """The short name of a row's policy (``eval.policies.policy_label``; a board written before
+    rows had labels: its SPEC)."""
+    return row.get("label") or row["policy"]
 
 
 def plots(rows: list[dict], results: list[dict], out: pathlib.Path) -> list[str]:
@@ -264,7 +296,7 @@ def plots(rows: list[dict], results: list[dict], out: pathlib.Path) -> list[str]
         ]
         if prim:
             fig, ax = plt.subplots(figsize=(6, 3.5))
-            names = [p if len(p) <= 40 else "..." + p[-37:] for p in (r["policy"] for r in prim)]
+            names = [p if len(p) <= 40 else "..." + p[-37:] for p in (label(r) for r in prim)]
             iqm = np.array([r["iqm"] for r in prim])
             err = np.array(
                 [[r["iqm"] - r["ci_low"] for r in prim], [r["ci_high"] - r["iqm"] for r in prim]]
@@ -288,7 +320,7 @@ def plots(rows: list[dict], results: list[dict], out: pathlib.Path) -> list[str]
                         continue
                     n = min(len(e["curves"][key]) for e in eps)
                     mean = np.mean([e["curves"][key][:n] for e in eps], axis=0)
-                    ax.plot(eps[0]["curves"]["step"][:n], mean, label=r["policy"])
+                    ax.plot(eps[0]["curves"]["step"][:n], mean, label=label(r))
                 ax.set_xlabel("step")
                 ax.set_ylabel(key)
                 ax.grid(alpha=0.3)
@@ -333,6 +365,7 @@ CSV_FIELDS = [
     "scenario",
     "env",
     "policy",
+    "label",
     "metric",
     "primary",
     "iqm",
@@ -450,7 +483,7 @@ def _build_locked(
     rerun_invalid, extra_header, verify, required,
 ) -> dict:  # fmt: skip
     import baselines
-    from eval.policies import is_code_spec
+    from eval.policies import is_code_spec, policy_labels
     from eval.provenance import git_commit, hardware, versions, write_atomic
     from eval.reference import load_references
     from eval.run import run, run_seeds
@@ -509,8 +542,10 @@ def _build_locked(
         raise ValueError(f"cannot run {sorted(missing)}: {'; '.join(private_skipped)}")
     rows = [row for res in results for row in rows_for(res)]
     files = {(res["scenario"], res["policy"]): res["runs_file"] for res in results}
+    labels = policy_labels({row["policy"] for row in rows})
     for row in rows:
         row["runs_file"] = files[(row["scenario"], row["policy"])]
+        row["label"] = labels[row["policy"]]
     references = load_references()
     normalise(rows, references)
     header = {

@@ -220,10 +220,12 @@ def _read_safetensors(raw: bytes, path) -> dict:
         raise PolicyLoadError(
             f"{path}: safetensors header of {n} bytes, more than the cap of {MAX_HEADER_BYTES}"
         )
+    from marl_sampling._extras import needs_extra
+
+    with needs_extra("reading a policy directory's weights", "eval"):
+        from safetensors.numpy import load
     try:
         json.loads(header)
-        from safetensors.numpy import load
-
         return load(raw)
     except Exception as err:  # noqa: BLE001 - any parse failure is a refusal
         raise PolicyLoadError(f"{path}: malformed safetensors file ({err})") from None
@@ -330,12 +332,37 @@ class MLPPolicy:
         return {a: out[i] for i, a in enumerate(agents)}
 
 
+def shipped_policies_dir() -> pathlib.Path | None:
+    """The folder of the policy directories this distribution ships: ``eval/shipped_policies``
+    of an installed wheel (``pyproject.toml`` maps ``policies/`` there), else ``policies/`` of
+    the checkout this package runs from; None when neither exists."""
+    here = pathlib.Path(__file__).resolve().parent
+    for folder in (here / "shipped_policies", here.parent / "policies"):
+        if folder.is_dir():
+            return folder
+    return None
+
+
+def shipped_policy_hint(path) -> str:
+    """For a policy directory ``path`` that does not exist: where the shipped policy of the same
+    name is, as a SPEC to pass (``policy:/.../td_ippo_bc``), or "" when none is."""
+    folder = shipped_policies_dir()
+    name = pathlib.PurePath(path).name
+    if folder is None or not name or not (folder / name / "manifest.json").is_file():
+        return ""
+    return f"; the shipped policy {name} is policy:{folder / name}"
+
+
 def read_manifest(root) -> Manifest:
-    """The validated manifest of policy directory ``root`` (``PolicyLoadError`` naming the
-    field that fails)."""
+    """The validated manifest of policy directory ``root``, a path resolved against the working
+    directory (``PolicyLoadError`` naming the field that fails; for a missing directory whose
+    name is a shipped policy's, the error names where that one is)."""
     root = pathlib.Path(root)
     if not root.is_dir():
-        raise PolicyLoadError(f"{root}: not a directory (a policy directory holds manifest.json)")
+        raise PolicyLoadError(
+            f"{root.absolute()}: not a directory (a policy directory holds manifest.json)"
+            + shipped_policy_hint(root)
+        )
     raw = read_regular_file(root, "manifest.json", MAX_MANIFEST_BYTES)
     return parse_manifest(raw, root / "manifest.json")
 
@@ -392,6 +419,36 @@ def policy_dir_of(spec: str) -> str | None:
         if spec.startswith(prefix):
             return spec[len(prefix) :]
     return None
+
+
+MAX_LABEL = 60  # characters of a manifest's own ``name`` shown as a label
+
+
+def policy_label(spec: str) -> str:
+    """A short name for ``spec`` on boards and in plots: a baseline's name; for a policy
+    directory its manifest's ``name`` (a string of at most ``MAX_LABEL`` characters, optional)
+    or else the directory's name, with the algorithm that trained it, ``td_ippo_bc (ippo)``; a
+    ``module:callable`` SPEC as it is."""
+    path = policy_dir_of(spec)
+    if path is None:
+        return spec
+    name = pathlib.PurePath(path).name or path
+    try:
+        manifest = read_manifest(path)
+    except PolicyLoadError:
+        return name
+    own = (manifest.model_extra or {}).get("name")
+    if isinstance(own, str) and 0 < len(own.strip()) <= MAX_LABEL:
+        name = own.strip()
+    return f"{name} ({manifest.algo})" if manifest.algo else name
+
+
+def policy_labels(specs) -> dict[str, str]:
+    """``{spec: policy_label(spec)}``, where a label two SPECs share is the SPEC itself (a
+    board's labels tell its policies apart)."""
+    labels = {spec: policy_label(spec) for spec in specs}
+    taken = [label for label in labels.values()]
+    return {spec: label if taken.count(label) == 1 else spec for spec, label in labels.items()}
 
 
 def resolved_config(env_id: str, overrides: dict) -> dict:

@@ -192,7 +192,7 @@ def submit(
 
 
 def main(argv=None) -> int:
-    from eval.leaderboard import terminal_text
+    from eval.leaderboard import estimate_text, terminal_text
     from eval.run import add_policy_arguments, sandbox_limits
 
     parser = argparse.ArgumentParser(
@@ -234,7 +234,8 @@ def main(argv=None) -> int:
     rows = [r for r in board["rows"] if r["policy"] == spec and r["primary"]]
     for r in rows:
         failed = f", {r['failures']} failed" if r["failures"] else ""
-        print(f"{terminal_text(r['scenario'])}: {r['metric']} IQM {r['iqm']}{failed}")
+        estimate = estimate_text(r["iqm"], r["ci_low"], r["ci_high"])
+        print(f"{terminal_text(r['scenario'])}: {r['metric']} IQM {estimate} (95% CI){failed}")
     print(
         f"added {terminal_text(args.dir)} to {terminal_text(args.board)} as {spec}: {len(rows)} "
         "rows"
