@@ -81,13 +81,15 @@ from marl_sampling.coverage.transform import (
     coupled_transform,
     decoupled_transform,
 )
+from marl_sampling.fields.covariance import evaluate_scales
 from marl_sampling.fields.scales import ConstantScales
 
 GAIN_L = 2.0  # k_l, 1/h (assumed)
 GAIN_SPLAY = 3.0  # K of (5.2)-(5.3), rad/h (assumed)
 CORNER_RADIUS = 0.5  # arc radius of the rounded corners, in sub-cells (assumed)
 SPEED_FRACTION = 1.0  # the fastest point of the path at this fraction of max_speed (assumed)
-SPEED_REFERENCES = ("peak", "base")  # the first is the default (module docstring)
+SPEED_REFERENCES = ("base", "peak")  # the first is the default (module docstring)
+SCALE_REFERENCES = ("base", "median", "max")  # the first is the default (module docstring)
 PATH_SAMPLE = 0.05  # R units between the samples of the path for path_r and sigma_c
 
 
@@ -134,6 +136,7 @@ def coverage_plan(
     speed_fraction: float = SPEED_FRACTION,
     direction: str = "y",
     speed_reference: str = SPEED_REFERENCES[0],
+    scale_reference: str = SCALE_REFERENCES[0],
 ) -> CoveragePlan:
     """Steps 1, 3, 4 of Table 5.1 and the speed s_0 (module docstring); the last
     ``PLAN_CACHE_SIZE`` plans are cached on the arguments (scale functions are frozen
@@ -141,6 +144,7 @@ def coverage_plan(
     if transform not in ("coupled", "decoupled"):
         raise ValueError(f"transform must be 'coupled' or 'decoupled', got {transform!r}")
     one_of(speed_reference, "speed_reference", SPEED_REFERENCES)
+    one_of(scale_reference, "scale_reference", SCALE_REFERENCES)
     args = (
         scales,
         tuple(bounds),
@@ -152,6 +156,7 @@ def coverage_plan(
         speed_fraction,
         direction,
         speed_reference,
+        scale_reference,
     )
     try:
         hash(args)
@@ -172,6 +177,7 @@ def _build_plan(
     speed_fraction,
     direction,
     speed_reference,
+    scale_reference,
 ) -> CoveragePlan:
     build = coupled_transform if transform == "coupled" else decoupled_transform
     tr = build(scales, bounds, lattice, (0.0, float(duration)))
@@ -184,8 +190,22 @@ def _build_plan(
     sigma_c = np.hypot(back[:, 0], back[:, 1])  # km per R unit along the path, (5.30)
     rates = tr.time_rate(tr.t_nodes[:-1])
     rho = float(np.min(rates) if speed_reference == "base" else np.max(rates))
-    s0 = positive(speed_fraction, "speed_fraction") * max_speed / (sigma_c.max() * rho)
+    sigma_ref = _reference_scale(scale_reference, sigma_c, scales, bounds)
+    s0 = positive(speed_fraction, "speed_fraction") * max_speed / (sigma_ref * rho)
     return CoveragePlan(tr, stc, path, path_r, float(s0), sigma_c)
+
+
+def _reference_scale(how: str, sigma_c: np.ndarray, scales, bounds) -> float:
+    """km per R unit: the along-path scale the speed rule divides by (module docstring):
+    ``"max"`` the largest of ``sigma_c`` (5.27)'s literal rule, ``"median"`` its median along
+    the path, ``"base"`` the field's larger spatial scale at the r-domain's corner
+    (x_max, y_max) at t = 0, where the env reads its base scales."""
+    if how == "max":
+        return float(sigma_c.max())
+    if how == "median":
+        return float(np.median(sigma_c))
+    corner = np.array([[bounds[1], bounds[3], 0.0]])
+    return float(evaluate_scales(scales, corner)[0, :2].max())
 
 
 class PathFollower:
@@ -235,6 +255,7 @@ class StcSplayPolicy(Policy):
         speed_fraction: float = SPEED_FRACTION,
         direction: str = "y",
         speed_reference: str = SPEED_REFERENCES[0],
+        scale_reference: str = SCALE_REFERENCES[0],
     ):
         super().__init__(env)
         cfg = env.cfg
@@ -250,6 +271,7 @@ class StcSplayPolicy(Policy):
             speed_fraction=speed_fraction,
             direction=direction,
             speed_reference=speed_reference,
+            scale_reference=scale_reference,
         )
         self._gains = (gain_l, gain_splay)
         self.follower = None

@@ -305,7 +305,12 @@ def _time_averaged_error(env, points: np.ndarray) -> np.ndarray:
         0.0, c.duration, max(2, int(round(c.duration * c.space_time_slices_per_h)) + 1)
     )
     errs = windowed_errors(
-        env.grid_xy_km, points, slices, c.scales, c.noise_variance, c.correlation_threshold
+        env.grid_xy_km,
+        points,
+        slices,
+        c.covariance_scales,
+        c.noise_variance,
+        c.correlation_threshold,
     )
     return errs.mean(axis=0).reshape(c.grid_n, c.grid_n)
 

@@ -57,6 +57,11 @@ a measurement every dt = 0.25 h, noise variance 0.01, speed limit 3 km/h (with i
 vehicles on a spanning-tree path of about 50 km revisit each place about once per tau_0, the
 regime of Theorem 5.2.1), a 20 x 20 grid, correlation threshold 1e-4.
 
+``covariance`` picks the reading of (2.6) (``fields.covariance``): ``"printed"`` (the default,
+the 1/2 as printed, C = e^(-1/2) at one decorrelation scale) or ``"one_over_e"`` (section 2.2's
+"1/e" and (5.4), C = 1/e at one scale); the field, the map and the figures of merit use it, the
+observation's scales and the baselines' plans are the scales themselves.
+
 Quadrotor mode flies the fleet in a scaled arena: ``arena_m_per_km`` metres of flight per km of
 field and ``arena_s_per_h`` seconds of flight per hour, so the commanded speed limit in the arena
 is max_speed * arena_m_per_km / arena_s_per_h m/s; positions are mapped back to km.
@@ -120,7 +125,7 @@ from marl_sampling.envs._common import (
     velocity_commands,
 )
 from marl_sampling.estimation.gp import GPMap, windowed_errors
-from marl_sampling.fields.covariance import evaluate_scales
+from marl_sampling.fields.covariance import COVARIANCE_FORMS, covariance_scales, evaluate_scales
 from marl_sampling.fields.sampler import FieldSampler
 from marl_sampling.fields.scales import DipScales
 from marl_sampling.fields.scales import from_spec as scales_from_spec
@@ -194,6 +199,10 @@ class GPCoverageConfig:
     """None: the observation's ``teammates`` part holds every teammate's (dx, dy), in agent
     order (its size grows with N); K: the K nearest teammates, nearest first, each (dx, dy)
     then K masks, as in the other team envs (size 3 K, whatever N; at most max(N - 1, 16))."""
+    covariance: str = COVARIANCE_FORMS[0]
+    """the reading of (2.6) the field and the mapping error use (``fields.covariance``):
+    ``"printed"`` (the 1/2 as printed: C = e^(-1/2) at one decorrelation scale) or
+    ``"one_over_e"`` (section 2.2's words and (5.4): C = 1/e at one scale)."""
 
     def __post_init__(self):
         check_magnitudes(
@@ -220,6 +229,7 @@ class GPCoverageConfig:
         one_of(self.dynamics, "dynamics", DYNAMICS)
         if self.n_teammates is not None:
             neighbours(self.n_teammates, self.n_vehicles, "n_teammates")
+        one_of(self.covariance, "covariance", COVARIANCE_FORMS)
         positive(self.arena_m_per_km, "arena_m_per_km")
         positive(self.arena_s_per_h, "arena_s_per_h")
         flag(self.scales_known, "scales_known")
@@ -246,7 +256,8 @@ class GPCoverageConfig:
         N, n, k = self.n_vehicles, self.grid_n, self.crop
         G = n * n
         ts = np.linspace(0.0, self.duration, 97)
-        tau = float(evaluate_scales(self.scales, np.column_stack([0 * ts, 0 * ts, ts]))[:, 2].max())
+        cov = self.covariance_scales
+        tau = float(evaluate_scales(cov, np.column_stack([0 * ts, 0 * ts, ts]))[:, 2].max())
         lag = tau * math.sqrt(2.0 * math.log(1.0 / self.correlation_threshold))
         w = min(self.horizon, math.ceil(lag / self.dt) + 1)
         W = N * w
@@ -262,6 +273,12 @@ class GPCoverageConfig:
                   "space_time_slices_per_h": self.space_time_slices_per_h,
                   "correlation_threshold": self.correlation_threshold}  # fmt: skip
         return Cost(size, work, fields)
+
+    @property
+    def covariance_scales(self):
+        """The scale function the field and the mapping error evaluate (2.6) with: ``scales``
+        in the reading ``covariance`` (``fields.covariance.covariance_scales``)."""
+        return covariance_scales(self.scales, self.covariance)
 
     @property
     def duration(self) -> float:
@@ -356,7 +373,9 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         self.grid_x = centres
         X, Y = np.meshgrid(centres, centres, indexing="ij")
         self._grid_xy = np.column_stack([X.ravel(), Y.ravel()])
-        self._map = GPMap(self._grid_xy, c.scales, c.noise_variance, c.correlation_threshold)
+        self._map = GPMap(
+            self._grid_xy, c.covariance_scales, c.noise_variance, c.correlation_threshold
+        )
         self._quad = c.dynamics == "quadrotor"
         scale = c.arena_m_per_km if self._quad else 1.0
         speed = c.max_speed * c.arena_m_per_km / c.arena_s_per_h if self._quad else c.max_speed
@@ -392,7 +411,9 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
         self._fleet.reset(start * self._m_per_km)
         self._map.clear()
         self._sampler = (
-            FieldSampler(c.scales, c.noise_variance, c.correlation_threshold, self._rngs["field"])
+            FieldSampler(
+                c.covariance_scales, c.noise_variance, c.correlation_threshold, self._rngs["field"]
+            )
             if not c.scales_known
             else None
         )
@@ -468,7 +489,7 @@ class raw_env(TeamParallelEnv):  # noqa: N801 - PettingZoo's naming convention
             self._grid_xy,
             np.concatenate(self._all_points),
             np.linspace(0.0, t_end, n_slices),
-            c.scales,
+            c.covariance_scales,
             c.noise_variance,
             c.correlation_threshold,
         )

@@ -15,9 +15,20 @@ only and tau on t only, C = C_s(x_i, y_i; x_j, y_j) * C_t(t_i; t_j) (section 2.2
 factors make ``spatial_covariance``, the t factor ``temporal_covariance``. C(r, r) = 1, so the
 field has unit prior variance.
 
-Note on the "1/e" of section 2.2: with the 1/2 printed in (2.6), C falls to e^(-1/2) at one
-decorrelation scale of separation (constant scales) and to 1/e at sqrt(2) scales; (5.4) drops the
-1/2. This module follows (2.6) as printed.
+The 1/2 of (2.6). Section 2.2 says the decorrelation scales are "the separations at which the
+covariance function evaluates to 1/e", and (5.4) writes both its exponents without the 1/2
+(exp[-r^T Sigma-bar^-1 r] = exp[-R^T R], unit scales in R); with the 1/2 printed in (2.6), C falls
+to e^(-1/2) at one scale (constant scales) and to 1/e only at sqrt(2) scales. The two readings,
+``COVARIANCE_FORMS``:
+
+* ``"printed"``: (2.6) as printed, exp(-d^2 / (s_i^2 + s_j^2)) per axis (the functions below);
+* ``"one_over_e"``: section 2.2's words and (5.4), exp(-2 d^2 / (s_i^2 + s_j^2)) per axis.
+
+The prefactor sqrt(2 s_i s_j / (s_i^2 + s_j^2)) does not change when both scales are multiplied
+by one factor, so the second is the first with every scale divided by sqrt(2), exactly:
+``covariance_scales(scales, "one_over_e")`` is that scale function (``ScaledScales``), and the
+functions below evaluate either reading. docs/fig5_7_regime.md weighs the readings against the
+text's numbers.
 
 ``scales`` is a scale-function object (``marl_sampling.fields.scales``: ``scales(points (n, 3))
 -> (sigma_x, sigma_y, tau)``) or a pair ``(scales_a, scales_b)`` of precomputed triples
@@ -36,6 +47,7 @@ rank-k update kernel ``chol_update_upper`` (twin: ``tests/twins/gp.chol_update``
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -43,7 +55,9 @@ from scipy.linalg.blas import dtrsm, dtrsv
 from scipy.linalg.lapack import dpotrf
 
 from marl_sampling._blas import single_blas_thread
-from marl_sampling._validation import as_array
+from marl_sampling._validation import as_array, one_of, positive
+
+COVARIANCE_FORMS = ("printed", "one_over_e")  # the first is the default (module docstring)
 
 
 @njit(cache=True)
@@ -137,6 +151,28 @@ def _scale_pair(scales, points_a, points_b) -> tuple[np.ndarray, np.ndarray]:
         "scales must be a scale function or a pair (scales_a, scales_b) of "
         f"(sigma_x, sigma_y, tau) triples, got {scales!r}"
     )
+
+
+@dataclass(frozen=True)
+class ScaledScales:
+    """The scale function ``scales`` with every scale (sigma_x, sigma_y, tau) times ``factor``."""
+
+    scales: object
+    factor: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "factor", positive(self.factor, "ScaledScales.factor"))
+
+    def __call__(self, points):
+        return tuple(np.asarray(v, dtype=np.float64) * self.factor for v in self.scales(points))
+
+
+def covariance_scales(scales, form: str = COVARIANCE_FORMS[0]):
+    """The scale function that gives (2.6) in the reading ``form`` (``COVARIANCE_FORMS``, module
+    docstring) when passed to this module's functions: ``scales`` itself for ``"printed"``,
+    ``ScaledScales(scales, 1 / sqrt(2))`` for ``"one_over_e"``."""
+    one_of(form, "covariance", COVARIANCE_FORMS)
+    return scales if form == "printed" else ScaledScales(scales, 1.0 / math.sqrt(2.0))
 
 
 def nonstationary_covariance(points_a, points_b, scales) -> np.ndarray:
