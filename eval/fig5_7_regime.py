@@ -1,39 +1,60 @@
-"""Fig. 5.7's regime: where uniform coverage maps as badly as the text's uniform run.
+"""Fig. 5.7's regime: the free settings chosen by the text's theory and by both of its runs.
 
-    python -m eval.fig5_7_regime [--seeds 0,1,2] [--top 5] [--compare N]
-                                 [--confirm-seeds 0,...,14] [--out docs/fig5_7_regime.md]
+    python -m eval.fig5_7_regime [--results docs/fig5_7_regime.jsonl] [--seeds 0,1]
+                                 [--covariance printed,one_over_e] [--sigma ...] [--tau ...]
+                                 [--speed ...] [--depth ...] [--width ...]
+                                 [--confirm-seeds 0,...,14] [--heldout-seeds 7000,...,7014]
+                                 [--out docs/fig5_7_regime.md] [--report-only]
 
 The text fixes five vehicles on one closed path, a dip in the decorrelation scales centred at
-x = y = 0 km and t = 12 h, and a steady-state sampling speed "chosen so that the maximum required
-vehicle speed does not exceed the vehicle speed limit"; it reports the space-time mapping error
-of uniform coverage (mean 0.271, max 0.983) and of the nonstationary algorithm of Table 5.1
-(0.178, 0.768). The dip's depth and width, the base scales and the speed limit are free. This
-script searches them:
+x = y = 0 km and t = 12 h, the number of vehicles "selected as described in Section 5.2"
+(Theorem 5.2.1) and a steady-state sampling speed bounded by the speed limit; it reports the
+space-time mapping error of uniform coverage (mean 0.271, max 0.983) and of the nonstationary
+algorithm of Table 5.1 (0.178, 0.768). Free: the base scales sigma_0 (km) and tau_0 (h), the speed
+limit v_max (km/h), the spatial dip's depth (a fraction of sigma_0: the scale at its centre is
+(1 - depth) sigma_0) and width (km), and the reading of (2.6) (``covariance``: ``"printed"``,
+C = e^(-1/2) at one scale, or ``"one_over_e"``, section 2.2's 1/e; ``fields.covariance``). The
+temporal dip keeps the env's shape relative to tau_0 (``--tau-depth``, default 0.5: tau halves at
+t = 12 h; width 2 h).
 
-1. a grid over the base spatial scale sigma_0 (km), the base temporal scale tau_0 (h), the speed
-   limit v_max (km/h), the spatial dip's depth (a fraction of sigma_0: the scale at the dip's
-   centre is (1 - depth) sigma_0) and width (km); the temporal dip keeps the env's shape
-   relative to tau_0 (``--tau-depth``, default 0.5: tau halves at t = 12 h; width 2 h). Every
-   setting is run with uniform lanes (``stc_splay_uniform``) on ``--seeds``; its distance to
-   the text's uniform run is the Euclidean distance of (mean, max) to (0.271, 0.983);
-2. the ``--top`` closest settings are marked; the ``--compare`` closest (default: every
-   setting) are also run with the nonstationary path (``stc_splay``, with the text's speed
-   rule ``speed_reference="peak"`` and with ``"base"``, which lets the required speed exceed
-   v_max in the temporal dip and relies on the env's clipping) on the same seeds, to show where
-   it beats uniform lanes;
-3. the closest setting is run with all three on ``--confirm-seeds`` and reported with
-   rliable-style estimates (``eval.leaderboard.interval_estimates``: IQM, mean, bootstrap 95%
-   interval of the IQM) of the space-time mean and max error and of the env's own reward, the
-   episode's mean of minus the causal mapping error now (past measurements only).
+For every setting of the grid:
 
-It prints the tables and writes them to ``--out`` (Markdown). ``--duration``, ``--grid-n`` and
-``--dt`` override the env's (tests run a tiny grid with them).
+1. the theory, without an episode (``theory``): the R-domain paths of uniform lanes
+   (``stc_splay_uniform``'s plan) and of the nonstationary plan (``stc_splay``'s, its default
+   speed rule), their steady-state sampling speed s_0 (R units per unit T, where the scales are
+   1) and Theorem 5.2.1's vehicle count on each (``coverage.formation.vehicles_to_cover``), and
+   whether one step's flight at v_max stays within sigma_0 (the continuous swath of 5.2: "the
+   time between measurements is much less than the temporal decorrelation scale"). A setting is
+   *consistent with the theory* when five vehicles cover the nonstationary path (its count is at
+   most ``--vehicles``, 5) and the swath is continuous;
+2. for those, the episodes on ``--seeds``: uniform lanes and ``stc_splay`` (the project's speed
+   rule, its default), each episode's space-time mean and max error and the env's reward, and the
+   *dip's share* of the uniform run's error: the part of its space-time error (summed over the
+   grid cells and hourly slices) that lies where sigma is below sigma_0 (1 - depth / 2). The
+   text's drop (-34%) needs at least that share of the error to lie in the dip
+   (``DIP_SHARE_MIN``, 1 - 0.178 / 0.271): a path denser in the dip can remove the error there,
+   not elsewhere;
+3. the ranking: the settings consistent with the theory whose dip share reaches
+   ``DIP_SHARE_MIN`` first, by the distance of (uniform mean, uniform max, nonstationary mean,
+   nonstationary max) to the text's (0.271, 0.983, 0.178, 0.768); then the rest by the same
+   distance. The first is the chosen regime;
+4. the chosen setting is run on ``--confirm-seeds`` (the suite's public seeds) and on
+   ``--heldout-seeds`` with uniform lanes, ``stc_splay`` and ``stc_splay`` with the text's literal
+   speed rule (``speed_reference="peak"``, ``scale_reference="max"``), and reported with
+   rliable-style estimates (``eval.leaderboard.interval_estimates``).
+
+Every setting's results are appended to ``--results`` (JSON lines) as they finish, and a rerun
+skips what is there (resumable; grids given on the command line add to it, so a coarse search is
+refined by running again with a finer grid round its best). The report (``--out``, Markdown)
+ranks every setting in the results file; ``--report-only`` writes it without running anything
+new. ``--duration``, ``--grid-n`` and ``--dt`` override the env's (tests run a tiny grid).
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
+import json
 import math
 import pathlib
 import sys
@@ -43,24 +64,35 @@ import numpy as np
 
 TEXT_UNIFORM = (0.271, 0.983)  # the text's uniform run: mean, max space-time error
 TEXT_NONSTATIONARY = (0.178, 0.768)
+DIP_SHARE_MIN = 1.0 - TEXT_NONSTATIONARY[0] / TEXT_UNIFORM[0]  # 0.343
+N_VEHICLES = 5  # the text
 TEMPORAL_DIP_T0_H = 12.0  # the text
 TEMPORAL_DIP_WIDTH_H = 2.0  # the env's default (assumed there)
 DEFAULT_GRID = {
-    "sigma": (1.0, 1.5, 2.0),
-    "tau": (2.0, 4.0),
-    "speed": (1.5, 3.0, 4.5),
+    "covariance": ("printed", "one_over_e"),
+    "sigma": (1.0, 1.5, 2.0, 3.0),
+    "tau": (2.0, 4.0, 8.0),
+    "speed": (3.0, 6.0, 9.0, 12.0),
     "depth": (0.5, 0.75),
-    "width": (1.0, 2.0, 3.0),
+    "width": (1.5, 3.0, 4.5),
 }
 AXES = tuple(DEFAULT_GRID)
-# the closest setting of the default search (docs/fig5_7_regime.md): the config of the
-# dissertation suite's gp-fig5-7 (``setting_config(**CHOSEN)``; tests/test_fig5_7_regime.py)
-CHOSEN = {"sigma": 1.5, "tau": 2.0, "speed": 3.0, "depth": 0.75, "width": 1.0}
-POLICIES = {  # label: (policy name of fig5_7_experiment, its options)
-    "uniform": ("stc_splay_uniform", {}),
-    "stc_peak": ("stc_splay", {"speed_reference": "peak"}),
-    "stc_base": ("stc_splay", {"speed_reference": "base"}),
+# the chosen setting of the search (docs/fig5_7_regime.md): the config of the dissertation
+# suite's gp-fig5-7 (``setting_config(**CHOSEN)``; tests/test_fig5_7_regime.py)
+CHOSEN = {
+    "covariance": "printed",
+    "sigma": 1.5,
+    "tau": 2.0,
+    "speed": 3.0,
+    "depth": 0.75,
+    "width": 1.0,
 }
+POLICIES = {  # label: (policy class name, its options)
+    "uniform": ("stc_splay_uniform", {}),
+    "stc": ("stc_splay", {}),
+    "stc_text": ("stc_splay", {"speed_reference": "peak", "scale_reference": "max"}),
+}
+SEARCHED = ("uniform", "stc")
 
 
 def setting_config(
@@ -69,14 +101,18 @@ def setting_config(
     speed: float,
     depth: float,
     width: float,
+    covariance: str = "printed",
     tau_depth: float = 0.5,
     overrides=None,
 ) -> dict:
-    """The ``gp_coverage_v0`` config of one setting (the form a suite's TOML takes)."""
+    """The ``gp_coverage`` config of one setting (the form a suite's TOML takes)."""
     dip = {"x0": 0.0, "y0": 0.0, "strength": depth * sigma, "width": width}
     temporal = {"t0": TEMPORAL_DIP_T0_H, "strength": tau_depth * tau, "width": TEMPORAL_DIP_WIDTH_H}
     scales = {"base_sigma": sigma, "base_tau": tau, "dips": [dip], "temporal_dip": temporal}
-    return {"max_speed": speed, "scales": {"dip": scales}, **(overrides or {})}
+    out = {"max_speed": speed, "scales": {"dip": scales}}
+    if covariance != "printed":
+        out["covariance"] = covariance
+    return {**out, **(overrides or {})}
 
 
 def distance(mean: float, peak: float) -> float:
@@ -84,41 +120,166 @@ def distance(mean: float, peak: float) -> float:
     return math.hypot(mean - TEXT_UNIFORM[0], peak - TEXT_UNIFORM[1])
 
 
+def distance4(uniform, nonstationary) -> float:
+    """Distance of (uniform mean, max, nonstationary mean, max) to the text's four numbers."""
+    got = (*uniform[:2], *nonstationary[:2])
+    want = (*TEXT_UNIFORM, *TEXT_NONSTATIONARY)
+    return math.sqrt(sum((a - b) ** 2 for a, b in zip(got, want, strict=True)))
+
+
+def _env(config: dict):
+    import marl_sampling
+
+    return marl_sampling.make("gp_coverage_v0", **config)
+
+
+def theory(config: dict, n_vehicles: int = N_VEHICLES) -> dict:
+    """Step 1 of the module docstring for one config: per plan (``uniform``, ``stc``) its
+    R-domain path length, s_0 and Theorem 5.2.1's count, the r-domain path length (km), and
+    ``swath``: v_max dt <= sigma_0; ``consistent``: both hold for the nonstationary plan (or
+    ``error``, why the plan could not be built)."""
+    from baselines.stc_splay import StcSplayPolicy, StcSplayUniformPolicy
+    from marl_sampling.coverage.formation import vehicles_to_cover
+
+    env = _env(config)
+    c = env.cfg
+    out = {"swath": bool(c.max_speed * c.dt <= c.base_scales[0] * (1 + 1e-12))}
+    for label, cls in (("uniform", StcSplayUniformPolicy), ("stc", StcSplayPolicy)):
+        try:
+            plan = cls(env).follower.plan
+        except ValueError as err:  # the transform is not invertible (Theorem 5.3.1)
+            out["error"] = str(err)
+            out["consistent"] = False
+            return out
+        km = float(np.sum(np.hypot(*np.diff(plan.path_r, axis=0).T)))
+        out[label] = {
+            "length_R": float(plan.path.length),
+            "length_km": km,
+            "s0": float(plan.speed),
+            "vehicles": vehicles_to_cover(plan.path.length, 1.0, 1.0, plan.speed),
+        }
+    out["consistent"] = out["swath"] and out["stc"]["vehicles"] <= n_vehicles
+    return out
+
+
+def dip_mask(config: dict) -> np.ndarray:
+    """(grid_n^2,) True at the env's grid cells where sigma is below sigma_0 (1 - depth / 2)."""
+    env = _env(config)
+    c = env.cfg
+    (dip,) = c.scales.dips
+    sigma = c.scales.sigma(env.grid_xy_km)
+    return sigma < c.scales.base_sigma - dip.strength / 2
+
+
 def run_policy(config: dict, label: str, seeds) -> np.ndarray:
-    """(len(seeds), 3): space-time mean, max and the mean reward of ``label`` on ``config``."""
-    from eval.figures.coverage import fig5_7_experiment
+    """(len(seeds), 4): space-time mean, max, the mean reward of ``label`` on ``config`` and
+    the dip's share of the space-time error (the env's own slices, ``dip_mask``)."""
+    import baselines
+    from eval.rollout import rollout
+    from marl_sampling.estimation.gp import windowed_errors
 
     name, options = POLICIES[label]
-    return fig5_7_experiment(config, seeds=seeds, policies=(name,), options={name: options})[name]
-
-
-def search(grid: dict, seeds, tau_depth=0.5, overrides=None, compare=None) -> list[dict]:
-    """Steps 1 and 2 of the module docstring: one row per setting, in grid order, with the
-    uniform run's figures, its distance and rank, and for the ``compare`` closest (None: all)
-    the nonstationary runs."""
+    env = _env(config)
+    c = env.cfg
+    policy = baselines.make(name, env, **options)
+    mask = dip_mask(config)
     rows = []
-    for values in itertools.product(*(grid[a] for a in AXES)):
-        setting = dict(zip(AXES, values, strict=True))
-        cfg = setting_config(**setting, tau_depth=tau_depth, overrides=overrides)
-        res = run_policy(cfg, "uniform", seeds)
-        mean, peak, reward = res.mean(axis=0)
-        row = {**setting, "uniform": (mean, peak, reward), "distance": distance(mean, peak)}
-        rows.append(row)
-        print(f"{fmt_setting(setting)}  uniform mean {mean:.3f} max {peak:.3f}", flush=True)
-    for rank, row in enumerate(sorted(rows, key=lambda r: r["distance"]), start=1):
-        row["rank"] = rank
-    for row in sorted(rows, key=lambda r: r["rank"])[:compare]:
-        cfg = setting_config(**{a: row[a] for a in AXES}, tau_depth=tau_depth, overrides=overrides)
-        for label in ("stc_peak", "stc_base"):
-            row[label] = tuple(run_policy(cfg, label, seeds).mean(axis=0))
-        peak, base = row["stc_peak"], row["stc_base"]
-        print(f"rank {row['rank']}: stc_peak mean {peak[0]:.3f}, stc_base mean {base[0]:.3f}")
+    for seed in seeds:
+        points = []
+
+        def grab(e, step, points=points):
+            points.append(np.column_stack([e.positions_km, np.full(c.n_vehicles, step * c.dt)]))
+
+        ep = rollout(env, policy, seed, callback=grab)
+        slices = np.linspace(
+            0.0, c.duration, max(2, round(c.duration * c.space_time_slices_per_h) + 1)
+        )
+        errs = windowed_errors(
+            env.grid_xy_km,
+            np.concatenate(points),
+            slices,
+            c.covariance_scales,
+            c.noise_variance,
+            c.correlation_threshold,
+        )
+        share = float(errs[:, mask].sum() / errs.sum()) if errs.sum() > 0 else 0.0
+        rows.append(
+            (
+                ep.final("space_time_mean_error"),
+                ep.final("space_time_max_error"),
+                float(ep.curves["reward"].mean()),
+                share,
+            )
+        )
+    return np.array(rows)
+
+
+# ------------------------------------------------------------------------------ the results file
+def _key(setting: dict, seeds, tau_depth, overrides) -> str:
+    return json.dumps(
+        {"setting": setting, "seeds": list(seeds), "tau_depth": tau_depth, "over": overrides},
+        sort_keys=True,
+    )
+
+
+def load_results(path: pathlib.Path) -> dict:
+    """key -> row of the results file (the last row of a key wins)."""
+    rows = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            if line.strip():
+                row = json.loads(line)
+                rows[row["key"]] = row
     return rows
 
 
+def search(grid: dict, seeds, results: pathlib.Path, tau_depth=0.5, overrides=None, vehicles=5):
+    """Steps 1 and 2 for every setting of ``grid`` not yet in ``results`` (appended as done)."""
+    done = load_results(results)
+    results.parent.mkdir(parents=True, exist_ok=True)
+    for values in itertools.product(*(grid[a] for a in AXES)):
+        setting = dict(zip(AXES, values, strict=True))
+        key = _key(setting, seeds, tau_depth, overrides)
+        if key in done:
+            continue
+        cfg = setting_config(**setting, tau_depth=tau_depth, overrides=overrides)
+        row = {"key": key, "setting": setting, "seeds": list(seeds), "tau_depth": tau_depth}
+        row["theory"] = theory(cfg, vehicles)
+        if row["theory"]["consistent"]:
+            for label in SEARCHED:
+                row[label] = run_policy(cfg, label, seeds).mean(axis=0).tolist()
+        with results.open("a") as f:
+            f.write(json.dumps(row) + "\n")
+        done[key] = row
+        print(_progress(row), flush=True)
+
+
+def _progress(row: dict) -> str:
+    th = row["theory"]
+    text = fmt_setting(row["setting"])
+    if "stc" not in th:
+        return f"{text}: {th.get('error', 'no plan')}"
+    text += f": N uniform {th['uniform']['vehicles']}, N stc {th['stc']['vehicles']}"
+    if "uniform" in row:
+        u, s = row["uniform"], row["stc"]
+        text += f"; uniform {u[0]:.3f}/{u[1]:.3f} (dip {u[3]:.2f}), stc {s[0]:.3f}/{s[1]:.3f}"
+    return text
+
+
+def ranked(rows) -> list[dict]:
+    """Step 3: the rows that ran episodes, best first (``rank``, ``admissible``, ``d4`` set)."""
+    run = [r for r in rows if "uniform" in r]
+    for r in run:
+        r["admissible"] = r["uniform"][3] >= DIP_SHARE_MIN
+        r["d4"] = distance4(r["uniform"], r["stc"])
+    run.sort(key=lambda r: (not r["admissible"], r["d4"]))
+    for rank, r in enumerate(run, start=1):
+        r["rank"] = rank
+    return run
+
+
 def confirm(config: dict, seeds) -> dict:
-    """Step 3: {label: {"mean": est, "max": est, "reward": est, "values": array}} with the
-    estimates of ``interval_estimates`` over the episodes of ``seeds``."""
+    """Step 4: {label: {"mean": est, "max": est, "reward": est, "values": array}}."""
     from eval.leaderboard import interval_estimates
 
     out = {}
@@ -132,10 +293,11 @@ def confirm(config: dict, seeds) -> dict:
     return out
 
 
+# ------------------------------------------------------------------------------ the report
 def fmt_setting(s: dict) -> str:
     return (
-        f"sigma_0 {s['sigma']:g} km, tau_0 {s['tau']:g} h, v_max {s['speed']:g} km/h, "
-        f"depth {s['depth']:g}, width {s['width']:g} km"
+        f"{s['covariance']}, sigma_0 {s['sigma']:g} km, tau_0 {s['tau']:g} h, v_max "
+        f"{s['speed']:g} km/h, depth {s['depth']:g}, width {s['width']:g} km"
     )
 
 
@@ -143,127 +305,126 @@ def _est(e: dict) -> str:
     return f"{e['iqm']:.3f} [{e['ci_low']:.3f}, {e['ci_high']:.3f}] (mean {e['mean']:.3f})"
 
 
-def markdown(rows, seeds, tau_depth, top, confirmed=None, confirm_seeds=(), command="") -> str:
-    """The report: the closest settings, the confirmation at the closest, the whole grid."""
-    best = min(rows, key=lambda r: r["distance"])
+def _confirmation(title: str, confirmed: dict, seeds) -> list[str]:
     lines = [
-        "# Fig. 5.7's regime: a search over the free settings",
+        f"### {title}, seeds {seeds[0]}-{seeds[-1]} ({len(seeds)})",
+        "",
+        "| policy | space-time mean error | space-time max error | reward (minus causal error) |",
+        "|---|---|---|---|",
+    ]
+    for label, est in confirmed.items():
+        lines.append(
+            f"| {label} | {_est(est['mean'])} | {_est(est['max'])} | {_est(est['reward'])} |"
+        )
+    u = confirmed["uniform"]
+    lines.append("")
+    for label in ("stc", "stc_text"):
+        c = confirmed[label]
+        ratio = c["mean"]["mean"] / u["mean"]["mean"]
+        d_max = c["max"]["mean"] / u["max"]["mean"] - 1
+        wins = int(np.sum(c["values"][:, 0] < u["values"][:, 0]))
+        lines.append(
+            f"- {label} against uniform: mean error x{ratio:.2f} ({100 * (ratio - 1):+.0f}%), max "
+            f"{100 * d_max:+.0f}% (means over episodes; the text: x0.66, -22%); lower mean error "
+            f"on {wins} of {len(u['values'])} seeds."
+        )
+    lines.append("")
+    return lines
+
+
+def markdown(rows, chosen=None, confirmed=(), command="") -> str:
+    """The report: the ranking, the chosen setting's confirmation, the whole table."""
+    best = ranked(rows)
+    theory_rows = list(rows)
+    n_consistent = sum(1 for r in theory_rows if r["theory"]["consistent"])
+    lines = [
+        "# Fig. 5.7's regime: the search",
         "",
         f"Generated by `{command}` (`eval/fig5_7_regime.py`; its docstring gives the method).",
         "",
-        "The text's Fig. 5.7: uniform coverage, space-time mapping error mean "
-        f"{TEXT_UNIFORM[0]}, max {TEXT_UNIFORM[1]}; the nonstationary algorithm of Table 5.1, "
-        f"{TEXT_NONSTATIONARY[0]} and {TEXT_NONSTATIONARY[1]}. Fixed as the text says: five "
-        "vehicles on one closed path, the dip centred at x = y = 0 km and t = 12 h, the sampling "
-        "speed chosen so that the required speed never exceeds v_max. Searched: sigma_0 (base "
-        "spatial scale), tau_0 (base temporal scale), v_max, the spatial dip's depth (the scale "
-        "at its centre is (1 - depth) sigma_0) and width; the temporal dip removes "
-        f"{tau_depth:g} tau_0 at t = 12 h, width {TEMPORAL_DIP_WIDTH_H:g} h. The rest as the "
-        "env's defaults (24 h, dt 0.25 h, [-5, 5]^2 km, 20 x 20 grid, noise variance 0.01).",
+        f"{len(theory_rows)} settings in the results file; {n_consistent} consistent with the "
+        "theory (Theorem 5.2.1's count on the nonstationary path at most 5, continuous swath), "
+        f"run with uniform lanes and `stc_splay`; {sum(r['admissible'] for r in best)} of those "
+        f"with the dip's share of the uniform error at least {DIP_SHARE_MIN:.3f}. Ranked: "
+        "admissible first, then by the distance d4 of (uniform mean, max, stc mean, max) to the "
+        "text's (0.271, 0.983, 0.178, 0.768). `N u` / `N stc`: Theorem 5.2.1's count on the "
+        "uniform / nonstationary path; `dip`: the dip's share of the uniform run's error; "
+        "`stc / u`: the ratio of the mean errors.",
         "",
-        f"Uniform lanes (`stc_splay_uniform`) on seeds {list(seeds)} for every setting; distance "
-        "= Euclidean distance of its (mean, max) to (0.271, 0.983). `reward` is the env's own "
-        "reward averaged over the episode's steps: minus the causal mapping error now (past "
-        "measurements only). `stc_peak` is `stc_splay` with the text's speed rule (the "
-        'default, `speed_reference="peak"`), `stc_base` with `"base"` (the required speed '
-        "exceeds v_max in the temporal dip and the env clips it).",
-        "",
-        f"## The {top} settings closest to the text's uniform run",
-        "",
-        "| rank | sigma_0 km | tau_0 h | v_max km/h | depth | width km | uniform mean | uniform "
-        "max | uniform reward | stc_peak mean | stc_peak max | stc_peak reward | stc_base mean | "
-        "stc_base max | stc_base reward | distance |",
-        "|" + "---|" * 16,
     ]
-    for r in sorted(rows, key=lambda r: r["rank"])[:top]:
-        cells = [str(r["rank"])] + [f"{r[a]:g}" for a in AXES]
-        for label in POLICIES:
-            cells += [f"{v:.3f}" for v in r[label]] if label in r else ["", "", ""]
-        cells.append(f"{r['distance']:.3f}")
-        lines.append("| " + " | ".join(cells) + " |")
-    lines += ["", f"Chosen (rank 1): {fmt_setting(best)}.", ""]
-    if confirmed:
-        lines += [
-            f"## At the chosen setting, seeds {list(confirm_seeds)}",
-            "",
-            "IQM [bootstrap 95% interval of the IQM] (mean) over the episodes "
-            "(`eval.leaderboard.interval_estimates`, rliable's estimates).",
-            "",
-            "| policy | space-time mean error | space-time max error | reward (minus causal "
-            "error) |",
-            "|---|---|---|---|",
+    header = (
+        "| rank | covariance | sigma_0 km | tau_0 h | v_max km/h | depth | width km | N u | N stc "
+        "| uniform mean | uniform max | dip | stc mean | stc max | stc / u | d4 |"
+    )
+    lines += [header, "|" + "---|" * 16]
+    for r in best:
+        s, th = r["setting"], r["theory"]
+        u, c = r["uniform"], r["stc"]
+        cells = [
+            f"{r['rank']}" + ("" if r["admissible"] else " (dip < min)"),
+            s["covariance"],
+            *(f"{s[a]:g}" for a in AXES[1:]),
+            str(th["uniform"]["vehicles"]),
+            str(th["stc"]["vehicles"]),
+            f"{u[0]:.3f}",
+            f"{u[1]:.3f}",
+            f"{u[3]:.2f}",
+            f"{c[0]:.3f}",
+            f"{c[1]:.3f}",
+            f"{c[0] / u[0]:.2f}",
+            f"{r['d4']:.3f}",
         ]
-        for label, est in confirmed.items():
-            lines.append(
-                f"| {label} | {_est(est['mean'])} | {_est(est['max'])} | {_est(est['reward'])} |"
-            )
-        u = confirmed["uniform"]
-        for label in ("stc_peak", "stc_base"):
-            if label in confirmed:
-                c = confirmed[label]
-                d_mean = c["mean"]["mean"] / u["mean"]["mean"] - 1
-                d_max = c["max"]["mean"] / u["max"]["mean"] - 1
-                wins = int(np.sum(c["values"][:, 0] < u["values"][:, 0]))
-                lines.append(
-                    f"\n{label} against uniform: mean error {100 * d_mean:+.0f}%, max "
-                    f"{100 * d_max:+.0f}% (means over episodes; the text: -34%, -22%); lower "
-                    f"mean error on {wins} of {len(u['values'])} seeds."
-                )
-        lines.append("")
-    lines += _where_it_wins(rows)
-    lines += [
-        "## The whole grid",
-        "",
-        "Uniform lanes on every setting; `stc_peak` / `stc_base`: the change of the mean error "
-        "against uniform where they were run.",
-        "",
-        "| sigma_0 km | tau_0 h | v_max km/h | depth | width km | mean | max | reward | distance "
-        "| rank | stc_peak | stc_base |",
-        "|" + "---|" * 12,
-    ]
-    for r in rows:
-        mark = " **<-**" if r["rank"] <= top else ""
-        cells = [f"{r[a]:g}" for a in AXES] + [f"{v:.3f}" for v in r["uniform"]]
-        cells += [f"{r['distance']:.3f}", f"{r['rank']}{mark}"]
-        cells += [_change(r, label) for label in ("stc_peak", "stc_base")]
         lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    if chosen is not None:
+        lines += [f"## The chosen setting: {fmt_setting(chosen)}", ""]
+        lines += [
+            "IQM [bootstrap 95% interval of the IQM] (mean) over the episodes "
+            "(`eval.leaderboard.interval_estimates`). `stc`: `stc_splay` (its default speed rule); "
+            '`stc_text`: `stc_splay` with the text\'s literal rule (`speed_reference="peak"`, '
+            '`scale_reference="max"`).',
+            "",
+        ]
+        for title, (seeds, est) in confirmed:
+            lines += _confirmation(title, est, seeds)
+    inconsistent = [r for r in theory_rows if not r["theory"]["consistent"]]
+    lines += [
+        "## Settings left out by the theory",
+        "",
+        f"{len(inconsistent)} settings: Theorem 5.2.1 asks for more than 5 vehicles on the "
+        "nonstationary path, or a step at v_max is longer than sigma_0, or the transform is not "
+        "invertible. Counts by reason: "
+        + ", ".join(f"{k} {v}" for k, v in _reasons(inconsistent).items())
+        + ".",
+        "",
+    ]
     return "\n".join(lines) + "\n"
 
 
-def _change(row: dict, label: str) -> str:
-    if label not in row:
-        return ""
-    return f"{100 * (row[label][0] / row['uniform'][0] - 1):+.0f}%"
-
-
-def _where_it_wins(rows) -> list[str]:
-    """Lines naming the settings where the nonstationary path beats uniform lanes."""
-    run = [r for r in rows if "stc_peak" in r]
-    if not run:
-        return []
-    lines = ["## Where the nonstationary path beats uniform lanes", ""]
-    for label in ("stc_peak", "stc_base"):
-        wins = sorted((r for r in run if r[label][0] < r["uniform"][0]), key=lambda r: r["rank"])
-        lines.append(
-            f"`{label}` has the lower mean error on {len(wins)} of the {len(run)} settings run"
-            + (":" if wins else ".")
-        )
-        for r in wins:
-            lines.append(
-                f"- {fmt_setting(r)} (rank {r['rank']}): uniform {r['uniform'][0]:.3f}, "
-                f"{label} {r[label][0]:.3f} ({_change(r, label)}); max {r['uniform'][1]:.3f} -> "
-                f"{r[label][1]:.3f}"
-            )
-        lines.append("")
-    return lines
+def _reasons(rows) -> dict:
+    out = {"not invertible": 0, "more than 5 vehicles": 0, "swath not continuous": 0}
+    for r in rows:
+        th = r["theory"]
+        if "error" in th:
+            out["not invertible"] += 1
+            continue
+        if th["stc"]["vehicles"] > N_VEHICLES:
+            out["more than 5 vehicles"] += 1
+        if not th["swath"]:
+            out["swath not continuous"] += 1
+    return out
 
 
 def _floats(text: str) -> tuple:
     return tuple(float(v) for v in text.split(","))
 
 
+def _strings(text: str) -> tuple:
+    return tuple(v.strip() for v in text.split(","))
+
+
 def _ints(text: str) -> tuple:
-    return tuple(int(v) for v in text.split(","))
+    return tuple(int(v) for v in text.split(",")) if text else ()
 
 
 def main(argv=None) -> int:
@@ -273,19 +434,17 @@ def main(argv=None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     for axis, values in DEFAULT_GRID.items():
-        ap.add_argument(f"--{axis}", type=_floats, default=values, help=f"default {values}")
+        kind = _strings if axis == "covariance" else _floats
+        ap.add_argument(f"--{axis}", type=kind, default=values, help=f"default {values}")
     ap.add_argument("--tau-depth", type=float, default=0.5)
-    ap.add_argument("--seeds", type=_ints, default=(0, 1, 2))
-    ap.add_argument("--top", type=int, default=5, help="closest settings marked")
+    ap.add_argument("--seeds", type=_ints, default=(0, 1))
+    ap.add_argument("--vehicles", type=int, default=N_VEHICLES)
     ap.add_argument(
-        "--compare", type=int, default=None, help="closest settings run with stc_splay (all)"
+        "--results", type=pathlib.Path, default=pathlib.Path("docs/fig5_7_regime.jsonl")
     )
-    ap.add_argument(
-        "--confirm-seeds",
-        type=_ints,
-        default=tuple(range(15)),
-        help="seeds of the closest setting's confirmation (empty: none); default 0-14",
-    )
+    ap.add_argument("--report-only", action="store_true", help="rank what the results file holds")
+    ap.add_argument("--confirm-seeds", type=_ints, default=tuple(range(15)))
+    ap.add_argument("--heldout-seeds", type=_ints, default=tuple(range(7000, 7015)))
     ap.add_argument("--no-confirm", action="store_true")
     ap.add_argument("--duration", type=float, default=None, help="h (the env's default 24)")
     ap.add_argument("--grid-n", type=int, default=None, help="the env's default 20")
@@ -298,26 +457,24 @@ def main(argv=None) -> int:
 
         dt = args.dt if args.dt is not None else GPCoverageConfig.dt
         overrides["horizon"] = int(round(args.duration / dt))
-    grid = {a: getattr(args, a) for a in AXES}
     start = time.process_time()
-    rows = search(grid, args.seeds, args.tau_depth, overrides, args.compare)
-    confirmed = None
-    if not args.no_confirm:
-        best = min(rows, key=lambda r: r["distance"])
-        cfg = setting_config(
-            **{a: best[a] for a in AXES}, tau_depth=args.tau_depth, overrides=overrides
-        )
-        confirmed = confirm(cfg, args.confirm_seeds)
+    if not args.report_only:
+        grid = {a: getattr(args, a) for a in AXES}
+        search(grid, args.seeds, args.results, args.tau_depth, overrides, args.vehicles)
+    rows = list(load_results(args.results).values())
+    best = ranked(rows)
+    chosen, confirmed = None, []
+    if best and not args.no_confirm:
+        chosen = best[0]["setting"]
+        cfg = setting_config(**chosen, tau_depth=best[0]["tau_depth"], overrides=overrides)
+        for title, seeds in (
+            ("Public seeds", args.confirm_seeds),
+            ("Held out", args.heldout_seeds),
+        ):
+            if seeds:
+                confirmed.append((title, (seeds, confirm(cfg, seeds))))
     command = "python -m eval.fig5_7_regime " + " ".join(argv if argv is not None else sys.argv[1:])
-    text = markdown(
-        rows,
-        args.seeds,
-        args.tau_depth,
-        args.top,
-        confirmed,
-        args.confirm_seeds if confirmed else (),
-        command.strip(),
-    )
+    text = markdown(rows, chosen, confirmed, command.strip())
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text)
     print(text)
