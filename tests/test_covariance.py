@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 
 from marl_sampling.fields.covariance import (
+    ScaledScales,
     WindowCholesky,
     chol_update_upper,
+    covariance_scales,
     nonstationary_covariance,
     pairwise_se,
     se_kernel,
@@ -86,6 +88,33 @@ def test_stationary_limit_and_scale_meaning():
     q = np.array([[1.0, -0.5, 2.0]])
     expect = math.exp(-0.5 * ((1 / 2) ** 2 + 0.5**2 + (2 / 3) ** 2))
     assert nonstationary_covariance(o, q, s)[0, 0] == pytest.approx(expect, abs=1e-15)
+
+
+@pytest.mark.parametrize("scales", SCALES, ids=["constant", "dip", "two_dips", "decoupled"])
+def test_the_one_over_e_reading_is_2_6_without_its_half(scales):
+    """``covariance_scales(scales, "one_over_e")`` makes this module's functions evaluate (2.6)
+    with exp(-Q) in place of exp(-Q / 2), the matrix form's reference."""
+    rng = np.random.default_rng(5)
+    a, b = random_points(rng, 30), random_points(rng, 20)
+    got = nonstationary_covariance(a, b, covariance_scales(scales, "one_over_e"))
+    want = twin.covariance_matrix_form(a, b, scales, exponent=1.0)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)
+    assert np.abs(got - nonstationary_covariance(a, b, scales)).max() > 0.05
+    assert covariance_scales(scales, "printed") is scales
+
+
+def test_one_over_e_at_one_scale_and_bad_forms():
+    """Section 2.2: the scales are the separations at which C = 1/e (constant scales)."""
+    s = covariance_scales(ConstantScales(2.0, 1.0, 3.0), "one_over_e")
+    o = np.zeros((1, 3))
+    for axis, scale in enumerate((2.0, 1.0, 3.0)):
+        q = np.zeros((1, 3))
+        q[0, axis] = scale
+        assert nonstationary_covariance(o, q, s)[0, 0] == pytest.approx(math.exp(-1), abs=1e-15)
+    with pytest.raises(ValueError, match="covariance must be one of .* got 'half'"):
+        covariance_scales(s, "half")
+    with pytest.raises(ValueError, match="ScaledScales.factor"):
+        ScaledScales(s, 0.0)
 
 
 def test_nonstationary_prefactor():

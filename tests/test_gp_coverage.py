@@ -8,6 +8,7 @@ import marl_sampling
 from marl_sampling import registry
 from marl_sampling.envs.gp_coverage import GPCoverageConfig, GPCoverageConfigV1, raw_env
 from marl_sampling.estimation.gp import mapping_error
+from marl_sampling.fields.covariance import covariance_scales
 from marl_sampling.fields.scales import ConstantScales, DipScales
 
 ENV = "gp_coverage_v0"
@@ -129,6 +130,32 @@ def test_the_map_agrees_with_the_direct_formula_through_an_episode():
     assert info["veh_0"]["space_time_max_error"] <= 1.0
 
 
+def test_the_one_over_e_reading_maps_with_its_covariance_and_keeps_the_observation():
+    """``covariance="one_over_e"``: the map is (2.7) with section 2.2's 1/e covariance
+    (``covariance_scales``), higher than the printed reading's for the same flight; the
+    observation's scales are the field's own."""
+    errors = {}
+    for form in ("printed", "one_over_e"):
+        env = marl_sampling.make(ENV, n_vehicles=2, horizon=12, covariance=form)
+        obs, _ = env.reset(seed=2)
+        rng = np.random.default_rng(2)
+        while env.agents:
+            obs, _, _, _, info = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+        t = env.cfg.horizon * env.cfg.dt
+        q = np.column_stack([env.grid_xy_km, np.full(len(env.grid_xy_km), t)])
+        scales = covariance_scales(env.cfg.scales, form)
+        direct = mapping_error(q, env._map.points, scales, env.cfg.noise_variance)
+        np.testing.assert_allclose(env.error_map.ravel(), direct, atol=1e-8)
+        errors[form] = (env.error_map.mean(), info["veh_0"]["space_time_mean_error"], obs)
+    assert errors["one_over_e"][0] > errors["printed"][0] + 0.05
+    assert errors["one_over_e"][1] > errors["printed"][1] + 0.05
+    lay = env.observation_layout
+    for agent, o in errors["printed"][2].items():
+        other = errors["one_over_e"][2][agent]
+        for part in ("position", "teammates", "local", "time"):
+            np.testing.assert_array_equal(o[lay[part]], other[lay[part]])
+
+
 def test_more_vehicles_map_better():
     def final(n):
         env = marl_sampling.make(ENV, n_vehicles=n, horizon=32)
@@ -206,6 +233,7 @@ def test_quadrotor_mode_follows_the_commands_in_the_scaled_arena():
         ({"max_speed": -1.0}, "max_speed"),
         ({"nonsense": 1}, "unknown"),
         ({"scales": ConstantScales(1, 1, 1), "dynamics": "boat"}, "dynamics"),
+        ({"covariance": "half"}, "covariance must be one of"),
     ],
 )
 def test_bad_config_raises(kwargs, match):

@@ -24,8 +24,9 @@ def scale_triples(scales, points):
     return np.column_stack([sx, sy, tau])
 
 
-def covariance_matrix_form(points_a, points_b, scales):
-    """(2.6) with Sigma = diag(sx^2, sy^2, tau^2) as 3 x 3 matrices."""
+def covariance_matrix_form(points_a, points_b, scales, exponent=0.5):
+    """(2.6) with Sigma = diag(sx^2, sy^2, tau^2) as 3 x 3 matrices; ``exponent`` multiplies the
+    quadratic form (0.5 as printed, 1 for section 2.2's 1/e reading)."""
     a = np.asarray(points_a, dtype=np.float64)
     b = np.asarray(points_b, dtype=np.float64)
     Sa = np.einsum("ni,ij->nij", scale_triples(scales, a) ** 2, np.eye(3))  # (n, 3, 3)
@@ -38,7 +39,7 @@ def covariance_matrix_form(points_a, points_b, scales):
         * np.linalg.det(Sb)[None, :] ** 0.25
         / np.sqrt(np.linalg.det(avg))
     )
-    return pref * np.exp(-0.5 * quad)
+    return pref * np.exp(-exponent * quad)
 
 
 def factor(ca, cb, sa, sb):
