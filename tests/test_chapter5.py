@@ -42,12 +42,12 @@ def test_fig5_7_nonstationary_coverage_lowers_the_space_time_error():
     """Fig. 5.7 on the proposed scenario (eval.figures.coverage.PROPOSED_FIG5_7; the env's
     default cannot show it, see there): the text reports mean 0.271 -> 0.178 (-34 %) and max
     0.983 -> 0.768. Five seeds; the reduction of the mean must be at least 25 %, seed by seed
-    the nonstationary run must be better, and the max must fall too. Only with
-    ``speed_reference="base"`` (the plan asks for more than v_max in the temporal dip and the env
-    clips it): under the text's speed rule, the default, the vehicles fly at a fraction of v_max
-    outside the dip and the nonstationary path is the worse one (the next test)."""
-    base = {"stc_splay": {"speed_reference": "base"}}
-    res = fig5_7_experiment(PROPOSED_FIG5_7, seeds=range(5), options=base)
+    the nonstationary run must be better, and the max must fall too. With ``stc_splay``'s
+    default speed rule (s_0 from the base tau and sigma_0; the plan asks for more than v_max in
+    the temporal dip and the env clips it): under the text's literal rule the vehicles fly at a
+    fraction of v_max outside the dip and the nonstationary path is the worse one (the next
+    test)."""
+    res = fig5_7_experiment(PROPOSED_FIG5_7, seeds=range(5))
     uni, non = res["stc_splay_uniform"], res["stc_splay"]
     assert non[:, 0].mean() <= 0.75 * uni[:, 0].mean()
     assert np.all(non[:, 0] < uni[:, 0])
@@ -58,10 +58,12 @@ def test_fig5_7_nonstationary_coverage_lowers_the_space_time_error():
 
 @pytest.mark.slow
 def test_fig5_7_under_the_texts_speed_rule_the_nonstationary_path_is_worse():
-    """The default plan keeps the required speed under v_max at the temporal dip's peak, so it
-    flies slowly the rest of the episode: on the proposed scenario its space-time error is above
-    the uniform path's on every one of five seeds (issue 21; README, "Chapter 5 reproduced")."""
-    res = fig5_7_experiment(PROPOSED_FIG5_7, seeds=range(5))
+    """The text's literal rule keeps the required speed under v_max at the temporal dip's peak
+    and the path's largest along-path scale, so it flies slowly the rest of the episode: on the
+    proposed scenario its space-time error is above the uniform path's on every one of five
+    seeds (README, "Chapter 5 reproduced")."""
+    text = {"stc_splay": {"speed_reference": "peak", "scale_reference": "max"}}
+    res = fig5_7_experiment(PROPOSED_FIG5_7, seeds=range(5), options=text)
     uni, non = res["stc_splay_uniform"], res["stc_splay"]
     assert np.all(non[:, 0] > uni[:, 0])
 
@@ -208,8 +210,9 @@ def test_baselines_follow_the_path_in_splay_and_share_their_plan():
             assert np.all(np.isfinite(actions[a]))
         obs, *_ = env.step(actions)
         ls.append(np.abs(policy.follower.l).max())
-    # on the path after 6 h (R units; lanes ~0.9 apart); the plan never asks for more than
-    # v_max, so the vehicles stay on it through the temporal dip
+    # on the path after 6 h (R units; lanes ~0.9 apart), through the temporal dip too, where
+    # the plan asks for more than v_max and the env clips it (the vehicles fall behind along
+    # the path, not across it)
     assert np.mean(ls[24:]) < 0.06 and np.max(ls[24:]) < 0.3 and ls[-1] < 0.05
     assert abs(order_parameter(policy.follower.theta)) < 0.05
     uniform = StcSplayUniformPolicy(env)
@@ -225,19 +228,28 @@ def required_speed(plan) -> float:
 
 
 @pytest.mark.parametrize("config", [{}, {"max_speed": 6.0}])
-def test_the_default_plan_never_asks_for_more_than_the_speed_limit(config):
-    """5.4-5.5: s_0 is "chosen so that the maximum required vehicle speed does not exceed the
-    vehicle speed limit". The default plan's fastest point is at v_max exactly (at the temporal
-    dip); the "base" reference asks for more there (the env clips it)."""
+def test_the_texts_literal_plan_never_asks_for_more_than_the_speed_limit(config):
+    """(5.27) read literally: s_0 is "chosen so that the maximum required vehicle speed does not
+    exceed the vehicle speed limit" (``speed_reference="peak"``, ``scale_reference="max"``): its
+    fastest point is at v_max exactly (at the temporal dip). The default plan sizes s_0 at the
+    base scales, s_0 = v_max tau_0 / sigma_0, and asks for more in the dips (the env clips it);
+    ``"median"`` divides by the median along-path scale."""
     env = marl_sampling.make(ENV, **config)
     v_max = env.cfg.max_speed
+    literal = StcSplayPolicy(env, speed_reference="peak", scale_reference="max").follower.plan
+    assert required_speed(literal) <= v_max * (1 + 1e-12)
+    assert required_speed(literal) == pytest.approx(v_max, rel=1e-9)
+    sigma_0, _, tau_0 = env.cfg.base_scales
     default = StcSplayPolicy(env).follower.plan
-    assert required_speed(default) <= v_max * (1 + 1e-12)
-    assert required_speed(default) == pytest.approx(v_max, rel=1e-9)
-    base = StcSplayPolicy(env, speed_reference="base").follower.plan
-    assert required_speed(base) > 1.2 * v_max  # the default scenario has a temporal dip
+    assert default.speed == pytest.approx(v_max * tau_0 / sigma_0, rel=1e-12)
+    assert required_speed(default) > 1.2 * v_max  # the default scenario has a temporal dip
+    median = StcSplayPolicy(env, scale_reference="median").follower.plan
+    assert median.speed == pytest.approx(v_max * tau_0 / np.median(median.sigma_c), rel=1e-12)
+    assert np.median(median.sigma_c) < sigma_0 < median.sigma_c.max()
     with pytest.raises(ValueError, match="speed_reference.*'fastest'"):
         StcSplayPolicy(env, speed_reference="fastest")
+    with pytest.raises(ValueError, match="scale_reference.*'mean'"):
+        StcSplayPolicy(env, scale_reference="mean")
 
 
 def test_explore_exploit_needs_unknown_scales():
