@@ -4,7 +4,7 @@
                                  [--covariance printed,one_over_e] [--sigma ...] [--tau ...]
                                  [--speed ...] [--depth ...] [--width ...]
                                  [--confirm-seeds 0,...,14] [--heldout-seeds 7000,...,7014]
-                                 [--out docs/fig5_7_regime.md] [--report-only]
+                                 [--out docs/fig5_7_search.md] [--report-only]
 
 The text fixes five vehicles on one closed path, a dip in the decorrelation scales centred at
 x = y = 0 km and t = 12 h, the number of vehicles "selected as described in Section 5.2"
@@ -449,7 +449,7 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=None, help="h (the env's default 24)")
     ap.add_argument("--grid-n", type=int, default=None, help="the env's default 20")
     ap.add_argument("--dt", type=float, default=None, help="h (the env's default 0.25)")
-    ap.add_argument("--out", type=pathlib.Path, default=pathlib.Path("docs/fig5_7_regime.md"))
+    ap.add_argument("--out", type=pathlib.Path, default=pathlib.Path("docs/fig5_7_search.md"))
     args = ap.parse_args(argv)
     overrides = {k: v for k, v in (("grid_n", args.grid_n), ("dt", args.dt)) if v is not None}
     if args.duration is not None:  # the env's length field is horizon, in steps of dt

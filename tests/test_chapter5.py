@@ -255,3 +255,7 @@ def test_the_texts_literal_plan_never_asks_for_more_than_the_speed_limit(config)
 def test_explore_exploit_needs_unknown_scales():
     with pytest.raises(ValueError, match="scales_known=False"):
         ExploreExploitPolicy(marl_sampling.make(ENV))
+    with pytest.raises(ValueError, match="covariance='one_over_e'"):
+        ExploreExploitPolicy(
+            marl_sampling.make(ENV, scales_known=False, covariance="one_over_e", horizon=4)
+        )
