@@ -46,8 +46,10 @@ For every setting of the grid:
 Every setting's results are appended to ``--results`` (JSON lines) as they finish, and a rerun
 skips what is there (resumable; grids given on the command line add to it, so a coarse search is
 refined by running again with a finer grid round its best). The report (``--out``, Markdown)
-ranks every setting in the results file; ``--report-only`` writes it without running anything
-new. ``--duration``, ``--grid-n`` and ``--dt`` override the env's (tests run a tiny grid).
+ranks every setting in the results file, the rows of a setting run on other seeds pooled
+(``merged``: a refinement may add seeds to the best settings); ``--report-only`` writes it
+without running anything new; docs/fig5_7_regime.md tells what the search found.
+``--duration``, ``--grid-n`` and ``--dt`` override the env's (tests run a tiny grid).
 """
 
 from __future__ import annotations
@@ -266,8 +268,29 @@ def _progress(row: dict) -> str:
     return text
 
 
+def merged(rows) -> list[dict]:
+    """One row per setting (with its ``tau_depth`` and overrides): the rows of the results file
+    that ran it on other seeds are pooled, their figures averaged with the seeds as weights."""
+    groups = {}
+    for r in rows:
+        k = json.loads(r["key"])
+        group = json.dumps([k["setting"], k["tau_depth"], k["over"]], sort_keys=True)
+        groups.setdefault(group, []).append(r)
+    out = []
+    for group in groups.values():
+        row = {**group[0], "seeds": [s for r in group for s in r["seeds"]]}
+        for label in SEARCHED:
+            ran = [r for r in group if label in r]
+            if ran:
+                w = np.array([len(r["seeds"]) for r in ran], dtype=float)
+                row[label] = (np.array([r[label] for r in ran]).T @ w / w.sum()).tolist()
+        out.append(row)
+    return out
+
+
 def ranked(rows) -> list[dict]:
-    """Step 3: the rows that ran episodes, best first (``rank``, ``admissible``, ``d4`` set)."""
+    """Step 3: the (merged) rows that ran episodes, best first (``rank``, ``admissible``,
+    ``d4`` set)."""
     run = [r for r in rows if "uniform" in r]
     for r in run:
         r["admissible"] = r["uniform"][3] >= DIP_SHARE_MIN
@@ -354,9 +377,9 @@ def markdown(rows, chosen=None, confirmed=(), command="") -> str:
     ]
     header = (
         "| rank | covariance | sigma_0 km | tau_0 h | v_max km/h | depth | width km | N u | N stc "
-        "| uniform mean | uniform max | dip | stc mean | stc max | stc / u | d4 |"
+        "| uniform mean | uniform max | dip | stc mean | stc max | stc / u | d4 | seeds |"
     )
-    lines += [header, "|" + "---|" * 16]
+    lines += [header, "|" + "---|" * 17]
     for r in best:
         s, th = r["setting"], r["theory"]
         u, c = r["uniform"], r["stc"]
@@ -373,6 +396,7 @@ def markdown(rows, chosen=None, confirmed=(), command="") -> str:
             f"{c[1]:.3f}",
             f"{c[0] / u[0]:.2f}",
             f"{r['d4']:.3f}",
+            str(len(r["seeds"])),
         ]
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
@@ -461,7 +485,7 @@ def main(argv=None) -> int:
     if not args.report_only:
         grid = {a: getattr(args, a) for a in AXES}
         search(grid, args.seeds, args.results, args.tau_depth, overrides, args.vehicles)
-    rows = list(load_results(args.results).values())
+    rows = merged(load_results(args.results).values())
     best = ranked(rows)
     chosen, confirmed = None, []
     if best and not args.no_confirm:

@@ -48,6 +48,15 @@ def test_the_search_ranks_writes_and_resumes(tmp_path, capsys):
     assert len(results.read_text().splitlines()) == 4
     assert regime.main(args + ["--report-only", "--no-confirm"]) == 0
     assert "4 settings in the results file" in out.read_text()
+    # another seed pools with the first, setting by setting
+    assert regime.main(args + ["--seeds", "1", "--no-confirm"]) == 0
+    rows = [json.loads(line) for line in results.read_text().splitlines()]
+    assert len(rows) == 8 and "4 settings in the results file" in out.read_text()
+    pooled = [r for r in regime.merged(rows) if "uniform" in r]
+    assert len(pooled) == 2 and all(r["seeds"] == [0, 1] for r in pooled)
+    for r in pooled:
+        both = [q["uniform"][0] for q in rows if q["setting"] == r["setting"]]
+        assert r["uniform"][0] == pytest.approx(sum(both) / 2)
 
 
 def test_theory_counts_vehicles_with_theorem_5_2_1():
