@@ -82,12 +82,12 @@ AXES = tuple(DEFAULT_GRID)
 # the chosen setting of the search (docs/fig5_7_regime.md): the config of the dissertation
 # suite's gp-fig5-7 (``setting_config(**CHOSEN)``; tests/test_fig5_7_regime.py)
 CHOSEN = {
-    "covariance": "printed",
-    "sigma": 1.5,
-    "tau": 2.0,
-    "speed": 3.0,
-    "depth": 0.75,
-    "width": 1.0,
+    "covariance": "one_over_e",
+    "sigma": 3.0,
+    "tau": 3.0,
+    "speed": 10.5,
+    "depth": 0.8,
+    "width": 3.5,
 }
 POLICIES = {  # label: (policy class name, its options)
     "uniform": ("stc_splay_uniform", {}),
@@ -108,8 +108,10 @@ def setting_config(
     overrides=None,
 ) -> dict:
     """The ``gp_coverage`` config of one setting (the form a suite's TOML takes)."""
-    dip = {"x0": 0.0, "y0": 0.0, "strength": depth * sigma, "width": width}
-    temporal = {"t0": TEMPORAL_DIP_T0_H, "strength": tau_depth * tau, "width": TEMPORAL_DIP_WIDTH_H}
+    # rounded to 12 digits, as a suite's TOML writes them (0.8 x 3 is 2.4000000000000004)
+    dip = {"x0": 0.0, "y0": 0.0, "strength": round(depth * sigma, 12), "width": width}
+    strength = round(tau_depth * tau, 12)
+    temporal = {"t0": TEMPORAL_DIP_T0_H, "strength": strength, "width": TEMPORAL_DIP_WIDTH_H}
     scales = {"base_sigma": sigma, "base_tau": tau, "dips": [dip], "temporal_dip": temporal}
     out = {"max_speed": speed, "scales": {"dip": scales}}
     if covariance != "printed":

@@ -57,6 +57,22 @@ def test_fig5_7_nonstationary_coverage_lowers_the_space_time_error():
 
 
 @pytest.mark.slow
+def test_fig5_7_in_the_texts_regime_the_nonstationary_path_maps_a_third_better():
+    """The dissertation suite's gp-fig5-7 (docs/fig5_7_regime.md: the regime the theory and the
+    text's four numbers choose, covariance read with section 2.2's 1/e): uniform lanes map with
+    a mean error within 0.20-0.35 (the text 0.271), and stc_splay's is at most 0.75 of it on
+    every one of five seeds, with a lower max (the text: -34%, 0.983 -> 0.768)."""
+    from eval.suites import load_suite
+
+    (sc,) = [s for s in load_suite("dissertation") if s.id == "gp-fig5-7"]
+    res = fig5_7_experiment(sc.config, seeds=range(5))
+    uni, non = res["stc_splay_uniform"], res["stc_splay"]
+    assert 0.20 <= uni[:, 0].mean() <= 0.35
+    assert np.all(non[:, 0] <= 0.75 * uni[:, 0])
+    assert non[:, 1].mean() < uni[:, 1].mean() - 0.1
+
+
+@pytest.mark.slow
 def test_fig5_7_under_the_texts_speed_rule_the_nonstationary_path_is_worse():
     """The text's literal rule keeps the required speed under v_max at the temporal dip's peak
     and the path's largest along-path scale, so it flies slowly the rest of the episode: on the

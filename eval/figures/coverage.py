@@ -39,18 +39,18 @@ FIG5_3_SCALES = DipScales(1.0, (Dip(3.0, 3.0, 0.5, 1.0),), 4.0, None)
 # uniform path already maps to a mean error of ~0.05, the text's uniform run had 0.271). The
 # text's claim needs (a) a dip that uniform lanes cannot resolve and (b) a team fast enough to
 # cover the longer transformed path (Theorem 5.2.1 on the R-domain path). Proposed: sigma falls
-# from 2 to 0.5 km over a 3 km wide dip, vehicles at 6 km/h; the rest as the env's defaults.
-# Measured over 10 seeds with stc_splay's speed_reference="base" (the plan asks for more than
-# v_max in the temporal dip and the env clips it; the default before issue 21): space-time mean
-# 0.061 -> 0.039, max 0.75 -> 0.52; but the env's per-step reward (the causal error, past
-# measurements only) gets worse, 0.132 -> 0.163 mean error, as the longer path doubles the
-# revisit time away from the dip. At 7.5 km/h both improve (space-time 0.087 -> 0.036, reward
-# error 0.140 -> 0.129). Under the text's speed rule (the default "peak": the required speed
-# never exceeds v_max, so the team flies at half speed outside the temporal dip) the
-# nonstationary path is the worse one: space-time mean 0.062 (uniform) -> 0.133, seeds 0-4
-# (tests/test_chapter5.py). In the text's regime (uniform errors near the text's 0.271 / 0.983:
-# the dissertation suite's gp-fig5-7, found by eval.fig5_7_regime, docs/fig5_7_regime.md) the
-# nonstationary path is worse with either speed reference.
+# from 2 to 0.5 km over a 3 km wide dip, vehicles at 6 km/h; the rest as the env's defaults
+# (the printed covariance). Measured over 10 seeds with stc_splay's default speed rule (s_0
+# from the base scales; the plan asks for more than v_max in the temporal dip and the env clips
+# it): space-time mean 0.061 -> 0.039, max 0.75 -> 0.52; but the env's per-step reward (the
+# causal error, past measurements only) gets worse, 0.132 -> 0.163 mean error, as the longer
+# path doubles the revisit time away from the dip. At 7.5 km/h both improve (space-time 0.087
+# -> 0.036, reward error 0.140 -> 0.129). Under the text's literal rule (speed_reference="peak",
+# scale_reference="max": the required speed never exceeds v_max, so the team flies at half speed
+# outside the temporal dip) the nonstationary path is the worse one: space-time mean 0.062
+# (uniform) -> 0.133, seeds 0-4 (tests/test_chapter5.py). The regime the text's numbers and its
+# theory choose (the dissertation suite's gp-fig5-7, found by eval.fig5_7_regime,
+# docs/fig5_7_regime.md) reads the covariance with section 2.2's 1/e.
 PROPOSED_FIG5_7 = {"scales": DipScales(dips=(Dip(0.0, 0.0, 1.5, 3.0),)), "max_speed": 6.0}
 FIG5_11_SCALES = ConstantScales(1.5, 1.5, 4.0)  # assumed: the text gives no values
 
@@ -321,8 +321,9 @@ def fig5_7(out_dir: pathlib.Path) -> dict:
 
     proposed = fig5_7_experiment(PROPOSED_FIG5_7, record=True)
     default = fig5_7_experiment({})
-    base = fig5_7_experiment(  # the plan that lets the required speed exceed v_max (clipped)
-        PROPOSED_FIG5_7, policies=("stc_splay",), options={"stc_splay": {"speed_reference": "base"}}
+    literal = {"stc_splay": {"speed_reference": "peak", "scale_reference": "max"}}
+    text_rule = fig5_7_experiment(  # the text's literal speed rule: never above v_max
+        PROPOSED_FIG5_7, policies=("stc_splay",), options=literal
     )
     env = proposed["env"]
     h = env.cfg.half_width
@@ -376,8 +377,8 @@ def fig5_7(out_dir: pathlib.Path) -> dict:
                 merits[f"{cfg_name}_{name}_{what}_std"] = float(res[name][:, j].std())
         u, s = res["stc_splay_uniform"][:, 0].mean(), res["stc_splay"][:, 0].mean()
         merits[f"{cfg_name}_mean_reduction"] = float(1 - s / u)
-    merits["proposed_stc_splay_base_speed_mean"] = float(base["stc_splay"][:, 0].mean())
-    merits["proposed_stc_splay_base_speed_max"] = float(base["stc_splay"][:, 1].mean())
+    merits["proposed_stc_splay_text_rule_mean"] = float(text_rule["stc_splay"][:, 0].mean())
+    merits["proposed_stc_splay_text_rule_max"] = float(text_rule["stc_splay"][:, 1].mean())
     return merits
 
 
