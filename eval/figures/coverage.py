@@ -36,21 +36,22 @@ SEEDS = tuple(range(5))
 FIG5_3_BOUNDS = (0.0, 6.0, 0.0, 6.0)
 FIG5_3_SCALES = DipScales(1.0, (Dip(3.0, 3.0, 0.5, 1.0),), 4.0, None)
 # The env's default dip (sigma 2 -> 1 km, width 2 km) at 3 km/h leaves too little to gain (the
-# uniform path already maps to a mean error of ~0.05, the text's uniform run had 0.271). The
-# text's claim needs (a) a dip that uniform lanes cannot resolve and (b) a team fast enough to
-# cover the longer transformed path (Theorem 5.2.1 on the R-domain path). Proposed: sigma falls
-# from 2 to 0.5 km over a 3 km wide dip, vehicles at 6 km/h; the rest as the env's defaults
-# (the printed covariance). Measured over 10 seeds with stc_splay's default speed rule (s_0
-# from the base scales; the plan asks for more than v_max in the temporal dip and the env clips
-# it): space-time mean 0.061 -> 0.039, max 0.75 -> 0.52; but the env's per-step reward (the
-# causal error, past measurements only) gets worse, 0.132 -> 0.163 mean error, as the longer
-# path doubles the revisit time away from the dip. At 7.5 km/h both improve (space-time 0.087
+# uniform path already maps to a mean error of ~0.05, the text's uniform run had 0.271). The text's
+# claim needs (a) a dip that uniform lanes cannot resolve and (b) a team fast enough to cover the
+# longer transformed path (Theorem 5.2.1 on the R-domain path). Proposed: sigma falls from 2 to 0.5
+# km over a 3 km wide dip, vehicles at 6 km/h; the rest as the env's defaults (the printed
+# covariance). Measured over 10 seeds with stc_splay's default speed rule (s_0 from the base tau;
+# the plan asks for more than v_max in the temporal dip and the env clips it; measured with the
+# path's largest along-path scale as reference, which gives the default's sigma_0 figures within
+# 0.001 on seeds 0-2): space-time mean 0.061 -> 0.039, max 0.75 -> 0.52; but the env's per-step
+# reward (the causal error, past measurements only) gets worse, 0.132 -> 0.163 mean error, as the
+# longer path doubles the revisit time away from the dip. At 7.5 km/h both improve (space-time 0.087
 # -> 0.036, reward error 0.140 -> 0.129). Under the text's literal rule (speed_reference="peak",
 # scale_reference="max": the required speed never exceeds v_max, so the team flies at half speed
-# outside the temporal dip) the nonstationary path is the worse one: space-time mean 0.062
-# (uniform) -> 0.133, seeds 0-4 (tests/test_chapter5.py). The regime the text's numbers and its
-# theory choose (the dissertation suite's gp-fig5-7, found by eval.fig5_7_regime,
-# docs/fig5_7_regime.md) reads the covariance with section 2.2's 1/e.
+# outside the temporal dip) the nonstationary path is the worse one: space-time mean 0.062 (uniform)
+# -> 0.133, seeds 0-4 (tests/test_chapter5.py). The regime the text's numbers and its theory choose
+# (the dissertation suite's gp-fig5-7, found by eval.fig5_7_regime, docs/fig5_7_regime.md) reads the
+# covariance with section 2.2's 1/e.
 PROPOSED_FIG5_7 = {"scales": DipScales(dips=(Dip(0.0, 0.0, 1.5, 3.0),)), "max_speed": 6.0}
 FIG5_11_SCALES = ConstantScales(1.5, 1.5, 4.0)  # assumed: the text gives no values
 
