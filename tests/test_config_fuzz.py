@@ -43,6 +43,7 @@ from marl_sampling.envs.quadrotor_wind import ACTION_MODES, TASKS
 from marl_sampling.envs.target_detection import INFO_GAIN_SHARING, TargetDetectionConfig
 from marl_sampling.estimation.lrt import SENSOR_MODELS
 from marl_sampling.estimation.wind_estimator import WIND_ESTIMATES
+from marl_sampling.fields.covariance import COVARIANCE_FORMS
 from marl_sampling.fields.scales import ConstantScales, DipScales
 from marl_sampling.fleet import COMPENSATION
 from marl_sampling.targets import KINDS
@@ -95,6 +96,7 @@ CHOICES = {
     "wind_estimate": WIND_ESTIMATES,
     "task": TASKS,
     "action_mode": ACTION_MODES,
+    "covariance": COVARIANCE_FORMS,
 }
 NAN, INF = float("nan"), float("inf")
 
