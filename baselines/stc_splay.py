@@ -10,34 +10,33 @@ Table 5.1, done once per scale function and env geometry (``coverage_plan``, cac
    and build the STC path (``marl_sampling.coverage.stc``); its corners are rounded with arcs of
    radius ``corner_radius`` times the sub-cell (default 0.5, assumed: a U-turn becomes a half
    circle) so that f, g are differentiable, as Theorem 5.4.1 assumes;
-   the along-path speed s_0 (R units per unit T): the r-domain speed on the path is
-   v = s_0 sigma_c dT/dt (5.27), sigma_c = |(dR/dr)^-1 e_t| the along-path scale (5.30), so
-   s_0 = speed_fraction v_max / (sigma_ref rho) puts the speed v_max at a point of the path
-   whose along-path scale is sigma_ref at a time whose dT/dt is rho. The text: s_0 "is chosen so
-   that the maximum required vehicle speed does not exceed the vehicle speed limit" (5.4), read
-   literally ``speed_reference="peak"`` (rho the largest dT/dt of the episode: dT/dt is
-   piecewise constant on the time lattice, so its largest segment is the exact maximum) with
-   ``scale_reference="max"`` (sigma_ref the largest sigma_c on the path): the required speed is
-   at most speed_fraction v_max everywhere at every time. That sizes the whole episode's speed
-   for its worst instant: on the setting of issue 21 (sigma_0 = 1.5 km, tau_0 = 2 h halving at
-   12 h, v_max = 3 km/h; docs/fig5_7_regime.md) the vehicles fly at 1.3 km/h mean (seed 0,
-   after the first 2 h; 2.7 km/h with the defaults below), because tau halves at 12 h and the
-   coupled transform's least squares (5.12)-(5.13), which cannot make a radial dip exactly
-   stationary, inflates sigma_c up to 1.87 km (above sigma_0 on 20 % of the path), and the
-   nonstationary path maps twice as badly as uniform lanes flown at v_max. The defaults, the
-   project's reading of "the maximum required speed" as the steady state's (the speed the team
-   holds for the episode):
+   the along-path speed s_0 (R units per unit T): the r-domain speed on the path is v = s_0 sigma_c
+   dT/dt (5.27), sigma_c = |(dR/dr)^-1 e_t| the along-path scale (5.30), so s_0 = speed_fraction
+   v_max / (sigma_ref rho) puts the speed v_max at a point of the path whose along-path scale is
+   sigma_ref at a time whose dT/dt is rho. The text: s_0 "is chosen so that the maximum required
+   vehicle speed does not exceed the vehicle speed limit" (5.4), read literally
+   ``speed_reference="peak"`` (rho the largest dT/dt of the episode: dT/dt is piecewise constant on
+   the time lattice, so its largest segment is the exact maximum) with ``scale_reference="max"``
+   (sigma_ref the largest sigma_c on the path): the required speed is at most speed_fraction v_max
+   everywhere at every time. That sizes the whole episode's speed for its worst instant: with
+   sigma_0 = 1.5 km falling to 0.375 km in a dip of width 1 km, tau_0 = 2 h halving at 12 h and
+   v_max = 3 km/h (docs/fig5_7_regime.md) the vehicles fly at 1.3 km/h mean (seed 0, after the first
+   2 h; 2.7 km/h with the defaults below), because tau halves at 12 h and the coupled transform's
+   least squares (5.12)-(5.13), which cannot make a radial dip exactly stationary, inflates sigma_c
+   up to 1.87 km (above sigma_0 on 20 % of the path), and the nonstationary path maps twice as badly
+   as uniform lanes flown at v_max. The defaults, the project's reading of "the maximum required
+   speed" as the steady state's (the speed the team holds for the episode):
    ``speed_reference="base"`` (rho the smallest dT/dt, 1 / tau_0) and ``scale_reference="base"``
-   (sigma_ref the field's larger spatial scale at the domain's corner at t = 0, sigma_0, where
-   the env reads its base scales): s_0 = v_max tau_0 / sigma_0 (uniform lanes, with constant
-   scales, fly at v_max under either rule), and where the dips ask for more (v = s_0 sigma_c /
-   tau(t) > v_max) the command is saturated at v_max by the env's clipping (direction kept), so
-   the vehicles fall behind the plan along the path there. ``scale_reference="median"`` takes
-   the median sigma_c along the path. Measured on seeds 0-2 (space-time mean error, uniform
-   lanes 0.264 on ``gp-fig5-7``'s setting of issue 21, 0.062 on ``gp-fig5-7-deep-dip``): peak /
-   max 0.527 and 0.133, base / max 0.334 and 0.038, base / median 0.272 and 0.128 (where much
-   of the path lies in the dip the median is small and the plan asks for more than v_max
-   outside it too), base / base 0.280 and 0.038: the default is the one good on both.
+   (sigma_ref the field's larger spatial scale at the domain's corner at t = 0, sigma_0, where the
+   env reads its base scales): s_0 = v_max tau_0 / sigma_0 (uniform lanes, with constant scales, fly
+   at v_max under either rule), and where the dips ask for more (v = s_0 sigma_c / tau(t) > v_max)
+   the command is saturated at v_max by the env's clipping (direction kept), so the vehicles fall
+   behind the plan along the path there. ``scale_reference="median"`` takes the median sigma_c along
+   the path. Measured on seeds 0-2 (space-time mean error, uniform lanes 0.264 on that setting,
+   0.062 on ``gp-fig5-7-deep-dip``): peak / max 0.527 and 0.133, base / max 0.334 and 0.038, base /
+   median 0.272 and 0.128 (where much of the path lies in the dip the median is small and the plan
+   asks for more than v_max outside it too), base / base 0.280 and 0.038: the default is the one
+   good on both.
 
 Then at every step (``PathFollower``), from the vehicles' positions and the time:
 
