@@ -212,7 +212,15 @@ def test_leaderboard_is_deterministic_and_complete(tmp_path):
         for r in a["rows"]
         if r["primary"] and r["env"] == "gp_coverage_v1"
     }
-    assert gp == {"random": 0.0, "lawnmower": 1.0}  # the reference's best is the lawnmower
+    from eval.reference import load_references
+
+    ref = load_references()["gp-smoke"]
+    assert ref["best"]["policy"] == "stc_splay"  # not run here: the lawnmower scores below 1
+    lawnmower = (ref["random"] - ref["baselines"]["lawnmower"]) / (
+        ref["random"] - ref["best"]["iqm"]
+    )
+    assert gp["random"] == 0.0 and gp["lawnmower"] == pytest.approx(lawnmower)
+    assert 0.9 < gp["lawnmower"] < 1.0
     md = (tmp_path / "a" / "LEADERBOARD.md").read_text()
     assert "| td-smoke | physics_inspired | captures_per_1000_steps |" in md
     exported = json.loads((tmp_path / "a" / "marl_eval.json").read_text())
