@@ -10,19 +10,33 @@ Table 5.1, done once per scale function and env geometry (``coverage_plan``, cac
    and build the STC path (``marl_sampling.coverage.stc``); its corners are rounded with arcs of
    radius ``corner_radius`` times the sub-cell (default 0.5, assumed: a U-turn becomes a half
    circle) so that f, g are differentiable, as Theorem 5.4.1 assumes;
-   the along-path speed s_0 (R units per unit T) is chosen "so that the maximum required vehicle
-   speed does not exceed the vehicle speed limit" (5.4): the r-domain speed on the path is
-   v = s_0 sigma_c dT/dt, sigma_c = |(dR/dr)^-1 e_t| the along-path scale (5.30), and s_0 =
-   speed_fraction v_max / (max sigma_c over the path * rho), rho = dT/dt at the reference time.
-   ``speed_reference="peak"`` (default) takes the largest dT/dt of the episode, the text's rule
-   (5.4, 5.5): the required speed s_0 sigma_c dT/dt is at most speed_fraction v_max everywhere
-   on the path at every time (dT/dt is piecewise constant on the time lattice, so its largest
-   segment is the exact maximum); on the env's default config the vehicles fly at about half speed
-   for all but the few hours of the temporal dip. ``"base"`` takes the smallest dT/dt (the base
-   tau): the fastest point of the path is at v_max whenever tau is at its base value, and where
-   a temporal dip asks for more (v = s_0 sigma_c / tau(t) > v_max) the command is saturated at
-   v_max by the env's clipping (direction kept), so the vehicles fall behind the plan there
-   (the default before issue 21; ``eval.figures.coverage.fig5_7`` reports both).
+   the along-path speed s_0 (R units per unit T): the r-domain speed on the path is v = s_0 sigma_c
+   dT/dt (5.27), sigma_c = |(dR/dr)^-1 e_t| the along-path scale (5.30), so s_0 = speed_fraction
+   v_max / (sigma_ref rho) puts the speed v_max at a point of the path whose along-path scale is
+   sigma_ref at a time whose dT/dt is rho. The text: s_0 "is chosen so that the maximum required
+   vehicle speed does not exceed the vehicle speed limit" (5.4), read literally
+   ``speed_reference="peak"`` (rho the largest dT/dt of the episode: dT/dt is piecewise constant on
+   the time lattice, so its largest segment is the exact maximum) with ``scale_reference="max"``
+   (sigma_ref the largest sigma_c on the path): the required speed is at most speed_fraction v_max
+   everywhere at every time. That sizes the whole episode's speed for its worst instant: with
+   sigma_0 = 1.5 km falling to 0.375 km in a dip of width 1 km, tau_0 = 2 h halving at 12 h and
+   v_max = 3 km/h (docs/fig5_7_regime.md) the vehicles fly at 1.3 km/h mean (seed 0, after the first
+   2 h; 2.7 km/h with the defaults below), because tau halves at 12 h and the coupled transform's
+   least squares (5.12)-(5.13), which cannot make a radial dip exactly stationary, inflates sigma_c
+   up to 1.87 km (above sigma_0 on 20 % of the path), and the nonstationary path maps twice as badly
+   as uniform lanes flown at v_max. The defaults, the project's reading of "the maximum required
+   speed" as the steady state's (the speed the team holds for the episode):
+   ``speed_reference="base"`` (rho the smallest dT/dt, 1 / tau_0) and ``scale_reference="base"``
+   (sigma_ref the field's larger spatial scale at the domain's corner at t = 0, sigma_0, where the
+   env reads its base scales): s_0 = v_max tau_0 / sigma_0 (uniform lanes, with constant scales, fly
+   at v_max under either rule), and where the dips ask for more (v = s_0 sigma_c / tau(t) > v_max)
+   the command is saturated at v_max by the env's clipping (direction kept), so the vehicles fall
+   behind the plan along the path there. ``scale_reference="median"`` takes the median sigma_c along
+   the path. Measured on seeds 0-2 (space-time mean error, uniform lanes 0.264 on that setting,
+   0.062 on ``gp-fig5-7-deep-dip``): peak / max 0.527 and 0.133, base / max 0.334 and 0.038, base /
+   median 0.272 and 0.128 (where much of the path lies in the dip the median is small and the plan
+   asks for more than v_max outside it too), base / base 0.280 and 0.038: the default is the one
+   good on both.
 
 Then at every step (``PathFollower``), from the vehicles' positions and the time:
 
@@ -58,8 +72,7 @@ path (Theorem 5.2.1 on it) this lowers Fig. 5.7's space-time error (every measur
 the env's reward, the error now from past measurements only, weighs the longer revisit more and
 can get worse at the same time (5 vehicles at 6 km/h on the proposed config,
 ``eval.figures.coverage.PROPOSED_FIG5_7``). In the text's regime (the dissertation suite's
-``gp-fig5-7``, where uniform lanes map with the text's uniform errors, ``eval.fig5_7_regime``)
-it maps worse than uniform lanes with either speed reference.
+``gp-fig5-7``, chosen by ``eval.fig5_7_regime``) see docs/fig5_7_regime.md.
 """
 
 from __future__ import annotations
@@ -81,13 +94,15 @@ from marl_sampling.coverage.transform import (
     coupled_transform,
     decoupled_transform,
 )
+from marl_sampling.fields.covariance import evaluate_scales
 from marl_sampling.fields.scales import ConstantScales
 
 GAIN_L = 2.0  # k_l, 1/h (assumed)
 GAIN_SPLAY = 3.0  # K of (5.2)-(5.3), rad/h (assumed)
 CORNER_RADIUS = 0.5  # arc radius of the rounded corners, in sub-cells (assumed)
 SPEED_FRACTION = 1.0  # the fastest point of the path at this fraction of max_speed (assumed)
-SPEED_REFERENCES = ("peak", "base")  # the first is the default (module docstring)
+SPEED_REFERENCES = ("base", "peak")  # the first is the default (module docstring)
+SCALE_REFERENCES = ("base", "median", "max")  # the first is the default (module docstring)
 PATH_SAMPLE = 0.05  # R units between the samples of the path for path_r and sigma_c
 
 
@@ -134,6 +149,7 @@ def coverage_plan(
     speed_fraction: float = SPEED_FRACTION,
     direction: str = "y",
     speed_reference: str = SPEED_REFERENCES[0],
+    scale_reference: str = SCALE_REFERENCES[0],
 ) -> CoveragePlan:
     """Steps 1, 3, 4 of Table 5.1 and the speed s_0 (module docstring); the last
     ``PLAN_CACHE_SIZE`` plans are cached on the arguments (scale functions are frozen
@@ -141,6 +157,7 @@ def coverage_plan(
     if transform not in ("coupled", "decoupled"):
         raise ValueError(f"transform must be 'coupled' or 'decoupled', got {transform!r}")
     one_of(speed_reference, "speed_reference", SPEED_REFERENCES)
+    one_of(scale_reference, "scale_reference", SCALE_REFERENCES)
     args = (
         scales,
         tuple(bounds),
@@ -152,6 +169,7 @@ def coverage_plan(
         speed_fraction,
         direction,
         speed_reference,
+        scale_reference,
     )
     try:
         hash(args)
@@ -172,6 +190,7 @@ def _build_plan(
     speed_fraction,
     direction,
     speed_reference,
+    scale_reference,
 ) -> CoveragePlan:
     build = coupled_transform if transform == "coupled" else decoupled_transform
     tr = build(scales, bounds, lattice, (0.0, float(duration)))
@@ -184,8 +203,22 @@ def _build_plan(
     sigma_c = np.hypot(back[:, 0], back[:, 1])  # km per R unit along the path, (5.30)
     rates = tr.time_rate(tr.t_nodes[:-1])
     rho = float(np.min(rates) if speed_reference == "base" else np.max(rates))
-    s0 = positive(speed_fraction, "speed_fraction") * max_speed / (sigma_c.max() * rho)
+    sigma_ref = _reference_scale(scale_reference, sigma_c, scales, bounds)
+    s0 = positive(speed_fraction, "speed_fraction") * max_speed / (sigma_ref * rho)
     return CoveragePlan(tr, stc, path, path_r, float(s0), sigma_c)
+
+
+def _reference_scale(how: str, sigma_c: np.ndarray, scales, bounds) -> float:
+    """km per R unit: the along-path scale the speed rule divides by (module docstring):
+    ``"max"`` the largest of ``sigma_c`` (5.27)'s literal rule, ``"median"`` its median along
+    the path, ``"base"`` the field's larger spatial scale at the r-domain's corner
+    (x_max, y_max) at t = 0, where the env reads its base scales."""
+    if how == "max":
+        return float(sigma_c.max())
+    if how == "median":
+        return float(np.median(sigma_c))
+    corner = np.array([[bounds[1], bounds[3], 0.0]])
+    return float(evaluate_scales(scales, corner)[0, :2].max())
 
 
 class PathFollower:
@@ -235,6 +268,7 @@ class StcSplayPolicy(Policy):
         speed_fraction: float = SPEED_FRACTION,
         direction: str = "y",
         speed_reference: str = SPEED_REFERENCES[0],
+        scale_reference: str = SCALE_REFERENCES[0],
     ):
         super().__init__(env)
         cfg = env.cfg
@@ -250,6 +284,7 @@ class StcSplayPolicy(Policy):
             speed_fraction=speed_fraction,
             direction=direction,
             speed_reference=speed_reference,
+            scale_reference=scale_reference,
         )
         self._gains = (gain_l, gain_splay)
         self.follower = None
