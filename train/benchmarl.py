@@ -41,6 +41,24 @@ Writes to ``--out`` (default ``runs/benchmarl``):
   (``checkpoints/checkpoint_<frames>.pt``, every evaluation and at the end, the last
   ``--keep-checkpoints``); these hold pickles: trusted, local only.
 
+Normalisation (TorchRL's transforms and loss options, on by default; ``--no-obs-norm``,
+``--no-return-norm``, ``--no-advantage-norm`` turn each off):
+
+* observations: TorchRL's ``ObservationNorm`` on ``("agents", "observation")`` (the BenchMARL
+  task's env transforms, ``marl_sampling.integrations.benchmarl``), with each feature's mean and
+  standard deviation (at least ``NORM_MIN_STD``) over ``--norm-steps`` decisions of
+  ``NORM_COPIES`` copies of the training env under uniform random actions, measured once per run
+  (``out/normalisation.json``, which ``--resume`` reads back); the exported actor carries them
+  as ``obs.mean`` / ``obs.std`` (``eval.policies`` applies them before the first layer);
+* returns: TorchRL's ``RewardScaling`` of the agents' rewards by 1 / the standard deviation of
+  the discounted return-to-go (``gamma``, TorchRL's ``reward2go``) over the same random
+  rollouts, so that the critic's targets are of order one (BenchMARL's losses normalise no
+  values); BenchMARL's logged episode returns are then in scaled units;
+* advantages (MAPPO, IPPO): TorchRL's ``ClipPPOLoss(normalize_advantage=True)`` (standardised
+  per minibatch), which BenchMARL's PPO configs leave off.
+
+The manifest records them (``training.normalisation``).
+
 ``--resume``: continue the run in ``--out`` from its last BenchMARL checkpoint (networks,
 optimisers, collector, counters; BenchMARL's ``restore_file``) up to ``--frames`` in all, with
 the flags of ``args.json`` (only ``--frames`` and ``--progress`` are taken from the command
@@ -61,6 +79,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
 from benchmarl.experiment.callback import Callback
 
 from train import common
@@ -149,6 +168,29 @@ class Args:
     the rewards summed); frames and gamma count decisions; the exported policy acts every step"""
 
 
+    obs_norm: bool = True
+    """observation normalisation (TorchRL's ObservationNorm, statistics of random rollouts,
+    exported with the actor)"""
+    return_norm: bool = True
+    """return normalisation (TorchRL's RewardScaling by 1 / std of random rollouts' discounted
+    returns)"""
+    advantage_norm: bool = True
+    """on-policy: standardise the advantages per minibatch (TorchRL's ClipPPOLoss option)"""
+    eval_baseline: bool = True
+    """run the best analytic baseline on the evaluation episodes (--no-eval-baseline: none; the
+    benchmark normalises with the suite's stored reference instead)"""
+    norm_steps: int = 200
+    """decisions per copy of the random rollouts that measure the normalisers (at most the
+    episode's)"""
+
+
+#: copies of the training env in the random rollouts that measure the normalisers
+NORM_COPIES = 16
+#: the smallest standard deviation ObservationNorm divides by (features constant under random
+#: actions, such as a neighbour mask that is always 1, are then centred, not blown up)
+NORM_MIN_STD = 1e-2
+
+
 def parse_args(argv=None) -> Args:
     return common.parse_args(Args, "python -m train.benchmarl", __doc__, argv)
 
@@ -168,7 +210,8 @@ def check_args(args: Args) -> None:
         raise ValueError(f"--activation must be one of {sorted(ACTIVATIONS)}")
     for name in ("frames", "frame_skip", "n_envs", "frames_per_batch", "minibatch_iters",
                  "minibatch_size", "optimizer_steps", "train_batch_size", "memory_size",
-                 "eval_every", "benchmarl_eval_episodes", "keep_checkpoints"):  # fmt: skip
+                 "eval_every", "benchmarl_eval_episodes", "keep_checkpoints",
+                 "norm_steps"):  # fmt: skip
         if getattr(args, name) < 1:
             raise ValueError(
                 f"--{name.replace('_', '-')} must be positive, got {getattr(args, name)}"
@@ -210,6 +253,7 @@ def experiment_config(args: Args, folder: pathlib.Path, restore_file=None):
     cfg.save_folder = str(folder)
     cfg.checkpoint_interval, cfg.checkpoint_at_end = every, True
     cfg.keep_checkpoints_num = args.keep_checkpoints
+    cfg.exclude_buffer_from_checkpoint = True  # small checkpoints; off-policy resumes empty
     cfg.restore_file = None if restore_file is None else str(restore_file)
     return cfg
 
@@ -315,6 +359,7 @@ def load_actor(experiment, policy_dir, std: float) -> None:
             f"--init-policy {policy_dir}: an MLP {manifest.architecture.hidden} "
             f"{manifest.architecture.activation}, the actor is {hidden} {activation}"
         )
+    arrays = {k: v for k, v in arrays.items() if k.startswith("pi.")}  # obs.*: normalisers()
     if set(arrays) != set(have) or any(arrays[k].shape != have[k].shape for k in have):
         raise ValueError(f"--init-policy {policy_dir}: its arrays do not fit the actor's")
     mapping = mappings(experiment.algorithm_config.scale_mapping)
@@ -344,6 +389,90 @@ def load_actor(experiment, policy_dir, std: float) -> None:
                 pb.copy_(b)
 
 
+def measure_normalisers(args: Args, config: dict, task_config: dict) -> dict:
+    """The normalisers' statistics of a run (see the module docstring): ``{"loc", "scale"}`` of
+    the observations and the return scale, from uniform random actions on ``NORM_COPIES``
+    copies of the training env (seeded past the run's training seeds)."""
+    import torch
+    from torchrl.objectives.value.functional import reward2go
+
+    from marl_sampling.integrations.benchmarl import ADAPTER_KEYS
+    from marl_sampling.integrations.torchrl import GROUP, make_env
+
+    adapter = {k: task_config[k] for k in ADAPTER_KEYS if k in task_config}
+    env = make_env(args.task, NORM_COPIES, seed=args.seed + 1_000_003, **adapter, **config)
+    steps = min(args.norm_steps, -(-int(env.cfg.horizon) // env.frame_skip))
+    with torch.no_grad():
+        td = env.rollout(steps, break_when_any_done=False)
+    env.close()
+    obs = td[GROUP, "observation"]  # (B, T, N, D)
+    flat = obs.reshape(-1, obs.shape[-1]).double()
+    reward = td["next", GROUP, "reward"].transpose(1, 2)  # (B, N, T, 1): time second to last
+    done = td["next", GROUP, "done"].transpose(1, 2)
+    ret = reward2go(reward.double(), done, args.gamma, time_dim=-2)
+    ret_std = float(ret.std())
+    return {
+        "loc": flat.mean(0).tolist(),
+        "scale": flat.std(0).clamp_min(NORM_MIN_STD).tolist(),
+        "return_std": ret_std,
+        "reward_scale": 1.0 / ret_std if ret_std > 1e-6 else 1.0,
+        "random_steps": int(steps),
+        "copies": NORM_COPIES,
+    }
+
+
+def normalisers(args: Args, out: pathlib.Path, config: dict, task_config: dict) -> dict:
+    """The task config entries of the run's normalisers (``observation_norm``,
+    ``reward_scale``), measured once and kept in ``out/normalisation.json``. With
+    ``--init-policy`` the observation statistics are the starting policy's own (``obs.mean`` /
+    ``obs.std``, none: the identity), so that its network keeps computing what it did."""
+    if not (args.obs_norm or args.return_norm):
+        return {}
+    path = out / "normalisation.json"
+    if path.exists():
+        stats = json.loads(path.read_text())
+    else:
+        stats = measure_normalisers(args, config, task_config)
+        if args.init_policy:
+            from safetensors.numpy import load_file
+
+            from eval.policies import read_manifest
+
+            manifest = read_manifest(args.init_policy)
+            arrays = load_file(str(pathlib.Path(args.init_policy) / manifest.weights))
+            dim = len(stats["loc"])
+            stats["loc"] = arrays["obs.mean"].tolist() if "obs.mean" in arrays else [0.0] * dim
+            stats["scale"] = arrays["obs.std"].tolist() if "obs.std" in arrays else [1.0] * dim
+        from eval.provenance import write_atomic
+
+        write_atomic(path, stats)
+    entries = {}
+    if args.obs_norm:
+        entries["observation_norm"] = {"loc": stats["loc"], "scale": stats["scale"]}
+    if args.return_norm:
+        entries["reward_scale"] = stats["reward_scale"]
+    return entries
+
+
+def normalisation_record(args: Args, task_config: dict) -> dict:
+    """What the manifest records of the run's normalisers."""
+    return {
+        "observation": "torchrl.envs.ObservationNorm" if args.obs_norm else None,
+        "observation_stats": "random actions, --norm-steps decisions of "
+        f"{NORM_COPIES} copies" if args.obs_norm else None,
+        "return": "torchrl.envs.RewardScaling" if args.return_norm else None,
+        "reward_scale": task_config.get("reward_scale"),
+        "advantage": bool(args.advantage_norm and args.algorithm in ON_POLICY),
+    }
+
+
+def set_advantage_normalisation(experiment, on: bool) -> None:
+    """Turn TorchRL's ``normalize_advantage`` of each group's PPO loss on or off."""
+    for loss in experiment.losses.values():
+        if hasattr(loss, "normalize_advantage"):
+            loss.normalize_advantage = bool(on)
+
+
 def jsonable(value):
     """A JSON-safe copy of a config value (classes and other objects by name)."""
     if isinstance(value, dict):
@@ -356,8 +485,14 @@ def jsonable(value):
 
 
 def export(experiment, path, args: Args, config: dict, extra: dict | None = None) -> None:
-    """Write the experiment's actor to ``path`` in the runner's format (see the docstring)."""
+    """Write the experiment's actor to ``path`` in the runner's format (see the docstring),
+    with the observation normaliser's statistics (``obs.mean`` / ``obs.std``) if it has one."""
     arrays, hidden, activation, output = actor_arrays(experiment)
+    task_config = experiment.task.config
+    norm = task_config.get("observation_norm")
+    if norm is not None:
+        arrays["obs.mean"] = np.asarray(norm["loc"], np.float32)
+        arrays["obs.std"] = np.asarray(norm["scale"], np.float32)
     n_agents = len(experiment.group_map["agents"])
     training = {
         "trainer": "train.benchmarl",
@@ -384,6 +519,7 @@ def export(experiment, path, args: Args, config: dict, extra: dict | None = None
             }  # fmt: skip
         ),
         "model_config": jsonable(dataclasses.asdict(experiment.model_config)),
+        "normalisation": normalisation_record(args, task_config),
     }
     frames = int(experiment.total_frames)
     common.write_policy_dir(
@@ -510,13 +646,15 @@ def train(args: Args) -> dict:
     evaluator = None
     if args.evaluate:
         evaluator = common.Evaluator(
-            args.task, out, args.eval_scenario, args.eval_episodes, args.resume, resume_step
+            args.task, out, args.eval_scenario, args.eval_episodes, args.resume, resume_step,
+            baseline=args.eval_baseline,
         )
     task_config = dict(config)
     if args.frame_skip > 1:  # the adapter's, not the env's (the manifest's config stays the env's)
         task_config["frame_skip"] = args.frame_skip
     if args.temperature_reward:
         task_config["temperature_reward"] = args.temperature_reward
+    task_config.update(normalisers(args, out, config, task_config))
     task = getattr(MarlSamplingTask, args.task.upper()).get_task(task_config)
     callbacks = [RunnerEvaluation(args, out, config, evaluator, say)] if evaluator else []
     if args.critic_warmup:
@@ -529,6 +667,7 @@ def train(args: Args) -> dict:
         config=experiment_config(args, out / "benchmarl", restore),
         callbacks=callbacks,
     )
+    set_advantage_normalisation(exp, args.advantage_norm and args.algorithm in ON_POLICY)
     if args.init_policy and restore is None:
         load_actor(exp, args.init_policy, args.init_std)
         say(f"actor starts from {args.init_policy} (std {args.init_std})")

@@ -196,6 +196,44 @@ def interval(values) -> dict:
             "ci_high": est["ci_high"]}  # fmt: skip
 
 
+class HeldPolicy:
+    """A policy whose action is recomputed every ``k`` calls of ``act`` and held in between (the
+    decision interval ``action_repeat`` of a config, played by the policy on an env that acts
+    every step: the same episodes, counted in steps)."""
+
+    def __init__(self, policy, k: int):
+        self.policy, self.k, self.t, self.last = policy, int(k), 0, {}
+
+    def reset(self, seed=None):
+        self.t, self.last = 0, {}
+        return self.policy.reset(seed)
+
+    def act(self, observations):
+        if self.t % self.k == 0:
+            self.last = self.policy.act(observations)
+        self.t += 1
+        return {a: self.last[a] for a in observations}
+
+
+def held_config(env_id: str, config: dict) -> tuple[dict, int]:
+    """(env config, k): ``config`` as it is and k = 1 where the env's config has the field
+    ``action_repeat``; else ``config`` without ``action_repeat`` and its value as k, for a
+    ``HeldPolicy`` (and the TorchRL adapter's ``frame_skip`` in training)."""
+    import dataclasses
+
+    import marl_sampling
+
+    config = dict(config)
+    if "action_repeat" not in config:
+        return config, 1
+    env = marl_sampling.make(env_id)
+    cfg = getattr(getattr(env, "unwrapped", env), "cfg", None)
+    env.close()
+    if cfg is not None and "action_repeat" in {f.name for f in dataclasses.fields(cfg)}:
+        return config, 1
+    return config, int(config.pop("action_repeat"))
+
+
 def evaluate_episodes(policy_dir, env_id: str, config: dict, seeds) -> list[float]:
     """The primary metric of a policy directory on each of ``seeds`` (``eval.rollout``)."""
     import marl_sampling
@@ -203,11 +241,13 @@ def evaluate_episodes(policy_dir, env_id: str, config: dict, seeds) -> list[floa
     from eval.policies import make_policy
     from eval.rollout import rollout
 
+    env_config, k = held_config(env_id, config)
     values = []
     for seed in seeds:
-        env = marl_sampling.make(env_id, **config)
-        ep = rollout(env, make_policy(f"policy:{policy_dir}", env), seed)
-        values.append(float(episode_metrics(env_id, ep, config)[primary(env_id)]))
+        env = marl_sampling.make(env_id, **env_config)
+        policy = make_policy(f"policy:{policy_dir}", env)
+        ep = rollout(env, HeldPolicy(policy, k) if k > 1 else policy, seed)
+        values.append(float(episode_metrics(env_id, ep, env_config)[primary(env_id)]))
     return values
 
 
@@ -216,11 +256,14 @@ def evaluate(policy_dir, env_id: str, config: dict, seeds) -> float:
     return float(np.mean(evaluate_episodes(policy_dir, env_id, config, seeds)))
 
 
-def new_curve(env_id: str, config: dict, seeds, scenario: str = "") -> dict:
+def new_curve(
+    env_id: str, config: dict, seeds, scenario: str = "", baseline: bool = True
+) -> dict:
     """An empty ``training_curve.json`` record: the best analytic baseline on the episodes of
-    ``seeds`` in ``config`` (its name, mean, per-episode values and interval), the scenario,
-    seeds and config of the evaluations, and the lists the periodic evaluations fill."""
-    name, values = baseline_episodes(env_id, config, seeds)
+    ``seeds`` in ``config`` (its name, mean, per-episode values and interval; none with
+    ``baseline=False``), the scenario, seeds and config of the evaluations, and the lists the
+    periodic evaluations fill."""
+    name, values = baseline_episodes(env_id, config, seeds) if baseline else ("", [])
     return {
         "scenario": scenario,
         "eval_config": dict(config),
@@ -240,9 +283,13 @@ def new_curve(env_id: str, config: dict, seeds, scenario: str = "") -> dict:
 class Evaluator:
     """The periodic evaluations of one training run, written to ``out/training_curve.json``
     after each (see the module docstring). ``resume``: continue the curve found there (points
-    past ``resume_step`` dropped) if it was made on the same scenario, seeds and config."""
+    past ``resume_step`` dropped) if it was made on the same scenario, seeds and config.
+    ``baseline=False``: no baseline runs (a caller that normalises with the stored reference)."""
 
-    def __init__(self, env_id, out, scenario_id="", episodes=5, resume=False, resume_step=None):
+    def __init__(
+        self, env_id, out, scenario_id="", episodes=5, resume=False, resume_step=None,
+        baseline=True,
+    ):  # fmt: skip
         self.env_id, self.path = env_id, pathlib.Path(out) / "training_curve.json"
         self.scenario, self.config, self.seeds = eval_target(env_id, scenario_id, episodes)
         old = json.loads(self.path.read_text()) if resume and self.path.exists() else None
@@ -256,7 +303,7 @@ class Evaluator:
                 for key in ("timesteps", "value", "values", "interval", "ep_rew_mean"):
                     self.curve[key] = [old[key][i] for i in keep]
         else:
-            self.curve = new_curve(env_id, self.config, self.seeds, self.scenario)
+            self.curve = new_curve(env_id, self.config, self.seeds, self.scenario, baseline)
 
     @property
     def baseline(self) -> tuple[str, float]:

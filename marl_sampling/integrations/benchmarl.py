@@ -12,7 +12,18 @@
 A task's config is the env's config overrides (the fields of its config dataclass, as in
 ``marl_sampling.make``), and optionally the TorchRL adapter's ``frame_skip`` (env steps per
 decision; ``max_steps`` is then the horizon in decisions, rounded up) and
-``temperature_reward``; ``get_task()`` / ``get_from_yaml()`` without a path use the env's own
+``temperature_reward``, and the normalisers of the task's env transforms (TorchRL's, applied by
+BenchMARL to its training and evaluation envs alike, ``get_env_transforms``):
+
+* ``observation_norm``: ``{"loc": [...], "scale": [...]}``, one entry per observation feature:
+  TorchRL's ``ObservationNorm`` (``standard_normal``: ``(obs - loc) / scale``) on
+  ``("agents", "observation")``, fixed statistics (the trainer measures them once, e.g. on
+  random rollouts, and exports them with the actor so that NumPy evaluation does the same);
+* ``reward_scale``: a float, TorchRL's ``RewardScaling`` (``reward * scale``) on
+  ``("agents", "reward")``: return normalisation with a fixed scale (BenchMARL's episode returns
+  in its logs are then scaled too).
+
+``get_task()`` / ``get_from_yaml()`` without a path use the env's own
 defaults (there is no yaml inside BenchMARL's package for these tasks). The envs are the TorchRL
 adapter's (``marl_sampling.integrations.torchrl``): already batched, one group ``"agents"``,
 continuous actions in [-1, 1] only (MAPPO, IPPO, MASAC, ISAC, IDDPG, MADDPG, ...), the global
@@ -37,6 +48,8 @@ from marl_sampling.integrations.torchrl import GROUP, make_env
 
 #: task config keys that are the TorchRL adapter's options, not env config fields
 ADAPTER_KEYS = ("frame_skip", "temperature_reward")
+#: task config keys that configure the task's env transforms (``get_env_transforms``)
+TRANSFORM_KEYS = ("observation_norm", "reward_scale")
 
 
 def _base(env: EnvBase):
@@ -60,8 +73,37 @@ class MarlSamplingClass(TaskClass):
             raise ValueError(f"{self.env_id} has continuous actions only")
         config = copy.deepcopy(self.config)
         adapter = {k: config.pop(k) for k in ADAPTER_KEYS if k in config}
+        for key in TRANSFORM_KEYS:
+            config.pop(key, None)
         env_id = self.env_id
         return lambda: make_env(env_id, num_envs, device=device, seed=seed, **adapter, **config)
+
+    def get_env_transforms(self, env: EnvBase) -> list:
+        """TorchRL's ``ObservationNorm`` and ``RewardScaling`` for the task config's
+        ``observation_norm`` and ``reward_scale`` (see the module docstring); none by default."""
+        import torch
+        from torchrl.envs import ObservationNorm, RewardScaling
+
+        out = []
+        norm = self.config.get("observation_norm")
+        if norm is not None:
+            loc = torch.as_tensor(norm["loc"], dtype=torch.float32)
+            scale = torch.as_tensor(norm["scale"], dtype=torch.float32)
+            dim = _base(env).full_observation_spec_unbatched[GROUP, "observation"].shape[-1]
+            if loc.shape != (dim,) or scale.shape != (dim,) or not bool((scale > 0).all()):
+                raise ValueError(
+                    f"observation_norm needs loc and positive scale of {dim} features, got "
+                    f"{tuple(loc.shape)} and {tuple(scale.shape)}"
+                )
+            out.append(
+                ObservationNorm(loc, scale, in_keys=[(GROUP, "observation")], standard_normal=True)
+            )
+        scale = self.config.get("reward_scale")
+        if scale is not None:
+            if not float(scale) > 0:
+                raise ValueError(f"reward_scale must be positive, got {scale!r}")
+            out.append(RewardScaling(0.0, float(scale), in_keys=[(GROUP, "reward")]))
+        return out
 
     def supports_continuous_actions(self) -> bool:
         return True

@@ -1,0 +1,438 @@
+"""The benchmark: BenchMARL's algorithms x scenarios x training seeds, from scratch.
+
+    python -m train.benchmark [--algorithms mappo ippo masac] [--tasks td-learn ...] \\
+        [--seeds 0 1 2] [--root docs/benchmark] [--frames N] [--report-only] [--help]
+
+(also ``marl-sampling benchmark``). Every cell (algorithm, task, seed) is one run of
+``train.benchmarl`` from scratch (no behaviour cloning, no teacher, no initial policy) for the
+task's fixed frame budget (``TASKS``: frames are decisions of one env copy), with the settings of
+``ALGORITHM_SETTINGS`` and the normalisers of ``train.benchmarl`` (on by default). A task is a
+scenario of a suite (``eval/suites``): training uses its config (plus the task's training-only
+``train_config``, e.g. a shaping reward), and every ``eval_every`` frames the exported actor is
+evaluated on the scenario's public seeds in the scenario's own config (``train.common.Evaluator``,
+no baseline run: the scores are normalised with the suite's stored reference,
+``eval.reference.normalised_score``: 0 random, 1 the best analytic baseline).
+
+Checkpoints and resume. A cell lives in ``ROOT/checkpoints/TASK/ALGORITHM/seed_S/`` (the
+``train.benchmarl`` run folder). Running the command again resumes every cell that has not
+reached its budget from its last BenchMARL checkpoint (``train.benchmarl --resume``) and skips
+finished ones; after each cell only the newest checkpoint and the newest exported actor are
+kept, and the BenchMARL logs are left out of git (``ROOT/checkpoints/.gitignore``), so that the
+folder can be committed and resumed from a fresh checkout. ``--max-minutes`` stops starting new
+cells after that long (a cell started runs to its budget or to the next checkpoint of a
+``--chunk``).
+
+Outputs (``--root``, default ``docs/benchmark``), rewritten after every cell and by
+``--report-only``:
+
+* ``results.json``: marl-eval's layout, environment (env id) -> task (scenario id) ->
+  algorithm -> run (``seed_S``) -> ``step_I`` (``step_count``: frames; the primary metric's
+  per-episode values; ``normalised``: their normalised score) and ``absolute_metrics`` (the last
+  evaluation);
+* ``curves_TASK.png``: per algorithm, the IQM over seeds of the normalised score against frames
+  with its 95% stratified-bootstrap interval (rliable), random (0), the best analytic baseline
+  (1) and the other stored baselines as horizontal lines;
+* ``table.md``: normalised IQM over seeds [95% interval] of the last evaluation, per algorithm
+  and task, with frames and wall time per cell.
+
+A run's normalised score at an evaluation is the IQM over the scenario's episodes (as the
+stored reference is made) normalised; across seeds the IQM and its interval are rliable's
+(``get_interval_estimates`` with the stratified bootstrap over runs, NumPy's global generator
+seeded with ``BOOTSTRAP_SEED``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import pathlib
+import shutil
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+DEFAULT_ROOT = "docs/benchmark"
+BOOTSTRAP_SEED = 0
+BOOTSTRAP_REPS = 2000
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One task of the benchmark: a suite scenario and how long to train on it."""
+
+    scenario: str
+    frames: int
+    """the frame budget (decisions of one env copy) of every cell"""
+    eval_every: int
+    """frames between evaluations on the scenario's public seeds"""
+    train_config: dict = field(default_factory=dict)
+    """env config for training only, over the scenario's (rewards; never in evaluation)"""
+
+
+#: the benchmark's tasks, by scenario id
+TASKS = {
+    # the dense expected-information-gain term of the env's reward (4.7)-(4.10), on top of the
+    # sparse capture reward: it pays for covering the small domain, where the static targets are
+    "td-learn": TaskSpec("td-learn", frames=300_000, eval_every=25_000,
+                         train_config={"info_gain_weight": 1.0}),
+}
+
+#: train.benchmarl flags per algorithm (BenchMARL's yaml defaults otherwise)
+ON_POLICY = {"n_envs": 50, "frames_per_batch": 5000, "minibatch_size": 500,
+             "minibatch_iters": 4, "lr": 1e-3}  # fmt: skip
+OFF_POLICY = {"n_envs": 50, "frames_per_batch": 1000, "optimizer_steps": 100,
+              "train_batch_size": 256, "memory_size": 100_000, "lr": 3e-4}  # fmt: skip
+ALGORITHM_SETTINGS = {"mappo": ON_POLICY, "ippo": ON_POLICY, "masac": OFF_POLICY,
+                      "isac": OFF_POLICY}  # fmt: skip
+ALGORITHMS = ("mappo", "ippo", "masac")
+
+
+def cell_dir(root, task: str, algorithm: str, seed: int) -> pathlib.Path:
+    return pathlib.Path(root) / "checkpoints" / task / algorithm / f"seed_{seed}"
+
+
+def cell_args(task: TaskSpec, algorithm: str, seed: int, out, frames=None, overrides=None):
+    """The ``train.benchmarl`` arguments of a cell (``overrides``: more of its fields)."""
+    from eval.suites import get_scenario
+    from train import benchmarl, common
+
+    scenario = get_scenario(task.scenario)
+    config, k = common.held_config(scenario.env, {**scenario.config, **task.train_config})
+    settings = {**ALGORITHM_SETTINGS[algorithm], **(overrides or {})}
+    return benchmarl.Args(
+        algorithm=algorithm,
+        task=scenario.env,
+        config=[f"{key}={json.dumps(v)}" for key, v in config.items()],
+        frames=int(frames or task.frames),
+        seed=int(seed),
+        out=str(out),
+        eval_every=int(settings.pop("eval_every", task.eval_every)),
+        eval_episodes=len(scenario.seeds),
+        eval_scenario=scenario.id,
+        eval_baseline=False,
+        benchmarl_eval_episodes=1,
+        keep_checkpoints=1,
+        progress=False,
+        frame_skip=k,
+        **settings,
+    )
+
+
+def frames_done(out: pathlib.Path) -> int:
+    """Frames of a cell's newest BenchMARL checkpoint (0: none)."""
+    from train.benchmarl import last_checkpoint
+
+    path = last_checkpoint(out)
+    return 0 if path is None else int(path.stem.split("_")[-1])
+
+
+def prune(out: pathlib.Path) -> None:
+    """Keep only the newest exported actor under ``out/checkpoints`` (BenchMARL keeps one
+    checkpoint itself, ``keep_checkpoints=1``)."""
+    exports = sorted(
+        (int(p.name.split("_")[-1]), p) for p in (out / "checkpoints").glob("frames_*")
+    )
+    for _, path in exports[:-1]:
+        shutil.rmtree(path)
+
+
+def run_cell(task: TaskSpec, algorithm: str, seed: int, root, frames=None, overrides=None,
+             say=print) -> dict:  # fmt: skip
+    """Train one cell to its budget (resumed where it has a checkpoint); returns its record
+    (frames, wall time) also kept in ``cell.json``."""
+    from train import benchmarl
+
+    out = cell_dir(root, task.scenario, algorithm, seed)
+    args = cell_args(task, algorithm, seed, out, frames, overrides)
+    done = frames_done(out) if (out / "args.json").exists() else 0
+    record_path = out / "cell.json"
+    record = json.loads(record_path.read_text()) if record_path.exists() else {"wall_time_s": 0.0}
+    if done >= args.frames:
+        return record
+    if done:
+        say(f"{task.scenario} {algorithm} seed {seed}: resuming at {done} frames")
+        args = dataclasses.replace(args, resume=True)
+    else:
+        say(f"{task.scenario} {algorithm} seed {seed}: from scratch to {args.frames} frames")
+        if out.exists():
+            shutil.rmtree(out)  # a start that left no checkpoint
+    start = time.perf_counter()
+    result = benchmarl.train(args)
+    wall = time.perf_counter() - start
+    prune(out)
+    record = {
+        "task": task.scenario,
+        "algorithm": algorithm,
+        "seed": int(seed),
+        "frames": int(result["frames"]),
+        "agent_steps": int(result["agent_steps"]),
+        "wall_time_s": round(float(record.get("wall_time_s", 0.0)) + wall, 1),
+        "collection_time_s": round(float(record.get("collection_time_s", 0.0))
+                                   + result["collection_time"], 1),  # fmt: skip
+        "training_time_s": round(float(record.get("training_time_s", 0.0))
+                                 + result["training_time"], 1),  # fmt: skip
+        "hardware": _hardware(),
+    }
+    from eval.provenance import write_atomic
+
+    write_atomic(record_path, record)
+    say(f"{task.scenario} {algorithm} seed {seed}: {record['frames']} frames in "
+        f"{record['wall_time_s']:.0f} s")  # fmt: skip
+    return record
+
+
+def _hardware() -> str:
+    from eval.provenance import hardware
+
+    return hardware()
+
+
+# results ---------------------------------------------------------------------------------------
+
+
+def run_score(values, scenario, metric: str, references: dict):
+    """The normalised score of one evaluation (per-episode ``values``): their IQM normalised
+    with the stored reference (None where it cannot normalise)."""
+    from eval.leaderboard import interval_estimates
+    from eval.reference import normalised_score
+
+    score, _ = normalised_score(interval_estimates(values)["iqm"], scenario, metric, references)
+    return score
+
+
+def collect(root, tasks=None, algorithms=None) -> dict:
+    """The marl-eval results of every cell under ``root/checkpoints`` (see the docstring)."""
+    from eval.metrics import primary
+    from eval.reference import load_references
+    from eval.suites import get_scenario
+
+    references = load_references()
+    results: dict = {}
+    base = pathlib.Path(root) / "checkpoints"
+    for curve_path in sorted(base.glob("*/*/seed_*/training_curve.json")):
+        seed_dir = curve_path.parent
+        algorithm, task = seed_dir.parent.name, seed_dir.parent.parent.name
+        if (tasks and task not in tasks) or (algorithms and algorithm not in algorithms):
+            continue
+        scenario = get_scenario(task)
+        metric = primary(scenario.env)
+        curve = json.loads(curve_path.read_text())
+        n_agents = _n_agents(seed_dir)
+        run = {}
+        for i, (steps, values) in enumerate(zip(curve["timesteps"], curve["values"])):
+            run[f"step_{i}"] = {
+                "step_count": int(steps) // n_agents,
+                metric: [float(v) for v in values],
+                "normalised": run_score(values, scenario, metric, references),
+            }
+        if not run:
+            continue
+        last = run[f"step_{len(run) - 1}"]
+        run["absolute_metrics"] = {metric: last[metric], "normalised": last["normalised"]}
+        cell = seed_dir / "cell.json"
+        if cell.exists():
+            run["cell"] = json.loads(cell.read_text())
+        results.setdefault(scenario.env, {}).setdefault(task, {}).setdefault(algorithm, {})[
+            seed_dir.name
+        ] = run
+    return results
+
+
+def _n_agents(seed_dir: pathlib.Path) -> int:
+    manifest = seed_dir / "manifest.json"
+    if not manifest.exists():
+        exports = sorted(seed_dir.glob("checkpoints/frames_*/manifest.json"))
+        manifest = exports[-1] if exports else None
+    if manifest is None:
+        return 1
+    m = json.loads(manifest.read_text())
+    return max(1, int(m["trained_timesteps"]) // max(1, int(m["trained_frames"])))
+
+
+def iqm_interval(scores: np.ndarray) -> tuple[float, float, float]:
+    """rliable's IQM over runs of one task (``scores`` (runs,)) and its 95% stratified-bootstrap
+    interval."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from rliable import library as rly
+        from rliable import metrics as rm
+
+    np.random.seed(BOOTSTRAP_SEED)  # rliable draws from NumPy's global generator
+    point, ci = rly.get_interval_estimates(
+        {"x": np.asarray(scores, np.float64).reshape(-1, 1)},
+        lambda s: np.array([rm.aggregate_iqm(s)]),
+        reps=BOOTSTRAP_REPS,
+    )
+    return float(point["x"][0]), float(ci["x"][0, 0]), float(ci["x"][1, 0])
+
+
+def task_curves(results: dict, task: str) -> dict:
+    """algorithm -> (frames, IQM, low, high) over the seeds evaluated at every step."""
+    out = {}
+    for env_tasks in results.values():
+        for algorithm, runs in env_tasks.get(task, {}).items():
+            by_step: dict[int, list] = {}
+            for run in runs.values():
+                for key, point in run.items():
+                    if key.startswith("step_") and point["normalised"] is not None:
+                        by_step.setdefault(point["step_count"], []).append(point["normalised"])
+            rows = [(f, *iqm_interval(np.array(v))) for f, v in sorted(by_step.items())]
+            if rows:
+                out[algorithm] = tuple(np.array(c) for c in zip(*rows))
+    return out
+
+
+def plot(results: dict, task: str, path) -> None:
+    """The learning curves of ``task`` (see the docstring) to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from eval.reference import load_references, normalised_score
+    from eval.suites import get_scenario
+
+    scenario = get_scenario(task)
+    ref = load_references().get(task)
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for algorithm, (frames, iqm, lo, hi) in sorted(task_curves(results, task).items()):
+        (line,) = ax.plot(frames, iqm, label=algorithm)
+        ax.fill_between(frames, lo, hi, color=line.get_color(), alpha=0.2)
+    ax.axhline(0.0, color="k", ls=":", lw=1, label="random")
+    if ref is not None and ref.get("best"):
+        ax.axhline(1.0, color="k", ls="--", lw=1, label=f"{ref['best']['policy']} (best analytic)")
+        for name, value in sorted(ref["baselines"].items()):
+            if name in ("random", ref["best"]["policy"]):
+                continue
+            score, _ = normalised_score(value, scenario, ref["metric"], {task: ref})
+            if score is not None:
+                ax.axhline(score, color="grey", ls="-.", lw=1, label=name)
+    ax.set_xlabel("frames (decisions of one env copy)")
+    ax.set_ylabel("normalised score (IQM over seeds, 95% CI)")
+    ax.set_title(f"{task} ({scenario.env})")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def table(results: dict) -> str:
+    """The README table: normalised IQM [95% CI] over seeds at the last evaluation."""
+    lines = [
+        "| task | algorithm | seeds | frames per cell | wall time per cell (s) | "
+        "normalised IQM [95% CI] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for env_tasks in results.values():
+        for task, algorithms in env_tasks.items():
+            for algorithm, runs in sorted(algorithms.items()):
+                scores = [r["absolute_metrics"]["normalised"] for r in runs.values()]
+                scores = [s for s in scores if s is not None]
+                frames = sorted({r.get("cell", {}).get("frames", 0) for r in runs.values()})
+                walls = [r.get("cell", {}).get("wall_time_s") for r in runs.values()]
+                walls = [w for w in walls if w]
+                cell = "n/a"
+                if scores:
+                    iqm, lo, hi = iqm_interval(np.array(scores))
+                    cell = f"{iqm:.2f} [{lo:.2f}, {hi:.2f}]"
+                wall = f"{min(walls):.0f}-{max(walls):.0f}" if walls else "-"
+                lines.append(
+                    f"| {task} | {algorithm} | {len(runs)} | "
+                    f"{'/'.join(str(f) for f in frames)} | {wall} | {cell} |"
+                )
+    return "\n".join(lines) + "\n"
+
+
+def report(root, tasks=None, algorithms=None) -> dict:
+    """Write ``results.json``, the curves and ``table.md`` under ``root``."""
+    from eval.provenance import write_atomic
+
+    root = pathlib.Path(root)
+    results = collect(root, tasks, algorithms)
+    write_atomic(root / "results.json", results, allow_nan=True)
+    for env_tasks in results.values():
+        for task in env_tasks:
+            plot(results, task, root / f"curves_{task}.png")
+    (root / "table.md").write_text(table(results))
+    return results
+
+
+GITIGNORE = """\
+# written by python -m train.benchmark: BenchMARL's logs and pickled config stay local; the
+# newest checkpoint (checkpoint_N.pt), the exported actors and the curves are committed
+*/*/seed_*/benchmarl/*/*/
+*/*/seed_*/benchmarl/*/config.pkl
+*/*/seed_*/benchmarl/*/*.json
+"""
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(
+        prog="python -m train.benchmark",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--algorithms", nargs="+", default=list(ALGORITHMS))
+    parser.add_argument("--tasks", nargs="+", default=list(TASKS))
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--root", default=DEFAULT_ROOT, help="results and checkpoints folder")
+    parser.add_argument("--frames", type=int, default=None, help="override every task's budget")
+    parser.add_argument(
+        "--set", nargs="*", default=[], metavar="KEY=VALUE",
+        help="train.benchmarl fields over the algorithm settings (n_envs=4 eval_every=100 ...)",
+    )  # fmt: skip
+    parser.add_argument("--order", choices=("seed", "algorithm"), default="algorithm",
+                        help="algorithm: every seed of an algorithm before the next; seed: "
+                        "every algorithm of a seed first")  # fmt: skip
+    parser.add_argument("--max-minutes", type=float, default=None,
+                        help="start no new cell after this long")  # fmt: skip
+    parser.add_argument("--report-only", action="store_true", help="only rewrite the outputs")
+    return parser.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    from train import benchmarl, common
+
+    args = parse_args(argv)
+    unknown = sorted(set(args.tasks) - set(TASKS))
+    bad = sorted(set(args.algorithms) - set(ALGORITHM_SETTINGS))
+    if unknown or bad:
+        print(f"error: unknown tasks {unknown} or algorithms {bad} (tasks {sorted(TASKS)}, "
+              f"algorithms {sorted(ALGORITHM_SETTINGS)})", file=sys.stderr)  # fmt: skip
+        return 2
+    overrides = common.parse_overrides(args.set)
+    known = {f.name for f in dataclasses.fields(benchmarl.Args)}
+    if set(overrides) - known:
+        print(f"error: --set: train.benchmarl has no field {sorted(set(overrides) - known)[0]}",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    root = pathlib.Path(args.root)
+    (root / "checkpoints").mkdir(parents=True, exist_ok=True)
+    (root / "checkpoints" / ".gitignore").write_text(GITIGNORE)
+    if not args.report_only:
+        start = time.perf_counter()
+        cells = [(t, a, s) for t in args.tasks for a in args.algorithms for s in args.seeds]
+        if args.order == "seed":
+            cells.sort(key=lambda c: (args.tasks.index(c[0]), c[2]))
+        for task, algorithm, seed in cells:
+            if args.max_minutes is not None and time.perf_counter() - start > 60 * args.max_minutes:
+                print("--max-minutes reached: stopping before the next cell")
+                break
+            try:
+                run_cell(TASKS[task], algorithm, seed, root, args.frames, overrides)
+            except ValueError as err:
+                print(f"error: {task} {algorithm} seed {seed}: {err}", file=sys.stderr)
+                return 2
+            report(root)
+    results = report(root)
+    print((root / "table.md").read_text(), end="")
+    return 0 if results is not None else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
