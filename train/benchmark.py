@@ -36,9 +36,8 @@ Outputs (``--root``, default ``docs/benchmark``), rewritten after every cell and
   and task, with frames and wall time per cell.
 
 A run's normalised score at an evaluation is the IQM over the scenario's episodes (as the
-stored reference is made) normalised; across seeds the IQM and its interval are rliable's
-(``get_interval_estimates`` with the stratified bootstrap over runs, NumPy's global generator
-seeded with ``BOOTSTRAP_SEED``).
+stored reference is made) normalised; across seeds the IQM and its 95% interval are rliable's
+for one task (``eval.leaderboard.interval_estimates``: the stratified bootstrap over runs).
 """
 
 from __future__ import annotations
@@ -55,8 +54,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 DEFAULT_ROOT = "docs/benchmark"
-BOOTSTRAP_SEED = 0
-BOOTSTRAP_REPS = 2000
 
 
 @dataclass(frozen=True)
@@ -76,8 +73,9 @@ class TaskSpec:
 TASKS = {
     # the dense expected-information-gain term of the env's reward (4.7)-(4.10), on top of the
     # sparse capture reward: it pays for covering the small domain, where the static targets are
-    "td-learn": TaskSpec("td-learn", frames=300_000, eval_every=25_000,
-                         train_config={"info_gain_weight": 1.0}),
+    "td-learn": TaskSpec(
+        "td-learn", frames=300_000, eval_every=25_000, train_config={"info_gain_weight": 1.0}
+    ),
 }
 
 #: train.benchmarl flags per algorithm (BenchMARL's yaml defaults otherwise)
@@ -170,10 +168,12 @@ def run_cell(task: TaskSpec, algorithm: str, seed: int, root, frames=None, overr
         "frames": int(result["frames"]),
         "agent_steps": int(result["agent_steps"]),
         "wall_time_s": round(float(record.get("wall_time_s", 0.0)) + wall, 1),
-        "collection_time_s": round(float(record.get("collection_time_s", 0.0))
-                                   + result["collection_time"], 1),  # fmt: skip
-        "training_time_s": round(float(record.get("training_time_s", 0.0))
-                                 + result["training_time"], 1),  # fmt: skip
+        "collection_time_s": round(
+            float(record.get("collection_time_s", 0.0)) + result["collection_time"], 1
+        ),  # fmt: skip
+        "training_time_s": round(
+            float(record.get("training_time_s", 0.0)) + result["training_time"], 1
+        ),  # fmt: skip
         "hardware": _hardware(),
     }
     from eval.provenance import write_atomic
@@ -253,22 +253,13 @@ def _n_agents(seed_dir: pathlib.Path) -> int:
 
 
 def iqm_interval(scores: np.ndarray) -> tuple[float, float, float]:
-    """rliable's IQM over runs of one task (``scores`` (runs,)) and its 95% stratified-bootstrap
-    interval."""
-    import warnings
+    """The IQM over runs of one task (``scores`` (runs,)) and its 95% bootstrap interval:
+    rliable's estimates for one task (``eval.leaderboard.interval_estimates``, whose stratified
+    bootstrap over runs is then a plain one, with its own seeded generator)."""
+    from eval.leaderboard import interval_estimates
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        from rliable import library as rly
-        from rliable import metrics as rm
-
-    np.random.seed(BOOTSTRAP_SEED)  # rliable draws from NumPy's global generator
-    point, ci = rly.get_interval_estimates(
-        {"x": np.asarray(scores, np.float64).reshape(-1, 1)},
-        lambda s: np.array([rm.aggregate_iqm(s)]),
-        reps=BOOTSTRAP_REPS,
-    )
-    return float(point["x"][0]), float(ci["x"][0, 0]), float(ci["x"][1, 0])
+    est = interval_estimates(scores)
+    return est["iqm"], est["ci_low"], est["ci_high"]
 
 
 def task_curves(results: dict, task: str) -> dict:
