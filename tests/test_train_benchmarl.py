@@ -22,8 +22,9 @@ FLAGS = ["--task", TD, "--config", *[f"{k}={v}" for k, v in CONFIG.items()],
          "--eval-scenario", "td-smoke", "--eval-episodes", "1", "--no-progress"]  # fmt: skip
 
 
-def experiment(algo, tmp_path, **over):
-    """A BenchMARL experiment built as train.benchmarl builds it (not run)."""
+def experiment(algo, tmp_path, task_extra=None, **over):
+    """A BenchMARL experiment built as train.benchmarl builds it (not run); ``task_extra``:
+    more task config (the normalisers)."""
     from benchmarl.experiment import Experiment
 
     from marl_sampling.integrations.benchmarl import MarlSamplingTask
@@ -31,7 +32,7 @@ def experiment(algo, tmp_path, **over):
 
     args = tb.parse_args(["--algorithm", algo, *FLAGS, "--out", str(tmp_path)])
     args = tb.dataclasses.replace(args, **over)
-    task = MarlSamplingTask.TARGET_DETECTION_V0.get_task(dict(CONFIG))
+    task = MarlSamplingTask.TARGET_DETECTION_V0.get_task({**CONFIG, **(task_extra or {})})
     (tmp_path / "benchmarl").mkdir(parents=True, exist_ok=True)
     exp = Experiment(
         task=task,
@@ -91,6 +92,82 @@ def test_critics_read_the_global_state_and_the_exported_actor_matches_torchrl(tm
     np.testing.assert_allclose(got, expect, rtol=0, atol=1e-6)
     acts = np_policy.act({a: obs[i].numpy() for i, a in enumerate(single.possible_agents)})
     np.testing.assert_allclose(np.stack(list(acts.values())), expect[:2], atol=1e-6)
+
+
+def test_the_normalisers_transform_the_envs_and_the_export_carries_the_observation_stats(
+    tmp_path,
+):
+    """ObservationNorm gives (obs - loc) / scale to BenchMARL's envs, RewardScaling multiplies
+    the agents' rewards, and the NumPy export applied to the raw observations gives the TorchRL
+    actor's actions on the normalised ones; the manifest records the normalisers."""
+    import torch
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from marl_sampling.integrations.torchrl import make_env
+    from train import benchmarl as tb
+
+    torch.manual_seed(2)
+    dim = marl_sampling.make(TD, **CONFIG).observation_space("quad_0").shape[0]
+    g = np.random.default_rng(0)
+    loc, scale = g.normal(size=dim), g.uniform(0.05, 2.0, size=dim)
+    extra = {"observation_norm": {"loc": loc.tolist(), "scale": scale.tolist()},
+             "reward_scale": 3.0}  # fmt: skip
+    exp, args = experiment("mappo", tmp_path, task_extra=extra)
+    env = exp.test_env
+    raw = make_env(TD, 1, seed=5, **CONFIG)  # the test env's copy 0, unnormalised
+    policy = exp.group_policies["agents"]
+    env.set_seed(5)
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        td = env.rollout(6, policy=policy, break_when_any_done=False)
+        raw_td = raw.reset()
+        raw_obs, raw_rew = [], []
+        for t in range(6):
+            raw_obs.append(raw_td["agents", "observation"][0].numpy().astype(np.float64))
+            raw_td["agents", "action"] = td[0, t]["agents", "action"].unsqueeze(0)
+            raw_td = raw.step(raw_td)
+            raw_rew.append(raw_td["next", "agents", "reward"][0].numpy())
+            raw_td = raw_td["next"]
+    obs0 = td[0]["agents", "observation"].numpy()
+    np.testing.assert_allclose(obs0, (np.stack(raw_obs) - loc) / scale, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(td[0]["next", "agents", "reward"].numpy(), 3.0 * np.stack(raw_rew),
+                               rtol=1e-6)  # fmt: skip
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        expect = td[0]["agents", "action"].numpy().reshape(-1, 2)
+    tb.export(exp, tmp_path / "pol", args, CONFIG)
+    record = json.loads((tmp_path / "pol" / "manifest.json").read_text())["training"]
+    assert record["normalisation"]["observation"] == "torchrl.envs.ObservationNorm"
+    np_policy = load_policy_dir(tmp_path / "pol", marl_sampling.make(TD, **CONFIG))
+    np.testing.assert_allclose(np_policy.obs_mean, loc, rtol=1e-6)
+    got = np_policy.forward(np.stack(raw_obs).reshape(-1, dim))
+    assert np.abs(expect).max() > 0.05  # a real comparison
+    np.testing.assert_allclose(got, expect, rtol=0, atol=1e-5)
+
+
+def test_normalisers_are_measured_once_and_advantage_normalisation_is_the_losss_flag(tmp_path):
+    """The statistics come from random rollouts of the training env (scales floored at
+    NORM_MIN_STD, the return scale 1 / std of the discounted returns), are written to
+    normalisation.json and read back, not remeasured, by a resumed run; ``--advantage-norm``
+    sets TorchRL's ``normalize_advantage`` of the PPO loss."""
+    from train import benchmarl as tb
+
+    args = tb.parse_args(["--algorithm", "mappo", *FLAGS, "--out", str(tmp_path),
+                          "--norm-steps", "10"])  # fmt: skip
+    entries = tb.normalisers(args, tmp_path, CONFIG, {})
+    stats = json.loads((tmp_path / "normalisation.json").read_text())
+    assert stats["random_steps"] == 10 and stats["copies"] == tb.NORM_COPIES
+    scale = np.array(entries["observation_norm"]["scale"])
+    assert scale.min() >= tb.NORM_MIN_STD and (scale == tb.NORM_MIN_STD).any()  # constants
+    assert (scale > 2 * tb.NORM_MIN_STD).sum() > 10  # the crop, positions, time vary
+    assert entries["reward_scale"] == pytest.approx(1.0 / stats["return_std"])
+    stats["reward_scale"] = 123.0  # a resumed run reads the file back
+    (tmp_path / "normalisation.json").write_text(json.dumps(stats))
+    assert tb.normalisers(args, tmp_path, CONFIG, {})["reward_scale"] == 123.0
+    off = tb.dataclasses.replace(args, obs_norm=False, return_norm=False)
+    assert tb.normalisers(off, tmp_path / "none", CONFIG, {}) == {}
+    exp, _ = experiment("mappo", tmp_path / "exp")
+    assert exp.losses["agents"].normalize_advantage is False  # BenchMARL's own setting
+    tb.set_advantage_normalisation(exp, True)
+    assert exp.losses["agents"].normalize_advantage is True
 
 
 @pytest.mark.slow
