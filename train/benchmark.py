@@ -95,10 +95,10 @@ def cell_dir(root, task: str, algorithm: str, seed: int) -> pathlib.Path:
 def cell_args(task: TaskSpec, algorithm: str, seed: int, out, frames=None, overrides=None):
     """The ``train.benchmarl`` arguments of a cell (``overrides``: more of its fields)."""
     from eval.suites import get_scenario
-    from train import benchmarl, common
+    from train import benchmarl
 
     scenario = get_scenario(task.scenario)
-    config, k = common.held_config(scenario.env, {**scenario.config, **task.train_config})
+    config = {**scenario.config, **task.train_config}
     settings = {**ALGORITHM_SETTINGS[algorithm], **(overrides or {})}
     return benchmarl.Args(
         algorithm=algorithm,
@@ -114,7 +114,6 @@ def cell_args(task: TaskSpec, algorithm: str, seed: int, out, frames=None, overr
         benchmarl_eval_episodes=1,
         keep_checkpoints=1,
         progress=False,
-        frame_skip=k,
         **settings,
     )
 

@@ -164,9 +164,9 @@ class Args:
     step size 0), so that a critic starting from scratch values the --init-policy actor before
     its advantages move it"""
     frame_skip: int = 1
-    """env steps per decision in training (the TorchRL adapter's frame_skip: the action held,
-    the rewards summed); frames and gamma count decisions; the exported policy acts every step"""
-
+    """alias of --config action_repeat=K, the env's decision interval (the action held for K
+    env steps, the rewards summed); frames and gamma count decisions; the manifest's config
+    records it and eval.run evaluates the policy at it"""
 
     obs_norm: bool = True
     """observation normalisation (TorchRL's ObservationNorm, statistics of random rollouts,
@@ -401,7 +401,7 @@ def measure_normalisers(args: Args, config: dict, task_config: dict) -> dict:
 
     adapter = {k: task_config[k] for k in ADAPTER_KEYS if k in task_config}
     env = make_env(args.task, NORM_COPIES, seed=args.seed + 1_000_003, **adapter, **config)
-    steps = min(args.norm_steps, -(-int(env.cfg.horizon) // env.frame_skip))
+    steps = min(args.norm_steps, -(-int(env.cfg.horizon) // int(env.cfg.action_repeat)))
     with torch.no_grad():
         td = env.rollout(steps, break_when_any_done=False)
     env.close()
@@ -458,8 +458,9 @@ def normalisation_record(args: Args, task_config: dict) -> dict:
     """What the manifest records of the run's normalisers."""
     return {
         "observation": "torchrl.envs.ObservationNorm" if args.obs_norm else None,
-        "observation_stats": "random actions, --norm-steps decisions of "
-        f"{NORM_COPIES} copies" if args.obs_norm else None,
+        "observation_stats": f"random actions, --norm-steps decisions of {NORM_COPIES} copies"
+        if args.obs_norm
+        else None,
         "return": "torchrl.envs.RewardScaling" if args.return_norm else None,
         "reward_scale": task_config.get("reward_scale"),
         "advantage": bool(args.advantage_norm and args.algorithm in ON_POLICY),
@@ -626,6 +627,13 @@ def train(args: Args) -> dict:
             raise ValueError(f"--resume: no BenchMARL checkpoint under {out / 'benchmarl'}")
     check_args(args)
     config = common.parse_overrides(args.config)
+    if args.frame_skip > 1:  # the alias of the env's action_repeat
+        k = config.setdefault("action_repeat", args.frame_skip)
+        if k != args.frame_skip:
+            raise ValueError(
+                f"--frame-skip {args.frame_skip} and --config action_repeat={k!r} disagree "
+                "(--frame-skip is an alias of action_repeat)"
+            )
     import marl_sampling
 
     marl_sampling.make(args.task, **config).close()  # ValueError for a bad override
@@ -646,12 +654,15 @@ def train(args: Args) -> dict:
     evaluator = None
     if args.evaluate:
         evaluator = common.Evaluator(
-            args.task, out, args.eval_scenario, args.eval_episodes, args.resume, resume_step,
+            args.task,
+            out,
+            args.eval_scenario,
+            args.eval_episodes,
+            args.resume,
+            resume_step,
             baseline=args.eval_baseline,
         )
     task_config = dict(config)
-    if args.frame_skip > 1:  # the adapter's, not the env's (the manifest's config stays the env's)
-        task_config["frame_skip"] = args.frame_skip
     if args.temperature_reward:
         task_config["temperature_reward"] = args.temperature_reward
     task_config.update(normalisers(args, out, config, task_config))

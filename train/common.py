@@ -138,6 +138,8 @@ def write_policy_dir(
         },
         "weights": "weights.safetensors",
         "privileged": False,
+        # the decision interval it was trained at (its env config's), at which eval.run plays it
+        "action_repeat": int((extra or {}).get("config", {}).get("action_repeat", 1)),
         **provenance(),
         **(extra or {}),
     }
@@ -196,58 +198,21 @@ def interval(values) -> dict:
             "ci_high": est["ci_high"]}  # fmt: skip
 
 
-class HeldPolicy:
-    """A policy whose action is recomputed every ``k`` calls of ``act`` and held in between (the
-    decision interval ``action_repeat`` of a config, played by the policy on an env that acts
-    every step: the same episodes, counted in steps)."""
-
-    def __init__(self, policy, k: int):
-        self.policy, self.k, self.t, self.last = policy, int(k), 0, {}
-
-    def reset(self, seed=None):
-        self.t, self.last = 0, {}
-        return self.policy.reset(seed)
-
-    def act(self, observations):
-        if self.t % self.k == 0:
-            self.last = self.policy.act(observations)
-        self.t += 1
-        return {a: self.last[a] for a in observations}
-
-
-def held_config(env_id: str, config: dict) -> tuple[dict, int]:
-    """(env config, k): ``config`` as it is and k = 1 where the env's config has the field
-    ``action_repeat``; else ``config`` without ``action_repeat`` and its value as k, for a
-    ``HeldPolicy`` (and the TorchRL adapter's ``frame_skip`` in training)."""
-    import dataclasses
-
-    import marl_sampling
-
-    config = dict(config)
-    if "action_repeat" not in config:
-        return config, 1
-    env = marl_sampling.make(env_id)
-    cfg = getattr(getattr(env, "unwrapped", env), "cfg", None)
-    env.close()
-    if cfg is not None and "action_repeat" in {f.name for f in dataclasses.fields(cfg)}:
-        return config, 1
-    return config, int(config.pop("action_repeat"))
-
-
 def evaluate_episodes(policy_dir, env_id: str, config: dict, seeds) -> list[float]:
-    """The primary metric of a policy directory on each of ``seeds`` (``eval.rollout``)."""
+    """The primary metric of a policy directory on each of ``seeds`` (``eval.rollout``), at the
+    decision interval its manifest records (``eval.policies.evaluation_config``)."""
     import marl_sampling
     from eval.metrics import episode_metrics, primary
-    from eval.policies import make_policy
+    from eval.policies import evaluation_config, make_policy
     from eval.rollout import rollout
 
-    env_config, k = held_config(env_id, config)
     values = []
+    spec = f"policy:{policy_dir}"
+    config = evaluation_config(spec, config)  # at the decision interval it was trained at
     for seed in seeds:
-        env = marl_sampling.make(env_id, **env_config)
-        policy = make_policy(f"policy:{policy_dir}", env)
-        ep = rollout(env, HeldPolicy(policy, k) if k > 1 else policy, seed)
-        values.append(float(episode_metrics(env_id, ep, env_config)[primary(env_id)]))
+        env = marl_sampling.make(env_id, **config)
+        ep = rollout(env, make_policy(spec, env), seed)
+        values.append(float(episode_metrics(env_id, ep, config)[primary(env_id)]))
     return values
 
 
@@ -256,9 +221,7 @@ def evaluate(policy_dir, env_id: str, config: dict, seeds) -> float:
     return float(np.mean(evaluate_episodes(policy_dir, env_id, config, seeds)))
 
 
-def new_curve(
-    env_id: str, config: dict, seeds, scenario: str = "", baseline: bool = True
-) -> dict:
+def new_curve(env_id: str, config: dict, seeds, scenario: str = "", baseline: bool = True) -> dict:
     """An empty ``training_curve.json`` record: the best analytic baseline on the episodes of
     ``seeds`` in ``config`` (its name, mean, per-episode values and interval; none with
     ``baseline=False``), the scenario, seeds and config of the evaluations, and the lists the
