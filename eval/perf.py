@@ -10,7 +10,9 @@ largest window, ``windowed_errors`` against per-slice recomputes); ``proximity``
 (``proximity_flight_v0`` with three lower vehicles and one upper one, estimators included);
 ``vector`` (the batched envs of ``marl_sampling.make_vec`` against the single envs,
 ``eval.perf_vector``); ``train`` (only when named: each trainer's agent-steps/s on
-``target_detection_v0`` with N = 10, collection and updates apart, ``eval.perf_train``).
+``target_detection_v0`` with N = 10, collection and updates apart, ``eval.perf_train``);
+``vmas`` (only when named: decisions/s of the benchmark's MAPPO cell against BenchMARL's MAPPO
+on VMAS navigation under the same ExperimentConfig, ``eval.perf_vmas``).
 Run from a checkout: the NumPy twins live in ``tests/twins``. Each figure is the best of three
 timed runs of at least ``--seconds`` of this process's CPU time each (``rate``; wall time for the
 figures on several threads), after a warm-up call (numba compile excluded); ratios are from one
@@ -161,8 +163,15 @@ def perf_train(seconds: float) -> list[tuple[str, float]]:
     return run(seconds)
 
 
+def perf_vmas(seconds: float) -> list[tuple[str, float]]:
+    from eval.perf_vmas import perf_vmas as run
+
+    return run()
+
+
 BENCHMARKS = {
     "train": perf_train,
+    "vmas": perf_vmas,
     "vector": perf_vector,
     "proximity": perf_proximity,
     "dynamics": perf_dynamics,
@@ -171,7 +180,7 @@ BENCHMARKS = {
 }
 
 
-OPT_IN = {"train"}  # minutes of training and torch: only when named
+OPT_IN = {"train", "vmas"}  # minutes of training and torch: only when named
 
 
 def main(argv=None) -> int:

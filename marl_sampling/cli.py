@@ -27,6 +27,7 @@ COMMANDS = {
     "reference": ("eval.reference", "compute a suite's reference scores"),
     "train": ("train.ppo", "train an SB3 PPO (parameter sharing) or SAC policy"),
     "train-rllib": ("train.rllib", "train an RLlib PPO policy, locally or on a Ray cluster"),
+    "benchmark": ("train.benchmark", "BenchMARL's algorithms x tasks x seeds from scratch"),
     "soak": ("eval.soak", "long randomised runs checking every step's outputs"),
     "perf": ("eval.perf", "speed benchmarks"),
     "figures": ("eval.figures.__main__", "the dissertation's figures"),

@@ -127,13 +127,16 @@ def frames_done(out: pathlib.Path) -> int:
 
 
 def prune(out: pathlib.Path) -> None:
-    """Keep only the newest exported actor under ``out/checkpoints`` (BenchMARL keeps one
-    checkpoint itself, ``keep_checkpoints=1``)."""
-    exports = sorted(
-        (int(p.name.split("_")[-1]), p) for p in (out / "checkpoints").glob("frames_*")
-    )
-    for _, path in exports[:-1]:
-        shutil.rmtree(path)
+    """Keep only the newest exported actor under ``out/checkpoints`` and the newest BenchMARL
+    checkpoint (BenchMARL's ``keep_checkpoints`` forgets those of an earlier, resumed run)."""
+
+    def newest_only(paths):
+        found = sorted((int(p.stem.split("_")[-1]), p) for p in paths)
+        for _, path in found[:-1]:
+            shutil.rmtree(path) if path.is_dir() else path.unlink()
+
+    newest_only((out / "checkpoints").glob("frames_*"))
+    newest_only((out / "benchmarl").glob("*/checkpoints/checkpoint_*.pt"))
 
 
 def run_cell(task: TaskSpec, algorithm: str, seed: int, root, frames=None, overrides=None,

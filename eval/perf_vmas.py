@@ -1,0 +1,152 @@
+"""Decisions/s of the benchmark's MAPPO cell against BenchMARL's MAPPO on VMAS navigation:
+``python -m eval.perf vmas`` (or ``python -m eval.perf_vmas [--batches B] [--task td-learn]``).
+
+Both runs use one BenchMARL ``ExperimentConfig``, the one ``train.benchmark`` gives the cell
+(``train.benchmarl.experiment_config`` of the cell's arguments: ``ALGORITHM_SETTINGS["mappo"]``,
+50 copies, 5,000 frames per batch, 4 passes of minibatches of 500; evaluation off), BenchMARL's
+MAPPO yaml and an MLP 64 x 64, torch on one thread, in one process one after the other:
+
+* the cell: ``train.benchmarl.train`` on the task's scenario config (its ``action_repeat``: one
+  frame is one decision of k env steps), the normalisers on, as the benchmark trains;
+* VMAS: ``benchmarl.environments.VmasTask.NAVIGATION`` with its yaml (3 agents, 100 steps; one
+  frame is one VMAS step, VMAS's own decision).
+
+Figures: frames (decisions of one env copy) per second end to end (``Experiment.run``'s wall
+time), and their split into BenchMARL's ``timers/collection_time`` and ``timers/training_time``;
+for the cell, the part of the collection spent inside the vector env's ``step`` (the held
+physics and estimation of k steps, ``TeamVectorEnv.step``), the rest being the policy's forward
+passes and TorchRL's and BenchMARL's bookkeeping.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # one core, before numpy loads
+
+import argparse  # noqa: E402
+import contextlib  # noqa: E402
+import dataclasses  # noqa: E402
+import pathlib  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+
+
+@contextlib.contextmanager
+def timed_vector_steps():
+    """Seconds spent in ``TeamVectorEnv.step`` while the block runs (``["s"]`` of the yielded
+    dict)."""
+    from marl_sampling.envs import vector
+
+    spent = {"s": 0.0, "calls": 0}
+    original = vector.TeamVectorEnv.step
+
+    def step(self, actions):
+        start = time.perf_counter()
+        try:
+            return original(self, actions)
+        finally:
+            spent["s"] += time.perf_counter() - start
+            spent["calls"] += 1
+
+    vector.TeamVectorEnv.step = step
+    try:
+        yield spent
+    finally:
+        vector.TeamVectorEnv.step = original
+
+
+def cell(task: str, batches: int, out) -> tuple[dict, object]:
+    """The benchmark's MAPPO cell on ``task`` for ``batches`` batches: (figures, its Args)."""
+    from train import benchmark, benchmarl
+
+    args = benchmark.cell_args(benchmark.TASKS[task], "mappo", 0, out)
+    args = dataclasses.replace(args, frames=batches * args.frames_per_batch, evaluate=False)
+    with timed_vector_steps() as spent:
+        r = benchmarl.train(args)
+    return {
+        "frames": r["frames"],
+        "agents": r["n_agents"],
+        "wall_s": r["wall_time_s"],
+        "collection_s": r["collection_time"],
+        "training_s": r["training_time"],
+        "env_step_s": spent["s"],
+    }, args
+
+
+def vmas(args, batches: int, out) -> dict:
+    """BenchMARL's MAPPO on VMAS navigation under the cell's ``ExperimentConfig``."""
+    from benchmarl.algorithms import MappoConfig
+    from benchmarl.environments import VmasTask
+    from benchmarl.experiment import Experiment
+
+    from train import benchmarl
+
+    folder = pathlib.Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    vargs = dataclasses.replace(args, frames=batches * args.frames_per_batch, evaluate=False)
+    task = VmasTask.NAVIGATION.get_from_yaml()
+    exp = Experiment(
+        task=task,
+        algorithm_config=MappoConfig.get_from_yaml(),
+        model_config=benchmarl.model_config(vargs),
+        seed=0,
+        config=benchmarl.experiment_config(vargs, folder),
+    )
+    start = time.perf_counter()
+    exp.run()
+    wall = time.perf_counter() - start
+    t = benchmarl.timers(exp.folder_name)
+    return {
+        "frames": int(exp.total_frames),
+        "agents": len(exp.group_map["agents"]),
+        "wall_s": wall,
+        "collection_s": t["collection_time"],
+        "training_s": t["training_time"],
+    }
+
+
+def rows(label: str, r: dict) -> list[tuple[str, float]]:
+    out = [
+        (f"{label}: end to end (decisions/s)", r["frames"] / r["wall_s"]),
+        (f"{label}: collection (decisions/s)", r["frames"] / r["collection_s"]),
+        (f"{label}: updates (decisions/s)", r["frames"] / r["training_s"]),
+        (f"{label}: end to end (agent-steps/s)", r["frames"] * r["agents"] / r["wall_s"]),
+    ]
+    if "env_step_s" in r:
+        out.append((f"{label}: share of collection in the env's step", r["env_step_s"]
+                    / r["collection_s"]))  # fmt: skip
+    return out
+
+
+def perf_vmas(batches: int = 3, task: str = "td-learn") -> list[tuple[str, float]]:
+    from train import common
+
+    common.set_torch_threads(1)
+    with tempfile.TemporaryDirectory() as tmp:
+        ours, args = cell(task, batches, pathlib.Path(tmp) / "cell")
+        theirs = vmas(args, batches, pathlib.Path(tmp) / "vmas")
+    out = rows(f"{task} MAPPO cell", ours) + rows("VMAS navigation MAPPO", theirs)
+    ratio = (ours["frames"] / ours["wall_s"]) / (theirs["frames"] / theirs["wall_s"])
+    out.append(("cell / VMAS, end-to-end decisions/s", ratio))
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m eval.perf_vmas",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--batches", type=int, default=3)
+    parser.add_argument("--task", default="td-learn")
+    a = parser.parse_args(argv)
+    for name, value in perf_vmas(a.batches, a.task):
+        print(f"{name}: {value:,.3f}" if value < 10 else f"{name}: {value:,.0f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,72 @@
+"""train.benchmark: a tiny run of the command (one task of the smoke suite, a few dozen
+frames), its marl-eval results normalised with the stored reference, the resume of a cell from
+its checkpoint, the pruning that keeps the folder small, the curves and the table."""
+
+import json
+
+import numpy as np
+import pytest
+
+from eval.leaderboard import interval_estimates
+from eval.reference import reference_path
+from train import benchmark
+
+TASK = "gp-smoke"
+FLAGS = ["--tasks", TASK, "--algorithms", "mappo", "--seeds", "0",
+         "--set", "n_envs=2", "frames_per_batch=24", "minibatch_size=12", "minibatch_iters=1",
+         "norm_steps=4", "hidden=[8]"]  # fmt: skip
+
+
+@pytest.fixture
+def tiny(monkeypatch):
+    monkeypatch.setitem(benchmark.TASKS, TASK, benchmark.TaskSpec(TASK, frames=48, eval_every=24))
+
+
+def test_a_tiny_benchmark_writes_marl_eval_results_and_resumes_its_cell(tmp_path, tiny, capsys):
+    root = tmp_path / "bench"
+    assert benchmark.main([*FLAGS, "--root", str(root)]) == 0
+    results = json.loads((root / "results.json").read_text())
+    run = results["gp_coverage_v1"][TASK]["mappo"]["seed_0"]  # env -> task -> algorithm -> run
+    steps = [run[f"step_{i}"] for i in range(len(run) - 2)]  # less absolute_metrics and cell
+    assert [s["step_count"] for s in steps] == [24, 48]
+    ref = json.loads(reference_path("smoke").read_text())["scenarios"][TASK]
+    for s in steps:  # 0 random, 1 the best analytic baseline; lower errors are better
+        values = s["mean_mapping_error"]
+        assert len(values) == len(ref["seeds"])
+        iqm = interval_estimates(values)["iqm"]
+        expect = (ref["random"] - iqm) / (ref["random"] - ref["best"]["iqm"])
+        assert s["normalised"] == pytest.approx(expect, rel=1e-12)
+    assert run["absolute_metrics"]["mean_mapping_error"] == steps[-1]["mean_mapping_error"]
+    assert run["cell"]["frames"] == 48 and run["cell"]["wall_time_s"] > 0
+    assert (root / f"curves_{TASK}.png").stat().st_size > 1000
+    table = (root / "table.md").read_text()
+    assert f"| {TASK} | mappo | 1 | 48 |" in table
+    cell = benchmark.cell_dir(root, TASK, "mappo", 0)
+    manifest = json.loads((cell / "manifest.json").read_text())
+    assert manifest["training"]["args"]["init_policy"] == ""  # from scratch
+    assert manifest["training"]["normalisation"]["advantage"] is True
+    first = sorted(p.name for p in cell.rglob("checkpoint_*.pt"))
+    assert first == ["checkpoint_48.pt"]  # only the newest is kept
+
+    # the same command with a larger budget resumes the cell from its checkpoint
+    assert benchmark.main([*FLAGS, "--root", str(root), "--frames", "96"]) == 0
+    assert "resuming at 48 frames" in capsys.readouterr().out
+    run = json.loads((root / "results.json").read_text())["gp_coverage_v1"][TASK]["mappo"]
+    counts = [v["step_count"] for k, v in run["seed_0"].items() if k.startswith("step_")]
+    assert counts == [24, 48, 72, 96]
+    assert len(list((cell / "benchmarl").iterdir())) == 1  # the same BenchMARL experiment
+    assert sorted(p.name for p in cell.rglob("checkpoint_*.pt")) == ["checkpoint_96.pt"]
+    assert [p.name for p in (cell / "checkpoints").iterdir()] == ["frames_96"]
+    assert json.loads((cell / "cell.json").read_text())["frames"] == 96
+    # a finished cell is skipped
+    assert benchmark.main([*FLAGS, "--root", str(root), "--frames", "96"]) == 0
+    assert "resuming" not in capsys.readouterr().out
+
+
+def test_the_interval_over_seeds_is_the_leaderboards_and_bad_names_exit_2(tmp_path, capsys):
+    scores = np.array([0.1, 0.5, 0.9, 1.3])
+    iqm, lo, hi = benchmark.iqm_interval(scores)
+    assert iqm == pytest.approx(0.7) and lo < iqm < hi  # the middle two of four
+    assert benchmark.main(["--tasks", "nope", "--root", str(tmp_path)]) == 2
+    assert "unknown tasks ['nope']" in capsys.readouterr().err
+    assert benchmark.main(["--set", "nope=1", "--root", str(tmp_path), "--report-only"]) == 2
