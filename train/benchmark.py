@@ -69,13 +69,28 @@ class TaskSpec:
     """env config for training only, over the scenario's (rewards; never in evaluation)"""
 
 
-#: the benchmark's tasks, by scenario id
+#: the benchmark's tasks, by scenario id. The learnable tier (suite ``learn``) fixes the decision
+#: interval in the scenario; on the dissertation's scenarios, which act every step, training
+#: holds each action for k steps (``action_repeat`` in ``train_config``) and the policy is
+#: evaluated at its own k (``eval.policies.evaluation_config``).
 TASKS = {
     # the dense expected-information-gain term of the env's reward (4.7)-(4.10), on top of the
     # sparse capture reward: it pays for covering the small domain, where the static targets are
     "td-learn": TaskSpec(
         "td-learn", frames=300_000, eval_every=25_000, train_config={"info_gain_weight": 1.0}
     ),
+    "proximity-learn": TaskSpec("proximity-learn", frames=300_000, eval_every=30_000),
+    "gp-learn": TaskSpec("gp-learn", frames=150_000, eval_every=15_000),
+    "td-fig4-4": TaskSpec(
+        "td-fig4-4",
+        frames=500_000,
+        eval_every=100_000,
+        train_config={"action_repeat": 10, "info_gain_weight": 1.0},
+    ),
+    "proximity-flight": TaskSpec(
+        "proximity-flight", frames=300_000, eval_every=50_000, train_config={"action_repeat": 5}
+    ),
+    "gp-fig5-7": TaskSpec("gp-fig5-7", frames=200_000, eval_every=40_000),
 }
 
 #: train.benchmarl flags per algorithm (BenchMARL's yaml defaults otherwise)
@@ -172,10 +187,10 @@ def run_cell(task: TaskSpec, algorithm: str, seed: int, root, frames=None, overr
         "wall_time_s": round(float(record.get("wall_time_s", 0.0)) + wall, 1),
         "collection_time_s": round(
             float(record.get("collection_time_s", 0.0)) + result["collection_time"], 1
-        ),  # fmt: skip
+        ),
         "training_time_s": round(
             float(record.get("training_time_s", 0.0)) + result["training_time"], 1
-        ),  # fmt: skip
+        ),
         "hardware": _hardware(),
     }
     from eval.provenance import write_atomic
