@@ -371,11 +371,13 @@ def report(root, tasks=None, algorithms=None) -> dict:
 
 
 GITIGNORE = """\
-# written by python -m train.benchmark: BenchMARL's logs and pickled config stay local; the
-# newest checkpoint (checkpoint_N.pt), the exported actors and the curves are committed
-*/*/seed_*/benchmarl/*/*/
-*/*/seed_*/benchmarl/*/config.pkl
-*/*/seed_*/benchmarl/*/*.json
+# written by python -m train.benchmark: BenchMARL's logs and pickled config and the actors
+# exported at each evaluation stay local; BenchMARL's newest checkpoint
+# (benchmarl/*/checkpoints/checkpoint_N.pt, what a resume needs), the final actor of a finished
+# cell (manifest.json, weights.safetensors), the normalisers and the curves are committed
+*/*/seed_*/benchmarl/*/*
+!*/*/seed_*/benchmarl/*/checkpoints/
+*/*/seed_*/checkpoints/
 """
 
 
