@@ -33,7 +33,8 @@ Outputs (``--root``, default ``docs/benchmark``), rewritten after every cell and
   with its 95% stratified-bootstrap interval (rliable), random (0), the best analytic baseline
   (1) and the other stored baselines as horizontal lines;
 * ``table.md``: normalised IQM over seeds [95% interval] of the last evaluation, per algorithm
-  and task, with frames and wall time per cell.
+  and task, with frames and wall time per cell (also written into ``README.md`` between
+  ``TABLE_START`` and ``TABLE_END`` where it has them).
 
 A run's normalised score at an evaluation is the IQM over the scenario's episodes (as the
 stored reference is made) normalised; across seeds the IQM and its 95% interval are rliable's
@@ -329,10 +330,15 @@ def plot(results: dict, task: str, path) -> None:
     plt.close(fig)
 
 
+def last_step(run: dict) -> dict:
+    """The last evaluation of a run of ``results.json``."""
+    return run[f"step_{sum(k.startswith('step_') for k in run) - 1}"]
+
+
 def table(results: dict) -> str:
     """The README table: normalised IQM [95% CI] over seeds at the last evaluation."""
     lines = [
-        "| task | algorithm | seeds | frames per cell | wall time per cell (s) | "
+        "| task | algorithm | seeds | frames per cell (so far) | wall time per cell (s) | "
         "normalised IQM [95% CI] |",
         "|---|---|---|---|---|---|",
     ]
@@ -341,7 +347,7 @@ def table(results: dict) -> str:
             for algorithm, runs in sorted(algorithms.items()):
                 scores = [r["absolute_metrics"]["normalised"] for r in runs.values()]
                 scores = [s for s in scores if s is not None]
-                frames = sorted({r.get("cell", {}).get("frames", 0) for r in runs.values()})
+                frames = sorted({last_step(r)["step_count"] for r in runs.values()})
                 walls = [r.get("cell", {}).get("wall_time_s") for r in runs.values()]
                 walls = [w for w in walls if w]
                 cell = "n/a"
@@ -366,8 +372,20 @@ def report(root, tasks=None, algorithms=None) -> dict:
     for env_tasks in results.values():
         for task in env_tasks:
             plot(results, task, root / f"curves_{task}.png")
-    (root / "table.md").write_text(table(results))
+    text = table(results)
+    (root / "table.md").write_text(text)
+    readme = root / "README.md"
+    if readme.exists():
+        old = readme.read_text()
+        a, b = old.find(TABLE_START), old.find(TABLE_END)
+        if 0 <= a < b:
+            readme.write_text(old[: a + len(TABLE_START)] + "\n" + text + old[b:])
     return results
+
+
+#: the lines of ``ROOT/README.md`` between which ``report`` writes the table
+TABLE_START = "<!-- table: written by python -m train.benchmark -->"
+TABLE_END = "<!-- end of table -->"
 
 
 GITIGNORE = """\
