@@ -86,7 +86,10 @@ TASKS = {
         "td-fig4-4",
         frames=500_000,
         eval_every=100_000,
-        train_config={"action_repeat": 10, "info_gain_weight": 1.0},
+        # the env's potential-based shaping on the tracker's evidence in each agent's own
+        # footprint (gamma per decision, the learner's): pays for the frames that lead to a
+        # capture, which the sparse capture reward (~2 per episode) does not
+        train_config={"action_repeat": 10, "shaping_weight": 0.5, "shaping_gamma": 0.99},
     ),
     "proximity-flight": TaskSpec(
         "proximity-flight", frames=300_000, eval_every=50_000, train_config={"action_repeat": 5}
