@@ -11,8 +11,10 @@ MAPPO yaml and an MLP 64 x 64, torch on one thread, in one process one after the
 * VMAS: ``benchmarl.environments.VmasTask.NAVIGATION`` with its yaml (3 agents, 100 steps; one
   frame is one VMAS step, VMAS's own decision).
 
-Figures: frames (decisions of one env copy) per second end to end (``Experiment.run``'s wall
-time), and their split into BenchMARL's ``timers/collection_time`` and ``timers/training_time``;
+Figures: frames (decisions of one env copy) per second end to end, per CPU second of this
+process inside ``Experiment.run`` (what other processes on a shared machine slow least) and per
+wall second, and their split into BenchMARL's ``timers/collection_time`` and
+``timers/training_time``;
 for the cell, the part of the collection spent inside the vector env's ``step`` (the held
 physics and estimation of k steps, ``TeamVectorEnv.step``), the rest being the policy's forward
 passes and TorchRL's and BenchMARL's bookkeeping.
@@ -35,27 +37,39 @@ import time  # noqa: E402
 
 
 @contextlib.contextmanager
-def timed_vector_steps():
-    """Seconds spent in ``TeamVectorEnv.step`` while the block runs (``["s"]`` of the yielded
-    dict)."""
+def timed_run():
+    """While the block runs: the CPU seconds of this process inside BenchMARL's
+    ``Experiment.run`` (``["cpu_s"]``) and, within it, the wall seconds inside
+    ``TeamVectorEnv.step`` (``["env_step_s"]``; what runs before ``run``, such as the
+    normalisers' random rollouts, is not counted)."""
+    from benchmarl.experiment import Experiment
+
     from marl_sampling.envs import vector
 
-    spent = {"s": 0.0, "calls": 0}
-    original = vector.TeamVectorEnv.step
+    spent = {"cpu_s": 0.0, "env_step_s": 0.0, "inside": False}
+    step, run = vector.TeamVectorEnv.step, Experiment.run
 
-    def step(self, actions):
+    def timed_step(self, actions):
         start = time.perf_counter()
         try:
-            return original(self, actions)
+            return step(self, actions)
         finally:
-            spent["s"] += time.perf_counter() - start
-            spent["calls"] += 1
+            if spent["inside"]:
+                spent["env_step_s"] += time.perf_counter() - start
 
-    vector.TeamVectorEnv.step = step
+    def timed_experiment_run(self, *args, **kwargs):
+        spent["inside"], start = True, time.process_time()
+        try:
+            return run(self, *args, **kwargs)
+        finally:
+            spent["cpu_s"] += time.process_time() - start
+            spent["inside"] = False
+
+    vector.TeamVectorEnv.step, Experiment.run = timed_step, timed_experiment_run
     try:
         yield spent
     finally:
-        vector.TeamVectorEnv.step = original
+        vector.TeamVectorEnv.step, Experiment.run = step, run
 
 
 def cell(task: str, batches: int, out) -> tuple[dict, object]:
@@ -64,15 +78,16 @@ def cell(task: str, batches: int, out) -> tuple[dict, object]:
 
     args = benchmark.cell_args(benchmark.TASKS[task], "mappo", 0, out)
     args = dataclasses.replace(args, frames=batches * args.frames_per_batch, evaluate=False)
-    with timed_vector_steps() as spent:
+    with timed_run() as spent:
         r = benchmarl.train(args)
     return {
         "frames": r["frames"],
         "agents": r["n_agents"],
         "wall_s": r["wall_time_s"],
+        "cpu_s": spent["cpu_s"],
         "collection_s": r["collection_time"],
         "training_s": r["training_time"],
-        "env_step_s": spent["s"],
+        "env_step_s": spent["env_step_s"],
     }, args
 
 
@@ -95,14 +110,16 @@ def vmas(args, batches: int, out) -> dict:
         seed=0,
         config=benchmarl.experiment_config(vargs, folder),
     )
-    start = time.perf_counter()
-    exp.run()
-    wall = time.perf_counter() - start
+    with timed_run() as spent:
+        start = time.perf_counter()
+        exp.run()
+        wall = time.perf_counter() - start
     t = benchmarl.timers(exp.folder_name)
     return {
         "frames": int(exp.total_frames),
         "agents": len(exp.group_map["agents"]),
         "wall_s": wall,
+        "cpu_s": spent["cpu_s"],
         "collection_s": t["collection_time"],
         "training_s": t["training_time"],
     }
@@ -110,14 +127,15 @@ def vmas(args, batches: int, out) -> dict:
 
 def rows(label: str, r: dict) -> list[tuple[str, float]]:
     out = [
-        (f"{label}: end to end (decisions/s)", r["frames"] / r["wall_s"]),
+        (f"{label}: end to end (decisions per CPU second)", r["frames"] / r["cpu_s"]),
+        (f"{label}: end to end (decisions/s, wall)", r["frames"] / r["wall_s"]),
         (f"{label}: collection (decisions/s)", r["frames"] / r["collection_s"]),
         (f"{label}: updates (decisions/s)", r["frames"] / r["training_s"]),
         (f"{label}: end to end (agent-steps/s)", r["frames"] * r["agents"] / r["wall_s"]),
     ]
     if "env_step_s" in r:
-        out.append((f"{label}: share of collection in the env's step", r["env_step_s"]
-                    / r["collection_s"]))  # fmt: skip
+        share = r["env_step_s"] / r["collection_s"]
+        out.append((f"{label}: share of the collection's wall time in the env's step", share))
     return out
 
 
@@ -129,8 +147,9 @@ def perf_vmas(batches: int = 3, task: str = "td-learn") -> list[tuple[str, float
         ours, args = cell(task, batches, pathlib.Path(tmp) / "cell")
         theirs = vmas(args, batches, pathlib.Path(tmp) / "vmas")
     out = rows(f"{task} MAPPO cell", ours) + rows("VMAS navigation MAPPO", theirs)
-    ratio = (ours["frames"] / ours["wall_s"]) / (theirs["frames"] / theirs["wall_s"])
-    out.append(("cell / VMAS, end-to-end decisions/s", ratio))
+    for clock in ("cpu_s", "wall_s"):
+        ratio = (ours["frames"] / ours[clock]) / (theirs["frames"] / theirs[clock])
+        out.append((f"cell / VMAS, end-to-end decisions per {clock[:-2]} second", ratio))
     return out
 
 
