@@ -78,7 +78,7 @@ TASKS = {
     # the dense expected-information-gain term of the env's reward (4.7)-(4.10), on top of the
     # sparse capture reward: it pays for covering the small domain, where the static targets are
     "td-learn": TaskSpec(
-        "td-learn", frames=300_000, eval_every=25_000, train_config={"info_gain_weight": 1.0}
+        "td-learn", frames=500_000, eval_every=25_000, train_config={"info_gain_weight": 1.0}
     ),
     "proximity-learn": TaskSpec("proximity-learn", frames=300_000, eval_every=30_000),
     "gp-learn": TaskSpec("gp-learn", frames=150_000, eval_every=15_000),
