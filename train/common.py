@@ -120,6 +120,7 @@ def write_policy_dir(
     from eval.policies import MANIFEST_FORMAT, MANIFEST_VERSION
     from eval.provenance import provenance, write_atomic
 
+    config = (extra or {}).get("config", {})  # a bad one is the loader's to refuse
     path = pathlib.Path(path)
     path.mkdir(parents=True, exist_ok=True)
     save_file(
@@ -139,7 +140,7 @@ def write_policy_dir(
         "weights": "weights.safetensors",
         "privileged": False,
         # the decision interval it was trained at (its env config's), at which eval.run plays it
-        "action_repeat": int((extra or {}).get("config", {}).get("action_repeat", 1)),
+        "action_repeat": int(config.get("action_repeat", 1) if isinstance(config, dict) else 1),
         **provenance(),
         **(extra or {}),
     }
