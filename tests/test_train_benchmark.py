@@ -58,9 +58,30 @@ def test_a_tiny_benchmark_writes_marl_eval_results_and_resumes_its_cell(tmp_path
     assert sorted(p.name for p in cell.rglob("checkpoint_*.pt")) == ["checkpoint_96.pt"]
     assert [p.name for p in (cell / "checkpoints").iterdir()] == ["frames_96"]
     assert json.loads((cell / "cell.json").read_text())["frames"] == 96
-    # a finished cell is skipped
-    assert benchmark.main([*FLAGS, "--root", str(root), "--frames", "96"]) == 0
+    # a finished cell is skipped; --held-out scores it against random and the best baseline on
+    # other seeds, each run normalised by their IQMs there
+    assert benchmark.main([*FLAGS, "--root", str(root), "--frames", "96", "--held-out",
+                           "500-501"]) == 0  # fmt: skip
     assert "resuming" not in capsys.readouterr().out
+    held = json.loads((root / "held_out.json").read_text())[TASK]
+    assert held["seeds"] == [500, 501] and held["baseline"] == ref["best"]["policy"]
+
+    def iqm_of(spec):
+        (path,) = [p for p in (root / "held_out").glob("*.json") if f"__{spec}__" in p.name]
+        res = json.loads(path.read_text())
+        assert sorted(e["seed"] for e in res["episodes"]) == [500, 501]
+        return interval_estimates([e["metrics"]["mean_mapping_error"] for e in res["episodes"]])
+
+    lo, hi = iqm_of("random")["iqm"], iqm_of(ref["best"]["policy"])["iqm"]
+    mine = [p for p in (root / "held_out").glob("*.json") if "policy_" in p.name]
+    assert len(mine) == 1
+    res = json.loads(mine[0].read_text())
+    value = interval_estimates([e["metrics"]["mean_mapping_error"] for e in res["episodes"]])
+    expect = (lo - value["iqm"]) / (lo - hi)
+    assert held["mappo"]["seed_0"] == pytest.approx(expect, rel=1e-12)
+    run = json.loads((root / "results.json").read_text())["gp_coverage_v1"][TASK]["mappo"]
+    assert run["seed_0"]["absolute_metrics"]["held_out_normalised"] == held["mappo"]["seed_0"]
+    assert "(1 runs)" in (root / "table.md").read_text()
 
 
 def test_the_interval_over_seeds_is_the_leaderboards_and_bad_names_exit_2(tmp_path, capsys):

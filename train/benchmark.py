@@ -36,6 +36,12 @@ Outputs (``--root``, default ``docs/benchmark``), rewritten after every cell and
   and task, with frames and wall time per cell (also written into ``README.md`` between
   ``TABLE_START`` and ``TABLE_END`` where it has them).
 
+``--held-out FIRST-LAST`` evaluates every finished cell's final actor, ``random`` and the
+task's best analytic baseline on those seeds (``eval.run``; result files under
+``ROOT/held_out/``, resumed) and adds each run's score, normalised by random (0) and that
+baseline (1) on the same seeds, to ``held_out.json``, ``results.json``
+(``absolute_metrics.held_out_normalised``) and the table.
+
 A run's normalised score at an evaluation is the IQM over the scenario's episodes (as the
 stored reference is made) normalised; across seeds the IQM and its 95% interval are rliable's
 for one task (``eval.leaderboard.interval_estimates``: the stratified bootstrap over runs).
@@ -299,6 +305,54 @@ def task_curves(results: dict, task: str) -> dict:
     return out
 
 
+def held_out(root, seeds: list[int], tasks=None, algorithms=None, workers=1) -> dict:
+    """Every finished cell's final actor, random and the task's best analytic baseline (the
+    stored reference's) on ``seeds`` of the cell's scenario (``eval.run``, resumable result
+    files under ``root/held_out/``): task -> {"seeds", "random", "best", "baseline", algorithm:
+    {run: normalised}}, each run's episode IQM normalised by random's (0) and the baseline's (1)
+    on the same seeds."""
+    from eval.leaderboard import interval_estimates, runs_file_name
+    from eval.metrics import higher_is_better, primary
+    from eval.reference import load_references
+    from eval.run import run
+    from eval.suites import get_scenario
+
+    root = pathlib.Path(root)
+    folder = root / "held_out"
+    folder.mkdir(parents=True, exist_ok=True)
+    seeds_file = folder / "seeds.json"
+    seeds_file.write_text(json.dumps([int(s) for s in seeds]))
+    references = load_references()
+
+    def iqm(task, spec):
+        path = folder / runs_file_name(task, spec, seeds)
+        res = run(task, spec, path, seeds_file=str(seeds_file), workers=workers, progress=False)
+        metric = primary(get_scenario(task).env)
+        return interval_estimates([e["metrics"][metric] for e in res["episodes"]])["iqm"]
+
+    out = {}
+    base = root / "checkpoints"
+    for cell in sorted(base.glob("*/*/seed_*/cell.json")):
+        seed_dir = cell.parent
+        algorithm, task = seed_dir.parent.name, seed_dir.parent.parent.name
+        if (tasks and task not in tasks) or (algorithms and algorithm not in algorithms):
+            continue
+        if task not in TASKS or json.loads(cell.read_text())["frames"] < TASKS[task].frames:
+            continue  # only finished cells
+        if task not in out:
+            ref = references[task]
+            sign = 1.0 if higher_is_better(get_scenario(task).env, ref["metric"]) else -1.0
+            lo, hi = iqm(task, "random"), iqm(task, ref["best"]["policy"])
+            out[task] = {"seeds": [int(s) for s in seeds], "random": lo, "best": hi,
+                         "baseline": ref["best"]["policy"], "sign": sign}  # fmt: skip
+        t = out[task]
+        value = iqm(task, f"policy:{seed_dir}")
+        gap = t["sign"] * (t["best"] - t["random"])
+        score = t["sign"] * (value - t["random"]) / gap if gap > 0 else None
+        t.setdefault(algorithm, {})[seed_dir.name] = score
+    return out
+
+
 def plot(results: dict, task: str, path) -> None:
     """The learning curves of ``task`` (see the docstring) to ``path``."""
     import matplotlib
@@ -338,12 +392,15 @@ def last_step(run: dict) -> dict:
     return run[f"step_{sum(k.startswith('step_') for k in run) - 1}"]
 
 
-def table(results: dict) -> str:
-    """The README table: normalised IQM [95% CI] over seeds at the last evaluation."""
+def table(results: dict, held: dict | None = None) -> str:
+    """The README table: normalised IQM [95% CI] over seeds at the last evaluation (on the
+    scenario's public seeds) and, where ``held`` (``held_out``) has the cell, on held-out
+    seeds."""
+    held = held or {}
     lines = [
         "| task | algorithm | seeds | frames per cell (so far) | wall time per cell (s) | "
-        "normalised IQM [95% CI] |",
-        "|---|---|---|---|---|---|",
+        "normalised IQM [95% CI], public seeds | held-out seeds |",
+        "|---|---|---|---|---|---|---|",
     ]
     for env_tasks in results.values():
         for task, algorithms in env_tasks.items():
@@ -358,9 +415,14 @@ def table(results: dict) -> str:
                     iqm, lo, hi = iqm_interval(np.array(scores))
                     cell = f"{iqm:.2f} [{lo:.2f}, {hi:.2f}]"
                 wall = f"{min(walls):.0f}-{max(walls):.0f}" if walls else "-"
+                ho = [v for v in held.get(task, {}).get(algorithm, {}).values() if v is not None]
+                ho_cell = "-"
+                if ho:
+                    iqm, lo, hi = iqm_interval(np.array(ho))
+                    ho_cell = f"{iqm:.2f} [{lo:.2f}, {hi:.2f}] ({len(ho)} runs)"
                 lines.append(
                     f"| {task} | {algorithm} | {len(runs)} | "
-                    f"{'/'.join(str(f) for f in frames)} | {wall} | {cell} |"
+                    f"{'/'.join(str(f) for f in frames)} | {wall} | {cell} | {ho_cell} |"
                 )
     return "\n".join(lines) + "\n"
 
@@ -371,11 +433,20 @@ def report(root, tasks=None, algorithms=None) -> dict:
 
     root = pathlib.Path(root)
     results = collect(root, tasks, algorithms)
+    held = root / "held_out.json"
+    held = json.loads(held.read_text()) if held.exists() else {}
+    for env_tasks in results.values():  # the held-out scores beside the runs (marl-eval extra)
+        for task, algorithms_ in env_tasks.items():
+            for algorithm, runs in algorithms_.items():
+                for name, run in runs.items():
+                    score = held.get(task, {}).get(algorithm, {}).get(name)
+                    if score is not None:
+                        run["absolute_metrics"]["held_out_normalised"] = score
     write_atomic(root / "results.json", results, allow_nan=True)
     for env_tasks in results.values():
         for task in env_tasks:
             plot(results, task, root / f"curves_{task}.png")
-    text = table(results)
+    text = table(results, held)
     (root / "table.md").write_text(text)
     readme = root / "README.md"
     if readme.exists():
@@ -423,6 +494,11 @@ def parse_args(argv=None):
     parser.add_argument("--max-minutes", type=float, default=None,
                         help="start no new cell after this long")  # fmt: skip
     parser.add_argument("--report-only", action="store_true", help="only rewrite the outputs")
+    parser.add_argument(
+        "--held-out", default=None, metavar="FIRST-LAST",
+        help="evaluate every finished cell, random and the best baseline on these seeds "
+        "(e.g. 7000-7049) into ROOT/held_out.json, then report",
+    )  # fmt: skip
     return parser.parse_args(argv)
 
 
@@ -460,6 +536,22 @@ def main(argv=None) -> int:
                 print(f"error: {task} {algorithm} seed {seed}: {err}", file=sys.stderr)
                 return 2
             report(root)
+    if args.held_out:
+        first, _, last = args.held_out.partition("-")
+        seeds = list(range(int(first), int(last or first) + 1))
+        from eval.provenance import write_atomic
+
+        held = held_out(root, seeds, args.tasks, args.algorithms)
+        old = root / "held_out.json"
+        merged = json.loads(old.read_text()) if old.exists() else {}
+        for task, entry in held.items():
+            if merged.get(task, {}).get("seeds") != entry["seeds"]:
+                merged[task] = {}
+            for key, value in entry.items():
+                merged[task][key] = (
+                    {**merged[task].get(key, {}), **value} if isinstance(value, dict) else value
+                )
+        write_atomic(old, merged, allow_nan=True)
     results = report(root)
     print((root / "table.md").read_text(), end="")
     return 0 if results is not None else 1
