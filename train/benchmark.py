@@ -38,7 +38,7 @@ Outputs (``--root``, default ``docs/benchmark``), rewritten after every cell and
 
 ``--held-out FIRST-LAST`` evaluates every finished cell's final actor, ``random`` and the
 task's best analytic baseline on those seeds (``eval.run``; result files under
-``ROOT/held_out/``, resumed) and adds each run's score, normalised by random (0) and that
+``ROOT/held_out/``, resumed, kept out of git) and adds each run's score, normalised by random (0) and that
 baseline (1) on the same seeds, to ``held_out.json``, ``results.json``
 (``absolute_metrics.held_out_normalised``) and the table.
 
@@ -320,6 +320,7 @@ def held_out(root, seeds: list[int], tasks=None, algorithms=None, workers=1) -> 
     root = pathlib.Path(root)
     folder = root / "held_out"
     folder.mkdir(parents=True, exist_ok=True)
+    (folder / ".gitignore").write_text("# eval.run's result files: reproducible, large\n*\n")
     seeds_file = folder / "seeds.json"
     seeds_file.write_text(json.dumps([int(s) for s in seeds]))
     references = load_references()
