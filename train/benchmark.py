@@ -38,8 +38,8 @@ Outputs (``--root``, default ``docs/benchmark``), rewritten after every cell and
 
 ``--held-out FIRST-LAST`` evaluates every finished cell's final actor, ``random`` and the
 task's best analytic baseline on those seeds (``eval.run``; result files under
-``ROOT/held_out/``, resumed, kept out of git) and adds each run's score, normalised by random (0) and that
-baseline (1) on the same seeds, to ``held_out.json``, ``results.json``
+``ROOT/held_out/``, resumed, kept out of git) and adds each run's score, normalised by random
+(0) and that baseline (1) on the same seeds, to ``held_out.json``, ``results.json``
 (``absolute_metrics.held_out_normalised``) and the table.
 
 A run's normalised score at an evaluation is the IQM over the scenario's episodes (as the
@@ -194,7 +194,11 @@ def run_cell(task: TaskSpec, algorithm: str, seed: int, root, frames=None, overr
         "seed": int(seed),
         "frames": int(result["frames"]),
         "agent_steps": int(result["agent_steps"]),
-        "wall_time_s": round(float(record.get("wall_time_s", 0.0)) + wall, 1),
+        # BenchMARL's training time (collection, updates, evaluations), kept in its checkpoints
+        # across resumes and sessions; the processes' wall time below counts only what this
+        # folder saw finish
+        "wall_time_s": round(float(result["total_time_s"]), 1),
+        "process_wall_time_s": round(float(record.get("process_wall_time_s", 0.0)) + wall, 1),
         "collection_time_s": round(
             float(record.get("collection_time_s", 0.0)) + result["collection_time"], 1
         ),

@@ -701,6 +701,7 @@ def train(args: Args) -> dict:
         "agent_steps": int(exp.total_frames) * n_agents,
         "n_agents": n_agents,
         "wall_time_s": wall,
+        "total_time_s": float(exp.total_time),  # BenchMARL's, carried across resumes
         **timers(exp.folder_name),
         **(evaluator.curve if evaluator else EMPTY_CURVE),
     }
