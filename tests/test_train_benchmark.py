@@ -44,6 +44,9 @@ def test_a_tiny_benchmark_writes_marl_eval_results_and_resumes_its_cell(tmp_path
     cell = benchmark.cell_dir(root, TASK, "mappo", 0)
     manifest = json.loads((cell / "manifest.json").read_text())
     assert manifest["training"]["args"]["init_policy"] == ""  # from scratch
+    assert manifest["training"]["benchmark"]["command"] == (
+        f"python -m train.benchmark --algorithms mappo --tasks {TASK} --seeds 0"
+    )
     assert manifest["training"]["normalisation"]["advantage"] is True
     first = sorted(p.name for p in cell.rglob("checkpoint_*.pt"))
     assert first == ["checkpoint_48.pt"]  # only the newest is kept

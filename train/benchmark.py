@@ -164,6 +164,26 @@ def prune(out: pathlib.Path) -> None:
     newest_only((out / "benchmarl").glob("*/checkpoints/checkpoint_*.pt"))
 
 
+def record_benchmark(out: pathlib.Path, task: TaskSpec, algorithm: str, seed: int) -> None:
+    """Add to the cell's exported manifest (``training.benchmark``) that this command trained it:
+    its task's spec and the command that reproduces the cell (from scratch: no initial policy,
+    no teacher; ``training.args`` holds every ``train.benchmarl`` flag)."""
+    from eval.provenance import write_atomic
+
+    path = out / "manifest.json"
+    manifest = json.loads(path.read_text())
+    manifest["training"]["benchmark"] = {
+        "trainer": "train.benchmark",
+        "command": f"python -m train.benchmark --algorithms {algorithm} --tasks {task.scenario} "
+        f"--seeds {seed}",
+        "task": dataclasses.asdict(task),
+        "algorithm": algorithm,
+        "seed": int(seed),
+        "from_scratch": True,
+    }
+    write_atomic(path, manifest)
+
+
 def run_cell(task: TaskSpec, algorithm: str, seed: int, root, frames=None, overrides=None,
              say=print) -> dict:  # fmt: skip
     """Train one cell to its budget (resumed where it has a checkpoint); returns its record
@@ -188,6 +208,7 @@ def run_cell(task: TaskSpec, algorithm: str, seed: int, root, frames=None, overr
     result = benchmarl.train(args)
     wall = time.perf_counter() - start
     prune(out)
+    record_benchmark(out, task, algorithm, seed)
     record = {
         "task": task.scenario,
         "algorithm": algorithm,
