@@ -31,6 +31,7 @@ COMMANDS = {
     "reference": ("eval.reference", "compute a suite's reference scores"),
     "train": ("train.ppo", "train a policy: train [ppo|benchmarl|imitate|rllib] (SB3 default)"),
     "train-rllib": ("train.rllib", "train an RLlib PPO policy, locally or on a Ray cluster"),
+    "benchmark": ("train.benchmark", "BenchMARL's algorithms x tasks x seeds from scratch"),
     "soak": ("eval.soak", "long randomised runs checking every step's outputs"),
     "perf": ("eval.perf", "speed benchmarks"),
     "figures": ("eval.figures.__main__", "the dissertation's figures"),

@@ -120,6 +120,7 @@ def write_policy_dir(
     from eval.policies import MANIFEST_FORMAT, MANIFEST_VERSION
     from eval.provenance import provenance, write_atomic
 
+    config = (extra or {}).get("config", {})  # a bad one is the loader's to refuse
     path = pathlib.Path(path)
     path.mkdir(parents=True, exist_ok=True)
     save_file(
@@ -139,7 +140,7 @@ def write_policy_dir(
         "weights": "weights.safetensors",
         "privileged": False,
         # the decision interval it was trained at (its env config's), at which eval.run plays it
-        "action_repeat": int((extra or {}).get("config", {}).get("action_repeat", 1)),
+        "action_repeat": int(config.get("action_repeat", 1) if isinstance(config, dict) else 1),
         **provenance(),
         **(extra or {}),
     }
@@ -221,11 +222,12 @@ def evaluate(policy_dir, env_id: str, config: dict, seeds) -> float:
     return float(np.mean(evaluate_episodes(policy_dir, env_id, config, seeds)))
 
 
-def new_curve(env_id: str, config: dict, seeds, scenario: str = "") -> dict:
+def new_curve(env_id: str, config: dict, seeds, scenario: str = "", baseline: bool = True) -> dict:
     """An empty ``training_curve.json`` record: the best analytic baseline on the episodes of
-    ``seeds`` in ``config`` (its name, mean, per-episode values and interval), the scenario,
-    seeds and config of the evaluations, and the lists the periodic evaluations fill."""
-    name, values = baseline_episodes(env_id, config, seeds)
+    ``seeds`` in ``config`` (its name, mean, per-episode values and interval; none with
+    ``baseline=False``), the scenario, seeds and config of the evaluations, and the lists the
+    periodic evaluations fill."""
+    name, values = baseline_episodes(env_id, config, seeds) if baseline else ("", [])
     return {
         "scenario": scenario,
         "eval_config": dict(config),
@@ -245,9 +247,13 @@ def new_curve(env_id: str, config: dict, seeds, scenario: str = "") -> dict:
 class Evaluator:
     """The periodic evaluations of one training run, written to ``out/training_curve.json``
     after each (see the module docstring). ``resume``: continue the curve found there (points
-    past ``resume_step`` dropped) if it was made on the same scenario, seeds and config."""
+    past ``resume_step`` dropped) if it was made on the same scenario, seeds and config.
+    ``baseline=False``: no baseline runs (a caller that normalises with the stored reference)."""
 
-    def __init__(self, env_id, out, scenario_id="", episodes=5, resume=False, resume_step=None):
+    def __init__(
+        self, env_id, out, scenario_id="", episodes=5, resume=False, resume_step=None,
+        baseline=True,
+    ):  # fmt: skip
         self.env_id, self.path = env_id, pathlib.Path(out) / "training_curve.json"
         self.scenario, self.config, self.seeds = eval_target(env_id, scenario_id, episodes)
         old = json.loads(self.path.read_text()) if resume and self.path.exists() else None
@@ -261,7 +267,7 @@ class Evaluator:
                 for key in ("timesteps", "value", "values", "interval", "ep_rew_mean"):
                     self.curve[key] = [old[key][i] for i in keep]
         else:
-            self.curve = new_curve(env_id, self.config, self.seeds, self.scenario)
+            self.curve = new_curve(env_id, self.config, self.seeds, self.scenario, baseline)
 
     @property
     def baseline(self) -> tuple[str, float]:
