@@ -49,6 +49,10 @@ for one task (``eval.leaderboard.interval_estimates``: the stratified bootstrap 
 
 from __future__ import annotations
 
+import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy loads)
+
+# isort: split
+
 import argparse
 import dataclasses
 import json
