@@ -61,8 +61,11 @@ def cases() -> dict[str, tuple[str, dict]]:
 
 
 def shortened(env_id: str, config: dict) -> dict:
-    """``config`` with the env record's short episode (``EnvSpec.short``) applied."""
-    return {**config, **registry.spec(env_id).short_config}
+    """``config`` with the env record's short episode (``EnvSpec.short``: a ``horizon`` in env
+    steps) applied, as many decisions long under the config's ``action_repeat`` k as it is
+    steps at k = 1 (the horizon times k)."""
+    k = config.get("action_repeat", 1)
+    return {**config, **{key: v * k for key, v in registry.spec(env_id).short_config.items()}}
 
 
 # ----------------------------------------------------------------------------- generic helpers
