@@ -420,8 +420,8 @@ def last_step(run: dict) -> dict:
 
 def table(results: dict, held: dict | None = None) -> str:
     """The README table: normalised IQM [95% CI] over seeds at the last evaluation (on the
-    scenario's public seeds) and, where ``held`` (``held_out``) has the cell, on held-out
-    seeds."""
+    scenario's public seeds; over the runs that reached the task's budget once some have) and,
+    where ``held`` (``held_out``) has the cell, on held-out seeds."""
     held = held or {}
     lines = [
         "| task | algorithm | seeds | frames per cell (so far) | wall time per cell (s) | "
@@ -431,7 +431,10 @@ def table(results: dict, held: dict | None = None) -> str:
     for env_tasks in results.values():
         for task, algorithms in env_tasks.items():
             for algorithm, runs in sorted(algorithms.items()):
-                scores = [r["absolute_metrics"]["normalised"] for r in runs.values()]
+                budget = TASKS[task].frames if task in TASKS else 0
+                done = [r for r in runs.values() if last_step(r)["step_count"] >= budget]
+                counted = done or list(runs.values())  # finished runs, once there are some
+                scores = [r["absolute_metrics"]["normalised"] for r in counted]
                 scores = [s for s in scores if s is not None]
                 frames = sorted({last_step(r)["step_count"] for r in runs.values()})
                 walls = [r.get("cell", {}).get("wall_time_s") for r in runs.values()]
@@ -446,8 +449,13 @@ def table(results: dict, held: dict | None = None) -> str:
                 if ho:
                     iqm, lo, hi = iqm_interval(np.array(ho))
                     ho_cell = f"{iqm:.2f} [{lo:.2f}, {hi:.2f}] ({len(ho)} runs)"
+                seeds = (
+                    f"{len(runs)}"
+                    if len(counted) == len(runs)
+                    else (f"{len(runs)} ({len(counted)} finished)")
+                )
                 lines.append(
-                    f"| {task} | {algorithm} | {len(runs)} | "
+                    f"| {task} | {algorithm} | {seeds} | "
                     f"{'/'.join(str(f) for f in frames)} | {wall} | {cell} | {ho_cell} |"
                 )
     return "\n".join(lines) + "\n"
