@@ -103,8 +103,6 @@ def test_the_mode_is_set_up_before_numpy_and_numba_load():
 def test_numba_compiling_first_is_reported():
     """A process that compiled a numba function before importing marl_sampling cannot change
     numba's code generation any more: ``mode()`` says so and a ``NumericsWarning`` is shown."""
-    if not _numerics.supported():
-        pytest.skip("the portable mode needs x86-64 with AVX2 and FMA")
     code = (
         "import numba\n"
         "numba.njit(lambda x: x + 1)(1)\n"
@@ -113,6 +111,9 @@ def test_numba_compiling_first_is_reported():
         "print(_numerics.mode())\n"
     )
     done = python(code, bare_environment())
+    if not _numerics.supported():  # off x86-64 or without AVX2: no mode to lose, nothing said
+        assert done.stdout.strip() == "native" and "NumericsWarning" not in done.stderr
+        return
     assert done.stdout.strip() == "partial: numba (compiled before)"
     assert "NumericsWarning" in done.stderr and "NUMBA_CPU_NAME='haswell'" in done.stderr
 
@@ -120,11 +121,11 @@ def test_numba_compiling_first_is_reported():
 def test_numpy_imported_first_is_reported_where_it_matters():
     """numpy loaded before marl_sampling keeps the host's loops: on an AVX-512 CPU the mode is
     partial (and says so); elsewhere numpy's loops are the portable ones anyway."""
-    if not _numerics.supported():
-        pytest.skip("the portable mode needs x86-64 with AVX2 and FMA")
     code = "import numpy\nimport marl_sampling\nprint(marl_sampling._numerics.mode())\n"
     done = python(code, bare_environment())
-    if AVX512:
+    if not _numerics.supported():
+        assert done.stdout.strip() == "native" and "NumericsWarning" not in done.stderr
+    elif AVX512:
         assert done.stdout.startswith("partial: numpy")
         assert "NumericsWarning" in done.stderr
     else:
@@ -138,8 +139,9 @@ CROSS_CASES = [("target_detection_v0", "info-gain"), ("gp_coverage_v1", "default
 SETTINGS = {
     "portable (the default)": {},
     "AVX2-only emulation, native mode": {**AVX2_ONLY, _numerics.MODE_VARIABLE: "native"},
-    "native": {_numerics.MODE_VARIABLE: "native"},
 }
+if not AVX512:  # native numerics on an AVX-512 CPU are what the portable mode exists to avoid
+    SETTINGS["native"] = {_numerics.MODE_VARIABLE: "native"}
 
 
 @pytest.mark.slow
@@ -147,9 +149,8 @@ SETTINGS = {
 def test_recorded_episodes_under_another_numerics_setting(setting):
     """The recorded digests under each numerics setting, in a fresh process: the portable
     default, and the variables that make an AVX-512 host compute as an AVX2-only one. Native
-    numerics on an AVX-512 CPU are the case the portable mode exists for: they may differ."""
-    if setting == "native" and AVX512:
-        pytest.skip("native numerics on an AVX-512 CPU are allowed to differ from the recorded")
+    numerics on an AVX-512 CPU are the case the portable mode exists for: they may differ, so
+    that setting is compared only on CPUs without AVX-512."""
     code = (
         "import marl_sampling\n"
         "from tests import recorded\n"
