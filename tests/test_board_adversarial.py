@@ -219,12 +219,12 @@ def test_sockets_reach_nothing_from_bwrap(tmp_path, mode):
         assert ep["failure"] == "crash" and "escaped: connected" in logged(out)
 
 
-@pytest.mark.slow  # a sandbox or a submission: seconds
-@pytest.mark.parametrize("mode", MODES)
-def test_a_forked_process_dies_with_the_sandbox(tmp_path, monkeypatch, mode):
+def processes_left_by(tmp_path, monkeypatch, escape: str, mode: str) -> list[int]:
+    """Run ``escape`` (a policy that forks) in ``mode``'s sandbox; the pids of its processes
+    still alive 5 s after the run (killed here, so none outlives the test)."""
     tag = f"{TAG}-{uuid.uuid4()}"
     monkeypatch.setenv("MARL_SAMPLING_ADVERSARIAL_TAG", tag)  # reaches the worker's environment
-    res, _ = run_escape(tmp_path, "forker", mode)
+    res, _ = run_escape(tmp_path, escape, mode)
     assert res["episodes"][0]["failure"] is None
     deadline = time.monotonic() + 5
     while tagged_processes(tag) and time.monotonic() < deadline:
@@ -232,23 +232,19 @@ def test_a_forked_process_dies_with_the_sandbox(tmp_path, monkeypatch, mode):
     left = tagged_processes(tag)
     for pid in left:
         os.kill(pid, signal.SIGKILL)
-    assert left == []
+    return left
+
+
+@pytest.mark.slow  # a sandbox or a submission: seconds
+@pytest.mark.parametrize("mode", MODES)
+def test_a_forked_process_dies_with_the_sandbox(tmp_path, monkeypatch, mode):
+    assert processes_left_by(tmp_path, monkeypatch, "forker", mode) == []
 
 
 @pytest.mark.slow  # a sandbox or a submission: seconds
 @pytest.mark.skipif(bwrap() is None, reason="no bubblewrap")
 def test_a_new_session_forked_twice_dies_with_the_bwrap_sandbox(tmp_path, monkeypatch):
-    tag = f"{TAG}-{uuid.uuid4()}"
-    monkeypatch.setenv("MARL_SAMPLING_ADVERSARIAL_TAG", tag)
-    res, _ = run_escape(tmp_path, "session_forker", "bwrap")
-    assert res["episodes"][0]["failure"] is None
-    deadline = time.monotonic() + 5
-    while tagged_processes(tag) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    left = tagged_processes(tag)
-    for pid in left:
-        os.kill(pid, signal.SIGKILL)
-    assert left == []
+    assert processes_left_by(tmp_path, monkeypatch, "session_forker", "bwrap") == []
 
 
 def test_the_process_sandbox_warns_and_require_isolation_refuses_without_bwrap(
