@@ -219,20 +219,6 @@ def _lost() -> list[str]:
     return lost
 
 
-def describe() -> dict:
-    """What result files and manifests record: the mode and what each library runs."""
-    import numba.core.config
-
-    features = numpy_cpu_features()
-    dispatched = [k for k in ("AVX2", "X86_V3", "AVX512F", "X86_V4") if features.get(k)]
-    return {
-        "mode": mode(),
-        "numpy": dispatched,
-        "openblas": sorted(set(openblas_cores())),
-        "numba_cpu": numba.core.config.CPU_NAME or "host",
-    }
-
-
 if __name__ == "__main__":  # pragma: no cover - the shell lines for a process not started by us
     for key, value in variables().items():
         print(f"export {key}='{value}'")
