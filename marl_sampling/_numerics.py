@@ -23,7 +23,7 @@ calls ``setup()`` first: in a process that imports ``marl_sampling`` (or runs th
 ``marl-sampling`` command, the leaderboard runner, the test suite) before numpy, the mode is
 whole. Where numpy was imported first on an AVX-512 CPU, or numba compiled before, the part that
 can no longer change is reported by ``mode()`` and in a ``NumericsWarning``; setting the
-variables of ``variables()`` in the shell (``python -m marl_sampling._numerics`` prints them)
+variables of ``variables()`` in the shell (``marl-sampling numerics`` prints them)
 makes such a process portable too. Subprocesses inherit the variables. Result files and policy
 manifests record ``mode()`` (``eval/provenance.py``).
 
@@ -219,6 +219,16 @@ def _lost() -> list[str]:
     return lost
 
 
-if __name__ == "__main__":  # pragma: no cover - the shell lines for a process not started by us
+def main(argv=None) -> int:
+    """``marl-sampling numerics``: print the shell lines of the portable mode."""
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="marl-sampling numerics",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.parse_args(argv)
     for key, value in variables().items():
         print(f"export {key}='{value}'")
+    return 0

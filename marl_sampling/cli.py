@@ -35,6 +35,7 @@ COMMANDS = {
     "soak": ("eval.soak", "long randomised runs checking every step's outputs"),
     "perf": ("eval.perf", "speed benchmarks"),
     "figures": ("eval.figures.__main__", "the dissertation's figures"),
+    "numerics": ("marl_sampling._numerics", "the shell lines of the portable numerics mode"),
     "record": ("eval.record", "record an episode as MP4 or GIF"),
     "demo": ("eval.demo", "the smoke leaderboard and the flight demos (make demo)"),
     "warmup": ("eval.warmup", "compile the numba kernels of envs ahead of their first use"),
