@@ -94,6 +94,7 @@ from train import common
 
 ALGORITHMS = ("mappo", "ippo", "masac", "isac")
 ON_POLICY = ("mappo", "ippo")
+LR_SCHEDULES = ("constant", "linear")
 ACTIVATIONS = {"tanh": "Tanh", "relu": "ReLU"}
 EMPTY_CURVE = {"scenario": "", "baseline": "", "baseline_value": float("nan"), "value": [],
                "interval": [], "eval_seeds": []}  # fmt: skip
@@ -172,6 +173,12 @@ class Args:
     """on-policy: frames during which only the critic learns (the actor's optimiser runs with
     step size 0), so that a critic starting from scratch values the --init-policy actor before
     its advantages move it"""
+    lr_schedule: str = "constant"
+    """the step size over the run: ``constant`` (--lr throughout) or ``linear`` (every optimiser's
+    step size falls linearly from --lr at frame 0 to --lr * --lr-final at --frames, as in PPO's
+    annealed setups)"""
+    lr_final: float = 0.1
+    """with --lr-schedule linear: the step size at --frames, as a fraction of --lr"""
     frame_skip: int = 1
     """alias of --config action_repeat=K, the env's decision interval (the action held for K
     env steps, the rewards summed); frames and gamma count decisions; the manifest's config
@@ -229,6 +236,10 @@ def check_args(args: Args) -> None:
         raise ValueError(f"--critic-warmup must be >= 0, got {args.critic_warmup}")
     if args.critic_warmup and args.algorithm not in ON_POLICY:
         raise ValueError(f"--critic-warmup is for {ON_POLICY}, not {args.algorithm}")
+    if args.lr_schedule not in LR_SCHEDULES:
+        raise ValueError(f"--lr-schedule must be one of {LR_SCHEDULES}, got {args.lr_schedule!r}")
+    if not 0.0 <= args.lr_final <= 1.0:
+        raise ValueError(f"--lr-final must be in [0, 1], got {args.lr_final}")
     algorithm_config(args.algorithm, args.algorithm_config)  # ValueError for an unknown key
     if args.frames_per_batch % args.n_envs:
         raise ValueError(
@@ -551,22 +562,32 @@ def export(experiment, path, args: Args, config: dict, extra: dict | None = None
     )
 
 
-class CriticWarmup(Callback):
-    """The BenchMARL ``Callback`` of ``--critic-warmup``: after each collected batch, the step
-    size of every group's actor optimiser (``loss_objective``) is 0 while the frames so far are
-    at most ``frames``, and ``lr`` after (the batch's updates follow the call)."""
+def step_size(args: Args, frames: int) -> float:
+    """The step size of ``--lr-schedule`` after ``frames`` frames (``--critic-warmup`` aside)."""
+    if args.lr_schedule == "constant":
+        return float(args.lr)
+    progress = min(1.0, max(0.0, frames / args.frames))
+    return float(args.lr) * (1.0 - (1.0 - args.lr_final) * progress)
 
-    def __init__(self, frames: int, lr: float):
+
+class StepSizes(Callback):
+    """The BenchMARL ``Callback`` of ``--lr-schedule`` and ``--critic-warmup``: after each
+    collected batch (the batch's updates follow the call) every optimiser's step size becomes
+    ``step_size(args, frames so far)``, except the actors' (``loss_objective``), which stay at 0
+    while the frames so far are at most ``--critic-warmup``."""
+
+    def __init__(self, args: Args):
         super().__init__()
-        self.frames, self.lr = int(frames), float(lr)
+        self.args = args
 
     def on_batch_collected(self, batch):
         exp = self.experiment
-        lr = 0.0 if exp.total_frames <= self.frames else self.lr
+        lr = step_size(self.args, int(exp.total_frames))
         for optimisers in exp.optimizers.values():
-            if "loss_objective" in optimisers:
-                for group in optimisers["loss_objective"].param_groups:
-                    group["lr"] = lr
+            for loss, optimiser in optimisers.items():
+                held = loss == "loss_objective" and exp.total_frames <= self.args.critic_warmup
+                for group in optimiser.param_groups:
+                    group["lr"] = 0.0 if held else lr
 
     def __getstate__(self):  # BenchMARL pickles the callbacks into config.pkl: nothing of ours
         return {}
@@ -676,8 +697,8 @@ def train(args: Args) -> dict:
     task_config.update(normalisers(args, out, config, task_config))
     task = getattr(MarlSamplingTask, args.task.upper()).get_task(task_config)
     callbacks = [RunnerEvaluation(args, out, config, evaluator, say)] if evaluator else []
-    if args.critic_warmup:
-        callbacks.append(CriticWarmup(args.critic_warmup, args.lr))
+    if args.critic_warmup or args.lr_schedule != "constant":
+        callbacks.append(StepSizes(args))
     exp = Experiment(
         task=task,
         algorithm_config=algorithm_config(args.algorithm, args.algorithm_config),
