@@ -424,11 +424,35 @@ def policy_dir_of(spec: str) -> str | None:
 MAX_LABEL = 60  # characters of a manifest's own ``name`` shown as a label
 
 
+def training_origin(manifest: Manifest) -> str:
+    """How a stored policy was trained, for boards: ``"from scratch"`` (a learner with no
+    teacher and no initial policy: the benchmark's cells, ``from_scratch`` in the manifest, or a
+    ``train.benchmarl`` / ``train.ppo`` run without ``init_policy``), ``"cloned"``
+    (behaviour cloning of a baseline, ``train.imitate``), ``"from a clone"`` (a learner started
+    from a cloned actor, ``init_policy``), or ``""`` where the manifest does not say."""
+    extra = manifest.model_extra or {}
+    training = manifest.training or {}
+    # train.benchmarl nests its flags under "args"; train.ppo writes them beside "trainer"
+    args = training.get("args") if isinstance(training.get("args"), dict) else training
+    if training.get("trainer") == "train.imitate" or manifest.algo == "bc":
+        return "cloned"
+    if args.get("init_policy"):
+        return "from a clone"
+    if extra.get("from_scratch") is True or training.get("trainer") in FROM_SCRATCH_TRAINERS:
+        return "from scratch"
+    return ""
+
+
+#: trainers whose runs learn from scratch unless an ``init_policy`` is given
+FROM_SCRATCH_TRAINERS = ("train.benchmarl", "train.ppo")
+
+
 def policy_label(spec: str) -> str:
     """A short name for ``spec`` on boards and in plots: a baseline's name; for a policy
     directory its manifest's ``name`` (a string of at most ``MAX_LABEL`` characters, optional)
-    or else the directory's name, with the algorithm that trained it, ``td_ippo_bc (ippo)``; a
-    ``module:callable`` SPEC as it is."""
+    or else the directory's name, with the algorithm that trained it and how
+    (``training_origin``): ``td_ippo_bc (ippo, from a clone)``; a ``module:callable`` SPEC as
+    it is."""
     path = policy_dir_of(spec)
     if path is None:
         return spec
@@ -440,7 +464,8 @@ def policy_label(spec: str) -> str:
     own = (manifest.model_extra or {}).get("name")
     if isinstance(own, str) and 0 < len(own.strip()) <= MAX_LABEL:
         name = own.strip()
-    return f"{name} ({manifest.algo})" if manifest.algo else name
+    notes = ", ".join(n for n in (manifest.algo, training_origin(manifest)) if n)
+    return f"{name} ({notes})" if notes else name
 
 
 def policy_labels(specs) -> dict[str, str]:

@@ -5,7 +5,13 @@ import shutil
 from html.parser import HTMLParser
 
 from eval.leaderboard import estimate_text, markdown
-from eval.policies import policy_label, policy_labels, shipped_policies_dir
+from eval.policies import (
+    policy_label,
+    policy_labels,
+    read_manifest,
+    shipped_policies_dir,
+    training_origin,
+)
 
 
 def test_estimates_print_at_three_significant_digits_with_their_interval():
@@ -16,15 +22,32 @@ def test_estimates_print_at_three_significant_digits_with_their_interval():
 
 def test_a_policy_directory_is_labelled_by_its_name_and_algorithm(tmp_path):
     shipped = shipped_policies_dir()
-    assert policy_label(f"policy:{shipped / 'td_ippo_bc'}") == "td_ippo_bc (ippo)"
-    assert policy_label(f"ppo:{shipped / 'gp_mappo_v1'}") == "gp_mappo_v1 (mappo)"  # not "ppo"
+    assert policy_label(f"policy:{shipped / 'td_ippo_bc'}") == "td_ippo_bc (ippo, from a clone)"
+    # not "ppo"
+    assert policy_label(f"ppo:{shipped / 'gp_mappo_v1'}") == "gp_mappo_v1 (mappo, from a clone)"
     assert policy_label("physics_inspired") == "physics_inspired"
     own = tmp_path / "run_17"
     shutil.copytree(shipped / "td_ippo_bc", own)
     manifest = json.loads((own / "manifest.json").read_text())
     (own / "manifest.json").write_text(json.dumps({**manifest, "name": "my td policy"}))
-    assert policy_label(f"policy:{own}") == "my td policy (ippo)"
+    assert policy_label(f"policy:{own}") == "my td policy (ippo, from a clone)"
     assert policy_label(f"policy:{tmp_path / 'missing'}") == "missing"
+
+
+def test_a_label_says_whether_the_policy_learned_from_scratch_or_from_a_clone(tmp_path):
+    """``training_origin`` from the manifest: behaviour cloning is "cloned", a learner started
+    from a clone "from a clone", a learner with neither "from scratch", no record ""."""
+    shipped = shipped_policies_dir()
+    assert training_origin(read_manifest(shipped / "pf_bc")) == "cloned"
+    assert training_origin(read_manifest(shipped / "td_ippo_bc")) == "from a clone"
+    assert training_origin(read_manifest(shipped / "td_ppo_small")) == ""
+    own = tmp_path / "scratch"
+    shutil.copytree(shipped / "td_ippo_bc", own)
+    manifest = json.loads((own / "manifest.json").read_text())
+    manifest["training"]["args"]["init_policy"] = ""
+    (own / "manifest.json").write_text(json.dumps(manifest))
+    assert training_origin(read_manifest(own)) == "from scratch"
+    assert policy_label(f"policy:{own}") == "scratch (ippo, from scratch)"
 
 
 def test_labels_two_policies_share_fall_back_to_their_specs(tmp_path):
