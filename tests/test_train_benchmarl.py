@@ -378,28 +378,36 @@ def test_linear_step_size_falls_from_lr_to_its_final_fraction():
     got = [tb.step_size(args, f) for f in (0, 250, 500, 1000, 5000)]
     np.testing.assert_allclose(got, [0.002, 0.002 * 0.8125, 0.002 * 0.625, 0.0005, 0.0005])
     assert tb.step_size(tb.parse_args(["--lr", "0.002"]), 700) == 0.002
-    for flags, match in ((["--lr-schedule", "cosine"], "lr-schedule"),
-                         (["--lr-final", "1.5"], "lr-final")):  # fmt: skip
+    late = tb.parse_args(["--lr", "0.002", "--frames", "1000", "--lr-schedule", "linear",
+                          "--lr-final", "0.25", "--lr-decay-from", "600"])  # fmt: skip
+    got = [tb.step_size(late, f) for f in (0, 600, 800, 1000)]
+    np.testing.assert_allclose(got, [0.002, 0.002, 0.002 * 0.625, 0.0005])
+    bad = ((["--lr-schedule", "cosine"], "lr-schedule"), (["--lr-final", "1.5"], "lr-final"),
+           (["--frames", "10", "--lr-decay-from", "10"], "lr-decay-from"))  # fmt: skip
+    for flags, match in bad:
         with pytest.raises(ValueError, match=match):
             tb.check_args(tb.parse_args(flags))
 
 
-def test_linear_schedule_to_zero_stops_the_last_update(tmp_path):
-    """With ``--lr-schedule linear --lr-final 0`` over two batches, the second batch's updates
-    run at step size 0 (its frames are the budget): the actor exported after it equals the one
-    after the first batch, which moved from its start (the first batch ran at half of --lr)."""
+def test_a_finished_run_carried_on_with_a_fall_to_zero_stops_learning(tmp_path):
+    """A constant-rate run of one batch (120 frames), then ``--resume`` to 240 frames with
+    ``--lr-schedule linear --lr-final 0 --lr-decay-from 120``: the resume takes the schedule
+    from its command line, so the second batch's updates run at step size 0 (its frames are the
+    budget) and the actor exported after it equals the one the first run exported."""
     from safetensors.numpy import load_file
 
     from train import benchmarl as tb
 
     out = tmp_path / "run"
-    assert tb.main(["--algorithm", "ippo", *FLAGS, "--frames", "240", "--lr-schedule",
-                    "linear", "--lr-final", "0", "--out", str(out)]) == 0  # fmt: skip
+    assert tb.main(["--algorithm", "ippo", *FLAGS, "--frames", "120", "--out", str(out)]) == 0
+    assert tb.main(["--algorithm", "ippo", *FLAGS, "--frames", "240", "--resume",
+                    "--lr-schedule", "linear", "--lr-final", "0", "--lr-decay-from", "120",
+                    "--out", str(out)]) == 0  # fmt: skip
     first = load_file(str(out / "checkpoints" / "frames_120" / "weights.safetensors"))
     last = load_file(str(out / "checkpoints" / "frames_240" / "weights.safetensors"))
     assert all(np.array_equal(first[k], last[k]) for k in first)
-    manifest = json.loads((out / "manifest.json").read_text())
-    assert manifest["training"]["args"]["lr_schedule"] == "linear"
+    args = json.loads((out / "manifest.json").read_text())["training"]["args"]
+    assert (args["lr_schedule"], args["lr_final"], args["lr_decay_from"]) == ("linear", 0, 120)
 
 
 def test_imitation_rollouts_skip_agents_that_left_and_label_the_applied_action():

@@ -78,6 +78,9 @@ class TaskSpec:
     """frames between evaluations on the scenario's public seeds"""
     train_config: dict = field(default_factory=dict)
     """env config for training only, over the scenario's (rewards; never in evaluation)"""
+    settings: dict = field(default_factory=dict)
+    """train.benchmarl fields of this task over ``ALGORITHM_SETTINGS`` (a learning-rate
+    schedule, for example)"""
 
 
 #: the benchmark's tasks, by scenario id. The learnable tier (suite ``learn``) fixes the decision
@@ -87,8 +90,14 @@ class TaskSpec:
 TASKS = {
     # the dense expected-information-gain term of the env's reward (4.7)-(4.10), on top of the
     # sparse capture reward: it pays for covering the small domain, where the static targets are
+    # a constant step size for the first half, then a linear fall to a tenth (the curves at a
+    # constant step size flatten from about 300k frames, at 0.9 to 1.0 of the baseline)
     "td-learn": TaskSpec(
-        "td-learn", frames=500_000, eval_every=25_000, train_config={"info_gain_weight": 1.0}
+        "td-learn",
+        frames=1_000_000,
+        eval_every=25_000,
+        train_config={"info_gain_weight": 1.0},
+        settings={"lr_schedule": "linear", "lr_final": 0.1, "lr_decay_from": 500_000},
     ),
     "proximity-learn": TaskSpec("proximity-learn", frames=300_000, eval_every=30_000),
     "gp-learn": TaskSpec("gp-learn", frames=150_000, eval_every=15_000),
@@ -128,7 +137,7 @@ def cell_args(task: TaskSpec, algorithm: str, seed: int, out, frames=None, overr
 
     scenario = get_scenario(task.scenario)
     config = {**scenario.config, **task.train_config}
-    settings = {**ALGORITHM_SETTINGS[algorithm], **(overrides or {})}
+    settings = {**ALGORITHM_SETTINGS[algorithm], **task.settings, **(overrides or {})}
     return benchmarl.Args(
         algorithm=algorithm,
         task=scenario.env,

@@ -61,8 +61,9 @@ The manifest records them (``training.normalisation``).
 
 ``--resume``: continue the run in ``--out`` from its last BenchMARL checkpoint (networks,
 optimisers, collector, counters; BenchMARL's ``restore_file``) up to ``--frames`` in all, with
-the flags of ``args.json`` (only ``--frames`` and ``--progress`` are taken from the command
-line) and the curve continued. A resumed run is not bit-identical to an uninterrupted one
+the flags of ``args.json`` (only ``--frames``, ``--progress`` and the step-size schedule,
+``--lr-schedule`` / ``--lr-final`` / ``--lr-decay-from``, are taken from the command line) and
+the curve continued. A resumed run is not bit-identical to an uninterrupted one
 (BenchMARL reseeds torch when it starts again).
 
 Torch runs on one thread (``--torch-threads``), which is fastest for these small networks on a
@@ -175,10 +176,14 @@ class Args:
     its advantages move it"""
     lr_schedule: str = "constant"
     """the step size over the run: ``constant`` (--lr throughout) or ``linear`` (every optimiser's
-    step size falls linearly from --lr at frame 0 to --lr * --lr-final at --frames, as in PPO's
-    annealed setups)"""
+    step size --lr until --lr-decay-from frames, then falling linearly to --lr * --lr-final at
+    --frames, as in PPO's annealed setups)"""
     lr_final: float = 0.1
     """with --lr-schedule linear: the step size at --frames, as a fraction of --lr"""
+    lr_decay_from: int = 0
+    """with --lr-schedule linear: the frames at which the fall starts (--lr before). --resume
+    takes --frames and these three schedule flags from the command line, the rest from the run,
+    so a finished constant-rate run can be carried on with a fall from where it stopped"""
     frame_skip: int = 1
     """alias of --config action_repeat=K, the env's decision interval (the action held for K
     env steps, the rewards summed); frames and gamma count decisions; the manifest's config
@@ -240,6 +245,10 @@ def check_args(args: Args) -> None:
         raise ValueError(f"--lr-schedule must be one of {LR_SCHEDULES}, got {args.lr_schedule!r}")
     if not 0.0 <= args.lr_final <= 1.0:
         raise ValueError(f"--lr-final must be in [0, 1], got {args.lr_final}")
+    if not 0 <= args.lr_decay_from < args.frames:
+        raise ValueError(
+            f"--lr-decay-from must be in [0, --frames {args.frames}), got {args.lr_decay_from}"
+        )
     algorithm_config(args.algorithm, args.algorithm_config)  # ValueError for an unknown key
     if args.frames_per_batch % args.n_envs:
         raise ValueError(
@@ -566,7 +575,8 @@ def step_size(args: Args, frames: int) -> float:
     """The step size of ``--lr-schedule`` after ``frames`` frames (``--critic-warmup`` aside)."""
     if args.lr_schedule == "constant":
         return float(args.lr)
-    progress = min(1.0, max(0.0, frames / args.frames))
+    span = args.frames - args.lr_decay_from
+    progress = min(1.0, max(0.0, (frames - args.lr_decay_from) / span))
     return float(args.lr) * (1.0 - (1.0 - args.lr_final) * progress)
 
 
@@ -650,8 +660,9 @@ def train(args: Args) -> dict:
         if not saved.exists():
             raise ValueError(f"--resume: no run in {out} (no args.json)")
         old = json.loads(saved.read_text())
+        schedule = {k: getattr(args, k) for k in ("lr_schedule", "lr_final", "lr_decay_from")}
         args = dataclasses.replace(Args(**old), frames=args.frames, resume=True,
-                                   progress=args.progress)  # fmt: skip
+                                   progress=args.progress, **schedule)  # fmt: skip
         restore = last_checkpoint(out)
         if restore is None:
             raise ValueError(f"--resume: no BenchMARL checkpoint under {out / 'benchmarl'}")
