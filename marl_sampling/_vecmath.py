@@ -202,6 +202,6 @@ def sin_cos_reduced(x):
 @njit(cache=True, inline="always", error_model="numpy")
 def sin_cos(x):
     """(sin x, cos x) of any float, the C library's: in scalar code (the 6-DOF model's and the
-    controllers' angles) they ran 2-5% faster than ``sin_cos_reduced`` (``eval.perf dynamics``,
-    2026-12-18); loops that numba vectorises (the Dryden gust's sum) call ``sin_cos_reduced``."""
+    controllers' angles) they ran 2-5% faster than ``sin_cos_reduced`` (``eval.perf
+    dynamics``); loops that numba vectorises (the Dryden gust's sum) call ``sin_cos_reduced``."""
     return math.sin(x), math.cos(x)

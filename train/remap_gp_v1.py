@@ -1,4 +1,4 @@
-"""Start a ``gp_coverage_v1`` actor from a ``gp_coverage_v0`` policy directory (issue 20).
+"""Start a ``gp_coverage_v1`` actor from a ``gp_coverage_v0`` policy directory.
 
 v1's observation differs from v0's in one part (``marl_sampling/envs/gp_coverage.py``,
 "Versions"): v0's ``teammates`` holds every teammate's (dx, dy) in agent order (2 (N - 1)

@@ -75,7 +75,7 @@ register(
     # C_t >= 1e-4 with tau = 4 h), so the oldest measurements go stale and are dropped
     short={"horizon": 72},
 )
-# v1 (issue 20): agents quad_i, the K = 3 nearest teammates by default; v0's code and record
+# v1: agents quad_i, the K = 3 nearest teammates by default; v0's code and record
 register("gp_coverage_v1", "marl_sampling.envs.gp_coverage_v1", previous="gp_coverage_v0")
 register(
     "pitch_stand_v0",

@@ -81,7 +81,7 @@ exceed ``MAX_BYTES`` / ``MAX_WORK`` are refused. ``reset``: ``seed`` None or an 
 Versions (one implementation; ``raw_env`` is v0, ``raw_env_v1`` sets v1's three class
 attributes: ``metadata["name"]``, ``config_class`` and ``agent_prefix``):
 
-* v1 (``gp_coverage_v1``, issue 20): agents ``quad_i``, the prefix of the other team envs;
+* v1 (``gp_coverage_v1``): agents ``quad_i``, the prefix of the other team envs;
   ``n_teammates`` defaults to K = 3 (``GPCoverageConfigV1``), ``target_detection_v0``'s
   ``n_neighbours``: three of the default four teammates, the near ones, whose coverage a vehicle
   would duplicate in its next steps (a step is 0.75 km at the default 3 km/h and 0.25 h, lanes

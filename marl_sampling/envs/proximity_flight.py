@@ -74,11 +74,9 @@ position on a ``grid_n`` x ``grid_n`` grid (default 29 over [-2.1, 2.1] m: 0.15 
 upper vehicles are drawn in [-1.2, 1.2]^2 m), the known ``upper_altitude``, the jet (3.49) of
 ``JetDownwash`` with ``jet_W0``, ``jet_C``, ``jet_mu`` (its defaults: 2 m/s on the axis 1 m below,
 half width 0.3 m), likelihood sigma ``locator_sigma`` and ``process_noise`` per step. Grid and
-rate are chosen for speed (``eval/perf_proximity.py``): the numba update costs k (nx + ny)
-exponentials and the predict a banded blur, predict and update together about 15 us per agent
-and step at 29^2 cells and 20 Hz in the batched task (``SourceLocatorBank.step``), against
-about 0.4 ms for ``SourceLocator`` on the same grid and 4 ms at 121^2 (four probes; 0.9 ms a
-probe). Model error: the truth is four narrow rotor
+rate are chosen for speed (``eval/perf_proximity.py`` measures it, ``docs/speed-log.md`` has
+the figures): the numba update (``SourceLocatorBank.step``) costs k (nx + ny) exponentials and
+the predict a banded blur, per agent and step. Model error: the truth is four narrow rotor
 streamtubes (radius 0.09 m, 11.3 m/s) at 0.21 m around the upper vehicle, which the jet
 smooths; ``locator_sigma`` = 1 m/s (assumed) makes the filter tolerate it, and the process noise
 (0.03 m per step, assumed) lets it recover. With K > 1 the single-source model is misspecified

@@ -772,7 +772,7 @@ def step_batch_time_only(live, state, action, attitude, codes, offsets, ncodes, 
 
     Why: numba counts the references of the arrays that a function and the functions inlined
     into it hold (an atomic operation at each end) and llvmlite's pass prunes the counts only
-    in small functions that call nothing; they were about a quarter of this step's time. This
+    in small functions that call nothing. This
     kernel allocates nothing and returns no array, which is all that compiling it without the
     counts asks: every array it touches is owned by the caller for the whole call. The wind
     is ``wind.kernel.wind_into`` without the point-dependent kinds, inlined into the stages

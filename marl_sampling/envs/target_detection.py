@@ -35,7 +35,7 @@ false declaration, -``collision_cost`` per pair of vehicles closer than ``safety
 plus ``info_gain_weight`` times the summed expected information gain (nats, (4.7)–(4.10)) of the
 vehicles' frames (default weight 0). With ``info_gain_sharing="own"`` the gain term is each
 agent's own frame's instead (the capture, false-declaration and collision terms stay shared):
-the team's gain is then the sum of the agents' terms, and an agent's reward no longer carries
+the team's gain is then the sum of the agents' terms, and an agent's reward does not carry
 its teammates' gains (credit assignment for learners); the default ``"team"`` gives every agent
 the summed gain, as above.
 

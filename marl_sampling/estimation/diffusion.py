@@ -64,11 +64,9 @@ side as one contiguous pass, then the forward elimination and the back substitut
 other axis innermost so that every inner loop runs over independent
 grid lines. The Thomas coefficients are computed once by ``ADIDiffuser`` (in plain Python). It is
 hand-rolled because ``scipy.linalg.solve_banded`` is dominated by call overhead at n = 50: one
-call on one 50-unknown line took 20-34 us on the development machine (one core), 2-4 times
-a whole numba step (100 line solves, about 8.5 us: 117,000-123,000 steps/s on the 50 x 50
-chapter-4 grid); solving the same scheme with one ``solve_banded`` call per grid line ran at
-280-345 steps/s (350-420x slower), and with one call per half step (all lines as right-hand
-sides) at 4,000-5,800 steps/s (21-30x slower). ``python -m eval.perf_adi`` measures these.
+call on one 50-unknown line costs more than a whole numba step of 100 line solves.
+``python -m eval.perf_adi`` measures the step against the same scheme solved with
+``solve_banded`` per grid line and per half step (the figures: ``docs/speed-log.md``).
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ paragraph after (4.4)). The mean update per frame before the 1 / N scaling is th
 4.28 in a detection disc, true or false, and -m^2 / 2 = -4.28 elsewhere in the footprint; a
 frame without a report raises a cell when w > m / 2, with probability 1 - Phi(m / 2) = 7.2 %.
 
-``"report_conditioned"`` (the default, the project's reading before issue 21) is the
+``"report_conditioned"`` (the default, the project's reading) is the
 signal-detection reading of 4.2.1. The sensitivity (4.1) is that of a binary sensor with
 unit-normal response noise w: the response is z = m + w over a target and z = w elsewhere, and
 the sensor reports a detection when z exceeds the criterion c = -z(P_f) (then a target is
@@ -26,7 +26,7 @@ detection therefore carries a response drawn from N(m, 1) (or N(0, 1) for a fals
 conditioned on z > c, and "no detection" a response from N(0, 1) conditioned on z < c. The
 criterion lies below m / 2 exactly when z(P_d) > -z(P_f), that is P_d + P_f > 1 (the text's
 0.95 and 0.10: c = 1.28 < m / 2 = 1.46); then a frame without a detection never raises any cell's
-P (issue 8's property), while a detection usually lowers the temperature. For P_d + P_f < 1 a
+P, while a detection usually lowers the temperature. For P_d + P_f < 1 a
 response in (m / 2, c) raises its cells, by at most m (c - m / 2) / N per frame (P_d = 0.8,
 P_f = 0.1: 0.47 / N), as a continuous response just below the criterion should: it is nearer m
 than 0. Its mean updates per frame for 0.95 / 0.10 are 4.60 (true detection), 0.85 (false

@@ -167,8 +167,8 @@ class ScaleFilter:
     Every measurement received is kept (no window): memory O(D^2) and cost O(k D^2) per
     candidate still tracked and update. Without pruning, the 33 candidates of
     ``explore_exploit`` over 36 h of eight vehicles' measurements (D = 1,152) hold 354 MB of
-    factors (the soak saw a 265 MB rise of peak RSS in one such episode); with it, on a field
-    drawn from ``DipScales()``, 3 candidates were left and the peak was 67 MB (2.3x faster).
+    factors; pruning keeps only the candidates the data have not ruled out (the measured effect:
+    ``docs/speed-log.md``).
     """
 
     def __init__(

@@ -234,7 +234,7 @@ def solve_lower(L: np.ndarray, b: np.ndarray, trans: int = 0) -> np.ndarray:
     On one BLAS thread: OpenBLAS's threaded level-3 solve cost milliseconds of thread wake-up
     per call on these few right-hand sides on a busy two-core machine. There, trsm (level 3)
     beat a trsv per column by 3.4x at n = 784, k = 8 and 8x at n = 1,568, k = 32 (a factor
-    larger than the cache, which trsv streams once per column; measured 2026-12-17).
+    larger than the cache, which trsv streams once per column).
     ``L`` should be Fortran ordered (``R.T`` of a C-ordered upper factor is), or it is copied.
     """
     if b.ndim == 1:

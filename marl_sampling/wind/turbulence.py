@@ -24,8 +24,7 @@ mode carries the power ``Phi(omega_n) d_omega`` of its bin.
 
 Evaluation (``dryden_gust``): each term by angle addition, A (sin(omega t) cos(phi) + cos(omega t)
 sin(phi)), with the phases' sines and cosines in the kernel block, so that the three axes share
-one sine-cosine pair per frequency: N pairs per evaluation instead of 3 N sines (2x faster; the
-gust is most of a ``quadrotor_wind_v0`` step). It differs from sin(omega t + phi) summed
+one sine-cosine pair per frequency: N pairs per evaluation instead of 3 N sines. It differs from sin(omega t + phi) summed
 directly by the rounding of omega t + phi (an ulp of it per term, 2e-14 m/s at t = 1000 s).
 """
 
@@ -82,7 +81,7 @@ def _gust_add(params, a, n, j, sn, cs, wx, wy, wz):
     the block at params[a:] with N = n modes, given sn = sin(omega_j t), cs = cos(omega_j t).
 
     a, n, j are unsigned (np.uint64): numba then indexes without its check for negative
-    indices, which kept the loops around this scalar (2x the time of the sum)."""
+    indices, a check that would keep the loops around this scalar from vectorising."""
     ax = a + _U1 + n
     ay = ax + n
     az = ay + n
