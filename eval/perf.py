@@ -17,6 +17,11 @@ Run from a checkout: the NumPy twins live in ``tests/twins``. Each figure is the
 timed runs of at least ``--seconds`` of this process's CPU time each (``rate``; wall time for the
 figures on several threads), after a warm-up call (numba compile excluded); ratios are from one
 run.
+
+``--record FILE`` also writes the figures as JSON (``record``): each figure measured replaces
+the one of the same benchmark and label (with the commit, hardware, versions and the command),
+the others stay. The README's Speed table is drawn from ``docs/speed.json`` that way
+(``marl-sampling readme-tables``).
 """
 
 from __future__ import annotations
@@ -26,11 +31,15 @@ import eval.perf_threads  # noqa: F401  (first: one thread before numpy loads)
 # isort: split
 
 import argparse
+import json
+import pathlib
 import platform
 import sys
 import time
 
 import numpy as np
+
+from eval.provenance import provenance, write_atomic
 
 
 def rate(fn, work: float, seconds: float, clock=time.process_time) -> float:
@@ -169,6 +178,25 @@ def perf_vmas(seconds: float) -> list[tuple[str, float]]:
     return run()
 
 
+SPEED_FORMAT = "marl_sampling-speed"
+
+
+def record(path, name: str, rows, seconds: float, command: str) -> None:
+    """Write benchmark ``name``'s ``rows`` ((label, value) pairs) into the JSON speed record at
+    ``path`` (a new file if there is none): ``{"format", "benchmarks": {name: {label: {"value",
+    "git_commit", "hardware", "versions", "seconds", "command"}}}}``. Each row replaces the row
+    of the same benchmark and label; the rows this run did not measure stay as they were."""
+    path = pathlib.Path(path)
+    data = json.loads(path.read_text()) if path.exists() else {"format": SPEED_FORMAT}
+    if data.get("format") != SPEED_FORMAT:
+        raise ValueError(f"--record: {path} is not a speed record (format {data.get('format')!r})")
+    stamp = {**provenance(), "seconds": seconds, "command": command}
+    entry = data.setdefault("benchmarks", {}).setdefault(name, {})
+    for label, value in rows:
+        entry[label] = {"value": float(value), **stamp}
+    write_atomic(path, data)
+
+
 BENCHMARKS = {
     "train": perf_train,
     "vmas": perf_vmas,
@@ -192,6 +220,13 @@ def main(argv=None) -> int:
         "only when named)",
     )
     parser.add_argument("--seconds", type=float, default=1.0, help="minimum time per timed run")
+    parser.add_argument(
+        "--record",
+        metavar="FILE",
+        default=None,
+        help="also write the figures to the JSON speed record FILE (each figure replaces the one "
+        "of the same benchmark and label; the README's Speed table comes from docs/speed.json)",
+    )
     args = parser.parse_args(argv)
     names = args.names or sorted(set(BENCHMARKS) - OPT_IN)
     unknown = [n for n in names if n not in BENCHMARKS]
@@ -205,8 +240,12 @@ def main(argv=None) -> int:
         f"numpy {np.__version__}, one thread"
     )
     for name in names:
-        for label, value in BENCHMARKS[name](args.seconds):
+        rows = BENCHMARKS[name](args.seconds)
+        for label, value in rows:
             print(f"{name:10s} {label:55s} {value:12,.1f}")
+        if args.record:
+            command = " ".join(["python -m eval.perf", name, f"--seconds {args.seconds:g}"])
+            record(args.record, name, rows, args.seconds, command)
     return 0
 
 

@@ -24,7 +24,7 @@ import platform
 import sys
 import time
 
-from eval.perf import rate  # pins the thread counts to one; numpy is imported after it
+from eval.perf import rate, record  # pins the thread counts to one; numpy is imported after it
 
 
 def _stepper(env, actions):
@@ -112,6 +112,13 @@ def main(argv=None) -> int:
     parser.add_argument("--vector", action="store_true", help="also the vector env at B = 1..1024")
     parser.add_argument("--vector-only", action="store_true", help="only the vector env figures")
     parser.add_argument("--threaded", action="store_true", help="vector figures with prange too")
+    parser.add_argument(
+        "--record",
+        metavar="FILE",
+        default=None,
+        help="also write the figures to the JSON speed record FILE as benchmark "
+        "quadrotor_wind_v0 (eval.perf.record)",
+    )
     args = parser.parse_args(argv)
     import numpy as np
 
@@ -125,6 +132,14 @@ def main(argv=None) -> int:
         rows += perf_vector(args.seconds, threaded=args.threaded)
     for label, value in rows:
         print(f"{label:80s} {value:12,.1f}")
+    if args.record:
+        flags = [f"--seconds {args.seconds:g}"] + [
+            f"--{flag.replace('_', '-')}"
+            for flag in ("vector", "vector_only", "threaded")
+            if getattr(args, flag)
+        ]
+        command = " ".join(["python -m eval.perf_flight", *flags])
+        record(args.record, "quadrotor_wind_v0", rows, args.seconds, command)
     return 0
 
 

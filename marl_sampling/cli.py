@@ -39,6 +39,7 @@ COMMANDS = {
     "record": ("eval.record", "record an episode as MP4 or GIF"),
     "demo": ("eval.demo", "the smoke leaderboard and the flight demos (make demo)"),
     "warmup": ("eval.warmup", "compile the numba kernels of envs ahead of their first use"),
+    "readme-tables": ("eval.readme_tables", "rewrite README.md's board and speed tables"),
 }
 
 # `marl-sampling train TRAINER ARGS` runs `python -m MODULE ARGS`; without a TRAINER word, ppo
