@@ -44,11 +44,7 @@ BOARD_SUITE = "dissertation"
 #: The Speed table: (benchmark, label of its row in the speed record, what the README calls it).
 SPEED_ROWS = [
     ("dynamics", "rk4_step numba, N=  1 (vehicle-RK4-steps/s)", "`rk4_step`, N = 1, Dryden gusts"),
-    ("dynamics", "ratio numba / NumPy, N=  1", "the same against its NumPy twin"),
-    ("dynamics", "rk4_step numba, N= 10 (vehicle-RK4-steps/s)", "`rk4_step`, N = 10"),
     ("dynamics", "rk4_step numba, N=100 (vehicle-RK4-steps/s)", "`rk4_step`, N = 100"),
-    ("dynamics", "ratio numba / NumPy, N=100", "the same against its NumPy twin"),
-    ("dynamics", "fleet kinematic, N=10, dt=0.03 s (env-steps/s)", "fleet, N = 10, kinematic"),
     (
         "dynamics",
         "fleet quadrotor, N=10, dt=0.03 s (env-steps/s)",
@@ -64,31 +60,10 @@ SPEED_ROWS = [
         "target_detection_v0 quadrotor, N=10, n=50, random actions (env-steps/s)",
         "`target_detection_v0`, quadrotor mode in gusts",
     ),
-    ("target_detection", "ADIDiffuser.step numba, 50x50 (steps/s)", "the tracker's ADI step"),
-    (
-        "target_detection",
-        "ratio numba / solve_banded per half step",
-        "the same against `solve_banded` per half step",
-    ),
-    (
-        "gp_coverage",
-        "[20x20, threshold 0.0001] GPMap step: append 5, drop, error on the grid (ms/step)",
-        "`GPMap` step, default 20 x 20 grid, largest window",
-    ),
-    (
-        "gp_coverage",
-        "[20x20, threshold 0.0001] ratio full NumPy/SciPy / GPMap",
-        "the same against a full NumPy/SciPy recompute",
-    ),
     (
         "gp_coverage",
         "gp_coverage_v0 default, window 345 measurements (env-steps/s)",
         "`gp_coverage_v0`, default scenario, largest window",
-    ),
-    (
-        "gp_coverage",
-        "[72 h, 8 vehicles, 73 slices] windowed_errors (s/episode)",
-        "end-of-episode space-time error, 72 h, 8 vehicles",
     ),
     (
         "proximity",
@@ -102,11 +77,6 @@ SPEED_ROWS = [
     ),
     (
         "vector",
-        "target_detection_v0 kinematic, B=256 / single env",
-        "the same against the single env",
-    ),
-    (
-        "vector",
         "target_detection_v0 quadrotor N=10, B= 256 (env-steps/s)",
         "`make_vec` `target_detection_v0`, B = 256, quadrotor mode",
     ),
@@ -115,26 +85,15 @@ SPEED_ROWS = [
         "proximity_flight_v0, B= 256 (env-steps/s)",
         "`make_vec` `proximity_flight_v0`, B = 256",
     ),
-    ("vector", "gp_coverage_v0, B=  16 (env-steps/s)", "`make_vec` `gp_coverage_v0`, B = 16"),
-    (
-        "quadrotor_wind_v0",
-        "quadrotor_wind_v0 hover, single env (env-steps/s)",
-        "hover, rotor actions, single env (`eval.perf_flight`)",
-    ),
     (
         "quadrotor_wind_v0",
         "quadrotor_wind_v0 hover, vector env B = 256 (env-steps/s)",
-        "hover, vector env, B = 256",
+        "hover, rotor actions, vector env, B = 256 (`eval.perf_flight`)",
     ),
     (
         "train",
         "BenchMARL MAPPO, B=200: end to end (agent-steps/s)",
         "BenchMARL MAPPO on `target_detection_v0`, N = 10, collection and updates",
-    ),
-    (
-        "train",
-        "train.ppo, SB3 adapter, B=16: end to end (agent-steps/s)",
-        "`train.ppo` (SB3 PPO) through `integrations.sb3`",
     ),
 ]
 
@@ -184,11 +143,9 @@ def speed_table(record: dict) -> str:
         hardware.add(row["hardware"])
     lines += [
         "",
-        f"Measured on {', '.join(sorted(hardware))}, each figure the best of three timed runs "
-        "(`eval.perf.rate`: this process's CPU time on one core, but for the `train` rows); "
-        "each one's command, commit and versions are in [`docs/speed.json`](docs/speed.json), "
-        "how they were measured and the earlier figures in "
-        "[`docs/speed-log.md`](docs/speed-log.md).",
+        f"On {', '.join(sorted(hardware))}, the best of three runs (`eval.perf.rate`); each "
+        "figure's command, commit and versions: [`docs/speed.json`](docs/speed.json); how they were "
+        "measured, and earlier figures: [`docs/speed-log.md`](docs/speed-log.md).",
     ]
     return "\n".join(lines)
 
