@@ -1,6 +1,7 @@
 """The README's examples and commands are the first code a user runs: they must keep working.
 
-Checked: the Python example runs a whole episode; every ``python -m MODULE ...`` the README shows
+Checked: the Python example runs a whole episode; every ``python -m MODULE ...`` and every
+``marl-sampling COMMAND ...`` the README and the pages it moved its details to (``GUIDES``) show
 names a module whose ``--help`` works and lists every ``--flag`` used with it; the names the
 commands and tables use (env ids, baselines, suites, scenarios, figures, benchmarks) exist.
 """
@@ -17,20 +18,45 @@ import marl_sampling
 from eval.figures import FIGURES
 from eval.perf import BENCHMARKS
 from eval.suites import all_scenarios, suite_names
+from marl_sampling import cli
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
+# the pages that hold the README's details (not the dated logs, whose commands are history)
+GUIDES = {
+    name: (ROOT / "docs" / name).read_text()
+    for name in (
+        "environments.md",
+        "evaluation.md",
+        "training.md",
+        "policies.md",
+        "reproduction.md",
+    )
+}
 
-# `python -m module args` in a code block or in inline code, up to the end of the line or
-# of the inline code span
+# `python -m module args` or `marl-sampling command args` in a code block or in inline code, up
+# to the end of the line or of the inline code span (a table cell's end for the console form)
 COMMAND = re.compile(r"python -m ([a-z_][a-z0-9_.]*)([^`\n]*)")
+CONSOLE = re.compile(r"marl-sampling ([a-z][a-z-]*)((?: [^`\n|]*)?)")
 
 
-def commands() -> dict[str, list[str]]:
-    """Module -> the argument strings the README shows with it."""
+def commands(text: str | None = None) -> dict[str, list[str]]:
+    """Module -> the argument strings ``text`` (the README and ``GUIDES``) shows with it, the
+    console commands under their modules (``marl-sampling train benchmarl`` under
+    ``train.benchmarl``)."""
+    texts = [README, *GUIDES.values()] if text is None else [text]
     found: dict[str, list[str]] = {}
-    for module, args in COMMAND.findall(README):
-        found.setdefault(module, []).append(args)
+    for text in texts:
+        for module, args in COMMAND.findall(text):
+            found.setdefault(module, []).append(args)
+        for command, args in CONSOLE.findall(text):
+            if command not in cli.COMMANDS:
+                continue
+            module = cli.COMMANDS[command][0].removesuffix(".__main__")
+            words = args.split()
+            if command == "train" and words and words[0] in cli.TRAINERS:
+                module, args = cli.TRAINERS[words[0]], args.split(words[0], 1)[1]
+            found.setdefault(module, []).append(args)
     return found
 
 
@@ -46,8 +72,11 @@ def test_readme_python_example_runs_an_episode():
 
 
 def test_readme_commands_name_modules_and_flags_that_exist():
+    assert {"eval.run", "eval.leaderboard", "eval.submit", "train.ppo", "eval.perf"} <= set(
+        commands(README)
+    )
     found = commands()
-    assert {"eval.run", "eval.leaderboard", "train.ppo", "eval.soak"} <= set(found)
+    assert {"eval.soak", "train.benchmarl", "train.imitate", "eval.figures"} <= set(found)
     for module, arg_lists in sorted(found.items()):
         done = subprocess.run(
             [sys.executable, "-m", module, "--help"],
@@ -90,16 +119,16 @@ def test_readme_names_exist():
     rows = re.findall(r"^\| `([a-z0-9_]+)`", README, re.M)
     envs = {r for r in rows if re.fullmatch(r"[a-z_0-9]+_v\d+", r)}
     assert envs == set(marl_sampling.registered_envs()), "the Environments table is out of date"
-    table = README[README.index("## Baselines") : README.index("## Leaderboard")]
+    table = README[README.index("## Baselines") : README.index("## Training")]
     names = set()
     for cell in re.findall(r"^\| ([^|]+) \|", table, re.M):
         names.update(re.findall(r"`([a-z_]+)`", cell))
     assert names == set(baselines.available()), "the Baselines table is out of date"
     figures = set()
-    for line in re.findall(r"python -m eval\.figures ([^`\n]*)", README):
+    for line in commands().get("eval.figures", []):
         figures.update(re.findall(r"\b(fig\d+_\d+|training)\b", line))
     _subset(figures, FIGURES, "figures")
-    speed = README[README.index("## Speed") : README.index("## Layout")]
+    speed = README[README.index("## Speed") : README.index("## Documentation")]
     benchmarks = set(re.findall(r"^\| `([a-z_0-9]+)`", speed, re.M))
     _subset(benchmarks, set(BENCHMARKS) | set(marl_sampling.registered_envs()), "benchmarks")
 
