@@ -144,8 +144,8 @@ def speed_table(record: dict) -> str:
     lines += [
         "",
         f"On {', '.join(sorted(hardware))}, the best of three runs (`eval.perf.rate`); each "
-        "figure's command, commit and versions: [`docs/speed.json`](docs/speed.json); how they were "
-        "measured, and earlier figures: [`docs/speed-log.md`](docs/speed-log.md).",
+        "figure's command, commit and versions: [`docs/speed.json`](docs/speed.json); how they "
+        "were measured, and earlier figures: [`docs/speed-log.md`](docs/speed-log.md).",
     ]
     return "\n".join(lines)
 

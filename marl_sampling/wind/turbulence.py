@@ -24,8 +24,9 @@ mode carries the power ``Phi(omega_n) d_omega`` of its bin.
 
 Evaluation (``dryden_gust``): each term by angle addition, A (sin(omega t) cos(phi) + cos(omega t)
 sin(phi)), with the phases' sines and cosines in the kernel block, so that the three axes share
-one sine-cosine pair per frequency: N pairs per evaluation instead of 3 N sines. It differs from sin(omega t + phi) summed
-directly by the rounding of omega t + phi (an ulp of it per term, 2e-14 m/s at t = 1000 s).
+one sine-cosine pair per frequency: N pairs per evaluation instead of 3 N sines. It differs
+from sin(omega t + phi) summed directly by the rounding of omega t + phi (an ulp of it per term,
+2e-14 m/s at t = 1000 s).
 """
 
 from __future__ import annotations
