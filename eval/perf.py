@@ -12,7 +12,9 @@ largest window, ``windowed_errors`` against per-slice recomputes); ``proximity``
 ``eval.perf_vector``); ``train`` (only when named: each trainer's agent-steps/s on
 ``target_detection_v0`` with N = 10, collection and updates apart, ``eval.perf_train``);
 ``vmas`` (only when named: decisions/s of the benchmark's MAPPO cell against BenchMARL's MAPPO
-on VMAS navigation under the same ExperimentConfig, ``eval.perf_vmas``).
+on VMAS navigation under the same ExperimentConfig, ``eval.perf_vmas``); ``sandbox`` (only when
+named: seconds per episode of ``eval.run`` with and without the sandbox on ``td-smoke``, wall
+time, ``eval.perf_sandbox``).
 Run from a checkout: the NumPy twins live in ``tests/twins``. Each figure is the best of three
 timed runs of at least ``--seconds`` of this process's CPU time each (``rate``; wall time for the
 figures on several threads), after a warm-up call (numba compile excluded); ratios are from one
@@ -169,9 +171,16 @@ def perf_vmas(seconds: float) -> list[tuple[str, float]]:
     return run()
 
 
+def perf_sandbox(seconds: float) -> list[tuple[str, float]]:
+    from eval.perf_sandbox import perf_sandbox as run
+
+    return run(seconds)
+
+
 BENCHMARKS = {
     "train": perf_train,
     "vmas": perf_vmas,
+    "sandbox": perf_sandbox,
     "vector": perf_vector,
     "proximity": perf_proximity,
     "dynamics": perf_dynamics,
@@ -180,7 +189,7 @@ BENCHMARKS = {
 }
 
 
-OPT_IN = {"train", "vmas"}  # minutes of training and torch: only when named
+OPT_IN = {"train", "vmas", "sandbox"}  # minutes, torch or worker processes: only when named
 
 
 def main(argv=None) -> int:

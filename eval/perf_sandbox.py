@@ -1,0 +1,103 @@
+"""Seconds per episode of ``eval.run`` with and without the sandbox (``python -m eval.perf
+sandbox``).
+
+The submit's case: the shipped ``policies/td_ippo_bc`` on the smoke suite's ``td-smoke``
+scenario (``target_detection_v0``, four vehicles, 300 steps), one runner process
+(``workers=1``), as ``eval.run.run`` plays it with ``sandbox=None`` and with
+``eval.sandbox.Limits()`` (bubblewrap where it is usable, else the process sandbox; the label
+says which). Each figure is the best of three runs of wall time (the sandboxed policy acts in a
+second process, whose CPU time this process's clock would not count), after one unsandboxed
+warm-up run (imports and numba cache loads); the runs alternate, so both figures of a pair see
+the same load. A run's seconds per episode is its wall time over its episodes: the sandbox's
+start (one worker per run, reused over its episodes) counts in it, spread over the episodes of
+the run, which is why the figure is given for the scenario's own two episodes (a submission)
+and for eight. Also: the worker's start alone (the sandboxed policy built and reset once) and
+one ``act`` round trip, against the same policy's ``act`` in this process.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import tempfile
+import time
+
+SCENARIO = "td-smoke"
+POLICY = "policy:policies/td_ippo_bc"
+
+
+def _policy_spec() -> str:
+    root = pathlib.Path(__file__).resolve().parent.parent
+    return f"policy:{root / POLICY.partition(':')[2]}"
+
+
+def _run_seconds(folder: pathlib.Path, spec: str, episodes: int, sandbox) -> float:
+    from eval import run
+
+    out = folder / f"r{time.monotonic_ns()}.json"
+    start = time.perf_counter()
+    result = run.run(SCENARIO, spec, out, episodes=episodes, workers=1, progress=False,
+                     sandbox=sandbox)  # fmt: skip
+    seconds = time.perf_counter() - start
+    if result["failures"]:
+        raise RuntimeError(f"{result['failures']} sandboxed episode(s) failed: see {out}")
+    return seconds / episodes
+
+
+def _startup_and_act(spec: str, limits) -> tuple[float, float, float]:
+    import marl_sampling
+    from eval.policies import make_policy
+    from eval.sandbox import SandboxedPolicy
+    from eval.suites import get_scenario
+
+    scenario = get_scenario(SCENARIO)
+    env = marl_sampling.make(scenario.env, **scenario.config)
+    obs, _ = env.reset(seed=0)
+    start = time.perf_counter()
+    sandboxed = SandboxedPolicy(spec, scenario.env, scenario.config, limits)
+    sandboxed.reset(0)
+    startup = time.perf_counter() - start
+    local = make_policy(spec, env)
+    local.reset(0)
+    calls = 200
+    timed = []
+    for policy in (sandboxed, local):
+        best = float("inf")
+        for _ in range(3):
+            start = time.perf_counter()
+            for _ in range(calls):
+                policy.act(obs)
+            best = min(best, (time.perf_counter() - start) / calls)
+        timed.append(best)
+    sandboxed.close()
+    env.close()
+    return startup, timed[0], timed[1]
+
+
+def perf_sandbox(seconds: float) -> list[tuple[str, float]]:
+    """The rows of ``python -m eval.perf sandbox`` (``seconds`` is not used: each figure is
+    the best of three whole runs)."""
+    from eval.sandbox import Limits, isolation_mode
+
+    limits = Limits()
+    mode = isolation_mode(limits)
+    spec = _policy_spec()
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="marl-perf-sandbox-") as tmp:
+        folder = pathlib.Path(tmp)
+        _run_seconds(folder, spec, 1, None)  # warm-up: imports, numba cache loads
+        for episodes in (2, 8):
+            plain, boxed = float("inf"), float("inf")
+            for _ in range(3):
+                plain = min(plain, _run_seconds(folder, spec, episodes, None))
+                boxed = min(boxed, _run_seconds(folder, spec, episodes, limits))
+            rows += [
+                (f"{SCENARIO} x{episodes}, eval.run (s/episode)", plain),
+                (f"{SCENARIO} x{episodes}, eval.run {mode} sandbox (s/episode)", boxed),
+                (f"{SCENARIO} x{episodes}, ratio sandbox / eval.run", boxed / plain),
+            ]
+        startup, remote, local = _startup_and_act(spec, limits)
+    return rows + [
+        (f"{mode} worker start, policy built and reset (s)", startup),
+        (f"{mode} sandboxed act round trip (ms)", remote * 1e3),
+        ("in-process act of the same policy (ms)", local * 1e3),
+    ]
