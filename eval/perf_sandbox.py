@@ -91,13 +91,13 @@ def perf_sandbox(seconds: float) -> list[tuple[str, float]]:
                 plain = min(plain, _run_seconds(folder, spec, episodes, None))
                 boxed = min(boxed, _run_seconds(folder, spec, episodes, limits))
             rows += [
-                (f"{SCENARIO} x{episodes}, eval.run (s/episode)", plain),
-                (f"{SCENARIO} x{episodes}, eval.run {mode} sandbox (s/episode)", boxed),
+                (f"{SCENARIO} x{episodes}, eval.run (ms/episode)", plain * 1e3),
+                (f"{SCENARIO} x{episodes}, eval.run {mode} sandbox (ms/episode)", boxed * 1e3),
                 (f"{SCENARIO} x{episodes}, ratio sandbox / eval.run", boxed / plain),
             ]
         startup, remote, local = _startup_and_act(spec, limits)
     return rows + [
-        (f"{mode} worker start, policy built and reset (s)", startup),
+        (f"{mode} worker start, policy built and reset (ms)", startup * 1e3),
         (f"{mode} sandboxed act round trip (ms)", remote * 1e3),
         ("in-process act of the same policy (ms)", local * 1e3),
     ]

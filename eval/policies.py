@@ -220,10 +220,13 @@ def _read_safetensors(raw: bytes, path) -> dict:
         raise PolicyLoadError(
             f"{path}: safetensors header of {n} bytes, more than the cap of {MAX_HEADER_BYTES}"
         )
-    from marl_sampling._extras import needs_extra
-
-    with needs_extra("reading a policy directory's weights", "eval"):
+    try:  # marl_sampling (numba) is imported only to name the missing extra
         from safetensors.numpy import load
+    except ModuleNotFoundError:
+        from marl_sampling._extras import needs_extra
+
+        with needs_extra("reading a policy directory's weights", "eval"):
+            from safetensors.numpy import load
     try:
         json.loads(header)
         return load(raw)
@@ -505,21 +508,23 @@ CODE_REFUSED = (
 
 
 def is_code_spec(spec: str) -> bool:
+    if policy_dir_of(spec) is not None or ":" not in spec:
+        return False
     import baselines
 
-    return spec not in baselines.available() and policy_dir_of(spec) is None and ":" in spec
+    return spec not in baselines.available()
 
 
 def make_policy(spec: str, env, allow_code: bool = False):
     """The policy of ``spec`` for ``env`` (see the module docstring); a ``module:callable``
-    SPEC only with ``allow_code``."""
+    SPEC only with ``allow_code`` (a policy directory is read without importing ``baselines``)."""
+    path = policy_dir_of(spec)
+    if path is not None:
+        return load_policy_dir(path, env)
     import baselines
 
     if spec in baselines.available():
         return baselines.make(spec, env)
-    path = policy_dir_of(spec)
-    if path is not None:
-        return load_policy_dir(path, env)
     if ":" in spec:
         if not allow_code:
             raise PolicyLoadError(CODE_REFUSED.format(spec=spec))

@@ -124,7 +124,7 @@ def run_episode(
         steps = []
         try:
             policy = sandboxed_policy(
-                policy_spec, scenario["env"], scenario["config"], sandbox, allow_code
+                policy_spec, scenario["env"], scenario["config"], sandbox, allow_code, env
             )
             ep = rollout(env, policy, seed, callback=lambda _env, k: steps.append(k))
         except SandboxError as err:  # the category only: the detail may be the policy's words

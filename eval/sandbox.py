@@ -4,8 +4,12 @@
 ``Policy`` interface (``reset``, ``act``, ``privileged``) but builds and runs the policy in a
 worker process, one per runner process and (spec, scenario, limits), reused from episode to
 episode (each ``reset`` rebuilds the policy inside the worker, so an episode sees the same fresh
-policy as an unsandboxed one; the worker's start, about 2 s of imports, is paid once, not per
-episode) and retired after ``EPISODES_PER_WORKER`` episodes, a failure, or the run's end.
+policy as an unsandboxed one) and retired after ``EPISODES_PER_WORKER`` episodes, a failure, or
+the run's end. The worker's start is paid once per worker and kept short: a policy directory's
+policy is built on its env's spaces alone (sent by the runner, ``_SpacesEnv``), so the worker
+imports neither ``marl_sampling`` nor numba (a baseline or ``module:callable`` policy gets the
+env itself, built in the worker); the runner does not wait for the worker's first answer until
+the episode's first ``reset``, so the worker starts while the runner resets its env.
 
 The worker is the interpreter in isolated mode (``python -I``: neither the working directory
 nor ``PYTHON*`` variables reach its import path, so a ``json.py`` or an ``eval/`` beside the
@@ -14,7 +18,8 @@ variable of the caller's but the ``MARL_SAMPLING_*`` and ``NUMBA_*`` ones and th
 mode's ``NUMERICS_VARIABLES``), a scratch folder as
 its working directory, and these limits (``Limits``):
 
-* ``RLIMIT_AS`` = ``memory_mb`` (address space, MiB), one BLAS / OpenMP thread, and
+* ``RLIMIT_AS`` = ``memory_mb`` (address space, MiB), one BLAS / OpenMP thread (numba keeps
+  the runner's thread count, on which it keys its cached parallel kernels), and
   ``RLIMIT_CPU`` = ``cpu_s`` CPU seconds per episode (the runner raises the soft limit by
   ``cpu_s`` at each episode's start; the kernel stops the worker past it);
 * ``startup_s`` to build the policy (imports included) and ``act_s`` for each ``reset`` or
@@ -28,16 +33,19 @@ no capabilities, a read-only view of the system libraries, the interpreter, this
 the submission, and one writable scratch folder (``/tmp``, a tmpfs of ``SCRATCH_MB``); nothing
 else of the machine's files is visible. Without it (``"process"``, or ``"auto"`` where bwrap is
 missing, which prints ``NOT_A_BOUNDARY`` once) the worker is a plain process in its own process
-group (killed as a group, and with the runner: ``PR_SET_PDEATHSIG``): limits, not a boundary;
-it can read the user's files and use the network.
+group (killed as a group, and with the runner: ``PR_SET_PDEATHSIG``), and every process it
+starts inherits a mark in its environment (``MARK_VARIABLE``, a random value per worker) by which
+``close`` also kills those that left the group (a ``setsid`` daemon); limits, not a boundary: it
+can read the user's files and use the network, and a process that drops the mark (an ``exec``
+with another environment) outlives it.
 
 Runner and worker speak one JSON object per line (strict JSON, no pickling in either direction:
 unpickling what a worker sends would let it run code in the runner); the worker's own stdout is
 sent to its stderr (discarded) so that prints cannot break the protocol; an answer longer than
-``MAX_MESSAGE_BYTES`` is refused. Observations travel as JSON numbers, which hold float32 values
-exactly, so a sandboxed episode equals the same policy's episode in the runner's process, bit
-for bit. The runner checks every action (the agents asked for, the action space's shape, finite
-values) before the env sees it.
+``MAX_MESSAGE_BYTES`` is refused. Observations travel as their bytes (base64 with dtype and
+shape, ``_encode_array``), exact, so a sandboxed episode equals the same policy's episode in the
+runner's process, bit for bit; actions come back as JSON numbers. The runner checks every
+action (the agents asked for, the action space's shape, finite values) before the env sees it.
 
 A crash, a limit, a timeout or a bad action raises ``SandboxError``: its ``category`` (one of
 ``CATEGORIES``, the only words of a failure the runner stores and a board publishes) and its
@@ -47,6 +55,7 @@ A crash, a limit, a timeout or a bad action raises ``SandboxError``: its ``categ
 from __future__ import annotations
 
 import atexit
+import base64
 import functools
 import json
 import math
@@ -59,6 +68,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import uuid
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,6 +82,7 @@ MAX_MEMORY_MB = 1 << 20  # 1 TiB
 MAX_CPU_S = 7 * 86400
 MAX_WAIT_S = 86400.0
 SCRATCH_MB = 64
+MARK_VARIABLE = "MARL_SAMPLING_SANDBOX_MARK"
 EPISODES_PER_WORKER = 64
 NOT_A_BOUNDARY = (
     "warning: bubblewrap (bwrap) is not usable here: the policy runs in a process sandbox, which "
@@ -173,10 +184,46 @@ def isolation_mode(limits: Limits) -> str:
     return "process"
 
 
+def _encode_array(value) -> list:
+    """``[dtype, shape, base64 of the bytes]`` of an array: exact, and some 20x faster to
+    write and read than a list of JSON numbers (``_decode_array`` is its inverse)."""
+    a = np.ascontiguousarray(value)
+    return [a.dtype.str, list(a.shape), base64.b64encode(a.tobytes()).decode("ascii")]
+
+
+def _decode_array(encoded) -> np.ndarray:
+    dtype, shape, data = encoded
+    return np.frombuffer(base64.b64decode(data), dtype=np.dtype(dtype)).reshape(shape)
+
+
 def _encode_obs(obs):
     if isinstance(obs, dict):
-        return {k: np.asarray(v).tolist() for k, v in obs.items()}
-    return np.asarray(obs).tolist()
+        return {k: _encode_array(v) for k, v in obs.items()}
+    return _encode_array(obs)
+
+
+def _describe_box(space) -> dict | None:
+    """A ``gymnasium.spaces.Box`` as JSON (``_box`` rebuilds it), else None."""
+    from gymnasium.spaces import Box
+
+    if type(space) is not Box:
+        return None
+    return {"low": _encode_array(space.low), "high": _encode_array(space.high)}
+
+
+def _describe_spaces(env, env_id: str) -> dict | None:
+    """The agents and Box spaces of ``env`` as JSON, for the worker's stand-in env
+    (``_SpacesEnv``); None where a space is not a Box."""
+    if hasattr(env, "possible_agents"):
+        agents = list(env.possible_agents)
+        obs = [_describe_box(env.observation_space(a)) for a in agents]
+        act = [_describe_box(env.action_space(a)) for a in agents]
+    else:
+        agents = None
+        obs, act = [_describe_box(env.observation_space)], [_describe_box(env.action_space)]
+    if any(box is None for box in obs + act):
+        return None
+    return {"name": env_id, "agents": agents, "obs": obs, "act": act}
 
 
 def die_with_parent(parent: int | None = None) -> None:
@@ -225,8 +272,13 @@ def _child_environment(home: str) -> dict:
     # the numerics the caller computes in (marl_sampling._numerics), so the child's episodes
     # are the caller's
     env.update((k, os.environ[k]) for k in NUMERICS_VARIABLES if k in os.environ)
-    for key in ("OMP", "OPENBLAS", "MKL", "NUMBA"):
+    for key in ("OMP", "OPENBLAS", "MKL"):
         env[f"{key}_NUM_THREADS"] = "1"
+    # numba keys its cached parallel kernels on the thread count: the caller's, so that the
+    # worker loads them from the cache (with one thread it would compile them, for seconds)
+    numba = sys.modules.get("numba")
+    if numba is not None and "NUMBA_NUM_THREADS" not in env:
+        env["NUMBA_NUM_THREADS"] = str(numba.config.NUMBA_NUM_THREADS)
     env["MALLOC_ARENA_MAX"] = "2"
     env["MARL_SAMPLING_QUIET"] = "1"
     return env
@@ -274,20 +326,28 @@ def _cpu_seconds(pid: int) -> float:
 class SandboxedPolicy:
     """A policy SPEC run in a limited worker process; see the module docstring."""
 
-    def __init__(self, spec: str, env_id: str, config: dict, limits: Limits, allow_code=False):
+    def __init__(
+        self, spec: str, env_id: str, config: dict, limits: Limits, allow_code=False, env=None
+    ):
         import marl_sampling
-        from eval.policies import policy_dir_of
+        from eval.policies import env_id_of, policy_dir_of
 
         self.spec, self.limits, self.owner = spec, limits, os.getpid()
         self.episodes, self.broken, self._python = 0, False, None
         mode = isolation_mode(limits)
-        env = marl_sampling.make(env_id, **config)
+        own = env is None  # else the caller's env of (env_id, config), for its spaces
+        if own:
+            env = marl_sampling.make(env_id, **config)
         self.multi = hasattr(env, "possible_agents")
         if self.multi:
             self.act_space = {a: env.action_space(a) for a in env.possible_agents}
         else:
             self.act_space = env.action_space
-        env.close()
+        spaces = None
+        if policy_dir_of(spec) is not None:  # the worker builds it on the spaces alone
+            spaces = _describe_spaces(env, env_id_of(env))
+        if own:
+            env.close()
         read_only = [str(ROOT), sys.prefix, sys.base_prefix]
         read_only.append(os.path.dirname(os.path.realpath(sys.executable)))
         extra = []
@@ -312,6 +372,10 @@ class SandboxedPolicy:
         if numba_cache:
             child_env["NUMBA_CACHE_DIR"] = numba_cache
         self.mode = mode
+        # every process of this worker inherits the mark; close() kills those that left its
+        # process group (a new session) in the process sandbox
+        self.mark = f"{MARK_VARIABLE}={uuid.uuid4().hex}"
+        child_env[MARK_VARIABLE] = self.mark.partition("=")[2]
         self.proc = subprocess.Popen(
             [*prefix, sys.executable, "-I", "-c", _BOOT, str(ROOT), *extra],
             stdin=subprocess.PIPE,
@@ -325,8 +389,23 @@ class SandboxedPolicy:
         os.set_blocking(self.proc.stdin.fileno(), False)
         self._buf = b""
         hello = {"spec": spec, "env": env_id, "config": config, "allow_code": bool(allow_code)}
-        answer = self._call(hello, limits.startup_s, "building the policy")
-        self.privileged = bool(answer.get("privileged", False))
+        hello["spaces"] = spaces
+        self._started = None  # the worker's first answer, awaited at the first use
+        self._startup_deadline = time.monotonic() + limits.startup_s
+        self._send(hello, self._startup_deadline, limits.startup_s, "building the policy",
+                   allow_nan=True)  # fmt: skip
+
+    def _await_start(self) -> dict:
+        """The worker's answer to the hello (its policy built): waited for at the first call,
+        so that the worker's start overlaps the caller's own work (the env's first reset)."""
+        if self._started is None:
+            self._started = self._receive(self._startup_deadline, self.limits.startup_s,
+                                          "building the policy")  # fmt: skip
+        return self._started
+
+    @property
+    def privileged(self) -> bool:
+        return bool(self._await_start().get("privileged", False))
 
     def usable(self) -> bool:
         """Whether this worker can play another episode (alive, no failure, episodes left)."""
@@ -338,10 +417,16 @@ class SandboxedPolicy:
         raise SandboxError(category, detail)
 
     def _call(self, message: dict, timeout: float, what: str) -> dict:
+        self._await_start()
+        deadline = time.monotonic() + timeout
+        self._send(message, deadline, timeout, what)
+        return self._receive(deadline, timeout, what)
+
+    def _send(self, message: dict, deadline: float, timeout: float, what: str, allow_nan=False):
+        """Write ``message`` as one JSON line by ``deadline`` (``timeout`` s from the start)."""
         if self.proc.poll() is not None:
             self._fail(*self._exit_reason(f"before {what}"))
-        deadline = time.monotonic() + timeout
-        data = memoryview(json.dumps(message, allow_nan=False).encode() + b"\n")
+        data = memoryview(json.dumps(message, allow_nan=allow_nan).encode() + b"\n")
         out = self.proc.stdin.fileno()  # non-blocking: a child that stops reading cannot stall us
         while data:
             left = deadline - time.monotonic()
@@ -355,6 +440,9 @@ class SandboxedPolicy:
                 continue
             except OSError:
                 self._fail(*self._exit_reason(what))
+
+    def _receive(self, deadline: float, timeout: float, what: str) -> dict:
+        """The worker's next answer, read by ``deadline``, checked (``SandboxError`` if not ok)."""
         fd = self.proc.stdout.fileno()
         while b"\n" not in self._buf:
             left = deadline - time.monotonic()
@@ -429,6 +517,7 @@ class SandboxedPolicy:
             pass  # the worker is gone: the next call says how
 
     def reset(self, seed=None):
+        self._await_start()
         self._start_episode_cpu_budget()
         self.episodes += 1
         self._call({"op": "reset", "seed": seed}, self.limits.act_s, "in reset")
@@ -464,6 +553,8 @@ class SandboxedPolicy:
         except (ProcessLookupError, PermissionError):
             pass
         self.proc.wait()
+        if self.mode == "process":
+            _kill_marked(self.mark)
         for stream in (self.proc.stdin, self.proc.stdout):
             try:
                 stream.close()
@@ -473,19 +564,52 @@ class SandboxedPolicy:
             shutil.rmtree(self.scratch, ignore_errors=True)
 
 
+def _marked_processes(mark: str) -> list[int]:
+    """Pids of the processes whose environment holds ``mark`` (``NAME=value``)."""
+    needle = mark.encode() + b"\0"
+    found = []
+    for entry in os.scandir("/proc"):
+        if entry.name.isdigit():
+            try:
+                with open(f"/proc/{entry.name}/environ", "rb") as f:
+                    if needle in f.read():
+                        found.append(int(entry.name))
+            except OSError:  # gone, or not ours
+                continue
+    return found
+
+
+def _kill_marked(mark: str, rounds: int = 100) -> None:
+    """SIGKILL every process that holds ``mark`` until none is left (a process forking while
+    it is killed leaves children: another round), at most ``rounds`` rounds."""
+    if not os.path.isdir("/proc"):
+        return
+    for _ in range(rounds):
+        pids = _marked_processes(mark)
+        if not pids:
+            return
+        for pid in pids:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+        time.sleep(0.01)
+
+
 _WORKERS: dict = {}
 
 
-def sandboxed_policy(spec, env_id, config, limits, allow_code=False) -> SandboxedPolicy:
-    """This process's worker for (spec, env, config, limits), started if there is none that can
-    play another episode (see the module docstring)."""
+def sandboxed_policy(spec, env_id, config, limits, allow_code=False, env=None):
+    """This process's worker (a ``SandboxedPolicy``) for (spec, env, config, limits), started if
+    there is none that can play another episode (see the module docstring); ``env``: the
+    caller's env of (env_id, config), whose spaces a new worker takes (else it builds one)."""
     key = (os.getpid(), spec, env_id, json.dumps(config, sort_keys=True), limits, bool(allow_code))
     worker = _WORKERS.pop(key, None)
     if worker is not None and not worker.usable():
         worker.close()
         worker = None
     if worker is None:
-        worker = SandboxedPolicy(spec, env_id, config, limits, allow_code)
+        worker = SandboxedPolicy(spec, env_id, config, limits, allow_code, env)
     _WORKERS[key] = worker
     return worker
 
@@ -511,6 +635,38 @@ def _as_action(value, space, what):
     return a.astype(space.dtype)
 
 
+class _SpacesEnv:
+    """What a policy directory's policy reads of its env (``eval.policies.load_policy_dir``):
+    ``metadata["name"]``, the agents (``possible_agents`` of a ParallelEnv) and their Box
+    spaces, rebuilt from ``_describe_spaces``. The worker builds such a policy on this rather
+    than on the env itself, whose import and numba kernels take seconds to load."""
+
+    def __init__(self, description: dict):
+        from gymnasium.spaces import Box
+
+        def box(d):
+            low, high = _decode_array(d["low"]), _decode_array(d["high"])
+            return Box(low, high, dtype=low.dtype)
+
+        self.metadata = {"name": description["name"]}
+        obs, act = [box(d) for d in description["obs"]], [box(d) for d in description["act"]]
+        agents = description["agents"]
+        if agents is None:  # a Gymnasium env: spaces as attributes
+            self.observation_space, self.action_space = obs[0], act[0]
+        else:
+            self.possible_agents = list(agents)
+            self._spaces = {a: (o, s) for a, o, s in zip(agents, obs, act)}
+
+    def observation_space(self, agent):
+        return self._spaces[agent][0]
+
+    def action_space(self, agent):
+        return self._spaces[agent][1]
+
+    def close(self):
+        pass
+
+
 def _worker() -> None:
     """The worker: build the policy, then answer reset / act requests until stdin closes (each
     reset after the first builds the policy afresh)."""
@@ -523,11 +679,15 @@ def _worker() -> None:
         out.flush()
 
     try:
-        import marl_sampling
         from eval.policies import make_policy
 
         hello = json.loads(sys.stdin.readline())
-        env = marl_sampling.make(hello["env"], **hello["config"])
+        if hello.get("spaces") is not None:  # a policy directory: its env's spaces suffice
+            env = _SpacesEnv(hello["spaces"])
+        else:
+            import marl_sampling
+
+            env = marl_sampling.make(hello["env"], **hello["config"])
 
         def build():
             return make_policy(hello["spec"], env, allow_code=hello["allow_code"])
@@ -550,10 +710,12 @@ def _worker() -> None:
                 send({"ok": True})
                 continue
             if multi:
-                obs = {a: np.asarray(v, spaces[a].dtype) for a, v in msg["obs"].items()}
+                obs = {a: _decode_array(v).astype(spaces[a].dtype, copy=False)
+                       for a, v in msg["obs"].items()}  # fmt: skip
                 action = {a: np.asarray(v).tolist() for a, v in policy.act(obs).items()}
             else:
-                action = np.asarray(policy.act(np.asarray(msg["obs"], spaces.dtype))).tolist()
+                obs = _decode_array(msg["obs"]).astype(spaces.dtype, copy=False)
+                action = np.asarray(policy.act(obs)).tolist()
             send({"ok": True, "action": action})
     except BaseException as err:  # noqa: BLE001 - every failure goes back as a reason
         send(
