@@ -242,9 +242,9 @@ def test_a_forked_process_dies_with_the_sandbox(tmp_path, monkeypatch, mode):
 
 
 @pytest.mark.slow  # a sandbox or a submission: seconds
-@pytest.mark.skipif(bwrap() is None, reason="no bubblewrap")
-def test_a_new_session_forked_twice_dies_with_the_bwrap_sandbox(tmp_path, monkeypatch):
-    assert processes_left_by(tmp_path, monkeypatch, "session_forker", "bwrap") == []
+@pytest.mark.parametrize("mode", MODES)
+def test_a_new_session_forked_twice_dies_with_the_sandbox(tmp_path, monkeypatch, mode):
+    assert processes_left_by(tmp_path, monkeypatch, "session_forker", mode) == []
 
 
 def test_the_process_sandbox_warns_and_require_isolation_refuses_without_bwrap(
