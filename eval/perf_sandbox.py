@@ -11,13 +11,18 @@ warm-up run (imports and numba cache loads); the runs alternate, so both figures
 the same load. A run's seconds per episode is its wall time over its episodes: the sandbox's
 start (one worker per run, reused over its episodes) counts in it, spread over the episodes of
 the run, which is why the figure is given for the scenario's own two episodes (a submission)
-and for eight. Also: the worker's start alone (the sandboxed policy built and reset once) and
-one ``act`` round trip, against the same policy's ``act`` in this process.
+and for eight. Then the same two episodes as a user runs them, ``python -m eval.run`` with and
+without ``--sandbox`` in a fresh process each (best of three, wall time over the episodes: the
+runner's imports and numba cache loads are in both, and the worker starts while the runner
+builds its env). Also: the worker's start alone (the sandboxed policy built and reset once, in
+this warm process) and one ``act`` round trip, against the same policy's ``act`` here.
 """
 
 from __future__ import annotations
 
 import pathlib
+import subprocess
+import sys
 import tempfile
 import time
 
@@ -41,6 +46,19 @@ def _run_seconds(folder: pathlib.Path, spec: str, episodes: int, sandbox) -> flo
     if result["failures"]:
         raise RuntimeError(f"{result['failures']} sandboxed episode(s) failed: see {out}")
     return seconds / episodes
+
+
+def _command_seconds(folder: pathlib.Path, spec: str, episodes: int, sandbox: bool) -> float:
+    """Wall seconds per episode of ``python -m eval.run`` in a fresh process (its imports and
+    numba cache loads counted, as a user sees them)."""
+    root = pathlib.Path(__file__).resolve().parent.parent
+    out = folder / f"c{time.monotonic_ns()}.json"
+    argv = [sys.executable, "-m", "eval.run", "--scenario", SCENARIO, "--policy", spec, "--out",
+            str(out), "--episodes", str(episodes), "--workers", "1", "--quiet"]  # fmt: skip
+    start = time.perf_counter()
+    subprocess.run([*argv, *(["--sandbox"] if sandbox else [])], cwd=root, check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    return (time.perf_counter() - start) / episodes
 
 
 def _startup_and_act(spec: str, limits) -> tuple[float, float, float]:
@@ -95,6 +113,15 @@ def perf_sandbox(seconds: float) -> list[tuple[str, float]]:
                 (f"{SCENARIO} x{episodes}, eval.run {mode} sandbox (ms/episode)", boxed * 1e3),
                 (f"{SCENARIO} x{episodes}, ratio sandbox / eval.run", boxed / plain),
             ]
+        plain, boxed = float("inf"), float("inf")
+        for _ in range(3):
+            plain = min(plain, _command_seconds(folder, spec, 2, False))
+            boxed = min(boxed, _command_seconds(folder, spec, 2, True))
+        rows += [
+            (f"python -m eval.run, {SCENARIO} x2 (ms/episode)", plain * 1e3),
+            (f"python -m eval.run --sandbox ({mode}), {SCENARIO} x2 (ms/episode)", boxed * 1e3),
+            ("python -m eval.run, ratio --sandbox / plain", boxed / plain),
+        ]
         startup, remote, local = _startup_and_act(spec, limits)
     return rows + [
         (f"{mode} worker start, policy built and reset (ms)", startup * 1e3),

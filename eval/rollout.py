@@ -26,6 +26,43 @@ class Episode:
         return float(self.curves[key][-1])
 
 
+class _Play:
+    """One episode's env loop: ``obs`` to act on, ``step(action)`` records the step's curves,
+    ``done``, and ``episode()`` (``rollout`` and ``rollout_lanes`` share it)."""
+
+    def __init__(self, env, seed: int):
+        self.env, self.seed = env, seed
+        self.multi = hasattr(env, "possible_agents")
+        self.obs, _ = env.reset(seed=seed)
+        self.curves: dict[str, list] = {"reward": []}
+        if self.multi:
+            self.curves["team_reward"] = []
+            self.n_agents = len(env.possible_agents)
+        self.steps = 0
+        self.done = False
+
+    def step(self, action) -> None:
+        env, curves = self.env, self.curves
+        if self.multi:
+            self.obs, rewards, _, _, infos = env.step(action)
+            first = next(iter(rewards))
+            reward, info = rewards[first], infos[first]
+            curves["team_reward"].append(float(sum(rewards.values())) / self.n_agents)
+            self.done = not env.agents
+        else:
+            self.obs, reward, terminated, truncated, info = env.step(action)
+            self.done = terminated or truncated
+        curves["reward"].append(float(reward))
+        for k, v in info.items():
+            if isinstance(v, (bool, int, float, np.integer, np.floating)):
+                curves.setdefault(k, []).append(float(v))
+        self.steps += 1
+
+    def episode(self) -> Episode:
+        curves = {k: np.asarray(v, dtype=np.float64) for k, v in self.curves.items()}
+        return Episode(self.seed, self.steps, curves)
+
+
 def rollout(env, policy, seed: int, max_steps: int | None = None, callback=None) -> Episode:
     """Play one episode from ``env.reset(seed=seed)``; ``callback(env, step)`` after each step.
 
@@ -33,30 +70,26 @@ def rollout(env, policy, seed: int, max_steps: int | None = None, callback=None)
     dict) and for single-agent Gymnasium envs (``policy.act`` maps an observation array to an
     action array).
     """
-    multi = hasattr(env, "possible_agents")
-    obs, infos = env.reset(seed=seed)
+    play = _Play(env, seed)
     policy.reset(seed)
-    curves: dict[str, list] = {"reward": []}
-    if multi:
-        curves["team_reward"] = []
-        n_agents = len(env.possible_agents)
-    steps = 0
-    done = False
-    while not done and (max_steps is None or steps < max_steps):
-        if multi:
-            obs, rewards, _, _, infos = env.step(policy.act(obs))
-            first = next(iter(rewards))
-            reward, info = rewards[first], infos[first]
-            curves["team_reward"].append(float(sum(rewards.values())) / n_agents)
-            done = not env.agents
-        else:
-            obs, reward, terminated, truncated, info = env.step(policy.act(obs))
-            done = terminated or truncated
-        curves["reward"].append(float(reward))
-        for k, v in info.items():
-            if isinstance(v, (bool, int, float, np.integer, np.floating)):
-                curves.setdefault(k, []).append(float(v))
-        steps += 1
+    while not play.done and (max_steps is None or play.steps < max_steps):
+        play.step(policy.act(play.obs))
         if callback is not None:
-            callback(env, steps)
-    return Episode(seed, steps, {k: np.asarray(v, dtype=np.float64) for k, v in curves.items()})
+            callback(env, play.steps)
+    return play.episode()
+
+
+def rollout_lanes(envs, policy, seeds) -> list[Episode]:
+    """``rollout`` of ``envs[i]`` from seed ``seeds[i]`` for every ``i`` at once, in lockstep,
+    under a policy with lanes (``eval.sandbox.SandboxedPolicy``: ``reset_lanes(seeds)`` starts
+    one fresh policy per lane, ``act_lanes({lane: obs})`` answers the lanes still playing in
+    one call). Each episode equals ``rollout`` of its env and seed, bit for bit."""
+    plays = [_Play(env, seed) for env, seed in zip(envs, seeds, strict=True)]
+    policy.reset_lanes(list(seeds))
+    while True:
+        live = {i: play.obs for i, play in enumerate(plays) if not play.done}
+        if not live:
+            break
+        for i, action in policy.act_lanes(live).items():
+            plays[i].step(action)
+    return [play.episode() for play in plays]

@@ -107,10 +107,8 @@ def run_episode(
     """One episode, as a plain dict (a pure function of its arguments; runs in a worker).
     ``sandbox``: ``eval.sandbox.Limits`` to run the policy in a limited child process (its
     failures become a failed episode), or None."""
-    from eval.metrics import episode_metrics
     from eval.policies import evaluation_config, make_policy
     from eval.rollout import rollout
-    from marl_sampling.registry import spec
 
     commit = scenario.get("git_commit", "unknown")
     config = evaluation_config(policy_spec, scenario["config"])  # a policy's own interval
@@ -132,6 +130,50 @@ def run_episode(
             failed = failed_episode(seed, steps[-1] if steps else 0, err.category, commit)
             return {**failed, "failure_detail": err.detail}
     env.close()
+    return episode_record(scenario, config, ep, commit)
+
+
+SANDBOX_LANES = 8  # a sandboxed policy directory's episodes played at once by one worker
+
+
+def run_sandboxed_episodes(scenario: dict, policy_spec: str, seeds, allow_code, sandbox) -> list:
+    """``run_episode`` of each of ``seeds`` in the sandbox ``sandbox``, as a list: a policy
+    directory's episodes are played at once by one worker, in lockstep
+    (``eval.rollout.rollout_lanes``: one round trip per step for all of them, each episode the
+    same bit for bit); where that fails (``SandboxError``), each episode is played again alone,
+    so that a failure is its own episode's. Other policies play one episode at a time (a
+    ``module:callable`` or a baseline may share state between its copies)."""
+    from eval.policies import evaluation_config, policy_dir_of
+    from eval.rollout import rollout_lanes
+    from eval.sandbox import SandboxError, sandboxed_policy
+
+    seeds = list(seeds)
+    if len(seeds) == 1 or policy_dir_of(policy_spec) is None:
+        return [run_episode(scenario, policy_spec, s, allow_code, sandbox) for s in seeds]
+    commit = scenario.get("git_commit", "unknown")
+    config = evaluation_config(policy_spec, scenario["config"])
+    envs = [marl_sampling.make(scenario["env"], **config) for _ in seeds]
+    try:
+        policy = sandboxed_policy(policy_spec, scenario["env"], scenario["config"], sandbox,
+                                  allow_code, envs[0], episodes=len(seeds))  # fmt: skip
+        episodes = rollout_lanes(envs, policy, seeds)
+    except SandboxError:
+        episodes = None
+    finally:
+        for env in envs:
+            env.close()
+    if episodes is None:
+        return [run_episode(scenario, policy_spec, s, allow_code, sandbox) for s in seeds]
+    return [episode_record(scenario, config, ep, commit) for ep in episodes]
+
+
+def episode_record(scenario: dict, config: dict, ep, commit: str) -> dict:
+    """The stored dict of ``ep`` (an ``eval.rollout.Episode`` played under ``config``): its
+    metrics and subsampled curves, or a failed episode where a metric is not finite."""
+    from eval.metrics import episode_metrics
+    from marl_sampling.registry import spec
+
+    seed = ep.seed
     metrics = episode_metrics(scenario["env"], ep, config)
     bad = sorted(k for k, v in metrics.items() if not math.isfinite(v))
     if bad:
@@ -465,12 +507,26 @@ def _run_locked(
 
 
 def _run_local(payload, policy_spec, seeds, allow_code, sandbox, finished, workers=None):
+    """Each of ``seeds``' episodes to ``finished``: in this process or on a pool of
+    ``workers``; sandboxed, in groups of up to ``SANDBOX_LANES`` per task
+    (``run_sandboxed_episodes``), as many groups as workers at least."""
     if not seeds:
         return
     workers = workers or min(len(seeds), os.cpu_count() or 1)
+    if sandbox is None:
+        task, groups = run_episode, list(seeds)
+    else:
+        size = max(1, min(SANDBOX_LANES, math.ceil(len(seeds) / workers)))
+        task = run_sandboxed_episodes
+        groups = [seeds[i : i + size] for i in range(0, len(seeds), size)]
+
+    def done(result):
+        for ep in result if sandbox is not None else [result]:
+            finished(ep)
+
     if workers == 1:
-        for s in seeds:
-            finished(run_episode(payload, policy_spec, s, allow_code, sandbox))
+        for group in groups:
+            done(task(payload, policy_spec, group, allow_code, sandbox))
         return
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -480,10 +536,10 @@ def _run_local(payload, policy_spec, seeds, allow_code, sandbox, finished, worke
     pool = ProcessPoolExecutor(workers, initializer=pool_process, initargs=(os.getpid(),))
     with pool:
         futures = [
-            pool.submit(run_episode, payload, policy_spec, s, allow_code, sandbox) for s in seeds
+            pool.submit(task, payload, policy_spec, group, allow_code, sandbox) for group in groups
         ]
         for f in as_completed(futures):
-            finished(f.result())
+            done(f.result())
 
 
 def episode_alone(*args) -> dict:

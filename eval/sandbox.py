@@ -335,19 +335,6 @@ class SandboxedPolicy:
         self.spec, self.limits, self.owner = spec, limits, os.getpid()
         self.episodes, self.broken, self._python = 0, False, None
         mode = isolation_mode(limits)
-        own = env is None  # else the caller's env of (env_id, config), for its spaces
-        if own:
-            env = marl_sampling.make(env_id, **config)
-        self.multi = hasattr(env, "possible_agents")
-        if self.multi:
-            self.act_space = {a: env.action_space(a) for a in env.possible_agents}
-        else:
-            self.act_space = env.action_space
-        spaces = None
-        if policy_dir_of(spec) is not None:  # the worker builds it on the spaces alone
-            spaces = _describe_spaces(env, env_id_of(env))
-        if own:
-            env.close()
         read_only = [str(ROOT), sys.prefix, sys.base_prefix]
         read_only.append(os.path.dirname(os.path.realpath(sys.executable)))
         extra = []
@@ -388,6 +375,23 @@ class SandboxedPolicy:
         )
         os.set_blocking(self.proc.stdin.fileno(), False)
         self._buf = b""
+        try:  # while the worker starts: the env's spaces (the caller's env, or one built here)
+            own = env is None
+            if own:
+                env = marl_sampling.make(env_id, **config)
+            self.multi = hasattr(env, "possible_agents")
+            if self.multi:
+                self.act_space = {a: env.action_space(a) for a in env.possible_agents}
+            else:
+                self.act_space = env.action_space
+            spaces = None
+            if directory is not None:  # the worker builds the policy on the spaces alone
+                spaces = _describe_spaces(env, env_id_of(env))
+            if own:
+                env.close()
+        except BaseException:
+            self.close()
+            raise
         hello = {"spec": spec, "env": env_id, "config": config, "allow_code": bool(allow_code)}
         hello["spaces"] = spaces
         self._started = None  # the worker's first answer, awaited at the first use
@@ -407,10 +411,10 @@ class SandboxedPolicy:
     def privileged(self) -> bool:
         return bool(self._await_start().get("privileged", False))
 
-    def usable(self) -> bool:
-        """Whether this worker can play another episode (alive, no failure, episodes left)."""
+    def usable(self, episodes: int = 1) -> bool:
+        """Whether this worker can play ``episodes`` more (alive, no failure, episodes left)."""
         alive = self.proc.poll() is None and not self.broken
-        return alive and self.episodes < EPISODES_PER_WORKER
+        return alive and self.episodes + episodes <= EPISODES_PER_WORKER
 
     def _fail(self, category: str, detail: str):
         self.close()
@@ -503,7 +507,7 @@ class SandboxedPolicy:
             self._python = pid
         return self._python
 
-    def _start_episode_cpu_budget(self):
+    def _start_episode_cpu_budget(self, episodes: int):
         import resource
 
         pid = self._python_pid()
@@ -512,22 +516,39 @@ class SandboxedPolicy:
         try:
             soft, hard = resource.prlimit(pid, resource.RLIMIT_CPU)
             used = math.ceil(_cpu_seconds(pid))
-            resource.prlimit(pid, resource.RLIMIT_CPU, (min(used + self.limits.cpu_s, hard), hard))
+            budget = used + self.limits.cpu_s * episodes
+            resource.prlimit(pid, resource.RLIMIT_CPU, (min(budget, hard), hard))
         except (OSError, ValueError):
             pass  # the worker is gone: the next call says how
 
     def reset(self, seed=None):
-        self._await_start()
-        self._start_episode_cpu_budget()
-        self.episodes += 1
-        self._call({"op": "reset", "seed": seed}, self.limits.act_s, "in reset")
+        self.reset_lanes([seed])
 
     def act(self, observations):
-        answer = self._call(
-            {"op": "act", "obs": _encode_obs(observations)}, self.limits.act_s, "in act"
-        )
+        return self.act_lanes({0: observations})[0]
+
+    def reset_lanes(self, seeds: list) -> None:
+        """Start ``len(seeds)`` episodes at once, each with a freshly built policy: lane ``i``
+        plays ``seeds[i]`` (``cpu_s`` per episode, ``act_s`` per policy's answer)."""
+        self._await_start()
+        self._start_episode_cpu_budget(len(seeds))
+        self.episodes += len(seeds)
+        self.lanes = len(seeds)
+        message = {"op": "reset", "seeds": list(seeds)}
+        self._call(message, self.limits.act_s * len(seeds), "in reset")
+
+    def act_lanes(self, observations: dict) -> dict:
+        """``{lane: action}`` for ``{lane: observations}`` (the lanes still playing), in one
+        round trip; every action checked (``SandboxError`` "bad action")."""
+        lanes = sorted(observations)
+        message = {"op": "act", "obs": [[i, _encode_obs(observations[i])] for i in lanes]}
+        answer = self._call(message, self.limits.act_s * len(lanes), "in act")
         try:
-            return self._check_action(answer.get("action"), observations)
+            actions = answer.get("actions")
+            if not isinstance(actions, list) or len(actions) != len(lanes):
+                got = len(actions) if isinstance(actions, list) else type(actions).__name__
+                raise SandboxError("bad action", f"needs {len(lanes)} lanes' actions, got {got}")
+            return {i: self._check_action(a, observations[i]) for i, a in zip(lanes, actions)}
         except SandboxError:
             self.close()
             raise
@@ -599,13 +620,15 @@ def _kill_marked(mark: str, rounds: int = 100) -> None:
 _WORKERS: dict = {}
 
 
-def sandboxed_policy(spec, env_id, config, limits, allow_code=False, env=None):
+def sandboxed_policy(spec, env_id, config, limits, allow_code=False, env=None, episodes=1):
     """This process's worker (a ``SandboxedPolicy``) for (spec, env, config, limits), started if
-    there is none that can play another episode (see the module docstring); ``env``: the
+    there is none that can play ``episodes`` more (see the module docstring); ``env``: the
     caller's env of (env_id, config), whose spaces a new worker takes (else it builds one)."""
+    if not 1 <= episodes <= EPISODES_PER_WORKER:
+        raise ValueError(f"episodes must be 1 to {EPISODES_PER_WORKER}, got {episodes}")
     key = (os.getpid(), spec, env_id, json.dumps(config, sort_keys=True), limits, bool(allow_code))
     worker = _WORKERS.pop(key, None)
-    if worker is not None and not worker.usable():
+    if worker is not None and not worker.usable(episodes):
         worker.close()
         worker = None
     if worker is None:
@@ -700,23 +723,30 @@ def _worker() -> None:
             else env.observation_space
         )
         send({"ok": True, "privileged": bool(getattr(policy, "privileged", False))})
+        lanes = []  # the policy of each lane (one episode each) of the last reset
         for line in sys.stdin:
             msg = json.loads(line)
             if msg["op"] == "reset":
-                if not fresh:
-                    policy = build()
-                fresh = False
-                policy.reset(msg["seed"])
+                lanes = []
+                for seed in msg["seeds"]:
+                    if not fresh:
+                        policy = build()
+                    fresh = False
+                    policy.reset(seed)
+                    lanes.append(policy)
                 send({"ok": True})
                 continue
-            if multi:
-                obs = {a: _decode_array(v).astype(spaces[a].dtype, copy=False)
-                       for a, v in msg["obs"].items()}  # fmt: skip
-                action = {a: np.asarray(v).tolist() for a, v in policy.act(obs).items()}
-            else:
-                obs = _decode_array(msg["obs"]).astype(spaces.dtype, copy=False)
-                action = np.asarray(policy.act(obs)).tolist()
-            send({"ok": True, "action": action})
+            actions = []
+            for lane, encoded in msg["obs"]:
+                if multi:
+                    obs = {a: _decode_array(v).astype(spaces[a].dtype, copy=False)
+                           for a, v in encoded.items()}  # fmt: skip
+                    act = lanes[lane].act(obs)
+                    actions.append({a: np.asarray(v).tolist() for a, v in act.items()})
+                else:
+                    obs = _decode_array(encoded).astype(spaces.dtype, copy=False)
+                    actions.append(np.asarray(lanes[lane].act(obs)).tolist())
+            send({"ok": True, "actions": actions})
     except BaseException as err:  # noqa: BLE001 - every failure goes back as a reason
         send(
             {
