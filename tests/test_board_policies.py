@@ -5,6 +5,7 @@ the directory were loaded, malformed manifests gave tracebacks, shapes broadcast
 
 import json
 import os
+import pathlib
 import signal
 
 import numpy as np
@@ -13,10 +14,11 @@ import pytest
 import marl_sampling
 from eval import leaderboard, run
 from eval.policies import MAX_MANIFEST_BYTES, PolicyLoadError, load_policy_dir, make_policy
-from eval.sandbox import Limits
+from eval.sandbox import Limits, bwrap
 from tests.test_eval import write_mlp_dir
 
 SMOKE = "td-smoke"
+ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture
@@ -321,6 +323,70 @@ def test_a_sandboxed_episode_equals_the_unsandboxed_one(tmp_path):
     a = run.run(SMOKE, "random", tmp_path / "a.json", workers=1, progress=False, sandbox=Limits())
     b = run.run(SMOKE, "random", tmp_path / "b.json", workers=1, progress=False)
     assert a["episodes"] == b["episodes"] and a["failures"] == 0
+
+
+SHIPPED = f"policy:{ROOT / 'policies' / 'td_ippo_bc'}"
+
+
+@pytest.mark.slow  # a sandbox: seconds
+@pytest.mark.parametrize(
+    "mode",
+    [
+        "process",
+        pytest.param("bwrap", marks=pytest.mark.skipif(bwrap() is None, reason="no bwrap")),
+    ],
+)
+def test_a_policy_directorys_episodes_played_at_once_equal_the_unsandboxed_ones(tmp_path, mode):
+    limits = Limits(isolation=mode)
+    kw = {"workers": 1, "progress": False, "episodes": 3}
+    a = run.run(SMOKE, SHIPPED, tmp_path / "a.json", sandbox=limits, **kw)
+    b = run.run(SMOKE, SHIPPED, tmp_path / "b.json", **kw)
+    assert a["failures"] == 0 and len(a["episodes"]) == 3
+    assert a["episodes"] == b["episodes"]
+
+
+def test_lanes_that_fail_are_played_again_one_episode_each(tmp_path, monkeypatch):
+    import eval.rollout
+    from eval.sandbox import SandboxError
+
+    played = []
+
+    def failing(envs, policy, seeds):
+        played.append(list(seeds))
+        raise SandboxError("crash", "a lane failed")
+
+    monkeypatch.setattr(eval.rollout, "rollout_lanes", failing)
+    kw = {"workers": 1, "progress": False, "episodes": 2}
+    a = run.run(SMOKE, SHIPPED, tmp_path / "a.json", sandbox=Limits(isolation="process"), **kw)
+    b = run.run(SMOKE, SHIPPED, tmp_path / "b.json", **kw)
+    assert played == [[0, 1]] and a["failures"] == 0 and a["episodes"] == b["episodes"]
+
+
+def test_the_workers_stand_in_env_has_the_envs_spaces_and_the_same_policy(env):
+    from eval.sandbox import _describe_spaces, _SpacesEnv
+
+    spec = SHIPPED.partition(":")[2]
+    stand_in = _SpacesEnv(_describe_spaces(env, "target_detection_v0"))
+    assert stand_in.possible_agents == env.possible_agents
+    for a in env.possible_agents:
+        assert stand_in.observation_space(a) == env.observation_space(a)
+        assert stand_in.action_space(a) == env.action_space(a)
+    obs, _ = env.reset(seed=3)
+    here, there = load_policy_dir(spec, env), load_policy_dir(spec, stand_in)
+    here.reset(3)
+    there.reset(3)
+    got, want = there.act(obs), here.act(obs)
+    assert all(np.array_equal(got[a], want[a]) for a in env.possible_agents)
+
+
+def test_the_worker_keeps_numbas_thread_count_so_its_cache_hits():
+    import numba
+
+    from eval.sandbox import _child_environment
+
+    child = _child_environment("/tmp")
+    assert child["NUMBA_NUM_THREADS"] == str(numba.config.NUMBA_NUM_THREADS)
+    assert child["OMP_NUM_THREADS"] == child["OPENBLAS_NUM_THREADS"] == "1"
 
 
 def test_a_bad_submission_or_a_partial_code_policy_does_not_abort_the_board(tmp_path, env):
