@@ -5,17 +5,19 @@ The submit's case: the shipped ``policies/td_ippo_bc`` on the smoke suite's ``td
 scenario (``target_detection_v0``, four vehicles, 300 steps), one runner process
 (``workers=1``), as ``eval.run.run`` plays it with ``sandbox=None`` and with
 ``eval.sandbox.Limits()`` (bubblewrap where it is usable, else the process sandbox; the label
-says which). Each figure is the best of three runs of wall time (the sandboxed policy acts in a
-second process, whose CPU time this process's clock would not count), after one unsandboxed
-warm-up run (imports and numba cache loads); the runs alternate, so both figures of a pair see
-the same load. A run's seconds per episode is its wall time over its episodes: the sandbox's
-start (one worker per run, reused over its episodes) counts in it, spread over the episodes of
-the run, which is why the figure is given for the scenario's own two episodes (a submission)
-and for eight. Then the same two episodes as a user runs them, ``python -m eval.run`` with and
-without ``--sandbox`` in a fresh process each (best of three, wall time over the episodes: the
-runner's imports and numba cache loads are in both, and the worker starts while the runner
-builds its env). Also: the worker's start alone (the sandboxed policy built and reset once, in
-this warm process) and one ``act`` round trip, against the same policy's ``act`` here.
+says which), after one unsandboxed warm-up run (imports and numba cache loads). Each figure is
+the best of three runs, alternating, so both figures of a pair see the same load: wall time
+(the sandboxed policy acts in a second process, whose CPU time this process's clock would not
+count) and CPU time (this process's and its sandbox worker interpreter's, read from ``/proc``
+just before the worker is killed; it does not grow with the load of the shared machine, as the
+wall time does). A run's figure is its time over its episodes: the sandbox's start (one worker
+per run, reused over its episodes) is spread over them, which is why it is given for the
+scenario's own two episodes (a submission) and for eight. Then the same two episodes as a user
+runs them, ``python -m eval.run`` with and without ``--sandbox`` in a fresh process each (best
+of three, wall time over the episodes: the runner's imports and numba cache loads are in both,
+and the worker starts while the runner builds its env). Also: the worker's start alone (the
+sandboxed policy built and reset once, in this warm process) and one ``act`` round trip, against
+the same policy's ``act`` here.
 """
 
 from __future__ import annotations
@@ -35,17 +37,33 @@ def _policy_spec() -> str:
     return f"policy:{root / POLICY.partition(':')[2]}"
 
 
-def _run_seconds(folder: pathlib.Path, spec: str, episodes: int, sandbox) -> float:
+def _run_seconds(folder: pathlib.Path, spec: str, episodes: int, sandbox) -> tuple:
+    """(wall s, CPU s) per episode of ``eval.run.run``: the CPU time of this process and of
+    its sandbox workers (each read just before the worker is killed)."""
     from eval import run
+    from eval.sandbox import SandboxedPolicy, _cpu_seconds
+
+    workers_cpu = []
+    close = SandboxedPolicy.close
+
+    def counted_close(self):
+        pid = None if self.broken else self._python_pid()
+        if pid is not None:
+            workers_cpu.append(_cpu_seconds(pid))
+        close(self)
 
     out = folder / f"r{time.monotonic_ns()}.json"
-    start = time.perf_counter()
-    result = run.run(SCENARIO, spec, out, episodes=episodes, workers=1, progress=False,
-                     sandbox=sandbox)  # fmt: skip
-    seconds = time.perf_counter() - start
+    SandboxedPolicy.close = counted_close
+    try:
+        start, cpu = time.perf_counter(), time.process_time()
+        result = run.run(SCENARIO, spec, out, episodes=episodes, workers=1, progress=False,
+                         sandbox=sandbox)  # fmt: skip
+        seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
+    finally:
+        SandboxedPolicy.close = close
     if result["failures"]:
         raise RuntimeError(f"{result['failures']} sandboxed episode(s) failed: see {out}")
-    return seconds / episodes
+    return seconds / episodes, (cpu + sum(workers_cpu)) / episodes
 
 
 def _command_seconds(folder: pathlib.Path, spec: str, episodes: int, sandbox: bool) -> float:
@@ -104,14 +122,18 @@ def perf_sandbox(seconds: float) -> list[tuple[str, float]]:
         folder = pathlib.Path(tmp)
         _run_seconds(folder, spec, 1, None)  # warm-up: imports, numba cache loads
         for episodes in (2, 8):
-            plain, boxed = float("inf"), float("inf")
+            plain, boxed = (float("inf"),) * 2, (float("inf"),) * 2
             for _ in range(3):
-                plain = min(plain, _run_seconds(folder, spec, episodes, None))
-                boxed = min(boxed, _run_seconds(folder, spec, episodes, limits))
+                plain = tuple(map(min, plain, _run_seconds(folder, spec, episodes, None)))
+                boxed = tuple(map(min, boxed, _run_seconds(folder, spec, episodes, limits)))
+            name = f"{SCENARIO} x{episodes}"
             rows += [
-                (f"{SCENARIO} x{episodes}, eval.run (ms/episode)", plain * 1e3),
-                (f"{SCENARIO} x{episodes}, eval.run {mode} sandbox (ms/episode)", boxed * 1e3),
-                (f"{SCENARIO} x{episodes}, ratio sandbox / eval.run", boxed / plain),
+                (f"{name}, eval.run (ms/episode)", plain[0] * 1e3),
+                (f"{name}, eval.run {mode} sandbox (ms/episode)", boxed[0] * 1e3),
+                (f"{name}, ratio sandbox / eval.run", boxed[0] / plain[0]),
+                (f"{name}, eval.run (CPU ms/episode)", plain[1] * 1e3),
+                (f"{name}, {mode} sandbox, runner + worker (CPU ms/episode)", boxed[1] * 1e3),
+                (f"{name}, ratio of CPU time", boxed[1] / plain[1]),
             ]
         plain, boxed = float("inf"), float("inf")
         for _ in range(3):
