@@ -6,7 +6,8 @@ read are the team's, shared by all agents) and of the reward: ``reward``, the si
 reward or the first live agent's (the team's, where the env's reward is shared), and for a
 ParallelEnv ``team_reward``, the step's rewards summed over the agents and divided by the number
 of ``possible_agents`` (its sum over the episode is the mean per-agent return, agents that finish
-early included). The leaderboard runner builds on this.
+early included). ``rollout_lanes`` plays several envs at once in lockstep under a policy with
+lanes (the sandbox's, one round trip per step for all). The leaderboard runner builds on this.
 """
 
 from __future__ import annotations

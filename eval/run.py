@@ -22,8 +22,10 @@ timeout or a bad action fails that episode with its category (``failure`` in the
 ``eval.sandbox.CATEGORIES``) instead of the run, the detail appended to ``OUT.failures.log``.
 Inside bubblewrap, where it is installed, the worker is isolated (no network, no files but the
 interpreter, the package and the submission); without it a warning says the process sandbox is
-no boundary, and ``--require-isolation`` refuses to run. ``--episodes`` is 1 to
-``MAX_EPISODES``.
+no boundary, and ``--require-isolation`` refuses to run. A sandboxed policy directory plays up
+to ``SANDBOX_LANES`` episodes at once in one worker (``run_sandboxed_episodes``: one round trip
+per step for all of them; the same episodes, bit for bit, and the result file written when the
+group ends). ``--episodes`` is 1 to ``MAX_EPISODES``.
 
 Resume trusts nothing: a result file at ``--out`` must pass ``eval.results.validate_result``
 (schema, finite metrics, the scenario's config, the run's seed set, no duplicate or foreign

@@ -21,9 +21,15 @@ its working directory, and these limits (``Limits``):
 * ``RLIMIT_AS`` = ``memory_mb`` (address space, MiB), one BLAS / OpenMP thread (numba keeps
   the runner's thread count, on which it keys its cached parallel kernels), and
   ``RLIMIT_CPU`` = ``cpu_s`` CPU seconds per episode (the runner raises the soft limit by
-  ``cpu_s`` at each episode's start; the kernel stops the worker past it);
+  ``cpu_s`` for each episode a reset starts; the kernel stops the worker past it);
 * ``startup_s`` to build the policy (imports included) and ``act_s`` for each ``reset`` or
-  ``act`` answer, measured by the runner, which kills the worker past it.
+  ``act`` answer (times the lanes, below), measured by the runner, which kills the worker past
+  it.
+
+Lanes: ``reset_lanes(seeds)`` starts one episode per seed at once, each with its own freshly
+built policy, and ``act_lanes({lane: observations})`` answers every lane still playing in one
+round trip (``eval.rollout.rollout_lanes``; ``reset`` and ``act`` are the one-lane case), so a
+run of many short episodes pays one round trip per step, not one per episode and step.
 
 Isolation (``Limits.isolation``): where Debian's ``bubblewrap`` (``bwrap``) can make its
 namespaces, the worker runs inside it (``"auto"``, the default; ``"bwrap"`` refuses to run
