@@ -136,6 +136,7 @@ def run_episode(
 
 
 SANDBOX_LANES = 8  # a sandboxed policy directory's episodes played at once by one worker
+MIN_LANES = 4  # a worker's start (0.4 s CPU) is worth a pool process for this many episodes
 
 
 def run_sandboxed_episodes(scenario: dict, policy_spec: str, seeds, allow_code, sandbox) -> list:
@@ -510,17 +511,22 @@ def _run_locked(
 
 def _run_local(payload, policy_spec, seeds, allow_code, sandbox, finished, workers=None):
     """Each of ``seeds``' episodes to ``finished``: in this process or on a pool of
-    ``workers``; sandboxed, in groups of up to ``SANDBOX_LANES`` per task
-    (``run_sandboxed_episodes``), as many groups as workers at least."""
+    ``workers``; sandboxed, in groups of ``MIN_LANES`` to ``SANDBOX_LANES`` episodes per task
+    (``run_sandboxed_episodes``; as many as there are, if fewer), one worker each, and without a
+    pool for a single group (a submission's few episodes: one worker in all, the check's)."""
     if not seeds:
         return
     workers = workers or min(len(seeds), os.cpu_count() or 1)
     if sandbox is None:
         task, groups = run_episode, list(seeds)
-    else:
-        size = max(1, min(SANDBOX_LANES, math.ceil(len(seeds) / workers)))
+    else:  # groups of SANDBOX_LANES at most and MIN_LANES at least, unless fewer are left
+        count = max(
+            math.ceil(len(seeds) / SANDBOX_LANES), min(workers, math.ceil(len(seeds) / MIN_LANES))
+        )
+        size = math.ceil(len(seeds) / count)
         task = run_sandboxed_episodes
         groups = [seeds[i : i + size] for i in range(0, len(seeds), size)]
+        workers = min(workers, len(groups))  # one group: played here, by the check's worker
 
     def done(result):
         for ep in result if sandbox is not None else [result]:

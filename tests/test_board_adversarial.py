@@ -447,6 +447,7 @@ def alive(pid: int) -> bool:
 def test_nothing_is_left_after_the_runner_is_killed(tmp_path):
     cmd = [sys.executable, "-m", "eval.run", "--scenario", SMOKE, "--policy", "random"]
     cmd += ["--out", str(tmp_path / "r.json"), "--workers", "2", "--sandbox", "--quiet"]
+    cmd += ["--episodes", "8"]  # two groups of episodes, so a pool (a group of two: no pool)
     runner = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120
