@@ -402,8 +402,7 @@ class SandboxedPolicy:
         hello["spaces"] = spaces
         self._started = None  # the worker's first answer, awaited at the first use
         self._startup_deadline = time.monotonic() + limits.startup_s
-        self._send(hello, self._startup_deadline, limits.startup_s, "building the policy",
-                   allow_nan=True)  # fmt: skip
+        self._send(hello, self._startup_deadline, limits.startup_s, "building the policy")
 
     def _await_start(self) -> dict:
         """The worker's answer to the hello (its policy built): waited for at the first call,
@@ -432,11 +431,11 @@ class SandboxedPolicy:
         self._send(message, deadline, timeout, what)
         return self._receive(deadline, timeout, what)
 
-    def _send(self, message: dict, deadline: float, timeout: float, what: str, allow_nan=False):
+    def _send(self, message: dict, deadline: float, timeout: float, what: str) -> None:
         """Write ``message`` as one JSON line by ``deadline`` (``timeout`` s from the start)."""
         if self.proc.poll() is not None:
             self._fail(*self._exit_reason(f"before {what}"))
-        data = memoryview(json.dumps(message, allow_nan=allow_nan).encode() + b"\n")
+        data = memoryview(json.dumps(message, allow_nan=False).encode() + b"\n")
         out = self.proc.stdin.fileno()  # non-blocking: a child that stops reading cannot stall us
         while data:
             left = deadline - time.monotonic()
@@ -729,7 +728,7 @@ def _worker() -> None:
             else env.observation_space
         )
         send({"ok": True, "privileged": bool(getattr(policy, "privileged", False))})
-        lanes = []  # the policy of each lane (one episode each) of the last reset
+        lanes = [policy]  # the policy of each lane (one episode each) of the last reset
         for line in sys.stdin:
             msg = json.loads(line)
             if msg["op"] == "reset":
