@@ -22,8 +22,10 @@ timeout or a bad action fails that episode with its category (``failure`` in the
 ``eval.sandbox.CATEGORIES``) instead of the run, the detail appended to ``OUT.failures.log``.
 Inside bubblewrap, where it is installed, the worker is isolated (no network, no files but the
 interpreter, the package and the submission); without it a warning says the process sandbox is
-no boundary, and ``--require-isolation`` refuses to run. ``--episodes`` is 1 to
-``MAX_EPISODES``.
+no boundary, and ``--require-isolation`` refuses to run. A sandboxed policy directory plays up
+to ``SANDBOX_LANES`` episodes at once in one worker (``run_sandboxed_episodes``: one round trip
+per step for all of them; the same episodes, bit for bit, and the result file written when the
+group ends). ``--episodes`` is 1 to ``MAX_EPISODES``.
 
 Resume trusts nothing: a result file at ``--out`` must pass ``eval.results.validate_result``
 (schema, finite metrics, the scenario's config, the run's seed set, no duplicate or foreign
@@ -107,10 +109,8 @@ def run_episode(
     """One episode, as a plain dict (a pure function of its arguments; runs in a worker).
     ``sandbox``: ``eval.sandbox.Limits`` to run the policy in a limited child process (its
     failures become a failed episode), or None."""
-    from eval.metrics import episode_metrics
     from eval.policies import evaluation_config, make_policy
     from eval.rollout import rollout
-    from marl_sampling.registry import spec
 
     commit = scenario.get("git_commit", "unknown")
     config = evaluation_config(policy_spec, scenario["config"])  # a policy's own interval
@@ -124,7 +124,7 @@ def run_episode(
         steps = []
         try:
             policy = sandboxed_policy(
-                policy_spec, scenario["env"], scenario["config"], sandbox, allow_code
+                policy_spec, scenario["env"], scenario["config"], sandbox, allow_code, env
             )
             ep = rollout(env, policy, seed, callback=lambda _env, k: steps.append(k))
         except SandboxError as err:  # the category only: the detail may be the policy's words
@@ -132,6 +132,51 @@ def run_episode(
             failed = failed_episode(seed, steps[-1] if steps else 0, err.category, commit)
             return {**failed, "failure_detail": err.detail}
     env.close()
+    return episode_record(scenario, config, ep, commit)
+
+
+SANDBOX_LANES = 8  # a sandboxed policy directory's episodes played at once by one worker
+MIN_LANES = 4  # a worker's start (0.4 s CPU) is worth a pool process for this many episodes
+
+
+def run_sandboxed_episodes(scenario: dict, policy_spec: str, seeds, allow_code, sandbox) -> list:
+    """``run_episode`` of each of ``seeds`` in the sandbox ``sandbox``, as a list: a policy
+    directory's episodes are played at once by one worker, in lockstep
+    (``eval.rollout.rollout_lanes``: one round trip per step for all of them, each episode the
+    same bit for bit); where that fails (``SandboxError``), each episode is played again alone,
+    so that a failure is its own episode's. Other policies play one episode at a time (a
+    ``module:callable`` or a baseline may share state between its copies)."""
+    from eval.policies import evaluation_config, policy_dir_of
+    from eval.rollout import rollout_lanes
+    from eval.sandbox import SandboxError, sandboxed_policy
+
+    seeds = list(seeds)
+    if len(seeds) == 1 or policy_dir_of(policy_spec) is None:
+        return [run_episode(scenario, policy_spec, s, allow_code, sandbox) for s in seeds]
+    commit = scenario.get("git_commit", "unknown")
+    config = evaluation_config(policy_spec, scenario["config"])
+    envs = [marl_sampling.make(scenario["env"], **config) for _ in seeds]
+    try:
+        policy = sandboxed_policy(policy_spec, scenario["env"], scenario["config"], sandbox,
+                                  allow_code, envs[0], episodes=len(seeds))  # fmt: skip
+        episodes = rollout_lanes(envs, policy, seeds)
+    except SandboxError:
+        episodes = None
+    finally:
+        for env in envs:
+            env.close()
+    if episodes is None:
+        return [run_episode(scenario, policy_spec, s, allow_code, sandbox) for s in seeds]
+    return [episode_record(scenario, config, ep, commit) for ep in episodes]
+
+
+def episode_record(scenario: dict, config: dict, ep, commit: str) -> dict:
+    """The stored dict of ``ep`` (an ``eval.rollout.Episode`` played under ``config``): its
+    metrics and subsampled curves, or a failed episode where a metric is not finite."""
+    from eval.metrics import episode_metrics
+    from marl_sampling.registry import spec
+
+    seed = ep.seed
     metrics = episode_metrics(scenario["env"], ep, config)
     bad = sorted(k for k, v in metrics.items() if not math.isfinite(v))
     if bad:
@@ -465,12 +510,31 @@ def _run_locked(
 
 
 def _run_local(payload, policy_spec, seeds, allow_code, sandbox, finished, workers=None):
+    """Each of ``seeds``' episodes to ``finished``: in this process or on a pool of
+    ``workers``; sandboxed, in groups of ``MIN_LANES`` to ``SANDBOX_LANES`` episodes per task
+    (``run_sandboxed_episodes``; as many as there are, if fewer), one worker each, and without a
+    pool for a single group (a submission's few episodes: one worker in all, the check's)."""
     if not seeds:
         return
     workers = workers or min(len(seeds), os.cpu_count() or 1)
+    if sandbox is None:
+        task, groups = run_episode, list(seeds)
+    else:  # groups of SANDBOX_LANES at most and MIN_LANES at least, unless fewer are left
+        count = max(
+            math.ceil(len(seeds) / SANDBOX_LANES), min(workers, math.ceil(len(seeds) / MIN_LANES))
+        )
+        size = math.ceil(len(seeds) / count)
+        task = run_sandboxed_episodes
+        groups = [seeds[i : i + size] for i in range(0, len(seeds), size)]
+        workers = min(workers, len(groups))  # one group: played here, by the check's worker
+
+    def done(result):
+        for ep in result if sandbox is not None else [result]:
+            finished(ep)
+
     if workers == 1:
-        for s in seeds:
-            finished(run_episode(payload, policy_spec, s, allow_code, sandbox))
+        for group in groups:
+            done(task(payload, policy_spec, group, allow_code, sandbox))
         return
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -480,10 +544,10 @@ def _run_local(payload, policy_spec, seeds, allow_code, sandbox, finished, worke
     pool = ProcessPoolExecutor(workers, initializer=pool_process, initargs=(os.getpid(),))
     with pool:
         futures = [
-            pool.submit(run_episode, payload, policy_spec, s, allow_code, sandbox) for s in seeds
+            pool.submit(task, payload, policy_spec, group, allow_code, sandbox) for group in groups
         ]
         for f in as_completed(futures):
-            finished(f.result())
+            done(f.result())
 
 
 def episode_alone(*args) -> dict:

@@ -4,8 +4,12 @@
 ``Policy`` interface (``reset``, ``act``, ``privileged``) but builds and runs the policy in a
 worker process, one per runner process and (spec, scenario, limits), reused from episode to
 episode (each ``reset`` rebuilds the policy inside the worker, so an episode sees the same fresh
-policy as an unsandboxed one; the worker's start, about 2 s of imports, is paid once, not per
-episode) and retired after ``EPISODES_PER_WORKER`` episodes, a failure, or the run's end.
+policy as an unsandboxed one) and retired after ``EPISODES_PER_WORKER`` episodes, a failure, or
+the run's end. The worker's start is paid once per worker and kept short: a policy directory's
+policy is built on its env's spaces alone (sent by the runner, ``_SpacesEnv``), so the worker
+imports neither ``marl_sampling`` nor numba (a baseline or ``module:callable`` policy gets the
+env itself, built in the worker); the runner does not wait for the worker's first answer until
+the episode's first ``reset``, so the worker starts while the runner resets its env.
 
 The worker is the interpreter in isolated mode (``python -I``: neither the working directory
 nor ``PYTHON*`` variables reach its import path, so a ``json.py`` or an ``eval/`` beside the
@@ -14,11 +18,18 @@ variable of the caller's but the ``MARL_SAMPLING_*`` and ``NUMBA_*`` ones and th
 mode's ``NUMERICS_VARIABLES``), a scratch folder as
 its working directory, and these limits (``Limits``):
 
-* ``RLIMIT_AS`` = ``memory_mb`` (address space, MiB), one BLAS / OpenMP thread, and
+* ``RLIMIT_AS`` = ``memory_mb`` (address space, MiB), one BLAS / OpenMP thread (numba keeps
+  the runner's thread count, on which it keys its cached parallel kernels), and
   ``RLIMIT_CPU`` = ``cpu_s`` CPU seconds per episode (the runner raises the soft limit by
-  ``cpu_s`` at each episode's start; the kernel stops the worker past it);
+  ``cpu_s`` for each episode a reset starts; the kernel stops the worker past it);
 * ``startup_s`` to build the policy (imports included) and ``act_s`` for each ``reset`` or
-  ``act`` answer, measured by the runner, which kills the worker past it.
+  ``act`` answer (times the lanes, below), measured by the runner, which kills the worker past
+  it.
+
+Lanes: ``reset_lanes(seeds)`` starts one episode per seed at once, each with its own freshly
+built policy, and ``act_lanes({lane: observations})`` answers every lane still playing in one
+round trip (``eval.rollout.rollout_lanes``; ``reset`` and ``act`` are the one-lane case), so a
+run of many short episodes pays one round trip per step, not one per episode and step.
 
 Isolation (``Limits.isolation``): where Debian's ``bubblewrap`` (``bwrap``) can make its
 namespaces, the worker runs inside it (``"auto"``, the default; ``"bwrap"`` refuses to run
@@ -28,16 +39,19 @@ no capabilities, a read-only view of the system libraries, the interpreter, this
 the submission, and one writable scratch folder (``/tmp``, a tmpfs of ``SCRATCH_MB``); nothing
 else of the machine's files is visible. Without it (``"process"``, or ``"auto"`` where bwrap is
 missing, which prints ``NOT_A_BOUNDARY`` once) the worker is a plain process in its own process
-group (killed as a group, and with the runner: ``PR_SET_PDEATHSIG``): limits, not a boundary;
-it can read the user's files and use the network.
+group (killed as a group, and with the runner: ``PR_SET_PDEATHSIG``), and every process it
+starts inherits a mark in its environment (``MARK_VARIABLE``, a random value per worker) by which
+``close`` also kills those that left the group (a ``setsid`` daemon); limits, not a boundary: it
+can read the user's files and use the network, and a process that drops the mark (an ``exec``
+with another environment) outlives it.
 
 Runner and worker speak one JSON object per line (strict JSON, no pickling in either direction:
 unpickling what a worker sends would let it run code in the runner); the worker's own stdout is
 sent to its stderr (discarded) so that prints cannot break the protocol; an answer longer than
-``MAX_MESSAGE_BYTES`` is refused. Observations travel as JSON numbers, which hold float32 values
-exactly, so a sandboxed episode equals the same policy's episode in the runner's process, bit
-for bit. The runner checks every action (the agents asked for, the action space's shape, finite
-values) before the env sees it.
+``MAX_MESSAGE_BYTES`` is refused. Observations travel as their bytes (base64 with dtype and
+shape, ``_encode_array``), exact, so a sandboxed episode equals the same policy's episode in the
+runner's process, bit for bit; actions come back as JSON numbers. The runner checks every
+action (the agents asked for, the action space's shape, finite values) before the env sees it.
 
 A crash, a limit, a timeout or a bad action raises ``SandboxError``: its ``category`` (one of
 ``CATEGORIES``, the only words of a failure the runner stores and a board publishes) and its
@@ -47,6 +61,7 @@ A crash, a limit, a timeout or a bad action raises ``SandboxError``: its ``categ
 from __future__ import annotations
 
 import atexit
+import base64
 import functools
 import json
 import math
@@ -59,6 +74,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import uuid
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,6 +88,7 @@ MAX_MEMORY_MB = 1 << 20  # 1 TiB
 MAX_CPU_S = 7 * 86400
 MAX_WAIT_S = 86400.0
 SCRATCH_MB = 64
+MARK_VARIABLE = "MARL_SAMPLING_SANDBOX_MARK"
 EPISODES_PER_WORKER = 64
 NOT_A_BOUNDARY = (
     "warning: bubblewrap (bwrap) is not usable here: the policy runs in a process sandbox, which "
@@ -173,10 +190,46 @@ def isolation_mode(limits: Limits) -> str:
     return "process"
 
 
+def _encode_array(value) -> list:
+    """``[dtype, shape, base64 of the bytes]`` of an array: exact, and some 20x faster to
+    write and read than a list of JSON numbers (``_decode_array`` is its inverse)."""
+    a = np.ascontiguousarray(value)
+    return [a.dtype.str, list(a.shape), base64.b64encode(a.tobytes()).decode("ascii")]
+
+
+def _decode_array(encoded) -> np.ndarray:
+    dtype, shape, data = encoded
+    return np.frombuffer(base64.b64decode(data), dtype=np.dtype(dtype)).reshape(shape)
+
+
 def _encode_obs(obs):
     if isinstance(obs, dict):
-        return {k: np.asarray(v).tolist() for k, v in obs.items()}
-    return np.asarray(obs).tolist()
+        return {k: _encode_array(v) for k, v in obs.items()}
+    return _encode_array(obs)
+
+
+def _describe_box(space) -> dict | None:
+    """A ``gymnasium.spaces.Box`` as JSON (``_box`` rebuilds it), else None."""
+    from gymnasium.spaces import Box
+
+    if type(space) is not Box:
+        return None
+    return {"low": _encode_array(space.low), "high": _encode_array(space.high)}
+
+
+def _describe_spaces(env, env_id: str) -> dict | None:
+    """The agents and Box spaces of ``env`` as JSON, for the worker's stand-in env
+    (``_SpacesEnv``); None where a space is not a Box."""
+    if hasattr(env, "possible_agents"):
+        agents = list(env.possible_agents)
+        obs = [_describe_box(env.observation_space(a)) for a in agents]
+        act = [_describe_box(env.action_space(a)) for a in agents]
+    else:
+        agents = None
+        obs, act = [_describe_box(env.observation_space)], [_describe_box(env.action_space)]
+    if any(box is None for box in obs + act):
+        return None
+    return {"name": env_id, "agents": agents, "obs": obs, "act": act}
 
 
 def die_with_parent(parent: int | None = None) -> None:
@@ -225,8 +278,13 @@ def _child_environment(home: str) -> dict:
     # the numerics the caller computes in (marl_sampling._numerics), so the child's episodes
     # are the caller's
     env.update((k, os.environ[k]) for k in NUMERICS_VARIABLES if k in os.environ)
-    for key in ("OMP", "OPENBLAS", "MKL", "NUMBA"):
+    for key in ("OMP", "OPENBLAS", "MKL"):
         env[f"{key}_NUM_THREADS"] = "1"
+    # numba keys its cached parallel kernels on the thread count: the caller's, so that the
+    # worker loads them from the cache (with one thread it would compile them, for seconds)
+    numba = sys.modules.get("numba")
+    if numba is not None and "NUMBA_NUM_THREADS" not in env:
+        env["NUMBA_NUM_THREADS"] = str(numba.config.NUMBA_NUM_THREADS)
     env["MALLOC_ARENA_MAX"] = "2"
     env["MARL_SAMPLING_QUIET"] = "1"
     return env
@@ -274,20 +332,15 @@ def _cpu_seconds(pid: int) -> float:
 class SandboxedPolicy:
     """A policy SPEC run in a limited worker process; see the module docstring."""
 
-    def __init__(self, spec: str, env_id: str, config: dict, limits: Limits, allow_code=False):
+    def __init__(
+        self, spec: str, env_id: str, config: dict, limits: Limits, allow_code=False, env=None
+    ):
         import marl_sampling
-        from eval.policies import policy_dir_of
+        from eval.policies import env_id_of, policy_dir_of
 
         self.spec, self.limits, self.owner = spec, limits, os.getpid()
         self.episodes, self.broken, self._python = 0, False, None
         mode = isolation_mode(limits)
-        env = marl_sampling.make(env_id, **config)
-        self.multi = hasattr(env, "possible_agents")
-        if self.multi:
-            self.act_space = {a: env.action_space(a) for a in env.possible_agents}
-        else:
-            self.act_space = env.action_space
-        env.close()
         read_only = [str(ROOT), sys.prefix, sys.base_prefix]
         read_only.append(os.path.dirname(os.path.realpath(sys.executable)))
         extra = []
@@ -312,6 +365,10 @@ class SandboxedPolicy:
         if numba_cache:
             child_env["NUMBA_CACHE_DIR"] = numba_cache
         self.mode = mode
+        # every process of this worker inherits the mark; close() kills those that left its
+        # process group (a new session) in the process sandbox
+        self.mark = f"{MARK_VARIABLE}={uuid.uuid4().hex}"
+        child_env[MARK_VARIABLE] = self.mark.partition("=")[2]
         self.proc = subprocess.Popen(
             [*prefix, sys.executable, "-I", "-c", _BOOT, str(ROOT), *extra],
             stdin=subprocess.PIPE,
@@ -324,23 +381,60 @@ class SandboxedPolicy:
         )
         os.set_blocking(self.proc.stdin.fileno(), False)
         self._buf = b""
+        try:  # while the worker starts: the env's spaces (the caller's env, or one built here)
+            own = env is None
+            if own:
+                env = marl_sampling.make(env_id, **config)
+            self.multi = hasattr(env, "possible_agents")
+            if self.multi:
+                self.act_space = {a: env.action_space(a) for a in env.possible_agents}
+            else:
+                self.act_space = env.action_space
+            spaces = None
+            if directory is not None:  # the worker builds the policy on the spaces alone
+                spaces = _describe_spaces(env, env_id_of(env))
+            if own:
+                env.close()
+        except BaseException:
+            self.close()
+            raise
         hello = {"spec": spec, "env": env_id, "config": config, "allow_code": bool(allow_code)}
-        answer = self._call(hello, limits.startup_s, "building the policy")
-        self.privileged = bool(answer.get("privileged", False))
+        hello["spaces"] = spaces
+        self._started = None  # the worker's first answer, awaited at the first use
+        self._startup_deadline = time.monotonic() + limits.startup_s
+        self._send(hello, self._startup_deadline, limits.startup_s, "building the policy")
 
-    def usable(self) -> bool:
-        """Whether this worker can play another episode (alive, no failure, episodes left)."""
+    def _await_start(self) -> dict:
+        """The worker's answer to the hello (its policy built): waited for at the first call,
+        so that the worker's start overlaps the caller's own work (the env's first reset)."""
+        if self._started is None:
+            self._started = self._receive(self._startup_deadline, self.limits.startup_s,
+                                          "building the policy")  # fmt: skip
+        return self._started
+
+    @property
+    def privileged(self) -> bool:
+        return bool(self._await_start().get("privileged", False))
+
+    def usable(self, episodes: int = 1) -> bool:
+        """Whether this worker can play ``episodes`` more (alive, no failure, episodes left)."""
         alive = self.proc.poll() is None and not self.broken
-        return alive and self.episodes < EPISODES_PER_WORKER
+        return alive and self.episodes + episodes <= EPISODES_PER_WORKER
 
     def _fail(self, category: str, detail: str):
         self.close()
         raise SandboxError(category, detail)
 
     def _call(self, message: dict, timeout: float, what: str) -> dict:
+        self._await_start()
+        deadline = time.monotonic() + timeout
+        self._send(message, deadline, timeout, what)
+        return self._receive(deadline, timeout, what)
+
+    def _send(self, message: dict, deadline: float, timeout: float, what: str) -> None:
+        """Write ``message`` as one JSON line by ``deadline`` (``timeout`` s from the start)."""
         if self.proc.poll() is not None:
             self._fail(*self._exit_reason(f"before {what}"))
-        deadline = time.monotonic() + timeout
         data = memoryview(json.dumps(message, allow_nan=False).encode() + b"\n")
         out = self.proc.stdin.fileno()  # non-blocking: a child that stops reading cannot stall us
         while data:
@@ -355,6 +449,9 @@ class SandboxedPolicy:
                 continue
             except OSError:
                 self._fail(*self._exit_reason(what))
+
+    def _receive(self, deadline: float, timeout: float, what: str) -> dict:
+        """The worker's next answer, read by ``deadline``, checked (``SandboxError`` if not ok)."""
         fd = self.proc.stdout.fileno()
         while b"\n" not in self._buf:
             left = deadline - time.monotonic()
@@ -415,7 +512,7 @@ class SandboxedPolicy:
             self._python = pid
         return self._python
 
-    def _start_episode_cpu_budget(self):
+    def _start_episode_cpu_budget(self, episodes: int):
         import resource
 
         pid = self._python_pid()
@@ -424,21 +521,39 @@ class SandboxedPolicy:
         try:
             soft, hard = resource.prlimit(pid, resource.RLIMIT_CPU)
             used = math.ceil(_cpu_seconds(pid))
-            resource.prlimit(pid, resource.RLIMIT_CPU, (min(used + self.limits.cpu_s, hard), hard))
+            budget = used + self.limits.cpu_s * episodes
+            resource.prlimit(pid, resource.RLIMIT_CPU, (min(budget, hard), hard))
         except (OSError, ValueError):
             pass  # the worker is gone: the next call says how
 
     def reset(self, seed=None):
-        self._start_episode_cpu_budget()
-        self.episodes += 1
-        self._call({"op": "reset", "seed": seed}, self.limits.act_s, "in reset")
+        self.reset_lanes([seed])
 
     def act(self, observations):
-        answer = self._call(
-            {"op": "act", "obs": _encode_obs(observations)}, self.limits.act_s, "in act"
-        )
+        return self.act_lanes({0: observations})[0]
+
+    def reset_lanes(self, seeds: list) -> None:
+        """Start ``len(seeds)`` episodes at once, each with a freshly built policy: lane ``i``
+        plays ``seeds[i]`` (``cpu_s`` per episode, ``act_s`` per policy's answer)."""
+        self._await_start()
+        self._start_episode_cpu_budget(len(seeds))
+        self.episodes += len(seeds)
+        self.lanes = len(seeds)
+        message = {"op": "reset", "seeds": list(seeds)}
+        self._call(message, self.limits.act_s * len(seeds), "in reset")
+
+    def act_lanes(self, observations: dict) -> dict:
+        """``{lane: action}`` for ``{lane: observations}`` (the lanes still playing), in one
+        round trip; every action checked (``SandboxError`` "bad action")."""
+        lanes = sorted(observations)
+        message = {"op": "act", "obs": [[i, _encode_obs(observations[i])] for i in lanes]}
+        answer = self._call(message, self.limits.act_s * len(lanes), "in act")
         try:
-            return self._check_action(answer.get("action"), observations)
+            actions = answer.get("actions")
+            if not isinstance(actions, list) or len(actions) != len(lanes):
+                got = len(actions) if isinstance(actions, list) else type(actions).__name__
+                raise SandboxError("bad action", f"needs {len(lanes)} lanes' actions, got {got}")
+            return {i: self._check_action(a, observations[i]) for i, a in zip(lanes, actions)}
         except SandboxError:
             self.close()
             raise
@@ -464,6 +579,8 @@ class SandboxedPolicy:
         except (ProcessLookupError, PermissionError):
             pass
         self.proc.wait()
+        if self.mode == "process":
+            _kill_marked(self.mark)
         for stream in (self.proc.stdin, self.proc.stdout):
             try:
                 stream.close()
@@ -473,19 +590,54 @@ class SandboxedPolicy:
             shutil.rmtree(self.scratch, ignore_errors=True)
 
 
+def _marked_processes(mark: str) -> list[int]:
+    """Pids of the processes whose environment holds ``mark`` (``NAME=value``)."""
+    needle = mark.encode() + b"\0"
+    found = []
+    for entry in os.scandir("/proc"):
+        if entry.name.isdigit():
+            try:
+                with open(f"/proc/{entry.name}/environ", "rb") as f:
+                    if needle in f.read():
+                        found.append(int(entry.name))
+            except OSError:  # gone, or not ours
+                continue
+    return found
+
+
+def _kill_marked(mark: str, rounds: int = 100) -> None:
+    """SIGKILL every process that holds ``mark`` until none is left (a process forking while
+    it is killed leaves children: another round), at most ``rounds`` rounds."""
+    if not os.path.isdir("/proc"):
+        return
+    for _ in range(rounds):
+        pids = _marked_processes(mark)
+        if not pids:
+            return
+        for pid in pids:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+        time.sleep(0.01)
+
+
 _WORKERS: dict = {}
 
 
-def sandboxed_policy(spec, env_id, config, limits, allow_code=False) -> SandboxedPolicy:
-    """This process's worker for (spec, env, config, limits), started if there is none that can
-    play another episode (see the module docstring)."""
+def sandboxed_policy(spec, env_id, config, limits, allow_code=False, env=None, episodes=1):
+    """This process's worker (a ``SandboxedPolicy``) for (spec, env, config, limits), started if
+    there is none that can play ``episodes`` more (see the module docstring); ``env``: the
+    caller's env of (env_id, config), whose spaces a new worker takes (else it builds one)."""
+    if not 1 <= episodes <= EPISODES_PER_WORKER:
+        raise ValueError(f"episodes must be 1 to {EPISODES_PER_WORKER}, got {episodes}")
     key = (os.getpid(), spec, env_id, json.dumps(config, sort_keys=True), limits, bool(allow_code))
     worker = _WORKERS.pop(key, None)
-    if worker is not None and not worker.usable():
+    if worker is not None and not worker.usable(episodes):
         worker.close()
         worker = None
     if worker is None:
-        worker = SandboxedPolicy(spec, env_id, config, limits, allow_code)
+        worker = SandboxedPolicy(spec, env_id, config, limits, allow_code, env)
     _WORKERS[key] = worker
     return worker
 
@@ -511,6 +663,38 @@ def _as_action(value, space, what):
     return a.astype(space.dtype)
 
 
+class _SpacesEnv:
+    """What a policy directory's policy reads of its env (``eval.policies.load_policy_dir``):
+    ``metadata["name"]``, the agents (``possible_agents`` of a ParallelEnv) and their Box
+    spaces, rebuilt from ``_describe_spaces``. The worker builds such a policy on this rather
+    than on the env itself, whose import and numba kernels take seconds to load."""
+
+    def __init__(self, description: dict):
+        from gymnasium.spaces import Box
+
+        def box(d):
+            low, high = _decode_array(d["low"]), _decode_array(d["high"])
+            return Box(low, high, dtype=low.dtype)
+
+        self.metadata = {"name": description["name"]}
+        obs, act = [box(d) for d in description["obs"]], [box(d) for d in description["act"]]
+        agents = description["agents"]
+        if agents is None:  # a Gymnasium env: spaces as attributes
+            self.observation_space, self.action_space = obs[0], act[0]
+        else:
+            self.possible_agents = list(agents)
+            self._spaces = {a: (o, s) for a, o, s in zip(agents, obs, act)}
+
+    def observation_space(self, agent):
+        return self._spaces[agent][0]
+
+    def action_space(self, agent):
+        return self._spaces[agent][1]
+
+    def close(self):
+        pass
+
+
 def _worker() -> None:
     """The worker: build the policy, then answer reset / act requests until stdin closes (each
     reset after the first builds the policy afresh)."""
@@ -523,11 +707,15 @@ def _worker() -> None:
         out.flush()
 
     try:
-        import marl_sampling
         from eval.policies import make_policy
 
         hello = json.loads(sys.stdin.readline())
-        env = marl_sampling.make(hello["env"], **hello["config"])
+        if hello.get("spaces") is not None:  # a policy directory: its env's spaces suffice
+            env = _SpacesEnv(hello["spaces"])
+        else:
+            import marl_sampling
+
+            env = marl_sampling.make(hello["env"], **hello["config"])
 
         def build():
             return make_policy(hello["spec"], env, allow_code=hello["allow_code"])
@@ -540,21 +728,30 @@ def _worker() -> None:
             else env.observation_space
         )
         send({"ok": True, "privileged": bool(getattr(policy, "privileged", False))})
+        lanes = [policy]  # the policy of each lane (one episode each) of the last reset
         for line in sys.stdin:
             msg = json.loads(line)
             if msg["op"] == "reset":
-                if not fresh:
-                    policy = build()
-                fresh = False
-                policy.reset(msg["seed"])
+                lanes = []
+                for seed in msg["seeds"]:
+                    if not fresh:
+                        policy = build()
+                    fresh = False
+                    policy.reset(seed)
+                    lanes.append(policy)
                 send({"ok": True})
                 continue
-            if multi:
-                obs = {a: np.asarray(v, spaces[a].dtype) for a, v in msg["obs"].items()}
-                action = {a: np.asarray(v).tolist() for a, v in policy.act(obs).items()}
-            else:
-                action = np.asarray(policy.act(np.asarray(msg["obs"], spaces.dtype))).tolist()
-            send({"ok": True, "action": action})
+            actions = []
+            for lane, encoded in msg["obs"]:
+                if multi:
+                    obs = {a: _decode_array(v).astype(spaces[a].dtype, copy=False)
+                           for a, v in encoded.items()}  # fmt: skip
+                    act = lanes[lane].act(obs)
+                    actions.append({a: np.asarray(v).tolist() for a, v in act.items()})
+                else:
+                    obs = _decode_array(encoded).astype(spaces.dtype, copy=False)
+                    actions.append(np.asarray(lanes[lane].act(obs)).tolist())
+            send({"ok": True, "actions": actions})
     except BaseException as err:  # noqa: BLE001 - every failure goes back as a reason
         send(
             {

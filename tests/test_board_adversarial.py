@@ -242,9 +242,9 @@ def test_a_forked_process_dies_with_the_sandbox(tmp_path, monkeypatch, mode):
 
 
 @pytest.mark.slow  # a sandbox or a submission: seconds
-@pytest.mark.skipif(bwrap() is None, reason="no bubblewrap")
-def test_a_new_session_forked_twice_dies_with_the_bwrap_sandbox(tmp_path, monkeypatch):
-    assert processes_left_by(tmp_path, monkeypatch, "session_forker", "bwrap") == []
+@pytest.mark.parametrize("mode", MODES)
+def test_a_new_session_forked_twice_dies_with_the_sandbox(tmp_path, monkeypatch, mode):
+    assert processes_left_by(tmp_path, monkeypatch, "session_forker", mode) == []
 
 
 def test_the_process_sandbox_warns_and_require_isolation_refuses_without_bwrap(
@@ -447,6 +447,7 @@ def alive(pid: int) -> bool:
 def test_nothing_is_left_after_the_runner_is_killed(tmp_path):
     cmd = [sys.executable, "-m", "eval.run", "--scenario", SMOKE, "--policy", "random"]
     cmd += ["--out", str(tmp_path / "r.json"), "--workers", "2", "--sandbox", "--quiet"]
+    cmd += ["--episodes", "8"]  # two groups of episodes, so a pool (a group of two: no pool)
     runner = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120
