@@ -198,6 +198,7 @@ def record(path, name: str, rows, seconds: float, command: str) -> None:
         entry[label] = {"value": float(value), **stamp}
     write_atomic(path, data)
 
+
 def perf_sandbox(seconds: float) -> list[tuple[str, float]]:
     from eval.perf_sandbox import perf_sandbox as run
 
