@@ -472,7 +472,7 @@ def test_the_time_only_kernel_steps_as_the_general_one(task):
     live = np.ones(3, bool)
     for _ in range(40):
         act = rng.uniform(-0.2, 0.2, (3, 4))
-        a.step(live, act)
-        b.step(live, act)
-        for name in ("state", "obs", "reward", "event", "wind_cm", "forces", "memo", "k"):
+        a.advance(live, act)
+        b.advance(live, act)
+        for name in ("x", "obs", "reward", "event", "wind_cm", "forces", "memo", "k"):
             assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 
+import gymnasium
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
@@ -12,7 +13,7 @@ from pettingzoo.utils import parallel_to_aec, wrappers
 
 from marl_sampling._extras import needs_extra
 from marl_sampling._validation import renamed_keywords, reset_options, seed_value
-from marl_sampling.envs.task import held_step
+from marl_sampling.envs.task import held_step, task_spaces
 
 
 def documented(cls):
@@ -145,6 +146,42 @@ def action_rows(actions, agents, size: int) -> np.ndarray:
     if not finite.all():
         bad = agents[int(np.argmin(finite))]
         raise ValueError(f"action of {bad!r} is not finite: {actions[bad]}")
+    return a
+
+
+def _real_array(actions, what: str) -> np.ndarray:
+    """float64 of an array of real numbers (integers or floats, not bools, complex numbers or
+    strings: their conversion would drop or invent values); ``ValueError`` otherwise."""
+    try:
+        a = np.asarray(actions)
+        if a.dtype.kind == "O":  # Python objects: only if each is a real number
+            a = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be real numbers, got {actions!r}") from None
+    if a.dtype.kind not in "fiu":
+        raise ValueError(f"{what} must be real numbers, got dtype {a.dtype}: {actions!r}")
+    return a.astype(np.float64)
+
+
+def check_action(action, dim: int) -> np.ndarray:
+    """The (1, dim) float64 action of a single-agent env (``check_copy_actions`` with one
+    copy): ``ValueError`` for a wrong shape, a non-real dtype, NaN or inf."""
+    a = _real_array(action, f"action ({dim} real numbers)")
+    if a.shape != (dim,):
+        raise ValueError(f"action must have shape ({dim},), got {a.shape}")
+    return check_copy_actions(a[None], 1, dim)
+
+
+def check_copy_actions(actions, n: int, dim: int) -> np.ndarray:
+    """The (n, dim) float64 actions of n copies; ``ValueError`` naming the first bad copy (a
+    wrong shape, a non-number, NaN or inf), before anything is stepped."""
+    a = _real_array(actions, f"actions ({n}, {dim})")
+    if a.shape != (n, dim):
+        raise ValueError(f"actions must have shape ({n}, {dim}), got {a.shape}")
+    ok = np.isfinite(a).all(axis=1)
+    if not ok.all():
+        i = int(np.argmin(ok))
+        raise ValueError(f"action of copy {i} must be finite, got {a[i]}")
     return a
 
 
@@ -387,3 +424,89 @@ class TaskParallelEnv(TeamParallelEnv):
 
     def state(self) -> np.ndarray:
         return self.task.state()[0]
+
+
+def copy_info(infos: dict, i: int = 0, n: int = 0) -> dict:
+    """Agent n of copy i's info dict from a task's infos ({key: (B, N, ...) array, or a dict
+    of them}): Python bools, ints, floats and objects, arrays (copies) for the entries with
+    more axes."""
+    out = {}
+    for key, v in infos.items():
+        if isinstance(v, dict):
+            out[key] = copy_info(v, i, n)
+            continue
+        x = v[i, n] if v.ndim > 1 else v[i]
+        out[key] = x.copy() if isinstance(x, np.ndarray) else x.item() if hasattr(x, "item") else x
+    return out
+
+
+class TaskGymEnv(gymnasium.Env):
+    """The Gymnasium adapter of a one-agent batched task (``envs.task.BatchedTask`` with
+    ``possible_agents`` of one) with one copy: ``reset(seed, options)`` and ``step(action)``
+    with the action checked (``vector.check_action``: a wrong shape, a non-real dtype, NaN or
+    inf raise ``ValueError``), infos as dicts of Python values (plus the task's
+    ``reset_infos()`` at a reset), rendering of the subclass's ``draw`` through matplotlib.
+
+    A subclass sets ``metadata``, ``config_class``, ``task_class`` (built as
+    ``task_class(cfg, 1)``; or overrides ``make_task``), ``render_figsize``, ``render_panels``
+    and ``draw(*axes)``, which reads copy 0 of ``self.task``. Each ``step`` is one decision of
+    the task (``envs.task.held_step``), so the env and the vector env's copies run the same
+    code.
+    """
+
+    config_class: type = None
+    task_class: type = None
+    render_figsize = (5, 5)
+    render_panels = 1
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        documented(cls)  # help(env) shows the env module's tables
+
+    def __init__(self, config=None, render_mode=None, **overrides):
+        self.cfg = build_config(self.config_class, config, **overrides)
+        self.render_mode = check_render_mode(self.metadata, render_mode)
+        self.task = self.make_task()
+        self.observation_space, self.action_space = task_spaces(self.task)
+        self.observation_layout = dict(self.task.observation_layout)
+        self._done = True
+        self._started = False
+        self._fig = None
+
+    def make_task(self):
+        """The task of this env's one copy (``task_class(cfg, 1)``)."""
+        return self.task_class(self.cfg, 1)
+
+    def reset(self, seed=None, options=None):
+        seed = check_reset(seed, options)
+        super().reset(seed=seed)
+        task = self.task
+        task.reset_copy(0, seed)
+        self._done = False
+        self._started = True
+        info = copy_info(task.infos())
+        more = getattr(task, "reset_infos", None)
+        if more is not None:
+            info.update(copy_info(more()))
+        if self.render_mode == "human":
+            self.render()
+        return task.observations()[0, 0], info
+
+    def step(self, action):
+        check_can_step(self._started, self._done)
+        a = check_action(action, self.task.act_dim)[:, None, :]
+        rewards, terminated, truncated, obs, infos = held_step(self.task, a)
+        term, trunc = bool(terminated[0, 0]), bool(truncated[0, 0])
+        self._done = term or trunc
+        if self.render_mode == "human":
+            self.render()
+        return obs[0, 0], float(rewards[0, 0]), term, trunc, copy_info(infos)
+
+    def render(self):
+        return render_figure(self, self.draw, self.render_figsize, panels=self.render_panels)
+
+    def draw(self, *axes) -> None:
+        raise NotImplementedError
+
+    def close(self):
+        close_figure(self)

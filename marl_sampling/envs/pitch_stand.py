@@ -78,9 +78,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import gymnasium
 import numpy as np
-from gymnasium import spaces
 
 from marl_sampling._validation import (
     MAX_RK4_STEP,
@@ -97,16 +95,8 @@ from marl_sampling._validation import (
     range_pair,
 )
 from marl_sampling.dynamics.pitch_stand import PitchStandParams, rk4_step, rotor_inflows
-from marl_sampling.envs._common import (
-    build_config,
-    check_can_step,
-    check_reset,
-    close_figure,
-    documented,
-    render_figure,
-    spawn_streams,
-)
-from marl_sampling.envs.vector import BatchVectorEnv, check_action
+from marl_sampling.envs._common import TaskGymEnv, spawn_streams
+from marl_sampling.envs.vector import BatchVectorEnv
 from marl_sampling.estimation.wind_estimator import WIND_ESTIMATES, WindSpeedFilter
 
 ENV_ID = "pitch_stand_v0"
@@ -232,20 +222,31 @@ OBS_DIM = len(OBSERVATION_LAYOUT)
 
 
 class PitchStandBatch:
-    """B copies of ``pitch_stand_v0`` on arrays: the one implementation of its reset and step,
-    used by ``raw_env`` (B = 1) and ``vector_env`` (B copies).
+    """B copies of ``pitch_stand_v0`` on arrays: its task (``envs.task.BatchedTask``, one agent),
+    the one implementation of its reset and step, used by ``raw_env`` (B = 1) and
+    ``vector_env`` (B copies).
 
     The dynamics of every stepped copy advance in one batched call of
     ``dynamics.pitch_stand.rk4_step``; each copy keeps its own generators and Bayes filter (the
-    per-copy readings and filter updates are a loop over the stepped copies).
+    per-copy readings and filter updates are a loop over the stepped copies). Row i of the
+    arrays is copy i: ``x`` (B, 2) the true [theta, theta_dot] (rad, rad/s), ``speeds`` the
+    rotor speeds applied last (rad/s), ``target``, ``wind``, ``wind_est``, ``t`` (steps),
+    ``obs``, ``reward``, ``crashed``; ``state()`` is ``x`` as float32.
     """
+
+    possible_agents = ["agent_0"]
+    observation_layout = OBSERVATION_LAYOUT
+    obs_dim = OBS_DIM
+    act_dim = 2
+    state_dim = 2
+    obs_bound = np.inf
 
     def __init__(self, cfg: PitchStandConfig, n: int):
         self.cfg = cfg
-        self.n = n
+        self.num_envs = n
         self.filters = [self._new_filter() for _ in range(n)]
         self.rngs = [None] * n
-        self.state = np.zeros((n, 2))
+        self.x = np.zeros((n, 2))
         self.speeds = np.zeros((n, 2))
         self.target = np.zeros(n)
         self.wind = np.zeros(n)
@@ -254,6 +255,8 @@ class PitchStandBatch:
         self.obs = np.zeros((n, OBS_DIM), np.float32)
         self.reward = np.zeros(n)
         self.crashed = np.zeros(n, bool)
+        self.active = np.zeros((n, 1), bool)
+        self._all = np.arange(n)
 
     def _new_filter(self) -> WindSpeedFilter:
         c = self.cfg
@@ -272,11 +275,12 @@ class PitchStandBatch:
         task = self.rngs[i]["task"]
         self.target[i] = float(task.uniform(*c.target_range))
         self.wind[i] = float(task.uniform(*c.wind_range))
-        self.state[i] = (task.uniform(*c.initial_angle_range), 0.0)
+        self.x[i] = (task.uniform(*c.initial_angle_range), 0.0)
         self.speeds[i] = c.nominal_speed
         self.t[i] = 0
         self.reward[i] = 0.0
         self.crashed[i] = False
+        self.active[i] = True
         self.filters[i].reset()
         self._measure(i)
 
@@ -293,27 +297,28 @@ class PitchStandBatch:
         else:
             self.wind_est[i] = 0.0
         noise = sensor.standard_normal(2) * (c.angle_noise, c.rate_noise)
-        theta, rate = self.state[i] + noise
+        theta, rate = self.x[i] + noise
         o, lay = self.obs[i], OBSERVATION_LAYOUT
         o[lay["theta"]] = theta / math.pi
         o[lay["theta_dot"]] = rate / c.rate_scale
         o[lay["target"]] = self.target[i] / math.pi
         o[lay["wind_speed"]] = self.wind_est[i] / c.wind_scale
 
-    def step(self, live, actions) -> None:
-        """Step the copies with live (B,) bool under actions (B, 2) float64 (finite: see
-        ``vector.check_copy_actions``); the others keep their arrays."""
+    def step(self, actions, live=None) -> tuple:
+        """Step the copies of the (B,) bool mask ``live`` (None: all) under actions (B, 1, 2)
+        float64 (finite: ``_common.check_copy_actions``); the others keep their arrays. Returns
+        rewards (B, 1), terminated (a stop hit) and truncated (the horizon) (B, 1)."""
         c = self.cfg
-        idx = np.flatnonzero(live)
-        a = np.clip(actions[idx], -1.0, 1.0)  # the documented clipping
+        idx = self._all if live is None else np.flatnonzero(live)
+        a = np.clip(actions[idx, 0], -1.0, 1.0)  # the documented clipping
         speeds = c.nominal_speed + c.speed_span * a
         self.speeds[idx] = speeds
         h = c.dt / c.substeps
-        x = self.state[idx]
+        x = self.x[idx]
         wind = self.wind[idx]
         for _ in range(c.substeps):
             x = rk4_step(x, speeds, wind, h, c.params)
-        self.state[idx] = x
+        self.x[idx] = x
         self.t[idx] += 1
         for i in idx:
             self._measure(int(i))
@@ -323,20 +328,21 @@ class PitchStandBatch:
         reward = -c.tracking_weight * err * err - c.effort_weight * 0.5 * (a * a).sum(axis=1)
         self.reward[idx] = np.where(crashed, reward - c.crash_cost, reward)
         self.crashed[idx] = crashed
+        terminated = self.crashed.copy()
+        truncated = (self.t >= c.horizon) & ~terminated
+        self.active[idx, 0] = ~(terminated[idx] | truncated[idx])
+        return self.reward[:, None].copy(), terminated[:, None], truncated[:, None]
 
-    def terminated(self) -> np.ndarray:
-        """(B,) bool: the copies whose stand hit a stop."""
-        return self.crashed.copy()
+    def observations(self) -> np.ndarray:
+        return self.obs[:, None].copy()
 
-    def truncated(self, terminated) -> np.ndarray:
-        return (self.t >= self.cfg.horizon) & ~terminated
-
-    def infos(self, terminated=None) -> dict:
-        """The infos of every copy as arrays (keys as the single env's info)."""
-        theta = self.state[:, 0].copy()
-        return {
+    def infos(self) -> dict:
+        """The infos of every copy as (B, 1) arrays (``rotor_speeds`` (B, 1, 2)), the module
+        docstring's keys."""
+        theta = self.x[:, 0].copy()
+        infos = {
             "theta": theta,
-            "theta_dot": self.state[:, 1].copy(),
+            "theta_dot": self.x[:, 1].copy(),
             "target": self.target.copy(),
             "wind_speed": self.wind.copy(),
             "wind_estimate": self.wind_est.copy(),
@@ -344,74 +350,29 @@ class PitchStandBatch:
             "error": theta - self.target,
             "crashed": np.abs(theta) >= self.cfg.angle_limit,
         }
+        return {k: v[:, None] for k, v in infos.items()}
+
+    def state(self) -> np.ndarray:
+        """(B, 2) float32: each copy's true [theta, theta_dot]."""
+        return self.x.astype(np.float32)
 
 
-@documented  # help(env) shows the module's tables
-class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention of this package
-    """The ``pitch_stand_v0`` Gymnasium env; see the module docstring."""
+class raw_env(TaskGymEnv):  # noqa: N801 - PettingZoo-style module convention of this package
+    """The ``pitch_stand_v0`` Gymnasium env (``PitchStandBatch`` with one copy); see the module
+    docstring."""
 
     metadata = {"name": ENV_ID, "render_modes": ["rgb_array", "human"], "render_fps": 50}
     config_class = PitchStandConfig
-
-    def __init__(self, config: PitchStandConfig | None = None, render_mode=None, **overrides):
-        self.cfg = build_config(PitchStandConfig, config, **overrides)
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
-        self.render_mode = render_mode
-        self.observation_layout = dict(OBSERVATION_LAYOUT)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self._b = PitchStandBatch(self.cfg, 1)
-        self._live = np.ones(1, bool)
-        self._fig = None
-        self._done = True
-        self._started = False
-
-    # ------------------------------------------------------------------ episode
-    def reset(self, seed=None, options=None):
-        seed = check_reset(seed, options)
-        super().reset(seed=seed)
-        self._b.reset_copy(0, seed)
-        self._done = False
-        self._started = True
-        return self._b.obs[0].copy(), self._info()
-
-    def step(self, action):
-        check_can_step(self._started, self._done)
-        b = self._b
-        b.step(self._live, check_action(action, 2))
-        crashed = bool(b.crashed[0])
-        truncated = bool(b.truncated(b.crashed)[0])
-        self._done = crashed or truncated
-        if self.render_mode == "human":
-            self.render()
-        return b.obs[0].copy(), float(b.reward[0]), crashed, truncated, self._info()
-
-    def _info(self) -> dict:
-        b = self._b
-        theta, rate = (float(v) for v in b.state[0])
-        target = float(b.target[0])
-        return {
-            "theta": theta,
-            "theta_dot": rate,
-            "target": target,
-            "wind_speed": float(b.wind[0]),
-            "wind_estimate": float(b.wind_est[0]),
-            "rotor_speeds": b.speeds[0].copy(),
-            "error": theta - target,
-            "crashed": abs(theta) >= self.cfg.angle_limit,
-        }
+    task_class = PitchStandBatch
 
     # the single copy's values (for ``draw`` and the properties below)
-    _state = property(lambda self: self._b.state)
-    _target = property(lambda self: float(self._b.target[0]))
-    _wind = property(lambda self: float(self._b.wind[0]))
-    _wind_est = property(lambda self: float(self._b.wind_est[0]))
-    _speeds = property(lambda self: self._b.speeds[0])
-    _t = property(lambda self: int(self._b.t[0]))
-    _filter = property(lambda self: self._b.filters[0])
+    _state = property(lambda self: self.task.x)
+    _target = property(lambda self: float(self.task.target[0]))
+    _wind = property(lambda self: float(self.task.wind[0]))
+    _wind_est = property(lambda self: float(self.task.wind_est[0]))
+    _speeds = property(lambda self: self.task.speeds[0])
+    _t = property(lambda self: int(self.task.t[0]))
+    _filter = property(lambda self: self.task.filters[0])
 
     # ------------------------------------------------------------------ for baselines and eval
     @property
@@ -432,9 +393,6 @@ class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention
         return self._filter
 
     # ------------------------------------------------------------------ rendering
-    def render(self):
-        return render_figure(self, self.draw, (5, 5))
-
     def draw(self, ax):
         """Draw the stand (bar, rotor discs, thrust arrows), the target and the wind."""
         c = self.cfg
@@ -482,9 +440,6 @@ class raw_env(gymnasium.Env):  # noqa: N801 - PettingZoo-style module convention
             fontsize=9,
         )
 
-    def close(self):
-        close_figure(self)
-
 
 def env(**config) -> raw_env:
     """The Gymnasium env; ``config`` overrides the ``PitchStandConfig`` fields (and may hold
@@ -498,16 +453,5 @@ class vector_env(BatchVectorEnv):  # noqa: N801 - the module convention, as raw_
 
     metadata = {"name": ENV_ID, "render_modes": []}
     config_class = PitchStandConfig
+    task_class = PitchStandBatch
     observation_layout = OBSERVATION_LAYOUT
-
-    def _make_batch(self, cfg, n, options):
-        return PitchStandBatch(cfg, n)
-
-    def _single_spaces(self):
-        return (
-            spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32),
-            spaces.Box(-1.0, 1.0, (2,), np.float32),
-        )
-
-    def _reset_values(self) -> dict:
-        return {}

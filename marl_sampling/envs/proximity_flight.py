@@ -573,6 +573,8 @@ class Task:
     death).
     """
 
+    obs_bound = np.inf  # the observations are unbounded (``BatchedTask``)
+
     def __init__(self, cfg: ProximityFlightConfig, num_envs: int, threaded: bool = False):
         """``threaded``: the fleets' substeps and the bank's predict and update (nine tenths of a
         step) spread the copies over numba's threads (``numba.set_num_threads``); the same

@@ -149,9 +149,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import gymnasium
 import numpy as np
-from gymnasium import spaces
 from numba import njit, prange
 
 from marl_sampling._validation import (
@@ -187,17 +185,8 @@ from marl_sampling.dynamics.quadrotor import (
     rotation_matrix,
     vehicle_owners,
 )
-from marl_sampling.envs._common import (
-    build_config,
-    check_can_step,
-    check_reset,
-    close_figure,
-    documented,
-    layout_slices,
-    render_figure,
-    spawn_streams,
-)
-from marl_sampling.envs.vector import BatchVectorEnv, check_action
+from marl_sampling.envs._common import TaskGymEnv, layout_slices, spawn_streams
+from marl_sampling.envs.vector import BatchVectorEnv
 from marl_sampling.wind.airwake import ShipAirwake
 from marl_sampling.wind.base import KIND_DRYDEN, KIND_UNIFORM, spec_of
 from marl_sampling.wind.downwash import RotorDownwash
@@ -824,18 +813,29 @@ def reward(cfg: QuadrotorWindConfig, state, target, forces, failed: bool, steps_
 
 
 class QuadrotorWindBatch:
-    """B copies of ``quadrotor_wind_v0`` on arrays: the one implementation of its reset and
-    step, used by ``raw_env`` (B = 1) and ``vector_env`` (B copies).
+    """B copies of ``quadrotor_wind_v0`` on arrays: its task (``envs.task.BatchedTask``, one
+    agent), the one implementation of its reset and step, used by ``raw_env`` (B = 1) and
+    ``vector_env`` (B copies).
 
     Copy i has its own generators (``reset_copy(i, seed)``, as the single env's ``reset``) and
-    its own wind; ``step(live, actions)`` steps every live copy in one numba call
-    (``step_batch``). The arrays (``state``, ``obs``, ``reward``, ``event``, ...) hold the
-    copies' current values, row i for copy i.
+    its own wind; ``step(actions, live)`` steps every live copy in one numba call
+    (``step_batch``). The arrays (``x`` the (B, 12) vehicle states, ``obs``, ``reward``,
+    ``event``, ...) hold the copies' current values, row i for copy i; ``state()`` is ``x`` as
+    float32.
     """
+
+    possible_agents = ["agent_0"]
+    observation_layout = _LAYOUT
+    obs_dim = OBS_DIM
+    act_dim = 4
+    state_dim = 12
+    obs_bound = OBS_CLIP
 
     def __init__(self, cfg: QuadrotorWindConfig, n: int, threaded: bool = False):
         c = self.cfg = cfg
-        self.n = n
+        self.num_envs = n
+        self.active = np.zeros((n, 1), bool)
+        self._all = np.ones(n, bool)
         self._kernel = step_batch_threaded if threaded else step_batch
         self._threaded = threaded
         self._work = step_workspace()  # observe() at reset
@@ -850,7 +850,7 @@ class QuadrotorWindBatch:
         self.limits[:, L_TILT] = c.max_tilt
         self.limits[:, L_YAW_RATE] = c.max_yaw_rate
         self.limits[:, L_GROUND_Z] = 0.0
-        self.state = np.zeros((n, 12))
+        self.x = np.zeros((n, 12))
         self.f_prev = np.zeros((n, 4))
         self.forces = np.zeros((n, 4))
         self.wind_cm = np.zeros((n, 3))
@@ -971,7 +971,7 @@ class QuadrotorWindBatch:
         self.wind_field[i], self.wind_parameters[i] = self._draw_wind(rngs["wind"], other)
         if not self.wind_keys:
             self.wind_keys = tuple(self.wind_parameters[i])
-            self.wind_values = np.zeros((self.n, len(self.wind_keys)))
+            self.wind_values = np.zeros((self.num_envs, len(self.wind_keys)))
         self.wind_values[i] = [self.wind_parameters[i][key] for key in self.wind_keys]
         spec = spec_of(self.wind_field[i])
         self._store_wind(i, spec)
@@ -983,7 +983,7 @@ class QuadrotorWindBatch:
             lim[L_OX], lim[L_OY], lim[L_OZ] = other
             lim[L_COLLIDE] = _SAFETY_DISTANCE
         self.noise[i] = rngs["sensor"].normal(0.0, 1.0, (c.horizon + 1, 3)) * c.pitot_sigma
-        self.state[i] = hover_state(start, yaw)
+        self.x[i] = hover_state(start, yaw)
         self.f_prev[i] = c.quadrotor.hover_force
         self.forces[i] = c.quadrotor.hover_force
         self.k[i] = 0
@@ -993,24 +993,34 @@ class QuadrotorWindBatch:
             spec.codes,
             spec.offsets,
             spec.params,
-            self.state[i : i + 1, :3].copy(),
+            self.x[i : i + 1, :3].copy(),
             np.zeros(1, np.int64),
             0.0,
             self.wind_cm[i : i + 1],
         )
-        observe(
-            self.state[i], target, self.wind_cm[i], self.noise[i, 0], 0.0, self.obs[i], self._work
-        )
-        reward_terms(self.state[i], target, self.forces[i], self.params, self.terms[i])
+        observe(self.x[i], target, self.wind_cm[i], self.noise[i, 0], 0.0, self.obs[i], self._work)
+        reward_terms(self.x[i], target, self.forces[i], self.params, self.terms[i])
+        self.active[i] = True
 
     # ------------------------------------------------------------------ step
-    def step(self, live, actions) -> None:
-        """Step the copies with live (B,) bool under actions (B, 4) float64 (``check_copy_actions``:
-        finite), in one numba call; the others keep their arrays."""
+    def step(self, actions, live=None) -> tuple:
+        """Step the copies of the (B,) bool mask ``live`` (None: all) under actions (B, 1, 4)
+        float64 (finite: ``_common.check_copy_actions``); the others keep their arrays. Returns
+        rewards (B, 1), terminated (an event) and truncated (the horizon) (B, 1)."""
+        live = self._all if live is None else live
+        self.advance(live, actions.reshape(self.num_envs, self.act_dim))
+        terminated = self.event != E_NONE
+        truncated = ~terminated & (self.k >= self.cfg.horizon)
+        self.active[live, 0] = ~(terminated[live] | truncated[live])
+        return self.reward[:, None].copy(), terminated[:, None], truncated[:, None]
+
+    def advance(self, live, actions) -> None:
+        """The physics, event, reward and observation of the copies with live (B,) bool under
+        actions (B, 4) float64, in one numba call; the others keep their arrays."""
         c = self.cfg
         args = (
             live,
-            self.state,
+            self.x,
             actions,
             self.attitude,
             self.codes,
@@ -1045,28 +1055,36 @@ class QuadrotorWindBatch:
         ).any():  # pragma: no cover - check_copy_actions prevents it
             raise ValueError("a non-finite action reached the kernel")
 
-    def terminated(self) -> np.ndarray:
-        """(B,) bool: the copies whose current event ends the episode."""
-        return self.event != E_NONE
+    def observations(self) -> np.ndarray:
+        return self.obs[:, None].copy()
 
-    def truncated(self, terminated) -> np.ndarray:
-        return ~terminated & (self.k >= self.cfg.horizon)
-
-    def infos(self, terminated) -> dict:
-        """The step infos of every copy as arrays (keys as the single env's info)."""
+    def infos(self) -> dict:
+        """The step infos of every copy as (B, 1) arrays (keys as the single env's info)."""
         c = self.cfg
         err = self.terms[:, 0].copy()
+        terminated = self.event != E_NONE
         if c.task == "ship_landing":
             success = self.event == E_LANDED
         else:
             success = ~terminated & (err <= c.success_radius)
-        return {
+        infos = {
             "event": _EVENT_NAMES[self.event],
             "is_success": success,
-            "crashed": (self.event != E_NONE) & (self.event != E_LANDED),
+            "crashed": terminated & (self.event != E_LANDED),
             "position_error": err,
             "time": self.k * c.dt,
         }
+        return {k: v[:, None] for k, v in infos.items()}
+
+    def reset_infos(self) -> dict:
+        """``wind_parameters`` of every copy (the episode's wind draw, arrays of B)."""
+        return {
+            "wind_parameters": {k: self.wind_values[:, j] for j, k in enumerate(self.wind_keys)}
+        }
+
+    def state(self) -> np.ndarray:
+        """(B, 12) float32: each copy's vehicle state (``dynamics.quadrotor`` order)."""
+        return self.x.astype(np.float32)
 
 
 _EVENT_NAMES = np.array(EVENTS, dtype=object)
@@ -1075,121 +1093,71 @@ _EVENT_NAMES = np.array(EVENTS, dtype=object)
 # ----------------------------------------------------------------------------- the env
 
 
-@documented  # help(env) shows the module's tables
-class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module convention
-    """The ``quadrotor_wind_v0`` Gymnasium env; see the module docstring."""
+class raw_env(TaskGymEnv):  # noqa: N801 - the package's env-module convention
+    """The ``quadrotor_wind_v0`` Gymnasium env (``QuadrotorWindBatch`` with one copy); see the
+    module docstring."""
 
     metadata = {"name": ENV_ID, "render_modes": ["rgb_array", "human"], "render_fps": 50}
     config_class = QuadrotorWindConfig
+    task_class = QuadrotorWindBatch
+    render_figsize = (8, 4)
+    render_panels = 2
 
     def __init__(self, config: QuadrotorWindConfig | None = None, render_mode=None, **overrides):
-        self.cfg = build_config(QuadrotorWindConfig, config, **overrides)
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
-        self.render_mode = render_mode
-        c = self.cfg
-        self.metadata = {**type(self).metadata, "render_fps": round(1.0 / c.dt)}
-        self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
-        self.observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (OBS_DIM,), np.float32)
-        self.observation_layout = observation_layout()
-        self._b = QuadrotorWindBatch(c, 1)
-        self._live = np.ones(1, bool)
-        self._done = True
-        self._started = False
-        self._fig = None
-
-    # ------------------------------------------------------------------ episode
-    def reset(self, seed=None, options=None):
-        seed = check_reset(seed, options)
-        super().reset(seed=seed)
-        b = self._b
-        b.reset_copy(0, seed)
-        self._done = False
-        self._started = True
-        info = self._info(b.terminated())
-        info["wind_parameters"] = dict(b.wind_parameters[0])
-        if self.render_mode == "human":
-            self.render()
-        return b.obs[0].copy(), info
-
-    def _info(self, terminated) -> dict:
-        info = self._b.infos(terminated)
-        return {
-            "event": info["event"][0],
-            "is_success": bool(info["is_success"][0]),
-            "crashed": bool(info["crashed"][0]),
-            "position_error": float(info["position_error"][0]),
-            "time": int(self._b.k[0]) * self.cfg.dt,
-        }
-
-    def step(self, action):
-        check_can_step(self._started, self._done)
-        b = self._b
-        b.step(self._live, check_action(action, 4))
-        terminated = b.terminated()
-        truncated = bool(b.truncated(terminated)[0])
-        self._done = bool(terminated[0]) or truncated
-        if self.render_mode == "human":
-            self.render()
-        obs = b.obs[0].copy()
-        return obs, float(b.reward[0]), bool(terminated[0]), truncated, self._info(terminated)
+        super().__init__(config, render_mode, **overrides)
+        self.metadata = {**type(self).metadata, "render_fps": round(1.0 / self.cfg.dt)}
 
     # ------------------------------------------------------------------ for baselines and eval
     @property
     def _event(self) -> str:
-        return EVENTS[self._b.event[0]]
+        return EVENTS[self.task.event[0]]
 
     @property
     def wind_field(self):
         """The episode's wind field (``None`` before the first reset)."""
-        return self._b.wind_field[0]
+        return self.task.wind_field[0]
 
     @property
     def wind_parameters(self) -> dict:
         """The episode's wind draw (as ``reset``'s info ``wind_parameters``)."""
-        return self._b.wind_parameters[0]
+        return self.task.wind_parameters[0]
 
     @property
     def time(self) -> float:
         """s since the start of the episode."""
-        return int(self._b.k[0]) * self.cfg.dt
+        return int(self.task.k[0]) * self.cfg.dt
 
     @property
     def state(self) -> np.ndarray:
         """The vehicle's (12,) state (``dynamics.quadrotor`` order), a copy."""
-        return self._b.state[0].copy()
+        return self.task.x[0].copy()
 
     @property
     def target(self) -> np.ndarray:
-        return self._b.target[0].copy()
+        return self.task.target[0].copy()
 
     @property
     def other_vehicle(self) -> np.ndarray | None:
         """Position (3,) m of the hovering vehicle of ``proximity`` (None for other tasks)."""
-        other = self._b.other[0]
+        other = self.task.other[0]
         return None if other is None else np.array(other)
 
     @property
     def rotor_forces(self) -> np.ndarray:
         """Rotor forces (4,) N of the last physics step."""
-        return self._b.forces[0].copy()
+        return self.task.forces[0].copy()
 
     # ------------------------------------------------------------------ rendering
-    def render(self):
-        return render_figure(self, self.draw, (8, 4), panels=2)
-
     def draw(self, side, top):
         """Side (x-z) and top (x-y) views of the vehicle, target, deck and other vehicle."""
         from matplotlib.patches import Polygon
 
         c = self.cfg
-        s = self._b.state[0]
+        s = self.task.x[0]
         R = np.empty((3, 3))
         rotation_matrix(s[6], s[7], s[8], R)
         arms = c.quadrotor.rotor_positions @ R.T + s[:3]
-        tgt = self._b.target[0]
+        tgt = self.task.target[0]
         half = max(3.0, 1.2 * float(np.max(np.abs(s[:2] - tgt[:2]))) + 1.0)
         cx, cy = 0.5 * (s[0] + tgt[0]), 0.5 * (s[1] + tgt[1])
         for ax, j, name in ((side, 2, "z"), (top, 1, "y")):
@@ -1197,7 +1165,7 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
                 ax.plot(arms[[a, b], 0], arms[[a, b], j], "-", color="C0", lw=2)
             ax.plot(s[0], s[j], "o", color="C0", ms=4)
             ax.plot(tgt[0], tgt[j], "x", color="C3", ms=10, mew=2)
-            o = self._b.other[0]
+            o = self.task.other[0]
             if o is not None:
                 ax.plot([o[0] - 0.21, o[0] + 0.21], [o[j], o[j]], "-", color="0.4", lw=2)
             ax.set_xlim(cx - half, cx + half)
@@ -1222,11 +1190,11 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
         """Arrows of the episode's wind now (gusts included) on a grid of the side view (x-z at
         the vehicle's y: the ship airwake's step flow and vortices show there) and of the top
         view (x-y at its altitude), with a 2 m/s key."""
-        field = self._b.wind_field[0]
+        field = self.task.wind_field[0]
         if field is None:
             return
         cx, cy, zc = centre
-        s = self._b.state[0]
+        s = self.task.x[0]
         g = np.linspace(-0.85, 0.85, 7) * half
         A, B = (m.ravel() for m in np.meshgrid(g, g, indexing="ij"))
         n = A.size
@@ -1251,9 +1219,6 @@ class raw_env(gymnasium.Env):  # noqa: N801 - the package's env-module conventio
             return ~hull
         return pts[:, 2] > 0.0
 
-    def close(self):
-        close_figure(self)
-
 
 def env(**config) -> raw_env:
     """The env (no wrappers: ``gymnasium.make(GYMNASIUM_ID, ...)`` adds Gymnasium's)."""
@@ -1272,19 +1237,8 @@ class vector_env(BatchVectorEnv):  # noqa: N801 - the module convention, as raw_
     config_class = QuadrotorWindConfig
     observation_layout = _LAYOUT
 
-    def _make_batch(self, cfg, n, options):
+    def make_task(self, cfg, n, options):
         threaded = options.pop("threaded", False)
         if not isinstance(threaded, bool):
             raise ValueError(f"threaded must be a bool, got {threaded!r}")
         return QuadrotorWindBatch(cfg, n, threaded)
-
-    def _single_spaces(self):
-        return (
-            spaces.Box(-OBS_CLIP, OBS_CLIP, (OBS_DIM,), np.float32),
-            spaces.Box(-1.0, 1.0, (4,), np.float32),
-        )
-
-    def _reset_values(self) -> dict:
-        """``wind_parameters`` of every copy (read where the mask of a reset holds)."""
-        b = self._batch
-        return {"wind_parameters": {k: b.wind_values[:, j] for j, k in enumerate(b.wind_keys)}}

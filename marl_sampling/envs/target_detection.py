@@ -504,6 +504,8 @@ class Task:
     the rare declarations, rolling targets and quadrotor fleets go copy by copy.
     """
 
+    obs_bound = np.inf  # the observations are unbounded (``BatchedTask``)
+
     def __init__(self, cfg: TargetDetectionConfig, num_envs: int, threaded: bool = False):
         """``threaded``: the predict step (most of a step) spreads the copies over numba's
         threads (``numba.set_num_threads``); the same episodes at any thread count."""

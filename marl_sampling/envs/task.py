@@ -1,12 +1,24 @@
-"""The batched-task seam: a team env's step over B copies, on arrays, and its decision interval.
+"""The batched-task seam: an env's step over B copies, on arrays, and its decision interval.
 
-A *task* is the one implementation of a team env's step (``BatchedTask`` says what it
-provides). Two adapters sit on it: ``TaskParallelEnv`` (``envs._common``, PettingZoo's dicts,
-B = 1) and ``TeamVectorEnv`` (``envs.vector``, B copies); both step it through ``held_step``,
-the one place where an action is held for ``action_repeat`` steps.
+A *task* is the one implementation of an env's step, team envs and single-agent envs alike
+(``BatchedTask`` says what it provides; ``docs/adding-a-task.md`` shows how to write one).
+Generic adapters sit on it, and no env writes its own:
 
-Decision interval. Every team env's config has ``action_repeat`` = k (an int >= 1, default 1).
-One decision (one ``step`` of either adapter) holds each agent's action for k steps of the task
+| adapter                                  | face                                          |
+|------------------------------------------|-----------------------------------------------|
+| ``envs._common.TaskParallelEnv``         | PettingZoo ``ParallelEnv``, B = 1 (team envs)  |
+| ``envs._common.TaskGymEnv``              | ``gymnasium.Env``, B = 1 (one-agent tasks)     |
+| ``envs.vector.TeamVectorEnv``            | B copies as (B, N, ...) arrays (team envs)     |
+| ``envs.vector.BatchVectorEnv``           | Gymnasium ``VectorEnv`` of B copies (one-agent |
+|                                          | tasks: (B, ...) arrays, Gymnasium's infos)     |
+
+Every adapter steps a task through ``held_step`` (the vector env of a one-agent task through
+``task.step`` with ``live``, for Gymnasium's next-step auto-reset), the one place where an
+action is held for ``action_repeat`` steps.
+
+Decision interval. Every team env's config has ``action_repeat`` = k (an int >= 1, default 1;
+a config without the field, as the single-agent envs', means 1). One decision (one ``step`` of
+an adapter) holds each agent's action for k steps of the task
 (each of the env's ``dt``; the physics is unchanged) and returns:
 
 | output        | under a hold of k steps                                                      |
@@ -43,23 +55,39 @@ from contextlib import contextmanager
 from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
+from gymnasium import spaces
 
 
 @runtime_checkable
 class BatchedTask(Protocol):
-    """What a team env's task over B copies provides (B = ``num_envs``, N agents, D, A, S the
-    observation, action and state sizes).
+    """What a task over B copies provides (B = ``num_envs``, N agents, D, A, S the observation,
+    action and state sizes). Team envs have N >= 1 agents; a single-agent env's task has N = 1
+    (``possible_agents`` = ``["agent_0"]``).
+
+    Config and spaces. ``cfg`` is the env's frozen config (its ``action_repeat``, if it has
+    one, read by ``held_step``). Each agent observes a float32 vector of D entries within
+    +-``obs_bound`` (``numpy.inf`` where unbounded), laid out by ``observation_layout``
+    (``{name: slice or index}``), and acts with A floats in [-1, 1] (``task_spaces`` gives the
+    two ``Box`` spaces).
+
+    ``reset_copy(i, seed)`` starts copy i's next episode: ``seed`` an int seeds its generators
+    afresh (the single env's ``reset(seed=seed)``), None continues them (its ``reset()``).
 
     ``step(actions, live)``: one step of the copies of the (B,) bool mask ``live`` (None: all)
     under actions (B, N, A) float64 (checked finite; the slots of agents that left are
     ignored); returns rewards (B, N) float64, terminated and truncated (B, N) bool. A copy
     outside ``live`` is left exactly as it was (its arrays, its generators' states, its outputs
     below); its rows of the returned arrays are to be ignored. ``active`` (B, N) bool: the
-    agents still in their copy's episode. ``observations()`` (B, N, D) float32, ``infos()``
-    {key: (B, N) array}, ``state()`` (B, S) float32: the outputs after the last step or reset.
-    ``reset_copy(i, seed)`` starts copy i's next episode (``seed`` None continues its
-    generators). ``cfg`` is the env's config (its ``action_repeat`` read by ``held_step``).
-    """
+    agents still in their copy's episode (a copy whose episode ended has none).
+
+    Outputs after the last step or reset: ``observations()`` (B, N, D) float32, ``infos()``
+    {key: (B, N, ...) array} (numbers, bools, or objects such as an event's name), ``state()``
+    (B, S) float32. An optional ``reset_infos()`` gives what a reset adds to the infos: {key:
+    (B,) array, or a dict of them} (read at the copies that were reset).
+
+    Render data: a task keeps each copy's world in its arrays (positions, the wind, the
+    target); the env class over it (an adapter's subclass) draws copy 0 from them
+    (``draw``)."""
 
     cfg: Any
     num_envs: int
@@ -68,6 +96,7 @@ class BatchedTask(Protocol):
     obs_dim: int
     act_dim: int
     state_dim: int
+    obs_bound: float
     active: np.ndarray
 
     def reset_copy(self, i: int, seed=None) -> None: ...
@@ -79,6 +108,16 @@ class BatchedTask(Protocol):
     def infos(self) -> dict: ...
 
     def state(self) -> np.ndarray: ...
+
+
+def task_spaces(task: BatchedTask) -> tuple:
+    """One agent's observation and action spaces of ``task``: ``Box(-obs_bound, obs_bound,
+    (D,), float32)`` and ``Box(-1, 1, (A,), float32)``."""
+    b = task.obs_bound
+    return (
+        spaces.Box(-b, b, (task.obs_dim,), np.float32),
+        spaces.Box(-1.0, 1.0, (task.act_dim,), np.float32),
+    )
 
 
 class ShapedTask(BatchedTask, Protocol):
@@ -131,7 +170,7 @@ def _held(task: BatchedTask, actions: np.ndarray) -> Decision:
     it. With k > 1, step j runs the copies still in their episode (``live``); an agent's
     reward is added where it was active before the step; an agent that leaves before the last
     step keeps its observation and infos of the step it left in."""
-    k = task.cfg.action_repeat
+    k = getattr(task.cfg, "action_repeat", 1)
     if k == 1:
         rewards, terminated, truncated = task.step(actions)
         return Decision(rewards, terminated, truncated, task.observations(), task.infos())

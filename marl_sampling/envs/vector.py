@@ -64,6 +64,7 @@ B single envs one after another (same episodes, no speed-up).
 from __future__ import annotations
 
 import dataclasses
+import inspect
 
 import numpy as np
 from gymnasium import spaces
@@ -71,8 +72,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from marl_sampling._validation import check_cost, positive_int, reset_options, seed_value
-from marl_sampling.envs._common import build_config
-from marl_sampling.envs.task import held_step
+from marl_sampling.envs._common import build_config, check_copy_actions
+from marl_sampling.envs.task import held_step, task_spaces
 
 TEAM_AUTORESET_MODES = (AutoresetMode.SAME_STEP, AutoresetMode.DISABLED)
 
@@ -117,6 +118,7 @@ class LoopTask:
         self.obs_dim = first.observation_space(agent).shape[0]
         self.act_dim = first.action_space(agent).shape[0]
         self.state_dim = first.state_space.shape[0]
+        self.obs_bound = float(first.observation_space(agent).high.max())
         self.cfg = first.cfg
         n = len(self.possible_agents)
         self.active = np.zeros((num_envs, n), np.bool_)
@@ -345,7 +347,9 @@ def make_vec(env_id: str, num_envs: int, autoreset_mode=None, threaded: bool = F
         cfg = module.raw_env.config_class
         cfg = build_config(cfg, config.pop("config", None), **config)
         check_cost(cfg.cost(), num_envs=B)
-        task = task_class(cfg, B, threaded=threaded)
+        if threaded and "threaded" not in inspect.signature(task_class).parameters:
+            raise ValueError(f"{env_id} has no threaded kernels; make it with threaded=False")
+        task = task_class(cfg, B, threaded=True) if threaded else task_class(cfg, B)
     else:
         if threaded:
             raise ValueError(f"{env_id} has no threaded kernels; make it with threaded=False")
@@ -356,42 +360,6 @@ def make_vec(env_id: str, num_envs: int, autoreset_mode=None, threaded: bool = F
 
 # --------------------------------------------------------------------------------------
 # Gymnasium VectorEnvs of the single-agent envs (quadrotor_wind_v0, pitch_stand_v0)
-
-
-def _real_array(actions, what: str) -> np.ndarray:
-    """float64 of an array of real numbers (integers or floats, not bools, complex numbers or
-    strings: their conversion would drop or invent values); ``ValueError`` otherwise."""
-    try:
-        a = np.asarray(actions)
-        if a.dtype.kind == "O":  # Python objects: only if each is a real number
-            a = np.asarray(actions, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{what} must be real numbers, got {actions!r}") from None
-    if a.dtype.kind not in "fiu":
-        raise ValueError(f"{what} must be real numbers, got dtype {a.dtype}: {actions!r}")
-    return a.astype(np.float64)
-
-
-def check_action(action, dim: int) -> np.ndarray:
-    """The (1, dim) float64 action of a single-agent env (``check_copy_actions`` with one
-    copy): ``ValueError`` for a wrong shape, a non-real dtype, NaN or inf."""
-    a = _real_array(action, f"action ({dim} real numbers)")
-    if a.shape != (dim,):
-        raise ValueError(f"action must have shape ({dim},), got {a.shape}")
-    return check_copy_actions(a[None], 1, dim)
-
-
-def check_copy_actions(actions, n: int, dim: int) -> np.ndarray:
-    """The (n, dim) float64 actions of n copies; ``ValueError`` naming the first bad copy (a
-    wrong shape, a non-number, NaN or inf), before anything is stepped."""
-    a = _real_array(actions, f"actions ({n}, {dim})")
-    if a.shape != (n, dim):
-        raise ValueError(f"actions must have shape ({n}, {dim}), got {a.shape}")
-    ok = np.isfinite(a).all(axis=1)
-    if not ok.all():
-        i = int(np.argmin(ok))
-        raise ValueError(f"action of copy {i} must be finite, got {a[i]}")
-    return a
 
 
 def reset_mask(options, n: int) -> np.ndarray:
@@ -442,19 +410,21 @@ def masked_info(values: dict, mask, base: dict | None = None) -> dict:
 
 
 class BatchVectorEnv(VectorEnv):
-    """The Gymnasium ``VectorEnv`` plumbing over a batch of copies (``QuadrotorWindBatch`` or
-    ``pitch_stand.PitchStandBatch``): seeds, autoreset modes, infos as arrays with masks.
+    """The Gymnasium ``VectorEnv`` of a one-agent batched task (``envs.task.BatchedTask``:
+    ``quadrotor_wind.QuadrotorWindBatch``, ``pitch_stand.PitchStandBatch``): seeds, autoreset
+    modes, observations (B, D), rewards and flags (B,), infos as arrays of B with Gymnasium's
+    ``_key`` masks (the task's ``reset_infos()`` added where copies were reset).
 
     ``__init__(num_envs, config=None, autoreset_mode=NEXT_STEP, **overrides)``; a subclass
-    gives ``config_class`` (the env's config dataclass), ``_make_batch(cfg, n, options)``
-    (the batch, with ``reset_copy(i, seed)``, ``step(live, actions)``, ``obs``, ``reward``,
-    ``terminated()``, ``truncated(terminated)``, ``infos(terminated)``; ``options`` the
-    overrides that are not config fields, for it to take), ``_single_spaces()`` and
-    ``_reset_values()`` (the extra info of a reset: a dict of arrays of B, read where the
-    copies were reset).
+    gives ``config_class`` (the env's config dataclass) and ``task_class`` (built as
+    ``task_class(cfg, num_envs)``), or overrides ``make_task(cfg, n, options)`` to take the
+    overrides that are not config fields (``options``, popping what it takes). Under
+    ``NEXT_STEP`` a copy whose episode ended at the last step is reset and left out of this
+    step (``task.step``'s ``live``): its reward is 0 and its flags False.
     """
 
     config_class = None
+    task_class = None
 
     def __init__(
         self, num_envs: int = 1, config=None, autoreset_mode=AutoresetMode.NEXT_STEP, **overrides
@@ -464,10 +434,10 @@ class BatchVectorEnv(VectorEnv):
         options = {k: overrides.pop(k) for k in list(overrides) if k not in names}
         self.cfg = build_config(self.config_class, config, **overrides)
         check_cost(self.cfg.cost(), num_envs=n)
-        self._batch = self._make_batch(self.cfg, n, options)
+        self.task = self.make_task(self.cfg, n, options)
         if options:
             raise ValueError(f"unknown {type(self).__module__}.vector_env option(s) {options}")
-        single_obs, single_act = self._single_spaces()
+        single_obs, single_act = task_spaces(self.task)
         self.single_observation_space = single_obs
         self.single_action_space = single_act
         self.observation_space = batch_space(single_obs, n)
@@ -476,27 +446,35 @@ class BatchVectorEnv(VectorEnv):
         self.render_mode = None
         self._ended = np.zeros(n, bool)  # copies whose episode ended at the last step
         self._started = False
+        self._reset_infos = getattr(self.task, "reset_infos", dict)
+
+    def make_task(self, cfg, n: int, options: dict):
+        """The task of the ``n`` copies (``task_class(cfg, n)``)."""
+        return self.task_class(cfg, n)
+
+    def _infos(self, mask, base=None) -> dict:
+        """The task's infos of one agent, as arrays of B masked by ``mask``."""
+        return masked_info({k: v[:, 0] for k, v in self.task.infos().items()}, mask, base)
 
     def reset(self, *, seed=None, options=None):
         n = self.num_envs
         seeds = vector_seeds(seed, n)
         mask = reset_mask(options, n)
-        b = self._batch
+        task = self.task
         for i in np.flatnonzero(mask):
-            b.reset_copy(int(i), seeds[i])
+            task.reset_copy(int(i), seeds[i])
         self._ended[mask] = False
         self._started = True
-        infos = b.infos(np.zeros(n, bool))
-        infos = masked_info(infos, mask)
-        masked_info(self._reset_values(), mask, infos)
-        return b.obs.copy(), infos
+        infos = self._infos(mask)
+        masked_info(self._reset_infos(), mask, infos)
+        return task.observations()[:, 0], infos
 
     def step(self, actions):
         if not self._started:
             raise ValueError("step() called before reset()")
         n = self.num_envs
-        b = self._batch
-        a = check_copy_actions(actions, n, self.single_action_space.shape[0])
+        task = self.task
+        a = check_copy_actions(actions, n, self.single_action_space.shape[0])[:, None]
         mode = self.metadata["autoreset_mode"]
         ended = self._ended
         if mode == AutoresetMode.DISABLED and ended.any():
@@ -506,34 +484,30 @@ class BatchVectorEnv(VectorEnv):
             )
         if mode == AutoresetMode.NEXT_STEP and ended.any():
             for i in np.flatnonzero(ended):
-                b.reset_copy(int(i))
-            b.step(~ended, a)
-            b.reward[ended] = 0.0
+                task.reset_copy(int(i))
+            reward, terminated, truncated = (v[:, 0] for v in task.step(a, ~ended))
+            reward[ended] = 0.0
+            terminated[ended] = truncated[ended] = False
         else:
-            b.step(np.ones(n, bool), a)
-        terminated = b.terminated()
-        truncated = b.truncated(terminated)
+            reward, terminated, truncated = (v[:, 0] for v in task.step(a))
         done = terminated | truncated
-        reward = b.reward.copy()
-        infos = b.infos(terminated)
-        if mode == AutoresetMode.NEXT_STEP:
-            infos = masked_info(infos, np.ones(n, bool))
-            if ended.any():
-                masked_info(self._reset_values(), ended, infos)
-        elif mode == AutoresetMode.SAME_STEP and done.any():
+        all_copies = np.ones(n, bool)
+        if mode == AutoresetMode.SAME_STEP and done.any():
+            obs = task.observations()[:, 0]
             final_obs = np.full(n, None, dtype=object)
             for i in np.flatnonzero(done):
-                final_obs[i] = b.obs[i].copy()
+                final_obs[i] = obs[i].copy()
             final = {"final_obs": final_obs, "_final_obs": done.copy()}
-            final["final_info"] = masked_info(infos, done)
+            final["final_info"] = self._infos(done)
             final["_final_info"] = done.copy()
             for i in np.flatnonzero(done):
-                b.reset_copy(int(i))
-            infos = b.infos(terminated & ~done)
-            infos = masked_info(infos, np.ones(n, bool))
-            masked_info(self._reset_values(), done, infos)
+                task.reset_copy(int(i))
+            infos = self._infos(all_copies)
+            masked_info(self._reset_infos(), done, infos)
             infos.update(final)
         else:
-            infos = masked_info(infos, np.ones(n, bool))
+            infos = self._infos(all_copies)
+            if mode == AutoresetMode.NEXT_STEP and ended.any():
+                masked_info(self._reset_infos(), ended, infos)
         self._ended = done if mode != AutoresetMode.SAME_STEP else np.zeros(n, bool)
-        return b.obs.copy(), reward, terminated, truncated, infos
+        return task.observations()[:, 0], reward, terminated, truncated, infos
