@@ -175,3 +175,16 @@ def test_the_worked_example_holds_an_action_for_action_repeat_steps():
     _, r, _, _, _ = held.step(act)
     assert r["quad_0"] == pytest.approx(total, rel=1e-12)
     assert held.state().tobytes() == one.state().tobytes()
+
+
+def test_a_task_that_moves_copies_outside_live_fails_the_check():
+    """The check itself can fail: a task whose ``step`` ignores ``live``."""
+    ex = _worked_example()
+
+    class Careless(ex.BeaconTask):
+        def step(self, actions, live=None):
+            return super().step(actions, None)
+
+    cfg = ex.BeaconConfig(horizon=8)
+    with pytest.raises(AssertionError):
+        check_task(Careless(cfg, B), lambda: Careless(cfg, 1))

@@ -52,13 +52,15 @@ and ``active`` is False.
 Infos: a dict of (B, N) arrays, one per numeric info key of the single env's per-agent infos
 (float64, int64 or bool; an agent that has left reports 0), plus ``info["active"]`` (B, N).
 
-Tasks. ``TeamVectorEnv`` takes any object with the attributes ``num_envs``, ``possible_agents``,
-``observation_layout``, ``obs_dim``, ``act_dim``, ``state_dim``, ``active`` and the methods
-``reset_copy(i, seed)``, ``step(actions)`` -> ``(rewards, terminated, truncated)``,
-``observations()``, ``infos()``, ``state()``. An env module's ``Task`` (``target_detection``'s
-and ``proximity_flight``'s step all copies in numba kernels; their PettingZoo envs are the same
-tasks with B = 1) is used when there is one; otherwise (``gp_coverage_v0``) ``LoopTask`` steps
-B single envs one after another (same episodes, no speed-up).
+Tasks. ``TeamVectorEnv`` takes any ``envs.task.BatchedTask`` (the attributes ``num_envs``,
+``possible_agents``, ``observation_layout``, ``obs_dim``, ``act_dim``, ``state_dim``,
+``obs_bound``, ``active`` and the methods ``reset_copy(i, seed)``, ``step(actions, live)`` ->
+``(rewards, terminated, truncated)``, ``observations()``, ``infos()``, ``state()``). An env
+module's ``Task`` (``target_detection``'s and ``proximity_flight``'s step all copies in numba
+kernels; their PettingZoo envs are the same tasks with B = 1) is used when there is one;
+otherwise (``gp_coverage_v0``) ``LoopTask`` steps B single envs one after another (same
+episodes, no speed-up). ``BatchVectorEnv`` is the Gymnasium face of a one-agent task (the
+single-agent envs' ``QuadrotorWindBatch`` and ``PitchStandBatch``).
 """
 
 from __future__ import annotations
