@@ -238,10 +238,7 @@ class TeamVectorEnv:
 
     def reset(self, seed=None, options=None):
         """Reset every copy (or those of ``options["reset_mask"]``); see the module docstring."""
-        seeds = vector_seeds(seed, self.num_envs)
-        mask = reset_mask(options, self.num_envs)
-        for i in np.flatnonzero(mask):
-            self.task.reset_copy(int(i), seeds[i])
+        mask = reset_copies(self.task, seed, options)
         self._started |= mask
         self._done &= ~mask
         info = self.task.infos()
@@ -395,6 +392,16 @@ def vector_seeds(seed, n: int) -> list:
     return [seed_value(s, f"seed of copy {i}") for i, s in enumerate(seeds)]
 
 
+def reset_copies(task, seed, options) -> np.ndarray:
+    """A vector ``reset`` of a task's copies: those of ``options["reset_mask"]`` (default all,
+    ``reset_mask``) with their seeds (``vector_seeds``); returns the (B,) mask."""
+    seeds = vector_seeds(seed, task.num_envs)
+    mask = reset_mask(options, task.num_envs)
+    for i in np.flatnonzero(mask):
+        task.reset_copy(int(i), seeds[i])
+    return mask
+
+
 def masked_info(values: dict, mask, base: dict | None = None) -> dict:
     """Gymnasium's vector-info layout: ``values`` (arrays of B) where mask (B,) holds, zeros (or
     ``None`` for object arrays) elsewhere, each key ``k`` with its mask ``_k``; nested dicts
@@ -459,12 +466,8 @@ class BatchVectorEnv(VectorEnv):
         return masked_info({k: v[:, 0] for k, v in self.task.infos().items()}, mask, base)
 
     def reset(self, *, seed=None, options=None):
-        n = self.num_envs
-        seeds = vector_seeds(seed, n)
-        mask = reset_mask(options, n)
         task = self.task
-        for i in np.flatnonzero(mask):
-            task.reset_copy(int(i), seeds[i])
+        mask = reset_copies(task, seed, options)
         self._ended[mask] = False
         self._started = True
         infos = self._infos(mask)
