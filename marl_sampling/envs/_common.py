@@ -1,4 +1,5 @@
-"""Plumbing shared by the environments: config overrides, seeding, rendering helpers."""
+"""Plumbing shared by the environments: config overrides, seeding, action checks, rendering
+helpers, and the generic B = 1 adapters of a batched task (``TaskParallelEnv``, ``TaskGymEnv``)."""
 
 from __future__ import annotations
 

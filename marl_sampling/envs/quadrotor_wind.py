@@ -1007,11 +1007,13 @@ class QuadrotorWindBatch:
         """Step the copies of the (B,) bool mask ``live`` (None: all) under actions (B, 1, 4)
         float64 (finite: ``_common.check_copy_actions``); the others keep their arrays. Returns
         rewards (B, 1), terminated (an event) and truncated (the horizon) (B, 1)."""
-        live = self._all if live is None else live
-        self.advance(live, actions.reshape(self.num_envs, self.act_dim))
+        self.advance(self._all if live is None else live, actions.reshape(self.num_envs, 4))
         terminated = self.event != E_NONE
         truncated = ~terminated & (self.k >= self.cfg.horizon)
-        self.active[live, 0] = ~(terminated[live] | truncated[live])
+        if live is None:
+            np.logical_not(terminated | truncated, out=self.active[:, 0])
+        else:
+            self.active[live, 0] = ~(terminated[live] | truncated[live])
         return self.reward[:, None].copy(), terminated[:, None], truncated[:, None]
 
     def advance(self, live, actions) -> None:
@@ -1067,14 +1069,13 @@ class QuadrotorWindBatch:
             success = self.event == E_LANDED
         else:
             success = ~terminated & (err <= c.success_radius)
-        infos = {
-            "event": _EVENT_NAMES[self.event],
-            "is_success": success,
-            "crashed": terminated & (self.event != E_LANDED),
-            "position_error": err,
-            "time": self.k * c.dt,
+        return {
+            "event": _EVENT_NAMES[self.event][:, None],
+            "is_success": success[:, None],
+            "crashed": (terminated & (self.event != E_LANDED))[:, None],
+            "position_error": err[:, None],
+            "time": (self.k * c.dt)[:, None],
         }
-        return {k: v[:, None] for k, v in infos.items()}
 
     def reset_infos(self) -> dict:
         """``wind_parameters`` of every copy (the episode's wind draw, arrays of B)."""
