@@ -436,8 +436,7 @@ def copy_info(infos: dict, i: int = 0, n: int = 0) -> dict:
         if isinstance(v, dict):
             out[key] = copy_info(v, i, n)
             continue
-        x = v[i, n] if v.ndim > 1 else v[i]
-        out[key] = x.copy() if isinstance(x, np.ndarray) else x.item() if hasattr(x, "item") else x
+        out[key] = v[i, n].copy() if v.ndim > 2 else v.item(i, n) if v.ndim == 2 else v.item(i)
     return out
 
 
