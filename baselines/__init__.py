@@ -60,7 +60,7 @@ def _baseline(name: str):
     if name not in BASELINES:
         hint = (
             "; a policy directory or module:callable SPEC loads with "
-            "eval.policies.make_policy(spec, env)"
+            "eval.leaderboard.policies.make_policy(spec, env)"
             if ":" in name
             else ""
         )

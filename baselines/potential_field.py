@@ -101,7 +101,7 @@ def potential_field_velocity(
     gain : K, default ``v_max / k_J``; delta : central-difference step, m; extra_gradient : (2,)
     the gradient of further cost terms added to J's (default none); cost : ``potential_cost``'s
     keywords (k_J, k_w, eps, probabilities). The call signature (position, goal, locator,
-    altitude) is the planner of ``eval.experiments.flight.downwash_avoidance``.
+    altitude) is the planner of ``eval.reproduce.experiments.flight.downwash_avoidance``.
     """
     pos = as_array(position, "position", (2,))
     positive(delta, "delta")

@@ -1,7 +1,7 @@
 """``make demo``: the smoke leaderboard, then the flight demos, with their figures.
 
 1. ``python -m eval.leaderboard --suite smoke`` with every baseline and every shipped learned
-   policy (``policies/*/manifest.json``, ``eval.policies.shipped_policies_dir``), printing the
+   policy (``policies/*/manifest.json``, ``eval.leaderboard.policies.shipped_policies_dir``), printing the
    table; files in ``out/leaderboard``.
 2. The waypoint-holding experiment of Fig. 3.4, and a fleet of ten 6-DOF quadrotors, each flown
    by the feedback-linearization controller, nine circling in a rotating ring at 2 m and one
@@ -81,10 +81,10 @@ def main(argv=None) -> int:
 
     matplotlib.use("Agg")
     import baselines
-    from eval.experiments.flight import waypoint_hold_in_wind
-    from eval.figures import get
-    from eval.leaderboard import build, markdown
-    from eval.policies import shipped_policies_dir
+    from eval.reproduce.experiments.flight import waypoint_hold_in_wind
+    from eval.reproduce.figures import get
+    from eval.leaderboard.board import build, markdown
+    from eval.leaderboard.policies import shipped_policies_dir
 
     folder = shipped_policies_dir()
     shipped = sorted(str(p.parent) for p in folder.glob("*/manifest.json")) if folder else []

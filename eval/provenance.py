@@ -1,7 +1,7 @@
 """Provenance of every file this repository writes, and how it writes them.
 
-One implementation for ``eval.run`` (result files), ``eval.leaderboard`` (the board's header),
-``eval.reference``, ``eval.soak`` (soak reports) and ``train/`` (policy manifests, training
+One implementation for ``eval.leaderboard.run`` (result files), ``eval.leaderboard.board`` (the board's header),
+``eval.leaderboard.reference``, ``eval.perf.soak`` (soak reports) and ``train/`` (policy manifests, training
 curves), so that they record the same strings:
 
 * ``git_commit()``: the full ``HEAD`` hash of this checkout, with ``+dirty`` appended when its

@@ -26,7 +26,7 @@ def configs(env_id: str) -> list[dict]:
 
     found = [{}]
     try:
-        from eval.suites import all_scenarios
+        from eval.leaderboard.suites import all_scenarios
 
         scenarios = all_scenarios().values()
     except ModuleNotFoundError:  # the suites' seed checks need the eval extra (pydantic)

@@ -25,18 +25,18 @@ import sys
 
 # command -> (module with main(argv), what it does)
 COMMANDS = {
-    "run": ("eval.run", "run a policy on a scenario's episodes (resumable JSON results)"),
-    "leaderboard": ("eval.leaderboard", "run a suite for several policies and write the board"),
-    "submit": ("eval.submit", "evaluate a submitted policy directory and add it to a board"),
-    "reference": ("eval.reference", "compute a suite's reference scores"),
+    "run": ("eval.leaderboard.run", "run a policy on a scenario's episodes (resumable JSON results)"),
+    "leaderboard": ("eval.leaderboard.board", "run a suite for several policies and write the board"),
+    "submit": ("eval.leaderboard.submit", "evaluate a submitted policy directory and add it to a board"),
+    "reference": ("eval.leaderboard.reference", "compute a suite's reference scores"),
     "train": ("train.ppo", "train a policy: train [ppo|benchmarl|imitate|rllib] (SB3 default)"),
     "train-rllib": ("train.rllib", "train an RLlib PPO policy, locally or on a Ray cluster"),
     "benchmark": ("train.benchmark", "BenchMARL's algorithms x tasks x seeds from scratch"),
-    "soak": ("eval.soak", "long randomised runs checking every step's outputs"),
+    "soak": ("eval.perf.soak", "long randomised runs checking every step's outputs"),
     "perf": ("eval.perf", "speed benchmarks"),
-    "figures": ("eval.figures.__main__", "the dissertation's figures"),
+    "figures": ("eval.reproduce.figures.__main__", "the dissertation's figures"),
     "numerics": ("marl_sampling._numerics", "the shell lines of the portable numerics mode"),
-    "record": ("eval.record", "record an episode as MP4 or GIF"),
+    "record": ("eval.leaderboard.record", "record an episode as MP4 or GIF"),
     "demo": ("eval.demo", "the smoke leaderboard and the flight demos (make demo)"),
     "warmup": ("eval.warmup", "compile the numba kernels of envs ahead of their first use"),
 }

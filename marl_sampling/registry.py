@@ -26,7 +26,7 @@ class Metric:
     """One per-episode figure of merit, under the name result files store it.
 
     higher_is_better : its direction (rankings, normalised scores, the best baseline);
-    low, high : what a stored value can be (``eval.results.validate_result`` refuses a value
+    low, high : what a stored value can be (``eval.leaderboard.results.validate_result`` refuses a value
     outside: fractions in [0, 1], errors and rates non-negative); unit : what a value counts,
     shown beside it on the board ("m", "rad", "captures / 1000 steps", "fraction, 0-1")."""
 
@@ -63,7 +63,7 @@ class EnvSpec:
 
     The baselines that support an env declare it themselves (``envs`` of a ``baselines.Policy``;
     ``baselines.supporting(env_id)``), and the soak settings of an env are in
-    ``eval/soak.toml``: this layer imports nothing from the layers above it."""
+    ``eval/perf/soak.toml``: this layer imports nothing from the layers above it."""
 
     env_id: str
     module: str

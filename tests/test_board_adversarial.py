@@ -1,4 +1,4 @@
-"""A stranger's attacks on ``eval.submit``, ``eval.run`` and the board, one test (or more) per
+"""A stranger's attacks on ``eval.leaderboard.submit``, ``eval.leaderboard.run`` and the board, one test (or more) per
 finding of an adversarial pass, each bounded in time and memory: code that runs without opt-in
 (a ``json.py`` or an ``eval/`` in the working directory), results that follow a path instead of
 contents, invalid submissions that still change the board, earlier submissions that vanish, a
@@ -23,9 +23,10 @@ import numpy as np
 import pytest
 
 import marl_sampling
-from eval import leaderboard, run, submit
-from eval.policies import PolicyLoadError, load_policy_dir
-from eval.sandbox import Limits, bwrap
+from eval.leaderboard import board as leaderboard
+from eval.leaderboard import run, stats, submit
+from eval.leaderboard.policies import PolicyLoadError, load_policy_dir
+from eval.leaderboard.sandbox import Limits, bwrap
 from tests.test_eval import write_mlp_dir
 
 SMOKE = "td-smoke"
@@ -175,7 +176,7 @@ def test_modules_in_the_working_directory_never_run_in_the_sandbox(tmp_path, mon
     attack = tmp_path / "cwd"
     (attack / "eval").mkdir(parents=True)
     code = f"open({str(marker)!r}, 'a').write(__name__ + '\\n')\nraise SystemExit(7)\n"
-    for name in ("json.py", "eval/__init__.py", "eval/sandbox.py", "numpy.py", "marl_sampling.py"):
+    for name in ("json.py", "eval/__init__.py", "eval/leaderboard/sandbox.py", "numpy.py", "marl_sampling.py"):
         (attack / name).write_text(code)
     monkeypatch.chdir(attack)
     out = tmp_path / "r.json"
@@ -250,7 +251,7 @@ def test_a_new_session_forked_twice_dies_with_the_bwrap_sandbox(tmp_path, monkey
 def test_the_process_sandbox_warns_and_require_isolation_refuses_without_bwrap(
     tmp_path, monkeypatch, capsys
 ):
-    import eval.sandbox as sandbox
+    import eval.leaderboard.sandbox as sandbox
 
     monkeypatch.setattr(sandbox, "bwrap", lambda: None)
     monkeypatch.setattr(sandbox, "_warned", False)
@@ -294,7 +295,7 @@ def test_results_follow_the_contents_not_the_path(tmp_path):
     direct = run.run(SMOKE, f"policy:{pol}", tmp_path / "direct.json", workers=1, progress=False)
     (row,) = [r for r in board["rows"] if r["policy"] == second["policy"] and r["primary"]]
     values = [e["metrics"][row["metric"]] for e in direct["episodes"]]
-    assert row["iqm"] == leaderboard.interval_estimates(values)["iqm"]
+    assert row["iqm"] == stats.interval_estimates(values)["iqm"]
     # the same bytes again are the same submission: nothing is added
     assert submit.main(submit_argv(pol, board_dir)) == 0
     again = json.loads((board_dir / "leaderboard.json").read_text())
@@ -445,7 +446,7 @@ def alive(pid: int) -> bool:
 
 @pytest.mark.slow
 def test_nothing_is_left_after_the_runner_is_killed(tmp_path):
-    cmd = [sys.executable, "-m", "eval.run", "--scenario", SMOKE, "--policy", "random"]
+    cmd = [sys.executable, "-m", "eval.leaderboard.run", "--scenario", SMOKE, "--policy", "random"]
     cmd += ["--out", str(tmp_path / "r.json"), "--workers", "2", "--sandbox", "--quiet"]
     runner = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL)
     try:
@@ -494,7 +495,7 @@ def test_concurrent_submits_both_land(tmp_path):
             [
                 sys.executable,
                 "-m",
-                "eval.submit",
+                "eval.leaderboard.submit",
                 *submit_argv(pol, board_dir),
                 "--scenarios",
                 SMOKE,
@@ -546,7 +547,7 @@ def test_a_huge_episode_count_exits_2_without_allocating(tmp_path):
     def cap():
         resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
 
-    cmd = [sys.executable, "-m", "eval.run", "--scenario", SMOKE, "--policy", "random"]
+    cmd = [sys.executable, "-m", "eval.leaderboard.run", "--scenario", SMOKE, "--policy", "random"]
     cmd += ["--out", str(tmp_path / "r.json"), "--episodes", "1000000000", "--quiet"]
     done = subprocess.run(cmd, cwd=ROOT, preexec_fn=cap, capture_output=True, timeout=120)
     assert done.returncode == 2, done.stderr.decode()[-2000:]

@@ -4,8 +4,9 @@ import json
 import shutil
 from html.parser import HTMLParser
 
-from eval.leaderboard import estimate_text, markdown
-from eval.policies import policy_label, policy_labels, shipped_policies_dir
+from eval.leaderboard.text import estimate_text
+from eval.leaderboard.board import markdown
+from eval.leaderboard.policies import policy_label, policy_labels, shipped_policies_dir
 
 
 def test_estimates_print_at_three_significant_digits_with_their_interval():
@@ -79,7 +80,7 @@ class _Cells(HTMLParser):
 
 
 def test_the_board_reads_without_javascript():
-    from eval.html import page
+    from eval.leaderboard.html import page
 
     text = page(_board("policy:/a/long/path/td_ippo_bc", "td_ippo_bc (ippo)"))
     cells = _Cells()
@@ -92,7 +93,7 @@ def test_the_board_reads_without_javascript():
 
 
 def test_a_static_cell_is_escaped_text():
-    from eval.html import page
+    from eval.leaderboard.html import page
 
     evil = '<img src=x onerror="alert(1)">__DATA__'
     text = page(_board(evil, evil))

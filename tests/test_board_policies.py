@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import marl_sampling
-from eval import leaderboard, run
-from eval.policies import MAX_MANIFEST_BYTES, PolicyLoadError, load_policy_dir, make_policy
-from eval.sandbox import Limits
+from eval.leaderboard import board as leaderboard, run
+from eval.leaderboard.policies import MAX_MANIFEST_BYTES, PolicyLoadError, load_policy_dir, make_policy
+from eval.leaderboard.sandbox import Limits
 from tests.test_eval import write_mlp_dir
 
 SMOKE = "td-smoke"

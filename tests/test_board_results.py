@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 from filelock import FileLock
 
-from eval import leaderboard, provenance, reference, run
+from eval.leaderboard import board as leaderboard
+from eval.leaderboard import reference, results, run
+from eval import provenance
 from eval.metrics import quadrotor_wind
 from eval.rollout import Episode
 
@@ -197,7 +199,7 @@ def test_normalised_scores_come_from_the_stored_reference_whatever_the_policies(
 
 
 def test_a_degenerate_reference_gives_no_score_instead_of_one_that_runs_backwards():
-    from eval.suites import get_scenario
+    from eval.leaderboard.suites import get_scenario
 
     sc = get_scenario(SMOKE)
     ref = reference.load_references()
@@ -273,15 +275,15 @@ def test_write_atomic_refuses_nan_and_an_infinite_metric_is_a_failed_episode(tmp
 
 def test_runs_file_names_do_not_collide():
     specs = ["ppo:policies/a", "ppo:policies_a", "ppo:policies:a"]
-    names = {leaderboard.runs_file_name(SMOKE, s, [0, 1]) for s in specs}
+    names = {results.runs_file_name(SMOKE, s, [0, 1]) for s in specs}
     assert len(names) == 3
-    assert leaderboard.runs_file_name(SMOKE, "random", [0, 1]) != leaderboard.runs_file_name(
+    assert results.runs_file_name(SMOKE, "random", [0, 1]) != results.runs_file_name(
         SMOKE, "random", [100, 101]
     )
 
 
 def test_list_names_every_suite_and_scenario(capsys):
-    from eval.suites import all_scenarios, suite_names
+    from eval.leaderboard.suites import all_scenarios, suite_names
 
     assert run.main(["--list"]) == 0
     text = capsys.readouterr().out
@@ -353,9 +355,9 @@ def test_the_board_skips_a_forged_runs_file_that_does_not_reproduce(tmp_path):
 
 
 def test_every_suite_has_a_current_reference():
-    """A suite whose scenarios change needs `python -m eval.reference --suite NAME` again."""
+    """A suite whose scenarios change needs `python -m eval.leaderboard.reference --suite NAME` again."""
     from eval.metrics import primary
-    from eval.suites import load_suite, suite_names
+    from eval.leaderboard.suites import load_suite, suite_names
 
     refs = reference.load_references()
     for suite in suite_names():
@@ -367,10 +369,10 @@ def test_every_suite_has_a_current_reference():
 
 
 def test_a_partial_reference_replaces_only_its_scenarios_and_stamps_them():
-    """``python -m eval.reference --suite NAME --scenarios ID``: the other scenarios keep the
+    """``python -m eval.leaderboard.reference --suite NAME --scenarios ID``: the other scenarios keep the
     stored file's entries (and commit), the recomputed one records its own commit."""
-    from eval.results import read_json
-    from eval.suites import load_suite
+    from eval.leaderboard.results import read_json
+    from eval.leaderboard.suites import load_suite
 
     stored = read_json(reference.reference_path("smoke"), "reference file")
     ids = [sc.id for sc in load_suite("smoke")]
@@ -381,7 +383,7 @@ def test_a_partial_reference_replaces_only_its_scenarios_and_stamps_them():
         "git_commit": "abc1234",
         "hardware": "test",
         "versions": {"numpy": "0"},
-        "command": "python -m eval.reference --suite smoke",
+        "command": "python -m eval.leaderboard.reference --suite smoke",
         "scenarios": {redo: {**stored["scenarios"][redo], "random": -1.0}},
     }
     out = reference.merged(stored, new)

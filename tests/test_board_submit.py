@@ -1,4 +1,4 @@
-"""``python -m eval.submit DIR --suite NAME [--seeds-file F] --board BOARD`` evaluates a submitted
+"""``python -m eval.leaderboard.submit DIR --suite NAME [--seeds-file F] --board BOARD`` evaluates a submitted
 policy directory in the sandbox and adds its rows to the board under its content address; with
 private seeds the public part names no seed and anyone holding the seeds reproduces it."""
 
@@ -6,7 +6,7 @@ import hashlib
 import json
 
 import marl_sampling
-from eval import leaderboard, submit
+from eval.leaderboard import board as leaderboard, submit
 from tests.test_eval import write_mlp_dir
 
 SMOKE = "td-smoke"

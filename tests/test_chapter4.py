@@ -5,7 +5,7 @@ seeds) and covers the domain about once."""
 import numpy as np
 import pytest
 
-from eval.figures.detection import fig4_4
+from eval.reproduce.figures.detection import fig4_4
 
 
 @pytest.mark.slow

@@ -17,7 +17,7 @@ from baselines.stc_splay import (
     _build_plan,
     coverage_plan,
 )
-from eval.figures.coverage import (
+from eval.reproduce.figures.coverage import (
     PROPOSED_FIG5_7,
     fig5_6_experiment,
     fig5_7_experiment,
@@ -39,7 +39,7 @@ ENV = "gp_coverage_v0"
 
 @pytest.mark.slow
 def test_fig5_7_nonstationary_coverage_lowers_the_space_time_error():
-    """Fig. 5.7 on the proposed scenario (eval.figures.coverage.PROPOSED_FIG5_7; the env's
+    """Fig. 5.7 on the proposed scenario (eval.reproduce.figures.coverage.PROPOSED_FIG5_7; the env's
     default cannot show it, see there): the text reports mean 0.271 -> 0.178 (-34 %) and max
     0.983 -> 0.768. Five seeds; the reduction of the mean must be at least 25 %, seed by seed
     the nonstationary run must be better, and the max must fall too. With ``stc_splay``'s
@@ -62,7 +62,7 @@ def test_fig5_7_in_the_texts_regime_the_nonstationary_path_maps_a_third_better()
     text's four numbers choose, covariance read with section 2.2's 1/e): uniform lanes map with
     a mean error within 0.20-0.35 (the text 0.271), and stc_splay's is at most 0.75 of it on
     every one of five seeds, with a lower max (the text: -34%, 0.983 -> 0.768)."""
-    from eval.suites import load_suite
+    from eval.leaderboard.suites import load_suite
 
     (sc,) = [s for s in load_suite("dissertation") if s.id == "gp-fig5-7"]
     res = fig5_7_experiment(sc.config, seeds=range(5))

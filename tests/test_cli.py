@@ -69,7 +69,7 @@ def test_train_without_a_trainer_is_ppo_and_lists_the_trainers():
 
 
 def test_run_list_is_eval_run_list():
-    from eval import run
+    from eval.leaderboard import run
 
     code, via_cli = _run(["run", "--list"])
     _, direct = (None, io.StringIO())
@@ -79,10 +79,10 @@ def test_run_list_is_eval_run_list():
 
 
 def _shadowing_folder(tmp_path):
-    """A user's folder with its own ``eval/run.py`` (and a ``train.py``)."""
+    """A user's folder with its own ``eval/leaderboard/run.py`` (and a ``train.py``)."""
     (tmp_path / "eval").mkdir()
     (tmp_path / "eval" / "__init__.py").write_text("")
-    (tmp_path / "eval" / "run.py").write_text("print('the user s own eval.run')\n")
+    (tmp_path / "eval" / "run.py").write_text("print('the user s own eval.leaderboard.run')\n")
     (tmp_path / "train.py").write_text("print('the user s own train')\n")
     return tmp_path
 
@@ -91,10 +91,10 @@ def test_the_command_runs_this_distribution_s_tools_from_a_shadowing_folder(tmp_
     folder = _shadowing_folder(tmp_path)
     env = {"PYTHONPATH": f"{folder}:{ROOT}", "PATH": "/usr/bin:/bin"}
     shadowed = subprocess.run(
-        [sys.executable, "-m", "eval.run", "--list"], cwd=folder, env=env,
+        [sys.executable, "-m", "eval.leaderboard.run", "--list"], cwd=folder, env=env,
         capture_output=True, text=True, timeout=120,
     )  # fmt: skip
-    assert "the user s own eval.run" in shadowed.stdout  # the clash the command avoids
+    assert "the user s own eval.leaderboard.run" in shadowed.stdout  # the clash the command avoids
     done = subprocess.run(
         [sys.executable, "-c", "import sys; from marl_sampling.cli import main; "
          "sys.exit(main(['run', '--list']))"],

@@ -117,7 +117,7 @@ def test_nothing_the_project_ships_uses_an_old_name():
 def test_the_shipped_policys_manifest_still_resolves():
     """gp_ppo_small's manifest records ``duration = 12`` (its bytes are hashed): the
     deprecated name resolves to the 48 steps it was trained with."""
-    from eval.policies import config_differences
+    from eval.leaderboard.policies import config_differences
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)

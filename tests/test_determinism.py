@@ -1,6 +1,6 @@
 """Same seed, same episode, bit for bit: every registered env in every published configuration.
 
-For every scenario of ``eval/suites/*.toml`` (plus the extra cases below: quadrotor mode and
+For every scenario of ``eval/leaderboard/suites/*.toml`` (plus the extra cases below: quadrotor mode and
 every target-motion model of ``target_detection_v0``, both action modes of ``quadrotor_wind_v0``)
 ``check_determinism`` plays whole episodes, shortened through the config's episode-length field
 only (the env record's ``short``: ``horizon``), under one
@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 import marl_sampling
-from eval.suites import all_scenarios
+from eval.leaderboard.suites import all_scenarios
 from marl_sampling import registry
 
 MIN_STEPS = 24  # "a few dozen": an episode shorter than this must have ended by termination

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 import marl_sampling
-from eval import leaderboard, run
-from eval.policies import PolicyLoadError, load_policy_dir, make_policy
-from eval.suites import all_scenarios, load_suite, read_seeds_file, suite_names
+from eval.leaderboard import board as leaderboard
+from eval.leaderboard import run, stats
+from eval.leaderboard.policies import PolicyLoadError, load_policy_dir, make_policy
+from eval.leaderboard.suites import all_scenarios, load_suite, read_seeds_file, suite_names
 from marl_sampling import registry
 
 SMOKE = "td-smoke"
@@ -167,7 +168,7 @@ def test_a_pickle_payload_is_refused_and_runs_nothing(tmp_path):
         [
             sys.executable,
             "-m",
-            "eval.run",
+            "eval.leaderboard.run",
             "--scenario",
             SMOKE,
             "--policy",
@@ -212,7 +213,7 @@ def test_leaderboard_is_deterministic_and_complete(tmp_path):
         for r in a["rows"]
         if r["primary"] and r["env"] == "gp_coverage_v1"
     }
-    from eval.reference import load_references
+    from eval.leaderboard.reference import load_references
 
     ref = load_references()["gp-smoke"]
     assert ref["best"]["policy"] == "stc_splay"  # not run here: the lawnmower scores below 1
@@ -314,10 +315,10 @@ def test_bootstrap_intervals_ignore_the_global_rng_and_match_rliable_bootstrap()
         saved = np.random.get_state()  # noqa: NPY002 - the legacy global state is what is tested
         try:
             np.random.seed(1)  # noqa: NPY002
-            a = leaderboard.interval_estimates(values)
+            a = stats.interval_estimates(values)
             np.random.seed(2)  # noqa: NPY002
             np.random.rand(17)  # noqa: NPY002
-            assert leaderboard.interval_estimates(values) == a
+            assert stats.interval_estimates(values) == a
         finally:
             np.random.set_state(saved)  # noqa: NPY002
         scores = values.reshape(-1, 1)
@@ -326,16 +327,16 @@ def test_bootstrap_intervals_ignore_the_global_rng_and_match_rliable_bootstrap()
             return np.array([rm.aggregate_iqm(x), rm.aggregate_mean(x)])
 
         reference = SeededStratifiedBootstrap(
-            scores, seed=np.random.default_rng(leaderboard.BOOTSTRAP_SEED)
+            scores, seed=np.random.default_rng(stats.BOOTSTRAP_SEED)
         )
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             ci = reference.conf_int(
-                aggregate, reps=leaderboard.BOOTSTRAP_REPS, size=0.95, method="percentile"
+                aggregate, reps=stats.BOOTSTRAP_REPS, size=0.95, method="percentile"
             )
         assert a["iqm"] == pytest.approx(rm.aggregate_iqm(scores))
         assert a["mean"] == pytest.approx(values.mean())
         assert (a["ci_low"], a["ci_high"]) == pytest.approx((ci[0, 0], ci[1, 0]), rel=1e-12)
         assert a["ci_low"] <= a["iqm"] <= a["ci_high"]
     with pytest.raises(ValueError, match="at least one"):
-        leaderboard.interval_estimates([])
+        stats.interval_estimates([])

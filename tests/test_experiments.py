@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from baselines.potential_field import potential_field_velocity
-from eval.experiments.flight import (
+from eval.reproduce.experiments.flight import (
     AVOIDANCE_STARTS,
     downwash_avoidance,
     proximity_flight,
@@ -15,7 +15,7 @@ from eval.experiments.flight import (
 )
 from marl_sampling.wind.airwake import ShipAirwake
 
-# the flight experiments of Figs. 3.4-3.10 (eval/experiments/flight.py), flown in full
+# the flight experiments of Figs. 3.4-3.10 (eval/reproduce/experiments/flight.py), flown in full
 pytestmark = pytest.mark.slow
 
 

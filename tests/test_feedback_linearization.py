@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from eval.experiments.flight import waypoint_hold_in_wind
+from eval.reproduce.experiments.flight import waypoint_hold_in_wind
 from marl_sampling.control.feedback_linearization import (
     FeedbackLinearization,
     FLGains,

@@ -1,4 +1,4 @@
-"""``eval.fig5_7_regime``: the search over Fig. 5.7's free settings, on a tiny grid."""
+"""``eval.reproduce.fig5_7_regime``: the search over Fig. 5.7's free settings, on a tiny grid."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 import pytest
 
 import marl_sampling
-from eval import fig5_7_regime as regime
+from eval.reproduce import fig5_7_regime as regime
 
 TINY = ["--duration", "3", "--grid-n", "5", "--dt", "0.5", "--tau", "4", "--depth", "0.5"]
 
@@ -103,8 +103,8 @@ def test_distances_are_zero_at_the_texts_runs():
 
 
 def test_the_suites_gp_fig5_7_is_the_chosen_setting():
-    """eval/suites/dissertation.toml's gp-fig5-7 runs the setting the search chose."""
-    from eval.suites import load_suite
+    """eval/leaderboard/suites/dissertation.toml's gp-fig5-7 runs the setting the search chose."""
+    from eval.leaderboard.suites import load_suite
 
     (sc,) = [s for s in load_suite("dissertation") if s.id == "gp-fig5-7"]
     assert sc.config == regime.setting_config(**regime.CHOSEN)

@@ -1,9 +1,9 @@
-"""``eval.first_capture``: the first capture's step against Fig. 4.4(a)'s k = 125."""
+"""``eval.reproduce.first_capture``: the first capture's step against Fig. 4.4(a)'s k = 125."""
 
 import pytest
 
 import marl_sampling
-from eval.first_capture import episode, main, summary
+from eval.reproduce.first_capture import episode, main, summary
 
 
 def fake(first, n_vehicles=10, steps=3000):

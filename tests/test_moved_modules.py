@@ -10,12 +10,12 @@ import pytest
 @pytest.mark.parametrize(
     "old, name, new",
     [
-        ("marl_sampling.scenarios", "ship_landing", "eval.experiments.flight"),
-        ("marl_sampling.scenarios", "settling_time", "eval.experiments.flight"),
-        ("marl_sampling.pitch_scenarios", "closed_loop_tracking", "eval.experiments.pitch"),
-        ("marl_sampling.pitch_scenarios", "ESTIMATES", "eval.experiments.pitch"),
+        ("marl_sampling.scenarios", "ship_landing", "eval.reproduce.experiments.flight"),
+        ("marl_sampling.scenarios", "settling_time", "eval.reproduce.experiments.flight"),
+        ("marl_sampling.pitch_scenarios", "closed_loop_tracking", "eval.reproduce.experiments.pitch"),
+        ("marl_sampling.pitch_scenarios", "ESTIMATES", "eval.reproduce.experiments.pitch"),
         ("marl_sampling.estimation.wind_estimator", "fig2_3_experiment",
-         "eval.experiments.wind_estimation"),
+         "eval.reproduce.experiments.wind_estimation"),
     ],
 )  # fmt: skip
 def test_the_old_import_paths_forward_with_a_deprecation_warning(old, name, new):

@@ -171,7 +171,7 @@ def entry_modules() -> list[str]:
 @pytest.mark.slow
 @pytest.mark.parametrize("module", entry_modules())
 def test_every_entry_module_sets_the_mode_up_before_numpy_loads(module):
-    """``python -m eval.run`` and the other tools import ``marl_sampling`` before numpy, so
+    """``python -m eval.leaderboard.run`` and the other tools import ``marl_sampling`` before numpy, so
     their processes run in the whole mode on any CPU (on one without AVX-512 a late numpy would
     go unnoticed in the mode, so the order itself is checked)."""
     code = (

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from baselines.pitch_fl import PitchFeedbackLinearizationPolicy
-from eval.experiments.pitch import closed_loop_tracking, open_loop_settling
-from eval.figures.pitch import fig3_8
+from eval.reproduce.experiments.pitch import closed_loop_tracking, open_loop_settling
+from eval.reproduce.figures.pitch import fig3_8
 from marl_sampling.control.pitch_control import (
     PitchFeedbackLinearization,
     PitchGains,

@@ -14,9 +14,9 @@ import pytest
 
 import baselines
 import marl_sampling
-from eval.figures import FIGURES
-from eval.perf import BENCHMARKS
-from eval.suites import all_scenarios, suite_names
+from eval.reproduce.figures import FIGURES
+from eval.perf.__main__ import BENCHMARKS
+from eval.leaderboard.suites import all_scenarios, suite_names
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -47,7 +47,7 @@ def test_readme_python_example_runs_an_episode():
 
 def test_readme_commands_name_modules_and_flags_that_exist():
     found = commands()
-    assert {"eval.run", "eval.leaderboard", "train.ppo", "eval.soak"} <= set(found)
+    assert {"eval.leaderboard.run", "eval.leaderboard.board", "train.ppo", "eval.perf.soak"} <= set(found)
     for module, arg_lists in sorted(found.items()):
         done = subprocess.run(
             [sys.executable, "-m", module, "--help"],

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import marl_sampling
-from eval.policies import make_policy
+from eval.leaderboard.policies import make_policy
 from train.common import write_policy_dir
 from train.remap_gp_v1 import remap, remap_first_layer
 

@@ -1,5 +1,5 @@
 """Ray: ``train.rllib`` end to end on a local Ray, its actor export against RLlib's own module,
-and ``eval.run``'s Ray backend against the local process pool (same seeds, same episodes)."""
+and ``eval.leaderboard.run``'s Ray backend against the local process pool (same seeds, same episodes)."""
 
 import json
 import subprocess
@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from eval import run
-from eval.policies import load_policy_dir
+from eval.leaderboard import run
+from eval.leaderboard.policies import load_policy_dir
 from train import common, rllib
 
 
@@ -98,7 +98,7 @@ def test_bad_input_exits_2(tmp_path, extra, message):
 
 @pytest.mark.slow
 def test_ray_backend_gives_the_local_episodes(tmp_path):
-    """``eval.run --backend ray`` on a local Ray started here: per-episode results identical to
+    """``eval.leaderboard.run --backend ray`` on a local Ray started here: per-episode results identical to
     the local process pool for the same seeds (a flight scenario and a detection one)."""
     import ray
 

@@ -1,4 +1,4 @@
-"""Every shipped policy (``policies/*/``) loads as ``eval.run`` loads it (``policy:DIR``, NumPy
+"""Every shipped policy (``policies/*/``) loads as ``eval.leaderboard.run`` loads it (``policy:DIR``, NumPy
 only) on its env's ``dissertation`` scenario and acts there: actions of the action space's
 shape, finite, inside the Box, a function of the observation (the same observations give the
 same actions; different ones, different actions), for a few steps of a real episode. No scores:
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import marl_sampling
-from eval.policies import PolicyLoadError, make_policy, read_manifest
+from eval.leaderboard.policies import PolicyLoadError, make_policy, read_manifest
 from marl_sampling import registry
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -22,7 +22,7 @@ def family_scenario(env_id: str):
     """The first ``dissertation`` scenario of ``env_id``'s family: the suites run an env's newest
     version, and a policy of an older one (``gp_coverage_v0``) acts on its own version with
     that scenario's config."""
-    from eval.suites import load_suite
+    from eval.leaderboard.suites import load_suite
 
     family = registry.spec(env_id).family
     return next(sc for sc in load_suite("dissertation") if registry.spec(sc.env).family == family)
@@ -65,7 +65,7 @@ def test_a_shipped_policy_loads_and_acts_on_its_scenario(name):
 
 
 def test_a_policy_of_another_env_version_is_refused():
-    """``eval.run`` loads through ``make_policy``: a manifest's ``env_id`` must be the
+    """``eval.leaderboard.run`` loads through ``make_policy``: a manifest's ``env_id`` must be the
     scenario's env, so the policies of ``gp_coverage_v0`` are refused on the suites' v1
     scenarios (their observations are laid out differently), and a v1 policy on v0."""
     by_env = {}

@@ -1,7 +1,7 @@
-"""A short soak (``eval.soak``) under ``make test``: tens of thousands of checked steps in total,
+"""A short soak (``eval.perf.soak``) under ``make test``: tens of thousands of checked steps in total,
 every soak setting, random actions and the analytic baselines, no problem allowed.
 
-``python -m eval.soak`` runs the long version (see its docstring and the README's Reliability
+``python -m eval.perf.soak`` runs the long version (see its docstring and the README's Reliability
 section).
 """
 
@@ -11,7 +11,7 @@ import json
 
 import pytest
 
-from eval import soak
+from eval.perf import soak
 
 # steps per (setting, policy), sized for about 40 s on one core of the development machine
 STEPS = {

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import marl_sampling
-from eval import run
-from eval.policies import load_policy_dir
-from eval.suites import get_scenario
+from eval.leaderboard import run
+from eval.leaderboard.policies import load_policy_dir
+from eval.leaderboard.suites import get_scenario
 
 
 @pytest.mark.slow
@@ -132,7 +132,7 @@ def test_ppo_trains_on_proximity_flight_where_agents_leave(tmp_path, vectorise):
 @pytest.mark.slow
 def test_training_figure_draws_the_current_best_baseline(tmp_path):
     """The figure recomputes the baseline on the curve's seeds; the recorded one is kept apart."""
-    from eval.figures.training import training
+    from eval.reproduce.figures.training import training
     from train.common import baseline_score
 
     policy = tmp_path / "policies" / "tiny"

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import marl_sampling
-from eval import run
-from eval.policies import PolicyLoadError, load_policy_dir, read_manifest
+from eval.leaderboard import run
+from eval.leaderboard.policies import PolicyLoadError, load_policy_dir, read_manifest
 
 TD = "target_detection_v0"
 CONFIG = {"n_vehicles": 2, "horizon": 30, "grid_n": 20}

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import marl_sampling
-from eval.suites import all_scenarios
+from eval.leaderboard.suites import all_scenarios
 from marl_sampling import registry
 from marl_sampling.envs.vector import TeamVectorEnv, make_vec
 from tests.recorded import trace_digest
@@ -350,11 +350,11 @@ def test_the_benchmarks_configs_are_accepted():
     """eval.perf's proximity and batched benchmarks build configs the size caps accept (a cap
     once refused their 10**9-step horizon and 10**6 h duration) and give positive finite
     figures."""
-    from eval.perf_proximity import perf_proximity
+    from eval.perf.proximity import perf_proximity
 
     rows = perf_proximity(0.001)
     assert rows and all(np.isfinite(v) and v > 0 for _, v in rows)
     make_vec("proximity_flight_v0", 16, horizon=10**6, goal_radius=1e-9)
     make_vec("target_detection_v0", 1024, horizon=10**9)
-    make_vec("gp_coverage_v0", 16, horizon=8000)  # eval.perf's and eval.perf_vector's
+    make_vec("gp_coverage_v0", 16, horizon=8000)  # eval.perf's and eval.perf.vector's
     marl_sampling.make("gp_coverage_v0", horizon=8000)

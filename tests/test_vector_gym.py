@@ -28,7 +28,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 import marl_sampling
-from eval.suites import all_scenarios
+from eval.leaderboard.suites import all_scenarios
 from marl_sampling.envs import quadrotor_wind
 
 GYM_IDS = {

@@ -51,8 +51,8 @@ def wheel_names(tmp_path_factory):
 
 @pytest.mark.slow
 def test_the_wheel_holds_every_suite_file_and_the_soak_settings(wheel_names):
-    data = tracked("eval/suites/*.toml", "eval/suites/*.reference.json", "eval/soak.toml")
-    assert "eval/suites/smoke.toml" in data and "eval/suites/smoke.reference.json" in data
+    data = tracked("eval/leaderboard/suites/*.toml", "eval/leaderboard/suites/*.reference.json", "eval/perf/soak.toml")
+    assert "eval/leaderboard/suites/smoke.toml" in data and "eval/leaderboard/suites/smoke.reference.json" in data
     missing = [name for name in data if name not in wheel_names]
     assert not missing, f"the wheel lacks {missing}"
 
@@ -60,7 +60,7 @@ def test_the_wheel_holds_every_suite_file_and_the_soak_settings(wheel_names):
 @pytest.mark.slow
 def test_the_wheel_holds_every_module(wheel_names):
     modules = tracked(*(f"{pkg}/*.py" for pkg in PACKAGES))  # a pathspec's * spans folders
-    assert "eval/suites/__init__.py" in modules and "marl_sampling/envs/gp_coverage.py" in modules
+    assert "eval/leaderboard/suites/__init__.py" in modules and "marl_sampling/envs/gp_coverage.py" in modules
     missing = [name for name in modules if name not in wheel_names]
     assert not missing, f"the wheel lacks {missing} (add the package to pyproject.toml)"
 
@@ -75,7 +75,7 @@ def test_the_wheel_ships_the_policies_under_eval(wheel_names):
 
 
 def test_an_empty_or_missing_suite_folder_names_where_it_looked(tmp_path, monkeypatch):
-    import eval.suites as suites
+    import eval.leaderboard.suites as suites
 
     monkeypatch.setattr(suites, "SUITE_DIR", tmp_path)
     with pytest.raises(suites.SuiteFolderError, match=f"{tmp_path} holds no suite"):
@@ -86,14 +86,14 @@ def test_an_empty_or_missing_suite_folder_names_where_it_looked(tmp_path, monkey
 
 
 def test_missing_soak_settings_name_the_file(tmp_path):
-    from eval.soak import load_settings
+    from eval.perf.soak import load_settings
 
     with pytest.raises(FileNotFoundError, match=f"{tmp_path / 'soak.toml'} do not exist"):
         load_settings(tmp_path / "soak.toml")
 
 
 def test_a_missing_policy_directory_points_to_the_shipped_one(tmp_path, monkeypatch):
-    from eval.policies import PolicyLoadError, read_manifest, shipped_policies_dir
+    from eval.leaderboard.policies import PolicyLoadError, read_manifest, shipped_policies_dir
 
     monkeypatch.chdir(tmp_path)  # outside the checkout: policies/td_ippo_bc is not here
     shipped = shipped_policies_dir() / "td_ippo_bc"

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from eval.experiments.wind_estimation import fig2_3_experiment
+from eval.reproduce.experiments.wind_estimation import fig2_3_experiment
 from marl_sampling.estimation.wind_estimator import (
     AirwakeEstimator,
     DownwashEstimator,

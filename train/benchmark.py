@@ -7,11 +7,11 @@
 ``train.benchmarl`` from scratch (no behaviour cloning, no teacher, no initial policy) for the
 task's fixed frame budget (``TASKS``: frames are decisions of one env copy), with the settings of
 ``ALGORITHM_SETTINGS`` and the normalisers of ``train.benchmarl`` (on by default). A task is a
-scenario of a suite (``eval/suites``): training uses its config (plus the task's training-only
+scenario of a suite (``eval/leaderboard/suites``): training uses its config (plus the task's training-only
 ``train_config``, e.g. a shaping reward), and every ``eval_every`` frames the exported actor is
 evaluated on the scenario's public seeds in the scenario's own config (``train.common.Evaluator``,
 no baseline run: the scores are normalised with the suite's stored reference,
-``eval.reference.normalised_score``: 0 random, 1 the best analytic baseline).
+``eval.leaderboard.reference.normalised_score``: 0 random, 1 the best analytic baseline).
 
 Checkpoints and resume. A cell lives in ``ROOT/checkpoints/TASK/ALGORITHM/seed_S/`` (the
 ``train.benchmarl`` run folder). Running the command again resumes every cell that has not
@@ -37,14 +37,14 @@ Outputs (``--root``, default ``docs/benchmark``), rewritten after every cell and
   ``TABLE_START`` and ``TABLE_END`` where it has them).
 
 ``--held-out FIRST-LAST`` evaluates every finished cell's final actor, ``random`` and the
-task's best analytic baseline on those seeds (``eval.run``; result files under
+task's best analytic baseline on those seeds (``eval.leaderboard.run``; result files under
 ``ROOT/held_out/``, resumed, kept out of git) and adds each run's score, normalised by random
 (0) and that baseline (1) on the same seeds, to ``held_out.json``, ``results.json``
 (``absolute_metrics.held_out_normalised``) and the table.
 
 A run's normalised score at an evaluation is the IQM over the scenario's episodes (as the
 stored reference is made) normalised; across seeds the IQM and its 95% interval are rliable's
-for one task (``eval.leaderboard.interval_estimates``: the stratified bootstrap over runs).
+for one task (``eval.leaderboard.stats.interval_estimates``: the stratified bootstrap over runs).
 """
 
 from __future__ import annotations
@@ -83,7 +83,7 @@ class TaskSpec:
 #: the benchmark's tasks, by scenario id. The learnable tier (suite ``learn``) fixes the decision
 #: interval in the scenario; on the dissertation's scenarios, which act every step, training
 #: holds each action for k steps (``action_repeat`` in ``train_config``) and the policy is
-#: evaluated at its own k (``eval.policies.evaluation_config``).
+#: evaluated at its own k (``eval.leaderboard.policies.evaluation_config``).
 TASKS = {
     # the dense expected-information-gain term of the env's reward (4.7)-(4.10), on top of the
     # sparse capture reward: it pays for covering the small domain, where the static targets are
@@ -123,7 +123,7 @@ def cell_dir(root, task: str, algorithm: str, seed: int) -> pathlib.Path:
 
 def cell_args(task: TaskSpec, algorithm: str, seed: int, out, frames=None, overrides=None):
     """The ``train.benchmarl`` arguments of a cell (``overrides``: more of its fields)."""
-    from eval.suites import get_scenario
+    from eval.leaderboard.suites import get_scenario
     from train import benchmarl
 
     scenario = get_scenario(task.scenario)
@@ -252,8 +252,8 @@ def _hardware() -> str:
 def run_score(values, scenario, metric: str, references: dict):
     """The normalised score of one evaluation (per-episode ``values``): their IQM normalised
     with the stored reference (None where it cannot normalise)."""
-    from eval.leaderboard import interval_estimates
-    from eval.reference import normalised_score
+    from eval.leaderboard.stats import interval_estimates
+    from eval.leaderboard.reference import normalised_score
 
     score, _ = normalised_score(interval_estimates(values)["iqm"], scenario, metric, references)
     return score
@@ -262,8 +262,8 @@ def run_score(values, scenario, metric: str, references: dict):
 def collect(root, tasks=None, algorithms=None) -> dict:
     """The marl-eval results of every cell under ``root/checkpoints`` (see the docstring)."""
     from eval.metrics import primary
-    from eval.reference import load_references
-    from eval.suites import get_scenario
+    from eval.leaderboard.reference import load_references
+    from eval.leaderboard.suites import get_scenario
 
     references = load_references()
     results: dict = {}
@@ -310,9 +310,9 @@ def _n_agents(seed_dir: pathlib.Path) -> int:
 
 def iqm_interval(scores: np.ndarray) -> tuple[float, float, float]:
     """The IQM over runs of one task (``scores`` (runs,)) and its 95% bootstrap interval:
-    rliable's estimates for one task (``eval.leaderboard.interval_estimates``, whose stratified
+    rliable's estimates for one task (``eval.leaderboard.stats.interval_estimates``, whose stratified
     bootstrap over runs is then a plain one, with its own seeded generator)."""
-    from eval.leaderboard import interval_estimates
+    from eval.leaderboard.stats import interval_estimates
 
     est = interval_estimates(scores)
     return est["iqm"], est["ci_low"], est["ci_high"]
@@ -336,20 +336,21 @@ def task_curves(results: dict, task: str) -> dict:
 
 def held_out(root, seeds: list[int], tasks=None, algorithms=None, workers=1) -> dict:
     """Every finished cell's final actor, random and the task's best analytic baseline (the
-    stored reference's) on ``seeds`` of the cell's scenario (``eval.run``, resumable result
+    stored reference's) on ``seeds`` of the cell's scenario (``eval.leaderboard.run``, resumable result
     files under ``root/held_out/``): task -> {"seeds", "random", "best", "baseline", algorithm:
     {run: normalised}}, each run's episode IQM normalised by random's (0) and the baseline's (1)
     on the same seeds."""
-    from eval.leaderboard import interval_estimates, runs_file_name
+    from eval.leaderboard.stats import interval_estimates
+    from eval.leaderboard.results import runs_file_name
     from eval.metrics import higher_is_better, primary
-    from eval.reference import load_references
-    from eval.run import run
-    from eval.suites import get_scenario
+    from eval.leaderboard.reference import load_references
+    from eval.leaderboard.run import run
+    from eval.leaderboard.suites import get_scenario
 
     root = pathlib.Path(root)
     folder = root / "held_out"
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / ".gitignore").write_text("# eval.run's result files: reproducible, large\n*\n")
+    (folder / ".gitignore").write_text("# eval.leaderboard.run's result files: reproducible, large\n*\n")
     seeds_file = folder / "seeds.json"
     seeds_file.write_text(json.dumps([int(s) for s in seeds]))
     references = load_references()
@@ -390,8 +391,8 @@ def plot(results: dict, task: str, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from eval.reference import load_references, normalised_score
-    from eval.suites import get_scenario
+    from eval.leaderboard.reference import load_references, normalised_score
+    from eval.leaderboard.suites import get_scenario
 
     scenario = get_scenario(task)
     ref = load_references().get(task)

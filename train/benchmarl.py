@@ -27,7 +27,7 @@ episodes of the target scenario (``train.common.Evaluator``: ``--eval-scenario``
 
 Writes to ``--out`` (default ``runs/benchmarl``):
 
-* ``manifest.json`` + ``weights.safetensors``: the actor in the runner's format (``eval.run
+* ``manifest.json`` + ``weights.safetensors``: the actor in the runner's format (``eval.leaderboard.run
   --policy policy:DIR``, NumPy only, no torch): the shared MLP with the ``loc`` half of its last
   layer; the action is BenchMARL's deterministic one, ``tanh(loc)`` rescaled to the Box
   (``output: tanh_scale``) for its TanhNormal policies, ``loc`` clipped (``clip``) otherwise.
@@ -49,7 +49,7 @@ Normalisation (TorchRL's transforms and loss options, on by default; ``--no-obs-
   standard deviation (at least ``NORM_MIN_STD``) over ``--norm-steps`` decisions of
   ``NORM_COPIES`` copies of the training env under uniform random actions, measured once per run
   (``out/normalisation.json``, which ``--resume`` reads back); the exported actor carries them
-  as ``obs.mean`` / ``obs.std`` (``eval.policies`` applies them before the first layer);
+  as ``obs.mean`` / ``obs.std`` (``eval.leaderboard.policies`` applies them before the first layer);
 * returns: TorchRL's ``RewardScaling`` of the agents' rewards by 1 / the standard deviation of
   the discounted return-to-go (``gamma``, TorchRL's ``reward2go``) over the same random
   rollouts, so that the critic's targets are of order one (BenchMARL's losses normalise no
@@ -175,7 +175,7 @@ class Args:
     frame_skip: int = 1
     """alias of --config action_repeat=K, the env's decision interval (the action held for K
     env steps, the rewards summed); frames and gamma count decisions; the manifest's config
-    records it and eval.run evaluates the policy at it"""
+    records it and eval.leaderboard.run evaluates the policy at it"""
 
     obs_norm: bool = True
     """observation normalisation (TorchRL's ObservationNorm, statistics of random rollouts,
@@ -348,7 +348,7 @@ def actor_arrays(experiment) -> tuple[dict, list[int], str, str]:
 
 def load_actor(experiment, policy_dir, std: float) -> None:
     """Start the experiment's shared actor from the MLP of ``policy_dir`` (the runner's format,
-    read by ``eval.policies``, same hidden widths and activation): its layers in place (the
+    read by ``eval.leaderboard.policies``, same hidden widths and activation): its layers in place (the
     collector, the loss and the optimiser hold the same tensors), the last one as the ``loc``
     half, the ``scale`` half's weights 0 and its bias giving ``std`` through the algorithm's
     scale mapping. ``ValueError`` for a directory that does not fit."""
@@ -356,7 +356,7 @@ def load_actor(experiment, policy_dir, std: float) -> None:
     from safetensors.numpy import load_file
     from torchrl.modules.utils import mappings
 
-    from eval.policies import read_manifest
+    from eval.leaderboard.policies import read_manifest
 
     manifest = read_manifest(policy_dir)
     arrays = load_file(str(pathlib.Path(policy_dir) / manifest.weights))
@@ -445,7 +445,7 @@ def normalisers(args: Args, out: pathlib.Path, config: dict, task_config: dict) 
         if args.init_policy:
             from safetensors.numpy import load_file
 
-            from eval.policies import read_manifest
+            from eval.leaderboard.policies import read_manifest
 
             manifest = read_manifest(args.init_policy)
             arrays = load_file(str(pathlib.Path(args.init_policy) / manifest.weights))

@@ -2,14 +2,14 @@
 
 A policy directory is ``manifest.json`` (format, version, env id, architecture, ``algo``, the
 training ``config``) beside ``weights.safetensors`` (arrays ``pi.i.weight`` / ``pi.i.bias``,
-layer ``i`` of the actor), the format ``eval.policies`` loads (``policy:DIR``) without torch and
+layer ``i`` of the actor), the format ``eval.leaderboard.policies`` loads (``policy:DIR``) without torch and
 without unpickling anything.
 
 Periodic evaluation (``Evaluator``): the exported actor and the best analytic baseline are run
 with ``eval.rollout`` on the same episodes: the first ``--eval-episodes`` seeds of the target
 scenario (``--eval-scenario``, by default the env's scenario in the ``dissertation`` suite) in
 that scenario's config, not the training config; each point records the per-episode values, the
-mean and a 95% bootstrap interval (``eval.leaderboard.interval_estimates``), for the policy and
+mean and a 95% bootstrap interval (``eval.leaderboard.stats.interval_estimates``), for the policy and
 the baseline alike.
 """
 
@@ -111,13 +111,13 @@ def write_policy_dir(
 
     activation : of the hidden layers (``tanh``, ``relu``). output : how the last layer becomes
     an action, ``clip`` (to the Box) or ``tanh_scale`` (tanh, then rescaled to the Box); see
-    ``eval.policies``. extra : more manifest keys (``algo``, ``trained_timesteps``, ...). The
-    manifest records the format and version ``eval.policies`` defines and the provenance of
+    ``eval.leaderboard.policies``. extra : more manifest keys (``algo``, ``trained_timesteps``, ...). The
+    manifest records the format and version ``eval.leaderboard.policies`` defines and the provenance of
     ``eval.provenance`` (commit, hardware, versions), and is written atomically.
     """
     from safetensors.numpy import save_file
 
-    from eval.policies import MANIFEST_FORMAT, MANIFEST_VERSION
+    from eval.leaderboard.policies import MANIFEST_FORMAT, MANIFEST_VERSION
     from eval.provenance import provenance, write_atomic
 
     config = (extra or {}).get("config", {})  # a bad one is the loader's to refuse
@@ -139,7 +139,7 @@ def write_policy_dir(
         },
         "weights": "weights.safetensors",
         "privileged": False,
-        # the decision interval it was trained at (its env config's), at which eval.run plays it
+        # the decision interval it was trained at (its env config's), at which eval.leaderboard.run plays it
         "action_repeat": int(config.get("action_repeat", 1) if isinstance(config, dict) else 1),
         **provenance(),
         **(extra or {}),
@@ -164,7 +164,7 @@ LEGACY_EVAL_SEEDS = [10_000, 10_001, 10_002]
 def default_scenario(env_id: str) -> str:
     """The first scenario of env ``env_id`` in the ``dissertation`` suite (the target of its
     training), or ``ValueError``."""
-    from eval.suites import load_suite
+    from eval.leaderboard.suites import load_suite
 
     for scenario in load_suite(DEFAULT_SUITE):
         if scenario.env == env_id:
@@ -174,7 +174,7 @@ def default_scenario(env_id: str) -> str:
 
 def eval_target(env_id: str, scenario_id: str, episodes: int) -> tuple[str, dict, list[int]]:
     """(scenario id, its config, its first ``episodes`` seeds) of the periodic evaluations."""
-    from eval.suites import get_scenario
+    from eval.leaderboard.suites import get_scenario
 
     if episodes < 1:
         raise ValueError(f"--eval-episodes must be positive, got {episodes}")
@@ -192,7 +192,7 @@ def eval_target(env_id: str, scenario_id: str, episodes: int) -> tuple[str, dict
 
 def interval(values) -> dict:
     """Mean and 95% bootstrap interval of per-episode values (the leaderboard's estimates)."""
-    from eval.leaderboard import interval_estimates
+    from eval.leaderboard.stats import interval_estimates
 
     est = interval_estimates(values)
     return {"mean": est["mean"], "iqm": est["iqm"], "ci_low": est["ci_low"],
@@ -201,10 +201,10 @@ def interval(values) -> dict:
 
 def evaluate_episodes(policy_dir, env_id: str, config: dict, seeds) -> list[float]:
     """The primary metric of a policy directory on each of ``seeds`` (``eval.rollout``), at the
-    decision interval its manifest records (``eval.policies.evaluation_config``)."""
+    decision interval its manifest records (``eval.leaderboard.policies.evaluation_config``)."""
     import marl_sampling
     from eval.metrics import episode_metrics, primary
-    from eval.policies import evaluation_config, make_policy
+    from eval.leaderboard.policies import evaluation_config, make_policy
     from eval.rollout import rollout
 
     values = []

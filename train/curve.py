@@ -37,7 +37,7 @@ def draw(paths, out, labels=None, offsets=None, title: str = "", hlines=()) -> d
     if len(labels) != len(curves) or len(offsets) != len(curves):
         raise ValueError("--labels and --offsets need one entry per curve")
     from eval.metrics import higher_is_better, primary
-    from eval.suites import get_scenario
+    from eval.leaderboard.suites import get_scenario
 
     env_id = get_scenario(curves[0]["scenario"]).env
     best = max if higher_is_better(env_id, primary(env_id)) else min

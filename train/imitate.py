@@ -32,7 +32,7 @@ actions (DART) and ``--save-rounds`` writes every round's policy.
         --ensemble 2 --copies 30 --rounds 9 --batch 512 --epochs 10 --std-floor 0.05 \\
         --save-rounds --seed 1 --out runs/prox/or3     # policies/pf_oracle_bc: rounds/r4
 
-The result is a policy directory (``eval.run --policy policy:DIR``, ``algo: bc``) that
+The result is a policy directory (``eval.leaderboard.run --policy policy:DIR``, ``algo: bc``) that
 ``train.benchmarl --init-policy DIR`` can start from. Torch runs on one thread.
 """
 

@@ -24,7 +24,7 @@ copy, when ``--n-cpus`` > 1). SAC uses ``--learning-rate``, ``--batch-size``,
 ``--buffer-size`` and ``--learning-starts``; ``--n-steps`` is PPO's only.
 
 Writes to ``--out`` (default ``runs/ppo``, outside ``policies/`` where the shipped policies
-live): ``manifest.json`` + ``weights.safetensors`` (the format ``eval.run`` loads as
+live): ``manifest.json`` + ``weights.safetensors`` (the format ``eval.leaderboard.run`` loads as
 ``policy:DIR``, never a pickle; the actor only, the manifest records ``algo``, the training
 ``config`` and how the network's output becomes an action), ``checkpoints/step_N/`` in the same
 format, TensorBoard logs in ``tb/`` (with ``rollout/ep_rew_mean``), ``training_curve.json``

@@ -55,7 +55,7 @@ def remap(src, out, config: dict | None = None) -> dict:
     from safetensors.numpy import load_file
 
     import marl_sampling
-    from eval.policies import read_manifest
+    from eval.leaderboard.policies import read_manifest
     from train.common import write_policy_dir
 
     src = pathlib.Path(src)

@@ -11,7 +11,7 @@ actors (0: sample in the driver), one learner. Without ``--address`` a local Ray
 Needs ``pip install -e '.[dist]'``.
 
 Actions are clipped to the action space (``clip_actions=True``, ``normalize_actions=False``), so
-the exported network is the action mean clipped to the Box, which ``eval.run`` loads as
+the exported network is the action mean clipped to the Box, which ``eval.leaderboard.run`` loads as
 ``policy:DIR`` like a ``train.ppo`` policy.
 
 Writes to ``--out``: ``manifest.json`` + ``weights.safetensors`` (the actor: RLlib's actor

@@ -1,8 +1,8 @@
 """The leaderboard of a suite: ``python -m eval.leaderboard --suite NAME --policies A,B --out DIR``.
 
 For every scenario of the suite (or of ``--scenarios ID,ID`` / ``--envs ENV,ENV`` only) and every
-policy it runs (or reuses, from ``DIR/runs/``, after ``eval.results`` validated them) the result
-file of ``eval.run`` and writes
+policy it runs (or reuses, from ``DIR/runs/``, after ``eval.leaderboard.results`` validated them) the result
+file of ``eval.leaderboard.run`` and writes
 
 * ``leaderboard.json``: rows ``{scenario, policy, metric, iqm, mean, ci_low, ci_high, episodes,
   privileged, normalised}`` plus a header with wall time, hardware, package versions and the git
@@ -14,11 +14,11 @@ file of ``eval.run`` and writes
   (``{env: {scenario: {policy: {seed: {"absolute_metrics": {...}}}}}}``);
 * PNG plots: per-scenario bars with intervals, and the curves (captures, coverage, mapping error)
   averaged over episodes;
-* ``index.html``: the static HTML board (``eval.html``), sortable tables, the intervals drawn,
+* ``index.html``: the static HTML board (``eval.leaderboard.html``), sortable tables, the intervals drawn,
   the plots, the provenance and links to the per-episode results.
 
 Normalised score on the primary metric: 0 = ``random``, 1 = the best analytic baseline of the
-scenario's stored reference (``eval.reference``: the suite's public seeds, the commit that
+scenario's stored reference (``eval.leaderboard.reference``: the suite's public seeds, the commit that
 produced them), the same whatever ``--policies`` says; None, with the reason in
 ``normalised_note``, where the reference is missing or degenerate. The same inputs give the same
 leaderboard, timing fields aside: the bootstrap draws from its own generator with a fixed seed.
@@ -30,7 +30,7 @@ submission never stops the board (``--verify N`` reruns N stored episodes of eac
 file and skips the pair unless they reproduce; each row lists the commits of its episodes in
 ``git_commits``). A pair whose runs file is valid and complete is reused as it is, without
 loading its policy. ``--sandbox`` evaluates every policy but the analytic
-baselines (the package's own code) in ``eval.sandbox``. Failed episodes are counted per row
+baselines (the package's own code) in ``eval.leaderboard.sandbox``. Failed episodes are counted per row
 (``failures``, with ``failure_reasons`` their categories only) and left out of the estimates;
 the details, and the full reasons of skipped pairs, go to ``DIR/private/`` (``failures.log``,
 ``skipped.json``): the public skip reason of a ``module:callable`` names only the error's type.
@@ -60,109 +60,18 @@ import time
 
 import numpy as np
 
-BOOTSTRAP_REPS = 2000
-BOOTSTRAP_SEED = 0
-
-
-def interval_estimates(values) -> dict:
-    """IQM, mean and 95% stratified-bootstrap (percentile) intervals of per-episode values.
-
-    The estimates of rliable's ``get_interval_estimates`` for one task (the IQM is rliable's
-    ``aggregate_iqm``, the 25 % trimmed mean; one task makes the stratified bootstrap a plain
-    bootstrap over episodes; the interval is arch's percentile interval), computed with every
-    resample drawn at once, for two reasons (``tests/test_eval.py`` checks the result equals
-    rliable's own bootstrap with the same draws):
-
-    * reproducibility: rliable 1.2's ``StratifiedBootstrap.update_indices`` resamples with
-      ``np.random.choice``, NumPy's global generator, whatever ``random_state`` it is given, so
-      the same results gave other intervals from run to run; here the draws come from
-      ``numpy.random.default_rng(BOOTSTRAP_SEED)``;
-    * speed: its Python loop over the resamples took about 1 s per row (2,000 calls of scipy's
-      ``trim_mean``), most of a leaderboard's time; vectorised it takes about 3 ms.
-    """
-    import warnings
-
-    from scipy.stats import trim_mean
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # rliable's dependencies warn at import
-        from rliable import metrics as rm
-
-    x = np.asarray(values, dtype=np.float64).ravel()
-    if x.size == 0:
-        raise ValueError("interval_estimates needs at least one value")
-    scale = float(np.max(np.abs(x)))
-    if scale > 1e300:  # sums of finite values could overflow: estimate on x / scale (equivariant)
-        return {k: v * scale for k, v in interval_estimates(x / scale).items()}
-    g = np.random.default_rng(BOOTSTRAP_SEED)
-    samples = x[g.integers(0, x.size, size=(BOOTSTRAP_REPS, x.size))]  # resampled episodes
-    boot = np.column_stack([trim_mean(samples, 0.25, axis=1), samples.mean(axis=1)])
-    (lo_iqm, _), (hi_iqm, _) = np.percentile(boot, [2.5, 97.5], axis=0)
-    return {
-        "iqm": float(rm.aggregate_iqm(x)),
-        "mean": float(x.mean()),
-        "ci_low": float(lo_iqm),
-        "ci_high": float(hi_iqm),
-    }
-
+from eval.leaderboard.results import runs_file_name, safe_name
+from eval.leaderboard.stats import interval_estimates
+from eval.leaderboard.text import direction_text, markdown_text, terminal_text
 
 def failure_category(reason: str) -> str:
-    """The category of a stored failure reason (``eval.sandbox.CATEGORIES``, or the runner's
+    """The category of a stored failure reason (``eval.leaderboard.sandbox.CATEGORIES``, or the runner's
     ``non-finite metrics``); ``"other"`` for any other text, which is never published."""
-    from eval.sandbox import CATEGORIES
+    from eval.leaderboard.sandbox import CATEGORIES
 
     if reason in CATEGORIES:
         return reason
     return "non-finite metrics" if reason.startswith("non-finite metrics [") else "other"
-
-
-_MARKDOWN_SPECIAL = set("\\`*[]|<>&")
-
-
-def markdown_text(text) -> str:
-    """``text`` safe in a Markdown table cell: the marks that end a cell (``|``) or make HTML, a
-    link, code or emphasis (``< > & [ ] ` * \\``) backslash-escaped, control characters
-    (newlines, ESC, ...) written as ``\\xNN``."""
-    out = []
-    for c in str(text):
-        if c in _MARKDOWN_SPECIAL:
-            out.append("\\" + c)
-        elif not c.isprintable():
-            out.append(f"\\x{ord(c):02x}" if ord(c) < 256 else f"\\u{ord(c):04x}")
-        else:
-            out.append(c)
-    return "".join(out)
-
-
-def terminal_text(text) -> str:
-    """``text`` safe to print on a terminal: control characters (ESC sequences, carriage
-    returns, newlines) written as ``\\xNN`` or ``\\uNNNN``."""
-    return "".join(
-        c if c.isprintable() else (f"\\x{ord(c):02x}" if ord(c) < 256 else f"\\u{ord(c):04x}")
-        for c in str(text)
-    )
-
-
-def estimate_text(iqm, low, high) -> str:
-    """An estimate with its interval at 3 significant digits, ``"0.104 [0.0625, 0.146]"``
-    (``"-"`` for none): how the tools print a row's IQM and its 95% interval."""
-    if iqm is None:
-        return "-"
-    return f"{iqm:.3g} [{low:.3g}, {high:.3g}]"
-
-
-def safe_name(text: str) -> str:
-    return "".join(c if c.isalnum() or c in "-_." else "_" for c in text)
-
-
-def runs_file_name(scenario_id: str, policy: str, seeds) -> str:
-    """The runs file of a (scenario, policy, seed set): readable, and collision-free through a
-    hash of the exact policy SPEC and seeds."""
-    import hashlib
-
-    key = json.dumps([scenario_id, policy, [int(s) for s in seeds]])
-    digest = hashlib.sha256(key.encode()).hexdigest()[:12]
-    return f"{safe_name(scenario_id)}__{safe_name(policy)[:80]}__{digest}.json"
 
 
 def rows_for(result: dict) -> list[dict]:
@@ -210,9 +119,9 @@ def rows_for(result: dict) -> list[dict]:
 
 def normalise(rows: list[dict], references=None) -> None:
     """Add ``normalised`` (and ``normalised_note``) to primary-metric rows from the scenarios'
-    stored references (``eval.reference``); ``references`` defaults to the stored ones."""
-    from eval.reference import load_references, normalised_score
-    from eval.suites import get_scenario
+    stored references (``eval.leaderboard.reference``); ``references`` defaults to the stored ones."""
+    from eval.leaderboard.reference import load_references, normalised_score
+    from eval.leaderboard.suites import get_scenario
 
     references = load_references() if references is None else references
     for r in rows:
@@ -269,16 +178,8 @@ def markdown(rows: list[dict], header: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def direction_text(row: dict) -> str:
-    """``"captures_per_1000_steps: higher is better (captures / 1000 steps)"``: a row's metric,
-    its direction and its unit (from the env's record, ``marl_sampling.registry.Metric``)."""
-    way = "higher" if row["higher_is_better"] else "lower"
-    unit = f" ({row['unit']})" if row.get("unit") else ""
-    return f"{row['metric']}: {way} is better{unit}"
-
-
 def label(row: dict) -> str:
-    """The short name of a row's policy (``eval.policies.policy_label``; a board written before
+    """The short name of a row's policy (``eval.leaderboard.policies.policy_label``; a board written before
     rows had labels: its SPEC)."""
     return row.get("label") or row["policy"]
 
@@ -343,7 +244,7 @@ def _sha256(path) -> str:
 def select_scenarios(suite: str, scenarios=None, envs=None) -> list:
     """The suite's scenarios, only ``scenarios`` (ids) and only ``envs`` (env ids) where given;
     ``ValueError`` for an id the suite lacks, or when nothing is left."""
-    from eval.suites import load_suite
+    from eval.leaderboard.suites import load_suite
 
     chosen = load_suite(suite)
     ids = {sc.id for sc in chosen}
@@ -400,7 +301,7 @@ def build(
     required=(),
 ) -> dict:
     """Run (or resume) every pair and write the board; see the module docstring.
-    ``extra_header``: more header keys (``eval.submit``'s ``submissions``); ``locked``: the
+    ``extra_header``: more header keys (``eval.leaderboard.submit``'s ``submissions``); ``locked``: the
     caller holds the board's lock (``board_lock``); ``required``: (scenario id, policy) pairs
     that must not be skipped (``ValueError`` before anything is written)."""
     import contextlib
@@ -409,7 +310,7 @@ def build(
     out.mkdir(parents=True, exist_ok=True)
     chosen = select_scenarios(suite, scenarios, envs)
     if episodes is not None:
-        from eval.run import run_seeds
+        from eval.leaderboard.run import run_seeds
 
         run_seeds(chosen[0], episodes)  # --episodes out of range: refused before any run
     with contextlib.nullcontext() if locked else board_lock(out, lock_timeout):
@@ -439,11 +340,11 @@ def board_lock(out, timeout: float = 0.0):
 
 
 def complete_result(path, scenario, policy: str, seeds):
-    """The result file at ``path`` if it is valid (``eval.results.validate_result``) and holds
+    """The result file at ``path`` if it is valid (``eval.leaderboard.results.validate_result``) and holds
     every seed of ``seeds`` with the env's primary metric, else None: the board reuses it as it
     is, without loading the policy again."""
     from eval.metrics import primary
-    from eval.results import ResultFileError, read_json, validate_result
+    from eval.leaderboard.results import ResultFileError, read_json, validate_result
 
     if not pathlib.Path(path).is_file():
         return None
@@ -463,7 +364,7 @@ def complete_result(path, scenario, policy: str, seeds):
 def _skip_without_running(policy: str, scenario) -> str | None:
     """Why ``policy`` cannot run on ``scenario``, known without running it, or None."""
     import baselines
-    from eval.policies import PolicyLoadError, policy_dir_of, read_manifest
+    from eval.leaderboard.policies import PolicyLoadError, policy_dir_of, read_manifest
 
     if policy in baselines.available() and not baselines.supports(policy, scenario.env):
         return f"does not support {scenario.env}"
@@ -483,11 +384,11 @@ def _build_locked(
     rerun_invalid, extra_header, verify, required,
 ) -> dict:  # fmt: skip
     import baselines
-    from eval.policies import is_code_spec, policy_labels
+    from eval.leaderboard.policies import is_code_spec, policy_labels
     from eval.provenance import git_commit, hardware, versions, write_atomic
-    from eval.reference import load_references
-    from eval.run import run, run_seeds
-    from eval.suites import read_seeds_file
+    from eval.leaderboard.reference import load_references
+    from eval.leaderboard.run import run, run_seeds
+    from eval.leaderboard.suites import read_seeds_file
 
     private = seeds_file is not None
     runs = out / "private" / "runs" if private else out / "runs"
@@ -578,21 +479,21 @@ def _build_locked(
     header["plots"] = plots(rows, results, out)
     board = {"header": header, "rows": rows}
     write_atomic(out / "leaderboard.json", board)
-    from eval.html import write_index
+    from eval.leaderboard.html import write_index
 
     write_index(board, out)
     return board
 
 
 def main(argv=None) -> int:
-    from eval.run import add_policy_arguments, sandbox_limits
+    from eval.leaderboard.run import add_policy_arguments, sandbox_limits
 
     parser = argparse.ArgumentParser(
         prog="python -m eval.leaderboard",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--suite", required=True, help="suite name (eval/suites/NAME.toml)")
+    parser.add_argument("--suite", required=True, help="suite name (eval/leaderboard/suites/NAME.toml)")
     parser.add_argument("--policies", required=True, help="comma-separated policy SPECs")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scenarios", default=None, help="comma-separated scenario ids only")

@@ -9,7 +9,7 @@ the per-episode result file where the board has public ones), sortable by clicki
 header (again to reverse); below each table the scenario's plots; above them the provenance
 (suite, commit, hardware, versions, reference commits) and the skipped pairs. Every value is set
 as text (``textContent``), never parsed as HTML: a policy name is a submitter's string.
-Policies are shown by their short label (``eval.policies.policy_label``; the full SPEC as the
+Policies are shown by their short label (``eval.leaderboard.policies.policy_label``; the full SPEC as the
 cell's tooltip), and each table is headed by its metric's direction and unit (the env record's
 ``Metric``).
 
@@ -248,7 +248,7 @@ def static_tables(board: dict) -> str:
     """Per scenario of the board, its primary rows as a plain HTML table (what the script
     draws, less the interval bars and the sorting), headed by the metric's direction and
     unit, and the board's provenance in one line: the page for a reader without JavaScript."""
-    from eval.leaderboard import direction_text
+    from eval.leaderboard.text import direction_text
 
     header, esc = board["header"], html.escape
     parts = [

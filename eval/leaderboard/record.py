@@ -2,9 +2,9 @@
 ships ffmpeg) or GIF (Pillow), from the env's ``render_mode="rgb_array"`` frames.
 
     marl-sampling record --scenario td-fig4-4 --policy physics_inspired --seed 0 --out td.mp4
-    python -m eval.record --scenario ship-landing --policy fl_nominal --seed 0 --out ship.gif
+    python -m eval.leaderboard.record --scenario ship-landing --policy fl_nominal --seed 0 --out ship.gif
 
-``--policy`` takes what ``eval.run`` takes (a baseline name, ``ppo:DIR``, ``module:callable``
+``--policy`` takes what ``eval.leaderboard.run`` takes (a baseline name, ``ppo:DIR``, ``module:callable``
 with ``--allow-code``). ``--max-steps`` cuts long episodes; ``--every K`` keeps every K-th frame
 (rendering is most of the time: about 0.1-0.3 s a frame). Exit 2 on a bad argument.
 """
@@ -81,7 +81,7 @@ def main(argv=None) -> int:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--scenario", required=True, help="scenario id (eval.run --list)")
+    parser.add_argument("--scenario", required=True, help="scenario id (eval.leaderboard.run --list)")
     parser.add_argument(
         "--policy", default="random", help="baseline name, ppo:DIR, module:callable"
     )
@@ -95,8 +95,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     import marl_sampling
-    from eval.policies import PolicyLoadError, make_policy
-    from eval.suites import get_scenario
+    from eval.leaderboard.policies import PolicyLoadError, make_policy
+    from eval.leaderboard.suites import get_scenario
 
     try:
         scenario = get_scenario(args.scenario)

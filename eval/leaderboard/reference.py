@@ -1,6 +1,6 @@
-"""Reference scores per scenario, stored with the suite: ``eval/suites/NAME.reference.json``.
+"""Reference scores per scenario, stored with the suite: ``eval/leaderboard/suites/NAME.reference.json``.
 
-    python -m eval.reference --suite NAME [--scenarios ID,...] [--workers W] [--runs DIR]
+    python -m eval.leaderboard.reference --suite NAME [--scenarios ID,...] [--workers W] [--runs DIR]
 
 For every scenario of the suite: the primary metric's IQM on the scenario's public seeds of
 ``random`` and of every analytic baseline that runs on it (``baselines.supporting``; a baseline
@@ -25,7 +25,7 @@ import pathlib
 import sys
 import tempfile
 
-from eval.suites import SUITE_DIR
+from eval.leaderboard.suites import SUITE_DIR
 
 REFERENCE_FORMAT = "marl_sampling-reference"
 
@@ -38,11 +38,12 @@ def compute(suite: str, runs_dir, workers=None, progress=False, only=None) -> di
     """The reference of ``suite`` (the scenarios' public seeds), running what is missing;
     ``only``: the ids of the scenarios to compute (the others are left out), or None for all."""
     import baselines
-    from eval.leaderboard import interval_estimates, runs_file_name
+    from eval.leaderboard.stats import interval_estimates
+    from eval.leaderboard.results import runs_file_name
     from eval.metrics import higher_is_better, primary
     from eval.provenance import git_commit, hardware, versions
-    from eval.run import run
-    from eval.suites import load_suite
+    from eval.leaderboard.run import run
+    from eval.leaderboard.suites import load_suite
 
     commit = git_commit()  # the code that runs is the code imported now
     runs_dir = pathlib.Path(runs_dir)
@@ -88,15 +89,15 @@ def compute(suite: str, runs_dir, workers=None, progress=False, only=None) -> di
         "git_commit": commit,
         "hardware": hardware(),
         "versions": versions(),
-        "command": f"python -m eval.reference --suite {suite}",
+        "command": f"python -m eval.leaderboard.reference --suite {suite}",
         "scenarios": scenarios,
     }
 
 
 def load_references() -> dict:
     """Scenario id -> its stored reference (with ``suite`` and ``git_commit`` added), over every
-    ``eval/suites/*.reference.json``."""
-    from eval.results import read_json
+    ``eval/leaderboard/suites/*.reference.json``."""
+    from eval.leaderboard.results import read_json
 
     found = {}
     for path in sorted(SUITE_DIR.glob("*.reference.json")):
@@ -114,7 +115,7 @@ def normalised_score(value, scenario, metric: str, references: dict):
     the metric's direction; (None, reason) where the reference cannot normalise."""
     ref = references.get(scenario.id)
     if ref is None:
-        return None, "no reference score (python -m eval.reference)"
+        return None, "no reference score (python -m eval.leaderboard.reference)"
     if ref["metric"] != metric or ref["config"] != scenario.config:
         return None, "the reference was made for another metric or config"
     if list(ref["seeds"]) != list(scenario.seeds):
@@ -138,7 +139,7 @@ def merged(stored: dict, new: dict) -> dict:
     """``stored`` (a suite's reference file) with the scenarios of ``new`` (``compute`` with
     ``only``) replaced, each stamped with the commit, hardware, versions and command that made
     it; the other scenarios keep the file's, in the suite's order."""
-    from eval.suites import load_suite
+    from eval.leaderboard.suites import load_suite
 
     if stored.get("format") != REFERENCE_FORMAT or stored.get("suite") != new["suite"]:
         raise ValueError(f"the stored reference is not a {new['suite']!r} reference file")
@@ -155,20 +156,20 @@ def merged(stored: dict, new: dict) -> dict:
 
 def main(argv=None) -> int:
     from eval.provenance import write_atomic
-    from eval.results import read_json
+    from eval.leaderboard.results import read_json
 
     parser = argparse.ArgumentParser(
-        prog="python -m eval.reference",
+        prog="python -m eval.leaderboard.reference",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--suite", required=True, help="suite name (eval/suites/NAME.toml)")
+    parser.add_argument("--suite", required=True, help="suite name (eval/leaderboard/suites/NAME.toml)")
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--runs", default=None, help="keep (and resume) the runs in this folder")
     parser.add_argument(
         "--scenarios", default=None, help="comma-separated ids: recompute these only, keep the rest"
     )
-    parser.add_argument("--out", default=None, help="default eval/suites/NAME.reference.json")
+    parser.add_argument("--out", default=None, help="default eval/leaderboard/suites/NAME.reference.json")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     only = None if args.scenarios is None else [s for s in args.scenarios.split(",") if s]

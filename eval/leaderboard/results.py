@@ -1,4 +1,4 @@
-"""Result files of ``eval.run``: strict JSON I/O and the schema a file must pass to be trusted.
+"""Result files of ``eval.leaderboard.run``: strict JSON I/O and the schema a file must pass to be trusted.
 
 Every JSON file the leaderboard writes goes through ``eval.provenance.write_atomic`` (strict
 JSON, a temporary file and a rename). ``read_json`` reads with a size cap and refuses ``NaN``,
@@ -24,6 +24,7 @@ not finite) is stored with ``failure`` (the reason) and no metrics; the board co
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import pathlib
@@ -95,14 +96,14 @@ class ResultFile(BaseModel):
 
 
 def _first_error(err: ValidationError, path) -> str:
-    from eval.policies import validation_message
+    from eval.leaderboard.policies import validation_message
 
     return validation_message(err, f"result file {path}")
 
 
 def validate_result(data, path, scenario, policy: str, seeds) -> dict:
     """``data`` (parsed from ``path``) if it is a trustworthy result file for this run
-    (``scenario``: an ``eval.suites.Scenario``; ``seeds``: the run's seed list); else
+    (``scenario``: an ``eval.leaderboard.suites.Scenario``; ``seeds``: the run's seed list); else
     ``ResultFileError`` with the reason. See the module docstring for what is checked."""
     if not isinstance(data, dict):
         raise ResultFileError(f"result file {path} holds {type(data).__name__}, not an object")
@@ -162,3 +163,17 @@ def validate_result(data, path, scenario, policy: str, seeds) -> dict:
             if len(values) != len(curves.get("step", values)):
                 raise ResultFileError(f"{where}.curves.{name}: not as long as curves.step")
     return data
+
+
+def safe_name(text: str) -> str:
+    """``text`` with every character but letters, digits and ``-_.`` written as ``_``."""
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in text)
+
+
+def runs_file_name(scenario_id: str, policy: str, seeds) -> str:
+    """The runs file of a (scenario, policy, seed set): readable, and collision-free through a
+    hash of the exact policy SPEC and seeds."""
+    key = json.dumps([scenario_id, policy, [int(s) for s in seeds]])
+    digest = hashlib.sha256(key.encode()).hexdigest()[:12]
+    return f"{safe_name(scenario_id)}__{safe_name(policy)[:80]}__{digest}.json"
+

@@ -1,9 +1,9 @@
 """Run a scenario's episodes under a policy and write a versioned result file.
 
-    python -m eval.run --scenario td-fig4-4 --policy physics_inspired --out runs/pi.json
+    python -m eval.leaderboard.run --scenario td-fig4-4 --policy physics_inspired --out runs/pi.json
         [--episodes K] [--seeds-file F] [--workers W] [--backend local|ray] [--address HOST:PORT]
         [--allow-code] [--sandbox] [--rerun-invalid] [--verify N] [--lock-timeout S]
-    python -m eval.run --list
+    python -m eval.leaderboard.run --list
 
 Episodes run in parallel on a local process pool (default; nothing to start) or as Ray tasks on
 an existing cluster (``--backend ray --address ...``; ``pip install -e .[dist]``). The same seeds
@@ -13,19 +13,19 @@ after every finished episode, so an interrupted run resumes and skips the seeds 
 episode stored without the env's primary metric, by an older runner, is run again).
 
 Policies: a baseline name, ``policy:DIR`` (or its alias ``ppo:DIR``; read defensively, see
-``eval.policies``; a warning names the env config fields in which the config the manifest
+``eval.leaderboard.policies``; a warning names the env config fields in which the config the manifest
 records as its training config differs from the scenario's), or
 ``module:callable``, which IMPORTS AND RUNS ARBITRARY CODE and is refused unless
 ``--allow-code`` is given. ``--sandbox`` evaluates the policy (any kind) in a separate worker
-process with limits on memory, CPU time and time per ``act`` (``eval.sandbox``): a crash, a
+process with limits on memory, CPU time and time per ``act`` (``eval.leaderboard.sandbox``): a crash, a
 timeout or a bad action fails that episode with its category (``failure`` in the file: one of
-``eval.sandbox.CATEGORIES``) instead of the run, the detail appended to ``OUT.failures.log``.
+``eval.leaderboard.sandbox.CATEGORIES``) instead of the run, the detail appended to ``OUT.failures.log``.
 Inside bubblewrap, where it is installed, the worker is isolated (no network, no files but the
 interpreter, the package and the submission); without it a warning says the process sandbox is
 no boundary, and ``--require-isolation`` refuses to run. ``--episodes`` is 1 to
 ``MAX_EPISODES``.
 
-Resume trusts nothing: a result file at ``--out`` must pass ``eval.results.validate_result``
+Resume trusts nothing: a result file at ``--out`` must pass ``eval.leaderboard.results.validate_result``
 (schema, finite metrics, the scenario's config, the run's seed set, no duplicate or foreign
 seeds); one that fails is refused (exit 2) with the reason, or with ``--rerun-invalid``
 discarded and run again. ``--verify N`` reruns the first N stored episodes and refuses the file
@@ -77,7 +77,7 @@ from eval.provenance import (
     versions,
     write_atomic,
 )
-from eval.results import SCHEMA_VERSION, ResultFileError, read_json, validate_result
+from eval.leaderboard.results import SCHEMA_VERSION, ResultFileError, read_json, validate_result
 
 __all__ = ["SCHEMA_VERSION", "git_commit", "hardware", "versions", "write_atomic", "run", "main"]
 MAX_CURVE_POINTS = 300
@@ -105,10 +105,10 @@ def run_episode(
     scenario: dict, policy_spec: str, seed: int, allow_code: bool = False, sandbox=None
 ) -> dict:
     """One episode, as a plain dict (a pure function of its arguments; runs in a worker).
-    ``sandbox``: ``eval.sandbox.Limits`` to run the policy in a limited child process (its
+    ``sandbox``: ``eval.leaderboard.sandbox.Limits`` to run the policy in a limited child process (its
     failures become a failed episode), or None."""
     from eval.metrics import episode_metrics
-    from eval.policies import evaluation_config, make_policy
+    from eval.leaderboard.policies import evaluation_config, make_policy
     from eval.rollout import rollout
     from marl_sampling.registry import spec
 
@@ -119,7 +119,7 @@ def run_episode(
         policy = make_policy(policy_spec, env, allow_code=allow_code)
         ep = rollout(env, policy, seed)
     else:
-        from eval.sandbox import SandboxError, sandboxed_policy
+        from eval.leaderboard.sandbox import SandboxError, sandboxed_policy
 
         steps = []
         try:
@@ -168,8 +168,9 @@ def finite_mean(values) -> float:
 
 def summary_text(episodes: list) -> str:
     """Each metric's IQM over the episodes that did not fail, with its 95% interval, at 3
-    significant digits (``eval.leaderboard.estimate_text``), one line each."""
-    from eval.leaderboard import estimate_text, interval_estimates
+    significant digits (``eval.leaderboard.text.estimate_text``), one line each."""
+    from eval.leaderboard.text import estimate_text
+    from eval.leaderboard.stats import interval_estimates
 
     ok = [e for e in episodes if e.get("failure") is None]
     lines = []
@@ -205,10 +206,10 @@ def check_policy(scenario, policy_spec: str, allow_code=False, sandbox=None) -> 
     """Build env and policy once in this process (fails fast); returns the privileged flag.
     With ``sandbox``, the policy is only built in its sandbox (a load error is bad input): what
     goes wrong while it acts fails the episodes, not the run."""
-    from eval.policies import PolicyLoadError, evaluation_config, make_policy
+    from eval.leaderboard.policies import PolicyLoadError, evaluation_config, make_policy
 
     if sandbox is not None:
-        from eval.sandbox import SandboxError, sandboxed_policy
+        from eval.leaderboard.sandbox import SandboxError, sandboxed_policy
 
         try:  # the worker is kept for the episodes that this process plays
             policy = sandboxed_policy(
@@ -242,7 +243,7 @@ def config_mismatch(scenario, policy_spec: str) -> str:
     """A sentence naming the env config fields in which a policy directory's training config
     (its manifest's ``config``) differs from the scenario's, or ``""`` (also for a SPEC that is
     not a policy directory)."""
-    from eval.policies import config_differences
+    from eval.leaderboard.policies import config_differences
 
     diff = config_differences(policy_spec, scenario.env, scenario.config)
     if not diff:
@@ -260,9 +261,9 @@ MAX_EPISODES = 100_000
 
 def run_seeds(scenario, episodes=None) -> list[int]:
     """The seeds a run plays: the scenario's, or ``episodes`` (1 to ``MAX_EPISODES``) of them,
-    cycling with offsets of 1,000,003 per cycle, modulo 2**32 (``eval.results.SEED_MAX``);
+    cycling with offsets of 1,000,003 per cycle, modulo 2**32 (``eval.leaderboard.results.SEED_MAX``);
     ``ValueError`` if that repeats a seed."""
-    from eval.results import SEED_MAX
+    from eval.leaderboard.results import SEED_MAX
 
     seeds = list(scenario.seeds)
     if episodes is None:
@@ -302,11 +303,11 @@ def run(
     ``OUT.failures.log``)."""
     from filelock import FileLock, Timeout
 
-    from eval.policies import PolicyLoadError, is_code_spec
-    from eval.suites import get_scenario, read_seeds_file
+    from eval.leaderboard.policies import PolicyLoadError, is_code_spec
+    from eval.leaderboard.suites import get_scenario, read_seeds_file
 
     if is_code_spec(policy_spec) and not allow_code:
-        from eval.policies import CODE_REFUSED
+        from eval.leaderboard.policies import CODE_REFUSED
 
         raise PolicyLoadError(CODE_REFUSED.format(spec=policy_spec))
     if backend not in ("local", "ray"):
@@ -343,7 +344,7 @@ def run(
             log,
         )
     finally:
-        from eval.sandbox import close_workers
+        from eval.leaderboard.sandbox import close_workers
 
         close_workers()
         lock.release()
@@ -474,7 +475,7 @@ def _run_local(payload, policy_spec, seeds, allow_code, sandbox, finished, worke
         return
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    from eval.sandbox import close_workers, pool_process
+    from eval.leaderboard.sandbox import close_workers, pool_process
 
     close_workers()  # the check's worker: the pool's processes start their own
     pool = ProcessPoolExecutor(workers, initializer=pool_process, initargs=(os.getpid(),))
@@ -489,7 +490,7 @@ def _run_local(payload, policy_spec, seeds, allow_code, sandbox, finished, worke
 def episode_alone(*args) -> dict:
     """``run_episode`` in a process that outlives the run (a Ray worker): its sandbox worker is
     closed after the episode."""
-    from eval.sandbox import close_workers
+    from eval.leaderboard.sandbox import close_workers
 
     try:
         return run_episode(*args)
@@ -513,7 +514,7 @@ def _run_ray(payload, policy_spec, seeds, allow_code, sandbox, finished, address
 
 def list_text() -> str:
     """The suites and their scenarios (``--list``)."""
-    from eval.suites import load_suite, suite_names
+    from eval.leaderboard.suites import load_suite, suite_names
 
     lines = []
     for name in suite_names():
@@ -526,7 +527,7 @@ def list_text() -> str:
 def add_policy_arguments(parser, code: bool = True, sandbox_default: bool = False) -> None:
     """``--allow-code`` (with ``code``), ``--sandbox`` (``--no-sandbox`` where it is the
     default) and the sandbox's limits: shared by run, leaderboard and submit."""
-    from eval.sandbox import Limits
+    from eval.leaderboard.sandbox import Limits
 
     d = Limits()
     if code:
@@ -560,7 +561,7 @@ def add_policy_arguments(parser, code: bool = True, sandbox_default: bool = Fals
 
 def sandbox_limits(args):
     """The ``Limits`` of parsed ``add_policy_arguments`` options, or None without --sandbox."""
-    from eval.sandbox import Limits, isolation_mode
+    from eval.leaderboard.sandbox import Limits, isolation_mode
 
     if not args.sandbox:
         if args.require_isolation:
@@ -574,7 +575,7 @@ def sandbox_limits(args):
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m eval.run",
+        prog="python -m eval.leaderboard.run",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

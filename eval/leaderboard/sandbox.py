@@ -1,4 +1,4 @@
-"""Evaluate a policy in a separate worker process with limits (``eval.run --sandbox``).
+"""Evaluate a policy in a separate worker process with limits (``eval.leaderboard.run --sandbox``).
 
 ``sandboxed_policy(spec, env_id, config, limits)`` returns a ``SandboxedPolicy``: it has the
 ``Policy`` interface (``reset``, ``act``, ``privileged``) but builds and runs the policy in a
@@ -81,7 +81,7 @@ NOT_A_BOUNDARY = (
 )
 _BOOT = (
     "import sys; sys.path.insert(0, sys.argv[1]); sys.path += sys.argv[2:]; "
-    "from eval.sandbox import _worker; _worker()"
+    "from eval.leaderboard.sandbox import _worker; _worker()"
 )
 
 
@@ -276,7 +276,7 @@ class SandboxedPolicy:
 
     def __init__(self, spec: str, env_id: str, config: dict, limits: Limits, allow_code=False):
         import marl_sampling
-        from eval.policies import policy_dir_of
+        from eval.leaderboard.policies import policy_dir_of
 
         self.spec, self.limits, self.owner = spec, limits, os.getpid()
         self.episodes, self.broken, self._python = 0, False, None
@@ -524,7 +524,7 @@ def _worker() -> None:
 
     try:
         import marl_sampling
-        from eval.policies import make_policy
+        from eval.leaderboard.policies import make_policy
 
         hello = json.loads(sys.stdin.readline())
         env = marl_sampling.make(hello["env"], **hello["config"])

@@ -9,10 +9,10 @@ of the default scenario, and env-steps/s; the end-of-episode space-time error of
 largest window, ``windowed_errors`` against per-slice recomputes); ``proximity``
 (``proximity_flight_v0`` with three lower vehicles and one upper one, estimators included);
 ``vector`` (the batched envs of ``marl_sampling.make_vec`` against the single envs,
-``eval.perf_vector``); ``train`` (only when named: each trainer's agent-steps/s on
-``target_detection_v0`` with N = 10, collection and updates apart, ``eval.perf_train``);
+``eval.perf.vector``); ``train`` (only when named: each trainer's agent-steps/s on
+``target_detection_v0`` with N = 10, collection and updates apart, ``eval.perf.train``);
 ``vmas`` (only when named: decisions/s of the benchmark's MAPPO cell against BenchMARL's MAPPO
-on VMAS navigation under the same ExperimentConfig, ``eval.perf_vmas``).
+on VMAS navigation under the same ExperimentConfig, ``eval.perf.vmas``).
 Run from a checkout: the NumPy twins live in ``tests/twins``. Each figure is the best of three
 timed runs of at least ``--seconds`` of this process's CPU time each (``rate``; wall time for the
 figures on several threads), after a warm-up call (numba compile excluded); ratios are from one
@@ -21,7 +21,7 @@ run.
 
 from __future__ import annotations
 
-import eval.perf_threads  # noqa: F401  (first: one thread before numpy loads)
+import eval.perf.threads  # noqa: F401  (first: one thread before numpy loads)
 
 # isort: split
 
@@ -32,26 +32,7 @@ import time
 
 import numpy as np
 
-
-def rate(fn, work: float, seconds: float, clock=time.process_time) -> float:
-    """Best throughput (work units per s) of ``fn`` over three runs of at least ``seconds``.
-
-    ``clock``: this process's CPU time by default (the benchmarks run on one thread, where it is
-    the wall time of an idle machine, and the shared development machines are seldom idle: other
-    processes then slow the figure much less than the wall clock); ``time.perf_counter`` for a
-    figure on several threads, whose CPU time would count each thread."""
-    fn()
-    best = 0.0
-    for _ in range(3):
-        calls, start = 0, clock()
-        while True:
-            fn()
-            calls += 1
-            elapsed = clock() - start
-            if elapsed >= seconds:
-                break
-        best = max(best, calls * work / elapsed)
-    return best
+from eval.perf.timing import rate
 
 
 def perf_dynamics(seconds: float) -> list[tuple[str, float]]:
@@ -97,7 +78,7 @@ def perf_dynamics(seconds: float) -> list[tuple[str, float]]:
 
 def perf_target_detection(seconds: float) -> list[tuple[str, float]]:
     import marl_sampling
-    from eval.perf_adi import perf_adi
+    from eval.perf.adi import perf_adi
     from marl_sampling.wind.turbulence import DrydenGusts
     from marl_sampling.wind.uniform import UniformWind
 
@@ -123,7 +104,7 @@ def perf_target_detection(seconds: float) -> list[tuple[str, float]]:
 
 def perf_gp_coverage(seconds: float) -> list[tuple[str, float]]:
     import marl_sampling
-    from eval.perf_gp import perf_gpmap, perf_sliding, perf_windowed
+    from eval.perf.gp import perf_gpmap, perf_sliding, perf_windowed
     from marl_sampling.envs.gp_coverage import GPCoverageConfig
 
     defaults = GPCoverageConfig()
@@ -146,25 +127,25 @@ def perf_gp_coverage(seconds: float) -> list[tuple[str, float]]:
 
 
 def perf_proximity(seconds: float) -> list[tuple[str, float]]:
-    from eval.perf_proximity import perf_proximity as run
+    from eval.perf.proximity import perf_proximity as run
 
     return run(seconds)
 
 
 def perf_vector(seconds: float) -> list[tuple[str, float]]:
-    from eval.perf_vector import perf_vector as run
+    from eval.perf.vector import perf_vector as run
 
     return run(seconds)
 
 
 def perf_train(seconds: float) -> list[tuple[str, float]]:
-    from eval.perf_train import perf_train as run
+    from eval.perf.train import perf_train as run
 
     return run(seconds)
 
 
 def perf_vmas(seconds: float) -> list[tuple[str, float]]:
-    from eval.perf_vmas import perf_vmas as run
+    from eval.perf.vmas import perf_vmas as run
 
     return run()
 

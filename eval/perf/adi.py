@@ -5,12 +5,12 @@ alpha = 0.5 m^2/s, dt = 0.03 s) against the twin in ``tests/twins/diffusion.py``
 same scheme with ``scipy.linalg.solve_banded``, one call per grid line (100 calls a step), and
 the same twin with one call per half step (all 50 lines as right-hand sides), plus a single
 50-unknown ``solve_banded`` call, to show where the per-line twin's time goes. Run it from a
-checkout (the twins live in ``tests``): ``python -m eval.perf_adi [--seconds S]``.
+checkout (the twins live in ``tests``): ``python -m eval.perf.adi [--seconds S]``.
 """
 
 from __future__ import annotations
 
-import eval.perf_threads  # noqa: F401  (first: one thread before numpy loads)
+import eval.perf.threads  # noqa: F401  (first: one thread before numpy loads)
 
 # isort: split
 
@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 
-from eval.perf import rate
+from eval.perf.timing import rate
 
 SHAPE, ALPHA, DT, DX = (50, 50), 0.5, 0.03, 0.2
 
@@ -60,7 +60,7 @@ def perf_adi(seconds: float) -> list[tuple[str, float]]:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m eval.perf_adi", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m eval.perf.adi", description=__doc__)
     parser.add_argument("--seconds", type=float, default=1.0, help="minimum time per timed run")
     args = parser.parse_args(argv)
     for label, value in perf_adi(args.seconds):

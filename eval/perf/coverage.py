@@ -1,4 +1,4 @@
-"""Cost of the chapter-5 baselines' ``act``: ``python -m eval.perf_coverage [--seconds S]``.
+"""Cost of the chapter-5 baselines' ``act``: ``python -m eval.perf.coverage [--seconds S]``.
 
 The budget: an ``act`` for the default five vehicles should cost under 10% of a
 ``gp_coverage_v0`` step. Figures, all on one core:
@@ -7,7 +7,7 @@ The budget: an ``act`` for the default five vehicles should cost under 10% of a
   default episode reaches), steps/s and ms;
 * ``act`` of ``stc_splay_uniform`` and ``stc_splay`` on the default scenario, and of
   ``explore_exploit`` in its exploit phase (on a stationary field, sigma = 1.5 km, tau = 4 h,
-  ``scales_known=False``), each timed by ``eval.perf.rate`` on an observation of a running
+  ``scales_known=False``), each timed by ``eval.perf.timing.rate`` on an observation of a running
   episode (their per-step state, the previous path coordinates, makes repeated calls
   representative);
 * ``explore_exploit`` in its explore phase: every call may feed the scale filter, so repeated
@@ -28,7 +28,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from eval.perf import rate  # first: it pins BLAS to one thread before NumPy loads
+from eval.perf.timing import rate  # first: it pins BLAS to one thread before NumPy loads
 
 ENV = "gp_coverage_v0"
 STATIONARY = {"sigma_x": 1.5, "sigma_y": 1.5, "tau": 4.0}
@@ -114,7 +114,7 @@ def perf_coverage_baselines(seconds: float, episodes: int = 2) -> list[tuple[str
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m eval.perf_coverage", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m eval.perf.coverage", description=__doc__)
     parser.add_argument("--seconds", type=float, default=1.0, help="minimum time per timed run")
     args = parser.parse_args(argv)
     for label, value in perf_coverage_baselines(args.seconds):

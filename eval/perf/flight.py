@@ -1,11 +1,11 @@
-"""Speed of ``quadrotor_wind_v0``: ``python -m eval.perf_flight [--seconds S]`` (one core).
+"""Speed of ``quadrotor_wind_v0``: ``python -m eval.perf.flight [--seconds S]`` (one core).
 
 ``perf_quadrotor_wind(seconds)`` gives env-steps/s for each task in rotor mode with the default
 control and physics steps (0.02 s = 4 RK4 steps of 0.005 s), in each task's wind with Dryden
 gusts, through the plain ``gymnasium.Env`` API: with uniform random actions (the vehicle crashes
 within a few dozen steps, so resets are part of the figure) and with actions near hover (long
 episodes: the physics and observation path alone). Each figure is the best of three timed runs
-of at least ``seconds`` (``eval.perf.rate``), after a warm-up (numba compile excluded).
+of at least ``seconds`` (``eval.perf.timing.rate``), after a warm-up (numba compile excluded).
 
 ``perf_vector(seconds)`` (``--vector``) gives env-steps/s of the Gymnasium vector env
 (``quadrotor_wind_v0``'s ``vector_env``, hover, rotor mode, NEXT_STEP autoreset) at B = 1, 16,
@@ -13,7 +13,7 @@ of at least ``seconds`` (``eval.perf.rate``), after a warm-up (numba compile exc
 ``step`` of the vector env is B env-steps. ``--vector-only`` skips the per-task figures;
 ``--threaded`` adds the same figures for ``vector_env(threaded=True)`` (numba ``prange`` over the
 copies, on ``NUMBA_NUM_THREADS`` threads: one unless the variable is set, e.g.
-``NUMBA_NUM_THREADS=2 python -m eval.perf_flight --vector-only --threaded``).
+``NUMBA_NUM_THREADS=2 python -m eval.perf.flight --vector-only --threaded``).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import platform
 import sys
 import time
 
-from eval.perf import rate  # pins the thread counts to one; numpy is imported after it
+from eval.perf.timing import rate  # pins the thread counts to one; numpy is imported after it
 
 
 def _stepper(env, actions):
@@ -107,7 +107,7 @@ def perf_vector(
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m eval.perf_flight", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m eval.perf.flight", description=__doc__)
     parser.add_argument("--seconds", type=float, default=1.0, help="minimum time per timed run")
     parser.add_argument("--vector", action="store_true", help="also the vector env at B = 1..1024")
     parser.add_argument("--vector-only", action="store_true", help="only the vector env figures")

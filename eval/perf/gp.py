@@ -1,4 +1,4 @@
-"""Speed of the incremental mapping error: ``python -m eval.perf_gp [--seconds S]`` (one core).
+"""Speed of the incremental mapping error: ``python -m eval.perf.gp [--seconds S]`` (one core).
 
 Scenario (assumed; the text gives only "five vehicles" and the dip at x = y = 0 km, t = 12 h for
 Fig. 5.7): ``DipScales()`` defaults, a 30 x 30 grid on [-5, 5]^2 km, five vehicles taking one
@@ -19,7 +19,7 @@ Baselines at the same measurement set, each a full recompute per step:
 
 The end-of-episode figures of ``gp_coverage_v0`` (Fig. 5.7's space-time error, hourly slices
 of the 20 x 20 map, each from the measurements correlated with it before and after) in the
-soak's largest window (``eval.soak``'s ``gp-largest-window``: 72 h, eight vehicles, threshold
+soak's largest window (``eval.perf.soak``'s ``gp-largest-window``: 72 h, eight vehicles, threshold
 1e-8, the same random walk): ``windowed_errors`` (one sliding ``GPMap``) against each slice
 computed from scratch with ``mapping_error`` (what the env did before) and with the NumPy twin.
 
@@ -28,7 +28,7 @@ measurements, 20 x 20 grid): a ``GPMap`` step, and its ``drop_stale`` alone, at 
 re-anchoring against ``reanchor=None`` (every drop a rank-m update of the time-ordered factor,
 the method before); and ``windowed_errors`` with each.
 
-Each figure is ``eval.perf.rate``'s best of three runs of at least ``--seconds``.
+Each figure is ``eval.perf.timing.rate``'s best of three runs of at least ``--seconds``.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from eval.perf import rate  # first: it pins BLAS to one thread before NumPy loads
+from eval.perf.timing import rate  # first: it pins BLAS to one thread before NumPy loads
 
 DT_H = 0.25
 EPISODE_H = 24.0
@@ -220,7 +220,7 @@ def perf_sliding(seconds: float) -> list:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m eval.perf_gp", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m eval.perf.gp", description=__doc__)
     parser.add_argument("--seconds", type=float, default=1.0, help="minimum time per timed run")
     args = parser.parse_args(argv)
     for label, value in perf_gpmap(args.seconds):

@@ -1,4 +1,4 @@
-"""Collection speed through the framework adapters: ``python -m eval.perf_integrations
+"""Collection speed through the framework adapters: ``python -m eval.perf.integrations
 [--seconds S] [--num-envs B] [--n-vehicles N]`` (one core).
 
 Agent-steps/s (copies x agents x steps per second) of ``target_detection_v0`` (default N = 10
@@ -11,14 +11,14 @@ agents, B = 64 copies, kinematic mode, random actions), in one run:
 * SB3: ``marl_sampling.integrations.sb3.make_vec_env`` (B N sub-envs) ``step`` with actions
   drawn beforehand.
 
-Each figure is ``eval.perf.rate``'s best of three runs of at least ``seconds``, after a warm-up
+Each figure is ``eval.perf.timing.rate``'s best of three runs of at least ``seconds``, after a warm-up
 call (numba compile excluded); the ratios are to the bare figure of the same run. Run from a
 checkout with the ``marl`` and ``train`` extras installed.
 """
 
 from __future__ import annotations
 
-import eval.perf_threads  # noqa: F401  (first: one thread before numpy loads)
+import eval.perf.threads  # noqa: F401  (first: one thread before numpy loads)
 
 # isort: split
 
@@ -28,7 +28,7 @@ import sys
 
 import numpy as np
 
-from eval.perf import rate
+from eval.perf.timing import rate
 
 ENV = "target_detection_v0"
 
@@ -79,7 +79,7 @@ def perf_integrations(seconds: float, B: int = 64, N: int = 10) -> list[tuple[st
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m eval.perf_integrations", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m eval.perf.integrations", description=__doc__)
     parser.add_argument("--seconds", type=float, default=1.0, help="minimum time per timed run")
     parser.add_argument("--num-envs", type=int, default=64, help="copies B")
     parser.add_argument("--n-vehicles", type=int, default=10, help="agents N")

@@ -1,16 +1,16 @@
-"""Speed of ``proximity_flight_v0``: ``python -m eval.perf_proximity [--seconds S]`` (one core).
+"""Speed of ``proximity_flight_v0``: ``python -m eval.perf.proximity [--seconds S]`` (one core).
 
 ``perf_proximity(seconds)`` returns rows (label, value): env-steps/s through the PettingZoo
 parallel API with random actions (three lower vehicles, one upper, 6-DOF at 200 Hz with mutual
 downwash, probes and locators included; the target is 1,000), then its parts: the fleet's
 advance, the locator bank's predict + update for the three agents, and the same three updates
 through ``SourceLocator`` (the NumPy path) on the env's grid and on a 121^2 grid. Each figure
-is ``eval.perf.rate``'s best of three runs of at least ``seconds``, after a warm-up call.
+is ``eval.perf.timing.rate``'s best of three runs of at least ``seconds``, after a warm-up call.
 """
 
 from __future__ import annotations
 
-import eval.perf_threads  # noqa: F401  (first: one thread before numpy loads)
+import eval.perf.threads  # noqa: F401  (first: one thread before numpy loads)
 
 # isort: split
 
@@ -20,7 +20,7 @@ import sys
 
 import numpy as np
 
-from eval.perf import rate
+from eval.perf.timing import rate
 
 
 def perf_proximity(seconds: float) -> list[tuple[str, float]]:
@@ -79,7 +79,7 @@ def perf_proximity(seconds: float) -> list[tuple[str, float]]:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m eval.perf_proximity", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m eval.perf.proximity", description=__doc__)
     parser.add_argument("--seconds", type=float, default=1.0, help="minimum time per timed run")
     args = parser.parse_args(argv)
     print(f"# {platform.processor() or platform.machine()}, Python {platform.python_version()}, "

@@ -1,11 +1,11 @@
 """Soak test: every env for many steps in its harshest documented setting, checked at every step.
 
-    python -m eval.soak [--steps N | --steps-per-env N] [--envs ID ...] [--policies NAME ...]
+    python -m eval.perf.soak [--steps N | --steps-per-env N] [--envs ID ...] [--policies NAME ...]
                         [--settings NAME ...] [--workers K] [--seed S] [--out FILE]
                         [--chunk-steps N] [--resume] [--no-progress]
-    python -m eval.soak --summary REPORT [REPORT ...]    (the README's table of reports)
+    python -m eval.perf.soak --summary REPORT [REPORT ...]    (the README's table of reports)
 
-The full soak of the README: ``python -m eval.soak --steps-per-env 1000000 --workers 2``. The
+The full soak of the README: ``python -m eval.perf.soak --steps-per-env 1000000 --workers 2``. The
 report is rewritten after every run, and ``--resume`` keeps the finished runs of an earlier
 report at ``--out``, so a soak of many hours can be stopped and continued. ``--chunk-steps N``
 splits every run into chunks of N steps, each a fresh env saved on its own (``split_chunks``):
@@ -13,7 +13,7 @@ a soak that takes more than one sitting (``gp_coverage_v0``'s million steps) the
 the chunks in flight when it is stopped. Every run records the git commit it ran at, the
 report the commit, hardware and versions (``eval.provenance``).
 
-Each *setting* of ``eval/soak.toml`` (``SETTINGS``, read from it; each entry says which hazards
+Each *setting* of ``eval/perf/soak.toml`` (``SETTINGS``, read from it; each entry says which hazards
 it switches on) is one env id with config overrides that switch on the hazards its module
 documents; each is run for ``N`` steps (default 20,000) under every *policy* that applies:
 ``random`` (uniform actions in the action space, ``baselines.make("random", env)``), every
@@ -107,7 +107,7 @@ class Setting(NamedTuple):
 
 
 def load_settings(path=SETTINGS_FILE) -> dict[str, Setting]:
-    """The settings of ``path`` (``eval/soak.toml``) by id, in the file's order."""
+    """The settings of ``path`` (``eval/perf/soak.toml``) by id, in the file's order."""
     out = {}
     path = pathlib.Path(path)
     if not path.is_file():
@@ -713,7 +713,7 @@ def _split(values):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m eval.soak", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m eval.perf.soak", description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="steps per (setting, policy)")
     ap.add_argument(
         "--steps-per-env",

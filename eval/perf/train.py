@@ -1,5 +1,5 @@
 """Training throughput of the three trainers: ``python -m eval.perf train`` (or ``python -m
-eval.perf_train [--scale X]``).
+eval.perf.train [--scale X]``).
 
 Each trainer trains ``target_detection_v0`` (N = 10 agents, ``TRAIN_CONFIG``) in one run, the
 periodic evaluations off (``--no-evaluate``), torch on one thread, and reports agent-steps/s
@@ -91,7 +91,7 @@ def perf_train(seconds: float = 1.0, scale: float = 1.0) -> list[tuple[str, floa
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m eval.perf_train", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m eval.perf.train", description=__doc__)
     parser.add_argument("--scale", type=float, default=1.0, help="multiplies every budget")
     args = parser.parse_args(argv)
     import torch

@@ -18,13 +18,13 @@ second) and microseconds per env-step, beside the single PettingZoo env in the s
   B = 16, after 200 steps (its map's largest window in the default scenario: a step's GP algebra
   grows with the window).
 
-Each figure is the best of three timed runs of at least ``seconds`` (``eval.perf.rate``: CPU time,
+Each figure is the best of three timed runs of at least ``seconds`` (``eval.perf.timing.rate``: CPU time,
 the threaded figures wall time), after a warm-up step (numba compile excluded).
 """
 
 from __future__ import annotations
 
-from eval.perf import rate  # pins the thread counts to one; numpy is imported after it
+from eval.perf.timing import rate  # pins the thread counts to one; numpy is imported after it
 
 
 def _vec_rate(env_id, B, seconds, warm=0, clock=None, **config):
@@ -48,7 +48,7 @@ import json
 import sys
 import time
 import numba
-from eval.perf_vector import _vec_rate
+from eval.perf.vector import _vec_rate
 for k in (1, 2):
     numba.set_num_threads(k)
     r = _vec_rate(sys.argv[2], 256, float(sys.argv[1]), clock=time.perf_counter,

@@ -1,5 +1,5 @@
 """Decisions/s of the benchmark's MAPPO cell against BenchMARL's MAPPO on VMAS navigation:
-``python -m eval.perf vmas`` (or ``python -m eval.perf_vmas [--batches B] [--task td-learn]``).
+``python -m eval.perf vmas`` (or ``python -m eval.perf.vmas [--batches B] [--task td-learn]``).
 
 Both runs use one BenchMARL ``ExperimentConfig``, the one ``train.benchmark`` gives the cell
 (``train.benchmarl.experiment_config`` of the cell's arguments: ``ALGORITHM_SETTINGS["mappo"]``,
@@ -155,7 +155,7 @@ def perf_vmas(batches: int = 3, task: str = "td-learn") -> list[tuple[str, float
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m eval.perf_vmas",
+        prog="python -m eval.perf.vmas",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

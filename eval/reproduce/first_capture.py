@@ -1,6 +1,6 @@
 """When does the team first capture a target? ``td-fig4-4`` against the text's k = 125.
 
-    python -m eval.first_capture [--scenario td-fig4-4] [--policy physics_inspired]
+    python -m eval.reproduce.first_capture [--scenario td-fig4-4] [--policy physics_inspired]
         [--motions random_walk,static] [--workers W] [--out FILE.json] [--plot FILE.png]
 
 Fig. 4.4(a) of the dissertation is a snapshot at time step k = 125 in which "one target has
@@ -35,7 +35,7 @@ def episode(env_id: str, config: dict, policy_name: str, seed: int) -> dict:
     the steps, the vehicle-steps at the speed limit (kinematic fleet), and the captures so far
     and the fraction of the domain seen at each of ``MARKS`` within the episode."""
     import marl_sampling
-    from eval.policies import make_policy
+    from eval.leaderboard.policies import make_policy
     from eval.rollout import rollout
 
     env = marl_sampling.make(env_id, **config)
@@ -110,7 +110,7 @@ def mean_at(episodes: list, key: str) -> dict:
 
 def measure(scenario_id: str, policy: str, motions=MOTIONS, workers: int = 1) -> dict:
     """{motion: summary} over the scenario's public seeds."""
-    from eval.suites import get_scenario
+    from eval.leaderboard.suites import get_scenario
 
     sc = get_scenario(scenario_id)
     out = {}
@@ -186,7 +186,7 @@ def main(argv=None) -> int:
     from eval.provenance import write_atomic
 
     parser = argparse.ArgumentParser(
-        prog="python -m eval.first_capture",
+        prog="python -m eval.reproduce.first_capture",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

@@ -5,8 +5,8 @@ This module holds one record per env (``marl_sampling.registry.EnvSpec``): its i
 kind, Gymnasium registration, metrics with their directions and ranges, the primary metric, the
 curves a result file keeps and the config of a short episode. ``eval``, ``train`` and the tests
 read them from here (``marl_sampling.registry.spec(env_id)``); an env's metric functions are in
-``eval/metrics.py``, its soak settings in ``eval/soak.toml``, its scenarios in
-``eval/suites/*.toml``, and each baseline declares the envs it supports.
+``eval/metrics.py``, its soak settings in ``eval/perf/soak.toml``, its scenarios in
+``eval/leaderboard/suites/*.toml``, and each baseline declares the envs it supports.
 
 PettingZoo-style modules: ``from marl_sampling.envs import target_detection_v0``, then
 ``target_detection_v0.parallel_env(**config)`` or ``target_detection_v0.env(**config)`` (AEC);

@@ -74,7 +74,7 @@ position on a ``grid_n`` x ``grid_n`` grid (default 29 over [-2.1, 2.1] m: 0.15 
 upper vehicles are drawn in [-1.2, 1.2]^2 m), the known ``upper_altitude``, the jet (3.49) of
 ``JetDownwash`` with ``jet_W0``, ``jet_C``, ``jet_mu`` (its defaults: 2 m/s on the axis 1 m below,
 half width 0.3 m), likelihood sigma ``locator_sigma`` and ``process_noise`` per step. Grid and
-rate are chosen for speed (``eval/perf_proximity.py``): the numba update costs k (nx + ny)
+rate are chosen for speed (``eval/perf/proximity.py``): the numba update costs k (nx + ny)
 exponentials and the predict a banded blur, predict and update together about 15 us per agent
 and step at 29^2 cells and 20 Hz in the batched task (``SourceLocatorBank.step``), against
 about 0.4 ms for ``SourceLocator`` on the same grid and 4 ms at 121^2 (four probes; 0.9 ms a
@@ -91,7 +91,7 @@ probes 0.25 m out on the body axes, 0.1 m above the centre, noise 0.1 m/s; Dryde
 intensity in ``gust_sigma_range`` = (0.1, 0.1) m/s (uniform per episode; a single value is not
 drawn), their phases drawn per episode; the vehicles' controllers do not know the wind
 (``compensation="none"``; the default 9 N rotor limit cannot hold a vehicle under a full
-wake, see ``eval.experiments.flight.proximity_flight``).
+wake, see ``eval.reproduce.experiments.flight.proximity_flight``).
 
 Batched: ``marl_sampling.make_vec("proximity_flight_v0", B, **config)`` steps B copies in one
 call (``Task``, of which this env is the B = 1 case; ``envs.vector`` documents the arrays, the

@@ -68,7 +68,7 @@ call on one 50-unknown line took 20-34 us on the development machine (one core),
 a whole numba step (100 line solves, about 8.5 us: 117,000-123,000 steps/s on the 50 x 50
 chapter-4 grid); solving the same scheme with one ``solve_banded`` call per grid line ran at
 280-345 steps/s (350-420x slower), and with one call per half step (all lines as right-hand
-sides) at 4,000-5,800 steps/s (21-30x slower). ``python -m eval.perf_adi`` measures these.
+sides) at 4,000-5,800 steps/s (21-30x slower). ``python -m eval.perf.adi`` measures these.
 """
 
 from __future__ import annotations

@@ -34,7 +34,7 @@ held steps, the last step's observation, flags, infos and state; a copy whose ep
 inside the hold is not stepped further while the others finish theirs). It is passed with the
 other config fields (``make_env(env_id, B, action_repeat=k)``); the adapter has no frame skip
 of its own, so a policy trained through it is evaluated at the same k (its manifest records
-it, ``eval.run`` builds the env with it).
+it, ``eval.leaderboard.run`` builds the env with it).
 
 Temperature reward (``target_detection_v0``). ``temperature_reward=w`` (default 0) adds
 ``-w T / abs(T_0)`` of the agent's cell (the centre of its observed crop) to its reward after

@@ -1,4 +1,4 @@
-"""Scenario suites: ``eval/suites/*.toml``, each a list of scenarios others can script against.
+"""Scenario suites: ``eval/leaderboard/suites/*.toml``, each a list of scenarios others can script against.
 
 A scenario names an env id, config overrides, an episode count and public dev seeds:
 
@@ -55,7 +55,7 @@ def suite_names() -> list[str]:
 
 
 def load_suite(name: str) -> list[Scenario]:
-    """The scenarios of ``eval/suites/<name>.toml``; ``ValueError`` for an unknown suite."""
+    """The scenarios of ``eval/leaderboard/suites/<name>.toml``; ``ValueError`` for an unknown suite."""
     path = SUITE_DIR / f"{name}.toml"
     if not path.exists():
         raise ValueError(f"unknown suite {name!r}; known: {', '.join(suite_names())}")
@@ -100,7 +100,7 @@ def check_seeds(seeds, where: str) -> tuple:
     """``seeds`` as a tuple of ints if it is a non-empty list of distinct integers in
     [0, 2**32 - 1] (Gymnasium refuses negative seeds; a repeated seed would count one episode
     twice); else ``ValueError`` naming ``where`` and the first bad entry."""
-    from eval.results import SEED_MAX
+    from eval.leaderboard.results import SEED_MAX
 
     if not isinstance(seeds, list) or not seeds:
         raise ValueError(f"{where} must hold a non-empty list of integers")
@@ -119,7 +119,7 @@ def check_seeds(seeds, where: str) -> tuple:
 def read_seeds_file(path, scenario_id: str) -> tuple:
     """Seeds for ``scenario_id`` from a JSON list or a ``{scenario: [seeds]}`` mapping (strict
     JSON, at most 1 MiB), checked by ``check_seeds``; every error names the file."""
-    from eval.results import ResultFileError, read_json
+    from eval.leaderboard.results import ResultFileError, read_json
 
     try:
         data = read_json(path, "seeds file", cap=1 << 20)

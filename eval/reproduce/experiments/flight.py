@@ -2,7 +2,7 @@
 
 Each function runs the 6-DOF model of ``marl_sampling.dynamics.quadrotor`` under the layered
 controller of ``marl_sampling.control.feedback_linearization`` and returns a ``FlightRecord``
-plus figures of merit; the figures live in ``eval/figures`` and the assertions in ``tests``.
+plus figures of merit; the figures live in ``eval/reproduce/figures`` and the assertions in ``tests``.
 Each is split into its reference (the path asked for), its simulation loop and its merits, the
 parts named after it (``landing_reference``, ``_fly_landing``, ``landing_merits``, ...).
 

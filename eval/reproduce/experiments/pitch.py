@@ -7,7 +7,7 @@
   the wind, the wind speed estimated by the recursive Bayesian filter ``WindSpeedFilter``.
 
 Each returns a ``PitchRecord`` plus figures of merit; the figure lives in
-``eval/figures/pitch.py`` and the assertions in ``tests/test_pitch_stand.py``. The wind-estimate
+``eval/reproduce/figures/pitch.py`` and the assertions in ``tests/test_pitch_stand.py``. The wind-estimate
 modes are ``marl_sampling.estimation.wind_estimator.WIND_ESTIMATES`` (``pitch_stand_v0``'s
 ``wind_estimate`` takes the same).
 
@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from eval.experiments.flight import settling_time
+from eval.reproduce.experiments.flight import settling_time
 from marl_sampling._validation import finite_scalar, non_negative, one_of, positive
 from marl_sampling.control.pitch_control import PitchFeedbackLinearization, PitchGains
 from marl_sampling.dynamics.pitch_stand import PitchStandParams, rk4_step

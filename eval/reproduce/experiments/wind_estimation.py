@@ -3,7 +3,7 @@
 ``fig2_3_experiment`` flies the 6-DOF model (3.1)-(3.16) under the layered controller of 3.1.2
 on a slow circle (``circle_reference``), assimilates pitot readings with the
 ``UniformWindEstimator`` of ``marl_sampling.estimation.wind_estimator`` ((2.26)-(2.27)) and
-returns a ``WindEstimationRecord``; the figure is ``eval/figures/estimation.py``'s.
+returns a ``WindEstimationRecord``; the figure is ``eval/reproduce/figures/estimation.py``'s.
 """
 
 from __future__ import annotations

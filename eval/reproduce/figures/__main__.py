@@ -1,4 +1,4 @@
-"""``python -m eval.figures NAME [NAME ...] [--out DIR]``: write the named figures (default all)."""
+"""``python -m eval.reproduce.figures NAME [NAME ...] [--out DIR]``: write the named figures (default all)."""
 
 from __future__ import annotations
 
@@ -6,11 +6,11 @@ import argparse
 import pathlib
 import sys
 
-from eval.figures import FIGURES, get
+from eval.reproduce.figures import FIGURES, get
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m eval.figures", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m eval.reproduce.figures", description=__doc__)
     parser.add_argument(
         "names", nargs="*", help=f"figures to draw (default: all of {sorted(FIGURES)})"
     )

@@ -50,7 +50,7 @@ FIG5_3_SCALES = DipScales(1.0, (Dip(3.0, 3.0, 0.5, 1.0),), 4.0, None)
 # scale_reference="max": the required speed never exceeds v_max, so the team flies at half speed
 # outside the temporal dip) the nonstationary path is the worse one: space-time mean 0.062 (uniform)
 # -> 0.133, seeds 0-4 (tests/test_chapter5.py). The regime the text's numbers and its theory choose
-# (the dissertation suite's gp-fig5-7, found by eval.fig5_7_regime, docs/fig5_7_regime.md) reads the
+# (the dissertation suite's gp-fig5-7, found by eval.reproduce.fig5_7_regime, docs/fig5_7_regime.md) reads the
 # covariance with section 2.2's 1/e.
 PROPOSED_FIG5_7 = {"scales": DipScales(dips=(Dip(0.0, 0.0, 1.5, 3.0),)), "max_speed": 6.0}
 FIG5_11_SCALES = ConstantScales(1.5, 1.5, 4.0)  # assumed: the text gives no values

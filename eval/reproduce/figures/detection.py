@@ -16,7 +16,7 @@ def fig4_4(out_dir: pathlib.Path, seeds=range(10), snapshot_steps=(125, 425)) ->
     import baselines
     import marl_sampling
     from eval.rollout import rollout
-    from eval.suites import get_scenario
+    from eval.leaderboard.suites import get_scenario
 
     config = get_scenario("td-fig4-4").config
     snaps = {}

@@ -4,7 +4,7 @@
 along +y (pi/2 rad) with pitot noise sigma = 0.1 m/s, against time; the dashed white line is the
 MAP. The colour scale is logarithmic (from 1e-4): a single three-axis reading already pins a
 uniform wind to about sigma, so on a linear scale the marginals are a line from the first
-reading on. The run is ``eval.experiments.wind_estimation.fig2_3_experiment`` (the 6-DOF
+reading on. The run is ``eval.reproduce.experiments.wind_estimation.fig2_3_experiment`` (the 6-DOF
 vehicle flying a slow circle under the layered controller, readings at 20 Hz; see there).
 """
 
@@ -31,7 +31,7 @@ def fig2_3(out_dir: pathlib.Path) -> dict:
     import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
 
-    from eval.experiments.wind_estimation import fig2_3_experiment
+    from eval.reproduce.experiments.wind_estimation import fig2_3_experiment
 
     rec = fig2_3_experiment(seconds=SECONDS, rng=np.random.default_rng(SEED))
     t_edges = _edges(rec.t)

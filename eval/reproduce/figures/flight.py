@@ -9,7 +9,7 @@ def fig3_4(out_dir: pathlib.Path) -> dict:
     """Fig. 3.4: waypoint holding with (solid) and without (dashed) the aerodynamic model."""
     import matplotlib.pyplot as plt
 
-    from eval.experiments.flight import waypoint_hold_in_wind
+    from eval.reproduce.experiments.flight import waypoint_hold_in_wind
 
     record, merits = waypoint_hold_in_wind()
     fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
@@ -62,7 +62,7 @@ def fig3_5(out_dir: pathlib.Path) -> dict:
     import numpy as np
     from matplotlib.patches import Rectangle
 
-    from eval.experiments.flight import ship_landing
+    from eval.reproduce.experiments.flight import ship_landing
     from marl_sampling.wind.airwake import ShipAirwake
 
     record, merits = ship_landing()
@@ -118,7 +118,7 @@ def fig3_6(out_dir: pathlib.Path) -> dict:
     time (solid compensated, dashed nominal), (c) the induced-velocity marginal."""
     import matplotlib.pyplot as plt
 
-    from eval.experiments.flight import proximity_flight
+    from eval.reproduce.experiments.flight import proximity_flight
 
     record, merits = proximity_flight()
     s = record.states
@@ -166,7 +166,7 @@ def fig3_10(out_dir: pathlib.Path) -> dict:
     from matplotlib.patches import Circle
 
     from baselines.potential_field import potential_field_velocity
-    from eval.experiments.flight import AVOIDANCE_STARTS, downwash_avoidance
+    from eval.reproduce.experiments.flight import AVOIDANCE_STARTS, downwash_avoidance
 
     record, merits = downwash_avoidance(functools.partial(potential_field_velocity), duration=20.0,
                                         snapshots=(1.0, 3.0, 5.0))  # fmt: skip

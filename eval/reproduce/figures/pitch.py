@@ -12,7 +12,7 @@ def fig3_8(out_dir: pathlib.Path) -> dict:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from eval.experiments.pitch import closed_loop_tracking, open_loop_settling
+    from eval.reproduce.experiments.pitch import closed_loop_tracking, open_loop_settling
 
     open_rec, open_m = open_loop_settling()
     closed_rec, closed_m = closed_loop_tracking()
