@@ -66,11 +66,11 @@ all along the path (tests/test_chapter5.py).
 scales at their base value (``env.cfg.base_scales``, privileged too), Fig. 5.7(a): the
 stationary STC path, uniform coverage.
 
-Measured (``eval.reproduce.figures.coverage.fig5_7``): the nonstationary plan trades revisit time away from
-the dip for denser lanes and slower flight in it. Where the team can afford the longer R-domain
-path (Theorem 5.2.1 on it) this lowers Fig. 5.7's space-time error (every measurement used);
-the env's reward, the error now from past measurements only, weighs the longer revisit more and
-can get worse at the same time (5 vehicles at 6 km/h on the proposed config,
+Measured (``eval.reproduce.figures.coverage.fig5_7``): the nonstationary plan trades revisit time
+away from the dip for denser lanes and slower flight in it. Where the team can afford the longer
+R-domain path (Theorem 5.2.1 on it) this lowers Fig. 5.7's space-time error (every measurement
+used); the env's reward, the error now from past measurements only, weighs the longer revisit more
+and can get worse at the same time (5 vehicles at 6 km/h on the proposed config,
 ``eval.reproduce.figures.coverage.PROPOSED_FIG5_7``). In the text's regime (the dissertation suite's
 ``gp-fig5-7``, chosen by ``eval.reproduce.fig5_7_regime``) see docs/fig5_7_regime.md.
 """

@@ -1,8 +1,8 @@
 """``make demo``: the smoke leaderboard, then the flight demos, with their figures.
 
 1. ``python -m eval.leaderboard --suite smoke`` with every baseline and every shipped learned
-   policy (``policies/*/manifest.json``, ``eval.leaderboard.policies.shipped_policies_dir``), printing the
-   table; files in ``out/leaderboard``.
+   policy (``policies/*/manifest.json``, ``eval.leaderboard.policies.shipped_policies_dir``),
+   printing the table; files in ``out/leaderboard``.
 2. The waypoint-holding experiment of Fig. 3.4, and a fleet of ten 6-DOF quadrotors, each flown
    by the feedback-linearization controller, nine circling in a rotating ring at 2 m and one
    sweeping across it at 3 m, in a 3 m/s wind with Dryden gusts and each other's downwash.
@@ -15,18 +15,25 @@ import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy load
 
 # isort: split
 
+import argparse
 import pathlib
 import sys
 import time
 
 import numpy as np
 
+import baselines
+from eval.leaderboard.board import build, markdown
+from eval.leaderboard.policies import shipped_policies_dir
+from eval.reproduce.experiments.flight import waypoint_hold_in_wind
+from eval.reproduce.figures import get
+from marl_sampling.fleet import Fleet, FleetConfig
+from marl_sampling.wind.turbulence import DrydenGusts
+from marl_sampling.wind.uniform import UniformWind
+
 
 def fleet_ring(seconds: float = 30.0, dt: float = 0.05) -> dict:
     """Nine vehicles circle in a rotating ring at 2 m; a tenth crosses over them at 3 m."""
-    from marl_sampling.fleet import Fleet, FleetConfig
-    from marl_sampling.wind.turbulence import DrydenGusts
-    from marl_sampling.wind.uniform import UniformWind
 
     n, radius, omega = 10, 3.0, 0.2
     wind = UniformWind(3.0, 0.5) + DrydenGusts(sigma=(0.8, 0.8, 0.4), seed=7)
@@ -69,8 +76,6 @@ def fleet_ring(seconds: float = 30.0, dt: float = 0.05) -> dict:
 
 
 def main(argv=None) -> int:
-    import argparse
-
     parser = argparse.ArgumentParser(
         prog="marl-sampling demo",
         description=__doc__,
@@ -80,11 +85,6 @@ def main(argv=None) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    import baselines
-    from eval.reproduce.experiments.flight import waypoint_hold_in_wind
-    from eval.reproduce.figures import get
-    from eval.leaderboard.board import build, markdown
-    from eval.leaderboard.policies import shipped_policies_dir
 
     folder = shipped_policies_dir()
     shipped = sorted(str(p.parent) for p in folder.glob("*/manifest.json")) if folder else []

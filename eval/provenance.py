@@ -1,8 +1,8 @@
 """Provenance of every file this repository writes, and how it writes them.
 
-One implementation for ``eval.leaderboard.run`` (result files), ``eval.leaderboard.board`` (the board's header),
-``eval.leaderboard.reference``, ``eval.perf.soak`` (soak reports) and ``train/`` (policy manifests, training
-curves), so that they record the same strings:
+One implementation for ``eval.leaderboard.run`` (result files), ``eval.leaderboard.board`` (the
+board's header), ``eval.leaderboard.reference``, ``eval.perf.soak`` (soak reports) and ``train/``
+(policy manifests, training curves), so that they record the same strings:
 
 * ``git_commit()``: the full ``HEAD`` hash of this checkout, with ``+dirty`` appended when its
   tracked files differ from ``HEAD`` (``"unknown"`` outside a git checkout);
@@ -25,6 +25,14 @@ import pathlib
 import platform
 import subprocess
 import tempfile
+
+import gymnasium
+import numba
+import numpy as np
+import pettingzoo
+
+import marl_sampling
+from marl_sampling import _numerics
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -61,14 +69,6 @@ def hardware() -> str:
 
 
 def versions() -> dict:
-    import gymnasium
-    import numba
-    import numpy as np
-    import pettingzoo
-
-    import marl_sampling
-    from marl_sampling import _numerics
-
     return {
         "marl_sampling": marl_sampling.__version__,
         "numerics": _numerics.mode(),

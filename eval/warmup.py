@@ -14,20 +14,28 @@ it took and how many kernels compiled (0 when the cache held them all).
 
 from __future__ import annotations
 
+import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy loads)
+
+# isort: split
+
 import argparse
 import sys
 import time
+
+import numpy as np
+
+import baselines
+from eval.leaderboard.suites import all_scenarios
+from eval.rollout import rollout
+from marl_sampling import _numba_cache, registry
 
 
 def configs(env_id: str) -> list[dict]:
     """The default config and those of the suites' scenarios on ``env_id`` (each once), each
     shortened by the env record's short episode."""
-    from marl_sampling import registry
 
     found = [{}]
     try:
-        from eval.leaderboard.suites import all_scenarios
-
         scenarios = all_scenarios().values()
     except ModuleNotFoundError:  # the suites' seed checks need the eval extra (pydantic)
         scenarios = ()
@@ -40,11 +48,6 @@ def configs(env_id: str) -> list[dict]:
 
 def warm(env_id: str) -> tuple[int, int]:
     """Play ``env_id``'s warm-up episodes (module docstring); (episodes played, policies)."""
-    import numpy as np
-
-    import baselines
-    import marl_sampling
-    from eval.rollout import rollout
 
     names = baselines.supporting(env_id)
     episodes = 0
@@ -68,8 +71,6 @@ def warm(env_id: str) -> tuple[int, int]:
 
 
 def main(argv=None) -> int:
-    from marl_sampling import _numba_cache, registry
-
     parser = argparse.ArgumentParser(
         prog="marl-sampling warmup",
         description=__doc__,

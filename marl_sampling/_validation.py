@@ -43,8 +43,8 @@ MAX_PADDED_NEIGHBOURS = 16
 # rates: target_detection_v0 at N = 10,000 is 5e8 and steps in 1 s, gp_coverage_v0 at N = 50
 # is 1.2e8 and steps in 0.5 s) for one env; MAX_BATCH_BYTES and MAX_BATCH_WORK for the B
 # copies of a batched env (``make_vec``, ``vector_env``: B times one copy's estimate). Every
-# config of ``eval/leaderboard/suites`` and of the tests is far below them (the largest, gp_coverage_v0's
-# defaults, is 2e6 operations and 5 MB). The environment variables
+# config of ``eval/leaderboard/suites`` and of the tests is far below them (the largest,
+# gp_coverage_v0's defaults, is 2e6 operations and 5 MB). The environment variables
 # MARL_SAMPLING_MAX_BYTES, MARL_SAMPLING_MAX_WORK, MARL_SAMPLING_MAX_BATCH_BYTES and
 # MARL_SAMPLING_MAX_BATCH_WORK override them (read at each check).
 MAX_BYTES = 2 * 2**30

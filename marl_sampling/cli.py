@@ -25,15 +25,18 @@ import sys
 
 # command -> (module with main(argv), what it does)
 COMMANDS = {
-    "run": ("eval.leaderboard.run", "run a policy on a scenario's episodes (resumable JSON results)"),
-    "leaderboard": ("eval.leaderboard.board", "run a suite for several policies and write the board"),
-    "submit": ("eval.leaderboard.submit", "evaluate a submitted policy directory and add it to a board"),
+    "run": ("eval.leaderboard.run", "run a policy on a scenario's episodes (resumable results)"),
+    "leaderboard": ("eval.leaderboard.board", "run a suite for several policies, write the board"),
+    "submit": (
+        "eval.leaderboard.submit",
+        "evaluate a submitted policy directory, add it to a board",
+    ),
     "reference": ("eval.leaderboard.reference", "compute a suite's reference scores"),
     "train": ("train.ppo", "train a policy: train [ppo|benchmarl|imitate|rllib] (SB3 default)"),
     "train-rllib": ("train.rllib", "train an RLlib PPO policy, locally or on a Ray cluster"),
     "benchmark": ("train.benchmark", "BenchMARL's algorithms x tasks x seeds from scratch"),
     "soak": ("eval.perf.soak", "long randomised runs checking every step's outputs"),
-    "perf": ("eval.perf", "speed benchmarks"),
+    "perf": ("eval.perf.__main__", "speed benchmarks"),
     "figures": ("eval.reproduce.figures.__main__", "the dissertation's figures"),
     "numerics": ("marl_sampling._numerics", "the shell lines of the portable numerics mode"),
     "record": ("eval.leaderboard.record", "record an episode as MP4 or GIF"),

@@ -26,8 +26,8 @@ class Metric:
     """One per-episode figure of merit, under the name result files store it.
 
     higher_is_better : its direction (rankings, normalised scores, the best baseline);
-    low, high : what a stored value can be (``eval.leaderboard.results.validate_result`` refuses a value
-    outside: fractions in [0, 1], errors and rates non-negative); unit : what a value counts,
+    low, high : what a stored value can be (``eval.leaderboard.results.validate_result`` refuses a
+    value outside: fractions in [0, 1], errors and rates non-negative); unit : what a value counts,
     shown beside it on the board ("m", "rad", "captures / 1000 steps", "fraction, 0-1")."""
 
     name: str

@@ -235,13 +235,13 @@ def test_k_1_is_the_unheld_step():
 
 def test_a_policy_directory_plays_at_the_interval_it_was_trained_at(tmp_path):
     """The manifest records k (``train.common.write_policy_dir``, from the training config);
-    ``eval.leaderboard.run`` plays the policy at it and a baseline every step; the scenario's config and
-    the metric per env step are unchanged; a manifest without it means 1."""
+    ``eval.leaderboard.run`` plays the policy at it and a baseline every step; the scenario's
+    config and the metric per env step are unchanged; a manifest without it means 1."""
     import json
 
-    from eval.metrics import episode_metrics
     from eval.leaderboard.policies import PolicyLoadError, evaluation_config, read_manifest
     from eval.leaderboard.run import run_episode
+    from eval.metrics import episode_metrics
     from train.common import write_policy_dir
 
     config = {"n_vehicles": 2, "grid_n": 10, "horizon": 10}

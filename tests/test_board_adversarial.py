@@ -1,8 +1,8 @@
-"""A stranger's attacks on ``eval.leaderboard.submit``, ``eval.leaderboard.run`` and the board, one test (or more) per
-finding of an adversarial pass, each bounded in time and memory: code that runs without opt-in
-(a ``json.py`` or an ``eval/`` in the working directory), results that follow a path instead of
-contents, invalid submissions that still change the board, earlier submissions that vanish, a
-policy's words (a private seed, a file's bytes) on the board, processes that outlive the
+"""A stranger's attacks on ``eval.leaderboard.submit``, ``eval.leaderboard.run`` and the board, one
+test (or more) per finding of an adversarial pass, each bounded in time and memory: code that runs
+without opt-in (a ``json.py`` or an ``eval/`` in the working directory), results that follow a path
+instead of contents, invalid submissions that still change the board, earlier submissions that
+vanish, a policy's words (a private seed, a file's bytes) on the board, processes that outlive the
 sandbox, a lost update between concurrent submits, a huge safetensors header, out-of-range seeds
 and overflowing means, unescaped names and unchecked limits. Escapes are tried against both
 sandboxes: bubblewrap (a boundary) and the process sandbox (limits only)."""
@@ -176,7 +176,13 @@ def test_modules_in_the_working_directory_never_run_in_the_sandbox(tmp_path, mon
     attack = tmp_path / "cwd"
     (attack / "eval").mkdir(parents=True)
     code = f"open({str(marker)!r}, 'a').write(__name__ + '\\n')\nraise SystemExit(7)\n"
-    for name in ("json.py", "eval/__init__.py", "eval/leaderboard/sandbox.py", "numpy.py", "marl_sampling.py"):
+    for name in (
+        "json.py",
+        "eval/__init__.py",
+        "eval/leaderboard/sandbox.py",
+        "numpy.py",
+        "marl_sampling.py",
+    ):
         (attack / name).write_text(code)
     monkeypatch.chdir(attack)
     out = tmp_path / "r.json"

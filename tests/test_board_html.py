@@ -14,8 +14,8 @@ from selenium import webdriver
 from selenium.webdriver.chrome.service import Service
 from selenium.webdriver.common.by import By
 
-from eval.leaderboard import html as board_html
 from eval.leaderboard import board as leaderboard
+from eval.leaderboard import html as board_html
 
 
 @pytest.fixture(scope="module")

@@ -4,9 +4,9 @@ import json
 import shutil
 from html.parser import HTMLParser
 
-from eval.leaderboard.text import estimate_text
 from eval.leaderboard.board import markdown
 from eval.leaderboard.policies import policy_label, policy_labels, shipped_policies_dir
+from eval.leaderboard.text import estimate_text
 
 
 def test_estimates_print_at_three_significant_digits_with_their_interval():
@@ -112,5 +112,5 @@ def test_baselines_make_points_a_policy_spec_to_make_policy():
     import marl_sampling
 
     env = marl_sampling.make("pitch_stand_v0")
-    with pytest.raises(ValueError, match=r"eval\.policies\.make_policy\(spec, env\)"):
+    with pytest.raises(ValueError, match=r"eval\.leaderboard\.policies\.make_policy\(spec, env\)"):
         baselines.make("policy:policies/td_ippo_bc", env)

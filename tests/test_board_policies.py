@@ -11,8 +11,14 @@ import numpy as np
 import pytest
 
 import marl_sampling
-from eval.leaderboard import board as leaderboard, run
-from eval.leaderboard.policies import MAX_MANIFEST_BYTES, PolicyLoadError, load_policy_dir, make_policy
+from eval.leaderboard import board as leaderboard
+from eval.leaderboard import run
+from eval.leaderboard.policies import (
+    MAX_MANIFEST_BYTES,
+    PolicyLoadError,
+    load_policy_dir,
+    make_policy,
+)
 from eval.leaderboard.sandbox import Limits
 from tests.test_eval import write_mlp_dir
 

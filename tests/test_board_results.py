@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from filelock import FileLock
 
+from eval import provenance
 from eval.leaderboard import board as leaderboard
 from eval.leaderboard import reference, results, run
-from eval import provenance
 from eval.metrics import quadrotor_wind
 from eval.rollout import Episode
 
@@ -355,9 +355,10 @@ def test_the_board_skips_a_forged_runs_file_that_does_not_reproduce(tmp_path):
 
 
 def test_every_suite_has_a_current_reference():
-    """A suite whose scenarios change needs `python -m eval.leaderboard.reference --suite NAME` again."""
-    from eval.metrics import primary
+    """A suite whose scenarios change needs `python -m eval.leaderboard.reference --suite NAME`
+    again."""
     from eval.leaderboard.suites import load_suite, suite_names
+    from eval.metrics import primary
 
     refs = reference.load_references()
     for suite in suite_names():
@@ -369,8 +370,8 @@ def test_every_suite_has_a_current_reference():
 
 
 def test_a_partial_reference_replaces_only_its_scenarios_and_stamps_them():
-    """``python -m eval.leaderboard.reference --suite NAME --scenarios ID``: the other scenarios keep the
-    stored file's entries (and commit), the recomputed one records its own commit."""
+    """``python -m eval.leaderboard.reference --suite NAME --scenarios ID``: the other scenarios
+    keep the stored file's entries (and commit), the recomputed one records its own commit."""
     from eval.leaderboard.results import read_json
     from eval.leaderboard.suites import load_suite
 

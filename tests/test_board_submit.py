@@ -1,12 +1,14 @@
-"""``python -m eval.leaderboard.submit DIR --suite NAME [--seeds-file F] --board BOARD`` evaluates a submitted
-policy directory in the sandbox and adds its rows to the board under its content address; with
-private seeds the public part names no seed and anyone holding the seeds reproduces it."""
+"""``python -m eval.leaderboard.submit DIR --suite NAME [--seeds-file F] --board BOARD`` evaluates
+a submitted policy directory in the sandbox and adds its rows to the board under its content
+address; with private seeds the public part names no seed and anyone holding the seeds reproduces
+it."""
 
 import hashlib
 import json
 
 import marl_sampling
-from eval.leaderboard import board as leaderboard, submit
+from eval.leaderboard import board as leaderboard
+from eval.leaderboard import submit
 from tests.test_eval import write_mlp_dir
 
 SMOKE = "td-smoke"

@@ -80,9 +80,12 @@ def test_run_list_is_eval_run_list():
 
 def _shadowing_folder(tmp_path):
     """A user's folder with its own ``eval/leaderboard/run.py`` (and a ``train.py``)."""
-    (tmp_path / "eval").mkdir()
+    (tmp_path / "eval" / "leaderboard").mkdir(parents=True)
     (tmp_path / "eval" / "__init__.py").write_text("")
-    (tmp_path / "eval" / "run.py").write_text("print('the user s own eval.leaderboard.run')\n")
+    (tmp_path / "eval" / "leaderboard" / "__init__.py").write_text("")
+    (tmp_path / "eval" / "leaderboard" / "run.py").write_text(
+        "print('the user s own eval.leaderboard.run')\n"
+    )
     (tmp_path / "train.py").write_text("print('the user s own train')\n")
     return tmp_path
 

@@ -92,10 +92,10 @@ def test_the_env_record_is_complete(env_id):
     import dataclasses
 
     import baselines
-    from eval.perf import soak
-    from eval.metrics import episode_metrics
-    from eval.rollout import rollout
     from eval.leaderboard.suites import all_scenarios
+    from eval.metrics import episode_metrics
+    from eval.perf import soak
+    from eval.rollout import rollout
 
     record = registry.spec(env_id)
     assert dataclasses.is_dataclass(record.config_class())
@@ -113,7 +113,9 @@ def test_the_env_record_is_complete(env_id):
     # covered there through the newest of its family, and its episodes by tests/recorded.py
     newest = next(e for e in registry.current_envs() if registry.spec(e).family == record.family)
     assert any(sc.env == newest for sc in all_scenarios().values()), "no suite scenario"
-    assert any(s.env == newest for s in soak.SETTINGS.values()), "no soak setting (eval/perf/soak.toml)"
+    assert any(s.env == newest for s in soak.SETTINGS.values()), (
+        "no soak setting (eval/perf/soak.toml)"
+    )
     assert baselines.supporting(env_id, analytic_only=True), "no analytic baseline declares it"
 
 

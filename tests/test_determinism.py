@@ -1,9 +1,9 @@
 """Same seed, same episode, bit for bit: every registered env in every published configuration.
 
-For every scenario of ``eval/leaderboard/suites/*.toml`` (plus the extra cases below: quadrotor mode and
-every target-motion model of ``target_detection_v0``, both action modes of ``quadrotor_wind_v0``)
-``check_determinism`` plays whole episodes, shortened through the config's episode-length field
-only (the env record's ``short``: ``horizon``), under one
+For every scenario of ``eval/leaderboard/suites/*.toml`` (plus the extra cases below: quadrotor
+mode and every target-motion model of ``target_detection_v0``, both action modes of
+``quadrotor_wind_v0``) ``check_determinism`` plays whole episodes, shortened through the config's
+episode-length field only (the env record's ``short``: ``horizon``), under one
 seeded action sequence:
 
 * two fresh envs reset with the same seed give identical observations, rewards, terminations,

@@ -36,7 +36,9 @@ OPTIONAL_OWN = (
 
 
 def _extras_import_names() -> set[str]:
-    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"][
+        "optional-dependencies"
+    ]
     names = set()
     for requirements in extras.values():
         for line in requirements:
@@ -86,11 +88,13 @@ def is_optional(name: str) -> bool:
 
 
 def function_local_imports(tree: ast.Module):
-    """(line, statement) of every import inside a function body."""
+    """Every import statement inside a function body (nested functions included), once each."""
+    seen = set()
     for fn in ast.walk(tree):
         if isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda):
             for node in ast.walk(fn):
-                if isinstance(node, ast.Import | ast.ImportFrom):
+                if isinstance(node, ast.Import | ast.ImportFrom) and id(node) not in seen:
+                    seen.add(id(node))
                     yield node
 
 
@@ -144,7 +148,9 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 def test_the_checks_find_a_cycle_and_a_local_import():
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert cycles({"a": {"b"}, "b": set()}) == []
-    tree = ast.parse("import os\ndef f():\n    import json\n    from torch import nn\n")
+    tree = ast.parse(
+        "import os\ndef f():\n    import json\n    def g():\n        from torch import nn\n"
+    )
     local = [imported_names(n, "m", False) for n in function_local_imports(tree)]
     assert local == [["json"], ["torch", "torch.nn"]]
     assert not is_optional("json") and is_optional("torch.nn") and is_optional("tests.twins")

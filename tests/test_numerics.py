@@ -171,9 +171,9 @@ def entry_modules() -> list[str]:
 @pytest.mark.slow
 @pytest.mark.parametrize("module", entry_modules())
 def test_every_entry_module_sets_the_mode_up_before_numpy_loads(module):
-    """``python -m eval.leaderboard.run`` and the other tools import ``marl_sampling`` before numpy, so
-    their processes run in the whole mode on any CPU (on one without AVX-512 a late numpy would
-    go unnoticed in the mode, so the order itself is checked)."""
+    """``python -m eval.leaderboard.run`` and the other tools import ``marl_sampling`` before
+    numpy, so their processes run in the whole mode on any CPU (on one without AVX-512 a late numpy
+    would go unnoticed in the mode, so the order itself is checked)."""
     code = (
         f"import importlib\nimportlib.import_module({module!r})\n"
         "from marl_sampling import _numerics\nprint(_numerics._state.get('numpy_first'))\n"

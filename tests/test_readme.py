@@ -14,9 +14,9 @@ import pytest
 
 import baselines
 import marl_sampling
-from eval.reproduce.figures import FIGURES
-from eval.perf.__main__ import BENCHMARKS
 from eval.leaderboard.suites import all_scenarios, suite_names
+from eval.perf.__main__ import BENCHMARKS
+from eval.reproduce.figures import FIGURES
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -47,7 +47,7 @@ def test_readme_python_example_runs_an_episode():
 
 def test_readme_commands_name_modules_and_flags_that_exist():
     found = commands()
-    assert {"eval.leaderboard.run", "eval.leaderboard.board", "train.ppo", "eval.perf.soak"} <= set(found)
+    assert {"eval.leaderboard.run", "eval.leaderboard", "train.ppo", "eval.perf.soak"} <= set(found)
     for module, arg_lists in sorted(found.items()):
         done = subprocess.run(
             [sys.executable, "-m", module, "--help"],
@@ -96,7 +96,7 @@ def test_readme_names_exist():
         names.update(re.findall(r"`([a-z_]+)`", cell))
     assert names == set(baselines.available()), "the Baselines table is out of date"
     figures = set()
-    for line in re.findall(r"python -m eval\.figures ([^`\n]*)", README):
+    for line in re.findall(r"python -m eval\.reproduce\.figures ([^`\n]*)", README):
         figures.update(re.findall(r"\b(fig\d+_\d+|training)\b", line))
     _subset(figures, FIGURES, "figures")
     speed = README[README.index("## Speed") : README.index("## Layout")]

@@ -1,5 +1,6 @@
 """Ray: ``train.rllib`` end to end on a local Ray, its actor export against RLlib's own module,
-and ``eval.leaderboard.run``'s Ray backend against the local process pool (same seeds, same episodes)."""
+and ``eval.leaderboard.run``'s Ray backend against the local process pool (same seeds, same
+episodes)."""
 
 import json
 import subprocess
@@ -98,8 +99,9 @@ def test_bad_input_exits_2(tmp_path, extra, message):
 
 @pytest.mark.slow
 def test_ray_backend_gives_the_local_episodes(tmp_path):
-    """``eval.leaderboard.run --backend ray`` on a local Ray started here: per-episode results identical to
-    the local process pool for the same seeds (a flight scenario and a detection one)."""
+    """``eval.leaderboard.run --backend ray`` on a local Ray started here: per-episode results
+    identical to the local process pool for the same seeds (a flight scenario and a detection
+    one)."""
     import ray
 
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)

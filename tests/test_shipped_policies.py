@@ -1,8 +1,8 @@
-"""Every shipped policy (``policies/*/``) loads as ``eval.leaderboard.run`` loads it (``policy:DIR``, NumPy
-only) on its env's ``dissertation`` scenario and acts there: actions of the action space's
-shape, finite, inside the Box, a function of the observation (the same observations give the
-same actions; different ones, different actions), for a few steps of a real episode. No scores:
-those are the leaderboard's (README) and the training docs' (docs/training-*.md)."""
+"""Every shipped policy (``policies/*/``) loads as ``eval.leaderboard.run`` loads it
+(``policy:DIR``, NumPy only) on its env's ``dissertation`` scenario and acts there: actions of the
+action space's shape, finite, inside the Box, a function of the observation (the same observations
+give the same actions; different ones, different actions), for a few steps of a real episode. No
+scores: those are the leaderboard's (README) and the training docs' (docs/training-*.md)."""
 
 import pathlib
 

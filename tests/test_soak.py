@@ -1,5 +1,5 @@
-"""A short soak (``eval.perf.soak``) under ``make test``: tens of thousands of checked steps in total,
-every soak setting, random actions and the analytic baselines, no problem allowed.
+"""A short soak (``eval.perf.soak``) under ``make test``: tens of thousands of checked steps in
+total, every soak setting, random actions and the analytic baselines, no problem allowed.
 
 ``python -m eval.perf.soak`` runs the long version (see its docstring and the README's Reliability
 section).

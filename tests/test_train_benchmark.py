@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from eval.leaderboard.stats import interval_estimates
 from eval.leaderboard.reference import reference_path
+from eval.leaderboard.stats import interval_estimates
 from train import benchmark
 
 TASK = "gp-smoke"

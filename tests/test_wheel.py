@@ -51,8 +51,15 @@ def wheel_names(tmp_path_factory):
 
 @pytest.mark.slow
 def test_the_wheel_holds_every_suite_file_and_the_soak_settings(wheel_names):
-    data = tracked("eval/leaderboard/suites/*.toml", "eval/leaderboard/suites/*.reference.json", "eval/perf/soak.toml")
-    assert "eval/leaderboard/suites/smoke.toml" in data and "eval/leaderboard/suites/smoke.reference.json" in data
+    data = tracked(
+        "eval/leaderboard/suites/*.toml",
+        "eval/leaderboard/suites/*.reference.json",
+        "eval/perf/soak.toml",
+    )
+    assert (
+        "eval/leaderboard/suites/smoke.toml" in data
+        and "eval/leaderboard/suites/smoke.reference.json" in data
+    )
     missing = [name for name in data if name not in wheel_names]
     assert not missing, f"the wheel lacks {missing}"
 
@@ -60,7 +67,10 @@ def test_the_wheel_holds_every_suite_file_and_the_soak_settings(wheel_names):
 @pytest.mark.slow
 def test_the_wheel_holds_every_module(wheel_names):
     modules = tracked(*(f"{pkg}/*.py" for pkg in PACKAGES))  # a pathspec's * spans folders
-    assert "eval/leaderboard/suites/__init__.py" in modules and "marl_sampling/envs/gp_coverage.py" in modules
+    assert (
+        "eval/leaderboard/suites/__init__.py" in modules
+        and "marl_sampling/envs/gp_coverage.py" in modules
+    )
     missing = [name for name in modules if name not in wheel_names]
     assert not missing, f"the wheel lacks {missing} (add the package to pyproject.toml)"
 
@@ -69,7 +79,9 @@ def test_the_wheel_holds_every_module(wheel_names):
 def test_the_wheel_ships_the_policies_under_eval(wheel_names):
     policies = tracked("policies")
     assert any(p.endswith("td_ippo_bc/manifest.json") for p in policies)
-    expected = {"eval/shipped_policies/" + p.removeprefix("policies/") for p in policies}
+    expected = {
+        "eval/leaderboard/shipped_policies/" + p.removeprefix("policies/") for p in policies
+    }
     assert expected - wheel_names == set()
     assert not any(name.startswith("policies/") for name in wheel_names)
 

@@ -7,11 +7,11 @@
 ``train.benchmarl`` from scratch (no behaviour cloning, no teacher, no initial policy) for the
 task's fixed frame budget (``TASKS``: frames are decisions of one env copy), with the settings of
 ``ALGORITHM_SETTINGS`` and the normalisers of ``train.benchmarl`` (on by default). A task is a
-scenario of a suite (``eval/leaderboard/suites``): training uses its config (plus the task's training-only
-``train_config``, e.g. a shaping reward), and every ``eval_every`` frames the exported actor is
-evaluated on the scenario's public seeds in the scenario's own config (``train.common.Evaluator``,
-no baseline run: the scores are normalised with the suite's stored reference,
-``eval.leaderboard.reference.normalised_score``: 0 random, 1 the best analytic baseline).
+scenario of a suite (``eval/leaderboard/suites``): training uses its config (plus the task's
+training-only ``train_config``, e.g. a shaping reward), and every ``eval_every`` frames the
+exported actor is evaluated on the scenario's public seeds in the scenario's own config
+(``train.common.Evaluator``, no baseline run: the scores are normalised with the suite's stored
+reference, ``eval.leaderboard.reference.normalised_score``: 0 random, 1 the best analytic baseline).
 
 Checkpoints and resume. A cell lives in ``ROOT/checkpoints/TASK/ALGORITHM/seed_S/`` (the
 ``train.benchmarl`` run folder). Running the command again resumes every cell that has not
@@ -63,6 +63,16 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from eval.leaderboard.reference import load_references, normalised_score
+from eval.leaderboard.results import runs_file_name
+from eval.leaderboard.run import run as run_scenario
+from eval.leaderboard.stats import interval_estimates
+from eval.leaderboard.suites import get_scenario
+from eval.metrics import higher_is_better, primary
+from eval.provenance import hardware, write_atomic
+from train import benchmarl, common
+from train.benchmarl import last_checkpoint
 
 DEFAULT_ROOT = "docs/benchmark"
 
@@ -123,8 +133,6 @@ def cell_dir(root, task: str, algorithm: str, seed: int) -> pathlib.Path:
 
 def cell_args(task: TaskSpec, algorithm: str, seed: int, out, frames=None, overrides=None):
     """The ``train.benchmarl`` arguments of a cell (``overrides``: more of its fields)."""
-    from eval.leaderboard.suites import get_scenario
-    from train import benchmarl
 
     scenario = get_scenario(task.scenario)
     config = {**scenario.config, **task.train_config}
@@ -149,7 +157,6 @@ def cell_args(task: TaskSpec, algorithm: str, seed: int, out, frames=None, overr
 
 def frames_done(out: pathlib.Path) -> int:
     """Frames of a cell's newest BenchMARL checkpoint (0: none)."""
-    from train.benchmarl import last_checkpoint
 
     path = last_checkpoint(out)
     return 0 if path is None else int(path.stem.split("_")[-1])
@@ -172,7 +179,6 @@ def record_benchmark(out: pathlib.Path, task: TaskSpec, algorithm: str, seed: in
     """Add to the cell's exported manifest (``training.benchmark``) that this command trained it:
     its task's spec and the command that reproduces the cell (from scratch: no initial policy,
     no teacher; ``training.args`` holds every ``train.benchmarl`` flag)."""
-    from eval.provenance import write_atomic
 
     path = out / "manifest.json"
     manifest = json.loads(path.read_text())
@@ -192,7 +198,6 @@ def run_cell(task: TaskSpec, algorithm: str, seed: int, root, frames=None, overr
              say=print) -> dict:  # fmt: skip
     """Train one cell to its budget (resumed where it has a checkpoint); returns its record
     (frames, wall time) also kept in ``cell.json``."""
-    from train import benchmarl
 
     out = cell_dir(root, task.scenario, algorithm, seed)
     args = cell_args(task, algorithm, seed, out, frames, overrides)
@@ -232,7 +237,6 @@ def run_cell(task: TaskSpec, algorithm: str, seed: int, root, frames=None, overr
         ),
         "hardware": _hardware(),
     }
-    from eval.provenance import write_atomic
 
     write_atomic(record_path, record)
     say(f"{task.scenario} {algorithm} seed {seed}: {record['frames']} frames in "
@@ -241,8 +245,6 @@ def run_cell(task: TaskSpec, algorithm: str, seed: int, root, frames=None, overr
 
 
 def _hardware() -> str:
-    from eval.provenance import hardware
-
     return hardware()
 
 
@@ -252,8 +254,6 @@ def _hardware() -> str:
 def run_score(values, scenario, metric: str, references: dict):
     """The normalised score of one evaluation (per-episode ``values``): their IQM normalised
     with the stored reference (None where it cannot normalise)."""
-    from eval.leaderboard.stats import interval_estimates
-    from eval.leaderboard.reference import normalised_score
 
     score, _ = normalised_score(interval_estimates(values)["iqm"], scenario, metric, references)
     return score
@@ -261,9 +261,6 @@ def run_score(values, scenario, metric: str, references: dict):
 
 def collect(root, tasks=None, algorithms=None) -> dict:
     """The marl-eval results of every cell under ``root/checkpoints`` (see the docstring)."""
-    from eval.metrics import primary
-    from eval.leaderboard.reference import load_references
-    from eval.leaderboard.suites import get_scenario
 
     references = load_references()
     results: dict = {}
@@ -310,9 +307,8 @@ def _n_agents(seed_dir: pathlib.Path) -> int:
 
 def iqm_interval(scores: np.ndarray) -> tuple[float, float, float]:
     """The IQM over runs of one task (``scores`` (runs,)) and its 95% bootstrap interval:
-    rliable's estimates for one task (``eval.leaderboard.stats.interval_estimates``, whose stratified
-    bootstrap over runs is then a plain one, with its own seeded generator)."""
-    from eval.leaderboard.stats import interval_estimates
+    rliable's estimates for one task (``eval.leaderboard.stats.interval_estimates``, whose
+    stratified bootstrap over runs is then a plain one, with its own seeded generator)."""
 
     est = interval_estimates(scores)
     return est["iqm"], est["ci_low"], est["ci_high"]
@@ -336,28 +332,26 @@ def task_curves(results: dict, task: str) -> dict:
 
 def held_out(root, seeds: list[int], tasks=None, algorithms=None, workers=1) -> dict:
     """Every finished cell's final actor, random and the task's best analytic baseline (the
-    stored reference's) on ``seeds`` of the cell's scenario (``eval.leaderboard.run``, resumable result
-    files under ``root/held_out/``): task -> {"seeds", "random", "best", "baseline", algorithm:
-    {run: normalised}}, each run's episode IQM normalised by random's (0) and the baseline's (1)
-    on the same seeds."""
-    from eval.leaderboard.stats import interval_estimates
-    from eval.leaderboard.results import runs_file_name
-    from eval.metrics import higher_is_better, primary
-    from eval.leaderboard.reference import load_references
-    from eval.leaderboard.run import run
-    from eval.leaderboard.suites import get_scenario
+    stored reference's) on ``seeds`` of the cell's scenario (``eval.leaderboard.run``, resumable
+    result files under ``root/held_out/``): task -> {"seeds", "random", "best", "baseline",
+    algorithm: {run: normalised}}, each run's episode IQM normalised by random's (0) and the
+    baseline's (1) on the same seeds."""
 
     root = pathlib.Path(root)
     folder = root / "held_out"
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / ".gitignore").write_text("# eval.leaderboard.run's result files: reproducible, large\n*\n")
+    (folder / ".gitignore").write_text(
+        "# eval.leaderboard.run's result files: reproducible, large\n*\n"
+    )
     seeds_file = folder / "seeds.json"
     seeds_file.write_text(json.dumps([int(s) for s in seeds]))
     references = load_references()
 
     def iqm(task, spec):
         path = folder / runs_file_name(task, spec, seeds)
-        res = run(task, spec, path, seeds_file=str(seeds_file), workers=workers, progress=False)
+        res = run_scenario(
+            task, spec, path, seeds_file=str(seeds_file), workers=workers, progress=False
+        )
         metric = primary(get_scenario(task).env)
         return interval_estimates([e["metrics"][metric] for e in res["episodes"]])["iqm"]
 
@@ -390,9 +384,6 @@ def plot(results: dict, task: str, path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from eval.leaderboard.reference import load_references, normalised_score
-    from eval.leaderboard.suites import get_scenario
 
     scenario = get_scenario(task)
     ref = load_references().get(task)
@@ -468,7 +459,6 @@ def table(results: dict, held: dict | None = None) -> str:
 
 def report(root, tasks=None, algorithms=None) -> dict:
     """Write ``results.json``, the curves and ``table.md`` under ``root``."""
-    from eval.provenance import write_atomic
 
     root = pathlib.Path(root)
     results = collect(root, tasks, algorithms)
@@ -542,8 +532,6 @@ def parse_args(argv=None):
 
 
 def main(argv=None) -> int:
-    from train import benchmarl, common
-
     args = parse_args(argv)
     unknown = sorted(set(args.tasks) - set(TASKS))
     bad = sorted(set(args.algorithms) - set(ALGORITHM_SETTINGS))
@@ -578,7 +566,6 @@ def main(argv=None) -> int:
     if args.held_out:
         first, _, last = args.held_out.partition("-")
         seeds = list(range(int(first), int(last or first) + 1))
-        from eval.provenance import write_atomic
 
         held = held_out(root, seeds, args.tasks, args.algorithms)
         old = root / "held_out.json"

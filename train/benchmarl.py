@@ -27,7 +27,8 @@ episodes of the target scenario (``train.common.Evaluator``: ``--eval-scenario``
 
 Writes to ``--out`` (default ``runs/benchmarl``):
 
-* ``manifest.json`` + ``weights.safetensors``: the actor in the runner's format (``eval.leaderboard.run
+* ``manifest.json`` + ``weights.safetensors``: the actor in the runner's format
+(``eval.leaderboard.run
   --policy policy:DIR``, NumPy only, no torch): the shared MLP with the ``loc`` half of its last
   layer; the action is BenchMARL's deterministic one, ``tanh(loc)`` rescaled to the Box
   (``output: tanh_scale``) for its TanhNormal policies, ``loc`` clipped (``clip``) otherwise.
@@ -90,6 +91,12 @@ from marl_sampling._extras import needs_extra
 with needs_extra("train.benchmarl", "marl"):
     from benchmarl.experiment.callback import Callback
 
+import csv
+import functools
+
+from eval.leaderboard.policies import read_manifest
+from eval.provenance import write_atomic
+from marl_sampling.integrations import TEAM_ENV_IDS
 from train import common
 
 ALGORITHMS = ("mappo", "ippo", "masac", "isac")
@@ -209,8 +216,6 @@ def round_up(x: int, step: int) -> int:
 
 
 def check_args(args: Args) -> None:
-    from marl_sampling.integrations import TEAM_ENV_IDS
-
     if args.algorithm not in ALGORITHMS:
         raise ValueError(f"--algorithm must be one of {ALGORITHMS}, got {args.algorithm!r}")
     if args.task not in TEAM_ENV_IDS:
@@ -348,15 +353,13 @@ def actor_arrays(experiment) -> tuple[dict, list[int], str, str]:
 
 def load_actor(experiment, policy_dir, std: float) -> None:
     """Start the experiment's shared actor from the MLP of ``policy_dir`` (the runner's format,
-    read by ``eval.leaderboard.policies``, same hidden widths and activation): its layers in place (the
-    collector, the loss and the optimiser hold the same tensors), the last one as the ``loc``
+    read by ``eval.leaderboard.policies``, same hidden widths and activation): its layers in place
+    (the collector, the loss and the optimiser hold the same tensors), the last one as the ``loc``
     half, the ``scale`` half's weights 0 and its bias giving ``std`` through the algorithm's
     scale mapping. ``ValueError`` for a directory that does not fit."""
     import torch
     from safetensors.numpy import load_file
     from torchrl.modules.utils import mappings
-
-    from eval.leaderboard.policies import read_manifest
 
     manifest = read_manifest(policy_dir)
     arrays = load_file(str(pathlib.Path(policy_dir) / manifest.weights))
@@ -445,14 +448,11 @@ def normalisers(args: Args, out: pathlib.Path, config: dict, task_config: dict) 
         if args.init_policy:
             from safetensors.numpy import load_file
 
-            from eval.leaderboard.policies import read_manifest
-
             manifest = read_manifest(args.init_policy)
             arrays = load_file(str(pathlib.Path(args.init_policy) / manifest.weights))
             dim = len(stats["loc"])
             stats["loc"] = arrays["obs.mean"].tolist() if "obs.mean" in arrays else [0.0] * dim
             stats["scale"] = arrays["obs.std"].tolist() if "obs.std" in arrays else [1.0] * dim
-        from eval.provenance import write_atomic
 
         write_atomic(path, stats)
     entries = {}
@@ -604,7 +604,6 @@ class RunnerEvaluation(Callback):
 
 def timers(folder: pathlib.Path) -> dict:
     """Seconds BenchMARL spent collecting and training (its ``timers/*`` CSV logs), summed."""
-    import csv
 
     out = {}
     for name in ("collection_time", "training_time", "evaluation_time"):
@@ -648,7 +647,6 @@ def train(args: Args) -> dict:
     common.set_torch_threads(args.torch_threads)
     out.mkdir(parents=True, exist_ok=True)
     (out / "benchmarl").mkdir(exist_ok=True)
-    from eval.provenance import write_atomic
 
     write_atomic(out / "args.json", dataclasses.asdict(args))
     say = print if args.progress else (lambda *a, **k: None)
@@ -691,8 +689,6 @@ def train(args: Args) -> dict:
         load_actor(exp, args.init_policy, args.init_std)
         say(f"actor starts from {args.init_policy} (std {args.init_std})")
     if not args.progress:
-        import functools
-
         import benchmarl.experiment.experiment as bexp
 
         bexp.tqdm = functools.partial(bexp.tqdm, disable=True)

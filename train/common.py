@@ -2,15 +2,15 @@
 
 A policy directory is ``manifest.json`` (format, version, env id, architecture, ``algo``, the
 training ``config``) beside ``weights.safetensors`` (arrays ``pi.i.weight`` / ``pi.i.bias``,
-layer ``i`` of the actor), the format ``eval.leaderboard.policies`` loads (``policy:DIR``) without torch and
-without unpickling anything.
+layer ``i`` of the actor), the format ``eval.leaderboard.policies`` loads (``policy:DIR``) without
+torch and without unpickling anything.
 
 Periodic evaluation (``Evaluator``): the exported actor and the best analytic baseline are run
 with ``eval.rollout`` on the same episodes: the first ``--eval-episodes`` seeds of the target
 scenario (``--eval-scenario``, by default the env's scenario in the ``dissertation`` suite) in
 that scenario's config, not the training config; each point records the per-episode values, the
-mean and a 95% bootstrap interval (``eval.leaderboard.stats.interval_estimates``), for the policy and
-the baseline alike.
+mean and a 95% bootstrap interval (``eval.leaderboard.stats.interval_estimates``), for the policy
+and the baseline alike.
 """
 
 from __future__ import annotations
@@ -23,6 +23,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+import baselines
+import marl_sampling
+from eval.leaderboard.policies import (
+    MANIFEST_FORMAT,
+    MANIFEST_VERSION,
+    evaluation_config,
+    make_policy,
+)
+from eval.leaderboard.stats import interval_estimates
+from eval.leaderboard.suites import get_scenario, load_suite
+from eval.metrics import episode_metrics, higher_is_better, primary
+from eval.provenance import provenance, write_atomic
+from eval.rollout import rollout
 from marl_sampling._validation import field_docs  # the one reader of attribute docstrings
 
 
@@ -111,14 +124,11 @@ def write_policy_dir(
 
     activation : of the hidden layers (``tanh``, ``relu``). output : how the last layer becomes
     an action, ``clip`` (to the Box) or ``tanh_scale`` (tanh, then rescaled to the Box); see
-    ``eval.leaderboard.policies``. extra : more manifest keys (``algo``, ``trained_timesteps``, ...). The
-    manifest records the format and version ``eval.leaderboard.policies`` defines and the provenance of
-    ``eval.provenance`` (commit, hardware, versions), and is written atomically.
+    ``eval.leaderboard.policies``. extra : more manifest keys (``algo``, ``trained_timesteps``,
+    ...). The manifest records the format and version ``eval.leaderboard.policies`` defines and the
+    provenance of ``eval.provenance`` (commit, hardware, versions), and is written atomically.
     """
     from safetensors.numpy import save_file
-
-    from eval.leaderboard.policies import MANIFEST_FORMAT, MANIFEST_VERSION
-    from eval.provenance import provenance, write_atomic
 
     config = (extra or {}).get("config", {})  # a bad one is the loader's to refuse
     path = pathlib.Path(path)
@@ -139,7 +149,8 @@ def write_policy_dir(
         },
         "weights": "weights.safetensors",
         "privileged": False,
-        # the decision interval it was trained at (its env config's), at which eval.leaderboard.run plays it
+        # the decision interval it was trained at (its env config's), at which eval.leaderboard.run
+        # plays it
         "action_repeat": int(config.get("action_repeat", 1) if isinstance(config, dict) else 1),
         **provenance(),
         **(extra or {}),
@@ -164,7 +175,6 @@ LEGACY_EVAL_SEEDS = [10_000, 10_001, 10_002]
 def default_scenario(env_id: str) -> str:
     """The first scenario of env ``env_id`` in the ``dissertation`` suite (the target of its
     training), or ``ValueError``."""
-    from eval.leaderboard.suites import load_suite
 
     for scenario in load_suite(DEFAULT_SUITE):
         if scenario.env == env_id:
@@ -174,7 +184,6 @@ def default_scenario(env_id: str) -> str:
 
 def eval_target(env_id: str, scenario_id: str, episodes: int) -> tuple[str, dict, list[int]]:
     """(scenario id, its config, its first ``episodes`` seeds) of the periodic evaluations."""
-    from eval.leaderboard.suites import get_scenario
 
     if episodes < 1:
         raise ValueError(f"--eval-episodes must be positive, got {episodes}")
@@ -192,7 +201,6 @@ def eval_target(env_id: str, scenario_id: str, episodes: int) -> tuple[str, dict
 
 def interval(values) -> dict:
     """Mean and 95% bootstrap interval of per-episode values (the leaderboard's estimates)."""
-    from eval.leaderboard.stats import interval_estimates
 
     est = interval_estimates(values)
     return {"mean": est["mean"], "iqm": est["iqm"], "ci_low": est["ci_low"],
@@ -202,10 +210,6 @@ def interval(values) -> dict:
 def evaluate_episodes(policy_dir, env_id: str, config: dict, seeds) -> list[float]:
     """The primary metric of a policy directory on each of ``seeds`` (``eval.rollout``), at the
     decision interval its manifest records (``eval.leaderboard.policies.evaluation_config``)."""
-    import marl_sampling
-    from eval.metrics import episode_metrics, primary
-    from eval.leaderboard.policies import evaluation_config, make_policy
-    from eval.rollout import rollout
 
     values = []
     spec = f"policy:{policy_dir}"
@@ -284,7 +288,6 @@ class Evaluator:
         c["values"].append(values)
         c["interval"].append([point["ci_low"], point["ci_high"]])
         c["ep_rew_mean"].append(rew)
-        from eval.provenance import write_atomic
 
         write_atomic(self.path, c, allow_nan=True)  # NaN: a baseline that declined every seed
         return point
@@ -303,10 +306,6 @@ class Evaluator:
 def baseline_episodes(env_id: str, config: dict, seeds) -> tuple[str, list[float]]:
     """The best analytic baseline on the env's primary metric (in its direction,
     by its mean over ``seeds``) and its per-episode values."""
-    import baselines
-    import marl_sampling
-    from eval.metrics import episode_metrics, higher_is_better, primary
-    from eval.rollout import rollout
 
     metric = primary(env_id)
     sign = 1.0 if higher_is_better(env_id, metric) else -1.0

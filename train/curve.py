@@ -21,6 +21,9 @@ import json
 import pathlib
 import sys
 
+from eval.leaderboard.suites import get_scenario
+from eval.metrics import higher_is_better, primary
+
 
 def draw(paths, out, labels=None, offsets=None, title: str = "", hlines=()) -> dict:
     """Write the figure to ``out``; returns each curve's last and best mean and the baseline."""
@@ -36,8 +39,6 @@ def draw(paths, out, labels=None, offsets=None, title: str = "", hlines=()) -> d
     offsets = list(offsets or [0] * len(curves))
     if len(labels) != len(curves) or len(offsets) != len(curves):
         raise ValueError("--labels and --offsets need one entry per curve")
-    from eval.metrics import higher_is_better, primary
-    from eval.leaderboard.suites import get_scenario
 
     env_id = get_scenario(curves[0]["scenario"]).env
     best = max if higher_is_better(env_id, primary(env_id)) else min

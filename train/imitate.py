@@ -46,8 +46,12 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
 
+import baselines
+import marl_sampling
 from marl_sampling.envs._common import planar_velocity
+from marl_sampling.envs.proximity_flight import ProximityFlightConfig
 from train import common
 
 
@@ -115,9 +119,6 @@ class Teachers:
     plans for its own copy's agents only; each is reset when its copy starts an episode."""
 
     def __init__(self, name: str, task: str, config: dict, copies: int, kwargs=None):
-        import baselines
-        import marl_sampling
-
         self.agents = marl_sampling.make(task, **config).possible_agents
         self.policies = [
             baselines.make(name, marl_sampling.make(task, **config), **(kwargs or {}))
@@ -172,7 +173,6 @@ def oracle_observations(obs, state, cfg, layout) -> np.ndarray:
 
 def is_proximity_flight(vec) -> bool:
     """Whether the batched env ``vec`` is ``proximity_flight_v0``'s."""
-    from marl_sampling.envs.proximity_flight import ProximityFlightConfig
 
     return isinstance(getattr(vec, "cfg", None), ProximityFlightConfig)
 
@@ -243,8 +243,6 @@ def rollout(vec, teachers: Teachers, student=None, seed: int = 0, noise: float =
 
 def train(args: Args) -> dict:
     import torch
-
-    import marl_sampling
 
     common.set_torch_threads(args.torch_threads)
     if not args.std_floor > 0:
@@ -338,7 +336,6 @@ def merged_arrays(nets, mean, std) -> dict:
     standardisation folded into the first layer, W ((x - mean) / std) + b = W' x + b'; the
     first layers stacked, the hidden ones block-diagonal, the last ones side by side divided
     by K (with the mean of their biases). K = 1 is the net itself."""
-    import scipy.linalg
     import torch
 
     per = [[m for m in net if isinstance(m, torch.nn.Linear)] for net in nets]

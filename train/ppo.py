@@ -53,6 +53,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from marl_sampling import registry
 from train import common
 
 
@@ -331,8 +332,6 @@ def ep_rew_mean(model) -> float:
 
 def train(args: Args) -> dict:
     from stable_baselines3.common.callbacks import BaseCallback
-
-    from marl_sampling import registry
 
     if args.algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {args.algo!r}")

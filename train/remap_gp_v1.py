@@ -22,6 +22,10 @@ import pathlib
 
 import numpy as np
 
+import marl_sampling
+from eval.leaderboard.policies import read_manifest
+from train.common import write_policy_dir
+
 V0, V1 = "gp_coverage_v0", "gp_coverage_v1"
 
 
@@ -53,10 +57,6 @@ def remap(src, out, config: dict | None = None) -> dict:
     """Write the v1 policy directory ``out`` from the v0 one ``src`` (see the module
     docstring); the layouts are those of the v0 manifest's training config (or ``config``)."""
     from safetensors.numpy import load_file
-
-    import marl_sampling
-    from eval.leaderboard.policies import read_manifest
-    from train.common import write_policy_dir
 
     src = pathlib.Path(src)
     manifest = read_manifest(src)

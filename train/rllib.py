@@ -36,7 +36,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from tqdm import tqdm
 
+from marl_sampling import registry
 from train import common
 
 MODULE_ID = "shared"
@@ -147,7 +149,6 @@ def train(args: Args) -> dict:
         from ray.tune.registry import register_env
     except ImportError:
         raise ValueError("train.rllib needs Ray RLlib: pip install -e '.[dist]'") from None
-    from marl_sampling import registry
 
     config = common.parse_overrides(args.config)
     spec = registry.spec(args.env)  # ValueError for an unknown id
@@ -177,7 +178,6 @@ def train(args: Args) -> dict:
     curve = evaluator.curve
     base_value = curve["baseline_value"]
     from torch.utils.tensorboard import SummaryWriter
-    from tqdm import tqdm
 
     algo = make_config(args, env_name).build_algo()
     writer = SummaryWriter(str(out / "tb"))

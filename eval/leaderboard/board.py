@@ -1,8 +1,8 @@
 """The leaderboard of a suite: ``python -m eval.leaderboard --suite NAME --policies A,B --out DIR``.
 
 For every scenario of the suite (or of ``--scenarios ID,ID`` / ``--envs ENV,ENV`` only) and every
-policy it runs (or reuses, from ``DIR/runs/``, after ``eval.leaderboard.results`` validated them) the result
-file of ``eval.leaderboard.run`` and writes
+policy it runs (or reuses, from ``DIR/runs/``, after ``eval.leaderboard.results`` validated them)
+the result file of ``eval.leaderboard.run`` and writes
 
 * ``leaderboard.json``: rows ``{scenario, policy, metric, iqm, mean, ci_low, ci_high, episodes,
   privileged, normalised}`` plus a header with wall time, hardware, package versions and the git
@@ -14,12 +14,13 @@ file of ``eval.leaderboard.run`` and writes
   (``{env: {scenario: {policy: {seed: {"absolute_metrics": {...}}}}}}``);
 * PNG plots: per-scenario bars with intervals, and the curves (captures, coverage, mapping error)
   averaged over episodes;
-* ``index.html``: the static HTML board (``eval.leaderboard.html``), sortable tables, the intervals drawn,
+* ``index.html``: the static HTML board (``eval.leaderboard.html``), sortable tables, the intervals
+drawn,
   the plots, the provenance and links to the per-episode results.
 
 Normalised score on the primary metric: 0 = ``random``, 1 = the best analytic baseline of the
-scenario's stored reference (``eval.leaderboard.reference``: the suite's public seeds, the commit that
-produced them), the same whatever ``--policies`` says; None, with the reason in
+scenario's stored reference (``eval.leaderboard.reference``: the suite's public seeds, the commit
+that produced them), the same whatever ``--policies`` says; None, with the reason in
 ``normalised_note``, where the reference is missing or degenerate. The same inputs give the same
 leaderboard, timing fields aside: the bootstrap draws from its own generator with a fixed seed.
 
@@ -30,8 +31,8 @@ submission never stops the board (``--verify N`` reruns N stored episodes of eac
 file and skips the pair unless they reproduce; each row lists the commits of its episodes in
 ``git_commits``). A pair whose runs file is valid and complete is reused as it is, without
 loading its policy. ``--sandbox`` evaluates every policy but the analytic
-baselines (the package's own code) in ``eval.leaderboard.sandbox``. Failed episodes are counted per row
-(``failures``, with ``failure_reasons`` their categories only) and left out of the estimates;
+baselines (the package's own code) in ``eval.leaderboard.sandbox``. Failed episodes are counted per
+row (``failures``, with ``failure_reasons`` their categories only) and left out of the estimates;
 the details, and the full reasons of skipped pairs, go to ``DIR/private/`` (``failures.log``,
 ``skipped.json``): the public skip reason of a ``module:callable`` names only the error's type.
 Names are escaped in ``LEADERBOARD.md`` and on the terminal. Run files are named
@@ -53,21 +54,44 @@ import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy load
 import argparse
 import contextlib
 import csv
-import json
+import hashlib
 import pathlib
 import sys
 import time
 
 import numpy as np
 
-from eval.leaderboard.results import runs_file_name, safe_name
-from eval.leaderboard.stats import interval_estimates
+import baselines
+from eval.leaderboard.html import write_index
+from eval.leaderboard.policies import (
+    PolicyLoadError,
+    is_code_spec,
+    policy_dir_of,
+    policy_labels,
+    read_manifest,
+)
+from eval.leaderboard.reference import load_references, normalised_score
+from eval.leaderboard.results import (
+    ResultFileError,
+    read_json,
+    runs_file_name,
+    safe_name,
+    validate_result,
+)
+from eval.leaderboard.run import add_policy_arguments, run, run_seeds, sandbox_limits
+from eval.leaderboard.sandbox import CATEGORIES
+from eval.leaderboard.stats import BOOTSTRAP_REPS, interval_estimates
+from eval.leaderboard.suites import get_scenario, load_suite, read_seeds_file
 from eval.leaderboard.text import direction_text, markdown_text, terminal_text
+from eval.metrics import primary
+from eval.metrics import primary as primary_metric
+from eval.provenance import git_commit, hardware, versions, write_atomic
+from marl_sampling import registry
+
 
 def failure_category(reason: str) -> str:
-    """The category of a stored failure reason (``eval.leaderboard.sandbox.CATEGORIES``, or the runner's
-    ``non-finite metrics``); ``"other"`` for any other text, which is never published."""
-    from eval.leaderboard.sandbox import CATEGORIES
+    """The category of a stored failure reason (``eval.leaderboard.sandbox.CATEGORIES``, or the
+    runner's ``non-finite metrics``); ``"other"`` for any other text, which is never published."""
 
     if reason in CATEGORIES:
         return reason
@@ -77,7 +101,6 @@ def failure_category(reason: str) -> str:
 def rows_for(result: dict) -> list[dict]:
     """One row per metric over the episodes that did not fail (``failures`` counts the others);
     a result whose episodes all failed gives one primary row with no estimates."""
-    from eval.metrics import primary as primary_metric
 
     rows = []
     ok = [e for e in result["episodes"] if e.get("failure") is None]
@@ -85,7 +108,6 @@ def rows_for(result: dict) -> list[dict]:
     reasons = sorted(
         {failure_category(e["failure"]) for e in result["episodes"] if e.get("failure")}
     )
-    from marl_sampling import registry
 
     primary = primary_metric(result["env"])
     metrics = sorted({k for e in ok for k in e["metrics"]}) or [primary]
@@ -119,9 +141,8 @@ def rows_for(result: dict) -> list[dict]:
 
 def normalise(rows: list[dict], references=None) -> None:
     """Add ``normalised`` (and ``normalised_note``) to primary-metric rows from the scenarios'
-    stored references (``eval.leaderboard.reference``); ``references`` defaults to the stored ones."""
-    from eval.leaderboard.reference import load_references, normalised_score
-    from eval.leaderboard.suites import get_scenario
+    stored references (``eval.leaderboard.reference``); ``references`` defaults to the stored
+    ones."""
 
     references = load_references() if references is None else references
     for r in rows:
@@ -179,8 +200,8 @@ def markdown(rows: list[dict], header: dict) -> str:
 
 
 def label(row: dict) -> str:
-    """The short name of a row's policy (``eval.leaderboard.policies.policy_label``; a board written before
-    rows had labels: its SPEC)."""
+    """The short name of a row's policy (``eval.leaderboard.policies.policy_label``; a board
+    written before rows had labels: its SPEC)."""
     return row.get("label") or row["policy"]
 
 
@@ -236,15 +257,12 @@ def plots(rows: list[dict], results: list[dict], out: pathlib.Path) -> list[str]
 
 
 def _sha256(path) -> str:
-    import hashlib
-
     return hashlib.sha256(pathlib.Path(path).read_bytes()).hexdigest()
 
 
 def select_scenarios(suite: str, scenarios=None, envs=None) -> list:
     """The suite's scenarios, only ``scenarios`` (ids) and only ``envs`` (env ids) where given;
     ``ValueError`` for an id the suite lacks, or when nothing is left."""
-    from eval.leaderboard.suites import load_suite
 
     chosen = load_suite(suite)
     ids = {sc.id for sc in chosen}
@@ -301,17 +319,14 @@ def build(
     required=(),
 ) -> dict:
     """Run (or resume) every pair and write the board; see the module docstring.
-    ``extra_header``: more header keys (``eval.leaderboard.submit``'s ``submissions``); ``locked``: the
-    caller holds the board's lock (``board_lock``); ``required``: (scenario id, policy) pairs
+    ``extra_header``: more header keys (``eval.leaderboard.submit``'s ``submissions``); ``locked``:
+    the caller holds the board's lock (``board_lock``); ``required``: (scenario id, policy) pairs
     that must not be skipped (``ValueError`` before anything is written)."""
-    import contextlib
 
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
     chosen = select_scenarios(suite, scenarios, envs)
     if episodes is not None:
-        from eval.leaderboard.run import run_seeds
-
         run_seeds(chosen[0], episodes)  # --episodes out of range: refused before any run
     with contextlib.nullcontext() if locked else board_lock(out, lock_timeout):
         return _build_locked(
@@ -340,11 +355,9 @@ def board_lock(out, timeout: float = 0.0):
 
 
 def complete_result(path, scenario, policy: str, seeds):
-    """The result file at ``path`` if it is valid (``eval.leaderboard.results.validate_result``) and holds
-    every seed of ``seeds`` with the env's primary metric, else None: the board reuses it as it
-    is, without loading the policy again."""
-    from eval.metrics import primary
-    from eval.leaderboard.results import ResultFileError, read_json, validate_result
+    """The result file at ``path`` if it is valid (``eval.leaderboard.results.validate_result``)
+    and holds every seed of ``seeds`` with the env's primary metric, else None: the board reuses it
+    as it is, without loading the policy again."""
 
     if not pathlib.Path(path).is_file():
         return None
@@ -363,8 +376,6 @@ def complete_result(path, scenario, policy: str, seeds):
 
 def _skip_without_running(policy: str, scenario) -> str | None:
     """Why ``policy`` cannot run on ``scenario``, known without running it, or None."""
-    import baselines
-    from eval.leaderboard.policies import PolicyLoadError, policy_dir_of, read_manifest
 
     if policy in baselines.available() and not baselines.supports(policy, scenario.env):
         return f"does not support {scenario.env}"
@@ -383,12 +394,6 @@ def _build_locked(
     suite, chosen, policies, out, workers, episodes, seeds_file, progress, allow_code, sandbox,
     rerun_invalid, extra_header, verify, required,
 ) -> dict:  # fmt: skip
-    import baselines
-    from eval.leaderboard.policies import is_code_spec, policy_labels
-    from eval.provenance import git_commit, hardware, versions, write_atomic
-    from eval.leaderboard.reference import load_references
-    from eval.leaderboard.run import run, run_seeds
-    from eval.leaderboard.suites import read_seeds_file
 
     private = seeds_file is not None
     runs = out / "private" / "runs" if private else out / "runs"
@@ -479,21 +484,20 @@ def _build_locked(
     header["plots"] = plots(rows, results, out)
     board = {"header": header, "rows": rows}
     write_atomic(out / "leaderboard.json", board)
-    from eval.leaderboard.html import write_index
 
     write_index(board, out)
     return board
 
 
 def main(argv=None) -> int:
-    from eval.leaderboard.run import add_policy_arguments, sandbox_limits
-
     parser = argparse.ArgumentParser(
         prog="python -m eval.leaderboard",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--suite", required=True, help="suite name (eval/leaderboard/suites/NAME.toml)")
+    parser.add_argument(
+        "--suite", required=True, help="suite name (eval/leaderboard/suites/NAME.toml)"
+    )
     parser.add_argument("--policies", required=True, help="comma-separated policy SPECs")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--scenarios", default=None, help="comma-separated scenario ids only")

@@ -9,9 +9,9 @@ the per-episode result file where the board has public ones), sortable by clicki
 header (again to reverse); below each table the scenario's plots; above them the provenance
 (suite, commit, hardware, versions, reference commits) and the skipped pairs. Every value is set
 as text (``textContent``), never parsed as HTML: a policy name is a submitter's string.
-Policies are shown by their short label (``eval.leaderboard.policies.policy_label``; the full SPEC as the
-cell's tooltip), and each table is headed by its metric's direction and unit (the env record's
-``Metric``).
+Policies are shown by their short label (``eval.leaderboard.policies.policy_label``; the full SPEC
+as the cell's tooltip), and each table is headed by its metric's direction and unit (the env
+record's ``Metric``).
 
 Without JavaScript the page still reads: the same tables, with the same numbers, are written
 into the page as static HTML (``static_tables``, every value escaped), and the script replaces
@@ -24,6 +24,9 @@ from __future__ import annotations
 import html
 import pathlib
 import re
+
+from eval.leaderboard.text import direction_text
+from eval.provenance import dumps
 
 PAGE = """<!DOCTYPE html>
 <html lang="en">
@@ -248,7 +251,6 @@ def static_tables(board: dict) -> str:
     """Per scenario of the board, its primary rows as a plain HTML table (what the script
     draws, less the interval bars and the sorting), headed by the metric's direction and
     unit, and the board's provenance in one line: the page for a reader without JavaScript."""
-    from eval.leaderboard.text import direction_text
 
     header, esc = board["header"], html.escape
     parts = [
@@ -276,7 +278,6 @@ def static_tables(board: dict) -> str:
 
 def page(board: dict) -> str:
     """The HTML of ``board`` (``{"header": ..., "rows": ...}``)."""
-    from eval.provenance import dumps
 
     # "<" only occurs inside JSON strings, where \u003c is the same character: no "</script>"
     data = dumps(board).replace("<", "\\u003c")

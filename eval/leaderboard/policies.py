@@ -38,6 +38,7 @@ A policy directory is untrusted input and is read defensively (every refusal is 
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import json
 import os
@@ -56,6 +57,11 @@ from pydantic import (
     field_validator,
     model_validator,
 )
+
+import baselines
+import marl_sampling
+from marl_sampling import registry
+from marl_sampling._extras import needs_extra
 
 # the policy-directory format: its name and version, the one definition the trainers
 # (``train.common.write_policy_dir``) write and this loader accepts
@@ -220,7 +226,6 @@ def _read_safetensors(raw: bytes, path) -> dict:
         raise PolicyLoadError(
             f"{path}: safetensors header of {n} bytes, more than the cap of {MAX_HEADER_BYTES}"
         )
-    from marl_sampling._extras import needs_extra
 
     with needs_extra("reading a policy directory's weights", "eval"):
         from safetensors.numpy import load
@@ -245,8 +250,6 @@ def env_id_of(env):
     name = env.metadata.get("name")
     gym_id = getattr(getattr(env, "spec", None), "id", None)
     if name is None and gym_id is not None:
-        from marl_sampling import registry
-
         for env_id in registry.registered_envs():
             if registry.spec(env_id).gymnasium_id == gym_id:
                 return env_id
@@ -333,11 +336,12 @@ class MLPPolicy:
 
 
 def shipped_policies_dir() -> pathlib.Path | None:
-    """The folder of the policy directories this distribution ships: ``eval/shipped_policies``
-    of an installed wheel (``pyproject.toml`` maps ``policies/`` there), else ``policies/`` of
-    the checkout this package runs from; None when neither exists."""
+    """The folder of the policy directories this distribution ships:
+    ``eval/leaderboard/shipped_policies`` of an installed wheel (``pyproject.toml`` maps
+    ``policies/`` there), else ``policies/`` of the checkout this package runs from; None when
+    neither exists."""
     here = pathlib.Path(__file__).resolve().parent
-    for folder in (here / "shipped_policies", here.parent / "policies"):
+    for folder in (here / "shipped_policies", here.parents[1] / "policies"):
         if folder.is_dir():
             return folder
     return None
@@ -453,9 +457,6 @@ def policy_labels(specs) -> dict[str, str]:
 
 def resolved_config(env_id: str, overrides: dict) -> dict:
     """Every field of env ``env_id``'s config dataclass with ``overrides`` applied."""
-    import dataclasses
-
-    import marl_sampling
 
     env = marl_sampling.make(env_id, **overrides)
     cfg = getattr(getattr(env, "unwrapped", env), "cfg", None)
@@ -505,15 +506,12 @@ CODE_REFUSED = (
 
 
 def is_code_spec(spec: str) -> bool:
-    import baselines
-
     return spec not in baselines.available() and policy_dir_of(spec) is None and ":" in spec
 
 
 def make_policy(spec: str, env, allow_code: bool = False):
     """The policy of ``spec`` for ``env`` (see the module docstring); a ``module:callable``
     SPEC only with ``allow_code``."""
-    import baselines
 
     if spec in baselines.available():
         return baselines.make(spec, env)

@@ -2,11 +2,12 @@
 ships ffmpeg) or GIF (Pillow), from the env's ``render_mode="rgb_array"`` frames.
 
     marl-sampling record --scenario td-fig4-4 --policy physics_inspired --seed 0 --out td.mp4
-    python -m eval.leaderboard.record --scenario ship-landing --policy fl_nominal --seed 0 --out ship.gif
+    python -m eval.leaderboard.record --scenario ship-landing --policy fl_nominal --seed 0 --out
+    ship.gif
 
-``--policy`` takes what ``eval.leaderboard.run`` takes (a baseline name, ``ppo:DIR``, ``module:callable``
-with ``--allow-code``). ``--max-steps`` cuts long episodes; ``--every K`` keeps every K-th frame
-(rendering is most of the time: about 0.1-0.3 s a frame). Exit 2 on a bad argument.
+``--policy`` takes what ``eval.leaderboard.run`` takes (a baseline name, ``ppo:DIR``,
+``module:callable`` with ``--allow-code``). ``--max-steps`` cuts long episodes; ``--every K`` keeps
+every K-th frame (rendering is most of the time: about 0.1-0.3 s a frame). Exit 2 on a bad argument.
 """
 
 from __future__ import annotations
@@ -14,6 +15,14 @@ from __future__ import annotations
 import argparse
 import pathlib
 import sys
+
+from tqdm import tqdm
+
+import marl_sampling
+from eval.leaderboard.policies import PolicyLoadError, make_policy
+from eval.leaderboard.suites import get_scenario
+from eval.rollout import rollout
+from marl_sampling._extras import needs_extra
 
 FORMATS = (".mp4", ".gif")
 
@@ -25,10 +34,6 @@ def record(
     ``reset(seed)`` and write every ``every``-th frame (the first and the last always) to
     ``out``; returns the number of frames written. ``progress``: a bar of the steps on stderr
     (to ``max_steps``, else the config's ``horizon``)."""
-    from tqdm import tqdm
-
-    from eval.rollout import rollout
-    from marl_sampling._extras import needs_extra
 
     with needs_extra("recording a video", "render"):
         import imageio.v2 as imageio
@@ -81,7 +86,9 @@ def main(argv=None) -> int:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--scenario", required=True, help="scenario id (eval.leaderboard.run --list)")
+    parser.add_argument(
+        "--scenario", required=True, help="scenario id (eval.leaderboard.run --list)"
+    )
     parser.add_argument(
         "--policy", default="random", help="baseline name, ppo:DIR, module:callable"
     )
@@ -93,10 +100,6 @@ def main(argv=None) -> int:
     parser.add_argument("--allow-code", action="store_true", help="allow module:callable policies")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
-
-    import marl_sampling
-    from eval.leaderboard.policies import PolicyLoadError, make_policy
-    from eval.leaderboard.suites import get_scenario
 
     try:
         scenario = get_scenario(args.scenario)

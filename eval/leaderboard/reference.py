@@ -1,6 +1,8 @@
-"""Reference scores per scenario, stored with the suite: ``eval/leaderboard/suites/NAME.reference.json``.
+"""Reference scores per scenario, stored with the suite:
+ ``eval/leaderboard/suites/NAME.reference.json``.
 
-    python -m eval.leaderboard.reference --suite NAME [--scenarios ID,...] [--workers W] [--runs DIR]
+    python -m eval.leaderboard.reference --suite NAME [--scenarios ID,...] [--workers W] [--runs
+    DIR]
 
 For every scenario of the suite: the primary metric's IQM on the scenario's public seeds of
 ``random`` and of every analytic baseline that runs on it (``baselines.supporting``; a baseline
@@ -19,13 +21,23 @@ analytic baseline no better than random, as on ``td-smoke`` where random capture
 
 from __future__ import annotations
 
+import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy loads)
+
+# isort: split
+
 import argparse
 import math
 import pathlib
 import sys
 import tempfile
 
-from eval.leaderboard.suites import SUITE_DIR
+import baselines
+from eval.leaderboard.results import read_json, runs_file_name
+from eval.leaderboard.run import run
+from eval.leaderboard.stats import interval_estimates
+from eval.leaderboard.suites import SUITE_DIR, load_suite
+from eval.metrics import higher_is_better, primary
+from eval.provenance import git_commit, hardware, versions, write_atomic
 
 REFERENCE_FORMAT = "marl_sampling-reference"
 
@@ -37,13 +49,6 @@ def reference_path(suite: str) -> pathlib.Path:
 def compute(suite: str, runs_dir, workers=None, progress=False, only=None) -> dict:
     """The reference of ``suite`` (the scenarios' public seeds), running what is missing;
     ``only``: the ids of the scenarios to compute (the others are left out), or None for all."""
-    import baselines
-    from eval.leaderboard.stats import interval_estimates
-    from eval.leaderboard.results import runs_file_name
-    from eval.metrics import higher_is_better, primary
-    from eval.provenance import git_commit, hardware, versions
-    from eval.leaderboard.run import run
-    from eval.leaderboard.suites import load_suite
 
     commit = git_commit()  # the code that runs is the code imported now
     runs_dir = pathlib.Path(runs_dir)
@@ -97,7 +102,6 @@ def compute(suite: str, runs_dir, workers=None, progress=False, only=None) -> di
 def load_references() -> dict:
     """Scenario id -> its stored reference (with ``suite`` and ``git_commit`` added), over every
     ``eval/leaderboard/suites/*.reference.json``."""
-    from eval.leaderboard.results import read_json
 
     found = {}
     for path in sorted(SUITE_DIR.glob("*.reference.json")):
@@ -139,7 +143,6 @@ def merged(stored: dict, new: dict) -> dict:
     """``stored`` (a suite's reference file) with the scenarios of ``new`` (``compute`` with
     ``only``) replaced, each stamped with the commit, hardware, versions and command that made
     it; the other scenarios keep the file's, in the suite's order."""
-    from eval.leaderboard.suites import load_suite
 
     if stored.get("format") != REFERENCE_FORMAT or stored.get("suite") != new["suite"]:
         raise ValueError(f"the stored reference is not a {new['suite']!r} reference file")
@@ -155,21 +158,22 @@ def merged(stored: dict, new: dict) -> dict:
 
 
 def main(argv=None) -> int:
-    from eval.provenance import write_atomic
-    from eval.leaderboard.results import read_json
-
     parser = argparse.ArgumentParser(
         prog="python -m eval.leaderboard.reference",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--suite", required=True, help="suite name (eval/leaderboard/suites/NAME.toml)")
+    parser.add_argument(
+        "--suite", required=True, help="suite name (eval/leaderboard/suites/NAME.toml)"
+    )
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--runs", default=None, help="keep (and resume) the runs in this folder")
     parser.add_argument(
         "--scenarios", default=None, help="comma-separated ids: recompute these only, keep the rest"
     )
-    parser.add_argument("--out", default=None, help="default eval/leaderboard/suites/NAME.reference.json")
+    parser.add_argument(
+        "--out", default=None, help="default eval/leaderboard/suites/NAME.reference.json"
+    )
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     only = None if args.scenarios is None else [s for s in args.scenarios.split(",") if s]

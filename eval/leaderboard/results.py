@@ -1,4 +1,5 @@
-"""Result files of ``eval.leaderboard.run``: strict JSON I/O and the schema a file must pass to be trusted.
+"""Result files of ``eval.leaderboard.run``: strict JSON I/O and the schema a file must pass to be
+ trusted.
 
 Every JSON file the leaderboard writes goes through ``eval.provenance.write_atomic`` (strict
 JSON, a temporary file and a rename). ``read_json`` reads with a size cap and refuses ``NaN``,
@@ -30,6 +31,9 @@ import math
 import pathlib
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from eval.leaderboard.policies import validation_message
+from marl_sampling.registry import spec
 
 SCHEMA_VERSION = 2
 MAX_RESULT_BYTES = 64 << 20  # 64 MiB
@@ -96,8 +100,6 @@ class ResultFile(BaseModel):
 
 
 def _first_error(err: ValidationError, path) -> str:
-    from eval.leaderboard.policies import validation_message
-
     return validation_message(err, f"result file {path}")
 
 
@@ -123,7 +125,6 @@ def validate_result(data, path, scenario, policy: str, seeds) -> dict:
         raise ResultFileError(_first_error(err, path)) from None
     if data["env"] != scenario.env:
         raise ResultFileError(f"{path}: env {data['env']!r}, the scenario's is {scenario.env!r}")
-    from marl_sampling.registry import spec
 
     record = {m.name: m for m in spec(scenario.env).metrics}
     if data["config"] != scenario.config:
@@ -176,4 +177,3 @@ def runs_file_name(scenario_id: str, policy: str, seeds) -> str:
     key = json.dumps([scenario_id, policy, [int(s) for s in seeds]])
     digest = hashlib.sha256(key.encode()).hexdigest()[:12]
     return f"{safe_name(scenario_id)}__{safe_name(policy)[:80]}__{digest}.json"
-

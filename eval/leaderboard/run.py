@@ -13,24 +13,24 @@ after every finished episode, so an interrupted run resumes and skips the seeds 
 episode stored without the env's primary metric, by an older runner, is run again).
 
 Policies: a baseline name, ``policy:DIR`` (or its alias ``ppo:DIR``; read defensively, see
-``eval.leaderboard.policies``; a warning names the env config fields in which the config the manifest
-records as its training config differs from the scenario's), or
+``eval.leaderboard.policies``; a warning names the env config fields in which the config the
+manifest records as its training config differs from the scenario's), or
 ``module:callable``, which IMPORTS AND RUNS ARBITRARY CODE and is refused unless
 ``--allow-code`` is given. ``--sandbox`` evaluates the policy (any kind) in a separate worker
-process with limits on memory, CPU time and time per ``act`` (``eval.leaderboard.sandbox``): a crash, a
-timeout or a bad action fails that episode with its category (``failure`` in the file: one of
-``eval.leaderboard.sandbox.CATEGORIES``) instead of the run, the detail appended to ``OUT.failures.log``.
-Inside bubblewrap, where it is installed, the worker is isolated (no network, no files but the
-interpreter, the package and the submission); without it a warning says the process sandbox is
-no boundary, and ``--require-isolation`` refuses to run. ``--episodes`` is 1 to
+process with limits on memory, CPU time and time per ``act`` (``eval.leaderboard.sandbox``): a
+crash, a timeout or a bad action fails that episode with its category (``failure`` in the file: one
+of ``eval.leaderboard.sandbox.CATEGORIES``) instead of the run, the detail appended to
+``OUT.failures.log``. Inside bubblewrap, where it is installed, the worker is isolated (no network,
+no files but the interpreter, the package and the submission); without it a warning says the
+process sandbox is no boundary, and ``--require-isolation`` refuses to run. ``--episodes`` is 1 to
 ``MAX_EPISODES``.
 
-Resume trusts nothing: a result file at ``--out`` must pass ``eval.leaderboard.results.validate_result``
-(schema, finite metrics, the scenario's config, the run's seed set, no duplicate or foreign
-seeds); one that fails is refused (exit 2) with the reason, or with ``--rerun-invalid``
-discarded and run again. ``--verify N`` reruns the first N stored episodes and refuses the file
-unless they come out identical (a forged metric within its range is caught only this way).
-Episodes from another commit are kept and listed in ``other_commits``.
+Resume trusts nothing: a result file at ``--out`` must pass
+``eval.leaderboard.results.validate_result`` (schema, finite metrics, the scenario's config, the
+run's seed set, no duplicate or foreign seeds); one that fails is refused (exit 2) with the reason,
+or with ``--rerun-invalid`` discarded and run again. ``--verify N`` reruns the first N stored
+episodes and refuses the file unless they come out identical (a forged metric within its range is
+caught only this way). Episodes from another commit are kept and listed in ``other_commits``.
 
 One runner per ``--out``: the runner holds ``OUT.lock`` (``filelock``) for the whole run; a
 second one waits up to ``--lock-timeout`` seconds (default 0) and then refuses (exit 2).
@@ -62,14 +62,45 @@ import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy load
 # isort: split
 
 import argparse
+import json
 import math
 import os
 import pathlib
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
+from tqdm import tqdm
 
+from eval.leaderboard.policies import (
+    CODE_REFUSED,
+    PolicyLoadError,
+    config_differences,
+    evaluation_config,
+    is_code_spec,
+    make_policy,
+)
+from eval.leaderboard.results import (
+    SCHEMA_VERSION,
+    SEED_MAX,
+    ResultFileError,
+    read_json,
+    validate_result,
+)
+from eval.leaderboard.sandbox import (
+    Limits,
+    SandboxError,
+    close_workers,
+    isolation_mode,
+    pool_process,
+    sandboxed_policy,
+)
+from eval.leaderboard.stats import interval_estimates
+from eval.leaderboard.suites import get_scenario, load_suite, read_seeds_file, suite_names
+from eval.leaderboard.text import estimate_text
+from eval.metrics import episode_metrics
+from eval.metrics import primary as primary_metric
 from eval.provenance import (
     git_commit,
     hardware,
@@ -77,7 +108,8 @@ from eval.provenance import (
     versions,
     write_atomic,
 )
-from eval.leaderboard.results import SCHEMA_VERSION, ResultFileError, read_json, validate_result
+from eval.rollout import rollout
+from marl_sampling.registry import spec
 
 __all__ = ["SCHEMA_VERSION", "git_commit", "hardware", "versions", "write_atomic", "run", "main"]
 MAX_CURVE_POINTS = 300
@@ -105,12 +137,8 @@ def run_episode(
     scenario: dict, policy_spec: str, seed: int, allow_code: bool = False, sandbox=None
 ) -> dict:
     """One episode, as a plain dict (a pure function of its arguments; runs in a worker).
-    ``sandbox``: ``eval.leaderboard.sandbox.Limits`` to run the policy in a limited child process (its
-    failures become a failed episode), or None."""
-    from eval.metrics import episode_metrics
-    from eval.leaderboard.policies import evaluation_config, make_policy
-    from eval.rollout import rollout
-    from marl_sampling.registry import spec
+    ``sandbox``: ``eval.leaderboard.sandbox.Limits`` to run the policy in a limited child process
+    (its failures become a failed episode), or None."""
 
     commit = scenario.get("git_commit", "unknown")
     config = evaluation_config(policy_spec, scenario["config"])  # a policy's own interval
@@ -119,8 +147,6 @@ def run_episode(
         policy = make_policy(policy_spec, env, allow_code=allow_code)
         ep = rollout(env, policy, seed)
     else:
-        from eval.leaderboard.sandbox import SandboxError, sandboxed_policy
-
         steps = []
         try:
             policy = sandboxed_policy(
@@ -169,8 +195,6 @@ def finite_mean(values) -> float:
 def summary_text(episodes: list) -> str:
     """Each metric's IQM over the episodes that did not fail, with its 95% interval, at 3
     significant digits (``eval.leaderboard.text.estimate_text``), one line each."""
-    from eval.leaderboard.text import estimate_text
-    from eval.leaderboard.stats import interval_estimates
 
     ok = [e for e in episodes if e.get("failure") is None]
     lines = []
@@ -206,11 +230,8 @@ def check_policy(scenario, policy_spec: str, allow_code=False, sandbox=None) -> 
     """Build env and policy once in this process (fails fast); returns the privileged flag.
     With ``sandbox``, the policy is only built in its sandbox (a load error is bad input): what
     goes wrong while it acts fails the episodes, not the run."""
-    from eval.leaderboard.policies import PolicyLoadError, evaluation_config, make_policy
 
     if sandbox is not None:
-        from eval.leaderboard.sandbox import SandboxError, sandboxed_policy
-
         try:  # the worker is kept for the episodes that this process plays
             policy = sandboxed_policy(
                 policy_spec, scenario.env, scenario.config, sandbox, allow_code
@@ -243,7 +264,6 @@ def config_mismatch(scenario, policy_spec: str) -> str:
     """A sentence naming the env config fields in which a policy directory's training config
     (its manifest's ``config``) differs from the scenario's, or ``""`` (also for a SPEC that is
     not a policy directory)."""
-    from eval.leaderboard.policies import config_differences
 
     diff = config_differences(policy_spec, scenario.env, scenario.config)
     if not diff:
@@ -261,9 +281,8 @@ MAX_EPISODES = 100_000
 
 def run_seeds(scenario, episodes=None) -> list[int]:
     """The seeds a run plays: the scenario's, or ``episodes`` (1 to ``MAX_EPISODES``) of them,
-    cycling with offsets of 1,000,003 per cycle, modulo 2**32 (``eval.leaderboard.results.SEED_MAX``);
-    ``ValueError`` if that repeats a seed."""
-    from eval.leaderboard.results import SEED_MAX
+    cycling with offsets of 1,000,003 per cycle, modulo 2**32
+    (``eval.leaderboard.results.SEED_MAX``); ``ValueError`` if that repeats a seed."""
 
     seeds = list(scenario.seeds)
     if episodes is None:
@@ -303,12 +322,7 @@ def run(
     ``OUT.failures.log``)."""
     from filelock import FileLock, Timeout
 
-    from eval.leaderboard.policies import PolicyLoadError, is_code_spec
-    from eval.leaderboard.suites import get_scenario, read_seeds_file
-
     if is_code_spec(policy_spec) and not allow_code:
-        from eval.leaderboard.policies import CODE_REFUSED
-
         raise PolicyLoadError(CODE_REFUSED.format(spec=policy_spec))
     if backend not in ("local", "ray"):
         raise ValueError(f"--backend must be 'local' or 'ray', got {backend!r}")
@@ -344,15 +358,12 @@ def run(
             log,
         )
     finally:
-        from eval.leaderboard.sandbox import close_workers
-
         close_workers()
         lock.release()
 
 
 def log_failure(log: pathlib.Path, scenario_id: str, policy: str, seed, detail: str) -> None:
     """Append one failure's detail (which may be the policy's own words) to the host's log."""
-    import json
 
     log.parent.mkdir(parents=True, exist_ok=True)
     entry = {"time": time.time(), "scenario": scenario_id, "policy": policy, "seed": seed}
@@ -375,8 +386,6 @@ def _run_locked(
     verify,
     log,
 ) -> dict:
-    from eval.metrics import primary as primary_metric
-
     commit = git_commit()
     # episodes stored by a runner that did not compute today's primary metric are run again
     primary = primary_metric(scenario.env)
@@ -429,7 +438,6 @@ def _run_locked(
             file=sys.stderr,
         )
     start = time.perf_counter()
-    from tqdm import tqdm
 
     bar = tqdm(
         total=len(seeds),
@@ -473,9 +481,6 @@ def _run_local(payload, policy_spec, seeds, allow_code, sandbox, finished, worke
         for s in seeds:
             finished(run_episode(payload, policy_spec, s, allow_code, sandbox))
         return
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    from eval.leaderboard.sandbox import close_workers, pool_process
 
     close_workers()  # the check's worker: the pool's processes start their own
     pool = ProcessPoolExecutor(workers, initializer=pool_process, initargs=(os.getpid(),))
@@ -490,7 +495,6 @@ def _run_local(payload, policy_spec, seeds, allow_code, sandbox, finished, worke
 def episode_alone(*args) -> dict:
     """``run_episode`` in a process that outlives the run (a Ray worker): its sandbox worker is
     closed after the episode."""
-    from eval.leaderboard.sandbox import close_workers
 
     try:
         return run_episode(*args)
@@ -514,7 +518,6 @@ def _run_ray(payload, policy_spec, seeds, allow_code, sandbox, finished, address
 
 def list_text() -> str:
     """The suites and their scenarios (``--list``)."""
-    from eval.leaderboard.suites import load_suite, suite_names
 
     lines = []
     for name in suite_names():
@@ -527,7 +530,6 @@ def list_text() -> str:
 def add_policy_arguments(parser, code: bool = True, sandbox_default: bool = False) -> None:
     """``--allow-code`` (with ``code``), ``--sandbox`` (``--no-sandbox`` where it is the
     default) and the sandbox's limits: shared by run, leaderboard and submit."""
-    from eval.leaderboard.sandbox import Limits
 
     d = Limits()
     if code:
@@ -561,7 +563,6 @@ def add_policy_arguments(parser, code: bool = True, sandbox_default: bool = Fals
 
 def sandbox_limits(args):
     """The ``Limits`` of parsed ``add_policy_arguments`` options, or None without --sandbox."""
-    from eval.leaderboard.sandbox import Limits, isolation_mode
 
     if not args.sandbox:
         if args.require_isolation:

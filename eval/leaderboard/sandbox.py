@@ -47,11 +47,13 @@ A crash, a limit, a timeout or a bad action raises ``SandboxError``: its ``categ
 from __future__ import annotations
 
 import atexit
+import ctypes
 import functools
 import json
 import math
 import os
 import pathlib
+import resource
 import select
 import shutil
 import signal
@@ -60,11 +62,16 @@ import sys
 import tempfile
 import time
 from dataclasses import dataclass
+from multiprocessing.util import Finalize
 
+import numba
 import numpy as np
 
+import marl_sampling
+from eval.leaderboard.policies import make_policy, policy_dir_of
+
 MAX_MESSAGE_BYTES = 16 << 20
-ROOT = pathlib.Path(__file__).resolve().parent.parent
+ROOT = pathlib.Path(__file__).resolve().parents[2]  # the folder holding the eval package
 #: what a failed sandboxed episode records (``failure``), never the policy's own words
 CATEGORIES = ("timeout", "crash", "bad action", "memory", "cpu time")
 ISOLATION = ("auto", "bwrap", "process")
@@ -183,8 +190,6 @@ def die_with_parent(parent: int | None = None) -> None:
     """Ask the kernel to SIGKILL this process when its parent dies (Linux ``PR_SET_PDEATHSIG``;
     elsewhere nothing); exits at once if the parent ``parent`` is already gone."""
     if sys.platform.startswith("linux"):
-        import ctypes
-
         ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)
     if parent is not None and os.getppid() != parent:
         os._exit(1)
@@ -193,7 +198,6 @@ def die_with_parent(parent: int | None = None) -> None:
 def pool_process(parent: int) -> None:
     """Initializer of the runner's pool processes: die with the runner (``die_with_parent``)
     and close their sandbox workers when they exit."""
-    from multiprocessing.util import Finalize
 
     die_with_parent(parent)
     Finalize(None, close_workers, exitpriority=100)
@@ -204,8 +208,6 @@ def _limit_child(limits: Limits, process_mode: bool):
     mem = limits.memory_mb << 20
 
     def apply():
-        import resource
-
         resource.setrlimit(resource.RLIMIT_AS, (mem, mem))
         resource.setrlimit(resource.RLIMIT_CPU, (limits.cpu_s, cpu_hard))
         resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
@@ -234,8 +236,6 @@ def _child_environment(home: str) -> dict:
 
 def _numba_cache_parent() -> str | None:
     try:
-        import numba
-
         folder = numba.config.CACHE_DIR
     except (ImportError, AttributeError):
         return None
@@ -275,9 +275,6 @@ class SandboxedPolicy:
     """A policy SPEC run in a limited worker process; see the module docstring."""
 
     def __init__(self, spec: str, env_id: str, config: dict, limits: Limits, allow_code=False):
-        import marl_sampling
-        from eval.leaderboard.policies import policy_dir_of
-
         self.spec, self.limits, self.owner = spec, limits, os.getpid()
         self.episodes, self.broken, self._python = 0, False, None
         mode = isolation_mode(limits)
@@ -416,8 +413,6 @@ class SandboxedPolicy:
         return self._python
 
     def _start_episode_cpu_budget(self):
-        import resource
-
         pid = self._python_pid()
         if pid is None:
             return
@@ -523,9 +518,6 @@ def _worker() -> None:
         out.flush()
 
     try:
-        import marl_sampling
-        from eval.leaderboard.policies import make_policy
-
         hello = json.loads(sys.stdin.readline())
         env = marl_sampling.make(hello["env"], **hello["config"])
 

@@ -55,4 +55,3 @@ def interval_estimates(values) -> dict:
         "ci_low": float(lo_iqm),
         "ci_high": float(hi_iqm),
     }
-

@@ -5,9 +5,9 @@
         [--memory-mb ...] [--act-s ...] [--lock-timeout S]
 
 ``DIR`` is a policy directory (``manifest.json`` + safetensors weights, read defensively by
-``eval.leaderboard.policies``; code is never accepted). Submitting is all or nothing, under the board's lock
-(``BOARD_DIR/board.lock``, waited for up to ``--lock-timeout`` seconds) from reading the board
-to writing it:
+``eval.leaderboard.policies``; code is never accepted). Submitting is all or nothing, under the
+board's lock (``BOARD_DIR/board.lock``, waited for up to ``--lock-timeout`` seconds) from reading
+the board to writing it:
 
 1. the two files are read once each (regular files with one name inside ``DIR``: a symlink, a
    hard link or a special file is refused before anything is hashed), the manifest and the
@@ -18,11 +18,12 @@ to writing it:
    is ``policy:BOARD_DIR/store/ID`` from then on, its results are keyed by it, and the board
    never reads ``DIR`` again (a changed directory is a new submission; the same bytes again
    change nothing);
-3. it is evaluated in the sandbox (``eval.leaderboard.sandbox``, the default here) on those scenarios, on
+3. it is evaluated in the sandbox (``eval.leaderboard.sandbox``, the default here) on those
+scenarios, on
    the suite's seeds or on the private seeds of ``--seeds-file``, and its rows are added to the
-   board (``eval.leaderboard.board``; the policies already on it are reused from their complete result
-   files, never loaded again). A board built on private seeds keeps its per-episode results in
-   ``BOARD_DIR/private/`` and publishes no seed.
+   board (``eval.leaderboard.board``; the policies already on it are reused from their complete
+   result files, never loaded again). A board built on private seeds keeps its per-episode results
+   in ``BOARD_DIR/private/`` and publishes no seed.
 
 Any invalid submission (a file refused, a policy that does not fit any of the board's scenarios,
 one that cannot start in its sandbox) exits with code 2 and leaves the board unchanged. A board
@@ -44,6 +45,18 @@ import sys
 import tempfile
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+import marl_sampling
+from eval.leaderboard.board import board_lock, build, select_scenarios
+from eval.leaderboard.policies import (
+    PolicyLoadError,
+    load_policy_dir,
+    read_policy_files,
+    validation_message,
+)
+from eval.leaderboard.results import ResultFileError, read_json
+from eval.leaderboard.run import add_policy_arguments, sandbox_limits
+from eval.leaderboard.text import estimate_text, terminal_text
 
 SHA256 = r"^[0-9a-f]{64}$"
 
@@ -77,7 +90,6 @@ def submission_id(manifest_sha256: str, weights_sha256: str) -> str:
 def read_submission(policy_dir):
     """(record, manifest, {file name: bytes}) of a policy directory, after every check of
     ``eval.leaderboard.policies.read_policy_files``."""
-    from eval.leaderboard.policies import read_policy_files
 
     manifest, manifest_raw, weights_raw = read_policy_files(policy_dir)
     record = {
@@ -92,8 +104,6 @@ def read_submission(policy_dir):
 
 def read_header(board_dir, suite: str, seeds_file) -> BoardHeader | None:
     """The validated header of the board in ``board_dir`` (None for a new board)."""
-    from eval.leaderboard.policies import validation_message
-    from eval.leaderboard.results import ResultFileError, read_json
 
     existing = pathlib.Path(board_dir) / "leaderboard.json"
     if not existing.exists():
@@ -136,9 +146,6 @@ def submit(
     """Evaluate ``policy_dir`` and add it to the board in ``board_dir``; returns the board, whose
     header's ``submission`` is this submission's record. ``ValueError`` (the board unchanged)
     for an invalid submission."""
-    import marl_sampling
-    from eval.leaderboard.board import board_lock, build, select_scenarios
-    from eval.leaderboard.policies import PolicyLoadError, load_policy_dir
 
     board_dir = pathlib.Path(board_dir).resolve()
     with board_lock(board_dir, lock_timeout):
@@ -192,16 +199,15 @@ def submit(
 
 
 def main(argv=None) -> int:
-    from eval.leaderboard.text import estimate_text, terminal_text
-    from eval.leaderboard.run import add_policy_arguments, sandbox_limits
-
     parser = argparse.ArgumentParser(
         prog="python -m eval.leaderboard.submit",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("dir", help="the submitted policy directory")
-    parser.add_argument("--suite", required=True, help="suite name (eval/leaderboard/suites/NAME.toml)")
+    parser.add_argument(
+        "--suite", required=True, help="suite name (eval/leaderboard/suites/NAME.toml)"
+    )
     parser.add_argument("--board", required=True, help="the board's folder (created if new)")
     parser.add_argument("--seeds-file", default=None, help="private test seeds (JSON)")
     parser.add_argument("--scenarios", default=None, help="comma-separated scenario ids only")

@@ -44,4 +44,3 @@ def direction_text(row: dict) -> str:
     way = "higher" if row["higher_is_better"] else "lower"
     unit = f" ({row['unit']})" if row.get("unit") else ""
     return f"{row['metric']}: {way} is better{unit}"
-

@@ -28,18 +28,23 @@ import eval.perf.threads  # noqa: F401  (first: one thread before numpy loads)
 import argparse
 import platform
 import sys
-import time
 
 import numpy as np
 
+import marl_sampling
+from eval.perf import proximity, vector, vmas
+from eval.perf import train as train_speed
+from eval.perf.adi import perf_adi
+from eval.perf.gp import perf_gpmap, perf_sliding, perf_windowed
 from eval.perf.timing import rate
+from marl_sampling.dynamics.quadrotor import QuadrotorParams, hover_state, rk4_step
+from marl_sampling.envs.gp_coverage import GPCoverageConfig
+from marl_sampling.fleet import Fleet, FleetConfig
+from marl_sampling.wind.turbulence import DrydenGusts
+from marl_sampling.wind.uniform import UniformWind
 
 
 def perf_dynamics(seconds: float) -> list[tuple[str, float]]:
-    from marl_sampling.dynamics.quadrotor import QuadrotorParams, hover_state, rk4_step
-    from marl_sampling.fleet import Fleet, FleetConfig
-    from marl_sampling.wind.turbulence import DrydenGusts
-    from marl_sampling.wind.uniform import UniformWind
     from tests.twins import quadrotor as twin
     from tests.twins import turbulence as twin_wind
 
@@ -77,11 +82,6 @@ def perf_dynamics(seconds: float) -> list[tuple[str, float]]:
 
 
 def perf_target_detection(seconds: float) -> list[tuple[str, float]]:
-    import marl_sampling
-    from eval.perf.adi import perf_adi
-    from marl_sampling.wind.turbulence import DrydenGusts
-    from marl_sampling.wind.uniform import UniformWind
-
     rows = []
     for label, cfg in (
         ("kinematic", {}),
@@ -103,10 +103,6 @@ def perf_target_detection(seconds: float) -> list[tuple[str, float]]:
 
 
 def perf_gp_coverage(seconds: float) -> list[tuple[str, float]]:
-    import marl_sampling
-    from eval.perf.gp import perf_gpmap, perf_sliding, perf_windowed
-    from marl_sampling.envs.gp_coverage import GPCoverageConfig
-
     defaults = GPCoverageConfig()
     env = marl_sampling.make("gp_coverage_v0", horizon=8000)  # 2000 h, past any timed run
     env.reset(seed=0)
@@ -127,27 +123,19 @@ def perf_gp_coverage(seconds: float) -> list[tuple[str, float]]:
 
 
 def perf_proximity(seconds: float) -> list[tuple[str, float]]:
-    from eval.perf.proximity import perf_proximity as run
-
-    return run(seconds)
+    return proximity.perf_proximity(seconds)
 
 
 def perf_vector(seconds: float) -> list[tuple[str, float]]:
-    from eval.perf.vector import perf_vector as run
-
-    return run(seconds)
+    return vector.perf_vector(seconds)
 
 
 def perf_train(seconds: float) -> list[tuple[str, float]]:
-    from eval.perf.train import perf_train as run
-
-    return run(seconds)
+    return train_speed.perf_train(seconds)
 
 
 def perf_vmas(seconds: float) -> list[tuple[str, float]]:
-    from eval.perf.vmas import perf_vmas as run
-
-    return run()
+    return vmas.perf_vmas()
 
 
 BENCHMARKS = {

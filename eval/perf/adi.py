@@ -18,16 +18,15 @@ import argparse
 import sys
 
 import numpy as np
+from scipy.linalg import solve_banded
 
 from eval.perf.timing import rate
+from marl_sampling.estimation.diffusion import ADIDiffuser
 
 SHAPE, ALPHA, DT, DX = (50, 50), 0.5, 0.03, 0.2
 
 
 def perf_adi(seconds: float) -> list[tuple[str, float]]:
-    from scipy.linalg import solve_banded
-
-    from marl_sampling.estimation.diffusion import ADIDiffuser
     from tests.twins import diffusion as twin
 
     rng = np.random.default_rng(0)

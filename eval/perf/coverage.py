@@ -30,6 +30,14 @@ import numpy as np  # noqa: E402
 
 from eval.perf.timing import rate  # first: it pins BLAS to one thread before NumPy loads
 
+# isort: split
+
+import marl_sampling
+from baselines import stc_splay
+from baselines.explore_exploit import ExploreExploitPolicy
+from baselines.stc_splay import StcSplayPolicy, StcSplayUniformPolicy
+from marl_sampling.fields.scales import ConstantScales
+
 ENV = "gp_coverage_v0"
 STATIONARY = {"sigma_x": 1.5, "sigma_y": 1.5, "tau": 4.0}
 
@@ -44,11 +52,6 @@ def _warm_episode(env, policy, steps: int, seed: int = 0):
 
 def perf_coverage_baselines(seconds: float, episodes: int = 2) -> list[tuple[str, float]]:
     """Rows (label, value) of the figures in the module docstring."""
-    import marl_sampling
-    from baselines import stc_splay
-    from baselines.explore_exploit import ExploreExploitPolicy
-    from baselines.stc_splay import StcSplayPolicy, StcSplayUniformPolicy
-    from marl_sampling.fields.scales import ConstantScales
 
     rows = []
     env = marl_sampling.make(ENV, horizon=8000)  # 2000 h, past any timed run

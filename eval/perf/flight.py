@@ -26,6 +26,13 @@ import time
 
 from eval.perf.timing import rate  # pins the thread counts to one; numpy is imported after it
 
+# isort: split
+
+import numba
+import numpy as np
+
+from marl_sampling.envs.quadrotor_wind import TASKS, raw_env, vector_env
+
 
 def _stepper(env, actions):
     """A call that takes one env step (resetting at the end of an episode)."""
@@ -41,10 +48,6 @@ def _stepper(env, actions):
 
 
 def perf_quadrotor_wind(seconds: float) -> list[tuple[str, float]]:
-    import numpy as np
-
-    from marl_sampling.envs.quadrotor_wind import TASKS, raw_env
-
     rows = []
     for task in TASKS:
         env = raw_env(task=task, action_mode="rotor")
@@ -69,10 +72,6 @@ def perf_quadrotor_wind(seconds: float) -> list[tuple[str, float]]:
 def perf_vector(
     seconds: float, sizes=(1, 16, 64, 256, 1024), threaded: bool = False
 ) -> list[tuple[str, float]]:
-    import numpy as np
-
-    from marl_sampling.envs.quadrotor_wind import raw_env, vector_env
-
     env = raw_env(task="hover", action_mode="rotor")
     p = env.cfg.quadrotor
     hover = 2.0 * (p.hover_force - p.force_min) / (p.force_max - p.force_min) - 1.0
@@ -84,8 +83,6 @@ def perf_vector(
     ]
     kinds = [(False, "")]
     if threaded:
-        import numba
-
         kinds.append((True, f", threaded ({numba.get_num_threads()} threads)"))
     for n, (threads, tag) in ((n, k) for k in kinds for n in sizes):
         venv = vector_env(n, task="hover", action_mode="rotor", threaded=threads)
@@ -113,7 +110,6 @@ def main(argv=None) -> int:
     parser.add_argument("--vector-only", action="store_true", help="only the vector env figures")
     parser.add_argument("--threaded", action="store_true", help="vector figures with prange too")
     args = parser.parse_args(argv)
-    import numpy as np
 
     print(
         f"# {platform.processor() or platform.machine()}, Python {platform.python_version()}, "

@@ -41,6 +41,16 @@ import numpy as np  # noqa: E402
 
 from eval.perf.timing import rate  # first: it pins BLAS to one thread before NumPy loads
 
+# isort: split
+
+import functools
+from unittest import mock
+
+from marl_sampling.estimation import gp
+from marl_sampling.estimation.gp import GPMap, mapping_error, windowed_errors
+from marl_sampling.fields.covariance import REANCHOR_FRACTION, WindowCholesky, temporal_covariance
+from marl_sampling.fields.scales import DipScales
+
 DT_H = 0.25
 EPISODE_H = 24.0
 N_VEHICLES = 5
@@ -64,7 +74,6 @@ def _walker(rng, n_vehicles: int = N_VEHICLES):
 def _largest_window(seed: int = 0):
     """The soak's largest window (module docstring): scales, threshold, the 20 x 20 cell-centre
     grid (G, 2), a 72 h random walk of eight vehicles (D, 3) and the hourly slice times."""
-    from marl_sampling.fields.scales import DipScales
 
     hours, grid_n = 72.0, 20
     cells = -HALF_WIDTH_KM + (np.arange(grid_n) + 0.5) * (2 * HALF_WIDTH_KM / grid_n)
@@ -77,8 +86,6 @@ def _largest_window(seed: int = 0):
 
 def perf_gpmap(seconds: float, grid_n: int = 30, threshold: float = 1e-6) -> list:
     """GPMap step against full recomputes on a grid_n x grid_n grid (module docstring)."""
-    from marl_sampling.estimation.gp import GPMap, mapping_error
-    from marl_sampling.fields.scales import DipScales
     from tests.twins import gp as twin
 
     scales = DipScales()
@@ -135,8 +142,6 @@ def perf_gpmap(seconds: float, grid_n: int = 30, threshold: float = 1e-6) -> lis
 
 def perf_windowed(seconds: float) -> list:
     """``windowed_errors`` against per-slice recomputes (module docstring)."""
-    from marl_sampling.estimation.gp import mapping_error, windowed_errors
-    from marl_sampling.fields.covariance import temporal_covariance
     from tests.twins import gp as twin
 
     scales, threshold, grid, points, times = _largest_window()
@@ -170,11 +175,6 @@ def perf_windowed(seconds: float) -> list:
 
 def perf_sliding(seconds: float) -> list:
     """``WindowCholesky``'s re-anchoring against plain updates (module docstring)."""
-    import functools
-    from unittest import mock
-
-    from marl_sampling.estimation import gp
-    from marl_sampling.fields.covariance import REANCHOR_FRACTION, WindowCholesky
 
     scales, threshold, grid, points, times = _largest_window(seed=1)
     rows = []

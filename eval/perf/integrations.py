@@ -11,8 +11,8 @@ agents, B = 64 copies, kinematic mode, random actions), in one run:
 * SB3: ``marl_sampling.integrations.sb3.make_vec_env`` (B N sub-envs) ``step`` with actions
   drawn beforehand.
 
-Each figure is ``eval.perf.timing.rate``'s best of three runs of at least ``seconds``, after a warm-up
-call (numba compile excluded); the ratios are to the bare figure of the same run. Run from a
+Each figure is ``eval.perf.timing.rate``'s best of three runs of at least ``seconds``, after a
+warm-up call (numba compile excluded); the ratios are to the bare figure of the same run. Run from a
 checkout with the ``marl`` and ``train`` extras installed.
 """
 
@@ -29,6 +29,7 @@ import sys
 import numpy as np
 
 from eval.perf.timing import rate
+from marl_sampling.envs.vector import make_vec
 
 ENV = "target_detection_v0"
 
@@ -39,7 +40,6 @@ def perf_integrations(seconds: float, B: int = 64, N: int = 10) -> list[tuple[st
     torch.set_num_threads(1)
     from torchrl.envs.utils import RandomPolicy
 
-    from marl_sampling.envs.vector import make_vec
     from marl_sampling.integrations.sb3 import make_vec_env
     from marl_sampling.integrations.torchrl import make_env
 

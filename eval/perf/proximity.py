@@ -21,12 +21,11 @@ import sys
 import numpy as np
 
 from eval.perf.timing import rate
+from marl_sampling.envs.proximity_flight import parallel_env
+from marl_sampling.estimation.source_locator import SourceLocator
 
 
 def perf_proximity(seconds: float) -> list[tuple[str, float]]:
-    from marl_sampling.envs.proximity_flight import parallel_env
-    from marl_sampling.estimation.source_locator import SourceLocator
-
     env = parallel_env(horizon=10**6)  # longer than any timed run (the trail grows with it)
     env.reset(seed=0)
     c = env.cfg

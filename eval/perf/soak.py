@@ -70,10 +70,12 @@ import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy load
 # isort: split
 
 import argparse
+import concurrent.futures as cf
 import datetime
 import gc
 import json
 import math
+import multiprocessing
 import os
 import pathlib
 import resource
@@ -85,8 +87,11 @@ import weakref
 from typing import NamedTuple
 
 import numpy as np
+from tqdm import tqdm
 
+import baselines
 from eval.provenance import git_commit, provenance, write_atomic
+from marl_sampling import registry
 
 DEFAULT_STEPS = 20_000
 WARMUP_STEPS = 1_000
@@ -274,7 +279,6 @@ class _Checker:
 def _policy(name: str, env):
     if name in SCRIPTED:
         return SCRIPTED[name](env)
-    import baselines
 
     return baselines.make(name, env)
 
@@ -282,7 +286,6 @@ def _policy(name: str, env):
 def policies_for(setting: str, requested=None) -> list[str]:
     """The policies that apply to ``setting``: random, the supporting baselines, its scripted
     ones (filtered by ``requested`` when given)."""
-    import baselines
 
     env_id, _, scripted = SETTINGS[setting]
     names = ["random", *baselines.supporting(env_id, analytic_only=True), *scripted]
@@ -331,7 +334,6 @@ def soak_run(setting: str, policy_name: str, steps: int, seed: int = 0, progress
 
 def _soak_run(setting, policy_name, steps, seed, progress, alive) -> dict:
     """The run of ``soak_run``; appends a weak reference to its env to ``alive`` at the end."""
-    from marl_sampling import registry
 
     env_id, config, _ = SETTINGS[setting]
     env = marl_sampling.make(env_id, **config)
@@ -576,14 +578,9 @@ def run_soak(
 
     bar = None
     if progress:
-        from tqdm import tqdm
-
         bar = tqdm(total=sum(job[5] for job in jobs), unit="step", dynamic_ncols=True)
     try:
         if workers > 1:
-            import concurrent.futures as cf
-            import multiprocessing
-
             ctx = multiprocessing.get_context("spawn")  # no forked numba / BLAS state
             with cf.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
                 futures = {pool.submit(_soak_job, (job, seed, chunk_steps)): job for job in jobs}
@@ -713,7 +710,9 @@ def _split(values):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m eval.perf.soak", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m eval.perf.soak", description=__doc__.split("\n")[0]
+    )
     ap.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="steps per (setting, policy)")
     ap.add_argument(
         "--steps-per-env",

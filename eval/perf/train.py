@@ -29,15 +29,18 @@ default, the SB3 ones are ``train.ppo`` flags):
 
 from __future__ import annotations
 
+import eval.perf.threads  # noqa: F401  (first: one thread before numpy loads)
+
+# isort: split
+
+import argparse
 import os
+import platform
+import sys
+import tempfile
 
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")  # one core, before numpy loads
-
-import argparse  # noqa: E402
-import platform  # noqa: E402
-import sys  # noqa: E402
-import tempfile  # noqa: E402
+from train import benchmarl as tb
+from train import ppo
 
 ENV = "target_detection_v0"
 #: the training config of the measurements (and of the README's learning run)
@@ -58,8 +61,6 @@ def rows_of(label: str, steps: int, collect_s: float, update_s: float, wall_s: f
 
 
 def perf_benchmarl(scale: float = 1.0, out=None) -> list[tuple[str, float]]:
-    from train import benchmarl as tb
-
     with tempfile.TemporaryDirectory() as tmp:
         defaults = tb.Args()
         frames = max(1, round(3 * scale)) * defaults.frames_per_batch
@@ -72,8 +73,6 @@ def perf_benchmarl(scale: float = 1.0, out=None) -> list[tuple[str, float]]:
 
 
 def perf_sb3(vectorise: str, scale: float = 1.0) -> list[tuple[str, float]]:
-    from train import ppo
-
     per_rollout = SB3_FLAGS["n_envs"] * TRAIN_CONFIG["n_vehicles"] * SB3_FLAGS["n_steps"]
     with tempfile.TemporaryDirectory() as tmp:
         args = ppo.Args(env=ENV, config=config_flags(), timesteps=max(1, round(2 * scale))

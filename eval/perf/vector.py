@@ -18,22 +18,30 @@ second) and microseconds per env-step, beside the single PettingZoo env in the s
   B = 16, after 200 steps (its map's largest window in the default scenario: a step's GP algebra
   grows with the window).
 
-Each figure is the best of three timed runs of at least ``seconds`` (``eval.perf.timing.rate``: CPU time,
-the threaded figures wall time), after a warm-up step (numba compile excluded).
+Each figure is the best of three timed runs of at least ``seconds`` (``eval.perf.timing.rate``: CPU
+time, the threaded figures wall time), after a warm-up step (numba compile excluded).
 """
 
 from __future__ import annotations
 
 from eval.perf.timing import rate  # pins the thread counts to one; numpy is imported after it
 
+# isort: split
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+import marl_sampling
+from marl_sampling.wind.turbulence import DrydenGusts
+from marl_sampling.wind.uniform import UniformWind
+
 
 def _vec_rate(env_id, B, seconds, warm=0, clock=None, **config):
-    import time
-
-    import numpy as np
-
-    import marl_sampling
-
     vec = marl_sampling.make_vec(env_id, B, **config)
     vec.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (8,) + vec.action_space.shape)
@@ -60,10 +68,6 @@ for k in (1, 2):
 def _threaded_rates(seconds, env_id="target_detection_v0", config=None) -> dict:
     """{threads: env-steps/s} of the threaded batched env at B = 256, from a subprocess whose
     numba may use two threads (this process pinned itself to one)."""
-    import json
-    import os
-    import subprocess
-    import sys
 
     config = {"horizon": 10**9} if config is None else config
     env = {**os.environ, "NUMBA_NUM_THREADS": "2"}
@@ -78,10 +82,6 @@ def _threaded_rates(seconds, env_id="target_detection_v0", config=None) -> dict:
 
 
 def _single_rate(env_id, seconds, warm=0, **config):
-    import numpy as np
-
-    import marl_sampling
-
     env = marl_sampling.make(env_id, **config)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -93,9 +93,6 @@ def _single_rate(env_id, seconds, warm=0, **config):
 
 
 def perf_vector(seconds: float) -> list[tuple[str, float]]:
-    from marl_sampling.wind.turbulence import DrydenGusts
-    from marl_sampling.wind.uniform import UniformWind
-
     rows = []
     td = {"horizon": 10**9}
     single = _single_rate("target_detection_v0", seconds, **td)

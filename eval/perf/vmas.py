@@ -22,18 +22,20 @@ passes and TorchRL's and BenchMARL's bookkeeping.
 
 from __future__ import annotations
 
-import os
+import eval.perf.threads  # noqa: F401  (first: one thread before numpy loads)
 
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")  # one core, before numpy loads
+# isort: split
 
-import argparse  # noqa: E402
-import contextlib  # noqa: E402
-import dataclasses  # noqa: E402
-import pathlib  # noqa: E402
-import sys  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
+import argparse
+import contextlib
+import dataclasses
+import pathlib
+import sys
+import tempfile
+import time
+
+from marl_sampling.envs import vector
+from train import benchmark, benchmarl, common
 
 
 @contextlib.contextmanager
@@ -43,8 +45,6 @@ def timed_run():
     ``TeamVectorEnv.step`` (``["env_step_s"]``; what runs before ``run``, such as the
     normalisers' random rollouts, is not counted)."""
     from benchmarl.experiment import Experiment
-
-    from marl_sampling.envs import vector
 
     spent = {"cpu_s": 0.0, "env_step_s": 0.0, "inside": False}
     step, run = vector.TeamVectorEnv.step, Experiment.run
@@ -74,7 +74,6 @@ def timed_run():
 
 def cell(task: str, batches: int, out) -> tuple[dict, object]:
     """The benchmark's MAPPO cell on ``task`` for ``batches`` batches: (figures, its Args)."""
-    from train import benchmark, benchmarl
 
     args = benchmark.cell_args(benchmark.TASKS[task], "mappo", 0, out)
     args = dataclasses.replace(args, frames=batches * args.frames_per_batch, evaluate=False)
@@ -96,8 +95,6 @@ def vmas(args, batches: int, out) -> dict:
     from benchmarl.algorithms import MappoConfig
     from benchmarl.environments import VmasTask
     from benchmarl.experiment import Experiment
-
-    from train import benchmarl
 
     folder = pathlib.Path(out)
     folder.mkdir(parents=True, exist_ok=True)
@@ -140,8 +137,6 @@ def rows(label: str, r: dict) -> list[tuple[str, float]]:
 
 
 def perf_vmas(batches: int = 3, task: str = "td-learn") -> list[tuple[str, float]]:
-    from train import common
-
     common.set_torch_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
         ours, args = cell(task, batches, pathlib.Path(tmp) / "cell")

@@ -21,8 +21,16 @@ import argparse
 import math
 import pathlib
 import sys
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
+from scipy.stats import binomtest
+
+import marl_sampling
+from eval.leaderboard.policies import make_policy
+from eval.leaderboard.suites import get_scenario
+from eval.provenance import write_atomic
+from eval.rollout import rollout
 
 TEXT_STEP = 125  # Fig. 4.4(a): one target detected at k = 125
 MARKS = (125, 425, 1000, 2000, 3000)  # Fig. 4.4's snapshots, then every 1000 steps
@@ -34,9 +42,6 @@ def episode(env_id: str, config: dict, policy_name: str, seed: int) -> dict:
     """One whole episode: the first capture's step (1-based; None without one), the captures,
     the steps, the vehicle-steps at the speed limit (kinematic fleet), and the captures so far
     and the fraction of the domain seen at each of ``MARKS`` within the episode."""
-    import marl_sampling
-    from eval.leaderboard.policies import make_policy
-    from eval.rollout import rollout
 
     env = marl_sampling.make(env_id, **config)
     policy = make_policy(policy_name, env)
@@ -69,7 +74,6 @@ def summary(episodes: list, horizon: int, text_step: int = TEXT_STEP) -> dict:
     """The distribution of the first capture's step over ``episodes`` (see the module
     docstring); quantiles are sample values (no interpolation), None where they fall on
     episodes without a capture."""
-    from scipy.stats import binomtest
 
     first = np.array(
         [math.inf if e["first_capture"] is None else e["first_capture"] for e in episodes]
@@ -110,7 +114,6 @@ def mean_at(episodes: list, key: str) -> dict:
 
 def measure(scenario_id: str, policy: str, motions=MOTIONS, workers: int = 1) -> dict:
     """{motion: summary} over the scenario's public seeds."""
-    from eval.leaderboard.suites import get_scenario
 
     sc = get_scenario(scenario_id)
     out = {}
@@ -120,8 +123,6 @@ def measure(scenario_id: str, policy: str, motions=MOTIONS, workers: int = 1) ->
         if workers == 1:
             eps = [episode(*a) for a in args]
         else:
-            from concurrent.futures import ProcessPoolExecutor
-
             with ProcessPoolExecutor(max_workers=workers) as pool:
                 eps = list(pool.map(episode, *zip(*args)))
         out[motion] = summary(eps, eps[0]["steps"])
@@ -183,8 +184,6 @@ def plot(results: dict, path: pathlib.Path, scenario_id: str, policy: str) -> No
 
 
 def main(argv=None) -> int:
-    from eval.provenance import write_atomic
-
     parser = argparse.ArgumentParser(
         prog="python -m eval.reproduce.first_capture",
         description=__doc__,

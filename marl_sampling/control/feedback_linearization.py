@@ -22,8 +22,8 @@ vehicle; ``aero=False`` uses the nominal model (no flapping, drag or thrust chan
 "uncompensated" vehicle of Figs. 3.4 and 3.6.
 
 The batched numba kernel ``fl_control`` is what the fleet calls; ``FeedbackLinearization`` wraps it
-for a single run (the experiments of ``eval/reproduce/experiments``). Rotor forces are clipped to the
-vehicle's limits.
+for a single run (the experiments of ``eval/reproduce/experiments``). Rotor forces are clipped to
+the vehicle's limits.
 """
 
 from __future__ import annotations

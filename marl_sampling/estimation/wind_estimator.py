@@ -597,5 +597,7 @@ def anemometer_reading(wind_speed: float, sigma: float, rng: np.random.Generator
 
 # the experiment of Fig. 2.3 moved out of the library (issue 20); the old path works one version
 __getattr__ = forwarder(
-    __name__, "eval.reproduce.experiments.wind_estimation", ("fig2_3_experiment", "WindEstimationRecord")
+    __name__,
+    "eval.reproduce.experiments.wind_estimation",
+    ("fig2_3_experiment", "WindEstimationRecord"),
 )

@@ -1,4 +1,5 @@
-"""Scenario suites: ``eval/leaderboard/suites/*.toml``, each a list of scenarios others can script against.
+"""Scenario suites: ``eval/leaderboard/suites/*.toml``, each a list of scenarios others can script
+ against.
 
 A scenario names an env id, config overrides, an episode count and public dev seeds:
 
@@ -18,6 +19,8 @@ from __future__ import annotations
 import pathlib
 import tomllib
 from dataclasses import dataclass, field
+
+from eval.leaderboard.results import SEED_MAX, ResultFileError, read_json
 
 SUITE_DIR = pathlib.Path(__file__).resolve().parent
 
@@ -55,7 +58,8 @@ def suite_names() -> list[str]:
 
 
 def load_suite(name: str) -> list[Scenario]:
-    """The scenarios of ``eval/leaderboard/suites/<name>.toml``; ``ValueError`` for an unknown suite."""
+    """The scenarios of ``eval/leaderboard/suites/<name>.toml``; ``ValueError`` for an unknown
+    suite."""
     path = SUITE_DIR / f"{name}.toml"
     if not path.exists():
         raise ValueError(f"unknown suite {name!r}; known: {', '.join(suite_names())}")
@@ -100,7 +104,6 @@ def check_seeds(seeds, where: str) -> tuple:
     """``seeds`` as a tuple of ints if it is a non-empty list of distinct integers in
     [0, 2**32 - 1] (Gymnasium refuses negative seeds; a repeated seed would count one episode
     twice); else ``ValueError`` naming ``where`` and the first bad entry."""
-    from eval.leaderboard.results import SEED_MAX
 
     if not isinstance(seeds, list) or not seeds:
         raise ValueError(f"{where} must hold a non-empty list of integers")
@@ -119,7 +122,6 @@ def check_seeds(seeds, where: str) -> tuple:
 def read_seeds_file(path, scenario_id: str) -> tuple:
     """Seeds for ``scenario_id`` from a JSON list or a ``{scenario: [seeds]}`` mapping (strict
     JSON, at most 1 MiB), checked by ``check_seeds``; every error names the file."""
-    from eval.leaderboard.results import ResultFileError, read_json
 
     try:
         data = read_json(path, "seeds file", cap=1 << 20)

@@ -2,9 +2,9 @@
 
 Each function runs the 6-DOF model of ``marl_sampling.dynamics.quadrotor`` under the layered
 controller of ``marl_sampling.control.feedback_linearization`` and returns a ``FlightRecord``
-plus figures of merit; the figures live in ``eval/reproduce/figures`` and the assertions in ``tests``.
-Each is split into its reference (the path asked for), its simulation loop and its merits, the
-parts named after it (``landing_reference``, ``_fly_landing``, ``landing_merits``, ...).
+plus figures of merit; the figures live in ``eval/reproduce/figures`` and the assertions in
+``tests``. Each is split into its reference (the path asked for), its simulation loop and its
+merits, the parts named after it (``landing_reference``, ``_fly_landing``, ``landing_merits``, ...).
 
 * ``waypoint_hold_in_wind``: section 3.1.2, Fig. 3.4.
 * ``ship_landing``: section 3.1.3, Fig. 3.5.

@@ -7,9 +7,9 @@
   the wind, the wind speed estimated by the recursive Bayesian filter ``WindSpeedFilter``.
 
 Each returns a ``PitchRecord`` plus figures of merit; the figure lives in
-``eval/reproduce/figures/pitch.py`` and the assertions in ``tests/test_pitch_stand.py``. The wind-estimate
-modes are ``marl_sampling.estimation.wind_estimator.WIND_ESTIMATES`` (``pitch_stand_v0``'s
-``wind_estimate`` takes the same).
+``eval/reproduce/figures/pitch.py`` and the assertions in ``tests/test_pitch_stand.py``. The
+wind-estimate modes are ``marl_sampling.estimation.wind_estimator.WIND_ESTIMATES``
+(``pitch_stand_v0``'s ``wind_estimate`` takes the same).
 
 The text gives no numbers for this experiment; assumed here: a 4 m/s wind, the stand starting at
 rest at theta = 0, a common rotor speed Omega = 500 rad/s, 10 s at a 0.01 s control and RK4

@@ -1,4 +1,5 @@
-"""Figures of the dissertation, reproduced: ``python -m eval.reproduce.figures NAME [NAME ...] [--out DIR]``.
+"""Figures of the dissertation, reproduced: ``python -m eval.reproduce.figures NAME [NAME ...]
+ [--out DIR]``.
 
 Each figure is a function ``fig(out_dir: pathlib.Path) -> dict`` in a module of this package. It
 writes ``out_dir / f"{name}.png"`` and returns the figures of merit it printed (numbers a test or

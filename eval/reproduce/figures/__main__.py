@@ -1,4 +1,5 @@
-"""``python -m eval.reproduce.figures NAME [NAME ...] [--out DIR]``: write the named figures (default all)."""
+"""``python -m eval.reproduce.figures NAME [NAME ...] [--out DIR]``: write the named figures
+(default all)."""
 
 from __future__ import annotations
 

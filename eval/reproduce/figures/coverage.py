@@ -29,6 +29,20 @@ import pathlib
 
 import numpy as np
 
+import marl_sampling
+from baselines.explore_exploit import ExploreExploitPolicy
+from baselines.stc_splay import StcSplayPolicy, StcSplayUniformPolicy
+from eval.rollout import rollout
+from marl_sampling.coverage.formation import (
+    lag_order_parameter,
+    order_parameter,
+    phase_order,
+    splay_control,
+)
+from marl_sampling.coverage.path import ClosedPath
+from marl_sampling.coverage.stc import points_in_polygon, stc_path_in_polygon
+from marl_sampling.coverage.transform import coupled_transform
+from marl_sampling.estimation.gp import windowed_errors
 from marl_sampling.fields.scales import ConstantScales, Dip, DipScales
 
 ENV = "gp_coverage_v0"
@@ -50,8 +64,8 @@ FIG5_3_SCALES = DipScales(1.0, (Dip(3.0, 3.0, 0.5, 1.0),), 4.0, None)
 # scale_reference="max": the required speed never exceeds v_max, so the team flies at half speed
 # outside the temporal dip) the nonstationary path is the worse one: space-time mean 0.062 (uniform)
 # -> 0.133, seeds 0-4 (tests/test_chapter5.py). The regime the text's numbers and its theory choose
-# (the dissertation suite's gp-fig5-7, found by eval.reproduce.fig5_7_regime, docs/fig5_7_regime.md) reads the
-# covariance with section 2.2's 1/e.
+# (the dissertation suite's gp-fig5-7, found by eval.reproduce.fig5_7_regime,
+# docs/fig5_7_regime.md) reads the covariance with section 2.2's 1/e.
 PROPOSED_FIG5_7 = {"scales": DipScales(dips=(Dip(0.0, 0.0, 1.5, 3.0),)), "max_speed": 6.0}
 FIG5_11_SCALES = ConstantScales(1.5, 1.5, 4.0)  # assumed: the text gives no values
 
@@ -81,8 +95,6 @@ def _save(fig, out_dir, name: str, title: str, dpi: int = 100, equal=()) -> None
 
 
 def _fig5_3_transform():
-    from marl_sampling.coverage.transform import coupled_transform
-
     return coupled_transform(FIG5_3_SCALES, FIG5_3_BOUNDS, (49, 49), (0.0, 1.0))
 
 
@@ -95,8 +107,6 @@ def _square(bounds):
 def fig5_3(out_dir: pathlib.Path) -> dict:
     """Fig. 5.3: the spatial transform (5.12)–(5.13) with a dip of (5.15) at (3, 3) km."""
     import matplotlib.pyplot as plt
-
-    from marl_sampling.coverage.stc import points_in_polygon
 
     tr = _fig5_3_transform()
     boundary = tr.boundary()
@@ -140,9 +150,6 @@ def fig5_4(out_dir: pathlib.Path) -> dict:
     """Fig. 5.4: the STC path (spanning tree) in the R-domain of Fig. 5.3, and in the r-domain."""
     import matplotlib.pyplot as plt
 
-    from marl_sampling.coverage.path import ClosedPath
-    from marl_sampling.coverage.stc import stc_path_in_polygon
-
     tr = _fig5_3_transform()
     boundary = tr.boundary()
     stc = stc_path_in_polygon(boundary, 1.0)
@@ -182,9 +189,6 @@ def fig5_6_experiment(
     """n vehicles from random r-positions under (5.23) with (5.25)–(5.26) in the R-domain of
     the default ``gp_coverage_v0`` plan (Euler steps dT); Theorem 5.4.1's gains (V = 1/2 sum
     l^2, i.e. k_l = 1; K = 1), s_0 = 1. Returns the record (T, theta, l, R tracks, r tracks)."""
-    import marl_sampling
-    from baselines.stc_splay import StcSplayPolicy
-    from marl_sampling.coverage.formation import splay_control
 
     plan = StcSplayPolicy(marl_sampling.make(ENV)).plan()
     tr, path = plan.transform, plan.path
@@ -206,8 +210,6 @@ def fig5_6_experiment(
 def fig5_6(out_dir: pathlib.Path) -> dict:
     """Fig. 5.6: (a) path coordinates reaching splay, (b) the steady state in R and r."""
     import matplotlib.pyplot as plt
-
-    from marl_sampling.coverage.formation import phase_order
 
     rec = fig5_6_experiment()
     plan, T = rec["plan"], rec["T"]
@@ -261,9 +263,6 @@ def fig5_7_experiment(
     measurements only) averaged over the episode's steps. Returns {name: (len(seeds), 3) array
     of (mean, max, mean reward)}; with ``record``, also {name + "/points": the measurement
     points of the last seed's episode} and the env."""
-    import marl_sampling
-    from baselines.stc_splay import StcSplayPolicy, StcSplayUniformPolicy
-    from eval.rollout import rollout
 
     classes = {"stc_splay_uniform": StcSplayUniformPolicy, "stc_splay": StcSplayPolicy}
     out = {}
@@ -299,7 +298,6 @@ def fig5_7_experiment(
 
 def _time_averaged_error(env, points: np.ndarray) -> np.ndarray:
     """The env's space-time error slices (hourly, as ``space_time_error``) averaged over time."""
-    from marl_sampling.estimation.gp import windowed_errors
 
     c = env.cfg
     slices = np.linspace(
@@ -387,9 +385,6 @@ def fig5_7(out_dir: pathlib.Path) -> dict:
 def fig5_11_experiment(seed: int = 0, scales=FIG5_11_SCALES, **policy_options) -> dict:
     """One ``explore_exploit`` episode on a stationary field with unknown scales; the record of
     the error, the filter's history, the order parameters and the switch."""
-    import marl_sampling
-    from baselines.explore_exploit import ExploreExploitPolicy
-    from marl_sampling.coverage.formation import lag_order_parameter, order_parameter
 
     env = marl_sampling.make(ENV, scales_known=False, scales=scales)
     policy = ExploreExploitPolicy(env, **policy_options)

@@ -6,17 +6,17 @@ import pathlib
 
 import numpy as np
 
+import baselines
+import marl_sampling
+from eval.leaderboard.suites import get_scenario
+from eval.rollout import rollout
+
 
 def fig4_4(out_dir: pathlib.Path, seeds=range(10), snapshot_steps=(125, 425)) -> dict:
     """Fig. 4.4: snapshots of the physics-inspired search and the cumulative captures and
     coverage, with the random and lawnmower baselines for comparison (mean over ``seeds``), on
     the ``td-fig4-4`` scenario's config (the text's sensor model)."""
     import matplotlib.pyplot as plt
-
-    import baselines
-    import marl_sampling
-    from eval.rollout import rollout
-    from eval.leaderboard.suites import get_scenario
 
     config = get_scenario("td-fig4-4").config
     snaps = {}

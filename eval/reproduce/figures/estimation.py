@@ -15,6 +15,8 @@ import pathlib
 
 import numpy as np
 
+from eval.reproduce.experiments.wind_estimation import fig2_3_experiment
+
 SECONDS = 10.0
 SEED = 0
 FLOOR = 1e-4  # lower end of the logarithmic colour scale
@@ -30,8 +32,6 @@ def fig2_3(out_dir: pathlib.Path) -> dict:
     """Fig. 2.3: estimation marginals of wind speed (left) and direction (right)."""
     import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
-
-    from eval.reproduce.experiments.wind_estimation import fig2_3_experiment
 
     rec = fig2_3_experiment(seconds=SECONDS, rng=np.random.default_rng(SEED))
     t_edges = _edges(rec.t)

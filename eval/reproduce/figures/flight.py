@@ -2,14 +2,25 @@
 
 from __future__ import annotations
 
+import functools
 import pathlib
+
+import numpy as np
+
+from baselines.potential_field import potential_field_velocity
+from eval.reproduce.experiments.flight import (
+    AVOIDANCE_STARTS,
+    downwash_avoidance,
+    proximity_flight,
+    ship_landing,
+    waypoint_hold_in_wind,
+)
+from marl_sampling.wind.airwake import ShipAirwake
 
 
 def fig3_4(out_dir: pathlib.Path) -> dict:
     """Fig. 3.4: waypoint holding with (solid) and without (dashed) the aerodynamic model."""
     import matplotlib.pyplot as plt
-
-    from eval.reproduce.experiments.flight import waypoint_hold_in_wind
 
     record, merits = waypoint_hold_in_wind()
     fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
@@ -59,11 +70,7 @@ def fig3_5(out_dir: pathlib.Path) -> dict:
     """Fig. 3.5: the ship landing, (a) the path over the air wake, (b) the trajectories against
     time, (c) the marginal of the prevailing-speed estimate against time."""
     import matplotlib.pyplot as plt
-    import numpy as np
     from matplotlib.patches import Rectangle
-
-    from eval.reproduce.experiments.flight import ship_landing
-    from marl_sampling.wind.airwake import ShipAirwake
 
     record, merits = ship_landing()
     wake = ShipAirwake()
@@ -118,8 +125,6 @@ def fig3_6(out_dir: pathlib.Path) -> dict:
     time (solid compensated, dashed nominal), (c) the induced-velocity marginal."""
     import matplotlib.pyplot as plt
 
-    from eval.reproduce.experiments.flight import proximity_flight
-
     record, merits = proximity_flight()
     s = record.states
     fig = plt.figure(figsize=(13, 4.2))
@@ -159,14 +164,9 @@ def fig3_6(out_dir: pathlib.Path) -> dict:
 def fig3_10(out_dir: pathlib.Path) -> dict:
     """Fig. 3.10: downwash avoidance, the posterior over the hovering vehicle's position at
     three times of one run with its path, and every run's path with the significant region."""
-    import functools
 
     import matplotlib.pyplot as plt
-    import numpy as np
     from matplotlib.patches import Circle
-
-    from baselines.potential_field import potential_field_velocity
-    from eval.reproduce.experiments.flight import AVOIDANCE_STARTS, downwash_avoidance
 
     record, merits = downwash_avoidance(functools.partial(potential_field_velocity), duration=20.0,
                                         snapshots=(1.0, 3.0, 5.0))  # fmt: skip

@@ -5,14 +5,15 @@ from __future__ import annotations
 import math
 import pathlib
 
+import numpy as np
+
+from eval.reproduce.experiments.pitch import closed_loop_tracking, open_loop_settling
+
 
 def fig3_8(out_dir: pathlib.Path) -> dict:
     """Fig. 3.8: (a) open loop settles at pi/2; (b) (3.43) + PID holds pi/4 with noisy
     measurements; (c) the recursive Bayesian estimate of the wind speed (posterior vs time)."""
     import matplotlib.pyplot as plt
-    import numpy as np
-
-    from eval.reproduce.experiments.pitch import closed_loop_tracking, open_loop_settling
 
     open_rec, open_m = open_loop_settling()
     closed_rec, closed_m = closed_loop_tracking()

@@ -5,6 +5,9 @@ from __future__ import annotations
 import json
 import pathlib
 
+from eval.metrics import primary
+from train import common
+
 
 def training(out_dir: pathlib.Path, root: str = "policies") -> dict:
     """Periodic evaluations of each shipped PPO policy against its best analytic baseline.
@@ -15,9 +18,6 @@ def training(out_dir: pathlib.Path, root: str = "policies") -> dict:
     recorded at training time differs, it is drawn too, dotted.
     """
     import matplotlib.pyplot as plt
-
-    from eval.metrics import primary
-    from train import common
 
     curves = sorted(pathlib.Path(root).glob("*/training_curve.json"))
     if not curves:
