@@ -8,8 +8,10 @@
   suites' settings (``fig5_7_regime``, ``first_capture``).
 
 The hall holds what the rooms share: ``eval.metrics`` (each env's metrics), ``eval.rollout``
-(one episode of a policy), ``eval.provenance`` (commit, versions, atomic strict JSON), and two
-commands over the rooms, ``eval.warmup`` and ``eval.demo``. Imports point from the rooms to the
-hall, never back, and no room imports another but ``eval.reproduce`` and ``eval.perf`` the
-leaderboard's suites and policies (``tests/test_layout.py`` checks there is no import cycle).
+(one episode of a policy), ``eval.provenance`` (commit, versions, atomic strict JSON), which
+import nothing of the rooms, and two commands over the rooms, ``eval.warmup`` and ``eval.demo``.
+The leaderboard imports only the hall; the benchmarks and the reproductions may import the
+leaderboard (its suites, policies and statistics) and ``train``, never each other; ``train``
+imports the hall and the leaderboard (``tests/test_layout.py`` checks these rules and that there
+is no import cycle).
 """

@@ -168,6 +168,41 @@ def test_eval_and_train_have_no_import_cycle():
     assert cycles(graph) == []
 
 
+# what each room of eval/ (and train/) may import of eval/ and train/ (eval/__init__.py)
+HALL = ("eval.metrics", "eval.rollout", "eval.provenance")
+MAY_IMPORT = {
+    "hall": {"hall"},
+    "eval.leaderboard": {"eval.leaderboard", "hall"},
+    "eval.perf": {"eval.perf", "eval.leaderboard", "hall", "train"},
+    "eval.reproduce": {"eval.reproduce", "eval.leaderboard", "hall", "train"},
+    "train": {"train", "eval.leaderboard", "hall"},
+}
+
+
+def room(module: str) -> str | None:
+    """The room of a module of eval/ or train/; None for the commands over the rooms."""
+    if module in HALL:
+        return "hall"
+    if module in ("eval.demo", "eval.warmup", "eval"):
+        return None
+    parts = module.split(".")
+    return "train" if parts[0] == "train" else ".".join(parts[:2])
+
+
+def test_every_module_has_a_room():
+    assert {room(name) for name in modules()} == {None, *MAY_IMPORT}
+
+
+def test_the_rooms_import_only_what_they_may():
+    bad = [
+        f"{a} -> {b}"
+        for a, targets in sorted(import_graph().items())
+        for b in sorted(targets)
+        if room(a) is not None and room(b) not in MAY_IMPORT[room(a)]
+    ]
+    assert bad == []
+
+
 @pytest.mark.parametrize("name", sorted(modules()))
 def test_no_function_local_import_but_of_an_optional_dependency(name):
     path = modules()[name]
