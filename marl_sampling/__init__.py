@@ -19,6 +19,6 @@ from marl_sampling import (  # noqa: E402
 from marl_sampling.envs.vector import make_vec  # noqa: E402
 from marl_sampling.registry import make, register, registered_envs  # noqa: E402
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = ["make", "make_vec", "register", "registered_envs", "__version__"]

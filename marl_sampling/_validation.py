@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import ast
 import dataclasses
-import functools
 import inspect
 import math
 import numbers
@@ -394,94 +393,5 @@ def documented_fields(cls):
         lines.append(f"{f.name} = {default}")
         text = docs.get(f.name, "")
         lines.extend("    " + line for line in text.splitlines() or ["(undocumented)"])
-    renamed = getattr(cls, "_renamed", {})
-    if renamed:
-        lines += [
-            "",
-            "Deprecated names (accepted for one version with a DeprecationWarning): "
-            + ", ".join(f"{old} -> {new}" for old, (new, _) in renamed.items())
-            + ".",
-        ]
     cls.__doc__ = inspect.cleandoc(cls.__doc__ or "") + "\n" + "\n".join(lines) + "\n"
     return cls
-
-
-def renamed_fields(**renames):
-    """Class decorator for a config dataclass (above ``@dataclass``): the keyword ``old`` of a
-    field renamed to ``new`` keeps working for one version, with a ``DeprecationWarning``.
-
-    ``renames`` maps ``old`` to ``new`` (a plain rename: the value passes unchanged, and the
-    attribute ``cfg.old`` reads ``cfg.new``, warning too) or to ``(new, convert)``, where
-    ``convert(value, kwargs)`` turns the old value into the new field's (given the other
-    keywords; no ``cfg.old`` attribute is made, the class may define its own). Passing both
-    names is a ``ValueError``. ``cls._renamed`` records the map (``build_config`` accepts the
-    old names; ``documented_fields`` lists them)."""
-
-    def decorate(cls):
-        table = {
-            old: (spec, None) if isinstance(spec, str) else (spec[0], spec[1])
-            for old, spec in renames.items()
-        }
-        init = cls.__init__
-
-        @functools.wraps(init)
-        def __init__(self, *args, **kwargs):
-            init(self, *args, **renamed_keywords(cls, kwargs, table))
-
-        cls.__init__ = __init__
-        for old, (new, convert) in table.items():
-            if convert is None:
-                setattr(cls, old, _deprecated_alias(cls.__name__, old, new))
-        cls._renamed = {**getattr(cls, "_renamed", {}), **table}
-        return cls
-
-    return decorate
-
-
-def renamed_keywords(cls, kwargs: dict, table: dict | None = None) -> dict:
-    """``kwargs`` with the deprecated names of config class ``cls`` (``renamed_fields``)
-    turned into the new ones, one ``DeprecationWarning`` each; ``ValueError`` if both names of
-    a field are given."""
-    table = getattr(cls, "_renamed", {}) if table is None else table
-    out = dict(kwargs)
-    for old, (new, convert) in table.items():
-        if old not in out:
-            continue
-        if new in out:
-            raise ValueError(
-                f"{cls.__name__}: pass {new} (the new name) or {old} (deprecated), not both"
-            )
-        warnings.warn(
-            f"{cls.__name__}: {old} is deprecated, use {new} (the old name goes in the next "
-            "version)",
-            DeprecationWarning,
-            stacklevel=_caller_level(),
-        )
-        value = out.pop(old)
-        out[new] = value if convert is None else convert(value, out)
-    return out
-
-
-def _caller_level() -> int:
-    """The stack level of the first frame outside this library and ``dataclasses`` (the user's
-    call), for a deprecation warning raised inside a config's ``__init__``."""
-    frame, level = inspect.currentframe().f_back, 1
-    while frame is not None:
-        name = os.path.abspath(frame.f_code.co_filename)
-        if not (name.startswith(_PACKAGE_DIR) or name == dataclasses.__file__):
-            return level
-        frame, level = frame.f_back, level + 1
-    return 2
-
-
-_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__)) + os.sep
-
-
-def _deprecated_alias(owner: str, old: str, new: str) -> property:
-    def get(self):
-        warnings.warn(
-            f"{owner}.{old} is deprecated, use {owner}.{new}", DeprecationWarning, stacklevel=2
-        )
-        return getattr(self, new)
-
-    return property(get, doc=f"Deprecated alias of ``{new}``.")

@@ -39,8 +39,6 @@ from marl_sampling._validation import (
     flag,
     positive,
     positive_int,
-    renamed_fields,
-    renamed_keywords,
 )
 from marl_sampling.control.feedback_linearization import (
     MODE_VELOCITY,
@@ -74,12 +72,10 @@ _DOWNWASH_STRIDE = 8  # x, y, z, n_x, n_y, n_z, v_i, owner
 
 
 @documented_fields
-@renamed_fields(collision_distance="safety_distance")
 @dataclass(frozen=True)
 class FleetConfig:
     """Configuration of a ``Fleet`` (an env's ``fleet_overrides`` set these fields). Every
-    field's own text is in the ``Fields`` section below; ``collision_distance`` is the
-    deprecated name of ``safety_distance`` (one version, with a ``DeprecationWarning``)."""
+    field's own text is in the ``Fields`` section below."""
 
     n_vehicles: int = 10
     """N, the vehicles."""
@@ -159,14 +155,10 @@ def config_with_overrides(overrides, reserved=(), **env_kwargs) -> FleetConfig:
     """
     if not isinstance(overrides, dict):
         raise ValueError(f"fleet_overrides must be a dict of FleetConfig fields, got {overrides!r}")
-    known = {f.name for f in fields(FleetConfig)} | set(FleetConfig._renamed)
+    known = {f.name for f in fields(FleetConfig)}
     unknown = sorted(str(k) for k in overrides if k not in known)
     if unknown:
         raise ValueError(f"fleet_overrides has unknown FleetConfig field(s) {unknown}")
-    try:  # a deprecated name as its field's (with its warning)
-        overrides = renamed_keywords(FleetConfig, overrides)
-    except ValueError as err:
-        raise ValueError(f"fleet_overrides: {err}") from None
     taken = sorted(k for k in overrides if k in env_kwargs or k in reserved)
     if taken:
         raise ValueError(f"fleet_overrides may not set {taken}: the env sets them from its config")

@@ -584,7 +584,7 @@ NAME = "<img src=x onerror=alert(1)>|x\n\x1b[31mred"
 def test_markdown_and_terminal_output_escape_names(tmp_path, capsys):
     board_dir = tmp_path / "board"
     assert leaderboard.main(
-        ["--suite", "smoke", "--policies", f"random,ppo:{NAME}", "--out", str(board_dir),
+        ["--suite", "smoke", "--policies", f"random,policy:{NAME}", "--out", str(board_dir),
          "--scenarios", SMOKE, "--workers", "1", "--quiet"]
     ) == 0  # fmt: skip
     captured = capsys.readouterr()

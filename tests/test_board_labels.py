@@ -18,7 +18,7 @@ def test_estimates_print_at_three_significant_digits_with_their_interval():
 def test_a_policy_directory_is_labelled_by_its_name_and_algorithm(tmp_path):
     shipped = shipped_policies_dir()
     assert policy_label(f"policy:{shipped / 'td_ippo_bc'}") == "td_ippo_bc (ippo)"
-    assert policy_label(f"ppo:{shipped / 'gp_mappo_v1'}") == "gp_mappo_v1 (mappo)"  # not "ppo"
+    assert policy_label(f"policy:{shipped / 'gp_mappo_v1'}") == "gp_mappo_v1 (mappo)"  # not "ppo"
     assert policy_label("physics_inspired") == "physics_inspired"
     own = tmp_path / "run_17"
     shutil.copytree(shipped / "td_ippo_bc", own)

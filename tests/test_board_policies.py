@@ -138,7 +138,7 @@ def test_a_malformed_manifest_exits_2_from_the_cli(tmp_path, env, capsys):
     manifest = manifest_of(pol)
     del manifest["architecture"]
     set_manifest(pol, manifest)
-    argv = ["--scenario", SMOKE, "--policy", f"ppo:{pol}", "--out", str(tmp_path / "r.json")]
+    argv = ["--scenario", SMOKE, "--policy", f"policy:{pol}", "--out", str(tmp_path / "r.json")]
     assert run.main([*argv, "--quiet"]) == 2
     assert "field architecture" in capsys.readouterr().err
     assert not (tmp_path / "r.json").exists()
@@ -335,7 +335,7 @@ def test_a_bad_submission_or_a_partial_code_policy_does_not_abort_the_board(tmp_
     manifest = manifest_of(bad)
     del manifest["architecture"]  # a KeyError that stopped the board before
     set_manifest(bad, manifest)
-    policies = ["random", f"ppo:{bad}", "tests.test_board_policies:target_detection_only"]
+    policies = ["random", f"policy:{bad}", "tests.test_board_policies:target_detection_only"]
     board = leaderboard.build(
         "smoke",
         policies,
@@ -353,7 +353,7 @@ def test_a_bad_submission_or_a_partial_code_policy_does_not_abort_the_board(tmp_
         ("td-smoke", "tests.test_board_policies:target_detection_only"),
     }
     skipped = "\n".join(board["header"]["skipped"])
-    assert f"ppo:{bad} on td-smoke" in skipped and "field architecture" in skipped
+    assert f"policy:{bad} on td-smoke" in skipped and "field architecture" in skipped
     # the words of code are kept out of the board, for the host only
     assert "target_detection_only on gp-smoke: PolicyLoadError (see private/)" in skipped
     assert "flies target_detection_v0" not in skipped

@@ -274,7 +274,7 @@ def test_write_atomic_refuses_nan_and_an_infinite_metric_is_a_failed_episode(tmp
 
 
 def test_runs_file_names_do_not_collide():
-    specs = ["ppo:policies/a", "ppo:policies_a", "ppo:policies:a"]
+    specs = ["policy:policies/a", "policy:policies_a", "policy:policies:a"]
     names = {results.runs_file_name(SMOKE, s, [0, 1]) for s in specs}
     assert len(names) == 3
     assert results.runs_file_name(SMOKE, "random", [0, 1]) != results.runs_file_name(

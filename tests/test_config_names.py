@@ -1,5 +1,5 @@
-"""One name for one idea across the envs' configs (issue 20): every field documented, the old
-names deprecated for one version, and nothing the project ships still using them."""
+"""One name for one idea across the envs' configs: every field documented, the old names
+refused, and nothing the project ships still using them."""
 
 from __future__ import annotations
 
@@ -7,7 +7,6 @@ import dataclasses
 import pathlib
 import re
 import tomllib
-import warnings
 
 import pytest
 
@@ -27,11 +26,12 @@ SMALL = registry.per_version(
         "quadrotor_wind_v0": {"horizon": 5},
     }
 )
-# (env, old keyword, its value, new field, the value the new field then holds)
-RENAMED = [
-    ("quadrotor_wind_v0", "control_dt", 0.01, "dt", 0.01),
-    ("gp_coverage_v0", "duration", 6.0, "horizon", 24),
-    ("proximity_flight_v0", "gust_sigma", 0.3, "gust_sigma_range", (0.3, 0.3)),
+# (env, a field's old name, a value): the names went in 0.2.0 (docs/changelog.md)
+OLD_NAMES = [
+    ("quadrotor_wind_v0", "control_dt", 0.01),
+    ("gp_coverage_v0", "duration", 6.0),
+    ("gp_coverage_v1", "duration", 6.0),
+    ("proximity_flight_v0", "gust_sigma", 0.3),
 ]
 
 
@@ -55,49 +55,25 @@ def test_one_name_for_each_idea_across_the_envs():
     assert "safety_distance" in {f.name for f in dataclasses.fields(FleetConfig)}
 
 
-@pytest.mark.parametrize("env_id, old, value, new, expected", RENAMED)
-def test_the_old_names_keep_working_for_one_version(env_id, old, value, new, expected):
-    with pytest.warns(DeprecationWarning, match=f"{old} is deprecated, use {new}"):
-        env = marl_sampling.make(env_id, **SMALL[env_id], **{old: value})
-    assert getattr(env.unwrapped.cfg if hasattr(env, "unwrapped") else env.cfg, new) == expected
-    cls = CONFIGS[env_id]
-    with pytest.warns(DeprecationWarning):
-        cfg = cls(**{old: value})
-    assert cfg == cls(**{new: expected})
-    with pytest.raises(ValueError, match="not both"):
-        cls(**{old: value, new: expected})
-    assert f"{old} -> {new}" in cls.__doc__
+@pytest.mark.parametrize("env_id, old, value", OLD_NAMES)
+def test_an_old_name_is_refused_naming_it(env_id, old, value):
+    with pytest.raises(ValueError, match=old):
+        marl_sampling.make(env_id, **SMALL[env_id], **{old: value})
+    with pytest.raises(TypeError, match=old):
+        CONFIGS[env_id](**{old: value})
+    assert f"{old} ->" not in CONFIGS[env_id].__doc__
 
 
-def test_the_old_names_give_the_same_episodes():
-    with pytest.warns(DeprecationWarning):
-        old = marl_sampling.make("proximity_flight_v0", **SMALL["proximity_flight_v0"],
-                                 gust_sigma=0.4)  # fmt: skip
-    new = marl_sampling.make("proximity_flight_v0", **SMALL["proximity_flight_v0"],
-                             gust_sigma_range=(0.4, 0.4))  # fmt: skip
-    a, _ = old.reset(seed=4)
-    b, _ = new.reset(seed=4)
-    for agent in a:
-        assert (a[agent] == b[agent]).all()
-
-
-def test_a_plain_rename_keeps_the_old_attribute_with_a_warning():
-    with pytest.warns(DeprecationWarning):
-        cfg = CONFIGS["quadrotor_wind_v0"](control_dt=0.01)
-    with pytest.warns(DeprecationWarning, match="control_dt is deprecated"):
-        assert cfg.control_dt == 0.01
-    with pytest.warns(DeprecationWarning, match="collision_distance is deprecated"):
-        fleet = FleetConfig(collision_distance=0.2)
-    assert fleet.safety_distance == 0.2
-    overrides = {"fleet_overrides": {"collision_distance": 0.2}}  # the env sets it itself
-    with pytest.raises(ValueError, match=r"may not set \['safety_distance'\]"):
-        with pytest.warns(DeprecationWarning):
-            marl_sampling.make("target_detection_v0", **SMALL["target_detection_v0"], **overrides)
+def test_the_fleet_refuses_the_old_safety_distance_name():
+    with pytest.raises(TypeError, match="collision_distance"):
+        FleetConfig(collision_distance=0.2)
+    overrides = {"fleet_overrides": {"collision_distance": 0.2}}
+    with pytest.raises(ValueError, match=r"unknown FleetConfig field\(s\) \['collision_distance'\]"):
+        marl_sampling.make("target_detection_v0", **SMALL["target_detection_v0"], **overrides)
 
 
 def test_nothing_the_project_ships_uses_an_old_name():
-    old = {o for cls in CONFIGS.values() for o in getattr(cls, "_renamed", {})}
-    assert old == {"control_dt", "duration", "gust_sigma"}
+    old = {name for _, name, _ in OLD_NAMES}
     checked = 0
     for path in sorted((ROOT / "eval").glob("**/*.toml")):
         data = tomllib.loads(path.read_text())
@@ -109,18 +85,17 @@ def test_nothing_the_project_ships_uses_an_old_name():
     for path in [ROOT / "README.md", *sorted((ROOT / "examples").glob("*.py")),
                  *sorted((ROOT / "docs").glob("*.md"))]:  # fmt: skip
         if path.name in ("leaderboard-log.md", "speed-log.md", "ARCHITECTURE.md"):
-            continue  # dated logs keep their words; ARCHITECTURE lists the deprecated names
+            continue  # dated logs keep their words; ARCHITECTURE lists the removed names
         hits = [m.group(0) for m in pattern.finditer(path.read_text())]
         assert hits == [], (path.name, hits)
 
 
-def test_the_shipped_policys_manifest_still_resolves():
-    """gp_ppo_small's manifest records ``duration = 12`` (its bytes are hashed): the
-    deprecated name resolves to the 48 steps it was trained with."""
-    from eval.leaderboard.policies import config_differences
+def test_the_shipped_policys_manifest_names_the_current_fields():
+    """gp_ppo_small's manifest records the 48-step horizon it was trained with (written as
+    ``duration = 12`` h before the old name went), which its scenario's config matches."""
+    from eval.leaderboard.policies import config_differences, read_manifest
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        diff = config_differences("policy:policies/gp_ppo_small", "gp_coverage_v0",
-                                  {"horizon": 48})  # fmt: skip
+    manifest = read_manifest(ROOT / "policies" / "gp_ppo_small")
+    assert manifest.config == {"horizon": 48}
+    diff = config_differences("policy:policies/gp_ppo_small", "gp_coverage_v0", {"horizon": 48})
     assert diff == {}

@@ -130,14 +130,14 @@ def write_mlp_dir(path, env, hidden=(8,), seed=0):
 def test_a_safetensors_policy_directory_runs(tmp_path):
     env = marl_sampling.make("target_detection_v0", n_vehicles=4, horizon=300)
     arrays = write_mlp_dir(tmp_path / "pol", env)
-    policy = make_policy(f"ppo:{tmp_path / 'pol'}", env)
+    policy = make_policy(f"policy:{tmp_path / 'pol'}", env)
     obs, _ = env.reset(seed=0)
     acts = policy.act(obs)
     x = obs["quad_0"].astype(np.float64)
     h = np.tanh(arrays["pi.0.weight"].astype(np.float64) @ x)
     expect = np.clip(arrays["pi.1.weight"].astype(np.float64) @ h, -1, 1)
     np.testing.assert_allclose(acts["quad_0"], expect, rtol=1e-5, atol=1e-6)
-    res = run.run(SMOKE, f"ppo:{tmp_path / 'pol'}", tmp_path / "p.json", workers=1, progress=False)
+    res = run.run(SMOKE, f"policy:{tmp_path / 'pol'}", tmp_path / "p.json", workers=1, progress=False)
     assert len(res["episodes"]) == 2
 
 
@@ -172,7 +172,7 @@ def test_a_pickle_payload_is_refused_and_runs_nothing(tmp_path):
             "--scenario",
             SMOKE,
             "--policy",
-            f"ppo:{tmp_path / 'evil'}",
+            f"policy:{tmp_path / 'evil'}",
             "--out",
             str(tmp_path / "x.json"),
             "--quiet",

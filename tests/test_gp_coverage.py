@@ -95,19 +95,13 @@ def test_n_teammates_keeps_the_observation_size_over_team_sizes():
         marl_sampling.make(ENV, n_teammates=-1)
 
 
-def test_duration_is_the_deprecated_name_of_horizon():
-    with pytest.warns(DeprecationWarning, match="duration is deprecated, use horizon"):
-        env = marl_sampling.make(ENV, duration=6.0, dt=0.5)
-    assert env.cfg.horizon == 12 and env.cfg.duration == 6.0
-    with pytest.warns(DeprecationWarning):
-        assert GPCoverageConfig(duration=24.0) == GPCoverageConfig()
-    with pytest.raises(ValueError, match="not both"):
-        GPCoverageConfig(duration=6.0, horizon=24)
-    with pytest.raises(ValueError, match="must not exceed duration"):
-        with pytest.warns(DeprecationWarning):
-            GPCoverageConfig(duration=0.1)
+def test_duration_is_derived_from_horizon_and_not_a_keyword():
+    env = marl_sampling.make(ENV, horizon=12, dt=0.5)
+    assert env.cfg.duration == 6.0
+    with pytest.raises(ValueError, match="duration"):
+        marl_sampling.make(ENV, duration=6.0, dt=0.5)
     assert "n_teammates = None" in GPCoverageConfig.__doc__  # every field's own text in help()
-    assert "duration -> horizon" in GPCoverageConfig.__doc__
+    assert "duration ->" not in GPCoverageConfig.__doc__
 
 
 def test_the_map_agrees_with_the_direct_formula_through_an_episode():

@@ -76,7 +76,7 @@ def test_rllib_trains_on_a_local_ray_and_the_runner_loads_it(tmp_path):
     assert rows[0].startswith("iteration,env_steps") and len(rows) == 3
     assert (out / "checkpoints" / "iter_2" / "weights.safetensors").is_file()
     assert (out / "rllib_checkpoint").is_dir() and any((out / "tb").iterdir())
-    res = run.run("td-smoke", f"ppo:{out}", tmp_path / "r.json", workers=1, progress=False)
+    res = run.run("td-smoke", f"policy:{out}", tmp_path / "r.json", workers=1, progress=False)
     assert len(res["episodes"]) == 2
 
 

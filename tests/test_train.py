@@ -71,7 +71,7 @@ def test_ppo_trains_exports_and_the_runner_loads_it(tmp_path):
     assert (out / "checkpoints").is_dir() and any((out / "tb").iterdir())
     tags = tensorboard_tags(out / "tb")
     assert {"rollout/ep_rew_mean", "eval/primary_metric", "eval/ci_low"} <= tags
-    res = run.run("td-smoke", f"ppo:{out}", tmp_path / "r.json", workers=1, progress=False)
+    res = run.run("td-smoke", f"policy:{out}", tmp_path / "r.json", workers=1, progress=False)
     assert len(res["episodes"]) == 2
     # trained in td-smoke's config: the runner has nothing to warn about
     assert run.config_mismatch(get_scenario("td-smoke"), f"policy:{out}") == ""
@@ -196,7 +196,7 @@ def test_gymnasium_env_trains_exports_and_the_runner_loads_it(tmp_path, algo, ou
     assert curve["timesteps"] == sorted(set(curve["timesteps"])) and len(curve["timesteps"]) >= 2
     assert np.all(np.isfinite(curve["value"])) and curve["baseline"].startswith("fl_")
     assert (out / "checkpoints").is_dir() and any((out / "tb").iterdir())
-    res = run.run("quadrotor-smoke", f"ppo:{out}", tmp_path / "r.json", workers=1, progress=False)
+    res = run.run("quadrotor-smoke", f"policy:{out}", tmp_path / "r.json", workers=1, progress=False)
     assert len(res["episodes"]) == 2
 
 

@@ -215,7 +215,7 @@ def test_mappo_trains_logs_checkpoints_resumes_and_the_runner_loads_it(tmp_path,
     rows = next(folder.rglob("counters_total_frames.csv")).read_text().split()
     assert [int(float(r.split(",")[1])) for r in rows] == [120, 240, 360, 480]  # counters go on
 
-    # the runner loads it as policy:DIR (and ppo:DIR), no torch, and names the config change
+    # the runner loads it as policy:DIR, no torch, and names the config change
     res = run.main(["--scenario", "td-smoke", "--policy", f"policy:{out}", "--out",
                     str(tmp_path / "r.json"), "--workers", "1"])  # fmt: skip
     err = capsys.readouterr().err

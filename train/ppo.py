@@ -127,7 +127,7 @@ def actor_layers(model) -> tuple[list, str, str]:
 
 def export_policy(model, path, env_id: str, extra: dict | None = None) -> None:
     """Write an SB3 PPO or SAC model's actor as manifest.json + weights.safetensors (the
-    runner's ``ppo:DIR`` format, see ``actor_layers``)."""
+    runner's ``policy:DIR`` format, see ``actor_layers``)."""
     linears, activation, output = actor_layers(model)
     arrays = {}
     for i, lin in enumerate(linears):

@@ -37,7 +37,7 @@ the details, and the full reasons of skipped pairs, go to ``DIR/private/`` (``fa
 ``skipped.json``): the public skip reason of a ``module:callable`` names only the error's type.
 Names are escaped in ``LEADERBOARD.md`` and on the terminal. Run files are named
 ``SCENARIO__POLICY__HASH.json``, the hash over the policy SPEC and the seed set, so that SPECs
-that spell alike (``ppo:a/b``, ``ppo:a_b``) never share a file. Strict JSON throughout.
+that spell alike (``policy:a/b``, ``policy:a_b``) never share a file. Strict JSON throughout.
 
 With ``--seeds-file`` (private test seeds) the per-episode results, the marl-eval export and the
 full reasons of skipped pairs go to ``DIR/private/`` and the public part (``leaderboard.json``,

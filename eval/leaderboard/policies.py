@@ -1,7 +1,7 @@
 """Policy SPECs for the runner: a baseline name, ``policy:PATH``, or ``module:callable``.
 
 * ``physics_inspired`` (any name in ``baselines.available()``): ``baselines.make(name, env)``.
-* ``policy:PATH`` (``ppo:PATH`` is an alias): a policy directory written by ``train/`` (SB3 PPO
+* ``policy:PATH``: a policy directory written by ``train/`` (SB3 PPO
   or SAC, BenchMARL MAPPO, IPPO, MASAC or ISAC, RLlib PPO): ``manifest.json``
   describing the architecture and ``weights.safetensors`` holding the arrays. The network is
   rebuilt in NumPy from the manifest and evaluated deterministically (the action mean, clipped
@@ -74,7 +74,7 @@ MAX_LAYERS = 16
 MAX_WIDTH = 4096
 #: the trainers' ``algo`` values: ``train.ppo`` (SB3), ``train.benchmarl``, ``train.rllib``
 ALGOS = ("ppo", "sac", "mappo", "ippo", "masac", "isac", "rllib_ppo", "bc")
-SPEC_PREFIXES = ("policy:", "ppo:")  # ppo: is the older name, kept as an alias
+SPEC_PREFIX = "policy:"
 ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
 # how the network's last layer becomes an action in the Box [low, high]
 OUTPUTS = {
@@ -418,11 +418,8 @@ def load_policy_dir(path, env) -> MLPPolicy:
 
 
 def policy_dir_of(spec: str) -> str | None:
-    """The directory of a ``policy:DIR`` (or ``ppo:DIR``) SPEC, else None."""
-    for prefix in SPEC_PREFIXES:
-        if spec.startswith(prefix):
-            return spec[len(prefix) :]
-    return None
+    """The directory of a ``policy:DIR`` SPEC, else None."""
+    return spec.removeprefix(SPEC_PREFIX) if spec.startswith(SPEC_PREFIX) else None
 
 
 MAX_LABEL = 60  # characters of a manifest's own ``name`` shown as a label
@@ -541,5 +538,5 @@ def make_policy(spec: str, env, allow_code: bool = False):
         return policy
     raise PolicyLoadError(
         f"unknown policy {spec!r}: use a baseline ({', '.join(baselines.available())}), "
-        "policy:PATH (or ppo:PATH) or module:callable (with --allow-code)"
+        "policy:PATH or module:callable (with --allow-code)"
     )

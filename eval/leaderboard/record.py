@@ -5,7 +5,7 @@ ships ffmpeg) or GIF (Pillow), from the env's ``render_mode="rgb_array"`` frames
     python -m eval.leaderboard.record --scenario ship-landing --policy fl_nominal --seed 0 --out
     ship.gif
 
-``--policy`` takes what ``eval.leaderboard.run`` takes (a baseline name, ``ppo:DIR``,
+``--policy`` takes what ``eval.leaderboard.run`` takes (a baseline name, ``policy:DIR``,
 ``module:callable`` with ``--allow-code``). ``--max-steps`` cuts long episodes; ``--every K`` keeps
 every K-th frame (rendering is most of the time: about 0.1-0.3 s a frame). Exit 2 on a bad argument.
 """
@@ -90,7 +90,7 @@ def main(argv=None) -> int:
         "--scenario", required=True, help="scenario id (eval.leaderboard.run --list)"
     )
     parser.add_argument(
-        "--policy", default="random", help="baseline name, ppo:DIR, module:callable"
+        "--policy", default="random", help="baseline name, policy:DIR, module:callable"
     )
     parser.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
     parser.add_argument("--out", required=True, help="video file, .mp4 or .gif")

@@ -12,7 +12,7 @@ give identical per-episode results on either backend: each episode is a pure fun
 after every finished episode, so an interrupted run resumes and skips the seeds it has (an
 episode stored without the env's primary metric, by an older runner, is run again).
 
-Policies: a baseline name, ``policy:DIR`` (or its alias ``ppo:DIR``; read defensively, see
+Policies: a baseline name, ``policy:DIR`` (read defensively, see
 ``eval.leaderboard.policies``; a warning names the env config fields in which the config the
 manifest records as its training config differs from the scenario's), or
 ``module:callable``, which IMPORTS AND RUNS ARBITRARY CODE and is refused unless
@@ -582,7 +582,7 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--list", action="store_true", help="list the suites and scenarios")
     parser.add_argument("--scenario", help="scenario id (see --list)")
-    parser.add_argument("--policy", help="baseline name, ppo:PATH or module:callable")
+    parser.add_argument("--policy", help="baseline name, policy:PATH or module:callable")
     parser.add_argument("--out", help="result file (JSON); resumed if it exists")
     parser.add_argument(
         "--episodes", type=int, default=None, help="episodes (default: the suite's)"

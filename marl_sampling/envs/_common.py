@@ -11,7 +11,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
 from marl_sampling._extras import needs_extra
-from marl_sampling._validation import renamed_keywords, reset_options, seed_value
+from marl_sampling._validation import reset_options, seed_value
 from marl_sampling.envs.task import held_step
 
 
@@ -26,16 +26,15 @@ def documented(cls):
 
 
 def build_config(cls, config=None, **overrides):
-    """``cls(**overrides)`` (or ``config`` with overrides); ``ValueError`` on unknown keys.
-    A deprecated field name (``_validation.renamed_fields``) is accepted, with its warning."""
+    """``cls(**overrides)`` (or ``config`` with overrides); ``ValueError`` on unknown keys."""
     names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(overrides) - names - set(getattr(cls, "_renamed", {})))
+    unknown = sorted(set(overrides) - names)
     if unknown:
         raise ValueError(f"unknown {cls.__name__} option(s) {unknown}; known: {sorted(names)}")
     if config is not None:
         if not isinstance(config, cls):
             raise ValueError(f"config must be a {cls.__name__}, got {type(config).__name__}")
-        return dataclasses.replace(config, **renamed_keywords(cls, overrides))
+        return dataclasses.replace(config, **overrides)
     return cls(**overrides)
 
 

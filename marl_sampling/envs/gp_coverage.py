@@ -103,7 +103,6 @@ import numpy as np
 from gymnasium import spaces
 
 from marl_sampling._validation import (
-    MAX_MAGNITUDE,
     Cost,
     check_cost,
     check_magnitudes,
@@ -116,7 +115,6 @@ from marl_sampling._validation import (
     open_interval,
     positive,
     positive_int,
-    renamed_fields,
     substeps,
 )
 from marl_sampling.envs._common import (
@@ -140,21 +138,7 @@ ENV_ID = "gp_coverage_v0"
 ENV_ID_V1 = "gp_coverage_v1"
 
 
-def _horizon_from_duration(duration, kwargs) -> int:
-    """The deprecated ``duration`` (h) as ``horizon`` steps: round(duration / dt)."""
-    d = positive(duration, "duration")
-    dt = positive(kwargs.get("dt", 0.25), "dt")
-    if dt > d:
-        raise ValueError(f"dt ({dt} h) must not exceed duration ({d} h)")
-    if not d / dt <= MAX_MAGNITUDE:
-        raise ValueError(
-            f"duration must be at most {MAX_MAGNITUDE:g} steps of dt = {dt:g} h, got {d!r} h"
-        )
-    return int(round(d / dt))
-
-
 @documented_fields
-@renamed_fields(duration=("horizon", _horizon_from_duration))
 @dataclass(frozen=True)
 class GPCoverageConfig:
     """Configuration of ``gp_coverage_v0`` (see the module docstring for the defaults' sources).
@@ -312,7 +296,6 @@ class GPCoverageConfig:
 
 
 @documented_fields
-@renamed_fields(duration=("horizon", _horizon_from_duration))
 @dataclass(frozen=True)
 class GPCoverageConfigV1(GPCoverageConfig):
     """Configuration of ``gp_coverage_v1``: ``GPCoverageConfig`` (v0's) with the K = 3 nearest

@@ -135,7 +135,6 @@ from marl_sampling._validation import (
     positive,
     positive_int,
     range_pair,
-    renamed_fields,
     substeps,
     wind_speed,
 )
@@ -167,19 +166,11 @@ from marl_sampling.wind.turbulence import DrydenGusts
 ENV_ID = "proximity_flight_v0"
 
 
-def _gust_range(sigma, kwargs) -> tuple:
-    """The deprecated ``gust_sigma`` (m/s) as ``gust_sigma_range``: (sigma, sigma)."""
-    return (sigma, sigma)
-
-
 @documented_fields
-@renamed_fields(gust_sigma=("gust_sigma_range", _gust_range))
 @dataclass(frozen=True)
 class ProximityFlightConfig:
     """Configuration of ``proximity_flight_v0`` (see the module docstring for every default).
-    Every field's own text is in the ``Fields`` section below; ``gust_sigma=s`` is the
-    deprecated form of ``gust_sigma_range=(s, s)`` (one version, with a ``DeprecationWarning``).
-    """
+    Every field's own text is in the ``Fields`` section below."""
 
     n_vehicles: int = 3
     """N, the lower vehicles (agents ``quad_0`` ... ``quad_{N-1}``)."""

@@ -167,7 +167,6 @@ from marl_sampling._validation import (
     positive,
     positive_int,
     range_pair,
-    renamed_fields,
     substeps,
 )
 from marl_sampling._vecmath import sin_cos
@@ -250,12 +249,10 @@ _SAFETY_DISTANCE = 0.4  # m, proximity: centre to centre
 
 
 @documented_fields
-@renamed_fields(control_dt="dt")
 @dataclass(frozen=True)
 class QuadrotorWindConfig:
     """Configuration of ``quadrotor_wind_v0`` (see the module docstring for the tables). Every
-    field's own text is in the ``Fields`` section below; ``control_dt`` is the deprecated name
-    of ``dt`` (one version, with a ``DeprecationWarning``)."""
+    field's own text is in the ``Fields`` section below."""
 
     task: str = "hover"
     """one of ``TASKS``: ``"hover"``, ``"waypoint"``, ``"ship_landing"``, ``"proximity"``."""

@@ -50,7 +50,6 @@ import math
 import numpy as np
 from numba import njit
 
-from marl_sampling._moved import forwarder
 from marl_sampling._validation import as_array, finite_scalar, non_negative, positive
 from marl_sampling.dynamics.quadrotor import rotation_matrix
 from marl_sampling.estimation.grid_filter import GridFilter
@@ -594,10 +593,3 @@ def anemometer_reading(wind_speed: float, sigma: float, rng: np.random.Generator
     """z = v_inf + n, n ~ N(0, sigma^2) (m/s)."""
     return float(wind_speed + sigma * rng.standard_normal())
 
-
-# the experiment of Fig. 2.3 moved out of the library (issue 20); the old path works one version
-__getattr__ = forwarder(
-    __name__,
-    "eval.reproduce.experiments.wind_estimation",
-    ("fig2_3_experiment", "WindEstimationRecord"),
-)
