@@ -59,7 +59,7 @@ Defaults (assumed unless cited): k_l = 2 /h (the cross-track error shrinks by 40
 step), K_splay = 3 rad/h (splay within about half the episode from random starts),
 speed_fraction = 1, lattice 41 x 41 (0.25 km on the default square), lanes along y.
 Theorem 5.4.2: with decoupled scales and (5.19)–(5.21) the steady-state sampling speed is s_0
-all along the path (tests/test_chapter5.py).
+all along the path (tests/baselines/test_chapter5.py).
 
 ``StcSplayPolicy`` (``stc_splay``) plans for the env's true scales (privileged: it reads
 ``env.cfg.scales``), Fig. 5.7(b); ``StcSplayUniformPolicy`` (``stc_splay_uniform``) for constant

@@ -12,6 +12,6 @@ The hall holds what the rooms share: ``eval.metrics`` (each env's metrics), ``ev
 import nothing of the rooms, and two commands over the rooms, ``eval.warmup`` and ``eval.demo``.
 The leaderboard imports only the hall; the benchmarks and the reproductions may import the
 leaderboard (its suites, policies and statistics) and ``train``, never each other; ``train``
-imports the hall and the leaderboard (``tests/test_layout.py`` checks these rules and that there
-is no import cycle).
+imports the hall and the leaderboard (``tests/project/test_layout.py`` checks these rules and that
+there is no import cycle).
 """

@@ -15,7 +15,7 @@ after them, are NumPy's own:
   copy of NumPy's tables): one ``next_uint64`` per number 99.3 % of the time, else the wedge or
   tail test with ``next_double``, ``log1p`` and ``exp`` (the C library's, as NumPy's).
 
-``tests/test_bitgen.py`` checks both against NumPy's over a million draws (the tail and wedge
+``tests/core/test_bitgen.py`` checks both against NumPy's over a million draws (the tail and wedge
 paths included) and that the generators continue in step with NumPy's. The addresses are
 runtime arguments (``handles``), so the kernels cache; a handle is valid while its generator
 lives (the caller keeps the generators).

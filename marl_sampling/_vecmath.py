@@ -11,8 +11,8 @@ holding the loop is compiled with ``error_model="numpy"`` (Python's error model 
 zero-division branch in ``log_normal``) and ``fastmath={"contract"}`` (fused multiply-adds; the
 inlined code takes its caller's flags), as ``estimation.lrt._predict_one`` is.
 
-Accuracy (``tests/test_vecmath.py`` measures it against NumPy, i.e. the C library): within 1 ulp
-of the C library's on the ranges below; exp(0) = 1 and log(1) = 0 exactly.
+Accuracy (``tests/core/test_vecmath.py`` measures it against NumPy, i.e. the C library): within 1
+ulp of the C library's on the ranges below; exp(0) = 1 and log(1) = 0 exactly.
 
 * ``exp_normal(x)`` for -708 <= x <= 709 (a normal result). Below -708 it returns exp(-708): the
   caller leaves those cells (rare: a map's cells are seldom 708 below its maximum) to

@@ -5,7 +5,7 @@ Every environment module follows PettingZoo's convention: ``parallel_env(**confi
 ``ParallelEnv``), ``env(**config)`` (the AEC wrapper) and ``raw_env`` (the class); a single-agent
 Gymnasium module provides ``raw_env`` and ``env`` and is also registered with Gymnasium under
 ``marl_sampling/<Name>-v<k>``. Ids carry a version (``target_detection_v0``); a change that
-alters episodes bumps it. ``tests/test_conformance.py`` runs the PettingZoo / Gymnasium /
+alters episodes bumps it. ``tests/envs/test_conformance.py`` runs the PettingZoo / Gymnasium /
 stable-baselines3 checkers on every id registered here.
 """
 
@@ -50,7 +50,7 @@ class EnvSpec:
     primary : the one the leaderboard ranks and normalises by; curves : the info keys a result
     file keeps as curves (subsampled); short : config overrides that shorten an episode to a
     few dozen or a hundred steps through its length field alone (``horizon``),
-    for quick whole-episode checks (``tests/test_determinism.py``).
+    for quick whole-episode checks (``tests/envs/test_determinism.py``).
 
     previous : the id of the version this one replaces (``gp_coverage_v1``'s is
     ``gp_coverage_v0``), or None. The versions of one env are a *family* (``family``, the id

@@ -8,7 +8,7 @@ to the shared cache while the others do the same. A round passes when every proc
     python -m tests.cache_race --processes 4 --rounds 5           # every registered env
     python -m tests.cache_race --envs pitch_stand_v0 --rounds 2
 
-``tests/test_cache_race.py`` runs a small round of it; the whole race is this script's.
+``tests/core/test_cache_race.py`` runs a small round of it; the whole race is this script's.
 """
 
 from __future__ import annotations

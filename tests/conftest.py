@@ -11,7 +11,7 @@ file is refreshed, which a run of the suite does when asked:
 
 Numerics: the suite runs in the package's portable numerics mode (``marl_sampling._numerics``),
 set up here before any test module imports numpy; the header of a run names the mode, and
-``tests/test_numerics.py`` checks that it is in force.
+``tests/core/test_numerics.py`` checks that it is in force.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """A minimal ParallelEnv that follows every convention the conformance suite checks.
 
-It stands in for the real environments in ``tests/test_conformance.py`` so that the suite is
+It stands in for the real environments in ``tests/envs/test_conformance.py`` so that the suite is
 itself tested: the probe must pass, and its broken variants must fail.
 """
 

@@ -1,6 +1,6 @@
 """Episodes recorded from the code before a refactor, kept as digests (``tests/data/*.json``).
 
-``trace_digest(trace)`` is the SHA-256 of a trace of ``tests.test_determinism.play`` (every
+``trace_digest(trace)`` is the SHA-256 of a trace of ``tests.envs.test_determinism.play`` (every
 observation, reward, flag, info and ``state()`` bit for bit, in order); ``record(cases, path)``
 writes the digests of some cases, and the tests compare today's episodes with them. Refresh a
 file only when a change of episodes is intended, and say in the commit which cases changed and
@@ -11,7 +11,7 @@ and the other ten cases bit for bit the same; 2026-12-18, issue 15 item 5: the f
 (the Dryden gust's sines through ``_vecmath.sin_cos_reduced``, the induced-velocity Newton's new
 start) left every case of ``tests/data/episodes_target_detection_v0.json`` bit for bit the same,
 the quadrotor ones included, and changed the ``quadrotor_wind_v0`` episodes of
-``tests/test_vector_gym.py``'s ``DIGESTS`` (9 of them): observations and events bit for bit the
+``tests/envs/test_vector_gym.py``'s ``DIGESTS`` (9 of them): observations and events bit for bit the
 same, float64 rewards, infos and states within 1.4e-14 of fd1e4a7's over 16 whole episodes
 (every task, both action modes); they changed the six cases of ``proximity_flight_v0`` (recorded
 from fd1e4a7 by its batched task's branch, which had not seen the kernels): the probes' winds
@@ -23,7 +23,7 @@ The model and the draws are the same, so this is no new version; the leaderboard
 6-DOF were rerun and match the README to its printed digits; 2026-12-18, later, issue 15: the
 Dryden gust by angle addition, sin(omega t + phi) = sin(omega t) cos(phi) + cos(omega t)
 sin(phi), N sine-cosine pairs per evaluation instead of 3 N sines, moved the gust by up to 2e-14
-m/s: ``tests/test_vector_gym.py``'s 16 ``quadrotor_wind_v0`` digests changed with their
+m/s: ``tests/envs/test_vector_gym.py``'s 16 ``quadrotor_wind_v0`` digests changed with their
 observations and events bit for bit the same and float64 rewards and infos within 2.9e-14;
 ``target_detection_v0``'s cases, its two in 6-DOF included, bit for bit the same; the six
 ``proximity_flight_v0`` cases changed as in the flight-kernel refresh before: within 1.5e-10
@@ -179,7 +179,7 @@ CASES["gp_coverage_v1"] = {
 
 def play_case(env_id: str, name: str):
     import marl_sampling
-    from tests.test_determinism import play
+    from tests.envs.test_determinism import play
 
     config, seed, action_seed = CASES[env_id][name]
     env = marl_sampling.make(env_id, **config)

@@ -15,7 +15,7 @@ record's ``Metric``).
 
 Without JavaScript the page still reads: the same tables, with the same numbers, are written
 into the page as static HTML (``static_tables``, every value escaped), and the script replaces
-them with the sortable ones. ``tests/test_board_html.py`` loads the page in headless Chromium,
+them with the sortable ones. ``tests/eval/test_board_html.py`` loads the page in headless Chromium,
 with and without JavaScript.
 """
 

@@ -25,7 +25,7 @@ def interval_estimates(values) -> dict:
     The estimates of rliable's ``get_interval_estimates`` for one task (the IQM is rliable's
     ``aggregate_iqm``, the 25 % trimmed mean; one task makes the stratified bootstrap a plain
     bootstrap over episodes; the interval is arch's percentile interval), computed with every
-    resample drawn at once, for two reasons (``tests/test_eval.py`` checks the result equals
+    resample drawn at once, for two reasons (``tests/eval/test_eval.py`` checks the result equals
     rliable's own bootstrap with the same draws):
 
     * reproducibility: rliable 1.2's ``StratifiedBootstrap.update_indices`` resamples with

@@ -60,7 +60,7 @@ with their episode, seed and step):
 It prints one table row per (setting, policy): env, policy, steps, steps/s, peak RSS at the start
 and the end (MB), problems; writes the JSON report to ``--out`` (default ``soak.json``) and exits
 with status 1 if any run had a problem. ``run_soak`` is the same in-process
-(``tests/test_soak.py`` runs a short version under ``make test``).
+(``tests/eval/test_soak.py`` runs a short version under ``make test``).
 """
 
 from __future__ import annotations

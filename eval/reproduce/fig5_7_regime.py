@@ -89,7 +89,7 @@ DEFAULT_GRID = {
 }
 AXES = tuple(DEFAULT_GRID)
 # the chosen setting of the search (docs/fig5_7_regime.md): the config of the dissertation
-# suite's gp-fig5-7 (``setting_config(**CHOSEN)``; tests/test_fig5_7_regime.py)
+# suite's gp-fig5-7 (``setting_config(**CHOSEN)``; tests/eval/test_fig5_7_regime.py)
 CHOSEN = {
     "covariance": "one_over_e",
     "sigma": 3.0,

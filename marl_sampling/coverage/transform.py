@@ -36,7 +36,7 @@ not vanish in the limit; ln((s_i^2 + s_j^2) / (2 s_i s_j)) = (s' dx)^2 / (2 s^2)
 the same order as the first term, so the lattice (5.16) tends to dX/dx = sqrt(1 + s'^2 / 2) / s,
 not 1 / s. The two agree where the scale varies slowly (|s'| << 1; 4.5 % at most for the default
 dip of ``DipScales``, |s'| <= 0.43); the analytic form implements (5.19)–(5.21) as printed (the
-form Theorem 5.4.2 needs), and ``tests/test_coverage_transform.py`` checks both limits.
+form Theorem 5.4.2 needs), and ``tests/coverage/test_coverage_transform.py`` checks both limits.
 
 Both produce a ``LatticeTransform``: the mapped nodes of a regular r-lattice. Between nodes the
 map is bilinear on each r-cell (``forward``, with its ``jacobian``). The inverse is the lookup on

@@ -83,7 +83,7 @@ register(
     kind="gymnasium",
     gymnasium_id="marl_sampling/PitchStand-v0",
     vector_entry_point="vector_env",
-    max_episode_steps=500,  # the default horizon (tests/test_conventions.py checks it)
+    max_episode_steps=500,  # the default horizon (tests/envs/test_conventions.py checks it)
     metrics=(_non_negative("tracking_rms_rad", "rad"), CRASH_RATE, RETURN),
     primary="tracking_rms_rad",
     curves=("theta", "target"),
@@ -110,7 +110,7 @@ register(
     kind="gymnasium",
     gymnasium_id="marl_sampling/QuadrotorWind-v0",
     vector_entry_point="vector_env",
-    max_episode_steps=500,  # the default horizon (tests/test_conventions.py checks it)
+    max_episode_steps=500,  # the default horizon (tests/envs/test_conventions.py checks it)
     metrics=(
         _non_negative("landing_error_m", "m"),  # ship_landing
         _non_negative("final_error_m", "m"),  # the other tasks

@@ -29,7 +29,7 @@ ceil(horizon / k) decisions, the last one shorter when k does not divide the hor
 k = 1 a decision is one step, through the very calls of the unheld step (the same episodes, bit
 for bit). Holding the action for k steps and summing the rewards is exactly what stepping the
 k = 1 env k times with the same action and adding its rewards gives
-(``tests/test_action_repeat.py``).
+(``tests/envs/test_action_repeat.py``).
 
 Shaping. A config with ``shaping_weight`` = w > 0 (``target_detection_v0``; docs/training.md
 says why the other team envs have none) adds w (gamma Phi_i(s') - Phi_i(s)) to agent i's

@@ -27,7 +27,7 @@ with ``seed[i]``; with None, each copy continues its own generators (a fresh cop
 entropy). Copy i seeded with s replays, bit for bit, the episode of ``marl_sampling.make(env_id,
 **config)`` reset with ``seed=s`` under the same actions (observations, rewards, flags, infos and
 ``state()``), and each of its later episodes replays that single env's next ``reset()`` (no
-seed: the env's generators continue), as ``tests/test_vector.py`` checks.
+seed: the env's generators continue), as ``tests/envs/test_vector.py`` checks.
 
 Auto-reset (``autoreset_mode=``, Gymnasium 1.x's ``AutoresetMode``: a member, its value or its
 snake-case name):

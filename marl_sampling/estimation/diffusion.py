@@ -171,7 +171,7 @@ def adi_shifted(u, out, work, lo, m_x, g_x, s_x, m_y, g_y, s_y):
     on the order of compilation: numba applies a caller's fast-math flags to a callee compiled
     in the same process, not to one loaded from its cache (before this, a fresh cache in which
     ``ADIDiffuser.step`` ran first changed the ``info-gain`` episode's digest; the base code's
-    ``_adi_step`` had the same dependence, ``tests/test_lrt.py`` checks it is gone).
+    ``_adi_step`` had the same dependence, ``tests/estimation/test_lrt.py`` checks it is gone).
 
     Every elimination runs along one axis with the other axis innermost, so the inner loops are
     independent lines rather than one recurrence; the explicit parts, stencils across the lines,

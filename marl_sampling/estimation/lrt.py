@@ -295,7 +295,7 @@ def predict_maps(P: np.ndarray, diffuser: ADIDiffuser, tops=None, threads: bool 
     One fused kernel per map (the exponentials and logarithms are most of a batched step; the
     map stays in cache between the passes), the arithmetic of the NumPy passes it replaced
     with vectorised exp and log (``marl_sampling._vecmath``, within 1 ulp of NumPy's;
-    ``tests/test_lrt.py`` checks the maps against the NumPy passes). ``tops`` (B,):
+    ``tests/estimation/test_lrt.py`` checks the maps against the NumPy passes). ``tops`` (B,):
     the maps' maxima when the caller has them (``normalise_maps`` returns them). ``threads``:
     spread the maps over numba's threads (``numba.set_num_threads``); the same maps."""
     d = diffuser

@@ -592,4 +592,3 @@ class WindSpeedFilter:
 def anemometer_reading(wind_speed: float, sigma: float, rng: np.random.Generator) -> float:
     """z = v_inf + n, n ~ N(0, sigma^2) (m/s)."""
     return float(wind_speed + sigma * rng.standard_normal())
-

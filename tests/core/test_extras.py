@@ -9,7 +9,7 @@ import pytest
 
 from marl_sampling import _extras, cli
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
 def test_an_integration_without_its_framework_names_the_marl_extra(monkeypatch):

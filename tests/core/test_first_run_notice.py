@@ -7,7 +7,7 @@ import sys
 
 from marl_sampling import _numba_cache
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 KERNELS = """
 from numba import njit
 

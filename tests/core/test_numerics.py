@@ -15,7 +15,7 @@ import pytest
 from marl_sampling import _numerics
 from tests import recorded
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 AVX512 = any(flag.startswith("avx512") for flag in _numerics.host_flags())
 # what the issue found makes an AVX-512 host compute as an AVX2-only one, set from outside
 AVX2_ONLY = {

@@ -15,7 +15,7 @@ import pytest
 import marl_sampling
 from marl_sampling.envs.task import BatchedTask, held_step
 from marl_sampling.envs.vector import make_vec
-from tests.test_vector import assert_copy_matches, play_vec, single_episode
+from tests.envs.test_vector import assert_copy_matches, play_vec, single_episode
 
 K = 3
 TD = {"n_vehicles": 3, "grid_n": 20, "half_width": 2.0, "threshold": -1.0, "p_false": 0.5,

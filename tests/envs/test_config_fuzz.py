@@ -603,7 +603,7 @@ def test_every_suite_and_the_readme_batch_fit_the_caps():
     from marl_sampling._validation import MAX_BATCH_BYTES, MAX_BATCH_WORK, MAX_BYTES, MAX_WORK
 
     seen = 0
-    for path in sorted(Path(__file__).parents[1].glob("eval/leaderboard/suites/*.toml")):
+    for path in sorted(Path(__file__).parents[2].glob("eval/leaderboard/suites/*.toml")):
         for table in tomllib.loads(path.read_text()).values():
             for task in table if isinstance(table, list) else ():
                 if isinstance(task, dict) and "env" in task:

@@ -15,7 +15,7 @@ from marl_sampling import registry
 from marl_sampling._validation import field_docs
 from marl_sampling.fleet import FleetConfig
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 CONFIGS = {e: registry.spec(e).config_class() for e in marl_sampling.registered_envs()}
 SMALL = registry.per_version(
     {  # a later version takes its previous version's
@@ -68,7 +68,9 @@ def test_the_fleet_refuses_the_old_safety_distance_name():
     with pytest.raises(TypeError, match="collision_distance"):
         FleetConfig(collision_distance=0.2)
     overrides = {"fleet_overrides": {"collision_distance": 0.2}}
-    with pytest.raises(ValueError, match=r"unknown FleetConfig field\(s\) \['collision_distance'\]"):
+    with pytest.raises(
+        ValueError, match=r"unknown FleetConfig field\(s\) \['collision_distance'\]"
+    ):
         marl_sampling.make("target_detection_v0", **SMALL["target_detection_v0"], **overrides)
 
 

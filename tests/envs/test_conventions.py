@@ -17,7 +17,7 @@ import pytest
 import marl_sampling
 from marl_sampling import registry
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 SMALL = registry.per_version(
     {  # a later version takes its previous version's
         "target_detection_v0": {"n_vehicles": 2, "horizon": 5},

@@ -11,7 +11,7 @@ from marl_sampling.dynamics.quadrotor import sample_points
 from marl_sampling.envs import proximity_flight as pf
 from marl_sampling.estimation.source_locator import SourceLocator, SourceLocatorBank
 from marl_sampling.fleet import CopyFleet
-from tests.test_conformance import check_parallel_module
+from tests.envs.test_conformance import check_parallel_module
 from tests.twins import proximity_flight as obs_twin
 from tests.twins import source_locator as bank_twin
 

@@ -334,7 +334,7 @@ def test_same_episodes_in_another_process():
 def test_readme_batched_example_runs():
     import re
 
-    from tests.test_readme import README
+    from tests.project.test_readme import README
 
     blocks = [b for b in re.findall(r"```python\n(.*?)```", README, re.S) if "make_vec" in b]
     assert blocks, "the README shows no make_vec example"

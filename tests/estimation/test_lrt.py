@@ -416,7 +416,7 @@ def test_the_predict_steps_adi_does_not_depend_on_the_order_of_compilation(tmp_p
 
     done = subprocess.run(
         [sys.executable, "-c", ADI_FIRST],
-        cwd=pathlib.Path(__file__).resolve().parents[1],
+        cwd=pathlib.Path(__file__).resolve().parents[2],
         env={"NUMBA_CACHE_DIR": str(tmp_path), "MARL_SAMPLING_QUIET": "1", "PATH": "/usr/bin:/bin"},
         capture_output=True,
         text=True,

@@ -27,10 +27,10 @@ from eval.leaderboard import board as leaderboard
 from eval.leaderboard import run, stats, submit
 from eval.leaderboard.policies import PolicyLoadError, load_policy_dir
 from eval.leaderboard.sandbox import Limits, bwrap
-from tests.test_eval import write_mlp_dir
+from tests.eval.test_eval import write_mlp_dir
 
 SMOKE = "td-smoke"
-ROOT = pathlib.Path(__file__).resolve().parent.parent
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 TAG = f"marl-adversarial-{hashlib.sha256(str(ROOT).encode()).hexdigest()[:12]}"
 SECRET = pathlib.Path("/tmp") / TAG / "secret.txt"  # outside the checkout and the submission
 SOCKET = "\0" + TAG  # an abstract unix socket: one per network namespace
@@ -146,7 +146,7 @@ def seed_teller(env):
 def run_escape(tmp_path, factory, mode, **kw):
     out = tmp_path / "r.json"
     limits = Limits(act_s=20.0, isolation=mode)
-    spec = f"tests.test_board_adversarial:{factory}"
+    spec = f"tests.eval.test_board_adversarial:{factory}"
     res = run.run(
         SMOKE, spec, out, workers=1, progress=False, allow_code=True, sandbox=limits, episodes=1
     )
@@ -397,7 +397,7 @@ def test_a_policys_words_never_reach_the_board(tmp_path):
     board_dir = tmp_path / "board"
     leaderboard.build(
         "smoke",
-        ["random", "tests.test_board_adversarial:seed_teller"],
+        ["random", "tests.eval.test_board_adversarial:seed_teller"],
         board_dir,
         workers=1,
         progress=False,

@@ -20,7 +20,7 @@ from eval.leaderboard.policies import (
     make_policy,
 )
 from eval.leaderboard.sandbox import Limits
-from tests.test_eval import write_mlp_dir
+from tests.eval.test_eval import write_mlp_dir
 
 SMOKE = "td-smoke"
 
@@ -294,7 +294,7 @@ def test_a_sandboxed_policy_failure_fails_its_episodes_not_the_runner(
 ):
     out = tmp_path / "r.json"
     limits = Limits(act_s=2.0)
-    spec = f"tests.test_board_policies:{factory}"
+    spec = f"tests.eval.test_board_policies:{factory}"
     # the check (one action) passes; the failure comes at step 5 of each episode
     res = run.run(SMOKE, spec, out, workers=1, progress=False, allow_code=True, sandbox=limits)
     assert res["failures"] == 2 and res["summary"] == {}
@@ -314,7 +314,7 @@ def test_a_sandboxed_policy_failure_fails_its_episodes_not_the_runner(
 )
 def test_the_sandbox_limits_memory_and_cpu_time(tmp_path, factory, limits, category, reason):
     out = tmp_path / "r.json"
-    spec = f"tests.test_board_policies:{factory}"
+    spec = f"tests.eval.test_board_policies:{factory}"
     res = run.run(
         SMOKE, spec, out, workers=1, progress=False, allow_code=True, sandbox=limits, episodes=1
     )
@@ -335,7 +335,7 @@ def test_a_bad_submission_or_a_partial_code_policy_does_not_abort_the_board(tmp_
     manifest = manifest_of(bad)
     del manifest["architecture"]  # a KeyError that stopped the board before
     set_manifest(bad, manifest)
-    policies = ["random", f"policy:{bad}", "tests.test_board_policies:target_detection_only"]
+    policies = ["random", f"policy:{bad}", "tests.eval.test_board_policies:target_detection_only"]
     board = leaderboard.build(
         "smoke",
         policies,
@@ -350,7 +350,7 @@ def test_a_bad_submission_or_a_partial_code_policy_does_not_abort_the_board(tmp_
     assert got == {
         ("td-smoke", "random"),
         ("gp-smoke", "random"),
-        ("td-smoke", "tests.test_board_policies:target_detection_only"),
+        ("td-smoke", "tests.eval.test_board_policies:target_detection_only"),
     }
     skipped = "\n".join(board["header"]["skipped"])
     assert f"policy:{bad} on td-smoke" in skipped and "field architecture" in skipped

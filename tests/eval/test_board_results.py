@@ -172,7 +172,7 @@ def test_a_killed_runner_leaves_no_temporary_file_behind_the_resume(tmp_path):
         "from eval import run\n"
         f"run.run({SMOKE!r}, 'random', {str(out)!r}, workers=1, progress=False)\n"
     )
-    proc = subprocess.run([sys.executable, "-c", code], cwd=run.pathlib.Path(__file__).parents[1])
+    proc = subprocess.run([sys.executable, "-c", code], cwd=run.pathlib.Path(__file__).parents[2])
     assert proc.returncode == -9 and list(tmp_path.glob("*.tmp"))  # killed mid-write
     time.sleep(0.1)
     res = run.run(SMOKE, "random", out, workers=1, progress=False)

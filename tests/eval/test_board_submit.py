@@ -9,7 +9,7 @@ import json
 import marl_sampling
 from eval.leaderboard import board as leaderboard
 from eval.leaderboard import submit
-from tests.test_eval import write_mlp_dir
+from tests.eval.test_eval import write_mlp_dir
 
 SMOKE = "td-smoke"
 

@@ -137,7 +137,9 @@ def test_a_safetensors_policy_directory_runs(tmp_path):
     h = np.tanh(arrays["pi.0.weight"].astype(np.float64) @ x)
     expect = np.clip(arrays["pi.1.weight"].astype(np.float64) @ h, -1, 1)
     np.testing.assert_allclose(acts["quad_0"], expect, rtol=1e-5, atol=1e-6)
-    res = run.run(SMOKE, f"policy:{tmp_path / 'pol'}", tmp_path / "p.json", workers=1, progress=False)
+    res = run.run(
+        SMOKE, f"policy:{tmp_path / 'pol'}", tmp_path / "p.json", workers=1, progress=False
+    )
     assert len(res["episodes"]) == 2
 
 

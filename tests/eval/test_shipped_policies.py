@@ -13,7 +13,7 @@ import marl_sampling
 from eval.leaderboard.policies import PolicyLoadError, make_policy, read_manifest
 from marl_sampling import registry
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 SHIPPED = sorted(p.parent.name for p in (ROOT / "policies").glob("*/manifest.json"))
 STEPS = 5
 

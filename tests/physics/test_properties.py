@@ -18,7 +18,7 @@ documented domain:
 * Quadrotor (``dynamics/quadrotor.py``): finite derivatives for bounded states, forces and
   winds; the fleet (``fleet.py``, quadrotor mode) never returns NaN in strong random winds.
 
-``MARL_PROPERTY_SCALE=20 pytest tests/test_properties.py`` multiplies the examples per test.
+``MARL_PROPERTY_SCALE=20 pytest tests/physics/test_properties.py`` multiplies the examples per test.
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ import tomllib
 
 import pytest
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 PACKAGES = ("eval", "train")
 OWN = ("eval", "train", "baselines", "marl_sampling")
 

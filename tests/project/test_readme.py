@@ -18,7 +18,7 @@ from eval.leaderboard.suites import all_scenarios, suite_names
 from eval.perf.__main__ import BENCHMARKS
 from eval.reproduce.figures import FIGURES
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text()
 
 # `python -m module args` in a code block or in inline code, up to the end of the line or

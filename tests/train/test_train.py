@@ -196,7 +196,9 @@ def test_gymnasium_env_trains_exports_and_the_runner_loads_it(tmp_path, algo, ou
     assert curve["timesteps"] == sorted(set(curve["timesteps"])) and len(curve["timesteps"]) >= 2
     assert np.all(np.isfinite(curve["value"])) and curve["baseline"].startswith("fl_")
     assert (out / "checkpoints").is_dir() and any((out / "tb").iterdir())
-    res = run.run("quadrotor-smoke", f"policy:{out}", tmp_path / "r.json", workers=1, progress=False)
+    res = run.run(
+        "quadrotor-smoke", f"policy:{out}", tmp_path / "r.json", workers=1, progress=False
+    )
     assert len(res["episodes"]) == 2
 
 

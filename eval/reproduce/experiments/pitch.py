@@ -7,7 +7,7 @@
   the wind, the wind speed estimated by the recursive Bayesian filter ``WindSpeedFilter``.
 
 Each returns a ``PitchRecord`` plus figures of merit; the figure lives in
-``eval/reproduce/figures/pitch.py`` and the assertions in ``tests/test_pitch_stand.py``. The
+``eval/reproduce/figures/pitch.py`` and the assertions in ``tests/envs/test_pitch_stand.py``. The
 wind-estimate modes are ``marl_sampling.estimation.wind_estimator.WIND_ESTIMATES``
 (``pitch_stand_v0``'s ``wind_estimate`` takes the same).
 

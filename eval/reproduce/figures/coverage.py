@@ -1,8 +1,8 @@
 """Figures of chapter 5: transform (5.3), STC (5.4), splay on the path (5.6), nonstationary
 against uniform coverage (5.7), explore then exploit (5.11–5.12).
 
-The experiments are functions of their own (``*_experiment``) so that ``tests/test_chapter5.py``
-checks the numbers the figures print.
+The experiments are functions of their own (``*_experiment``) so that
+``tests/baselines/test_chapter5.py`` checks the numbers the figures print.
 
 * ``fig5_3``: the coupled transform (5.12)–(5.13) of a square r-domain [0, 6]^2 km with one dip
   of (5.15) at (3, 3) km (text; sigma_0 = 1 km, mu_1 = 0.5 km, width 1 km assumed): left, the
@@ -63,8 +63,8 @@ FIG5_3_SCALES = DipScales(1.0, (Dip(3.0, 3.0, 0.5, 1.0),), 4.0, None)
 # -> 0.036, reward error 0.140 -> 0.129). Under the text's literal rule (speed_reference="peak",
 # scale_reference="max": the required speed never exceeds v_max, so the team flies at half speed
 # outside the temporal dip) the nonstationary path is the worse one: space-time mean 0.062 (uniform)
-# -> 0.133, seeds 0-4 (tests/test_chapter5.py). The regime the text's numbers and its theory choose
-# (the dissertation suite's gp-fig5-7, found by eval.reproduce.fig5_7_regime,
+# -> 0.133, seeds 0-4 (tests/baselines/test_chapter5.py). The regime the text's numbers and its
+# theory choose (the dissertation suite's gp-fig5-7, found by eval.reproduce.fig5_7_regime,
 # docs/fig5_7_regime.md) reads the covariance with section 2.2's 1/e.
 PROPOSED_FIG5_7 = {"scales": DipScales(dips=(Dip(0.0, 0.0, 1.5, 3.0),)), "max_speed": 6.0}
 FIG5_11_SCALES = ConstantScales(1.5, 1.5, 4.0)  # assumed: the text gives no values
