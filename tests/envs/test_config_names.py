@@ -86,8 +86,8 @@ def test_nothing_the_project_ships_uses_an_old_name():
     pattern = re.compile(r"\b(control_dt|gust_sigma|collision_distance)\b|\bduration\s*=")
     for path in [ROOT / "README.md", *sorted((ROOT / "examples").glob("*.py")),
                  *sorted((ROOT / "docs").glob("*.md"))]:  # fmt: skip
-        if path.name in ("leaderboard-log.md", "speed-log.md", "ARCHITECTURE.md"):
-            continue  # dated logs keep their words; ARCHITECTURE lists the removed names
+        if path.name in ("leaderboard-log.md", "speed-log.md", "ARCHITECTURE.md", "changelog.md"):
+            continue  # dated logs keep their words; ARCHITECTURE and the changelog name the removed
         hits = [m.group(0) for m in pattern.finditer(path.read_text())]
         assert hits == [], (path.name, hits)
 
