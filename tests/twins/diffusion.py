@@ -2,7 +2,7 @@
 
 Written from the equations: the cell-centred Neumann second difference is built as a matrix,
 and the two Peaceman-Rachford half steps are solved with ``scipy.linalg.solve_banded``, either
-line by line (``adi_step_rows``, the per-line baseline that ``eval/perf_adi`` times) or all lines
+line by line (``adi_step_rows``, the per-line baseline that ``eval/perf/adi.py`` times) or all lines
 of a half step in one call (``adi_step_banded``). ``adi_step_text`` solves the text's factorised
 equation (I - h A_x)(I - h A_y) P_new = (I + h A_x)(I + h A_y) P_old as one dense system, to
 check that the half steps are the text's scheme.
