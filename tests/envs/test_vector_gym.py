@@ -343,10 +343,9 @@ def test_threaded_kernel_gives_the_same_episodes():
 _SUBPROCESS = """
 import hashlib, sys
 import numpy as np
-sys.path.insert(0, "tests")
 import gymnasium
 import marl_sampling
-from test_vector_gym import _actions, _canon
+from tests.envs.test_vector_gym import _actions, _canon
 venv = gymnasium.make_vec(sys.argv[1], 4, vectorization_mode="vector_entry_point", horizon=60)
 h = hashlib.sha256()
 _canon(venv.reset(seed=9), h)

@@ -174,11 +174,12 @@ def tagged_processes(tag: str) -> list[int]:
 def test_modules_in_the_working_directory_never_run_in_the_sandbox(tmp_path, monkeypatch, mode):
     marker = tmp_path / "ran"
     attack = tmp_path / "cwd"
-    (attack / "eval").mkdir(parents=True)
+    (attack / "eval" / "leaderboard").mkdir(parents=True)
     code = f"open({str(marker)!r}, 'a').write(__name__ + '\\n')\nraise SystemExit(7)\n"
     for name in (
         "json.py",
         "eval/__init__.py",
+        "eval/leaderboard/__init__.py",
         "eval/leaderboard/sandbox.py",
         "numpy.py",
         "marl_sampling.py",
