@@ -14,7 +14,7 @@ README.md holds each table between two markers, ``<!-- readme-tables: NAME -->``
   ``leaderboard.json``) first merges that board's primary rows into the store: a row replaces
   the stored row of the same scenario and policy, a new one follows its scenario's rows.
 * ``speed``: the figures of ``SPEED_ROWS`` from ``docs/speed.json``, the record that
-  ``python -m eval.perf NAME --record docs/speed.json`` and ``python -m eval.perf_flight
+  ``python -m eval.perf NAME --record docs/speed.json`` and ``python -m eval.perf.flight
   --record docs/speed.json`` update (``eval.perf.record``); a figure the record lacks is an
   error naming it.
 
@@ -31,8 +31,8 @@ import pathlib
 import re
 import sys
 
-from eval.leaderboard import markdown
-from eval.perf import SPEED_FORMAT
+from eval.leaderboard.board import markdown
+from eval.perf.timing import SPEED_FORMAT
 from eval.provenance import write_atomic
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -88,7 +88,7 @@ SPEED_ROWS = [
     (
         "quadrotor_wind_v0",
         "quadrotor_wind_v0 hover, vector env B = 256 (env-steps/s)",
-        "hover, rotor actions, vector env, B = 256 (`eval.perf_flight`)",
+        "hover, rotor actions, vector env, B = 256 (`eval.perf.flight`)",
     ),
     (
         "train",

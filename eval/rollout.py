@@ -82,9 +82,10 @@ def rollout(env, policy, seed: int, max_steps: int | None = None, callback=None)
 
 def rollout_lanes(envs, policy, seeds) -> list[Episode]:
     """``rollout`` of ``envs[i]`` from seed ``seeds[i]`` for every ``i`` at once, in lockstep,
-    under a policy with lanes (``eval.sandbox.SandboxedPolicy``: ``reset_lanes(seeds)`` starts
-    one fresh policy per lane, ``act_lanes({lane: obs})`` answers the lanes still playing in
-    one call). Each episode equals ``rollout`` of its env and seed, bit for bit."""
+    under a policy with lanes (``eval.leaderboard.sandbox.SandboxedPolicy``:
+    ``reset_lanes(seeds)`` starts one fresh policy per lane, ``act_lanes({lane: obs})`` answers
+    the lanes still playing in one call). Each episode equals ``rollout`` of its env and seed, bit
+    for bit."""
     plays = [_Play(env, seed) for env, seed in zip(envs, seeds, strict=True)]
     policy.reset_lanes(list(seeds))
     while True:

@@ -5,7 +5,7 @@ Every environment module follows PettingZoo's convention: ``parallel_env(**confi
 ``ParallelEnv``), ``env(**config)`` (the AEC wrapper) and ``raw_env`` (the class); a single-agent
 Gymnasium module provides ``raw_env`` and ``env`` and is also registered with Gymnasium under
 ``marl_sampling/<Name>-v<k>``. Ids carry a version (``target_detection_v0``); a change that
-alters episodes bumps it. ``tests/test_conformance.py`` runs the PettingZoo / Gymnasium /
+alters episodes bumps it. ``tests/envs/test_conformance.py`` runs the PettingZoo / Gymnasium /
 stable-baselines3 checkers on every id registered here.
 """
 
@@ -26,8 +26,8 @@ class Metric:
     """One per-episode figure of merit, under the name result files store it.
 
     higher_is_better : its direction (rankings, normalised scores, the best baseline);
-    low, high : what a stored value can be (``eval.results.validate_result`` refuses a value
-    outside: fractions in [0, 1], errors and rates non-negative); unit : what a value counts,
+    low, high : what a stored value can be (``eval.leaderboard.results.validate_result`` refuses a
+    value outside: fractions in [0, 1], errors and rates non-negative); unit : what a value counts,
     shown beside it on the board ("m", "rad", "captures / 1000 steps", "fraction, 0-1")."""
 
     name: str
@@ -50,7 +50,7 @@ class EnvSpec:
     primary : the one the leaderboard ranks and normalises by; curves : the info keys a result
     file keeps as curves (subsampled); short : config overrides that shorten an episode to a
     few dozen or a hundred steps through its length field alone (``horizon``),
-    for quick whole-episode checks (``tests/test_determinism.py``).
+    for quick whole-episode checks (``tests/envs/test_determinism.py``).
 
     previous : the id of the version this one replaces (``gp_coverage_v1``'s is
     ``gp_coverage_v0``), or None. The versions of one env are a *family* (``family``, the id
@@ -63,7 +63,7 @@ class EnvSpec:
 
     The baselines that support an env declare it themselves (``envs`` of a ``baselines.Policy``;
     ``baselines.supporting(env_id)``), and the soak settings of an env are in
-    ``eval/soak.toml``: this layer imports nothing from the layers above it."""
+    ``eval/perf/soak.toml``: this layer imports nothing from the layers above it."""
 
     env_id: str
     module: str

@@ -27,7 +27,8 @@ episodes of the target scenario (``train.common.Evaluator``: ``--eval-scenario``
 
 Writes to ``--out`` (default ``runs/benchmarl``):
 
-* ``manifest.json`` + ``weights.safetensors``: the actor in the runner's format (``eval.run
+* ``manifest.json`` + ``weights.safetensors``: the actor in the runner's format
+(``eval.leaderboard.run
   --policy policy:DIR``, NumPy only, no torch): the shared MLP with the ``loc`` half of its last
   layer; the action is BenchMARL's deterministic one, ``tanh(loc)`` rescaled to the Box
   (``output: tanh_scale``) for its TanhNormal policies, ``loc`` clipped (``clip``) otherwise.
@@ -49,7 +50,7 @@ Normalisation (TorchRL's transforms and loss options, on by default; ``--no-obs-
   standard deviation (at least ``NORM_MIN_STD``) over ``--norm-steps`` decisions of
   ``NORM_COPIES`` copies of the training env under uniform random actions, measured once per run
   (``out/normalisation.json``, which ``--resume`` reads back); the exported actor carries them
-  as ``obs.mean`` / ``obs.std`` (``eval.policies`` applies them before the first layer);
+  as ``obs.mean`` / ``obs.std`` (``eval.leaderboard.policies`` applies them before the first layer);
 * returns: TorchRL's ``RewardScaling`` of the agents' rewards by 1 / the standard deviation of
   the discounted return-to-go (``gamma``, TorchRL's ``reward2go``) over the same random
   rollouts, so that the critic's targets are of order one (BenchMARL's losses normalise no
@@ -91,6 +92,12 @@ from marl_sampling._extras import needs_extra
 with needs_extra("train.benchmarl", "marl"):
     from benchmarl.experiment.callback import Callback
 
+import csv
+import functools
+
+from eval.leaderboard.policies import read_manifest
+from eval.provenance import write_atomic
+from marl_sampling.integrations import TEAM_ENV_IDS
 from train import common
 
 ALGORITHMS = ("mappo", "ippo", "masac", "isac")
@@ -187,7 +194,7 @@ class Args:
     frame_skip: int = 1
     """alias of --config action_repeat=K, the env's decision interval (the action held for K
     env steps, the rewards summed); frames and gamma count decisions; the manifest's config
-    records it and eval.run evaluates the policy at it"""
+    records it and eval.leaderboard.run evaluates the policy at it"""
 
     obs_norm: bool = True
     """observation normalisation (TorchRL's ObservationNorm, statistics of random rollouts,
@@ -221,8 +228,6 @@ def round_up(x: int, step: int) -> int:
 
 
 def check_args(args: Args) -> None:
-    from marl_sampling.integrations import TEAM_ENV_IDS
-
     if args.algorithm not in ALGORITHMS:
         raise ValueError(f"--algorithm must be one of {ALGORITHMS}, got {args.algorithm!r}")
     if args.task not in TEAM_ENV_IDS:
@@ -368,15 +373,13 @@ def actor_arrays(experiment) -> tuple[dict, list[int], str, str]:
 
 def load_actor(experiment, policy_dir, std: float) -> None:
     """Start the experiment's shared actor from the MLP of ``policy_dir`` (the runner's format,
-    read by ``eval.policies``, same hidden widths and activation): its layers in place (the
-    collector, the loss and the optimiser hold the same tensors), the last one as the ``loc``
+    read by ``eval.leaderboard.policies``, same hidden widths and activation): its layers in place
+    (the collector, the loss and the optimiser hold the same tensors), the last one as the ``loc``
     half, the ``scale`` half's weights 0 and its bias giving ``std`` through the algorithm's
     scale mapping. ``ValueError`` for a directory that does not fit."""
     import torch
     from safetensors.numpy import load_file
     from torchrl.modules.utils import mappings
-
-    from eval.policies import read_manifest
 
     manifest = read_manifest(policy_dir)
     arrays = load_file(str(pathlib.Path(policy_dir) / manifest.weights))
@@ -465,14 +468,11 @@ def normalisers(args: Args, out: pathlib.Path, config: dict, task_config: dict) 
         if args.init_policy:
             from safetensors.numpy import load_file
 
-            from eval.policies import read_manifest
-
             manifest = read_manifest(args.init_policy)
             arrays = load_file(str(pathlib.Path(args.init_policy) / manifest.weights))
             dim = len(stats["loc"])
             stats["loc"] = arrays["obs.mean"].tolist() if "obs.mean" in arrays else [0.0] * dim
             stats["scale"] = arrays["obs.std"].tolist() if "obs.std" in arrays else [1.0] * dim
-        from eval.provenance import write_atomic
 
         write_atomic(path, stats)
     entries = {}
@@ -635,7 +635,6 @@ class RunnerEvaluation(Callback):
 
 def timers(folder: pathlib.Path) -> dict:
     """Seconds BenchMARL spent collecting and training (its ``timers/*`` CSV logs), summed."""
-    import csv
 
     out = {}
     for name in ("collection_time", "training_time", "evaluation_time"):
@@ -680,7 +679,6 @@ def train(args: Args) -> dict:
     common.set_torch_threads(args.torch_threads)
     out.mkdir(parents=True, exist_ok=True)
     (out / "benchmarl").mkdir(exist_ok=True)
-    from eval.provenance import write_atomic
 
     write_atomic(out / "args.json", dataclasses.asdict(args))
     say = print if args.progress else (lambda *a, **k: None)
@@ -723,8 +721,6 @@ def train(args: Args) -> dict:
         load_actor(exp, args.init_policy, args.init_std)
         say(f"actor starts from {args.init_policy} (std {args.init_std})")
     if not args.progress:
-        import functools
-
         import benchmarl.experiment.experiment as bexp
 
         bexp.tqdm = functools.partial(bexp.tqdm, disable=True)

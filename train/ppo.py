@@ -24,7 +24,7 @@ copy, when ``--n-cpus`` > 1). SAC uses ``--learning-rate``, ``--batch-size``,
 ``--buffer-size`` and ``--learning-starts``; ``--n-steps`` is PPO's only.
 
 Writes to ``--out`` (default ``runs/ppo``, outside ``policies/`` where the shipped policies
-live): ``manifest.json`` + ``weights.safetensors`` (the format ``eval.run`` loads as
+live): ``manifest.json`` + ``weights.safetensors`` (the format ``eval.leaderboard.run`` loads as
 ``policy:DIR``, never a pickle; the actor only, the manifest records ``algo``, the training
 ``config`` and how the network's output becomes an action), ``checkpoints/step_N/`` in the same
 format, TensorBoard logs in ``tb/`` (with ``rollout/ep_rew_mean``), ``training_curve.json``
@@ -53,6 +53,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from marl_sampling import registry
 from train import common
 
 
@@ -126,7 +127,7 @@ def actor_layers(model) -> tuple[list, str, str]:
 
 def export_policy(model, path, env_id: str, extra: dict | None = None) -> None:
     """Write an SB3 PPO or SAC model's actor as manifest.json + weights.safetensors (the
-    runner's ``ppo:DIR`` format, see ``actor_layers``)."""
+    runner's ``policy:DIR`` format, see ``actor_layers``)."""
     linears, activation, output = actor_layers(model)
     arrays = {}
     for i, lin in enumerate(linears):
@@ -331,8 +332,6 @@ def ep_rew_mean(model) -> float:
 
 def train(args: Args) -> dict:
     from stable_baselines3.common.callbacks import BaseCallback
-
-    from marl_sampling import registry
 
     if args.algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {args.algo!r}")

@@ -74,7 +74,7 @@ position on a ``grid_n`` x ``grid_n`` grid (default 29 over [-2.1, 2.1] m: 0.15 
 upper vehicles are drawn in [-1.2, 1.2]^2 m), the known ``upper_altitude``, the jet (3.49) of
 ``JetDownwash`` with ``jet_W0``, ``jet_C``, ``jet_mu`` (its defaults: 2 m/s on the axis 1 m below,
 half width 0.3 m), likelihood sigma ``locator_sigma`` and ``process_noise`` per step. Grid and
-rate are chosen for speed (``eval/perf_proximity.py`` measures it, ``docs/speed-log.md`` has
+rate are chosen for speed (``eval/perf/proximity.py`` measures it, ``docs/speed-log.md`` has
 the figures): the numba update (``SourceLocatorBank.step``) costs k (nx + ny) exponentials and
 the predict a banded blur, per agent and step. Model error: the truth is four narrow rotor
 streamtubes (radius 0.09 m, 11.3 m/s) at 0.21 m around the upper vehicle, which the jet
@@ -89,7 +89,7 @@ probes 0.25 m out on the body axes, 0.1 m above the centre, noise 0.1 m/s; Dryde
 intensity in ``gust_sigma_range`` = (0.1, 0.1) m/s (uniform per episode; a single value is not
 drawn), their phases drawn per episode; the vehicles' controllers do not know the wind
 (``compensation="none"``; the default 9 N rotor limit cannot hold a vehicle under a full
-wake, see ``eval.experiments.flight.proximity_flight``).
+wake, see ``eval.reproduce.experiments.flight.proximity_flight``).
 
 Batched: ``marl_sampling.make_vec("proximity_flight_v0", B, **config)`` steps B copies in one
 call (``Task``, of which this env is the B = 1 case; ``envs.vector`` documents the arrays, the
@@ -133,7 +133,6 @@ from marl_sampling._validation import (
     positive,
     positive_int,
     range_pair,
-    renamed_fields,
     substeps,
     wind_speed,
 )
@@ -165,19 +164,11 @@ from marl_sampling.wind.turbulence import DrydenGusts
 ENV_ID = "proximity_flight_v0"
 
 
-def _gust_range(sigma, kwargs) -> tuple:
-    """The deprecated ``gust_sigma`` (m/s) as ``gust_sigma_range``: (sigma, sigma)."""
-    return (sigma, sigma)
-
-
 @documented_fields
-@renamed_fields(gust_sigma=("gust_sigma_range", _gust_range))
 @dataclass(frozen=True)
 class ProximityFlightConfig:
     """Configuration of ``proximity_flight_v0`` (see the module docstring for every default).
-    Every field's own text is in the ``Fields`` section below; ``gust_sigma=s`` is the
-    deprecated form of ``gust_sigma_range=(s, s)`` (one version, with a ``DeprecationWarning``).
-    """
+    Every field's own text is in the ``Fields`` section below."""
 
     n_vehicles: int = 3
     """N, the lower vehicles (agents ``quad_0`` ... ``quad_{N-1}``)."""

@@ -65,7 +65,7 @@ other axis innermost so that every inner loop runs over independent
 grid lines. The Thomas coefficients are computed once by ``ADIDiffuser`` (in plain Python). It is
 hand-rolled because ``scipy.linalg.solve_banded`` is dominated by call overhead at n = 50: one
 call on one 50-unknown line costs more than a whole numba step of 100 line solves.
-``python -m eval.perf_adi`` measures the step against the same scheme solved with
+``python -m eval.perf.adi`` measures the step against the same scheme solved with
 ``solve_banded`` per grid line and per half step (the figures: ``docs/speed-log.md``).
 """
 
@@ -169,7 +169,7 @@ def adi_shifted(u, out, work, lo, m_x, g_x, s_x, m_y, g_y, s_y):
     on the order of compilation: numba applies a caller's fast-math flags to a callee compiled
     in the same process, not to one loaded from its cache (before this, a fresh cache in which
     ``ADIDiffuser.step`` ran first changed the ``info-gain`` episode's digest; the base code's
-    ``_adi_step`` had the same dependence, ``tests/test_lrt.py`` checks it is gone).
+    ``_adi_step`` had the same dependence, ``tests/estimation/test_lrt.py`` checks it is gone).
 
     Every elimination runs along one axis with the other axis innermost, so the inner loops are
     independent lines rather than one recurrence; the explicit parts, stencils across the lines,
