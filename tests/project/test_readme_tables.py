@@ -8,9 +8,11 @@ import math
 
 import pytest
 
-from eval import perf, readme_tables
+from eval import readme_tables
 from eval.leaderboard.reference import load_references, normalised_score
 from eval.leaderboard.suites import get_scenario
+from eval.perf import __main__ as perf
+from eval.perf import timing
 
 
 def test_the_readme_tables_are_what_the_command_writes(capsys):
@@ -107,7 +109,7 @@ def test_perf_record_writes_what_the_speed_table_reads(tmp_path, monkeypatch, ca
     values = {"a (env-steps/s)": 2000.0}  # a second run measures one of the two figures
     assert perf.main(["fake", "--seconds", "0.5", "--record", str(path)]) == 0
     data = json.loads(path.read_text())
-    assert data["format"] == perf.SPEED_FORMAT
+    assert data["format"] == timing.SPEED_FORMAT
     rows = data["benchmarks"]["fake"]
     assert {k: v["value"] for k, v in rows.items()} == {
         "a (env-steps/s)": 2000.0,
@@ -129,11 +131,11 @@ def test_perf_record_writes_what_the_speed_table_reads(tmp_path, monkeypatch, ca
         readme_tables.speed_table(data)
     (tmp_path / "other.json").write_text(json.dumps({"format": "something else"}))
     with pytest.raises(ValueError, match="not a speed record"):
-        perf.record(tmp_path / "other.json", "fake", [], 1.0, "cmd")
+        timing.record(tmp_path / "other.json", "fake", [], 1.0, "cmd")
 
 
 def test_every_speed_row_is_in_the_stored_record():
-    record = readme_tables.read_json(readme_tables.SPEED_RECORD, perf.SPEED_FORMAT)
+    record = readme_tables.read_json(readme_tables.SPEED_RECORD, timing.SPEED_FORMAT)
     for benchmark, label, _ in readme_tables.SPEED_ROWS:
         assert label in record["benchmarks"][benchmark], (benchmark, label)
         assert benchmark in perf.BENCHMARKS or benchmark == "quadrotor_wind_v0"
