@@ -332,7 +332,7 @@ def make_vec(env_id: str, num_envs: int, autoreset_mode=None, threaded: bool = F
     B = positive_int(num_envs, "num_envs")
     spec = registry.spec(env_id)
     module = spec.load()
-    if threaded not in (False, True):
+    if not isinstance(threaded, bool):  # 1 == True, so a membership test would pass it
         raise ValueError(f"threaded must be True or False, got {threaded!r}")
     if spec.kind != "parallel":  # a single-agent env: its Gymnasium VectorEnv
         mode = AutoresetMode.NEXT_STEP if autoreset_mode is None else autoreset_mode
