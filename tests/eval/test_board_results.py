@@ -169,7 +169,7 @@ def test_a_killed_runner_leaves_no_temporary_file_behind_the_resume(tmp_path):
         "def die(*a):\n"
         "    os.kill(os.getpid(), signal.SIGKILL)\n"
         "r.os = types.SimpleNamespace(**{**vars(os), 'replace': die})\n"
-        "from eval import run\n"
+        "from eval.leaderboard import run\n"
         f"run.run({SMOKE!r}, 'random', {str(out)!r}, workers=1, progress=False)\n"
     )
     proc = subprocess.run([sys.executable, "-c", code], cwd=run.pathlib.Path(__file__).parents[2])
