@@ -36,7 +36,12 @@ Outputs (``--root``, default ``docs/benchmark``), rewritten after every cell and
   and task, with frames and wall time per cell (also written into ``README.md`` between
   ``TABLE_START`` and ``TABLE_END`` where it has them).
 
-``--held-out FIRST-LAST`` evaluates every finished cell's final actor, ``random`` and the
+A cell's policy is its final actor, or, for a task with ``select="best"``, the actor of its
+best evaluation on the scenario's public seeds (``train.benchmarl --keep-best``, kept in the
+cell's ``best/`` while it trains): the public seeds select, the held-out seeds below score, and
+the table's public-seeds column is then that best evaluation (optimistic by construction).
+
+``--held-out FIRST-LAST`` evaluates every finished cell's policy, ``random`` and the
 task's best analytic baseline on those seeds (``eval.leaderboard.run``; result files under
 ``ROOT/held_out/``, resumed, kept out of git) and adds each run's score, normalised by random
 (0) and that baseline (1) on the same seeds, to ``held_out.json``, ``results.json``
@@ -91,6 +96,17 @@ class TaskSpec:
     settings: dict = field(default_factory=dict)
     """train.benchmarl fields of this task over ``ALGORITHM_SETTINGS`` (a learning-rate
     schedule, for example)"""
+    select: str = "last"
+    """the cell's policy: ``last`` (the actor at the end of training) or ``best`` (the actor of
+    the evaluation with the best IQM on the scenario's public seeds, ``train.benchmarl
+    --keep-best``: the public seeds select, the held-out seeds score)"""
+
+    def __post_init__(self):
+        if self.select not in SELECTIONS:
+            raise ValueError(f"TaskSpec.select must be one of {SELECTIONS}, got {self.select!r}")
+
+
+SELECTIONS = ("last", "best")
 
 
 #: the benchmark's tasks, by scenario id. The learnable tier (suite ``learn``) fixes the decision
@@ -140,12 +156,20 @@ def cell_dir(root, task: str, algorithm: str, seed: int) -> pathlib.Path:
     return pathlib.Path(root) / "checkpoints" / task / algorithm / f"seed_{seed}"
 
 
+def cell_policy(seed_dir: pathlib.Path, task: TaskSpec) -> pathlib.Path:
+    """The policy directory of a finished cell: the cell itself (its final actor) or, for a task
+    that selects the best evaluation, its ``best/`` copy."""
+
+    return seed_dir / "best" if task.select == "best" else seed_dir
+
+
 def cell_args(task: TaskSpec, algorithm: str, seed: int, out, frames=None, overrides=None):
     """The ``train.benchmarl`` arguments of a cell (``overrides``: more of its fields)."""
 
     scenario = get_scenario(task.scenario)
     config = {**scenario.config, **task.train_config}
     settings = {**ALGORITHM_SETTINGS[algorithm], **task.settings, **(overrides or {})}
+    settings.setdefault("keep_best", task.select == "best")
     return benchmarl.Args(
         algorithm=algorithm,
         task=scenario.env,
@@ -189,9 +213,7 @@ def record_benchmark(out: pathlib.Path, task: TaskSpec, algorithm: str, seed: in
     its task's spec and the command that reproduces the cell (from scratch: no initial policy,
     no teacher; ``training.args`` holds every ``train.benchmarl`` flag)."""
 
-    path = out / "manifest.json"
-    manifest = json.loads(path.read_text())
-    manifest["training"]["benchmark"] = {
+    record = {
         "trainer": "train.benchmark",
         "command": f"python -m train.benchmark --algorithms {algorithm} --tasks {task.scenario} "
         f"--seeds {seed}",
@@ -200,7 +222,15 @@ def record_benchmark(out: pathlib.Path, task: TaskSpec, algorithm: str, seed: in
         "seed": int(seed),
         "from_scratch": True,
     }
-    write_atomic(path, manifest)
+    selection = out / "best" / "selection.json"
+    for path in (out / "manifest.json", out / "best" / "manifest.json"):
+        if not path.exists():
+            continue
+        manifest = json.loads(path.read_text())
+        manifest["training"]["benchmark"] = dict(record)
+        if path.parent.name == "best" and selection.exists():
+            manifest["training"]["benchmark"]["selected"] = json.loads(selection.read_text())
+        write_atomic(path, manifest)
 
 
 def run_cell(task: TaskSpec, algorithm: str, seed: int, root, frames=None, overrides=None,
@@ -292,8 +322,9 @@ def collect(root, tasks=None, algorithms=None) -> dict:
             }
         if not run:
             continue
-        last = run[f"step_{len(run) - 1}"]
-        run["absolute_metrics"] = {metric: last[metric], "normalised": last["normalised"]}
+        last = run[f"step_{selected_step(seed_dir, run)}"]
+        run["absolute_metrics"] = {metric: last[metric], "normalised": last["normalised"],
+                                   "step_count": last["step_count"]}  # fmt: skip
         cell = seed_dir / "cell.json"
         if cell.exists():
             run["cell"] = json.loads(cell.read_text())
@@ -301,6 +332,20 @@ def collect(root, tasks=None, algorithms=None) -> dict:
             seed_dir.name
         ] = run
     return results
+
+
+def selected_step(seed_dir: pathlib.Path, run: dict) -> int:
+    """The index of the cell's policy among a run's evaluations (``run``: ``step_I`` entries):
+    the last, or the one ``best/selection.json`` names for a task that selects the best."""
+
+    steps = [run[f"step_{i}"]["step_count"] for i in range(len(run))]
+    task = TASKS.get(seed_dir.parent.parent.name)
+    selection = seed_dir / "best" / "selection.json"
+    if task is not None and task.select == "best" and selection.exists():
+        frames = json.loads(selection.read_text())["frames"]
+        if frames in steps:
+            return steps.index(frames)
+    return len(steps) - 1
 
 
 def _n_agents(seed_dir: pathlib.Path) -> int:
@@ -380,7 +425,7 @@ def held_out(root, seeds: list[int], tasks=None, algorithms=None, workers=1) -> 
             out[task] = {"seeds": [int(s) for s in seeds], "random": lo, "best": hi,
                          "baseline": ref["best"]["policy"], "sign": sign}  # fmt: skip
         t = out[task]
-        value = iqm(task, f"policy:{seed_dir}")
+        value = iqm(task, f"policy:{cell_policy(seed_dir, TASKS[task])}")
         gap = t["sign"] * (t["best"] - t["random"])
         score = t["sign"] * (value - t["random"]) / gap if gap > 0 else None
         t.setdefault(algorithm, {})[seed_dir.name] = score
@@ -459,8 +504,11 @@ def table(results: dict, held: dict | None = None) -> str:
                     if len(counted) == len(runs)
                     else (f"{len(runs)} ({len(counted)} finished)")
                 )
+                label = algorithm
+                if task in TASKS and TASKS[task].select == "best":
+                    label += " (best evaluation)"
                 lines.append(
-                    f"| {task} | {algorithm} | {seeds} | "
+                    f"| {task} | {label} | {seeds} | "
                     f"{'/'.join(str(f) for f in frames)} | {wall} | {cell} | {ho_cell} |"
                 )
     return "\n".join(lines) + "\n"

@@ -35,6 +35,9 @@ Writes to ``--out`` (default ``runs/benchmarl``):
   The manifest records ``algo`` (``mappo``, ...), the env ``config`` overrides and ``training``
   (these flags and BenchMARL's algorithm, experiment and model settings);
 * ``checkpoints/frames_N/``: the actor at each evaluation, same format;
+* ``best/`` (``--keep-best``): a copy of the actor of the best evaluation so far (the IQM of its
+  per-episode primary metric, in the metric's direction), with ``best/selection.json`` (its
+  frames, IQM and the rule), kept while the run goes on;
 * ``training_curve.json``: the periodic evaluations (``train.common``);
 * ``args.json``: the flags of the run (``--resume`` reads them);
 * ``benchmarl/<experiment>/``: BenchMARL's experiment folder: CSV and TensorBoard logs, the
@@ -81,6 +84,7 @@ import dataclasses
 import json
 import pathlib
 import re
+import shutil
 import sys
 import time
 from dataclasses import dataclass, field
@@ -96,6 +100,8 @@ import csv
 import functools
 
 from eval.leaderboard.policies import read_manifest
+from eval.leaderboard.stats import interval_estimates
+from eval.metrics import higher_is_better, primary
 from eval.provenance import write_atomic
 from marl_sampling.integrations import TEAM_ENV_IDS
 from train import common
@@ -162,6 +168,9 @@ class Args:
     """episodes of BenchMARL's own evaluation (training config; its logs and marl-eval JSON)"""
     keep_checkpoints: int = 3
     """BenchMARL checkpoints kept"""
+    keep_best: bool = False
+    """keep a copy of the actor of the best evaluation so far in OUT/best/ (model selection on
+    the evaluation seeds: score it on other seeds)"""
     progress: bool = True
     """show BenchMARL's progress bar and print each evaluation"""
     torch_threads: int = 1
@@ -628,9 +637,37 @@ class RunnerEvaluation(Callback):
             step=exp.n_iters_performed,
         )  # fmt: skip
         self.say(f"frames {frames}: episode return {rew:.3f}; {self.evaluator.line(point)}")
+        if self.args.keep_best and keep_if_best(
+            self.out, path, self.evaluator.curve["values"][-1], frames, self.args.task
+        ):
+            self.say(f"frames {frames}: the best evaluation so far, kept in {self.out / 'best'}")
 
     def __getstate__(self):  # BenchMARL pickles the callbacks into config.pkl: nothing of ours
         return {}
+
+
+def keep_if_best(out: pathlib.Path, export: pathlib.Path, values, frames: int, env_id: str) -> bool:
+    """Copy the actor ``export`` to ``out/best/`` if the IQM of its evaluation's per-episode
+    primary metric ``values`` beats the one kept there (in the metric's direction; a tie keeps
+    the earlier actor); ``best/selection.json`` records the frames and the IQM. True if kept."""
+
+    metric = primary(env_id)
+    sign = 1.0 if higher_is_better(env_id, metric) else -1.0
+    iqm = float(interval_estimates(values)["iqm"])
+    best, selection = out / "best", out / "best" / "selection.json"
+    if selection.exists() and sign * json.loads(selection.read_text())["iqm"] >= sign * iqm:
+        return False
+    staging = out / "best.partial"
+    shutil.rmtree(staging, ignore_errors=True)
+    shutil.copytree(export, staging)
+    write_atomic(staging / "selection.json", {
+        "rule": f"the best IQM of {metric} over the evaluations "
+                f"({'higher' if sign > 0 else 'lower'} is better)",
+        "frames": int(frames), "iqm": iqm, "episodes": len(values),
+    })  # fmt: skip
+    shutil.rmtree(best, ignore_errors=True)
+    staging.rename(best)
+    return True
 
 
 def timers(folder: pathlib.Path) -> dict:

@@ -10,6 +10,7 @@ import pytest
 from eval.leaderboard.reference import reference_path
 from eval.leaderboard.stats import interval_estimates
 from train import benchmark
+from train.benchmarl import keep_if_best
 
 TASK = "gp-smoke"
 FLAGS = ["--tasks", TASK, "--algorithms", "mappo", "--seeds", "0",
@@ -94,3 +95,57 @@ def test_the_interval_over_seeds_is_the_leaderboards_and_bad_names_exit_2(tmp_pa
     assert benchmark.main(["--tasks", "nope", "--root", str(tmp_path)]) == 2
     assert "unknown tasks ['nope']" in capsys.readouterr().err
     assert benchmark.main(["--set", "nope=1", "--root", str(tmp_path), "--report-only"]) == 2
+
+
+def test_a_task_that_selects_the_best_evaluation_keeps_and_scores_that_actor(
+    tmp_path, monkeypatch
+):
+    spec = benchmark.TaskSpec(TASK, frames=96, eval_every=24, select="best")
+    monkeypatch.setitem(benchmark.TASKS, TASK, spec)
+    root = tmp_path / "bench"
+    assert benchmark.main([*FLAGS, "--root", str(root), "--held-out", "500-501"]) == 0
+    cell = benchmark.cell_dir(root, TASK, "mappo", 0)
+    curve = json.loads((cell / "training_curve.json").read_text())
+    iqms = [interval_estimates(v)["iqm"] for v in curve["values"]]
+    frames = [t // benchmark._n_agents(cell) for t in curve["timesteps"]]  # agent-steps / N
+    selection = json.loads((cell / "best" / "selection.json").read_text())
+    assert selection["frames"] == frames[int(np.argmin(iqms))]  # mapping error: lower is better
+    assert selection["iqm"] == pytest.approx(min(iqms), rel=1e-12)
+    manifest = json.loads((cell / "best" / "manifest.json").read_text())
+    assert manifest["trained_frames"] == selection["frames"]
+    assert manifest["training"]["benchmark"]["selected"]["frames"] == selection["frames"]
+    run = json.loads((root / "results.json").read_text())["gp_coverage_v1"][TASK]["mappo"]
+    assert run["seed_0"]["absolute_metrics"]["step_count"] == selection["frames"]
+    (mine,) = [p for p in (root / "held_out").glob("*.json") if "policy_" in p.name]
+    assert "best" in json.loads(mine.read_text())["policy"]
+    assert "mappo (best evaluation)" in (root / "table.md").read_text()
+
+
+def test_keep_if_best_keeps_the_better_actor_in_the_metrics_direction(tmp_path):
+    exports = []
+    for i in range(3):
+        export = tmp_path / f"frames_{i}"
+        export.mkdir()
+        (export / "weights.safetensors").write_text(str(i))
+        exports.append(export)
+    out = tmp_path / "run"
+    out.mkdir()
+    # gp_coverage_v1's mapping error: lower is better; a tie keeps the earlier actor
+    assert keep_if_best(out, exports[0], [0.3, 0.3, 0.3, 0.3], 10, "gp_coverage_v1")
+    assert keep_if_best(out, exports[1], [0.2, 0.2, 0.2, 0.2], 20, "gp_coverage_v1")
+    assert not keep_if_best(out, exports[2], [0.2, 0.2, 0.2, 0.2], 30, "gp_coverage_v1")
+    assert (out / "best" / "weights.safetensors").read_text() == "1"
+    assert json.loads((out / "best" / "selection.json").read_text())["frames"] == 20
+    # target detection's captures: higher is better
+    out2 = tmp_path / "run2"
+    out2.mkdir()
+    assert keep_if_best(out2, exports[0], [1.0, 1.0], 10, "target_detection_v0")
+    assert not keep_if_best(out2, exports[1], [0.5, 0.5], 20, "target_detection_v0")
+    assert keep_if_best(out2, exports[2], [2.0, 2.0], 30, "target_detection_v0")
+    assert (out2 / "best" / "weights.safetensors").read_text() == "2"
+    assert not (out2 / "best.partial").exists()
+
+
+def test_a_task_spec_refuses_an_unknown_selection():
+    with pytest.raises(ValueError, match="select"):
+        benchmark.TaskSpec("td-learn", frames=10, eval_every=5, select="median")
