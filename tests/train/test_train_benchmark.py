@@ -97,9 +97,7 @@ def test_the_interval_over_seeds_is_the_leaderboards_and_bad_names_exit_2(tmp_pa
     assert benchmark.main(["--set", "nope=1", "--root", str(tmp_path), "--report-only"]) == 2
 
 
-def test_a_task_that_selects_the_best_evaluation_keeps_and_scores_that_actor(
-    tmp_path, monkeypatch
-):
+def test_a_task_that_selects_the_best_evaluation_keeps_and_scores_that_actor(tmp_path, monkeypatch):
     spec = benchmark.TaskSpec(TASK, frames=96, eval_every=24, select="best")
     monkeypatch.setitem(benchmark.TASKS, TASK, spec)
     root = tmp_path / "bench"
