@@ -60,6 +60,7 @@ import marl_sampling  # noqa: F401  (first: the numerics mode, before numpy load
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import pathlib
 import shutil
@@ -69,6 +70,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from eval.leaderboard.policies import read_manifest
 from eval.leaderboard.reference import load_references, normalised_score
 from eval.leaderboard.results import runs_file_name
 from eval.leaderboard.run import run as run_scenario
@@ -401,8 +403,11 @@ def held_out(root, seeds: list[int], tasks=None, algorithms=None, workers=1) -> 
     seeds_file.write_text(json.dumps([int(s) for s in seeds]))
     references = load_references()
 
-    def iqm(task, spec):
+    def iqm(task, spec, weights=None):
         path = folder / runs_file_name(task, spec, seeds)
+        if weights is not None:  # a cell carried on writes a new actor at the same path
+            digest = hashlib.sha256(weights.read_bytes()).hexdigest()[:12]
+            path = path.with_name(f"{path.stem}__{digest}{path.suffix}")
         res = run_scenario(
             task, spec, path, seeds_file=str(seeds_file), workers=workers, progress=False
         )
@@ -425,7 +430,8 @@ def held_out(root, seeds: list[int], tasks=None, algorithms=None, workers=1) -> 
             out[task] = {"seeds": [int(s) for s in seeds], "random": lo, "best": hi,
                          "baseline": ref["best"]["policy"], "sign": sign}  # fmt: skip
         t = out[task]
-        value = iqm(task, f"policy:{cell_policy(seed_dir, TASKS[task])}")
+        policy = cell_policy(seed_dir, TASKS[task])
+        value = iqm(task, f"policy:{policy}", policy / read_manifest(policy).weights)
         gap = t["sign"] * (t["best"] - t["random"])
         score = t["sign"] * (value - t["random"]) / gap if gap > 0 else None
         t.setdefault(algorithm, {})[seed_dir.name] = score

@@ -86,6 +86,16 @@ def test_a_tiny_benchmark_writes_marl_eval_results_and_resumes_its_cell(tmp_path
     run = json.loads((root / "results.json").read_text())["gp_coverage_v1"][TASK]["mappo"]
     assert run["seed_0"]["absolute_metrics"]["held_out_normalised"] == held["mappo"]["seed_0"]
     assert "(1 runs)" in (root / "table.md").read_text()
+    # carried on, the cell has a new actor at the same path: scored anew, not the stored episodes
+    assert benchmark.main([*FLAGS, "--root", str(root), "--frames", "120", "--held-out",
+                           "500-501"]) == 0  # fmt: skip
+    mine = [p for p in (root / "held_out").glob("*.json") if "policy_" in p.name]
+    assert len(mine) == 2
+    newest = max(mine, key=lambda p: p.stat().st_mtime)
+    res = json.loads(newest.read_text())
+    value = interval_estimates([e["metrics"]["mean_mapping_error"] for e in res["episodes"]])
+    held = json.loads((root / "held_out.json").read_text())[TASK]
+    assert held["mappo"]["seed_0"] == pytest.approx((lo - value["iqm"]) / (lo - hi), rel=1e-12)
 
 
 def test_the_interval_over_seeds_is_the_leaderboards_and_bad_names_exit_2(tmp_path, capsys):
