@@ -6,10 +6,11 @@ worker process, one per runner process and (spec, scenario, limits), reused from
 episode (each ``reset`` rebuilds the policy inside the worker, so an episode sees the same fresh
 policy as an unsandboxed one) and retired after ``EPISODES_PER_WORKER`` episodes, a failure, or
 the run's end. The worker's start is paid once per worker and kept short: a policy directory's
-policy is built on its env's spaces alone (sent by the runner, ``_SpacesEnv``), so the worker
-loads no env kernel (a baseline or ``module:callable`` policy gets the env itself, built in the
-worker); the runner does not wait for the worker's first answer until
-the episode's first ``reset``, so the worker starts while the runner resets its env.
+worker runs ``eval.leaderboard.sandbox_worker.serve``, which builds the policy on its env's
+spaces alone (sent by the runner) and imports neither ``marl_sampling`` nor numba nor
+``baselines`` (a baseline or ``module:callable`` policy gets the env itself, built in the worker:
+``serve_with_env``); the runner does not wait for the worker's first answer until the episode's
+first ``reset``, so the worker starts while the runner resets its env.
 
 The worker is the interpreter in isolated mode (``python -I``: neither the working directory
 nor ``PYTHON*`` variables reach its import path, so a ``json.py`` or an ``eval/`` beside the
@@ -49,7 +50,7 @@ Runner and worker speak one JSON object per line (strict JSON, no pickling in ei
 unpickling what a worker sends would let it run code in the runner); the worker's own stdout is
 sent to its stderr (discarded) so that prints cannot break the protocol; an answer longer than
 ``MAX_MESSAGE_BYTES`` is refused. Observations travel as their bytes (base64 with dtype and
-shape, ``_encode_array``), exact, so a sandboxed episode equals the same policy's episode in the
+shape, ``sandbox_worker.encode_array``), exact, so a sandboxed episode equals the same policy's episode in the
 runner's process, bit for bit; actions come back as JSON numbers. The runner checks every
 action (the agents asked for, the action space's shape, finite values) before the env sees it.
 
@@ -61,7 +62,6 @@ A crash, a limit, a timeout or a bad action raises ``SandboxError``: its ``categ
 from __future__ import annotations
 
 import atexit
-import base64
 import ctypes
 import functools
 import json
@@ -86,6 +86,7 @@ from gymnasium.spaces import Box
 
 import marl_sampling
 from eval.leaderboard.policies import env_id_of, make_policy, policy_dir_of
+from eval.leaderboard.sandbox_worker import encode_array, serve
 
 MAX_MESSAGE_BYTES = 16 << 20
 ROOT = pathlib.Path(__file__).resolve().parents[2]  # the folder holding the eval package
@@ -104,10 +105,12 @@ NOT_A_BOUNDARY = (
     "and use the network); install Debian's bubblewrap, or pass --require-isolation to refuse "
     "to run without it"
 )
+# the worker's program: a policy directory's (light: no env, numba or baselines) or the env's
 _BOOT = (
-    "import sys; sys.path.insert(0, sys.argv[1]); sys.path += sys.argv[2:]; "
-    "from eval.leaderboard.sandbox import _worker; _worker()"
+    "import sys; sys.path.insert(0, sys.argv[1]); sys.path += sys.argv[2:]; from eval.leaderboard."
 )
+BOOT_SPACES = _BOOT + "sandbox_worker import serve; serve()"
+BOOT_ENV = _BOOT + "sandbox import serve_with_env; serve_with_env()"
 
 
 @dataclass(frozen=True)
@@ -198,34 +201,22 @@ def isolation_mode(limits: Limits) -> str:
     return "process"
 
 
-def _encode_array(value) -> list:
-    """``[dtype, shape, base64 of the bytes]`` of an array: exact, and some 20x faster to
-    write and read than a list of JSON numbers (``_decode_array`` is its inverse)."""
-    a = np.ascontiguousarray(value)
-    return [a.dtype.str, list(a.shape), base64.b64encode(a.tobytes()).decode("ascii")]
-
-
-def _decode_array(encoded) -> np.ndarray:
-    dtype, shape, data = encoded
-    return np.frombuffer(base64.b64decode(data), dtype=np.dtype(dtype)).reshape(shape)
-
-
 def _encode_obs(obs):
     if isinstance(obs, dict):
-        return {k: _encode_array(v) for k, v in obs.items()}
-    return _encode_array(obs)
+        return {k: encode_array(v) for k, v in obs.items()}
+    return encode_array(obs)
 
 
 def _describe_box(space) -> dict | None:
     """A ``gymnasium.spaces.Box`` as JSON (``_box`` rebuilds it), else None."""
     if type(space) is not Box:
         return None
-    return {"low": _encode_array(space.low), "high": _encode_array(space.high)}
+    return {"low": encode_array(space.low), "high": encode_array(space.high)}
 
 
 def _describe_spaces(env, env_id: str) -> dict | None:
     """The agents and Box spaces of ``env`` as JSON, for the worker's stand-in env
-    (``_SpacesEnv``); None where a space is not a Box."""
+    (``sandbox_worker._SpacesEnv``); None where a space is not a Box."""
     if hasattr(env, "possible_agents"):
         agents = list(env.possible_agents)
         obs = [_describe_box(env.observation_space(a)) for a in agents]
@@ -361,12 +352,13 @@ class SandboxedPolicy:
         if numba_cache:
             child_env["NUMBA_CACHE_DIR"] = numba_cache
         self.mode = mode
+        boot = BOOT_ENV if directory is None else BOOT_SPACES
         # every process of this worker inherits the mark; close() kills those that left its
         # process group (a new session) in the process sandbox
         self.mark = f"{MARK_VARIABLE}={uuid.uuid4().hex}"
         child_env[MARK_VARIABLE] = self.mark.partition("=")[2]
         self.proc = subprocess.Popen(
-            [*prefix, sys.executable, "-I", "-c", _BOOT, str(ROOT), *extra],
+            [*prefix, sys.executable, "-I", "-c", boot, str(ROOT), *extra],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
@@ -657,99 +649,7 @@ def _as_action(value, space, what):
     return a.astype(space.dtype)
 
 
-class _SpacesEnv:
-    """What a policy directory's policy reads of its env
-    (``eval.leaderboard.policies.load_policy_dir``): ``metadata["name"]``, the agents
-    (``possible_agents`` of a ParallelEnv) and their Box spaces, rebuilt from ``_describe_spaces``.
-    The worker builds such a policy on this rather than on the env itself, whose import and numba
-    kernels take seconds to load."""
-
-    def __init__(self, description: dict):
-        def box(d):
-            low, high = _decode_array(d["low"]), _decode_array(d["high"])
-            return Box(low, high, dtype=low.dtype)
-
-        self.metadata = {"name": description["name"]}
-        obs, act = [box(d) for d in description["obs"]], [box(d) for d in description["act"]]
-        agents = description["agents"]
-        if agents is None:  # a Gymnasium env: spaces as attributes
-            self.observation_space, self.action_space = obs[0], act[0]
-        else:
-            self.possible_agents = list(agents)
-            self._spaces = {a: (o, s) for a, o, s in zip(agents, obs, act)}
-
-    def observation_space(self, agent):
-        return self._spaces[agent][0]
-
-    def action_space(self, agent):
-        return self._spaces[agent][1]
-
-    def close(self):
-        pass
-
-
-def _worker() -> None:
-    """The worker: build the policy, then answer reset / act requests until stdin closes (each
-    reset after the first builds the policy afresh)."""
-    out = os.fdopen(os.dup(1), "w")
-    os.dup2(2, 1)  # the policy's prints go to stderr, not into the protocol
-    sys.stdout = sys.stderr
-
-    def send(message):
-        out.write(json.dumps(message) + "\n")
-        out.flush()
-
-    try:
-        hello = json.loads(sys.stdin.readline())
-        if hello.get("spaces") is not None:  # a policy directory: its env's spaces suffice
-            env = _SpacesEnv(hello["spaces"])
-        else:
-            env = marl_sampling.make(hello["env"], **hello["config"])
-
-        def build():
-            return make_policy(hello["spec"], env, allow_code=hello["allow_code"])
-
-        policy, fresh = build(), True
-        multi = hasattr(env, "possible_agents")
-        spaces = (
-            {a: env.observation_space(a) for a in env.possible_agents}
-            if multi
-            else env.observation_space
-        )
-        send({"ok": True, "privileged": bool(getattr(policy, "privileged", False))})
-        lanes = [policy]  # the policy of each lane (one episode each) of the last reset
-        for line in sys.stdin:
-            msg = json.loads(line)
-            if msg["op"] == "reset":
-                lanes = []
-                for seed in msg["seeds"]:
-                    if not fresh:
-                        policy = build()
-                    fresh = False
-                    policy.reset(seed)
-                    lanes.append(policy)
-                send({"ok": True})
-                continue
-            actions = []
-            for lane, encoded in msg["obs"]:
-                if multi:
-                    obs = {a: _decode_array(v).astype(spaces[a].dtype, copy=False)
-                           for a, v in encoded.items()}  # fmt: skip
-                    act = lanes[lane].act(obs)
-                    actions.append({a: np.asarray(v).tolist() for a, v in act.items()})
-                else:
-                    obs = _decode_array(encoded).astype(spaces.dtype, copy=False)
-                    actions.append(np.asarray(lanes[lane].act(obs)).tolist())
-            send({"ok": True, "actions": actions})
-    except BaseException as err:  # noqa: BLE001 - every failure goes back as a reason
-        send(
-            {
-                "ok": False,
-                "type": type(err).__name__,
-                "error": f"{type(err).__name__}: {err}"[:2000],
-            }
-        )
-
-
-if __name__ == "__main__":
-    _worker()
+def serve_with_env() -> None:
+    """The worker of a baseline or ``module:callable`` policy: ``sandbox_worker.serve`` with the
+    env built in the worker (``marl_sampling.make``) and ``make_policy``."""
+    serve(marl_sampling.make, make_policy)

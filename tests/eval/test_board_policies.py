@@ -23,12 +23,13 @@ from eval.leaderboard.policies import (
 )
 from eval.leaderboard.sandbox import (
     Limits,
+    SandboxedPolicy,
     SandboxError,
     _child_environment,
     _describe_spaces,
-    _SpacesEnv,
     bwrap,
 )
+from eval.leaderboard.sandbox_worker import _SpacesEnv
 from tests.eval.test_eval import write_mlp_dir
 
 SMOKE = "td-smoke"
@@ -386,6 +387,29 @@ def test_the_workers_stand_in_env_has_the_envs_spaces_and_the_same_policy(env):
     there.reset(3)
     got, want = there.act(obs), here.act(obs)
     assert all(np.array_equal(got[a], want[a]) for a in env.possible_agents)
+
+
+def _mapped_files(pid: int) -> set[str]:
+    with open(f"/proc/{pid}/maps") as f:
+        return {line.split()[-1] for line in f if len(line.split()) > 5}
+
+
+@pytest.mark.parametrize("spec", [SHIPPED, "lawnmower"])
+def test_a_policy_directorys_worker_loads_no_env_numba_or_baselines(spec, env):
+    """A policy directory's worker (``sandbox_worker.serve``) maps none of numba's, llvmlite's or
+    scipy's libraries (the envs and the baselines import them), so its start stays short; a
+    baseline's worker builds the env and loads them (the check can see them)."""
+    config = {"n_vehicles": 4, "horizon": 300}
+    worker = SandboxedPolicy(
+        spec, "target_detection_v0", config, Limits(isolation="process"), env=env
+    )
+    try:
+        worker.reset(0)
+        heavy = {p for p in _mapped_files(worker._python_pid())
+                 if any(f"/{lib}/" in p for lib in ("numba", "llvmlite", "scipy"))}  # fmt: skip
+    finally:
+        worker.close()
+    assert (heavy == set()) == (spec == SHIPPED), sorted(heavy)[:3]
 
 
 def test_the_worker_keeps_numbas_thread_count_so_its_cache_hits():
