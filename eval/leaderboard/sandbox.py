@@ -50,9 +50,10 @@ Runner and worker speak one JSON object per line (strict JSON, no pickling in ei
 unpickling what a worker sends would let it run code in the runner); the worker's own stdout is
 sent to its stderr (discarded) so that prints cannot break the protocol; an answer longer than
 ``MAX_MESSAGE_BYTES`` is refused. Observations travel as their bytes (base64 with dtype and
-shape, ``sandbox_worker.encode_array``), exact, so a sandboxed episode equals the same policy's episode in the
-runner's process, bit for bit; actions come back as JSON numbers. The runner checks every
-action (the agents asked for, the action space's shape, finite values) before the env sees it.
+shape, ``sandbox_worker.encode_array``), exact, so a sandboxed episode equals the same policy's
+episode in the runner's process, bit for bit; actions come back as JSON numbers. The runner
+checks every action (the agents asked for, the action space's shape, finite values) before the
+env sees it.
 
 A crash, a limit, a timeout or a bad action raises ``SandboxError``: its ``category`` (one of
 ``CATEGORIES``, the only words of a failure the runner stores and a board publishes) and its

@@ -3,9 +3,10 @@
 
 ``serve()`` is what a policy directory's worker runs: it builds the policy on a stand-in env that
 holds only the agents and the Box spaces the runner sends (``_SpacesEnv``), through
-``eval.leaderboard.policy_dir``. This module and what it imports (numpy, gymnasium's spaces,
-pydantic, safetensors) load in a fraction of a second; neither ``marl_sampling`` (its envs,
-numba) nor ``baselines`` is imported, so the worker's start, paid once per worker, stays short.
+``eval.leaderboard.policy_dir``. This module and what it imports (numpy, pydantic,
+safetensors) load in a fraction of a second; neither ``marl_sampling`` (its envs, numba) nor
+``baselines`` nor gymnasium is imported, so the worker's start, paid once per worker, stays
+short.
 A baseline or ``module:callable`` policy needs the env itself: its worker runs
 ``eval.leaderboard.sandbox.serve_with_env``, which calls ``serve`` with ``marl_sampling.make``
 and ``eval.leaderboard.policies.make_policy``.
@@ -23,7 +24,6 @@ import os
 import sys
 
 import numpy as np
-from gymnasium.spaces import Box
 
 from eval.leaderboard.policy_dir import policy_dir_of, policy_from_dir
 
@@ -40,17 +40,25 @@ def decode_array(encoded) -> np.ndarray:
     return np.frombuffer(base64.b64decode(data), dtype=np.dtype(dtype)).reshape(shape)
 
 
+class _BoxSpace:
+    """What a policy directory's policy and the worker read of a ``gymnasium.spaces.Box``:
+    ``low``, ``high``, ``shape`` and ``dtype`` (gymnasium's import would be about a quarter of
+    the worker's start)."""
+
+    def __init__(self, low: np.ndarray, high: np.ndarray):
+        self.low, self.high, self.shape, self.dtype = low, high, low.shape, low.dtype
+
+
 class _SpacesEnv:
     """What a policy directory's policy reads of its env
     (``eval.leaderboard.policy_dir.policy_from_dir``): ``metadata["name"]``, the agents
-    (``possible_agents`` of a ParallelEnv) and their Box spaces, rebuilt from the runner's
+    (``possible_agents`` of a ParallelEnv) and their Box spaces (``_BoxSpace``), from the runner's
     ``eval.leaderboard.sandbox._describe_spaces``. The worker builds such a policy on this rather
     than on the env itself, whose import and numba kernels take seconds to load."""
 
     def __init__(self, description: dict):
         def box(d):
-            low, high = decode_array(d["low"]), decode_array(d["high"])
-            return Box(low, high, dtype=low.dtype)
+            return _BoxSpace(decode_array(d["low"]), decode_array(d["high"]))
 
         self.metadata = {"name": description["name"]}
         obs, act = [box(d) for d in description["obs"]], [box(d) for d in description["act"]]

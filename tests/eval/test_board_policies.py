@@ -379,8 +379,11 @@ def test_the_workers_stand_in_env_has_the_envs_spaces_and_the_same_policy(env):
     stand_in = _SpacesEnv(_describe_spaces(env, "target_detection_v0"))
     assert stand_in.possible_agents == env.possible_agents
     for a in env.possible_agents:
-        assert stand_in.observation_space(a) == env.observation_space(a)
-        assert stand_in.action_space(a) == env.action_space(a)
+        pairs = [(stand_in.observation_space(a), env.observation_space(a)),
+                 (stand_in.action_space(a), env.action_space(a))]  # fmt: skip
+        for got, want in pairs:
+            assert (got.shape, got.dtype) == (want.shape, want.dtype)
+            assert np.array_equal(got.low, want.low) and np.array_equal(got.high, want.high)
     obs, _ = env.reset(seed=3)
     here, there = load_policy_dir(spec, env), load_policy_dir(spec, stand_in)
     here.reset(3)
