@@ -27,6 +27,7 @@ closer than ``safety_distance``.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -51,12 +52,14 @@ from marl_sampling.dynamics.quadrotor import (
     P_MASS,
     P_VH,
     POINTS_PER_VEHICLE,
+    UPSET_NONE,
     QuadrotorParams,
     hub_position,
     rk4_into,
     rk4_workspace,
     rotation_matrix,
     sample_points,
+    upset,
     vehicle_owners,
 )
 from marl_sampling.wind.base import KIND_ROTOR_DOWNWASH, KernelSpec, spec_of
@@ -188,29 +191,29 @@ def _fill_downwash(state, forces, crashed, params, block):
             block[j + 7] = i
 
 
+#: B quadrotor fleets' arrays, fleet b in row b, as the fleet kernels read and write them (the
+#: caller passes a plain tuple in this order; the kernels name them): states (B, N, 12), the
+#: controller's integrators (B, N, 3) and last forces (B, N, 4), crashed (B, N), the targets
+#: (B, N, 7) of ``fl_control``, each fleet's wind parameters (B, P) and gust memo (B, C, 4), its
+#: clock t0 (B,) s, and the wind at its centres of mass (B, N, 3) out
+FleetArrays = namedtuple(
+    "FleetArrays", "state integ f_prev crashed targets wparams memo t0 wind_cm"
+)
+#: what the fleets share: the wind estimate (EST_*), the wind layout (codes, offsets, the start
+#: of the downwash block or -1), the inner step dt (s) and their number, the ``as_array()`` of
+#: ``QuadrotorParams`` and ``FLGains``, and the ground altitude (m)
+FleetSetup = namedtuple(
+    "FleetSetup", "est_mode codes offsets dw_start dt n_sub params gains ground"
+)
+
+
 @njit(cache=True)
-def _fleet_substeps(
-    state,
-    integ,
-    f_prev,
-    crashed,
-    targets,
-    est_mode,
-    codes,
-    offsets,
-    wparams,
-    memo,
-    dw_start,
-    t0,
-    dt,
-    n_sub,
-    params,
-    gains,
-    ground,
-    wind_cm,
-):
-    """Advance the quadrotor fleet by ``n_sub`` inner steps of ``dt`` (all arrays in place;
-    memo the wind's gust memo, ``rk4_into``)."""
+def _fleet_substeps(f, s, b):
+    """Advance fleet b of ``FleetArrays`` f by ``s.n_sub`` inner steps of ``s.dt`` (``FleetSetup``
+    s; its arrays in place): the controller, the wake of the others, the RK4 step
+    (``rk4_into``) and the crash rule, then the wind at the centres of mass."""
+    state, integ, f_prev, crashed = f.state[b], f.integ[b], f.f_prev[b], f.crashed[b]
+    codes, offsets, wparams, memo, params = s.codes, s.offsets, f.wparams[b], f.memo[b], s.params
     n = state.shape[0]
     owners = vehicle_owners(n)
     cm_owners = np.arange(n)
@@ -222,47 +225,27 @@ def _fleet_substeps(
     ws = rk4_workspace(n)
     gusts = no_gust_table()
     ctrl = fl_workspace()
-    aero = est_mode != EST_NOMINAL
-    t = t0
-    for _ in range(n_sub):
-        if dw_start >= 0:
-            _fill_downwash(state, f_prev, crashed, params, wparams[dw_start:])
-        if est_mode == EST_ORACLE:  # the true wind at the hubs and centres of mass
+    aero = s.est_mode != EST_NOMINAL
+    t = f.t0[b]
+    for _ in range(s.n_sub):
+        if s.dw_start >= 0:
+            _fill_downwash(state, f_prev, crashed, params, wparams[s.dw_start :])
+        if s.est_mode == EST_ORACLE:  # the true wind at the hubs and centres of mass
             sample_points(state, params, points)
             wind_batch_memo(codes, offsets, wparams, points, owners, t, est, memo, gusts)
         est3 = est.reshape((n, POINTS_PER_VEHICLE, 3))
-        fl_control(
-            state,
-            targets,
-            MODE_VELOCITY,
-            est3,
-            aero,
-            gains,
-            dt,
-            params,
-            integ,
-            f_prev,
-            forces,
-            ctrl,
-        )
+        fl_control(state, f.targets[b], MODE_VELOCITY, est3, aero, s.gains, s.dt, params, integ,
+                   f_prev, forces, ctrl)  # fmt: skip
         for i in range(n):
             if crashed[i]:
                 for k in range(4):
                     forces[i, k] = 0.0
-        rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, memo, gusts,
+        rk4_into(state, forces, codes, offsets, wparams, owners, t, s.dt, params, ws, memo, gusts,
                  new)  # fmt: skip
         for i in range(n):
             if crashed[i]:
                 continue
-            ok = True
-            for a in range(12):
-                if not math.isfinite(new[i, a]):
-                    ok = False
-            if ok and (abs(new[i, 6]) >= 0.5 * math.pi or abs(new[i, 7]) >= 0.5 * math.pi):
-                ok = False
-            if ok and new[i, 2] < ground:
-                ok = False
-            if ok:
+            if upset(new[i]) == UPSET_NONE and not new[i, 2] < s.ground:
                 for a in range(12):
                     state[i, a] = new[i, a]
             else:
@@ -273,105 +256,31 @@ def _fleet_substeps(
                     state[i, a] = 0.0
                 for k in range(4):
                     f_prev[i, k] = 0.0
-        t += dt
+        t += s.dt
     for i in range(n):
         cm[i, 0] = state[i, 0]
         cm[i, 1] = state[i, 1]
         cm[i, 2] = state[i, 2]
-    wind_batch_memo(codes, offsets, wparams, cm, cm_owners, t, wind_cm, memo, gusts)
+    wind_batch_memo(codes, offsets, wparams, cm, cm_owners, t, f.wind_cm[b], memo, gusts)
 
 
 @njit(cache=True)
-def fleets_substeps(
-    states,
-    integ,
-    f_prev,
-    crashed,
-    targets,
-    est_mode,
-    codes,
-    offsets,
-    wparams,
-    memos,
-    dw_start,
-    t0,
-    dt,
-    n_sub,
-    params,
-    gains,
-    ground,
-    wind_cm,
-):
-    """``_fleet_substeps`` for B fleets of one wind layout in one call (a batched env's copies):
-    the arrays stacked (B, ...), fleet b with its own wind parameters ``wparams[b]``, gust memo
-    ``memos[b]`` and time ``t0[b]``; the same arithmetic as B ``Fleet.advance`` calls."""
-    for b in range(states.shape[0]):
-        _fleet_substeps(
-            states[b],
-            integ[b],
-            f_prev[b],
-            crashed[b],
-            targets[b],
-            est_mode,
-            codes,
-            offsets,
-            wparams[b],
-            memos[b],
-            dw_start,
-            t0[b],
-            dt,
-            n_sub,
-            params,
-            gains,
-            ground,
-            wind_cm[b],
-        )
+def fleets_substeps(fleets, setup):
+    """``_fleet_substeps`` for each of B fleets of one wind layout in one call (a batched env's
+    copies; ``Fleet.advance`` is B = 1): fleets and setup the tuples of ``FleetArrays`` and
+    ``FleetSetup``, fleet b with its own wind parameters, gust memo and clock."""
+    f, s = FleetArrays(*fleets), FleetSetup(*setup)
+    for b in range(f.state.shape[0]):
+        _fleet_substeps(f, s, b)
 
 
 @njit(cache=True, parallel=True)
-def fleets_substeps_threads(
-    states,
-    integ,
-    f_prev,
-    crashed,
-    targets,
-    est_mode,
-    codes,
-    offsets,
-    wparams,
-    memos,
-    dw_start,
-    t0,
-    dt,
-    n_sub,
-    params,
-    gains,
-    ground,
-    wind_cm,
-):
+def fleets_substeps_threads(fleets, setup):
     """``fleets_substeps`` with the fleets spread over numba's threads (each fleet's arithmetic
     is the serial kernel's, so the states are the same bit for bit at any thread count)."""
-    for b in prange(states.shape[0]):
-        _fleet_substeps(
-            states[b],
-            integ[b],
-            f_prev[b],
-            crashed[b],
-            targets[b],
-            est_mode,
-            codes,
-            offsets,
-            wparams[b],
-            memos[b],
-            dw_start,
-            t0[b],
-            dt,
-            n_sub,
-            params,
-            gains,
-            ground,
-            wind_cm[b],
-        )
+    f, s = FleetArrays(*fleets), FleetSetup(*setup)
+    for b in prange(f.state.shape[0]):
+        _fleet_substeps(f, s, b)
 
 
 @njit(cache=True)
@@ -597,29 +506,14 @@ class Fleet:
         if not np.all(np.isfinite(targets[:, 2])):
             raise ValueError(f"altitude must be finite, got {altitude!r}")
         targets[:, 3] = self._yaw_ref  # hold the heading of reset()
-        wind_cm = np.empty((self.n, 3))
-        _fleet_substeps(
-            self.state,
-            self._integ,
-            self._f_prev,
-            self.crashed,
-            targets,
-            self._est_mode,
-            self._spec.codes,
-            self._spec.offsets,
-            self._wparams,
-            self._memo,
-            self._dw_start,
-            self.time,
-            h,
-            n_sub,
-            self._p,
-            self._g,
-            c.ground_altitude,
-            wind_cm,
-        )
+        wind_cm = np.empty((1, self.n, 3))
+        fleet = (self.state, self._integ, self._f_prev, self.crashed, targets, self._wparams,
+                 self._memo)  # fmt: skip
+        setup = (self._est_mode, self._spec.codes, self._spec.offsets, self._dw_start, h, n_sub,
+                 self._p, self._g, c.ground_altitude)  # fmt: skip
+        fleets_substeps(tuple(a[None] for a in fleet) + (np.array([self.time]), wind_cm), setup)
         self.time += dt
-        self.wind = wind_cm
+        self.wind = wind_cm[0]
 
 
 class CopyFleet(Fleet):
@@ -721,11 +615,11 @@ class FleetStack:
         wind_cm = np.empty(self.vehicles.shape[:2] + (3,))
         times = self.times()
         substeps = fleets_substeps_threads if self.threaded else fleets_substeps
-        substeps(
-            self.vehicles, self._integ, self._f_prev, self.crashed, targets, self._est_mode,
-            self.codes, self.offsets, self.wparams, self._memo, self.dw_start,
-            times, dt / n_sub, n_sub, self.params, self._gains, c.ground_altitude, wind_cm,
-        )  # fmt: skip
+        fleets = (self.vehicles, self._integ, self._f_prev, self.crashed, targets, self.wparams,
+                  self._memo, times, wind_cm)  # fmt: skip
+        setup = (self._est_mode, self.codes, self.offsets, self.dw_start, dt / n_sub, n_sub,
+                 self.params, self._gains, c.ground_altitude)  # fmt: skip
+        substeps(fleets, setup)
         times = times + dt  # each fleet's clock, as Fleet.advance moves it
         for b, fleet in enumerate(self.fleets):
             fleet.time = float(times[b])

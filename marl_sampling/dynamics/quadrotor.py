@@ -485,6 +485,23 @@ def derivs_from_wind(state, forces, winds, params, out):
                        A_M, drag, vi, out[i])  # fmt: skip
 
 
+# what ``upset`` finds in a vehicle's state
+UPSET_NONE, UPSET_NON_FINITE, UPSET_FLIP = range(3)
+
+
+@njit(cache=True, inline="always")
+def upset(s):
+    """Whether the state s (12,) has left the model: UPSET_NON_FINITE (a value is not finite),
+    UPSET_FLIP (|phi| or |theta| at or past pi/2, where the 3-2-1 Euler angles of (3.14)–(3.16)
+    are singular) or UPSET_NONE. The fleet's crash rule and the single vehicle's events."""
+    for a in range(STATE_DIM):
+        if not math.isfinite(s[a]):
+            return UPSET_NON_FINITE
+    if abs(s[6]) >= 0.5 * math.pi or abs(s[7]) >= 0.5 * math.pi:
+        return UPSET_FLIP
+    return UPSET_NONE
+
+
 @njit(cache=True)
 def vehicle_owners(n):
     """Owner id of each sample point: vehicle i owns points 5i .. 5i+4."""
@@ -551,6 +568,21 @@ def _rk4_combine(state, K, j, c, out):
                 )
 
 
+@njit(cache=True, inline="always")
+def _stage_time(t, dt, j):
+    """The time of RK4 stage j (0..3) of a step of dt from t."""
+    return t if j == 0 else (t + dt if j == 3 else t + 0.5 * dt)
+
+
+@njit(cache=True, inline="always")
+def _rk4_advance(state, K, j, dt, out):
+    """After stage j: the next stage's state into K[4] (j < 3), or the step's into out (j = 3)."""
+    if j < 3:
+        _rk4_combine(state, K, j, dt if j == 2 else 0.5 * dt, K[4])
+    else:
+        _rk4_combine(state, K, 4, dt / 6.0, out)
+
+
 @njit(cache=True, _nrt=False)
 def rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, memo, gusts,
              out):  # fmt: skip
@@ -560,51 +592,53 @@ def rk4_into(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, 
     and gusts its gust table (``wind.turbulence.gust_table``, or ``no_gust_table()``): a
     caller stepping one wind field keeps the memo from step to step (the gust at a step's end
     time is the next step's start), and clears it when the field changes. Nothing is allocated.
-    ``rk4_stages`` inlines it into a caller.
-    """
-    rk4_stages(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, memo, gusts,
-               out, True)  # fmt: skip
-
-
-# inlined twins of the stage loops for a caller compiled without reference counting
-_stage_points_inline = njit(cache=True, inline="always")(_stage_points.py_func)
-_stage_derivs_inline = njit(cache=True, inline="always")(_stage_derivs.py_func)
-
-
-@njit(cache=True, inline="always")
-def rk4_stages(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, memo, gusts,
-               out, spatial):  # fmt: skip
-    """``rk4_into``, inlined into its caller; ``spatial`` (a constant of the caller) as in
-    ``wind.kernel.wind_into``.
 
     Speed: numba counts the references of every array that is alive across a call to a compiled
     function it has not inlined (an atomic operation at each end, about half of an RK4 step's
     time when the step was one function): each such call can raise, and llvmlite's pruning pass
     keeps the counts across an exit that is not a raise (and gives up in a large function).
-    With spatial True each stage is therefore two small loops that call nothing
-    (``_stage_points``, ``_stage_derivs``, compiled with ``error_model="numpy"``: their own
-    counts are dropped) around the wind's call, and the workspace is unpacked once, before the
-    stage loop. With spatial False (a wind of uniform and gust components only) the stages and
-    the wind (``wind.kernel.wind_into``) are inlined, for a caller compiled without reference
-    counting (``envs.quadrotor_wind.step_batch_time_only``), where inlining saves the calls'
-    argument passing (about 15% of its step) and costs no counts."""
-    K, points, winds, Rs, trig = ws[0], ws[1], ws[2], ws[3], ws[8]
-    A_f, A_M, drag, vi = ws[4], ws[5], ws[6], ws[7]
-    tmp = K[4]
+    Each stage is therefore two small loops that call nothing (``_stage_points``,
+    ``_stage_derivs``, compiled with ``error_model="numpy"``: their own counts are dropped)
+    around the wind's call, and the workspace is unpacked once, before the stage loop.
+    """
+    K, points, winds, Rs, A_f, A_M, drag, vi, trig = ws
     for j in range(4):
-        x = state if j == 0 else tmp
-        tj = t if j == 0 else (t + dt if j == 3 else t + 0.5 * dt)
-        if spatial:
-            _stage_points(x, params, Rs, trig, points)
-            wind_batch_memo(codes, offsets, wparams, points, owners, tj, winds, memo, gusts)
-            _stage_derivs(x, forces, winds, Rs, trig, params, A_f, A_M, drag, vi, K, j)
-        else:
-            _stage_points_inline(x, params, Rs, trig, points)
-            wind_into(codes, offsets, wparams, points, owners, tj, winds, memo, gusts, False)
-            _stage_derivs_inline(x, forces, winds, Rs, trig, params, A_f, A_M, drag, vi, K, j)
-        if j < 3:
-            _rk4_combine(state, K, j, dt if j == 2 else 0.5 * dt, tmp)
-    _rk4_combine(state, K, 4, dt / 6.0, out)
+        x = state if j == 0 else K[4]
+        _stage_points(x, params, Rs, trig, points)
+        wind_batch_memo(codes, offsets, wparams, points, owners, _stage_time(t, dt, j), winds,
+                        memo, gusts)  # fmt: skip
+        _stage_derivs(x, forces, winds, Rs, trig, params, A_f, A_M, drag, vi, K, j)
+        _rk4_advance(state, K, j, dt, out)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def rk4_time_only(state, forces, codes, offsets, wparams, owners, t, dt, params, ws, memo, gusts,
+                  out):  # fmt: skip
+    """``rk4_into`` for a wind of the kinds that do not depend on the point (uniform, Dryden
+    gusts; the others are left out): the same arithmetic, with the stage loops and the wind
+    (``wind.kernel.wind_into``) inlined and compiled without numba's reference counting, which
+    saves the calls' argument passing (about 15% of ``envs.quadrotor_wind``'s step).
+
+    Compile time: numba's inliner copies a callee's IR (with everything inlined into it) at each
+    level it is inlined through, so the stages are inlined here one level deep (the loops of
+    ``_stage_points`` and ``_stage_derivs`` written out) and the callers call this kernel once
+    per RK4 step (inlined into the env's whole step the stages took a minute of its first
+    compile)."""
+    K, points, winds, Rs, A_f, A_M, drag, vi, trig = ws
+    for j in range(4):
+        x = state if j == 0 else K[4]
+        for i in range(x.shape[0]):
+            s = x[i]
+            trig[i, 0], trig[i, 1], trig[i, 2], trig[i, 3] = oriented(s, Rs[i])
+            _vehicle_points(s, Rs[i], params, points[POINTS_PER_VEHICLE * i :])
+        wind_into(codes, offsets, wparams, points, owners, _stage_time(t, dt, j), winds, memo,
+                  gusts, False)  # fmt: skip
+        for i in range(x.shape[0]):
+            p = POINTS_PER_VEHICLE * i
+            tr = (trig[i, 0], trig[i, 1], trig[i, 2], trig[i, 3])
+            vehicle_derivs(x[i], forces[i], winds[p : p + POINTS_PER_VEHICLE], Rs[i], tr,
+                           params, A_f, A_M, drag, vi, K[j, i])  # fmt: skip
+        _rk4_advance(state, K, j, dt, out)
 
 
 @njit(cache=True)

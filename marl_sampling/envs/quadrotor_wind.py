@@ -113,7 +113,7 @@ Vector env: ``vector_env(num_envs=B, **config)``, also ``gymnasium.make_vec(
 "marl_sampling/QuadrotorWind-v0", num_envs=B, vectorization_mode="vector_entry_point",
 **config)``: a Gymnasium ``VectorEnv`` of B copies, all stepped in one numba call. The env and
 the vector env share one implementation, ``QuadrotorWindBatch`` (the env is its B = 1): the
-kernels ``step_copy`` / ``step_batch`` take the physics, the event, the reward and the
+kernels ``step_copies`` / ``step_batch`` take the physics, the event, the reward and the
 observation of every copy; Python per step does not grow with B.
 
 | Observation | ``Box(-10, 10, (B, 22), float32)``, row i the observation of copy i           |
@@ -147,6 +147,7 @@ Version history: v0, first release.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -176,12 +177,15 @@ from marl_sampling.dynamics.quadrotor import (
     P_G,
     P_MASS,
     STATE_DIM,
+    UPSET_FLIP,
+    UPSET_NON_FINITE,
     QuadrotorParams,
     hover_state,
     rk4_into,
-    rk4_stages,
+    rk4_time_only,
     rk4_workspace,
     rotation_matrix,
+    upset,
     vehicle_owners,
 )
 from marl_sampling.envs._common import TaskGymEnv, layout_slices, spawn_streams
@@ -189,7 +193,7 @@ from marl_sampling.envs.vector import BatchVectorEnv
 from marl_sampling.wind.airwake import ShipAirwake
 from marl_sampling.wind.base import KIND_DRYDEN, KIND_UNIFORM, spec_of
 from marl_sampling.wind.downwash import RotorDownwash
-from marl_sampling.wind.kernel import wind_batch, wind_batch_memo, wind_time_only
+from marl_sampling.wind.kernel import new_memo, wind_batch_memo, wind_time_only
 from marl_sampling.wind.turbulence import DrydenGusts, gust_table, no_gust_table
 from marl_sampling.wind.uniform import UniformWind
 
@@ -224,7 +228,7 @@ EVENTS = (
     "out_of_bounds",
 )
 (E_NONE, E_FLIP, E_GROUND, E_HANGAR, E_LANDED, E_DECK, E_COLLISION, E_NONFINITE, E_OOB) = range(9)
-# the physics kernel's two codes beyond the table: a touchdown (``step_copy`` decides landed or
+# the physics kernel's two codes beyond the table: a touchdown (``step_copies`` decides landed or
 # deck_strike) and a non-finite action (the envs check actions first)
 _E_TOUCHDOWN = len(EVENTS)
 _E_INVALID = -1
@@ -478,10 +482,10 @@ def state_from_observation(obs) -> np.ndarray:
 @njit(cache=True, inline="always")
 def _event(s, limits):
     """The event (E_*, or _E_TOUCHDOWN) the state s (12,) triggers, on the centre of mass."""
-    for a in range(12):
-        if not math.isfinite(s[a]):
-            return E_NONFINITE
-    if abs(s[6]) >= 0.5 * math.pi or abs(s[7]) >= 0.5 * math.pi:
+    u = upset(s)
+    if u == UPSET_NON_FINITE:
+        return E_NONFINITE
+    if u == UPSET_FLIP:
         return E_FLIP
     if limits[L_COLLIDE] > 0.0:
         dx = s[0] - limits[L_OX]
@@ -518,15 +522,16 @@ def step_workspace():
 
 
 @njit(cache=True, inline="always")
-def advance(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h, n_sub, params,
-            gains, limits, f_prev, forces, wind_cm, work, spatial):  # fmt: skip
+def advance(state, action, attitude, wind, t0, h, n_sub, params, gains, limits, f_prev, forces,
+            wind_cm, work, spatial):  # fmt: skip
     """Advance one vehicle by up to ``n_sub`` RK4 steps of ``h`` s under a normalised action.
 
     state (1, 12) in place; action (4,) in [-1, 1] (clipped here); attitude (bool) the action
-    mode; codes, offsets, wparams the wind's ``KernelSpec`` and memo its gust memo (kept from
-    step to step, ``rk4_into``) and gusts the gust table (``rk4_into``); t0 (s); params, gains the
-    ``as_array()`` of ``QuadrotorParams`` and ``FLGains``; limits (N_LIMITS,) the termination
-    geometry; f_prev (4,) the inner loop's last forces (attitude mode, in place). Fills forces
+    mode; wind the tuple (codes, offsets, wparams, memo, gusts): the wind's ``KernelSpec``, its
+    gust memo (kept from step to step, ``rk4_into``) and the gust table (``rk4_into``); t0 (s);
+    params, gains the ``as_array()`` of ``QuadrotorParams`` and ``FLGains``; limits (N_LIMITS,)
+    the termination geometry; f_prev (4,) the inner loop's last forces (attitude mode, in
+    place). Fills forces
     (1, 4) with the rotor forces of the last physics step (N) and wind_cm (1, 3) with the wind at
     the centre of mass at the end (m/s). Stops at the first event and returns it (``_event``); a
     non-finite action returns _E_INVALID and changes nothing; a non-finite step keeps the last
@@ -539,6 +544,7 @@ def advance(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h
         if not math.isfinite(action[k]):
             return _E_INVALID
     a, owners, new, ws, pilot = work[0], work[1], work[2], work[3], work[4]
+    codes, offsets, wparams, memo, gusts = wind
     for k in range(4):
         a[k] = min(max(action[k], -1.0), 1.0)
     fmin, fmax = params[P_FMIN], params[P_FMAX]
@@ -559,8 +565,8 @@ def advance(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h
             rk4_into(state, forces, codes, offsets, wparams, owners, t, h, params, ws, memo, gusts,
                      new)  # fmt: skip
         else:
-            rk4_stages(state, forces, codes, offsets, wparams, owners, t, h, params, ws, memo,
-                       gusts, new, False)  # fmt: skip
+            rk4_time_only(state, forces, codes, offsets, wparams, owners, t, h, params, ws,
+                          memo, gusts, new)  # fmt: skip
         t += h
         event = _event(new[0], limits)
         if event == E_NONFINITE:
@@ -627,20 +633,6 @@ def observe(state, target, wind_cm, noise, time_frac, out, work=None):
         out[j] = -OBS_CLIP if v < -OBS_CLIP else (OBS_CLIP if v > OBS_CLIP else v)
 
 
-@njit(cache=True, inline="always")
-def env_step(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h, n_sub, params,
-             gains, limits, f_prev, forces, wind_cm, target, noise, time_frac, obs, terms,
-             work, spatial):  # fmt: skip
-    """``advance``, then the observation (obs) and the reward terms (terms, ``reward_terms``)."""
-    event = advance(state, action, attitude, codes, offsets, wparams, memo, gusts, t0, h, n_sub,
-                    params, gains, limits, f_prev, forces, wind_cm, work, spatial)  # fmt: skip
-    if event == _E_INVALID:
-        return event
-    observe(state[0], target, wind_cm[0], noise, time_frac, obs, work)
-    reward_terms(state[0], target, forces[0], params, terms)
-    return event
-
-
 # the flat array of scalar settings ``step_batch`` reads
 (C_DT, C_H, C_CRASH, C_WP, C_WV, C_WE, C_MAXD, C_LAND_TOL, C_TD_SPEED, C_TD_TILT) = range(10)
 N_CONF = 10
@@ -690,99 +682,98 @@ def _landed(s, target, conf):
     return horizontal <= conf[C_LAND_TOL] and s[5] >= -conf[C_TD_SPEED] and tilt <= conf[C_TD_TILT]
 
 
-@njit(cache=True, inline="always")
-def step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts, k, n_sub,
-              horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target, noise, obs,
-              terms, event, reward, work, spatial):  # fmt: skip
-    """One env step of copy i of a batch: ``env_step``, then its event (E_*) and reward.
+#: the arrays of a batch that the step kernels read and write, copy i in row i (the caller passes
+#: them as a plain tuple in this order, ``QuadrotorWindBatch.copies``; the kernels name them)
+Copies = namedtuple(
+    "Copies",
+    "state codes offsets ncodes wparams memo k limits f_prev forces wind_cm target noise obs "
+    "terms event reward",
+)
+#: the settings the step kernels read: RK4 steps per env step, horizon, the ``as_array()`` of
+#: ``QuadrotorParams`` and ``FLGains``, ``settings(cfg)`` and the copies' gust table
+Setup = namedtuple("Setup", "n_sub horizon params gains conf gusts")
 
-    Rows i of: state (B, 12), action (B, 4), codes (B, C) / offsets (B, C + 1) / wparams
-    (B, P) the copy's ``KernelSpec`` padded (its first ncodes[i] codes), memo (B, C, 4) their
-    gust memos (``rk4_into``), k (B,) steps taken (in
-    place), limits (B, N_LIMITS), f_prev, forces (B, 4), wind_cm (B, 3), target (B, 3), noise
-    (B, horizon + 1, 3) the episode's pitot noise, obs (B, OBS_DIM) float32, terms (B, 3)
-    (``reward_terms``); event (B,) and reward (B,) out. conf (N_CONF,) the scalar settings;
-    gusts the copies' gust table (``rk4_into``); work ``step_workspace()``; spatial as in
-    ``advance``.
+
+@njit(cache=True, inline="always")
+def step_copies(first, stride, live, action, attitude, b, s, work, spatial):
+    """One env step of each copy i = first, first + stride, ... with live[i]: ``advance``, the
+    observation (``observe``), the reward terms (``reward_terms``), then the event (E_*) and
+    the reward.
+
+    b the batch's ``Copies``, rows i of: state (B, 12), codes (B, C) / offsets (B, C + 1) /
+    wparams (B, P) the copy's ``KernelSpec`` padded (its first ncodes[i] codes), memo (B, C, 4)
+    their gust memos (``rk4_into``), k (B,) steps taken (in place), limits (B, N_LIMITS),
+    f_prev, forces (B, 4), wind_cm (B, 3), target (B, 3), noise (B, horizon + 1, 3) the
+    episode's pitot noise, obs (B, OBS_DIM) float32, terms (B, 3) (``reward_terms``); event (B,)
+    and reward (B,) out. action (B, 4); attitude the action mode; s the ``Setup``; work
+    ``step_workspace()``; spatial as in ``advance``. (One function, not a loop around a per-copy
+    one: numba's inliner copies a callee's IR at each level it is inlined through.)
     """
-    kk = k[i] + 1
-    nc = ncodes[i]
-    ev = env_step(state[i : i + 1], action[i], attitude, codes[i, :nc], offsets[i, : nc + 1],
-                  wparams[i], memo[i, :nc], gusts, k[i] * conf[C_DT], conf[C_H], n_sub, params,
-                  gains, limits[i], f_prev[i], forces[i : i + 1], wind_cm[i : i + 1], target[i],
-                  noise[i, kk], kk / horizon, obs[i], terms[i], work, spatial)  # fmt: skip
-    if ev == _E_INVALID:
-        event[i] = _E_INVALID
-        return
-    k[i] = kk
-    failed = ev != E_NONE
-    if ev == _E_TOUCHDOWN:
-        failed = not _landed(state[i], target[i], conf)
-        ev = E_DECK if failed else E_LANDED
-    elif ev == E_NONE and terms[i, 0] > conf[C_MAXD]:
-        ev = E_OOB
-        failed = True
-    event[i] = ev
-    reward[i] = reward_of(terms[i], conf, failed, horizon - kk)
-
-
-@njit(cache=True, inline="always")
-def _step_copies(first, stride, live, state, action, attitude, codes, offsets, ncodes, wparams,
-                 memo, gusts, k, n_sub, horizon, params, gains, limits, conf, f_prev, forces,
-                 wind_cm, target, noise, obs, terms, event, reward, work, spatial):  # fmt: skip
-    """``step_copy`` for the copies i = first, first + stride, ... with live[i]."""
-    for i in range(first, state.shape[0], stride):
-        if live[i]:
-            step_copy(i, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts, k,
-                      n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm,
-                      target, noise, obs, terms, event, reward, work, spatial)  # fmt: skip
+    for i in range(first, b.state.shape[0], stride):
+        if not live[i]:
+            continue
+        ki = b.k[i]
+        kk = ki + 1
+        nc = b.ncodes[i]
+        state = b.state[i : i + 1]
+        wind = (b.codes[i, :nc], b.offsets[i, : nc + 1], b.wparams[i], b.memo[i, :nc], s.gusts)
+        ev = advance(state, action[i], attitude, wind, ki * s.conf[C_DT], s.conf[C_H], s.n_sub,
+                     s.params, s.gains, b.limits[i], b.f_prev[i], b.forces[i : i + 1],
+                     b.wind_cm[i : i + 1], work, spatial)  # fmt: skip
+        if ev == _E_INVALID:
+            b.event[i] = _E_INVALID
+            continue
+        observe(state[0], b.target[i], b.wind_cm[i], b.noise[i, kk], kk / s.horizon, b.obs[i],
+                work)  # fmt: skip
+        reward_terms(state[0], b.target[i], b.forces[i], s.params, b.terms[i])
+        b.k[i] = kk
+        failed = ev != E_NONE
+        if ev == _E_TOUCHDOWN:
+            failed = not _landed(b.state[i], b.target[i], s.conf)
+            ev = E_DECK if failed else E_LANDED
+        elif ev == E_NONE and b.terms[i, 0] > s.conf[C_MAXD]:
+            ev = E_OOB
+            failed = True
+        b.event[i] = ev
+        b.reward[i] = reward_of(b.terms[i], s.conf, failed, s.horizon - kk)
 
 
 @njit(cache=True)
-def step_batch(live, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts, k,
-               n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target, noise,
-               obs, terms, event, reward):  # fmt: skip
-    """``step_copy`` for every copy i with live[i] (B,) (the others are left as they are)."""
-    _step_copies(0, 1, live, state, action, attitude, codes, offsets, ncodes, wparams, memo, gusts,
-                 k, n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
-                 noise, obs, terms, event, reward, step_workspace(), True)  # fmt: skip
+def step_batch(live, action, attitude, copies, setup):
+    """``step_copies`` for every copy i with live[i] (B,) (the others are left as they are):
+    action (B, 4), attitude the action mode, copies and setup the tuples of ``Copies`` and
+    ``Setup``."""
+    step_copies(0, 1, live, action, attitude, Copies(*copies), Setup(*setup), step_workspace(),
+                 True)  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def step_batch_time_only(live, state, action, attitude, codes, offsets, ncodes, wparams, memo,
-                         gusts, k, n_sub, horizon, params, gains, limits, conf, f_prev, forces,
-                         wind_cm, target, noise, obs, terms, event, reward, work):  # fmt: skip
-    """``step_batch`` for rotor actions (attitude False: ignored) and winds of kinds that do not
-    depend on the point (uniform, Dryden gusts), with the caller's ``step_workspace()`` work:
-    the same arithmetic, compiled without numba's reference counting (``_nrt=False``).
+def step_batch_time_only(live, action, copies, setup, work):
+    """``step_batch`` for rotor actions and winds of kinds that do not depend on the point
+    (uniform, Dryden gusts), with the caller's ``step_workspace()`` work: the same arithmetic,
+    compiled without numba's reference counting (``_nrt=False``).
 
     Why: numba counts the references of the arrays that a function and the functions inlined
     into it hold (an atomic operation at each end) and llvmlite's pass prunes the counts only
     in small functions that call nothing. This
     kernel allocates nothing and returns no array, which is all that compiling it without the
-    counts asks: every array it touches is owned by the caller for the whole call. The wind
-    is ``wind.kernel.wind_into`` without the point-dependent kinds, inlined into the stages
-    (``dynamics.quadrotor.rk4_stages``), and ``wind_time_only`` at the centre of mass."""
-    _step_copies(0, 1, live, state, action, False, codes, offsets, ncodes, wparams, memo, gusts,
-                 k, n_sub, horizon, params, gains, limits, conf, f_prev, forces, wind_cm, target,
-                 noise, obs, terms, event, reward, work, False)  # fmt: skip
+    counts asks: every array it touches is owned by the caller for the whole call. The RK4
+    step is ``dynamics.quadrotor.rk4_time_only`` (the stages and the wind inlined into it),
+    called once per RK4 step, and ``wind_time_only`` gives the wind at the centre of mass."""
+    step_copies(0, 1, live, action, False, Copies(*copies), Setup(*setup), work, False)
 
 
 _LANES = 64  # the threaded batch's work items (a constant: numba caches no thread-count query)
 
 
 @njit(cache=True, parallel=True)
-def step_batch_threaded(live, state, action, attitude, codes, offsets, ncodes, wparams, memo,
-                        gusts, k, n_sub, horizon, params, gains, limits, conf, f_prev, forces,
-                        wind_cm, target, noise, obs, terms, event, reward):  # fmt: skip
+def step_batch_threaded(live, action, attitude, copies, setup):
     """``step_batch`` with the copies spread over numba's threads (``NUMBA_NUM_THREADS``); each
     copy writes only its own rows, so the result does not depend on the thread count."""
-    lanes = min(_LANES, state.shape[0])
+    b, s = Copies(*copies), Setup(*setup)
+    lanes = min(_LANES, b.state.shape[0])
     for lane in prange(lanes):  # one workspace per lane; lane j steps copies j, j + lanes, ...
-        _step_copies(lane, lanes, live, state, action, attitude, codes, offsets, ncodes, wparams,
-                     memo, gusts, k, n_sub, horizon, params, gains, limits, conf, f_prev, forces,
-                     wind_cm, target, noise, obs, terms, event, reward, step_workspace(),
-                     True)  # fmt: skip
+        step_copies(lane, lanes, live, action, attitude, b, s, step_workspace(), True)
 
 
 def reward(cfg: QuadrotorWindConfig, state, target, forces, failed: bool, steps_left: int):
@@ -986,7 +977,10 @@ class QuadrotorWindBatch:
         self.k[i] = 0
         self.event[i] = E_NONE
         self.reward[i] = 0.0
-        wind_batch(
+        # the wind at the centre of mass, through the step's kernel for a time-only wind (the
+        # general one, with the point-dependent kinds, compiles when a copy needs it)
+        wind_at = wind_batch_memo if self.spatial[i] else wind_time_only
+        wind_at(
             spec.codes,
             spec.offsets,
             spec.params,
@@ -994,12 +988,20 @@ class QuadrotorWindBatch:
             np.zeros(1, np.int64),
             0.0,
             self.wind_cm[i : i + 1],
+            new_memo(spec.codes.size),
+            no_gust_table(),
         )
         observe(self.x[i], target, self.wind_cm[i], self.noise[i, 0], 0.0, self.obs[i], self._work)
         reward_terms(self.x[i], target, self.forces[i], self.params, self.terms[i])
         self.active[i] = True
 
     # ------------------------------------------------------------------ step
+    def copies(self) -> tuple:
+        """The arrays the step kernels read and write, in the order of ``Copies``."""
+        return (self.x, self.codes, self.offsets, self.ncodes, self.wparams, self.memo,
+                self.k, self.limits, self.f_prev, self.forces, self.wind_cm, self.target,
+                self.noise, self.obs, self.terms, self.event, self.reward)  # fmt: skip
+
     def step(self, actions, live=None) -> tuple:
         """Step the copies of the (B,) bool mask ``live`` (None: all) under actions (B, 1, 4)
         float64 (finite: ``_common.check_copy_actions``); the others keep their arrays. Returns
@@ -1016,39 +1018,11 @@ class QuadrotorWindBatch:
     def advance(self, live, actions) -> None:
         """The physics, event, reward and observation of the copies with live (B,) bool under
         actions (B, 4) float64, in one numba call; the others keep their arrays."""
-        c = self.cfg
-        args = (
-            live,
-            self.x,
-            actions,
-            self.attitude,
-            self.codes,
-            self.offsets,
-            self.ncodes,
-            self.wparams,
-            self.memo,
-            self.gusts,
-            self.k,
-            self.n_sub,
-            c.horizon,
-            self.params,
-            self.gains,
-            self.limits,
-            self.conf,
-            self.f_prev,
-            self.forces,
-            self.wind_cm,
-            self.target,
-            self.noise,
-            self.obs,
-            self.terms,
-            self.event,
-            self.reward,
-        )
+        setup = (self.n_sub, self.cfg.horizon, self.params, self.gains, self.conf, self.gusts)
         if self._threaded or self.attitude or self.spatial.any():
-            self._kernel(*args)
+            self._kernel(live, actions, self.attitude, self.copies(), setup)
         else:  # the same arithmetic, without numba's reference counting
-            step_batch_time_only(*args, self._work)
+            step_batch_time_only(live, actions, self.copies(), setup, self._work)
         if (
             self.event[live] == _E_INVALID
         ).any():  # pragma: no cover - check_copy_actions prevents it

@@ -148,9 +148,10 @@ def dryden_gust(params, t):
     return _gust_at(params, 0, t)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _gust_at(params, a, t):
-    """``dryden_gust`` of the block at params[a:]."""
+    """``dryden_gust`` of the block at params[a:]. Called, not inlined: the kernels that know
+    their winds hit the gust table or take ``_gust_streamed`` compile without it."""
     trig = np.empty((1, 1 + 2 * int(params[a])))
     _mode_trig(params, a, t, trig, 0)
     return _gust_sum(params, a, trig, 0)

@@ -233,9 +233,9 @@ def test_attitude_mode_inner_loop_obeys_its_documented_laws():
         spec = spec_of(None)  # still air
         state = s[None].copy()
         memo = np.zeros((0, 4))  # still air: no gust to remember
-        qw.advance(state, a, True, spec.codes, spec.offsets, spec.params, memo, no_gust_table(),
-                   0.0, 1e-4, 1, P.as_array(), g.as_array(), limits, f_prev, forces, wind_cm,
-                   qw.step_workspace(), True)  # fmt: skip
+        wind = (spec.codes, spec.offsets, spec.params, memo, no_gust_table())
+        qw.advance(state, a, True, wind, 0.0, 1e-4, 1, P.as_array(), g.as_array(), limits, f_prev,
+                   forces, wind_cm, qw.step_workspace(), True)  # fmt: skip
         F = forces[0]
         assert np.all((F > P.force_min) & (F < P.force_max))  # unsaturated: the laws hold
         thrust = 4.0 * (P.force_min + 0.5 * (a[3] + 1.0) * (P.force_max - P.force_min))
@@ -456,8 +456,9 @@ def test_attitude_pid_holds_hover_and_the_baselines_check_their_env():
 
 @pytest.mark.parametrize("task", ["hover", "waypoint"])
 def test_the_time_only_kernel_steps_as_the_general_one(task):
-    """Rotor actions in a uniform wind with gusts take ``step_batch_time_only`` (the step inlined,
-    the point-dependent winds left out); ``step_batch`` on the same arrays gives the same bits."""
+    """Rotor actions in a uniform wind with gusts take ``step_batch_time_only`` (no reference
+    counts, ``rk4_time_only``, the point-dependent winds left out); ``step_batch`` on the same
+    arrays gives the same bits."""
     from marl_sampling.envs.quadrotor_wind import QuadrotorWindBatch
 
     cfg = qw.QuadrotorWindConfig(task=task, action_mode="rotor")

@@ -314,3 +314,51 @@ def test_bad_input_raises_value_error():
 def test_bad_params_raise_naming_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         QuadrotorParams(**kwargs)
+
+
+def test_the_time_only_rk4_steps_as_the_general_one():
+    """``rk4_time_only`` (stages and wind inlined, point-dependent kinds left out) gives the bits
+    of ``rk4_into`` in a uniform wind with gusts, with and without the gust table, and both keep
+    the same gust memo."""
+    from marl_sampling.dynamics.quadrotor import (
+        rk4_into,
+        rk4_time_only,
+        rk4_workspace,
+        vehicle_owners,
+    )
+    from marl_sampling.wind.base import spec_of
+    from marl_sampling.wind.kernel import new_memo
+    from marl_sampling.wind.turbulence import gust_table, no_gust_table
+
+    rng = np.random.default_rng(11)
+    n = 3
+    spec = spec_of(UniformWind(2.0, 1.0) + DrydenGusts(seed=4, sigma=1.5))
+    block = spec.params[spec.offsets[1] : spec.offsets[2]]
+    for gusts in (no_gust_table(), gust_table(block, 0.02, 0.005, 4, 10)):
+        state = random_states(rng, n, speed=1.0, rate=0.3)
+        forces = rng.uniform(2.0, 6.0, (n, 4))
+        outs, memos = [], []
+        for kernel in (rk4_into, rk4_time_only):
+            memo, out = new_memo(spec.codes.size), np.empty((n, 12))
+            for k in range(8):  # the memo carries over from step to step
+                t = k * 0.005
+                kernel(state, forces, spec.codes, spec.offsets, spec.params, vehicle_owners(n), t,
+                       0.005, P.as_array(), rk4_workspace(n), memo, gusts, out)  # fmt: skip
+            outs.append(out)
+            memos.append(memo)
+        assert outs[0].tobytes() == outs[1].tobytes()
+        assert memos[0].tobytes() == memos[1].tobytes()
+        assert not np.array_equal(outs[0], state)
+
+
+def test_upset_names_what_left_the_model():
+    from marl_sampling.dynamics.quadrotor import UPSET_FLIP, UPSET_NON_FINITE, UPSET_NONE, upset
+
+    s = hover_state((0.0, 0.0, 1.0))
+    assert upset(s) == UPSET_NONE
+    for a, value, code in ((7, 0.5 * math.pi, UPSET_FLIP), (6, -2.0, UPSET_FLIP),
+                           (3, math.nan, UPSET_NON_FINITE), (11, math.inf, UPSET_NON_FINITE),
+                           (7, 0.5 * math.pi - 1e-9, UPSET_NONE)):  # fmt: skip
+        x = s.copy()
+        x[a] = value
+        assert upset(x) == code, (a, value)
