@@ -347,7 +347,8 @@ def test_the_time_only_rk4_steps_as_the_general_one():
             outs.append(out)
             memos.append(memo)
         assert outs[0].tobytes() == outs[1].tobytes()
-        assert memos[0].tobytes() == memos[1].tobytes()
+        # the gust's row of the memos (the uniform wind's row is never written)
+        assert memos[0][1].tobytes() == memos[1][1].tobytes()
         assert not np.array_equal(outs[0], state)
 
 
