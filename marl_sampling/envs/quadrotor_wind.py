@@ -770,10 +770,10 @@ _LANES = 64  # the threaded batch's work items (a constant: numba caches no thre
 def step_batch_threaded(live, action, attitude, copies, setup):
     """``step_batch`` with the copies spread over numba's threads (``NUMBA_NUM_THREADS``); each
     copy writes only its own rows, so the result does not depend on the thread count."""
-    b, s = Copies(*copies), Setup(*setup)
-    lanes = min(_LANES, b.state.shape[0])
+    lanes = min(_LANES, copies[0].shape[0])
     for lane in prange(lanes):  # one workspace per lane; lane j steps copies j, j + lanes, ...
-        step_copies(lane, lanes, live, action, attitude, b, s, step_workspace(), True)
+        step_copies(lane, lanes, live, action, attitude, Copies(*copies), Setup(*setup),
+                    step_workspace(), True)  # fmt: skip
 
 
 def reward(cfg: QuadrotorWindConfig, state, target, forces, failed: bool, steps_left: int):
