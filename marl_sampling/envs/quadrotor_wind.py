@@ -739,12 +739,22 @@ def step_copies(first, stride, live, action, attitude, b, s, work, spatial):
 
 
 @njit(cache=True)
+def step_lane(first, stride, live, action, attitude, copies, setup):
+    """``step_copies`` for the copies i = first, first + stride, ... with live[i], with a
+    ``step_workspace()`` of its own: ``step_batch`` is its one lane (0, 1), each of
+    ``step_batch_threaded``'s lanes one call. A call, not inlined: inside a ``prange`` body
+    numba's parallel lowering drops the writes into arrays reached through a named tuple's
+    fields (numba issues #5872, #7135), so the threaded kernel's body must not see ``Copies``."""
+    step_copies(first, stride, live, action, attitude, Copies(*copies), Setup(*setup),
+                step_workspace(), True)  # fmt: skip
+
+
+@njit(cache=True)
 def step_batch(live, action, attitude, copies, setup):
     """``step_copies`` for every copy i with live[i] (B,) (the others are left as they are):
     action (B, 4), attitude the action mode, copies and setup the tuples of ``Copies`` and
-    ``Setup``."""
-    step_copies(0, 1, live, action, attitude, Copies(*copies), Setup(*setup), step_workspace(),
-                 True)  # fmt: skip
+    ``Setup`` (``step_lane``)."""
+    step_lane(0, 1, live, action, attitude, copies, setup)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -771,9 +781,8 @@ def step_batch_threaded(live, action, attitude, copies, setup):
     """``step_batch`` with the copies spread over numba's threads (``NUMBA_NUM_THREADS``); each
     copy writes only its own rows, so the result does not depend on the thread count."""
     lanes = min(_LANES, copies[0].shape[0])
-    for lane in prange(lanes):  # one workspace per lane; lane j steps copies j, j + lanes, ...
-        step_copies(lane, lanes, live, action, attitude, Copies(*copies), Setup(*setup),
-                    step_workspace(), True)  # fmt: skip
+    for lane in prange(lanes):  # lane j steps copies j, j + lanes, ... (``step_lane``)
+        step_lane(lane, lanes, live, action, attitude, copies, setup)
 
 
 def reward(cfg: QuadrotorWindConfig, state, target, forces, failed: bool, steps_left: int):
