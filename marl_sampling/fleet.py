@@ -207,7 +207,7 @@ FleetSetup = namedtuple(
 )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _fleet_substeps(f, s, b):
     """Advance fleet b of ``FleetArrays`` f by ``s.n_sub`` inner steps of ``s.dt`` (``FleetSetup``
     s; its arrays in place): the controller, the wake of the others, the RK4 step
@@ -274,13 +274,21 @@ def fleets_substeps(fleets, setup):
         _fleet_substeps(f, s, b)
 
 
+@njit(cache=True)
+def _fleet_lane(fleets, setup, b):
+    """``_fleet_substeps`` of fleet b, a call of its own for ``fleets_substeps_threads``:
+    inside a ``prange`` body numba's parallel lowering drops the writes into arrays reached
+    through a named tuple's fields (numba issues #5872, #7135), so that body must not see
+    ``FleetArrays``."""
+    _fleet_substeps(FleetArrays(*fleets), FleetSetup(*setup), b)
+
+
 @njit(cache=True, parallel=True)
 def fleets_substeps_threads(fleets, setup):
     """``fleets_substeps`` with the fleets spread over numba's threads (each fleet's arithmetic
     is the serial kernel's, so the states are the same bit for bit at any thread count)."""
-    f, s = FleetArrays(*fleets), FleetSetup(*setup)
-    for b in prange(f.state.shape[0]):
-        _fleet_substeps(f, s, b)
+    for b in prange(fleets[0].shape[0]):
+        _fleet_lane(fleets, setup, b)
 
 
 @njit(cache=True)

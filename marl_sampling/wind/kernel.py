@@ -43,9 +43,10 @@ def new_memo(n_codes):
     return memo
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def wind_batch(codes, offsets, params, points, owners, t, out):
-    """Set ``out[i]`` to the summed wind (m/s) at ``points[i]`` (m) at time ``t`` (s)."""
+    """Set ``out[i]`` to the summed wind (m/s) at ``points[i]`` (m) at time ``t`` (s). Inlined
+    into a compiled caller (a call of ``wind_batch_memo``: no second copy of the wind's code)."""
     wind_batch_memo(codes, offsets, params, points, owners, t, out, new_memo(codes.shape[0]),
                     no_gust_table())  # fmt: skip
 
