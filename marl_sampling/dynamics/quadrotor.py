@@ -580,7 +580,7 @@ def _rk4_advance(state, K, j, dt, out):
     if j < 3:
         _rk4_combine(state, K, j, dt if j == 2 else 0.5 * dt, K[4])
     else:
-        _rk4_combine(state, K, 4, dt / 6.0, out)
+        _rk4_combine(state, K, j + 1, dt / 6.0, out)  # j + 1 = 4, typed as j: one compile
 
 
 @njit(cache=True, _nrt=False)
