@@ -283,20 +283,27 @@ def test_a_policy_directory_plays_at_the_interval_it_was_trained_at(tmp_path):
         read_manifest(old)
 
 
-def test_the_shipped_policies_load_and_act_every_step():
+def test_the_shipped_policies_load_and_act_at_their_decision_interval():
     import pathlib
 
     from eval.leaderboard.policies import evaluation_config, make_policy, read_manifest
 
     dirs = sorted(p for p in pathlib.Path("policies").iterdir() if (p / "manifest.json").exists())
     assert dirs
+    intervals = set()
     for path in dirs:
         manifest = read_manifest(path)
-        assert manifest.decision_interval == 1, path
-        config = evaluation_config(f"policy:{path}", dict(manifest.config))
-        assert "action_repeat" not in config, path
-        env = marl_sampling.make(manifest.env_id, **config)
+        k = manifest.decision_interval
+        intervals.add(k)
+        # trained without action_repeat in the config, a policy acts every step (the field's
+        # default, left out); trained at k, it is evaluated at k whatever the scenario says
+        assert k == int(manifest.config.get("action_repeat", 1)), path
+        config = evaluation_config(f"policy:{path}", {})
+        assert config.get("action_repeat", 1) == k, path
+        env = marl_sampling.make(manifest.env_id, **{**dict(manifest.config), **config})
+        assert env.unwrapped.cfg.action_repeat == k, path
         obs, _ = env.reset(seed=0)
         policy = make_policy(f"policy:{path}", env)
         assert set(policy.act(obs)) == set(env.agents), path
         env.close()
+    assert 1 in intervals and len(intervals) > 1  # some act every step, some hold their actions
