@@ -144,7 +144,14 @@ TASKS = {
         select="best",
     ),
     "proximity-flight": TaskSpec(
-        "proximity-flight", frames=300_000, eval_every=50_000, train_config={"action_repeat": 5}
+        "proximity-flight",
+        frames=300_000,
+        eval_every=25_000,
+        train_config={"action_repeat": 5},
+        # at lr 1e-3 two of three MAPPO seeds rose to 50k frames and then collapsed far below
+        # random (td-fig4-4's failure): td-fig4-4's recipe
+        settings={"lr": 3e-4, "lr_schedule": "linear", "lr_final": 0.1},
+        select="best",
     ),
     "gp-fig5-7": TaskSpec("gp-fig5-7", frames=200_000, eval_every=40_000),
 }
