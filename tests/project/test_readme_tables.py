@@ -23,18 +23,18 @@ def test_the_readme_tables_are_what_the_command_writes(capsys):
         assert f"<!-- readme-tables: {name} -->\n| " in text
 
 
-@pytest.mark.parametrize(
-    "edit",
-    [
-        ("| 0.583 | [0.417, 0.771] |", "| 0.600 | [0.417, 0.771] |"),  # a board figure
-        ("| 21,300 vehicle-RK4-steps/s |", "| 25,000 vehicle-RK4-steps/s |"),  # a speed figure
-    ],
-)
-def test_a_hand_edit_of_a_table_fails_the_check(edit, tmp_path, capsys):
+@pytest.mark.parametrize("table, column", [("board", 3), ("speed", 2)])  # an IQM, a figure
+def test_a_hand_edit_of_a_table_fails_the_check(table, column, tmp_path, capsys):
     text = readme_tables.README.read_text()
-    assert text.count(edit[0]) == 1, edit[0]
+    head, body = text.split(f"<!-- readme-tables: {table} -->\n", 1)
+    row = body.splitlines()[2]  # the first row below the header and the rule
+    cells = row.strip("|").split("|")
+    cells[column] = " 9" + cells[column].lstrip()  # one figure changed by hand
+    edit = (row, "|" + "|".join(cells) + "|")
+    text_edited = head + f"<!-- readme-tables: {table} -->\n" + body.replace(*edit, 1)
+    assert text_edited != text
     edited = tmp_path / "README.md"
-    edited.write_text(text.replace(*edit))
+    edited.write_text(text_edited)
     assert readme_tables.main(["--check", "--readme", str(edited)]) == 1
     assert edit[1] in capsys.readouterr().out  # the diff shows the edited line
     assert readme_tables.main(["--readme", str(edited)]) == 0  # and rewriting restores it
