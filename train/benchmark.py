@@ -153,7 +153,15 @@ TASKS = {
         settings={"lr": 3e-4, "lr_schedule": "linear", "lr_final": 0.1},
         select="best",
     ),
-    "gp-fig5-7": TaskSpec("gp-fig5-7", frames=200_000, eval_every=40_000),
+    "gp-fig5-7": TaskSpec(
+        "gp-fig5-7",
+        frames=200_000,
+        eval_every=20_000,
+        # at lr 1e-3 MAPPO seed 1 fell from 0.146 at 120k frames to 0.204 at 200k, above the
+        # lawnmower's 0.168: td-fig4-4's recipe
+        settings={"lr": 3e-4, "lr_schedule": "linear", "lr_final": 0.1},
+        select="best",
+    ),
 }
 
 #: train.benchmarl flags per algorithm (BenchMARL's yaml defaults otherwise)
