@@ -111,6 +111,11 @@ class TaskSpec:
 SELECTIONS = ("last", "best")
 
 
+#: the step size of the dissertation-scale tasks: 3e-4 falling linearly to a tenth over the run.
+#: At the on-policy default 1e-3 (``ON_POLICY``) cells of td-fig4-4, proximity-flight and
+#: gp-fig5-7 learned and then fell back, two of them far below random (docs/benchmark/README.md)
+FALLING_STEP = {"lr": 3e-4, "lr_schedule": "linear", "lr_final": 0.1}
+
 #: the benchmark's tasks, by scenario id. The learnable tier (suite ``learn``) fixes the decision
 #: interval in the scenario; on the dissertation's scenarios, which act every step, training
 #: holds each action for k steps (``action_repeat`` in ``train_config``) and the policy is
@@ -137,10 +142,9 @@ TASKS = {
         # footprint (gamma per decision, the learner's): pays for the frames that lead to a
         # capture, which the sparse capture reward (~2 per episode) does not
         train_config={"action_repeat": 10, "shaping_weight": 0.5, "shaping_gamma": 0.99},
-        # at lr 1e-3 the curve rose to 100k frames and then collapsed below random; at 3e-4
-        # falling to a tenth it climbs further and still swings between evaluations (30
-        # episodes with about 2 captures each), so the cell's policy is its best evaluation
-        settings={"lr": 3e-4, "lr_schedule": "linear", "lr_final": 0.1},
+        # the curve still swings between evaluations (30 episodes with about 2 captures each),
+        # so the cell's policy is its best evaluation, as on the other two
+        settings=FALLING_STEP,
         select="best",
     ),
     "proximity-flight": TaskSpec(
@@ -148,18 +152,14 @@ TASKS = {
         frames=300_000,
         eval_every=25_000,
         train_config={"action_repeat": 5},
-        # at lr 1e-3 two of three MAPPO seeds rose to 50k frames and then collapsed far below
-        # random (td-fig4-4's failure): td-fig4-4's recipe
-        settings={"lr": 3e-4, "lr_schedule": "linear", "lr_final": 0.1},
+        settings=FALLING_STEP,
         select="best",
     ),
     "gp-fig5-7": TaskSpec(
         "gp-fig5-7",
         frames=200_000,
         eval_every=20_000,
-        # at lr 1e-3 MAPPO seed 1 fell from 0.146 at 120k frames to 0.204 at 200k, above the
-        # lawnmower's 0.168: td-fig4-4's recipe
-        settings={"lr": 3e-4, "lr_schedule": "linear", "lr_final": 0.1},
+        settings=FALLING_STEP,
         select="best",
     ),
 }
